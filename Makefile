@@ -1,0 +1,47 @@
+# semfuse developer commands. `make demo` and `make test` work on a fresh machine:
+# they create the virtual environment first when it is missing or out of date.
+
+PYTHON ?= python3
+VENV   := .venv
+BIN    := $(VENV)/bin
+STAMP  := $(VENV)/.installed
+SAMPLE := sample_logs/urban_flight.mcap
+
+.PHONY: setup demo test lint format bench sample clean
+
+setup: $(STAMP)
+
+$(STAMP): pyproject.toml scripts/setup_system.sh
+	@test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
+	@echo "==> installing semfuse and its dev tools into $(VENV) (first time: a few minutes)"
+	@$(BIN)/python -m pip install --quiet --upgrade pip 2>&1 | grep -v "is ignored" || true
+	@$(BIN)/python -m pip install --quiet -e '.[dev]' 2>&1 | grep -v "is ignored" || true
+	@$(BIN)/python -c "import semfuse_cli, rosbags, mcap, onnxruntime, cv2, typer" \
+		|| { echo "error: the Python install failed; see the pip output above"; exit 1; }
+	@bash scripts/setup_system.sh $(BIN)/python
+	@touch $(STAMP)
+
+demo: setup
+	@test -e $(SAMPLE) || $(MAKE) --no-print-directory sample
+	$(BIN)/semfuse info $(SAMPLE)
+
+test: setup
+	$(BIN)/python -m pytest -q
+
+lint: setup
+	$(BIN)/ruff check .
+	$(BIN)/ruff format --check .
+	$(BIN)/mypy
+
+format: setup
+	$(BIN)/ruff check --fix .
+	$(BIN)/ruff format .
+
+bench: setup
+	@for f in scripts/bench/bench_*.py; do echo "==> $$f"; $(BIN)/python $$f || exit 1; done
+
+sample: setup
+	$(BIN)/python scripts/make_sample.py sample_logs
+
+clean:
+	rm -rf $(VENV) .mypy_cache .ruff_cache .pytest_cache .hypothesis

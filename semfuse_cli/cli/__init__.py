@@ -1,0 +1,82 @@
+"""The ``semfuse`` command line. It parses arguments and calls the library; nothing else.
+
+Heavy imports happen inside the commands so that ``semfuse --help`` stays fast.
+"""
+
+from __future__ import annotations
+
+import sys
+from typing import Annotated
+
+import typer
+
+from semfuse_cli import __version__
+from semfuse_cli.cli._info import info
+from semfuse_cli.errors import SemfuseError
+
+app = typer.Typer(
+    name="semfuse",
+    help=(
+        "Multi-modal semantic fusion for recorded UAV and robot flight logs "
+        "(LiDAR, RGB-D, thermal).\n\n"
+        "Examples:\n\n"
+        "  semfuse info flight.mcap\n\n"
+        "  semfuse info run_0.bag run_1.bag --json\n\n"
+    ),
+    no_args_is_help=True,
+    add_completion=False,
+    pretty_exceptions_enable=False,
+    rich_markup_mode=None,
+)
+
+
+def _version(value: bool) -> None:
+    if value:
+        typer.echo(f"semfuse {__version__}")
+        raise typer.Exit()
+
+
+@app.callback()
+def _root(
+    version: Annotated[
+        bool,
+        typer.Option(
+            "--version", callback=_version, is_eager=True, help="Print the version and exit."
+        ),
+    ] = False,
+) -> None:
+    """semfuse: semantic fusion for flight logs."""
+
+
+app.command(
+    "info",
+    help=info.__doc__,
+    no_args_is_help=True,
+)(info)
+
+
+EXIT_ERROR = 2
+
+
+def main(argv: list[str] | None = None) -> None:
+    """Console entry point: library errors become one line on stderr and exit code 2."""
+    try:
+        app(args=argv, standalone_mode=False)
+        sys.exit(0)
+    except SemfuseError as err:
+        typer.echo(f"semfuse: error: {err}", err=True)
+        sys.exit(EXIT_ERROR)
+    except KeyboardInterrupt:
+        typer.echo("semfuse: interrupted", err=True)
+        sys.exit(130)
+    except typer.Exit as done:
+        sys.exit(done.exit_code)
+    except typer.Abort:
+        sys.exit(1)
+    except Exception as err:  # click usage errors
+        import click
+
+        if isinstance(err, click.ClickException):
+            err.show()
+            sys.exit(err.exit_code)
+        raise

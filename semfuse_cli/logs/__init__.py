@@ -1,0 +1,44 @@
+"""Reading and writing flight logs (MCAP, ROS 1 bags, ROS 2 bag folders).
+
+``open_log`` streams time-ordered :class:`LogMessage` records from any supported log;
+``decode_message`` turns one into a typed frame; ``open_writer`` and :mod:`encode` make logs.
+"""
+
+from semfuse_cli.logs import encode
+from semfuse_cli.logs.decode import DECODERS, Frame, decode_message, depth_from_image
+from semfuse_cli.logs.errors import (
+    CorruptLogError,
+    DecodeError,
+    LogError,
+    LogNotFoundError,
+    LogWriteError,
+    UnknownMessageTypeError,
+    UnsupportedLogError,
+)
+from semfuse_cli.logs.reader import BACKENDS, Log, open_log
+from semfuse_cli.logs.records import LogMessage, TopicSummary
+from semfuse_cli.logs.write import FORMATS, LogFormat, LogWriter, open_writer
+
+__all__ = [
+    "BACKENDS",
+    "DECODERS",
+    "FORMATS",
+    "CorruptLogError",
+    "DecodeError",
+    "Frame",
+    "Log",
+    "LogError",
+    "LogFormat",
+    "LogMessage",
+    "LogNotFoundError",
+    "LogWriteError",
+    "LogWriter",
+    "TopicSummary",
+    "UnknownMessageTypeError",
+    "UnsupportedLogError",
+    "decode_message",
+    "depth_from_image",
+    "encode",
+    "open_log",
+    "open_writer",
+]

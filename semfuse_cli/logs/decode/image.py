@@ -1,0 +1,108 @@
+"""``sensor_msgs/Image`` and ``CompressedImage`` to :class:`ImageFrame`; depth to metres."""
+
+from __future__ import annotations
+
+import cv2
+import numpy as np
+from numpy.typing import NDArray
+
+from semfuse_cli.frames import DepthFrame, ImageFrame
+from semfuse_cli.logs.decode._common import stamp_ns
+from semfuse_cli.logs.encode import IMAGE_ENCODINGS
+from semfuse_cli.logs.errors import DecodeError
+from semfuse_cli.logs.records import LogMessage
+
+# Source encoding -> (normalized encoding, conversion to it or None).
+_TO_NORMALIZED: dict[str, tuple[str, int | None]] = {
+    "rgb8": ("rgb8", None),
+    "bgr8": ("rgb8", cv2.COLOR_BGR2RGB),
+    "rgba8": ("rgb8", cv2.COLOR_RGBA2RGB),
+    "bgra8": ("rgb8", cv2.COLOR_BGRA2RGB),
+    "mono8": ("mono8", None),
+    "8UC1": ("mono8", None),
+    "mono16": ("mono16", None),
+    "16UC1": ("16UC1", None),
+    "32FC1": ("32FC1", None),
+}
+
+
+def decode_image(msg: LogMessage) -> ImageFrame:
+    """A raw image with any row padding; big-endian 16/32-bit data is byte-swapped."""
+    img = msg.data
+    where = f"topic {msg.topic} at {msg.log_time_ns} ns"
+    encoding = str(img.encoding)
+    if encoding not in _TO_NORMALIZED:
+        raise DecodeError(
+            f"{where}: unsupported image encoding {encoding!r}; semfuse reads "
+            + ", ".join(_TO_NORMALIZED)
+        )
+    channels, dtype_code = IMAGE_ENCODINGS[encoding]
+    dtype = np.dtype((">" if img.is_bigendian else "<") + dtype_code)
+    height, width, step = int(img.height), int(img.width), int(img.step)
+    row_bytes = width * channels * dtype.itemsize
+    data = np.asarray(img.data, dtype=np.uint8)
+    if step < row_bytes or data.size < step * height:
+        raise DecodeError(
+            f"{where}: image size disagrees with its step: {width}x{height} {encoding} needs "
+            f"rows of {row_bytes} bytes and {row_bytes * height} bytes in all, but step is "
+            f"{step} and data has {data.size} bytes"
+        )
+    rows = data[: step * height].reshape(height, step)[:, :row_bytes]
+    pixels = np.ascontiguousarray(rows).view(dtype).astype(dtype.newbyteorder("="), copy=False)
+    pixels = pixels.reshape((height, width, channels) if channels > 1 else (height, width))
+    normalized, conversion = _TO_NORMALIZED[encoding]
+    if conversion is not None:
+        pixels = cv2.cvtColor(pixels, conversion)
+    return ImageFrame(
+        stamp_ns=stamp_ns(img.header.stamp),
+        frame_id=img.header.frame_id.lstrip("/"),
+        pixels=pixels,
+        encoding=normalized,
+        source_encoding=encoding,
+    )
+
+
+def decode_compressed_image(msg: LogMessage) -> ImageFrame:
+    """JPEG or PNG (8- or 16-bit, incl. ``compressedDepth``) compressed images."""
+    img = msg.data
+    where = f"topic {msg.topic} at {msg.log_time_ns} ns"
+    fmt = str(img.format).lower()
+    data = np.asarray(img.data, dtype=np.uint8)
+    if "compresseddepth" in fmt:
+        data = data[12:]  # compressed_depth_image_transport's config header
+    if not any(k in fmt for k in ("jpeg", "jpg", "png")):
+        raise DecodeError(f"{where}: unsupported compressed format {img.format!r}; use jpeg or png")
+    decoded = cv2.imdecode(data, cv2.IMREAD_UNCHANGED) if data.size else None
+    if decoded is None:
+        raise DecodeError(f"{where}: the {img.format!r} data ({data.size} bytes) does not decode")
+    pixels: NDArray[np.generic]
+    if decoded.ndim == 3 and decoded.shape[2] == 4:
+        pixels, encoding = cv2.cvtColor(decoded, cv2.COLOR_BGRA2RGB), "rgb8"
+    elif decoded.ndim == 3:
+        pixels, encoding = cv2.cvtColor(decoded, cv2.COLOR_BGR2RGB), "rgb8"
+    elif decoded.dtype == np.uint16:
+        pixels, encoding = decoded, "16UC1" if "16uc1" in fmt or "depth" in fmt else "mono16"
+    else:
+        pixels, encoding = decoded, "mono8"
+    return ImageFrame(
+        stamp_ns=stamp_ns(img.header.stamp),
+        frame_id=img.header.frame_id.lstrip("/"),
+        pixels=pixels,
+        encoding=encoding,
+        source_encoding=str(img.format),
+    )
+
+
+def depth_from_image(frame: ImageFrame) -> DepthFrame:
+    """Depth in metres from a ``16UC1``/``mono16`` (mm) or ``32FC1`` (m) image; 0 -> NaN."""
+    if frame.encoding in ("16UC1", "mono16"):
+        depth = frame.pixels.astype(np.float32) * np.float32(0.001)
+    elif frame.encoding == "32FC1":
+        depth = frame.pixels.astype(np.float32, copy=True)
+    else:
+        raise DecodeError(
+            f"frame {frame.frame_id}: a depth image must be 16UC1 (mm) or 32FC1 (m), "
+            f"got {frame.source_encoding}"
+        )
+    depth[~np.isfinite(depth) | (depth <= 0)] = np.nan
+    return DepthFrame(stamp_ns=frame.stamp_ns, frame_id=frame.frame_id, depth=depth)

@@ -1,0 +1,134 @@
+"""``sensor_msgs/PointCloud2`` of any layout to :class:`LidarScan`."""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from semfuse_cli.frames import LidarScan
+from semfuse_cli.logs.decode._common import stamp_ns
+from semfuse_cli.logs.encode import POINTFIELD_DTYPES
+from semfuse_cli.logs.errors import DecodeError
+from semfuse_cli.logs.records import LogMessage
+
+TIME_FIELDS = ("t", "time", "timestamp", "time_offset", "offset_time", "time_stamp")
+INTENSITY_FIELDS = ("intensity", "reflectivity", "remission", "i", "signal")
+RING_FIELDS = ("ring", "channel", "laser_id")
+
+
+def _point_dtype(cloud: Any, where: str) -> np.dtype[Any]:
+    order = ">" if cloud.is_bigendian else "<"
+    names, formats, offsets = [], [], []
+    for f in cloud.fields:
+        if not f.name or f.name in names:
+            continue  # unnamed padding or a repeated name
+        code = POINTFIELD_DTYPES.get(int(f.datatype))
+        if code is None:
+            raise DecodeError(f"{where}: field {f.name!r} has unknown datatype {f.datatype}")
+        count = max(int(f.count), 1)
+        names.append(f.name)
+        formats.append((order + code, (count,)) if count > 1 else order + code)
+        offsets.append(int(f.offset))
+    try:
+        return np.dtype(
+            {
+                "names": names,
+                "formats": formats,
+                "offsets": offsets,
+                "itemsize": int(cloud.point_step),
+            }
+        )
+    except ValueError as err:
+        raise DecodeError(
+            f"{where}: fields do not fit point_step {cloud.point_step}: {err}"
+        ) from err
+
+
+def _time_offsets(raw: NDArray[Any], stamp: int) -> NDArray[np.int64]:
+    """Per-point times in ns relative to the scan stamp, from ns or s, relative or absolute."""
+    if raw.size == 0:
+        return np.zeros(0, np.int64)
+    if np.issubdtype(raw.dtype, np.floating):
+        ns = raw.astype(np.float64)
+        # Seconds, unless the values are too large to be seconds since the epoch (then ns).
+        if abs(float(np.nanmedian(ns))) < 1e12:
+            ns = ns * 1e9
+        median = float(np.nanmedian(ns))
+        absolute = abs(median - stamp) < abs(median)
+        # Absolute float stamps lose precision in float32; subtract in float64 before rounding.
+        rel = ns - stamp if absolute else ns
+        return np.rint(np.nan_to_num(rel)).astype(np.int64)
+    values = raw.astype(np.int64) if raw.dtype != np.uint64 else raw.astype(np.uint64)
+    median = int(np.median(values))
+    if abs(median - stamp) < abs(median):
+        return (values.astype(np.int64) - np.int64(stamp)).astype(np.int64)
+    return values.astype(np.int64)
+
+
+def _first(names: tuple[str, ...], available: dict[str, Any]) -> str | None:
+    return next((n for n in names if n in available), None)
+
+
+def decode_pointcloud2(msg: LogMessage) -> LidarScan:
+    """Any field layout/datatype/endianness; organized clouds keep their ``(H, W)`` shape.
+
+    Invalid returns (non-finite or exactly zero xyz) stay in place with ``valid == False``.
+    When ``intensity`` is all zero but ``reflectivity`` exists (Ouster low-bandwidth
+    profiles), reflectivity is used as intensity.
+    """
+    cloud = msg.data
+    where = f"topic {msg.topic} at {msg.log_time_ns} ns"
+    height, width = int(cloud.height), int(cloud.width)
+    point_step, row_step = int(cloud.point_step), int(cloud.row_step)
+    data = np.asarray(cloud.data, dtype=np.uint8)
+    needed = width * point_step
+    if row_step < needed or data.size < row_step * height:
+        raise DecodeError(
+            f"{where}: PointCloud2 data is shorter than width x height x point_step: "
+            f"{width}x{height} points of {point_step} bytes (row_step {row_step}) need "
+            f"{row_step * height} bytes, data has {data.size}"
+        )
+    dtype = _point_dtype(cloud, where)
+    missing = [c for c in "xyz" if c not in (dtype.names or ())]
+    if missing:
+        raise DecodeError(
+            f"{where}: PointCloud2 has no {'/'.join(missing)} field "
+            f"(fields: {', '.join(dtype.names or ())})"
+        )
+    rows = data[: row_step * height].reshape(height, row_step)[:, :needed]
+    points = np.ascontiguousarray(rows).reshape(-1).view(dtype)
+    fields = {
+        n: np.ascontiguousarray(points[n]).astype(points[n].dtype.newbyteorder("="))
+        for n in dtype.names or ()
+    }
+    xyz = np.stack([fields.pop(c).astype(np.float32).reshape(-1) for c in "xyz"], axis=1)
+    valid = np.isfinite(xyz).all(axis=1) & (xyz != 0).any(axis=1)
+    stamp = stamp_ns(cloud.header.stamp)
+
+    intensity_name = _first(INTENSITY_FIELDS, fields)
+    if (
+        intensity_name == "intensity"
+        and "reflectivity" in fields
+        and not np.any(fields["intensity"])
+    ):
+        intensity_name = "reflectivity"
+    intensity = (
+        fields[intensity_name].astype(np.float32)
+        if intensity_name
+        else np.zeros(len(xyz), np.float32)
+    )
+    time_name = _first(TIME_FIELDS, fields)
+    ring_name = _first(RING_FIELDS, fields)
+    return LidarScan(
+        stamp_ns=stamp,
+        frame_id=cloud.header.frame_id.lstrip("/"),
+        xyz=xyz,
+        intensity=np.nan_to_num(intensity.reshape(-1)),
+        valid=valid,
+        time_offset_ns=_time_offsets(fields[time_name].reshape(-1), stamp) if time_name else None,
+        shape=(height, width) if height > 1 else None,
+        ring=fields[ring_name].reshape(-1).astype(np.uint16) if ring_name else None,
+        fields=fields,
+    )
