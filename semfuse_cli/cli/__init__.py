@@ -12,6 +12,7 @@ import typer
 
 from semfuse_cli import __version__
 from semfuse_cli.cli._info import info
+from semfuse_cli.cli._models import models_app
 from semfuse_cli.errors import SemfuseError
 
 app = typer.Typer(
@@ -22,6 +23,7 @@ app = typer.Typer(
         "Examples:\n\n"
         "  semfuse info flight.mcap\n\n"
         "  semfuse info run_0.bag run_1.bag --json\n\n"
+        "  semfuse models list\n\n"
     ),
     no_args_is_help=True,
     add_completion=False,
@@ -54,6 +56,8 @@ app.command(
     no_args_is_help=True,
 )(info)
 
+
+app.add_typer(models_app, name="models")
 
 EXIT_ERROR = 2
 

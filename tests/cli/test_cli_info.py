@@ -9,6 +9,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from _logdata import write_noise_log
 from rosbags.rosbag1 import Writer as Bag1Writer
 from rosbags.rosbag2 import Writer as Bag2Writer
 from rosbags.typesys import Stores, get_typestore
@@ -155,9 +156,6 @@ def test_missing_file_is_one_line(capsys: pytest.CaptureFixture[str], tmp_path: 
 def test_truncated_mcap_is_one_line_and_skip_corrupt_reads_on(
     capsys: pytest.CaptureFixture[str], tmp_path: Path
 ) -> None:
-    sys.path.insert(0, str(Path(__file__).parents[1] / "logs"))
-    from _logdata import write_noise_log
-
     path = tmp_path / "cut.mcap"
     write_noise_log(path, "mcap")
     path.write_bytes(path.read_bytes()[:1_500_000])

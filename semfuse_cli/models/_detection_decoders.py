@@ -1,0 +1,168 @@
+"""Built-in detection decoders.
+
+* ``ssd_tf``: TensorFlow Object Detection API SSD exports (also MobileDet): post-NMS
+  ``detection_boxes (1, N, 4)`` as normalized ``y_min, x_min, y_max, x_max``,
+  ``detection_classes (1, N)`` (float class ids, 1-based COCO ids for COCO models),
+  ``detection_scores (1, N)`` and ``num_detections (1,)``.
+* ``torchvision``: torchvision detection exports (Faster R-CNN, RetinaNet, SSD, FCOS):
+  post-NMS ``boxes (N, 4)`` as ``x_min, y_min, x_max, y_max`` in input pixels,
+  ``labels (N,) int64``, ``scores (N,)``.
+* ``yolov5``: raw ``(1, N, 5 + K)`` rows ``cx, cy, w, h, objectness, class scores...``;
+  the score is ``objectness * class score``; NMS here.
+* ``yolov8``: raw ``(1, 4 + K, N)`` columns ``cx, cy, w, h, class scores...`` (Ultralytics
+  v8/v11 layout; the transposed ``(1, N, 4 + K)`` is recognized too); NMS here.
+
+Params common to all: output names (see each function), ``normalized`` (boxes in ``[0, 1]``
+of the input size rather than pixels) and ``class_offset`` (added to class ids, so the label
+map sees the ids it is keyed by).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from semfuse_cli.models.decoding import (
+    BoxDetections,
+    DecodeContext,
+    drop_batch,
+    empty_detections,
+    pick_output,
+)
+from semfuse_cli.models.errors import DecoderError
+from semfuse_cli.models.nms import nms
+
+
+def _scale_boxes(
+    boxes: NDArray[np.float32], context: DecodeContext, normalized: bool
+) -> NDArray[np.float32]:
+    if not normalized:
+        return boxes
+    scale = np.array(
+        [context.input_width, context.input_height, context.input_width, context.input_height],
+        dtype=np.float32,
+    )
+    return boxes * scale
+
+
+def _class_ids(classes: NDArray[Any], context: DecodeContext) -> NDArray[np.int64]:
+    offset = int(context.params.get("class_offset", 0))
+    return np.asarray(np.rint(classes), dtype=np.int64) + offset
+
+
+def ssd_tf(outputs: Mapping[str, NDArray[Any]], context: DecodeContext) -> BoxDetections:
+    """TF Object Detection API SSD outputs (params ``boxes``, ``classes``, ``scores``,
+    ``count`` name the outputs; ``box_order`` ``yxyx`` (default) or ``xyxy``; ``normalized``
+    default true)."""
+    boxes = drop_batch(
+        pick_output(outputs, context, "boxes", ("detection_boxes",), 0),
+        2,
+        "detection_boxes",
+        context,
+    ).astype(np.float32)
+    classes = drop_batch(
+        pick_output(outputs, context, "classes", ("detection_classes",), 1),
+        1,
+        "detection_classes",
+        context,
+    )
+    scores = drop_batch(
+        pick_output(outputs, context, "scores", ("detection_scores",), 2),
+        1,
+        "detection_scores",
+        context,
+    ).astype(np.float32)
+    count = boxes.shape[0]
+    if "num_detections" in outputs or "count" in context.params:
+        count_value = pick_output(outputs, context, "count", ("num_detections",), 3)
+        count = min(count, int(np.asarray(count_value).reshape(-1)[0]))
+    order = context.params.get("box_order", "yxyx")
+    if order == "yxyx":
+        boxes = boxes[:, [1, 0, 3, 2]]
+    elif order != "xyxy":
+        raise DecoderError(
+            f"{context.manifest_path}: decoder.params.box_order '{order}' is not yxyx or xyxy."
+        )
+    boxes = _scale_boxes(boxes[:count], context, bool(context.params.get("normalized", True)))
+    return BoxDetections(boxes, _class_ids(classes[:count], context), scores[:count])
+
+
+def torchvision(outputs: Mapping[str, NDArray[Any]], context: DecodeContext) -> BoxDetections:
+    """torchvision detection outputs (params ``boxes``, ``labels``, ``scores`` name the
+    outputs; default by those names, else graph order boxes, labels, scores)."""
+    boxes = drop_batch(pick_output(outputs, context, "boxes", ("boxes",), 0), 2, "boxes", context)
+    labels = drop_batch(
+        pick_output(outputs, context, "labels", ("labels",), 1), 1, "labels", context
+    )
+    scores = drop_batch(
+        pick_output(outputs, context, "scores", ("scores",), 2), 1, "scores", context
+    )
+    boxes = _scale_boxes(
+        boxes.astype(np.float32), context, bool(context.params.get("normalized", False))
+    )
+    return BoxDetections(boxes, _class_ids(labels, context), scores.astype(np.float32))
+
+
+def _rows(
+    outputs: Mapping[str, NDArray[Any]], context: DecodeContext, extra: int
+) -> NDArray[np.float32]:
+    """The raw YOLO output as ``(N, extra + K)`` rows, whichever axis holds the attributes."""
+    raw = drop_batch(pick_output(outputs, context, "output"), 2, "the YOLO output", context)
+    attributes = extra + context.num_classes
+    transpose = context.params.get("transpose")
+    if transpose is None:
+        if raw.shape[1] == attributes:
+            transpose = False
+        elif raw.shape[0] == attributes:
+            transpose = True
+        else:  # the class count is unknown: attributes are the short axis (84 vs 8400)
+            transpose = raw.shape[0] < raw.shape[1]
+    rows = raw.T if transpose else raw
+    if rows.shape[1] <= extra:
+        raise DecoderError(
+            f"{context.manifest_path}: YOLO output has shape {tuple(raw.shape)}; expected "
+            f"{extra} box values plus class scores per candidate."
+        )
+    return np.asarray(rows, dtype=np.float32)
+
+
+def _yolo(
+    rows: NDArray[np.float32], class_scores: NDArray[np.float32], context: DecodeContext
+) -> BoxDetections:
+    class_ids = class_scores.argmax(axis=1)
+    scores = np.take_along_axis(class_scores, class_ids[:, None], axis=1)[:, 0]
+    keep = scores >= context.score_threshold
+    if not keep.any():
+        return empty_detections()
+    rows, class_ids, scores = rows[keep], class_ids[keep], scores[keep]
+    half = rows[:, 2:4] / 2.0
+    boxes = np.concatenate([rows[:, 0:2] - half, rows[:, 0:2] + half], axis=1)
+    boxes = _scale_boxes(
+        boxes.astype(np.float32), context, bool(context.params.get("normalized", False))
+    )
+    kept = nms(
+        boxes,
+        scores,
+        class_ids,
+        iou_threshold=context.nms_iou_threshold,
+        max_detections=context.max_detections,
+        class_agnostic=context.class_agnostic_nms,
+    )
+    return BoxDetections(
+        boxes[kept], _class_ids(class_ids[kept], context), scores[kept].astype(np.float32)
+    )
+
+
+def yolov5(outputs: Mapping[str, NDArray[Any]], context: DecodeContext) -> BoxDetections:
+    """Raw YOLOv5-layout output (param ``output`` names it; ``transpose`` forces the axis)."""
+    rows = _rows(outputs, context, extra=5)
+    return _yolo(rows, rows[:, 5:] * rows[:, 4:5], context)
+
+
+def yolov8(outputs: Mapping[str, NDArray[Any]], context: DecodeContext) -> BoxDetections:
+    """Raw YOLOv8-layout output (param ``output`` names it; ``transpose`` forces the axis)."""
+    rows = _rows(outputs, context, extra=4)
+    return _yolo(rows, rows[:, 4:], context)

@@ -1,0 +1,74 @@
+"""Built-in decoders for dense outputs (image and range-image segmentation).
+
+Accepted output shapes: ``(1, K, h, w)`` / ``(K, h, w)`` (``layout: nchw``, the default) or
+``(1, h, w, K)`` / ``(h, w, K)`` (``layout: nhwc``) for logits and probabilities; label maps
+``(1, 1, h, w)``, ``(1, h, w)`` or ``(h, w)`` of integer (or integral float) class indices.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from semfuse_cli.models.decoding import (
+    ClassLabels,
+    ClassProbabilities,
+    DecodeContext,
+    drop_batch,
+    pick_output,
+)
+from semfuse_cli.models.errors import DecoderError
+
+
+def _class_first(
+    outputs: Mapping[str, NDArray[Any]], context: DecodeContext
+) -> NDArray[np.float32]:
+    scores = drop_batch(pick_output(outputs, context, "output"), 3, "the score output", context)
+    layout = context.params.get("layout", "nchw")
+    if layout == "nhwc":
+        scores = np.moveaxis(scores, -1, 0)
+    elif layout != "nchw":
+        raise DecoderError(
+            f"{context.manifest_path}: decoder.params.layout is '{layout}'; use nchw or nhwc."
+        )
+    return np.asarray(scores, dtype=np.float32)
+
+
+def segmentation_logits(
+    outputs: Mapping[str, NDArray[Any]], context: DecodeContext
+) -> ClassProbabilities:
+    """Soft-max over the class axis of ``(1, K, h, w)`` logits."""
+    logits = _class_first(outputs, context)
+    # Subtracting the per-pixel maximum keeps exp() finite for large logits.
+    shifted = np.exp(logits - logits.max(axis=0, keepdims=True))
+    shifted /= shifted.sum(axis=0, keepdims=True)
+    return ClassProbabilities(shifted.astype(np.float32, copy=False))
+
+
+def segmentation_probabilities(
+    outputs: Mapping[str, NDArray[Any]], context: DecodeContext
+) -> ClassProbabilities:
+    """``(1, K, h, w)`` probabilities, renormalized over K (guards against rounding and
+    sigmoid outputs); negative values are clipped to 0."""
+    probs = np.clip(_class_first(outputs, context), 0.0, None)
+    total = probs.sum(axis=0, keepdims=True)
+    k = probs.shape[0]
+    with np.errstate(invalid="ignore", divide="ignore"):
+        probs = np.where(total > 0, probs / total, np.float32(1.0 / k))
+    return ClassProbabilities(probs.astype(np.float32, copy=False))
+
+
+def segmentation_labels(outputs: Mapping[str, NDArray[Any]], context: DecodeContext) -> ClassLabels:
+    """A ``(1, h, w)`` label map of model class indices (arg-max already taken)."""
+    labels = drop_batch(pick_output(outputs, context, "output"), 2, "the label output", context)
+    confidence = float(context.params.get("confidence", 1.0))
+    if not 0.0 < confidence <= 1.0:
+        raise DecoderError(
+            f"{context.manifest_path}: decoder.params.confidence is {confidence}; use (0, 1]."
+        )
+    if labels.dtype.kind == "f":
+        labels = np.rint(labels)
+    return ClassLabels(labels.astype(np.int64), confidence=confidence)

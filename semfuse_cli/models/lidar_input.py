@@ -1,0 +1,212 @@
+"""Model-side LiDAR processing: input tensors, normalization statistics, back-projection.
+
+* **Input.** The channels (range, x, y, z, intensity by default) of a :class:`RangeImage`
+  are stacked and normalized, ``(value - mean) / std``; empty pixels are set to 0 after
+  normalization, as in RangeNet++ and SalsaNext.
+* **Adapted normalization** (paper Sec. III-B). The training set's mean/std of ``z`` and
+  ``intensity`` are replaced by the statistics of the log being processed, accumulated
+  over the valid pixels of its range images (:class:`ChannelStatisticsAccumulator`,
+  Chan et al.'s parallel mean/variance update, so it streams and stays exact in float64).
+  ``x``/``y`` keep the training values: both sensors see 360 degrees horizontally.
+* **Back-projection.** Every valid scan point gets the scores of one range-image pixel: of
+  the (up to) four pixels around its continuous position, the valid one whose range is
+  closest to the point's own. A point the image shows gets its own pixel; one dropped by
+  the 2x subsampling or hidden behind a closer point takes a neighbour on the same surface
+  rather than one across a depth edge (equal ranges: the nearer pixel). Points with no
+  valid neighbour, and invalid points, get the uniform distribution ``1 / C``.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Iterable
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import NDArray
+
+from semfuse_cli.models.errors import ModelError
+from semfuse_cli.models.manifest import LIDAR_CHANNELS
+from semfuse_cli.models.range_image import RangeImage
+
+
+@dataclass(frozen=True, slots=True)
+class Normalization:
+    """Per-channel ``mean`` and ``std`` of the named ``channels``."""
+
+    channels: tuple[str, ...]
+    mean: tuple[float, ...]
+    std: tuple[float, ...]
+
+    def adapted(
+        self, stats: ChannelStatistics, channels: Iterable[str] = ("z", "intensity")
+    ) -> Normalization:
+        """This normalization with the mean/std of ``channels`` taken from ``stats``.
+
+        Raises:
+            ModelError: a channel is not in this normalization or not in ``stats``.
+        """
+        mean, std = list(self.mean), list(self.std)
+        for ch in channels:
+            if ch not in self.channels or ch not in stats.channels:
+                raise ModelError(
+                    f"cannot adapt channel '{ch}': the model's channels are "
+                    f"{', '.join(self.channels)} and the statistics have "
+                    f"{', '.join(stats.channels)}."
+                )
+            i, j = self.channels.index(ch), stats.channels.index(ch)
+            mean[i] = float(stats.mean[j])
+            # A constant channel (e.g. intensity 0 everywhere) would divide by zero.
+            std[i] = float(stats.std[j]) if stats.std[j] > 1e-6 else 1.0
+        return Normalization(self.channels, tuple(mean), tuple(std))
+
+
+@dataclass(frozen=True, slots=True, eq=False)
+class ChannelStatistics:
+    """Mean and standard deviation of range-image channels over ``count`` valid pixels.
+
+    ``mean`` and ``std`` are ``(len(channels),) float64``.
+    """
+
+    channels: tuple[str, ...]
+    mean: NDArray[np.float64]
+    std: NDArray[np.float64]
+    count: int
+
+
+def channel_stack(
+    image: RangeImage, channels: Iterable[str] = LIDAR_CHANNELS
+) -> NDArray[np.float32]:
+    """``(k, h, w) float32`` of the named channels (``range``, ``x``, ``y``, ``z``,
+    ``intensity``), unnormalized."""
+    planes = {
+        "range": image.range,
+        "x": image.xyz[:, :, 0],
+        "y": image.xyz[:, :, 1],
+        "z": image.xyz[:, :, 2],
+        "intensity": image.intensity,
+    }
+    try:
+        return np.stack([planes[ch] for ch in channels]).astype(np.float32, copy=False)
+    except KeyError as err:
+        raise ModelError(
+            f"unknown LiDAR channel {err.args[0]!r}; channels are {', '.join(LIDAR_CHANNELS)}."
+        ) from None
+
+
+def range_image_tensor(image: RangeImage, normalization: Normalization) -> NDArray[np.float32]:
+    """``(k, h, w) float32`` normalized network input; 0 in empty pixels."""
+    stack = channel_stack(image, normalization.channels)
+    mean = np.asarray(normalization.mean, dtype=np.float32)[:, None, None]
+    std = np.asarray(normalization.std, dtype=np.float32)[:, None, None]
+    out = (stack - mean) / std
+    out *= image.valid[None]
+    return out
+
+
+class ChannelStatisticsAccumulator:
+    """Streaming mean/std of range-image channels over valid pixels, scan by scan."""
+
+    def __init__(self, channels: Iterable[str] = LIDAR_CHANNELS) -> None:
+        self.channels = tuple(channels)
+        self._count = 0
+        self._mean = np.zeros(len(self.channels), dtype=np.float64)
+        self._m2 = np.zeros(len(self.channels), dtype=np.float64)
+
+    def add(self, image: RangeImage) -> None:
+        """Include the valid pixels of one range image."""
+        values = channel_stack(image, self.channels)[:, image.valid].astype(np.float64)
+        n = values.shape[1]
+        if n == 0:
+            return
+        mean = values.mean(axis=1)
+        m2 = ((values - mean[:, None]) ** 2).sum(axis=1)
+        total = self._count + n
+        delta = mean - self._mean
+        self._mean += delta * (n / total)
+        self._m2 += m2 + delta**2 * (self._count * n / total)
+        self._count = total
+
+    def result(self) -> ChannelStatistics:
+        """The statistics so far (population std).
+
+        Raises:
+            ModelError: no valid pixel was added.
+        """
+        if self._count == 0:
+            raise ModelError(
+                "cannot compute LiDAR normalization statistics: the scans given had no valid "
+                "points. Check the LiDAR topic, or turn adapt_normalization off."
+            )
+        return ChannelStatistics(
+            channels=self.channels,
+            mean=self._mean.copy(),
+            std=np.sqrt(self._m2 / self._count),
+            count=self._count,
+        )
+
+
+def channel_statistics(
+    images: Iterable[RangeImage], channels: Iterable[str] = LIDAR_CHANNELS
+) -> ChannelStatistics:
+    """Mean/std of ``channels`` over the valid pixels of all ``images``."""
+    acc = ChannelStatisticsAccumulator(channels)
+    for image in images:
+        acc.add(image)
+    return acc.result()
+
+
+def backproject_scores(scores: NDArray[np.float32], image: RangeImage) -> NDArray[np.float32]:
+    """Per-pixel ``(h, w, C)`` scores -> ``(N, C)`` scores for every scan point.
+
+    See the module doc: range-aware nearest neighbour among the four pixels around each
+    point; uniform ``1 / C`` where there is none and for invalid points.
+    """
+    h, w = image.height, image.width
+    if scores.shape[:2] != (h, w):
+        raise ModelError(f"scores of shape {scores.shape} do not fit a {h} x {w} range image.")
+    c = scores.shape[2]
+    out = np.full((image.num_points, c), 1.0 / c, dtype=np.float32)
+    points = np.flatnonzero(np.isfinite(image.point_row))
+    if points.size == 0:
+        return out
+    row_f, col_f = image.point_row[points], image.point_col[points]
+    r0, c0 = np.floor(row_f), np.floor(col_f)
+    # The nearest corner goes first, so on equal ranges argmin keeps it: a shown point
+    # always gets its own pixel.
+    near_r = r0.astype(np.int32) + (row_f - r0 >= 0.5)
+    near_c = c0.astype(np.int32) + (col_f - c0 >= 0.5)
+    far_r = 2 * r0.astype(np.int32) + 1 - near_r
+    far_c = 2 * c0.astype(np.int32) + 1 - near_c
+    rows = np.clip(np.stack([near_r, far_r, near_r, far_r]), 0, h - 1)
+    cols = np.stack([near_c, near_c, far_c, far_c])
+    if image.wraps:
+        cols[cols < 0] += w
+        cols[cols >= w] -= w
+    else:
+        np.clip(cols, 0, w - 1, out=cols)
+    flat = rows * w + cols
+    cost = np.abs(image.range.ravel()[flat] - image.point_range[points][None])
+    cost[~image.valid.ravel()[flat]] = np.inf
+    best = np.argmin(cost, axis=0)
+    pick = np.arange(points.size)
+    found = np.isfinite(cost[best, pick])
+    pixels = flat[best[found], pick[found]]
+    out[points[found]] = scores.reshape(h * w, c)[pixels]
+    return out
+    r0 = np.floor(image.point_row[points]).astype(np.int64)
+    c0 = np.floor(image.point_col[points]).astype(np.int64)
+    rows = np.clip(np.stack([r0, r0, r0 + 1, r0 + 1]), 0, h - 1)
+    cols = np.stack([c0, c0 + 1, c0, c0 + 1])
+    cols = cols % w if image.wraps else np.clip(cols, 0, w - 1)
+    cost = np.abs(image.range[rows, cols].astype(np.float64) - image.point_range[points][None])
+    # Equal ranges go to the pixel nearer in the image (so a shown point always keeps its
+    # own); the weight is far below float32 range resolution, so it only breaks ties.
+    gap_r = rows - image.point_row[points][None]
+    gap_c = np.abs(np.stack([c0, c0 + 1, c0, c0 + 1]) - image.point_col[points][None])
+    cost += 1e-9 * (gap_r**2 + gap_c**2)
+    cost = np.where(image.valid[rows, cols], cost, np.inf)
+    best = np.argmin(cost, axis=0)
+    found = np.isfinite(cost[best, np.arange(points.size)])
+    pick = np.arange(points.size)[found]
+    out[points[found]] = scores[rows[best[found], pick], cols[best[found], pick]]
+    return out

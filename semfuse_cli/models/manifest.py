@@ -1,0 +1,455 @@
+"""Model manifests: the YAML file beside an ``.onnx`` that says how to run and read it.
+
+See ``docs/models.md`` ("Manifest reference") for every key. :func:`load_manifest` validates
+the whole file up front, so a bad manifest fails when it is loaded, with the file and the
+dotted key in the message, not half-way through a log.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+from dataclasses import dataclass, field
+from pathlib import Path
+from types import MappingProxyType
+from typing import Any, Literal
+
+from semfuse_cli.models._validate import Section, read_yaml_mapping
+from semfuse_cli.models.errors import ManifestError
+from semfuse_cli.models.thermal import AgcParams
+from semfuse_cli.taxonomy import Taxonomy, TaxonomyError, load_taxonomy
+
+Role = Literal["image_segmentation", "detection", "lidar_segmentation"]
+ROLES: tuple[Role, ...] = ("image_segmentation", "detection", "lidar_segmentation")
+
+#: LiDAR range-image channels a model can ask for, in SalsaNext/RangeNet++ order.
+LIDAR_CHANNELS: tuple[str, ...] = ("range", "x", "y", "z", "intensity")
+
+#: SemanticKITTI training statistics of (range, x, y, z, intensity), as used by
+#: RangeNet++ and SalsaNext (their ``arch_cfg.yaml``, ``img_means`` / ``img_stds``).
+SEMANTICKITTI_MEAN: tuple[float, ...] = (12.12, 10.88, 0.23, -1.04, 0.21)
+SEMANTICKITTI_STD: tuple[float, ...] = (12.32, 11.47, 6.91, 0.86, 0.16)
+
+MANIFEST_SUFFIXES = (".yaml", ".yml")
+
+
+@dataclass(frozen=True, slots=True)
+class ImageInputSpec:
+    """How an image becomes the network input tensor (``role`` image_segmentation/detection).
+
+    ``tensor = (pixel * pixel_scale - mean) / std`` per channel (model channel order), for
+    float inputs; ``uint8`` inputs are fed raw. ``resize`` stretches the image to
+    ``width x height``; ``letterbox`` keeps its aspect ratio and pads with ``pad_value``.
+    """
+
+    name: str | None
+    width: int
+    height: int
+    layout: Literal["nchw", "nhwc"]
+    channels: int
+    color_order: Literal["rgb", "bgr"]
+    dtype: Literal["float32", "float16", "uint8"]
+    pixel_scale: float
+    mean: tuple[float, ...]
+    std: tuple[float, ...]
+    resize: Literal["resize", "letterbox"]
+    pad_value: float
+    interpolation: Literal["linear", "nearest", "area", "cubic"]
+    agc: AgcParams
+
+
+@dataclass(frozen=True, slots=True)
+class LidarInputSpec:
+    """How a LiDAR scan becomes the network input (``role`` lidar_segmentation).
+
+    The scan is projected to a ``height x width`` range image (see ``range_image.py``), its
+    ``channels`` stacked and normalized as ``(value - mean) / std``; empty pixels are 0.
+    ``adapt_normalization`` asks the pipeline to replace the mean/std of
+    ``adapt_channels`` by the statistics of the log being processed (paper Sec. III-B).
+    ``fov_up_deg`` / ``fov_down_deg`` fix the vertical field of view used to bin unorganized
+    scans without a ring field (None: the scan's own elevation range).
+    """
+
+    name: str | None
+    width: int
+    height: int
+    layout: Literal["nchw", "nhwc"]
+    channels: tuple[str, ...]
+    dtype: Literal["float32", "float16"]
+    mean: tuple[float, ...]
+    std: tuple[float, ...]
+    adapt_normalization: bool
+    adapt_channels: tuple[str, ...]
+    fov_up_deg: float | None
+    fov_down_deg: float | None
+
+
+@dataclass(frozen=True, slots=True)
+class DecoderSpec:
+    """The output decoder: a built-in name or ``package.module:function``, and its params."""
+
+    name: str
+    params: Mapping[str, Any] = field(default_factory=dict)
+
+
+@dataclass(frozen=True, slots=True)
+class PostprocessSpec:
+    """Detection thresholds. ``class_score_thresholds`` is keyed by fused class name and
+    overrides ``score_threshold`` for that class."""
+
+    score_threshold: float = 0.5
+    class_score_thresholds: Mapping[str, float] = field(default_factory=dict)
+    nms_iou_threshold: float = 0.45
+    max_detections: int = 100
+    class_agnostic_nms: bool = False
+
+
+@dataclass(frozen=True, slots=True)
+class LabelMapSpec:
+    """How the model's class indices map to fused classes: a taxonomy label map by name
+    (``source``) or an inline ``table`` (model index -> fused class name). ``num_classes`` is
+    the model's class count when given; inline indices not in the table map to unlabeled."""
+
+    source: str | None
+    table: Mapping[int, str] | None
+    num_classes: int | None
+
+
+@dataclass(frozen=True, slots=True)
+class ModelManifest:
+    """A parsed, validated manifest.
+
+    Attributes:
+        path: the manifest file.
+        name: model name (``name`` key, default the folder name for ``manifest.yaml``,
+            otherwise the file stem).
+        role: ``image_segmentation``, ``detection`` or ``lidar_segmentation``.
+        onnx_path: the ``.onnx`` file (``onnx`` key, relative to the manifest).
+        description: free text.
+        input: the input spec of the role.
+        decoder: output decoder.
+        labels: label map into the fused taxonomy.
+        postprocess: detection thresholds (defaults for the other roles).
+    """
+
+    path: Path
+    name: str
+    role: Role
+    onnx_path: Path
+    description: str
+    input: ImageInputSpec | LidarInputSpec
+    decoder: DecoderSpec
+    labels: LabelMapSpec
+    postprocess: PostprocessSpec
+
+    @property
+    def image_input(self) -> ImageInputSpec:
+        """The input spec of an image model; ManifestError for a LiDAR model."""
+        if not isinstance(self.input, ImageInputSpec):
+            raise ManifestError(self.path, "input", f"'{self.name}' is not an image model.")
+        return self.input
+
+    @property
+    def lidar_input(self) -> LidarInputSpec:
+        """The input spec of a LiDAR model; ManifestError for an image model."""
+        if not isinstance(self.input, LidarInputSpec):
+            raise ManifestError(self.path, "input", f"'{self.name}' is not a LiDAR model.")
+        return self.input
+
+
+_DEFAULT_DECODER: Mapping[Role, str] = {
+    "image_segmentation": "segmentation_logits",
+    "detection": "yolov8",
+    "lidar_segmentation": "segmentation_logits",
+}
+
+
+def find_manifest(onnx_path: Path) -> Path:
+    """The manifest of an ``.onnx`` file: ``<stem>.manifest.yaml``, ``<stem>.yaml`` or
+    ``manifest.yaml`` in the same folder, the first that exists.
+
+    Raises:
+        ManifestError: none of them exists.
+    """
+    folder, stem = onnx_path.parent, onnx_path.stem
+    candidates = [
+        folder / f"{stem}.manifest.yaml",
+        folder / f"{stem}.yaml",
+        folder / "manifest.yaml",
+    ]
+    for candidate in candidates:
+        if candidate.is_file():
+            return candidate
+    tried = ", ".join(c.name for c in candidates)
+    raise ManifestError(
+        onnx_path,
+        "",
+        f"has no manifest beside it (looked for {tried} in {folder}). Write one "
+        "(see docs/models.md, 'Manifest reference') or pass the manifest path instead.",
+    )
+
+
+def manifest_path_for(path: Path | str) -> Path:
+    """The manifest for a manifest or ``.onnx`` path."""
+    path = Path(path)
+    if path.suffix.lower() == ".onnx":
+        return find_manifest(path)
+    if path.suffix.lower() in MANIFEST_SUFFIXES:
+        if not path.is_file():
+            raise ManifestError(path, "", "does not exist.")
+        return path
+    raise ManifestError(
+        path, "", "is neither a .onnx model nor a .yaml manifest; pass one of those."
+    )
+
+
+def load_manifest(path: Path | str, taxonomy: Taxonomy | None = None) -> ModelManifest:
+    """Read and validate a manifest (or the manifest of an ``.onnx`` path).
+
+    Every key is checked: unknown keys, wrong types and out-of-range values, a missing
+    ``.onnx`` file, and label maps naming a fused class or taxonomy map that does not exist.
+    Checks that need the graph (input size, dtype) happen in :func:`load_model`.
+
+    Raises:
+        ManifestError: naming the file and the key.
+    """
+    path = manifest_path_for(path)
+    taxonomy = taxonomy or load_taxonomy()
+    top = Section(path, "", read_yaml_mapping(path))
+    role: Role = top.string("role", choices=ROLES)  # type: ignore[assignment]
+    name = top.optional_string("name") or _default_name(path)
+    onnx_path = _onnx_path(top, path)
+    description = top.optional_string("description") or ""
+    spec: ImageInputSpec | LidarInputSpec
+    if role == "lidar_segmentation":
+        spec = _lidar_input(top.section("input"))
+    else:
+        spec = _image_input(top.section("input"))
+    decoder = _decoder(top, role)
+    labels = _labels(top, taxonomy)
+    postprocess = (
+        _postprocess(top.section("postprocess"), taxonomy)
+        if role == "detection"
+        else PostprocessSpec()
+    )
+    top.finish()
+    return ModelManifest(
+        path=path,
+        name=name,
+        role=role,
+        onnx_path=onnx_path,
+        description=description,
+        input=spec,
+        decoder=decoder,
+        labels=labels,
+        postprocess=postprocess,
+    )
+
+
+def _default_name(path: Path) -> str:
+    if path.stem == "manifest":
+        return path.parent.name
+    return path.name.removesuffix(path.suffix).removesuffix(".manifest")
+
+
+def _onnx_path(top: Section, path: Path) -> Path:
+    given = top.optional_string("onnx")
+    if given is None:
+        stem = path.name.removesuffix(path.suffix).removesuffix(".manifest")
+        given = "model.onnx" if stem == "manifest" else f"{stem}.onnx"
+    onnx_path = (path.parent / given).resolve()
+    if not onnx_path.is_file():
+        found = sorted(p.name for p in path.parent.glob("*.onnx")) or ["none"]
+        raise top.fail(
+            "onnx",
+            f"names {onnx_path}, which does not exist. ONNX files beside the manifest: "
+            f"{', '.join(found)}. Set 'onnx:' to the model file (relative to the manifest).",
+        )
+    return onnx_path
+
+
+def _image_input(sec: Section) -> ImageInputSpec:
+    channels = sec.integer("channels", 3, minimum=1)
+    if channels not in (1, 3):
+        raise sec.fail(
+            "channels", f"is {channels}; image models take 1 (grey/thermal) or 3 (colour)."
+        )
+    dtype = sec.string("dtype", "float32", ("float32", "float16", "uint8"))
+    pixel_scale = sec.number("pixel_scale", 1.0 / 255.0)
+    mean = sec.numbers("mean", (0.0,) * channels, channels)
+    std = sec.numbers("std", (1.0,) * channels, channels)
+    if any(s <= 0 for s in std):
+        raise sec.fail("std", f"is {list(std)}; every std must be positive.")
+    if dtype == "uint8" and (
+        (sec.has("pixel_scale") and pixel_scale != 1.0)
+        or any(m != 0 for m in mean)
+        or any(s != 1 for s in std)
+    ):
+        raise sec.fail(
+            "dtype",
+            "is uint8, so pixels are fed raw; remove pixel_scale/mean/std or use float32.",
+        )
+    agc = sec.section("agc")
+    agc_params = _agc(agc)
+    agc.finish()
+    spec = ImageInputSpec(
+        name=sec.optional_string("name"),
+        width=sec.integer("width", minimum=1),
+        height=sec.integer("height", minimum=1),
+        layout=sec.string("layout", "nchw", ("nchw", "nhwc")),  # type: ignore[arg-type]
+        channels=channels,
+        color_order=sec.string("color_order", "rgb", ("rgb", "bgr")),  # type: ignore[arg-type]
+        dtype=dtype,  # type: ignore[arg-type]
+        pixel_scale=1.0 if dtype == "uint8" else pixel_scale,
+        mean=mean,
+        std=std,
+        resize=sec.string("resize", "resize", ("resize", "letterbox")),  # type: ignore[arg-type]
+        pad_value=sec.number("pad_value", 0.0, lo=0.0, hi=255.0),
+        interpolation=sec.string(  # type: ignore[arg-type]
+            "interpolation", "linear", ("linear", "nearest", "area", "cubic")
+        ),
+        agc=agc_params,
+    )
+    sec.finish()
+    return spec
+
+
+def _agc(sec: Section) -> AgcParams:
+    return AgcParams(
+        method=sec.string("method", "plateau", ("plateau", "linear")),  # type: ignore[arg-type]
+        tail_rejection=sec.number("tail_rejection", 0.005, lo=0.0, hi=0.49),
+        plateau=sec.number("plateau", 0.07, lo=1e-6, hi=1.0),
+        linear_percent=sec.number("linear_percent", 0.2, lo=0.0, hi=1.0),
+    )
+
+
+def _lidar_input(sec: Section) -> LidarInputSpec:
+    channels = sec.strings("channels", LIDAR_CHANNELS)
+    for i, ch in enumerate(channels):
+        if ch not in LIDAR_CHANNELS:
+            raise sec.fail(
+                f"channels[{i}]", f"is '{ch}'; LiDAR channels are {', '.join(LIDAR_CHANNELS)}."
+            )
+    if len(set(channels)) != len(channels) or not channels:
+        raise sec.fail("channels", f"is {list(channels)}; list each channel once.")
+    if channels == LIDAR_CHANNELS:
+        default_mean, default_std = SEMANTICKITTI_MEAN, SEMANTICKITTI_STD
+    else:
+        default_mean, default_std = (0.0,) * len(channels), (1.0,) * len(channels)
+    mean = sec.numbers("mean", default_mean, len(channels))
+    std = sec.numbers("std", default_std, len(channels))
+    if any(s <= 0 for s in std):
+        raise sec.fail("std", f"is {list(std)}; every std must be positive.")
+    adapt_channels = sec.strings("adapt_channels", ("z", "intensity"))
+    for i, ch in enumerate(adapt_channels):
+        if ch not in channels:
+            raise sec.fail(
+                f"adapt_channels[{i}]",
+                f"is '{ch}', which is not an input channel ({', '.join(channels)}).",
+            )
+    fov_up = sec.optional_number("fov_up_deg")
+    fov_down = sec.optional_number("fov_down_deg")
+    if (fov_up is None) != (fov_down is None):
+        raise sec.fail("fov_up_deg", "and fov_down_deg must be given together (or neither).")
+    if fov_up is not None and fov_down is not None and fov_up <= fov_down:
+        raise sec.fail("fov_up_deg", f"({fov_up}) must be above fov_down_deg ({fov_down}).")
+    spec = LidarInputSpec(
+        name=sec.optional_string("name"),
+        width=sec.integer("width", minimum=1),
+        height=sec.integer("height", minimum=1),
+        layout=sec.string("layout", "nchw", ("nchw", "nhwc")),  # type: ignore[arg-type]
+        channels=channels,
+        dtype=sec.string("dtype", "float32", ("float32", "float16")),  # type: ignore[arg-type]
+        mean=mean,
+        std=std,
+        adapt_normalization=sec.boolean("adapt_normalization", False),
+        adapt_channels=adapt_channels,
+        fov_up_deg=fov_up,
+        fov_down_deg=fov_down,
+    )
+    sec.finish()
+    return spec
+
+
+def _decoder(top: Section, role: Role) -> DecoderSpec:
+    raw = top.raw("decoder", _DEFAULT_DECODER[role])
+    if isinstance(raw, str):
+        return DecoderSpec(name=raw)
+    sec = Section(top.path, "decoder", raw)
+    name = sec.string("name")
+    params = sec.raw("params", {})
+    if not isinstance(params, Mapping) or not all(isinstance(k, str) for k in params):
+        raise sec.fail("params", f"must be a mapping of parameter names to values, got {params!r}.")
+    sec.finish()
+    return DecoderSpec(name=name, params=MappingProxyType(dict(params)))
+
+
+def _labels(top: Section, taxonomy: Taxonomy) -> LabelMapSpec:
+    raw = top.raw("label_map")
+    num_classes = top.optional_integer("num_classes", minimum=1)
+    if raw is None:
+        raise top.fail(
+            "label_map",
+            "is required: the name of a taxonomy label map "
+            f"({', '.join(taxonomy.label_map_names())}) or an inline table "
+            "{model_index: fused_class_name}.",
+        )
+    if isinstance(raw, str):
+        try:
+            label_map = taxonomy.label_map(raw)
+        except TaxonomyError as err:
+            raise top.fail("label_map", str(err)) from err
+        if num_classes is not None and num_classes > label_map.lut.shape[0]:
+            raise top.fail(
+                "num_classes",
+                f"is {num_classes}, but label map '{raw}' covers only "
+                f"{label_map.lut.shape[0]} source ids.",
+            )
+        return LabelMapSpec(source=raw, table=None, num_classes=num_classes)
+    if not isinstance(raw, Mapping) or not raw:
+        raise top.fail("label_map", f"must be a map name or a non-empty mapping, got {raw!r}.")
+    known = (*taxonomy.names, taxonomy.unlabeled_name)
+    table: dict[int, str] = {}
+    for index, target in raw.items():
+        key = f"label_map.{index}"
+        if isinstance(index, bool) or not isinstance(index, int) or index < 0:
+            raise ManifestError(top.path, key, "model class indices must be integers >= 0.")
+        if not isinstance(target, str) or target not in known:
+            raise ManifestError(
+                top.path,
+                key,
+                f"maps to {target!r}, which is not a fused class; the fused classes are "
+                f"{', '.join(known)}.",
+            )
+        table[index] = target
+    if num_classes is not None and num_classes <= max(table):
+        raise top.fail("num_classes", f"is {num_classes}, but label_map uses index {max(table)}.")
+    return LabelMapSpec(source=None, table=MappingProxyType(table), num_classes=num_classes)
+
+
+def _postprocess(sec: Section, taxonomy: Taxonomy) -> PostprocessSpec:
+    per_class_raw = sec.raw("class_score_thresholds", {})
+    if not isinstance(per_class_raw, Mapping):
+        raise sec.fail("class_score_thresholds", "must map fused class names to thresholds.")
+    per_class: dict[str, float] = {}
+    for cls, value in per_class_raw.items():
+        key = f"class_score_thresholds.{cls}"
+        if cls not in taxonomy.names:
+            raise ManifestError(
+                sec.path,
+                sec.key(key),
+                f"is not a fused class; the fused classes are {', '.join(taxonomy.names)}.",
+            )
+        if isinstance(value, bool) or not isinstance(value, int | float) or not 0 <= value <= 1:
+            raise ManifestError(
+                sec.path, sec.key(key), f"must be a number in [0, 1], got {value!r}."
+            )
+        per_class[str(cls)] = float(value)
+    spec = PostprocessSpec(
+        score_threshold=sec.number("score_threshold", 0.5, lo=0.0, hi=1.0),
+        class_score_thresholds=MappingProxyType(per_class),
+        nms_iou_threshold=sec.number("nms_iou_threshold", 0.45, lo=0.0, hi=1.0),
+        max_detections=sec.integer("max_detections", 100, minimum=1),
+        class_agnostic_nms=sec.boolean("class_agnostic_nms", False),
+    )
+    sec.finish()
+    return spec

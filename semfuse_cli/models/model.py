@@ -1,0 +1,356 @@
+"""Loaded models: one class per role, each with ``predict`` on a typed frame.
+
+``load_model`` reads the manifest, opens the ONNX session, checks the manifest against the
+graph (input name, size, channels, dtype) and returns the model of the manifest's role:
+
+* :class:`SegmentationModel` ``.predict(ImageFrame) -> (H, W, C) float32`` fused
+  probabilities at the image's own resolution;
+* :class:`DetectionModel` ``.predict(ImageFrame) -> Detections`` in image pixels and fused ids;
+* :class:`LidarSegmentationModel` ``.predict(LidarScan) -> (N, C) float32`` for every point.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Iterable, Mapping
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from semfuse_cli.frames import Detections, ImageFrame, LidarScan
+from semfuse_cli.models.decoding import (
+    BoxDetections,
+    ClassLabels,
+    ClassProbabilities,
+    DecodeContext,
+    Decoded,
+    Decoder,
+)
+from semfuse_cli.models.errors import DecoderError, ManifestError, ModelError
+from semfuse_cli.models.labels import ClassMapping, class_mapping
+from semfuse_cli.models.lidar_input import (
+    ChannelStatistics,
+    ChannelStatisticsAccumulator,
+    Normalization,
+    backproject_scores,
+    range_image_tensor,
+)
+from semfuse_cli.models.manifest import ImageInputSpec, LidarInputSpec, ModelManifest, load_manifest
+from semfuse_cli.models.preprocess import prepare_image
+from semfuse_cli.models.range_image import RangeImage, build_range_image
+from semfuse_cli.models.registry import resolve_decoder
+from semfuse_cli.models.runtime import OnnxSession, RuntimeConfig, TensorInfo
+from semfuse_cli.taxonomy import Taxonomy, load_taxonomy
+
+_LAYOUT_AXES = {"nchw": (1, 2, 3), "nhwc": (3, 1, 2)}  # axis of channels, height, width
+
+
+class _Model:
+    """What every role shares: manifest, session, class mapping and decoder."""
+
+    def __init__(
+        self,
+        manifest: ModelManifest,
+        session: OnnxSession,
+        mapping: ClassMapping,
+        decoder: Decoder,
+        taxonomy: Taxonomy,
+    ) -> None:
+        self.manifest = manifest
+        self.session = session
+        self.class_mapping = mapping
+        self.decoder = decoder
+        self.taxonomy = taxonomy
+        self.input_info: TensorInfo = session.input(manifest.input.name)
+        post = manifest.postprocess
+        thresholds = [post.score_threshold, *post.class_score_thresholds.values()]
+        self.context = DecodeContext(
+            role=manifest.role,
+            input_width=manifest.input.width,
+            input_height=manifest.input.height,
+            num_classes=mapping.num_model_classes,
+            params=manifest.decoder.params,
+            score_threshold=min(thresholds) if manifest.role == "detection" else 0.0,
+            nms_iou_threshold=post.nms_iou_threshold,
+            max_detections=post.max_detections,
+            class_agnostic_nms=post.class_agnostic_nms,
+            manifest_path=manifest.path,
+        )
+
+    @property
+    def name(self) -> str:
+        return self.manifest.name
+
+    def run(self, tensor: NDArray[Any]) -> dict[str, NDArray[Any]]:
+        """Run the graph on one input tensor; every output by name."""
+        return self.session.run({self.input_info.name: tensor})
+
+    def decode(self, outputs: Mapping[str, NDArray[Any]]) -> Decoded:
+        """Apply the manifest's decoder, checking that its result fits the role."""
+        try:
+            result = self.decoder(outputs, self.context)
+        except ModelError:
+            raise
+        except Exception as err:  # a user decoder may raise anything
+            raise DecoderError(
+                f"{self.manifest.path}: decoder '{self.manifest.decoder.name}' failed on outputs "
+                f"{ {k: tuple(v.shape) for k, v in outputs.items()} }: {type(err).__name__}: {err}"
+            ) from err
+        wanted: tuple[type, ...] = (
+            (BoxDetections,)
+            if self.manifest.role == "detection"
+            else (ClassProbabilities, ClassLabels)
+        )
+        if not isinstance(result, wanted):
+            raise DecoderError(
+                f"{self.manifest.path}: decoder '{self.manifest.decoder.name}' returned "
+                f"{type(result).__name__}; a {self.manifest.role} decoder must return "
+                f"{' or '.join(t.__name__ for t in wanted)} (see docs/models.md, 'User decoders')."
+            )
+        return result
+
+    def _dense_scores(self, decoded: Decoded) -> tuple[NDArray[np.float32], bool]:
+        """Fused ``(h, w, C)`` scores of a dense decoder result, and whether it was labels."""
+        if isinstance(decoded, ClassProbabilities):
+            probs = decoded.probabilities
+            if probs.ndim != 3:
+                raise DecoderError(
+                    f"{self.manifest.path}: decoder returned probabilities of shape {probs.shape}; "
+                    "expected (K, h, w)."
+                )
+            return self.class_mapping.map_probabilities(probs), False
+        if isinstance(decoded, ClassLabels):
+            if decoded.labels.ndim != 2:
+                raise DecoderError(
+                    f"{self.manifest.path}: decoder returned labels of shape "
+                    f"{decoded.labels.shape}; expected (h, w)."
+                )
+            return self.class_mapping.map_labels(decoded.labels, decoded.confidence), True
+        raise DecoderError(
+            f"{self.manifest.path}: expected dense scores, got {type(decoded).__name__}."
+        )
+
+
+class SegmentationModel(_Model):
+    """Image segmentation: ``predict(image) -> (H, W, C) float32`` fused probabilities."""
+
+    @property
+    def spec(self) -> ImageInputSpec:
+        return self.manifest.image_input
+
+    def predict(self, image: ImageFrame) -> NDArray[np.float32]:
+        """Fused class probabilities at the image's resolution (resize/letterbox undone)."""
+        prepared = prepare_image(image, self.spec)
+        scores, from_labels = self._dense_scores(self.decode(self.run(prepared.tensor)))
+        return prepared.geometry.scores_to_image(scores, nearest=from_labels)
+
+
+class DetectionModel(_Model):
+    """Object detection: ``predict(image) -> Detections`` in image pixels and fused ids."""
+
+    def __init__(self, *args: Any, **kwargs: Any) -> None:
+        super().__init__(*args, **kwargs)
+        post = self.manifest.postprocess
+        thresholds = np.full(self.taxonomy.num_classes, post.score_threshold, dtype=np.float32)
+        for name, value in post.class_score_thresholds.items():
+            thresholds[self.taxonomy.id_of(name)] = value
+        self._thresholds = thresholds
+
+    @property
+    def spec(self) -> ImageInputSpec:
+        return self.manifest.image_input
+
+    def predict(self, image: ImageFrame) -> Detections:
+        """Detections above the score thresholds, best first, at most ``max_detections``."""
+        prepared = prepare_image(image, self.spec)
+        decoded = self.decode(self.run(prepared.tensor))
+        assert isinstance(decoded, BoxDetections)
+        boxes, class_ids, scores = self._check(decoded)
+        fused = self.class_mapping.map_class_ids(class_ids)
+        keep = fused != self.class_mapping.unlabeled_id
+        keep[keep] = scores[keep] >= self._thresholds[fused[keep]]
+        boxes = prepared.geometry.boxes_to_image(boxes[keep])
+        fused, scores = fused[keep], scores[keep]
+        nonempty = (boxes[:, 2] > boxes[:, 0]) & (boxes[:, 3] > boxes[:, 1])
+        boxes, fused, scores = boxes[nonempty], fused[nonempty], scores[nonempty]
+        order = np.argsort(-scores, kind="stable")[: self.manifest.postprocess.max_detections]
+        return Detections(
+            stamp_ns=image.stamp_ns,
+            frame_id=image.frame_id,
+            boxes=boxes[order].astype(np.float32),
+            class_ids=fused[order].astype(np.int32),
+            scores=np.clip(scores[order], 0.0, 1.0).astype(np.float32),
+        )
+
+    def _check(
+        self, decoded: BoxDetections
+    ) -> tuple[NDArray[np.float32], NDArray[np.int64], NDArray[np.float32]]:
+        boxes = np.asarray(decoded.boxes, dtype=np.float32)
+        if boxes.size == 0:
+            boxes = np.zeros((0, 4), np.float32)
+        elif boxes.ndim != 2 or boxes.shape[1] != 4:
+            raise DecoderError(
+                f"{self.manifest.path}: decoder returned boxes of shape {boxes.shape}; expected "
+                "(M, 4) as x_min, y_min, x_max, y_max."
+            )
+        class_ids = np.asarray(decoded.class_ids).reshape(-1).astype(np.int64)
+        scores = np.asarray(decoded.scores, dtype=np.float32).reshape(-1)
+        if not boxes.shape[0] == class_ids.shape[0] == scores.shape[0]:
+            raise DecoderError(
+                f"{self.manifest.path}: decoder returned {boxes.shape[0]} boxes, "
+                f"{class_ids.shape[0]} class ids and {scores.shape[0]} scores; they must match."
+            )
+        return boxes, class_ids, scores
+
+
+class LidarSegmentationModel(_Model):
+    """Range-image LiDAR segmentation: ``predict(scan) -> (N, C) float32``."""
+
+    def __init__(
+        self, *args: Any, normalization: Normalization | None = None, **kwargs: Any
+    ) -> None:
+        super().__init__(*args, **kwargs)
+        spec = self.spec
+        self.normalization = normalization or Normalization(spec.channels, spec.mean, spec.std)
+
+    @property
+    def spec(self) -> LidarInputSpec:
+        return self.manifest.lidar_input
+
+    def range_image(self, scan: LidarScan) -> RangeImage:
+        """The scan as this model's ``height x width`` range image."""
+        spec = self.spec
+        return build_range_image(scan, spec.height, spec.width, spec.fov_up_deg, spec.fov_down_deg)
+
+    def predict(self, scan: LidarScan) -> NDArray[np.float32]:
+        """Fused class probabilities of every scan point, dropped ones included."""
+        image = self.range_image(scan)
+        return backproject_scores(self.predict_range_image(image), image)
+
+    def predict_range_image(self, image: RangeImage) -> NDArray[np.float32]:
+        """Fused ``(h, w, C)`` probabilities per range-image pixel."""
+        scores, _ = self._dense_scores(self.decode(self.run(self.input_tensor(image))))
+        if scores.shape[:2] != (image.height, image.width):
+            raise DecoderError(
+                f"{self.manifest.path}: the model's scores are {scores.shape[0]} x "
+                f"{scores.shape[1]}, but the range image is {image.height} x {image.width}; "
+                "LiDAR models must output one score vector per input pixel."
+            )
+        return scores
+
+    def input_tensor(self, image: RangeImage) -> NDArray[np.generic]:
+        """The normalized network input of a range image, with its batch axis."""
+        tensor = range_image_tensor(image, self.normalization)
+        if self.spec.layout == "nhwc":
+            tensor = np.moveaxis(tensor, 0, -1)
+        return np.ascontiguousarray(tensor[None], dtype=np.dtype(self.spec.dtype))
+
+    def statistics(self, scans: Iterable[LidarScan]) -> ChannelStatistics:
+        """Channel statistics of ``scans`` as this model sees them (its range images)."""
+        acc = ChannelStatisticsAccumulator(self.spec.channels)
+        for scan in scans:
+            acc.add(self.range_image(scan))
+        return acc.result()
+
+    def with_normalization(self, normalization: Normalization) -> LidarSegmentationModel:
+        """The same model (sharing the session) with another normalization."""
+        return LidarSegmentationModel(
+            self.manifest,
+            self.session,
+            self.class_mapping,
+            self.decoder,
+            self.taxonomy,
+            normalization=normalization,
+        )
+
+    def adapted(self, stats: ChannelStatistics) -> LidarSegmentationModel:
+        """The paper's adaptation: the manifest's ``adapt_channels`` (z and intensity by
+        default) normalized with ``stats`` of the log being processed, the rest unchanged."""
+        return self.with_normalization(self.normalization.adapted(stats, self.spec.adapt_channels))
+
+
+Model = SegmentationModel | DetectionModel | LidarSegmentationModel
+
+
+def load_model(
+    path: Path | str,
+    runtime: RuntimeConfig | None = None,
+    taxonomy: Taxonomy | None = None,
+) -> Model:
+    """Load a model from its manifest or its ``.onnx`` file (manifest found beside it).
+
+    Raises:
+        ManifestError: the manifest is invalid or does not fit the graph (the message
+            names the file and the key).
+        DecoderError: the decoder cannot be found or does not fit the role.
+        ProviderError, InferenceError: onnxruntime cannot provide or load the model.
+    """
+    taxonomy = taxonomy or load_taxonomy()
+    manifest = load_manifest(path, taxonomy)
+    decoder = resolve_decoder(manifest.decoder.name, manifest.role, manifest.path)
+    session = OnnxSession(manifest.onnx_path, runtime)
+    check_against_graph(manifest, session)
+    mapping = class_mapping(manifest.labels, taxonomy)
+    cls: type[_Model] = {
+        "image_segmentation": SegmentationModel,
+        "detection": DetectionModel,
+        "lidar_segmentation": LidarSegmentationModel,
+    }[manifest.role]
+    model = cls(manifest, session, mapping, decoder, taxonomy)
+    assert isinstance(model, SegmentationModel | DetectionModel | LidarSegmentationModel)
+    return model
+
+
+def check_against_graph(manifest: ModelManifest, session: OnnxSession) -> None:
+    """Compare the manifest's input with the graph's: name, rank, size, channels, dtype.
+
+    Dynamic graph dimensions accept any manifest value.
+
+    Raises:
+        ManifestError: naming the manifest key that disagrees with the graph.
+    """
+    spec = manifest.input
+    names = [i.name for i in session.inputs]
+    if spec.name is None and len(names) != 1:
+        raise ManifestError(
+            manifest.path,
+            "input.name",
+            f"is needed: {manifest.onnx_path.name} has {len(names)} inputs ({', '.join(names)}).",
+        )
+    if spec.name is not None and spec.name not in names:
+        raise ManifestError(
+            manifest.path,
+            "input.name",
+            f"is '{spec.name}', but {manifest.onnx_path.name} has inputs {', '.join(names)}.",
+        )
+    info = session.input(spec.name)
+    if len(info.shape) != 4:
+        raise ManifestError(
+            manifest.path,
+            "input",
+            f"describes a 4-D {spec.layout} tensor, but graph input '{info.name}' has shape "
+            f"{info.shape}.",
+        )
+    channels = spec.channels if isinstance(spec, ImageInputSpec) else len(spec.channels)
+    axes = _LAYOUT_AXES[spec.layout]
+    for key, axis, value in (
+        ("channels", axes[0], channels),
+        ("height", axes[1], spec.height),
+        ("width", axes[2], spec.width),
+    ):
+        dim = info.shape[axis]
+        if dim is not None and dim != value:
+            raise ManifestError(
+                manifest.path,
+                f"input.{key}",
+                f"is {value}, but graph input '{info.name}' has shape {info.shape} "
+                f"({spec.layout}, so {key} = {dim}). Fix the manifest or the layout.",
+            )
+    graph_dtype = info.numpy_dtype
+    if graph_dtype != np.dtype(spec.dtype):
+        raise ManifestError(
+            manifest.path,
+            "input.dtype",
+            f"is {spec.dtype}, but graph input '{info.name}' is {info.dtype}.",
+        )
