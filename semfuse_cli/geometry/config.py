@@ -1,0 +1,326 @@
+"""Validated configuration of the geometry stage (frozen dataclasses with defaults).
+
+Times are ``int`` nanoseconds. ``GeometryConfig.from_dict`` reads the ``geometry`` section of
+a YAML config; a bad value raises :class:`~semfuse_cli.errors.ConfigError` naming the key,
+e.g. ``geometry.trajectory.max_gap_ns``.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass, field, fields
+from typing import Any, ClassVar, Literal, TypeVar
+
+import numpy as np
+from numpy.typing import NDArray
+
+from semfuse_cli.errors import ConfigError
+from semfuse_cli.geometry.se3 import is_rigid, transform_from_quat
+
+InterpolationMode = Literal["auto", "linear", "hermite"]
+_INTERPOLATION_MODES = ("auto", "linear", "hermite")
+
+T = TypeVar("T")
+
+
+def _key(section: str, name: str) -> str:
+    return f"{section}.{name}" if section else name
+
+
+def check_int(section: str, name: str, value: object, minimum: int | None = None) -> int:
+    """``value`` as an ``int`` (bools rejected) at least ``minimum``; else ``ConfigError``."""
+    if isinstance(value, bool) or not isinstance(value, int | np.integer):
+        raise ConfigError(
+            f"{_key(section, name)} must be an integer, got {value!r} ({type(value).__name__})."
+        )
+    if minimum is not None and value < minimum:
+        raise ConfigError(f"{_key(section, name)} must be >= {minimum}, got {value}.")
+    return int(value)
+
+
+def check_float(
+    section: str, name: str, value: object, minimum: float | None = None, allow_inf: bool = False
+) -> float:
+    """``value`` as a finite (or, if allowed, infinite) ``float`` at least ``minimum``."""
+    if isinstance(value, bool) or not isinstance(value, int | float | np.floating | np.integer):
+        raise ConfigError(
+            f"{_key(section, name)} must be a number, got {value!r} ({type(value).__name__})."
+        )
+    out = float(value)
+    if math.isnan(out) or (math.isinf(out) and not allow_inf):
+        raise ConfigError(f"{_key(section, name)} must be finite, got {value!r}.")
+    if minimum is not None and out < minimum:
+        raise ConfigError(f"{_key(section, name)} must be >= {minimum}, got {value!r}.")
+    return out
+
+
+def check_choice(section: str, name: str, value: object, choices: Sequence[str]) -> str:
+    """``value`` if it is one of ``choices``; else ``ConfigError`` listing them."""
+    if not isinstance(value, str) or value not in choices:
+        raise ConfigError(
+            f"{_key(section, name)} must be one of {', '.join(choices)}; got {value!r}."
+        )
+    return value
+
+
+def check_bool(section: str, name: str, value: object) -> bool:
+    """``value`` if it is a ``bool``; else ``ConfigError``."""
+    if not isinstance(value, bool):
+        raise ConfigError(f"{_key(section, name)} must be true or false, got {value!r}.")
+    return value
+
+
+def build_section(cls: type[T], data: Mapping[str, Any] | None, section: str) -> T:
+    """Construct the dataclass ``cls`` from a mapping, rejecting unknown keys by name."""
+    if data is None:
+        return cls()
+    if not isinstance(data, Mapping):
+        raise ConfigError(f"{section} must be a mapping, got {type(data).__name__}.")
+    allowed = [f.name for f in fields(cls)]  # type: ignore[arg-type]
+    unknown = sorted(set(data) - set(allowed))
+    if unknown:
+        raise ConfigError(
+            f"{_key(section, str(unknown[0]))} is not a known setting; "
+            f"the {section} section accepts: {', '.join(allowed)}."
+        )
+    try:
+        return cls(**data)
+    except TypeError as err:  # a required key is missing
+        raise ConfigError(f"{section}: {err}; it accepts: {', '.join(allowed)}.") from err
+
+
+@dataclass(frozen=True, slots=True)
+class TrajectoryConfig:
+    """How poses are interpolated between odometry messages.
+
+    Attributes:
+        interpolation: ``linear`` (slerp + linear), ``hermite`` (cubic Hermite on position and
+            on the rotation vector, using the odometry twist; requires twist on every pose)
+            or ``auto`` (``hermite`` when every pose has twist, else ``linear``).
+        max_extrapolation_ns: how far before the first / after the last pose a query may
+            reach (constant velocity); 0 makes any query outside the range an error.
+        max_gap_ns: two consecutive poses further apart than this form a gap; a query inside
+            a gap is an error. ``0`` disables gap detection.
+    """
+
+    SECTION: ClassVar[str] = "geometry.trajectory"
+    interpolation: InterpolationMode = "auto"
+    max_extrapolation_ns: int = 0
+    max_gap_ns: int = 1_000_000_000
+
+    def __post_init__(self) -> None:
+        check_choice(self.SECTION, "interpolation", self.interpolation, _INTERPOLATION_MODES)
+        check_int(self.SECTION, "max_extrapolation_ns", self.max_extrapolation_ns, 0)
+        check_int(self.SECTION, "max_gap_ns", self.max_gap_ns, 0)
+
+
+@dataclass(frozen=True, slots=True)
+class ExtrinsicOverride:
+    """A static transform ``T_parent_child`` that replaces (or adds) a TF edge.
+
+    Attributes:
+        parent: parent frame id.
+        child: child frame id.
+        translation: ``(x, y, z)`` metres.
+        rotation_xyzw: unit quaternion ``(x, y, z, w)`` (ROS order).
+    """
+
+    SECTION: ClassVar[str] = "geometry.tf.extrinsics"
+    parent: str
+    child: str
+    translation: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    rotation_xyzw: tuple[float, float, float, float] = (0.0, 0.0, 0.0, 1.0)
+
+    def __post_init__(self) -> None:
+        for name in ("parent", "child"):
+            value = getattr(self, name)
+            if not isinstance(value, str) or not value:
+                raise ConfigError(f"{self.SECTION}.{name} must be a non-empty frame id.")
+        if self.parent == self.child:
+            raise ConfigError(f"{self.SECTION}: parent and child are both {self.parent!r}.")
+        for name, size in (("translation", 3), ("rotation_xyzw", 4)):
+            value = getattr(self, name)
+            if not isinstance(value, Sequence) or len(value) != size:
+                raise ConfigError(f"{self.SECTION}.{name} must be a list of {size} numbers.")
+            converted = tuple(check_float(self.SECTION, name, v) for v in value)
+            object.__setattr__(self, name, converted)
+        norm = math.sqrt(sum(v * v for v in self.rotation_xyzw))
+        if abs(norm - 1.0) > 1e-3:
+            raise ConfigError(
+                f"{self.SECTION}.rotation_xyzw must be a unit quaternion (x, y, z, w); "
+                f"its norm is {norm:.6f}."
+            )
+
+    @property
+    def matrix(self) -> NDArray[np.float64]:
+        """``T_parent_child (4, 4) float64``."""
+        out = transform_from_quat(self.translation, self.rotation_xyzw)
+        assert is_rigid(out)
+        return out
+
+
+@dataclass(frozen=True, slots=True)
+class TfConfig:
+    """TF tree settings.
+
+    Attributes:
+        extrinsics: static transforms that override the log's ``/tf_static`` edges between the
+            same two frames (in either direction) or add missing ones.
+    """
+
+    SECTION: ClassVar[str] = "geometry.tf"
+    extrinsics: tuple[ExtrinsicOverride, ...] = ()
+
+    def __post_init__(self) -> None:
+        items = []
+        for item in self.extrinsics:
+            if isinstance(item, ExtrinsicOverride):
+                items.append(item)
+            elif isinstance(item, Mapping):
+                items.append(build_section(ExtrinsicOverride, item, ExtrinsicOverride.SECTION))
+            else:
+                raise ConfigError(
+                    f"{self.SECTION}.extrinsics entries must be mappings with parent, child, "
+                    f"translation and rotation_xyzw; got {item!r}."
+                )
+        object.__setattr__(self, "extrinsics", tuple(items))
+
+
+@dataclass(frozen=True, slots=True)
+class ProjectionConfig:
+    """LiDAR-to-camera projection settings (paper Eq. 1 and beyond).
+
+    Attributes:
+        deskew: move every point by the motion between its own time and the camera's capture
+            time (needs per-point time offsets); otherwise use the scan stamp for all points.
+        min_depth_m: points closer than this to the camera plane are not projected.
+        max_depth_m: points further away are not projected (``inf`` for no limit).
+        rectified: project with ``P`` (rectified image, no distortion) instead of ``K, D``.
+        occlusion: drop points hidden behind nearer points (depth-buffer test).
+        occlusion_radius_px: half-size of the square each point covers in the depth buffer.
+        occlusion_tolerance_m: a point this much behind the buffer depth still counts visible.
+        occlusion_tolerance_rel: plus this fraction of the buffer depth.
+    """
+
+    SECTION: ClassVar[str] = "geometry.projection"
+    deskew: bool = True
+    min_depth_m: float = 0.1
+    max_depth_m: float = math.inf
+    rectified: bool = False
+    occlusion: bool = False
+    occlusion_radius_px: int = 2
+    occlusion_tolerance_m: float = 0.3
+    occlusion_tolerance_rel: float = 0.02
+
+    def __post_init__(self) -> None:
+        s = self.SECTION
+        check_bool(s, "deskew", self.deskew)
+        check_bool(s, "rectified", self.rectified)
+        check_bool(s, "occlusion", self.occlusion)
+        lo = check_float(s, "min_depth_m", self.min_depth_m, 0.0)
+        hi = check_float(s, "max_depth_m", self.max_depth_m, 0.0, allow_inf=True)
+        if hi <= lo:
+            raise ConfigError(f"{s}.max_depth_m ({hi}) must be larger than min_depth_m ({lo}).")
+        check_int(s, "occlusion_radius_px", self.occlusion_radius_px, 0)
+        check_float(s, "occlusion_tolerance_m", self.occlusion_tolerance_m, 0.0)
+        check_float(s, "occlusion_tolerance_rel", self.occlusion_tolerance_rel, 0.0)
+
+
+@dataclass(frozen=True, slots=True)
+class RangeImageConfig:
+    """Range-image layout for LiDAR segmentation (paper Sec. III-B: 128x1024 -> 64x512).
+
+    Attributes:
+        row_step, col_step: subsampling of an organized scan (every ``step``-th row/column).
+        height, width: size of the image computed from beam angles for unorganized scans.
+        fov_up_deg, fov_down_deg: vertical field of view for unorganized scans; ``None``
+            takes it from the scan's own elevation range.
+    """
+
+    SECTION: ClassVar[str] = "geometry.range_image"
+    row_step: int = 2
+    col_step: int = 2
+    height: int = 64
+    width: int = 512
+    fov_up_deg: float | None = None
+    fov_down_deg: float | None = None
+
+    def __post_init__(self) -> None:
+        s = self.SECTION
+        for name in ("row_step", "col_step", "height", "width"):
+            check_int(s, name, getattr(self, name), 1)
+        up, down = self.fov_up_deg, self.fov_down_deg
+        if (up is None) != (down is None):
+            raise ConfigError(f"{s}.fov_up_deg and fov_down_deg must be given together.")
+        if up is not None and down is not None:
+            up_f = check_float(s, "fov_up_deg", up)
+            down_f = check_float(s, "fov_down_deg", down)
+            if not -90.0 <= down_f < up_f <= 90.0:
+                raise ConfigError(
+                    f"{s}.fov_up_deg ({up_f}) must be above fov_down_deg ({down_f}), "
+                    "both within [-90, 90] degrees."
+                )
+
+
+@dataclass(frozen=True, slots=True)
+class GeometryConfig:
+    """The ``geometry`` section: trajectory, TF, projection and range-image settings."""
+
+    SECTION: ClassVar[str] = "geometry"
+    trajectory: TrajectoryConfig = field(default_factory=TrajectoryConfig)
+    tf: TfConfig = field(default_factory=TfConfig)
+    projection: ProjectionConfig = field(default_factory=ProjectionConfig)
+    range_image: RangeImageConfig = field(default_factory=RangeImageConfig)
+
+    @classmethod
+    def from_dict(cls, data: Mapping[str, Any] | None) -> GeometryConfig:
+        """Build from the YAML ``geometry`` mapping (missing keys take their defaults)."""
+        if data is None:
+            return cls()
+        if not isinstance(data, Mapping):
+            raise ConfigError(f"geometry must be a mapping, got {type(data).__name__}.")
+        sections: dict[str, type[Any]] = {
+            "trajectory": TrajectoryConfig,
+            "tf": TfConfig,
+            "projection": ProjectionConfig,
+            "range_image": RangeImageConfig,
+        }
+        unknown = sorted(set(data) - set(sections))
+        if unknown:
+            raise ConfigError(
+                f"geometry.{unknown[0]} is not a known section; "
+                f"geometry accepts: {', '.join(sections)}."
+            )
+        built = {
+            name: build_section(kind, data.get(name), f"geometry.{name}")
+            for name, kind in sections.items()
+        }
+        return cls(**built)
+
+    def to_dict(self) -> dict[str, Any]:
+        """A YAML/JSON-able mapping that ``from_dict`` reads back to an equal config."""
+        return {
+            "trajectory": {
+                "interpolation": self.trajectory.interpolation,
+                "max_extrapolation_ns": self.trajectory.max_extrapolation_ns,
+                "max_gap_ns": self.trajectory.max_gap_ns,
+            },
+            "tf": {
+                "extrinsics": [
+                    {
+                        "parent": e.parent,
+                        "child": e.child,
+                        "translation": list(e.translation),
+                        "rotation_xyzw": list(e.rotation_xyzw),
+                    }
+                    for e in self.tf.extrinsics
+                ]
+            },
+            "projection": {
+                f.name: getattr(self.projection, f.name) for f in fields(self.projection)
+            },
+            "range_image": {
+                f.name: getattr(self.range_image, f.name) for f in fields(self.range_image)
+            },
+        }

@@ -1,0 +1,117 @@
+"""Which projected points a camera sees: in front, inside the image, not occluded.
+
+The occlusion test is a depth buffer: every candidate point writes its depth into its
+pixel (the nearest wins, ``np.minimum.at``), the buffer is min-filtered over a
+``(2r + 1)^2`` window so that sparse foreground points also hide the background seen
+between them, and a point stays visible when it is no further than the buffer depth plus a
+tolerance.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import cv2
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from semfuse_cli.geometry.camera import CameraModel
+from semfuse_cli.geometry.config import ProjectionConfig
+
+Mask = NDArray[np.bool_]
+
+
+@dataclass(frozen=True, slots=True, eq=False)
+class Projection:
+    """Points projected into one camera image.
+
+    Attributes:
+        uv: ``(N, 2) float64`` pixel positions (NaN where not projectable).
+        depth: ``(N,) float64`` z in the camera frame, metres.
+        in_front: ``(N,) bool`` depth within ``[min_depth_m, max_depth_m]``.
+        in_image: ``(N,) bool`` in front and inside ``[-0.5, W - 0.5) x [-0.5, H - 0.5)``.
+        visible: ``(N,) bool`` in the image and not occluded (occlusion test optional).
+    """
+
+    uv: NDArray[np.float64]
+    depth: NDArray[np.float64]
+    in_front: Mask
+    in_image: Mask
+    visible: Mask
+
+    @property
+    def indices(self) -> NDArray[np.intp]:
+        """Indices of the visible points."""
+        return np.flatnonzero(self.visible)
+
+    @property
+    def num_visible(self) -> int:
+        return int(np.count_nonzero(self.visible))
+
+
+def inside_image(uv: ArrayLike, width: int, height: int) -> Mask:
+    """``(N,) bool``: pixel positions inside ``[-0.5, W - 0.5) x [-0.5, H - 0.5)`` (NaN: False)."""
+    p = np.asarray(uv, dtype=np.float64)
+    u, v = p[:, 0], p[:, 1]
+    return (u >= -0.5) & (u < width - 0.5) & (v >= -0.5) & (v < height - 0.5)
+
+
+def depth_buffer_visible(
+    uv: ArrayLike,
+    depth: ArrayLike,
+    width: int,
+    height: int,
+    *,
+    radius_px: int = 2,
+    tolerance_m: float = 0.3,
+    tolerance_rel: float = 0.02,
+) -> Mask:
+    """``(N,) bool``: points not hidden behind nearer points (all points must be in the image).
+
+    Args:
+        uv: ``(N, 2)`` pixel positions inside the image.
+        depth: ``(N,)`` positive depths.
+        radius_px: each point covers ``(2 r + 1)^2`` pixels of the buffer.
+        tolerance_m, tolerance_rel: a point is visible when
+            ``depth <= buffer * (1 + tolerance_rel) + tolerance_m``.
+    """
+    p = np.asarray(uv, dtype=np.float64)
+    z = np.asarray(depth, dtype=np.float32)
+    if z.size == 0:
+        return np.zeros(0, dtype=bool)
+    col = np.clip(np.rint(p[:, 0]).astype(np.intp), 0, width - 1)
+    row = np.clip(np.rint(p[:, 1]).astype(np.intp), 0, height - 1)
+    flat = row * width + col
+    buffer = np.full(height * width, np.inf, dtype=np.float32)
+    np.minimum.at(buffer, flat, z)
+    if radius_px > 0:
+        size = 2 * radius_px + 1
+        kernel = np.ones((size, size), dtype=np.uint8)
+        image = cv2.erode(buffer.reshape(height, width), kernel, borderType=cv2.BORDER_REPLICATE)
+        buffer = np.asarray(image, dtype=np.float32).ravel()
+    nearest = buffer[flat]
+    return np.asarray(z <= nearest * (1.0 + tolerance_rel) + tolerance_m)
+
+
+def project_points(
+    camera: CameraModel, points: ArrayLike, config: ProjectionConfig | None = None
+) -> Projection:
+    """Project camera-frame points ``(N, 3)`` and decide which ones the camera sees."""
+    cfg = config or ProjectionConfig()
+    uv, depth = camera.project(points)
+    in_front = (depth >= cfg.min_depth_m) & (depth <= cfg.max_depth_m)
+    in_front &= np.isfinite(uv[:, 0])  # u and v are NaN together
+    in_image = in_front & inside_image(uv, camera.width, camera.height)
+    visible = in_image.copy()
+    if cfg.occlusion:
+        idx = np.flatnonzero(in_image)
+        visible[idx] = depth_buffer_visible(
+            uv[idx],
+            depth[idx],
+            camera.width,
+            camera.height,
+            radius_px=cfg.occlusion_radius_px,
+            tolerance_m=cfg.occlusion_tolerance_m,
+            tolerance_rel=cfg.occlusion_tolerance_rel,
+        )
+    return Projection(uv, depth, in_front, in_image, visible)
