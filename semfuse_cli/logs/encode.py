@@ -15,7 +15,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from semfuse_cli.frames import CameraInfo, PoseStamped, Transform
-from semfuse_cli.logs._rotation import matrix_to_quat
+from semfuse_cli.geometry.quaternion import matrix_to_quat
 from semfuse_cli.logs._typestores import ros2_store
 from semfuse_cli.logs.errors import LogWriteError
 
@@ -206,7 +206,7 @@ def camera_info(info: CameraInfo) -> Any:
 def _pose(transform: NDArray[np.float64]) -> Any:
     types = _types()
     t = np.asarray(transform, np.float64)
-    qx, qy, qz, qw = matrix_to_quat(t[:3, :3])
+    qx, qy, qz, qw = (float(v) for v in matrix_to_quat(t[:3, :3]))
     return types["geometry_msgs/msg/Pose"](
         position=types["geometry_msgs/msg/Point"](x=t[0, 3], y=t[1, 3], z=t[2, 3]),
         orientation=types["geometry_msgs/msg/Quaternion"](x=qx, y=qy, z=qz, w=qw),
@@ -248,7 +248,7 @@ def tf_message(transforms: Sequence[Transform]) -> Any:
     stamped = []
     for tf in transforms:
         t = np.asarray(tf.transform, np.float64)
-        qx, qy, qz, qw = matrix_to_quat(t[:3, :3])
+        qx, qy, qz, qw = (float(v) for v in matrix_to_quat(t[:3, :3]))
         stamped.append(
             types["geometry_msgs/msg/TransformStamped"](
                 header=header(tf.stamp_ns, tf.parent_frame_id),

@@ -8,7 +8,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from semfuse_cli.frames import PoseStamped, Transform
-from semfuse_cli.logs._rotation import quat_to_matrix
+from semfuse_cli.geometry.quaternion import quat_to_matrix
 from semfuse_cli.logs.decode._common import stamp_ns
 from semfuse_cli.logs.errors import DecodeError
 from semfuse_cli.logs.records import LogMessage
@@ -16,7 +16,7 @@ from semfuse_cli.logs.records import LogMessage
 
 def _matrix(translation: Any, rotation: Any, where: str) -> NDArray[np.float64]:
     try:
-        rot = quat_to_matrix(rotation.x, rotation.y, rotation.z, rotation.w)
+        rot = quat_to_matrix((rotation.x, rotation.y, rotation.z, rotation.w))
     except ValueError as err:
         raise DecodeError(f"{where}: {err}") from err
     out = np.eye(4)
