@@ -5,7 +5,13 @@ Heavy imports happen inside the commands so that ``semfuse --help`` stays fast.
 
 from __future__ import annotations
 
+import os
 import sys
+
+# The hot paths use small (N, 3) x (3, 3) products, which OpenBLAS threads slow down by an
+# order of magnitude on a busy 2-core machine; stages parallelize on their own. Must be set
+# before numpy is first imported. A user's own setting wins.
+os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
 from typing import Annotated
 
 import typer
