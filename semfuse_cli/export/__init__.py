@@ -1,0 +1,91 @@
+"""Export: labeled PLY clouds, H.264 videos, overlay images and the run folder's files.
+
+Everything written goes through a ``.<name>.partial`` file that is renamed when complete
+(:mod:`~semfuse_cli.export.atomic`), so an interrupted run leaves only whole files.
+
+* :func:`write_labeled_cloud` / :func:`read_ply` — per-scan clouds with labels, scores,
+  colours, field-of-view flag and per-source labels (binary PLY, numpy, no loops).
+* :class:`VideoWriter` — RGB frames to a browser-playable H.264 MP4 (PyAV; imported only
+  when a video is opened).
+* :mod:`~semfuse_cli.export.overlay` — label colours, blending, detection boxes, legends.
+* :class:`RunFolder` — the layout of one run's output folder and overwrite protection.
+"""
+
+from semfuse_cli.export.atomic import (
+    atomic_write,
+    partial_path,
+    write_bytes_atomic,
+    write_json_atomic,
+    write_text_atomic,
+    write_yaml_atomic,
+)
+from semfuse_cli.export.errors import (
+    ExportError,
+    ExportFileError,
+    ExportInputError,
+    PlyFormatError,
+    RunFolderError,
+    VideoError,
+)
+from semfuse_cli.export.overlay import (
+    append_legend,
+    blend,
+    colorize_labels,
+    draw_detections,
+    legend,
+    scores_to_labels,
+    to_display_rgb,
+)
+from semfuse_cli.export.ply import (
+    LabeledCloud,
+    PlyElement,
+    PlyHeader,
+    PlyProperty,
+    read_labeled_cloud,
+    read_ply,
+    read_ply_header,
+    write_labeled_cloud,
+)
+from semfuse_cli.export.run_folder import RunFolder, read_marker
+from semfuse_cli.export.video import (
+    H264_ENCODERS,
+    VideoWriter,
+    available_h264_encoders,
+    fps_from_stamps,
+)
+
+__all__ = [
+    "H264_ENCODERS",
+    "ExportError",
+    "ExportFileError",
+    "ExportInputError",
+    "LabeledCloud",
+    "PlyElement",
+    "PlyFormatError",
+    "PlyHeader",
+    "PlyProperty",
+    "RunFolder",
+    "RunFolderError",
+    "VideoError",
+    "VideoWriter",
+    "append_legend",
+    "atomic_write",
+    "available_h264_encoders",
+    "blend",
+    "colorize_labels",
+    "draw_detections",
+    "fps_from_stamps",
+    "legend",
+    "partial_path",
+    "read_labeled_cloud",
+    "read_marker",
+    "read_ply",
+    "read_ply_header",
+    "scores_to_labels",
+    "to_display_rgb",
+    "write_bytes_atomic",
+    "write_json_atomic",
+    "write_labeled_cloud",
+    "write_text_atomic",
+    "write_yaml_atomic",
+]
