@@ -1,0 +1,407 @@
+"""Benchmark of the semantic voxel map (semfuse_cli.mapping).
+
+Prints one ``name: value unit`` line per figure:
+
+* integration speed of 131,072-point scans with random 15-class soft-max scores at 0.25 m,
+  into a map that already holds ten scans (the window is full, so every scan also folds the
+  one leaving it), for each horizon mode;
+* the same for the real SemanticKITTI scan when ``../shared/real`` is present;
+* the voxel hash index against Open3D's ``core.HashMap`` on the same keys;
+* bytes per voxel of each mode, the window's size, read-out and export times;
+* a simulated UAV flight that always sweeps new ground, measured for a few hundred scans and
+  extrapolated to 10 minutes (6000 scans at 10 Hz) with the linear memory model.
+
+Usage: ``python scripts/bench/bench_mapping.py [--flight-scans 200] [--repeats 20]``
+"""
+
+from __future__ import annotations
+
+import argparse
+import tempfile
+import time
+from collections.abc import Callable
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+from numpy.typing import NDArray
+
+from semfuse_cli.mapping import MapConfig, SemanticVoxelMap, write_map_ply
+from semfuse_cli.mapping._keys import pack_coords, unpack
+from semfuse_cli.mapping._voxel_hash import VoxelHashIndex
+from semfuse_cli.mapping.memory import (
+    bytes_per_observation,
+    bytes_per_voxel,
+    estimate_flight_memory,
+)
+
+F32 = NDArray[np.float32]
+NUM_CLASSES = 15
+VOXEL = 0.25
+REAL = Path(__file__).resolve().parents[2].parent / "shared" / "real" / "semantickitti_000000"
+
+
+def emit(name: str, value: float, unit: str) -> None:
+    print(f"{name}: {value:.4g} {unit}", flush=True)
+
+
+# ---------------------------------------------------------------- synthetic LiDAR
+
+
+def lidar_rays(beams: int, columns: int, fov_deg: tuple[float, float]) -> F32:
+    """``(beams, columns, 3)`` unit ray directions of a spinning multi-beam LiDAR; column
+    ``j`` points at azimuth ``2 pi j / columns``."""
+    elevation = np.deg2rad(np.linspace(fov_deg[0], fov_deg[1], beams))
+    azimuth = np.linspace(0.0, 2.0 * np.pi, columns, endpoint=False)
+    el, az = np.meshgrid(elevation, azimuth, indexing="ij")
+    rays = np.stack([np.cos(el) * np.cos(az), np.cos(el) * np.sin(az), np.sin(el)], axis=-1)
+    return rays.astype(np.float32)
+
+
+def _columns_facing(origin: NDArray[np.float64], box: F32, columns: int) -> NDArray[np.int64]:
+    """Azimuth columns whose rays can reach the box's footprint."""
+    inside = box[0] <= origin[0] <= box[3] and box[1] <= origin[1] <= box[4]
+    if inside:
+        return np.arange(columns)
+    cx, cy = box[[0, 0, 3, 3]] - origin[0], box[[1, 4, 1, 4]] - origin[1]
+    centre = np.arctan2(cy.mean(), cx.mean())
+    rel = (np.arctan2(cy, cx) - centre + np.pi) % (2 * np.pi) - np.pi
+    step = 2 * np.pi / columns
+    first = int(np.floor((centre + rel.min()) / step)) - 1
+    last = int(np.ceil((centre + rel.max()) / step)) + 1
+    return np.arange(first, last + 1) % columns
+
+
+def cast(origin: NDArray[np.float64], rays: F32, boxes: F32, max_range: float) -> F32:
+    """First hits ``(N, 3)`` of ``(beams, columns, 3)`` rays from ``origin`` on the ground
+    plane z = 0 and axis-aligned boxes ``(B, 6)`` (min xyz, max xyz); NaN where nothing is
+    hit within ``max_range``."""
+    o = origin.astype(np.float32)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        inv = np.float32(1.0) / rays
+        t = np.where(rays[..., 2] < 0, -o[2] * inv[..., 2], np.inf).astype(np.float32)
+        for box in boxes:  # a loop over the boxes in range, each over the rays facing it
+            cols = _columns_facing(origin, box, rays.shape[1])
+            sub = inv[:, cols]
+            t1 = (box[:3] - o) * sub
+            t2 = (box[3:] - o) * sub
+            near = np.minimum(t1, t2).max(axis=-1)
+            far = np.maximum(t1, t2).min(axis=-1)
+            current = t[:, cols]
+            hit = (far >= near) & (near > 0) & (near < current)
+            t[:, cols] = np.where(hit, near, current)
+    t[t > max_range] = np.nan
+    out: F32 = (o + rays * t[..., None]).reshape(-1, 3).astype(np.float32)
+    return out
+
+
+def street_canyon() -> F32:
+    """A street with continuous facades, end walls, two cars and a pole: nearly every ray
+    of a car-mounted LiDAR hits something."""
+    return np.array(
+        [
+            [-80, 10, 0, 80, 14, 40],
+            [-80, -14, 0, 80, -10, 40],
+            [78, -14, 0, 82, 14, 40],
+            [-82, -14, 0, -78, 14, 40],
+            [5, -6, 0, 9.5, -4.2, 1.5],
+            [-12, 3, 0, -7.5, 4.8, 1.6],
+            [20, 6, 0, 20.3, 6.3, 6],
+        ],
+        dtype=np.float32,
+    )
+
+
+def random_scores(rng: np.random.Generator, count: int) -> F32:
+    logits = rng.normal(scale=2.0, size=(count, NUM_CLASSES)).astype(np.float32)
+    probs = np.exp(logits)
+    probs /= probs.sum(axis=1, keepdims=True)
+    return probs
+
+
+def canyon_scans(count: int, seed: int = 0) -> list[tuple[F32, F32]]:
+    """131,072-point scans (128 x 1024, ±22.5°) driving 1 m per scan down the canyon."""
+    rng = np.random.default_rng(seed)
+    rays, boxes = lidar_rays(128, 1024, (-22.5, 22.5)), street_canyon()
+    out = []
+    for k in range(count):
+        xyz = cast(np.array([k * 1.0 - 10.0, 0.0, 1.8]), rays, boxes, np.inf)
+        xyz += rng.normal(scale=0.02, size=xyz.shape).astype(np.float32)
+        out.append((xyz, random_scores(rng, xyz.shape[0])))
+    return out
+
+
+# ---------------------------------------------------------------- measurements
+
+
+@dataclass(frozen=True)
+class Timing:
+    median_ms: float
+    mean_ms: float
+    max_ms: float
+
+
+def time_integration(
+    scans: list[tuple[F32, F32]], config: MapConfig, warm: int
+) -> tuple[Timing, SemanticVoxelMap]:
+    voxel_map = SemanticVoxelMap(NUM_CLASSES, config)
+    times = []
+    for k, (xyz, probs) in enumerate(scans):
+        start = time.perf_counter()
+        voxel_map.integrate(xyz, probs, stamp_ns=k * 100_000_000)
+        if k >= warm:
+            times.append((time.perf_counter() - start) * 1e3)
+    ms = np.array(times)
+    return Timing(float(np.median(ms)), float(ms.mean()), float(ms.max())), voxel_map
+
+
+def bench_integration(repeats: int) -> SemanticVoxelMap:
+    warm = 10
+    scans = canyon_scans(warm + repeats)
+    points = scans[0][0].shape[0]
+    emit("mapping.scan_points", points, "points")
+    emit("mapping.scan_voxels_0.25m", np.unique(pack_coords(scans[0][0].T, VOXEL)).size, "voxels")
+    modes = {
+        "fold_n10_f16": MapConfig(),
+        "drop_n10_f16": MapConfig(eviction="drop"),
+        "long_only_n0": MapConfig(horizon_scans=0),
+        "fold_n10_f32": MapConfig(deque_dtype="float32"),
+        "fold_n10_f16_dynamic": MapConfig(dynamic_policy="short_only"),
+    }
+    default_map = None
+    for name, config in modes.items():
+        timing, voxel_map = time_integration(scans, config, warm)
+        emit(f"mapping.integrate_median[{name}]", timing.median_ms, "ms/scan")
+        emit(f"mapping.integrate_rate[{name}]", points / timing.median_ms / 1e3, "Mpoints/s")
+        emit(f"mapping.integrate_mean_with_growth[{name}]", timing.mean_ms, "ms/scan")
+        emit(f"mapping.integrate_max[{name}]", timing.max_ms, "ms/scan")
+        if default_map is None:
+            default_map = voxel_map
+    assert default_map is not None
+    return default_map
+
+
+def bench_real_scan(repeats: int) -> None:
+    if not (REAL / "000000.bin").is_file():
+        print(f"mapping.kitti: skipped (no {REAL})")
+        return
+    xyz = np.fromfile(REAL / "000000.bin", dtype=np.float32).reshape(-1, 4)[:, :3]
+    rng = np.random.default_rng(1)
+    voxel_map = SemanticVoxelMap(NUM_CLASSES, MapConfig())
+    times = []
+    for k in range(10 + repeats):  # the same scan, jittered, as a stationary sensor sees it
+        jittered = xyz + rng.normal(scale=0.01, size=xyz.shape).astype(np.float32)
+        probs = random_scores(rng, xyz.shape[0])
+        start = time.perf_counter()
+        voxel_map.integrate(jittered, probs, k)
+        if k >= 10:
+            times.append((time.perf_counter() - start) * 1e3)
+    ms = float(np.median(times))
+    emit("mapping.kitti_scan_points", xyz.shape[0], "points")
+    emit("mapping.kitti_integrate_median", ms, "ms/scan")
+    emit("mapping.kitti_integrate_rate", xyz.shape[0] / ms / 1e3, "Mpoints/s")
+
+
+def current_rss_mib() -> float | None:
+    """Resident set size of this process (Linux), or None where /proc is missing."""
+    try:
+        for line in Path("/proc/self/status").read_text().splitlines():
+            if line.startswith("VmRSS:"):
+                return int(line.split()[1]) / 1024
+    except OSError:
+        return None
+    return None
+
+
+def best_of(fn: Callable[[], object], repeats: int = 5) -> float:
+    times = []
+    for _ in range(repeats):
+        start = time.perf_counter()
+        fn()
+        times.append((time.perf_counter() - start) * 1e3)
+    return float(np.median(times))
+
+
+def bench_hash(scan_xyz: F32) -> None:
+    """Find the scan's voxels in a 1M-voxel map and insert the missing ones: numpy index vs
+    Open3D HashMap (CPU), same keys."""
+    rng = np.random.default_rng(2)
+    scan_keys = np.unique(pack_coords(np.ascontiguousarray(scan_xyz.T), VOXEL))
+    base = np.unique(
+        pack_coords(rng.uniform(-300, 300, size=(3, 1_000_000)).astype(np.float32), VOXEL)
+    )
+    present = scan_keys[: int(0.7 * scan_keys.size)]
+    column = np.unique(np.concatenate([base, present]))
+    emit("mapping.hash_map_voxels", column.size, "voxels")
+    emit("mapping.hash_scan_voxels", scan_keys.size, "voxels")
+
+    def numpy_index() -> None:
+        index = VoxelHashIndex()
+        index.rebuild(column)
+        start = time.perf_counter()
+        rows = index.find(scan_keys, column)
+        new = scan_keys[rows < 0]
+        grown = np.concatenate([column, new])
+        index.insert(grown, column.size)
+        index.find(scan_keys, grown)
+        numpy_ms.append((time.perf_counter() - start) * 1e3)
+
+    numpy_ms: list[float] = []
+    for _ in range(5):
+        numpy_index()
+    emit("mapping.hash_numpy_find_insert", float(np.median(numpy_ms)), "ms/scan")
+    try:
+        import open3d as o3d
+    except ImportError:
+        print("mapping.hash_open3d: skipped (open3d not installed)")
+        return
+    device = o3d.core.Device("CPU:0")
+
+    def o3d_map() -> o3d.core.HashMap:
+        table = o3d.core.HashMap(
+            2 * column.size,
+            key_dtype=o3d.core.int32,
+            key_element_shape=o3d.core.SizeVector([3]),
+            value_dtypes=[o3d.core.int64],
+            value_element_shapes=[o3d.core.SizeVector([1])],
+            device=device,
+        )
+        table.insert(
+            o3d.core.Tensor.from_numpy(np.ascontiguousarray(unpack(column))),
+            o3d.core.Tensor.from_numpy(np.arange(column.size, dtype=np.int64)[:, None]),
+        )
+        return table
+
+    scan_idx = o3d.core.Tensor.from_numpy(np.ascontiguousarray(unpack(scan_keys)))
+    o3d_ms = []
+    for _ in range(3):
+        table = o3d_map()
+        start = time.perf_counter()
+        _, found = table.find(scan_idx)
+        missing = unpack(scan_keys)[~found.numpy()]
+        size = table.size()
+        table.insert(
+            o3d.core.Tensor.from_numpy(np.ascontiguousarray(missing)),
+            o3d.core.Tensor.from_numpy(np.arange(size, size + missing.shape[0])[:, None]),
+        )
+        index, _ = table.find(scan_idx)
+        table.value_tensor()[index].numpy()
+        o3d_ms.append((time.perf_counter() - start) * 1e3)
+    emit("mapping.hash_open3d_find_insert", float(np.median(o3d_ms)), "ms/scan")
+
+
+def bench_memory_and_io(voxel_map: SemanticVoxelMap) -> None:
+    c = NUM_CLASSES
+    for name, config in {
+        "fold": MapConfig(),
+        "drop": MapConfig(eviction="drop"),
+        "long_only": MapConfig(horizon_scans=0),
+    }.items():
+        emit(f"mapping.bytes_per_voxel[{name}]", bytes_per_voxel(c, config), "B")
+    emit("mapping.window_bytes_per_observation[f16]", bytes_per_observation(c, MapConfig()), "B")
+    v = voxel_map.num_voxels
+    emit("mapping.canyon_map_voxels", v, "voxels")
+    emit("mapping.canyon_map_nbytes", voxel_map.nbytes / 2**20, "MiB")
+    emit("mapping.canyon_window_nbytes[n=10]", voxel_map.window_nbytes / 2**20, "MiB")
+    emit(
+        "mapping.canyon_nbytes_per_voxel_measured",
+        (voxel_map.nbytes - voxel_map.window_nbytes) / v,
+        "B (rows incl. slack + index)",
+    )
+    emit("mapping.snapshot_long", best_of(lambda: voxel_map.snapshot("long"), 3), "ms")
+    emit("mapping.snapshot_short", best_of(lambda: voxel_map.snapshot("short"), 3), "ms")
+    snap = voxel_map.snapshot("long")
+    with tempfile.TemporaryDirectory() as tmp:
+        emit(
+            "mapping.write_ply", best_of(lambda: write_map_ply(snap, Path(tmp) / "m.ply"), 3), "ms"
+        )
+        emit("mapping.save_npz", best_of(lambda: voxel_map.save_npz(Path(tmp) / "m.npz"), 3), "ms")
+        emit(
+            "mapping.load_npz",
+            best_of(lambda: SemanticVoxelMap.load_npz(Path(tmp) / "m.npz"), 3),
+            "ms",
+        )
+        emit("mapping.npz_size", (Path(tmp) / "m.npz").stat().st_size / 2**20, "MiB")
+
+
+# ---------------------------------------------------------------- a 10-minute flight
+
+
+def city_blocks(rng: np.random.Generator, x_range: tuple[float, float]) -> F32:
+    """Buildings on a 30 m grid (18-24 m footprints, 4-25 m tall) along the flight."""
+    boxes = []
+    for x in np.arange(x_range[0], x_range[1], 30.0):
+        for y in np.arange(-120.0, 121.0, 30.0):
+            w, d, h = rng.uniform(18, 24), rng.uniform(18, 24), rng.uniform(4, 25)
+            boxes.append([x, y, 0.0, x + w, y + d, h])
+    return np.array(boxes, dtype=np.float32)
+
+
+def bench_flight(scans: int) -> None:
+    """UAV at 20 m, 3 m/s in a straight line (new ground in every scan: the worst case for
+    map growth), Ouster OS-0-128-like LiDAR (128 x 1024 rays, ±45°, 75 m range), 10 Hz."""
+    rng = np.random.default_rng(3)
+    speed, altitude, max_range, rate_hz = 3.0, 20.0, 75.0, 10.0
+    rays = lidar_rays(128, 1024, (-45.0, 45.0))
+    blocks = city_blocks(rng, (-120.0, 120.0 + scans * speed / rate_hz))
+    voxel_map = SemanticVoxelMap(NUM_CLASSES, MapConfig())
+    rss_before = current_rss_mib()
+    rss_mid, voxels_mid = None, 0
+    voxels, per_scan = [], []
+    for k in range(scans):
+        if k == scans // 3:
+            rss_mid, voxels_mid = current_rss_mib(), voxel_map.num_voxels
+        origin = np.array([k * speed / rate_hz, 0.0, altitude])
+        near = np.abs(blocks[:, 0] - origin[0]) < max_range + 30.0
+        xyz = cast(origin, rays, blocks[near], max_range)
+        xyz = xyz[np.isfinite(xyz[:, 0])]
+        voxel_map.integrate(xyz, random_scores(rng, xyz.shape[0]), int(k * 1e9 / rate_hz))
+        voxels.append(voxel_map.num_voxels)
+        per_scan.append(np.unique(pack_coords(np.ascontiguousarray(xyz.T), VOXEL)).size)
+    steady = np.arange(scans // 3, scans)  # after the first view has filled in
+    rate, intercept = np.polyfit(steady, np.array(voxels)[steady], 1)
+    emit("mapping.flight_measured_scans", scans, "scans")
+    emit("mapping.flight_measured_voxels", voxels[-1], "voxels")
+    emit("mapping.flight_voxels_per_scan_observed", float(np.mean(per_scan)), "voxels")
+    emit("mapping.flight_new_voxels_per_scan", rate, "voxels/scan")
+    emit("mapping.flight_measured_nbytes", voxel_map.nbytes / 2**20, "MiB")
+    rss_after = current_rss_mib()
+    marginal = None
+    if rss_before is not None and rss_mid is not None and rss_after is not None:
+        emit("mapping.flight_measured_rss_growth", rss_after - rss_before, "MiB")
+        marginal = (rss_after - rss_mid) * 2**20 / max(voxels[-1] - voxels_mid, 1)
+        emit("mapping.flight_measured_rss_per_new_voxel", marginal, "B")
+    for name, config in {"fold": MapConfig(), "drop": MapConfig(eviction="drop")}.items():
+        estimate = estimate_flight_memory(
+            NUM_CLASSES,
+            config,
+            initial_voxels=int(intercept),
+            new_voxels_per_scan=float(rate),
+            voxels_per_scan=float(np.mean(per_scan)),
+            num_scans=6000,
+        )
+        emit(f"mapping.flight_10min_voxels_extrapolated[{name}]", estimate.num_voxels, "voxels")
+        if name == "fold" and marginal is not None and rss_after is not None and rss_before:
+            rss_10min = (
+                rss_after - rss_before + marginal * (estimate.num_voxels - voxels[-1]) / 2**20
+            )
+            emit("mapping.flight_10min_rss_extrapolated[fold]", rss_10min / 1024, "GiB")
+        emit(
+            f"mapping.flight_10min_memory_extrapolated[{name}]", estimate.bytes_total / 2**30, "GiB"
+        )
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--repeats", type=int, default=15, help="timed scans per mode")
+    parser.add_argument("--flight-scans", type=int, default=300, help="simulated flight scans")
+    args = parser.parse_args()
+    bench_flight(args.flight_scans)  # first, so that its RSS growth is the map's own
+    voxel_map = bench_integration(args.repeats)
+    bench_real_scan(args.repeats // 2)
+    bench_hash(canyon_scans(1)[0][0])
+    bench_memory_and_io(voxel_map)
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,141 @@
+"""The short time horizon: the per-voxel observations of the last ``n`` scans.
+
+Each voxel's deque holds its per-scan observations from the last ``n`` scans of the run. It is
+stored sparsely, one record per scan (the rows the scan observed and their normalised
+log-probabilities), in a ring of ``n`` records: a scan leaves every voxel's deque at once when
+the ``n + 1``-th newer scan arrives, whether or not it observes those voxels again. Memory is
+therefore bounded by the window (``n`` scans times their voxels), not by the map.
+"""
+
+from __future__ import annotations
+
+from collections import deque
+from collections.abc import Iterable, Iterator
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import NDArray
+
+from semfuse_cli.mapping.log_bayes import log_normalize
+
+F32 = NDArray[np.float32]
+
+
+@dataclass(frozen=True, slots=True, eq=False)
+class ScanRecord:
+    """One scan's observations, as kept in the window.
+
+    Attributes:
+        scan_id: index of the scan in the map's scan table.
+        rows: ``(U,) int32`` distinct map rows the scan observed.
+        obs: ``(U, C)`` normalised per-scan log-probabilities (Eq. 12 with a uniform prior)
+            in the deque dtype (``float16`` or ``float32``).
+        dynamic: ``(U,) bool`` whether the observation's most likely class is dynamic
+            (only under ``dynamic_policy = "short_only"``, else all False).
+    """
+
+    scan_id: int
+    rows: NDArray[np.int32]
+    obs: NDArray[np.floating]
+    dynamic: NDArray[np.bool_]
+
+    @property
+    def nbytes(self) -> int:
+        return int(self.rows.nbytes + self.obs.nbytes + self.dynamic.nbytes)
+
+
+@dataclass(frozen=True, slots=True, eq=False)
+class WindowEvidence:
+    """The window summed per voxel: what the short horizon and the deque part of the long one
+    contribute.
+
+    Attributes:
+        rows: ``(W,) int64`` sorted distinct rows observed within the window.
+        total: ``(W, C) float32`` sum of their window observations.
+        static: ``(W, C) float32`` the same without dynamic observations.
+        has_static: ``(W,) bool`` whether any non-dynamic observation is among them.
+    """
+
+    rows: NDArray[np.int64]
+    total: F32
+    static: F32
+    has_static: NDArray[np.bool_]
+
+    def lookup(self, rows: NDArray[np.int64]) -> tuple[NDArray[np.bool_], NDArray[np.int64]]:
+        """For map ``rows``: whether each is in the window, and its position here."""
+        pos = np.searchsorted(self.rows, rows)
+        inside = pos < self.rows.shape[0]
+        inside[inside] = self.rows[pos[inside]] == rows[inside]
+        return inside, np.where(inside, pos, 0)
+
+
+class ScanWindow:
+    """A ring of the last ``n`` :class:`ScanRecord`; ``n = 0`` keeps none."""
+
+    def __init__(self, length: int, num_classes: int) -> None:
+        self._length = length
+        self._num_classes = num_classes
+        self._records: deque[ScanRecord] = deque()
+        self._evidence: WindowEvidence | None = None
+
+    def __iter__(self) -> Iterator[ScanRecord]:
+        return iter(self._records)
+
+    def __len__(self) -> int:
+        return len(self._records)
+
+    @property
+    def nbytes(self) -> int:
+        return sum(r.nbytes for r in self._records)
+
+    def push(self, record: ScanRecord) -> ScanRecord | None:
+        """Add the newest scan; return the one that left the window, if any."""
+        self._evidence = None
+        self._records.append(record)
+        if len(self._records) > self._length:
+            return self._records.popleft()
+        return None
+
+    def replace(self, records: Iterable[ScanRecord]) -> None:
+        """Set the window content (oldest first), e.g. after a merge or a file load."""
+        self._records = deque(records)
+        self._evidence = None
+        if len(self._records) > self._length:
+            raise ValueError(f"{len(self._records)} records exceed a window of {self._length}")
+
+    def evidence(self) -> WindowEvidence:
+        """Per-voxel sums over the window (cached until the window changes)."""
+        if self._evidence is None:
+            self._evidence = self._sum()
+        return self._evidence
+
+    def _sum(self) -> WindowEvidence:
+        c = self._num_classes
+        records = list(self._records)
+        if not records:
+            empty = np.zeros((0, c), dtype=np.float32)
+            return WindowEvidence(np.zeros(0, np.int64), empty, empty, np.zeros(0, np.bool_))
+        rows = np.concatenate([r.rows for r in records]).astype(np.int64)
+        order = np.argsort(rows, kind="stable")
+        rows = rows[order]
+        obs = np.concatenate([r.obs for r in records])[order].astype(np.float32)
+        dynamic = np.concatenate([r.dynamic for r in records])[order]
+        starts = _run_starts(rows)
+        total = np.add.reduceat(obs, starts, axis=0) if rows.size else obs
+        obs[dynamic] = 0.0  # zero log-likelihood: the observation contributes nothing
+        static = np.add.reduceat(obs, starts, axis=0) if rows.size else obs
+        has_static = np.add.reduceat((~dynamic).astype(np.int64), starts) > 0
+        return WindowEvidence(rows[starts], total, static, has_static)
+
+
+def _run_starts(sorted_values: NDArray[np.int64]) -> NDArray[np.int64]:
+    is_start = np.ones(sorted_values.shape[0], dtype=np.bool_)
+    is_start[1:] = sorted_values[1:] != sorted_values[:-1]
+    return np.flatnonzero(is_start)
+
+
+def normalized_or_zero(acc: F32, has: NDArray[np.bool_]) -> F32:
+    """``log_normalize`` of the rows with evidence; zero rows (no evidence) elsewhere."""
+    out = np.zeros_like(acc)
+    out[has] = log_normalize(acc[has])
+    return out

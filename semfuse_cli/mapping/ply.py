@@ -1,0 +1,140 @@
+"""PLY export of a voxel snapshot: binary little-endian, written with numpy, atomically."""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import BinaryIO, Literal
+
+import numpy as np
+from numpy.typing import NDArray
+
+from semfuse_cli.mapping._atomic import write_atomically
+from semfuse_cli.mapping.errors import MapInputError
+from semfuse_cli.mapping.snapshot import VoxelSnapshot
+
+Position = Literal["center", "mean"]
+
+
+def ply_vertex_dtype(num_classes: int) -> np.dtype[np.void]:
+    """The vertex record written by :func:`write_map_ply` (also what a reader expects)."""
+    fields: list[tuple[str, str]] = [
+        ("x", "<f4"),
+        ("y", "<f4"),
+        ("z", "<f4"),
+        ("label", "u1"),
+        ("red", "u1"),
+        ("green", "u1"),
+        ("blue", "u1"),
+        ("count", "<i4"),
+        ("entropy", "<f4"),
+    ]
+    fields += [(f"p_{i}", "<f4") for i in range(num_classes)]
+    return np.dtype(fields)
+
+
+_PLY_TYPES = {"<f4": "float", "u1": "uchar", "<i4": "int"}
+_CHUNK = 1 << 18
+
+
+def default_palette(num_classes: int) -> NDArray[np.uint8]:
+    """``(C, 3) uint8`` distinct colours (golden-angle hues) for maps without a taxonomy."""
+    hue = (np.arange(num_classes) * 0.618033988749895) % 1.0
+    sector = np.floor(hue * 6.0).astype(np.int64)
+    frac = hue * 6.0 - sector
+    value, low = 0.95, 0.95 * 0.35
+    rise, fall = low + (value - low) * frac, value - (value - low) * frac
+    table = np.stack(
+        [
+            np.choose(sector, [value, fall, low, low, rise, value]),
+            np.choose(sector, [rise, value, value, fall, low, low]),
+            np.choose(sector, [low, low, rise, value, value, fall]),
+        ],
+        axis=1,
+    )
+    return np.round(table * 255.0).astype(np.uint8)
+
+
+def write_map_ply(
+    snapshot: VoxelSnapshot,
+    path: str | Path,
+    *,
+    colors: NDArray[np.uint8] | None = None,
+    position: Position = "center",
+) -> None:
+    """Write a snapshot as a PLY point cloud, one vertex per voxel.
+
+    Vertex properties: ``x y z`` (float, voxel centre or mean position), ``label`` (uchar),
+    ``red green blue`` (uchar, the label's colour), ``count`` (int, points fused),
+    ``entropy`` (float, nats) and ``p_0 … p_{C-1}`` (float class probabilities).
+
+    Args:
+        snapshot: the voxels to write.
+        path: output file; written through a temporary file in the same folder.
+        colors: ``(C, 3) uint8`` colour per class (the taxonomy's colour table);
+            :func:`default_palette` when omitted.
+        position: ``"center"`` (voxel centres, the annotated-map convention) or ``"mean"``.
+
+    Raises:
+        MapInputError: bad ``position`` or colour table.
+        MapFileError: the file cannot be written.
+    """
+    if position not in ("center", "mean"):
+        raise MapInputError(f"position must be 'center' or 'mean', got {position!r}.")
+    c = snapshot.num_classes
+    table = default_palette(c) if colors is None else np.asarray(colors)
+    if table.shape != (c, 3) or table.dtype != np.uint8:
+        raise MapInputError(
+            f"colors must be a ({c}, 3) uint8 table (one RGB colour per class), got "
+            f"{table.shape} {table.dtype}."
+        )
+    dtype = ply_vertex_dtype(c)
+    header = _header(dtype, snapshot, position)
+
+    def write(fh: BinaryIO) -> None:
+        fh.write(header)
+        # Chunks of vertices keep the buffer small next to a map of millions of voxels.
+        for begin in range(0, snapshot.num_voxels, _CHUNK):
+            part = slice(begin, begin + _CHUNK)
+            fh.write(_vertices(snapshot, part, table, position, dtype).tobytes())
+
+    write_atomically(Path(path), write, "map PLY")
+
+
+def _vertices(
+    snapshot: VoxelSnapshot,
+    part: slice,
+    table: NDArray[np.uint8],
+    position: Position,
+    dtype: np.dtype[np.void],
+) -> NDArray[np.void]:
+    labels = snapshot.labels[part]
+    vertices = np.empty(labels.shape[0], dtype=dtype)
+    xyz = (snapshot.centers if position == "center" else snapshot.means)[part]
+    for axis, name in enumerate("xyz"):
+        vertices[name] = xyz[:, axis]
+    vertices["label"] = labels
+    rgb = table[labels]
+    for axis, name in enumerate(("red", "green", "blue")):
+        vertices[name] = rgb[:, axis]
+    vertices["count"] = np.minimum(snapshot.counts[part], np.iinfo(np.int32).max)
+    vertices["entropy"] = snapshot.entropy[part]
+    probs = np.exp(snapshot.log_probs[part])
+    for i in range(probs.shape[1]):  # a loop over classes, not voxels
+        vertices[f"p_{i}"] = probs[:, i]
+    return vertices
+
+
+def _header(dtype: np.dtype[np.void], snapshot: VoxelSnapshot, position: Position) -> bytes:
+    lines = [
+        "ply",
+        "format binary_little_endian 1.0",
+        "comment semfuse semantic voxel map",
+        f"comment voxel_size {snapshot.voxel_size!r}",
+        f"comment horizon {snapshot.horizon}",
+        f"comment position {position}",
+        f"element vertex {snapshot.num_voxels}",
+    ]
+    for name in dtype.names or ():
+        lines.append(f"property {_PLY_TYPES[dtype[name].str.replace('|', '')]} {name}")
+    lines.append("end_header")
+    return ("\n".join(lines) + "\n").encode("ascii")

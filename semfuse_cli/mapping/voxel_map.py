@@ -1,0 +1,461 @@
+"""The sparse semantic voxel map of paper Sec. III-D.
+
+Every labeled scan is integrated in one vectorised pass: its points are sorted into voxels,
+the points of one voxel are merged into one per-scan observation (normalised
+log-probabilities), and that observation enters the voxel's deque of the last ``n`` scans
+(the short horizon). When a scan leaves the window of the last ``n`` scans, its observations
+are folded into the voxels' infinite-horizon estimates with the log-space Bayes update
+(Eq. 9-12) or dropped, as configured. Both horizons are read out on demand:
+
+* short: ``normalise(Σ observations of the last n scans)``;
+* long:  ``normalise(folded + Σ observations of the last n scans)``, i.e. all scans ever
+  (dynamic observations excluded under ``dynamic_policy = "short_only"``).
+
+Storing normalised per-scan observations and renormalising on read is exact: Bayes' rule
+with a uniform prior is ``normalise(Σ_k L_k)`` whatever constants each ``L_k`` carries.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from semfuse_cli.mapping import _keys
+from semfuse_cli.mapping._store import VoxelStore, row_nbytes
+from semfuse_cli.mapping._voxel_hash import VoxelHashIndex
+from semfuse_cli.mapping._window import ScanRecord, ScanWindow
+from semfuse_cli.mapping.config import Horizon, MapConfig
+from semfuse_cli.mapping.errors import MapConfigError, MapHorizonError, MapInputError
+from semfuse_cli.mapping.log_bayes import (
+    entropy,
+    log_normalize,
+    log_normalize_class_major,
+    log_scores,
+)
+from semfuse_cli.mapping.snapshot import VoxelSnapshot
+
+F32 = NDArray[np.float32]
+I64 = NDArray[np.int64]
+
+#: Voxels per chunk when reading a whole map out, bounding the temporaries.
+_CHUNK_ROWS = 1 << 16
+#: Most negative log-probability a ``float16`` observation holds (its lowest finite value).
+FLOAT16_LOWEST = float(np.finfo(np.float16).min)
+#: Labels are exported as ``uint8``.
+MAX_CLASSES = 256
+
+
+class SemanticVoxelMap:
+    """An allocentric semantic voxel map with short- and infinite-horizon estimates.
+
+    Args:
+        num_classes: ``C``, the number of classes of the score vectors (2..256).
+        config: the map settings; defaults to :class:`MapConfig` ``()``.
+    """
+
+    def __init__(self, num_classes: int, config: MapConfig | None = None) -> None:
+        config = MapConfig() if config is None else config
+        if isinstance(num_classes, bool) or not isinstance(num_classes, int | np.integer):
+            raise MapConfigError(f"num_classes must be an integer, got {num_classes!r}.")
+        if not 2 <= int(num_classes) <= MAX_CLASSES:
+            raise MapConfigError(
+                f"num_classes must lie in [2, {MAX_CLASSES}] (labels are stored as uint8), "
+                f"got {num_classes}."
+            )
+        config.check_classes(int(num_classes))
+        self._num_classes = int(num_classes)
+        self._config = config
+        self._store = VoxelStore(self._num_classes, config)
+        self._index = VoxelHashIndex()
+        self._window = ScanWindow(config.horizon_scans, self._num_classes)
+        self._stamps: list[int] = []
+        self._dynamic = np.zeros(self._num_classes, dtype=np.bool_)
+        if config.dynamic_policy == "short_only":
+            self._dynamic[list(config.dynamic_classes)] = True
+
+    # ------------------------------------------------------------------ properties
+
+    @property
+    def num_classes(self) -> int:
+        return self._num_classes
+
+    @property
+    def config(self) -> MapConfig:
+        return self._config
+
+    @property
+    def num_voxels(self) -> int:
+        """Voxels observed at least once."""
+        return self._store.size
+
+    @property
+    def num_scans(self) -> int:
+        """Scans integrated so far (merged maps: of both inputs)."""
+        return len(self._stamps)
+
+    @property
+    def scan_stamps_ns(self) -> NDArray[np.int64]:
+        """``(S,) int64`` stamps of the integrated scans in integration order."""
+        return np.asarray(self._stamps, dtype=np.int64)
+
+    @property
+    def nbytes(self) -> int:
+        """Bytes held by the map: voxel rows (with capacity slack), hash index, window of the
+        last ``n`` scans, scan table."""
+        return self._store.nbytes + self._index.nbytes + self._window.nbytes + 8 * len(self._stamps)
+
+    @property
+    def window_nbytes(self) -> int:
+        """Bytes of the short-horizon window (the last ``n`` scans' observations)."""
+        return self._window.nbytes
+
+    @property
+    def bytes_per_voxel(self) -> int:
+        """Bytes of one voxel's row, without index, window and capacity slack."""
+        return row_nbytes(self._num_classes, self._config)
+
+    # ------------------------------------------------------------------ integration
+
+    def integrate(self, points_map: F32, scores: F32, stamp_ns: int) -> None:
+        """Fuse one labeled scan into the map.
+
+        Args:
+            points_map: ``(N, 3) float32`` points in the map frame, m; non-finite rows
+                (missing returns) are skipped.
+            scores: ``(N, C) float32`` class scores per point after soft-max.
+            stamp_ns: scan stamp, ns; stamps must not decrease from scan to scan.
+
+        Raises:
+            MapInputError: wrong shapes, non-finite scores, a decreasing stamp or points
+                outside the representable extent. The map is unchanged then.
+        """
+        points, scores = self._check_scan(points_map, scores, stamp_ns)
+        scan_id = len(self._stamps)
+
+        # 1. Voxelise; number the scan's voxels in key order (run id per point).
+        coords = np.ascontiguousarray(points.T)
+        voxel_keys, run, counts = self._voxel_runs(coords)
+
+        # 2. One observation per voxel: merge its points' log-scores (Eq. 7-8), normalise
+        #    (Eq. 10-12 with a uniform prior). Checked before anything is written.
+        measurement = self._merge_points(scores, run, counts)
+        if not np.isfinite(measurement).all():
+            raise MapInputError(
+                f"scan at {stamp_ns} ns has NaN or infinite class scores; pass soft-max "
+                "probabilities (finite, >= 0)."
+            )
+        xyz_sum: NDArray[np.float64] = np.stack(
+            [np.bincount(run, weights=coords[axis], minlength=counts.shape[0]) for axis in range(3)]
+        ).astype(np.float64, copy=False)
+
+        # 3. Find the voxels' rows, appending rows for voxels seen for the first time.
+        rows = self._rows_for(voxel_keys, scan_id)
+
+        # 4. Enter the observations into the window; fold or drop the scan leaving it.
+        self._push(rows, measurement, scan_id)
+
+        # 5. Running mean position, counts and last observing scan.
+        self._update_stats(rows, xyz_sum, counts, scan_id)
+        self._stamps.append(int(stamp_ns))
+
+    def _check_scan(self, points: F32, scores: F32, stamp_ns: int) -> tuple[F32, F32]:
+        points = np.asarray(points)
+        scores = np.asarray(scores)
+        if points.ndim != 2 or points.shape[1] != 3:
+            raise MapInputError(
+                f"points_map must have shape (N, 3), got {points.shape}; pass the scan's xyz "
+                "in the map frame."
+            )
+        expected = (points.shape[0], self._num_classes)
+        if scores.shape != expected:
+            raise MapInputError(
+                f"scores must have shape {expected} (one {self._num_classes}-class score "
+                f"vector per point), got {scores.shape}."
+            )
+        if not (
+            np.issubdtype(points.dtype, np.floating) and np.issubdtype(scores.dtype, np.floating)
+        ):
+            raise MapInputError(
+                f"points_map and scores must be floating point, got {points.dtype} and "
+                f"{scores.dtype}."
+            )
+        if isinstance(stamp_ns, bool) or not isinstance(stamp_ns, int | np.integer):
+            raise MapInputError(f"stamp_ns must be an int of nanoseconds, got {stamp_ns!r}.")
+        if self._stamps and int(stamp_ns) < self._stamps[-1]:
+            raise MapInputError(
+                f"scan stamp {int(stamp_ns)} ns precedes the last integrated scan "
+                f"({self._stamps[-1]} ns); integrate scans in time order, or build separate "
+                "maps and merge them with merge_maps()."
+            )
+        points = points.astype(np.float32, copy=False)
+        scores = scores.astype(np.float32, copy=False)
+        if not np.isfinite(points).all():  # one flat pass; the row mask only when needed
+            finite = np.isfinite(points).all(axis=1)
+            points, scores = points[finite], scores[finite]
+        return points, scores
+
+    def _voxel_runs(self, coords: F32) -> tuple[NDArray[np.uint64], I64, I64]:
+        """Keys ``(U,)`` of the scan's voxels in key order, run id ``(N,)`` per point, counts."""
+        try:
+            keys = _keys.pack_coords(coords, self._config.voxel_size)
+        except _keys.ExtentError as err:
+            example = coords[:, err.outside][:, 0]
+            raise MapInputError(
+                f"{int(err.outside.sum())} points lie beyond the map's extent (voxel index "
+                f"range {_keys.INDEX_MIN.tolist()}..{_keys.INDEX_MAX.tolist()} at "
+                f"{self._config.voxel_size} m), e.g. {example.tolist()}; express the points in "
+                "a local map frame or use larger voxels."
+            ) from err
+        order = np.argsort(keys)
+        sorted_keys = keys[order]
+        is_start = np.empty(sorted_keys.shape[0], dtype=np.bool_)
+        is_start[:1] = True
+        np.not_equal(sorted_keys[1:], sorted_keys[:-1], out=is_start[1:])
+        run = np.empty(keys.shape[0], dtype=np.int64)
+        run[order] = np.cumsum(is_start) - 1
+        starts = np.flatnonzero(is_start)
+        counts = np.diff(np.append(starts, keys.shape[0]))
+        return sorted_keys[starts], run, counts
+
+    def _merge_points(self, scores: F32, run: I64, counts: I64) -> F32:
+        """Per-voxel normalised log-likelihood of this scan, class-major ``(C, U)``."""
+        logs = log_scores(scores, self._config.min_probability)  # (N, C), Eq. 7-8
+        # Class-major output, so that the normalisation reduces whole rows; bincount
+        # accumulates each class in float64.
+        merged = np.empty((self._num_classes, counts.shape[0]), dtype=np.float32)
+        for c in range(self._num_classes):  # a loop over classes, not points
+            merged[c] = np.bincount(run, weights=logs[:, c], minlength=counts.shape[0])
+        if self._config.point_fusion == "mean":
+            merged /= counts.astype(np.float32)
+        return log_normalize_class_major(merged)
+
+    def _rows_for(self, voxel_keys: NDArray[np.uint64], scan_id: int) -> NDArray[np.int64]:
+        store = self._store
+        rows = self._index.find(voxel_keys, store["keys"][: store.size]).astype(np.int64)
+        new = rows < 0
+        count = int(new.sum())
+        if count:
+            first = store.append(count)
+            store["keys"][first : first + count] = voxel_keys[new]
+            store["first_scan"][first : first + count] = scan_id
+            self._index.insert(store["keys"][: store.size], first)
+            rows[new] = np.arange(first, first + count)
+        return rows
+
+    def _push(self, rows: NDArray[np.int64], measurement_cm: F32, scan_id: int) -> None:
+        """Enter the ``(C, U)`` observations into the window; fold or drop the scan leaving it."""
+        if not self._config.keeps_short:
+            self._fold(rows, measurement_cm.T, self._is_dynamic(measurement_cm, axis=0))
+            return
+        if self._config.deque_dtype == "float16":
+            measurement_cm = np.maximum(measurement_cm, np.float32(FLOAT16_LOWEST))
+        stored = measurement_cm.astype(self._config.deque_dtype)
+        record = ScanRecord(
+            scan_id=scan_id,
+            rows=rows.astype(np.int32),
+            obs=np.ascontiguousarray(stored.T),
+            dynamic=self._is_dynamic(stored, axis=0),
+        )
+        leaving = self._window.push(record)
+        if leaving is not None and self._config.keeps_long:
+            self._fold(leaving.rows.astype(np.int64), leaving.obs, leaving.dynamic)
+
+    def _fold(
+        self, rows: NDArray[np.int64], observation: NDArray[Any], dynamic: NDArray[np.bool_]
+    ) -> None:
+        """Fuse ``(R, C)`` observations into the infinite horizon (Eq. 9-12), skipping the
+        dynamic ones."""
+        if not self._config.keeps_long:
+            return
+        if dynamic.any():
+            rows, observation = rows[~dynamic], observation[~dynamic]
+        store = self._store
+        # Class-major, so that the normalisation reduces contiguous rows.
+        fused = np.empty((self._num_classes, rows.shape[0]), dtype=np.float32)
+        np.add(store["folded"][rows].T, observation.T, out=fused)
+        store["folded"][rows] = log_normalize_class_major(fused).T
+        store["num_folded"][rows] += np.uint32(1)
+
+    def _is_dynamic(self, values: NDArray[Any], axis: int) -> NDArray[np.bool_]:
+        """Whether an observation's best dynamic class beats its best static class.
+
+        ``values`` holds log-probabilities with the classes along ``axis``.
+        """
+        shape = list(values.shape)
+        del shape[axis]
+        if not self._dynamic.any():
+            return np.zeros(shape, dtype=np.bool_)
+        dyn = np.take(values, np.flatnonzero(self._dynamic), axis=axis).max(axis=axis)
+        sta = np.take(values, np.flatnonzero(~self._dynamic), axis=axis).max(axis=axis)
+        out: NDArray[np.bool_] = dyn > sta
+        return out
+
+    def _update_stats(
+        self, rows: NDArray[np.int64], xyz_sum: NDArray[np.float64], counts: I64, scan_id: int
+    ) -> None:
+        """Fold the scan's ``(3, U)`` coordinate sums and ``(U,)`` counts into the rows."""
+        store = self._store
+        total = store["num_points"][rows].astype(np.int64) + counts
+        mean = store["mean"][rows].T.astype(np.float64)
+        mean += (xyz_sum - counts * mean) / total
+        store["mean"][rows] = mean.T
+        store["num_points"][rows] = np.minimum(total, np.iinfo(np.uint32).max)
+        store["num_scans"][rows] += np.uint32(1)
+        store["last_scan"][rows] = scan_id
+
+    # ------------------------------------------------------------------ read-out
+
+    def _require(self, horizon: Horizon) -> None:
+        if horizon not in ("short", "long"):
+            raise MapHorizonError(f"horizon must be 'short' or 'long', got {horizon!r}.")
+        if horizon == "short" and not self._config.keeps_short:
+            raise MapHorizonError(
+                "this map keeps no short horizon (MapConfig.horizon_scans = 0); query "
+                "horizon='long', or build the map with horizon_scans >= 1."
+            )
+        if horizon == "long" and not self._config.keeps_long:
+            raise MapHorizonError(
+                "this map keeps no infinite-horizon estimate (MapConfig.eviction = 'drop' "
+                "discards scans that leave the window); query horizon='short', or build the map "
+                "with eviction='fold'."
+            )
+
+    def _has_evidence(self, rows: NDArray[np.int64], horizon: Horizon) -> NDArray[np.bool_]:
+        """Whether each row holds evidence for ``horizon``."""
+        found = np.zeros(rows.shape[0], dtype=np.bool_)
+        if horizon == "long":
+            found |= self._store["num_folded"][rows] > 0
+        if self._config.keeps_short:
+            window = self._window.evidence()
+            inside, pos = window.lookup(rows)
+            if horizon == "long":
+                inside[inside] = window.has_static[pos[inside]]
+            found |= inside
+        return found
+
+    def _estimate(self, rows: NDArray[np.int64], horizon: Horizon) -> F32:
+        """Normalised log-probabilities ``(R, C)`` of ``rows`` (uniform where no evidence)."""
+        store = self._store
+        if horizon == "long":
+            acc = store["folded"][rows].astype(np.float32)
+        else:
+            acc = np.zeros((rows.shape[0], self._num_classes), dtype=np.float32)
+        if self._config.keeps_short:
+            window = self._window.evidence()
+            inside, pos = window.lookup(rows)
+            acc[inside] += (window.static if horizon == "long" else window.total)[pos[inside]]
+        return log_normalize(acc)
+
+    def query(self, points: F32, horizon: Horizon) -> tuple[F32, NDArray[np.bool_]]:
+        """Class probabilities of the voxels that contain ``points``.
+
+        Args:
+            points: ``(M, 3)`` positions in the map frame, m.
+            horizon: ``"short"`` (last ``n`` scans per voxel) or ``"long"`` (all scans).
+
+        Returns:
+            ``probs (M, C) float32`` (rows of zeros where not found) and
+            ``found (M,) bool``, whether the point's voxel holds evidence for the horizon.
+        """
+        self._require(horizon)
+        pts = np.asarray(points)
+        if pts.ndim != 2 or pts.shape[1] != 3:
+            raise MapInputError(f"query points must have shape (M, 3), got {pts.shape}.")
+        probs = np.zeros((pts.shape[0], self._num_classes), dtype=np.float32)
+        found = np.zeros(pts.shape[0], dtype=np.bool_)
+        idx, inside = _keys.voxel_indices_within(pts, self._config.voxel_size)
+        hit = np.flatnonzero(inside)
+        rows = self._index.find(_keys.pack(idx[hit]), self._store["keys"][: self._store.size])
+        hit, rows64 = hit[rows >= 0], rows[rows >= 0].astype(np.int64)
+        has = self._has_evidence(rows64, horizon)
+        hit, rows64 = hit[has], rows64[has]
+        probs[hit] = np.exp(self._estimate(rows64, horizon))
+        found[hit] = True
+        return probs, found
+
+    def snapshot(self, horizon: Horizon) -> VoxelSnapshot:
+        """All voxels with evidence for ``horizon``, sorted by voxel index."""
+        self._require(horizon)
+        store = self._store
+        order = np.argsort(store["keys"][: store.size]).astype(np.int64)
+        rows = order[self._has_evidence(order, horizon)]
+        count = rows.shape[0]
+        log_probs = np.empty((count, self._num_classes), dtype=np.float32)
+        labels = np.empty(count, dtype=np.uint8)
+        ent = np.empty(count, dtype=np.float32)
+        for begin in range(0, count, _CHUNK_ROWS):  # bounds the temporaries of big maps
+            part = slice(begin, begin + _CHUNK_ROWS)
+            log_probs[part] = self._estimate(rows[part], horizon)
+            labels[part] = np.argmax(log_probs[part], axis=1)
+            ent[part] = entropy(log_probs[part])
+        keys = _keys.unpack(store["keys"][rows])
+        stamps = self.scan_stamps_ns
+        vs = self._config.voxel_size
+        return VoxelSnapshot(
+            voxel_size=float(vs),
+            horizon=horizon,
+            keys=keys,
+            centers=((keys.astype(np.float64) + 0.5) * vs).astype(np.float32),
+            means=store["mean"][rows],
+            log_probs=log_probs,
+            labels=labels,
+            counts=store["num_points"][rows],
+            scan_counts=store["num_scans"][rows],
+            first_ns=stamps[store["first_scan"][rows]],
+            last_ns=stamps[store["last_scan"][rows]],
+            entropy=ent,
+        )
+
+    # ------------------------------------------------------------------ combination, files
+
+    def merge(self, other: SemanticVoxelMap) -> SemanticVoxelMap:
+        """A new map equal to integrating both maps' scans in time order (see merge_maps)."""
+        from semfuse_cli.mapping.merge import merge_maps
+
+        return merge_maps(self, other)
+
+    def save_npz(self, path: str | Path) -> None:
+        """Write the complete map state losslessly to an ``.npz`` file (atomically)."""
+        from semfuse_cli.mapping.npz_io import save_map_npz
+
+        save_map_npz(self, Path(path))
+
+    @classmethod
+    def load_npz(cls, path: str | Path) -> SemanticVoxelMap:
+        """Read a map written by :meth:`save_npz`; it continues exactly where it stopped."""
+        from semfuse_cli.mapping.npz_io import load_map_npz
+
+        return load_map_npz(Path(path))
+
+    # ------------------------------------------------------------------ internal state
+
+    @classmethod
+    def _from_state(
+        cls,
+        num_classes: int,
+        config: MapConfig,
+        columns: dict[str, NDArray[Any]],
+        stamps: NDArray[np.int64],
+        window: list[ScanRecord],
+    ) -> SemanticVoxelMap:
+        """A map holding exactly the given state (for merge and file loading)."""
+        new = cls(num_classes, config)
+        new._store = VoxelStore.from_arrays(num_classes, config, columns)
+        new._index.rebuild(new._store["keys"][: new._store.size])
+        new._window.replace(window)
+        new._stamps = np.asarray(stamps, dtype=np.int64).tolist()
+        return new
+
+    def _state(self) -> tuple[dict[str, NDArray[Any]], NDArray[np.int64], list[ScanRecord]]:
+        """Read-only views of the used rows of every column, the scan stamps and the window.
+
+        The views must not outlive the caller's use: a held view makes the next growth copy.
+        """
+        size = self._store.size
+        views = {name: arr[:size] for name, arr in self._store.arrays.items()}
+        for view in views.values():
+            view.flags.writeable = False
+        return views, self.scan_stamps_ns, list(self._window)
