@@ -1,0 +1,1 @@
+"""Composition of the stages into runs: topic selection, configuration, the process loop."""
