@@ -19,6 +19,7 @@ import typer
 from semfuse_cli import __version__
 from semfuse_cli.cli._info import info
 from semfuse_cli.cli._models import models_app
+from semfuse_cli.cli._simulate import simulate_command
 from semfuse_cli.errors import SemfuseError
 
 app = typer.Typer(
@@ -29,6 +30,7 @@ app = typer.Typer(
         "Examples:\n\n"
         "  semfuse info flight.mcap\n\n"
         "  semfuse info run_0.bag run_1.bag --json\n\n"
+        "  semfuse simulate flight.mcap --duration 3\n\n"
         "  semfuse models list\n\n"
     ),
     no_args_is_help=True,
@@ -63,6 +65,7 @@ app.command(
 )(info)
 
 
+app.command("simulate", help=simulate_command.__doc__, no_args_is_help=True)(simulate_command)
 app.add_typer(models_app, name="models")
 
 EXIT_ERROR = 2

@@ -28,14 +28,18 @@ _BY_TYPE: dict[str, Role] = {
 _THERMAL_NAME = re.compile(r"(thermal|lwir|flir|boson|infra_?red|/ir/|_ir\b|seek)", re.I)
 _DEPTH_NAME = re.compile(r"depth", re.I)
 _DEPTH_ENCODINGS = {"16UC1", "32FC1"}
+GROUND_TRUTH_PREFIX = "/ground_truth/"
 
 
 def topic_roles(topic: str, msgtype: str, encoding: str | None = None) -> tuple[Role, ...]:
     """Roles a topic can serve; ``encoding`` is an image topic's first encoding, if known.
 
+    Topics under ``/ground_truth/`` (written by ``semfuse simulate``) serve no role.
     Image topics are classified by name first (``depth``, ``thermal``/``lwir``/``flir``...),
     then by encoding: 16UC1/32FC1 look like depth, mono16 like raw thermal, others like RGB.
     """
+    if topic.startswith(GROUND_TRUTH_PREFIX):
+        return ()  # a simulator's answers, never a sensor input
     if msgtype in _BY_TYPE:
         return (_BY_TYPE[msgtype],)
     if msgtype not in _IMAGE_TYPES:

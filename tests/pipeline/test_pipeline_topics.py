@@ -101,3 +101,16 @@ def test_nuscenes_front_camera_is_preferred() -> None:
     assert sel.thermal is None and sel.depth is None and sel.odometry == "/odom"
     unused = [s for s in sel.skipped if s.startswith("rgb: ")]
     assert len(unused) == 5
+
+
+def test_bundled_sample_flight() -> None:
+    sample = Path(__file__).resolve().parents[2] / "sample_logs" / "urban_flight.mcap"
+    with open_log(sample) as log:
+        sel = select_topics(log.topics)
+    assert sel.lidar == "/ouster/points"
+    assert sel.rgb == "/camera/color/image_raw/compressed"
+    assert sel.rgb_info == "/camera/color/camera_info"
+    assert sel.depth == "/camera/aligned_depth_to_color/image_raw"
+    assert sel.thermal == "/thermal/image_raw" and sel.thermal_info == "/thermal/camera_info"
+    assert sel.odometry == "/odom"  # not /ground_truth/odom
+    assert sel.skipped == ()

@@ -1,0 +1,85 @@
+"""``semfuse simulate``."""
+
+from __future__ import annotations
+
+from dataclasses import replace
+from pathlib import Path
+from typing import Annotated
+
+import typer
+
+
+def simulate_command(
+    out: Annotated[
+        Path,
+        typer.Argument(
+            help="Output log: NAME.mcap, NAME.bag, or a folder name with --format ros2."
+        ),
+    ],
+    duration: Annotated[float, typer.Option(help="Flight length in seconds.")] = 10.0,
+    seed: Annotated[int, typer.Option(help="Decides the scene, the agents and all noise.")] = 0,
+    fmt: Annotated[
+        str, typer.Option("--format", help="Log format: mcap, bag or ros2 (default from OUT).")
+    ] = "",
+    lidar: Annotated[
+        str, typer.Option(help="os0-128 (the paper's UAV) or hdl-64 (a KITTI-like car).")
+    ] = "os0-128",
+    columns: Annotated[int, typer.Option(help="LiDAR columns: 512, 1024 or 2048.")] = 1024,
+    thermal: Annotated[bool, typer.Option(help="Simulate the thermal camera.")] = True,
+    camera: Annotated[bool, typer.Option(help="Simulate the RGB-D camera.")] = True,
+    ground_truth_topics: Annotated[
+        bool, typer.Option(help="Also write per-point/per-pixel labels and boxes as topics.")
+    ] = True,
+    config: Annotated[
+        Path | None, typer.Option(help="YAML file with any simulator setting (see docs).")
+    ] = None,
+) -> None:
+    """Simulate a UAV (or car) flight over a procedural city, with ground truth.
+
+    Writes the log with LiDAR, RGB-D, thermal, odometry and /tf_static, and beside it the
+    annotated voxel map (OUT's stem + .ply, with a .yaml sidecar) for `semfuse evaluate`.
+
+    Examples:
+
+      semfuse simulate flight.mcap --duration 3
+
+      semfuse simulate car.bag --lidar hdl-64 --duration 20 --seed 3
+
+      semfuse simulate flight_ros2 --format ros2 --no-thermal
+    """
+    import yaml
+    from tqdm import tqdm
+
+    from semfuse_cli.sim import SimConfig, preset_config, simulate
+    from semfuse_cli.sim.errors import SimConfigError
+
+    chosen = fmt or {".mcap": "mcap", ".bag": "bag"}.get(out.suffix.lower(), "ros2")
+    sim = preset_config(
+        duration_s=duration,
+        seed=seed,
+        fmt=chosen,
+        lidar=lidar,
+        columns=columns,
+        thermal=thermal,
+        camera=camera,
+        ground_truth_topics=ground_truth_topics,
+    )
+    if config is not None:
+        try:
+            data = yaml.safe_load(config.read_text()) or {}
+        except (OSError, yaml.YAMLError) as err:
+            raise SimConfigError(f"{config}: cannot read the simulator config: {err}") from err
+        overrides = SimConfig.from_dict(data)
+        sim = replace(overrides, duration_s=duration, seed=seed, format=sim.format)
+    with tqdm(total=0, unit="msg", desc="simulating", leave=False, disable=None) as bar:
+
+        def progress(done: int, total: int) -> None:
+            bar.total = total
+            bar.update(done - bar.n)
+
+        result = simulate(out, sim, progress=progress)
+    typer.echo(f"wrote {result.log_path} ({result.wall_s:.1f} s)")
+    for topic, count in sorted(result.messages.items()):
+        typer.echo(f"  {topic}: {count}")
+    if result.map_path is not None:
+        typer.echo(f"annotated map: {result.map_path} ({result.num_voxels} voxels)")

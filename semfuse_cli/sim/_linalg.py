@@ -1,0 +1,27 @@
+"""Small dense products on large arrays without BLAS.
+
+``(N, 3) @ (3, 3)`` through numpy goes to multi-threaded OpenBLAS, whose spinning threads
+stall badly when the cores are shared (measured: 0.8 ms alone, 40-90 ms next to Open3D's
+threads). OpenCV's ``transform`` and plain element-wise sums do the same work in well under
+a millisecond per 400k vectors and are immune to that.
+"""
+
+from __future__ import annotations
+
+import cv2
+import numpy as np
+from numpy.typing import NDArray
+
+
+def rotate(vectors: NDArray[np.floating], rotation: NDArray[np.floating]) -> NDArray[np.floating]:
+    """``vectors (N, 3) @ rotation.T``: each row rotated by ``rotation (3, 3)``; keeps dtype."""
+    v = np.ascontiguousarray(vectors)
+    m = np.asarray(rotation, dtype=v.dtype)
+    out = cv2.transform(v.reshape(-1, 1, 3), m)
+    return np.asarray(out.reshape(-1, 3))
+
+
+def dot3(vectors: NDArray[np.floating], w: NDArray[np.floating]) -> NDArray[np.floating]:
+    """``(N,)`` dot products of the rows of ``vectors (N, 3)`` with one ``w (3,)``."""
+    x, y, z = (vectors.dtype.type(c) for c in np.asarray(w).ravel())
+    return np.asarray(vectors[:, 0] * x + vectors[:, 1] * y + vectors[:, 2] * z)

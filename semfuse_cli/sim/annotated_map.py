@@ -1,0 +1,220 @@
+"""The annotated ground-truth map: labelled voxels of everything the LiDAR hit.
+
+Like the paper's manually annotated map (Fig. 8a), it aggregates the (noise-free) LiDAR
+hits of the whole flight in the ``map`` frame — moving objects leave their swept tracks —
+into voxels of ``voxel_size`` (index ``floor(xyz / voxel_size)``). Each voxel stores the
+centroid of its hits and the majority label (ties go to the smaller id). The file format is
+DESIGN.md's: a binary little-endian PLY with ``x y z`` float32 and ``label`` uint8 vertex
+properties, and a YAML sidecar with ``voxel_size``, ``label_set: fused`` and the classes.
+
+Accumulation is streaming: per-(voxel, label) counts and coordinate sums are merged every
+few million points, so memory follows the mapped area, not the flight length.
+"""
+
+from __future__ import annotations
+
+import os
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+import yaml
+from numpy.typing import NDArray
+
+from semfuse_cli.sim.errors import SimError
+from semfuse_cli.taxonomy import load_taxonomy
+
+_BITS = 18  # per axis: +-2^17 voxels (+-32 km at 0.25 m)
+_OFFSET = 1 << (_BITS - 1)
+_MASK = (1 << _BITS) - 1
+_FLUSH = 4_000_000
+
+
+@dataclass(frozen=True, slots=True, eq=False)
+class AnnotatedMap:
+    """Voxels of the map: ``centroids (M, 3) float32``, ``labels (M,) uint8``,
+    ``points (M,) int64`` hits per voxel, sorted by voxel key."""
+
+    voxel_size: float
+    centroids: NDArray[np.float32]
+    labels: NDArray[np.uint8]
+    points: NDArray[np.int64]
+
+    @property
+    def num_voxels(self) -> int:
+        return int(self.labels.shape[0])
+
+
+def voxel_keys(points: NDArray[np.float32], voxel_size: float) -> NDArray[np.int64]:
+    """One int64 per point packing its voxel index (18 bits per axis)."""
+    idx = np.floor(points.astype(np.float64) / voxel_size).astype(np.int64) + _OFFSET
+    if idx.size and (idx.min() < 0 or idx.max() > _MASK):
+        raise SimError(f"a point lies beyond +-{_OFFSET * voxel_size:.0f} m of the map origin")
+    return (idx[:, 0] << (2 * _BITS)) | (idx[:, 1] << _BITS) | idx[:, 2]
+
+
+class VoxelAccumulator:
+    """Adds labelled points; :meth:`result` votes each voxel's label."""
+
+    def __init__(self, voxel_size: float) -> None:
+        self.voxel_size = voxel_size
+        self._pending: list[tuple[NDArray[np.int64], NDArray[np.float64]]] = []
+        self._pending_n = 0
+        # merged state: per (voxel, label) key -> count and coordinate sums
+        self._keys = np.zeros(0, np.int64)
+        self._counts = np.zeros(0, np.int64)
+        self._sums = np.zeros((0, 3), np.float64)
+        self.num_points = 0
+
+    def add(self, points: NDArray[np.float32], labels: NDArray[np.uint8]) -> None:
+        """Add ``points (N, 3)`` in ``map`` with their ``labels (N,) uint8``."""
+        if points.shape[0] == 0:
+            return
+        key = (voxel_keys(points, self.voxel_size) << 8) | labels.astype(np.int64)
+        self._pending.append((key, points.astype(np.float64)))
+        self._pending_n += points.shape[0]
+        self.num_points += points.shape[0]
+        if self._pending_n >= _FLUSH:
+            self._merge()
+
+    def _merge(self) -> None:
+        if not self._pending:
+            return
+        keys = np.concatenate([self._keys, *[k for k, _ in self._pending]])
+        counts = np.concatenate([self._counts, np.ones(self._pending_n, np.int64)])
+        sums = np.concatenate([self._sums, *[p for _, p in self._pending]])
+        uniq, inverse = np.unique(keys, return_inverse=True)
+        self._counts = np.bincount(inverse, weights=counts, minlength=uniq.size).astype(np.int64)
+        self._sums = np.stack(
+            [np.bincount(inverse, weights=sums[:, i], minlength=uniq.size) for i in range(3)], 1
+        )
+        self._keys = uniq
+        self._pending = []
+        self._pending_n = 0
+
+    def result(self) -> AnnotatedMap:
+        """Majority label (ties: smaller id) and centroid of every voxel."""
+        self._merge()
+        voxel = self._keys >> 8
+        label = (self._keys & 0xFF).astype(np.uint8)
+        # keys are sorted by (voxel, label): the first maximum per voxel is the smallest id
+        order = np.lexsort((label, -self._counts, voxel))
+        v_sorted = voxel[order]
+        first = np.r_[True, v_sorted[1:] != v_sorted[:-1]]
+        uniq_voxel, inverse = np.unique(voxel, return_inverse=True)
+        total = np.bincount(inverse, weights=self._counts, minlength=uniq_voxel.size)
+        sums = np.stack(
+            [
+                np.bincount(inverse, weights=self._sums[:, i], minlength=uniq_voxel.size)
+                for i in range(3)
+            ],
+            1,
+        )
+        centroids = _inside(sums / total[:, None], uniq_voxel, self.voxel_size)
+        return AnnotatedMap(
+            voxel_size=self.voxel_size,
+            centroids=centroids,
+            labels=label[order][first],
+            points=total.astype(np.int64),
+        )
+
+
+def _unpack(keys: NDArray[np.int64]) -> NDArray[np.int64]:
+    return (
+        np.stack([(keys >> (2 * _BITS)) & _MASK, (keys >> _BITS) & _MASK, keys & _MASK], 1)
+        - _OFFSET
+    )
+
+
+def _inside(
+    centroids: NDArray[np.float64], keys: NDArray[np.int64], size: float
+) -> NDArray[np.float32]:
+    """Centroids as float32 strictly inside their voxels.
+
+    A centroid of points in a voxel lies in it, but rounding to float32 can push one onto
+    the neighbour's side of a face; readers key voxels by ``floor(xyz / size)``, so such a
+    point is pulled back inside (or replaced by the voxel centre).
+    """
+    idx = _unpack(keys)
+    lo = idx.astype(np.float64) * size
+    margin = 1e-3 * size
+    out = np.clip(centroids, lo + margin, lo + size - margin).astype(np.float32)
+    wrong = np.any(np.floor(out.astype(np.float64) / size).astype(np.int64) != idx, axis=1)
+    out[wrong] = (lo[wrong] + size / 2).astype(np.float32)
+    return out
+
+
+def map_paths(out: Path) -> tuple[Path, Path]:
+    """``OUT`` stem + ``.ply`` and ``.yaml``, beside the log (a folder log too)."""
+    stem = out.name[: -len(out.suffix)] if out.suffix in (".mcap", ".bag") else out.name
+    return out.with_name(stem + ".ply"), out.with_name(stem + ".yaml")
+
+
+def _atomic_write(path: Path, data: bytes) -> None:
+    tmp = path.with_name(f".{path.name}.partial")
+    tmp.write_bytes(data)
+    os.replace(tmp, path)
+
+
+def ply_bytes(amap: AnnotatedMap, comments: list[str]) -> bytes:
+    """The binary little-endian PLY of ``amap``."""
+    header = ["ply", "format binary_little_endian 1.0"]
+    header += [f"comment {c}" for c in comments]
+    header += [
+        f"element vertex {amap.num_voxels}",
+        "property float x",
+        "property float y",
+        "property float z",
+        "property uchar label",
+        "end_header",
+    ]
+    dtype = np.dtype([("x", "<f4"), ("y", "<f4"), ("z", "<f4"), ("label", "u1")])
+    rec = np.empty(amap.num_voxels, dtype)
+    rec["x"], rec["y"], rec["z"] = amap.centroids[:, 0], amap.centroids[:, 1], amap.centroids[:, 2]
+    rec["label"] = amap.labels
+    return ("\n".join(header) + "\n").encode("ascii") + rec.tobytes()
+
+
+def write_annotated_map(out: Path, amap: AnnotatedMap, description: str) -> tuple[Path, Path]:
+    """Write the PLY and its YAML sidecar next to the log ``out``; returns both paths."""
+    ply, side = map_paths(out)
+    tax = load_taxonomy()
+    comments = [
+        f"semfuse simulator annotated map: {description}",
+        f"voxel_size {amap.voxel_size}",
+        "voxel index = floor(xyz / voxel_size), grid origin at (0,0,0) of frame map",
+        "xyz = centroid of the noise-free LiDAR hits in the voxel; label = majority fused id",
+    ]
+    counts = np.bincount(amap.labels, minlength=256)
+    points = np.bincount(amap.labels, weights=amap.points, minlength=256)
+    sidecar = {
+        "label_set": "fused",
+        "taxonomy": tax.name,
+        "voxel_size": float(amap.voxel_size),
+        "voxel_origin": [0.0, 0.0, 0.0],
+        "frame_id": "map",
+        "map_file": ply.name,
+        "map_position": "centroid",
+        "map_vote": "majority",
+        "ignore_ids": [tax.unlabeled_id],
+        "num_points": int(amap.points.sum()),
+        "num_voxels": amap.num_voxels,
+        "description": description,
+        "classes": {c.id: c.name for c in tax.classes},
+        "labels": [
+            {
+                "id": c.id,
+                "name": c.name,
+                "color_rgb": list(c.color),
+                "voxels_in_map": int(counts[c.id]),
+                "points": int(points[c.id]),
+            }
+            for c in tax.classes
+        ],
+    }
+    try:
+        _atomic_write(ply, ply_bytes(amap, comments))
+        _atomic_write(side, yaml.safe_dump(sidecar, sort_keys=False).encode())
+    except OSError as err:
+        raise SimError(f"cannot write the annotated map next to {out}: {err}") from err
+    return ply, side

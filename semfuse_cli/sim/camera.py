@@ -1,0 +1,144 @@
+"""Pinhole cameras with ``plumb_bob`` distortion, rendered by casting one ray per pixel.
+
+Each pixel's ray is the undistorted direction of its centre (pixel centres at integer
+coordinates, as in ``CameraInfo``), so the rendered image carries exactly the distortion its
+``CameraInfo`` states: projecting a world point with ``K`` and ``D`` (``cv2.projectPoints``)
+lands on the pixel that sees it.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import cv2
+import numpy as np
+from numpy.typing import NDArray
+
+from semfuse_cli.frames import CameraInfo
+from semfuse_cli.sim._linalg import rotate
+from semfuse_cli.sim.config import PinholeConfig
+from semfuse_cli.sim.raycast import Hits, SceneCaster
+
+_BLOCK = 8  # pixels per side of the blocks used to cull rays against moving agents
+
+
+@dataclass(frozen=True, slots=True, eq=False)
+class CameraModel:
+    """Per-pixel rays of a camera.
+
+    Attributes:
+        intrinsics: the lens.
+        rays: ``(H * W, 3) float32`` unit ray directions in the optical frame, row-major.
+        z: ``(H * W,) float32`` their ``z`` component: depth = distance along the ray * z.
+        block_dirs: ``(B, 3) float64`` mean ray of each 8 x 8 pixel block (unit).
+        block_angle: ``(B,) float64`` largest angle between that and a ray of the block.
+        block_of_pixel: ``(H * W,) int32`` block of each pixel.
+        fov_angle: largest angle between the optical axis and a pixel's ray.
+    """
+
+    intrinsics: PinholeConfig
+    rays: NDArray[np.float32]
+    z: NDArray[np.float32]
+    block_dirs: NDArray[np.float64]
+    block_angle: NDArray[np.float64]
+    block_of_pixel: NDArray[np.int32]
+    fov_angle: float
+
+    @property
+    def shape(self) -> tuple[int, int]:
+        return self.intrinsics.height, self.intrinsics.width
+
+    def k(self) -> NDArray[np.float64]:
+        i = self.intrinsics
+        return np.array([[i.fx, 0.0, i.cx], [0.0, i.fy, i.cy], [0.0, 0.0, 1.0]])
+
+    def camera_info(self, stamp_ns: int, frame_id: str) -> CameraInfo:
+        """The ``CameraInfo`` record (``P = [K | 0]``, ``R = I``, plumb_bob)."""
+        k = self.k()
+        return CameraInfo(
+            stamp_ns=stamp_ns,
+            frame_id=frame_id,
+            width=self.intrinsics.width,
+            height=self.intrinsics.height,
+            distortion_model="plumb_bob",
+            k=k,
+            d=np.asarray(self.intrinsics.distortion, np.float64),
+            r=np.eye(3),
+            p=np.hstack([k, np.zeros((3, 1))]),
+        )
+
+
+def camera_model(intrinsics: PinholeConfig) -> CameraModel:
+    """Undistort every pixel centre (iteratively, to 1e-9) into a unit ray."""
+    h, w = intrinsics.height, intrinsics.width
+    u, v = np.meshgrid(np.arange(w, dtype=np.float64), np.arange(h, dtype=np.float64))
+    pix = np.stack([u.ravel(), v.ravel()], -1).reshape(-1, 1, 2)
+    k = np.array(
+        [[intrinsics.fx, 0, intrinsics.cx], [0, intrinsics.fy, intrinsics.cy], [0, 0, 1]],
+        np.float64,
+    )
+    d = np.asarray(intrinsics.distortion, np.float64)
+    criteria = (cv2.TERM_CRITERIA_COUNT | cv2.TERM_CRITERIA_EPS, 100, 1e-12)
+    norm = cv2.undistortPoints(pix, k, d, criteria=criteria).reshape(-1, 2)
+    rays = np.concatenate([norm, np.ones((norm.shape[0], 1))], 1)
+    rays /= np.linalg.norm(rays, axis=1, keepdims=True)
+    block = (np.arange(h)[:, None] // _BLOCK) * (-(-w // _BLOCK)) + np.arange(w)[None, :] // _BLOCK
+    block = block.ravel().astype(np.int32)
+    nb = int(block.max()) + 1
+    sums = np.stack([np.bincount(block, weights=rays[:, i], minlength=nb) for i in range(3)], 1)
+    dirs = sums / np.linalg.norm(sums, axis=1, keepdims=True)
+    cos = np.clip(np.einsum("ij,ij->i", rays, dirs[block]), -1.0, 1.0)
+    angle = np.zeros(nb)
+    np.maximum.at(angle, block, np.arccos(cos))
+    return CameraModel(
+        intrinsics,
+        rays.astype(np.float32),
+        rays[:, 2].astype(np.float32),
+        dirs,
+        angle + 1e-4,
+        block,
+        float(np.arccos(rays[:, 2].min())) + 1e-4,
+    )
+
+
+@dataclass(frozen=True, slots=True, eq=False)
+class View:
+    """One rendered camera frame before any sensor model.
+
+    Attributes:
+        hits: per-pixel hits (row-major ``H * W``).
+        directions: ``(H * W, 3) float32`` world ray directions.
+        points: ``(H * W, 3) float32`` world hit points (origin for misses).
+        t_s: time of the exposure, seconds after the start.
+        pose: ``(4, 4)`` ``T_map_cam`` of the exposure.
+    """
+
+    hits: Hits
+    directions: NDArray[np.float32]
+    points: NDArray[np.float32]
+    t_s: float
+    pose: NDArray[np.float64]
+
+
+def render(
+    model: CameraModel,
+    caster: SceneCaster,
+    t_map_cam: NDArray[np.float64],
+    t_s: float,
+    *,
+    near_agents: NDArray[np.bool_] | None = None,
+    agents: NDArray[np.bool_] | None = None,
+) -> View:
+    """Cast every pixel's ray from the camera pose ``T_map_cam (4, 4)``; ``near_agents``
+    and ``agents`` cull the agents' cast (see :mod:`semfuse_cli.sim.culling`)."""
+    rot = t_map_cam[:3, :3].astype(np.float32)
+    origin = t_map_cam[:3, 3].astype(np.float32)
+    n = model.rays.shape[0]
+    rays = np.empty((n, 6), np.float32)
+    rays[:, :3] = origin
+    rays[:, 3:] = rotate(model.rays, rot)
+    hits = caster.cast_rays(rays, t_s, near_agents, agents)
+    finite = np.where(hits.hit, hits.distance, np.float32(0.0))
+    points = np.multiply(rays[:, 3:], finite[:, None])
+    points += origin
+    return View(hits=hits, directions=rays[:, 3:], points=points, t_s=t_s, pose=t_map_cam)

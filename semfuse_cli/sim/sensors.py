@@ -1,0 +1,208 @@
+"""One frame of each camera: cast, shadow test, then the sensor models.
+
+These are the per-frame recipes :mod:`semfuse_cli.sim.simulate` calls; each returns a
+frozen record so the orchestrator only schedules and writes.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+from numpy.typing import NDArray
+
+from semfuse_cli.frames import CameraInfo
+from semfuse_cli.sim._linalg import dot3
+from semfuse_cli.sim.boxes import Boxes, boxes_from_instances
+from semfuse_cli.sim.camera import CameraModel, View, camera_model, render
+from semfuse_cli.sim.classes import class_ids
+from semfuse_cli.sim.config import SimConfig
+from semfuse_cli.sim.culling import AgentCull, cull_view
+from semfuse_cli.sim.materials import MaterialTable, material_table
+from semfuse_cli.sim.raycast import SceneCaster
+from semfuse_cli.sim.rgb import render_depth, render_rgb, vignette
+from semfuse_cli.sim.rig import Rig
+from semfuse_cli.sim.rng import NoiseBank, stream
+from semfuse_cli.sim.scene import Scene
+from semfuse_cli.sim.shadows import ShadowMap, build_shadow_map
+from semfuse_cli.sim.thermal import fixed_pattern, render_thermal
+from semfuse_cli.sim.trajectory import Trajectory
+
+_SHADOW_BIAS_M = 0.03
+
+
+@dataclass(slots=True)
+class Timings:
+    """Seconds spent per stage (mutable accumulator, reported in ``SimResult``)."""
+
+    seconds: dict[str, float] = field(default_factory=dict)
+
+    def add(self, stage: str, since: float) -> float:
+        now = time.perf_counter()
+        self.seconds[stage] = self.seconds.get(stage, 0.0) + now - since
+        return now
+
+
+@dataclass(frozen=True, slots=True, eq=False)
+class ColorFrame:
+    """RGB ``(H, W, 3) uint8``, depth ``(H, W) uint16`` mm (None if disabled), labels
+    ``(H, W) uint8`` and boxes of one RGB-D frame."""
+
+    stamp_ns: int
+    rgb: NDArray[np.uint8]
+    depth_mm: NDArray[np.uint16] | None
+    labels: NDArray[np.uint8]
+    boxes: Boxes
+    info: CameraInfo
+
+
+@dataclass(frozen=True, slots=True, eq=False)
+class ThermalFrame:
+    """Raw counts ``(H, W) uint16``, labels ``(H, W) uint8`` and boxes of one frame."""
+
+    stamp_ns: int
+    counts: NDArray[np.uint16]
+    labels: NDArray[np.uint8]
+    boxes: Boxes
+    info: CameraInfo
+
+
+def sun_lit(
+    view: View, caster: SceneCaster, shadow_map: ShadowMap, cull: AgentCull
+) -> NDArray[np.bool_]:
+    """``(N,) bool``: the hit faces the sun and neither the static scene (shadow map) nor an
+    agent (shadow rays, only near the agents' shadow volumes) blocks it."""
+    hits = view.hits
+    sun = shadow_map.sun
+    cos = dot3(hits.normal, sun)
+    lit = hits.hit & (cos > 0)
+    idx = np.flatnonzero(lit)
+    lit[idx] = shadow_map.lit(view.points[idx], cos[idx])
+    idx = np.flatnonzero(cull.shadow_pixels & lit)
+    if idx.size:
+        rays = np.empty((idx.size, 6), np.float32)
+        rays[:, :3] = view.points[idx] + hits.normal[idx] * np.float32(_SHADOW_BIAS_M)
+        rays[:, 3:] = sun.astype(np.float32)
+        lit[idx] = ~caster.agents_occlude(rays, view.t_s, cull.agents)
+    return lit
+
+
+class CameraSim:
+    """Everything fixed about the two cameras, and their per-frame recipes."""
+
+    def __init__(
+        self,
+        config: SimConfig,
+        scene: Scene,
+        caster: SceneCaster,
+        rig: Rig,
+        *,
+        trajectory: Trajectory,
+        timings: Timings,
+    ) -> None:
+        self.config = config
+        self.scene = scene
+        self.caster = caster
+        self.rig = rig
+        self.trajectory = trajectory
+        self.timings = timings
+        self.materials: MaterialTable = material_table()
+        self.color = camera_model(config.camera.intrinsics)
+        self.thermal = camera_model(config.thermal.intrinsics)
+        self._vignette = vignette(self.color)
+        n = self.color.rays.shape[0]
+        self._rgb_noise = NoiseBank(3 * n, config.seed, "camera_noise")
+        self._depth_noise = NoiseBank(n, config.seed, "depth_noise")
+        self._pattern = fixed_pattern(self.thermal, config.thermal, config.seed)
+        self.shadow_map: ShadowMap | None = None
+        if config.scene.shadows:
+            t0 = time.perf_counter()
+            self.shadow_map = build_shadow_map(scene.static, scene.sun, threads=config.threads)
+            timings.add("shadow_map", t0)
+
+    def _view(
+        self, model: CameraModel, t_base_cam: NDArray[np.float64], stamp_ns: int, *, stage: str
+    ) -> tuple[View, NDArray[np.bool_] | None]:
+        t0 = time.perf_counter()
+        pose = self.trajectory.poses(np.array([stamp_ns]))[0] @ t_base_cam
+        t_s = (stamp_ns - self.trajectory.start_ns) * 1e-9
+        sun = self.scene.sun if self.shadow_map is not None else None
+        cull = cull_view(model, pose, self.scene.actors, t_s, sun)
+        view = render(model, self.caster, pose, t_s, near_agents=cull.pixels, agents=cull.agents)
+        t0 = self.timings.add(f"{stage}_cast", t0)
+        lit = (
+            sun_lit(view, self.caster, self.shadow_map, cull)
+            if self.shadow_map is not None
+            else None
+        )
+        self.timings.add(f"{stage}_shadows", t0)
+        return view, lit
+
+    def _labels(
+        self, view: View, model: CameraModel, stamp_ns: int, frame_id: str
+    ) -> tuple[NDArray[np.uint8], Boxes]:
+        tri = view.hits.triangle
+        labels = self.caster.class_id[tri].reshape(model.shape)
+        instance = self.caster.instance[tri].reshape(model.shape)
+        boxes = boxes_from_instances(
+            stamp_ns,
+            frame_id,
+            instance,
+            self.scene.instance_class,
+            boxed=class_ids().boxed,
+            min_pixels=self.config.ground_truth.min_box_pixels,
+        )
+        return labels, boxes
+
+    def color_frame(self, index: int, stamp_ns: int) -> ColorFrame:
+        """The RGB-D frame ``index`` at ``stamp_ns``."""
+        cfg = self.config.camera
+        view, lit = self._view(self.color, self.rig.t_base_camera, stamp_ns, stage="camera")
+        t0 = time.perf_counter()
+        rng = stream(self.config.seed, "camera", index)
+        rgb = render_rgb(
+            view,
+            self.color,
+            caster=self.caster,
+            materials=self.materials,
+            sun=self.scene.sun,
+            lit=lit,
+            config=cfg,
+            vignetting=self._vignette,
+            noise=self._rgb_noise.take(rng),
+        )
+        depth = (
+            render_depth(view, self.color, cfg, self._depth_noise.take(rng), rng)
+            if cfg.depth
+            else None
+        )
+        t0 = self.timings.add("camera_shading", t0)
+        labels, boxes = self._labels(view, self.color, stamp_ns, cfg.frame_id)
+        self.timings.add("camera_ground_truth", t0)
+        return ColorFrame(
+            stamp_ns, rgb, depth, labels, boxes, self.color.camera_info(stamp_ns, cfg.frame_id)
+        )
+
+    def thermal_frame(self, index: int, stamp_ns: int) -> ThermalFrame:
+        """The thermal frame ``index`` at ``stamp_ns``."""
+        cfg = self.config.thermal
+        view, lit = self._view(self.thermal, self.rig.t_base_thermal, stamp_ns, stage="thermal")
+        t0 = time.perf_counter()
+        counts = render_thermal(
+            view,
+            self.thermal,
+            caster=self.caster,
+            materials=self.materials,
+            sun=self.scene.sun,
+            lit=lit,
+            config=cfg,
+            pattern=self._pattern,
+            rng=stream(self.config.seed, "thermal", index),
+        )
+        t0 = self.timings.add("thermal_shading", t0)
+        labels, boxes = self._labels(view, self.thermal, stamp_ns, cfg.frame_id)
+        self.timings.add("thermal_ground_truth", t0)
+        return ThermalFrame(
+            stamp_ns, counts, labels, boxes, self.thermal.camera_info(stamp_ns, cfg.frame_id)
+        )
