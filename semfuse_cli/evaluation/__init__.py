@@ -32,7 +32,6 @@ from semfuse_cli.evaluation.config import PAPER_CLASSES, EvaluationConfig
 from semfuse_cli.evaluation.confusion import ConfusionMatrix, iou_from_counts, mean_iou
 from semfuse_cli.evaluation.errors import EvaluationConfigError, EvaluationError, PlyFormatError
 from semfuse_cli.evaluation.evaluate import evaluate_clouds, evaluate_run
-from semfuse_cli.evaluation.ply import PlyVertices, read_ply_vertices
 from semfuse_cli.evaluation.report import (
     DistanceBin,
     EvaluationReport,
@@ -58,7 +57,6 @@ __all__ = [
     "IoUScores",
     "LabeledCloud",
     "PlyFormatError",
-    "PlyVertices",
     "PointCounts",
     "ReportFiles",
     "SourceResult",
@@ -74,7 +72,6 @@ __all__ = [
     "load_annotated_map",
     "mean_iou",
     "read_labeled_cloud",
-    "read_ply_vertices",
     "render_iou_chart",
     "run_cloud_paths",
     "write_report",

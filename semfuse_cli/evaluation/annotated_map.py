@@ -19,8 +19,8 @@ import yaml
 from numpy.typing import ArrayLike, NDArray
 
 from semfuse_cli.evaluation import _voxel_keys
-from semfuse_cli.evaluation.errors import EvaluationError
-from semfuse_cli.evaluation.ply import read_ply_vertices
+from semfuse_cli.evaluation.errors import EvaluationError, ply_errors
+from semfuse_cli.io.ply import read_ply, read_ply_header
 from semfuse_cli.taxonomy import Taxonomy, TaxonomyError, load_taxonomy
 
 #: Label-set name of maps that already hold fused ids (0..C-1, anything else is ignored).
@@ -230,8 +230,10 @@ def load_annotated_map(
     tax = taxonomy or load_taxonomy()
     side_path = _find_sidecar(path, None if sidecar is None else Path(sidecar))
     side = _read_sidecar(side_path) if side_path else {}
-    ply = read_ply_vertices(path)
-    names = ply.property_names
+    with ply_errors():
+        vertices = read_ply(path)
+        comments = read_ply_header(path).comments
+    names = tuple(vertices)
     missing = [n for n in ("x", "y", "z", "label") if n not in names]
     if missing:
         raise EvaluationError(
@@ -246,13 +248,13 @@ def load_annotated_map(
             f"add `label_set:` to a sidecar {path.with_suffix('.yaml').name}. "
             f"Known: {', '.join(_label_set_names(tax))}."
         )
-    size, size_source = _voxel_size(voxel_size, side, ply.comments, path, side_path)
-    raw = _integer_labels(ply.vertices["label"], path)
+    size, size_source = _voxel_size(voxel_size, side, comments, path, side_path)
+    raw = _integer_labels(vertices["label"], path)
     ignore = side.get("ignore_ids", [])
     fused = _map_labels(raw, set_name, tax, path)
     if len(ignore):
         fused[np.isin(raw, np.asarray(ignore, dtype=np.int64))] = tax.unlabeled_id
-    xyz = np.stack([ply.vertices[a] for a in "xyz"], axis=1)
+    xyz = np.stack([vertices[a] for a in "xyz"], axis=1)
     return build_annotated_map(
         xyz,
         fused,

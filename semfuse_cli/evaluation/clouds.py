@@ -16,12 +16,13 @@ from collections.abc import Iterator, Mapping
 from dataclasses import dataclass
 from pathlib import Path
 from types import MappingProxyType
+from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
 
-from semfuse_cli.evaluation.errors import EvaluationError
-from semfuse_cli.evaluation.ply import read_ply_vertices
+from semfuse_cli.evaluation.errors import EvaluationError, ply_errors
+from semfuse_cli.io.ply import read_ply
 
 #: Source name of the fused result, stored in the plain ``label`` property.
 FUSED_SOURCE = "fused"
@@ -93,9 +94,9 @@ def read_labeled_cloud(path: str | Path) -> LabeledCloud:
             property, or a label property is not integer.
     """
     path = Path(path)
-    ply = read_ply_vertices(path)
-    v = ply.vertices
-    names = ply.property_names
+    with ply_errors():
+        v = read_ply(path)  # property -> (N,) array
+    names = tuple(v)
     missing = [a for a in "xyz" if a not in names]
     if missing:
         raise EvaluationError(
@@ -107,9 +108,9 @@ def read_labeled_cloud(path: str | Path) -> LabeledCloud:
         source = source_of_property(prop)
         if source is None:
             continue
-        if v.dtype[prop].kind not in "iu":
+        if v[prop].dtype.kind not in "iu":
             raise EvaluationError(
-                f"cloud {path}: label property {prop!r} is {v.dtype[prop]}, expected an "
+                f"cloud {path}: label property {prop!r} is {v[prop].dtype}, expected an "
                 "integer type (uchar fused ids)."
             )
         labels[source] = _as_uint8(v[prop], path, prop)
@@ -124,7 +125,7 @@ def read_labeled_cloud(path: str | Path) -> LabeledCloud:
     return LabeledCloud(path.name, xyz, labels, in_fov, range_m)
 
 
-def _as_uint8(values: NDArray[np.integer], path: Path, prop: str) -> NDArray[np.uint8]:
+def _as_uint8(values: NDArray[Any], path: Path, prop: str) -> NDArray[np.uint8]:
     if values.dtype == np.uint8:
         return np.ascontiguousarray(values)
     if values.size and (values.min() < 0 or values.max() > 255):

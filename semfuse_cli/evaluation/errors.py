@@ -2,7 +2,11 @@
 
 from __future__ import annotations
 
+from collections.abc import Iterator
+from contextlib import contextmanager
+
 from semfuse_cli.errors import ConfigError, SemfuseError
+from semfuse_cli.io import errors as io_errors
 
 
 class EvaluationError(SemfuseError):
@@ -16,3 +20,13 @@ class PlyFormatError(EvaluationError):
 
 class EvaluationConfigError(EvaluationError, ConfigError):
     """An :class:`~semfuse_cli.evaluation.config.EvaluationConfig` value is out of range."""
+
+
+@contextmanager
+def ply_errors() -> Iterator[None]:
+    """Re-raise the PLY reader's :class:`semfuse_cli.io.PlyFormatError` as the evaluation's
+    :class:`PlyFormatError` (the message stays)."""
+    try:
+        yield
+    except io_errors.PlyFormatError as err:
+        raise PlyFormatError(str(err)) from err

@@ -7,11 +7,12 @@ import re
 from dataclasses import dataclass
 from pathlib import Path
 
-from semfuse_cli.evaluation._atomic import write_atomically
 from semfuse_cli.evaluation.chart import render_iou_chart
 from semfuse_cli.evaluation.errors import EvaluationError
 from semfuse_cli.evaluation.report import EvaluationReport
 from semfuse_cli.evaluation.tables import format_markdown
+from semfuse_cli.io.atomic import write_bytes_atomic
+from semfuse_cli.io.errors import FileWriteError
 
 # A JSON list of numbers only (no nested lists or objects), spread over several lines.
 _NUMBER_LIST = re.compile(r"\[\s+([-+\deE.,\s]|null)+?\s*\]")
@@ -54,7 +55,14 @@ def write_report(report: EvaluationReport, out_dir: str | Path | None = None) ->
         )
     files = ReportFiles(folder / "report.md", folder / "report.json", folder / "report.png")
     text = report_json(report)
-    write_atomically(files.json, text.encode("utf-8"), "evaluation report (JSON)")
-    write_atomically(files.markdown, format_markdown(report).encode("utf-8"), "evaluation report")
-    write_atomically(files.chart, render_iou_chart(report), "IoU chart")
+    _write(files.json, text.encode("utf-8"), "evaluation report (JSON)")
+    _write(files.markdown, format_markdown(report).encode("utf-8"), "evaluation report")
+    _write(files.chart, render_iou_chart(report), "IoU chart")
     return files
+
+
+def _write(path: Path, data: bytes, what: str) -> None:
+    try:
+        write_bytes_atomic(path, data)
+    except FileWriteError as err:
+        raise EvaluationError(f"the {what} was not written: {err}") from err

@@ -1,10 +1,10 @@
-"""Atomic file writes: write ``.name.partial`` beside the target, then ``os.replace`` it.
+"""Atomic file writes for export: :mod:`semfuse_cli.io.atomic` with export's error types.
 
-A reader (or a user looking at the run folder after Ctrl-C) sees either no file or the
-complete one, never a half-written file: ``os.replace`` is atomic within one file system,
-which is why the temporary file lives in the target's own folder. This protects against an
-interrupted *process*; pass ``durable=True`` to also ``fsync`` the data before the rename
-when surviving a power loss matters.
+Every file of a run folder is written as ``.<name>.partial`` beside the target and renamed
+onto it when complete, so a reader (or a user looking at the folder after Ctrl-C) sees no
+file or the whole one. The implementation is :mod:`semfuse_cli.io.atomic`, shared with the
+evaluation and the voxel map; these functions raise :class:`ExportFileError` and
+:class:`ExportInputError` instead of its errors.
 
 Example::
 
@@ -15,152 +15,93 @@ Example::
 
 from __future__ import annotations
 
-import json
-import math
-import os
-from collections.abc import Iterator, Mapping
+from collections.abc import Iterator
 from contextlib import contextmanager
-from dataclasses import asdict, is_dataclass
 from pathlib import Path
 from typing import Any
 
-import numpy as np
-import yaml
+from semfuse_cli.export.errors import export_errors
+from semfuse_cli.io import atomic as _atomic
+from semfuse_cli.io.atomic import PARTIAL_SUFFIX, partial_path
 
-from semfuse_cli.export.errors import ExportFileError, ExportInputError
-
-PARTIAL_SUFFIX = ".partial"
-
-
-def partial_path(path: str | Path) -> Path:
-    """The temporary path used while ``path`` is written: ``<folder>/.<name>.partial``."""
-    target = Path(path)
-    return target.with_name(f".{target.name}{PARTIAL_SUFFIX}")
+__all__ = [
+    "PARTIAL_SUFFIX",
+    "atomic_write",
+    "partial_path",
+    "to_plain",
+    "write_bytes_atomic",
+    "write_json_atomic",
+    "write_text_atomic",
+    "write_yaml_atomic",
+]
 
 
 @contextmanager
 def atomic_write(path: str | Path, *, durable: bool = False) -> Iterator[Path]:
-    """Yield a temporary path to write; rename it onto ``path`` when the block succeeds.
-
-    The temporary file is ``.<name>.partial`` in the same folder (a stale one from a killed
-    run is replaced). On an exception in the block (``KeyboardInterrupt`` included) the
-    temporary file is removed and ``path`` is left as it was.
-
-    Args:
-        path: the final file; its folder must exist.
-        durable: ``fsync`` the written file before the rename and the folder after it.
+    """Yield a temporary path to write; rename it onto ``path`` when the block succeeds
+    (see :func:`semfuse_cli.io.atomic.atomic_write`).
 
     Raises:
         ExportFileError: the folder does not exist, the block wrote nothing, or an
             ``OSError`` happened while writing or renaming.
     """
-    target = Path(path)
-    folder = target.parent
-    if not folder.is_dir():
-        raise ExportFileError(
-            f"cannot write {target}: folder {folder} does not exist. Create it first "
-            "(RunFolder creates the run's sub-folders)."
-        )
-    tmp = partial_path(target)
-    try:
-        tmp.unlink(missing_ok=True)
+    with export_errors(), _atomic.atomic_write(path, durable=durable) as tmp:
         yield tmp
-        if not tmp.is_file():
-            raise ExportFileError(
-                f"nothing was written for {target}: the block did not create {tmp.name}."
-            )
-        if durable:
-            _fsync(tmp, directory=False)
-        os.replace(tmp, target)
-        if durable:
-            _fsync(folder, directory=True)
-    except OSError as err:
-        tmp.unlink(missing_ok=True)
-        raise ExportFileError(f"writing {target} failed: {err}. Nothing was written.") from err
-    except BaseException:
-        tmp.unlink(missing_ok=True)
-        raise
-
-
-def _fsync(path: Path, *, directory: bool) -> None:
-    fd = os.open(path, os.O_RDONLY | (os.O_DIRECTORY if directory else 0))
-    try:
-        os.fsync(fd)
-    finally:
-        os.close(fd)
 
 
 def write_bytes_atomic(path: str | Path, data: bytes, *, durable: bool = False) -> Path:
-    """Write ``data`` to ``path`` atomically; returns ``Path(path)``."""
-    with atomic_write(path, durable=durable) as tmp:
-        tmp.write_bytes(data)
-    return Path(path)
+    """Write ``data`` to ``path`` atomically; returns ``Path(path)``.
+
+    Raises:
+        ExportFileError: the file cannot be written.
+    """
+    with export_errors():
+        return _atomic.write_bytes_atomic(path, data, durable=durable)
 
 
 def write_text_atomic(
     path: str | Path, text: str, *, encoding: str = "utf-8", durable: bool = False
 ) -> Path:
-    """Write ``text`` to ``path`` atomically; returns ``Path(path)``."""
-    return write_bytes_atomic(path, text.encode(encoding), durable=durable)
+    """Write ``text`` to ``path`` atomically; returns ``Path(path)``.
+
+    Raises:
+        ExportFileError: the file cannot be written.
+    """
+    with export_errors():
+        return _atomic.write_text_atomic(path, text, encoding=encoding, durable=durable)
 
 
 def write_json_atomic(
     path: str | Path, obj: object, *, indent: int = 2, durable: bool = False
 ) -> Path:
-    """Write ``obj`` as JSON to ``path`` atomically; returns ``Path(path)``.
-
-    numpy scalars and arrays, paths, tuples, sets and dataclasses are converted to plain
-    JSON; NaN and infinities become ``null`` so that every JSON parser (browsers included)
-    reads the file.
+    """Write ``obj`` as JSON to ``path`` atomically (see
+    :func:`semfuse_cli.io.atomic.write_json_atomic`: numpy values, paths and dataclasses
+    are converted, NaN and infinities become ``null``).
 
     Raises:
         ExportInputError: ``obj`` holds a value JSON cannot represent.
+        ExportFileError: the file cannot be written.
     """
-    text = json.dumps(to_plain(obj, finite_floats=True), indent=indent, allow_nan=False)
-    return write_text_atomic(path, text + "\n", durable=durable)
+    with export_errors():
+        return _atomic.write_json_atomic(path, obj, indent=indent, durable=durable)
 
 
 def write_yaml_atomic(path: str | Path, obj: object, *, durable: bool = False) -> Path:
     """Write ``obj`` as block-style YAML (keys in insertion order) to ``path`` atomically.
 
-    Converts values like :func:`write_json_atomic` (NaN stays ``.nan`` in YAML).
+    Raises:
+        ExportInputError: ``obj`` holds a value YAML cannot represent.
+        ExportFileError: the file cannot be written.
     """
-    text = yaml.safe_dump(
-        to_plain(obj, finite_floats=False),
-        sort_keys=False,
-        default_flow_style=False,
-        allow_unicode=True,
-    )
-    return write_text_atomic(path, text, durable=durable)
+    with export_errors():
+        return _atomic.write_yaml_atomic(path, obj, durable=durable)
 
 
 def to_plain(obj: object, *, finite_floats: bool) -> Any:
-    """``obj`` as dicts, lists, str, int, float, bool and None only (for JSON and YAML).
-
-    Args:
-        obj: nested mappings, sequences, dataclasses, numpy values, paths.
-        finite_floats: replace NaN and infinities by None (JSON has no such numbers).
+    """``obj`` as plain dicts, lists and scalars (see :func:`semfuse_cli.io.atomic.to_plain`).
 
     Raises:
         ExportInputError: a value of a type with no plain form.
     """
-    # numpy first: np.float64 subclasses float, but YAML's safe dumper rejects it.
-    if isinstance(obj, np.generic | np.ndarray):
-        return to_plain(obj.tolist(), finite_floats=finite_floats)
-    if obj is None or isinstance(obj, bool | str | int):
-        return obj
-    if isinstance(obj, float):
-        return None if finite_floats and not math.isfinite(obj) else obj
-    if isinstance(obj, Path):
-        return str(obj)
-    if is_dataclass(obj) and not isinstance(obj, type):
-        return to_plain(asdict(obj), finite_floats=finite_floats)
-    if isinstance(obj, Mapping):
-        return {str(k): to_plain(v, finite_floats=finite_floats) for k, v in obj.items()}
-    if isinstance(obj, list | tuple | set | frozenset):
-        items = sorted(obj, key=str) if isinstance(obj, set | frozenset) else obj
-        return [to_plain(v, finite_floats=finite_floats) for v in items]
-    raise ExportInputError(
-        f"cannot write a {type(obj).__name__} to JSON/YAML; convert it to a number, "
-        "string, list or dict first."
-    )
+    with export_errors():
+        return _atomic.to_plain(obj, finite_floats=finite_floats)

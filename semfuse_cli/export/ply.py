@@ -13,105 +13,45 @@ MeshLab and numpy all read without conversion). Vertex properties, in this order
 ``<extra name>``                native    anything else: ``label_lidar``, ``range``, ...
 ==============================  ========  =====================================================
 
-The reader handles the three PLY encodings (ascii, binary little- and big-endian) and
-returns one element's scalar properties as native-endian arrays.
+The PLY format itself (the header, the packed writing, the reader of the three encodings)
+is :mod:`semfuse_cli.io.ply`; this module adds the labeled-cloud layout and raises
+export's error types.
 """
 
 from __future__ import annotations
 
-import re
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import BinaryIO, Literal
 
 import numpy as np
 from numpy.typing import NDArray
 
-from semfuse_cli.export.atomic import atomic_write
-from semfuse_cli.export.errors import ExportInputError, PlyFormatError
+from semfuse_cli.export.errors import ExportInputError, PlyFormatError, export_errors
+from semfuse_cli.io import ply as _ply
+from semfuse_cli.io.ply import (
+    WRITE_TYPES,
+    PlyElement,
+    PlyHeader,
+    PlyProperty,
+    is_property_name,
+)
+
+__all__ = [
+    "CORE_PROPERTIES",
+    "SCORE_PREFIX",
+    "LabeledCloud",
+    "PlyElement",
+    "PlyHeader",
+    "PlyProperty",
+    "read_labeled_cloud",
+    "read_ply",
+    "read_ply_header",
+    "write_labeled_cloud",
+]
 
 SCORE_PREFIX = "score_"
 CORE_PROPERTIES = ("x", "y", "z", "red", "green", "blue", "label", "in_fov")
-
-# PLY type names (both the classic and the sized spellings) -> numpy kind and size.
-_PLY_TYPES: Mapping[str, str] = {
-    "char": "i1",
-    "int8": "i1",
-    "uchar": "u1",
-    "uint8": "u1",
-    "short": "i2",
-    "int16": "i2",
-    "ushort": "u2",
-    "uint16": "u2",
-    "int": "i4",
-    "int32": "i4",
-    "uint": "u4",
-    "uint32": "u4",
-    "float": "f4",
-    "float32": "f4",
-    "double": "f8",
-    "float64": "f8",
-}
-# numpy kind and size -> the classic PLY name the writer uses.
-_WRITE_NAMES: Mapping[str, str] = {
-    "i1": "char",
-    "u1": "uchar",
-    "i2": "short",
-    "u2": "ushort",
-    "i4": "int",
-    "u4": "uint",
-    "f4": "float",
-    "f8": "double",
-}
-_FORMATS = ("ascii", "binary_little_endian", "binary_big_endian")
-_NAME_RE = re.compile(r"^[A-Za-z_][A-Za-z0-9_]*$")
-_MAX_HEADER_LINES = 100_000
-_MAX_LINE_BYTES = 65_536
-
-
-@dataclass(frozen=True, slots=True)
-class PlyProperty:
-    """One property of a PLY element: ``dtype`` of its values; ``count_dtype`` is the
-    length prefix's dtype for a list property, None for a scalar."""
-
-    name: str
-    dtype: np.dtype[np.generic]
-    count_dtype: np.dtype[np.generic] | None = None
-
-
-@dataclass(frozen=True, slots=True)
-class PlyElement:
-    """One element of a PLY file (``vertex``, ``face``, ...) with ``count`` records."""
-
-    name: str
-    count: int
-    properties: tuple[PlyProperty, ...]
-
-
-@dataclass(frozen=True, slots=True)
-class PlyHeader:
-    """A parsed PLY header.
-
-    Attributes:
-        format: ``ascii``, ``binary_little_endian`` or ``binary_big_endian``.
-        elements: the elements in file order.
-        comments: the ``comment`` lines' text, without the keyword.
-        data_offset: byte offset of the first data byte (just after ``end_header``).
-    """
-
-    format: str
-    elements: tuple[PlyElement, ...]
-    comments: tuple[str, ...]
-    data_offset: int
-
-    def element(self, name: str) -> PlyElement:
-        """The element called ``name``; raises :class:`PlyFormatError` listing the others."""
-        for el in self.elements:
-            if el.name == name:
-                return el
-        names = ", ".join(e.name for e in self.elements) or "(none)"
-        raise PlyFormatError(f"the PLY file has no element {name!r}; its elements are {names}.")
 
 
 @dataclass(frozen=True, slots=True, eq=False)
@@ -222,11 +162,11 @@ def write_labeled_cloud(
     vertices = np.empty(n, dtype=np.dtype([(f, t, s) if s else (f, t) for f, t, s in fields]))
     for f, _, _ in fields:
         vertices[f] = columns[f]
-    header = _cloud_header(n, names, comments)
-    with atomic_write(path) as tmp, open(tmp, "wb") as fh:
-        fh.write(header)
-        vertices.tofile(fh)
-    return Path(path)
+    element = PlyElement("vertex", n, tuple(PlyProperty(name, np.dtype(k)) for name, k in names))
+    with export_errors():
+        return _ply.write_ply(
+            path, element, [vertices], comments=["semfuse labeled scan", *comments]
+        )
 
 
 def _check_column(name: str, values: NDArray[np.generic], n: int, kind: str) -> NDArray[np.generic]:
@@ -256,7 +196,7 @@ def _check_scores(
             f"({', '.join(names)}); pass class_names with one name per score column."
         )
     for name in names:
-        if not _NAME_RE.match(name):
+        if not is_property_name(name):
             raise ExportInputError(
                 f"class name {name!r} cannot be a PLY property name; use letters, digits and _."
             )
@@ -266,7 +206,7 @@ def _check_scores(
 
 
 def _check_extra_name(name: str, has_scores: bool) -> None:
-    if not _NAME_RE.match(name):
+    if not is_property_name(name):
         raise ExportInputError(
             f"extra property name {name!r} is not valid in a PLY header; use letters, digits "
             "and _ (starting with a letter or _)."
@@ -295,11 +235,11 @@ def _extra_column(name: str, values: NDArray[np.generic], n: int) -> NDArray[np.
         if arr.size and (arr.min() < info.min or arr.max() > info.max):
             raise ExportInputError(
                 f"extra property {name!r} has {arr.dtype} values {arr.min()}..{arr.max()} "
-                f"that do not fit PLY's 32-bit {_WRITE_NAMES[narrow.str[1:]]}; store them "
+                f"that do not fit PLY's 32-bit {WRITE_TYPES[narrow.str[1:]]}; store them "
                 "as float64 or split them."
             )
         return arr.astype(narrow)
-    if f"{arr.dtype.kind}{arr.dtype.itemsize}" not in _WRITE_NAMES:
+    if f"{arr.dtype.kind}{arr.dtype.itemsize}" not in WRITE_TYPES:
         raise ExportInputError(
             f"extra property {name!r} has dtype {arr.dtype}, which PLY cannot store; use an "
             "integer (up to 32 bit), float32/float64 or bool array."
@@ -307,34 +247,23 @@ def _extra_column(name: str, values: NDArray[np.generic], n: int) -> NDArray[np.
     return arr
 
 
-def _cloud_header(n: int, names: Sequence[tuple[str, str]], comments: Sequence[str]) -> bytes:
-    lines = ["ply", "format binary_little_endian 1.0", "comment semfuse labeled scan"]
-    for text in comments:
-        if "\n" in text or "\r" in text:
-            raise ExportInputError(f"a PLY comment must be one line, got {text!r}.")
-        lines.append(f"comment {text}")
-    lines.append(f"element vertex {n}")
-    lines += [f"property {_WRITE_NAMES[kind]} {name}" for name, kind in names]
-    lines.append("end_header")
-    return ("\n".join(lines) + "\n").encode("utf-8")
-
-
 # --------------------------------------------------------------------------------- reading
 
 
 def read_ply_header(path: str | Path) -> PlyHeader:
-    """Parse the header of a PLY file.
+    """Parse the header of a PLY file (:func:`semfuse_cli.io.ply.read_ply_header`).
 
     Raises:
         PlyFormatError: the file cannot be opened, is not a PLY file or its header is
             malformed.
     """
-    with _open(path) as fh:
-        return _parse_header(fh, Path(path))
+    with export_errors():
+        return _ply.read_ply_header(path)
 
 
 def read_ply(path: str | Path, element: str = "vertex") -> dict[str, NDArray[np.generic]]:
-    """Read one element's scalar properties from an ascii or binary PLY file.
+    """Read one element's scalar properties from an ascii or binary PLY file
+    (:func:`semfuse_cli.io.ply.read_ply`).
 
     Args:
         path: the ``.ply`` file.
@@ -349,19 +278,8 @@ def read_ply(path: str | Path, element: str = "vertex") -> dict[str, NDArray[np.
             property in the element (meshes' faces are not point data), or fewer data than
             the header announces.
     """
-    p = Path(path)
-    with _open(p) as fh:
-        header = _parse_header(fh, p)
-        target = header.element(element)
-        lists = [prop.name for prop in target.properties if prop.count_dtype is not None]
-        if lists:
-            raise PlyFormatError(
-                f"{p}: element {element!r} has list properties ({', '.join(lists)}); only "
-                "scalar properties can be read as point data."
-            )
-        if header.format == "ascii":
-            return _read_ascii(fh, p, header, target)
-        return _read_binary(fh, p, header, target)
+    with export_errors():
+        return _ply.read_ply(path, element)
 
 
 def read_labeled_cloud(path: str | Path) -> LabeledCloud:
@@ -408,126 +326,3 @@ def _labels_u8(values: NDArray[np.generic], path: Path) -> NDArray[np.uint8]:
             f"{path}: 'label' must hold integer class ids in 0..255, got dtype {values.dtype}."
         )
     return np.asarray(values, dtype=np.uint8)
-
-
-def _open(path: str | Path) -> BinaryIO:
-    try:
-        return open(path, "rb")
-    except OSError as err:
-        raise PlyFormatError(f"cannot open PLY file {path}: {err.strerror}.") from err
-
-
-def _parse_header(fh: BinaryIO, path: Path) -> PlyHeader:
-    first = fh.readline(_MAX_LINE_BYTES).rstrip(b"\r\n")
-    if first != b"ply":
-        raise PlyFormatError(f"{path} is not a PLY file (it does not start with 'ply').")
-    fmt = ""
-    comments: list[str] = []
-    elements: list[tuple[str, int, list[PlyProperty]]] = []
-    for number in range(2, _MAX_HEADER_LINES):
-        raw = fh.readline(_MAX_LINE_BYTES)
-        if not raw:
-            raise PlyFormatError(f"{path}: the PLY header ends before 'end_header'.")
-        line = raw.decode("latin-1").strip()
-        words = line.split()
-        if not words or words[0] in ("obj_info",):
-            continue
-        key = words[0]
-        if key == "end_header":
-            if not fmt:
-                raise PlyFormatError(f"{path}: the PLY header has no 'format' line.")
-            done = tuple(PlyElement(n, c, tuple(ps)) for n, c, ps in elements)
-            return PlyHeader(fmt, done, tuple(comments), fh.tell())
-        if key == "comment":
-            comments.append(line[len("comment") :].strip())
-        elif key == "format":
-            if len(words) != 3 or words[1] not in _FORMATS:
-                raise PlyFormatError(
-                    f"{path} line {number}: unknown PLY format {line!r}; expected one of "
-                    f"{', '.join(_FORMATS)}."
-                )
-            fmt = words[1]
-        elif key == "element":
-            if len(words) != 3 or not words[2].isdigit():
-                raise PlyFormatError(f"{path} line {number}: malformed element line {line!r}.")
-            elements.append((words[1], int(words[2]), []))
-        elif key == "property":
-            if not elements:
-                raise PlyFormatError(f"{path} line {number}: a property before any element.")
-            elements[-1][2].append(_parse_property(words, path, number))
-        else:
-            raise PlyFormatError(f"{path} line {number}: unknown PLY header line {line!r}.")
-    raise PlyFormatError(f"{path}: no 'end_header' in the first {_MAX_HEADER_LINES} lines.")
-
-
-def _parse_property(words: list[str], path: Path, number: int) -> PlyProperty:
-    def dtype(name: str) -> np.dtype[np.generic]:
-        if name not in _PLY_TYPES:
-            raise PlyFormatError(
-                f"{path} line {number}: unknown PLY type {name!r}; known types are "
-                f"{', '.join(_PLY_TYPES)}."
-            )
-        return np.dtype(_PLY_TYPES[name])
-
-    if len(words) == 3:
-        return PlyProperty(words[2], dtype(words[1]))
-    if len(words) == 5 and words[1] == "list":
-        return PlyProperty(words[4], dtype(words[3]), dtype(words[2]))
-    raise PlyFormatError(f"{path} line {number}: malformed property line {' '.join(words)!r}.")
-
-
-def _read_binary(
-    fh: BinaryIO, path: Path, header: PlyHeader, target: PlyElement
-) -> dict[str, NDArray[np.generic]]:
-    order: Literal["<", ">"] = "<" if header.format == "binary_little_endian" else ">"
-    offset = header.data_offset
-    for el in header.elements:
-        if el is target:
-            break
-        if any(prop.count_dtype is not None for prop in el.properties):
-            raise PlyFormatError(
-                f"{path}: element {el.name!r} with list properties comes before "
-                f"{target.name!r} in a binary file; it cannot be skipped without parsing it."
-            )
-        offset += el.count * sum(prop.dtype.itemsize for prop in el.properties)
-    record = np.dtype([(prop.name, prop.dtype.newbyteorder(order)) for prop in target.properties])
-    fh.seek(offset)
-    data = np.fromfile(fh, dtype=record, count=target.count)
-    if data.shape[0] != target.count:
-        raise PlyFormatError(
-            f"{path} is truncated: the header announces {target.count} {target.name} records "
-            f"but the file holds {data.shape[0]}."
-        )
-    return {prop.name: data[prop.name].astype(prop.dtype) for prop in target.properties}
-
-
-def _read_ascii(
-    fh: BinaryIO, path: Path, header: PlyHeader, target: PlyElement
-) -> dict[str, NDArray[np.generic]]:
-    # ascii elements are one record per line, so earlier elements are skipped by line count.
-    lines = [ln for ln in fh.read().decode("latin-1").splitlines() if ln.strip()]
-    start = 0
-    for el in header.elements:
-        if el is target:
-            break
-        start += el.count
-    rows = lines[start : start + target.count]
-    if len(rows) != target.count:
-        raise PlyFormatError(
-            f"{path} is truncated: the header announces {target.count} {target.name} records "
-            f"but the file holds {len(rows)}."
-        )
-    width = len(target.properties)
-    if target.count == 0:
-        table = np.empty((0, width), dtype=np.float64)
-    else:
-        try:
-            table = np.loadtxt(rows, dtype=np.float64, ndmin=2, comments=None)
-        except ValueError as err:
-            raise PlyFormatError(f"{path}: malformed ascii {target.name} data: {err}.") from err
-    if table.shape[1] != width:
-        raise PlyFormatError(
-            f"{path}: ascii {target.name} rows have {table.shape[1]} values, the header "
-            f"declares {width} properties."
-        )
-    return {prop.name: table[:, i].astype(prop.dtype) for i, prop in enumerate(target.properties)}

@@ -2,7 +2,11 @@
 
 from __future__ import annotations
 
+from collections.abc import Iterator
+from contextlib import contextmanager
+
 from semfuse_cli.errors import ConfigError, SemfuseError
+from semfuse_cli.io.errors import FileWriteError
 
 
 class MappingError(SemfuseError):
@@ -27,3 +31,13 @@ class MapMergeError(MappingError):
 
 class MapFileError(MappingError):
     """A map file could not be read or written."""
+
+
+@contextmanager
+def map_write_errors(what: str) -> Iterator[None]:
+    """Re-raise :class:`semfuse_cli.io.FileWriteError` (a failed atomic write) as
+    :class:`MapFileError` naming ``what`` was being written."""
+    try:
+        yield
+    except FileWriteError as err:
+        raise MapFileError(f"the {what} was not written: {err}") from err

@@ -12,16 +12,16 @@ import json
 import zipfile
 from dataclasses import asdict
 from pathlib import Path
-from typing import Any, BinaryIO
+from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
 
-from semfuse_cli.mapping._atomic import write_atomically
+from semfuse_cli.io.atomic import atomic_write
 from semfuse_cli.mapping._store import columns
 from semfuse_cli.mapping._window import ScanRecord
 from semfuse_cli.mapping.config import MapConfig
-from semfuse_cli.mapping.errors import MapConfigError, MapFileError
+from semfuse_cli.mapping.errors import MapConfigError, MapFileError, map_write_errors
 from semfuse_cli.mapping.voxel_map import SemanticVoxelMap
 
 FORMAT = "semfuse.semantic_voxel_map"
@@ -30,7 +30,11 @@ _PREFIX = "voxel_"
 
 
 def save_map_npz(voxel_map: SemanticVoxelMap, path: Path) -> None:
-    """Write ``voxel_map`` to ``path`` (uncompressed ``.npz``, written atomically)."""
+    """Write ``voxel_map`` to ``path`` (uncompressed ``.npz``, written atomically).
+
+    Raises:
+        MapFileError: the file cannot be written.
+    """
     cols, stamps, window = voxel_map._state()
     c = voxel_map.num_classes
     payload: dict[str, NDArray[Any]] = {
@@ -49,10 +53,8 @@ def save_map_npz(voxel_map: SemanticVoxelMap, path: Path) -> None:
     }
     payload.update({_PREFIX + name: arr for name, arr in cols.items()})
 
-    def write(fh: BinaryIO) -> None:
+    with map_write_errors("voxel map"), atomic_write(path) as tmp, open(tmp, "wb") as fh:
         np.savez(fh, allow_pickle=False, **payload)
-
-    write_atomically(path, write, "voxel map")
 
 
 def load_map_npz(path: Path) -> SemanticVoxelMap:

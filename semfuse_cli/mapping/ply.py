@@ -2,14 +2,15 @@
 
 from __future__ import annotations
 
+from collections.abc import Iterator
 from pathlib import Path
-from typing import BinaryIO, Literal
+from typing import Literal
 
 import numpy as np
 from numpy.typing import NDArray
 
-from semfuse_cli.mapping._atomic import write_atomically
-from semfuse_cli.mapping.errors import MapInputError
+from semfuse_cli.io.ply import PlyElement, ply_properties, write_ply
+from semfuse_cli.mapping.errors import MapInputError, map_write_errors
 from semfuse_cli.mapping.snapshot import VoxelSnapshot
 
 Position = Literal["center", "mean"]
@@ -32,7 +33,6 @@ def ply_vertex_dtype(num_classes: int) -> np.dtype[np.void]:
     return np.dtype(fields)
 
 
-_PLY_TYPES = {"<f4": "float", "u1": "uchar", "<i4": "int"}
 _CHUNK = 1 << 18
 
 
@@ -88,16 +88,22 @@ def write_map_ply(
             f"{table.shape} {table.dtype}."
         )
     dtype = ply_vertex_dtype(c)
-    header = _header(dtype, snapshot, position)
+    element = PlyElement("vertex", snapshot.num_voxels, ply_properties(dtype))
+    comments = [
+        "semfuse semantic voxel map",
+        f"voxel_size {snapshot.voxel_size!r}",
+        f"horizon {snapshot.horizon}",
+        f"position {position}",
+    ]
 
-    def write(fh: BinaryIO) -> None:
-        fh.write(header)
+    def chunks() -> Iterator[NDArray[np.void]]:
         # Chunks of vertices keep the buffer small next to a map of millions of voxels.
         for begin in range(0, snapshot.num_voxels, _CHUNK):
             part = slice(begin, begin + _CHUNK)
-            fh.write(_vertices(snapshot, part, table, position, dtype).tobytes())
+            yield _vertices(snapshot, part, table, position, dtype)
 
-    write_atomically(Path(path), write, "map PLY")
+    with map_write_errors("map PLY"):
+        write_ply(path, element, chunks(), comments=comments)
 
 
 def _vertices(
@@ -122,19 +128,3 @@ def _vertices(
     for i in range(probs.shape[1]):  # a loop over classes, not voxels
         vertices[f"p_{i}"] = probs[:, i]
     return vertices
-
-
-def _header(dtype: np.dtype[np.void], snapshot: VoxelSnapshot, position: Position) -> bytes:
-    lines = [
-        "ply",
-        "format binary_little_endian 1.0",
-        "comment semfuse semantic voxel map",
-        f"comment voxel_size {snapshot.voxel_size!r}",
-        f"comment horizon {snapshot.horizon}",
-        f"comment position {position}",
-        f"element vertex {snapshot.num_voxels}",
-    ]
-    for name in dtype.names or ():
-        lines.append(f"property {_PLY_TYPES[dtype[name].str.replace('|', '')]} {name}")
-    lines.append("end_header")
-    return ("\n".join(lines) + "\n").encode("ascii")

@@ -1,4 +1,9 @@
-"""Test data for the evaluation tests: PLY files written independently of the reader."""
+"""Test data for the evaluation tests: annotated maps and run clouds as PLY files.
+
+They are written with semfuse's PLY writer (:func:`semfuse_cli.io.write_ply`), whose output
+its own tests check byte by byte; the reader's tests (``tests/io``) write every encoding
+independently.
+"""
 
 from __future__ import annotations
 
@@ -8,54 +13,20 @@ from pathlib import Path
 import numpy as np
 from numpy.typing import NDArray
 
-_PLY_NAMES = {
-    "i1": "char",
-    "u1": "uchar",
-    "i2": "short",
-    "u2": "ushort",
-    "i4": "int",
-    "u4": "uint",
-    "f4": "float",
-    "f8": "double",
-}
+from semfuse_cli.io import ply as ply_io
 
 
 def write_ply(
-    path: Path,
-    fields: Mapping[str, NDArray[np.generic]],
-    *,
-    fmt: str = "binary_little_endian",
-    comments: Sequence[str] = (),
-    before: Sequence[tuple[str, int]] = (),
+    path: Path, fields: Mapping[str, NDArray[np.generic]], *, comments: Sequence[str] = ()
 ) -> Path:
-    """Write a vertex element with one property per field (in order).
-
-    ``before``: extra elements (name, count) with one ``uchar`` property ``v`` written before
-    the vertex element, to check that readers skip them.
-    """
-    names = list(fields)
-    n = len(next(iter(fields.values()))) if fields else 0
-    order = {"binary_little_endian": "<", "binary_big_endian": ">", "ascii": "<"}[fmt]
-    dtype = np.dtype([(k, order + np.asarray(fields[k]).dtype.str[1:]) for k in names])
+    """A binary little-endian vertex element with one property per field (in order)."""
+    n = len(next(iter(fields.values())))
+    dtype = np.dtype([(k, np.asarray(v).dtype.newbyteorder("<")) for k, v in fields.items()])
     rec = np.empty(n, dtype=dtype)
-    for k in names:
-        rec[k] = fields[k]
-    lines = ["ply", f"format {fmt} 1.0", *(f"comment {c}" for c in comments)]
-    for name, count in before:
-        lines += [f"element {name} {count}", "property uchar v"]
-    lines.append(f"element vertex {n}")
-    lines += [f"property {_PLY_NAMES[dtype[k].str[1:]]} {k}" for k in names]
-    lines.append("end_header")
-    head = ("\n".join(lines) + "\n").encode("ascii")
-    if fmt == "ascii":
-        extra = "".join("7\n" * count for _, count in before)
-        columns = [rec[k].tolist() for k in names]
-        body = "".join(" ".join(repr(v) for v in row) + "\n" for row in zip(*columns, strict=True))
-        path.write_bytes(head + (extra + body).encode("ascii"))
-    else:
-        extra_bytes = b"".join(bytes([7]) * count for _, count in before)
-        path.write_bytes(head + extra_bytes + rec.tobytes())
-    return path
+    for k, v in fields.items():
+        rec[k] = v
+    element = ply_io.PlyElement("vertex", n, ply_io.ply_properties(dtype))
+    return ply_io.write_ply(path, element, [rec], comments=comments)
 
 
 def write_cloud(

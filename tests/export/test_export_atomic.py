@@ -66,7 +66,7 @@ def test_os_error_in_the_block_becomes_export_file_error(tmp_path: Path) -> None
 
 
 def test_missing_folder_is_reported(tmp_path: Path) -> None:
-    with pytest.raises(ExportFileError, match=r"does not exist\. Create it first"):
+    with pytest.raises(ExportFileError, match=r"folder .*nope does not exist; create it first"):
         write_text_atomic(tmp_path / "nope" / "a.txt", "x")
 
 

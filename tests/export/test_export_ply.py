@@ -224,30 +224,6 @@ def test_open3d_reads_positions_and_colours(tmp_path: Path) -> None:
     np.testing.assert_array_equal(np.rint(np.asarray(pcd.colors) * 255), c.colors)
 
 
-def test_reads_ascii_with_other_elements(tmp_path: Path) -> None:
-    path = tmp_path / "a.ply"
-    path.write_text(
-        "ply\r\nformat ascii 1.0\r\ncomment made by hand\r\nobj_info anything\r\n"
-        "element camera 1\r\nproperty float fx\r\n"
-        "element vertex 3\r\nproperty float x\r\nproperty float y\r\nproperty float z\r\n"
-        "property uchar label\r\nproperty int id\r\n"
-        "element face 1\r\nproperty list uchar int vertex_indices\r\nend_header\r\n"
-        "525.5\r\n"
-        "1.5 -2 0.125 9 -7\r\n0 0 0 255 2147483647\r\n  3e2 1e-3 -4  0 0 \r\n"
-        "3 0 1 2\r\n"
-    )
-    props = read_ply(path)
-    np.testing.assert_array_equal(props["x"], np.array([1.5, 0.0, 300.0], dtype=np.float32))
-    np.testing.assert_array_equal(props["y"], np.array([-2.0, 0.0, 1e-3], dtype=np.float32))
-    np.testing.assert_array_equal(props["label"], np.array([9, 255, 0], dtype=np.uint8))
-    assert props["id"].dtype == np.int32
-    np.testing.assert_array_equal(props["id"], [-7, 2147483647, 0])
-    assert read_ply(path, "camera") == {"fx": pytest.approx(np.array([525.5], np.float32))}
-    assert read_ply_header(path).comments == ("made by hand",)
-    with pytest.raises(PlyFormatError, match=r"list properties \(vertex_indices\)"):
-        read_ply(path, "face")
-
-
 def test_reads_big_endian_and_skips_earlier_elements(tmp_path: Path) -> None:
     vertices = np.zeros(
         4,
@@ -291,61 +267,18 @@ def _ply(tmp_path: Path, text: str, data: bytes = b"") -> Path:
     return path
 
 
-_VERTEX_X = "ply\nformat binary_little_endian 1.0\nelement vertex 3\nproperty float x\nend_header\n"
-
-
-@pytest.mark.parametrize(
-    ("text", "data", "match"),
-    [
-        ("PK\x03\x04 zip", b"", "is not a PLY file"),
-        ("ply\nformat binary_little_endian 1.0\nelement vertex 1\n", b"", "ends before"),
-        ("ply\nformat binary_middle_endian 1.0\nend_header\n", b"", "unknown PLY format"),
-        ("ply\nelement vertex 1\nproperty float x\nend_header\n", b"", "no 'format' line"),
-        ("ply\nformat ascii 1.0\nproperty float x\nend_header\n", b"", "before any element"),
-        ("ply\nformat ascii 1.0\nelement vertex x\nend_header\n", b"", "malformed element"),
-        (
-            "ply\nformat ascii 1.0\nelement vertex 1\nproperty half x\nend_header\n",
-            b"",
-            "unknown PLY type 'half'",
-        ),
-        (
-            "ply\nformat ascii 1.0\nelement vertex 1\nproperty float\nend_header\n",
-            b"",
-            "malformed property",
-        ),
-        ("ply\nformat ascii 1.0\nbanana\nend_header\n", b"", "unknown PLY header line"),
-        (_VERTEX_X, struct.pack("<ff", 1, 2), "truncated: .* 3 vertex records .* holds 2"),
-        (
-            "ply\nformat ascii 1.0\nelement vertex 2\nproperty float x\nend_header\n",
-            b"1\n",
-            "truncated",
-        ),
-        (
-            "ply\nformat ascii 1.0\nelement vertex 1\nproperty float x\nend_header\n",
-            b"1 2\n",
-            "rows have 2 values, the header declares 1",
-        ),
-        (
-            "ply\nformat ascii 1.0\nelement vertex 1\nproperty float x\nend_header\n",
-            b"abc\n",
-            "malformed ascii vertex data",
-        ),
-        (
-            "ply\nformat binary_little_endian 1.0\nelement face 1\nproperty list uchar int v\n"
-            "element vertex 1\nproperty float x\nend_header\n",
-            b"",
-            "cannot be skipped",
-        ),
-        (
-            "ply\nformat ascii 1.0\nelement face 0\nend_header\n",
-            b"",
-            "has no element 'vertex'; its elements are face",
-        ),
-    ],
-)
-def test_malformed_files_are_reported(tmp_path: Path, text: str, data: bytes, match: str) -> None:
-    with pytest.raises(PlyFormatError, match=match):
-        read_ply(_ply(tmp_path, text, data))
+def test_reader_errors_are_export_errors(tmp_path: Path) -> None:
+    # The reader is semfuse_cli.io.ply, whose tests cover every malformed file; export
+    # raises its own PlyFormatError with the reader's message.
+    with pytest.raises(PlyFormatError, match="is not a PLY file"):
+        read_ply(_ply(tmp_path, "PK\x03\x04 zip"))
+    with pytest.raises(PlyFormatError, match="ends before its 'end_header' line"):
+        read_ply_header(_ply(tmp_path, "ply\nformat ascii 1.0\nelement vertex 1\n"))
+    face_only = _ply(tmp_path, "ply\nformat ascii 1.0\nelement face 0\nend_header\n")
+    with pytest.raises(PlyFormatError, match="has no element 'vertex'; its elements are face"):
+        read_ply(face_only)
+    with pytest.raises(PlyFormatError, match="has no element 'vertex'"):
+        read_labeled_cloud(face_only)
 
 
 def test_missing_file_and_missing_xyz(tmp_path: Path) -> None:

@@ -221,7 +221,7 @@ def test_a_failed_write_keeps_the_old_file(tmp_path: Path, monkeypatch: pytest.M
     def broken_replace(src: str | os.PathLike[str], dst: str | os.PathLike[str]) -> None:
         raise OSError(28, "No space left on device")
 
-    monkeypatch.setattr("semfuse_cli.mapping._atomic.os.replace", broken_replace)
+    monkeypatch.setattr("semfuse_cli.io.atomic.os.replace", broken_replace)
     with pytest.raises(MapFileError, match="No space left on device"):
         build_map(MapConfig(), scans=1).save_npz(path)
     assert path.read_bytes() == b"previous content"

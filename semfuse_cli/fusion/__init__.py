@@ -1,0 +1,103 @@
+"""Late fusion (paper Sec. III-C): semantic point clouds (Eq. 2-3) and fused masks (Eq. 4-5).
+
+* :class:`CloudFuser` labels each LiDAR scan from its LiDAR segmentation, the RGB
+  segmentation and the RGB and thermal detections: deskewed projection, occlusion tests,
+  ``c = (1 - w_img) c_LiDAR + w_img c_img`` inside the camera's view (Eq. 2), and
+  Gaussian-weighted detections on each box's depth foreground (Eq. 3).
+* :class:`ImageFuser` fuses each RGB frame: the previous fused frame warped in with depth
+  and pose and blended per class (Eq. 4), then RGB and (through depth) thermal detections
+  (Eq. 5).
+* :mod:`.measure` holds the flight measurements (Table II layout, clustering and occlusion
+  ablations, flicker with and without smoothing). See ``docs/fusion.md``.
+
+Example::
+
+    fuser = CloudFuser(cfg.cloud, taxonomy, trajectory, tf, rgb_camera=rgb, thermal_camera=th)
+    cloud = fuser.fuse(scan, lidar_scores,
+                       rgb=CameraObservation(t_rgb, rgb_scores, rgb_dets, depth),
+                       thermal=CameraObservation(t_th, detections=thermal_dets))
+    cloud.labels, cloud.colors, cloud.in_fov, cloud.modalities, cloud.entropy
+"""
+
+from semfuse_cli.fusion.cloud import CloudFuser, PointView, fuse_points
+from semfuse_cli.fusion.config import CloudFusionConfig, FusionConfig, ImageFusionConfig
+from semfuse_cli.fusion.detections import (
+    Boxes,
+    DetectionVotes,
+    combine_votes,
+    gaussian_weights,
+    points_in_boxes,
+    validated_boxes,
+)
+from semfuse_cli.fusion.errors import FusionConfigError, FusionError, FusionInputError
+from semfuse_cli.fusion.foreground import foreground_limits
+from semfuse_cli.fusion.image import ImageFuser, ImageRig, class_alpha
+from semfuse_cli.fusion.measure import (
+    CloudFusionReport,
+    CloudSample,
+    ImageFusionReport,
+    ImageSample,
+    measure_cloud_fusion,
+    measure_image_fusion,
+)
+from semfuse_cli.fusion.metrics import (
+    TABLE_II_COLUMNS,
+    confusion_matrix,
+    flicker_counts,
+    iou_per_class,
+    same_point_mask,
+    table_ii,
+)
+from semfuse_cli.fusion.overlay import overlay_labels
+from semfuse_cli.fusion.records import (
+    CameraObservation,
+    FusedCloud,
+    FusedImage,
+    ImageObservation,
+    Modality,
+)
+from semfuse_cli.fusion.warp import Correspondence, PixelWarper, clean_depth, relative_pose
+
+__all__ = [
+    "TABLE_II_COLUMNS",
+    "Boxes",
+    "CameraObservation",
+    "CloudFuser",
+    "CloudFusionConfig",
+    "CloudFusionReport",
+    "CloudSample",
+    "Correspondence",
+    "DetectionVotes",
+    "FusedCloud",
+    "FusedImage",
+    "FusionConfig",
+    "FusionConfigError",
+    "FusionError",
+    "FusionInputError",
+    "ImageFuser",
+    "ImageFusionConfig",
+    "ImageFusionReport",
+    "ImageObservation",
+    "ImageRig",
+    "ImageSample",
+    "Modality",
+    "PixelWarper",
+    "PointView",
+    "class_alpha",
+    "clean_depth",
+    "combine_votes",
+    "confusion_matrix",
+    "flicker_counts",
+    "foreground_limits",
+    "fuse_points",
+    "gaussian_weights",
+    "iou_per_class",
+    "measure_cloud_fusion",
+    "measure_image_fusion",
+    "overlay_labels",
+    "points_in_boxes",
+    "relative_pose",
+    "same_point_mask",
+    "table_ii",
+    "validated_boxes",
+]

@@ -1,0 +1,102 @@
+"""Per-point / per-pixel reductions over the class axis: argmax, entropy, normalization.
+
+numpy reduces a short last axis (``C = 15``) slowly: ``argmax(axis=-1)`` over an
+848x480x15 image takes ~16 ms on the development VM. Transposed to one contiguous plane per
+class (``cv2.transpose``, 2 ms), every reduction becomes ``C`` element-wise OpenCV calls on
+long rows, 3-5x faster. The functions here take and return such ``(C, M)`` planes.
+
+Every OpenCV call gets 2-D ``(1, M)`` row views: the Python bindings read a 1-D array of
+up to four elements as a ``Scalar``, which would silently break small inputs.
+"""
+
+from __future__ import annotations
+
+import math
+
+import cv2
+import numpy as np
+from numpy.typing import NDArray
+
+F32 = NDArray[np.float32]
+# p log p is evaluated as p log(p + tiny), so p = 0 contributes exactly 0.
+_TINY = 1e-30
+
+
+def to_planes(scores: NDArray[np.float32]) -> F32:
+    """``(M, C)`` scores as ``(C, M)`` contiguous class planes (a copy)."""
+    m, c = scores.shape
+    if m == 0:
+        return np.zeros((c, 0), dtype=np.float32)
+    return np.asarray(cv2.transpose(np.ascontiguousarray(scores, dtype=np.float32)), np.float32)
+
+
+def from_planes(planes: F32) -> F32:
+    """``(C, M)`` class planes back to ``(M, C)`` scores (a copy)."""
+    c, m = planes.shape
+    if m == 0:
+        return np.zeros((0, c), dtype=np.float32)
+    return np.asarray(cv2.transpose(np.ascontiguousarray(planes)), np.float32)
+
+
+def argmax_planes(planes: F32) -> NDArray[np.uint8]:
+    """``(M,) uint8`` index of the largest plane per column; the first one wins ties.
+
+    Classes are visited in increasing order, so "set the label to ``c`` where plane ``c``
+    is strictly larger" equals ``max(label, c & mask)``: two OpenCV calls per class.
+    """
+    c, m = planes.shape
+    labels = np.zeros(m, dtype=np.uint8)
+    if m == 0 or c == 1:
+        return labels
+    best = planes[0:1].copy()
+    row = labels.reshape(1, m)
+    tagged = np.empty((1, m), dtype=np.uint8)
+    for k in range(1, c):
+        larger = np.asarray(cv2.compare(planes[k : k + 1], best, cv2.CMP_GT)).reshape(1, m)
+        cv2.max(best, planes[k : k + 1], dst=best)
+        np.bitwise_and(larger, np.uint8(k), out=tagged)
+        cv2.max(row, tagged, dst=row)
+    return labels
+
+
+def plane_sum(planes: F32) -> F32:
+    """``(M,) float32`` sum over the class planes."""
+    if planes.shape[1] == 0:
+        return np.zeros(0, dtype=np.float32)
+    total = np.asarray(cv2.reduce(planes, 0, cv2.REDUCE_SUM, dtype=cv2.CV_32F), np.float32)
+    return total.reshape(-1)
+
+
+def normalize_planes(planes: F32) -> None:
+    """Scale every column to sum one, in place (all-zero columns stay zero)."""
+    total = plane_sum(planes)
+    inverse = np.divide(1.0, total, out=np.zeros_like(total), where=total > 0.0)[None, :]
+    for k in range(planes.shape[0]):
+        row = planes[k : k + 1]
+        cv2.multiply(row, inverse, dst=row)
+
+
+def entropy_planes(planes: F32) -> F32:
+    """``(M,) float32`` Shannon entropy of each column divided by ``log C`` (in ``[0, 1]``).
+
+    The columns must be probability vectors (sum one).
+    """
+    c, m = planes.shape
+    if m == 0 or c == 1:
+        return np.zeros(m, dtype=np.float32)
+    flat = planes.reshape(c, m)
+    # p + tiny keeps log finite at p = 0 (cv2.log of 0 is -inf, and 30x slower).
+    logs = np.asarray(cv2.addWeighted(flat, 1.0, flat, 0.0, _TINY), dtype=np.float32)
+    cv2.log(logs, dst=logs)
+    cv2.multiply(logs, flat, dst=logs)
+    out = plane_sum(logs)
+    out *= np.float32(-1.0 / math.log(c))
+    np.clip(out, 0.0, 1.0, out=out)
+    out += np.float32(0.0)  # -0.0 (a one-hot column) reads as 0.0
+    return out
+
+
+def labels_and_entropy(scores: NDArray[np.float32]) -> tuple[NDArray[np.uint8], F32]:
+    """``(M,) uint8`` argmax and ``(M,) float32`` normalized entropy of ``(M, C)`` scores."""
+    planes = to_planes(scores)
+    return argmax_planes(planes), entropy_planes(planes)

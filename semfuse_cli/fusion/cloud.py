@@ -1,0 +1,423 @@
+"""Cloud fusion: one LiDAR scan labeled from LiDAR, RGB and thermal (paper Eq. 2-3).
+
+Per scan, the recipe is:
+
+1. move the scan's points into each camera's frame at that camera's capture time, per
+   point deskewed (Eq. 1 with per-point times; one deskew into the base frame, then one
+   rigid transform per camera);
+2. project them; keep those the camera sees (in the image, and not hidden behind nearer
+   scan points or behind the aligned depth image);
+3. inside the RGB camera's view, sample its class scores bilinearly and blend:
+   ``c = (1 - w_img) c_LiDAR + w_img c_img`` (Eq. 2); elsewhere keep the LiDAR scores;
+4. for every RGB and thermal box, take the points inside it, keep the box's depth
+   foreground (:mod:`.foreground`), weight them with the box's Gaussian and blend the
+   detected class in: ``c = (1 - w_det) c + w_det c_det`` (Eq. 3, boxes combined as in
+   :mod:`.detections`);
+5. label (argmax), colour, entropy, and the modalities that contributed.
+
+:func:`fuse_points` is steps 2-5 on points already in the camera frames;
+:class:`CloudFuser` adds step 1 from the trajectory and the TF tree.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass
+from typing import Literal
+
+import numpy as np
+from numpy.typing import NDArray
+
+from semfuse_cli.frames import Detections, LidarScan
+from semfuse_cli.fusion._scores import labels_and_entropy
+from semfuse_cli.fusion.config import CloudFusionConfig
+from semfuse_cli.fusion.detections import combine_votes, points_in_boxes, validated_boxes
+from semfuse_cli.fusion.errors import FusionInputError
+from semfuse_cli.fusion.foreground import foreground_limits
+from semfuse_cli.fusion.records import CameraObservation, FusedCloud, Modality
+from semfuse_cli.fusion.visibility import (
+    depth_image_visible,
+    frustum_candidates,
+    frustum_tangents,
+)
+from semfuse_cli.geometry import (
+    CameraModel,
+    MotionChain,
+    ProjectionConfig,
+    TfTree,
+    Trajectory,
+    project_points,
+    sample_bilinear,
+    transform_points,
+)
+from semfuse_cli.sync import SyncedScan
+from semfuse_cli.taxonomy import Taxonomy
+
+ViewKind = Literal["rgb", "thermal"]
+Index = NDArray[np.intp]
+_DETECTION_BIT = {"rgb": Modality.RGB_DET, "thermal": Modality.THERMAL_DET}
+
+
+@dataclass(frozen=True, slots=True, eq=False)
+class PointView:
+    """One camera's view of a scan's points.
+
+    Attributes:
+        kind: ``rgb`` (its detections count as RGB_DET) or ``thermal`` (THERMAL_DET).
+        camera: the camera model (its image size fixes the score and depth image sizes).
+        points: ``(M, 3) float64`` the scan's valid points in this camera's optical frame at
+            ``observation.stamp_ns``, or in any frame when ``transform`` is given; NaN rows
+            are never visible.
+        observation: the camera's scores, detections and depth.
+        transform: ``(4, 4)`` from the frame of ``points`` to the camera frame, or None
+            (``points`` are camera-frame already). Points are then transformed only
+            where they lie in front of the camera, which saves work for wide scans.
+        tangents: the cull cone of :func:`.visibility.frustum_tangents`; computed from
+            the camera when not given.
+    """
+
+    kind: ViewKind
+    camera: CameraModel
+    points: NDArray[np.float64]
+    observation: CameraObservation
+    transform: NDArray[np.float64] | None = None
+    tangents: tuple[float, float] | None = None
+
+
+@dataclass(frozen=True, slots=True, eq=False)
+class _Hits:
+    """The scan points one camera sees (indices into the full scan)."""
+
+    in_image: Index
+    visible: Index
+    uv: NDArray[np.float64]
+    depth: NDArray[np.float64]
+
+
+def _check_image(array: NDArray[np.generic], shape: tuple[int, ...], what: str) -> None:
+    if array.shape != shape:
+        raise FusionInputError(
+            f"{what} has shape {array.shape}, but the camera model expects {shape}; "
+            "resize the model output to the camera image or use that camera's CameraInfo."
+        )
+
+
+def _in_front(view: PointView, cfg: CloudFusionConfig) -> tuple[Index, NDArray[np.float64]]:
+    """Indices of the view's points within the depth range, and those points in the camera
+    frame (only these are transformed when the view has a ``transform``)."""
+    if view.transform is None:
+        z = view.points[:, 2]
+        cand = np.flatnonzero((z >= cfg.min_depth_m) & (z <= cfg.max_depth_m))
+        return cand, view.points[cand]
+    t = np.asarray(view.transform, dtype=np.float64)
+    # einsum, not a BLAS product: OpenBLAS threads make tall-skinny products slow here.
+    z = np.einsum("ij,j->i", view.points, t[2, :3]) + t[2, 3]
+    cand = np.flatnonzero((z >= cfg.min_depth_m) & (z <= cfg.max_depth_m))
+    return cand, transform_points(t, view.points[cand])
+
+
+def _project(view: PointView, index: Index, cfg: CloudFusionConfig) -> _Hits:
+    """Steps 2 of the recipe: which of the scan points ``index`` this camera sees."""
+    cam = view.camera
+    tangents = view.tangents if view.tangents is not None else frustum_tangents(cam)
+    cand, points = _in_front(view, cfg)
+    keep = frustum_candidates(points, tangents, cfg.min_depth_m, cfg.max_depth_m)
+    cand = cand[keep]
+    proj = project_points(
+        cam,
+        points[keep],
+        ProjectionConfig(
+            deskew=cfg.deskew,
+            min_depth_m=cfg.min_depth_m,
+            max_depth_m=cfg.max_depth_m,
+            occlusion=cfg.zbuffer,
+            occlusion_radius_px=cfg.occlusion_radius_px,
+            occlusion_tolerance_m=cfg.occlusion_tolerance_m,
+            occlusion_tolerance_rel=cfg.occlusion_tolerance_rel,
+        ),
+    )
+    visible = proj.visible
+    depth_img = view.observation.depth
+    if cfg.depth_check and depth_img is not None:
+        _check_image(depth_img, (cam.height, cam.width), f"the {view.kind} depth image")
+        idx = np.flatnonzero(visible)
+        visible = visible.copy()
+        visible[idx] = depth_image_visible(
+            proj.uv[idx],
+            proj.depth[idx],
+            depth_img,
+            radius_px=cfg.depth_radius_px,
+            tolerance_m=cfg.depth_tolerance_m,
+            tolerance_rel=cfg.depth_tolerance_rel,
+        )
+    seen = np.flatnonzero(visible)
+    return _Hits(
+        in_image=index[cand[proj.in_image]],
+        visible=index[cand[seen]],
+        uv=proj.uv[seen],
+        depth=proj.depth[seen],
+    )
+
+
+def _detection_pairs(
+    hits: _Hits,
+    detections: Detections | None,
+    cfg: CloudFusionConfig,
+    taxonomy: Taxonomy,
+    kind: str,
+) -> tuple[Index, Index, NDArray[np.float64]]:
+    """Step 4 for one camera: ``(point, class, weight)`` of the foreground pairs."""
+    boxes = validated_boxes(detections, taxonomy.num_classes, f"{kind} detections")
+    if len(boxes) == 0 or hits.visible.size == 0:
+        empty = np.zeros(0, dtype=np.intp)
+        return empty, empty, np.zeros(0)
+    point, box, weight = points_in_boxes(hits.uv, boxes)
+    if cfg.use_clustering:
+        depth = hits.depth[point]
+        limits = foreground_limits(
+            depth,
+            box,
+            len(boxes),
+            quantile=cfg.quantile,
+            gap_m=cfg.cluster_gap_m,
+            gap_rel=cfg.cluster_gap_rel,
+            min_points=cfg.cluster_min_points,
+        )
+        keep = depth <= limits[box]
+        point, box, weight = point[keep], box[keep], weight[keep]
+    return hits.visible[point], boxes.class_ids[box], weight
+
+
+def fuse_points(
+    lidar_scores: NDArray[np.floating],
+    views: Sequence[PointView],
+    config: CloudFusionConfig,
+    taxonomy: Taxonomy,
+    *,
+    valid: NDArray[np.bool_] | None = None,
+    stamp_ns: int = 0,
+    frame_id: str = "",
+) -> FusedCloud:
+    """Fuse one scan's LiDAR scores with the camera views (recipe steps 2-5).
+
+    Args:
+        lidar_scores: ``(N, C)`` LiDAR segmentation probabilities of every point.
+        views: the cameras; each view's ``points`` has one row per valid point.
+        config: the fusion settings.
+        taxonomy: the fused class set (``C``, colours, ``unlabeled_id``).
+        valid: ``(N,) bool`` the scan's valid returns (default: all). Invalid points keep
+            their LiDAR scores, get the ``unlabeled_id`` and no modality bits.
+        stamp_ns, frame_id: copied into the result.
+
+    Raises:
+        FusionInputError: scores, points, depth or detections of the wrong shape or value.
+    """
+    c = taxonomy.num_classes
+    scores = np.array(lidar_scores, dtype=np.float32, copy=True)
+    if scores.ndim != 2 or scores.shape[1] != c:
+        raise FusionInputError(
+            f"LiDAR scores must be (N, {c}) for the {c}-class taxonomy, got {scores.shape}."
+        )
+    n = scores.shape[0]
+    ok = np.ones(n, dtype=bool) if valid is None else np.asarray(valid, dtype=bool)
+    if ok.shape != (n,):
+        raise FusionInputError(f"the valid mask must be ({n},), got {ok.shape}.")
+    index = np.flatnonzero(ok)
+    in_fov = np.zeros(n, dtype=bool)
+    modalities = np.zeros(n, dtype=np.uint8)
+    modalities[index] = Modality.LIDAR
+    pairs: list[tuple[Index, Index, NDArray[np.float64], Modality]] = []
+    for view in views:
+        if view.points.shape != (index.size, 3):
+            raise FusionInputError(
+                f"the {view.kind} view has points of shape {view.points.shape}; it needs "
+                f"({index.size}, 3), one row per valid point of the scan."
+            )
+        hits = _project(view, index, config)
+        obs = view.observation
+        if obs.scores is not None:
+            cam = view.camera
+            _check_image(obs.scores, (cam.height, cam.width, c), f"the {view.kind} scores")
+            in_fov[hits.in_image] = True
+            if hits.visible.size:
+                c_img = sample_bilinear(obs.scores, hits.uv, config.sampling)
+                w = np.float32(config.w_img)
+                scores[hits.visible] = (1.0 - w) * scores[hits.visible] + w * c_img  # Eq. 2
+                modalities[hits.visible] |= np.uint8(Modality.RGB_SEG)
+                if config.w_img == 1.0:  # the LiDAR no longer contributes there
+                    modalities[hits.visible] &= np.uint8(0xFF ^ Modality.LIDAR)
+        if config.use_detections and obs.detections is not None:
+            point, cls, weight = _detection_pairs(hits, obs.detections, config, taxonomy, view.kind)
+            pairs.append((point, cls, weight, _DETECTION_BIT[view.kind]))
+    if pairs:
+        votes = combine_votes(
+            np.concatenate([p[0] for p in pairs]),
+            np.concatenate([p[1] for p in pairs]),
+            np.concatenate([p[2] for p in pairs]),
+            num_targets=n,
+            num_classes=c,
+            label_smoothing=config.detection_label_smoothing,
+        )
+        votes.apply(scores)  # Eq. 3
+        for point, _, weight, bit in pairs:
+            modalities[point[weight > 0.0]] |= np.uint8(bit)
+    labels, entropy = labels_and_entropy(scores)
+    labels[~ok] = taxonomy.unlabeled_id
+    return FusedCloud(
+        scores=scores,
+        labels=labels,
+        colors=taxonomy.colorize(labels),
+        in_fov=in_fov,
+        modalities=modalities,
+        entropy=entropy,
+        stamp_ns=stamp_ns,
+        frame_id=frame_id,
+    )
+
+
+class CloudFuser:
+    """Fuses every scan of a flight (recipe steps 1-5) for one camera rig.
+
+    Example::
+
+        fuser = CloudFuser(config.cloud, taxonomy, trajectory, tf,
+                           rgb_camera=CameraModel.from_camera_info(rgb_info),
+                           thermal_camera=CameraModel.from_camera_info(thermal_info))
+        for synced in scan_synchronizer.run(frames):
+            cloud = fuser.fuse_synced(synced, lidar_model.predict(synced.scan),
+                                      rgb_scores=..., rgb_detections=...,
+                                      thermal_detections=...)
+    """
+
+    def __init__(
+        self,
+        config: CloudFusionConfig,
+        taxonomy: Taxonomy,
+        trajectory: Trajectory,
+        tf: TfTree,
+        *,
+        rgb_camera: CameraModel | None = None,
+        thermal_camera: CameraModel | None = None,
+    ) -> None:
+        """Keep the rig; camera frames are the cameras' ``frame_id``.
+
+        Raises:
+            FrameLookupError: a camera frame is not connected to the odometry base frame.
+        """
+        self.config = config
+        self.taxonomy = taxonomy
+        self.trajectory = trajectory
+        self.tf = tf
+        self.base_frame = trajectory.child_frame_id
+        self.cameras: dict[ViewKind, CameraModel] = {}
+        self._from_base: dict[ViewKind, MotionChain] = {}
+        self._tangents: dict[ViewKind, tuple[float, float] | None] = {}
+        rig: tuple[tuple[ViewKind, CameraModel | None], ...] = (
+            ("rgb", rgb_camera),
+            ("thermal", thermal_camera),
+        )
+        for kind, cam in rig:
+            if cam is None:
+                continue
+            self.cameras[kind] = cam
+            self._from_base[kind] = MotionChain(trajectory, tf, self.base_frame, cam.frame_id)
+            self._tangents[kind] = frustum_tangents(cam)
+        self._to_base: dict[str, MotionChain] = {}
+
+    def with_config(self, config: CloudFusionConfig) -> CloudFuser:
+        """The same rig with other settings (e.g. clustering off, for an ablation)."""
+        return CloudFuser(
+            config,
+            self.taxonomy,
+            self.trajectory,
+            self.tf,
+            rgb_camera=self.cameras.get("rgb"),
+            thermal_camera=self.cameras.get("thermal"),
+        )
+
+    def _points_in_base(self, scan: LidarScan, index: Index) -> NDArray[np.float64]:
+        chain = self._to_base.get(scan.frame_id)
+        if chain is None:
+            chain = MotionChain(self.trajectory, self.tf, scan.frame_id, self.base_frame)
+            self._to_base[scan.frame_id] = chain
+        return chain.points_in_camera(scan, scan.stamp_ns, deskew=self.config.deskew, index=index)
+
+    def fuse(
+        self,
+        scan: LidarScan,
+        lidar_scores: NDArray[np.floating],
+        rgb: CameraObservation | None = None,
+        thermal: CameraObservation | None = None,
+    ) -> FusedCloud:
+        """Fuse one scan with what the RGB and thermal cameras contributed.
+
+        Raises:
+            FusionInputError: an observation for a camera the rig does not have, or inputs
+                of the wrong shape.
+            ExtrapolationError, TrajectoryGapError: odometry does not cover the scan's
+                points or a camera stamp.
+        """
+        index = np.flatnonzero(scan.valid)
+        observations: list[tuple[ViewKind, CameraObservation]] = []
+        given: tuple[tuple[ViewKind, CameraObservation | None], ...] = (
+            ("rgb", rgb),
+            ("thermal", thermal),
+        )
+        for key, obs in given:
+            if obs is None:
+                continue
+            if key not in self.cameras:
+                raise FusionInputError(
+                    f"a {key} observation was given, but this CloudFuser has no {key} camera; "
+                    f"pass {key}_camera=CameraModel.from_camera_info(...) when creating it."
+                )
+            observations.append((key, obs))
+        views: list[PointView] = []
+        if observations:
+            in_base = self._points_in_base(scan, index)
+            for key, obs in observations:
+                t_cam_base = self._from_base[key].transform(scan.stamp_ns, obs.stamp_ns)
+                views.append(
+                    PointView(key, self.cameras[key], in_base, obs, t_cam_base, self._tangents[key])
+                )
+        return fuse_points(
+            lidar_scores,
+            views,
+            self.config,
+            self.taxonomy,
+            valid=scan.valid,
+            stamp_ns=scan.stamp_ns,
+            frame_id=scan.frame_id,
+        )
+
+    def fuse_synced(
+        self,
+        synced: SyncedScan,
+        lidar_scores: NDArray[np.floating],
+        *,
+        rgb_scores: NDArray[np.float32] | None = None,
+        rgb_detections: Detections | None = None,
+        thermal_detections: Detections | None = None,
+    ) -> FusedCloud:
+        """:meth:`fuse` for a :class:`~semfuse_cli.sync.SyncedScan` and the model outputs.
+
+        The RGB (and its aligned depth) and thermal stamps come from the synced frames;
+        a camera whose frame is missing contributes nothing.
+        """
+        rgb = thermal = None
+        if synced.rgb is not None and "rgb" in self.cameras:
+            depth = synced.depth.depth if synced.depth is not None else None
+            rgb = CameraObservation(synced.rgb.stamp_ns, rgb_scores, rgb_detections, depth)
+        elif rgb_scores is not None or rgb_detections is not None:
+            raise FusionInputError(
+                "RGB scores or detections were given for a scan without an RGB frame (or a "
+                "fuser without an RGB camera); they cannot be projected without its stamp."
+            )
+        if synced.thermal is not None and "thermal" in self.cameras:
+            thermal = CameraObservation(synced.thermal.stamp_ns, detections=thermal_detections)
+        elif thermal_detections is not None:
+            raise FusionInputError(
+                "thermal detections were given for a scan without a thermal frame (or a "
+                "fuser without a thermal camera); they cannot be projected without its stamp."
+            )
+        return self.fuse(synced.scan, lidar_scores, rgb, thermal)

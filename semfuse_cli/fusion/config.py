@@ -1,0 +1,283 @@
+"""Validated configuration of the fusion stage (frozen dataclasses with defaults).
+
+``FusionConfig.from_dict`` reads the ``fusion`` section of a YAML config (``cloud`` and
+``image`` subsections). A bad value raises :class:`FusionConfigError` (a ``ConfigError``)
+naming the key, e.g. ``fusion.cloud.w_img``.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable, Mapping
+from dataclasses import dataclass, field, fields
+from types import MappingProxyType
+from typing import Any, ClassVar, Literal, TypeVar
+
+from semfuse_cli.errors import ConfigError
+from semfuse_cli.fusion.errors import FusionConfigError
+from semfuse_cli.geometry.config import (
+    build_section,
+    check_bool,
+    check_choice,
+    check_float,
+    check_int,
+)
+
+OcclusionMode = Literal["none", "zbuffer", "depth", "both"]
+OCCLUSION_MODES: tuple[str, ...] = ("none", "zbuffer", "depth", "both")
+SamplingMethod = Literal["exact", "fast"]
+
+T = TypeVar("T")
+
+
+def _wrapped(check: Callable[[], T]) -> T:
+    """Run a geometry-style check and re-raise its ``ConfigError`` as a fusion error."""
+    try:
+        return check()
+    except FusionConfigError:
+        raise
+    except ConfigError as err:
+        raise FusionConfigError(str(err)) from err
+
+
+def _bool(section: str, name: str, value: object) -> bool:
+    return _wrapped(lambda: check_bool(section, name, value))
+
+
+def _int(section: str, name: str, value: object, minimum: int) -> int:
+    return _wrapped(lambda: check_int(section, name, value, minimum))
+
+
+def _float(section: str, name: str, value: object, allow_inf: bool = False) -> float:
+    return _wrapped(lambda: check_float(section, name, value, 0.0, allow_inf=allow_inf))
+
+
+def _choice(section: str, name: str, value: object, choices: tuple[str, ...]) -> str:
+    return _wrapped(lambda: check_choice(section, name, value, choices))
+
+
+def _check_unit(section: str, name: str, value: object, *, open_low: bool = False) -> float:
+    out = _float(section, name, value)
+    if out > 1.0 or (open_low and out == 0.0):
+        low = "(0" if open_low else "[0"
+        raise FusionConfigError(f"{section}.{name} must lie in {low}, 1], got {value!r}.")
+    return out
+
+
+def _check_foreground(section: str, cfg: Any) -> None:
+    """The clustering settings shared by the cloud and the image path."""
+    _bool(section, "use_clustering", cfg.use_clustering)
+    _check_unit(section, "quantile", cfg.quantile, open_low=True)
+    _float(section, "cluster_gap_m", cfg.cluster_gap_m)
+    _float(section, "cluster_gap_rel", cfg.cluster_gap_rel)
+    _int(section, "cluster_min_points", cfg.cluster_min_points, 1)
+    smoothing = _check_unit(section, "detection_label_smoothing", cfg.detection_label_smoothing)
+    if smoothing >= 1.0:
+        raise FusionConfigError(
+            f"{section}.detection_label_smoothing must be below 1 (1 would erase the detected "
+            f"class), got {smoothing}."
+        )
+
+
+@dataclass(frozen=True, slots=True)
+class CloudFusionConfig:
+    """Per-scan fusion of LiDAR scores with camera segmentation and detections (Eq. 2-3).
+
+    Attributes:
+        w_img: weight of the image scores inside the camera's field of view (Eq. 2). The
+            paper does not give its value. 0.7 favours the camera, whose segmentation is the
+            more reliable one in the paper's Table II (image overlay 54.2 vs. LiDAR 23.8
+            mIoU); the LiDAR still decides where the image is unsure.
+        use_detections: fuse RGB and thermal detection boxes (Eq. 3).
+        use_clustering: fuse a box only into its foreground points (depth clustering and
+            the distance quantile, Sec. III-C); ``false`` paints every point in the box
+            (ablation).
+        quantile: a depth cluster is foreground when it holds any of the box's nearest
+            ``quantile`` fraction of points (see ``docs/fusion.md``).
+        cluster_gap_m, cluster_gap_rel: consecutive depths (sorted) further apart than
+            ``max(cluster_gap_m, cluster_gap_rel * depth)`` start a new cluster.
+        cluster_min_points: boxes with fewer points are fused whole (no clustering).
+        detection_label_smoothing: ``c_det = (1 - e) one_hot(k) + e / C``; 0 is one-hot.
+        occlusion: which points a camera cannot see despite projecting into its image:
+            ``zbuffer`` (a depth buffer of the scan's own points), ``depth`` (the aligned
+            RGB-D depth image, RGB camera only), ``both`` or ``none`` (the paper).
+        occlusion_radius_px, occlusion_tolerance_m, occlusion_tolerance_rel: the depth
+            buffer (see :func:`semfuse_cli.geometry.depth_buffer_visible`).
+        depth_radius_px: the depth image is min-filtered over ``(2 r + 1)^2`` pixels, so
+            background points right beside a foreground edge count as hidden.
+        depth_tolerance_m, depth_tolerance_rel: a point is hidden when it lies more than
+            ``depth * rel + m`` behind the depth image.
+        deskew: per-point motion compensation (needs per-point times; Eq. 1 and beyond).
+        min_depth_m, max_depth_m: points outside this depth range are not projected.
+        rectified: project with ``P`` (rectified images) instead of ``K, D``.
+        sampling: bilinear sampling of the score image, ``exact`` or ``fast`` (cv2.remap).
+    """
+
+    SECTION: ClassVar[str] = "fusion.cloud"
+    w_img: float = 0.7
+    use_detections: bool = True
+    use_clustering: bool = True
+    quantile: float = 0.25
+    cluster_gap_m: float = 0.5
+    cluster_gap_rel: float = 0.05
+    cluster_min_points: int = 3
+    detection_label_smoothing: float = 0.0
+    occlusion: OcclusionMode = "both"
+    occlusion_radius_px: int = 3
+    occlusion_tolerance_m: float = 0.3
+    occlusion_tolerance_rel: float = 0.02
+    depth_radius_px: int = 1
+    depth_tolerance_m: float = 0.3
+    depth_tolerance_rel: float = 0.03
+    deskew: bool = True
+    min_depth_m: float = 0.1
+    max_depth_m: float = math.inf
+    rectified: bool = False
+    sampling: SamplingMethod = "exact"
+
+    def __post_init__(self) -> None:
+        s = self.SECTION
+        _check_unit(s, "w_img", self.w_img)
+        for name in ("use_detections", "deskew", "rectified"):
+            _bool(s, name, getattr(self, name))
+        _check_foreground(s, self)
+        _choice(s, "occlusion", self.occlusion, OCCLUSION_MODES)
+        _choice(s, "sampling", self.sampling, ("exact", "fast"))
+        for name in ("occlusion_radius_px", "depth_radius_px"):
+            _int(s, name, getattr(self, name), 0)
+        for name in (
+            "occlusion_tolerance_m",
+            "occlusion_tolerance_rel",
+            "depth_tolerance_m",
+            "depth_tolerance_rel",
+        ):
+            _float(s, name, getattr(self, name))
+        lo = _float(s, "min_depth_m", self.min_depth_m)
+        hi = _float(s, "max_depth_m", self.max_depth_m, allow_inf=True)
+        if hi <= lo:
+            raise FusionConfigError(
+                f"{s}.max_depth_m ({hi}) must be larger than min_depth_m ({lo})."
+            )
+
+    @property
+    def zbuffer(self) -> bool:
+        """True when the scan's own depth buffer hides occluded points."""
+        return self.occlusion in ("zbuffer", "both")
+
+    @property
+    def depth_check(self) -> bool:
+        """True when the aligned depth image hides occluded points (RGB camera)."""
+        return self.occlusion in ("depth", "both")
+
+
+@dataclass(frozen=True, slots=True)
+class ImageFusionConfig:
+    """Per-frame fusion of the RGB segmentation with detections and time (Eq. 4-5).
+
+    Attributes:
+        temporal_smoothing: blend with the previous fused frame warped into this one (Eq. 4).
+        alpha: per-class overrides of Eq. 4's ``alpha`` by class name (``{person: 0.9}``);
+            the other classes take ``smoothing_alpha`` from the taxonomy (0.8 for dynamic
+            classes, 0.3 for static ones).
+        normalize: rescale the smoothed scores to sum to one per pixel (Eq. 4 with a
+            per-class ``alpha`` does not preserve the sum; the label does not change).
+        warp_tolerance_m, warp_tolerance_rel: a warped pixel is kept when its predicted
+            depth in the previous frame matches the previous depth image within
+            ``m + rel * depth``; otherwise it was hidden then (a disocclusion) or moved, and
+            takes the current scores alone.
+        warp_missing_depth: pixels without depth (sky, out of range) are warped as points
+            at infinity (rotation only) where the previous frame had no depth either.
+        max_gap_ns: frames further apart than this are not blended (the state resets).
+        use_detections: fuse RGB and thermal detection boxes (Eq. 5).
+        use_clustering, quantile, cluster_gap_m, cluster_gap_rel, cluster_min_points: the
+            depth foreground of each box, as in :class:`CloudFusionConfig`, on the aligned
+            depth image.
+        detection_label_smoothing: as in :class:`CloudFusionConfig`.
+        cluster_samples: at most this many depth pixels per box go into the clustering.
+        thermal_grid_stride: stride of the coarse RGB-to-thermal grid that finds the RGB
+            region of each thermal box before the exact per-pixel mapping.
+        min_depth_m: depths below this count as missing.
+    """
+
+    SECTION: ClassVar[str] = "fusion.image"
+    temporal_smoothing: bool = True
+    alpha: Mapping[str, float] = field(default_factory=dict)
+    normalize: bool = True
+    warp_tolerance_m: float = 0.2
+    warp_tolerance_rel: float = 0.05
+    warp_missing_depth: bool = True
+    max_gap_ns: int = 500_000_000
+    use_detections: bool = True
+    use_clustering: bool = True
+    quantile: float = 0.25
+    cluster_gap_m: float = 0.5
+    cluster_gap_rel: float = 0.05
+    cluster_min_points: int = 20
+    detection_label_smoothing: float = 0.0
+    cluster_samples: int = 4096
+    thermal_grid_stride: int = 4
+    min_depth_m: float = 0.1
+
+    def __post_init__(self) -> None:
+        s = self.SECTION
+        for name in ("temporal_smoothing", "normalize", "warp_missing_depth", "use_detections"):
+            _bool(s, name, getattr(self, name))
+        if not isinstance(self.alpha, Mapping):
+            raise FusionConfigError(
+                f"{s}.alpha must map class names to weights, e.g. {{person: 0.9}}; "
+                f"got {self.alpha!r}."
+            )
+        for name, value in self.alpha.items():
+            if not isinstance(name, str):
+                raise FusionConfigError(f"{s}.alpha keys must be class names, got {name!r}.")
+            _check_unit(f"{s}.alpha", name, value, open_low=True)
+        object.__setattr__(
+            self, "alpha", MappingProxyType({k: float(v) for k, v in self.alpha.items()})
+        )
+        _float(s, "warp_tolerance_m", self.warp_tolerance_m)
+        _float(s, "warp_tolerance_rel", self.warp_tolerance_rel)
+        _int(s, "max_gap_ns", self.max_gap_ns, 1)
+        _check_foreground(s, self)
+        _int(s, "cluster_samples", self.cluster_samples, 16)
+        _int(s, "thermal_grid_stride", self.thermal_grid_stride, 1)
+        _float(s, "min_depth_m", self.min_depth_m)
+
+
+def _section(kind: type[T], data: Any, name: str) -> T:
+    return _wrapped(lambda: build_section(kind, data, f"fusion.{name}"))
+
+
+@dataclass(frozen=True, slots=True)
+class FusionConfig:
+    """The ``fusion`` section: ``cloud`` and ``image``."""
+
+    SECTION: ClassVar[str] = "fusion"
+    cloud: CloudFusionConfig = field(default_factory=CloudFusionConfig)
+    image: ImageFusionConfig = field(default_factory=ImageFusionConfig)
+
+    @classmethod
+    def from_dict(cls, data: Mapping[str, Any] | None) -> FusionConfig:
+        """Build from the YAML ``fusion`` mapping (missing keys take their defaults)."""
+        if data is None:
+            return cls()
+        if not isinstance(data, Mapping):
+            raise FusionConfigError(f"fusion must be a mapping, got {type(data).__name__}.")
+        sections: dict[str, type[Any]] = {"cloud": CloudFusionConfig, "image": ImageFusionConfig}
+        unknown = sorted(set(data) - set(sections))
+        if unknown:
+            raise FusionConfigError(
+                f"fusion.{unknown[0]} is not a known section; fusion accepts: cloud, image."
+            )
+        built = {name: _section(kind, data.get(name), name) for name, kind in sections.items()}
+        return cls(**built)
+
+    def to_dict(self) -> dict[str, Any]:
+        """A YAML/JSON-able mapping that ``from_dict`` reads back to an equal config."""
+        out: dict[str, Any] = {}
+        for name in ("cloud", "image"):
+            section = getattr(self, name)
+            values = {f.name: getattr(section, f.name) for f in fields(section)}
+            if name == "image":
+                values["alpha"] = dict(values["alpha"])
+            out[name] = values
+        return out

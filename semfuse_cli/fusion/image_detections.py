@@ -1,0 +1,181 @@
+"""Detection boxes on the RGB image's pixels (Eq. 5): RGB boxes directly, thermal boxes
+through the aligned depth.
+
+A thermal box lives in thermal pixels. Every RGB pixel with depth is a 3-D point; moved
+into the thermal camera (``t_thermal_rgb``, Eq. 1 between the cameras) and projected, it
+falls inside the box or not, and its Gaussian weight is the box's at that thermal
+position (paper: "the RGB-D depth enables projection from RGB to thermal image"). Pixels
+without depth get no thermal evidence. Projecting all 407k pixels through the thermal lens
+each frame would cost ~40 ms, so a coarse grid (every ``stride``-th pixel) finds the RGB
+region of each box first and only that region is mapped exactly.
+
+Both kinds of box keep only their depth foreground (:mod:`.foreground`, on the depth image)
+when clustering is on; a box with too few depth pixels is fused whole.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numpy.typing import NDArray
+
+from semfuse_cli.fusion.config import ImageFusionConfig
+from semfuse_cli.fusion.detections import Boxes, gaussian_weights
+from semfuse_cli.fusion.foreground import foreground_limits
+from semfuse_cli.geometry import CameraModel, transform_points
+
+F32 = NDArray[np.float32]
+F64 = NDArray[np.float64]
+Index = NDArray[np.intp]
+Pairs = tuple[Index, Index, F64]
+
+
+def _empty() -> Pairs:
+    return np.zeros(0, dtype=np.intp), np.zeros(0, dtype=np.intp), np.zeros(0)
+
+
+def _keep_foreground(
+    pixel_lists: list[Index], depth_lists: list[F64], cfg: ImageFusionConfig
+) -> list[NDArray[np.bool_]]:
+    """Per box, which of its pixels are foreground (all of them when clustering is off)."""
+    if not cfg.use_clustering:
+        return [np.ones(p.size, dtype=bool) for p in pixel_lists]
+    samples: list[F64] = []
+    groups: list[Index] = []
+    for k, depth in enumerate(depth_lists):
+        finite = depth[np.isfinite(depth)]
+        step = max(1, math.ceil(finite.size / cfg.cluster_samples))
+        picked = finite[::step]
+        samples.append(picked)
+        groups.append(np.full(picked.size, k, dtype=np.intp))
+    limits = foreground_limits(
+        np.concatenate(samples) if samples else np.zeros(0),
+        np.concatenate(groups) if groups else np.zeros(0, dtype=np.intp),
+        len(depth_lists),
+        quantile=cfg.quantile,
+        gap_m=cfg.cluster_gap_m,
+        gap_rel=cfg.cluster_gap_rel,
+        min_points=cfg.cluster_min_points,
+    )
+    out = []
+    for k, depth in enumerate(depth_lists):
+        if math.isinf(limits[k]):
+            out.append(np.ones(depth.size, dtype=bool))
+        else:
+            with np.errstate(invalid="ignore"):
+                out.append(depth <= limits[k])
+    return out
+
+
+def _pairs(
+    pixel_lists: list[Index],
+    weight_lists: list[F64],
+    depth_lists: list[F64],
+    boxes: Boxes,
+    cfg: ImageFusionConfig,
+) -> Pairs:
+    keep = _keep_foreground(pixel_lists, depth_lists, cfg)
+    if not pixel_lists:
+        return _empty()
+    pixels = np.concatenate([p[m] for p, m in zip(pixel_lists, keep, strict=True)])
+    weights = np.concatenate([w[m] for w, m in zip(weight_lists, keep, strict=True)])
+    classes = np.concatenate(
+        [np.full(int(m.sum()), boxes.class_ids[k], dtype=np.intp) for k, m in enumerate(keep)]
+    )
+    return pixels, classes, weights
+
+
+def rgb_box_pairs(
+    boxes: Boxes, shape: tuple[int, int], depth: F32 | None, cfg: ImageFusionConfig
+) -> Pairs:
+    """``(pixel (P,), class (P,), weight (P,))`` of RGB boxes on an ``(H, W)`` image.
+
+    Pixels are flat indices ``row * W + col`` whose centres lie inside a box; ``depth`` is
+    the cleaned aligned depth (NaN missing), or None (boxes are then fused whole).
+    """
+    if len(boxes) == 0:
+        return _empty()
+    h, w = shape
+    pixel_lists: list[Index] = []
+    weight_lists: list[F64] = []
+    depth_lists: list[F64] = []
+    centers, sigmas = boxes.centers, boxes.sigmas
+    for k, (x0, y0, x1, y1) in enumerate(boxes.boxes):  # K boxes, each a vectorized slice
+        cols = np.arange(max(math.ceil(x0), 0), min(math.floor(x1), w - 1) + 1)
+        rows = np.arange(max(math.ceil(y0), 0), min(math.floor(y1), h - 1) + 1)
+        gx = np.exp(-0.5 * ((cols - centers[k, 0]) / sigmas[k, 0]) ** 2)
+        gy = np.exp(-0.5 * ((rows - centers[k, 1]) / sigmas[k, 1]) ** 2)
+        pixel_lists.append((rows[:, None] * w + cols[None, :]).ravel())
+        weight_lists.append((boxes.scores[k] * gy[:, None] * gx[None, :]).ravel())
+        if depth is not None:
+            depth_lists.append(depth[rows[:, None], cols[None, :]].ravel().astype(np.float64))
+        else:
+            depth_lists.append(np.full(rows.size * cols.size, np.nan))
+    return _pairs(pixel_lists, weight_lists, depth_lists, boxes, cfg)
+
+
+class ThermalProjector:
+    """Maps RGB pixels with depth into the thermal image (module docstring)."""
+
+    def __init__(
+        self, rgb: CameraModel, rays: F32, thermal: CameraModel, stride: int, min_depth_m: float
+    ) -> None:
+        """``rays``: ``(H, W, 3)`` RGB camera-frame points at unit depth per pixel."""
+        self.rays = rays
+        self.thermal = thermal
+        # One coarse grid step in the RGB image moves about this many thermal pixels.
+        self.margin = stride * max(1.0, thermal.fx / rgb.fx) + 1.0
+        self.stride = stride
+        self.min_depth_m = min_depth_m
+
+    def _to_thermal(self, flat: Index, depth: F32, t_thermal_rgb: F64) -> tuple[Index, F64, F64]:
+        """The pixels of ``flat`` with depth, their thermal positions and thermal depths."""
+        z = depth.ravel()[flat]
+        has = np.isfinite(z)
+        flat = flat[has]
+        points = self.rays.reshape(-1, 3)[flat].astype(np.float64) * z[has, None]
+        uv, zt = self.thermal.project(transform_points(t_thermal_rgb, points))
+        ok = (zt >= self.min_depth_m) & np.isfinite(uv[:, 0])
+        return flat[ok], uv[ok], zt[ok]
+
+    def pairs(self, boxes: Boxes, depth: F32, t_thermal_rgb: F64, cfg: ImageFusionConfig) -> Pairs:
+        """``(pixel, class, weight)`` of thermal boxes on the RGB image's pixels."""
+        if len(boxes) == 0:
+            return _empty()
+        h, w = depth.shape
+        s = self.stride
+        rows, cols = np.arange(0, h, s), np.arange(0, w, s)
+        coarse = (rows[:, None] * w + cols[None, :]).ravel()
+        c_flat, c_uv, _ = self._to_thermal(coarse, depth, t_thermal_rgb)
+        margin = self.margin
+        pixel_lists: list[Index] = []
+        weight_lists: list[F64] = []
+        depth_lists: list[F64] = []
+        centers, sigmas = boxes.centers, boxes.sigmas
+        for k, (x0, y0, x1, y1) in enumerate(boxes.boxes):
+            near = (
+                (c_uv[:, 0] >= x0 - margin)
+                & (c_uv[:, 0] <= x1 + margin)
+                & (c_uv[:, 1] >= y0 - margin)
+                & (c_uv[:, 1] <= y1 + margin)
+            )
+            hits = c_flat[near]
+            if hits.size == 0:
+                pixel_lists.append(np.zeros(0, dtype=np.intp))
+                weight_lists.append(np.zeros(0))
+                depth_lists.append(np.zeros(0))
+                continue
+            r, c = hits // w, hits % w
+            rr = np.arange(max(int(r.min()) - s, 0), min(int(r.max()) + s, h - 1) + 1)
+            cc = np.arange(max(int(c.min()) - s, 0), min(int(c.max()) + s, w - 1) + 1)
+            flat, uv, zt = self._to_thermal(
+                (rr[:, None] * w + cc[None, :]).ravel(), depth, t_thermal_rgb
+            )
+            inside = (uv[:, 0] >= x0) & (uv[:, 0] <= x1) & (uv[:, 1] >= y0) & (uv[:, 1] <= y1)
+            pixel_lists.append(flat[inside])
+            weight_lists.append(
+                gaussian_weights(uv[inside], centers[k], sigmas[k], boxes.scores[k])
+            )
+            depth_lists.append(zt[inside])
+        return _pairs(pixel_lists, weight_lists, depth_lists, boxes, cfg)

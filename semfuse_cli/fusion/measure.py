@@ -1,0 +1,260 @@
+"""Measurements of the fusion on a flight with ground truth (the issue's "done when" figures).
+
+Two drivers, fed with per-frame samples (model outputs plus ground-truth labels, e.g. from
+a simulated flight's ``/ground_truth/...`` topics):
+
+* :func:`measure_cloud_fusion` runs the cloud fusion as configured and its ablations on
+  every scan and accumulates IoU in the layout of the paper's Table II: LiDAR-only, fused,
+  both inside the camera FoV, the image overlay alone, the fusion without clustering and
+  without the occlusion test; plus the person false positives inside the FoV (points
+  labeled person whose truth is not) with and without clustering and occlusion test.
+* :func:`measure_image_fusion` runs the image fusion with and without temporal smoothing
+  and measures IoU per class and the label flicker on static classes: the fraction of
+  pixels of a static ground-truth class, showing the same scene point as in the previous
+  frame (matched by the warp on the ground-truth depth, same ground-truth label), whose
+  fused label changes; and person IoU, so that smoothing does not lag behind people.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from collections.abc import Iterable
+from dataclasses import dataclass, field
+
+import numpy as np
+from numpy.typing import NDArray
+
+from semfuse_cli.frames import LidarScan
+from semfuse_cli.fusion._scores import labels_and_entropy
+from semfuse_cli.fusion.cloud import CloudFuser
+from semfuse_cli.fusion.config import ImageFusionConfig
+from semfuse_cli.fusion.image import ImageFuser
+from semfuse_cli.fusion.metrics import (
+    confusion_matrix,
+    flicker_counts,
+    iou_per_class,
+    same_point_mask,
+    table_ii,
+)
+from semfuse_cli.fusion.records import CameraObservation, ImageObservation
+from semfuse_cli.fusion.warp import PixelWarper, clean_depth, relative_pose
+from semfuse_cli.geometry import CameraModel
+from semfuse_cli.taxonomy import Taxonomy
+
+I64 = NDArray[np.int64]
+
+
+@dataclass(frozen=True, slots=True, eq=False)
+class CloudSample:
+    """One scan with its model outputs and per-point ground truth.
+
+    Attributes:
+        scan: the LiDAR scan.
+        lidar_scores: ``(N, C) float32`` LiDAR segmentation.
+        truth: ``(N,) uint8`` fused-class ground truth (``unlabeled`` ignored).
+        rgb, thermal: the camera observations (as for :meth:`CloudFuser.fuse`).
+    """
+
+    scan: LidarScan
+    lidar_scores: NDArray[np.float32]
+    truth: NDArray[np.uint8]
+    rgb: CameraObservation | None = None
+    thermal: CameraObservation | None = None
+
+
+@dataclass(slots=True)
+class _Confusions:
+    num_classes: int
+    tables: dict[str, I64] = field(default_factory=dict)
+
+    def add(
+        self,
+        name: str,
+        predicted: NDArray[np.integer],
+        truth: NDArray[np.integer],
+        mask: NDArray[np.bool_] | None = None,
+    ) -> None:
+        conf = confusion_matrix(predicted, truth, self.num_classes, mask)
+        self.tables[name] = self.tables.get(name, 0) + conf
+
+    def iou(self) -> dict[str, NDArray[np.float64]]:
+        return {name: iou_per_class(conf) for name, conf in self.tables.items()}
+
+
+@dataclass(frozen=True, slots=True)
+class CloudFusionReport:
+    """Accumulated cloud-fusion figures of one flight.
+
+    Attributes:
+        iou: method -> ``(C,)`` IoU (NaN for absent classes), Table II rows first.
+        person_false_positives: variant -> points labeled person whose truth is not,
+            inside the camera FoV.
+        person_points: ground-truth person points inside the camera FoV.
+        scans: scans measured.
+    """
+
+    iou: dict[str, NDArray[np.float64]]
+    person_false_positives: dict[str, int]
+    person_points: int
+    scans: int
+
+    def table(self, taxonomy: Taxonomy) -> str:
+        """The IoU rows as a Markdown table in Table II's layout."""
+        return table_ii(list(self.iou.items()), taxonomy)
+
+
+def measure_cloud_fusion(samples: Iterable[CloudSample], fuser: CloudFuser) -> CloudFusionReport:
+    """Fuse every sample as configured and with the ablations; accumulate the figures."""
+    tax = fuser.taxonomy
+    cfg = fuser.config
+    variants = {
+        "fused": fuser,
+        "no_clustering": fuser.with_config(dataclasses.replace(cfg, use_clustering=False)),
+        "no_occlusion": fuser.with_config(dataclasses.replace(cfg, occlusion="none")),
+        "image_only": fuser.with_config(dataclasses.replace(cfg, w_img=1.0, use_detections=False)),
+    }
+    person = tax.id_of("person")
+    acc = _Confusions(tax.num_classes)
+    false_pos = dict.fromkeys(("fused", "no_clustering", "no_occlusion"), 0)
+    person_points = scans = 0
+    for s in samples:
+        valid = s.scan.valid
+        lidar_labels, _ = labels_and_entropy(np.asarray(s.lidar_scores, dtype=np.float32))
+        out = {k: f.fuse(s.scan, s.lidar_scores, s.rgb, s.thermal) for k, f in variants.items()}
+        fov = out["fused"].in_fov & valid
+        acc.add("point cloud segmentation", lidar_labels, s.truth, valid)
+        acc.add("fused semantic cloud", out["fused"].labels, s.truth, valid)
+        acc.add("point cloud segmentation (camera FoV)", lidar_labels, s.truth, fov)
+        acc.add("fused semantic cloud (camera FoV)", out["fused"].labels, s.truth, fov)
+        acc.add(
+            "semantic cloud from image overlay (camera FoV)", out["image_only"].labels, s.truth, fov
+        )
+        acc.add("fused, no clustering (camera FoV)", out["no_clustering"].labels, s.truth, fov)
+        acc.add("fused, no occlusion test (camera FoV)", out["no_occlusion"].labels, s.truth, fov)
+        not_person = fov & (s.truth != person)
+        for key in false_pos:
+            false_pos[key] += int(np.count_nonzero(not_person & (out[key].labels == person)))
+        person_points += int(np.count_nonzero(fov & (s.truth == person)))
+        scans += 1
+    return CloudFusionReport(acc.iou(), false_pos, person_points, scans)
+
+
+@dataclass(frozen=True, slots=True, eq=False)
+class ImageSample:
+    """One RGB frame with its inputs and per-pixel ground truth.
+
+    Attributes:
+        observation: the fuser's input.
+        truth: ``(H, W) uint8`` fused-class ground truth.
+        truth_depth: ``(H, W) float32`` ground-truth depth for matching scene points between
+            frames (default: the observation's depth).
+    """
+
+    observation: ImageObservation
+    truth: NDArray[np.uint8]
+    truth_depth: NDArray[np.float32] | None = None
+
+
+@dataclass(frozen=True, slots=True)
+class ImageFusionReport:
+    """Accumulated image-fusion figures of one sequence.
+
+    Attributes:
+        iou: method -> ``(C,)`` IoU per class.
+        static_flicker: method -> fraction of static same-scene-point pixels whose label
+            changed from the previous frame.
+        compared_pixels: how many pixel pairs the flicker figure is over.
+        frames: frames measured.
+    """
+
+    iou: dict[str, NDArray[np.float64]]
+    static_flicker: dict[str, float]
+    compared_pixels: int
+    frames: int
+
+    def table(self, taxonomy: Taxonomy) -> str:
+        """The IoU rows as a Markdown table in Table II's layout."""
+        return table_ii(list(self.iou.items()), taxonomy)
+
+
+def measure_image_fusion(
+    samples: Iterable[ImageSample],
+    config: ImageFusionConfig,
+    taxonomy: Taxonomy,
+    camera: CameraModel,
+    thermal_camera: CameraModel | None = None,
+) -> ImageFusionReport:
+    """Run the image fusion with and without smoothing on a sequence; accumulate figures."""
+    names = {
+        "image segmentation (CNN)": None,
+        "fused, no smoothing": ImageFuser(
+            dataclasses.replace(config, temporal_smoothing=False),
+            taxonomy,
+            camera,
+            thermal_camera,
+        ),
+        "fused with smoothing": ImageFuser(
+            dataclasses.replace(config, temporal_smoothing=True),
+            taxonomy,
+            camera,
+            thermal_camera,
+        ),
+    }
+    matcher = PixelWarper(
+        camera,
+        tolerance_m=0.05,
+        tolerance_rel=0.01,
+        min_depth_m=config.min_depth_m,
+        missing_depth_at_infinity=False,
+    )
+    static = ~taxonomy.dynamic_mask
+    acc = _Confusions(taxonomy.num_classes)
+    changed = dict.fromkeys(names, 0)
+    compared = frames = 0
+    previous: tuple[dict[str, NDArray[np.uint8]], ImageSample] | None = None
+    for s in samples:
+        obs = s.observation
+        labels: dict[str, NDArray[np.uint8]] = {}
+        for name, fuser in names.items():
+            if fuser is None:
+                flat, _ = labels_and_entropy(obs.scores.reshape(-1, taxonomy.num_classes))
+                labels[name] = flat.reshape(s.truth.shape)
+            else:
+                labels[name] = fuser.fuse(obs).labels
+            acc.add(name, labels[name], s.truth)
+        if previous is not None:
+            counts = _flicker(previous, labels, s, matcher, static)
+            if counts is not None:
+                for name, n in counts[0].items():
+                    changed[name] += n
+                compared += counts[1]
+        previous = (labels, s)
+        frames += 1
+    flicker = {n: (changed[n] / compared if compared else float("nan")) for n in names}
+    return ImageFusionReport(acc.iou(), flicker, compared, frames)
+
+
+def _flicker(
+    previous: tuple[dict[str, NDArray[np.uint8]], ImageSample],
+    labels: dict[str, NDArray[np.uint8]],
+    sample: ImageSample,
+    matcher: PixelWarper,
+    static: NDArray[np.bool_],
+) -> tuple[dict[str, int], int] | None:
+    prev_labels, prev = previous
+    pose, prev_pose = sample.observation.t_world_camera, prev.observation.t_world_camera
+    depth = sample.truth_depth if sample.truth_depth is not None else sample.observation.depth
+    prev_depth = prev.truth_depth if prev.truth_depth is not None else prev.observation.depth
+    if pose is None or prev_pose is None or depth is None or prev_depth is None:
+        return None
+    corr = matcher.correspondence(
+        clean_depth(depth, matcher.min_depth_m),
+        relative_pose(prev_pose, pose),
+        clean_depth(prev_depth, matcher.min_depth_m),
+    )
+    select = same_point_mask(prev.truth, sample.truth, corr, static)
+    out: dict[str, int] = {}
+    total = 0
+    for name, now in labels.items():
+        out[name], total = flicker_counts(prev_labels[name], now, corr, select)
+    return out, total

@@ -1,0 +1,103 @@
+"""Which scan points a camera can see: a cheap frustum cull and the depth-image occlusion test.
+
+The offset between LiDAR and camera lets a camera see the LiDAR's background *around* a
+nearer object, and points that the LiDAR saw behind a person's silhouette project onto the
+person in the image. Two tests keep those points from being painted (beyond the paper):
+
+* the z-buffer of the scan's own points (:func:`semfuse_cli.geometry.depth_buffer_visible`);
+* the aligned RGB-D depth image: a point more than ``depth * rel + m`` behind the
+  (min-filtered) depth image at its pixel is hidden (:func:`depth_image_visible`).
+"""
+
+from __future__ import annotations
+
+import cv2
+import numpy as np
+from numpy.typing import NDArray
+
+from semfuse_cli.geometry import CameraModel
+
+Mask = NDArray[np.bool_]
+# The cull cone is widened by this factor so that rounding never drops a visible point.
+_CONE_MARGIN = 1.05
+
+
+def frustum_tangents(camera: CameraModel) -> tuple[float, float] | None:
+    """``(max |x/z|, max |y/z|)`` over the image border's viewing rays, or None.
+
+    None when some border pixel has no viewing ray in front of the camera (a fisheye
+    beyond 90 degrees); then no cull is possible.
+    """
+    w, h = camera.width, camera.height
+    us = np.linspace(-0.5, w - 0.5, max(2 * w, 2))
+    vs = np.linspace(-0.5, h - 0.5, max(2 * h, 2))
+    border = np.concatenate(
+        [
+            np.column_stack([us, np.full_like(us, -0.5)]),
+            np.column_stack([us, np.full_like(us, h - 0.5)]),
+            np.column_stack([np.full_like(vs, -0.5), vs]),
+            np.column_stack([np.full_like(vs, w - 0.5), vs]),
+        ]
+    )
+    rays = camera.unproject(border)
+    if not np.all(np.isfinite(rays)) or np.any(rays[:, 2] <= 1e-6):
+        return None
+    tx = float(np.max(np.abs(rays[:, 0] / rays[:, 2])))
+    ty = float(np.max(np.abs(rays[:, 1] / rays[:, 2])))
+    return tx * _CONE_MARGIN, ty * _CONE_MARGIN
+
+
+def frustum_candidates(
+    points: NDArray[np.float64],
+    tangents: tuple[float, float] | None,
+    min_depth_m: float,
+    max_depth_m: float,
+) -> NDArray[np.intp]:
+    """Indices of camera-frame points ``(M, 3)`` that may project into the image.
+
+    A superset of the visible points (the exact test is the camera model's); it only
+    saves projecting the scan's points behind and beside the camera. NaN rows are dropped.
+    """
+    z = points[:, 2]
+    keep = (z >= min_depth_m) & (z <= max_depth_m)
+    if tangents is not None:
+        tx, ty = tangents
+        keep &= np.abs(points[:, 0]) <= tx * z
+        keep &= np.abs(points[:, 1]) <= ty * z
+    out: NDArray[np.intp] = np.flatnonzero(keep)
+    return out
+
+
+def depth_image_visible(
+    uv: NDArray[np.float64],
+    depth: NDArray[np.float64],
+    depth_image: NDArray[np.floating],
+    *,
+    radius_px: int,
+    tolerance_m: float,
+    tolerance_rel: float,
+) -> Mask:
+    """``(M,) bool``: points not hidden behind the depth image.
+
+    Args:
+        uv: ``(M, 2)`` pixel positions inside the image.
+        depth: ``(M,)`` the points' depths (camera-frame ``z``).
+        depth_image: ``(H, W)`` aligned depth in metres; NaN, 0 and negative values are
+            missing and hide nothing.
+        radius_px: the image is min-filtered over ``(2 r + 1)^2`` pixels first, so the
+            background right beside a foreground edge counts as hidden.
+        tolerance_m, tolerance_rel: hidden when ``depth > image * (1 + rel) + m``.
+    """
+    if depth.size == 0:
+        return np.zeros(0, dtype=bool)
+    img = np.asarray(depth_image, dtype=np.float32)
+    img = np.where(np.isfinite(img) & (img > 0.0), img, np.float32(np.inf))
+    if radius_px > 0:
+        size = 2 * radius_px + 1
+        kernel = np.ones((size, size), dtype=np.uint8)
+        img = np.asarray(cv2.erode(img, kernel, borderType=cv2.BORDER_REPLICATE))
+    h, w = img.shape
+    col = np.clip(np.rint(uv[:, 0]).astype(np.intp), 0, w - 1)
+    row = np.clip(np.rint(uv[:, 1]).astype(np.intp), 0, h - 1)
+    surface = img[row, col].astype(np.float64)
+    return np.asarray(depth <= surface * (1.0 + tolerance_rel) + tolerance_m)

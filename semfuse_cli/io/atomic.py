@@ -1,0 +1,169 @@
+"""Atomic file writes: write ``.name.partial`` beside the target, then ``os.replace`` it.
+
+The one implementation semfuse writes its files with: export's run folder and clouds, the
+evaluation report, the voxel map's ``.npz`` and PLY. Those packages re-raise
+:class:`~semfuse_cli.io.errors.FileWriteError` as their own error type.
+
+A reader (or a user looking at the run folder after Ctrl-C) sees either no file or the
+complete one, never a half-written file: ``os.replace`` is atomic within one file system,
+which is why the temporary file lives in the target's own folder. This protects against an
+interrupted *process*; pass ``durable=True`` to also ``fsync`` the data before the rename
+when surviving a power loss matters.
+
+Example::
+
+    with atomic_write(folder / "map.npz") as tmp, open(tmp, "wb") as fh:
+        np.savez(fh, **arrays)          # the caller writes tmp any way it likes
+    write_json_atomic(folder / "report.json", report)
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+from collections.abc import Iterator, Mapping
+from contextlib import contextmanager
+from dataclasses import asdict, is_dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import yaml
+
+from semfuse_cli.io.errors import FileInputError, FileWriteError
+
+PARTIAL_SUFFIX = ".partial"
+
+
+def partial_path(path: str | Path) -> Path:
+    """The temporary path used while ``path`` is written: ``<folder>/.<name>.partial``."""
+    target = Path(path)
+    return target.with_name(f".{target.name}{PARTIAL_SUFFIX}")
+
+
+@contextmanager
+def atomic_write(path: str | Path, *, durable: bool = False) -> Iterator[Path]:
+    """Yield a temporary path to write; rename it onto ``path`` when the block succeeds.
+
+    The temporary file is ``.<name>.partial`` in the same folder (a stale one from a killed
+    run is replaced). On an exception in the block (``KeyboardInterrupt`` included) the
+    temporary file is removed and ``path`` is left as it was.
+
+    Args:
+        path: the final file; its folder must exist.
+        durable: ``fsync`` the written file before the rename and the folder after it.
+
+    Raises:
+        FileWriteError: the folder does not exist, the block wrote nothing, or an
+            ``OSError`` happened while writing or renaming.
+    """
+    target = Path(path)
+    folder = target.parent
+    if not folder.is_dir():
+        raise FileWriteError(
+            f"cannot write {target}: folder {folder} does not exist; create it first."
+        )
+    tmp = partial_path(target)
+    try:
+        tmp.unlink(missing_ok=True)
+        yield tmp
+        if not tmp.is_file():
+            raise FileWriteError(
+                f"nothing was written for {target}: the block did not create {tmp.name}."
+            )
+        if durable:
+            _fsync(tmp, directory=False)
+        os.replace(tmp, target)
+        if durable:
+            _fsync(folder, directory=True)
+    except OSError as err:
+        tmp.unlink(missing_ok=True)
+        raise FileWriteError(f"writing {target} failed: {err}. Nothing was written.") from err
+    except BaseException:
+        tmp.unlink(missing_ok=True)
+        raise
+
+
+def _fsync(path: Path, *, directory: bool) -> None:
+    fd = os.open(path, os.O_RDONLY | (os.O_DIRECTORY if directory else 0))
+    try:
+        os.fsync(fd)
+    finally:
+        os.close(fd)
+
+
+def write_bytes_atomic(path: str | Path, data: bytes, *, durable: bool = False) -> Path:
+    """Write ``data`` to ``path`` atomically; returns ``Path(path)``."""
+    with atomic_write(path, durable=durable) as tmp:
+        tmp.write_bytes(data)
+    return Path(path)
+
+
+def write_text_atomic(
+    path: str | Path, text: str, *, encoding: str = "utf-8", durable: bool = False
+) -> Path:
+    """Write ``text`` to ``path`` atomically; returns ``Path(path)``."""
+    return write_bytes_atomic(path, text.encode(encoding), durable=durable)
+
+
+def write_json_atomic(
+    path: str | Path, obj: object, *, indent: int = 2, durable: bool = False
+) -> Path:
+    """Write ``obj`` as JSON to ``path`` atomically; returns ``Path(path)``.
+
+    numpy scalars and arrays, paths, tuples, sets and dataclasses are converted to plain
+    JSON; NaN and infinities become ``null`` so that every JSON parser (browsers included)
+    reads the file.
+
+    Raises:
+        FileInputError: ``obj`` holds a value JSON cannot represent.
+    """
+    text = json.dumps(to_plain(obj, finite_floats=True), indent=indent, allow_nan=False)
+    return write_text_atomic(path, text + "\n", durable=durable)
+
+
+def write_yaml_atomic(path: str | Path, obj: object, *, durable: bool = False) -> Path:
+    """Write ``obj`` as block-style YAML (keys in insertion order) to ``path`` atomically.
+
+    Converts values like :func:`write_json_atomic` (NaN stays ``.nan`` in YAML).
+    """
+    text = yaml.safe_dump(
+        to_plain(obj, finite_floats=False),
+        sort_keys=False,
+        default_flow_style=False,
+        allow_unicode=True,
+    )
+    return write_text_atomic(path, text, durable=durable)
+
+
+def to_plain(obj: object, *, finite_floats: bool) -> Any:
+    """``obj`` as dicts, lists, str, int, float, bool and None only (for JSON and YAML).
+
+    Args:
+        obj: nested mappings, sequences, dataclasses, numpy values, paths.
+        finite_floats: replace NaN and infinities by None (JSON has no such numbers).
+
+    Raises:
+        FileInputError: a value of a type with no plain form.
+    """
+    # numpy first: np.float64 subclasses float, but YAML's safe dumper rejects it.
+    if isinstance(obj, np.generic | np.ndarray):
+        return to_plain(obj.tolist(), finite_floats=finite_floats)
+    if obj is None or isinstance(obj, bool | str | int):
+        return obj
+    if isinstance(obj, float):
+        return None if finite_floats and not math.isfinite(obj) else obj
+    if isinstance(obj, Path):
+        return str(obj)
+    if is_dataclass(obj) and not isinstance(obj, type):
+        return to_plain(asdict(obj), finite_floats=finite_floats)
+    if isinstance(obj, Mapping):
+        return {str(k): to_plain(v, finite_floats=finite_floats) for k, v in obj.items()}
+    if isinstance(obj, list | tuple | set | frozenset):
+        items = sorted(obj, key=str) if isinstance(obj, set | frozenset) else obj
+        return [to_plain(v, finite_floats=finite_floats) for v in items]
+    raise FileInputError(
+        f"cannot write a {type(obj).__name__} to JSON/YAML; convert it to a number, "
+        "string, list or dict first."
+    )

@@ -1,0 +1,69 @@
+"""The depth foreground of a box: 1-D clustering and the distance quantile."""
+
+from __future__ import annotations
+
+import itertools
+import math
+from typing import Any
+
+import numpy as np
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from semfuse_cli.fusion import foreground_limits
+
+PERSON = [5.0, 5.1, 5.2, 5.3]
+WALL = [10.0, 10.1, 10.2, 10.3, 10.4, 10.5]
+
+
+def limits(groups: list[list[float]], **kw: Any) -> list[float]:
+    depth = np.concatenate([np.array(g, dtype=np.float64) for g in groups])
+    group = np.concatenate([np.full(len(g), i, dtype=np.intp) for i, g in enumerate(groups)])
+    opts: dict[str, Any] = {"quantile": 0.25, "gap_m": 0.5, "gap_rel": 0.0, "min_points": 1}
+    out: list[float] = foreground_limits(depth, group, len(groups), **(opts | kw)).tolist()
+    return out
+
+
+def test_person_in_front_of_a_wall() -> None:
+    # n = 10, the floor(0.25 * 9) = 2nd nearest point is the person's: the person cluster.
+    assert limits([PERSON + WALL]) == [5.3]
+
+
+def test_a_twig_in_front_joins_the_person() -> None:
+    # n = 11: the 2nd nearest point is still on the person, so twig and person are kept.
+    assert limits([[2.0, *PERSON, *WALL]]) == [5.3]
+
+
+def test_a_tiny_foreground_keeps_the_next_cluster_too() -> None:
+    # One point in front of nine wall points: the quantile point lies on the wall.
+    assert limits([[3.0, *np.linspace(10.0, 10.8, 9).tolist()]]) == [10.8]
+
+
+def test_relative_gap_and_min_points_and_quantile_one() -> None:
+    # At 20 m a 5 % relative gap (1 m) joins 20.0 and 20.9; the 0.5 m gap alone does not.
+    assert limits([[20.0, 20.9, 30.0]], gap_m=0.5, gap_rel=0.05) == [20.9]
+    assert limits([[20.0, 20.9, 30.0]], gap_m=0.5, gap_rel=0.0) == [20.0]
+    assert limits([[5.0, 9.0]], min_points=3) == [math.inf]
+    assert limits([PERSON + WALL], quantile=1.0) == [10.5]
+    assert limits([[], PERSON]) == [math.inf, 5.3]
+
+
+def reference(depth: list[float], q: float, gap: float) -> float:
+    d = sorted(depth)
+    clusters = [[d[0]]]
+    for a, b in itertools.pairwise(d):
+        if b - a > gap:
+            clusters.append([])
+        clusters[-1].append(b)
+    target = d[math.floor(q * (len(d) - 1))]
+    return next(c[-1] for c in clusters if c[0] <= target <= c[-1])
+
+
+@settings(max_examples=40, deadline=None)
+@given(
+    st.lists(st.lists(st.floats(0.5, 40.0), min_size=1, max_size=30), min_size=1, max_size=5),
+    st.floats(0.05, 1.0),
+)
+def test_vectorized_matches_a_per_box_loop(groups: list[list[float]], q: float) -> None:
+    got = limits(groups, quantile=q, gap_m=0.7)
+    assert got == [reference(g, q, 0.7) for g in groups]

@@ -1,0 +1,59 @@
+"""Class-plane reductions: argmax (first wins ties), normalized entropy, normalization."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from hypothesis import given, settings
+from hypothesis import strategies as st
+from hypothesis.extra.numpy import arrays
+
+from semfuse_cli.fusion._scores import (
+    argmax_planes,
+    entropy_planes,
+    from_planes,
+    labels_and_entropy,
+    normalize_planes,
+    to_planes,
+)
+
+
+def test_entropy_values() -> None:
+    c = 15
+    scores = np.zeros((4, c), dtype=np.float32)
+    scores[0, 3] = 1.0  # certain
+    scores[1] = 1.0 / c  # uniform
+    scores[2, :2] = 0.5  # two classes
+    scores[3, :3] = [0.5, 0.25, 0.25]
+    labels, entropy = labels_and_entropy(scores)
+    assert labels.tolist() == [3, 0, 0, 0]
+    expected = [
+        0.0,
+        1.0,
+        math.log(2) / math.log(c),
+        (0.5 * math.log(2) + 0.5 * math.log(4)) / math.log(c),
+    ]
+    np.testing.assert_allclose(entropy, expected, atol=1e-6)
+    assert entropy.dtype == np.float32 and labels.dtype == np.uint8
+
+
+@settings(max_examples=30, deadline=None)
+@given(
+    arrays(
+        np.float32,
+        st.tuples(st.integers(1, 50), st.integers(2, 20)),
+        elements=st.sampled_from([0.0, 0.125, 0.25, 0.5, 0.75, 1.0]),
+    )
+)
+def test_argmax_matches_numpy_including_ties(scores: np.ndarray) -> None:
+    planes = to_planes(scores)
+    assert argmax_planes(planes).tolist() == scores.argmax(axis=1).tolist()
+    np.testing.assert_array_equal(from_planes(planes), scores)
+
+
+def test_normalize_planes() -> None:
+    planes = np.array([[1.0, 0.0, 2.0], [3.0, 0.0, 2.0]], dtype=np.float32)
+    normalize_planes(planes)
+    np.testing.assert_allclose(planes, [[0.25, 0.0, 0.5], [0.75, 0.0, 0.5]])
+    assert entropy_planes(np.zeros((1, 3), np.float32)).tolist() == [0.0, 0.0, 0.0]
