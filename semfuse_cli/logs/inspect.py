@@ -78,7 +78,7 @@ class LogSummary:
         }
 
 
-def _first_encodings(log: Log, topics: Sequence[str]) -> dict[str, str]:
+def first_encodings(log: Log, topics: Sequence[str]) -> dict[str, str]:
     """Encoding (or compressed format) of each image topic's first message."""
     found: dict[str, str] = {}
     for topic in topics:
@@ -125,7 +125,7 @@ def summarize_log(log: Log) -> LogSummary:
     for topic, stamp in log.stamps():
         stamps[topic].append(stamp)
     images = [t for t, s in summaries.items() if s.msgtype in _ENCODING_TYPES and stamps[t]]
-    encodings = _first_encodings(log, images)
+    encodings = first_encodings(log, images)
     topics = tuple(_stats(t, s.msgtype, stamps[t], encodings.get(t)) for t, s in summaries.items())
     firsts = [t.first_ns for t in topics if t.first_ns is not None]
     lasts = [t.last_ns for t in topics if t.last_ns is not None]

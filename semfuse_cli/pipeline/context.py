@@ -27,6 +27,7 @@ class LogContext:
         tf: static and dynamic transforms (the odometry edge included).
         rgb_info, thermal_info: the first CameraInfo of each selected camera, or None.
         poses: number of odometry messages read.
+        notes: what pass 1 could not use (e.g. too few poses for a trajectory).
     """
 
     trajectory: Trajectory | None
@@ -34,6 +35,7 @@ class LogContext:
     rgb_info: CameraInfo | None
     thermal_info: CameraInfo | None
     poses: int
+    notes: tuple[str, ...] = ()
 
     @property
     def camera_infos(self) -> dict[str, CameraInfo]:
@@ -57,7 +59,15 @@ def read_context(log: Log, selection: TopicSelection, config: GeometryConfig) ->
             poses.append(frame)
         elif isinstance(frame, CameraInfo) and msg.topic not in infos:
             infos[msg.topic] = frame
-    trajectory = Trajectory.from_poses(poses, config.trajectory) if poses else None
+    notes: list[str] = []
+    trajectory = None
+    if len(poses) >= 2:
+        trajectory = Trajectory.from_poses(poses, config.trajectory)
+    elif selection.odometry is not None:
+        notes.append(
+            f"odometry {selection.odometry}: {len(poses)} pose(s), a trajectory needs at "
+            "least 2; running without motion compensation or map"
+        )
     tf = TfTree(
         transforms,
         trajectories=(trajectory,) if trajectory is not None else (),
@@ -76,4 +86,5 @@ def read_context(log: Log, selection: TopicSelection, config: GeometryConfig) ->
         rgb_info=infos.get(selection.rgb_info) if selection.rgb_info else None,
         thermal_info=infos.get(selection.thermal_info) if selection.thermal_info else None,
         poses=len(poses),
+        notes=tuple(notes),
     )

@@ -1,0 +1,143 @@
+"""``semfuse evaluate`` and ``semfuse export``."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+from typing import Annotated
+
+import typer
+
+export_app = typer.Typer(
+    help=(
+        "Export a run's products.\n\n"
+        "Examples:\n\n"
+        "  semfuse export map runs/flight --format ply -o flight_map.ply\n\n"
+        "  semfuse export map runs/flight --format npz -o flight_map.npz\n\n"
+        "  semfuse export map runs/flight --horizon short -o last_scans.ply\n\n"
+    ),
+    no_args_is_help=True,
+    rich_markup_mode=None,
+)
+
+
+def default_ground_truth(run_dir: Path) -> Path | None:
+    """The annotated map beside the run's log (``<log stem>.ply``, as `simulate` writes)."""
+    try:
+        report = json.loads((run_dir / "run.json").read_text(encoding="utf-8"))
+        log = Path(report["input"]["files"][0])
+    except (OSError, ValueError, KeyError, IndexError, TypeError):
+        return None
+    candidate = log.with_suffix(".ply") if log.suffix else log.parent / f"{log.name}.ply"
+    return candidate if candidate.is_file() else None
+
+
+def evaluate_command(
+    run: Annotated[Path, typer.Argument(help="The run folder of `semfuse process`.")],
+    ground_truth: Annotated[
+        Path | None,
+        typer.Option(
+            "--ground-truth",
+            "-g",
+            help="Annotated map PLY (voxel centres + label; sidecar .yaml with voxel size "
+            "and label set). Default: <log stem>.ply beside the processed log.",
+        ),
+    ] = None,
+    voxel_size: Annotated[
+        float | None, typer.Option(help="Voxel size of the annotated map in metres.")
+    ] = None,
+    label_set: Annotated[
+        str | None,
+        typer.Option(help="Label set of the annotated map: fused or semantickitti."),
+    ] = None,
+    json_out: Annotated[
+        bool, typer.Option("--json", help="Print report.json instead of the table.")
+    ] = False,
+) -> None:
+    """Score a run against an annotated map: Table II per label source (all points and
+    inside the camera's field of view), confusion matrix, IoU by distance.
+
+    Writes report.md, report.json and report.png into RUN and prints the table.
+
+    Examples:
+
+      semfuse evaluate runs/urban_flight --ground-truth sample_logs/urban_flight.ply
+
+      semfuse evaluate runs/kitti --ground-truth map.ply --label-set semantickitti
+    """
+    from semfuse_cli.evaluation import evaluate_run, format_table, write_report
+    from semfuse_cli.evaluation.write import report_json
+    from semfuse_cli.pipeline.errors import PipelineError
+
+    gt = ground_truth or default_ground_truth(run)
+    if gt is None:
+        raise PipelineError(
+            f"no annotated map given and none found beside the log of {run}; pass "
+            "--ground-truth MAP.ply."
+        )
+    report = evaluate_run(run, gt, voxel_size=voxel_size, label_set=label_set)
+    files = write_report(report)
+    if json_out:
+        typer.echo(report_json(report))
+        return
+    typer.echo(format_table(report))
+    typer.echo(f"\nwrote {files.markdown}, {files.json}, {files.chart}")
+
+
+@export_app.command("map")
+def export_map(
+    run: Annotated[Path, typer.Argument(help="The run folder of `semfuse process`.")],
+    out: Annotated[Path, typer.Option("-o", "--out", help="Output file.")],
+    fmt: Annotated[
+        str, typer.Option("--format", help="ply (one vertex per voxel) or npz (lossless).")
+    ] = "ply",
+    horizon: Annotated[
+        str,
+        typer.Option(help="long (every scan) or short (the last n scans); PLY only."),
+    ] = "long",
+    position: Annotated[
+        str, typer.Option(help="PLY vertex position: center (voxel centre) or mean.")
+    ] = "center",
+) -> None:
+    """Export the semantic voxel map of a run as PLY (one horizon) or npz (everything).
+
+    Examples:
+
+      semfuse export map runs/flight --format ply -o flight_map.ply
+
+      semfuse export map runs/flight --format ply --horizon short -o recent.ply
+    """
+    from semfuse_cli.export import RunFolder
+    from semfuse_cli.io.atomic import write_bytes_atomic
+    from semfuse_cli.mapping import SemanticVoxelMap, write_map_ply
+    from semfuse_cli.pipeline.errors import PipelineError
+    from semfuse_cli.taxonomy import load_taxonomy
+
+    if fmt not in ("ply", "npz"):
+        raise PipelineError(f"--format must be ply or npz, got {fmt!r}.")
+    if horizon not in ("long", "short"):
+        raise PipelineError(f"--horizon must be long or short, got {horizon!r}.")
+    if position not in ("center", "mean"):
+        raise PipelineError(f"--position must be center or mean, got {position!r}.")
+    folder = RunFolder.open(run)
+    source = folder.map_path("semantic_map.npz")
+    if not source.is_file():
+        raise PipelineError(
+            f"{run} has no map ({source} is missing); the run had no odometry or ran with "
+            "output.map: false."
+        )
+    if fmt == "npz":
+        write_bytes_atomic(out, source.read_bytes())
+        typer.echo(f"wrote {out}")
+        return
+    voxel_map = SemanticVoxelMap.load_npz(source)
+    try:
+        snapshot = voxel_map.snapshot(horizon)  # type: ignore[arg-type]
+    except Exception as err:
+        from semfuse_cli.mapping import MapHorizonError
+
+        if isinstance(err, MapHorizonError):
+            raise PipelineError(f"{run}: {err}") from err
+        raise
+    write_map_ply(snapshot, out, colors=load_taxonomy().colors, position=position)  # type: ignore[arg-type]
+    typer.echo(f"wrote {out} ({snapshot.labels.shape[0]} voxels, {horizon} horizon)")

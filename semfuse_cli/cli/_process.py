@@ -1,0 +1,156 @@
+"""``semfuse process``."""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Annotated, Any
+
+import typer
+
+
+def process_command(
+    logs: Annotated[
+        list[Path] | None,
+        typer.Argument(
+            help="The log: an .mcap file, one or several split ROS 1 .bag files, or a ROS 2 "
+            "bag folder.",
+            show_default=False,
+        ),
+    ] = None,
+    out: Annotated[
+        Path | None,
+        typer.Option("-o", "--out", help="Run folder (default: runs/<log name>)."),
+    ] = None,
+    config: Annotated[
+        Path | None, typer.Option("--config", "-c", help="YAML config (see --dump-config).")
+    ] = None,
+    sources: Annotated[
+        str | None,
+        typer.Option(
+            help="Label sources kept per point, comma-separated: lidar_raw, lidar, image, "
+            "fused (default: all; fused is always kept)."
+        ),
+    ] = None,
+    max_scans: Annotated[
+        int | None, typer.Option("--max-scans", help="Stop after N scans.")
+    ] = None,
+    start: Annotated[
+        float | None, typer.Option(help="Start of the window, seconds from the log's start.")
+    ] = None,
+    end: Annotated[
+        float | None, typer.Option(help="End of the window, seconds from the log's start.")
+    ] = None,
+    overwrite: Annotated[
+        bool, typer.Option("--overwrite", help="Replace an earlier run in the run folder.")
+    ] = False,
+    no_videos: Annotated[bool, typer.Option("--no-videos", help="Write no videos.")] = False,
+    no_clouds: Annotated[
+        bool, typer.Option("--no-clouds", help="Write no per-scan clouds.")
+    ] = False,
+    quiet: Annotated[bool, typer.Option("--quiet", "-q", help="No progress bar.")] = False,
+    dump_config: Annotated[
+        bool,
+        typer.Option("--dump-config", help="Print the resolved config as YAML and exit."),
+    ] = False,
+) -> None:
+    """Process a flight log: labeled clouds, fused videos, semantic map, run report.
+
+    Runs the bundled models on the log's LiDAR, RGB(-D) and thermal data, fuses them (paper
+    Eq. 1-5) and integrates the labeled scans into a voxel map (Eq. 6-13). A log without
+    some sensor runs with what it has and says what it skipped. Ctrl-C stops early and
+    leaves a consistent run folder.
+
+    Examples:
+
+      semfuse process sample_logs/urban_flight.mcap
+
+      semfuse process flight.mcap -o runs/f1 --max-scans 50 --start 10
+
+      semfuse process run_0.bag run_1.bag --config my.yaml --sources lidar,fused
+
+      semfuse process --dump-config > my.yaml
+    """
+    from semfuse_cli.errors import ConfigError
+    from semfuse_cli.pipeline.config import dump_config as dump
+    from semfuse_cli.pipeline.config import load_process_config, parse_sources
+
+    cfg = load_process_config(config)
+    if sources is not None:
+        cfg = cfg.with_overrides(sources=parse_sources(sources))
+    if no_videos or no_clouds:
+        import dataclasses
+
+        output = dataclasses.replace(
+            cfg.output,
+            videos=cfg.output.videos and not no_videos,
+            clouds=cfg.output.clouds and not no_clouds,
+        )
+        cfg = cfg.with_overrides(output=output)
+    if dump_config:
+        typer.echo(dump(cfg), nl=False)
+        return
+    if not logs:
+        raise ConfigError("give the log to process: semfuse process FLIGHT.mcap (see --help).")
+    _run(logs, out, cfg, max_scans, start, end, overwrite=overwrite, quiet=quiet)
+
+
+def _run(
+    logs: list[Path],
+    out: Path | None,
+    cfg: Any,
+    max_scans: int | None,
+    start: float | None,
+    end: float | None,
+    *,
+    overwrite: bool,
+    quiet: bool,
+) -> None:
+    from tqdm import tqdm
+
+    from semfuse_cli.pipeline.run import ProcessOptions, process_log
+
+    options = ProcessOptions(max_scans=max_scans, start_s=start, end_s=end, overwrite=overwrite)
+    out_dir = out or Path("runs") / _stem(logs[0])
+    bar: tqdm[Any] | None = None
+
+    def progress(kind: str, scans: int, expected: int | None) -> None:
+        nonlocal bar
+        if quiet or kind != "scan":
+            return
+        if bar is None:
+            bar = tqdm(total=expected, unit="scan", desc="process", dynamic_ncols=True)
+        bar.update(scans - bar.n)
+
+    target: Path | list[Path] = logs[0] if len(logs) == 1 else list(logs)
+    try:
+        summary = process_log(target, out_dir, cfg, options, progress=progress)
+    finally:
+        if bar is not None:
+            bar.close()
+    report = summary.report
+    counts, load = report["counts"], report["load"]
+    typer.echo(f"run folder: {summary.run.root}")
+    for note in summary.notes:
+        typer.echo(f"  skipped/note: {note}")
+    typer.echo(
+        f"  {counts['scans']} scans, {counts['image_frames_processed']} image frames in "
+        f"{load['wall_s']:.1f} s ({load['scans_per_s']:.2f} scans/s, "
+        f"{load['image_frames_per_s']:.2f} frames/s, CPU {load['cpu_load_percent']:.0f} %)"
+    )
+    outputs = report["outputs"]
+    typer.echo(f"  clouds: {outputs['clouds']} in {summary.run.clouds_dir}")
+    for name, path in outputs.get("videos", {}).items():
+        typer.echo(f"  video {name}: {path}")
+    if "map" in outputs:
+        typer.echo(f"  map: {outputs['map']['voxels']} voxels in {summary.run.map_dir}")
+    if summary.interrupted:
+        typer.echo("interrupted: the run folder holds what was finished", err=True)
+        raise typer.Exit(130)
+
+
+def _stem(path: Path) -> str:
+    name = path.name.rstrip("/") or "run"
+    for suffix in (".mcap", ".bag", ".db3"):
+        if name.endswith(suffix):
+            return name[: -len(suffix)]
+    return name

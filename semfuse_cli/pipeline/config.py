@@ -1,0 +1,298 @@
+"""The configuration of ``semfuse process``: one validated object per stage, from YAML.
+
+Every section is optional; a missing key takes its default. ``ProcessConfig.to_dict()`` is
+what a run writes to ``config.yaml`` and what ``semfuse process --dump-config`` prints, and
+``from_dict`` reads it back to an equal config, so a run can be repeated exactly::
+
+    cfg = load_process_config("my.yaml")          # or ProcessConfig() for the defaults
+    cfg.models.rgb_segmentation                   # "bundled", a manifest path, or None
+    cfg.output.image_rate_hz                      # 10.0
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from collections.abc import Mapping
+from dataclasses import dataclass, field, fields
+from pathlib import Path
+from typing import Any, ClassVar
+
+import yaml
+
+from semfuse_cli.errors import ConfigError
+from semfuse_cli.fusion.config import FusionConfig
+from semfuse_cli.geometry.config import GeometryConfig, build_section
+from semfuse_cli.mapping.config import MapConfig
+from semfuse_cli.models.runtime import RuntimeConfig
+from semfuse_cli.pipeline.topics import TopicConfig
+from semfuse_cli.sync.config import SyncConfig
+
+#: The label sources a run can keep per point (``evaluate`` compares them, Table II).
+SOURCES: tuple[str, ...] = ("lidar_raw", "lidar", "image", "fused")
+SOURCE_HELP: Mapping[str, str] = {
+    "lidar_raw": "LiDAR segmentation with the model's training normalization",
+    "lidar": "LiDAR segmentation with the normalization adapted to this log",
+    "image": "RGB segmentation and detections projected onto the points (camera FoV only)",
+    "fused": "the fused cloud (paper Eq. 2-3); always kept",
+}
+#: Model roles of a run, in the order they are listed.
+MODEL_ROLES: tuple[str, ...] = (
+    "rgb_segmentation",
+    "rgb_detection",
+    "thermal_detection",
+    "lidar_segmentation",
+)
+BUNDLED = "bundled"
+
+
+@dataclass(frozen=True, slots=True)
+class ModelsConfig:
+    """The ``models`` section.
+
+    Attributes:
+        rgb_segmentation, rgb_detection, thermal_detection, lidar_segmentation: ``bundled``
+            (the model shipped with semfuse), a path to a manifest or ``.onnx`` file, or
+            ``null`` to run without that model.
+        runtime: onnxruntime settings shared by every model (providers, threads).
+        adaptation_scans: how many scans, spread evenly over the processed window, give the
+            log's own z and intensity statistics (the paper's adapted normalization); 0
+            turns the adaptation off (``lidar`` then equals ``lidar_raw``).
+    """
+
+    SECTION: ClassVar[str] = "models"
+    rgb_segmentation: str | None = BUNDLED
+    rgb_detection: str | None = BUNDLED
+    thermal_detection: str | None = BUNDLED
+    lidar_segmentation: str | None = BUNDLED
+    runtime: RuntimeConfig = field(default_factory=RuntimeConfig)
+    adaptation_scans: int = 20
+
+    def __post_init__(self) -> None:
+        for role in MODEL_ROLES:
+            value = getattr(self, role)
+            if value is not None and not (isinstance(value, str) and value):
+                raise ConfigError(
+                    f"models.{role} must be 'bundled', a path to a model manifest or .onnx "
+                    f"file, or null to run without it; got {value!r}."
+                )
+        if not isinstance(self.runtime, RuntimeConfig):
+            raise ConfigError("models.runtime must be a mapping of onnxruntime settings.")
+        _check_int("models.adaptation_scans", self.adaptation_scans, 0)
+
+    def path(self, role: str) -> str | None:
+        """The configured model of ``role`` (``bundled``, a path, or None)."""
+        value: str | None = getattr(self, role)
+        return value
+
+
+@dataclass(frozen=True, slots=True)
+class OutputConfig:
+    """The ``output`` section: which products a run writes.
+
+    Attributes:
+        clouds: one labeled PLY per scan in ``clouds/``.
+        cloud_scores: the full per-class fused scores as ``score_<class>`` properties.
+        videos: the MP4 videos in ``videos/`` (fused mask, RGB segmentation, RGB and
+            thermal detections).
+        map: the semantic voxel map in ``map/`` (PLY and npz, both horizons).
+        image_rate_hz: the image path (fused masks and videos) processes RGB frames at most
+            this often; ``0`` processes every frame. The default keeps it at the LiDAR rate,
+            as the paper's system (9-10 Hz, Table III).
+        video_crf: H.264 quality (x264 CRF, 0 lossless .. 51; 23 default).
+        overlay_opacity: how strongly class colours cover the image in the overlays.
+    """
+
+    SECTION: ClassVar[str] = "output"
+    clouds: bool = True
+    cloud_scores: bool = True
+    videos: bool = True
+    map: bool = True
+    image_rate_hz: float = 10.0
+    video_crf: int = 23
+    overlay_opacity: float = 0.5
+
+    def __post_init__(self) -> None:
+        for name in ("clouds", "cloud_scores", "videos", "map"):
+            if not isinstance(getattr(self, name), bool):
+                raise ConfigError(f"output.{name} must be true or false.")
+        rate = self.image_rate_hz
+        if isinstance(rate, bool) or not isinstance(rate, int | float) or not rate >= 0:
+            raise ConfigError(
+                f"output.image_rate_hz must be a number >= 0 (0: every frame), got {rate!r}."
+            )
+        _check_int("output.video_crf", self.video_crf, 0, 51)
+        op = self.overlay_opacity
+        if isinstance(op, bool) or not isinstance(op, int | float) or not 0.0 <= op <= 1.0:
+            raise ConfigError(f"output.overlay_opacity must lie in [0, 1], got {op!r}.")
+
+
+@dataclass(frozen=True, slots=True)
+class ProcessConfig:
+    """Everything ``semfuse process`` can be told, one section per stage.
+
+    Attributes:
+        topics: which topic feeds which sensor (null: chosen automatically).
+        sources: the per-point label sources to keep (see :data:`SOURCES`); ``fused`` is
+            always kept.
+        models: the four models and the runtime.
+        geometry: trajectory interpolation, TF overrides, projection, range images.
+        sync: tolerances, clock offsets and missing-frame policies.
+        fusion: cloud (Eq. 2-3) and image (Eq. 4-5) fusion.
+        mapping: the voxel map (paper Eq. 6-13).
+        output: which products to write.
+    """
+
+    topics: TopicConfig = field(default_factory=TopicConfig)
+    sources: tuple[str, ...] = SOURCES
+    models: ModelsConfig = field(default_factory=ModelsConfig)
+    geometry: GeometryConfig = field(default_factory=GeometryConfig)
+    sync: SyncConfig = field(default_factory=SyncConfig)
+    fusion: FusionConfig = field(default_factory=FusionConfig)
+    mapping: MapConfig = field(default_factory=MapConfig)
+    output: OutputConfig = field(default_factory=OutputConfig)
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "sources", parse_sources(self.sources))
+
+    @classmethod
+    def from_dict(cls, data: Mapping[str, Any] | None) -> ProcessConfig:
+        """Build from a parsed YAML mapping; unknown keys are errors that name the key."""
+        if data is None:
+            return cls()
+        if not isinstance(data, Mapping):
+            raise ConfigError(
+                f"the config must be a mapping of sections, got {type(data).__name__}."
+            )
+        allowed = [f.name for f in fields(cls)]
+        unknown = sorted(set(data) - set(allowed))
+        if unknown:
+            raise ConfigError(
+                f"{unknown[0]} is not a known config section; the sections are: "
+                f"{', '.join(allowed)} (`semfuse process --dump-config` prints them all)."
+            )
+        kwargs: dict[str, Any] = {
+            "topics": build_section(TopicConfig, data.get("topics"), "topics"),
+            "models": _models(data.get("models")),
+            "geometry": GeometryConfig.from_dict(data.get("geometry")),
+            "sync": SyncConfig.from_dict(data.get("sync")),
+            "fusion": FusionConfig.from_dict(data.get("fusion")),
+            "mapping": _mapping(data.get("mapping")),
+            "output": build_section(OutputConfig, data.get("output"), "output"),
+        }
+        if "sources" in data:
+            kwargs["sources"] = data["sources"]
+        return cls(**kwargs)
+
+    def to_dict(self) -> dict[str, Any]:
+        """A YAML-able mapping that :meth:`from_dict` reads back to an equal config."""
+        models = _plain(self.models)
+        models["runtime"] = _plain(self.models.runtime)
+        models["runtime"]["provider_options"] = {
+            k: dict(v) for k, v in self.models.runtime.provider_options.items()
+        }
+        mapping = _plain(self.mapping)
+        mapping["dynamic_classes"] = list(self.mapping.dynamic_classes)
+        return {
+            "topics": _plain(self.topics),
+            "sources": list(self.sources),
+            "models": models,
+            "geometry": self.geometry.to_dict(),
+            "sync": self.sync.to_dict(),
+            "fusion": self.fusion.to_dict(),
+            "mapping": mapping,
+            "output": _plain(self.output),
+        }
+
+    def with_overrides(self, **changes: Any) -> ProcessConfig:
+        """A copy with top-level fields replaced (``sources=...``)."""
+        return dataclasses.replace(self, **changes)
+
+
+def parse_sources(value: object) -> tuple[str, ...]:
+    """Validate a sources list (YAML list or comma-separated string); ``fused`` is added."""
+    if isinstance(value, str):
+        items = [s.strip() for s in value.split(",") if s.strip()]
+    elif isinstance(value, list | tuple):
+        items = [str(s).strip() for s in value]
+    else:
+        raise ConfigError(
+            f"sources must be a list of {', '.join(SOURCES)}, got {type(value).__name__}."
+        )
+    bad = [s for s in items if s not in SOURCES]
+    if bad:
+        raise ConfigError(
+            f"sources: {bad[0]!r} is not a label source; choose from {', '.join(SOURCES)}."
+        )
+    wanted = set(items) | {"fused"}
+    return tuple(s for s in SOURCES if s in wanted)
+
+
+def load_process_config(path: str | Path | None) -> ProcessConfig:
+    """Read a YAML config file (None: the defaults)."""
+    if path is None:
+        return ProcessConfig()
+    p = Path(path)
+    try:
+        text = p.read_text(encoding="utf-8")
+    except OSError as err:
+        raise ConfigError(f"cannot read the config file {p}: {err.strerror or err}.") from err
+    try:
+        data = yaml.safe_load(text)
+    except yaml.YAMLError as err:
+        raise ConfigError(f"{p} is not valid YAML: {err}") from err
+    try:
+        return ProcessConfig.from_dict(data)
+    except ConfigError as err:
+        raise ConfigError(f"{p}: {err}") from err
+
+
+def dump_config(config: ProcessConfig) -> str:
+    """The config as YAML text (what ``config.yaml`` holds)."""
+    text: str = yaml.safe_dump(config.to_dict(), sort_keys=False, default_flow_style=None)
+    return text
+
+
+def _models(data: Any) -> ModelsConfig:
+    if data is None:
+        return ModelsConfig()
+    if not isinstance(data, Mapping):
+        raise ConfigError(f"models must be a mapping, got {type(data).__name__}.")
+    values = dict(data)
+    runtime = values.pop("runtime", None)
+    built = build_section(ModelsConfig, values, "models")
+    if runtime is not None:
+        rt = dict(_as_mapping(runtime, "models.runtime"))
+        if "providers" in rt:
+            rt["providers"] = tuple(rt["providers"])
+        built = dataclasses.replace(
+            built, runtime=build_section(RuntimeConfig, rt, "models.runtime")
+        )
+    return built
+
+
+def _mapping(data: Any) -> MapConfig:
+    values = dict(_as_mapping(data, "mapping")) if data is not None else {}
+    if "dynamic_classes" in values:
+        values["dynamic_classes"] = tuple(values["dynamic_classes"])
+    return build_section(MapConfig, values, "mapping")
+
+
+def _as_mapping(data: Any, name: str) -> Mapping[str, Any]:
+    if not isinstance(data, Mapping):
+        raise ConfigError(f"{name} must be a mapping, got {type(data).__name__}.")
+    return data
+
+
+def _plain(obj: Any) -> dict[str, Any]:
+    out: dict[str, Any] = {}
+    for f in fields(obj):
+        value = getattr(obj, f.name)
+        out[f.name] = list(value) if isinstance(value, tuple) else value
+    return out
+
+
+def _check_int(name: str, value: object, low: int, high: int | None = None) -> None:
+    if isinstance(value, bool) or not isinstance(value, int) or value < low:
+        raise ConfigError(f"{name} must be an integer >= {low}, got {value!r}.")
+    if high is not None and value > high:
+        raise ConfigError(f"{name} must be an integer in [{low}, {high}], got {value!r}.")

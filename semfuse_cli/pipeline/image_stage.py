@@ -1,0 +1,212 @@
+"""The image path of one run: fused masks (Eq. 4-5) and the four videos.
+
+Each RGB frame the image path takes (at most ``output.image_rate_hz``) is segmented, its
+RGB and thermal detections found, fused with the warped previous frame and the detections
+(:class:`~semfuse_cli.fusion.ImageFuser`), and appended to:
+
+* ``videos/fused_mask.mp4``: the fused labels over the RGB image;
+* ``videos/rgb_segmentation.mp4``: the RGB segmentation alone;
+* ``videos/rgb_detections.mp4``: the RGB boxes;
+* ``videos/thermal_detections.mp4``: the thermal image (after AGC) with its boxes.
+
+Videos open on their first frame (their size is the first frame's) and play at the image
+path's rate.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import NDArray
+
+from semfuse_cli.export import (
+    RunFolder,
+    VideoWriter,
+    append_legend,
+    blend,
+    colorize_labels,
+    draw_detections,
+    legend,
+    to_display_rgb,
+)
+from semfuse_cli.frames import Detections, ImageFrame
+from semfuse_cli.fusion import FusedImage, ImageFuser, ImageObservation, ImageRig, Modality
+from semfuse_cli.models.thermal import agc_to_uint8
+from semfuse_cli.pipeline.config import OutputConfig
+from semfuse_cli.pipeline.perception import Perception
+from semfuse_cli.pipeline.timing import StageTimer
+from semfuse_cli.sync import SyncedImage
+from semfuse_cli.taxonomy import Taxonomy
+
+VIDEOS = ("fused_mask", "rgb_segmentation", "rgb_detections", "thermal_detections")
+
+
+@dataclass(slots=True)
+class ImageCounts:
+    """What the image path produced."""
+
+    frames_seen: int = 0
+    frames: int = 0
+    with_depth: int = 0
+    with_thermal: int = 0
+    smoothed: int = 0
+
+
+class ImageStage:
+    """Fuses the image path's RGB frames and writes the videos (see the module doc)."""
+
+    def __init__(
+        self,
+        output: OutputConfig,
+        taxonomy: Taxonomy,
+        perception: Perception,
+        *,
+        fuser: ImageFuser | None,
+        rig: ImageRig | None,
+        run: RunFolder,
+        timer: StageTimer,
+    ) -> None:
+        self.output = output
+        self.taxonomy = taxonomy
+        self.perception = perception
+        self.fuser = fuser
+        self.rig = rig
+        self.run = run
+        self.timer = timer
+        self.counts = ImageCounts()
+        self.videos: dict[str, VideoWriter] = {}
+        self.video_files: dict[str, str] = {}
+        rate = output.image_rate_hz
+        self.period_ns = int(1e9 / rate) if rate > 0 else 0
+        self._last_ns: int | None = None
+        self._lut = taxonomy.color_lut()
+        self._legend: dict[int, NDArray[np.uint8]] = {}
+
+    def wants(self, synced: SyncedImage) -> bool:
+        """Whether the image path takes this frame (the ``image_rate_hz`` decimation)."""
+        self.counts.frames_seen += 1
+        t = synced.rgb.stamp_ns
+        # 10 % slack: 30 Hz frames at a 10 Hz rate are taken every third frame.
+        last = self._last_ns
+        if last is not None and self.period_ns and t - last < 0.9 * self.period_ns:
+            return False
+        self._last_ns = t
+        return True
+
+    def process(self, synced: SyncedImage) -> FusedImage | None:
+        """Fuse one RGB frame and append it to the videos (None without a segmentation)."""
+        p, c = self.perception, self.counts
+        rgb = synced.rgb
+        scores = p.rgb_scores(rgb)
+        rgb_dets = p.rgb_detections(rgb)
+        thermal_dets = p.thermal_detections(synced.thermal) if synced.thermal else None
+        c.frames += 1
+        c.with_depth += synced.depth is not None
+        c.with_thermal += synced.thermal is not None
+        fused = None
+        if scores is not None and self.fuser is not None:
+            with self.timer.stage("image_fusion"):
+                fused = self.fuser.fuse(self._observation(synced, scores, rgb_dets, thermal_dets))
+            c.smoothed += int(np.any(fused.modalities & np.uint8(Modality.TEMPORAL)))
+        if self.output.videos:
+            with self.timer.stage("write_videos"):
+                self._write_videos(synced, scores, fused, rgb_dets, thermal_dets)
+        return fused
+
+    def _observation(
+        self,
+        synced: SyncedImage,
+        scores: NDArray[np.float32],
+        rgb_dets: Detections | None,
+        thermal_dets: Detections | None,
+    ) -> ImageObservation:
+        if self.rig is not None:
+            return self.rig.observation(synced, scores, rgb_dets, thermal_dets)
+        return ImageObservation(
+            stamp_ns=synced.rgb.stamp_ns,
+            scores=scores,
+            depth=synced.depth.depth if synced.depth is not None else None,
+            rgb_detections=rgb_dets,
+        )
+
+    # ------------------------------------------------------------------------ videos
+    def _overlay(self, base: NDArray[np.uint8], labels: NDArray[np.uint8]) -> NDArray[np.uint8]:
+        colored = colorize_labels(labels, self._lut)
+        mixed = blend(base, colored, self.output.overlay_opacity)
+        return self._with_legend(mixed)
+
+    def _with_legend(self, frame: NDArray[np.uint8]) -> NDArray[np.uint8]:
+        width = frame.shape[1]
+        strip = self._legend.get(width)
+        if strip is None:
+            strip = legend(self.taxonomy.names, self.taxonomy.colors, width)
+            self._legend[width] = strip
+        return append_legend(frame, strip)
+
+    def _write_videos(
+        self,
+        synced: SyncedImage,
+        scores: NDArray[np.float32] | None,
+        fused: FusedImage | None,
+        rgb_dets: Detections | None,
+        thermal_dets: Detections | None,
+    ) -> None:
+        base = to_display_rgb(synced.rgb.pixels)
+        names, colors = self.taxonomy.names, self.taxonomy.colors
+        if fused is not None:
+            self._append("fused_mask", self._overlay(base, fused.labels))
+        if scores is not None:
+            self._append("rgb_segmentation", self._overlay(base, _argmax(scores)))
+        if rgb_dets is not None:
+            self._append("rgb_detections", draw_detections(base, rgb_dets, names, colors))
+        if thermal_dets is not None and synced.thermal is not None:
+            image = draw_detections(_thermal_view(synced.thermal), thermal_dets, names, colors)
+            self._append("thermal_detections", image)
+
+    def _append(self, name: str, frame: NDArray[np.uint8]) -> None:
+        writer = self.videos.get(name)
+        if writer is None:
+            fps = self.output.image_rate_hz or 10.0
+            writer = VideoWriter(
+                self.run.video_path(name),
+                fps=fps,
+                width=frame.shape[1],
+                height=frame.shape[0],
+                crf=self.output.video_crf,
+            )
+            self.videos[name] = writer
+        if frame.shape[:2] != (writer.height, writer.width):  # a camera changed resolution
+            frame = _fit(frame, writer.width, writer.height)
+        writer.write(frame)
+
+    def close(self) -> dict[str, str]:
+        """Finish every video; returns the written files by video name."""
+        for name, writer in self.videos.items():
+            path = writer.close()
+            if path is not None:
+                self.video_files[name] = str(path)
+        return dict(self.video_files)
+
+    def abort(self) -> None:
+        """Discard unfinished videos (an error mid-run)."""
+        for writer in self.videos.values():
+            writer.abort()
+
+
+def _argmax(scores: NDArray[np.float32]) -> NDArray[np.uint8]:
+    labels: NDArray[np.uint8] = np.argmax(scores, axis=-1).astype(np.uint8)
+    return labels
+
+
+def _thermal_view(frame: ImageFrame) -> NDArray[np.uint8]:
+    if frame.pixels.dtype == np.uint16:
+        return to_display_rgb(agc_to_uint8(frame.pixels))
+    return to_display_rgb(frame.pixels)
+
+
+def _fit(frame: NDArray[np.uint8], width: int, height: int) -> NDArray[np.uint8]:
+    import cv2
+
+    out = cv2.resize(frame, (width, height), interpolation=cv2.INTER_AREA)
+    return np.asarray(out, dtype=np.uint8)

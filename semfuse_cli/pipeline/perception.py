@@ -1,0 +1,223 @@
+"""The run's perception models (paper Sec. III-B) and their per-frame outputs.
+
+:func:`load_perception` resolves the four configured models (``bundled``, a path, or none)
+and loads the ones the log's sensors can feed. :class:`Perception` runs them once per frame:
+an RGB frame that the cloud path and the image path both use is segmented once (a small
+cache keyed by the frame's topic role and stamp).
+
+Example::
+
+    perception = load_perception(cfg.models, taxonomy, available={"rgb", "thermal", "lidar"})
+    perception.adapt(scans_for_statistics)          # the paper's adapted normalization
+    scores = perception.rgb_scores(frame)           # (H, W, C) float32, or None
+"""
+
+from __future__ import annotations
+
+from collections import OrderedDict
+from collections.abc import Callable, Collection, Iterable
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, TypeVar
+
+import numpy as np
+from numpy.typing import NDArray
+
+from semfuse_cli.frames import Detections, ImageFrame, LidarScan
+from semfuse_cli.models import load_model
+from semfuse_cli.models.catalog import BUNDLED_DIR
+from semfuse_cli.models.lidar_input import ChannelStatistics
+from semfuse_cli.models.model import DetectionModel, LidarSegmentationModel, SegmentationModel
+from semfuse_cli.pipeline.config import BUNDLED, ModelsConfig
+from semfuse_cli.pipeline.errors import PipelineError
+from semfuse_cli.pipeline.timing import StageTimer
+from semfuse_cli.taxonomy import Taxonomy
+
+T = TypeVar("T")
+
+#: Which sensor each model role needs.
+ROLE_SENSOR = {
+    "rgb_segmentation": "rgb",
+    "rgb_detection": "rgb",
+    "thermal_detection": "thermal",
+    "lidar_segmentation": "lidar",
+}
+_ROLE_KIND = {
+    "rgb_segmentation": SegmentationModel,
+    "rgb_detection": DetectionModel,
+    "thermal_detection": DetectionModel,
+    "lidar_segmentation": LidarSegmentationModel,
+}
+
+
+def model_location(role: str, value: str) -> Path:
+    """The manifest of a configured model: the bundled one for ``bundled``, else the path."""
+    if value == BUNDLED:
+        path = BUNDLED_DIR / role / "manifest.yaml"
+        if not path.is_file():
+            raise PipelineError(
+                f"the bundled {role} model is not installed ({path} is missing); reinstall "
+                f"semfuse, train it with `make models`, or set models.{role} to your own "
+                "model's manifest (or null to run without it)."
+            )
+        return path
+    path = Path(value).expanduser()
+    if not path.exists():
+        raise PipelineError(
+            f"models.{role}: {path} does not exist; give a model manifest (.yaml) or its "
+            ".onnx file, 'bundled', or null."
+        )
+    return path
+
+
+@dataclass(slots=True)
+class _Cache:
+    """The last few frames' model outputs, keyed by (what, stamp)."""
+
+    size: int = 8
+    items: OrderedDict[tuple[str, int], Any] = field(default_factory=OrderedDict)
+
+    def get(self, key: tuple[str, int], compute: Callable[[], T]) -> T:
+        if key in self.items:
+            self.items.move_to_end(key)
+            value: T = self.items[key]
+            return value
+        value = compute()
+        self.items[key] = value
+        if len(self.items) > self.size:
+            self.items.popitem(last=False)
+        return value
+
+
+@dataclass(slots=True)
+class Perception:
+    """The loaded models (None where not configured or not fed) and their outputs.
+
+    Attributes:
+        rgb_seg, rgb_det, thermal_det: image models.
+        lidar_raw: the LiDAR model with its training normalization.
+        lidar: the same model with the normalization adapted to this log (after
+            :meth:`adapt`; until then the raw one).
+        adaptation: the log's channel statistics used for ``lidar``, or None.
+        names: the manifest path of each loaded role (for the run report).
+    """
+
+    rgb_seg: SegmentationModel | None = None
+    rgb_det: DetectionModel | None = None
+    thermal_det: DetectionModel | None = None
+    lidar_raw: LidarSegmentationModel | None = None
+    lidar: LidarSegmentationModel | None = None
+    adaptation: ChannelStatistics | None = None
+    names: dict[str, str] = field(default_factory=dict)
+    timer: StageTimer = field(default_factory=StageTimer)
+    _cache: _Cache = field(default_factory=_Cache)
+
+    def adapt(self, scans: Iterable[LidarScan]) -> ChannelStatistics | None:
+        """Adapt the LiDAR model's normalization to ``scans`` of this log (paper Sec. IV-B)."""
+        if self.lidar_raw is None:
+            return None
+        with self.timer.stage("lidar_adaptation"):
+            stats = self.lidar_raw.statistics(scans)
+        if stats.count == 0:
+            return None
+        self.adaptation = stats
+        self.lidar = self.lidar_raw.adapted(stats)
+        return stats
+
+    def rgb_scores(self, frame: ImageFrame) -> NDArray[np.float32] | None:
+        """``(H, W, C)`` RGB segmentation of ``frame`` (cached), or None without a model."""
+        model = self.rgb_seg
+        if model is None:
+            return None
+        return self._cache.get(("rgb_seg", frame.stamp_ns), lambda: self._seg(model, frame))
+
+    def rgb_detections(self, frame: ImageFrame) -> Detections | None:
+        """RGB detections of ``frame`` (cached), or None without a model."""
+        model = self.rgb_det
+        if model is None:
+            return None
+        return self._cache.get(
+            ("rgb_det", frame.stamp_ns), lambda: self._det(model, frame, "rgb_detection")
+        )
+
+    def thermal_detections(self, frame: ImageFrame) -> Detections | None:
+        """Thermal detections of ``frame`` (cached), or None without a model."""
+        model = self.thermal_det
+        if model is None:
+            return None
+        return self._cache.get(
+            ("thermal_det", frame.stamp_ns),
+            lambda: self._det(model, frame, "thermal_detection"),
+        )
+
+    def lidar_scores(self, scan: LidarScan, adapted: bool = True) -> NDArray[np.float32] | None:
+        """``(N, C)`` LiDAR segmentation of every point, or None without a model."""
+        model = self.lidar if adapted else self.lidar_raw
+        if model is None:
+            return None
+        name = "lidar_segmentation" if adapted else "lidar_segmentation_raw"
+        with self.timer.stage(name):
+            return model.predict(scan)
+
+    def _seg(self, model: SegmentationModel, frame: ImageFrame) -> NDArray[np.float32]:
+        with self.timer.stage("rgb_segmentation"):
+            return model.predict(frame)
+
+    def _det(self, model: DetectionModel, frame: ImageFrame, name: str) -> Detections:
+        with self.timer.stage(name):
+            return model.predict(frame)
+
+
+def load_perception(
+    config: ModelsConfig,
+    taxonomy: Taxonomy,
+    available: Collection[str],
+    timer: StageTimer | None = None,
+) -> tuple[Perception, list[str]]:
+    """Load the configured models whose sensor the log has.
+
+    Args:
+        config: the ``models`` section.
+        taxonomy: the fused class set.
+        available: the sensors the log has (``rgb``, ``thermal``, ``lidar``).
+        timer: where the models' latencies go.
+
+    Returns:
+        The models, and one line per role that does not run (and why).
+
+    Raises:
+        PipelineError: a configured model is missing or has another role.
+        ModelError: a model cannot be loaded (see :func:`semfuse_cli.models.load_model`).
+    """
+    loaded: dict[str, Any] = {}
+    notes: list[str] = []
+    names: dict[str, str] = {}
+    for role, kind in _ROLE_KIND.items():
+        value = config.path(role)
+        sensor = ROLE_SENSOR[role]
+        if value is None:
+            notes.append(f"{role}: off in the config (models.{role}: null)")
+            continue
+        if sensor not in available:
+            notes.append(f"{role}: not run, the log has no {sensor} topic")
+            continue
+        path = model_location(role, value)
+        model = load_model(path, config.runtime, taxonomy)
+        if not isinstance(model, kind):
+            raise PipelineError(
+                f"models.{role}: {path} is a {model.manifest.role} model; this slot needs "
+                f"a {kind.__name__.replace('Model', '').lower()} model."
+            )
+        loaded[role] = model
+        names[role] = str(model.manifest.path)
+    lidar = loaded.get("lidar_segmentation")
+    perception = Perception(
+        rgb_seg=loaded.get("rgb_segmentation"),
+        rgb_det=loaded.get("rgb_detection"),
+        thermal_det=loaded.get("thermal_detection"),
+        lidar_raw=lidar,
+        lidar=lidar,
+        names=names,
+        timer=timer or StageTimer(),
+    )
+    return perception, notes

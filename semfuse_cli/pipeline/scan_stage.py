@@ -1,0 +1,220 @@
+"""The cloud path of one run: each synced scan to a labeled cloud, a PLY file and the map.
+
+Per scan: LiDAR segmentation (adapted and, when kept, raw normalization), the camera
+models' outputs on the paired RGB and thermal frames, the cloud fusion (Eq. 2-3), the
+image-only labels, the points moved into the map frame (deskewed), one PLY file and the
+map update (Eq. 6-13).
+
+Per-point label sources in each PLY (``evaluate`` reads each as one row of Table II):
+``label`` (fused), ``label_lidar`` (adapted normalization), ``label_lidar_raw`` (training
+normalization) and ``label_image`` (image segmentation and detections only; ``unlabeled``
+outside the camera's view).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+from numpy.typing import NDArray
+
+from semfuse_cli.export import RunFolder, write_labeled_cloud
+from semfuse_cli.fusion import CloudFuser, FusedCloud, Modality
+from semfuse_cli.fusion._scores import labels_and_entropy
+from semfuse_cli.geometry import MotionChain, Trajectory, transform_points
+from semfuse_cli.mapping import SemanticVoxelMap
+from semfuse_cli.pipeline.config import ProcessConfig
+from semfuse_cli.pipeline.perception import Perception
+from semfuse_cli.pipeline.timing import StageTimer
+from semfuse_cli.sync import SyncedScan
+from semfuse_cli.taxonomy import Taxonomy
+
+F32 = NDArray[np.float32]
+_IMAGE_BITS = np.uint8(Modality.RGB_SEG | Modality.RGB_DET | Modality.THERMAL_DET)
+
+
+@dataclass(slots=True)
+class ScanCounts:
+    """What the cloud path produced."""
+
+    scans: int = 0
+    points: int = 0
+    points_in_fov: int = 0
+    with_rgb: int = 0
+    with_thermal: int = 0
+    clouds_written: int = 0
+    label_histogram: NDArray[np.int64] = field(
+        default_factory=lambda: np.zeros(256, dtype=np.int64)
+    )
+
+
+class ScanStage:
+    """Labels, writes and maps every synced scan of a run (see the module doc)."""
+
+    def __init__(
+        self,
+        config: ProcessConfig,
+        taxonomy: Taxonomy,
+        perception: Perception,
+        *,
+        fuser: CloudFuser | None,
+        trajectory: Trajectory | None,
+        run: RunFolder,
+        voxel_map: SemanticVoxelMap | None,
+        timer: StageTimer,
+    ) -> None:
+        self.config = config
+        self.taxonomy = taxonomy
+        self.perception = perception
+        self.fuser = fuser
+        self.image_fuser = (
+            fuser.with_config(dataclasses.replace(fuser.config, w_img=1.0))
+            if fuser is not None and "image" in config.sources
+            else None
+        )
+        self.trajectory = trajectory
+        self.run = run
+        self.voxel_map = voxel_map
+        self.timer = timer
+        self.counts = ScanCounts()
+        self._to_base: dict[str, MotionChain] = {}
+        c = taxonomy.num_classes
+        self._uniform = np.float32(1.0 / c)
+
+    def _lidar(self, synced: SyncedScan) -> tuple[F32, F32 | None, bool]:
+        """(adapted scores, raw scores or None, whether a LiDAR model ran)."""
+        scan = synced.scan
+        scores = self.perception.lidar_scores(scan, adapted=True)
+        if scores is None:
+            c = self.taxonomy.num_classes
+            return np.full((scan.num_points, c), self._uniform, dtype=np.float32), None, False
+        raw = None
+        if "lidar_raw" in self.config.sources and self.perception.adaptation is not None:
+            raw = self.perception.lidar_scores(scan, adapted=False)
+        return scores, raw, True
+
+    def _fuse(self, synced: SyncedScan, lidar: F32, fuser: CloudFuser) -> FusedCloud:
+        p = self.perception
+        rgb = synced.rgb if "rgb" in fuser.cameras else None
+        thermal = synced.thermal if "thermal" in fuser.cameras else None
+        return fuser.fuse_synced(
+            synced,
+            lidar,
+            rgb_scores=p.rgb_scores(rgb) if rgb is not None else None,
+            rgb_detections=p.rgb_detections(rgb) if rgb is not None else None,
+            thermal_detections=p.thermal_detections(thermal) if thermal is not None else None,
+        )
+
+    def _labels_only(self, scores: F32, valid: NDArray[np.bool_]) -> NDArray[np.uint8]:
+        labels, _ = labels_and_entropy(scores)
+        labels[~valid] = self.taxonomy.unlabeled_id
+        return labels
+
+    def points_in_map(self, synced: SyncedScan) -> tuple[F32, bool]:
+        """The scan's points in the map frame (deskewed), or in its own frame without odometry."""
+        scan = synced.scan
+        if self.trajectory is None or self.fuser is None:
+            return scan.xyz.astype(np.float32, copy=False), False
+        chain = self._to_base.get(scan.frame_id)
+        if chain is None:
+            base = self.fuser.base_frame
+            chain = MotionChain(self.trajectory, self.fuser.tf, scan.frame_id, base)
+            self._to_base[scan.frame_id] = chain
+        in_base = chain.points_in_camera(scan, scan.stamp_ns, deskew=self.fuser.config.deskew)
+        world = transform_points(self.trajectory.pose_at(scan.stamp_ns), in_base)
+        return world.astype(np.float32), True
+
+    def process(self, index: int, synced: SyncedScan) -> FusedCloud:
+        """Label, write and map one scan; returns the fused cloud."""
+        scan, timer, tax = synced.scan, self.timer, self.taxonomy
+        valid = scan.valid
+        lidar, raw, has_lidar_model = self._lidar(synced)
+        with timer.stage("cloud_fusion"):
+            if self.fuser is not None:
+                fused = self._fuse(synced, lidar, self.fuser)
+            else:
+                labels, entropy = labels_and_entropy(lidar)
+                labels[~valid] = tax.unlabeled_id
+                fused = FusedCloud(
+                    scores=lidar,
+                    labels=labels,
+                    colors=tax.colorize(labels),
+                    in_fov=np.zeros(scan.num_points, dtype=bool),
+                    modalities=np.where(valid, np.uint8(Modality.LIDAR), np.uint8(0)),
+                    entropy=entropy,
+                    stamp_ns=scan.stamp_ns,
+                    frame_id=scan.frame_id,
+                )
+        labels = fused.labels
+        if not has_lidar_model:  # without LiDAR segmentation only camera-touched points count
+            labels = labels.copy()
+            labels[(fused.modalities & _IMAGE_BITS) == 0] = tax.unlabeled_id
+            fused = dataclasses.replace(fused, labels=labels, colors=tax.colorize(labels))
+        extra: dict[str, NDArray[np.generic]] = {}
+        if has_lidar_model and "lidar" in self.config.sources:
+            extra["label_lidar"] = self._labels_only(lidar, valid)
+        if raw is not None:
+            extra["label_lidar_raw"] = self._labels_only(raw, valid)
+        elif has_lidar_model and "lidar_raw" in self.config.sources:
+            extra["label_lidar_raw"] = extra.get("label_lidar", self._labels_only(lidar, valid))
+        if self.image_fuser is not None:
+            with timer.stage("image_only_projection"):
+                uniform = np.full_like(lidar, self._uniform)
+                only = self._fuse(synced, uniform, self.image_fuser)
+            image_labels = only.labels.copy()
+            image_labels[(only.modalities & _IMAGE_BITS) == 0] = tax.unlabeled_id
+            extra["label_image"] = image_labels
+        with timer.stage("to_map_frame"):
+            points, in_map = self.points_in_map(synced)
+        rng = np.linalg.norm(scan.xyz, axis=1).astype(np.float32)
+        extra["range"] = rng
+        extra["entropy"] = fused.entropy
+        extra["modalities"] = fused.modalities
+        self._count(synced, fused)
+        if self.config.output.clouds:
+            with timer.stage("write_cloud"):
+                self._write(index, synced, points=points, fused=fused, extra=extra, in_map=in_map)
+        if self.voxel_map is not None and in_map:
+            keep = valid & (labels != tax.unlabeled_id)
+            with timer.stage("mapping"):
+                self.voxel_map.integrate(points[keep], fused.scores[keep], scan.stamp_ns)
+        return fused
+
+    def _write(
+        self,
+        index: int,
+        synced: SyncedScan,
+        *,
+        points: F32,
+        fused: FusedCloud,
+        extra: dict[str, NDArray[np.generic]],
+        in_map: bool,
+    ) -> Path:
+        scan = synced.scan
+        frame = "map" if in_map else scan.frame_id
+        if in_map and self.trajectory is not None:
+            frame = self.trajectory.frame_id
+        path = write_labeled_cloud(
+            self.run.cloud_path(index, max(scan.stamp_ns, 0)),
+            points,
+            fused.labels,
+            fused.colors,
+            scores=fused.scores if self.config.output.cloud_scores else None,
+            in_fov=fused.in_fov,
+            extra=extra,
+            class_names=self.taxonomy.names,
+            comments=[f"stamp_ns {scan.stamp_ns}", f"frame_id {frame}"],
+        )
+        self.counts.clouds_written += 1
+        return path
+
+    def _count(self, synced: SyncedScan, fused: FusedCloud) -> None:
+        c = self.counts
+        c.scans += 1
+        c.points += int(synced.scan.num_valid)
+        c.points_in_fov += int(np.count_nonzero(fused.in_fov))
+        c.with_rgb += synced.rgb is not None
+        c.with_thermal += synced.thermal is not None
+        c.label_histogram += np.bincount(fused.labels, minlength=256)

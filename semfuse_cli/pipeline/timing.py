@@ -1,0 +1,92 @@
+"""Per-stage latency, throughput and CPU load of a run (the paper's Table III, for a CPU).
+
+Example::
+
+    timer = StageTimer()
+    with timer.stage("rgb_segmentation"):
+        scores = model.predict(frame)
+    timer.summary()   # {"rgb_segmentation": {"count": 1, "mean_ms": ..., "p50_ms": ...}}
+"""
+
+from __future__ import annotations
+
+import os
+import resource
+import time
+from collections.abc import Iterator
+from contextlib import contextmanager
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+
+@dataclass(slots=True)
+class StageTimer:
+    """Wall-clock milliseconds per call of each named stage, and the run's CPU time."""
+
+    samples: dict[str, list[float]] = field(default_factory=dict)
+    _wall0: float = field(default_factory=time.perf_counter)
+    _cpu0: float = field(default_factory=time.process_time)
+
+    @contextmanager
+    def stage(self, name: str) -> Iterator[None]:
+        """Time the block as one call of ``name``."""
+        t0 = time.perf_counter()
+        try:
+            yield
+        finally:
+            self.add(name, (time.perf_counter() - t0) * 1e3)
+
+    def add(self, name: str, ms: float) -> None:
+        """Record one call of ``name`` that took ``ms`` milliseconds."""
+        self.samples.setdefault(name, []).append(ms)
+
+    def wall_s(self) -> float:
+        """Seconds since the timer was created."""
+        return time.perf_counter() - self._wall0
+
+    def cpu_s(self) -> float:
+        """CPU seconds this process used since the timer was created (all threads)."""
+        return time.process_time() - self._cpu0
+
+    def summary(self) -> dict[str, dict[str, float]]:
+        """Per stage: calls, total seconds, mean and p50/p90/p99/max milliseconds."""
+        out: dict[str, dict[str, float]] = {}
+        for name, values in self.samples.items():
+            a = np.asarray(values, dtype=np.float64)
+            p50, p90, p99 = np.percentile(a, [50, 90, 99])
+            out[name] = {
+                "count": int(a.size),
+                "total_s": round(float(a.sum()) / 1e3, 4),
+                "mean_ms": round(float(a.mean()), 3),
+                "p50_ms": round(float(p50), 3),
+                "p90_ms": round(float(p90), 3),
+                "p99_ms": round(float(p99), 3),
+                "max_ms": round(float(a.max()), 3),
+            }
+        return out
+
+    def load(self, outputs: dict[str, int]) -> dict[str, Any]:
+        """CPU load and output rates, in the style of the paper's Table III.
+
+        ``cpu_load_percent`` is CPU time over wall time (100 % = one core busy), measured
+        for the whole run, so it includes decoding, inference, fusion, mapping and writing.
+        """
+        wall = max(self.wall_s(), 1e-9)
+        cpu = self.cpu_s()
+        rates = {f"{name}_per_s": round(count / wall, 3) for name, count in outputs.items()}
+        return {
+            "wall_s": round(wall, 3),
+            "cpu_s": round(cpu, 3),
+            "cpu_load_percent": round(100.0 * cpu / wall, 1),
+            "cores": os.cpu_count() or 1,
+            "peak_rss_mib": round(peak_rss_mib(), 1),
+            **rates,
+        }
+
+
+def peak_rss_mib() -> float:
+    """The process's peak resident memory so far, in MiB (Linux and macOS)."""
+    peak = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
+    return peak / 1024.0 if os.uname().sysname != "Darwin" else peak / (1024.0 * 1024.0)
