@@ -344,7 +344,9 @@ class _Run:
         )
         stats = perception.adaptation
         if stats is not None:
+            lidar = perception.lidar_raw
             self.report["lidar_adaptation"] = {
+                "adapted_channels": list(lidar.spec.adapt_channels) if lidar else [],
                 "channels": list(stats.channels),
                 "mean": [round(float(v), 5) for v in stats.mean],
                 "std": [round(float(v), 5) for v in stats.std],

@@ -8,7 +8,7 @@ map update (Eq. 6-13).
 Per-point label sources in each PLY (``evaluate`` reads each as one row of Table II):
 ``label`` (fused), ``label_lidar`` (adapted normalization), ``label_lidar_raw`` (training
 normalization) and ``label_image`` (image segmentation and detections only; ``unlabeled``
-outside the camera's view).
+outside the camera's view). Only valid returns become vertices.
 """
 
 from __future__ import annotations
@@ -71,7 +71,7 @@ class ScanStage:
         self.fuser = fuser
         self.image_fuser = (
             fuser.with_config(dataclasses.replace(fuser.config, w_img=1.0))
-            if fuser is not None and "image" in config.sources
+            if fuser is not None and "image" in config.sources and fuser.cameras
             else None
         )
         self.trajectory = trajectory
@@ -196,14 +196,15 @@ class ScanStage:
         frame = "map" if in_map else scan.frame_id
         if in_map and self.trajectory is not None:
             frame = self.trajectory.frame_id
+        keep = scan.valid  # invalid returns (no echo) carry no position worth a vertex
         path = write_labeled_cloud(
             self.run.cloud_path(index, max(scan.stamp_ns, 0)),
-            points,
-            fused.labels,
-            fused.colors,
-            scores=fused.scores if self.config.output.cloud_scores else None,
-            in_fov=fused.in_fov,
-            extra=extra,
+            points[keep],
+            fused.labels[keep],
+            fused.colors[keep],
+            scores=fused.scores[keep] if self.config.output.cloud_scores else None,
+            in_fov=fused.in_fov[keep],
+            extra={name: values[keep] for name, values in extra.items()},
             class_names=self.taxonomy.names,
             comments=[f"stamp_ns {scan.stamp_ns}", f"frame_id {frame}"],
         )
