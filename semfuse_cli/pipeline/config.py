@@ -43,6 +43,17 @@ MODEL_ROLES: tuple[str, ...] = (
     "lidar_segmentation",
 )
 BUNDLED = "bundled"
+X264_PRESETS = (
+    "ultrafast",
+    "superfast",
+    "veryfast",
+    "faster",
+    "fast",
+    "medium",
+    "slow",
+    "slower",
+    "veryslow",
+)
 
 
 @dataclass(frozen=True, slots=True)
@@ -95,10 +106,15 @@ class OutputConfig:
         videos: the MP4 videos in ``videos/`` (fused mask, RGB segmentation, RGB and
             thermal detections).
         map: the semantic voxel map in ``map/`` (PLY and npz, both horizons).
-        image_rate_hz: the image path (fused masks and videos) processes RGB frames at most
-            this often; ``0`` processes every frame. The default keeps it at the LiDAR rate,
-            as the paper's system (9-10 Hz, Table III).
+        image_follows_scans: the image path (fused masks and videos) takes the RGB frame
+            nearest to each LiDAR scan, the one the cloud path fuses too, so the image
+            models run once per scan: the LiDAR rate, as the paper's system (9-10 Hz,
+            Table III). Off, or in a log without LiDAR, ``image_rate_hz`` decides.
+        image_rate_hz: otherwise the image path takes RGB frames at most this often; ``0``
+            takes every frame.
         video_crf: H.264 quality (x264 CRF, 0 lossless .. 51; 23 default).
+        video_preset: x264 speed preset; ``ultrafast`` keeps encoding cheap (larger files),
+            ``medium`` gives smaller files for a few times the CPU.
         overlay_opacity: how strongly class colours cover the image in the overlays.
     """
 
@@ -107,12 +123,14 @@ class OutputConfig:
     cloud_scores: bool = True
     videos: bool = True
     map: bool = True
+    image_follows_scans: bool = True
     image_rate_hz: float = 10.0
     video_crf: int = 23
+    video_preset: str = "ultrafast"
     overlay_opacity: float = 0.5
 
     def __post_init__(self) -> None:
-        for name in ("clouds", "cloud_scores", "videos", "map"):
+        for name in ("clouds", "cloud_scores", "videos", "map", "image_follows_scans"):
             if not isinstance(getattr(self, name), bool):
                 raise ConfigError(f"output.{name} must be true or false.")
         rate = self.image_rate_hz
@@ -121,6 +139,11 @@ class OutputConfig:
                 f"output.image_rate_hz must be a number >= 0 (0: every frame), got {rate!r}."
             )
         _check_int("output.video_crf", self.video_crf, 0, 51)
+        if self.video_preset not in X264_PRESETS:
+            raise ConfigError(
+                f"output.video_preset must be one of {', '.join(X264_PRESETS)}, "
+                f"got {self.video_preset!r}."
+            )
         op = self.overlay_opacity
         if isinstance(op, bool) or not isinstance(op, int | float) or not 0.0 <= op <= 1.0:
             raise ConfigError(f"output.overlay_opacity must lie in [0, 1], got {op!r}.")

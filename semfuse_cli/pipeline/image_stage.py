@@ -1,6 +1,7 @@
 """The image path of one run: fused masks (Eq. 4-5) and the four videos.
 
-Each RGB frame the image path takes (at most ``output.image_rate_hz``) is segmented, its
+Each RGB frame the image path takes (the one nearest to each scan, or at most
+``output.image_rate_hz`` per second) is segmented, its
 RGB and thermal detections found, fused with the warped previous frame and the detections
 (:class:`~semfuse_cli.fusion.ImageFuser`), and appended to:
 
@@ -36,6 +37,7 @@ from semfuse_cli.models.thermal import agc_to_uint8
 from semfuse_cli.pipeline.config import OutputConfig
 from semfuse_cli.pipeline.perception import Perception
 from semfuse_cli.pipeline.timing import StageTimer
+from semfuse_cli.pipeline.worker import Worker
 from semfuse_cli.sync import SyncedImage
 from semfuse_cli.taxonomy import Taxonomy
 
@@ -80,14 +82,28 @@ class ImageStage:
         rate = output.image_rate_hz
         self.period_ns = int(1e9 / rate) if rate > 0 else 0
         self._last_ns: int | None = None
+        self._seen_ns: int | None = None
         self._lut = taxonomy.color_lut()
         self._legend: dict[int, NDArray[np.uint8]] = {}
+        self._encoder = Worker("video-encoder", max_pending=16)
 
     def wants(self, synced: SyncedImage) -> bool:
-        """Whether the image path takes this frame (the ``image_rate_hz`` decimation)."""
+        """Whether the image path takes this frame.
+
+        With ``output.image_follows_scans`` (default) and a LiDAR, the frames nearest to a
+        scan are taken: the frames the cloud path fuses too, so each is segmented once.
+        Otherwise at most ``image_rate_hz`` frames per second (10 % slack, so 30 Hz frames
+        at 10 Hz are every third frame).
+        """
         self.counts.frames_seen += 1
         t = synced.rgb.stamp_ns
-        # 10 % slack: 30 Hz frames at a 10 Hz rate are taken every third frame.
+        previous, self._seen_ns = self._seen_ns, t
+        if self.output.image_follows_scans and synced.dt_scan_ns is not None:
+            period = t - previous if previous is not None and t > previous else 0
+            if period and 2 * abs(synced.dt_scan_ns) > period:
+                return False
+            self._last_ns = t
+            return True
         last = self._last_ns
         if last is not None and self.period_ns and t - last < 0.9 * self.period_ns:
             return False
@@ -165,6 +181,10 @@ class ImageStage:
             self._append("thermal_detections", image)
 
     def _append(self, name: str, frame: NDArray[np.uint8]) -> None:
+        self._encoder.submit(lambda: self._encode(name, frame))
+
+    def _encode(self, name: str, frame: NDArray[np.uint8]) -> None:
+        """Runs on the encoder thread: H.264 encoding releases the GIL."""
         writer = self.videos.get(name)
         if writer is None:
             fps = self.output.image_rate_hz or 10.0
@@ -174,14 +194,21 @@ class ImageStage:
                 width=frame.shape[1],
                 height=frame.shape[0],
                 crf=self.output.video_crf,
+                preset=self.output.video_preset,
             )
             self.videos[name] = writer
         if frame.shape[:2] != (writer.height, writer.width):  # a camera changed resolution
             frame = _fit(frame, writer.width, writer.height)
-        writer.write(frame)
+        with self.timer.stage("encode_video"):
+            writer.write(frame)
 
     def close(self) -> dict[str, str]:
-        """Finish every video; returns the written files by video name."""
+        """Finish every video; returns the written files by video name.
+
+        Raises:
+            VideoError: a frame could not be encoded or a file not finished.
+        """
+        self._encoder.drain()
         for name, writer in self.videos.items():
             path = writer.close()
             if path is not None:
@@ -190,6 +217,7 @@ class ImageStage:
 
     def abort(self) -> None:
         """Discard unfinished videos (an error mid-run)."""
+        self._encoder.drain(raise_errors=False)
         for writer in self.videos.values():
             writer.abort()
 

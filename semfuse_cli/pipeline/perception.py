@@ -14,6 +14,7 @@ Example::
 
 from __future__ import annotations
 
+import threading
 from collections import OrderedDict
 from collections.abc import Callable, Collection, Iterable
 from dataclasses import dataclass, field
@@ -70,22 +71,51 @@ def model_location(role: str, value: str) -> Path:
     return path
 
 
+class _Entry:
+    __slots__ = ("done", "error", "value")
+
+    def __init__(self) -> None:
+        self.done = threading.Event()
+        self.value: Any = None
+        self.error: BaseException | None = None
+
+
 @dataclass(slots=True)
 class _Cache:
-    """The last few frames' model outputs, keyed by (what, stamp)."""
+    """The last few frames' model outputs, keyed by (what, stamp); thread-safe.
 
-    size: int = 8
-    items: OrderedDict[tuple[str, int], Any] = field(default_factory=OrderedDict)
+    The cloud path and the image path run on their own threads and often need the same
+    frame's segmentation: the first to ask computes it, the other waits for that result.
+    """
+
+    size: int = 6
+    items: OrderedDict[tuple[str, int], _Entry] = field(default_factory=OrderedDict)
+    lock: threading.Lock = field(default_factory=threading.Lock)
 
     def get(self, key: tuple[str, int], compute: Callable[[], T]) -> T:
-        if key in self.items:
-            self.items.move_to_end(key)
-            value: T = self.items[key]
-            return value
-        value = compute()
-        self.items[key] = value
-        if len(self.items) > self.size:
-            self.items.popitem(last=False)
+        with self.lock:
+            entry = self.items.get(key)
+            owner = entry is None
+            if entry is None:
+                entry = self.items[key] = _Entry()
+                kind = [k for k in self.items if k[0] == key[0]]
+                if len(kind) > self.size:  # per kind: a few frames of each model's output
+                    del self.items[kind[0]]
+            else:
+                self.items.move_to_end(key)
+        if owner:
+            try:
+                entry.value = compute()
+            except BaseException as err:
+                entry.error = err
+                raise
+            finally:
+                entry.done.set()
+        else:
+            entry.done.wait()
+            if entry.error is not None:
+                raise entry.error
+        value: T = entry.value
         return value
 
 

@@ -16,6 +16,7 @@ Example::
 
 from __future__ import annotations
 
+import functools
 import platform
 import sys
 import time
@@ -44,7 +45,8 @@ from semfuse_cli.pipeline.scan_stage import ScanStage
 from semfuse_cli.pipeline.stream import FrameStream
 from semfuse_cli.pipeline.timing import StageTimer
 from semfuse_cli.pipeline.topics import TopicSelection, select_topics
-from semfuse_cli.sync import SyncGeometry
+from semfuse_cli.pipeline.worker import Worker
+from semfuse_cli.sync import SyncedImage, SyncedScan, SyncGeometry
 from semfuse_cli.taxonomy import Taxonomy, load_taxonomy
 
 #: Called after each scan or image with (kind, scans done, scans expected or None).
@@ -262,16 +264,39 @@ class _Run:
         interrupted = False
         error: SemfuseError | None = None
         expected = self._expected_scans(selection, start, end)
+        # The cloud path and the image path each run on a thread of their own (in order),
+        # overlapping with each other and with decoding on this thread.
+        cloud_path = Worker("cloud-path", max_pending=2)
+        image_path = Worker("image-path", max_pending=2)
+
+        def scan_job(index: int, synced: SyncedScan) -> None:
+            scans.process(index, synced)
+            self._tick("scan", scans.counts.scans, expected)
+
+        def image_job(synced: SyncedImage) -> None:
+            images.process(synced)
+            self._tick("image", scans.counts.scans, expected)
+
+        submitted = 0
         try:
-            for kind, item in stream.events(start, end):
-                if kind == "scan":
-                    scans.process(scans.counts.scans, item)  # type: ignore[arg-type]
-                    self._tick("scan", scans.counts.scans, expected)
-                    if self.options.max_scans and scans.counts.scans >= self.options.max_scans:
-                        break
-                elif images.wants(item):  # type: ignore[arg-type]
-                    images.process(item)  # type: ignore[arg-type]
-                    self._tick("image", scans.counts.scans, expected)
+            try:
+                for kind, item in stream.events(start, end):
+                    if kind == "scan":
+                        assert isinstance(item, SyncedScan)
+                        cloud_path.submit(functools.partial(scan_job, submitted, item))
+                        submitted += 1
+                        if self.options.max_scans and submitted >= self.options.max_scans:
+                            break
+                    else:
+                        assert isinstance(item, SyncedImage)
+                        if images.wants(item):
+                            image_path.submit(functools.partial(image_job, item))
+            finally:
+                cloud_path.drain(raise_errors=False)
+                image_path.drain(raise_errors=False)
+                first = cloud_path.error or image_path.error
+            if first is not None:
+                raise first
         except KeyboardInterrupt:
             interrupted = True
             self.notes.append("interrupted (Ctrl-C): the outputs hold the scans finished so far")
