@@ -158,7 +158,7 @@ class ProcessConfig:
         sources: the per-point label sources to keep (see :data:`SOURCES`); ``fused`` is
             always kept.
         models: the four models and the runtime.
-        geometry: trajectory interpolation, TF overrides, projection, range images.
+        geometry: trajectory interpolation and TF (extrinsic overrides).
         sync: tolerances, clock offsets and missing-frame policies.
         fusion: cloud (Eq. 2-3) and image (Eq. 4-5) fusion.
         mapping: the voxel map (paper Eq. 6-13).
@@ -196,7 +196,7 @@ class ProcessConfig:
         kwargs: dict[str, Any] = {
             "topics": build_section(TopicConfig, data.get("topics"), "topics"),
             "models": _models(data.get("models")),
-            "geometry": GeometryConfig.from_dict(data.get("geometry")),
+            "geometry": _geometry(data.get("geometry")),
             "sync": SyncConfig.from_dict(data.get("sync")),
             "fusion": FusionConfig.from_dict(data.get("fusion")),
             "mapping": _mapping(data.get("mapping")),
@@ -219,7 +219,7 @@ class ProcessConfig:
             "topics": _plain(self.topics),
             "sources": list(self.sources),
             "models": models,
-            "geometry": self.geometry.to_dict(),
+            "geometry": {k: v for k, v in self.geometry.to_dict().items() if k in _GEOMETRY},
             "sync": self.sync.to_dict(),
             "fusion": self.fusion.to_dict(),
             "mapping": mapping,
@@ -291,6 +291,22 @@ def _models(data: Any) -> ModelsConfig:
             built, runtime=build_section(RuntimeConfig, rt, "models.runtime")
         )
     return built
+
+
+#: The geometry sections `process` uses; projection comes from ``fusion.cloud`` and the
+#: range-image layout from the LiDAR model's manifest.
+_GEOMETRY = ("trajectory", "tf")
+
+
+def _geometry(data: Any) -> GeometryConfig:
+    if data is not None:
+        extra = sorted(set(_as_mapping(data, "geometry")) - set(_GEOMETRY))
+        if extra and extra[0] in ("projection", "range_image"):
+            where = "fusion.cloud" if extra[0] == "projection" else "the LiDAR model's manifest"
+            raise ConfigError(
+                f"geometry.{extra[0]} is not used by `semfuse process`; set these in {where}."
+            )
+    return GeometryConfig.from_dict(data)
 
 
 def _mapping(data: Any) -> MapConfig:

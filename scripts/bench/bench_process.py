@@ -1,0 +1,81 @@
+"""Benchmark `semfuse process` end to end on the >= 60 s benchmark flight.
+
+Usage: ``python scripts/bench/bench_process.py [--flight F.mcap] [--duration S] [--short S]``.
+
+The benchmark flight is the simulator's full-rate UAV flight (OS0-128 at 1024 columns and
+10 Hz, RGB-D 848 x 480 at 30 Hz, thermal 640 x 512 at 9 Hz, odometry at 100 Hz), made once
+with ``bench_sim.py``'s settings into ``build/bench/bench_flight.mcap`` (several minutes;
+reused afterwards). Each run is a separate process with the bundled models and every
+output (clouds, videos, map, report), so its peak memory is its own: the flight's first
+``--short`` seconds, then the whole flight. Peak memory must not grow with flight length
+(the voxel map grows with the area flown over, not with time). Prints one ``name: value
+unit`` line per figure.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[2]
+FLIGHT = ROOT / "build" / "bench" / "bench_flight.mcap"
+
+
+def ensure_flight(path: Path, duration: float) -> Path:
+    """Simulate the benchmark flight unless it is there already."""
+    if path.is_file():
+        return path
+    from semfuse_cli.sim import preset_config, simulate
+
+    path.parent.mkdir(parents=True, exist_ok=True)
+    print(f"simulating the {duration:g} s benchmark flight into {path} (once) ...", flush=True)
+    t0 = time.perf_counter()
+    simulate(path, preset_config(duration_s=duration, seed=0, ground_truth_topics=False))
+    print(f"flight_simulation: {time.perf_counter() - t0:.1f} s")
+    return path
+
+
+def run(flight: Path, out: Path, end_s: float | None) -> dict[str, object]:
+    """One `semfuse process` in a fresh interpreter; returns its run.json."""
+    cmd = [sys.executable, "-m", "semfuse_cli", "process", str(flight), "-o", str(out), "-q"]
+    if end_s is not None:
+        cmd += ["--end", f"{end_s:g}"]
+    subprocess.run(cmd, check=True, stdout=subprocess.DEVNULL)
+    report: dict[str, object] = json.loads((out / "run.json").read_text())
+    return report
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    parser.add_argument("--flight", type=Path, default=FLIGHT)
+    parser.add_argument("--duration", type=float, default=60.0, help="flight to simulate (s)")
+    parser.add_argument("--short", type=float, default=20.0, help="the short run's length (s)")
+    args = parser.parse_args()
+    flight = ensure_flight(args.flight, args.duration)
+    with tempfile.TemporaryDirectory() as tmp:
+        for label, end in (("short", args.short), ("full", None)):
+            report = run(flight, Path(tmp) / label, end)
+            load = report["load"]
+            counts = report["counts"]
+            assert isinstance(load, dict) and isinstance(counts, dict)
+            timing = report["timing_ms"]
+            assert isinstance(timing, dict)
+            print(f"{label}_scans: {counts['scans']} scans")
+            print(f"{label}_image_frames: {counts['image_frames_processed']} frames")
+            print(f"{label}_wall: {load['wall_s']:.1f} s")
+            print(f"{label}_scans_per_s: {load['scans_per_s']:.2f} scans/s")
+            print(f"{label}_frames_per_s: {load['image_frames_per_s']:.2f} frames/s")
+            print(f"{label}_cpu_load: {load['cpu_load_percent']:.0f} %")
+            print(f"{label}_peak_rss: {load['peak_rss_mib']:.0f} MiB")
+            if label == "full":
+                for stage, row in sorted(timing.items(), key=lambda kv: -kv[1]["total_s"]):
+                    print(f"stage_{stage}: {row['mean_ms']:.1f} ms mean, {row['count']} calls")
+
+
+if __name__ == "__main__":
+    main()
