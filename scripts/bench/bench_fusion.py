@@ -10,7 +10,8 @@ column times over a 100 ms sweep) of a 12 m sphere around a platform flying 8 m/
 yaw rate, a D455-like 848x480 RGB camera with plumb_bob distortion and aligned depth, a
 640x512 thermal camera beside it, 15-class probabilities, 6 RGB and 4 thermal boxes.
 
-Run: ``.venv/bin/python scripts/bench/bench_fusion.py``
+Run: ``.venv/bin/python scripts/bench/bench_fusion.py`` (OpenCV on one thread; the median
+of 25 runs, so other load on the shared machine moves it less).
 """
 
 from __future__ import annotations
@@ -20,6 +21,7 @@ import statistics
 import time
 from collections.abc import Callable
 
+import cv2
 import numpy as np
 
 from semfuse_cli.frames import CameraInfo, Detections, LidarScan, PoseStamped, Transform
@@ -40,7 +42,7 @@ N_BOXES_RGB, N_BOXES_THERMAL = 6, 4
 OPTICAL = np.array([[0.0, -1.0, 0.0], [0.0, 0.0, -1.0], [1.0, 0.0, 0.0]])
 
 
-def timed(fn: Callable[[], object], repeats: int = 15) -> float:
+def timed(fn: Callable[[], object], repeats: int = 25) -> float:
     """Median wall time in ms after one warm-up call."""
     fn()
     samples = []
@@ -218,6 +220,7 @@ def bench_image() -> None:
 
 
 def main() -> None:
+    cv2.setNumThreads(1)  # single-threaded figures: the machine is shared
     bench_cloud()
     bench_image()
 

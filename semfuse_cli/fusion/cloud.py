@@ -25,6 +25,7 @@ from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import Literal
 
+import cv2
 import numpy as np
 from numpy.typing import NDArray
 
@@ -39,6 +40,7 @@ from semfuse_cli.fusion.visibility import (
     depth_image_visible,
     frustum_candidates,
     frustum_tangents,
+    swept_frustum_candidates,
 )
 from semfuse_cli.geometry import (
     CameraModel,
@@ -46,9 +48,11 @@ from semfuse_cli.geometry import (
     ProjectionConfig,
     TfTree,
     Trajectory,
+    apply_per_point,
+    invert_transform,
     project_points,
     sample_bilinear,
-    transform_points,
+    unique_stamps,
 )
 from semfuse_cli.sync import SyncedScan
 from semfuse_cli.taxonomy import Taxonomy
@@ -56,6 +60,10 @@ from semfuse_cli.taxonomy import Taxonomy
 ViewKind = Literal["rgb", "thermal"]
 Index = NDArray[np.intp]
 _DETECTION_BIT = {"rgb": Modality.RGB_DET, "thermal": Modality.THERMAL_DET}
+# The deskew motion bound samples the sweep at this many instants and is widened by the
+# factor (room for accelerations within a sweep; the samples are ~3 ms apart).
+_MOTION_SAMPLES = 33
+_SLACK_FACTOR = 1.5
 
 
 @dataclass(frozen=True, slots=True, eq=False)
@@ -67,13 +75,16 @@ class PointView:
         camera: the camera model (its image size fixes the score and depth image sizes).
         points: ``(M, 3) float64`` the scan's valid points in this camera's optical frame at
             ``observation.stamp_ns``, or in any frame when ``transform`` is given; NaN rows
-            are never visible.
+            are never visible. With ``candidates``, one row per candidate instead.
         observation: the camera's scores, detections and depth.
         transform: ``(4, 4)`` from the frame of ``points`` to the camera frame, or None
             (``points`` are camera-frame already). Points are then transformed only
             where they lie in front of the camera, which saves work for wide scans.
         tangents: the cull cone of :func:`.visibility.frustum_tangents`; computed from
             the camera when not given.
+        candidates: ``(K,) intp`` the valid points (indices into the scan's valid points)
+            that may be visible, or None (all of them); ``points`` then holds just these
+            ``K`` points. :class:`CloudFuser` passes the points its conservative cull keeps.
     """
 
     kind: ViewKind
@@ -82,6 +93,7 @@ class PointView:
     observation: CameraObservation
     transform: NDArray[np.float64] | None = None
     tangents: tuple[float, float] | None = None
+    candidates: Index | None = None
 
 
 @dataclass(frozen=True, slots=True, eq=False)
@@ -103,17 +115,18 @@ def _check_image(array: NDArray[np.generic], shape: tuple[int, ...], what: str) 
 
 
 def _in_front(view: PointView, cfg: CloudFusionConfig) -> tuple[Index, NDArray[np.float64]]:
-    """Indices of the view's points within the depth range, and those points in the camera
-    frame (only these are transformed when the view has a ``transform``)."""
-    if view.transform is None:
-        z = view.points[:, 2]
-        cand = np.flatnonzero((z >= cfg.min_depth_m) & (z <= cfg.max_depth_m))
-        return cand, view.points[cand]
-    t = np.asarray(view.transform, dtype=np.float64)
-    # einsum, not a BLAS product: OpenBLAS threads make tall-skinny products slow here.
-    z = np.einsum("ij,j->i", view.points, t[2, :3]) + t[2, 3]
-    cand = np.flatnonzero((z >= cfg.min_depth_m) & (z <= cfg.max_depth_m))
-    return cand, transform_points(t, view.points[cand])
+    """Indices (into the valid points) of the view's points within the depth range, and
+    those points in the camera frame."""
+    points = np.asarray(view.points, dtype=np.float64)
+    if view.transform is not None and points.shape[0]:
+        t = np.asarray(view.transform, dtype=np.float64)
+        # cv2.transform, not a BLAS product: OpenBLAS threads make tall-skinny products slow.
+        moved = cv2.transform(np.ascontiguousarray(points).reshape(-1, 1, 3), t[:3, :])
+        points = np.asarray(moved, dtype=np.float64).reshape(-1, 3)
+    z = points[:, 2]
+    keep = np.flatnonzero((z >= cfg.min_depth_m) & (z <= cfg.max_depth_m))
+    rows = view.candidates
+    return (keep if rows is None else rows[keep]), points[keep]
 
 
 def _project(view: PointView, index: Index, cfg: CloudFusionConfig) -> _Hits:
@@ -228,10 +241,12 @@ def fuse_points(
     modalities[index] = Modality.LIDAR
     pairs: list[tuple[Index, Index, NDArray[np.float64], Modality]] = []
     for view in views:
-        if view.points.shape != (index.size, 3):
+        rows = index.size if view.candidates is None else view.candidates.size
+        if view.points.shape != (rows, 3):
+            what = "valid point of the scan" if view.candidates is None else "candidate"
             raise FusionInputError(
                 f"the {view.kind} view has points of shape {view.points.shape}; it needs "
-                f"({index.size}, 3), one row per valid point of the scan."
+                f"({rows}, 3), one row per {what}."
             )
         hits = _project(view, index, config)
         obs = view.observation
@@ -335,12 +350,100 @@ class CloudFuser:
             thermal_camera=self.cameras.get("thermal"),
         )
 
-    def _points_in_base(self, scan: LidarScan, index: Index) -> NDArray[np.float64]:
-        chain = self._to_base.get(scan.frame_id)
+    def _chain_to_base(self, frame_id: str) -> MotionChain:
+        chain = self._to_base.get(frame_id)
         if chain is None:
-            chain = MotionChain(self.trajectory, self.tf, scan.frame_id, self.base_frame)
-            self._to_base[scan.frame_id] = chain
+            chain = MotionChain(self.trajectory, self.tf, frame_id, self.base_frame)
+            self._to_base[frame_id] = chain
+        return chain
+
+    def _points_in_base(self, scan: LidarScan, index: Index) -> NDArray[np.float64]:
+        chain = self._chain_to_base(scan.frame_id)
         return chain.points_in_camera(scan, scan.stamp_ns, deskew=self.config.deskew, index=index)
+
+    def _views(
+        self, scan: LidarScan, index: Index, observations: list[tuple[ViewKind, CameraObservation]]
+    ) -> list[PointView]:
+        """Step 1: each camera's view, with only the points it may see deskewed.
+
+        A float32 cull of the raw points, moved with the base pose at mid-sweep, keeps a
+        superset of the points in each camera's cone: each point gets a slack that bounds
+        how far deskewing moves it (base motion rates times its time from mid-sweep, 1.5x).
+        Only the union of the kept points is deskewed; on an OS0-128 most of the 131k points
+        lie outside both cameras' views. All poses come from two trajectory look-ups (one
+        costs ~0.5 ms however few stamps it has).
+        """
+        cfg = self.config
+        t_l = scan.stamp_ns
+        t_base_lidar = self._chain_to_base(scan.frame_id).t_base_lidar(t_l)
+        everything = index.size == scan.xyz.shape[0]
+        xyz = np.ascontiguousarray(scan.xyz if everything else scan.xyz[index], np.float32)
+        x, y, z = cv2.split(xyz.reshape(-1, 1, 3))
+        radius = np.asarray(cv2.magnitude(cv2.magnitude(x, y), z), dtype=np.float32).reshape(-1)
+        radius += np.float32(np.linalg.norm(t_base_lidar[:3, 3]))
+        # 1e-4 r + 1 mm cover the float32 rounding of the cull.
+        slack = radius * np.float32(1e-4)
+        slack += np.float32(1e-3)
+        offsets = scan.time_offset_ns
+        used = None
+        mid = 0
+        samples = np.zeros(0, dtype=np.int64)
+        if cfg.deskew and offsets is not None and index.size:
+            used = offsets if everything else offsets[index]
+            lo, hi = int(used.min()), int(used.max())
+            mid = (lo + hi) // 2
+            samples = np.unique(np.rint(np.linspace(lo, hi, _MOTION_SAMPLES)).astype(np.int64))
+            samples = samples[samples != mid]
+        cams = len(observations)
+        stamps = [t_l, t_l + mid, *(obs.stamp_ns for _, obs in observations)]
+        poses = self.trajectory.poses_at(np.concatenate([stamps, t_l + samples]))
+        base_world = invert_transform(poses[0])
+        if used is not None and samples.size:
+            # Base motion from mid-sweep to each sample, as rates (exact for constant ones).
+            rel = invert_transform(poses[1])[None] @ poses[2 + cams :]
+            dt = np.abs(samples - mid).astype(np.float64) * 1e-9
+            cos = (np.trace(rel[:, :3, :3], axis1=1, axis2=2) - 1.0) / 2.0
+            rotation = float(np.max(np.arccos(np.clip(cos, -1.0, 1.0)) / dt))
+            translation = float(np.max(np.linalg.norm(rel[:, :3, 3], axis=1) / dt))
+            motion = radius * np.float32(rotation)
+            motion += np.float32(translation)
+            motion *= np.abs((used - mid).astype(np.float32)) * np.float32(_SLACK_FACTOR * 1e-9)
+            slack += motion
+        # Raw points -> base at the scan stamp, as if measured at mid-sweep.
+        t_ref_lidar = base_world @ poses[1] @ t_base_lidar
+        culled: list[tuple[ViewKind, CameraObservation, NDArray[np.float64], Index]] = []
+        for i, (key, obs) in enumerate(observations):
+            # Eq. 1 without the LiDAR mount: camera at t_c <- base at t_l.
+            chain = self._from_base[key]
+            t_cam_base = chain.t_cam_base(obs.stamp_ns) @ invert_transform(poses[2 + i]) @ poses[0]
+            rows = swept_frustum_candidates(
+                xyz,
+                t_cam_base @ t_ref_lidar,
+                self._tangents[key],
+                min_depth_m=cfg.min_depth_m,
+                max_depth_m=cfg.max_depth_m,
+                slack=slack,
+            )
+            culled.append((key, obs, t_cam_base, rows))
+        wanted = np.zeros(index.size, dtype=bool)
+        for *_, rows in culled:
+            wanted[rows] = True
+        union = np.flatnonzero(wanted)
+        if not union.size:
+            in_base = np.zeros((0, 3))
+        elif used is not None:
+            times, inverse = unique_stamps(t_l + used[union].astype(np.int64))
+            per_time = base_world[None] @ self.trajectory.poses_at(times) @ t_base_lidar[None]
+            in_base = apply_per_point(per_time, inverse, xyz[union])
+        else:
+            in_base = self._points_in_base(scan, index[union])
+        slot = np.cumsum(wanted) - 1  # row of each wanted point in `in_base`
+        return [
+            PointView(
+                key, self.cameras[key], in_base[slot[rows]], obs, t_cb, self._tangents[key], rows
+            )
+            for key, obs, t_cb, rows in culled
+        ]
 
     def fuse(
         self,
@@ -372,14 +475,7 @@ class CloudFuser:
                     f"pass {key}_camera=CameraModel.from_camera_info(...) when creating it."
                 )
             observations.append((key, obs))
-        views: list[PointView] = []
-        if observations:
-            in_base = self._points_in_base(scan, index)
-            for key, obs in observations:
-                t_cam_base = self._from_base[key].transform(scan.stamp_ns, obs.stamp_ns)
-                views.append(
-                    PointView(key, self.cameras[key], in_base, obs, t_cam_base, self._tangents[key])
-                )
+        views = self._views(scan, index, observations) if observations else []
         return fuse_points(
             lidar_scores,
             views,

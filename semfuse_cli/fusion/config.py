@@ -106,7 +106,9 @@ class CloudFusionConfig:
         depth_radius_px: the depth image is min-filtered over ``(2 r + 1)^2`` pixels, so
             background points right beside a foreground edge count as hidden.
         depth_tolerance_m, depth_tolerance_rel: a point is hidden when it lies more than
-            ``depth * rel + m`` behind the depth image.
+            ``depth * rel + m`` behind the depth image. Stereo depth noise grows with
+            ``z^2`` (D455: ~4 % at 20 m) and the min-filter picks its low tail: with 3 %
+            the test hid 26 % of the in-view points of a simulated flight, with 8 % 3 %.
         deskew: per-point motion compensation (needs per-point times; Eq. 1 and beyond).
         min_depth_m, max_depth_m: points outside this depth range are not projected.
         rectified: project with ``P`` (rectified images) instead of ``K, D``.
@@ -128,7 +130,7 @@ class CloudFusionConfig:
     occlusion_tolerance_rel: float = 0.02
     depth_radius_px: int = 1
     depth_tolerance_m: float = 0.3
-    depth_tolerance_rel: float = 0.03
+    depth_tolerance_rel: float = 0.08
     deskew: bool = True
     min_depth_m: float = 0.1
     max_depth_m: float = math.inf

@@ -22,6 +22,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
+import cv2
 import numpy as np
 from numpy.typing import NDArray
 
@@ -131,16 +132,21 @@ class DetectionVotes:
         targets: ``(T,) intp`` sorted, distinct target indices.
         weight: ``(T,) float64`` the combined ``W = 1 - prod(1 - w_k)``.
         c_det: ``(T, C) float64`` the weighted mean class vector of the boxes.
+        classes: ``(U,) intp`` the classes with any vote (columns of ``c_det`` that are not
+            all zero), or None (found from ``c_det``).
     """
 
     targets: Index
     weight: F64
     c_det: F64
+    classes: Index | None = None
 
     def between(self, start: int, stop: int) -> DetectionVotes:
         """The votes on targets ``start <= t < stop``, renumbered from ``start``."""
         lo, hi = np.searchsorted(self.targets, [start, stop])
-        return DetectionVotes(self.targets[lo:hi] - start, self.weight[lo:hi], self.c_det[lo:hi])
+        return DetectionVotes(
+            self.targets[lo:hi] - start, self.weight[lo:hi], self.c_det[lo:hi], self.classes
+        )
 
     def apply(self, scores: NDArray[np.float32]) -> None:
         """``scores[t] = (1 - W) scores[t] + W c_det`` for ``(M, C)`` scores, in place."""
@@ -151,12 +157,30 @@ class DetectionVotes:
         scores[self.targets] = mixed
 
     def apply_planes(self, planes: NDArray[np.float32]) -> None:
-        """The same for ``(C, M)`` class planes, in place."""
+        """The same for ``(C, M)`` class planes, in place.
+
+        Dense over the span of the targets, one OpenCV call per class: ``(1 - W)`` is 1
+        between the targets, and only the classes the boxes vote for get ``W c_det``.
+        """
         if self.targets.size == 0:
             return
-        w = self.weight[None, :].astype(np.float32)
-        mixed = (1.0 - w) * planes[:, self.targets] + w * self.c_det.T.astype(np.float32)
-        planes[:, self.targets] = mixed
+        lo, hi = int(self.targets[0]), int(self.targets[-1]) + 1
+        at = self.targets - lo
+        w = self.weight.astype(np.float32)
+        keep = np.ones((1, hi - lo), dtype=np.float32)
+        keep[0, at] = np.float32(1.0) - w
+        for k in range(planes.shape[0]):
+            row = planes[k : k + 1, lo:hi]
+            cv2.multiply(row, keep, dst=row)
+        add = np.empty((1, hi - lo), dtype=np.float32)
+        voted = self.classes
+        if voted is None:
+            voted = np.flatnonzero(np.any(self.c_det != 0.0, axis=0))
+        for k in voted.tolist():
+            add.fill(0.0)
+            add[0, at] = w * self.c_det[:, k].astype(np.float32)
+            row = planes[k : k + 1, lo:hi]
+            cv2.add(row, add, dst=row)
 
 
 def combine_votes(
@@ -193,11 +217,12 @@ def combine_votes(
     with np.errstate(divide="ignore"):  # a weight of exactly 1 leaves nothing: log 0
         log_keep = np.bincount(local, weights=np.log1p(-w), minlength=n)
     total = np.bincount(local, weights=w, minlength=n)
-    c_det = np.zeros((n, num_classes))
-    for cls in np.unique(k):
-        sel = k == cls
-        c_det[:, cls] = np.bincount(local[sel], weights=w[sel], minlength=n)
+    # One bincount over (target, class) bins; each bin sums in input order, as per class.
+    sums = np.bincount(local * num_classes + k, weights=w, minlength=n * num_classes)
+    c_det: F64 = sums.reshape(n, num_classes).astype(np.float64, copy=False)
     c_det /= total[:, None]
+    classes = np.flatnonzero(np.bincount(k, minlength=num_classes))
     if label_smoothing > 0.0:
         c_det = (1.0 - label_smoothing) * c_det + label_smoothing / num_classes
-    return DetectionVotes(touched, -np.expm1(log_keep), c_det)
+        classes = np.arange(num_classes)
+    return DetectionVotes(touched, -np.expm1(log_keep), c_det, classes)

@@ -47,7 +47,7 @@ F32 = NDArray[np.float32]
 F64 = NDArray[np.float64]
 # Pixels per band of rows: 15 class planes of a band (~1 MB) stay in the CPU cache while
 # Eq. 4, Eq. 5, the argmax and the entropy run over them (30 % faster than whole images).
-_TILE_PIXELS = int(__import__("os").environ.get("TILE", "16384"))
+_TILE_PIXELS = 16384  # pixels per band: the per-band temporaries stay in the CPU cache
 
 
 def class_alpha(taxonomy: Taxonomy, overrides: dict[str, float] | None = None) -> F32:

@@ -11,6 +11,8 @@ person in the image. Two tests keep those points from being painted (beyond the 
 
 from __future__ import annotations
 
+import math
+
 import cv2
 import numpy as np
 from numpy.typing import NDArray
@@ -90,8 +92,11 @@ def depth_image_visible(
     """
     if depth.size == 0:
         return np.zeros(0, dtype=bool)
-    img = np.asarray(depth_image, dtype=np.float32)
-    img = np.where(np.isfinite(img) & (img > 0.0), img, np.float32(np.inf))
+    img = np.array(depth_image, dtype=np.float32, copy=True)
+    # Missing (NaN, <= 0, -inf) -> +inf, with three cheap OpenCV passes.
+    cv2.patchNaNs(img, 0.0)
+    _, missing = cv2.threshold(img, 0.0, float("inf"), cv2.THRESH_BINARY_INV)
+    cv2.max(img, missing, dst=img)
     if radius_px > 0:
         size = 2 * radius_px + 1
         kernel = np.ones((size, size), dtype=np.uint8)
@@ -101,3 +106,47 @@ def depth_image_visible(
     row = np.clip(np.rint(uv[:, 1]).astype(np.intp), 0, h - 1)
     surface = img[row, col].astype(np.float64)
     return np.asarray(depth <= surface * (1.0 + tolerance_rel) + tolerance_m)
+
+
+def swept_frustum_candidates(
+    points: NDArray[np.float32],
+    transform: NDArray[np.float64],
+    tangents: tuple[float, float] | None,
+    *,
+    min_depth_m: float,
+    max_depth_m: float,
+    slack: NDArray[np.float32],
+) -> NDArray[np.intp]:
+    """Indices of points that may fall into the camera's cull cone after moving a little.
+
+    The cheap first cull of a scan, before its points are deskewed: ``points`` ``(M, 3)``
+    are moved rigidly by ``transform`` (``(4, 4)``, to the camera frame) in float32, and
+    a point is kept when some position within ``slack[i]`` metres of it passes
+    :func:`frustum_candidates`. With ``slack`` bounding how far deskewing (and the float32
+    rounding) can move each point, the result is a superset of what the exact cull keeps
+    on the deskewed points: for ``p' = p + d, |d| <= s``, ``|x'| <= t z'`` implies
+    ``|x| <= t z + s (1 + t)``.
+
+    Example::
+
+        keep = swept_frustum_candidates(
+            xyz, t_cam_lidar, (1.0, 0.6), min_depth_m=0.1, max_depth_m=inf, slack=slack
+        )
+    """
+    m = points.shape[0]
+    if m == 0:
+        return np.zeros(0, dtype=np.intp)
+    pts = np.ascontiguousarray(points, dtype=np.float32).reshape(m, 1, 3)
+    cam = cv2.transform(pts, np.asarray(transform, dtype=np.float64)[:3, :])
+    x, y, z = (np.asarray(p, dtype=np.float32).reshape(m) for p in cv2.split(cam))
+    s = np.asarray(slack, dtype=np.float32)
+    keep = z >= np.float32(min_depth_m) - s
+    if math.isfinite(max_depth_m):
+        keep &= z <= np.float32(max_depth_m) + s
+    if tangents is not None:
+        for coord, tangent in ((x, tangents[0]), (y, tangents[1])):
+            bound = z * np.float32(tangent)
+            bound += s * np.float32(1.0 + tangent)
+            keep &= np.abs(coord) <= bound
+    out: NDArray[np.intp] = np.flatnonzero(keep)
+    return out
