@@ -7,7 +7,7 @@ BIN    := $(VENV)/bin
 STAMP  := $(VENV)/.installed
 SAMPLE := sample_logs/urban_flight.mcap
 
-.PHONY: setup demo test lint format bench sample clean
+.PHONY: setup demo test lint format bench sample models clean
 
 setup: $(STAMP)
 
@@ -24,6 +24,8 @@ $(STAMP): pyproject.toml scripts/setup_system.sh
 demo: setup
 	@test -e $(SAMPLE) || $(MAKE) --no-print-directory sample
 	$(BIN)/semfuse info $(SAMPLE)
+	$(BIN)/semfuse process $(SAMPLE) -o runs/urban_flight --overwrite
+	$(BIN)/semfuse evaluate runs/urban_flight --ground-truth $(SAMPLE:.mcap=.ply)
 
 test: setup
 	$(BIN)/python -m pytest -q
@@ -42,6 +44,10 @@ bench: setup
 
 sample: setup
 	$(BIN)/python scripts/make_sample.py sample_logs
+
+models: setup
+	$(BIN)/python -m pip install --quiet -e '.[train]'
+	$(BIN)/python scripts/train_models.py
 
 clean:
 	rm -rf $(VENV) .mypy_cache .ruff_cache .pytest_cache .hypothesis

@@ -21,6 +21,7 @@ Per scan, the recipe is:
 
 from __future__ import annotations
 
+import dataclasses
 from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import Literal
@@ -445,6 +446,25 @@ class CloudFuser:
             for key, obs, t_cb, rows in culled
         ]
 
+    def _observed(
+        self, rgb: CameraObservation | None, thermal: CameraObservation | None
+    ) -> list[tuple[ViewKind, CameraObservation]]:
+        observations: list[tuple[ViewKind, CameraObservation]] = []
+        given: tuple[tuple[ViewKind, CameraObservation | None], ...] = (
+            ("rgb", rgb),
+            ("thermal", thermal),
+        )
+        for key, obs in given:
+            if obs is None:
+                continue
+            if key not in self.cameras:
+                raise FusionInputError(
+                    f"a {key} observation was given, but this CloudFuser has no {key} camera; "
+                    f"pass {key}_camera=CameraModel.from_camera_info(...) when creating it."
+                )
+            observations.append((key, obs))
+        return observations
+
     def fuse(
         self,
         scan: LidarScan,
@@ -460,45 +480,59 @@ class CloudFuser:
             ExtrapolationError, TrajectoryGapError: odometry does not cover the scan's
                 points or a camera stamp.
         """
-        index = np.flatnonzero(scan.valid)
-        observations: list[tuple[ViewKind, CameraObservation]] = []
-        given: tuple[tuple[ViewKind, CameraObservation | None], ...] = (
-            ("rgb", rgb),
-            ("thermal", thermal),
-        )
-        for key, obs in given:
-            if obs is None:
-                continue
-            if key not in self.cameras:
-                raise FusionInputError(
-                    f"a {key} observation was given, but this CloudFuser has no {key} camera; "
-                    f"pass {key}_camera=CameraModel.from_camera_info(...) when creating it."
-                )
-            observations.append((key, obs))
-        views = self._views(scan, index, observations) if observations else []
-        return fuse_points(
-            lidar_scores,
-            views,
-            self.config,
-            self.taxonomy,
-            valid=scan.valid,
-            stamp_ns=scan.stamp_ns,
-            frame_id=scan.frame_id,
-        )
+        return self.fuse_sources(scan, lidar_scores, rgb, thermal, image_only=False)[0]
 
-    def fuse_synced(
+    def fuse_sources(
+        self,
+        scan: LidarScan,
+        lidar_scores: NDArray[np.floating],
+        rgb: CameraObservation | None = None,
+        thermal: CameraObservation | None = None,
+        *,
+        image_only: bool = True,
+    ) -> tuple[FusedCloud, FusedCloud | None]:
+        """:meth:`fuse`, and with ``image_only`` also the cloud labeled from the cameras alone.
+
+        The image-only cloud (the paper's "semantic cloud from image overlay", Table II) is
+        the same projection with ``w_img = 1`` over uniform LiDAR scores: image scores and
+        detections decide every point a camera sees; its ``modalities`` tell which points
+        those are (no camera bit: the camera said nothing). The projection, deskewing and
+        occlusion tests are computed once for both.
+        """
+        observations = self._observed(rgb, thermal)
+        index = np.flatnonzero(scan.valid)
+        views = self._views(scan, index, observations) if observations else []
+
+        def run(scores: NDArray[np.floating], config: CloudFusionConfig) -> FusedCloud:
+            return fuse_points(
+                scores,
+                views,
+                config,
+                self.taxonomy,
+                valid=scan.valid,
+                stamp_ns=scan.stamp_ns,
+                frame_id=scan.frame_id,
+            )
+
+        fused = run(lidar_scores, self.config)
+        if not image_only:
+            return fused, None
+        c = self.taxonomy.num_classes
+        uniform = np.full((scan.num_points, c), 1.0 / c, dtype=np.float32)
+        return fused, run(uniform, dataclasses.replace(self.config, w_img=1.0))
+
+    def observations(
         self,
         synced: SyncedScan,
-        lidar_scores: NDArray[np.floating],
         *,
         rgb_scores: NDArray[np.float32] | None = None,
         rgb_detections: Detections | None = None,
         thermal_detections: Detections | None = None,
-    ) -> FusedCloud:
-        """:meth:`fuse` for a :class:`~semfuse_cli.sync.SyncedScan` and the model outputs.
+    ) -> tuple[CameraObservation | None, CameraObservation | None]:
+        """The RGB and thermal observations of a synced scan and the model outputs on it.
 
-        The RGB (and its aligned depth) and thermal stamps come from the synced frames;
-        a camera whose frame is missing contributes nothing.
+        The RGB (and its aligned depth) and thermal stamps come from the synced frames; a
+        camera whose frame is missing contributes nothing.
         """
         rgb = thermal = None
         if synced.rgb is not None and "rgb" in self.cameras:
@@ -516,4 +550,23 @@ class CloudFuser:
                 "thermal detections were given for a scan without a thermal frame (or a "
                 "fuser without a thermal camera); they cannot be projected without its stamp."
             )
+        return rgb, thermal
+
+    def fuse_synced(
+        self,
+        synced: SyncedScan,
+        lidar_scores: NDArray[np.floating],
+        *,
+        rgb_scores: NDArray[np.float32] | None = None,
+        rgb_detections: Detections | None = None,
+        thermal_detections: Detections | None = None,
+    ) -> FusedCloud:
+        """:meth:`fuse` for a :class:`~semfuse_cli.sync.SyncedScan` and the model outputs
+        (see :meth:`observations`)."""
+        rgb, thermal = self.observations(
+            synced,
+            rgb_scores=rgb_scores,
+            rgb_detections=rgb_detections,
+            thermal_detections=thermal_detections,
+        )
         return self.fuse(synced.scan, lidar_scores, rgb, thermal)

@@ -23,7 +23,7 @@ from numpy.typing import NDArray
 from semfuse_cli.export import RunFolder, write_labeled_cloud
 from semfuse_cli.fusion import CloudFuser, FusedCloud, Modality
 from semfuse_cli.fusion._scores import labels_and_entropy
-from semfuse_cli.geometry import MotionChain, Trajectory, transform_points
+from semfuse_cli.geometry import MotionChain, Trajectory, apply_per_point, unique_stamps
 from semfuse_cli.mapping import SemanticVoxelMap
 from semfuse_cli.pipeline.config import ProcessConfig
 from semfuse_cli.pipeline.perception import Perception
@@ -69,11 +69,7 @@ class ScanStage:
         self.taxonomy = taxonomy
         self.perception = perception
         self.fuser = fuser
-        self.image_fuser = (
-            fuser.with_config(dataclasses.replace(fuser.config, w_img=1.0))
-            if fuser is not None and "image" in config.sources and fuser.cameras
-            else None
-        )
+        self.image_source = fuser is not None and "image" in config.sources and bool(fuser.cameras)
         self.trajectory = trajectory
         self.run = run
         self.voxel_map = voxel_map
@@ -95,17 +91,24 @@ class ScanStage:
             raw = self.perception.lidar_scores(scan, adapted=False)
         return scores, raw, True
 
-    def _fuse(self, synced: SyncedScan, lidar: F32, fuser: CloudFuser) -> FusedCloud:
+    def _fuse(
+        self, synced: SyncedScan, lidar: F32, fuser: CloudFuser
+    ) -> tuple[FusedCloud, FusedCloud | None]:
+        """The fused cloud and, when the ``image`` source is kept, the image-only cloud."""
         p = self.perception
         rgb = synced.rgb if "rgb" in fuser.cameras else None
         thermal = synced.thermal if "thermal" in fuser.cameras else None
-        return fuser.fuse_synced(
+        rgb_obs, thermal_obs = fuser.observations(
             synced,
-            lidar,
             rgb_scores=p.rgb_scores(rgb) if rgb is not None else None,
             rgb_detections=p.rgb_detections(rgb) if rgb is not None else None,
             thermal_detections=p.thermal_detections(thermal) if thermal is not None else None,
         )
+        image_only = self.image_source and (rgb_obs is not None or thermal_obs is not None)
+        with self.timer.stage("cloud_fusion"):
+            return fuser.fuse_sources(
+                synced.scan, lidar, rgb_obs, thermal_obs, image_only=image_only
+            )
 
     def _labels_only(self, scores: F32, valid: NDArray[np.bool_]) -> NDArray[np.uint8]:
         labels, _ = labels_and_entropy(scores)
@@ -113,40 +116,51 @@ class ScanStage:
         return labels
 
     def points_in_map(self, synced: SyncedScan) -> tuple[F32, bool]:
-        """The scan's points in the map frame (deskewed), or in its own frame without odometry."""
+        """The scan's valid points in the map frame, deskewed (each point moved with the
+        pose at its own time), ``(V, 3) float32``; in the scan's own frame without odometry.
+        The second value says which."""
         scan = synced.scan
+        xyz = scan.xyz[scan.valid]
         if self.trajectory is None or self.fuser is None:
-            return scan.xyz.astype(np.float32, copy=False), False
+            return xyz.astype(np.float32, copy=False), False
         chain = self._to_base.get(scan.frame_id)
         if chain is None:
             base = self.fuser.base_frame
             chain = MotionChain(self.trajectory, self.fuser.tf, scan.frame_id, base)
             self._to_base[scan.frame_id] = chain
-        in_base = chain.points_in_camera(scan, scan.stamp_ns, deskew=self.fuser.config.deskew)
-        world = transform_points(self.trajectory.pose_at(scan.stamp_ns), in_base)
-        return world.astype(np.float32), True
+        t_base_lidar = chain.t_base_lidar(scan.stamp_ns)
+        offsets = scan.time_offset_ns
+        if self.fuser.config.deskew and offsets is not None:
+            stamps, inverse = unique_stamps(scan.stamp_ns + offsets[scan.valid].astype(np.int64))
+        else:
+            stamps = np.array([scan.stamp_ns], dtype=np.int64)
+            inverse = np.zeros(xyz.shape[0], dtype=np.intp)
+        if not stamps.size:
+            return np.zeros((0, 3), np.float32), True
+        world_lidar = self.trajectory.poses_at(stamps) @ t_base_lidar[None]
+        return apply_per_point(world_lidar, inverse, xyz).astype(np.float32), True
 
     def process(self, index: int, synced: SyncedScan) -> FusedCloud:
         """Label, write and map one scan; returns the fused cloud."""
         scan, timer, tax = synced.scan, self.timer, self.taxonomy
         valid = scan.valid
         lidar, raw, has_lidar_model = self._lidar(synced)
-        with timer.stage("cloud_fusion"):
-            if self.fuser is not None:
-                fused = self._fuse(synced, lidar, self.fuser)
-            else:
-                labels, entropy = labels_and_entropy(lidar)
-                labels[~valid] = tax.unlabeled_id
-                fused = FusedCloud(
-                    scores=lidar,
-                    labels=labels,
-                    colors=tax.colorize(labels),
-                    in_fov=np.zeros(scan.num_points, dtype=bool),
-                    modalities=np.where(valid, np.uint8(Modality.LIDAR), np.uint8(0)),
-                    entropy=entropy,
-                    stamp_ns=scan.stamp_ns,
-                    frame_id=scan.frame_id,
-                )
+        only = None
+        if self.fuser is not None:
+            fused, only = self._fuse(synced, lidar, self.fuser)
+        else:
+            labels, entropy = labels_and_entropy(lidar)
+            labels[~valid] = tax.unlabeled_id
+            fused = FusedCloud(
+                scores=lidar,
+                labels=labels,
+                colors=tax.colorize(labels),
+                in_fov=np.zeros(scan.num_points, dtype=bool),
+                modalities=np.where(valid, np.uint8(Modality.LIDAR), np.uint8(0)),
+                entropy=entropy,
+                stamp_ns=scan.stamp_ns,
+                frame_id=scan.frame_id,
+            )
         labels = fused.labels
         if not has_lidar_model:  # without LiDAR segmentation only camera-touched points count
             labels = labels.copy()
@@ -159,13 +173,12 @@ class ScanStage:
             extra["label_lidar_raw"] = self._labels_only(raw, valid)
         elif has_lidar_model and "lidar_raw" in self.config.sources:
             extra["label_lidar_raw"] = extra.get("label_lidar", self._labels_only(lidar, valid))
-        if self.image_fuser is not None:
-            with timer.stage("image_only_projection"):
-                uniform = np.full_like(lidar, self._uniform)
-                only = self._fuse(synced, uniform, self.image_fuser)
+        if only is not None:
             image_labels = only.labels.copy()
             image_labels[(only.modalities & _IMAGE_BITS) == 0] = tax.unlabeled_id
             extra["label_image"] = image_labels
+        elif self.image_source:  # no camera frame for this scan: the cameras said nothing
+            extra["label_image"] = np.full(scan.num_points, tax.unlabeled_id, np.uint8)
         with timer.stage("to_map_frame"):
             points, in_map = self.points_in_map(synced)
         rng = np.linalg.norm(scan.xyz, axis=1).astype(np.float32)
@@ -179,7 +192,7 @@ class ScanStage:
         if self.voxel_map is not None and in_map:
             keep = valid & (labels != tax.unlabeled_id)
             with timer.stage("mapping"):
-                self.voxel_map.integrate(points[keep], fused.scores[keep], scan.stamp_ns)
+                self.voxel_map.integrate(points[keep[valid]], fused.scores[keep], scan.stamp_ns)
         return fused
 
     def _write(
@@ -199,7 +212,7 @@ class ScanStage:
         keep = scan.valid  # invalid returns (no echo) carry no position worth a vertex
         path = write_labeled_cloud(
             self.run.cloud_path(index, max(scan.stamp_ns, 0)),
-            points[keep],
+            points,
             fused.labels[keep],
             fused.colors[keep],
             scores=fused.scores[keep] if self.config.output.cloud_scores else None,
