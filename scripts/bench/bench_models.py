@@ -3,8 +3,11 @@
 Prints one line per figure (``name: value unit``) and exits 0.
 
 * Models named on the command line (manifests or ``.onnx`` files) and the bundled ones are
-  timed with ``check_model``.
-* With none of those (no trained models are bundled yet), random-weight ONNX graphs with
+  timed with ``check_model`` (dummy inputs of the model's own size, ``--threads``).
+* The bundled models are also timed with the default ``RuntimeConfig`` on inputs of the
+  paper's sensors (RGB 848 x 480, thermal 640 x 512 mono16, OS0-128 128 x 1024), printed
+  beside the paper's Table I (EdgeTPU / iGPU) figures.
+* With no model given or bundled, random-weight ONNX graphs with
   the shapes of the paper's models are built in a temporary folder (needs the ``onnx``
   package) and timed on inputs of the paper's sensors:
   RGB segmentation 849 x 481 -> 66 Mapillary classes at stride 4, RGB detection 848 x 480
@@ -216,22 +219,34 @@ def os0_scan(rng: np.random.Generator, height: int = 128, width: int = 1024) -> 
     )
 
 
-def _frame_for(model: Model, rng: np.random.Generator) -> ImageFrame | LidarScan:
+def _frame_for(
+    model: Model, rng: np.random.Generator, rgb_size: tuple[int, int] = (1280, 720)
+) -> ImageFrame | LidarScan:
     if isinstance(model, LidarSegmentationModel):
         return os0_scan(rng)
     if model.spec.channels == 1:
         raw = rng.normal(21000, 400, (512, 640)).astype(np.uint16)
         return ImageFrame(0, "thermal", raw, "mono16", "mono16")
     return ImageFrame(
-        0, "camera", rng.integers(0, 256, (720, 1280, 3), dtype=np.uint8), "rgb8", "rgb8"
+        0,
+        "camera",
+        rng.integers(0, 256, (rgb_size[1], rgb_size[0], 3), dtype=np.uint8),
+        "rgb8",
+        "rgb8",
     )
 
 
 def _bench_model(
-    path: Path, label: str, config: RuntimeConfig, runs: int, rng: np.random.Generator
+    path: Path,
+    label: str,
+    config: RuntimeConfig,
+    runs: int,
+    rng: np.random.Generator,
+    *,
+    rgb_size: tuple[int, int] = (1280, 720),
 ) -> None:
     model = load_model(path, config)
-    frame = _frame_for(model, rng)
+    frame = _frame_for(model, rng, rgb_size)
     if isinstance(model, LidarSegmentationModel):
         assert isinstance(frame, LidarScan)
         scan = frame
@@ -306,6 +321,33 @@ def _nms_ms(rng: np.random.Generator, count: int, repeats: int) -> float:
     )
 
 
+#: The paper's Table I (Bultmann et al. 2021): model, input, device, inference time.
+PAPER_TABLE_I = {
+    "rgb_segmentation": "DeepLabv3+ MobileNetV3 849x481, EdgeTPU 40.5 ms, iGPU 50.0 ms",
+    "rgb_detection": "MobileDet 848x480, EdgeTPU 17.5 ms, iGPU 24.0 ms",
+    "thermal_detection": "MobileDet 640x512, EdgeTPU 12.0 ms, iGPU 18.0 ms",
+    "lidar_segmentation": "SalsaNext 64x512, iGPU 32.0 ms (no EdgeTPU)",
+}
+
+
+def _bench_bundled(runs: int, rng: np.random.Generator) -> None:
+    """The bundled models, default RuntimeConfig, on sensor-sized inputs."""
+    for row in list_models():
+        if row.source != "bundled" or row.problem is not None:
+            continue
+        _bench_model(
+            Path(row.manifest_path),
+            f"bundled_{row.name}",
+            RuntimeConfig(),
+            runs,
+            rng,
+            rgb_size=(848, 480),
+        )
+        paper = PAPER_TABLE_I.get(row.name)
+        if paper:
+            print(f"bundled_{row.name}_paper_table_i: {paper}")
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("models", nargs="*", type=Path, help="manifests or .onnx files to time")
@@ -320,6 +362,8 @@ def main() -> None:
         report = check_model(path, config, runs=args.runs)
         print(f"{report.name}_inference: {report.inference.median_ms:.2f} ms")
         print(f"{report.name}_end_to_end: {report.end_to_end.median_ms:.2f} ms")
+    if found:
+        _bench_bundled(args.runs, rng)
 
     if not args.models and not found:
         try:

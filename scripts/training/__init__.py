@@ -1,0 +1,1 @@
+"""Helpers of ``scripts/train_models.py``: data generation, networks, training, export."""

@@ -1,0 +1,120 @@
+"""Shared training plumbing: seeding, the optimizer loop, ONNX export with a parity check,
+and latency measurement through semfuse's own runtime.
+
+Example::
+
+    seed_everything(0)
+    export_onnx(net, torch.zeros(1, 3, 192, 320), Path("model.onnx"), "image", "logits")
+"""
+
+from __future__ import annotations
+
+import random
+import time
+from collections.abc import Callable, Iterator
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import onnxruntime as ort
+import torch
+from numpy.typing import NDArray
+from torch import nn
+
+ONNX_OPSET = 17
+MAX_MODEL_BYTES = 5_000_000
+
+
+def seed_everything(seed: int, threads: int = 2) -> None:
+    """Seed Python, numpy and torch; ``threads`` CPU threads; deterministic algorithms."""
+    random.seed(seed)
+    np.random.seed(seed)  # noqa: NPY002 - legacy global state, for any code that uses it
+    torch.manual_seed(seed)
+    torch.set_num_threads(threads)
+    torch.use_deterministic_algorithms(True)
+
+
+def batches(
+    n: int, batch: int, steps: int, rng: np.random.Generator
+) -> Iterator[NDArray[np.int64]]:
+    """``steps`` random index batches over ``n`` samples (epoch-wise permutations)."""
+    order = np.zeros(0, np.int64)
+    for _ in range(steps):
+        if len(order) < batch:
+            order = np.concatenate([order, rng.permutation(n)])
+        yield order[:batch]
+        order = order[batch:]
+
+
+def fit(
+    net: nn.Module,
+    steps: int,
+    lr: float,
+    step_loss: Callable[[int], torch.Tensor],
+    name: str,
+) -> float:
+    """AdamW with one-cycle LR for ``steps``; returns the wall time in seconds."""
+    opt = torch.optim.AdamW(net.parameters(), lr=lr, weight_decay=1e-4)
+    sched = torch.optim.lr_scheduler.OneCycleLR(opt, max_lr=lr, total_steps=steps, pct_start=0.15)
+    net.train()
+    t0 = time.perf_counter()
+    running = 0.0
+    for step in range(steps):
+        loss = step_loss(step)
+        opt.zero_grad(set_to_none=True)
+        loss.backward()  # type: ignore[no-untyped-call]
+        opt.step()
+        sched.step()
+        value = loss.item()
+        running = 0.95 * running + 0.05 * value if step else value
+        if step % 100 == 0 or step == steps - 1:
+            print(
+                f"  [{name}] step {step + 1}/{steps} loss {running:.4f} "
+                f"({time.perf_counter() - t0:.0f} s)",
+                flush=True,
+            )
+    net.eval()
+    return time.perf_counter() - t0
+
+
+def export_onnx(
+    net: nn.Module, example: torch.Tensor, path: Path, input_name: str, output_name: str
+) -> float:
+    """Export with a fixed opset; check onnxruntime against torch; return the max abs diff."""
+    path.parent.mkdir(parents=True, exist_ok=True)
+    net.eval()
+    torch.onnx.export(
+        net,
+        (example,),
+        str(path),
+        opset_version=ONNX_OPSET,
+        input_names=[input_name],
+        output_names=[output_name],
+        dynamo=False,
+    )
+    size = path.stat().st_size
+    if size > MAX_MODEL_BYTES:
+        raise RuntimeError(f"{path} is {size} bytes, over the {MAX_MODEL_BYTES} byte limit")
+    gen = torch.Generator().manual_seed(1)
+    x = torch.randn(example.shape, generator=gen)
+    with torch.no_grad():
+        want = net(x).numpy()
+    sess = ort.InferenceSession(str(path), providers=["CPUExecutionProvider"])
+    got = sess.run(None, {input_name: x.numpy()})[0]
+    diff = float(np.max(np.abs(got - want)))
+    scale = float(np.max(np.abs(want))) + 1e-6
+    if diff > 1e-3 * max(scale, 1.0):
+        raise RuntimeError(f"{path}: onnxruntime differs from torch by {diff} (scale {scale})")
+    return diff
+
+
+def median_ms(fn: Callable[[], Any], runs: int = 30, warmup: int = 3) -> float:
+    """Median wall time of ``fn`` in milliseconds."""
+    for _ in range(warmup):
+        fn()
+    times = []
+    for _ in range(runs):
+        t0 = time.perf_counter()
+        fn()
+        times.append(time.perf_counter() - t0)
+    return 1000.0 * float(np.median(times))
