@@ -155,20 +155,36 @@ def channel_statistics(
     return acc.result()
 
 
-def backproject_scores(scores: NDArray[np.float32], image: RangeImage) -> NDArray[np.float32]:
-    """Per-pixel ``(h, w, C)`` scores -> ``(N, C)`` scores for every scan point.
+@dataclass(frozen=True, slots=True)
+class BackProjection:
+    """Which range-image pixel gives each scan point its scores.
 
-    See the module doc: range-aware nearest neighbour among the four pixels around each
-    point; uniform ``1 / C`` where there is none and for invalid points.
+    Attributes:
+        points: ``(M,)`` indices of the scan points that have a pixel.
+        pixels: ``(M,)`` flat pixel index (``row * w + col``) of each of them.
+        num_points: the scan's point count ``N``.
     """
+
+    points: NDArray[np.intp]
+    pixels: NDArray[np.intp]
+    num_points: int
+
+    def apply(self, scores: NDArray[np.float32]) -> NDArray[np.float32]:
+        """``(h, w, C)`` pixel scores -> ``(N, C)`` point scores (``1 / C`` without a pixel)."""
+        c = scores.shape[2]
+        out = np.full((self.num_points, c), 1.0 / c, dtype=np.float32)
+        out[self.points] = scores.reshape(-1, c)[self.pixels]
+        return out
+
+
+def backprojection(image: RangeImage) -> BackProjection:
+    """The pixel of every scan point (see the module doc): range-aware nearest neighbour
+    among the four pixels around the point; none where no valid pixel is there."""
     h, w = image.height, image.width
-    if scores.shape[:2] != (h, w):
-        raise ModelError(f"scores of shape {scores.shape} do not fit a {h} x {w} range image.")
-    c = scores.shape[2]
-    out = np.full((image.num_points, c), 1.0 / c, dtype=np.float32)
     points = np.flatnonzero(np.isfinite(image.point_row))
     if points.size == 0:
-        return out
+        empty = np.zeros(0, dtype=np.intp)
+        return BackProjection(empty, empty, image.num_points)
     row_f, col_f = image.point_row[points], image.point_col[points]
     r0, c0 = np.floor(row_f), np.floor(col_f)
     # The nearest corner goes first, so on equal ranges argmin keeps it: a shown point
@@ -190,23 +206,17 @@ def backproject_scores(scores: NDArray[np.float32], image: RangeImage) -> NDArra
     best = np.argmin(cost, axis=0)
     pick = np.arange(points.size)
     found = np.isfinite(cost[best, pick])
-    pixels = flat[best[found], pick[found]]
-    out[points[found]] = scores.reshape(h * w, c)[pixels]
-    return out
-    r0 = np.floor(image.point_row[points]).astype(np.int64)
-    c0 = np.floor(image.point_col[points]).astype(np.int64)
-    rows = np.clip(np.stack([r0, r0, r0 + 1, r0 + 1]), 0, h - 1)
-    cols = np.stack([c0, c0 + 1, c0, c0 + 1])
-    cols = cols % w if image.wraps else np.clip(cols, 0, w - 1)
-    cost = np.abs(image.range[rows, cols].astype(np.float64) - image.point_range[points][None])
-    # Equal ranges go to the pixel nearer in the image (so a shown point always keeps its
-    # own); the weight is far below float32 range resolution, so it only breaks ties.
-    gap_r = rows - image.point_row[points][None]
-    gap_c = np.abs(np.stack([c0, c0 + 1, c0, c0 + 1]) - image.point_col[points][None])
-    cost += 1e-9 * (gap_r**2 + gap_c**2)
-    cost = np.where(image.valid[rows, cols], cost, np.inf)
-    best = np.argmin(cost, axis=0)
-    found = np.isfinite(cost[best, np.arange(points.size)])
-    pick = np.arange(points.size)[found]
-    out[points[found]] = scores[rows[best[found], pick], cols[best[found], pick]]
-    return out
+    pixels = flat[best[found], pick[found]].astype(np.intp)
+    return BackProjection(points[found].astype(np.intp), pixels, image.num_points)
+
+
+def backproject_scores(scores: NDArray[np.float32], image: RangeImage) -> NDArray[np.float32]:
+    """Per-pixel ``(h, w, C)`` scores -> ``(N, C)`` scores for every scan point.
+
+    See the module doc: range-aware nearest neighbour among the four pixels around each
+    point; uniform ``1 / C`` where there is none and for invalid points.
+    """
+    h, w = image.height, image.width
+    if scores.shape[:2] != (h, w):
+        raise ModelError(f"scores of shape {scores.shape} do not fit a {h} x {w} range image.")
+    return backprojection(image).apply(scores)

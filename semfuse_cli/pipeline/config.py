@@ -24,6 +24,7 @@ from semfuse_cli.fusion.config import FusionConfig
 from semfuse_cli.geometry.config import GeometryConfig, build_section
 from semfuse_cli.mapping.config import MapConfig
 from semfuse_cli.models.runtime import RuntimeConfig
+from semfuse_cli.pipeline.resolution import ResolutionConfig
 from semfuse_cli.pipeline.topics import TopicConfig
 from semfuse_cli.sync.config import SyncConfig
 
@@ -163,6 +164,7 @@ class ProcessConfig:
         fusion: cloud (Eq. 2-3) and image (Eq. 4-5) fusion.
         mapping: the voxel map (paper Eq. 6-13).
         output: which products to write.
+        resolution: the working size of the camera frames (see ``pipeline/resolution.py``).
     """
 
     topics: TopicConfig = field(default_factory=TopicConfig)
@@ -173,6 +175,7 @@ class ProcessConfig:
     fusion: FusionConfig = field(default_factory=FusionConfig)
     mapping: MapConfig = field(default_factory=MapConfig)
     output: OutputConfig = field(default_factory=OutputConfig)
+    resolution: ResolutionConfig = field(default_factory=ResolutionConfig)
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "sources", parse_sources(self.sources))
@@ -201,6 +204,7 @@ class ProcessConfig:
             "fusion": FusionConfig.from_dict(data.get("fusion")),
             "mapping": _mapping(data.get("mapping")),
             "output": build_section(OutputConfig, data.get("output"), "output"),
+            "resolution": build_section(ResolutionConfig, data.get("resolution"), "resolution"),
         }
         if "sources" in data:
             kwargs["sources"] = data["sources"]
@@ -224,6 +228,7 @@ class ProcessConfig:
             "fusion": self.fusion.to_dict(),
             "mapping": mapping,
             "output": _plain(self.output),
+            "resolution": _plain(self.resolution),
         }
 
     def with_overrides(self, **changes: Any) -> ProcessConfig:

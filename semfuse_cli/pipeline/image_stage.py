@@ -68,6 +68,7 @@ class ImageStage:
         rig: ImageRig | None,
         run: RunFolder,
         timer: StageTimer,
+        parallel: bool = True,
     ) -> None:
         self.output = output
         self.taxonomy = taxonomy
@@ -85,7 +86,7 @@ class ImageStage:
         self._seen_ns: int | None = None
         self._lut = taxonomy.color_lut()
         self._legend: dict[int, NDArray[np.uint8]] = {}
-        self._encoder = Worker("video-encoder", max_pending=16)
+        self._encoder = Worker("video-encoder", max_pending=16, inline=not parallel)
 
     def wants(self, synced: SyncedImage) -> bool:
         """Whether the image path takes this frame.

@@ -27,7 +27,7 @@ from numpy.typing import NDArray
 from semfuse_cli.frames import Detections, ImageFrame, LidarScan
 from semfuse_cli.models import load_model
 from semfuse_cli.models.catalog import BUNDLED_DIR
-from semfuse_cli.models.lidar_input import ChannelStatistics
+from semfuse_cli.models.lidar_input import ChannelStatistics, backprojection
 from semfuse_cli.models.model import DetectionModel, LidarSegmentationModel, SegmentationModel
 from semfuse_cli.pipeline.config import BUNDLED, ModelsConfig
 from semfuse_cli.pipeline.errors import PipelineError
@@ -180,14 +180,26 @@ class Perception:
             lambda: self._det(model, frame, "thermal_detection"),
         )
 
-    def lidar_scores(self, scan: LidarScan, adapted: bool = True) -> NDArray[np.float32] | None:
-        """``(N, C)`` LiDAR segmentation of every point, or None without a model."""
-        model = self.lidar if adapted else self.lidar_raw
-        if model is None:
-            return None
-        name = "lidar_segmentation" if adapted else "lidar_segmentation_raw"
-        with self.timer.stage(name):
-            return model.predict(scan)
+    def lidar_scores(
+        self, scan: LidarScan, raw: bool = False
+    ) -> tuple[NDArray[np.float32] | None, NDArray[np.float32] | None]:
+        """``(N, C)`` LiDAR segmentation of every point with the adapted normalization, and
+        with ``raw`` also with the training one (None without a model or adaptation).
+
+        Both share one range image and one back-projection; only the network runs twice.
+        """
+        model, plain = self.lidar, self.lidar_raw
+        if model is None or plain is None:
+            return None, None
+        with self.timer.stage("lidar_range_image"):
+            image = model.range_image(scan)
+            back = backprojection(image)
+        with self.timer.stage("lidar_segmentation"):
+            scores = back.apply(model.predict_range_image(image))
+        if not raw or model is plain:
+            return scores, None
+        with self.timer.stage("lidar_segmentation_raw"):
+            return scores, back.apply(plain.predict_range_image(image))
 
     def _seg(self, model: SegmentationModel, frame: ImageFrame) -> NDArray[np.float32]:
         with self.timer.stage("rgb_segmentation"):

@@ -16,6 +16,7 @@ Example::
 
 from __future__ import annotations
 
+import dataclasses
 import functools
 import platform
 import sys
@@ -41,6 +42,7 @@ from semfuse_cli.pipeline.context import LogContext, read_context
 from semfuse_cli.pipeline.errors import PipelineError
 from semfuse_cli.pipeline.image_stage import ImageStage
 from semfuse_cli.pipeline.perception import Perception, load_perception
+from semfuse_cli.pipeline.resolution import FrameScaler
 from semfuse_cli.pipeline.scan_stage import ScanStage
 from semfuse_cli.pipeline.stream import FrameStream
 from semfuse_cli.pipeline.timing import StageTimer
@@ -67,12 +69,15 @@ class ProcessOptions:
         max_scans: stop after this many scans (None: all).
         start_s, end_s: the time window, seconds from the log's first message.
         overwrite: replace an earlier run in the output folder.
+        parallel: run the cloud path, the image path and the video encoder on threads of
+            their own (False: all in one thread, e.g. to profile).
     """
 
     max_scans: int | None = None
     start_s: float | None = None
     end_s: float | None = None
     overwrite: bool = False
+    parallel: bool = True
 
     def __post_init__(self) -> None:
         if self.max_scans is not None and self.max_scans < 1:
@@ -196,6 +201,13 @@ class _Run:
         start, end = self._window()
         with timer.stage("pass1_context"):
             ctx = read_context(self.log, selection, cfg.geometry)
+        rgb_scale = FrameScaler(cfg.resolution.rgb_max_width)
+        thermal_scale = FrameScaler(cfg.resolution.thermal_max_width)
+        ctx = dataclasses.replace(
+            ctx,
+            rgb_info=rgb_scale.info(ctx.rgb_info) if ctx.rgb_info else None,
+            thermal_info=thermal_scale.info(ctx.thermal_info) if ctx.thermal_info else None,
+        )
         self.notes.extend(ctx.notes)
         available = {k for k in ("lidar", "rgb", "thermal") if getattr(selection, k)}
         perception, model_notes = load_perception(cfg.models, self.taxonomy, available, timer)
@@ -250,6 +262,7 @@ class _Run:
             rig=rig,
             run=run,
             timer=timer,
+            parallel=self.options.parallel,
         )
         geometry = SyncGeometry(traj, ctx.tf, ctx.camera_infos or None)
         stream = FrameStream(
@@ -259,6 +272,7 @@ class _Run:
             geometry,
             image_path=selection.rgb is not None,
             timer=timer,
+            scalers={"rgb": rgb_scale, "depth": rgb_scale, "thermal": thermal_scale},
         )
         self._describe(selection, ctx, perception, start, end)
         interrupted = False
@@ -266,8 +280,9 @@ class _Run:
         expected = self._expected_scans(selection, start, end)
         # The cloud path and the image path each run on a thread of their own (in order),
         # overlapping with each other and with decoding on this thread.
-        cloud_path = Worker("cloud-path", max_pending=2)
-        image_path = Worker("image-path", max_pending=2)
+        inline = not self.options.parallel
+        cloud_path = Worker("cloud-path", max_pending=2, inline=inline)
+        image_path = Worker("image-path", max_pending=2, inline=inline)
 
         def scan_job(index: int, synced: SyncedScan) -> None:
             scans.process(index, synced)

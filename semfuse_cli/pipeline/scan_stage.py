@@ -82,13 +82,10 @@ class ScanStage:
     def _lidar(self, synced: SyncedScan) -> tuple[F32, F32 | None, bool]:
         """(adapted scores, raw scores or None, whether a LiDAR model ran)."""
         scan = synced.scan
-        scores = self.perception.lidar_scores(scan, adapted=True)
+        scores, raw = self.perception.lidar_scores(scan, raw="lidar_raw" in self.config.sources)
         if scores is None:
             c = self.taxonomy.num_classes
             return np.full((scan.num_points, c), self._uniform, dtype=np.float32), None, False
-        raw = None
-        if "lidar_raw" in self.config.sources and self.perception.adaptation is not None:
-            raw = self.perception.lidar_scores(scan, adapted=False)
         return scores, raw, True
 
     def _fuse(

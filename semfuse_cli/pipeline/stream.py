@@ -9,7 +9,7 @@ synchronizers' reorder window, not by the log's length.
 
 from __future__ import annotations
 
-from collections.abc import Iterator
+from collections.abc import Iterator, Mapping
 from dataclasses import dataclass, field
 from typing import Literal
 
@@ -17,6 +17,7 @@ from semfuse_cli.errors import SemfuseError
 from semfuse_cli.frames import DepthFrame, ImageFrame, LidarScan
 from semfuse_cli.logs import Log, decode_message
 from semfuse_cli.logs.decode import depth_from_image
+from semfuse_cli.pipeline.resolution import FrameScaler
 from semfuse_cli.pipeline.timing import StageTimer
 from semfuse_cli.pipeline.topics import TopicSelection
 from semfuse_cli.sync import (
@@ -61,10 +62,12 @@ class FrameStream:
         *,
         image_path: bool,
         timer: StageTimer | None = None,
+        scalers: Mapping[str, FrameScaler] | None = None,
     ) -> None:
         self.log = log
         self.timer = timer or StageTimer()
         self.stats = StreamStats()
+        self.scalers = dict(scalers or {})
         self.kind_of: dict[str, str] = {}
         for kind in ("lidar", "rgb", "depth", "thermal"):
             topic = getattr(selection, kind)
@@ -93,6 +96,11 @@ class FrameStream:
                     frame: object = decoded
                     if kind == "depth" and isinstance(decoded, ImageFrame):
                         frame = depth_from_image(decoded)
+                    scaler = self.scalers.get(kind)
+                    if scaler is not None and isinstance(frame, DepthFrame):
+                        frame = scaler.depth(frame)
+                    elif scaler is not None and isinstance(frame, ImageFrame):
+                        frame = scaler.image(frame)
             except SemfuseError as err:
                 stats.undecodable[kind] = stats.undecodable.get(kind, 0) + 1
                 stats.first_error = stats.first_error or f"{msg.topic}: {err}"

@@ -25,8 +25,10 @@ _STOP = object()
 class Worker:
     """Runs jobs on one daemon thread, first in, first out."""
 
-    def __init__(self, name: str, max_pending: int = 4) -> None:
+    def __init__(self, name: str, max_pending: int = 4, *, inline: bool = False) -> None:
+        """``inline`` runs each job at once in the submitting thread (for profiling)."""
         self.name = name
+        self.inline = inline
         self._jobs: queue.Queue[object] = queue.Queue(maxsize=max(1, max_pending))
         self._error: BaseException | None = None
         self._thread: threading.Thread | None = None
@@ -47,6 +49,13 @@ class Worker:
     def submit(self, job: Callable[[], object]) -> None:
         """Queue ``job``; blocks while the backlog is full. Re-raises an earlier job's error."""
         self.raise_error()
+        if self.inline:
+            try:
+                job()
+            except BaseException as err:
+                self._error = err
+                self.raise_error()
+            return
         if self._thread is None:
             self._thread = threading.Thread(target=self._run, name=self.name, daemon=True)
             self._thread.start()

@@ -1,0 +1,99 @@
+"""The image path's working resolution: camera frames and their calibration, scaled down.
+
+The bundled image models take 320 x 192 (RGB) and 320 x 256 (thermal) inputs, so full-size
+score images (848 x 480 x 15 classes, 24 MB a frame) carry no more information than a
+424 x 240 one, at four times the cost of every per-pixel step after them: decoding the
+scores, the image fusion (Eq. 4-5), warping, sampling and the videos. ``resolution`` scales
+each camera's frames once, right after decoding, together with its ``CameraInfo``, so every
+stage downstream works on consistent, smaller images. ``0`` keeps the native size.
+
+Scaling by ``s = w' / w`` maps a pixel centre ``u`` to ``(u + 0.5) s - 0.5``; the intrinsics
+follow: ``fx' = s fx``, ``cx' = (cx + 0.5) s - 0.5`` (same for ``y``), in ``K`` and ``P``.
+Distortion coefficients act on normalized coordinates and stay as they are.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from dataclasses import dataclass
+from typing import ClassVar
+
+import cv2
+import numpy as np
+
+from semfuse_cli.errors import ConfigError
+from semfuse_cli.frames import CameraInfo, DepthFrame, ImageFrame
+
+
+@dataclass(frozen=True, slots=True)
+class ResolutionConfig:
+    """The ``resolution`` section.
+
+    Attributes:
+        rgb_max_width: RGB (and its aligned depth) frames wider than this are scaled down to
+            it, keeping the aspect ratio; 0 keeps the native size. The default 424 is the
+            D455's own low-resolution mode and above the bundled segmenter's 320 x 192.
+        thermal_max_width: the same for thermal frames (the bundled detector takes 320).
+    """
+
+    SECTION: ClassVar[str] = "resolution"
+    rgb_max_width: int = 424
+    thermal_max_width: int = 320
+
+    def __post_init__(self) -> None:
+        for name in ("rgb_max_width", "thermal_max_width"):
+            value = getattr(self, name)
+            if (
+                isinstance(value, bool)
+                or not isinstance(value, int)
+                or not (value == 0 or value >= 16)
+            ):
+                raise ConfigError(
+                    f"resolution.{name} must be 0 (native) or a width >= 16 pixels, got {value!r}."
+                )
+
+
+def target_size(width: int, height: int, max_width: int) -> tuple[int, int]:
+    """The scaled ``(width, height)``: at most ``max_width`` wide, aspect kept (0: native)."""
+    if max_width <= 0 or width <= max_width:
+        return width, height
+    return max_width, max(1, round(height * max_width / width))
+
+
+def scale_camera_info(info: CameraInfo, width: int, height: int) -> CameraInfo:
+    """``info`` for the image scaled to ``width x height`` (pixel centres kept aligned)."""
+    if (width, height) == (info.width, info.height):
+        return info
+    sx, sy = width / info.width, height / info.height
+    scale = np.array([[sx, 0.0, 0.5 * sx - 0.5], [0.0, sy, 0.5 * sy - 0.5], [0.0, 0.0, 1.0]])
+    return dataclasses.replace(info, width=width, height=height, k=scale @ info.k, p=scale @ info.p)
+
+
+class FrameScaler:
+    """Scales the camera frames of one camera role to its working size."""
+
+    def __init__(self, max_width: int) -> None:
+        self.max_width = max_width
+
+    def size(self, width: int, height: int) -> tuple[int, int]:
+        return target_size(width, height, self.max_width)
+
+    def image(self, frame: ImageFrame) -> ImageFrame:
+        """Area-averaged (anti-aliased) colour, grey or 16-bit image."""
+        w, h = self.size(frame.width, frame.height)
+        if (w, h) == (frame.width, frame.height):
+            return frame
+        pixels = cv2.resize(np.asarray(frame.pixels), (w, h), interpolation=cv2.INTER_AREA)
+        return dataclasses.replace(frame, pixels=np.ascontiguousarray(pixels))
+
+    def depth(self, frame: DepthFrame) -> DepthFrame:
+        """Nearest-neighbour depth: no depth is invented between a foreground and a
+        background (an averaged edge would be a surface nobody saw); NaN stays NaN."""
+        w, h = self.size(frame.width, frame.height)
+        if (w, h) == (frame.width, frame.height):
+            return frame
+        depth = cv2.resize(frame.depth, (w, h), interpolation=cv2.INTER_NEAREST)
+        return dataclasses.replace(frame, depth=np.asarray(depth, dtype=np.float32))
+
+    def info(self, info: CameraInfo) -> CameraInfo:
+        return scale_camera_info(info, *self.size(info.width, info.height))

@@ -1,0 +1,66 @@
+"""The working resolution: scaled frames and calibration stay consistent."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from semfuse_cli.errors import ConfigError
+from semfuse_cli.frames import CameraInfo, DepthFrame, ImageFrame
+from semfuse_cli.geometry import CameraModel
+from semfuse_cli.pipeline.resolution import (
+    FrameScaler,
+    ResolutionConfig,
+    scale_camera_info,
+    target_size,
+)
+
+
+def _info(width: int = 848, height: int = 480) -> CameraInfo:
+    k = np.array([[425.8, 0.0, 423.1], [0.0, 425.3, 241.6], [0.0, 0.0, 1.0]])
+    p = np.hstack([k, np.zeros((3, 1))])
+    d = np.array([-0.0553, 0.0652, 0.00031, 0.00058, -0.0207])
+    return CameraInfo(0, "cam", width, height, "plumb_bob", k, d, np.eye(3), p)
+
+
+def test_target_size_keeps_the_aspect_and_never_upscales() -> None:
+    assert target_size(848, 480, 424) == (424, 240)
+    assert target_size(640, 512, 320) == (320, 256)
+    assert target_size(320, 240, 424) == (320, 240)
+    assert target_size(1600, 900, 0) == (1600, 900)
+
+
+def test_scaled_intrinsics_project_to_the_scaled_pixel_centres() -> None:
+    full = _info()
+    half = scale_camera_info(full, 424, 240)
+    assert (half.width, half.height) == (424, 240)
+    np.testing.assert_allclose(half.k[0, 0], 425.8 / 2)
+    np.testing.assert_allclose(half.k[0, 2], (423.1 + 0.5) / 2 - 0.5)
+    np.testing.assert_array_equal(half.d, full.d)
+    rng = np.random.default_rng(1)
+    pts = np.column_stack([rng.uniform(-3, 3, 50), rng.uniform(-2, 2, 50), rng.uniform(4, 30, 50)])
+    uv_full, _ = CameraModel.from_camera_info(full).project(pts)
+    uv_half, _ = CameraModel.from_camera_info(half).project(pts)
+    # pixel u of the full image is at (u + 0.5) / 2 - 0.5 in the half-size one
+    np.testing.assert_allclose(uv_half, (uv_full + 0.5) / 2 - 0.5, atol=1e-9)
+
+
+def test_frames_scale_with_area_averaging_and_nearest_depth() -> None:
+    scaler = FrameScaler(424)
+    rgb = ImageFrame(0, "cam", np.full((480, 848, 3), 7, np.uint8), "rgb8", "rgb8")
+    out = scaler.image(rgb)
+    assert out.pixels.shape == (240, 424, 3) and out.pixels.dtype == np.uint8
+    assert np.all(out.pixels == 7)
+    depth = np.full((480, 848), np.nan, np.float32)
+    depth[:, :424] = 5.0
+    small = scaler.depth(DepthFrame(0, "cam", depth))
+    assert small.depth.shape == (240, 424)
+    assert np.all(small.depth[:, :212] == 5.0) and np.all(np.isnan(small.depth[:, 213:]))
+    thermal = ImageFrame(0, "th", np.full((512, 640), 30000, np.uint16), "mono16", "mono16")
+    assert FrameScaler(320).image(thermal).pixels.dtype == np.uint16
+    assert FrameScaler(0).image(rgb) is rgb
+
+
+def test_config_rejects_tiny_widths() -> None:
+    with pytest.raises(ConfigError, match=r"resolution\.rgb_max_width"):
+        ResolutionConfig(rgb_max_width=8)
