@@ -53,6 +53,7 @@ from semfuse_cli.fusion import (
     measure_cloud_fusion,
     measure_image_fusion,
 )
+from semfuse_cli.fusion.measure import BEHIND_ANGLE_DEG, BEHIND_MARGIN_M
 from semfuse_cli.geometry import CameraModel, TfTree, Trajectory
 from semfuse_cli.logs import decode_message, depth_from_image, open_log
 from semfuse_cli.models import load_model
@@ -383,17 +384,21 @@ def report(
 ) -> str:
     person = tax.id_of("person")
     fp = cloud.person_false_positives
+    behind = cloud.person_false_positives_behind
     lines = [*header, "", "## Semantic cloud (Table II layout, IoU in %)", "", cloud.table(tax), ""]
     lines += [
         "## Person false positives inside the camera FoV (points labeled person, truth not)",
         "",
         f"ground-truth person points in the FoV: {cloud.person_points}",
         "",
-        "| variant | person FPs |",
-        "|---|---:|",
-        f"| fused (clustering + occlusion test) | {fp['fused']} |",
-        f"| fused, no clustering | {fp['no_clustering']} |",
-        f"| fused, no occlusion test | {fp['no_occlusion']} |",
+        "| variant | person FPs | of which behind a person |",
+        "|---|---:|---:|",
+        f"| fused (clustering + occlusion test) | {fp['fused']} | {behind['fused']} |",
+        f"| fused, no clustering | {fp['no_clustering']} | {behind['no_clustering']} |",
+        f"| fused, no occlusion test | {fp['no_occlusion']} | {behind['no_occlusion']} |",
+        "",
+        f"Behind a person: a ground-truth person point lies within {BEHIND_ANGLE_DEG} deg of "
+        f"the point's direction from the LiDAR and at least {BEHIND_MARGIN_M} m nearer.",
         "",
         "## Fused image (IoU in %)",
         "",

@@ -10,8 +10,10 @@ column times over a 100 ms sweep) of a 12 m sphere around a platform flying 8 m/
 yaw rate, a D455-like 848x480 RGB camera with plumb_bob distortion and aligned depth, a
 640x512 thermal camera beside it, 15-class probabilities, 6 RGB and 4 thermal boxes.
 
-Run: ``.venv/bin/python scripts/bench/bench_fusion.py`` (OpenCV on one thread; the median
-of 25 runs, so other load on the shared machine moves it less).
+Run: ``OPENBLAS_NUM_THREADS=1 .venv/bin/python scripts/bench/bench_fusion.py`` (OpenCV on
+one thread; medians of 25 runs). Each figure is the median CPU time (``time.process_time``,
+which other load on the shared machine moves less) with the wall-clock median beside it
+(``<name>_wall``).
 """
 
 from __future__ import annotations
@@ -29,6 +31,7 @@ from semfuse_cli.fusion import (
     CameraObservation,
     CloudFuser,
     CloudFusionConfig,
+    FusedImage,
     ImageFuser,
     ImageFusionConfig,
     ImageObservation,
@@ -42,15 +45,23 @@ N_BOXES_RGB, N_BOXES_THERMAL = 6, 4
 OPTICAL = np.array([[0.0, -1.0, 0.0], [0.0, 0.0, -1.0], [1.0, 0.0, 0.0]])
 
 
-def timed(fn: Callable[[], object], repeats: int = 25) -> float:
-    """Median wall time in ms after one warm-up call."""
+def timed(fn: Callable[[], object], repeats: int = 25) -> tuple[float, float]:
+    """Median CPU and wall times in ms after one warm-up call."""
     fn()
-    samples = []
+    cpu, wall = [], []
     for _ in range(repeats):
-        start = time.perf_counter()
+        start, start_cpu = time.perf_counter(), time.process_time()
         fn()
-        samples.append((time.perf_counter() - start) * 1e3)
-    return statistics.median(samples)
+        cpu.append((time.process_time() - start_cpu) * 1e3)
+        wall.append((time.perf_counter() - start) * 1e3)
+    return statistics.median(cpu), statistics.median(wall)
+
+
+def report(name: str, fn: Callable[[], object]) -> None:
+    """Print ``name: <CPU ms>`` and ``name_wall: <wall ms>``."""
+    cpu, wall = timed(fn)
+    print(f"{name}: {cpu:.1f} ms")
+    print(f"{name}_wall: {wall:.1f} ms")
 
 
 def camera(frame: str, width: int, height: int, f: float, d: list[float]) -> CameraModel:
@@ -167,8 +178,7 @@ def bench_cloud() -> None:
     out = fuser.fuse(scan, lidar, rgb, thermal)
     print(f"cloud_points_in_rgb_fov: {int(out.in_fov.sum())} points")
     print(f"cloud_points_with_detections: {int(((out.modalities & 12) > 0).sum())} points")
-    ms = timed(lambda: fuser.fuse(scan, lidar, rgb, thermal))
-    print(f"cloud_fusion_131k_2cams_10dets: {ms:.1f} ms")
+    report("cloud_fusion_131k_2cams_10dets", lambda: fuser.fuse(scan, lidar, rgb, thermal))
     variants = {
         "cloud_fusion_paper_mode_no_occlusion": {"occlusion": "none"},
         "cloud_fusion_no_clustering": {"use_clustering": False},
@@ -180,7 +190,7 @@ def bench_cloud() -> None:
         def run(f: CloudFuser = other) -> object:
             return f.fuse(scan, lidar, rgb, thermal)
 
-        print(f"{name}: {timed(run):.1f} ms")
+        report(name, run)
 
 
 def bench_image() -> None:
@@ -194,12 +204,12 @@ def bench_image() -> None:
     fuser = ImageFuser(ImageFusionConfig(), tax, RGB, THERMAL)
     step = [0]
 
-    def frame() -> None:
+    def frame() -> FusedImage:
         i = step[0]
         step[0] += 1
         pose = np.eye(4)
         pose[2, 3] = 0.25 * i  # 0.25 m forward per frame (7.5 m/s at 30 Hz)
-        fuser.fuse(
+        return fuser.fuse(
             ImageObservation(
                 T0 + 33 * MS * i,
                 scores[i % 2],
@@ -211,12 +221,18 @@ def bench_image() -> None:
             )
         )
 
-    print(f"image_fusion_848x480_smoothing_10dets: {timed(frame):.1f} ms")
+    report("image_fusion_848x480_smoothing_10dets", frame)
+
+    # FusedImage.scores is an (H, W, C) view of class planes; an interleaved copy costs extra.
+    def frame_hwc() -> np.ndarray:
+        return np.ascontiguousarray(frame().scores)
+
+    report("image_fusion_848x480_smoothing_10dets_hwc_copy", frame_hwc)
     plain = ImageFuser(ImageFusionConfig(temporal_smoothing=False), tax, RGB, THERMAL)
     obs = ImageObservation(T0, scores[0], depths[0], np.eye(4), rgb_dets, th_dets, t_th_rgb)
-    print(f"image_fusion_848x480_no_smoothing_10dets: {timed(lambda: plain.fuse(obs)):.1f} ms")
+    report("image_fusion_848x480_no_smoothing_10dets", lambda: plain.fuse(obs))
     bare = ImageObservation(T0, scores[0], depths[0], np.eye(4))
-    print(f"image_fusion_848x480_seg_only: {timed(lambda: plain.fuse(bare)):.1f} ms")
+    report("image_fusion_848x480_seg_only", lambda: plain.fuse(bare))
 
 
 def main() -> None:

@@ -40,25 +40,29 @@ def from_planes(planes: F32) -> F32:
     return np.asarray(cv2.transpose(np.ascontiguousarray(planes)), np.float32)
 
 
-def argmax_planes(planes: F32) -> NDArray[np.uint8]:
+def argmax_planes(planes: F32, out: NDArray[np.uint8] | None = None) -> NDArray[np.uint8]:
     """``(M,) uint8`` index of the largest plane per column; the first one wins ties.
 
-    Classes are visited in increasing order, so "set the label to ``c`` where plane ``c``
-    is strictly larger" equals ``max(label, c & mask)``: two OpenCV calls per class.
+    The column maxima come from one ``cv2.reduce``; then, visiting the classes from the
+    last to the first, every class equal to the maximum writes its index (masked
+    ``cv2.copyTo``), so the lowest tied index is written last: two OpenCV calls per class.
+    ``out``: an optional ``(1, M)`` uint8 row to write into (returned flattened).
     """
     c, m = planes.shape
-    labels = np.zeros(m, dtype=np.uint8)
-    if m == 0 or c == 1:
-        return labels
-    best = planes[0:1].copy()
-    row = labels.reshape(1, m)
-    tagged = np.empty((1, m), dtype=np.uint8)
-    for k in range(1, c):
-        larger = np.asarray(cv2.compare(planes[k : k + 1], best, cv2.CMP_GT)).reshape(1, m)
-        cv2.max(best, planes[k : k + 1], dst=best)
-        np.bitwise_and(larger, np.uint8(k), out=tagged)
-        cv2.max(row, tagged, dst=row)
-    return labels
+    labels = np.zeros((1, m), dtype=np.uint8) if out is None else out
+    if m == 0:
+        return labels.reshape(m)
+    labels.fill(0)
+    if c == 1:
+        return labels.reshape(m)
+    best = np.asarray(cv2.reduce(planes, 0, cv2.REDUCE_MAX), dtype=np.float32)
+    tag = np.empty((1, m), dtype=np.uint8)
+    equal = np.empty((1, m), dtype=np.uint8)
+    for k in range(c - 1, -1, -1):
+        cv2.compare(planes[k : k + 1], best, cv2.CMP_EQ, dst=equal)
+        tag.fill(k)
+        cv2.copyTo(tag, equal, labels)
+    return labels.reshape(m)
 
 
 def plane_sum(planes: F32) -> F32:
@@ -67,6 +71,14 @@ def plane_sum(planes: F32) -> F32:
         return np.zeros(0, dtype=np.float32)
     total = np.asarray(cv2.reduce(planes, 0, cv2.REDUCE_SUM, dtype=cv2.CV_32F), np.float32)
     return total.reshape(-1)
+
+
+def inverse_sums(planes: F32) -> F32:
+    """``(1, M) float32`` one over each column's sum (0 for all-zero columns)."""
+    total = plane_sum(planes).reshape(1, -1)
+    # Sums below the smallest normal float read as that: an all-zero column stays zero.
+    cv2.max(total, float(np.finfo(np.float32).tiny), dst=total)
+    return np.asarray(cv2.divide(1.0, total), dtype=np.float32)
 
 
 def normalize_planes(planes: F32) -> None:
@@ -78,17 +90,20 @@ def normalize_planes(planes: F32) -> None:
         cv2.multiply(row, inverse, dst=row)
 
 
-def entropy_planes(planes: F32) -> F32:
+def entropy_planes(planes: F32, work: F32 | None = None) -> F32:
     """``(M,) float32`` Shannon entropy of each column divided by ``log C`` (in ``[0, 1]``).
 
-    The columns must be probability vectors (sum one).
+    The columns must be probability vectors (sum one). ``work``: an optional ``(C, M)``
+    float32 scratch array (saves an allocation per call).
     """
     c, m = planes.shape
     if m == 0 or c == 1:
         return np.zeros(m, dtype=np.float32)
     flat = planes.reshape(c, m)
-    # p + tiny keeps log finite at p = 0 (cv2.log of 0 is -inf, and 30x slower).
-    logs = np.asarray(cv2.addWeighted(flat, 1.0, flat, 0.0, _TINY), dtype=np.float32)
+    logs = np.empty((c, m), dtype=np.float32) if work is None else work
+    # max(p, tiny) keeps log finite at p = 0 (cv2.log of 0 is -inf, and 30x slower); any
+    # p above 1e-23 is unchanged, as with p + tiny in float32.
+    cv2.max(flat, _TINY, dst=logs)
     cv2.log(logs, dst=logs)
     cv2.multiply(logs, flat, dst=logs)
     out = plane_sum(logs)

@@ -13,9 +13,13 @@ Per RGB frame, the recipe is:
 4. labels, entropy and the modalities; keep the result, the depth and the pose for the
    next frame.
 
-Internally the scores are ``(C, n)`` class planes (:mod:`._scores`) of bands of about
-16k pixels: every per-class operation is one OpenCV call on a contiguous row, and a
-band's planes stay in the CPU cache through steps 2-4.
+Internally the scores are ``(C, H*W)`` class planes (:mod:`._scores`), processed in bands
+of about 32k pixels: each band is transposed from the segmentation's ``(H, W, C)`` once,
+and every per-class operation is one OpenCV call on a contiguous row while the band's
+planes stay in the CPU cache through steps 2-4. The result is returned as an ``(H, W, C)``
+view of the planes (no transpose back), and kept for the next frame packed four classes
+per image (:func:`.warp.pack_rows`), which OpenCV remaps exactly and about as fast as one
+plane.
 """
 
 from __future__ import annotations
@@ -27,27 +31,37 @@ import numpy as np
 from numpy.typing import NDArray
 
 from semfuse_cli.frames import Detections
-from semfuse_cli.fusion._scores import (
-    argmax_planes,
-    entropy_planes,
-    normalize_planes,
-    to_planes,
-)
+from semfuse_cli.fusion._scores import argmax_planes, entropy_planes, inverse_sums
 from semfuse_cli.fusion.config import ImageFusionConfig
-from semfuse_cli.fusion.detections import DetectionVotes, combine_votes, validated_boxes
+from semfuse_cli.fusion.detections import validated_boxes
 from semfuse_cli.fusion.errors import FusionConfigError, FusionInputError
-from semfuse_cli.fusion.image_detections import ThermalProjector, rgb_box_pairs
+from semfuse_cli.fusion.image_detections import (
+    PixelVotes,
+    ThermalProjector,
+    apply_votes,
+    combine_pixel_votes,
+    rgb_box_pairs,
+)
 from semfuse_cli.fusion.records import FusedImage, ImageObservation, Modality
-from semfuse_cli.fusion.warp import Correspondence, PixelWarper, clean_depth, relative_pose
+from semfuse_cli.fusion.warp import (
+    Correspondence,
+    PixelWarper,
+    clean_depth,
+    pack_rows,
+    packed_like,
+    relative_pose,
+    warp_packed,
+)
 from semfuse_cli.geometry import CameraModel, MotionChain, TfTree, Trajectory
 from semfuse_cli.sync import SyncedImage
 from semfuse_cli.taxonomy import Taxonomy
 
 F32 = NDArray[np.float32]
 F64 = NDArray[np.float64]
-# Pixels per band of rows: 15 class planes of a band (~1 MB) stay in the CPU cache while
-# Eq. 4, Eq. 5, the argmax and the entropy run over them (30 % faster than whole images).
-_TILE_PIXELS = 16384  # pixels per band: the per-band temporaries stay in the CPU cache
+# Pixels per band of rows: the 15 class planes of a band and its warped previous scores
+# (2 x 2 MB at 848 px wide) stay in the cache through Eq. 4, Eq. 5, the argmax and the
+# entropy; 32k pixels measured ~3 % faster than 16k (fewer OpenCV calls) and as fast as 64k.
+_TILE_PIXELS = 32768
 
 
 def class_alpha(taxonomy: Taxonomy, overrides: dict[str, float] | None = None) -> F32:
@@ -71,7 +85,7 @@ def class_alpha(taxonomy: Taxonomy, overrides: dict[str, float] | None = None) -
 class _Previous:
     """What the next frame needs: the fused scores, depth, pose and stamp of this one."""
 
-    scores: F32
+    quads: list[F32]  # the fused planes packed by warp.pack_rows
     depth: F32
     pose: F64
     stamp_ns: int
@@ -132,6 +146,10 @@ class ImageFuser:
             )
         )
         self._previous: _Previous | None = None
+        c, w = taxonomy.num_classes, camera.width
+        # Per-band scratch: the warped previous scores and the entropy's logarithms.
+        self._buffer = np.empty(c * max(1, _TILE_PIXELS // w) * w, dtype=np.float32)
+        self._work = np.empty_like(self._buffer)
 
     def reset(self) -> None:
         """Forget the previous frame (a new sequence, or after a gap)."""
@@ -158,7 +176,7 @@ class ImageFuser:
 
     def _correspondence(
         self, depth: F32 | None, pose: F64 | None, stamp_ns: int
-    ) -> tuple[Correspondence, F32] | None:
+    ) -> tuple[Correspondence, list[F32]] | None:
         """Step 1: the match to the previous frame and its scores, or None (no smoothing)."""
         prev = self._previous
         if not self.config.temporal_smoothing or prev is None or depth is None or pose is None:
@@ -168,11 +186,11 @@ class ImageFuser:
         corr = self.warper.correspondence(depth, relative_pose(prev.pose, pose), prev.depth)
         if not corr.valid.any():
             return None
-        return corr, prev.scores
+        return corr, prev.quads
 
     def _votes(
         self, obs: ImageObservation, depth: F32 | None, modalities: NDArray[np.uint8]
-    ) -> DetectionVotes | None:
+    ) -> PixelVotes | None:
         """Step 3's evidence: the combined RGB and thermal box weights per pixel."""
         cfg = self.config
         if not cfg.use_detections:
@@ -194,7 +212,7 @@ class ImageFuser:
             return None
         for pixel, _, weight, bit in pairs:
             modalities[pixel[weight > 0.0]] |= np.uint8(bit)
-        return combine_votes(
+        return combine_pixel_votes(
             np.concatenate([p[0] for p in pairs]),
             np.concatenate([p[1] for p in pairs]),
             np.concatenate([p[2] for p in pairs]),
@@ -207,27 +225,33 @@ class ImageFuser:
         self,
         rows: slice,
         scores: F32,
-        warp: F32 | None,
-        votes: DetectionVotes | None,
-        out: tuple[F32, NDArray[np.uint8], F32],
+        warp: _Warp | None,
+        votes: PixelVotes | None,
+        out: _Output,
     ) -> None:
         """Steps 2-4 on a band of image rows, as class planes that stay in the cache."""
         _, w, c = scores.shape
         first, stop = rows.start * w, rows.stop * w
-        planes = to_planes(scores[rows].reshape(-1, c))
+        band = out.planes[:, first:stop]
+        cv2.transpose(scores[rows].reshape(-1, c), dst=band)
+        scale: F32 | None = None
         if warp is not None:
-            previous = to_planes(warp[rows].reshape(-1, c))
+            previous = warp.band(rows, band)
             for k, a in enumerate(self.alpha.tolist()):  # Eq. 4; 2-D rows, see _scores
-                row = planes[k : k + 1]
+                row = band[k : k + 1]
                 cv2.addWeighted(row, a, previous[k : k + 1], 1.0 - a, 0.0, dst=row)
             if self.config.normalize:
-                normalize_planes(planes)
+                scale = inverse_sums(band)
         if votes is not None:
-            votes.between(first, stop).apply_planes(planes)  # Eq. 5
-        fused, labels, entropy = out
-        labels[first:stop] = argmax_planes(planes)
-        entropy[first:stop] = entropy_planes(planes)
-        cv2.transpose(planes, dst=fused[first:stop])
+            # Eq. 5's (1 - W) folds into the normalization: one multiply per class.
+            apply_votes(votes.between(first, stop), band, scale)
+        elif scale is not None:
+            np.multiply(band, scale, out=band)
+        argmax_planes(band, out=out.labels[None, first:stop])
+        work = self._work[: band.size].reshape(band.shape)
+        out.entropy[first:stop] = entropy_planes(band, work)
+        if out.quads is not None:
+            pack_rows(band.reshape(c, -1, w), out.quads, rows)
 
     # ---------------------------------------------------------------------------- API
     def fuse(self, obs: ImageObservation) -> FusedImage:
@@ -243,31 +267,61 @@ class ImageFuser:
         match = self._correspondence(depth, pose, obs.stamp_ns)
         warp = None
         if match is not None:
-            corr, prev_scores = match
+            corr, prev_quads = match
             modalities[corr.valid.ravel()] |= np.uint8(Modality.TEMPORAL)
-            # One remap of the whole image: per-band remaps cost 3x more in OpenCV overhead.
-            warp = PixelWarper.warp(prev_scores, corr, scores)
+            warp = _Warp(prev_quads, corr, self._buffer)
         votes = self._votes(obs, depth, modalities)
-        out = (
-            np.empty((h * w, c), dtype=np.float32),
+        keep = depth is not None and pose is not None and self.config.temporal_smoothing
+        out = _Output(
+            np.empty((c, h * w), dtype=np.float32),
             np.empty(h * w, dtype=np.uint8),
             np.empty(h * w, dtype=np.float32),
+            packed_like(c, h, w) if keep else None,
         )
         band = max(1, _TILE_PIXELS // w)
         for top in range(0, h, band):
             self._fuse_rows(slice(top, min(top + band, h)), scores, warp, votes, out)
-        fused = out[0].reshape(h, w, c)
-        if depth is not None and pose is not None:
-            self._previous = _Previous(fused, depth, pose, obs.stamp_ns)
+        if keep and out.quads is not None and depth is not None and pose is not None:
+            self._previous = _Previous(out.quads, depth, pose, obs.stamp_ns)
         else:
             self._previous = None
         return FusedImage(
-            fused,
-            out[1].reshape(h, w),
-            out[2].reshape(h, w),
+            out.planes.reshape(c, h, w).transpose(1, 2, 0),  # (H, W, C) view: no copy
+            out.labels.reshape(h, w),
+            out.entropy.reshape(h, w),
             modalities.reshape(h, w),
             obs.stamp_ns,
         )
+
+
+@dataclass(frozen=True, slots=True, eq=False)
+class _Output:
+    """One frame's results, filled band by band."""
+
+    planes: F32  # (C, H*W) fused scores
+    labels: NDArray[np.uint8]  # (H*W,)
+    entropy: F32  # (H*W,)
+    quads: list[F32] | None  # the planes packed for the next frame's warp (see .warp)
+
+
+class _Warp:
+    """The previous fused planes warped into the current frame, one band of rows at a time."""
+
+    def __init__(self, quads: list[F32], corr: Correspondence, buffer: F32) -> None:
+        self.quads = quads
+        self.corr = corr
+        self.buffer = buffer
+
+    def band(self, rows: slice, current: F32) -> F32:
+        """``(C, m)`` previous scores of the band's pixels; ``current`` where unmatched."""
+        c, m = current.shape
+        out = self.buffer[: c * m].reshape(c, m)
+        warp_packed(self.quads, self.corr, rows, out)
+        # Unmatched pixels are few: copying just their columns beats a masked copy per class.
+        miss = np.flatnonzero(~self.corr.valid[rows].reshape(m))
+        if miss.size:
+            out[:, miss] = current[:, miss]
+        return out
 
 
 class ImageRig:

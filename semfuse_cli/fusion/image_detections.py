@@ -16,6 +16,7 @@ when clustering is on; a box with too few depth pixels is fused whole.
 from __future__ import annotations
 
 import math
+from dataclasses import dataclass
 
 import cv2
 import numpy as np
@@ -132,17 +133,23 @@ class ThermalProjector:
         h, w = rays.shape[:2]
         rows, cols = np.arange(0, h, stride), np.arange(0, w, stride)
         self._coarse = (rows[:, None] * w + cols[None, :]).ravel()
+        self._coarse_rays = rays.reshape(-1, 3)[self._coarse].astype(np.float64)
 
-    def _to_thermal(self, flat: Index, depth: F32, t_thermal_rgb: F64) -> tuple[Index, F64, F64]:
-        """The pixels of ``flat`` with depth, their thermal positions and thermal depths."""
-        z = depth.ravel()[flat]
+    def _to_thermal(
+        self, flat: Index, z: NDArray[np.floating], rays: NDArray[np.floating], t_thermal_rgb: F64
+    ) -> tuple[Index, F64, F64]:
+        """The pixels ``flat`` (depths ``z``, unit-depth rays ``rays``) that have depth, their
+        thermal positions and thermal depths."""
         has = np.isfinite(z)
-        flat = flat[has]
-        points = self.rays.reshape(-1, 3)[flat].astype(np.float64) * z[has, None]
+        if not has.all():  # boolean indexing costs more than the test
+            flat, z, rays = flat[has], z[has], rays[has]
+        points = rays.astype(np.float64) * z[:, None]
         # cv2.transform: a BLAS-free rigid transform, 5x faster than einsum here.
         moved = cv2.transform(points.reshape(-1, 1, 3), t_thermal_rgb[:3, :]).reshape(-1, 3)
         uv, zt = self.thermal.project(moved)
         ok = (zt >= self.min_depth_m) & np.isfinite(uv[:, 0])
+        if ok.all():
+            return flat, uv, zt
         return flat[ok], uv[ok], zt[ok]
 
     def pairs(self, boxes: Boxes, depth: F32, t_thermal_rgb: F64, cfg: ImageFusionConfig) -> Pairs:
@@ -151,7 +158,9 @@ class ThermalProjector:
             return _empty()
         h, w = depth.shape
         s = self.stride
-        c_flat, c_uv, _ = self._to_thermal(self._coarse, depth, t_thermal_rgb)
+        c_flat, c_uv, _ = self._to_thermal(
+            self._coarse, depth.ravel()[self._coarse], self._coarse_rays, t_thermal_rgb
+        )
         margin = self.margin
         pixel_lists: list[Index] = []
         weight_lists: list[F64] = []
@@ -171,10 +180,14 @@ class ThermalProjector:
                 depth_lists.append(np.zeros(0))
                 continue
             r, c = hits // w, hits % w
-            rr = np.arange(max(int(r.min()) - s, 0), min(int(r.max()) + s, h - 1) + 1)
-            cc = np.arange(max(int(c.min()) - s, 0), min(int(c.max()) + s, w - 1) + 1)
+            r0, r1 = max(int(r.min()) - s, 0), min(int(r.max()) + s, h - 1) + 1
+            c0, c1 = max(int(c.min()) - s, 0), min(int(c.max()) + s, w - 1) + 1
+            # The box's RGB region as slices: no gathers over the whole image.
             flat, uv, zt = self._to_thermal(
-                (rr[:, None] * w + cc[None, :]).ravel(), depth, t_thermal_rgb
+                (np.arange(r0, r1)[:, None] * w + np.arange(c0, c1)[None, :]).ravel(),
+                depth[r0:r1, c0:c1].ravel(),
+                self.rays[r0:r1, c0:c1].reshape(-1, 3),
+                t_thermal_rgb,
             )
             inside = (uv[:, 0] >= x0) & (uv[:, 0] <= x1) & (uv[:, 1] >= y0) & (uv[:, 1] <= y1)
             pixel_lists.append(flat[inside])
@@ -183,3 +196,99 @@ class ThermalProjector:
             )
             depth_lists.append(zt[inside])
         return _pairs(pixel_lists, weight_lists, depth_lists, boxes, cfg)
+
+
+@dataclass(frozen=True, slots=True, eq=False)
+class PixelVotes:
+    """Combined detection evidence on image pixels, as :func:`~.detections.combine_votes`.
+
+    Only what Eq. 5 needs on class planes: the weight ``W`` and, per class with a vote,
+    ``W c_det[:, k]`` (float32). The sums are the same ``bincount`` sums, so the values
+    equal ``combine_votes``'s; only the full ``(T, C)`` ``c_det`` is never formed.
+
+    Attributes:
+        targets: ``(T,) intp`` sorted distinct pixels.
+        weight: ``(T,) float32`` ``W = 1 - prod(1 - w_k)``.
+        adds: ``(class, (T,) float32 W c_det[:, class])`` for the classes with a vote.
+    """
+
+    targets: Index
+    weight: F32
+    adds: tuple[tuple[int, F32], ...]
+
+    def between(self, start: int, stop: int) -> PixelVotes:
+        """The votes on pixels ``start <= t < stop``, renumbered from ``start``."""
+        lo, hi = np.searchsorted(self.targets, [start, stop])
+        return PixelVotes(
+            self.targets[lo:hi] - start,
+            self.weight[lo:hi],
+            tuple((k, a[lo:hi]) for k, a in self.adds),
+        )
+
+
+def combine_pixel_votes(
+    targets: Index,
+    class_ids: Index,
+    weights: F64,
+    *,
+    num_targets: int,
+    num_classes: int,
+    label_smoothing: float = 0.0,
+) -> PixelVotes:
+    """:func:`~.detections.combine_votes` for pixels, without the ``(T, C)`` class table."""
+    use = weights > 0.0
+    t, k, w = targets[use], class_ids[use], np.minimum(weights[use], 1.0)
+    if t.size == 0:
+        return PixelVotes(np.zeros(0, dtype=np.intp), np.zeros(0, dtype=np.float32), ())
+    hit = np.zeros(num_targets, dtype=bool)
+    hit[t] = True
+    touched = np.flatnonzero(hit)
+    slot = np.empty(num_targets, dtype=np.intp)
+    slot[touched] = np.arange(touched.size)
+    local = slot[t]
+    n = touched.size
+    with np.errstate(divide="ignore"):  # a weight of exactly 1 leaves nothing: log 0
+        log_keep = np.bincount(local, weights=np.log1p(-w), minlength=n)
+    total = np.bincount(local, weights=w, minlength=n)
+    weight = (-np.expm1(log_keep)).astype(np.float32)
+    e = label_smoothing
+    voted = np.flatnonzero(np.bincount(k, minlength=num_classes))
+    adds: list[tuple[int, F32]] = []
+    for cls in range(num_classes) if e > 0.0 else voted.tolist():
+        share = np.zeros(n)
+        if cls in voted:
+            mine = k == cls
+            share = np.bincount(local[mine], weights=w[mine], minlength=n) / total
+        if e > 0.0:
+            share = (1.0 - e) * share + e / num_classes
+        adds.append((cls, weight * share.astype(np.float32)))
+    return PixelVotes(touched, weight, tuple(adds))
+
+
+def apply_votes(votes: PixelVotes, planes: F32, scale: F32 | None = None) -> None:
+    """Eq. 5 on ``(C, M)`` class planes in place, with an optional per-column ``scale`` first.
+
+    ``planes[:, t] = scale[t] (1 - W) planes[:, t] + W c_det`` at the votes' targets and
+    ``scale * planes`` elsewhere: the normalization after Eq. 4 and Eq. 5's ``(1 - W)``
+    are one broadcast multiply (without ``scale``, only over the targets' span). Equals
+    :meth:`DetectionVotes.apply_planes` after scaling, up to float32 rounding (~1 ulp).
+    """
+    if votes.targets.size == 0:
+        if scale is not None:
+            np.multiply(planes, scale, out=planes)
+        return
+    keep = np.float32(1.0) - votes.weight
+    if scale is None:
+        lo, hi = int(votes.targets[0]), int(votes.targets[-1]) + 1
+        at = votes.targets - lo
+        factor = np.ones((1, hi - lo), dtype=np.float32)
+        factor[0, at] = keep
+        span = planes[:, lo:hi]
+        np.multiply(span, factor, out=span)
+    else:
+        lo, at = 0, votes.targets
+        factor = scale.copy()
+        factor[0, at] *= keep
+        np.multiply(planes, factor, out=planes)
+    for k, add in votes.adds:
+        planes[k, lo + at] += add

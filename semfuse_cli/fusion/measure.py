@@ -18,6 +18,7 @@ a simulated flight's ``/ground_truth/...`` topics):
 from __future__ import annotations
 
 import dataclasses
+import math
 from collections.abc import Iterable
 from dataclasses import dataclass, field
 
@@ -91,12 +92,15 @@ class CloudFusionReport:
             inside the camera FoV.
         person_points: ground-truth person points inside the camera FoV.
         scans: scans measured.
+        person_false_positives_behind: variant -> those false positives that lie behind a
+            person (:func:`behind_persons`): the background a loose person box paints.
     """
 
     iou: dict[str, NDArray[np.float64]]
     person_false_positives: dict[str, int]
     person_points: int
     scans: int
+    person_false_positives_behind: dict[str, int] = dataclasses.field(default_factory=dict)
 
     def table(self, taxonomy: Taxonomy) -> str:
         """The IoU rows as a Markdown table in Table II's layout."""
@@ -116,6 +120,7 @@ def measure_cloud_fusion(samples: Iterable[CloudSample], fuser: CloudFuser) -> C
     person = tax.id_of("person")
     acc = _Confusions(tax.num_classes)
     false_pos = dict.fromkeys(("fused", "no_clustering", "no_occlusion"), 0)
+    behind = dict.fromkeys(false_pos, 0)
     person_points = scans = 0
     for s in samples:
         valid = s.scan.valid
@@ -132,11 +137,45 @@ def measure_cloud_fusion(samples: Iterable[CloudSample], fuser: CloudFuser) -> C
         acc.add("fused, no clustering (camera FoV)", out["no_clustering"].labels, s.truth, fov)
         acc.add("fused, no occlusion test (camera FoV)", out["no_occlusion"].labels, s.truth, fov)
         not_person = fov & (s.truth != person)
+        persons = valid & (s.truth == person)
         for key in false_pos:
-            false_pos[key] += int(np.count_nonzero(not_person & (out[key].labels == person)))
+            wrong = not_person & (out[key].labels == person)
+            false_pos[key] += int(np.count_nonzero(wrong))
+            behind[key] += behind_persons(s.scan.xyz, wrong, persons)
         person_points += int(np.count_nonzero(fov & (s.truth == person)))
         scans += 1
-    return CloudFusionReport(acc.iou(), false_pos, person_points, scans)
+    return CloudFusionReport(acc.iou(), false_pos, person_points, scans, behind)
+
+
+#: A point is behind a person when a person point lies within this angle of its direction
+#: from the sensor and at least ``BEHIND_MARGIN_M`` nearer: the background a detection box
+#: around the person covers (5 deg: 0.9 m at 10 m, a loose box's margin).
+BEHIND_ANGLE_DEG = 5.0
+BEHIND_MARGIN_M = 0.5
+
+
+def behind_persons(
+    xyz: NDArray[np.floating], points: NDArray[np.bool_], persons: NDArray[np.bool_]
+) -> int:
+    """How many of ``points`` lie behind one of ``persons`` as seen from the sensor origin.
+
+    Example: a wall point 3 m behind a person, in nearly the same direction, counts; one
+    more than 5 deg to the side, or one within 0.5 m of the person's range, does not.
+    """
+    p = np.asarray(xyz, dtype=np.float64)
+    cand, occ = p[points], p[persons]
+    if cand.shape[0] == 0 or occ.shape[0] == 0:
+        return 0
+    r_c, r_o = np.linalg.norm(cand, axis=1), np.linalg.norm(occ, axis=1)
+    u_c = cand / np.maximum(r_c, 1e-9)[:, None]
+    u_o = occ / np.maximum(r_o, 1e-9)[:, None]
+    cos_max = math.cos(math.radians(BEHIND_ANGLE_DEG))
+    count = 0
+    for start in range(0, cand.shape[0], 1024):  # (1024, P) blocks bound the memory
+        cos = np.einsum("ij,kj->ik", u_c[start : start + 1024], u_o)
+        nearer = r_o[None, :] < r_c[start : start + 1024, None] - BEHIND_MARGIN_M
+        count += int(np.count_nonzero(np.any((cos > cos_max) & nearer, axis=1)))
+    return count
 
 
 @dataclass(frozen=True, slots=True, eq=False)

@@ -112,7 +112,11 @@ class FusedImage:
     """One fused RGB segmentation (paper Sec. III-C, Eq. 4-5).
 
     Attributes:
-        scores: ``(H, W, C) float32`` fused, smoothed class probabilities.
+        scores: ``(H, W, C) float32`` fused, smoothed class probabilities. From
+            :class:`~semfuse_cli.fusion.image.ImageFuser` this is a view of ``(C, H, W)``
+            class planes (``scores.transpose(2, 0, 1)`` is contiguous), not an interleaved
+            array: indexing and numpy work as usual; ``np.ascontiguousarray(scores)`` gives
+            the interleaved copy (~4 ms at 848x480x15) where a library needs one.
         labels: ``(H, W) uint8`` argmax class.
         entropy: ``(H, W) float32`` normalized entropy in ``[0, 1]``.
         modalities: ``(H, W) uint8`` :class:`Modality` bits (RGB_SEG, RGB_DET, THERMAL_DET,

@@ -19,6 +19,11 @@ once instead, at one-pixel spacing over the normalized image plane, with
 error against the exact model is below 0.025 px (cv2.remap's 1/32-cell position
 quantization; tested). Cameras without distortion use
 ``K`` directly.
+
+The previous frame's scores are warped as images of four class channels
+(:func:`pack_rows`, :func:`warp_packed`): OpenCV 5 interpolates 1-4 channel float images
+with float maps exactly and about as fast per pixel as one channel, while a 15-channel
+image goes through its 1/32-pixel fixed-point path (up to 0.02 in score on noisy inputs).
 """
 
 from __future__ import annotations
@@ -144,6 +149,8 @@ class PixelWarper:
         # unproject_depth with z = 1: the camera-frame point at unit depth per pixel.
         self.rays = camera.unproject_depth(pixels, np.ones(h * w)).astype(np.float32)
         self.rays = self.rays.reshape(h, w, 3)
+        self._ray_planes = tuple(np.ascontiguousarray(self.rays[:, :, i]) for i in range(3))
+        self._outside = np.full((h, w), OUTSIDE, dtype=np.float32)
         self._linear = camera.distortion.model == "none" and np.array_equal(
             camera.rotation, np.eye(3)
         )
@@ -187,36 +194,78 @@ class PixelWarper:
                 f"depth images must be {w}x{h} like the camera; got {depth.shape[::-1]} and "
                 f"{prev_depth.shape[::-1]}."
             )
-        has_depth = np.isfinite(depth)
-        z = np.where(has_depth, depth, np.float32(_FAR_M)).astype(np.float32)
-        # X_prev = z * (R ray) + t: rotate the unit-depth rays once, then scale per plane.
-        rotated = cv2.transform(self.rays, np.asarray(t_prev_cur[:3, :3], np.float64))
-        x, y, zp = (np.asarray(p, dtype=np.float32) * z for p in cv2.split(rotated))
-        x += np.float32(t_prev_cur[0, 3])
-        y += np.float32(t_prev_cur[1, 3])
-        zp += np.float32(t_prev_cur[2, 3])
-        u, v = self.project_normalized(x, y, zp)
-        inside = (u >= -0.5) & (u < w - 0.5) & (v >= -0.5) & (v < h - 0.5)
-        inside &= zp >= self.min_depth_m
+        # X_prev = z * (R ray) + t: rotate the unit-depth rays once, then per-plane OpenCV
+        # calls (no depth: far away); numpy broadcasting over (H, W, 3) is 5x slower.
+        z = cv2.patchNaNs(depth.copy(), _FAR_M)
+        rx, ry, rz = self._ray_planes
+        x, y, zp = (
+            np.asarray(cv2.scaleAdd(rz, r[2], cv2.addWeighted(rx, r[0], ry, r[1], 0.0)), np.float32)
+            for r in np.asarray(t_prev_cur[:3, :3], dtype=np.float64).tolist()
+        )
+        for i, plane in enumerate((x, y, zp)):
+            cv2.multiply(plane, z, dst=plane)
+            cv2.add(plane, float(t_prev_cur[i, 3]), dst=plane)
+        uv = self._to_pixels(x, y, zp)
+        bound = (np.nextafter(np.float32(w - 0.5), 0), np.nextafter(np.float32(h - 0.5), 0))
+        inside = cv2.inRange(uv, (-0.5, -0.5, 0.0, 0.0), (float(bound[0]), float(bound[1]), 0, 0))
+        cv2.bitwise_and(inside, cv2.compare(zp, self.min_depth_m, cv2.CMP_GE), dst=inside)  # type: ignore[call-overload]
         # Positions outside the image (or NaN) read NaN: "no depth then".
         then = cv2.remap(
             prev_depth,
-            u,
-            v,
+            uv,
+            None,
             cv2.INTER_NEAREST,
             borderMode=cv2.BORDER_CONSTANT,
             borderValue=float("nan"),
         )
-        had_depth = np.isfinite(then)
-        with np.errstate(invalid="ignore"):
-            agree = np.abs(zp - then) <= self.tolerance_m + self.tolerance_rel * then
-        matched = has_depth & had_depth & agree
+        # |z_prev - then| <= m + rel * then; NaN on either side (no depth now: z_prev is far
+        # away; none then: NaN) compares false.
+        limit = np.asarray(cv2.multiply(then, self.tolerance_rel), dtype=np.float32)
+        cv2.add(limit, self.tolerance_m, dst=limit)
+        matched = cv2.compare(cv2.absdiff(zp, then), limit, cv2.CMP_LE)
         if self.at_infinity:
-            matched |= ~has_depth & ~had_depth
-        valid = inside & matched
-        map_x = np.where(valid, np.clip(u, 0.0, w - 1), OUTSIDE).astype(np.float32)
-        map_y = np.where(valid, np.clip(v, 0.0, h - 1), OUTSIDE).astype(np.float32)
+            none_now = cv2.compare(depth, depth, cv2.CMP_NE)  # NaN
+            none_then = cv2.compare(then, then, cv2.CMP_NE)
+            cv2.bitwise_or(matched, cv2.bitwise_and(none_now, none_then), dst=matched)
+        cv2.bitwise_and(matched, inside, dst=matched)
+        valid = matched > 0
+        cv2.max(uv, (0.0, 0.0, 0.0, 0.0), dst=uv)
+        cv2.min(uv, (float(w - 1), float(h - 1), 0.0, 0.0), dst=uv)
+        map_x, map_y = (np.asarray(m, dtype=np.float32) for m in cv2.split(uv))
+        unmatched = cv2.bitwise_not(matched)
+        for m in (map_x, map_y):
+            cv2.copyTo(self._outside, unmatched, m)
         return Correspondence(map_x, map_y, valid)
+
+    def _to_pixels(self, x: F32, y: F32, z: F32) -> F32:
+        """``(H, W, 2)`` pixels of camera-frame points given as ``x, y, z`` planes."""
+        if self._linear:
+            k = self.camera.k
+            with np.errstate(divide="ignore", invalid="ignore"):
+                u = cv2.divide(x, z, scale=float(k[0, 0]))
+                v = cv2.divide(y, z, scale=float(k[1, 1]))
+            if k[0, 1] != 0.0:
+                cv2.scaleAdd(v, float(k[0, 1] / k[1, 1]), u, dst=u)
+            cv2.add(u, float(k[0, 2]), dst=u)
+            cv2.add(v, float(k[1, 2]), dst=v)
+            return np.asarray(cv2.merge([u, v]), dtype=np.float32)
+        table = self._table
+        if table is not None and table.ok:
+            # Normalized coordinates straight to table cells: (x / z - origin) / step.
+            s = 1.0 / table.step
+            cx = cv2.add(cv2.divide(x, z, scale=s), float(-table.origin[0] * s))
+            cy = cv2.add(cv2.divide(y, z, scale=s), float(-table.origin[1] * s))
+            uv = cv2.remap(
+                table.table,
+                cx,
+                cy,
+                cv2.INTER_LINEAR,
+                borderMode=cv2.BORDER_CONSTANT,
+                borderValue=(float(OUTSIDE), float(OUTSIDE), 0.0, 0.0),
+            )
+            return np.asarray(uv, dtype=np.float32)
+        u, v = self.project_normalized(x, y, z)
+        return np.asarray(cv2.merge([u, v]), dtype=np.float32)
 
     @staticmethod
     def warp(values: F32, corr: Correspondence, base: F32, rows: slice | None = None) -> F32:
@@ -238,6 +287,46 @@ class PixelWarper:
             flat = np.asarray(base, dtype=np.float32)[band].reshape(valid.size, -1)
             out.reshape(valid.size, -1)[miss] = flat[miss]
         return out
+
+
+def _groups(c: int) -> list[range]:
+    """Classes ``0..C-1`` in groups of up to four (one multi-channel image each)."""
+    return [range(g, min(g + 4, c)) for g in range(0, c, 4)]
+
+
+def packed_like(c: int, h: int, w: int) -> list[F32]:
+    """Empty packed images for ``C`` classes of ``H x W`` (see :func:`pack_rows`)."""
+    return [np.empty((h, w, len(g)) if len(g) > 1 else (h, w), np.float32) for g in _groups(c)]
+
+
+def pack_rows(planes: F32, packed: list[F32], rows: slice) -> None:
+    """Write ``(C, rows, W)`` class planes into ``rows`` of the packed images.
+
+    Class ``k`` goes to channel ``k % 4`` of image ``k // 4``: :func:`warp_packed` then
+    remaps four classes per OpenCV call.
+    """
+    for image, group in zip(packed, _groups(planes.shape[0]), strict=True):
+        if len(group) == 1:
+            image[rows] = planes[group.start]
+        else:
+            cv2.merge([planes[k] for k in group], dst=image[rows])
+
+
+def warp_packed(quads: list[F32], corr: Correspondence, rows: slice, out: F32) -> None:
+    """The packed previous planes at the current pixels of ``rows``, into ``(C, m)`` ``out``.
+
+    Bilinear, 0 where unmatched. OpenCV remaps a 4-channel float image about as fast as a
+    1-channel one, so four packed images cost about a third of 15 plane remaps.
+    """
+    map_x, map_y = corr.map_x[rows], corr.map_y[rows]
+    shape = map_x.shape
+    c = out.shape[0]
+    for image, group in zip(quads, _groups(c), strict=True):
+        warped = cv2.remap(image, map_x, map_y, cv2.INTER_LINEAR, borderMode=cv2.BORDER_CONSTANT)
+        if len(group) == 1:
+            out[group.start] = warped.reshape(-1)
+        else:
+            cv2.split(warped, [out[k].reshape(shape) for k in group])
 
 
 def relative_pose(

@@ -40,6 +40,7 @@ from semfuse_cli.fusion import (
     measure_image_fusion,
     table_ii,
 )
+from semfuse_cli.fusion.measure import behind_persons
 
 CAM = camera(width=160, height=120, f=120.0)
 
@@ -199,3 +200,30 @@ def test_image_measurement_smoothing_reduces_static_flicker() -> None:
     assert smooth[PERSON] >= raw[PERSON] - 1e-9 and smooth[PERSON] > 0.99
     assert smooth[BUILDING] > raw[BUILDING]
     assert "| fused with smoothing |" in report.table(TAX)
+
+
+def test_behind_persons_counts_only_points_hidden_behind_a_person() -> None:
+    xyz = np.array(
+        [
+            [10.0, 0.0, 0.0],  # person
+            [13.0, 0.7, 0.0],  # 3 m behind, 3.1 deg off: behind
+            [10.2, 0.0, 0.0],  # 0.2 m behind: within the margin, not behind
+            [13.0, 1.5, 0.0],  # 6.6 deg off: beside
+            [8.0, 0.0, 0.0],  # in front of the person
+        ]
+    )
+    persons = np.array([True, False, False, False, False])
+    wrong = ~persons
+    assert behind_persons(xyz, wrong, persons) == 1
+    assert behind_persons(xyz, wrong, np.zeros(5, bool)) == 0
+
+
+def test_cloud_measurement_counts_false_positives_behind_persons() -> None:
+    fuser, samples = cloud_flight()
+    report = measure_cloud_fusion(samples, fuser)
+    behind = report.person_false_positives_behind
+    assert set(behind) == {"fused", "no_clustering", "no_occlusion"}
+    for key, count in behind.items():
+        assert 0 <= count <= report.person_false_positives[key]
+    # The wall right behind the person is what an unclustered box paints.
+    assert behind["no_clustering"] > 30 and behind["fused"] == 0

@@ -12,7 +12,14 @@ from hypothesis import strategies as st
 
 from semfuse_cli.frames import CameraInfo
 from semfuse_cli.fusion import FusionInputError, PixelWarper, clean_depth, relative_pose
-from semfuse_cli.fusion.warp import OUTSIDE, _LensTable
+from semfuse_cli.fusion.warp import (
+    OUTSIDE,
+    Correspondence,
+    _LensTable,
+    pack_rows,
+    packed_like,
+    warp_packed,
+)
 from semfuse_cli.geometry import CameraModel
 
 CAM = camera()  # 100 x 80, f = 100
@@ -149,3 +156,33 @@ def test_clean_depth_and_relative_pose() -> None:
     a = quat_pose([1.0, 2.0, 3.0], [0.0, 0.0, np.sin(0.3), np.cos(0.3)])
     b = quat_pose([-1.0, 0.5, 3.0], [0.1, 0.0, 0.0, np.sqrt(0.99)])
     np.testing.assert_allclose(a @ relative_pose(a, b), b, atol=1e-12)
+
+
+def test_packed_warp_is_exact_bilinear_for_any_class_count() -> None:
+    rng = np.random.default_rng(3)
+    h, w = 12, 16
+    v, u = np.mgrid[0:h, 0:w].astype(np.float32)
+    map_x = np.clip(u * 0.9 + 0.37, 0, w - 1).astype(np.float32)
+    map_y = np.clip(v * 0.8 + 1.61, 0, h - 1).astype(np.float32)
+    valid = np.ones((h, w), dtype=bool)
+    valid[0, 0] = False
+    map_x[0, 0] = map_y[0, 0] = OUTSIDE
+    corr = Correspondence(map_x, map_y, valid)
+    x0, y0 = np.floor(np.maximum(map_x, 0)).astype(int), np.floor(np.maximum(map_y, 0)).astype(int)
+    x1, y1 = np.minimum(x0 + 1, w - 1), np.minimum(y0 + 1, h - 1)
+    fx, fy = map_x - x0, map_y - y0
+    for c in (1, 3, 5, 15):  # groups of 4, 3 and 1 channels
+        planes = rng.random((c, h, w), dtype=np.float32)
+        packed = packed_like(c, h, w)
+        pack_rows(planes[:, :5], packed, slice(0, 5))
+        pack_rows(planes[:, 5:], packed, slice(5, h))
+        out = np.empty((c, 4 * w), dtype=np.float32)
+        warp_packed(packed, corr, slice(0, 4), out)  # the first band of four rows
+        p = planes
+        exact = (1 - fy) * ((1 - fx) * p[:, y0, x0] + fx * p[:, y0, x1]) + fy * (
+            (1 - fx) * p[:, y1, x0] + fx * p[:, y1, x1]
+        )
+        got = out.reshape(c, 4, w)
+        # Exact bilinear (float32 rounding), not OpenCV's 1/32-pixel fixed point.
+        np.testing.assert_allclose(got[:, :, 1:], exact[:, :4, 1:], atol=2e-6)
+        np.testing.assert_array_equal(got[:, 0, 0], 0.0)  # unmatched: 0, the caller fills
