@@ -127,3 +127,12 @@ def labels_and_entropy(scores: NDArray[np.float32]) -> tuple[NDArray[np.uint8], 
         labels[start : start + CHUNK] = argmax_planes(planes)
         entropy[start : start + CHUNK] = entropy_planes(planes)
     return labels, entropy
+
+
+def argmax_labels(scores: NDArray[np.float32]) -> NDArray[np.uint8]:
+    """``(M,) uint8`` argmax of ``(M, C)`` scores (as :func:`labels_and_entropy`, no entropy)."""
+    m = scores.shape[0]
+    labels = np.empty(m, dtype=np.uint8)
+    for start in range(0, max(m, 1), CHUNK):
+        labels[start : start + CHUNK] = argmax_planes(to_planes(scores[start : start + CHUNK]))
+    return labels

@@ -21,7 +21,6 @@ Per scan, the recipe is:
 
 from __future__ import annotations
 
-import dataclasses
 from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import Literal
@@ -31,7 +30,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from semfuse_cli.frames import Detections, LidarScan
-from semfuse_cli.fusion._scores import labels_and_entropy
+from semfuse_cli.fusion._scores import argmax_labels, labels_and_entropy
 from semfuse_cli.fusion.config import CloudFusionConfig
 from semfuse_cli.fusion.detections import combine_votes, points_in_boxes, validated_boxes
 from semfuse_cli.fusion.errors import FusionInputError
@@ -226,6 +225,33 @@ def fuse_points(
     Raises:
         FusionInputError: scores, points, depth or detections of the wrong shape or value.
     """
+    fused, _ = fuse_point_sources(
+        lidar_scores,
+        views,
+        config,
+        taxonomy,
+        valid=valid,
+        stamp_ns=stamp_ns,
+        frame_id=frame_id,
+        image_only=False,
+    )
+    return fused
+
+
+def fuse_point_sources(
+    lidar_scores: NDArray[np.floating],
+    views: Sequence[PointView],
+    config: CloudFusionConfig,
+    taxonomy: Taxonomy,
+    *,
+    valid: NDArray[np.bool_] | None = None,
+    stamp_ns: int = 0,
+    frame_id: str = "",
+    image_only: bool = True,
+) -> tuple[FusedCloud, FusedCloud | None]:
+    """:func:`fuse_points`, and with ``image_only`` the image-only cloud from the same
+    projection: ``w_img = 1`` over uniform LiDAR scores (see
+    :meth:`CloudFuser.fuse_sources`); its entropy is not computed (zeros)."""
     c = taxonomy.num_classes
     scores = np.array(lidar_scores, dtype=np.float32, copy=True)
     if scores.ndim != 2 or scores.shape[1] != c:
@@ -240,6 +266,8 @@ def fuse_points(
     in_fov = np.zeros(n, dtype=bool)
     modalities = np.zeros(n, dtype=np.uint8)
     modalities[index] = Modality.LIDAR
+    only = np.full((n, c), 1.0 / c, dtype=np.float32) if image_only else None
+    only_modalities = modalities.copy() if image_only else None
     pairs: list[tuple[Index, Index, NDArray[np.float64], Modality]] = []
     for view in views:
         rows = index.size if view.candidates is None else view.candidates.size
@@ -262,6 +290,9 @@ def fuse_points(
                 modalities[hits.visible] |= np.uint8(Modality.RGB_SEG)
                 if config.w_img == 1.0:  # the LiDAR no longer contributes there
                     modalities[hits.visible] &= np.uint8(0xFF ^ Modality.LIDAR)
+                if only is not None and only_modalities is not None:
+                    only[hits.visible] = c_img
+                    only_modalities[hits.visible] = Modality.RGB_SEG
         if config.use_detections and obs.detections is not None:
             point, cls, weight = _detection_pairs(hits, obs.detections, config, taxonomy, view.kind)
             pairs.append((point, cls, weight, _DETECTION_BIT[view.kind]))
@@ -275,17 +306,35 @@ def fuse_points(
             label_smoothing=config.detection_label_smoothing,
         )
         votes.apply(scores)  # Eq. 3
+        if only is not None:
+            votes.apply(only)
         for point, _, weight, bit in pairs:
             modalities[point[weight > 0.0]] |= np.uint8(bit)
+            if only_modalities is not None:
+                only_modalities[point[weight > 0.0]] |= np.uint8(bit)
     labels, entropy = labels_and_entropy(scores)
     labels[~ok] = taxonomy.unlabeled_id
-    return FusedCloud(
+    fused = FusedCloud(
         scores=scores,
         labels=labels,
         colors=taxonomy.colorize(labels),
         in_fov=in_fov,
         modalities=modalities,
         entropy=entropy,
+        stamp_ns=stamp_ns,
+        frame_id=frame_id,
+    )
+    if only is None or only_modalities is None:
+        return fused, None
+    only_labels = argmax_labels(only)
+    only_labels[~ok] = taxonomy.unlabeled_id
+    return fused, FusedCloud(
+        scores=only,
+        labels=only_labels,
+        colors=taxonomy.colorize(only_labels),
+        in_fov=in_fov,
+        modalities=only_modalities,
+        entropy=np.zeros(n, dtype=np.float32),
         stamp_ns=stamp_ns,
         frame_id=frame_id,
     )
@@ -503,23 +552,16 @@ class CloudFuser:
         index = np.flatnonzero(scan.valid)
         views = self._views(scan, index, observations) if observations else []
 
-        def run(scores: NDArray[np.floating], config: CloudFusionConfig) -> FusedCloud:
-            return fuse_points(
-                scores,
-                views,
-                config,
-                self.taxonomy,
-                valid=scan.valid,
-                stamp_ns=scan.stamp_ns,
-                frame_id=scan.frame_id,
-            )
-
-        fused = run(lidar_scores, self.config)
-        if not image_only:
-            return fused, None
-        c = self.taxonomy.num_classes
-        uniform = np.full((scan.num_points, c), 1.0 / c, dtype=np.float32)
-        return fused, run(uniform, dataclasses.replace(self.config, w_img=1.0))
+        return fuse_point_sources(
+            lidar_scores,
+            views,
+            self.config,
+            self.taxonomy,
+            valid=scan.valid,
+            stamp_ns=scan.stamp_ns,
+            frame_id=scan.frame_id,
+            image_only=image_only,
+        )
 
     def observations(
         self,

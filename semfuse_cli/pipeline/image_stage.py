@@ -196,6 +196,7 @@ class ImageStage:
                 height=frame.shape[0],
                 crf=self.output.video_crf,
                 preset=self.output.video_preset,
+                threads=1,  # four videos on one encoder thread: x264's own threads oversubscribe
             )
             self.videos[name] = writer
         if frame.shape[:2] != (writer.height, writer.width):  # a camera changed resolution
