@@ -95,5 +95,14 @@ class FrameScaler:
         depth = cv2.resize(frame.depth, (w, h), interpolation=cv2.INTER_NEAREST)
         return dataclasses.replace(frame, depth=np.asarray(depth, dtype=np.float32))
 
+    def jpeg_reduction(self, info: CameraInfo) -> int:
+        """2, 4 or 8 when the working size is exactly that fraction of the camera's (then a
+        JPEG decodes straight to it), else 1."""
+        w, h = self.size(info.width, info.height)
+        for factor in (8, 4, 2):
+            if info.width == w * factor and info.height == h * factor:
+                return factor
+        return 1
+
     def info(self, info: CameraInfo) -> CameraInfo:
         return scale_camera_info(info, *self.size(info.width, info.height))

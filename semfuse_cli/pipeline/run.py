@@ -203,6 +203,7 @@ class _Run:
             ctx = read_context(self.log, selection, cfg.geometry)
         rgb_scale = FrameScaler(cfg.resolution.rgb_max_width)
         thermal_scale = FrameScaler(cfg.resolution.thermal_max_width)
+        reductions = {"rgb": rgb_scale.jpeg_reduction(ctx.rgb_info)} if ctx.rgb_info else {}
         ctx = dataclasses.replace(
             ctx,
             rgb_info=rgb_scale.info(ctx.rgb_info) if ctx.rgb_info else None,
@@ -273,6 +274,7 @@ class _Run:
             image_path=selection.rgb is not None,
             timer=timer,
             scalers={"rgb": rgb_scale, "depth": rgb_scale, "thermal": thermal_scale},
+            jpeg_reduction=reductions,
         )
         self._describe(selection, ctx, perception, start, end)
         interrupted = False

@@ -16,7 +16,7 @@ from typing import Literal
 from semfuse_cli.errors import SemfuseError
 from semfuse_cli.frames import DepthFrame, ImageFrame, LidarScan
 from semfuse_cli.logs import Log, decode_message
-from semfuse_cli.logs.decode import depth_from_image
+from semfuse_cli.logs.decode import decode_compressed_image, depth_from_image
 from semfuse_cli.pipeline.resolution import FrameScaler
 from semfuse_cli.pipeline.timing import StageTimer
 from semfuse_cli.pipeline.topics import TopicSelection
@@ -63,11 +63,13 @@ class FrameStream:
         image_path: bool,
         timer: StageTimer | None = None,
         scalers: Mapping[str, FrameScaler] | None = None,
+        jpeg_reduction: Mapping[str, int] | None = None,
     ) -> None:
         self.log = log
         self.timer = timer or StageTimer()
         self.stats = StreamStats()
         self.scalers = dict(scalers or {})
+        self.jpeg_reduction = dict(jpeg_reduction or {})
         self.kind_of: dict[str, str] = {}
         for kind in ("lidar", "rgb", "depth", "thermal"):
             topic = getattr(selection, kind)
@@ -92,7 +94,12 @@ class FrameStream:
             stats.messages[kind] = stats.messages.get(kind, 0) + 1
             try:
                 with self.timer.stage(f"decode_{kind}"):
-                    decoded = decode_message(msg)
+                    reduce = self.jpeg_reduction.get(kind, 1)
+                    decoded: object
+                    if reduce > 1 and msg.msgtype == "sensor_msgs/msg/CompressedImage":
+                        decoded = decode_compressed_image(msg, reduce)
+                    else:
+                        decoded = decode_message(msg)
                     frame: object = decoded
                     if kind == "depth" and isinstance(decoded, ImageFrame):
                         frame = depth_from_image(decoded)

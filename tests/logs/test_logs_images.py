@@ -168,3 +168,17 @@ def test_camera_info_errors() -> None:
     uncalibrated.k = np.zeros(9)
     with pytest.raises(DecodeError, match="uncalibrated camera"):
         decode_camera_info(_msg(uncalibrated, "sensor_msgs/msg/CameraInfo"))
+
+
+def test_jpeg_decodes_reduced_in_the_dct_domain() -> None:
+    left_right = np.zeros((32, 64, 3), np.uint8)
+    left_right[:, 32:] = (200, 40, 10)
+    msg = _msg(
+        encode.compressed_image(10, "c", left_right, "jpeg", 95), "sensor_msgs/msg/CompressedImage"
+    )
+    half = decode_compressed_image(msg, reduction=2)
+    assert half.pixels.shape == (16, 32, 3) and half.encoding == "rgb8"
+    assert np.abs(half.pixels[:, :14].astype(int)).max() <= 6
+    assert np.abs(half.pixels[:, 18:].astype(int) - (200, 40, 10)).max() <= 8
+    png = _msg(encode.compressed_image(10, "c", RGB, "png"), "sensor_msgs/msg/CompressedImage")
+    np.testing.assert_array_equal(decode_compressed_image(png, reduction=2).pixels, RGB)

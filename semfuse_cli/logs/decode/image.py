@@ -62,8 +62,20 @@ def decode_image(msg: LogMessage) -> ImageFrame:
     )
 
 
-def decode_compressed_image(msg: LogMessage) -> ImageFrame:
-    """JPEG or PNG (8- or 16-bit, incl. ``compressedDepth``) compressed images."""
+_REDUCED_COLOR = {
+    2: cv2.IMREAD_REDUCED_COLOR_2,
+    4: cv2.IMREAD_REDUCED_COLOR_4,
+    8: cv2.IMREAD_REDUCED_COLOR_8,
+}
+
+
+def decode_compressed_image(msg: LogMessage, reduction: int = 1) -> ImageFrame:
+    """JPEG or PNG (8- or 16-bit, incl. ``compressedDepth``) compressed images.
+
+    ``reduction`` 2, 4 or 8 decodes a colour JPEG at that fraction of its size in the DCT
+    domain (several times faster than decoding it whole and resizing; pixel centres map as
+    for an area resize); other images ignore it.
+    """
     img = msg.data
     where = f"topic {msg.topic} at {msg.log_time_ns} ns"
     fmt = str(img.format).lower()
@@ -72,7 +84,10 @@ def decode_compressed_image(msg: LogMessage) -> ImageFrame:
         data = data[12:]  # compressed_depth_image_transport's config header
     if not any(k in fmt for k in ("jpeg", "jpg", "png")):
         raise DecodeError(f"{where}: unsupported compressed format {img.format!r}; use jpeg or png")
-    decoded = cv2.imdecode(data, cv2.IMREAD_UNCHANGED) if data.size else None
+    flag = cv2.IMREAD_UNCHANGED
+    if reduction in _REDUCED_COLOR and ("jpeg" in fmt or "jpg" in fmt) and "depth" not in fmt:
+        flag = _REDUCED_COLOR[reduction]
+    decoded = cv2.imdecode(data, flag) if data.size else None
     if decoded is None:
         raise DecodeError(f"{where}: the {img.format!r} data ({data.size} bytes) does not decode")
     pixels: NDArray[np.generic]
