@@ -126,6 +126,11 @@ class ChannelStatisticsAccumulator:
         self._m2 += m2 + delta**2 * (self._count * n / total)
         self._count = total
 
+    @property
+    def count(self) -> int:
+        """Valid pixels added so far."""
+        return self._count
+
     def result(self) -> ChannelStatistics:
         """The statistics so far (population std).
 

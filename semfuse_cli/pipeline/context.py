@@ -7,9 +7,10 @@ topics.
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass
 
-from semfuse_cli.frames import CameraInfo, PoseStamped, Transform
+from semfuse_cli.frames import CameraInfo, LidarScan, PoseStamped, Transform
 from semfuse_cli.geometry.config import GeometryConfig
 from semfuse_cli.geometry.tf_tree import TfTree
 from semfuse_cli.geometry.trajectory import Trajectory
@@ -43,15 +44,49 @@ class LogContext:
         return {i.frame_id: i for i in (self.rgb_info, self.thermal_info) if i is not None}
 
 
-def read_context(log: Log, selection: TopicSelection, config: GeometryConfig) -> LogContext:
-    """Read odometry, TF and camera infos of the selected topics."""
+@dataclass(frozen=True, slots=True)
+class ScanSample:
+    """Scans to hand out during pass 1 (for the LiDAR adaptation statistics): every
+    ``step``-th message of the LiDAR topic inside ``[start_ns, end_ns]``, at most ``count``."""
+
+    count: int
+    step: int
+    on_scan: Callable[[LidarScan], None]
+    start_ns: int | None = None
+    end_ns: int | None = None
+
+
+def read_context(
+    log: Log,
+    selection: TopicSelection,
+    config: GeometryConfig,
+    sample: ScanSample | None = None,
+) -> LogContext:
+    """Read odometry, TF and camera infos of the selected topics (and, with ``sample``,
+    a few LiDAR scans in the same pass: a log is decompressed once for both)."""
     wanted = [
         t for t in (selection.odometry, selection.rgb_info, selection.thermal_info) if t is not None
     ]
+    lidar = selection.lidar if sample is not None and sample.count > 0 else None
     poses: list[PoseStamped] = []
     transforms: list[Transform] = []
     infos: dict[str, CameraInfo] = {}
-    for msg in log.messages(topics=[*wanted, *selection.tf]):
+    seen = taken = 0
+    topics = [*wanted, *selection.tf, *([lidar] if lidar else [])]
+    for msg in log.messages(topics=topics):
+        if msg.topic == lidar:
+            assert sample is not None
+            inside = (sample.start_ns is None or msg.log_time_ns >= sample.start_ns) and (
+                sample.end_ns is None or msg.log_time_ns <= sample.end_ns
+            )
+            if inside:
+                if taken < sample.count and seen % sample.step == 0:
+                    scan = decode_message(msg)
+                    if isinstance(scan, LidarScan):
+                        sample.on_scan(scan)
+                        taken += 1
+                seen += 1
+            continue
         frame = decode_message(msg)
         if isinstance(frame, tuple):
             transforms.extend(frame)

@@ -154,6 +154,12 @@ class Perception:
         self.lidar = self.lidar_raw.adapted(stats)
         return stats
 
+    def adapt_statistics(self, stats: ChannelStatistics) -> None:
+        """Adapt to already collected statistics (see :meth:`adapt`)."""
+        if self.lidar_raw is not None and stats.count > 0:
+            self.adaptation = stats
+            self.lidar = self.lidar_raw.adapted(stats)
+
     def rgb_scores(self, frame: ImageFrame) -> NDArray[np.float32] | None:
         """``(H, W, C)`` RGB segmentation of ``frame`` (cached), or None without a model."""
         model = self.rgb_seg

@@ -21,7 +21,7 @@ import functools
 import platform
 import sys
 import time
-from collections.abc import Callable, Iterator
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -34,11 +34,12 @@ from semfuse_cli.export import RunFolder, write_json_atomic, write_text_atomic
 from semfuse_cli.frames import LidarScan
 from semfuse_cli.fusion import CloudFuser, ImageFuser, ImageRig
 from semfuse_cli.geometry import CameraModel
-from semfuse_cli.logs import Log, decode_message, open_log
+from semfuse_cli.logs import Log, open_log
 from semfuse_cli.logs.inspect import first_encodings
 from semfuse_cli.mapping import SemanticVoxelMap, write_map_ply
+from semfuse_cli.models.lidar_input import ChannelStatisticsAccumulator
 from semfuse_cli.pipeline.config import ProcessConfig, dump_config
-from semfuse_cli.pipeline.context import LogContext, read_context
+from semfuse_cli.pipeline.context import LogContext, ScanSample, read_context
 from semfuse_cli.pipeline.errors import PipelineError
 from semfuse_cli.pipeline.image_stage import ImageStage
 from semfuse_cli.pipeline.perception import Perception, load_perception
@@ -166,22 +167,28 @@ class _Run:
             )
         return selection
 
-    def _adaptation_scans(
-        self, topic: str, start: int | None, end: int | None
-    ) -> Iterator[LidarScan]:
-        wanted = self.config.models.adaptation_scans
-        total = self.log.topics[topic].count
-        step = max(1, total // max(wanted, 1))
-        taken = 0
-        for i, msg in enumerate(self.log.messages([topic], start, end)):
-            if i % step:
-                continue
-            frame = decode_message(msg)
-            if isinstance(frame, LidarScan):
-                taken += 1
-                yield frame
-            if taken >= wanted:
-                return
+    def _adaptation_sample(
+        self,
+        perception: Perception,
+        selection: TopicSelection,
+        start: int | None,
+        end: int | None,
+    ) -> tuple[ScanSample | None, ChannelStatisticsAccumulator | None]:
+        """The LiDAR scans pass 1 hands to the adaptation: ``models.adaptation_scans``
+        spread evenly over the window (paper Sec. IV-B: statistics of the log itself)."""
+        model, wanted = perception.lidar_raw, self.config.models.adaptation_scans
+        if model is None or selection.lidar is None or wanted == 0:
+            return None, None
+        acc = ChannelStatisticsAccumulator(model.spec.channels)
+        expected = self._expected_scans(selection, start, end, limit=False) or 1
+        timer = self.timer
+
+        def add(scan: LidarScan) -> None:
+            with timer.stage("lidar_adaptation"):
+                acc.add(model.range_image(scan))
+
+        step = max(1, expected // wanted)
+        return ScanSample(wanted, step, add, start, end), acc
 
     def _cameras(
         self, ctx: LogContext, perception: Perception
@@ -199,8 +206,17 @@ class _Run:
         cfg, timer = self.config, self.timer
         selection = self._select()
         start, end = self._window()
+        available = {k for k in ("lidar", "rgb", "thermal") if getattr(selection, k)}
+        perception, model_notes = load_perception(cfg.models, self.taxonomy, available, timer)
+        self.notes.extend(model_notes)
+        sample, statistics = self._adaptation_sample(perception, selection, start, end)
         with timer.stage("pass1_context"):
-            ctx = read_context(self.log, selection, cfg.geometry)
+            ctx = read_context(self.log, selection, cfg.geometry, sample)
+        if statistics is not None:
+            if statistics.count:
+                perception.adapt_statistics(statistics.result())
+            else:
+                self.notes.append("lidar adaptation: no valid scan in the window; raw only")
         rgb_scale = FrameScaler(cfg.resolution.rgb_max_width)
         thermal_scale = FrameScaler(cfg.resolution.thermal_max_width)
         reductions = {"rgb": rgb_scale.jpeg_reduction(ctx.rgb_info)} if ctx.rgb_info else {}
@@ -210,13 +226,6 @@ class _Run:
             thermal_info=thermal_scale.info(ctx.thermal_info) if ctx.thermal_info else None,
         )
         self.notes.extend(ctx.notes)
-        available = {k for k in ("lidar", "rgb", "thermal") if getattr(selection, k)}
-        perception, model_notes = load_perception(cfg.models, self.taxonomy, available, timer)
-        self.notes.extend(model_notes)
-        if perception.lidar_raw is not None and selection.lidar and cfg.models.adaptation_scans:
-            stats = perception.adapt(self._adaptation_scans(selection.lidar, start, end))
-            if stats is None:
-                self.notes.append("lidar adaptation: no valid scan in the window; raw only")
         run = RunFolder(out_dir, overwrite=self.options.overwrite)
         write_text_atomic(run.file("config.yaml"), dump_config(cfg))
         rgb_cam, thermal_cam = self._cameras(ctx, perception)
@@ -333,7 +342,7 @@ class _Run:
         return RunSummary(run, self.report, self.notes, interrupted)
 
     def _expected_scans(
-        self, selection: TopicSelection, start: int | None, end: int | None
+        self, selection: TopicSelection, start: int | None, end: int | None, limit: bool = True
     ) -> int | None:
         if selection.lidar is None:
             return None
@@ -342,7 +351,7 @@ class _Run:
         if first is not None and last is not None and last > first and (start or end):
             lo, hi = start or first, end or last
             total = int(np.ceil(total * max(0, min(hi, last) - max(lo, first)) / (last - first)))
-        if self.options.max_scans:
+        if limit and self.options.max_scans:
             total = min(total, self.options.max_scans)
         return total
 
