@@ -82,8 +82,9 @@ EXIT_ERROR = 2
 def main(argv: list[str] | None = None) -> None:
     """Console entry point: library errors become one line on stderr and exit code 2."""
     try:
-        app(args=argv, standalone_mode=False)
-        sys.exit(0)
+        # Without standalone mode click returns a command's typer.Exit code instead of raising.
+        code = app(args=argv, standalone_mode=False)
+        sys.exit(code if isinstance(code, int) else 0)
     except SemfuseError as err:
         typer.echo(f"semfuse: error: {err}", err=True)
         sys.exit(EXIT_ERROR)
