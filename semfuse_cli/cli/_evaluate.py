@@ -69,6 +69,9 @@ def evaluate_command(
     from semfuse_cli.evaluation.write import report_json
     from semfuse_cli.pipeline.errors import PipelineError
 
+    from semfuse_cli.export import RunFolder
+
+    RunFolder.open(run)  # a clear error first when RUN is not a run folder
     gt = ground_truth or default_ground_truth(run)
     if gt is None:
         raise PipelineError(
