@@ -65,7 +65,10 @@ class ModelsConfig:
         rgb_segmentation, rgb_detection, thermal_detection, lidar_segmentation: ``bundled``
             (the model shipped with semfuse), a path to a manifest or ``.onnx`` file, or
             ``null`` to run without that model.
-        runtime: onnxruntime settings shared by every model (providers, threads).
+        runtime: onnxruntime settings shared by every model (providers, threads). One
+            thread per model by default: the pipeline runs its stages on threads of their
+            own, and onnxruntime's spinning worker threads on top of them cost a third more
+            CPU for a slower run on 2 cores (measured on a 3 s full-rate flight).
         adaptation_scans: how many scans, spread evenly over the processed window, give the
             log's own z and intensity statistics (the paper's adapted normalization); 0
             turns the adaptation off (``lidar`` then equals ``lidar_raw``).
@@ -76,7 +79,7 @@ class ModelsConfig:
     rgb_detection: str | None = BUNDLED
     thermal_detection: str | None = BUNDLED
     lidar_segmentation: str | None = BUNDLED
-    runtime: RuntimeConfig = field(default_factory=RuntimeConfig)
+    runtime: RuntimeConfig = field(default_factory=lambda: RuntimeConfig(intra_op_num_threads=1))
     adaptation_scans: int = 20
 
     def __post_init__(self) -> None:
@@ -289,7 +292,8 @@ def _models(data: Any) -> ModelsConfig:
     runtime = values.pop("runtime", None)
     built = build_section(ModelsConfig, values, "models")
     if runtime is not None:
-        rt = dict(_as_mapping(runtime, "models.runtime"))
+        given = _as_mapping(runtime, "models.runtime")
+        rt = {"intra_op_num_threads": ModelsConfig().runtime.intra_op_num_threads, **given}
         if "providers" in rt:
             rt["providers"] = tuple(rt["providers"])
         built = dataclasses.replace(
