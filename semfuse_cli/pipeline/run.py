@@ -44,7 +44,7 @@ from semfuse_cli.pipeline.errors import PipelineError
 from semfuse_cli.pipeline.image_stage import ImageStage
 from semfuse_cli.pipeline.perception import Perception, load_perception
 from semfuse_cli.pipeline.resolution import FrameScaler
-from semfuse_cli.pipeline.scan_stage import ScanStage
+from semfuse_cli.pipeline.scan_stage import LabeledScan, ScanStage
 from semfuse_cli.pipeline.stream import FrameStream
 from semfuse_cli.pipeline.timing import StageTimer
 from semfuse_cli.pipeline.topics import TopicSelection, select_topics
@@ -293,11 +293,16 @@ class _Run:
         # overlapping with each other and with decoding on this thread.
         inline = not self.options.parallel
         cloud_path = Worker("cloud-path", max_pending=2, inline=inline)
+        cloud_store = Worker("cloud-store", max_pending=2, inline=inline)
         image_path = Worker("image-path", max_pending=2, inline=inline)
 
-        def scan_job(index: int, synced: SyncedScan) -> None:
-            scans.process(index, synced)
+        def store_job(labeled: LabeledScan) -> None:
+            scans.store(labeled)
             self._tick("scan", scans.counts.scans, expected)
+
+        def scan_job(index: int, synced: SyncedScan) -> None:
+            # models and fusion here; map frame, PLY and map update on the next thread
+            cloud_store.submit(functools.partial(store_job, scans.label(index, synced)))
 
         def image_job(synced: SyncedImage) -> None:
             images.process(synced)
@@ -319,8 +324,9 @@ class _Run:
                             image_path.submit(functools.partial(image_job, item))
             finally:
                 cloud_path.drain(raise_errors=False)
+                cloud_store.drain(raise_errors=False)
                 image_path.drain(raise_errors=False)
-                first = cloud_path.error or image_path.error
+                first = cloud_path.error or cloud_store.error or image_path.error
             if first is not None:
                 raise first
         except KeyboardInterrupt:

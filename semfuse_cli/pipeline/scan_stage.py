@@ -35,6 +35,16 @@ F32 = NDArray[np.float32]
 _IMAGE_BITS = np.uint8(Modality.RGB_SEG | Modality.RGB_DET | Modality.THERMAL_DET)
 
 
+@dataclass(frozen=True, slots=True, eq=False)
+class LabeledScan:
+    """A scan between labeling and storing: the fused cloud and the extra properties."""
+
+    index: int
+    synced: SyncedScan
+    fused: FusedCloud
+    extra: dict[str, NDArray[np.generic]]
+
+
 @dataclass(slots=True)
 class ScanCounts:
     """What the cloud path produced."""
@@ -139,7 +149,13 @@ class ScanStage:
 
     def process(self, index: int, synced: SyncedScan) -> FusedCloud:
         """Label, write and map one scan; returns the fused cloud."""
-        scan, timer, tax = synced.scan, self.timer, self.taxonomy
+        labeled = self.label(index, synced)
+        self.store(labeled)
+        return labeled.fused
+
+    def label(self, index: int, synced: SyncedScan) -> LabeledScan:
+        """Models and fusion: the scan's fused cloud and its per-source labels."""
+        scan, tax = synced.scan, self.taxonomy
         valid = scan.valid
         lidar, raw, has_lidar_model = self._lidar(synced)
         only = None
@@ -176,6 +192,13 @@ class ScanStage:
             extra["label_image"] = image_labels
         elif self.image_source:  # no camera frame for this scan: the cameras said nothing
             extra["label_image"] = np.full(scan.num_points, tax.unlabeled_id, np.uint8)
+        return LabeledScan(index, synced, fused, extra)
+
+    def store(self, labeled: LabeledScan) -> None:
+        """Map frame, PLY file and map update of a labeled scan (scans in order)."""
+        index, synced, fused, extra = labeled.index, labeled.synced, labeled.fused, labeled.extra
+        scan, timer, tax = synced.scan, self.timer, self.taxonomy
+        valid, labels = scan.valid, fused.labels
         with timer.stage("to_map_frame"):
             points, in_map = self.points_in_map(synced)
         rng = np.linalg.norm(scan.xyz, axis=1).astype(np.float32)
@@ -190,7 +213,6 @@ class ScanStage:
             keep = valid & (labels != tax.unlabeled_id)
             with timer.stage("mapping"):
                 self.voxel_map.integrate(points[keep[valid]], fused.scores[keep], scan.stamp_ns)
-        return fused
 
     def _write(
         self,

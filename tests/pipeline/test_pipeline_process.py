@@ -164,14 +164,14 @@ def test_window_and_max_scans(tmp_path: Path) -> None:
 
 def test_interrupt_leaves_a_consistent_run(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
     cfg = load_process_config(standin_config(tmp_path))
-    original = ScanStage.process
+    original = ScanStage.label
 
     def interrupt_third(self: ScanStage, index: int, synced: Any) -> Any:
         if index == 2:
             raise KeyboardInterrupt
         return original(self, index, synced)
 
-    monkeypatch.setattr(ScanStage, "process", interrupt_third)
+    monkeypatch.setattr(ScanStage, "label", interrupt_third)
     summary = process_log(SAMPLE, tmp_path / "run", cfg)
     assert summary.interrupted
     report = _report(tmp_path / "run")
