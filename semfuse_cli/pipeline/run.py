@@ -44,7 +44,7 @@ from semfuse_cli.pipeline.errors import PipelineError
 from semfuse_cli.pipeline.image_stage import ImageStage
 from semfuse_cli.pipeline.perception import Perception, load_perception
 from semfuse_cli.pipeline.resolution import FrameScaler
-from semfuse_cli.pipeline.scan_stage import LabeledScan, LidarResult, ScanStage
+from semfuse_cli.pipeline.scan_stage import LabeledScan, ScanStage
 from semfuse_cli.pipeline.stream import FrameStream
 from semfuse_cli.pipeline.timing import StageTimer
 from semfuse_cli.pipeline.topics import TopicSelection, select_topics
@@ -292,7 +292,6 @@ class _Run:
         # The cloud path and the image path each run on a thread of their own (in order),
         # overlapping with each other and with decoding on this thread.
         inline = not self.options.parallel
-        lidar_path = Worker("lidar-segmentation", max_pending=2, inline=inline)
         cloud_path = Worker("cloud-path", max_pending=2, inline=inline)
         cloud_store = Worker("cloud-store", max_pending=2, inline=inline)
         image_path = Worker("image-path", max_pending=2, inline=inline)
@@ -301,12 +300,9 @@ class _Run:
             scans.store(labeled)
             self._tick("scan", scans.counts.scans, expected)
 
-        def fuse_job(index: int, synced: SyncedScan, lidar: LidarResult) -> None:
-            cloud_store.submit(functools.partial(store_job, scans.label(index, synced, lidar)))
-
         def scan_job(index: int, synced: SyncedScan) -> None:
-            # LiDAR model here, then fusion, then map frame, PLY and map: three threads
-            cloud_path.submit(functools.partial(fuse_job, index, synced, scans.segment(synced)))
+            # models and fusion here; map frame, PLY and map update on the next thread
+            cloud_store.submit(functools.partial(store_job, scans.label(index, synced)))
 
         def image_job(synced: SyncedImage) -> None:
             images.process(synced)
@@ -318,7 +314,7 @@ class _Run:
                 for kind, item in stream.events(start, end):
                     if kind == "scan":
                         assert isinstance(item, SyncedScan)
-                        lidar_path.submit(functools.partial(scan_job, submitted, item))
+                        cloud_path.submit(functools.partial(scan_job, submitted, item))
                         submitted += 1
                         if self.options.max_scans and submitted >= self.options.max_scans:
                             break
@@ -327,12 +323,10 @@ class _Run:
                         if images.wants(item):
                             image_path.submit(functools.partial(image_job, item))
             finally:
-                lidar_path.drain(raise_errors=False)
                 cloud_path.drain(raise_errors=False)
                 cloud_store.drain(raise_errors=False)
                 image_path.drain(raise_errors=False)
-                errors = (lidar_path, cloud_path, cloud_store, image_path)
-                first = next((w.error for w in errors if w.error is not None), None)
+                first = cloud_path.error or cloud_store.error or image_path.error
             if first is not None:
                 raise first
         except KeyboardInterrupt:

@@ -32,7 +32,6 @@ from semfuse_cli.sync import SyncedScan
 from semfuse_cli.taxonomy import Taxonomy
 
 F32 = NDArray[np.float32]
-LidarResult = tuple[NDArray[np.float32], NDArray[np.float32] | None, bool]
 _IMAGE_BITS = np.uint8(Modality.RGB_SEG | Modality.RGB_DET | Modality.THERMAL_DET)
 
 
@@ -90,7 +89,7 @@ class ScanStage:
         c = taxonomy.num_classes
         self._uniform = np.float32(1.0 / c)
 
-    def _lidar(self, synced: SyncedScan) -> LidarResult:
+    def _lidar(self, synced: SyncedScan) -> tuple[F32, F32 | None, bool]:
         """(adapted scores, raw scores or None, whether a LiDAR model ran)."""
         scan = synced.scan
         scores, raw = self.perception.lidar_scores(scan, raw="lidar_raw" in self.config.sources)
@@ -154,19 +153,11 @@ class ScanStage:
         self.store(labeled)
         return labeled.fused
 
-    def segment(self, synced: SyncedScan) -> LidarResult:
-        """The LiDAR model on the scan: (adapted scores, raw scores or None, whether a
-        model ran; uniform scores without one)."""
-        return self._lidar(synced)
-
-    def label(
-        self, index: int, synced: SyncedScan, lidar_result: LidarResult | None = None
-    ) -> LabeledScan:
-        """Models and fusion: the scan's fused cloud and its per-source labels
-        (``lidar_result`` from :meth:`segment`, or computed here)."""
+    def label(self, index: int, synced: SyncedScan) -> LabeledScan:
+        """Models and fusion: the scan's fused cloud and its per-source labels."""
         scan, tax = synced.scan, self.taxonomy
         valid = scan.valid
-        lidar, raw, has_lidar_model = lidar_result or self._lidar(synced)
+        lidar, raw, has_lidar_model = self._lidar(synced)
         only = None
         if self.fuser is not None:
             fused, only = self._fuse(synced, lidar, self.fuser)

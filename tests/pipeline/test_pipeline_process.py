@@ -166,10 +166,10 @@ def test_interrupt_leaves_a_consistent_run(tmp_path: Path, monkeypatch: pytest.M
     cfg = load_process_config(standin_config(tmp_path))
     original = ScanStage.label
 
-    def interrupt_third(self: ScanStage, index: int, synced: Any, lidar: Any = None) -> Any:
+    def interrupt_third(self: ScanStage, index: int, synced: Any) -> Any:
         if index == 2:
             raise KeyboardInterrupt
-        return original(self, index, synced, lidar)
+        return original(self, index, synced)
 
     monkeypatch.setattr(ScanStage, "label", interrupt_third)
     summary = process_log(SAMPLE, tmp_path / "run", cfg)
