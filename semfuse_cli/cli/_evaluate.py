@@ -67,9 +67,8 @@ def evaluate_command(
     """
     from semfuse_cli.evaluation import evaluate_run, format_table, write_report
     from semfuse_cli.evaluation.write import report_json
-    from semfuse_cli.pipeline.errors import PipelineError
-
     from semfuse_cli.export import RunFolder
+    from semfuse_cli.pipeline.errors import PipelineError
 
     RunFolder.open(run)  # a clear error first when RUN is not a run folder
     gt = ground_truth or default_ground_truth(run)
