@@ -133,15 +133,18 @@ class McapLog:
     ) -> Iterator[tuple[Any, Any, Any]]:
         if self._stream is None:
             raise RuntimeError("use the log inside a `with open_log(...)` block")
-        end = None if end_ns is None else end_ns + 1
         wanted = list(topics) if topics is not None else None
         if self._linear:
             # Linear reading streams in file order; sorting would load the whole file.
             self._stream.seek(0)
             linear = NonSeekingReader(self._stream, validate_crcs=True)
-            gen = linear.iter_messages(wanted, start_ns, end, log_time_order=False)
+            gen = linear.iter_messages(
+                wanted, log_time_order=False, starting_at=start_ns, ending_at=end_ns
+            )
         else:
-            gen = self._reader.iter_messages(wanted, start_ns, end, log_time_order=True)
+            gen = self._reader.iter_messages(
+                wanted, log_time_order=True, starting_at=start_ns, ending_at=end_ns
+            )
         try:
             yield from gen
         except READ_ERRORS as err:

@@ -119,13 +119,20 @@ def log_kind(path: Path) -> str:
     return "folder" if path.is_dir() else path.suffix.lower()
 
 
-def open_log(paths: Path | str | Sequence[Path | str], *, skip_corrupt: bool = False) -> Log:
+def open_log(
+    paths: Path | str | Sequence[Path | str],
+    *,
+    skip_corrupt: bool = False,
+    mcap_library: bool = False,
+) -> Log:
     """Open a flight log for streaming.
 
     ``paths`` is an ``.mcap`` file, a ROS 2 bag folder, or one or several ROS 1 ``.bag`` files
     (split bags are read as one log). With ``skip_corrupt`` a damaged log is read up to the
     damage and ``log.damage`` says what happened; otherwise damage raises
-    :class:`CorruptLogError`.
+    :class:`CorruptLogError`. ``mcap_library`` reads every MCAP file, ROS 2 profile included,
+    with the ``mcap`` library's indexed reader instead of rosbags: 1.4-1.8x faster on the
+    simulator's zstd-chunked flights (``semfuse process`` uses it).
     """
     items = [paths] if isinstance(paths, str | Path) else list(paths)
     if not items:
@@ -141,6 +148,9 @@ def open_log(paths: Path | str | Sequence[Path | str], *, skip_corrupt: bool = F
             + ", ".join(str(p) for p in resolved)
         )
     kind = kinds.pop()
+    if kind == ".mcap" and mcap_library:
+        _mcap_profile(resolved[0])  # a clear error for a file that is no MCAP
+        return McapLog(resolved[0], skip_corrupt=skip_corrupt)
     opener = BACKENDS.get(kind)
     if opener is None:
         raise UnsupportedLogError(

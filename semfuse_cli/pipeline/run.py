@@ -120,7 +120,7 @@ def process_log(
     cfg = config or ProcessConfig()
     opts = options or ProcessOptions()
     tax = taxonomy or load_taxonomy()
-    with open_log(log_path) as log:
+    with open_log(log_path, mcap_library=True) as log:
         return _Run(log, cfg, opts, tax, progress).execute(out_dir)
 
 
