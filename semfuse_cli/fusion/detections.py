@@ -183,6 +183,35 @@ class DetectionVotes:
             cv2.add(row, add, dst=row)
 
 
+def compact_votes(
+    targets: NDArray[np.intp],
+    class_ids: NDArray[np.intp],
+    weights: NDArray[np.float64],
+    num_targets: int,
+) -> tuple[NDArray[np.intp], NDArray[np.intp], NDArray[np.intp], F64, F64, F64] | None:
+    """The pairs with a positive weight, on the targets they touch (so the sums run over
+    those, not all ``H * W`` pixels): ``(touched, local, class_ids, weights, log_keep,
+    total)``, where ``local`` indexes ``touched`` per pair, ``log_keep = sum log(1 - w)``
+    and ``total = sum w`` per touched target; None when no pair has weight."""
+    use = weights > 0.0
+    t, k, w = targets[use], class_ids[use], np.minimum(weights[use], 1.0)
+    if t.size == 0:
+        return None
+    hit = np.zeros(num_targets, dtype=bool)
+    hit[t] = True
+    touched = np.flatnonzero(hit)
+    slot = np.empty(num_targets, dtype=np.intp)
+    slot[touched] = np.arange(touched.size)
+    local = slot[t]
+    n = touched.size
+    with np.errstate(divide="ignore"):  # a weight of exactly 1 leaves nothing: log 0
+        log_keep: F64 = np.bincount(local, weights=np.log1p(-w), minlength=n).astype(
+            np.float64, copy=False
+        )
+    total: F64 = np.bincount(local, weights=w, minlength=n).astype(np.float64, copy=False)
+    return touched, local, k, w.astype(np.float64, copy=False), log_keep, total
+
+
 def combine_votes(
     targets: Index,
     class_ids: Index,
@@ -202,21 +231,11 @@ def combine_votes(
         num_classes: ``C``.
         label_smoothing: ``c_det = (1 - e) one_hot + e / C``.
     """
-    use = weights > 0.0
-    t, k, w = targets[use], class_ids[use], np.minimum(weights[use], 1.0)
-    if t.size == 0:
+    compact = compact_votes(targets, class_ids, weights, num_targets)
+    if compact is None:
         return DetectionVotes(np.zeros(0, dtype=np.intp), np.zeros(0), np.zeros((0, num_classes)))
-    # Compact the touched targets first, so the sums run over them, not all H*W pixels.
-    hit = np.zeros(num_targets, dtype=bool)
-    hit[t] = True
-    touched = np.flatnonzero(hit)
-    slot = np.empty(num_targets, dtype=np.intp)
-    slot[touched] = np.arange(touched.size)
-    local = slot[t]
+    touched, local, k, w, log_keep, total = compact
     n = touched.size
-    with np.errstate(divide="ignore"):  # a weight of exactly 1 leaves nothing: log 0
-        log_keep = np.bincount(local, weights=np.log1p(-w), minlength=n)
-    total = np.bincount(local, weights=w, minlength=n)
     # One bincount over (target, class) bins; each bin sums in input order, as per class.
     sums = np.bincount(local * num_classes + k, weights=w, minlength=n * num_classes)
     c_det: F64 = sums.reshape(n, num_classes).astype(np.float64, copy=False)

@@ -23,7 +23,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from semfuse_cli.fusion.config import ImageFusionConfig
-from semfuse_cli.fusion.detections import Boxes, gaussian_weights
+from semfuse_cli.fusion.detections import Boxes, compact_votes, gaussian_weights
 from semfuse_cli.fusion.foreground import foreground_limits
 from semfuse_cli.geometry import CameraModel
 
@@ -236,20 +236,11 @@ def combine_pixel_votes(
     label_smoothing: float = 0.0,
 ) -> PixelVotes:
     """:func:`~.detections.combine_votes` for pixels, without the ``(T, C)`` class table."""
-    use = weights > 0.0
-    t, k, w = targets[use], class_ids[use], np.minimum(weights[use], 1.0)
-    if t.size == 0:
+    compact = compact_votes(targets, class_ids, weights, num_targets)
+    if compact is None:
         return PixelVotes(np.zeros(0, dtype=np.intp), np.zeros(0, dtype=np.float32), ())
-    hit = np.zeros(num_targets, dtype=bool)
-    hit[t] = True
-    touched = np.flatnonzero(hit)
-    slot = np.empty(num_targets, dtype=np.intp)
-    slot[touched] = np.arange(touched.size)
-    local = slot[t]
+    touched, local, k, w, log_keep, total = compact
     n = touched.size
-    with np.errstate(divide="ignore"):  # a weight of exactly 1 leaves nothing: log 0
-        log_keep = np.bincount(local, weights=np.log1p(-w), minlength=n)
-    total = np.bincount(local, weights=w, minlength=n)
     weight = (-np.expm1(log_keep)).astype(np.float32)
     e = label_smoothing
     voted = np.flatnonzero(np.bincount(k, minlength=num_classes))
