@@ -111,7 +111,7 @@ def export_map(
     """
     from semfuse_cli.export import RunFolder
     from semfuse_cli.io.atomic import write_bytes_atomic
-    from semfuse_cli.mapping import SemanticVoxelMap, write_map_ply
+    from semfuse_cli.mapping import MapHorizonError, SemanticVoxelMap, write_map_ply
     from semfuse_cli.pipeline.errors import PipelineError
     from semfuse_cli.taxonomy import load_taxonomy
 
@@ -135,11 +135,7 @@ def export_map(
     voxel_map = SemanticVoxelMap.load_npz(source)
     try:
         snapshot = voxel_map.snapshot(horizon)  # type: ignore[arg-type]
-    except Exception as err:
-        from semfuse_cli.mapping import MapHorizonError
-
-        if isinstance(err, MapHorizonError):
-            raise PipelineError(f"{run}: {err}") from err
-        raise
+    except MapHorizonError as err:
+        raise PipelineError(f"{run}: {err}") from err
     write_map_ply(snapshot, out, colors=load_taxonomy().colors, position=position)  # type: ignore[arg-type]
     typer.echo(f"wrote {out} ({snapshot.labels.shape[0]} voxels, {horizon} horizon)")

@@ -13,6 +13,8 @@ is evaluated once per distinct time (an OS0-128 has 1024 column times), not per 
 
 from __future__ import annotations
 
+from collections.abc import Callable
+
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
@@ -130,17 +132,46 @@ class MotionChain:
             index: optional subset of point indices to transform (e.g. the valid ones); the
                 result then has ``len(index)`` rows.
         """
+        return self._moved(
+            scan, lambda t: self.transforms(t, camera_ns, scan.stamp_ns), deskew, index
+        )
+
+    def points_in_world(
+        self,
+        scan: LidarScan,
+        *,
+        deskew: bool = True,
+        index: NDArray[np.intp] | None = None,
+    ) -> NDArray[np.float64]:
+        """Scan points in the trajectory's world frame, ``(N, 3) float64``: each point moved
+        with ``T_world_base`` at its own time (or the scan stamp without ``deskew``).
+
+        The per-point product runs in float32 (:func:`apply_per_point`): world coordinates
+        of a kilometre keep about 0.1 mm, far below a map voxel. Arguments as
+        :meth:`points_in_camera`.
+        """
+        mount = self.t_base_lidar(scan.stamp_ns)[None]
+        return self._moved(scan, lambda t: self.trajectory.poses_at(t) @ mount, deskew, index)
+
+    def _moved(
+        self,
+        scan: LidarScan,
+        transforms: Callable[[NDArray[np.int64]], NDArray[np.float64]],
+        deskew: bool,
+        index: NDArray[np.intp] | None,
+    ) -> NDArray[np.float64]:
+        """``xyz`` (or ``xyz[index]``) moved by ``transforms(stamps)`` ``(M, 4, 4)``, one
+        per distinct point time (just the scan stamp without ``deskew`` or point times)."""
         xyz = scan.xyz if index is None else scan.xyz[index]
         offsets = scan.time_offset_ns
         if not deskew or offsets is None:
-            return transform_points(self.transform(scan.stamp_ns, camera_ns), xyz)
+            return transform_points(transforms(np.array([scan.stamp_ns]))[0], xyz)
         if index is not None:
             offsets = offsets[index]
         stamps, inverse = unique_stamps(scan.stamp_ns + offsets.astype(np.int64))
         if stamps.size == 0:
             return np.zeros((0, 3), dtype=np.float64)
-        per_time = self.transforms(stamps, camera_ns, scan.stamp_ns)
-        return apply_per_point(per_time, inverse, xyz)
+        return apply_per_point(transforms(stamps), inverse, xyz)
 
     def covers(self, scan: LidarScan, camera_ns: int) -> bool:
         """True when odometry covers the camera stamp and every point's time of ``scan``."""

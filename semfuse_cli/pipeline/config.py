@@ -30,12 +30,6 @@ from semfuse_cli.sync.config import SyncConfig
 
 #: The label sources a run can keep per point (``evaluate`` compares them, Table II).
 SOURCES: tuple[str, ...] = ("lidar_raw", "lidar", "image", "fused")
-SOURCE_HELP: Mapping[str, str] = {
-    "lidar_raw": "LiDAR segmentation with the model's training normalization",
-    "lidar": "LiDAR segmentation with the normalization adapted to this log",
-    "image": "RGB segmentation and detections projected onto the points (camera FoV only)",
-    "fused": "the fused cloud (paper Eq. 2-3); always kept",
-}
 #: Model roles of a run, in the order they are listed.
 MODEL_ROLES: tuple[str, ...] = (
     "rgb_segmentation",

@@ -41,8 +41,6 @@ from semfuse_cli.pipeline.worker import Worker
 from semfuse_cli.sync import SyncedImage
 from semfuse_cli.taxonomy import Taxonomy
 
-VIDEOS = ("fused_mask", "rgb_segmentation", "rgb_detections", "thermal_detections")
-
 
 @dataclass(slots=True)
 class ImageCounts:
@@ -79,7 +77,6 @@ class ImageStage:
         self.timer = timer
         self.counts = ImageCounts()
         self.videos: dict[str, VideoWriter] = {}
-        self.video_files: dict[str, str] = {}
         rate = output.image_rate_hz
         self.period_ns = int(1e9 / rate) if rate > 0 else 0
         self._last_ns: int | None = None
@@ -211,11 +208,8 @@ class ImageStage:
             VideoError: a frame could not be encoded or a file not finished.
         """
         self._encoder.drain()
-        for name, writer in self.videos.items():
-            path = writer.close()
-            if path is not None:
-                self.video_files[name] = str(path)
-        return dict(self.video_files)
+        closed = {name: writer.close() for name, writer in self.videos.items()}
+        return {name: str(path) for name, path in closed.items() if path is not None}
 
     def abort(self) -> None:
         """Discard unfinished videos (an error mid-run)."""

@@ -8,7 +8,7 @@ cache keyed by the frame's topic role and stamp).
 Example::
 
     perception = load_perception(cfg.models, taxonomy, available={"rgb", "thermal", "lidar"})
-    perception.adapt(scans_for_statistics)          # the paper's adapted normalization
+    perception.adapt(statistics_of_this_log)        # the paper's adapted normalization
     scores = perception.rgb_scores(frame)           # (H, W, C) float32, or None
 """
 
@@ -16,7 +16,7 @@ from __future__ import annotations
 
 import threading
 from collections import OrderedDict
-from collections.abc import Callable, Collection, Iterable
+from collections.abc import Callable, Collection
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, TypeVar
@@ -142,21 +142,10 @@ class Perception:
     timer: StageTimer = field(default_factory=StageTimer)
     _cache: _Cache = field(default_factory=_Cache)
 
-    def adapt(self, scans: Iterable[LidarScan]) -> ChannelStatistics | None:
-        """Adapt the LiDAR model's normalization to ``scans`` of this log (paper Sec. IV-B)."""
-        if self.lidar_raw is None:
-            return None
-        with self.timer.stage("lidar_adaptation"):
-            stats = self.lidar_raw.statistics(scans)
-        if stats.count == 0:
-            return None
-        self.adaptation = stats
-        self.lidar = self.lidar_raw.adapted(stats)
-        return stats
-
-    def adapt_statistics(self, stats: ChannelStatistics) -> None:
-        """Adapt to already collected statistics (see :meth:`adapt`)."""
-        if self.lidar_raw is not None and stats.count > 0:
+    def adapt(self, stats: ChannelStatistics) -> None:
+        """Normalize the LiDAR model's ``adapt_channels`` with the statistics of this log
+        (paper Sec. IV-B; pass 1 collects them)."""
+        if self.lidar_raw is not None:
             self.adaptation = stats
             self.lidar = self.lidar_raw.adapted(stats)
 

@@ -214,7 +214,7 @@ class _Run:
             ctx = read_context(self.log, selection, cfg.geometry, sample)
         if statistics is not None:
             if statistics.count:
-                perception.adapt_statistics(statistics.result())
+                perception.adapt(statistics.result())
             else:
                 self.notes.append("lidar adaptation: no valid scan in the window; raw only")
         rgb_scale = FrameScaler(cfg.resolution.rgb_max_width)
@@ -458,6 +458,7 @@ class _Run:
                     "image_frames_processed": ic.frames,
                     "image_frames_with_depth": ic.with_depth,
                     "image_frames_with_thermal": ic.with_thermal,
+                    "image_frames_smoothed": ic.smoothed,
                     "fused_labels": labels,
                 },
                 "sync": sync,

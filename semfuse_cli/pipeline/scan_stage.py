@@ -22,8 +22,8 @@ from numpy.typing import NDArray
 
 from semfuse_cli.export import RunFolder, write_labeled_cloud
 from semfuse_cli.fusion import CloudFuser, FusedCloud, Modality
-from semfuse_cli.fusion._scores import labels_and_entropy
-from semfuse_cli.geometry import MotionChain, Trajectory, apply_per_point, unique_stamps
+from semfuse_cli.fusion._scores import argmax_labels, labels_and_entropy
+from semfuse_cli.geometry import MotionChain, Trajectory
 from semfuse_cli.mapping import SemanticVoxelMap
 from semfuse_cli.pipeline.config import ProcessConfig
 from semfuse_cli.pipeline.perception import Perception
@@ -118,7 +118,7 @@ class ScanStage:
             )
 
     def _labels_only(self, scores: F32, valid: NDArray[np.bool_]) -> NDArray[np.uint8]:
-        labels, _ = labels_and_entropy(scores)
+        labels = argmax_labels(scores)
         labels[~valid] = self.taxonomy.unlabeled_id
         return labels
 
@@ -127,25 +127,16 @@ class ScanStage:
         pose at its own time), ``(V, 3) float32``; in the scan's own frame without odometry.
         The second value says which."""
         scan = synced.scan
-        xyz = scan.xyz[scan.valid]
         if self.trajectory is None or self.fuser is None:
-            return xyz.astype(np.float32, copy=False), False
+            return scan.xyz[scan.valid].astype(np.float32, copy=False), False
         chain = self._to_base.get(scan.frame_id)
         if chain is None:
             base = self.fuser.base_frame
             chain = MotionChain(self.trajectory, self.fuser.tf, scan.frame_id, base)
             self._to_base[scan.frame_id] = chain
-        t_base_lidar = chain.t_base_lidar(scan.stamp_ns)
-        offsets = scan.time_offset_ns
-        if self.fuser.config.deskew and offsets is not None:
-            stamps, inverse = unique_stamps(scan.stamp_ns + offsets[scan.valid].astype(np.int64))
-        else:
-            stamps = np.array([scan.stamp_ns], dtype=np.int64)
-            inverse = np.zeros(xyz.shape[0], dtype=np.intp)
-        if not stamps.size:
-            return np.zeros((0, 3), np.float32), True
-        world_lidar = self.trajectory.poses_at(stamps) @ t_base_lidar[None]
-        return apply_per_point(world_lidar, inverse, xyz).astype(np.float32), True
+        valid = np.flatnonzero(scan.valid)
+        world = chain.points_in_world(scan, deskew=self.fuser.config.deskew, index=valid)
+        return world.astype(np.float32), True
 
     def process(self, index: int, synced: SyncedScan) -> FusedCloud:
         """Label, write and map one scan; returns the fused cloud."""
@@ -184,8 +175,9 @@ class ScanStage:
             extra["label_lidar"] = self._labels_only(lidar, valid)
         if raw is not None:
             extra["label_lidar_raw"] = self._labels_only(raw, valid)
-        elif has_lidar_model and "lidar_raw" in self.config.sources:
-            extra["label_lidar_raw"] = extra.get("label_lidar", self._labels_only(lidar, valid))
+        elif has_lidar_model and "lidar_raw" in self.config.sources:  # no adaptation: the same
+            same = extra.get("label_lidar")
+            extra["label_lidar_raw"] = same if same is not None else self._labels_only(lidar, valid)
         if only is not None:
             image_labels = only.labels.copy()
             image_labels[(only.modalities & _IMAGE_BITS) == 0] = tax.unlabeled_id

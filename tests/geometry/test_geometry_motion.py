@@ -189,6 +189,24 @@ def test_subset_and_missing_offsets() -> None:
     assert not chain.covers(late, T0)
 
 
+def test_points_in_world_are_the_measured_world_points() -> None:
+    tf = rig()
+    traj = Trajectory.from_poses(odometry(100.0, False))
+    scan, world = measured_scan(tf, n=500)
+    chain = MotionChain(traj, tf, "lidar", "base_link")
+    got = chain.points_in_world(scan, deskew=True)
+    # odometry at 100 Hz, slerp + linear: the deskewed points sit on the true world points
+    assert np.abs(got - world).max() < 5e-3
+    skewed = chain.points_in_world(scan, deskew=False)
+    assert np.abs(skewed - world).max() > 0.1  # every point with the scan stamp's pose
+    idx = np.array([1, 7, 300])
+    np.testing.assert_allclose(chain.points_in_world(scan, index=idx), got[idx], atol=1e-9)
+    # the same as the camera chain into a "camera" at the base, moved to the world
+    t_c = T0 + 30 * MS
+    via_camera = transform_points(traj.pose_at(t_c), chain.points_in_camera(scan, t_c))
+    np.testing.assert_allclose(got, via_camera, atol=1e-3)
+
+
 def test_missing_frame_fails_at_construction() -> None:
     traj = Trajectory.from_poses(odometry(100.0, False))
     with pytest.raises(FrameLookupError, match="'thermal' is not in the TF tree"):
