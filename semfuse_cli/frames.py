@@ -58,6 +58,24 @@ class LidarScan:
     def is_organized(self) -> bool:
         return self.shape is not None
 
+    def subset(self, index: NDArray[np.integer]) -> LidarScan:
+        """The points ``index`` (e.g. ``np.flatnonzero(valid)``) as an unorganized scan.
+
+        Every per-point array (``xyz``, ``intensity``, ``valid``, time offsets, ``ring``,
+        ``fields``) is taken at ``index``; ``shape`` becomes None.
+        """
+        return LidarScan(
+            self.stamp_ns,
+            self.frame_id,
+            self.xyz[index],
+            self.intensity[index],
+            self.valid[index],
+            None if self.time_offset_ns is None else self.time_offset_ns[index],
+            None,
+            None if self.ring is None else self.ring[index],
+            {name: values[index] for name, values in self.fields.items()},
+        )
+
 
 @dataclass(frozen=True, slots=True, eq=False)
 class ImageFrame:

@@ -181,6 +181,25 @@ class BackProjection:
         out[self.points] = scores.reshape(-1, c)[self.pixels]
         return out
 
+    def apply_labels(self, labels: NDArray[np.uint8]) -> NDArray[np.uint8]:
+        """``(h, w)`` pixel labels -> ``(N,)`` point labels; 0 (the argmax of the uniform
+        scores :meth:`apply` gives them) for points without a pixel.
+
+        The same as the argmax of :meth:`apply`'s scores, at the cost of one byte per point.
+        """
+        out = np.zeros(self.num_points, dtype=np.uint8)
+        out[self.points] = labels.reshape(-1)[self.pixels]
+        return out
+
+    def subset(self, index: NDArray[np.integer]) -> BackProjection:
+        """The back-projection of the scan points ``index`` (sorted, unique) alone: point
+        ``index[k]`` becomes point ``k`` (as in :meth:`LidarScan.subset`)."""
+        position = np.full(self.num_points, -1, dtype=np.intp)
+        position[index] = np.arange(len(index), dtype=np.intp)
+        moved = position[self.points]
+        keep = moved >= 0
+        return BackProjection(moved[keep], self.pixels[keep], len(index))
+
 
 def backprojection(image: RangeImage) -> BackProjection:
     """The pixel of every scan point (see the module doc): range-aware nearest neighbour

@@ -25,6 +25,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from semfuse_cli.frames import Detections, ImageFrame, LidarScan
+from semfuse_cli.fusion._scores import argmax_labels
 from semfuse_cli.models import load_model
 from semfuse_cli.models.catalog import BUNDLED_DIR
 from semfuse_cli.models.lidar_input import ChannelStatistics, backprojection
@@ -176,12 +177,15 @@ class Perception:
         )
 
     def lidar_scores(
-        self, scan: LidarScan, raw: bool = False
-    ) -> tuple[NDArray[np.float32] | None, NDArray[np.float32] | None]:
-        """``(N, C)`` LiDAR segmentation of every point with the adapted normalization, and
-        with ``raw`` also with the training one (None without a model or adaptation).
+        self, scan: LidarScan, raw: bool = False, index: NDArray[np.intp] | None = None
+    ) -> tuple[NDArray[np.float32] | None, NDArray[np.uint8] | None]:
+        """``(M, C)`` LiDAR segmentation of the points ``index`` (default: every point) with
+        the adapted normalization, and with ``raw`` the ``(M,)`` labels with the training
+        one (None without a model or adaptation).
 
         Both share one range image and one back-projection; only the network runs twice.
+        The raw source keeps labels only, so its argmax is taken over the range image's
+        pixels before the back-projection (the same labels as the argmax per point).
         """
         model, plain = self.lidar, self.lidar_raw
         if model is None or plain is None:
@@ -189,12 +193,16 @@ class Perception:
         with self.timer.stage("lidar_range_image"):
             image = model.range_image(scan)
             back = backprojection(image)
+            if index is not None:
+                back = back.subset(index)
         with self.timer.stage("lidar_segmentation"):
             scores = back.apply(model.predict_range_image(image))
         if not raw or model is plain:
             return scores, None
         with self.timer.stage("lidar_segmentation_raw"):
-            return scores, back.apply(plain.predict_range_image(image))
+            pixels = plain.predict_range_image(image)
+            labels = argmax_labels(pixels.reshape(-1, pixels.shape[2]))
+            return scores, back.apply_labels(labels.reshape(pixels.shape[:2]))
 
     def _seg(self, model: SegmentationModel, frame: ImageFrame) -> NDArray[np.float32]:
         with self.timer.stage("rgb_segmentation"):

@@ -16,11 +16,13 @@ from __future__ import annotations
 import dataclasses
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
 
 from semfuse_cli.export import RunFolder, write_labeled_cloud
+from semfuse_cli.frames import LidarScan
 from semfuse_cli.fusion import CloudFuser, FusedCloud, Modality
 from semfuse_cli.fusion._scores import argmax_labels, labels_and_entropy
 from semfuse_cli.geometry import MotionChain, Trajectory
@@ -89,13 +91,17 @@ class ScanStage:
         c = taxonomy.num_classes
         self._uniform = np.float32(1.0 / c)
 
-    def _lidar(self, synced: SyncedScan) -> tuple[F32, F32 | None, bool]:
-        """(adapted scores, raw scores or None, whether a LiDAR model ran)."""
-        scan = synced.scan
-        scores, raw = self.perception.lidar_scores(scan, raw="lidar_raw" in self.config.sources)
+    def _lidar(
+        self, scan: LidarScan, index: NDArray[np.intp]
+    ) -> tuple[F32, NDArray[np.uint8] | None, bool]:
+        """(adapted scores, raw labels or None, whether a LiDAR model ran) of the points
+        ``index`` of ``scan``."""
+        scores, raw = self.perception.lidar_scores(
+            scan, raw="lidar_raw" in self.config.sources, index=index
+        )
         if scores is None:
             c = self.taxonomy.num_classes
-            return np.full((scan.num_points, c), self._uniform, dtype=np.float32), None, False
+            return np.full((index.size, c), self._uniform, dtype=np.float32), None, False
         return scores, raw, True
 
     def _fuse(
@@ -116,11 +122,6 @@ class ScanStage:
             return fuser.fuse_sources(
                 synced.scan, lidar, rgb_obs, thermal_obs, image_only=image_only
             )
-
-    def _labels_only(self, scores: F32, valid: NDArray[np.bool_]) -> NDArray[np.uint8]:
-        labels = argmax_labels(scores)
-        labels[~valid] = self.taxonomy.unlabeled_id
-        return labels
 
     def points_in_map(self, synced: SyncedScan) -> tuple[F32, bool]:
         """The scan's valid points in the map frame, deskewed (each point moved with the
@@ -145,22 +146,29 @@ class ScanStage:
         return labeled.fused
 
     def label(self, index: int, synced: SyncedScan) -> LabeledScan:
-        """Models and fusion: the scan's fused cloud and its per-source labels."""
-        scan, tax = synced.scan, self.taxonomy
-        valid = scan.valid
-        lidar, raw, has_lidar_model = self._lidar(synced)
+        """Models and fusion: the scan's fused cloud and its per-source labels.
+
+        The LiDAR model sees the whole scan (its range image); everything after it works on
+        the valid returns alone (:meth:`LidarScan.subset`; about half an OS0's points are
+        missing returns), so the labeled scan's points are its valid ones.
+        """
+        tax = self.taxonomy
+        keep = np.flatnonzero(synced.scan.valid)
+        lidar, raw, has_lidar_model = self._lidar(synced.scan, keep)
+        if keep.size != synced.scan.num_points:
+            synced = dataclasses.replace(synced, scan=synced.scan.subset(keep))
+        scan = synced.scan
         only = None
         if self.fuser is not None:
             fused, only = self._fuse(synced, lidar, self.fuser)
         else:
             labels, entropy = labels_and_entropy(lidar)
-            labels[~valid] = tax.unlabeled_id
             fused = FusedCloud(
                 scores=lidar,
                 labels=labels,
                 colors=tax.colorize(labels),
                 in_fov=np.zeros(scan.num_points, dtype=bool),
-                modalities=np.where(valid, np.uint8(Modality.LIDAR), np.uint8(0)),
+                modalities=np.full(scan.num_points, np.uint8(Modality.LIDAR)),
                 entropy=entropy,
                 stamp_ns=scan.stamp_ns,
                 frame_id=scan.frame_id,
@@ -172,12 +180,12 @@ class ScanStage:
             fused = dataclasses.replace(fused, labels=labels, colors=tax.colorize(labels))
         extra: dict[str, NDArray[np.generic]] = {}
         if has_lidar_model and "lidar" in self.config.sources:
-            extra["label_lidar"] = self._labels_only(lidar, valid)
+            extra["label_lidar"] = argmax_labels(lidar)
         if raw is not None:
-            extra["label_lidar_raw"] = self._labels_only(raw, valid)
+            extra["label_lidar_raw"] = raw
         elif has_lidar_model and "lidar_raw" in self.config.sources:  # no adaptation: the same
             same = extra.get("label_lidar")
-            extra["label_lidar_raw"] = same if same is not None else self._labels_only(lidar, valid)
+            extra["label_lidar_raw"] = same if same is not None else argmax_labels(lidar)
         if only is not None:
             image_labels = only.labels.copy()
             image_labels[(only.modalities & _IMAGE_BITS) == 0] = tax.unlabeled_id
@@ -220,15 +228,21 @@ class ScanStage:
         frame = "map" if in_map else scan.frame_id
         if in_map and self.trajectory is not None:
             frame = self.trajectory.frame_id
-        keep = scan.valid  # invalid returns (no echo) carry no position worth a vertex
+        # Invalid returns (no echo) carry no position worth a vertex; a labeled scan holds
+        # valid points only (see label), so usually there is nothing to drop.
+        keep = None if scan.valid.all() else scan.valid
+
+        def kept(values: NDArray[Any]) -> NDArray[Any]:
+            return values if keep is None else values[keep]
+
         path = write_labeled_cloud(
             self.run.cloud_path(index, max(scan.stamp_ns, 0)),
             points,
-            fused.labels[keep],
-            fused.colors[keep],
-            scores=fused.scores[keep] if self.config.output.cloud_scores else None,
-            in_fov=fused.in_fov[keep],
-            extra={name: values[keep] for name, values in extra.items()},
+            kept(fused.labels),
+            kept(fused.colors),
+            scores=kept(fused.scores) if self.config.output.cloud_scores else None,
+            in_fov=kept(fused.in_fov),
+            extra={name: kept(values) for name, values in extra.items()},
             class_names=self.taxonomy.names,
             comments=[f"stamp_ns {scan.stamp_ns}", f"frame_id {frame}"],
         )

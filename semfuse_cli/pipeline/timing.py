@@ -23,24 +23,31 @@ import numpy as np
 
 @dataclass(slots=True)
 class StageTimer:
-    """Wall-clock milliseconds per call of each named stage, and the run's CPU time."""
+    """Wall-clock and thread-CPU milliseconds per call of each named stage, and the run's CPU.
+
+    The wall time of a stage includes waiting for the other threads (the GIL, a busy core);
+    its CPU time (``time.thread_time`` of the calling thread) is the work the stage did.
+    """
 
     samples: dict[str, list[float]] = field(default_factory=dict)
+    cpu_samples: dict[str, list[float]] = field(default_factory=dict)
     _wall0: float = field(default_factory=time.perf_counter)
     _cpu0: float = field(default_factory=time.process_time)
 
     @contextmanager
     def stage(self, name: str) -> Iterator[None]:
         """Time the block as one call of ``name``."""
-        t0 = time.perf_counter()
+        t0, c0 = time.perf_counter(), time.thread_time()
         try:
             yield
         finally:
-            self.add(name, (time.perf_counter() - t0) * 1e3)
+            self.add(name, (time.perf_counter() - t0) * 1e3, (time.thread_time() - c0) * 1e3)
 
-    def add(self, name: str, ms: float) -> None:
-        """Record one call of ``name`` that took ``ms`` milliseconds."""
+    def add(self, name: str, ms: float, cpu_ms: float | None = None) -> None:
+        """Record one call of ``name`` that took ``ms`` milliseconds (``cpu_ms`` of CPU)."""
         self.samples.setdefault(name, []).append(ms)
+        if cpu_ms is not None:
+            self.cpu_samples.setdefault(name, []).append(cpu_ms)
 
     def wall_s(self) -> float:
         """Seconds since the timer was created."""
@@ -51,7 +58,11 @@ class StageTimer:
         return time.process_time() - self._cpu0
 
     def summary(self) -> dict[str, dict[str, float]]:
-        """Per stage: calls, total seconds, mean and p50/p90/p99/max milliseconds."""
+        """Per stage: calls, total seconds, mean and p50/p90/p99/max milliseconds (wall).
+
+        Stages timed with :meth:`stage` also report ``cpu_total_s`` and ``cpu_mean_ms``: the
+        calling thread's CPU time, which other threads' load does not inflate.
+        """
         out: dict[str, dict[str, float]] = {}
         for name, values in self.samples.items():
             a = np.asarray(values, dtype=np.float64)
@@ -65,6 +76,10 @@ class StageTimer:
                 "p99_ms": round(float(p99), 3),
                 "max_ms": round(float(a.max()), 3),
             }
+            cpu = self.cpu_samples.get(name)
+            if cpu:
+                out[name]["cpu_total_s"] = round(sum(cpu) / 1e3, 4)
+                out[name]["cpu_mean_ms"] = round(sum(cpu) / len(cpu), 3)
         return out
 
     def load(self, outputs: dict[str, int]) -> dict[str, Any]:
