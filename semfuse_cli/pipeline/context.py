@@ -7,8 +7,10 @@ topics.
 
 from __future__ import annotations
 
+import threading
 from collections.abc import Callable
-from dataclasses import dataclass
+from concurrent.futures import ThreadPoolExecutor
+from dataclasses import dataclass, field
 
 from semfuse_cli.frames import CameraInfo, LidarScan, PoseStamped, Transform
 from semfuse_cli.geometry.config import GeometryConfig
@@ -56,44 +58,130 @@ class ScanSample:
     end_ns: int | None = None
 
 
-def read_context(
+@dataclass(slots=True)
+class _Found:
+    """What one reader of pass 1 collected."""
+
+    poses: list[PoseStamped] = field(default_factory=list)
+    transforms: list[Transform] = field(default_factory=list)
+    infos: dict[str, CameraInfo] = field(default_factory=dict)
+
+
+def _collect(
     log: Log,
-    selection: TopicSelection,
-    config: GeometryConfig,
-    sample: ScanSample | None = None,
-) -> LogContext:
-    """Read odometry, TF and camera infos of the selected topics (and, with ``sample``,
-    a few LiDAR scans in the same pass: a log is decompressed once for both)."""
-    wanted = [
-        t for t in (selection.odometry, selection.rgb_info, selection.thermal_info) if t is not None
-    ]
-    lidar = selection.lidar if sample is not None and sample.count > 0 else None
-    poses: list[PoseStamped] = []
-    transforms: list[Transform] = []
-    infos: dict[str, CameraInfo] = {}
+    *,
+    topics: list[str],
+    lidar: str | None,
+    sample: ScanSample | None,
+    quota: int,
+    window: tuple[int | None, int | None],
+    lock: threading.Lock,
+) -> _Found:
+    """Read ``topics`` of ``log`` in ``window``; hand at most ``quota`` sampled scans out."""
+    found = _Found()
     seen = taken = 0
-    topics = [*wanted, *selection.tf, *([lidar] if lidar else [])]
-    for msg in log.messages(topics=topics):
+    for msg in log.messages(topics=topics, start_ns=window[0], end_ns=window[1]):
         if msg.topic == lidar:
             assert sample is not None
             inside = (sample.start_ns is None or msg.log_time_ns >= sample.start_ns) and (
                 sample.end_ns is None or msg.log_time_ns <= sample.end_ns
             )
             if inside:
-                if taken < sample.count and seen % sample.step == 0:
+                if taken < quota and seen % sample.step == 0:
                     scan = decode_message(msg)
                     if isinstance(scan, LidarScan):
-                        sample.on_scan(scan)
+                        with lock:
+                            sample.on_scan(scan)
                         taken += 1
                 seen += 1
             continue
         frame = decode_message(msg)
         if isinstance(frame, tuple):
-            transforms.extend(frame)
+            found.transforms.extend(frame)
         elif isinstance(frame, PoseStamped):
-            poses.append(frame)
-        elif isinstance(frame, CameraInfo) and msg.topic not in infos:
-            infos[msg.topic] = frame
+            found.poses.append(frame)
+        elif isinstance(frame, CameraInfo) and msg.topic not in found.infos:
+            found.infos[msg.topic] = frame
+    return found
+
+
+def _halves(log: Log, window: tuple[int | None, int | None]) -> list[tuple[int | None, int | None]]:
+    """``window`` split at its middle (inclusive ends: a message at the cut is read twice;
+    duplicates are dropped when merging)."""
+    start = window[0] if window[0] is not None else log.start_ns
+    end = window[1] if window[1] is not None else log.end_ns
+    if start is None or end is None or end - start < 2:
+        return [window]
+    middle = start + (end - start) // 2
+    return [(window[0], middle), (middle, window[1])]
+
+
+def read_context(
+    log: Log,
+    selection: TopicSelection,
+    config: GeometryConfig,
+    sample: ScanSample | None = None,
+    *,
+    window: tuple[int | None, int | None] = (None, None),
+    second: Log | None = None,
+) -> LogContext:
+    """Read odometry, TF and camera infos of the selected topics (and, with ``sample``,
+    a few LiDAR scans in the same pass: a log is decompressed once for both).
+
+    ``window``: the log times to read (None: from the start, to the end). With ``second``,
+    another open handle of the same log, the two halves of the window are read on two
+    threads at once: decompression releases the GIL, so pass 1 takes about half the time
+    on two cores. The sample is then taken from each half alike (half its scans each).
+    """
+    wanted = [
+        t for t in (selection.odometry, selection.rgb_info, selection.thermal_info) if t is not None
+    ]
+    lidar = selection.lidar if sample is not None and sample.count > 0 else None
+    topics = [*wanted, *selection.tf, *([lidar] if lidar else [])]
+    lock = threading.Lock()
+    count = sample.count if sample is not None else 0
+    parts = _halves(log, window) if second is not None else [window]
+    if second is None or len(parts) == 1:
+        results = [
+            _collect(
+                log,
+                topics=topics,
+                lidar=lidar,
+                sample=sample,
+                quota=count,
+                window=window,
+                lock=lock,
+            )
+        ]
+    else:
+        quotas = [(count + 1) // 2, count // 2]
+        with ThreadPoolExecutor(max_workers=2, thread_name_prefix="pass1") as pool:
+            futures = [
+                pool.submit(
+                    _collect,
+                    handle,
+                    topics=topics,
+                    lidar=lidar,
+                    sample=sample,
+                    quota=quota,
+                    window=part,
+                    lock=lock,
+                )
+                for handle, quota, part in zip((log, second), quotas, parts, strict=True)
+            ]
+            results = [f.result() for f in futures]
+    poses = list(results[0].poses)
+    if len(results) > 1:
+        seen = {(p.stamp_ns, p.child_frame_id) for p in poses}
+        poses += [p for p in results[1].poses if (p.stamp_ns, p.child_frame_id) not in seen]
+    transforms = list(results[0].transforms)
+    if len(results) > 1:  # a message at the cut was read by both halves
+        first = {_edge_key(t) for t in transforms}
+        transforms += [t for t in results[1].transforms if _edge_key(t) not in first]
+    infos: dict[str, CameraInfo] = {}
+    for r in results:
+        for name, info in r.infos.items():
+            infos.setdefault(name, info)
     notes: list[str] = []
     trajectory = None
     if len(poses) >= 2:
@@ -123,3 +211,7 @@ def read_context(
         poses=len(poses),
         notes=tuple(notes),
     )
+
+
+def _edge_key(t: Transform) -> tuple[int, str, str, bool]:
+    return (t.stamp_ns, t.parent_frame_id, t.child_frame_id, t.static)

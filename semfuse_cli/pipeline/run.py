@@ -16,6 +16,7 @@ Example::
 
 from __future__ import annotations
 
+import contextlib
 import dataclasses
 import functools
 import platform
@@ -55,6 +56,9 @@ from semfuse_cli.taxonomy import Taxonomy, load_taxonomy
 #: Called after each scan or image with (kind, scans done, scans expected or None).
 Progress = Callable[[str, int, int | None], None]
 
+# Pass 1 reads this far past the end of a --end window: the trajectory must cover the last
+# scan's sweep and the frames matched to it.
+_PASS1_MARGIN_NS = 2_000_000_000
 MAP_FILES = {
     "short": "semantic_map_short.ply",
     "long": "semantic_map_long.ply",
@@ -121,7 +125,8 @@ def process_log(
     opts = options or ProcessOptions()
     tax = taxonomy or load_taxonomy()
     with open_log(log_path, mcap_library=True) as log:
-        return _Run(log, cfg, opts, tax, progress).execute(out_dir)
+        reopen = functools.partial(open_log, log_path, mcap_library=True)
+        return _Run(log, cfg, opts, tax, progress, reopen=reopen).execute(out_dir)
 
 
 class _Run:
@@ -132,8 +137,11 @@ class _Run:
         options: ProcessOptions,
         taxonomy: Taxonomy,
         progress: Progress | None,
+        *,
+        reopen: Callable[[], Log] | None = None,
     ) -> None:
         self.log = log
+        self.reopen = reopen  # a second handle of the log, for pass 1 on two threads
         self.config = config
         self.options = options
         self.taxonomy = taxonomy
@@ -210,8 +218,13 @@ class _Run:
         perception, model_notes = load_perception(cfg.models, self.taxonomy, available, timer)
         self.notes.extend(model_notes)
         sample, statistics = self._adaptation_sample(perception, selection, start, end)
-        with timer.stage("pass1_context"):
-            ctx = read_context(self.log, selection, cfg.geometry, sample)
+        with timer.stage("pass1_context"), contextlib.ExitStack() as stack:
+            second = stack.enter_context(self.reopen()) if self.reopen is not None else None
+            # From the start (static TF is latched there) to just past the window.
+            until = None if end is None else end + _PASS1_MARGIN_NS
+            ctx = read_context(
+                self.log, selection, cfg.geometry, sample, window=(None, until), second=second
+            )
         if statistics is not None:
             if statistics.count:
                 perception.adapt(statistics.result())

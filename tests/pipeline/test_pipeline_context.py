@@ -9,7 +9,7 @@ import pytest
 
 from semfuse_cli.geometry.config import GeometryConfig
 from semfuse_cli.logs import open_log
-from semfuse_cli.pipeline.context import read_context
+from semfuse_cli.pipeline.context import ScanSample, read_context
 from semfuse_cli.pipeline.topics import select_topics
 
 ROOT = Path(__file__).resolve().parents[2]
@@ -42,3 +42,33 @@ def test_nuscenes_context() -> None:
         ctx = read_context(log, select_topics(log.topics), GeometryConfig())
     assert ctx.poses == 7 and ctx.thermal_info is None
     assert ctx.rgb_info is not None and ctx.rgb_info.frame_id == "CAM_FRONT"
+
+
+def test_two_threads_read_the_same_context() -> None:
+    """Pass 1 on two handles (two halves of the log at once) finds what one reader finds:
+    every pose once, the same static TF and camera infos, and the adaptation sample split
+    between the halves."""
+    path = ROOT / "sample_logs" / "urban_flight.mcap"
+    got: dict[str, list[int]] = {"one": [], "two": []}
+
+    def sample(key: str) -> ScanSample:
+        return ScanSample(count=6, step=3, on_scan=lambda scan: got[key].append(scan.stamp_ns))
+
+    with open_log(path, mcap_library=True) as log, open_log(path, mcap_library=True) as other:
+        sel = select_topics(log.topics)
+        one = read_context(log, sel, GeometryConfig(), sample("one"))
+        two = read_context(log, sel, GeometryConfig(), sample("two"), second=other)
+        start, end = log.start_ns, log.end_ns
+    assert one.trajectory is not None and two.trajectory is not None
+    assert one.poses == two.poses == 200
+    assert np.array_equal(one.trajectory.stamps_ns, two.trajectory.stamps_ns)
+    stamp = one.trajectory.start_ns + 700_000_000
+    assert np.array_equal(one.trajectory.pose_at(stamp), two.trajectory.pose_at(stamp))
+    assert one.rgb_info is not None and two.rgb_info is not None
+    assert np.array_equal(one.rgb_info.k, two.rgb_info.k)
+    assert sorted(one.tf.frames) == sorted(two.tf.frames)
+    # 20 scans: one reader takes scans 0, 3, ..., 15; each half takes 3 of its own.
+    assert len(got["one"]) == len(got["two"]) == 6
+    assert start is not None and end is not None
+    middle = start + (end - start) // 2
+    assert sum(s <= middle for s in got["two"]) == 3
