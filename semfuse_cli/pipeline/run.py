@@ -324,17 +324,20 @@ class _Run:
         submitted = 0
         try:
             try:
-                for kind, item in stream.events(start, end):
+                for kind, item in stream.events(start, end, lazy=True):
                     if kind == "scan":
                         assert isinstance(item, SyncedScan)
-                        cloud_path.submit(functools.partial(scan_job, submitted, item))
+                        synced = stream.resolve_scan(item)
+                        cloud_path.submit(functools.partial(scan_job, submitted, synced))
                         submitted += 1
                         if self.options.max_scans and submitted >= self.options.max_scans:
                             break
                     else:
                         assert isinstance(item, SyncedImage)
                         if images.wants(item):
-                            image_path.submit(functools.partial(image_job, item))
+                            image = stream.resolve_image(item)
+                            if image is not None:
+                                image_path.submit(functools.partial(image_job, image))
             finally:
                 cloud_path.drain(raise_errors=False)
                 cloud_store.drain(raise_errors=False)

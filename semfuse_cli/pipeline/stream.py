@@ -9,14 +9,20 @@ synchronizers' reorder window, not by the log's length.
 
 from __future__ import annotations
 
+import dataclasses
+from collections import OrderedDict
 from collections.abc import Iterator, Mapping
 from dataclasses import dataclass, field
-from typing import Literal
+from typing import Literal, TypeVar, cast
+
+import numpy as np
 
 from semfuse_cli.errors import SemfuseError
 from semfuse_cli.frames import DepthFrame, ImageFrame, LidarScan
 from semfuse_cli.logs import Log, decode_message
 from semfuse_cli.logs.decode import decode_compressed_image, depth_from_image
+from semfuse_cli.logs.decode._common import stamp_ns
+from semfuse_cli.logs.records import LogMessage
 from semfuse_cli.pipeline.resolution import FrameScaler
 from semfuse_cli.pipeline.timing import StageTimer
 from semfuse_cli.pipeline.topics import TopicSelection
@@ -71,6 +77,7 @@ class FrameStream:
         self.scalers = dict(scalers or {})
         self.jpeg_reduction = dict(jpeg_reduction or {})
         self.kind_of: dict[str, str] = {}
+        self._decoded: OrderedDict[int, tuple[object, object]] = OrderedDict()
         for kind in ("lidar", "rgb", "depth", "thermal"):
             topic = getattr(selection, kind)
             if topic is not None:
@@ -85,40 +92,57 @@ class FrameStream:
             others = [k for k in ("depth", "thermal", "lidar") if k in kinds]
             self.image_sync = ImageSynchronizer(config, geometry, others)
 
+    def _decode(self, kind: str, msg: LogMessage) -> SensorFrame | None:
+        """Decode (and scale) one message; None, counted, when it does not decode."""
+        stats = self.stats
+        try:
+            with self.timer.stage(f"decode_{kind}"):
+                reduce = self.jpeg_reduction.get(kind, 1)
+                decoded: object
+                if reduce > 1 and msg.msgtype == "sensor_msgs/msg/CompressedImage":
+                    decoded = decode_compressed_image(msg, reduce)
+                else:
+                    decoded = decode_message(msg)
+                frame: object = decoded
+                if kind == "depth" and isinstance(decoded, ImageFrame):
+                    frame = depth_from_image(decoded)
+                scaler = self.scalers.get(kind)
+                if scaler is not None and isinstance(frame, DepthFrame):
+                    frame = scaler.depth(frame)
+                elif scaler is not None and isinstance(frame, ImageFrame):
+                    frame = scaler.image(frame)
+        except SemfuseError as err:
+            stats.undecodable[kind] = stats.undecodable.get(kind, 0) + 1
+            stats.first_error = stats.first_error or f"{msg.topic}: {err}"
+            return None
+        if isinstance(frame, LidarScan | ImageFrame | DepthFrame):
+            return frame
+        return None
+
     def _frames(
-        self, start_ns: int | None, end_ns: int | None
+        self, start_ns: int | None, end_ns: int | None, lazy: bool
     ) -> Iterator[tuple[str, SensorFrame]]:
         stats = self.stats
         for msg in self.log.messages(list(self.kind_of), start_ns, end_ns):
             kind = self.kind_of[msg.topic]
             stats.messages[kind] = stats.messages.get(kind, 0) + 1
-            try:
-                with self.timer.stage(f"decode_{kind}"):
-                    reduce = self.jpeg_reduction.get(kind, 1)
-                    decoded: object
-                    if reduce > 1 and msg.msgtype == "sensor_msgs/msg/CompressedImage":
-                        decoded = decode_compressed_image(msg, reduce)
-                    else:
-                        decoded = decode_message(msg)
-                    frame: object = decoded
-                    if kind == "depth" and isinstance(decoded, ImageFrame):
-                        frame = depth_from_image(decoded)
-                    scaler = self.scalers.get(kind)
-                    if scaler is not None and isinstance(frame, DepthFrame):
-                        frame = scaler.depth(frame)
-                    elif scaler is not None and isinstance(frame, ImageFrame):
-                        frame = scaler.image(frame)
-            except SemfuseError as err:
-                stats.undecodable[kind] = stats.undecodable.get(kind, 0) + 1
-                stats.first_error = stats.first_error or f"{msg.topic}: {err}"
-                continue
-            if isinstance(frame, LidarScan | ImageFrame | DepthFrame):
+            frame: SensorFrame | None = _pending(kind, msg) if lazy and kind != "lidar" else None
+            if frame is None:
+                frame = self._decode(kind, msg)
+            if frame is not None:
                 yield kind, frame
 
-    def events(self, start_ns: int | None = None, end_ns: int | None = None) -> Iterator[Event]:
-        """The matched scans and RGB frames, each path in time order."""
+    def events(
+        self, start_ns: int | None = None, end_ns: int | None = None, *, lazy: bool = False
+    ) -> Iterator[Event]:
+        """The matched scans and RGB frames, each path in time order.
+
+        With ``lazy``, camera frames are matched by their header alone and decoded only when
+        :meth:`resolve_scan` or :meth:`resolve_image` asks for them: at 30 Hz cameras and a
+        10 Hz LiDAR, two thirds of the frames are never used and never decoded.
+        """
         scan_sync, image_sync = self.scan_sync, self.image_sync
-        for kind, frame in self._frames(start_ns, end_ns):
+        for kind, frame in self._frames(start_ns, end_ns, lazy):
             if scan_sync is not None:
                 for synced in scan_sync.push(kind, frame):
                     yield "scan", synced
@@ -131,3 +155,94 @@ class FrameStream:
         if image_sync is not None:
             for image in image_sync.flush():
                 yield "image", image
+
+    # ------------------------------------------------------------------ lazy decoding
+    def _resolve(self, frame: _F | None) -> _F | None:
+        """The decoded frame of a pending one (decoded once, whichever path asks first);
+        None when it does not decode. Decoded frames pass through."""
+        if not isinstance(frame, _PendingImage | _PendingDepth):
+            return frame
+        cache = self._decoded
+        hit = cache.get(id(frame))
+        if hit is not None and hit[0] is frame:
+            cache.move_to_end(id(frame))
+            return cast("_F | None", hit[1])
+        assert frame.message is not None  # _pending always sets it
+        decoded = self._decode(frame.kind, frame.message)
+        cache[id(frame)] = (frame, decoded)  # the pending frame is kept: its id stays unique
+        while len(cache) > _DECODED_CACHE:
+            cache.popitem(last=False)
+        return cast("_F | None", decoded)
+
+    def resolve_scan(self, synced: SyncedScan) -> SyncedScan:
+        """``synced`` with its camera frames decoded (a frame that does not decode: None)."""
+        rgb = self._resolve(synced.rgb)
+        depth = self._resolve(synced.depth) if rgb is not None else None
+        thermal = self._resolve(synced.thermal)
+        if rgb is synced.rgb and depth is synced.depth and thermal is synced.thermal:
+            return synced
+        return dataclasses.replace(
+            synced,
+            rgb=rgb,
+            depth=depth,
+            thermal=thermal,
+            dt_rgb_ns=synced.dt_rgb_ns if rgb is not None else None,
+            dt_depth_ns=synced.dt_depth_ns if depth is not None else None,
+            dt_thermal_ns=synced.dt_thermal_ns if thermal is not None else None,
+        )
+
+    def resolve_image(self, synced: SyncedImage) -> SyncedImage | None:
+        """``synced`` with its frames decoded; None when its RGB frame does not decode."""
+        rgb = self._resolve(synced.rgb)
+        if rgb is None:
+            return None
+        depth = self._resolve(synced.depth)
+        thermal = self._resolve(synced.thermal)
+        if rgb is synced.rgb and depth is synced.depth and thermal is synced.thermal:
+            return synced
+        return dataclasses.replace(
+            synced,
+            rgb=rgb,
+            depth=depth,
+            thermal=thermal,
+            dt_depth_ns=synced.dt_depth_ns if depth is not None else None,
+            dt_thermal_ns=synced.dt_thermal_ns if thermal is not None else None,
+        )
+
+
+# Decoded frames kept for the other path (a frame both paths use is decoded once); both
+# paths release a frame within a few frames of each other.
+_DECODED_CACHE = 16
+_F = TypeVar("_F", ImageFrame, DepthFrame)
+_NO_PIXELS = np.zeros((0, 0), dtype=np.uint8)
+_NO_DEPTH = np.zeros((0, 0), dtype=np.float32)
+
+
+@dataclass(frozen=True, slots=True, eq=False)
+class _PendingImage(ImageFrame):
+    """An image known by its header only, decoded on demand (see ``events(lazy=True)``)."""
+
+    kind: str = ""
+    message: LogMessage | None = None
+
+
+@dataclass(frozen=True, slots=True, eq=False)
+class _PendingDepth(DepthFrame):
+    """A depth image known by its header only."""
+
+    kind: str = ""
+    message: LogMessage | None = None
+
+
+def _pending(kind: str, msg: LogMessage) -> ImageFrame | DepthFrame | None:
+    """A pending frame from the message header, or None when it has no usable header (then
+    it is decoded at once, and its error reported as usual)."""
+    header = getattr(msg.data, "header", None)
+    try:
+        stamp = stamp_ns(header.stamp)  # type: ignore[union-attr]
+        frame_id = str(header.frame_id).lstrip("/")  # type: ignore[union-attr]
+    except (AttributeError, TypeError, ValueError):
+        return None
+    if kind == "depth":
+        return _PendingDepth(stamp, frame_id, _NO_DEPTH, kind, msg)
+    return _PendingImage(stamp, frame_id, _NO_PIXELS, "pending", "pending", kind, msg)
