@@ -100,11 +100,14 @@ def decode_pointcloud2(msg: LogMessage) -> LidarScan:
     rows = data[: row_step * height].reshape(height, row_step)[:, :needed]
     points = np.ascontiguousarray(rows).reshape(-1).view(dtype)
     fields = {
-        n: np.ascontiguousarray(points[n]).astype(points[n].dtype.newbyteorder("="))
+        n: np.ascontiguousarray(points[n]).astype(points[n].dtype.newbyteorder("="), copy=False)
         for n in dtype.names or ()
     }
-    xyz = np.stack([fields.pop(c).astype(np.float32).reshape(-1) for c in "xyz"], axis=1)
-    valid = np.isfinite(xyz).all(axis=1) & (xyz != 0).any(axis=1)
+    columns = [fields.pop(c).astype(np.float32, copy=False).reshape(-1) for c in "xyz"]
+    xyz = np.stack(columns, axis=1)
+    # Per column: numpy reduces the short axis of an (N, 3) array ~10x slower.
+    valid = np.isfinite(columns[0]) & np.isfinite(columns[1]) & np.isfinite(columns[2])
+    valid &= (columns[0] != 0) | (columns[1] != 0) | (columns[2] != 0)
     stamp = stamp_ns(cloud.header.stamp)
 
     intensity_name = _first(INTENSITY_FIELDS, fields)
