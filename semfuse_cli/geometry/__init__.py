@@ -37,7 +37,7 @@ from semfuse_cli.geometry.quaternion import (
     quat_slerp,
     quat_to_matrix,
 )
-from semfuse_cli.geometry.range_image import RangeImage, build_range_image
+from semfuse_cli.geometry.range_image import RangeImage, build_range_image, point_ranges
 from semfuse_cli.geometry.sampling import sample_bilinear
 from semfuse_cli.geometry.se3 import (
     invert_transform,
@@ -91,6 +91,7 @@ __all__ = [
     "is_rigid",
     "make_transform",
     "matrix_to_quat",
+    "point_ranges",
     "project_points",
     "quat_conjugate",
     "quat_exp",

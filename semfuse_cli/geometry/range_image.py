@@ -22,6 +22,17 @@ from semfuse_cli.geometry.config import RangeImageConfig
 from semfuse_cli.geometry.errors import RangeImageError
 
 
+def point_ranges(xyz: NDArray[np.floating]) -> NDArray[np.floating]:
+    """``(...)`` Euclidean norms of ``(..., 3)`` points, in their dtype.
+
+    Per coordinate plane: ``np.linalg.norm(xyz, axis=-1)`` reduces the short last axis
+    about 7x slower (3.7 vs 0.5 ms for 131k points here).
+    """
+    x, y, z = xyz[..., 0], xyz[..., 1], xyz[..., 2]
+    out: NDArray[np.floating] = np.sqrt(x * x + y * y + z * z)
+    return out
+
+
 @dataclass(frozen=True, slots=True, eq=False)
 class RangeImage:
     """A LiDAR scan as an ``(h, w)`` image.
@@ -90,7 +101,7 @@ def _fill(
     xyz[mask] = scan.xyz[src]
     intensity = np.zeros((h, w), dtype=np.float32)
     intensity[mask] = scan.intensity[src]
-    rng = np.linalg.norm(xyz, axis=2).astype(np.float32)
+    rng = point_ranges(xyz).astype(np.float32, copy=False)
     return RangeImage(rng, xyz, intensity, mask, pixel_point, point_pixel)
 
 
@@ -110,7 +121,7 @@ def _organized(scan: LidarScan, rows: int, cols: int, cfg: RangeImageConfig) -> 
 def _by_beam_angles(scan: LidarScan, cfg: RangeImageConfig) -> RangeImage:
     h, w = cfg.height, cfg.width
     xyz = scan.xyz.astype(np.float64)
-    rng = np.linalg.norm(xyz, axis=1)
+    rng = point_ranges(xyz)
     valid = np.asarray(scan.valid, dtype=bool) & (rng > 0.0) & np.isfinite(rng)
     idx = np.flatnonzero(valid)
     point_pixel = np.full(scan.num_points, -1, dtype=np.int64)

@@ -28,6 +28,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from semfuse_cli.frames import LidarScan
+from semfuse_cli.geometry.range_image import point_ranges
 
 
 @dataclass(frozen=True, slots=True, eq=False)
@@ -102,7 +103,7 @@ class _ScanPoints:
 
     @classmethod
     def of(cls, scan: LidarScan) -> _ScanPoints:
-        rng = np.linalg.norm(scan.xyz, axis=1).astype(np.float32)
+        rng = point_ranges(scan.xyz).astype(np.float32, copy=False)
         ok = scan.valid & np.isfinite(rng) & (rng > 0)
         return cls(ok, np.where(ok, rng, np.float32(0.0)).astype(np.float32))
 

@@ -25,7 +25,7 @@ from semfuse_cli.export import RunFolder, write_labeled_cloud
 from semfuse_cli.frames import LidarScan
 from semfuse_cli.fusion import CloudFuser, FusedCloud, Modality
 from semfuse_cli.fusion._scores import argmax_labels, labels_and_entropy
-from semfuse_cli.geometry import MotionChain, Trajectory
+from semfuse_cli.geometry import MotionChain, Trajectory, point_ranges
 from semfuse_cli.mapping import SemanticVoxelMap
 from semfuse_cli.pipeline.config import ProcessConfig
 from semfuse_cli.pipeline.perception import Perception
@@ -201,7 +201,7 @@ class ScanStage:
         valid, labels = scan.valid, fused.labels
         with timer.stage("to_map_frame"):
             points, in_map = self.points_in_map(synced)
-        rng = np.linalg.norm(scan.xyz, axis=1).astype(np.float32)
+        rng = point_ranges(scan.xyz).astype(np.float32, copy=False)
         extra["range"] = rng
         extra["entropy"] = fused.entropy
         extra["modalities"] = fused.modalities

@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 from semfuse_cli.frames import LidarScan
-from semfuse_cli.geometry import RangeImageConfig, RangeImageError, build_range_image
+from semfuse_cli.geometry import RangeImageConfig, RangeImageError, build_range_image, point_ranges
 
 
 def scan(
@@ -110,3 +110,14 @@ def test_real_os0_128_scan_becomes_64x512() -> None:
     ranges = np.linalg.norm(lidar.xyz[valid], axis=1)
     # Every valid point gets its 2x2 cell's range, within the cell's spread.
     assert np.median(np.abs(back[valid] - ranges)) < 0.2
+
+
+def test_point_ranges_equal_numpy_norms() -> None:
+    rng = np.random.default_rng(3)
+    points = rng.normal(0.0, 20.0, (1000, 3)).astype(np.float32)
+    got = point_ranges(points)
+    assert got.dtype == np.float32 and got.shape == (1000,)
+    np.testing.assert_allclose(got, np.linalg.norm(points, axis=1), rtol=1e-6)
+    grid = points.reshape(10, 100, 3).astype(np.float64)
+    np.testing.assert_allclose(point_ranges(grid), np.linalg.norm(grid, axis=2), rtol=1e-12)
+    assert point_ranges(np.array([[3.0, 4.0, 12.0]]))[0] == 13.0
