@@ -26,9 +26,10 @@ _MESSAGE_ENCODINGS: dict[str, RosVersion] = {"ros1": 1, "cdr": 2}
 class McapLog:
     """A log read with the ``mcap`` library. Use as a context manager."""
 
-    def __init__(self, path: Path, *, skip_corrupt: bool = False) -> None:
+    def __init__(self, path: Path, *, skip_corrupt: bool = False, check_crcs: bool = True) -> None:
         self.path = path
         self.skip_corrupt = skip_corrupt
+        self.check_crcs = check_crcs
         self.damage: str | None = None
         self._stream: IO[bytes] | None = None
         self._reader: Any = None
@@ -46,7 +47,7 @@ class McapLog:
         self._stream = self.path.open("rb")
         summary = None
         try:
-            self._reader = make_reader(self._stream, validate_crcs=True)
+            self._reader = make_reader(self._stream, validate_crcs=self.check_crcs)
             self.profile = self._reader.get_header().profile
             summary = self._reader.get_summary()
         except READ_ERRORS as err:
@@ -137,7 +138,7 @@ class McapLog:
         if self._linear:
             # Linear reading streams in file order; sorting would load the whole file.
             self._stream.seek(0)
-            linear = NonSeekingReader(self._stream, validate_crcs=True)
+            linear = NonSeekingReader(self._stream, validate_crcs=self.check_crcs)
             gen = linear.iter_messages(
                 wanted, log_time_order=False, starting_at=start_ns, ending_at=end_ns
             )

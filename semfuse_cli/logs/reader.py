@@ -124,6 +124,7 @@ def open_log(
     *,
     skip_corrupt: bool = False,
     mcap_library: bool = False,
+    check_crcs: bool = True,
 ) -> Log:
     """Open a flight log for streaming.
 
@@ -132,7 +133,9 @@ def open_log(
     damage and ``log.damage`` says what happened; otherwise damage raises
     :class:`CorruptLogError`. ``mcap_library`` reads every MCAP file, ROS 2 profile included,
     with the ``mcap`` library's indexed reader instead of rosbags: 1.4-1.8x faster on the
-    simulator's zstd-chunked flights (``semfuse process`` uses it).
+    simulator's zstd-chunked flights (``semfuse process`` uses it). ``check_crcs=False``
+    skips the MCAP chunk checksums there (for a second pass over chunks a first pass has
+    checked already: ~2.5 GB/s of CRC work saved).
     """
     items = [paths] if isinstance(paths, str | Path) else list(paths)
     if not items:
@@ -150,7 +153,7 @@ def open_log(
     kind = kinds.pop()
     if kind == ".mcap" and mcap_library:
         _mcap_profile(resolved[0])  # a clear error for a file that is no MCAP
-        return McapLog(resolved[0], skip_corrupt=skip_corrupt)
+        return McapLog(resolved[0], skip_corrupt=skip_corrupt, check_crcs=check_crcs)
     opener = BACKENDS.get(kind)
     if opener is None:
         raise UnsupportedLogError(

@@ -125,7 +125,10 @@ def process_log(
     opts = options or ProcessOptions()
     tax = taxonomy or load_taxonomy()
     with open_log(log_path, mcap_library=True) as log:
-        reopen = functools.partial(open_log, log_path, mcap_library=True)
+
+        def reopen(check_crcs: bool = True) -> Log:
+            return open_log(log_path, mcap_library=True, check_crcs=check_crcs)
+
         return _Run(log, cfg, opts, tax, progress, reopen=reopen).execute(out_dir)
 
 
@@ -138,10 +141,12 @@ class _Run:
         taxonomy: Taxonomy,
         progress: Progress | None,
         *,
-        reopen: Callable[[], Log] | None = None,
+        reopen: Callable[[bool], Log] | None = None,
     ) -> None:
         self.log = log
-        self.reopen = reopen  # a second handle of the log, for pass 1 on two threads
+        # More handles of the log: pass 1 reads its two halves at once, and pass 2 reads
+        # chunks pass 1 has checked already, without their CRCs.
+        self.reopen = reopen
         self.config = config
         self.options = options
         self.taxonomy = taxonomy
@@ -219,7 +224,7 @@ class _Run:
         self.notes.extend(model_notes)
         sample, statistics = self._adaptation_sample(perception, selection, start, end)
         with timer.stage("pass1_context"), contextlib.ExitStack() as stack:
-            second = stack.enter_context(self.reopen()) if self.reopen is not None else None
+            second = stack.enter_context(self.reopen(True)) if self.reopen is not None else None
             # From the start (static TF is latched there) to just past the window.
             until = None if end is None else end + _PASS1_MARGIN_NS
             ctx = read_context(
@@ -288,8 +293,11 @@ class _Run:
             parallel=self.options.parallel,
         )
         geometry = SyncGeometry(traj, ctx.tf, ctx.camera_infos or None)
+        # Pass 1 read (and checked) every chunk from the start to past the window.
+        handles = contextlib.ExitStack()
+        log = handles.enter_context(self.reopen(False)) if self.reopen is not None else self.log
         stream = FrameStream(
-            self.log,
+            log,
             selection,
             cfg.sync,
             geometry,
@@ -350,6 +358,8 @@ class _Run:
             self.notes.append("interrupted (Ctrl-C): the outputs hold the scans finished so far")
         except SemfuseError as err:
             error = err
+        finally:
+            handles.close()
         self._finish(
             run,
             stream,

@@ -93,6 +93,23 @@ def test_corrupted_mcap_chunk(tmp_path: Path) -> None:
         list(log.messages())
 
 
+def test_chunk_crcs_are_checked_unless_a_pass_has_checked_them(tmp_path: Path) -> None:
+    """One flipped bit in a stored (incompressible) chunk: the CRC catches it; a second
+    pass opened with ``check_crcs=False`` reads the messages without the check."""
+    path = tmp_path / "c.mcap"
+    write_noise_log(path, "mcap")
+    data = bytearray(path.read_bytes())
+    data[len(data) // 2] ^= 0x01
+    path.write_bytes(bytes(data))
+    with (
+        pytest.raises(CorruptLogError, match="crc validation failed"),
+        open_log(path, mcap_library=True) as log,
+    ):
+        list(log.messages())
+    with open_log(path, mcap_library=True, check_crcs=False) as log:
+        assert len(list(log.messages())) == 200
+
+
 def test_unknown_message_type(tmp_path: Path) -> None:
     from semfuse_cli.logs import encode, open_writer
 
