@@ -58,11 +58,12 @@ class LidarScan:
     def is_organized(self) -> bool:
         return self.shape is not None
 
-    def subset(self, index: NDArray[np.integer]) -> LidarScan:
+    def subset(self, index: NDArray[np.integer], *, fields: bool = True) -> LidarScan:
         """The points ``index`` (e.g. ``np.flatnonzero(valid)``) as an unorganized scan.
 
         Every per-point array (``xyz``, ``intensity``, ``valid``, time offsets, ``ring``,
-        ``fields``) is taken at ``index``; ``shape`` becomes None.
+        and with ``fields`` the other ``fields``) is taken at ``index``; ``shape`` becomes
+        None.
         """
         return LidarScan(
             self.stamp_ns,
@@ -73,7 +74,7 @@ class LidarScan:
             None if self.time_offset_ns is None else self.time_offset_ns[index],
             None,
             None if self.ring is None else self.ring[index],
-            {name: values[index] for name, values in self.fields.items()},
+            {name: values[index] for name, values in self.fields.items()} if fields else {},
         )
 
 

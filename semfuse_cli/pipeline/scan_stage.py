@@ -156,7 +156,8 @@ class ScanStage:
         keep = np.flatnonzero(synced.scan.valid)
         lidar, raw, has_lidar_model = self._lidar(synced.scan, keep)
         if keep.size != synced.scan.num_points:
-            synced = dataclasses.replace(synced, scan=synced.scan.subset(keep))
+            # The driver's other fields (ambient, reflectivity, ...) are not used after this.
+            synced = dataclasses.replace(synced, scan=synced.scan.subset(keep, fields=False))
         scan = synced.scan
         only = None
         if self.fuser is not None:
