@@ -59,6 +59,9 @@ Progress = Callable[[str, int, int | None], None]
 # Pass 1 reads this far past the end of a --end window: the trajectory must cover the last
 # scan's sweep and the frames matched to it.
 _PASS1_MARGIN_NS = 2_000_000_000
+# Jobs each path thread may have waiting: deep enough that one slow scan does not stall the
+# reader and so the other paths (4 vs 2: 4.66 vs 4.28 and 4.21 vs 3.90 scans/s, +10-30 MiB).
+_BACKLOG = 4
 MAP_FILES = {
     "short": "semantic_map_short.ply",
     "long": "semantic_map_long.ply",
@@ -313,9 +316,9 @@ class _Run:
         # The cloud path and the image path each run on a thread of their own (in order),
         # overlapping with each other and with decoding on this thread.
         inline = not self.options.parallel
-        cloud_path = Worker("cloud-path", max_pending=2, inline=inline)
-        cloud_store = Worker("cloud-store", max_pending=2, inline=inline)
-        image_path = Worker("image-path", max_pending=2, inline=inline)
+        cloud_path = Worker("cloud-path", max_pending=_BACKLOG, inline=inline)
+        cloud_store = Worker("cloud-store", max_pending=_BACKLOG, inline=inline)
+        image_path = Worker("image-path", max_pending=_BACKLOG, inline=inline)
 
         def store_job(labeled: LabeledScan) -> None:
             scans.store(labeled)
