@@ -33,6 +33,7 @@ from semfuse_cli.export import (
 )
 from semfuse_cli.frames import Detections, ImageFrame
 from semfuse_cli.fusion import FusedImage, ImageFuser, ImageObservation, ImageRig, Modality
+from semfuse_cli.fusion._scores import argmax_labels
 from semfuse_cli.models.thermal import agc_to_uint8
 from semfuse_cli.pipeline.config import OutputConfig
 from semfuse_cli.pipeline.perception import Perception
@@ -219,8 +220,10 @@ class ImageStage:
 
 
 def _argmax(scores: NDArray[np.float32]) -> NDArray[np.uint8]:
-    labels: NDArray[np.uint8] = np.argmax(scores, axis=-1).astype(np.uint8)
-    return labels
+    """``(H, W)`` labels of ``(H, W, C)`` scores (the class planes' argmax: several times
+    faster than ``np.argmax`` over the short last axis)."""
+    h, w, c = scores.shape
+    return argmax_labels(scores.reshape(h * w, c)).reshape(h, w)
 
 
 def _thermal_view(frame: ImageFrame) -> NDArray[np.uint8]:
