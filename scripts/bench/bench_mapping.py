@@ -2,9 +2,10 @@
 
 Prints one ``name: value unit`` line per figure:
 
-* integration speed of 131,072-point scans with random 15-class soft-max scores at 0.25 m,
-  into a map that already holds ten scans (the window is full, so every scan also folds the
-  one leaving it), for each horizon mode;
+* integration speed (wall and CPU time) of 131,072-point street-canyon scans and of ~57,000-point
+  UAV scans with random 15-class soft-max scores at 0.25 m, into a map that already holds ten
+  scans (the window is full, so every scan also folds the one leaving it), for each horizon
+  mode;
 * the same for the real SemanticKITTI scan when ``../shared/real`` is present;
 * the voxel hash index against Open3D's ``core.HashMap`` on the same keys;
 * bytes per voxel of each mode, the window's size, read-out and export times;
@@ -112,6 +113,16 @@ def street_canyon() -> F32:
     )
 
 
+def city_blocks(rng: np.random.Generator, x_range: tuple[float, float]) -> F32:
+    """Buildings on a 30 m grid (18-24 m footprints, 4-25 m tall) along the flight."""
+    boxes = []
+    for x in np.arange(x_range[0], x_range[1], 30.0):
+        for y in np.arange(-120.0, 121.0, 30.0):
+            w, d, h = rng.uniform(18, 24), rng.uniform(18, 24), rng.uniform(4, 25)
+            boxes.append([x, y, 0.0, x + w, y + d, h])
+    return np.array(boxes, dtype=np.float32)
+
+
 def random_scores(rng: np.random.Generator, count: int) -> F32:
     logits = rng.normal(scale=2.0, size=(count, NUM_CLASSES)).astype(np.float32)
     probs = np.exp(logits)
@@ -131,6 +142,23 @@ def canyon_scans(count: int, seed: int = 0) -> list[tuple[F32, F32]]:
     return out
 
 
+def uav_scans(count: int, seed: int = 0) -> list[tuple[F32, F32]]:
+    """About 57,000-point scans (128 x 1024 rays, ±45°, 75 m, the simulator's LiDAR) of a
+    UAV at 23 m flying 0.3 m per scan over city blocks: 25-45k voxels per scan, the scans
+    ``semfuse process`` maps."""
+    rng = np.random.default_rng(seed)
+    rays = lidar_rays(128, 1024, (-45.0, 45.0))
+    blocks = city_blocks(rng, (-120.0, 120.0 + count * 0.3))
+    out = []
+    for k in range(count):
+        origin = np.array([k * 0.3, 0.0, 23.0])
+        near = np.abs(blocks[:, 0] - origin[0]) < 105.0
+        xyz = cast(origin, rays, blocks[near], 75.0)
+        xyz = xyz[np.isfinite(xyz[:, 0])]
+        out.append((xyz, random_scores(rng, xyz.shape[0])))
+    return out
+
+
 # ---------------------------------------------------------------- measurements
 
 
@@ -139,28 +167,27 @@ class Timing:
     median_ms: float
     mean_ms: float
     max_ms: float
+    cpu_median_ms: float
 
 
 def time_integration(
     scans: list[tuple[F32, F32]], config: MapConfig, warm: int
 ) -> tuple[Timing, SemanticVoxelMap]:
     voxel_map = SemanticVoxelMap(NUM_CLASSES, config)
-    times = []
+    times, cpu = [], []
     for k, (xyz, probs) in enumerate(scans):
-        start = time.perf_counter()
+        start, start_cpu = time.perf_counter(), time.process_time()
         voxel_map.integrate(xyz, probs, stamp_ns=k * 100_000_000)
         if k >= warm:
+            cpu.append((time.process_time() - start_cpu) * 1e3)
             times.append((time.perf_counter() - start) * 1e3)
     ms = np.array(times)
-    return Timing(float(np.median(ms)), float(ms.mean()), float(ms.max())), voxel_map
+    timing = Timing(float(np.median(ms)), float(ms.mean()), float(ms.max()), float(np.median(cpu)))
+    return timing, voxel_map
 
 
 def bench_integration(repeats: int) -> SemanticVoxelMap:
     warm = 10
-    scans = canyon_scans(warm + repeats)
-    points = scans[0][0].shape[0]
-    emit("mapping.scan_points", points, "points")
-    emit("mapping.scan_voxels_0.25m", np.unique(pack_coords(scans[0][0].T, VOXEL)).size, "voxels")
     modes = {
         "fold_n10_f16": MapConfig(),
         "drop_n10_f16": MapConfig(eviction="drop"),
@@ -169,14 +196,24 @@ def bench_integration(repeats: int) -> SemanticVoxelMap:
         "fold_n10_f16_dynamic": MapConfig(dynamic_policy="short_only"),
     }
     default_map = None
-    for name, config in modes.items():
-        timing, voxel_map = time_integration(scans, config, warm)
-        emit(f"mapping.integrate_median[{name}]", timing.median_ms, "ms/scan")
-        emit(f"mapping.integrate_rate[{name}]", points / timing.median_ms / 1e3, "Mpoints/s")
-        emit(f"mapping.integrate_mean_with_growth[{name}]", timing.mean_ms, "ms/scan")
-        emit(f"mapping.integrate_max[{name}]", timing.max_ms, "ms/scan")
-        if default_map is None:
-            default_map = voxel_map
+    for scan_set, scans in (
+        ("", canyon_scans(warm + repeats)),
+        ("uav57k_", uav_scans(warm + repeats)),
+    ):
+        points = int(np.mean([xyz.shape[0] for xyz, _ in scans]))
+        emit(f"mapping.{scan_set}scan_points", points, "points")
+        voxels = np.unique(pack_coords(np.ascontiguousarray(scans[0][0].T), VOXEL)).size
+        emit(f"mapping.{scan_set}scan_voxels_0.25m", voxels, "voxels")
+        for name, config in modes.items():
+            timing, voxel_map = time_integration(scans, config, warm)
+            label = f"{scan_set}{name}"
+            emit(f"mapping.integrate_median[{label}]", timing.median_ms, "ms/scan")
+            emit(f"mapping.integrate_cpu_median[{label}]", timing.cpu_median_ms, "ms/scan")
+            emit(f"mapping.integrate_rate[{label}]", points / timing.median_ms / 1e3, "Mpoints/s")
+            emit(f"mapping.integrate_mean_with_growth[{label}]", timing.mean_ms, "ms/scan")
+            emit(f"mapping.integrate_max[{label}]", timing.max_ms, "ms/scan")
+            if default_map is None:
+                default_map = voxel_map
     assert default_map is not None
     return default_map
 
@@ -325,16 +362,6 @@ def bench_memory_and_io(voxel_map: SemanticVoxelMap) -> None:
 
 
 # ---------------------------------------------------------------- a 10-minute flight
-
-
-def city_blocks(rng: np.random.Generator, x_range: tuple[float, float]) -> F32:
-    """Buildings on a 30 m grid (18-24 m footprints, 4-25 m tall) along the flight."""
-    boxes = []
-    for x in np.arange(x_range[0], x_range[1], 30.0):
-        for y in np.arange(-120.0, 121.0, 30.0):
-            w, d, h = rng.uniform(18, 24), rng.uniform(18, 24), rng.uniform(4, 25)
-            boxes.append([x, y, 0.0, x + w, y + d, h])
-    return np.array(boxes, dtype=np.float32)
 
 
 def bench_flight(scans: int) -> None:

@@ -8,6 +8,8 @@ default 0.25 m that spans ±2,097 km horizontally and ±8.2 km vertically around
 
 from __future__ import annotations
 
+from dataclasses import dataclass
+
 import numpy as np
 from numpy.typing import NDArray
 
@@ -28,6 +30,21 @@ class ExtentError(ValueError):
         self.outside = outside
 
 
+@dataclass(frozen=True, slots=True, eq=False)
+class VoxelRuns:
+    """A scan's points grouped by voxel.
+
+    Attributes:
+        keys: ``(U,) uint64`` packed keys of the scan's distinct voxels, ascending.
+        run: ``(N,) int64`` per point, the position of its voxel in ``keys``.
+        counts: ``(U,) int64`` points per voxel.
+    """
+
+    keys: NDArray[np.uint64]
+    run: NDArray[np.int64]
+    counts: NDArray[np.int64]
+
+
 def pack_coords(coords: NDArray[np.float32], voxel_size: float) -> NDArray[np.uint64]:
     """Packed voxel keys ``(N,) uint64`` of class-major coordinates ``(3, N)``.
 
@@ -37,17 +54,90 @@ def pack_coords(coords: NDArray[np.float32], voxel_size: float) -> NDArray[np.ui
     Raises:
         ExtentError: a point's voxel index does not fit the key.
     """
+    return _pack_columns(_floor_indices(coords, voxel_size)[0].astype(np.int64))
+
+
+def voxel_runs(coords: NDArray[np.float32], voxel_size: float) -> VoxelRuns:
+    """Group the points of class-major coordinates ``(3, N)`` by voxel, in key order.
+
+    A scan spans few voxels per axis, so its voxel indices relative to the scan's corner fit
+    in a few dozen bits, with room for the point number below them: one ``np.sort`` of those
+    composite keys orders the points by voxel (about twice as fast as an ``argsort`` of the
+    packed keys). Scans too large for that fall back to the ``argsort``.
+
+    Raises:
+        ExtentError: a point's voxel index does not fit the key.
+    """
+    q, low, high = _floor_indices(coords, voxel_size)
+    n = q.shape[1]
+    if n == 0:
+        empty = np.zeros(0, dtype=np.int64)
+        return VoxelRuns(np.zeros(0, dtype=np.uint64), empty, empty)
+    bits = [int(span).bit_length() for span in (high - low).astype(np.int64).tolist()]
+    point_bits = (n - 1).bit_length()
+    local = sum(bits) + point_bits <= 64
+    if local:
+        # Fields from the top: x, y, z relative to the scan's corner, then the point number,
+        # so the order is the packed keys' (lexicographic in x, y, z), ties by point.
+        q -= low[:, None]
+        rel = q.astype(np.uint64)
+        rel[0] <<= np.uint64(bits[1] + bits[2] + point_bits)
+        rel[1] <<= np.uint64(bits[2] + point_bits)
+        rel[2] <<= np.uint64(point_bits)
+        composite = rel[0] | rel[1]
+        composite |= rel[2]
+        composite |= np.arange(n, dtype=np.uint64)
+        composite.sort()
+        order = (composite & np.uint64((1 << point_bits) - 1)).view(np.int64)
+        codes = composite >> np.uint64(point_bits)  # the local voxel code of each point
+    else:
+        codes = _pack_columns(q.astype(np.int64))
+        order = np.argsort(codes, kind="stable")
+        codes = codes[order]
+    is_start = np.empty(n, dtype=np.bool_)
+    is_start[0] = True
+    np.not_equal(codes[1:], codes[:-1], out=is_start[1:])
+    starts = np.flatnonzero(is_start)
+    voxel = np.cumsum(is_start, dtype=np.int64)
+    voxel -= 1
+    run = np.empty(n, dtype=np.int64)
+    run[order] = voxel
+    counts = np.diff(starts, append=n)
+    keys = codes[starts]
+    if local:  # decode the local codes back into packed keys
+        fields = np.empty((3, keys.shape[0]), dtype=np.uint64)
+        np.right_shift(keys, np.uint64(bits[1] + bits[2]), out=fields[0])
+        np.right_shift(keys, np.uint64(bits[2]), out=fields[1])
+        fields[1] &= np.uint64((1 << bits[1]) - 1)
+        np.bitwise_and(keys, np.uint64((1 << bits[2]) - 1), out=fields[2])
+        keys = _pack_columns(fields.view(np.int64) + low.astype(np.int64)[:, None])
+    return VoxelRuns(keys, run, counts)
+
+
+def _floor_indices(
+    coords: NDArray[np.float32], voxel_size: float
+) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.float64]]:
+    """Voxel indices ``(3, N)`` of class-major coordinates as (integral) float64, checked
+    against the key, and their smallest and largest value per axis ``(3,)`` (zeros when
+    ``N = 0``)."""
     q: NDArray[np.float64] = np.empty(coords.shape, dtype=np.float64)
     np.divide(coords, float(voxel_size), out=q)
     np.floor(q, out=q)
-    if q.size and ((q.min(axis=1) < INDEX_MIN).any() or (q.max(axis=1) > INDEX_MAX).any()):
+    if not q.size:
+        zero = np.zeros(3, dtype=np.float64)
+        return q, zero, zero
+    low, high = q.min(axis=1), q.max(axis=1)
+    if (low < INDEX_MIN).any() or (high > INDEX_MAX).any():
         outside: NDArray[np.bool_] = np.any(
             (q < INDEX_MIN[:, None]) | (q > INDEX_MAX[:, None]), axis=0
         )
         raise ExtentError(outside)
-    shifted = q.astype(np.int64)
-    shifted += _OFFSET[:, None]
-    u = shifted.view(np.uint64)
+    return q, low, high
+
+
+def _pack_columns(idx: NDArray[np.int64]) -> NDArray[np.uint64]:
+    """Packed keys ``(N,) uint64`` of in-range voxel indices ``(3, N) int64``."""
+    u = (idx + _OFFSET[:, None]).view(np.uint64)
     keys: NDArray[np.uint64] = u[0] << _SHIFT[0]
     keys |= u[1] << _SHIFT[1]
     keys |= u[2]

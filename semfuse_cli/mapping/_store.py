@@ -74,6 +74,27 @@ class VoxelStore:
     def __getitem__(self, name: str) -> NDArray[Any]:
         return self.arrays[name]
 
+    def take(self, name: str, rows: NDArray[np.integer]) -> NDArray[Any]:
+        """A copy of column ``name`` at ``rows``: ``(R, *row_shape)``."""
+        return np.take(self.arrays[name], rows, axis=0)
+
+    def put(self, name: str, rows: NDArray[np.integer], values: NDArray[Any]) -> None:
+        """Write ``values`` ``(R, *row_shape)`` into column ``name`` at distinct ``rows``.
+
+        numpy scatters rows of a 2-D array element by element; viewed as one opaque item
+        per row they are copied whole, 3-4x faster.
+        """
+        arr = self.arrays[name]
+        if arr.ndim == 1:
+            arr[rows] = values
+            return
+        width = arr.shape[1]  # columns are (capacity,) or (capacity, width), C-contiguous
+        if width == 0 or rows.shape[0] == 0:
+            return
+        item = np.dtype((np.void, arr.itemsize * width))
+        src = np.ascontiguousarray(values, dtype=arr.dtype).reshape(-1, width)
+        np.put(arr.view(item)[:, 0], rows, src.view(item)[:, 0])
+
     def append(self, count: int) -> int:
         """Reserve ``count`` zeroed rows at the end; return the first."""
         first = self.size

@@ -48,15 +48,22 @@ class VoxelHashIndex:
         ``row_keys[r]`` must be the key stored in row ``r``.
         """
         keys = np.asarray(keys, dtype=np.uint64)
-        out = np.full(keys.shape[0], _EMPTY, dtype=np.int32)
+        if row_keys.shape[0] == 0:
+            return np.full(keys.shape[0], _EMPTY, dtype=np.int32)
         mask = (1 << self._bits) - 1
-        pending = np.arange(keys.shape[0], dtype=np.int64)
+        # The first probe, for all keys at once and without indirection: most keys sit in
+        # their home slot. An empty slot's -1 reads the last row's key, masked by `occupied`.
         slot = self._slots(keys)
-        while pending.size:
-            rows = self._table[slot]
+        rows = self._table.take(slot)
+        occupied = rows >= 0
+        hit = occupied & (row_keys.take(rows) == keys)
+        out = np.where(hit, rows, _EMPTY)
+        pending = np.flatnonzero(occupied ^ hit)
+        slot = (slot[pending] + 1) & mask
+        while pending.size:  # the keys that met another key: probe on
+            rows = self._table.take(slot)
             occupied = rows >= 0
-            hit = occupied.copy()
-            hit[occupied] = row_keys[rows[occupied]] == keys[pending[occupied]]
+            hit = occupied & (row_keys.take(rows) == keys.take(pending))
             out[pending[hit]] = rows[hit]
             probe_on = occupied & ~hit
             pending = pending[probe_on]

@@ -23,18 +23,13 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from semfuse_cli.mapping import _keys
+from semfuse_cli.mapping import _half, _keys, _planes
 from semfuse_cli.mapping._store import VoxelStore, row_nbytes
 from semfuse_cli.mapping._voxel_hash import VoxelHashIndex
 from semfuse_cli.mapping._window import ScanRecord, ScanWindow
 from semfuse_cli.mapping.config import Horizon, MapConfig
 from semfuse_cli.mapping.errors import MapConfigError, MapHorizonError, MapInputError
-from semfuse_cli.mapping.log_bayes import (
-    entropy,
-    log_normalize,
-    log_normalize_class_major,
-    log_scores,
-)
+from semfuse_cli.mapping.log_bayes import entropy, log_normalize
 from semfuse_cli.mapping.snapshot import VoxelSnapshot
 
 F32 = NDArray[np.float32]
@@ -136,29 +131,31 @@ class SemanticVoxelMap:
         scan_id = len(self._stamps)
 
         # 1. Voxelise; number the scan's voxels in key order (run id per point).
-        coords = np.ascontiguousarray(points.T)
-        voxel_keys, run, counts = self._voxel_runs(coords)
+        coords = _planes.transpose(points)
+        voxels = self._voxel_runs(coords)
 
         # 2. One observation per voxel: merge its points' log-scores (Eq. 7-8), normalise
         #    (Eq. 10-12 with a uniform prior). Checked before anything is written.
-        measurement = self._merge_points(scores, run, counts)
+        measurement = self._merge_points(scores, voxels)
         if not np.isfinite(measurement).all():
             raise MapInputError(
                 f"scan at {stamp_ns} ns has NaN or infinite class scores; pass soft-max "
                 "probabilities (finite, >= 0)."
             )
-        xyz_sum: NDArray[np.float64] = np.stack(
-            [np.bincount(run, weights=coords[axis], minlength=counts.shape[0]) for axis in range(3)]
-        ).astype(np.float64, copy=False)
+        xyz_sum = np.empty((3, voxels.counts.shape[0]), dtype=np.float64)
+        for axis in range(3):  # bincount accumulates in float64
+            xyz_sum[axis] = np.bincount(
+                voxels.run, weights=coords[axis], minlength=voxels.counts.shape[0]
+            )
 
         # 3. Find the voxels' rows, appending rows for voxels seen for the first time.
-        rows = self._rows_for(voxel_keys, scan_id)
+        rows = self._rows_for(voxels.keys, scan_id)
 
         # 4. Enter the observations into the window; fold or drop the scan leaving it.
         self._push(rows, measurement, scan_id)
 
         # 5. Running mean position, counts and last observing scan.
-        self._update_stats(rows, xyz_sum, counts, scan_id)
+        self._update_stats(rows, xyz_sum, voxels.counts, scan_id)
         self._stamps.append(int(stamp_ns))
 
     def _check_scan(self, points: F32, scores: F32, stamp_ns: int) -> tuple[F32, F32]:
@@ -197,10 +194,10 @@ class SemanticVoxelMap:
             points, scores = points[finite], scores[finite]
         return points, scores
 
-    def _voxel_runs(self, coords: F32) -> tuple[NDArray[np.uint64], I64, I64]:
-        """Keys ``(U,)`` of the scan's voxels in key order, run id ``(N,)`` per point, counts."""
+    def _voxel_runs(self, coords: F32) -> _keys.VoxelRuns:
+        """The scan's voxels in key order, with a run id per point and counts."""
         try:
-            keys = _keys.pack_coords(coords, self._config.voxel_size)
+            return _keys.voxel_runs(coords, self._config.voxel_size)
         except _keys.ExtentError as err:
             example = coords[:, err.outside][:, 0]
             raise MapInputError(
@@ -209,28 +206,20 @@ class SemanticVoxelMap:
                 f"{self._config.voxel_size} m), e.g. {example.tolist()}; express the points in "
                 "a local map frame or use larger voxels."
             ) from err
-        order = np.argsort(keys)
-        sorted_keys = keys[order]
-        is_start = np.empty(sorted_keys.shape[0], dtype=np.bool_)
-        is_start[:1] = True
-        np.not_equal(sorted_keys[1:], sorted_keys[:-1], out=is_start[1:])
-        run = np.empty(keys.shape[0], dtype=np.int64)
-        run[order] = np.cumsum(is_start) - 1
-        starts = np.flatnonzero(is_start)
-        counts = np.diff(np.append(starts, keys.shape[0]))
-        return sorted_keys[starts], run, counts
 
-    def _merge_points(self, scores: F32, run: I64, counts: I64) -> F32:
+    def _merge_points(self, scores: F32, voxels: _keys.VoxelRuns) -> F32:
         """Per-voxel normalised log-likelihood of this scan, class-major ``(C, U)``."""
-        logs = log_scores(scores, self._config.min_probability)  # (N, C), Eq. 7-8
-        # Class-major output, so that the normalisation reduces whole rows; bincount
-        # accumulates each class in float64.
-        merged = np.empty((self._num_classes, counts.shape[0]), dtype=np.float32)
+        count = voxels.counts.shape[0]
+        # Class-major log-scores (Eq. 7-8): contiguous weights for bincount, whole rows for
+        # the normalisation.
+        logs = _planes.transpose(_planes.clamped_log(scores, self._config.min_probability))
+        merged = np.empty((self._num_classes, count), dtype=np.float32)
         for c in range(self._num_classes):  # a loop over classes, not points
-            merged[c] = np.bincount(run, weights=logs[:, c], minlength=counts.shape[0])
+            # bincount accumulates each class in float64.
+            merged[c] = np.bincount(voxels.run, weights=logs[c], minlength=count)
         if self._config.point_fusion == "mean":
-            merged /= counts.astype(np.float32)
-        return log_normalize_class_major(merged)
+            merged /= voxels.counts.astype(np.float32)
+        return _planes.log_normalize_planes(merged)
 
     def _rows_for(self, voxel_keys: NDArray[np.uint64], scan_id: int) -> NDArray[np.int64]:
         store = self._store
@@ -248,23 +237,26 @@ class SemanticVoxelMap:
     def _push(self, rows: NDArray[np.int64], measurement_cm: F32, scan_id: int) -> None:
         """Enter the ``(C, U)`` observations into the window; fold or drop the scan leaving it."""
         if not self._config.keeps_short:
-            self._fold(rows, measurement_cm.T, self._is_dynamic(measurement_cm, axis=0))
+            dynamic = self._is_dynamic(measurement_cm, np.dtype(np.float32))
+            self._fold(rows, _planes.transpose(measurement_cm), dynamic)
             return
-        if self._config.deque_dtype == "float16":
-            measurement_cm = np.maximum(measurement_cm, np.float32(FLOAT16_LOWEST))
-        stored = measurement_cm.astype(self._config.deque_dtype)
+        dtype = np.dtype(self._config.deque_dtype)
+        stored: NDArray[Any] = measurement_cm
+        if dtype == np.float16:
+            _planes.clamp_below(measurement_cm, FLOAT16_LOWEST)
+            stored = _half.to_float16(measurement_cm)
         record = ScanRecord(
             scan_id=scan_id,
             rows=rows.astype(np.int32),
-            obs=np.ascontiguousarray(stored.T),
-            dynamic=self._is_dynamic(stored, axis=0),
+            obs=_planes.transpose(stored),
+            dynamic=self._is_dynamic(measurement_cm, dtype),
         )
         leaving = self._window.push(record)
         if leaving is not None and self._config.keeps_long:
-            self._fold(leaving.rows.astype(np.int64), leaving.obs, leaving.dynamic)
+            self._fold(leaving.rows, leaving.obs, leaving.dynamic)
 
     def _fold(
-        self, rows: NDArray[np.int64], observation: NDArray[Any], dynamic: NDArray[np.bool_]
+        self, rows: NDArray[np.integer], observation: NDArray[Any], dynamic: NDArray[np.bool_]
     ) -> None:
         """Fuse ``(R, C)`` observations into the infinite horizon (Eq. 9-12), skipping the
         dynamic ones."""
@@ -273,23 +265,27 @@ class SemanticVoxelMap:
         if dynamic.any():
             rows, observation = rows[~dynamic], observation[~dynamic]
         store = self._store
+        fused = store.take("folded", rows)
+        if observation.dtype == np.float16:
+            _half.add_float16(fused, observation)  # Eq. 9
+        else:
+            fused += observation
         # Class-major, so that the normalisation reduces contiguous rows.
-        fused = np.empty((self._num_classes, rows.shape[0]), dtype=np.float32)
-        np.add(store["folded"][rows].T, observation.T, out=fused)
-        store["folded"][rows] = log_normalize_class_major(fused).T
+        fused = _planes.transpose(_planes.log_normalize_planes(_planes.transpose(fused)))
+        store.put("folded", rows, fused)
         store["num_folded"][rows] += np.uint32(1)
 
-    def _is_dynamic(self, values: NDArray[Any], axis: int) -> NDArray[np.bool_]:
-        """Whether an observation's best dynamic class beats its best static class.
+    def _is_dynamic(self, values_cm: F32, dtype: np.dtype[Any]) -> NDArray[np.bool_]:
+        """Whether an observation's best dynamic class beats its best static class, as
+        stored in ``dtype``.
 
-        ``values`` holds log-probabilities with the classes along ``axis``.
+        ``values_cm`` holds ``(C, U)`` float32 log-probabilities. Rounding to ``dtype`` is
+        monotonic, so the rounded maxima are the maxima of the rounded values.
         """
-        shape = list(values.shape)
-        del shape[axis]
         if not self._dynamic.any():
-            return np.zeros(shape, dtype=np.bool_)
-        dyn = np.take(values, np.flatnonzero(self._dynamic), axis=axis).max(axis=axis)
-        sta = np.take(values, np.flatnonzero(~self._dynamic), axis=axis).max(axis=axis)
+            return np.zeros(values_cm.shape[1], dtype=np.bool_)
+        dyn = values_cm[self._dynamic].max(axis=0).astype(dtype)
+        sta = values_cm[~self._dynamic].max(axis=0).astype(dtype)
         out: NDArray[np.bool_] = dyn > sta
         return out
 
@@ -298,10 +294,13 @@ class SemanticVoxelMap:
     ) -> None:
         """Fold the scan's ``(3, U)`` coordinate sums and ``(U,)`` counts into the rows."""
         store = self._store
-        total = store["num_points"][rows].astype(np.int64) + counts
-        mean = store["mean"][rows].T.astype(np.float64)
-        mean += (xyz_sum - counts * mean) / total
-        store["mean"][rows] = mean.T
+        total = store.take("num_points", rows).astype(np.int64) + counts
+        mean = store.take("mean", rows).T.astype(np.float64)
+        step = counts * mean  # mean += (xyz_sum - counts * mean) / total, in place
+        np.subtract(xyz_sum, step, out=step)
+        step /= total
+        mean += step
+        store.put("mean", rows, _planes.transpose(mean.astype(np.float32)))
         store["num_points"][rows] = np.minimum(total, np.iinfo(np.uint32).max)
         store["num_scans"][rows] += np.uint32(1)
         store["last_scan"][rows] = scan_id

@@ -6,7 +6,15 @@ import numpy as np
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from semfuse_cli.mapping._keys import INDEX_MAX, INDEX_MIN, ExtentError, pack, pack_coords, unpack
+from semfuse_cli.mapping._keys import (
+    INDEX_MAX,
+    INDEX_MIN,
+    ExtentError,
+    pack,
+    pack_coords,
+    unpack,
+    voxel_runs,
+)
 from semfuse_cli.mapping._voxel_hash import VoxelHashIndex
 
 
@@ -79,5 +87,37 @@ def test_pack_coords_matches_floor_division_and_checks_the_extent() -> None:
         pack_coords(far, 0.25)
     except ExtentError as err:
         assert err.outside.tolist() == [True]
+    else:
+        raise AssertionError("expected ExtentError")
+
+
+@settings(max_examples=60, deadline=None)
+@given(
+    seed=st.integers(0, 2**31 - 1),
+    count=st.integers(0, 2000),
+    extent=st.sampled_from([0.3, 5.0, 300.0, 4e5]),
+)
+def test_voxel_runs_group_points_like_unique(seed: int, count: int, extent: float) -> None:
+    # Small scans take the composite-key sort; the 4e5 m ones need more than 64 bits of
+    # local voxel index and point number and take the argsort of the packed keys.
+    rng = np.random.default_rng(seed)
+    coords = rng.uniform(-extent, extent, size=(3, count)).astype(np.float32)
+    coords[2] /= 100.0  # the z range of the key is smaller
+    coords[:, ::3] = coords[:, :1]  # points sharing a voxel
+    runs = voxel_runs(coords, 0.25)
+    keys, inverse, counts = np.unique(
+        pack_coords(coords, 0.25), return_inverse=True, return_counts=True
+    )
+    np.testing.assert_array_equal(runs.keys, keys)
+    np.testing.assert_array_equal(runs.run, inverse)
+    np.testing.assert_array_equal(runs.counts, counts)
+
+
+def test_voxel_runs_check_the_extent() -> None:
+    coords = np.array([[0.0, 0.0], [0.0, 0.0], [0.0, 1e5]], dtype=np.float32)
+    try:
+        voxel_runs(coords, 0.25)
+    except ExtentError as err:
+        assert err.outside.tolist() == [False, True]
     else:
         raise AssertionError("expected ExtentError")
