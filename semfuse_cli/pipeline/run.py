@@ -59,9 +59,9 @@ Progress = Callable[[str, int, int | None], None]
 # Pass 1 reads this far past the end of a --end window: the trajectory must cover the last
 # scan's sweep and the frames matched to it.
 _PASS1_MARGIN_NS = 2_000_000_000
-# Jobs each path thread may have waiting: deep enough that one slow scan does not stall the
-# reader and so the other paths (4 vs 2: 4.66 vs 4.28 and 4.21 vs 3.90 scans/s, +10-30 MiB).
-_BACKLOG = 4
+# Jobs each path thread may have waiting. Deeper backlogs let the two paths drift further
+# apart than the perception cache reaches (frames then segmented twice; see _Cache).
+_BACKLOG = 2
 MAP_FILES = {
     "short": "semantic_map_short.ply",
     "long": "semantic_map_long.ply",
