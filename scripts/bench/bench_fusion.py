@@ -11,13 +11,14 @@ yaw rate, a D455-like 848x480 RGB camera with plumb_bob distortion and aligned d
 640x512 thermal camera beside it, 15-class probabilities, 6 RGB and 4 thermal boxes.
 
 Run: ``OPENBLAS_NUM_THREADS=1 .venv/bin/python scripts/bench/bench_fusion.py`` (OpenCV on
-one thread; medians of 25 runs). Each figure is the median CPU time (``time.process_time``,
-which other load on the shared machine moves less) with the wall-clock median beside it
-(``<name>_wall``).
+one thread; medians of 25 runs; ``--image-only`` skips the cloud figures). Each figure is
+the median CPU time (``time.process_time``, which other load on the shared machine moves
+less) with the wall-clock median beside it (``<name>_wall``).
 """
 
 from __future__ import annotations
 
+import argparse
 import dataclasses
 import statistics
 import time
@@ -236,8 +237,12 @@ def bench_image() -> None:
 
 
 def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--image-only", action="store_true", help="only the image fusion")
+    args = parser.parse_args()
     cv2.setNumThreads(1)  # single-threaded figures: the machine is shared
-    bench_cloud()
+    if not args.image_only:
+        bench_cloud()
     bench_image()
 
 

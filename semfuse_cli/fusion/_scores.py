@@ -11,6 +11,7 @@ up to four elements as a ``Scalar``, which would silently break small inputs.
 
 from __future__ import annotations
 
+import functools
 import math
 
 import cv2
@@ -43,26 +44,38 @@ def from_planes(planes: F32) -> F32:
 def argmax_planes(planes: F32, out: NDArray[np.uint8] | None = None) -> NDArray[np.uint8]:
     """``(M,) uint8`` index of the largest plane per column; the first one wins ties.
 
-    The column maxima come from one ``cv2.reduce``; then, visiting the classes from the
-    last to the first, every class equal to the maximum writes its index (masked
-    ``cv2.copyTo``), so the lowest tied index is written last: two OpenCV calls per class.
-    ``out``: an optional ``(1, M)`` uint8 row to write into (returned flattened).
+    The column maxima come from one reduction; one ``cv2.compare`` per class marks the
+    classes equal to it (255), masked to ``255 - k``, so the largest of those per column
+    is 255 minus the lowest tied index. numpy reduces the short class axis of uint8 and
+    float planes faster than ``cv2.reduce`` here (measured). ``C <= 255``; a column with a
+    NaN matches no class and gets 0. ``out``: an optional ``(1, M)`` uint8 row to write
+    into (returned flattened).
     """
     c, m = planes.shape
     labels = np.zeros((1, m), dtype=np.uint8) if out is None else out
     if m == 0:
         return labels.reshape(m)
-    labels.fill(0)
     if c == 1:
+        labels.fill(0)
         return labels.reshape(m)
-    best = np.asarray(cv2.reduce(planes, 0, cv2.REDUCE_MAX), dtype=np.float32)
-    tag = np.empty((1, m), dtype=np.uint8)
-    equal = np.empty((1, m), dtype=np.uint8)
-    for k in range(c - 1, -1, -1):
-        cv2.compare(planes[k : k + 1], best, cv2.CMP_EQ, dst=equal)
-        tag.fill(k)
-        cv2.copyTo(tag, equal, labels)
-    return labels.reshape(m)
+    best = np.max(planes, axis=0, keepdims=True)
+    hits = np.empty((c, m), dtype=np.uint8)
+    for k in range(c):
+        cv2.compare(planes[k : k + 1], best, cv2.CMP_EQ, dst=hits[k : k + 1])
+    cv2.bitwise_and(hits, _inverted_classes(c, m), dst=hits)
+    flat = labels.reshape(m)
+    np.max(hits, axis=0, out=flat)
+    cv2.bitwise_not(labels, dst=labels)
+    flat[flat == 255] = 0  # no class equal to the maximum: NaN
+    return flat
+
+
+@functools.lru_cache(maxsize=8)
+def _inverted_classes(c: int, m: int) -> NDArray[np.uint8]:
+    """``(C, M) uint8``, row ``k`` filled with ``255 - k`` (read-only, shared)."""
+    rows = np.repeat((255 - np.arange(c)).astype(np.uint8)[:, None], m, axis=1)
+    rows.flags.writeable = False
+    return rows
 
 
 def plane_sum(planes: F32) -> F32:
@@ -101,16 +114,32 @@ def entropy_planes(planes: F32, work: F32 | None = None) -> F32:
         return np.zeros(m, dtype=np.float32)
     flat = planes.reshape(c, m)
     logs = np.empty((c, m), dtype=np.float32) if work is None else work
-    # max(p, tiny) keeps log finite at p = 0 (cv2.log of 0 is -inf, and 30x slower); any
-    # p above 1e-23 is unchanged, as with p + tiny in float32.
-    cv2.max(flat, _TINY, dst=logs)
-    cv2.log(logs, dst=logs)
+    cv2.log(flat, dst=logs)
     cv2.multiply(logs, flat, dst=logs)
     out = plane_sum(logs)
+    bad = np.flatnonzero(np.isnan(out))
+    if bad.size:
+        # p = 0 somewhere: log 0 is -inf and 0 * -inf NaN. Such columns again with
+        # max(p, tiny), which keeps the log finite (any p above 1e-23 is unchanged, as with
+        # p + tiny in float32); softmax scores rarely hold an exact 0, so the extra pass
+        # is not paid on every column.
+        if bad.size * 8 < m:
+            out[bad] = _plogp_sums(flat[:, bad])
+        else:
+            out = _plogp_sums(flat)
     out *= np.float32(-1.0 / math.log(c))
     np.clip(out, 0.0, 1.0, out=out)
     out += np.float32(0.0)  # -0.0 (a one-hot column) reads as 0.0
     return out
+
+
+def _plogp_sums(planes: F32) -> F32:
+    """``(M,)`` column sums of ``p log max(p, tiny)`` of ``(C, M)`` planes."""
+    p = np.ascontiguousarray(planes, dtype=np.float32)
+    logs = np.asarray(cv2.max(p, _TINY), dtype=np.float32)
+    cv2.log(logs, dst=logs)
+    cv2.multiply(logs, p, dst=logs)
+    return plane_sum(logs)
 
 
 def labels_and_entropy(scores: NDArray[np.float32]) -> tuple[NDArray[np.uint8], F32]:

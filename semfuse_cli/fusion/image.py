@@ -3,7 +3,8 @@
 Per RGB frame, the recipe is:
 
 1. warp the previous fused scores into this frame (:mod:`.warp`: backward warp with this
-   frame's depth and the relative camera pose; disoccluded and moved pixels unmatched);
+   frame's depth and the relative camera pose, each pixel taking the scores of the
+   previous pixel its depth was matched against; disoccluded and moved pixels unmatched);
 2. smooth (Eq. 4): ``c_s = alpha * c_img + (1 - alpha) * c_prev`` per class, with the
    taxonomy's ``alpha`` (0.8 for dynamic classes such as person and car, so they follow
    motion, 0.3 for static ones); unmatched pixels take ``c_img``; renormalize;
@@ -17,9 +18,8 @@ Internally the scores are ``(C, H*W)`` class planes (:mod:`._scores`), processed
 of about 32k pixels: each band is transposed from the segmentation's ``(H, W, C)`` once,
 and every per-class operation is one OpenCV call on a contiguous row while the band's
 planes stay in the CPU cache through steps 2-4. The result is returned as an ``(H, W, C)``
-view of the planes (no transpose back), and kept for the next frame packed four classes
-per image (:func:`.warp.pack_rows`), which OpenCV remaps exactly and about as fast as one
-plane.
+view of the planes (no transpose back), and the same planes are the next frame's previous
+scores (records are immutable), warped plane by plane (:func:`.warp.warp_planes`).
 """
 
 from __future__ import annotations
@@ -47,10 +47,8 @@ from semfuse_cli.fusion.warp import (
     Correspondence,
     PixelWarper,
     clean_depth,
-    pack_rows,
-    packed_like,
     relative_pose,
-    warp_packed,
+    warp_planes,
 )
 from semfuse_cli.geometry import CameraModel, MotionChain, TfTree, Trajectory
 from semfuse_cli.sync import SyncedImage
@@ -85,7 +83,7 @@ def class_alpha(taxonomy: Taxonomy, overrides: dict[str, float] | None = None) -
 class _Previous:
     """What the next frame needs: the fused scores, depth, pose and stamp of this one."""
 
-    quads: list[F32]  # the fused planes packed by warp.pack_rows
+    planes: F32  # (C, H*W) the fused scores (FusedImage.scores's memory)
     depth: F32
     pose: F64
     stamp_ns: int
@@ -147,9 +145,9 @@ class ImageFuser:
         )
         self._previous: _Previous | None = None
         c, w = taxonomy.num_classes, camera.width
-        # Per-band scratch: the warped previous scores and the entropy's logarithms.
+        # Per-band scratch: the warped previous scores, then (dead after Eq. 4) the
+        # entropy's logarithms; one buffer keeps the band's working set small in the cache.
         self._buffer = np.empty(c * max(1, _TILE_PIXELS // w) * w, dtype=np.float32)
-        self._work = np.empty_like(self._buffer)
 
     def reset(self) -> None:
         """Forget the previous frame (a new sequence, or after a gap)."""
@@ -176,8 +174,8 @@ class ImageFuser:
 
     def _correspondence(
         self, depth: F32 | None, pose: F64 | None, stamp_ns: int
-    ) -> tuple[Correspondence, list[F32]] | None:
-        """Step 1: the match to the previous frame and its scores, or None (no smoothing)."""
+    ) -> Correspondence | None:
+        """Step 1: the match to the previous frame, or None (no smoothing)."""
         prev = self._previous
         if not self.config.temporal_smoothing or prev is None or depth is None or pose is None:
             return None
@@ -186,7 +184,7 @@ class ImageFuser:
         corr = self.warper.correspondence(depth, relative_pose(prev.pose, pose), prev.depth)
         if not corr.valid.any():
             return None
-        return corr, prev.quads
+        return corr
 
     def _votes(
         self, obs: ImageObservation, depth: F32 | None, modalities: NDArray[np.uint8]
@@ -248,10 +246,8 @@ class ImageFuser:
         elif scale is not None:
             np.multiply(band, scale, out=band)
         argmax_planes(band, out=out.labels[None, first:stop])
-        work = self._work[: band.size].reshape(band.shape)
+        work = self._buffer[: band.size].reshape(band.shape)
         out.entropy[first:stop] = entropy_planes(band, work)
-        if out.quads is not None:
-            pack_rows(band.reshape(c, -1, w), out.quads, rows)
 
     # ---------------------------------------------------------------------------- API
     def fuse(self, obs: ImageObservation) -> FusedImage:
@@ -264,25 +260,24 @@ class ImageFuser:
         pose = _pose(obs.t_world_camera, "t_world_camera")
         h, w, c = scores.shape
         modalities = np.full(h * w, Modality.RGB_SEG, dtype=np.uint8)
-        match = self._correspondence(depth, pose, obs.stamp_ns)
+        corr = self._correspondence(depth, pose, obs.stamp_ns)
         warp = None
-        if match is not None:
-            corr, prev_quads = match
-            modalities[corr.valid.ravel()] |= np.uint8(Modality.TEMPORAL)
-            warp = _Warp(prev_quads, corr, self._buffer)
+        if corr is not None and self._previous is not None:
+            temporal = corr.valid.reshape(-1).view(np.uint8) * np.uint8(Modality.TEMPORAL)
+            np.bitwise_or(modalities, temporal, out=modalities)
+            warp = _Warp(self._previous.planes.reshape(c, h, w), corr, self._buffer)
         votes = self._votes(obs, depth, modalities)
         keep = depth is not None and pose is not None and self.config.temporal_smoothing
         out = _Output(
             np.empty((c, h * w), dtype=np.float32),
             np.empty(h * w, dtype=np.uint8),
             np.empty(h * w, dtype=np.float32),
-            packed_like(c, h, w) if keep else None,
         )
         band = max(1, _TILE_PIXELS // w)
         for top in range(0, h, band):
             self._fuse_rows(slice(top, min(top + band, h)), scores, warp, votes, out)
-        if keep and out.quads is not None and depth is not None and pose is not None:
-            self._previous = _Previous(out.quads, depth, pose, obs.stamp_ns)
+        if keep and depth is not None and pose is not None:
+            self._previous = _Previous(out.planes, depth, pose, obs.stamp_ns)
         else:
             self._previous = None
         return FusedImage(
@@ -301,25 +296,27 @@ class _Output:
     planes: F32  # (C, H*W) fused scores
     labels: NDArray[np.uint8]  # (H*W,)
     entropy: F32  # (H*W,)
-    quads: list[F32] | None  # the planes packed for the next frame's warp (see .warp)
 
 
 class _Warp:
     """The previous fused planes warped into the current frame, one band of rows at a time."""
 
-    def __init__(self, quads: list[F32], corr: Correspondence, buffer: F32) -> None:
-        self.quads = quads
+    def __init__(self, planes: F32, corr: Correspondence, buffer: F32) -> None:
+        self.planes = planes  # (C, H, W)
         self.corr = corr
         self.buffer = buffer
+        # Unmatched pixels are few: copying just their columns beats a masked copy per class.
+        self.miss = np.flatnonzero(~corr.valid.reshape(-1))
 
     def band(self, rows: slice, current: F32) -> F32:
         """``(C, m)`` previous scores of the band's pixels; ``current`` where unmatched."""
         c, m = current.shape
         out = self.buffer[: c * m].reshape(c, m)
-        warp_packed(self.quads, self.corr, rows, out)
-        # Unmatched pixels are few: copying just their columns beats a masked copy per class.
-        miss = np.flatnonzero(~self.corr.valid[rows].reshape(m))
-        if miss.size:
+        warp_planes(self.planes, self.corr, rows, out)
+        first = rows.start * self.planes.shape[2]
+        lo, hi = np.searchsorted(self.miss, [first, first + m])
+        if hi > lo:
+            miss = self.miss[lo:hi] - first
             out[:, miss] = current[:, miss]
         return out
 

@@ -7,7 +7,11 @@ falls inside the box or not, and its Gaussian weight is the box's at that therma
 position (paper: "the RGB-D depth enables projection from RGB to thermal image"). Pixels
 without depth get no thermal evidence. Projecting all 407k pixels through the thermal lens
 each frame would cost ~40 ms, so a coarse grid (every ``stride``-th pixel) finds the RGB
-region of each box first and only that region is mapped exactly.
+region of each box first and only that region is mapped exactly. The grid itself goes
+through OpenCV in float32 (:class:`.warp.RayProjector`, the thermal lens tabulated; under
+0.001 px from the exact model, against a margin of a grid step) when every box lies on the
+lens table, else through the exact model; a region may then differ by a grid step at its
+edge, the pixels in the box and their weights do not (tested against the exact grid).
 
 Both kinds of box keep only their depth foreground (:mod:`.foreground`, on the depth image)
 when clustering is on; a box with too few depth pixels is fused whole.
@@ -25,6 +29,7 @@ from numpy.typing import NDArray
 from semfuse_cli.fusion.config import ImageFusionConfig
 from semfuse_cli.fusion.detections import Boxes, compact_votes, gaussian_weights
 from semfuse_cli.fusion.foreground import foreground_limits
+from semfuse_cli.fusion.warp import RayProjector
 from semfuse_cli.geometry import CameraModel
 
 F32 = NDArray[np.float32]
@@ -104,14 +109,15 @@ def rgb_box_pairs(
     depth_lists: list[F64] = []
     centers, sigmas = boxes.centers, boxes.sigmas
     for k, (x0, y0, x1, y1) in enumerate(boxes.boxes):  # K boxes, each a vectorized slice
-        cols = np.arange(max(math.ceil(x0), 0), min(math.floor(x1), w - 1) + 1)
-        rows = np.arange(max(math.ceil(y0), 0), min(math.floor(y1), h - 1) + 1)
+        c0, c1 = max(math.ceil(x0), 0), min(math.floor(x1), w - 1) + 1
+        r0, r1 = max(math.ceil(y0), 0), min(math.floor(y1), h - 1) + 1
+        cols, rows = np.arange(c0, c1), np.arange(r0, r1)
         gx = np.exp(-0.5 * ((cols - centers[k, 0]) / sigmas[k, 0]) ** 2)
         gy = np.exp(-0.5 * ((rows - centers[k, 1]) / sigmas[k, 1]) ** 2)
         pixel_lists.append((rows[:, None] * w + cols[None, :]).ravel())
         weight_lists.append((boxes.scores[k] * gy[:, None] * gx[None, :]).ravel())
         if depth is not None:
-            depth_lists.append(depth[rows[:, None], cols[None, :]].ravel().astype(np.float64))
+            depth_lists.append(depth[r0:r1, c0:c1].astype(np.float64).ravel())
         else:
             depth_lists.append(np.full(rows.size * cols.size, np.nan))
     return _pairs(pixel_lists, weight_lists, depth_lists, boxes, cfg)
@@ -134,68 +140,132 @@ class ThermalProjector:
         rows, cols = np.arange(0, h, stride), np.arange(0, w, stride)
         self._coarse = (rows[:, None] * w + cols[None, :]).ravel()
         self._coarse_rays = rays.reshape(-1, 3)[self._coarse].astype(np.float64)
+        # The coarse grid through OpenCV in float32 (module docstring). Its positions are
+        # valid everywhere without distortion (K itself), on the lens table's cover, or
+        # nowhere (no table: the exact model instead).
+        self._grid = RayProjector(np.ascontiguousarray(rays[::stride, ::stride]), thermal)
+        table = self._grid.table
+        self._cover = (
+            (-math.inf, -math.inf, math.inf, math.inf)
+            if table is None
+            else (table.cover if table.ok else None)
+        )
+        self._nan = np.full((rows.size, cols.size), np.nan, dtype=np.float32)
 
     def _to_thermal(
-        self, flat: Index, z: NDArray[np.floating], rays: NDArray[np.floating], t_thermal_rgb: F64
-    ) -> tuple[Index, F64, F64]:
-        """The pixels ``flat`` (depths ``z``, unit-depth rays ``rays``) that have depth, their
-        thermal positions and thermal depths."""
-        has = np.isfinite(z)
-        if not has.all():  # boolean indexing costs more than the test
-            flat, z, rays = flat[has], z[has], rays[has]
+        self, z: NDArray[np.floating], rays: NDArray[np.floating], t_thermal_rgb: F64
+    ) -> tuple[Index | None, F64, F64]:
+        """Which of the pixels with depths ``z`` and unit-depth rays ``rays`` have depth in
+        front of the thermal camera (indices; None: all), and their thermal positions and
+        depths."""
+        keep = np.flatnonzero(np.isfinite(z))
+        all_kept = keep.size == z.size
+        if not all_kept:  # indexing costs more than the test
+            z, rays = z[keep], rays[keep]
         points = rays.astype(np.float64) * z[:, None]
         # cv2.transform: a BLAS-free rigid transform, 5x faster than einsum here.
         moved = cv2.transform(points.reshape(-1, 1, 3), t_thermal_rgb[:3, :]).reshape(-1, 3)
         uv, zt = self.thermal.project(moved)
         ok = (zt >= self.min_depth_m) & np.isfinite(uv[:, 0])
         if ok.all():
-            return flat, uv, zt
-        return flat[ok], uv[ok], zt[ok]
+            return None if all_kept else keep, uv, zt
+        return keep[ok], uv[ok], zt[ok]
+
+    def _coarse_grid(self, boxes: Boxes, depth: F32, t_thermal_rgb: F64) -> tuple[F32, F32]:
+        """Thermal positions ``u, v`` of the coarse grid's pixels, ``(rows, cols)`` each;
+        NaN (or far outside) where a pixel has no depth or is not in front of the camera."""
+        cover, m, b = self._cover, self.margin, boxes.boxes
+        on_table = cover is not None and (
+            b[:, 0].min() - m >= cover[0]
+            and b[:, 1].min() - m >= cover[1]
+            and b[:, 2].max() + m <= cover[2]
+            and b[:, 3].max() + m <= cover[3]
+        )
+        z = np.ascontiguousarray(depth[:: self.stride, :: self.stride])
+        if not on_table:
+            u = np.full(z.shape, np.nan, dtype=np.float32)
+            v = u.copy()
+            keep, exact, _ = self._to_thermal(z.ravel(), self._coarse_rays, t_thermal_rgb)
+            at = slice(None) if keep is None else keep
+            u.reshape(-1)[at], v.reshape(-1)[at] = exact[:, 0], exact[:, 1]
+            return u, v
+        u, v, zt = self._grid.project(z, t_thermal_rgb)
+        # No depth (NaN) or behind the camera: NaN. Off the table reads OUTSIDE already.
+        lost = cv2.bitwise_not(cv2.compare(zt, self.min_depth_m, cv2.CMP_GE))  # type: ignore[call-overload]
+        cv2.bitwise_or(lost, cv2.compare(z, z, cv2.CMP_NE), dst=lost)
+        for plane in (u, v):
+            cv2.copyTo(self._nan, lost, plane)
+        return u, v
+
+    def _regions(self, boxes: Boxes, u: F32, v: F32, shape: tuple[int, int]) -> list[_Region]:
+        """Each box's RGB region: the bounding rows and columns of the coarse pixels within
+        ``margin`` thermal pixels of it, one grid step wider (boxes without any: none)."""
+        h, w = shape
+        s, margin = self.stride, self.margin
+        regions = []
+        for k, (x0, y0, x1, y1) in enumerate(boxes.boxes):
+            near = cv2.inRange(u, float(x0 - margin), float(x1 + margin))
+            cv2.bitwise_and(near, cv2.inRange(v, float(y0 - margin), float(y1 + margin)), dst=near)
+            col, row, n_cols, n_rows = cv2.boundingRect(near)
+            if n_cols:
+                r0, r1 = max(row * s - s, 0), min((row + n_rows - 1) * s + s, h - 1) + 1
+                c0, c1 = max(col * s - s, 0), min((col + n_cols - 1) * s + s, w - 1) + 1
+                regions.append(_Region(k, slice(r0, r1), slice(c0, c1), w))
+        return regions
 
     def pairs(self, boxes: Boxes, depth: F32, t_thermal_rgb: F64, cfg: ImageFusionConfig) -> Pairs:
         """``(pixel, class, weight)`` of thermal boxes on the RGB image's pixels."""
         if len(boxes) == 0:
             return _empty()
-        h, w = depth.shape
-        s = self.stride
-        c_flat, c_uv, _ = self._to_thermal(
-            self._coarse, depth.ravel()[self._coarse], self._coarse_rays, t_thermal_rgb
+        u, v = self._coarse_grid(boxes, depth, t_thermal_rgb)
+        regions = self._regions(boxes, u, v, depth.shape)
+        if not regions:
+            return _empty()
+        # All regions mapped exactly in one call, sliced from the images (no gathers).
+        flat = np.concatenate([r.pixels() for r in regions])
+        owner = np.concatenate([np.full(r.size, r.box, dtype=np.intp) for r in regions])
+        keep, uv, zt = self._to_thermal(
+            np.concatenate([depth[r.rows, r.cols].ravel() for r in regions]),
+            np.concatenate([self.rays[r.rows, r.cols].reshape(-1, 3) for r in regions]),
+            t_thermal_rgb,
         )
-        margin = self.margin
+        if keep is not None:
+            flat, owner = flat[keep], owner[keep]
+        bounds = np.searchsorted(owner, np.arange(len(boxes) + 1))
         pixel_lists: list[Index] = []
         weight_lists: list[F64] = []
         depth_lists: list[F64] = []
         centers, sigmas = boxes.centers, boxes.sigmas
         for k, (x0, y0, x1, y1) in enumerate(boxes.boxes):
-            near = (
-                (c_uv[:, 0] >= x0 - margin)
-                & (c_uv[:, 0] <= x1 + margin)
-                & (c_uv[:, 1] >= y0 - margin)
-                & (c_uv[:, 1] <= y1 + margin)
-            )
-            hits = c_flat[near]
-            if hits.size == 0:
-                pixel_lists.append(np.zeros(0, dtype=np.intp))
-                weight_lists.append(np.zeros(0))
-                depth_lists.append(np.zeros(0))
-                continue
-            r, c = hits // w, hits % w
-            r0, r1 = max(int(r.min()) - s, 0), min(int(r.max()) + s, h - 1) + 1
-            c0, c1 = max(int(c.min()) - s, 0), min(int(c.max()) + s, w - 1) + 1
-            # The box's RGB region as slices: no gathers over the whole image.
-            flat, uv, zt = self._to_thermal(
-                (np.arange(r0, r1)[:, None] * w + np.arange(c0, c1)[None, :]).ravel(),
-                depth[r0:r1, c0:c1].ravel(),
-                self.rays[r0:r1, c0:c1].reshape(-1, 3),
-                t_thermal_rgb,
-            )
-            inside = (uv[:, 0] >= x0) & (uv[:, 0] <= x1) & (uv[:, 1] >= y0) & (uv[:, 1] <= y1)
-            pixel_lists.append(flat[inside])
+            mine = slice(int(bounds[k]), int(bounds[k + 1]))
+            pos = uv[mine]
+            inside = (pos[:, 0] >= x0) & (pos[:, 0] <= x1) & (pos[:, 1] >= y0) & (pos[:, 1] <= y1)
+            pixel_lists.append(flat[mine][inside])
             weight_lists.append(
-                gaussian_weights(uv[inside], centers[k], sigmas[k], boxes.scores[k])
+                gaussian_weights(pos[inside], centers[k], sigmas[k], boxes.scores[k])
             )
-            depth_lists.append(zt[inside])
+            depth_lists.append(zt[mine][inside])
         return _pairs(pixel_lists, weight_lists, depth_lists, boxes, cfg)
+
+
+@dataclass(frozen=True, slots=True)
+class _Region:
+    """Box ``box``'s candidate RGB pixels: ``rows x cols`` of an image ``width`` wide."""
+
+    box: int
+    rows: slice
+    cols: slice
+    width: int
+
+    @property
+    def size(self) -> int:
+        return int((self.rows.stop - self.rows.start) * (self.cols.stop - self.cols.start))
+
+    def pixels(self) -> Index:
+        """``(size,)`` flat pixel indices, row by row."""
+        r = np.arange(self.rows.start, self.rows.stop, dtype=np.intp)
+        c = np.arange(self.cols.start, self.cols.stop, dtype=np.intp)
+        return (r[:, None] * self.width + c[None, :]).ravel()
 
 
 @dataclass(frozen=True, slots=True, eq=False)
@@ -244,6 +314,9 @@ def combine_pixel_votes(
     weight = (-np.expm1(log_keep)).astype(np.float32)
     e = label_smoothing
     voted = np.flatnonzero(np.bincount(k, minlength=num_classes))
+    if e == 0.0 and voted.size == 1:
+        # One class: its share is total / total (the same bincount sums), exactly 1.
+        return PixelVotes(touched, weight, ((int(voted[0]), weight),))
     adds: list[tuple[int, F32]] = []
     for cls in range(num_classes) if e > 0.0 else voted.tolist():
         share = np.zeros(n)

@@ -15,15 +15,15 @@ by the rotation alone, and matched only where the previous frame had no depth ei
 The projection into the previous frame runs per pixel each frame (407k pixels at
 848x480), too slow through the full lens model (44 ms). The lens model is tabulated
 once instead, at one-pixel spacing over the normalized image plane, with
-:meth:`CameraModel.project` itself, and looked up bilinearly with ``cv2.remap``; the
-error against the exact model is below 0.025 px (cv2.remap's 1/32-cell position
-quantization; tested). Cameras without distortion use
-``K`` directly.
+:meth:`CameraModel.project` itself, and looked up bilinearly with ``cv2.remap`` (four
+float channels, which OpenCV interpolates exactly); the error against the exact model is
+below 0.001 px (tested). Cameras without distortion use ``K`` directly.
 
-The previous frame's scores are warped as images of four class channels
-(:func:`pack_rows`, :func:`warp_packed`): OpenCV 5 interpolates 1-4 channel float images
-with float maps exactly and about as fast per pixel as one channel, while a 15-channel
-image goes through its 1/32-pixel fixed-point path (up to 0.02 in score on noisy inputs).
+The previous frame's scores are sampled at the nearest previous pixel
+(:func:`warp_planes`): the one whose depth the match was tested against, so a pixel at a
+depth edge never mixes the foreground's and the background's scores; and the previous
+frame's class planes are warped as they are, one ``cv2.remap`` per class, with no
+repacking (``docs/fusion.md``: nearest against bilinear, measured).
 """
 
 from __future__ import annotations
@@ -38,6 +38,7 @@ from semfuse_cli.fusion.errors import FusionInputError
 from semfuse_cli.geometry import CameraModel, invert_transform
 
 F32 = NDArray[np.float32]
+F64 = NDArray[np.float64]
 Mask = NDArray[np.bool_]
 # Map value of unmatched pixels: far outside any image, so cv2.remap never reads there.
 OUTSIDE = np.float32(-1.0e5)
@@ -48,8 +49,16 @@ _MAX_TABLE = 4096
 
 def clean_depth(depth: NDArray[np.floating], min_depth_m: float) -> F32:
     """``(H, W) float32`` depth with NaN wherever it is missing (NaN, inf, below the minimum)."""
-    z = np.asarray(depth, dtype=np.float32)
-    return np.where(np.isfinite(z) & (z >= min_depth_m), z, np.float32(np.nan)).astype(np.float32)
+    z = np.ascontiguousarray(depth, dtype=np.float32)
+    if z.ndim != 2:
+        return np.where(np.isfinite(z) & (z >= min_depth_m), z, np.float32(np.nan)).astype(
+            np.float32
+        )
+    # One OpenCV range test (NaN and inf fall outside) and a masked copy: 3x numpy's speed.
+    keep = cv2.inRange(z, float(min_depth_m), float(np.finfo(np.float32).max))
+    out = np.full(z.shape, np.nan, dtype=np.float32)
+    cv2.copyTo(z, keep, out)
+    return out
 
 
 @dataclass(frozen=True, slots=True, eq=False)
@@ -57,8 +66,9 @@ class Correspondence:
     """Previous-frame positions of the current pixels.
 
     Attributes:
-        map_x, map_y: ``(H, W) float32`` pixel positions in the previous image, clamped to
-            the grid of pixel centres; :data:`OUTSIDE` where unmatched.
+        map_x, map_y: ``(H, W) float32`` pixel positions in the previous image, each less
+            than half a pixel outside the grid of pixel centres (so it rounds to a pixel);
+            :data:`OUTSIDE` where unmatched.
         valid: ``(H, W) bool`` matched pixels (in view then, depth consistent).
     """
 
@@ -98,21 +108,115 @@ class _LensTable:
         gy = self.origin[1] + step * np.arange(ny)
         grid = np.stack(np.meshgrid(gx, gy), axis=-1).reshape(-1, 2)
         uv, _ = camera.project(np.column_stack([grid, np.ones(grid.shape[0])]))
-        self.table = uv.reshape(ny, nx, 2).astype(np.float32)
+        # (u, v, 0, 0): cv2.remap interpolates four float channels 3x faster than two.
+        self.table = np.zeros((ny, nx, 4), dtype=np.float32)
+        self.table[:, :, :2] = uv.reshape(ny, nx, 2)
+        # The pixel rectangle inside the images of the table's edges (one cell in): every
+        # point that projects into it lies on the table, so no position there is OUTSIDE.
+        inner = self.table[1:-1, 1:-1]
+        self.cover = (
+            float(inner[:, 0, 0].max()),
+            float(inner[0, :, 1].max()),
+            float(inner[:, -1, 0].min()),
+            float(inner[-1, :, 1].min()),
+        )
 
-    def lookup(self, x: F32, y: F32) -> tuple[F32, F32]:
-        # NaN and inf positions read the border value in cv2.remap: no cleaning needed.
-        mx = (x - np.float32(self.origin[0])) * np.float32(1.0 / self.step)
-        my = (y - np.float32(self.origin[1])) * np.float32(1.0 / self.step)
+    @property
+    def to_cells(self) -> F64:
+        """``(3, 3)`` normalized coordinates ``(x, y, 1)`` to homogeneous table cells."""
+        s = 1.0 / self.step
+        return np.array([[s, 0.0, -self.origin[0] * s], [0.0, s, -self.origin[1] * s], [0, 0, 1]])
+
+    def lookup_cells(self, cx: F32, cy: F32) -> tuple[F32, F32]:
+        """Pixels ``u, v`` at table cells ``cx, cy`` (``(h, w)`` planes each); NaN and
+        cells off the table read :data:`OUTSIDE`."""
         uv = cv2.remap(
             self.table,
-            mx,
-            my,
+            cx,
+            cy,
             cv2.INTER_LINEAR,
             borderMode=cv2.BORDER_CONSTANT,
             borderValue=(float(OUTSIDE), float(OUTSIDE), 0.0, 0.0),
         )
-        return np.ascontiguousarray(uv[:, :, 0]), np.ascontiguousarray(uv[:, :, 1])
+        # Splitting all four channels costs what extracting one does.
+        u, v, _, _ = (np.asarray(c, dtype=np.float32) for c in cv2.split(uv))
+        return u, v
+
+    def lookup(self, x: F32, y: F32) -> tuple[F32, F32]:
+        """Pixels of normalized coordinates given as ``(H, W)`` planes."""
+        s = np.float32(1.0 / self.step)
+        cx = ((x - np.float32(self.origin[0])) * s).astype(np.float32)
+        cy = ((y - np.float32(self.origin[1])) * s).astype(np.float32)
+        return self.lookup_cells(cx, cy)
+
+
+class RayProjector:
+    """Pixels in ``camera`` of points given as a ray and a depth per source pixel.
+
+    The source point of a pixel with depth ``z`` and unit-depth ray ``r`` is ``z r``; in
+    ``camera`` it is ``X = R (z r) + t``. The projection only needs ``X / z = R r + t / z``,
+    a linear function of ``(x, y, 1, 1 / z)`` for ``r = (x, y, 1) r_z``, up to the
+    positive scale ``r_z`` (1 for cameras without rectification): so each homogeneous
+    coordinate of ``P [R | t] (x, y, 1, 1 / z)`` is two OpenCV calls on ``(h, w)`` planes,
+    where ``P`` maps normalized coordinates to pixels (``K``, no distortion) or to
+    lens-table cells (:class:`_LensTable`). A camera whose lens cannot be tabulated goes
+    through :meth:`CameraModel.project` per point.
+    """
+
+    def __init__(self, rays: F32, camera: CameraModel) -> None:
+        """``rays``: ``(h, w, 3)`` unit-depth rays of any grid of source pixels."""
+        self.camera = camera
+        ray_z = rays[:, :, 2]
+        self._ray_z = None if np.all(ray_z == 1.0) else np.ascontiguousarray(ray_z)
+        with np.errstate(divide="ignore", invalid="ignore"):
+            self._x, self._y = (
+                np.ascontiguousarray(rays[:, :, i] / ray_z, dtype=np.float32) for i in (0, 1)
+            )
+        linear = camera.distortion.model == "none" and np.array_equal(camera.rotation, np.eye(3))
+        self.table = None if linear else _LensTable(camera)
+        if linear:
+            self._to_image: F64 | None = np.asarray(camera.k, dtype=np.float64)
+        elif self.table is not None and self.table.ok:
+            self._to_image = self.table.to_cells
+        else:
+            self._to_image = None  # the exact lens model per point (slow)
+
+    def project(self, depth: F32, t_camera_source: F64) -> tuple[F32, F32, F32]:
+        """Positions ``u, v`` and depths in ``camera``, ``(h, w)`` planes each.
+
+        ``depth``: ``(h, w)`` float32 source depths; NaN counts as far away (``_FAR_M``:
+        in effect the rotation alone). Positions beyond the lens table are
+        :data:`OUTSIDE`; behind the camera, anything (their depth is negative).
+        """
+        z = np.asarray(cv2.patchNaNs(depth.copy(), _FAR_M), dtype=np.float32)
+        inverse = np.asarray(cv2.divide(1.0, z), dtype=np.float32)
+        if self._ray_z is not None:
+            cv2.divide(inverse, self._ray_z, dst=inverse)
+        to_image = np.eye(3) if self._to_image is None else self._to_image
+        a = (to_image @ np.asarray(t_camera_source, dtype=np.float64)[:3, :]).tolist()
+        hx, hy, hz = (
+            np.asarray(
+                cv2.scaleAdd(inverse, r[3], cv2.addWeighted(self._x, r[0], self._y, r[1], r[2])),
+                dtype=np.float32,
+            )
+            for r in a
+        )
+        # X's z is the third homogeneous coordinate times z (times r_z).
+        z_out = np.asarray(cv2.multiply(hz, z), dtype=np.float32)
+        if self._ray_z is not None:
+            cv2.multiply(z_out, self._ray_z, dst=z_out)
+        if self._to_image is None:
+            scale = z if self._ray_z is None else z * self._ray_z
+            points = np.stack([hx * scale, hy * scale, hz * scale], axis=-1)  # X itself
+            exact, _ = self.camera.project(points.reshape(-1, 3))
+            uv = exact.astype(np.float32).reshape(*z.shape, 2)
+            return np.ascontiguousarray(uv[:, :, 0]), np.ascontiguousarray(uv[:, :, 1]), z_out
+        with np.errstate(divide="ignore", invalid="ignore"):
+            u = np.asarray(cv2.divide(hx, hz), dtype=np.float32)
+            v = np.asarray(cv2.divide(hy, hz), dtype=np.float32)
+        if self.table is not None:
+            u, v = self.table.lookup_cells(u, v)
+        return u, v, z_out
 
 
 class PixelWarper:
@@ -149,33 +253,12 @@ class PixelWarper:
         # unproject_depth with z = 1: the camera-frame point at unit depth per pixel.
         self.rays = camera.unproject_depth(pixels, np.ones(h * w)).astype(np.float32)
         self.rays = self.rays.reshape(h, w, 3)
-        self._ray_planes = tuple(np.ascontiguousarray(self.rays[:, :, i]) for i in range(3))
+        self._projector = RayProjector(self.rays, camera)
         self._outside = np.full((h, w), OUTSIDE, dtype=np.float32)
-        self._linear = camera.distortion.model == "none" and np.array_equal(
-            camera.rotation, np.eye(3)
-        )
-        self._table = None if self._linear else _LensTable(camera)
 
     @property
     def shape(self) -> tuple[int, int]:
         return self.camera.height, self.camera.width
-
-    def project_normalized(self, x: F32, y: F32, z: F32) -> tuple[F32, F32]:
-        """Pixels of camera-frame points given as ``x, y, z`` planes (``(H, W)`` each)."""
-        with np.errstate(divide="ignore", invalid="ignore"):
-            xn = np.asarray(cv2.divide(x, z), dtype=np.float32)
-            yn = np.asarray(cv2.divide(y, z), dtype=np.float32)
-        if self._linear:
-            k = self.camera.k
-            u = xn * np.float32(k[0, 0]) + yn * np.float32(k[0, 1]) + np.float32(k[0, 2])
-            v = yn * np.float32(k[1, 1]) + np.float32(k[1, 2])
-            return u.astype(np.float32), v.astype(np.float32)
-        if self._table is not None and self._table.ok:
-            return self._table.lookup(xn, yn)
-        pts = np.stack([x, y, z], axis=-1).reshape(-1, 3)
-        exact, _ = self.camera.project(pts)
-        uv = exact.astype(np.float32).reshape(*x.shape, 2)
-        return np.ascontiguousarray(uv[:, :, 0]), np.ascontiguousarray(uv[:, :, 1])
 
     def correspondence(
         self, depth: F32, t_prev_cur: NDArray[np.float64], prev_depth: F32
@@ -194,91 +277,50 @@ class PixelWarper:
                 f"depth images must be {w}x{h} like the camera; got {depth.shape[::-1]} and "
                 f"{prev_depth.shape[::-1]}."
             )
-        # X_prev = z * (R ray) + t: rotate the unit-depth rays once, then per-plane OpenCV
-        # calls (no depth: far away); numpy broadcasting over (H, W, 3) is 5x slower.
-        z = cv2.patchNaNs(depth.copy(), _FAR_M)
-        rx, ry, rz = self._ray_planes
-        x, y, zp = (
-            np.asarray(cv2.scaleAdd(rz, r[2], cv2.addWeighted(rx, r[0], ry, r[1], 0.0)), np.float32)
-            for r in np.asarray(t_prev_cur[:3, :3], dtype=np.float64).tolist()
+        map_x, map_y, z_prev = self._projector.project(
+            depth, np.asarray(t_prev_cur, dtype=np.float64)
         )
-        for i, plane in enumerate((x, y, zp)):
-            cv2.multiply(plane, z, dst=plane)
-            cv2.add(plane, float(t_prev_cur[i, 3]), dst=plane)
-        uv = self._to_pixels(x, y, zp)
         bound = (np.nextafter(np.float32(w - 0.5), 0), np.nextafter(np.float32(h - 0.5), 0))
-        inside = cv2.inRange(uv, (-0.5, -0.5, 0.0, 0.0), (float(bound[0]), float(bound[1]), 0, 0))
-        cv2.bitwise_and(inside, cv2.compare(zp, self.min_depth_m, cv2.CMP_GE), dst=inside)  # type: ignore[call-overload]
-        # Positions outside the image (or NaN) read NaN: "no depth then".
+        inside = cv2.inRange(map_x, -0.5, float(bound[0]))
+        cv2.bitwise_and(inside, cv2.inRange(map_y, -0.5, float(bound[1])), dst=inside)
+        cv2.bitwise_and(inside, cv2.compare(z_prev, self.min_depth_m, cv2.CMP_GE), dst=inside)  # type: ignore[call-overload]
+        # The previous depth at the nearest previous pixel; outside the image (or NaN
+        # positions) reads NaN: "no depth then".
         then = cv2.remap(
             prev_depth,
-            uv,
-            None,
+            map_x,
+            map_y,
             cv2.INTER_NEAREST,
             borderMode=cv2.BORDER_CONSTANT,
             borderValue=float("nan"),
         )
         # |z_prev - then| <= m + rel * then; NaN on either side (no depth now: z_prev is far
         # away; none then: NaN) compares false.
-        limit = np.asarray(cv2.multiply(then, self.tolerance_rel), dtype=np.float32)
-        cv2.add(limit, self.tolerance_m, dst=limit)
-        matched = cv2.compare(cv2.absdiff(zp, then), limit, cv2.CMP_LE)
+        limit = cv2.addWeighted(then, self.tolerance_rel, then, 0.0, self.tolerance_m)
+        matched = cv2.compare(cv2.absdiff(z_prev, then), limit, cv2.CMP_LE)
         if self.at_infinity:
             none_now = cv2.compare(depth, depth, cv2.CMP_NE)  # NaN
             none_then = cv2.compare(then, then, cv2.CMP_NE)
             cv2.bitwise_or(matched, cv2.bitwise_and(none_now, none_then), dst=matched)
         cv2.bitwise_and(matched, inside, dst=matched)
-        valid = matched > 0
-        cv2.max(uv, (0.0, 0.0, 0.0, 0.0), dst=uv)
-        cv2.min(uv, (float(w - 1), float(h - 1), 0.0, 0.0), dst=uv)
-        map_x, map_y = (np.asarray(m, dtype=np.float32) for m in cv2.split(uv))
         unmatched = cv2.bitwise_not(matched)
         for m in (map_x, map_y):
             cv2.copyTo(self._outside, unmatched, m)
-        return Correspondence(map_x, map_y, valid)
-
-    def _to_pixels(self, x: F32, y: F32, z: F32) -> F32:
-        """``(H, W, 2)`` pixels of camera-frame points given as ``x, y, z`` planes."""
-        if self._linear:
-            k = self.camera.k
-            with np.errstate(divide="ignore", invalid="ignore"):
-                u = cv2.divide(x, z, scale=float(k[0, 0]))
-                v = cv2.divide(y, z, scale=float(k[1, 1]))
-            if k[0, 1] != 0.0:
-                cv2.scaleAdd(v, float(k[0, 1] / k[1, 1]), u, dst=u)
-            cv2.add(u, float(k[0, 2]), dst=u)
-            cv2.add(v, float(k[1, 2]), dst=v)
-            return np.asarray(cv2.merge([u, v]), dtype=np.float32)
-        table = self._table
-        if table is not None and table.ok:
-            # Normalized coordinates straight to table cells: (x / z - origin) / step.
-            s = 1.0 / table.step
-            cx = cv2.add(cv2.divide(x, z, scale=s), float(-table.origin[0] * s))
-            cy = cv2.add(cv2.divide(y, z, scale=s), float(-table.origin[1] * s))
-            uv = cv2.remap(
-                table.table,
-                cx,
-                cy,
-                cv2.INTER_LINEAR,
-                borderMode=cv2.BORDER_CONSTANT,
-                borderValue=(float(OUTSIDE), float(OUTSIDE), 0.0, 0.0),
-            )
-            return np.asarray(uv, dtype=np.float32)
-        u, v = self.project_normalized(x, y, z)
-        return np.asarray(cv2.merge([u, v]), dtype=np.float32)
+        return Correspondence(map_x, map_y, matched > 0)
 
     @staticmethod
     def warp(values: F32, corr: Correspondence, base: F32, rows: slice | None = None) -> F32:
         """``values`` of the previous frame at the current pixels; ``base`` where unmatched.
 
-        ``values`` and ``base`` are ``(H, W)`` or ``(H, W, C)`` float32; bilinear. With
-        ``rows``, only that band of current rows is produced (``(rows, W[, C])``).
+        ``values`` and ``base`` are ``(H, W)`` or ``(H, W, C)`` float32; bilinear (edge
+        pixels repeated beyond the outermost centres). With ``rows``, only that band of
+        current rows is produced (``(rows, W[, C])``).
         """
         band = slice(None) if rows is None else rows
         src = np.ascontiguousarray(values, dtype=np.float32)
         map_x, map_y, valid = corr.map_x[band], corr.map_y[band], corr.valid[band]
         out = np.asarray(
-            cv2.remap(src, map_x, map_y, cv2.INTER_LINEAR, borderMode=cv2.BORDER_CONSTANT),
+            cv2.remap(src, map_x, map_y, cv2.INTER_LINEAR, borderMode=cv2.BORDER_REPLICATE),
             dtype=np.float32,
         ).reshape(valid.shape + src.shape[2:])
         # Unmatched pixels are usually few: copying just them beats copying the whole base.
@@ -289,44 +331,23 @@ class PixelWarper:
         return out
 
 
-def _groups(c: int) -> list[range]:
-    """Classes ``0..C-1`` in groups of up to four (one multi-channel image each)."""
-    return [range(g, min(g + 4, c)) for g in range(0, c, 4)]
+def warp_planes(planes: F32, corr: Correspondence, rows: slice, out: F32) -> None:
+    """``(C, H, W)`` previous class planes at the current pixels of ``rows``, into ``(C, m)``.
 
-
-def packed_like(c: int, h: int, w: int) -> list[F32]:
-    """Empty packed images for ``C`` classes of ``H x W`` (see :func:`pack_rows`)."""
-    return [np.empty((h, w, len(g)) if len(g) > 1 else (h, w), np.float32) for g in _groups(c)]
-
-
-def pack_rows(planes: F32, packed: list[F32], rows: slice) -> None:
-    """Write ``(C, rows, W)`` class planes into ``rows`` of the packed images.
-
-    Class ``k`` goes to channel ``k % 4`` of image ``k // 4``: :func:`warp_packed` then
-    remaps four classes per OpenCV call.
-    """
-    for image, group in zip(packed, _groups(planes.shape[0]), strict=True):
-        if len(group) == 1:
-            image[rows] = planes[group.start]
-        else:
-            cv2.merge([planes[k] for k in group], dst=image[rows])
-
-
-def warp_packed(quads: list[F32], corr: Correspondence, rows: slice, out: F32) -> None:
-    """The packed previous planes at the current pixels of ``rows``, into ``(C, m)`` ``out``.
-
-    Bilinear, 0 where unmatched. OpenCV remaps a 4-channel float image about as fast as a
-    1-channel one, so four packed images cost about a third of 15 plane remaps.
+    Nearest previous pixel (the one the depth test used), 0 where unmatched; one
+    ``cv2.remap`` per class plane.
     """
     map_x, map_y = corr.map_x[rows], corr.map_y[rows]
     shape = map_x.shape
-    c = out.shape[0]
-    for image, group in zip(quads, _groups(c), strict=True):
-        warped = cv2.remap(image, map_x, map_y, cv2.INTER_LINEAR, borderMode=cv2.BORDER_CONSTANT)
-        if len(group) == 1:
-            out[group.start] = warped.reshape(-1)
-        else:
-            cv2.split(warped, [out[k].reshape(shape) for k in group])
+    for k in range(planes.shape[0]):
+        cv2.remap(
+            planes[k],
+            map_x,
+            map_y,
+            cv2.INTER_NEAREST,
+            dst=out[k].reshape(shape),
+            borderMode=cv2.BORDER_CONSTANT,
+        )
 
 
 def relative_pose(

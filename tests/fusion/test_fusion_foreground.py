@@ -67,3 +67,19 @@ def reference(depth: list[float], q: float, gap: float) -> float:
 def test_vectorized_matches_a_per_box_loop(groups: list[list[float]], q: float) -> None:
     got = limits(groups, quantile=q, gap_m=0.7)
     assert got == [reference(g, q, 0.7) for g in groups]
+
+
+@settings(max_examples=30, deadline=None)
+@given(
+    st.lists(st.lists(st.floats(0.5, 40.0), min_size=1, max_size=30), min_size=1, max_size=5),
+    st.floats(0.05, 1.0),
+    st.integers(0, 2**31 - 1),
+)
+def test_pairs_in_any_order(groups: list[list[float]], q: float, seed: int) -> None:
+    # The cloud lists (point, box) pairs point by point, not box by box.
+    depth = np.concatenate([np.array(g, dtype=np.float64) for g in groups])
+    group = np.concatenate([np.full(len(g), i, dtype=np.intp) for i, g in enumerate(groups)])
+    order = np.random.default_rng(seed).permutation(depth.size)
+    opts: dict[str, Any] = {"quantile": q, "gap_m": 0.7, "gap_rel": 0.0, "min_points": 1}
+    shuffled = foreground_limits(depth[order], group[order], len(groups), **opts)
+    assert shuffled.tolist() == [reference(g, q, 0.7) for g in groups]

@@ -19,6 +19,7 @@ from fusion_scenes import (
     camera,
     detections,
     one_hot,
+    quat_pose,
     static_rig,
     uniform_image,
 )
@@ -34,6 +35,7 @@ from semfuse_cli.fusion import (
     Modality,
     overlay_labels,
 )
+from semfuse_cli.fusion.detections import validated_boxes
 from semfuse_cli.sync import SyncedImage
 
 CAM = camera()  # 100 x 80, f = 100
@@ -225,3 +227,31 @@ def test_image_rig_poses() -> None:
     # platform flies 0.1 m forward (= +z) in the 50 ms between the two images.
     np.testing.assert_allclose(o.t_thermal_rgb[:3, 3], [0.1, 0.0, -0.1], atol=1e-9)
     assert o.depth is not None and o.stamp_ns == t_rgb
+
+
+@pytest.mark.parametrize("model", ["none", "plumb_bob"])
+def test_thermal_regions_from_the_fast_grid_equal_the_exact_ones(model: str) -> None:
+    # The coarse grid that finds each box's RGB region goes through OpenCV in float32 (a
+    # lens table with distortion); the pixels and weights come from the exact model, so
+    # the pairs equal those of the exact coarse grid.
+    d = (-0.2, 0.05, 0.001, -0.002, 0.0) if model == "plumb_bob" else ()
+    thermal = camera(120, 90, 110.0, frame_id="thermal", model=model, d=d)
+    f = ImageFuser(ImageFusionConfig(), TAX, CAM, thermal)
+    projector = f.thermal
+    assert projector is not None
+    depth = plane(6.0)
+    depth[20:60, 30:55] = 3.0  # a person before a wall
+    depth[:10] = np.nan  # sky
+    t_thermal_rgb = quat_pose([-0.12, 0.03, 0.05], [0.01, -0.02, 0.005, 0.9997])
+    dets = detections(
+        [[20, 15, 60, 70], [50, 5, 110, 40], [5, 50, 20, 85]], [PERSON] * 3, [0.9] * 3
+    )
+    boxes = validated_boxes(dets, C, "thermal")
+    fast = projector.pairs(boxes, depth, t_thermal_rgb, f.config)
+    assert fast[0].size > 1000 and len(np.unique(fast[0])) < fast[0].size  # overlapping boxes
+    cover, m = projector._cover, projector.margin
+    assert cover is not None and cover[0] < 5 - m and cover[2] > 110 + m  # the fast path ran
+    projector._cover = None  # the exact model for the grid too
+    exact = projector.pairs(boxes, depth, t_thermal_rgb, f.config)
+    for a, b in zip(fast, exact, strict=True):
+        np.testing.assert_array_equal(a, b)

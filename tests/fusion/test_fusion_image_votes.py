@@ -63,3 +63,14 @@ def test_no_votes_only_scale() -> None:
     apply_votes(empty, planes, inverse_sums(planes))
     np.testing.assert_allclose(planes[:, :3], 1.0 / C, rtol=1e-6)
     np.testing.assert_array_equal(planes[:, 3], 0.0)
+
+
+def test_one_class_of_boxes_votes_its_full_weight() -> None:
+    # Boxes of one class: c_det is one-hot, so W c_det is W itself (no division).
+    targets, _, weights = random_pairs(11, 300)
+    classes = np.full(targets.size, 9)
+    generic = combine_votes(targets, classes, weights, num_targets=300, num_classes=C)
+    pixel = combine_pixel_votes(targets, classes, weights, num_targets=300, num_classes=C)
+    assert [k for k, _ in pixel.adds] == [9]
+    np.testing.assert_array_equal(pixel.adds[0][1], generic.weight.astype(np.float32))
+    np.testing.assert_array_equal(generic.c_det[:, 9], 1.0)

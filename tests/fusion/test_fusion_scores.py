@@ -5,6 +5,7 @@ from __future__ import annotations
 import math
 
 import numpy as np
+import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 from hypothesis.extra.numpy import arrays
@@ -57,3 +58,29 @@ def test_normalize_planes() -> None:
     normalize_planes(planes)
     np.testing.assert_allclose(planes, [[0.25, 0.0, 0.5], [0.75, 0.0, 0.5]])
     assert entropy_planes(np.zeros((1, 3), np.float32)).tolist() == [0.0, 0.0, 0.0]
+
+
+def plogp_entropy(scores: np.ndarray) -> np.ndarray:
+    p = scores.astype(np.float64)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        terms = np.where(p > 0.0, p * np.log(p), 0.0)
+    out: np.ndarray = np.clip(-terms.sum(axis=1) / math.log(scores.shape[1]), 0.0, 1.0)
+    return out
+
+
+@pytest.mark.parametrize("zero_columns", [0, 3, 60])
+def test_entropy_with_exact_zeros(zero_columns: int) -> None:
+    # log 0 is -inf: the columns holding a 0 are redone with max(p, tiny), one by one when
+    # they are few (3 of 100) and all together when they are many (60 of 100).
+    rng = np.random.default_rng(zero_columns)
+    scores = rng.random((100, 15), dtype=np.float32) ** 4
+    scores[:zero_columns, 5:] = 0.0
+    scores /= scores.sum(axis=1, keepdims=True)
+    got = entropy_planes(to_planes(scores))
+    np.testing.assert_allclose(got, plogp_entropy(scores), atol=2e-6)
+    assert np.isfinite(got).all() and got.min() > 0.0
+
+
+def test_argmax_of_a_nan_column_is_zero() -> None:
+    planes = np.array([[0.2, np.nan, 0.1], [0.7, 0.5, 0.1], [0.1, 0.5, 0.8]], np.float32)
+    assert argmax_planes(planes).tolist() == [1, 0, 2]

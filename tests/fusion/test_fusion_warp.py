@@ -12,14 +12,7 @@ from hypothesis import strategies as st
 
 from semfuse_cli.frames import CameraInfo
 from semfuse_cli.fusion import FusionInputError, PixelWarper, clean_depth, relative_pose
-from semfuse_cli.fusion.warp import (
-    OUTSIDE,
-    Correspondence,
-    _LensTable,
-    pack_rows,
-    packed_like,
-    warp_packed,
-)
+from semfuse_cli.fusion.warp import OUTSIDE, Correspondence, _LensTable, warp_planes
 from semfuse_cli.geometry import CameraModel
 
 CAM = camera()  # 100 x 80, f = 100
@@ -116,7 +109,8 @@ def distorted_table() -> _LensTable:
 @settings(max_examples=8, deadline=None)
 @given(st.integers(0, 2**31 - 1))
 def test_lens_table_matches_the_exact_model(seed: int) -> None:
-    # cv2.remap quantizes positions to 1/32 of a (one-pixel) table cell: <= sqrt(2)/64 px.
+    # Four-channel float tables are interpolated exactly (no 1/32-cell fixed point): the
+    # error is the bilinear interpolation's over one-pixel cells, ~0.0002 px.
     cam = distorted()
     table = distorted_table()
     rng = np.random.default_rng(seed)
@@ -126,7 +120,7 @@ def test_lens_table_matches_the_exact_model(seed: int) -> None:
     y = rays[:, 1].astype(np.float32).reshape(20, 25)
     u, v = table.lookup(x, y)
     err = np.hypot(u.ravel() - uv[:, 0], v.ravel() - uv[:, 1])
-    assert err.max() < 0.025
+    assert err.max() < 0.001
 
 
 def test_distorted_camera_identity_warp_and_errors() -> None:
@@ -151,38 +145,74 @@ def test_distorted_camera_identity_warp_and_errors() -> None:
 
 
 def test_clean_depth_and_relative_pose() -> None:
-    raw = np.array([[0.0, -1.0, np.inf, 0.05, 2.0]], dtype=np.float32)
-    assert np.isnan(clean_depth(raw, 0.1)[0, :4]).all() and clean_depth(raw, 0.1)[0, 4] == 2.0
+    raw = np.array([[0.0, -1.0, np.inf, 0.05, 2.0, np.nan, -np.inf, 0.1]], dtype=np.float32)
+    clean = clean_depth(raw, 0.1)
+    assert np.isnan(clean[0, :4]).all() and clean[0, 4] == 2.0 and clean[0, 7] == np.float32(0.1)
+    assert np.isnan(clean[0, 5:7]).all() and clean.dtype == np.float32
+    np.testing.assert_array_equal(clean_depth(raw.astype(np.float64), 0.1), clean)
+    np.testing.assert_array_equal(clean_depth(raw[0], 0.1), clean[0])  # any shape
     a = quat_pose([1.0, 2.0, 3.0], [0.0, 0.0, np.sin(0.3), np.cos(0.3)])
     b = quat_pose([-1.0, 0.5, 3.0], [0.1, 0.0, 0.0, np.sqrt(0.99)])
     np.testing.assert_allclose(a @ relative_pose(a, b), b, atol=1e-12)
 
 
-def test_packed_warp_is_exact_bilinear_for_any_class_count() -> None:
+def test_planes_are_warped_from_the_nearest_previous_pixel() -> None:
     rng = np.random.default_rng(3)
-    h, w = 12, 16
+    c, h, w = 5, 12, 16
     v, u = np.mgrid[0:h, 0:w].astype(np.float32)
-    map_x = np.clip(u * 0.9 + 0.37, 0, w - 1).astype(np.float32)
+    # Positions up to half a pixel outside the centres, and halves (rounded to even).
+    map_x = (u * 1.04 - 0.45).astype(np.float32)
     map_y = np.clip(v * 0.8 + 1.61, 0, h - 1).astype(np.float32)
+    map_x[2, :4] = [0.5, 1.5, 2.5, 3.49]
     valid = np.ones((h, w), dtype=bool)
     valid[0, 0] = False
     map_x[0, 0] = map_y[0, 0] = OUTSIDE
     corr = Correspondence(map_x, map_y, valid)
-    x0, y0 = np.floor(np.maximum(map_x, 0)).astype(int), np.floor(np.maximum(map_y, 0)).astype(int)
-    x1, y1 = np.minimum(x0 + 1, w - 1), np.minimum(y0 + 1, h - 1)
-    fx, fy = map_x - x0, map_y - y0
-    for c in (1, 3, 5, 15):  # groups of 4, 3 and 1 channels
-        planes = rng.random((c, h, w), dtype=np.float32)
-        packed = packed_like(c, h, w)
-        pack_rows(planes[:, :5], packed, slice(0, 5))
-        pack_rows(planes[:, 5:], packed, slice(5, h))
-        out = np.empty((c, 4 * w), dtype=np.float32)
-        warp_packed(packed, corr, slice(0, 4), out)  # the first band of four rows
-        p = planes
-        exact = (1 - fy) * ((1 - fx) * p[:, y0, x0] + fx * p[:, y0, x1]) + fy * (
-            (1 - fx) * p[:, y1, x0] + fx * p[:, y1, x1]
-        )
-        got = out.reshape(c, 4, w)
-        # Exact bilinear (float32 rounding), not OpenCV's 1/32-pixel fixed point.
-        np.testing.assert_allclose(got[:, :, 1:], exact[:, :4, 1:], atol=2e-6)
-        np.testing.assert_array_equal(got[:, 0, 0], 0.0)  # unmatched: 0, the caller fills
+    planes = rng.random((c, h, w), dtype=np.float32)
+    out = np.full((c, 4 * w), -1.0, dtype=np.float32)
+    warp_planes(planes, corr, slice(0, 4), out)  # the first band of four rows
+    use = valid[:4]
+    col, row = np.rint(map_x[:4][use]).astype(int), np.rint(map_y[:4][use]).astype(int)
+    assert col.max() == w - 1 and col[w - 1] == 0 and map_x[1, 0] < 0  # row 1, column 0
+    assert col[2 * w - 1 : 2 * w + 3].tolist() == [0, 2, 2, 3]  # row 2: 0.5 1.5 2.5 3.49
+    got = out.reshape(c, 4, w)
+    for k in range(c):
+        np.testing.assert_array_equal(got[k][use], planes[k][row, col])
+    np.testing.assert_array_equal(got[:, 0, 0], 0.0)  # unmatched: 0, the caller fills
+
+
+def test_rectified_camera_rays_off_unit_depth() -> None:
+    # A rectification rotation: the camera-frame rays no longer have z = 1, which the
+    # homogeneous projection scales out; the identity still maps each pixel to itself.
+    k = np.array([[100.0, 0, 49.5], [0, 100.0, 39.5], [0, 0, 1]])
+    r = quat_pose([0, 0, 0], [0.0, np.sin(0.05), 0.0, np.cos(0.05)])[:3, :3]
+    info = CameraInfo(
+        0, "rect", 100, 80, "plumb_bob", k, np.zeros(5), r, np.hstack([k, np.zeros((3, 1))])
+    )
+    cam = CameraModel.from_camera_info(info, rectified=True)
+    w = PixelWarper(cam)
+    assert w._projector._ray_z is not None  # the general path
+    v, u = np.mgrid[0:80, 0:100]
+    same = w.correspondence(plane(5.0), np.eye(4), plane(5.0))
+    assert same.valid[2:-2, 2:-2].all()
+    np.testing.assert_allclose(same.map_x[same.valid], u[same.valid], atol=2e-3)
+    np.testing.assert_allclose(same.map_y[same.valid], v[same.valid], atol=2e-3)
+
+
+def test_lens_table_correspondence_equals_the_exact_model() -> None:
+    # The same match through the lens table and through CameraModel.project per pixel (the
+    # fallback for lenses that cannot be tabulated): a moving, rotating camera over a ramp.
+    cam = distorted()
+    v, _ = np.mgrid[0:480, 0:848]
+    depth = (4.0 + 20.0 * (1.0 - v / 480)).astype(np.float32)
+    depth[:96] = np.nan  # sky
+    move = quat_pose([0.1, 0.02, 0.3], [0.01, 0.03, 0.02, np.sqrt(1 - 0.0014)])
+    table = PixelWarper(cam)
+    exact = PixelWarper(cam)
+    exact._projector._to_image = None
+    a, b = table.correspondence(depth, move, depth), exact.correspondence(depth, move, depth)
+    assert a.valid.sum() > 300_000
+    assert (a.valid != b.valid).sum() < 20
+    both = a.valid & b.valid
+    np.testing.assert_allclose(a.map_x[both], b.map_x[both], atol=1e-3)
+    np.testing.assert_allclose(a.map_y[both], b.map_y[both], atol=1e-3)
