@@ -225,13 +225,20 @@ def backprojection(image: RangeImage) -> BackProjection:
     else:
         np.clip(cols, 0, w - 1, out=cols)
     flat = rows * w + cols
-    cost = np.abs(image.range.ravel()[flat] - image.point_range[points][None])
-    cost[~image.valid.ravel()[flat]] = np.inf
-    best = np.argmin(cost, axis=0)
-    pick = np.arange(points.size)
-    found = np.isfinite(cost[best, pick])
-    pixels = flat[best[found], pick[found]].astype(np.intp)
-    return BackProjection(points[found].astype(np.intp), pixels, image.num_points)
+    # One gather: empty pixels read an infinite range, so they never win.
+    ranges = np.where(image.valid, image.range, np.float32(np.inf)).astype(np.float32).ravel()
+    cost = np.abs(ranges[flat] - image.point_range[points][None])
+    # argmin over the four candidates (the first wins ties), as three pairwise steps:
+    # numpy's argmin over a short leading axis is several times slower.
+    least, pick = cost[0], flat[0]
+    for k in range(1, 4):
+        better = cost[k] < least
+        least = np.where(better, cost[k], least)
+        pick = np.where(better, flat[k], pick)
+    found = np.isfinite(least)
+    return BackProjection(
+        points[found].astype(np.intp), pick[found].astype(np.intp), image.num_points
+    )
 
 
 def backproject_scores(scores: NDArray[np.float32], image: RangeImage) -> NDArray[np.float32]:
