@@ -177,8 +177,11 @@ class BackProjection:
     def apply(self, scores: NDArray[np.float32]) -> NDArray[np.float32]:
         """``(h, w, C)`` pixel scores -> ``(N, C)`` point scores (``1 / C`` without a pixel)."""
         c = scores.shape[2]
+        rows = np.take(scores.reshape(-1, c), self.pixels, axis=0)  # faster than [pixels]
+        if self.points.size == self.num_points:  # every point has a pixel (points: 0..N-1)
+            return rows
         out = np.full((self.num_points, c), 1.0 / c, dtype=np.float32)
-        out[self.points] = scores.reshape(-1, c)[self.pixels]
+        out[self.points] = rows
         return out
 
     def apply_labels(self, labels: NDArray[np.uint8]) -> NDArray[np.uint8]:
