@@ -13,7 +13,7 @@ import dataclasses
 from collections import OrderedDict
 from collections.abc import Iterator, Mapping
 from dataclasses import dataclass, field
-from typing import Literal, TypeVar, cast
+from typing import Any, Literal, TypeVar, cast
 
 import numpy as np
 
@@ -178,17 +178,11 @@ class FrameStream:
         """``synced`` with its camera frames decoded (a frame that does not decode: None)."""
         rgb = self._resolve(synced.rgb)
         depth = self._resolve(synced.depth) if rgb is not None else None
-        thermal = self._resolve(synced.thermal)
-        if rgb is synced.rgb and depth is synced.depth and thermal is synced.thermal:
+        changes = self._changes(synced, rgb, depth)
+        if changes is None:
             return synced
         return dataclasses.replace(
-            synced,
-            rgb=rgb,
-            depth=depth,
-            thermal=thermal,
-            dt_rgb_ns=synced.dt_rgb_ns if rgb is not None else None,
-            dt_depth_ns=synced.dt_depth_ns if depth is not None else None,
-            dt_thermal_ns=synced.dt_thermal_ns if thermal is not None else None,
+            synced, dt_rgb_ns=synced.dt_rgb_ns if rgb is not None else None, **changes
         )
 
     def resolve_image(self, synced: SyncedImage) -> SyncedImage | None:
@@ -196,18 +190,24 @@ class FrameStream:
         rgb = self._resolve(synced.rgb)
         if rgb is None:
             return None
-        depth = self._resolve(synced.depth)
+        changes = self._changes(synced, rgb, self._resolve(synced.depth))
+        return synced if changes is None else dataclasses.replace(synced, **changes)
+
+    def _changes(
+        self, synced: SyncedScan | SyncedImage, rgb: ImageFrame | None, depth: DepthFrame | None
+    ) -> dict[str, Any] | None:
+        """The fields of ``synced`` to replace for these frames and its resolved thermal
+        frame (time differences of frames that did not decode dropped); None: unchanged."""
         thermal = self._resolve(synced.thermal)
         if rgb is synced.rgb and depth is synced.depth and thermal is synced.thermal:
-            return synced
-        return dataclasses.replace(
-            synced,
-            rgb=rgb,
-            depth=depth,
-            thermal=thermal,
-            dt_depth_ns=synced.dt_depth_ns if depth is not None else None,
-            dt_thermal_ns=synced.dt_thermal_ns if thermal is not None else None,
-        )
+            return None
+        return {
+            "rgb": rgb,
+            "depth": depth,
+            "thermal": thermal,
+            "dt_depth_ns": synced.dt_depth_ns if depth is not None else None,
+            "dt_thermal_ns": synced.dt_thermal_ns if thermal is not None else None,
+        }
 
 
 # Decoded frames kept for the other path (a frame both paths use is decoded once); both
