@@ -27,6 +27,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+import cv2
 import numpy as np
 
 from semfuse_cli import __version__
@@ -127,12 +128,19 @@ def process_log(
     cfg = config or ProcessConfig()
     opts = options or ProcessOptions()
     tax = taxonomy or load_taxonomy()
-    with open_log(log_path, mcap_library=True) as log:
 
-        def reopen(check_crcs: bool = True) -> Log:
-            return open_log(log_path, mcap_library=True, check_crcs=check_crcs)
+    def reopen(check_crcs: bool = True) -> Log:
+        return open_log(log_path, mcap_library=True, check_crcs=check_crcs)
 
-        return _Run(log, cfg, opts, tax, progress, reopen=reopen).execute(out_dir)
+    # OpenCV calls on one thread each: the run's own threads keep both cores busy, and
+    # OpenCV's pool on top cost 5-6 % more CPU (and wall) on the benchmark flight.
+    threads = cv2.getNumThreads()
+    cv2.setNumThreads(1)
+    try:
+        with open_log(log_path, mcap_library=True) as log:
+            return _Run(log, cfg, opts, tax, progress, reopen=reopen).execute(out_dir)
+    finally:
+        cv2.setNumThreads(threads)
 
 
 class _Run:
