@@ -16,6 +16,8 @@ from semfuse_cli.logs.records import LogMessage
 TIME_FIELDS = ("t", "time", "timestamp", "time_offset", "offset_time", "time_stamp")
 INTENSITY_FIELDS = ("intensity", "reflectivity", "remission", "i", "signal")
 RING_FIELDS = ("ring", "channel", "laser_id")
+# Points whose median tells the unit and reference of the per-point times.
+_MEDIAN_SAMPLE = 4096
 
 
 def _point_dtype(cloud: Any, where: str) -> np.dtype[Any]:
@@ -47,23 +49,31 @@ def _point_dtype(cloud: Any, where: str) -> np.dtype[Any]:
 
 
 def _time_offsets(raw: NDArray[Any], stamp: int) -> NDArray[np.int64]:
-    """Per-point times in ns relative to the scan stamp, from ns or s, relative or absolute."""
+    """Per-point times in ns relative to the scan stamp, from ns or s, relative or absolute.
+
+    The unit and the reference are told from the median of an evenly strided sample of at
+    most ~4k points (the whole-scan median costs a partition of every point, ~3 ms for an
+    OS0-128, and decides the same).
+    """
     if raw.size == 0:
         return np.zeros(0, np.int64)
+    sample = raw[:: max(1, raw.size // _MEDIAN_SAMPLE)]
     if np.issubdtype(raw.dtype, np.floating):
         ns = raw.astype(np.float64)
+        picked = sample.astype(np.float64)
         # Seconds, unless the values are too large to be seconds since the epoch (then ns).
-        if abs(float(np.nanmedian(ns))) < 1e12:
-            ns = ns * 1e9
-        median = float(np.nanmedian(ns))
+        if abs(float(np.nanmedian(picked))) < 1e12:
+            ns *= 1e9
+            picked *= 1e9
+        median = float(np.nanmedian(picked))
         absolute = abs(median - stamp) < abs(median)
         # Absolute float stamps lose precision in float32; subtract in float64 before rounding.
         rel = ns - stamp if absolute else ns
         return np.rint(np.nan_to_num(rel)).astype(np.int64)
-    values = raw.astype(np.int64) if raw.dtype != np.uint64 else raw.astype(np.uint64)
-    median = int(np.median(values))
+    values = raw.astype(np.int64, copy=False) if raw.dtype != np.uint64 else raw
+    median = int(np.median(sample.astype(np.int64) if raw.dtype != np.uint64 else sample))
     if abs(median - stamp) < abs(median):
-        return (values.astype(np.int64) - np.int64(stamp)).astype(np.int64)
+        return values.astype(np.int64) - np.int64(stamp)
     return values.astype(np.int64)
 
 
@@ -99,8 +109,10 @@ def decode_pointcloud2(msg: LogMessage) -> LidarScan:
         )
     rows = data[: row_step * height].reshape(height, row_step)[:, :needed]
     points = np.ascontiguousarray(rows).reshape(-1).view(dtype)
+    # Strided views into the message's points where the byte order is native already: the
+    # fields semfuse uses are converted (copied) below, the others stay views.
     fields = {
-        n: np.ascontiguousarray(points[n]).astype(points[n].dtype.newbyteorder("="), copy=False)
+        n: points[n].astype(points[n].dtype.newbyteorder("="), copy=False)
         for n in dtype.names or ()
     }
     columns = [fields.pop(c).astype(np.float32, copy=False).reshape(-1) for c in "xyz"]
