@@ -85,9 +85,13 @@ class ClassMapping:
         matrix product with the one-hot ``(K, C)`` matrix does the same sums but is several
         times slower for these thin shapes."""
         lut = self.lut_for(flat.shape[0])
-        fused = np.zeros((self.num_fused, flat.shape[1]), dtype=np.float32)
-        for k in np.flatnonzero(lut != self.unlabeled_id):
-            fused[lut[k]] += flat[k]
+        if lut.shape[0] == self.num_fused and np.array_equal(lut, np.arange(self.num_fused)):
+            # The model's classes are the fused ones, in order (the bundled models): no sums.
+            fused = np.array(flat, dtype=np.float32, copy=True)
+        else:
+            fused = np.zeros((self.num_fused, flat.shape[1]), dtype=np.float32)
+            for k in np.flatnonzero(lut != self.unlabeled_id):
+                fused[lut[k]] += flat[k]
         total = fused.sum(axis=0)
         np.divide(fused, total, out=fused, where=total > 0)
         fused[:, total <= 0] = np.float32(1.0 / self.num_fused)
