@@ -17,8 +17,19 @@ from pipeline_testdata import SAMPLE
 @pytest.mark.skipif(os.name != "posix", reason="sends SIGINT")
 def test_sigint_finishes_what_was_done_and_exits_130(tmp_path: Path) -> None:
     run = tmp_path / "run"
-    cmd = [sys.executable, "-m", "semfuse_cli", "process", str(SAMPLE), "-o", str(run), "-q"]
-    proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    args = ["process", str(SAMPLE), "-o", str(run), "-q"]
+    # A shell starts background jobs with SIGINT ignored and a child inherits that (Python
+    # then installs no KeyboardInterrupt handler), so the child installs it itself.
+    start = (
+        "import runpy, signal, sys; signal.signal(signal.SIGINT, signal.default_int_handler); "
+        f"sys.argv = ['semfuse', *{args!r}]; runpy.run_module('semfuse_cli', run_name='__main__')"
+    )
+    proc = subprocess.Popen(
+        [sys.executable, "-c", start],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+    )
     deadline = time.monotonic() + 120
     while time.monotonic() < deadline and proc.poll() is None:
         if len(list((run / "clouds").glob("scan_*.ply"))) >= 2:
