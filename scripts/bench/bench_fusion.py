@@ -3,7 +3,8 @@
 The issue's budgets:
 
 * cloud fusion of a 131k-point scan with two cameras and 10 detections <= 30 ms;
-* image fusion with temporal smoothing at 848x480 <= 40 ms.
+* image fusion with temporal smoothing at 848x480 <= 40 ms (the fused scores, labels and
+  modalities; ``_with_entropy`` adds the per-pixel entropy, computed on first access).
 
 Synthetic inputs of those sizes: an OS0-128 scan (128 x 1024 beams over 360 x 90 deg, per
 column times over a 100 ms sweep) of a 12 m sphere around a platform flying 8 m/s with a
@@ -223,6 +224,8 @@ def bench_image() -> None:
         )
 
     report("image_fusion_848x480_smoothing_10dets", frame)
+    # FusedImage.entropy is computed when first read (semfuse process never reads it).
+    report("image_fusion_848x480_smoothing_10dets_with_entropy", lambda: frame().entropy)
 
     # FusedImage.scores is an (H, W, C) view of class planes; an interleaved copy costs extra.
     def frame_hwc() -> np.ndarray:

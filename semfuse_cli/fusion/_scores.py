@@ -158,6 +158,30 @@ def labels_and_entropy(scores: NDArray[np.float32]) -> tuple[NDArray[np.uint8], 
     return labels, entropy
 
 
+def image_entropy(scores: NDArray[np.float32]) -> F32:
+    """``(H, W) float32`` normalized entropy of ``(H, W, C)`` scores.
+
+    Scores that are a view of ``(C, H, W)`` class planes (:class:`~.records.FusedImage`)
+    are read in place; interleaved ones are transposed a chunk at a time.
+    """
+    h, w, c = scores.shape
+    planes = scores.transpose(2, 0, 1)
+    out = np.empty(h * w, dtype=np.float32)
+    if planes.flags.c_contiguous and planes.dtype == np.float32:
+        flat = planes.reshape(c, h * w)
+        work = np.empty((c, min(CHUNK, h * w)), dtype=np.float32)
+        for start in range(0, h * w, CHUNK):
+            chunk = flat[:, start : start + CHUNK]
+            if chunk.shape[1] != work.shape[1]:  # the last chunk: a contiguous scratch of its own
+                work = np.empty(chunk.shape, dtype=np.float32)
+            out[start : start + CHUNK] = entropy_planes(chunk, work)
+    else:
+        rows = scores.reshape(h * w, c)
+        for start in range(0, h * w, CHUNK):
+            out[start : start + CHUNK] = entropy_planes(to_planes(rows[start : start + CHUNK]))
+    return out.reshape(h, w)
+
+
 def argmax_labels(scores: NDArray[np.float32]) -> NDArray[np.uint8]:
     """``(M,) uint8`` argmax of ``(M, C)`` scores (as :func:`labels_and_entropy`, no entropy)."""
     m = scores.shape[0]

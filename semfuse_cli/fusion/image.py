@@ -11,8 +11,8 @@ Per RGB frame, the recipe is:
 3. fuse the RGB boxes, and the thermal boxes mapped through the depth, with the Gaussian
    weights (Eq. 5): ``c = (1 - w_det) c_s + w_det c_det``, boxes combined as in
    :mod:`.detections`, each box restricted to its depth foreground;
-4. labels, entropy and the modalities; keep the result, the depth and the pose for the
-   next frame.
+4. labels and the modalities; keep the result, the depth and the pose for the next frame.
+   The per-pixel entropy is computed when :attr:`FusedImage.entropy` is first read.
 
 Internally the scores are ``(C, H*W)`` class planes (:mod:`._scores`), processed in bands
 of about 32k pixels: each band is transposed from the segmentation's ``(H, W, C)`` once,
@@ -31,7 +31,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from semfuse_cli.frames import Detections
-from semfuse_cli.fusion._scores import argmax_planes, entropy_planes, inverse_sums
+from semfuse_cli.fusion._scores import argmax_planes, inverse_sums
 from semfuse_cli.fusion.config import ImageFusionConfig
 from semfuse_cli.fusion.detections import validated_boxes
 from semfuse_cli.fusion.errors import FusionConfigError, FusionInputError
@@ -57,8 +57,8 @@ from semfuse_cli.taxonomy import Taxonomy
 F32 = NDArray[np.float32]
 F64 = NDArray[np.float64]
 # Pixels per band of rows: the 15 class planes of a band and its warped previous scores
-# (2 x 2 MB at 848 px wide) stay in the cache through Eq. 4, Eq. 5, the argmax and the
-# entropy; 32k pixels measured ~3 % faster than 16k (fewer OpenCV calls) and as fast as 64k.
+# (2 x 2 MB at 848 px wide) stay in the cache through Eq. 4, Eq. 5 and the argmax; 32k
+# pixels measured ~3 % faster than 16k (fewer OpenCV calls) and as fast as 64k.
 _TILE_PIXELS = 32768
 
 
@@ -145,8 +145,7 @@ class ImageFuser:
         )
         self._previous: _Previous | None = None
         c, w = taxonomy.num_classes, camera.width
-        # Per-band scratch: the warped previous scores, then (dead after Eq. 4) the
-        # entropy's logarithms; one buffer keeps the band's working set small in the cache.
+        # Per-band scratch: the warped previous scores.
         self._buffer = np.empty(c * max(1, _TILE_PIXELS // w) * w, dtype=np.float32)
 
     def reset(self) -> None:
@@ -246,8 +245,6 @@ class ImageFuser:
         elif scale is not None:
             np.multiply(band, scale, out=band)
         argmax_planes(band, out=out.labels[None, first:stop])
-        work = self._buffer[: band.size].reshape(band.shape)
-        out.entropy[first:stop] = entropy_planes(band, work)
 
     # ---------------------------------------------------------------------------- API
     def fuse(self, obs: ImageObservation) -> FusedImage:
@@ -268,11 +265,7 @@ class ImageFuser:
             warp = _Warp(self._previous.planes.reshape(c, h, w), corr, self._buffer)
         votes = self._votes(obs, depth, modalities)
         keep = depth is not None and pose is not None and self.config.temporal_smoothing
-        out = _Output(
-            np.empty((c, h * w), dtype=np.float32),
-            np.empty(h * w, dtype=np.uint8),
-            np.empty(h * w, dtype=np.float32),
-        )
+        out = _Output(np.empty((c, h * w), dtype=np.float32), np.empty(h * w, dtype=np.uint8))
         band = max(1, _TILE_PIXELS // w)
         for top in range(0, h, band):
             self._fuse_rows(slice(top, min(top + band, h)), scores, warp, votes, out)
@@ -283,7 +276,6 @@ class ImageFuser:
         return FusedImage(
             out.planes.reshape(c, h, w).transpose(1, 2, 0),  # (H, W, C) view: no copy
             out.labels.reshape(h, w),
-            out.entropy.reshape(h, w),
             modalities.reshape(h, w),
             obs.stamp_ns,
         )
@@ -295,7 +287,6 @@ class _Output:
 
     planes: F32  # (C, H*W) fused scores
     labels: NDArray[np.uint8]  # (H*W,)
-    entropy: F32  # (H*W,)
 
 
 class _Warp:

@@ -7,13 +7,14 @@ the record and must not be mutated.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from enum import IntFlag
 
 import numpy as np
 from numpy.typing import NDArray
 
 from semfuse_cli.frames import Detections
+from semfuse_cli.fusion._scores import image_entropy
 from semfuse_cli.fusion.overlay import overlay_labels
 from semfuse_cli.taxonomy import Taxonomy
 
@@ -118,17 +119,29 @@ class FusedImage:
             array: indexing and numpy work as usual; ``np.ascontiguousarray(scores)`` gives
             the interleaved copy (~4 ms at 848x480x15) where a library needs one.
         labels: ``(H, W) uint8`` argmax class.
-        entropy: ``(H, W) float32`` normalized entropy in ``[0, 1]``.
         modalities: ``(H, W) uint8`` :class:`Modality` bits (RGB_SEG, RGB_DET, THERMAL_DET,
             TEMPORAL).
         stamp_ns: the RGB stamp.
+        entropy: ``(H, W) float32`` normalized entropy of ``scores`` in ``[0, 1]`` (a
+            property): computed on first access and kept (~5 ms at 848x480x15), so a run
+            that never reads it (``semfuse process`` does not) does not pay for it.
     """
 
     scores: NDArray[np.float32]
     labels: NDArray[np.uint8]
-    entropy: NDArray[np.float32]
     modalities: NDArray[np.uint8]
     stamp_ns: int = 0
+    _entropy: NDArray[np.float32] | None = field(default=None, repr=False)
+
+    @property
+    def entropy(self) -> NDArray[np.float32]:
+        """``(H, W) float32`` normalized entropy of ``scores`` (computed once, on demand)."""
+        value = self._entropy
+        if value is None:
+            # A frozen record's cache: the value depends only on the (immutable) scores.
+            value = image_entropy(self.scores)
+            object.__setattr__(self, "_entropy", value)
+        return value
 
     @property
     def height(self) -> int:

@@ -135,6 +135,7 @@ def test_equation_5_rgb_box_weights() -> None:
     assert out.modalities[40, 50] == Modality.RGB_SEG | Modality.RGB_DET
     assert out.modalities[40, 61] == Modality.RGB_SEG
     assert out.entropy[40, 61] > out.entropy[40, 50]
+    assert out.entropy is out.entropy  # computed on first access, then kept
 
 
 def test_image_clustering_keeps_the_background_in_a_box() -> None:

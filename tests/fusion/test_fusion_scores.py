@@ -11,9 +11,11 @@ from hypothesis import strategies as st
 from hypothesis.extra.numpy import arrays
 
 from semfuse_cli.fusion._scores import (
+    CHUNK,
     argmax_planes,
     entropy_planes,
     from_planes,
+    image_entropy,
     labels_and_entropy,
     normalize_planes,
     to_planes,
@@ -37,6 +39,26 @@ def test_entropy_values() -> None:
     ]
     np.testing.assert_allclose(entropy, expected, atol=1e-6)
     assert entropy.dtype == np.float32 and labels.dtype == np.uint8
+
+
+def test_image_entropy_reads_planes_and_interleaved_scores_alike() -> None:
+    # 3 x 7000 pixels: more than one chunk, the last one short (the in-place path's own
+    # scratch); the planes view and the interleaved copy give the per-pixel values.
+    rng = np.random.default_rng(4)
+    h, w, c = 3, 7000, 15
+    assert h * w % CHUNK and h * w > CHUNK
+    raw = rng.random((c, h, w), dtype=np.float32) ** 4
+    raw[:, 0, :5] = 0.0
+    raw[3, 0, :5] = 1.0  # certain pixels (exact zeros elsewhere)
+    planes = raw / raw.sum(axis=0, keepdims=True)
+    view = planes.transpose(1, 2, 0)
+    interleaved = np.ascontiguousarray(view)
+    _, expected = labels_and_entropy(interleaved.reshape(-1, c))
+    got = image_entropy(view)
+    assert got.shape == (h, w) and got.dtype == np.float32
+    np.testing.assert_allclose(got.ravel(), expected, atol=1e-6)
+    np.testing.assert_allclose(image_entropy(interleaved).ravel(), expected, atol=1e-6)
+    assert np.all(got[0, :5] == 0.0) and 0.3 < float(got.mean()) < 1.0
 
 
 @settings(max_examples=30, deadline=None)
