@@ -1,7 +1,9 @@
 """MCAP files of any profile read with the ``mcap`` library.
 
-Used for profiles other than ``ros2`` (ROS 1 in MCAP) and for damaged files, which it reads
-linearly up to the damage. Messages are deserialized with rosbags from the schemas the file
+Used for profiles other than ``ros2`` (ROS 1 in MCAP), for damaged files, which it reads
+linearly up to the damage, and by ``semfuse process`` for every MCAP file. A file with a
+summary is read through its chunk indexes by :mod:`._mcap_chunks` (no copies of the
+payloads it does not return). Messages are deserialized with rosbags from the schemas the file
 carries (``ros1msg`` or ``ros2msg``), so every back-end yields the same message objects.
 """
 
@@ -16,6 +18,7 @@ from mcap.reader import NonSeekingReader, make_reader
 from rosbags.typesys import Stores, get_types_from_msg, get_typestore
 
 from semfuse_cli.logs._damage import READ_ERRORS, describe
+from semfuse_cli.logs._mcap_chunks import indexed_messages
 from semfuse_cli.logs.errors import CorruptLogError, UnsupportedLogError
 from semfuse_cli.logs.records import LogMessage, RosVersion, TopicSummary, normalize_msgtype
 
@@ -142,9 +145,20 @@ class McapLog:
             gen = linear.iter_messages(
                 wanted, log_time_order=False, starting_at=start_ns, ending_at=end_ns
             )
-        else:
+        elif not self._reader.get_summary().chunk_indexes:
+            # Unchunked: the library reads the records in file order and sorts them.
             gen = self._reader.iter_messages(
                 wanted, log_time_order=True, starting_at=start_ns, ending_at=end_ns
+            )
+        else:
+            # The library's summary, our chunk walk (no copies of unwanted payloads).
+            gen = indexed_messages(
+                self._stream,
+                self._reader.get_summary(),
+                wanted,
+                start_ns,
+                end_ns,
+                check_crcs=self.check_crcs,
             )
         try:
             yield from gen

@@ -1,0 +1,219 @@
+"""Time-ordered messages of an indexed MCAP file, read chunk by chunk without copies.
+
+The ``mcap`` library's seeking reader turns every record of a chunk into Python objects and
+copies every message's payload, wanted or not: pass 1 of ``semfuse process`` reads five
+small topics of a log whose chunks are mostly LiDAR and camera payloads, and paid ~2.5 s of
+its 7.7 s (60 s benchmark flight) copying and parsing them, holding the GIL. This reader
+takes the library's summary (chunk indexes, channels, schemas) and walks each decompressed
+chunk with :mod:`struct`: only messages of wanted channels inside the time window become
+records, and their payloads are ``memoryview`` slices of the decompressed chunk, which
+rosbags deserializes without a copy (the numpy arrays of a decoded message then view the
+chunk, which lives as long as they do). Payloads under :data:`COPY_BELOW` bytes are copied,
+so that a small message kept for a whole run (a pose, a camera model) does not hold on to
+a whole chunk.
+
+The order is the library's: by log time, then chunk offset, then position in the chunk;
+chunks whose time ranges overlap are merged through one heap. Chunk CRCs are checked when
+asked, like the library's ``validate_crcs``.
+"""
+
+from __future__ import annotations
+
+import heapq
+import io
+import struct
+import zlib
+from collections.abc import Collection, Iterator
+from typing import IO, Any, cast
+
+import lz4.frame
+import zstandard
+from mcap.data_stream import ReadDataStream
+from mcap.exceptions import EndOfFile, McapError, UnsupportedCompressionError
+from mcap.records import Channel, Message, Schema
+
+#: Payloads shorter than this are copied out of their chunk (bytes).
+COPY_BELOW = 65536
+
+_OP_SCHEMA, _OP_CHANNEL, _OP_MESSAGE, _OP_CHUNK = 0x03, 0x04, 0x05, 0x06
+_RECORD = struct.Struct("<BQ")  # opcode, content length
+_CHUNK = struct.Struct("<QQQI")  # message start / end time, uncompressed size, its CRC
+_MESSAGE = struct.Struct("<HIQQ")  # channel id, sequence, log time, publish time
+_U32 = struct.Struct("<I")
+_U64 = struct.Struct("<Q")
+
+Item = tuple[Schema | None, Channel, Message]
+
+
+class ChunkCrcError(McapError):
+    """A chunk's records do not match the CRC stored with them."""
+
+
+def indexed_messages(
+    stream: IO[bytes],
+    summary: Any,
+    topics: Collection[str] | None,
+    start_ns: int | None,
+    end_ns: int | None,
+    *,
+    check_crcs: bool,
+) -> Iterator[Item]:
+    """``(schema, channel, message)`` of ``topics`` (None: all) with
+    ``start_ns <= log_time <= end_ns`` (None: open), in log-time order.
+
+    ``summary`` is the ``mcap`` library's ``Summary`` of the file behind ``stream`` (it must
+    have chunk indexes). Raises ``McapError``, ``zstandard.ZstdError``, ``struct.error`` or
+    ``RuntimeError`` (lz4) for a damaged chunk.
+    """
+    reader = _ChunkReader(stream, summary, topics, start_ns, end_ns, check_crcs=check_crcs)
+    lo = -1 if start_ns is None else start_ns
+    hi = None if end_ns is None else end_ns
+    chunks = [
+        ci
+        for ci in summary.chunk_indexes
+        if ci.message_end_time >= lo
+        and (hi is None or ci.message_start_time <= hi)
+        and reader.may_hold(ci.message_index_offsets)
+    ]
+    chunks.sort(key=lambda ci: (ci.message_start_time, ci.chunk_start_offset))
+    pending: list[tuple[int, int, int, Item]] = []
+    nxt = 0
+    while nxt < len(chunks) or pending:
+        # A chunk that starts no later than the earliest pending message may hold messages
+        # that come before it: read it first.
+        while nxt < len(chunks) and (
+            not pending or chunks[nxt].message_start_time <= pending[0][0]
+        ):
+            ci = chunks[nxt]
+            nxt += 1
+            for index, item in reader.read(ci.chunk_start_offset, ci.chunk_length):
+                heapq.heappush(pending, (item[2].log_time, ci.chunk_start_offset, index, item))
+        if pending:
+            yield heapq.heappop(pending)[3]
+
+
+class _ChunkReader:
+    """Reads one chunk's wanted messages; tracks channels and schemas met in chunks."""
+
+    def __init__(
+        self,
+        stream: IO[bytes],
+        summary: Any,
+        topics: Collection[str] | None,
+        start_ns: int | None,
+        end_ns: int | None,
+        *,
+        check_crcs: bool,
+    ) -> None:
+        self.stream = stream
+        self.channels: dict[int, Channel] = dict(summary.channels)
+        self.schemas: dict[int, Schema] = dict(summary.schemas)
+        self.topics = None if topics is None else frozenset(topics)
+        self.wanted: set[int] | None = (
+            None
+            if self.topics is None
+            else {cid for cid, ch in self.channels.items() if ch.topic in self.topics}
+        )
+        self.start = -1 if start_ns is None else start_ns
+        self.end = (1 << 64) if end_ns is None else end_ns
+        self.check_crcs = check_crcs
+        self._zstd = zstandard.ZstdDecompressor()
+
+    def may_hold(self, channel_ids: Collection[int]) -> bool:
+        """Whether a chunk with messages on ``channel_ids`` (empty: unknown) matters."""
+        if self.wanted is None or not channel_ids:
+            return True
+        return not self.wanted.isdisjoint(channel_ids)
+
+    def read(self, offset: int, length: int) -> list[tuple[int, Item]]:
+        """``(position in the chunk, item)`` of the wanted messages of the chunk record at
+        ``offset`` (``length`` bytes with its opcode and length fields)."""
+        self.stream.seek(offset)
+        raw = self.stream.read(length)
+        if len(raw) != length:
+            raise EndOfFile(f"the chunk at offset {offset} ends early ({len(raw)} of {length} B)")
+        opcode, _ = _RECORD.unpack_from(raw, 0)
+        if opcode != _OP_CHUNK:
+            raise McapError(f"the chunk index points at offset {offset}, which holds no chunk")
+        _, _, size, crc = _CHUNK.unpack_from(raw, _RECORD.size)
+        pos = _RECORD.size + _CHUNK.size
+        (n,) = _U32.unpack_from(raw, pos)
+        compression = raw[pos + 4 : pos + 4 + n].decode()
+        pos += 4 + n
+        (n,) = _U64.unpack_from(raw, pos)
+        pos += 8
+        if pos + n > length:
+            raise McapError(f"the chunk at offset {offset} is shorter than its records")
+        data = self._decompress(compression, memoryview(raw)[pos : pos + n], size, offset)
+        if self.check_crcs and crc != 0:
+            actual = zlib.crc32(data)
+            if actual != crc:
+                raise ChunkCrcError(
+                    f"crc validation failed in the chunk at offset {offset}, expected: "
+                    f"{crc}, calculated: {actual}"
+                )
+        return self._messages(data, offset)
+
+    def _decompress(self, compression: str, records: memoryview, size: int, offset: int) -> Any:
+        if compression == "zstd":
+            data = self._zstd.decompress(records, max_output_size=size)
+        elif compression == "lz4":
+            data = lz4.frame.decompress(records)
+        elif compression == "":
+            return records
+        else:
+            raise UnsupportedCompressionError(compression)
+        if len(data) != size:
+            raise McapError(
+                f"the chunk at offset {offset} decompresses to {len(data)} B, not {size} B"
+            )
+        return data
+
+    def _messages(self, data: Any, offset: int) -> list[tuple[int, Item]]:
+        view = memoryview(data)
+        size = len(view)
+        out: list[tuple[int, Item]] = []
+        wanted, channels, start, end = self.wanted, self.channels, self.start, self.end
+        record, message = _RECORD.unpack_from, _MESSAGE.unpack_from
+        pos = index = 0
+        while pos < size:
+            opcode, length = record(data, pos)
+            body = pos + _RECORD.size
+            pos = body + length
+            if pos > size:
+                raise McapError(f"a record runs past the end of the chunk at offset {offset}")
+            if opcode == _OP_MESSAGE:
+                cid, sequence, log_time, publish_time = message(data, body)
+                if (wanted is None or cid in wanted) and start <= log_time <= end:
+                    channel = channels.get(cid)
+                    if channel is None:
+                        raise McapError(
+                            f"a message in the chunk at offset {offset} is on channel {cid}, "
+                            "which the file never defines"
+                        )
+                    payload: bytes | memoryview = view[body + _MESSAGE.size : pos]
+                    if len(payload) < COPY_BELOW:
+                        payload = bytes(payload)
+                    schema = self.schemas.get(channel.schema_id) if channel.schema_id else None
+                    # The library types ``data`` as bytes; a bytes-like view reads alike.
+                    data_ = cast(bytes, payload)
+                    item = (schema, channel, Message(cid, log_time, data_, publish_time, sequence))
+                    out.append((index, item))
+            elif opcode in (_OP_CHANNEL, _OP_SCHEMA):
+                self._define(opcode, bytes(view[body:pos]))
+            index += 1
+        return out
+
+    def _define(self, opcode: int, content: bytes) -> None:
+        """A channel or schema record inside a chunk (most writers put them in the summary
+        too; the first definition wins, as in the summary)."""
+        stream = ReadDataStream(io.BytesIO(content))
+        if opcode == _OP_SCHEMA:
+            schema = Schema.read(stream)
+            self.schemas.setdefault(schema.id, schema)
+            return
+        channel = Channel.read(stream)
+        if channel.id not in self.channels:
+            self.channels[channel.id] = channel
+            if self.wanted is not None and self.topics is not None and channel.topic in self.topics:
+                self.wanted.add(channel.id)

@@ -1,0 +1,162 @@
+"""The chunk walk of indexed MCAP files against the ``mcap`` library's own reader."""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pytest
+from mcap.reader import make_reader
+from mcap.writer import CompressionType, Writer
+
+from semfuse_cli.logs import _mcap_chunks
+from semfuse_cli.logs._mcap_chunks import COPY_BELOW, ChunkCrcError, indexed_messages
+
+TOPICS = ("/a", "/b", "/big")
+
+
+def write_mcap(
+    path: Path, compression: CompressionType, *, overlap: bool, grouped: bool = False
+) -> None:
+    """Three channels in 4 kB chunks: small payloads on /a and /b, 100 kB ones on /big.
+
+    ``overlap``: log times jitter backwards by up to 30 ms, so neighbouring chunks' time
+    ranges overlap and messages inside a chunk are out of order. ``grouped``: each topic's
+    messages are written together (so its chunks hold nothing else).
+    """
+    rng = np.random.default_rng(3)
+    with path.open("wb") as fh:
+        writer = Writer(fh, chunk_size=4096, compression=compression)
+        writer.start(profile="ros2", library="test")
+        schema = writer.register_schema(name="x/msg/Y", encoding="ros2msg", data=b"uint8[] d")
+        ids = [writer.register_channel(t, "cdr", schema) for t in TOPICS]
+        rows = [(k, i) for k in range(3) for i in range(60)]
+        if not grouped:
+            rows.sort(key=lambda r: (r[1], r[0]))
+        for k, i in rows:
+            jitter = int(rng.integers(0, 30_000_000)) if overlap else 0
+            stamp = 1_000_000_000 + i * 10_000_000 + k - jitter
+            size = 100_000 if k == 2 else int(rng.integers(1, 200))
+            payload = bytes([k, i % 256]) + rng.bytes(size)
+            writer.add_message(ids[k], stamp, payload, stamp + 5, sequence=i)
+        writer.finish()  # type: ignore[no-untyped-call]
+
+
+def summary_of(fh: Any) -> Any:
+    summary = make_reader(fh).get_summary()
+    assert summary is not None
+    return summary
+
+
+def library(
+    path: Path, topics: list[str] | None, start: int | None, end: int | None
+) -> list[tuple[Any, ...]]:
+    with path.open("rb") as fh:
+        reader = make_reader(fh)
+        return [
+            (c.topic, m.log_time, m.publish_time, m.sequence, bytes(m.data))
+            for _, c, m in reader.iter_messages(
+                topics, log_time_order=True, starting_at=start, ending_at=end
+            )
+        ]
+
+
+def ours(
+    path: Path, topics: list[str] | None, start: int | None, end: int | None
+) -> list[tuple[Any, ...]]:
+    with path.open("rb") as fh:
+        summary = summary_of(fh)
+        return [
+            (c.topic, m.log_time, m.publish_time, m.sequence, bytes(m.data))
+            for _, c, m in indexed_messages(fh, summary, topics, start, end, check_crcs=True)
+        ]
+
+
+@pytest.mark.parametrize(
+    "compression", [CompressionType.ZSTD, CompressionType.LZ4, CompressionType.NONE]
+)
+@pytest.mark.parametrize("overlap", [False, True])
+def test_same_messages_in_the_same_order_as_the_library(
+    tmp_path: Path, compression: CompressionType, overlap: bool
+) -> None:
+    path = tmp_path / "f.mcap"
+    write_mcap(path, compression, overlap=overlap)
+    with path.open("rb") as fh:
+        assert len(summary_of(fh).chunk_indexes) > 20
+    queries = [
+        (None, None, None),
+        (["/a"], None, None),
+        (["/b", "/big"], 1_200_000_000, 1_400_000_001),  # a bound on a message (inclusive)
+        (["/a", "/b"], 1_100_000_000, None),
+        (None, None, 1_000_000_000),
+        (["/nowhere"], None, None),
+    ]
+    for topics, start, end in queries:
+        expected = library(path, topics, start, end)
+        got = ours(path, topics, start, end)
+        assert got == expected, (topics, start, end)
+    everything = ours(path, None, None, None)
+    assert len(everything) == 180
+    stamps = [m[1] for m in everything]
+    assert stamps == sorted(stamps)
+    if overlap:  # the file's order is not the time order: the merge did work
+        assert [m[1] for m in library_file_order(path)] != stamps
+
+
+def library_file_order(path: Path) -> list[tuple[Any, ...]]:
+    with path.open("rb") as fh:
+        reader = make_reader(fh)
+        return [(c.topic, m.log_time) for _, c, m in reader.iter_messages(log_time_order=False)]
+
+
+def test_large_payloads_are_views_of_the_chunk_small_ones_copies(tmp_path: Path) -> None:
+    path = tmp_path / "f.mcap"
+    write_mcap(path, CompressionType.ZSTD, overlap=False)
+    with path.open("rb") as fh:
+        summary = summary_of(fh)
+        kinds = {
+            c.topic: type(m.data)
+            for _, c, m in indexed_messages(fh, summary, None, None, None, check_crcs=False)
+        }
+    assert 100_000 > COPY_BELOW > 200
+    assert kinds == {"/a": bytes, "/b": bytes, "/big": memoryview}
+
+
+def test_chunks_without_a_wanted_channel_are_not_read(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    path = tmp_path / "f.mcap"
+    write_mcap(path, CompressionType.ZSTD, overlap=False, grouped=True)
+    read: list[int] = []
+    original = _mcap_chunks._ChunkReader.read
+
+    def counting(
+        self: _mcap_chunks._ChunkReader, offset: int, length: int
+    ) -> list[tuple[Any, ...]]:
+        read.append(offset)
+        return original(self, offset, length)
+
+    monkeypatch.setattr(_mcap_chunks._ChunkReader, "read", counting)
+    with path.open("rb") as fh:
+        summary = summary_of(fh)
+        (a_id,) = [cid for cid, ch in summary.channels.items() if ch.topic == "/a"]
+        a_chunks = [ci for ci in summary.chunk_indexes if a_id in ci.message_index_offsets]
+        got = list(indexed_messages(fh, summary, ["/a"], None, None, check_crcs=True))
+    assert len(got) == 60 and {c.topic for _, c, _ in got} == {"/a"}
+    assert 0 < len(read) == len(a_chunks) < len(summary.chunk_indexes) // 3
+
+
+def test_a_damaged_chunk_fails_its_crc_unless_unchecked(tmp_path: Path) -> None:
+    path = tmp_path / "f.mcap"
+    write_mcap(path, CompressionType.NONE, overlap=False)
+    with path.open("rb") as fh:
+        summary = summary_of(fh)
+    ci = summary.chunk_indexes[len(summary.chunk_indexes) // 2]
+    data = bytearray(path.read_bytes())
+    data[ci.chunk_start_offset + ci.chunk_length - 20] ^= 0x01  # inside a payload
+    path.write_bytes(bytes(data))
+    with path.open("rb") as fh, pytest.raises(ChunkCrcError, match="crc validation failed"):
+        list(indexed_messages(fh, summary, None, None, None, check_crcs=True))
+    with path.open("rb") as fh:
+        assert len(list(indexed_messages(fh, summary, None, None, None, check_crcs=False))) == 180
