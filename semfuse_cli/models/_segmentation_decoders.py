@@ -23,6 +23,14 @@ from semfuse_cli.models.decoding import (
 )
 from semfuse_cli.models.errors import DecoderError
 
+#: Floor of the max-shifted logits before the soft-max. Below about -87, ``exp`` in float32
+#: is subnormal (or 0), and every later operation on a subnormal costs an x86 core 10-100x
+#: its normal time: on the bundled LiDAR model's range images, where 2 % of the
+#: probabilities were subnormal, the soft-max alone took 4.1 ms instead of 0.6, and the
+#: image and cloud fusion paid again downstream. Probabilities at the floor are at least
+#: ``e^-60 / K`` (about 1e-27): no label, entropy or map update changes with them.
+LOGIT_FLOOR = -60.0
+
 
 def _class_first(
     outputs: Mapping[str, NDArray[Any]], context: DecodeContext
@@ -41,12 +49,14 @@ def _class_first(
 def segmentation_logits(
     outputs: Mapping[str, NDArray[Any]], context: DecodeContext
 ) -> ClassProbabilities:
-    """Soft-max over the class axis of ``(1, K, h, w)`` logits."""
+    """Soft-max over the class axis of ``(1, K, h, w)`` logits (each logit at least
+    :data:`LOGIT_FLOOR` below the pixel's largest)."""
     logits = _class_first(outputs, context)
     # Subtracting the per-pixel maximum keeps exp() finite for large logits. OpenCV's exp
     # is ~3x faster than numpy's in float32, within 2.4e-7 of it on the probabilities.
     shifted = np.ascontiguousarray(logits - logits.max(axis=0, keepdims=True), dtype=np.float32)
     flat = shifted.reshape(shifted.shape[0], -1)
+    cv2.max(flat, LOGIT_FLOOR, dst=flat)  # no subnormal probabilities (see LOGIT_FLOOR)
     cv2.exp(flat, dst=flat)
     shifted /= shifted.sum(axis=0, keepdims=True)
     return ClassProbabilities(shifted)

@@ -119,3 +119,21 @@ def test_segmentation_decoder_errors(tmp_path: Path) -> None:
     )
     with pytest.raises(DecoderError, match="layout is 'chw'; use nchw or nhwc"):
         load_segmentation_model(tmp_path / "model.onnx").predict(_red_blue(4, 4))
+
+
+def test_softmax_keeps_every_probability_a_normal_float() -> None:
+    """Logits far below a pixel's largest give no subnormal probabilities (each slower
+    10-100x in every later operation): they stop at e^LOGIT_FLOOR; the others are exact."""
+    from semfuse_cli.models._segmentation_decoders import LOGIT_FLOOR, segmentation_logits
+    from semfuse_cli.models.decoding import DecodeContext
+
+    logits = np.array([[0.0, 5.0], [-2.0, -95.0], [-300.0, -100.0]], np.float32)[:, :, None]
+    context = DecodeContext("image_segmentation", 1, 2, 3, {}, 0.0, 0.5, 10, False, Path("m"))
+    probs = segmentation_logits({"out": logits[None]}, context).probabilities[:, :, 0]
+    floor = np.exp(LOGIT_FLOOR)
+    first = np.array([1.0, np.exp(-2.0), floor]) / (1.0 + np.exp(-2.0) + floor)
+    second = np.array([1.0, floor, floor]) / (1.0 + 2 * floor)
+    np.testing.assert_allclose(probs[:, 0], first, rtol=1e-6)
+    np.testing.assert_allclose(probs[:, 1], second, rtol=1e-6)
+    assert probs.min() >= np.finfo(np.float32).tiny * 1e10  # far above the subnormals
+    assert probs.argmax(axis=0).tolist() == [0, 0]
