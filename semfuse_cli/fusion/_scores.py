@@ -182,6 +182,16 @@ def image_entropy(scores: NDArray[np.float32]) -> F32:
     return out.reshape(h, w)
 
 
+def plane_labels(planes: F32) -> NDArray[np.uint8]:
+    """``(M,) uint8`` argmax of ``(C, M)`` class planes, ``CHUNK`` columns at a time."""
+    m = planes.shape[1]
+    labels = np.empty((1, m), dtype=np.uint8)
+    for start in range(0, m, CHUNK):
+        stop = min(start + CHUNK, m)
+        argmax_planes(planes[:, start:stop], out=labels[:, start:stop])
+    return labels.reshape(m)
+
+
 def argmax_labels(scores: NDArray[np.float32]) -> NDArray[np.uint8]:
     """``(M,) uint8`` argmax of ``(M, C)`` scores (as :func:`labels_and_entropy`, no entropy)."""
     m = scores.shape[0]

@@ -15,6 +15,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
+import cv2
 import numpy as np
 from numpy.typing import NDArray
 
@@ -70,9 +71,19 @@ class ClassMapping:
 
     def map_probabilities(self, probabilities: NDArray[np.float32]) -> NDArray[np.float32]:
         """``(K, h, w)`` model probabilities -> ``(h, w, C)`` fused probabilities."""
+        _, h, w = probabilities.shape
+        fused = self.fused_planes(probabilities)
+        if fused.shape[1] == 0:
+            return np.zeros((h, w, self.num_fused), dtype=np.float32)
+        # OpenCV's transpose of the thin (C, M) planes is ~3x numpy's copy of fused.T.
+        return np.asarray(cv2.transpose(fused), np.float32).reshape(h, w, self.num_fused)
+
+    def fused_planes(self, probabilities: NDArray[np.float32]) -> NDArray[np.float32]:
+        """``(K, h, w)`` model probabilities -> ``(C, h * w)`` fused class planes (the
+        values of :meth:`map_probabilities`, class-major: what an argmax over the classes
+        reads without a transpose)."""
         k, h, w = probabilities.shape
-        fused = self._sum_into_fused(probabilities.reshape(k, h * w))
-        return np.ascontiguousarray(fused.T).reshape(h, w, self.num_fused)
+        return self._sum_into_fused(np.ascontiguousarray(probabilities).reshape(k, h * w))
 
     def map_point_probabilities(self, probabilities: NDArray[np.float32]) -> NDArray[np.float32]:
         """``(..., K)`` model probabilities -> ``(..., C)`` fused probabilities."""

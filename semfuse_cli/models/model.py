@@ -231,13 +231,28 @@ class LidarSegmentationModel(_Model):
     def predict_range_image(self, image: RangeImage) -> NDArray[np.float32]:
         """Fused ``(h, w, C)`` probabilities per range-image pixel."""
         scores, _ = self._dense_scores(self.decode(self.run(self.input_tensor(image))))
-        if scores.shape[:2] != (image.height, image.width):
-            raise DecoderError(
-                f"{self.manifest.path}: the model's scores are {scores.shape[0]} x "
-                f"{scores.shape[1]}, but the range image is {image.height} x {image.width}; "
-                "LiDAR models must output one score vector per input pixel."
-            )
+        self._check_size(scores.shape[0], scores.shape[1], image)
         return scores
+
+    def predict_range_image_planes(self, image: RangeImage) -> NDArray[np.float32]:
+        """The same probabilities as ``(C, h * w)`` class planes, pixels row by row (no
+        transpose from the network's class-major output; for an argmax over classes)."""
+        decoded = self.decode(self.run(self.input_tensor(image)))
+        if isinstance(decoded, ClassProbabilities) and decoded.probabilities.ndim == 3:
+            _, h, w = decoded.probabilities.shape
+            self._check_size(h, w, image)
+            return self.class_mapping.fused_planes(decoded.probabilities)
+        scores, _ = self._dense_scores(decoded)
+        self._check_size(scores.shape[0], scores.shape[1], image)
+        return np.ascontiguousarray(scores.reshape(-1, scores.shape[2]).T)
+
+    def _check_size(self, h: int, w: int, image: RangeImage) -> None:
+        if (h, w) != (image.height, image.width):
+            raise DecoderError(
+                f"{self.manifest.path}: the model's scores are {h} x {w}, but the range "
+                f"image is {image.height} x {image.width}; LiDAR models must output one "
+                "score vector per input pixel."
+            )
 
     def input_tensor(self, image: RangeImage) -> NDArray[np.generic]:
         """The normalized network input of a range image, with its batch axis."""

@@ -25,7 +25,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from semfuse_cli.frames import Detections, ImageFrame, LidarScan
-from semfuse_cli.fusion._scores import argmax_labels
+from semfuse_cli.fusion._scores import plane_labels
 from semfuse_cli.models import load_model
 from semfuse_cli.models.catalog import BUNDLED_DIR
 from semfuse_cli.models.lidar_input import ChannelStatistics, backprojection
@@ -200,9 +200,9 @@ class Perception:
         if not raw or model is plain:
             return scores, None
         with self.timer.stage("lidar_segmentation_raw"):
-            pixels = plain.predict_range_image(image)
-            labels = argmax_labels(pixels.reshape(-1, pixels.shape[2]))
-            return scores, back.apply_labels(labels.reshape(pixels.shape[:2]))
+            planes = plain.predict_range_image_planes(image)
+            labels = plane_labels(planes).reshape(image.height, image.width)
+            return scores, back.apply_labels(labels)
 
     def _seg(self, model: SegmentationModel, frame: ImageFrame) -> NDArray[np.float32]:
         with self.timer.stage("rgb_segmentation"):

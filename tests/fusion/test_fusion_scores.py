@@ -18,6 +18,7 @@ from semfuse_cli.fusion._scores import (
     image_entropy,
     labels_and_entropy,
     normalize_planes,
+    plane_labels,
     to_planes,
 )
 
@@ -39,6 +40,14 @@ def test_entropy_values() -> None:
     ]
     np.testing.assert_allclose(entropy, expected, atol=1e-6)
     assert entropy.dtype == np.float32 and labels.dtype == np.uint8
+
+
+def test_plane_labels_over_several_chunks() -> None:
+    planes = np.random.default_rng(8).random((15, 2 * CHUNK + 123), dtype=np.float32)
+    planes[:, 5] = 0.25  # a tie: the first class wins
+    labels = plane_labels(planes)
+    assert labels.dtype == np.uint8 and labels[5] == 0
+    np.testing.assert_array_equal(labels, planes.argmax(axis=0))
 
 
 def test_image_entropy_reads_planes_and_interleaved_scores_alike() -> None:

@@ -82,6 +82,23 @@ def test_predict_gives_every_point_a_probability_vector(tmp_path: Path) -> None:
     assert scores[2 * 16 + 4, ROAD] == pytest.approx(_sigmoid(-(z + 1.0)), rel=1e-5)
 
 
+def test_range_image_planes_hold_the_same_probabilities(tmp_path: Path) -> None:
+    """The class planes (the raw source's argmax input) are the (h, w, C) scores, class
+    major: the two model classes mapped into the 15 fused ones, normalized alike."""
+    from semfuse_cli.fusion._scores import plane_labels
+
+    model = _model(tmp_path)
+    scan = organized_scan(np.random.default_rng(5).uniform(2, 30, (8, 16)), np.ones((8, 16), bool))
+    image = model.range_image(scan)
+    scores = model.predict_range_image(image)
+    planes = model.predict_range_image_planes(image)
+    assert planes.shape == (TAX.num_classes, image.height * image.width)
+    np.testing.assert_array_equal(planes.T.reshape(scores.shape), scores)
+    labels = plane_labels(planes)
+    np.testing.assert_array_equal(labels, scores.reshape(-1, TAX.num_classes).argmax(axis=1))
+    assert set(labels.tolist()) <= {BUILDING, ROAD}
+
+
 def test_adapted_normalization_replaces_z_and_intensity_statistics(tmp_path: Path) -> None:
     model = _model(tmp_path)
     rng = np.random.default_rng(3)
