@@ -14,7 +14,8 @@ a whole chunk.
 
 The order is the library's: by log time, then chunk offset, then position in the chunk;
 chunks whose time ranges overlap are merged through one heap. Chunk CRCs are checked when
-asked, like the library's ``validate_crcs``.
+asked, like the library's ``validate_crcs``, with ISA-L's CRC-32 (``isal``): zlib's took
+1.2 s of pass 1's CPU on the 60 s benchmark flight (5.8 GB of decompressed chunks).
 """
 
 from __future__ import annotations
@@ -22,12 +23,16 @@ from __future__ import annotations
 import heapq
 import io
 import struct
-import zlib
 from collections.abc import Collection, Iterator
 from typing import IO, Any, cast
 
 import lz4.frame
 import zstandard
+
+try:  # ISA-L's CRC-32: the same checksum as zlib's, ~6x faster (30 vs 5 GB/s here)
+    from isal.isal_zlib import crc32
+except ImportError:  # pragma: no cover - a platform without an isal wheel
+    from zlib import crc32
 from mcap.data_stream import ReadDataStream
 from mcap.exceptions import EndOfFile, McapError, UnsupportedCompressionError
 from mcap.records import Channel, Message, Schema
@@ -146,7 +151,7 @@ class _ChunkReader:
             raise McapError(f"the chunk at offset {offset} is shorter than its records")
         data = self._decompress(compression, memoryview(raw)[pos : pos + n], size, offset)
         if self.check_crcs and crc != 0:
-            actual = zlib.crc32(data)
+            actual = crc32(data)
             if actual != crc:
                 raise ChunkCrcError(
                     f"crc validation failed in the chunk at offset {offset}, expected: "
