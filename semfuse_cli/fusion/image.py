@@ -231,6 +231,8 @@ class ImageFuser:
         first, stop = rows.start * w, rows.stop * w
         band = out.planes[:, first:stop]
         cv2.transpose(scores[rows].reshape(-1, c), dst=band)
+        if out.input_labels is not None:  # the segmentation's own labels, on the way
+            argmax_planes(band, out=out.input_labels[None, first:stop])
         scale: F32 | None = None
         if warp is not None:
             previous = warp.band(rows, band)
@@ -247,8 +249,11 @@ class ImageFuser:
         argmax_planes(band, out=out.labels[None, first:stop])
 
     # ---------------------------------------------------------------------------- API
-    def fuse(self, obs: ImageObservation) -> FusedImage:
+    def fuse(self, obs: ImageObservation, *, input_labels: bool = False) -> FusedImage:
         """Fuse one RGB frame (frames must come in time order; see :meth:`reset`).
+
+        ``input_labels``: also return the argmax of ``obs.scores`` themselves
+        (:attr:`FusedImage.input_labels`), at the cost of that argmax alone.
 
         Raises:
             FusionInputError: scores, depth, poses or detections of the wrong shape.
@@ -265,7 +270,11 @@ class ImageFuser:
             warp = _Warp(self._previous.planes.reshape(c, h, w), corr, self._buffer)
         votes = self._votes(obs, depth, modalities)
         keep = depth is not None and pose is not None and self.config.temporal_smoothing
-        out = _Output(np.empty((c, h * w), dtype=np.float32), np.empty(h * w, dtype=np.uint8))
+        out = _Output(
+            np.empty((c, h * w), dtype=np.float32),
+            np.empty(h * w, dtype=np.uint8),
+            np.empty(h * w, dtype=np.uint8) if input_labels else None,
+        )
         band = max(1, _TILE_PIXELS // w)
         for top in range(0, h, band):
             self._fuse_rows(slice(top, min(top + band, h)), scores, warp, votes, out)
@@ -278,6 +287,7 @@ class ImageFuser:
             out.labels.reshape(h, w),
             modalities.reshape(h, w),
             obs.stamp_ns,
+            None if out.input_labels is None else out.input_labels.reshape(h, w),
         )
 
 
@@ -287,6 +297,7 @@ class _Output:
 
     planes: F32  # (C, H*W) fused scores
     labels: NDArray[np.uint8]  # (H*W,)
+    input_labels: NDArray[np.uint8] | None  # (H*W,) argmax of the input scores, if asked
 
 
 class _Warp:

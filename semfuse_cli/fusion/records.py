@@ -122,6 +122,10 @@ class FusedImage:
         modalities: ``(H, W) uint8`` :class:`Modality` bits (RGB_SEG, RGB_DET, THERMAL_DET,
             TEMPORAL).
         stamp_ns: the RGB stamp.
+        input_labels: ``(H, W) uint8`` argmax of the input segmentation scores alone (before
+            smoothing and detections), when the fuser was asked for them
+            (``ImageFuser.fuse(..., input_labels=True)``; taken while the scores pass by as
+            class planes), else None.
         entropy: ``(H, W) float32`` normalized entropy of ``scores`` in ``[0, 1]`` (a
             property): computed on first access and kept (~5 ms at 848x480x15), so a run
             that never reads it (``semfuse process`` does not) does not pay for it.
@@ -131,6 +135,7 @@ class FusedImage:
     labels: NDArray[np.uint8]
     modalities: NDArray[np.uint8]
     stamp_ns: int = 0
+    input_labels: NDArray[np.uint8] | None = None
     _entropy: NDArray[np.float32] | None = field(default=None, repr=False)
 
     @property

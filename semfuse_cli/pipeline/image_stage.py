@@ -122,7 +122,9 @@ class ImageStage:
         fused = None
         if scores is not None and self.fuser is not None:
             with self.timer.stage("image_fusion"):
-                fused = self.fuser.fuse(self._observation(synced, scores, rgb_dets, thermal_dets))
+                obs = self._observation(synced, scores, rgb_dets, thermal_dets)
+                # The segmentation video's labels come out of the fuser's own pass.
+                fused = self.fuser.fuse(obs, input_labels=self.output.videos)
             c.smoothed += int(np.any(fused.modalities & np.uint8(Modality.TEMPORAL)))
         if self.output.videos:
             with self.timer.stage("write_videos"):
@@ -172,7 +174,10 @@ class ImageStage:
         if fused is not None:
             self._append("fused_mask", self._overlay(base, fused.labels))
         if scores is not None:
-            self._append("rgb_segmentation", self._overlay(base, _argmax(scores)))
+            seg = fused.input_labels if fused is not None else None
+            self._append(
+                "rgb_segmentation", self._overlay(base, _argmax(scores) if seg is None else seg)
+            )
         if rgb_dets is not None:
             self._append("rgb_detections", draw_detections(base, rgb_dets, names, colors))
         if thermal_dets is not None and synced.thermal is not None:

@@ -256,3 +256,20 @@ def test_thermal_regions_from_the_fast_grid_equal_the_exact_ones(model: str) -> 
     exact = projector.pairs(boxes, depth, t_thermal_rgb, f.config)
     for a, b in zip(fast, exact, strict=True):
         np.testing.assert_array_equal(a, b)
+
+
+def test_input_labels_are_the_segmentation_alone() -> None:
+    """Asked for, the fuser returns the argmax of the input scores (what the RGB
+    segmentation video shows), not of the smoothed and box-fused result."""
+    rng = np.random.default_rng(7)
+    f = fuser()
+    first = rng.random((CAM.height, CAM.width, C), dtype=np.float32)
+    f.fuse(obs(first / first.sum(axis=2, keepdims=True), 0, plane(10.0)))
+    second = rng.random((CAM.height, CAM.width, C), dtype=np.float32)
+    second /= second.sum(axis=2, keepdims=True)
+    dets = detections([[10, 10, 60, 50]], [PERSON], [0.95])
+    out = f.fuse(obs(second, 33, plane(10.0), rgb_detections=dets), input_labels=True)
+    assert out.input_labels is not None and out.input_labels.dtype == np.uint8
+    np.testing.assert_array_equal(out.input_labels, second.argmax(axis=2))
+    assert (out.labels != out.input_labels).mean() > 0.2  # smoothing and the box did change
+    assert fuser().fuse(obs(second, 0, plane(10.0))).input_labels is None
