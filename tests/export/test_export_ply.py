@@ -53,22 +53,23 @@ def _cloud(n: int, seed: int = 0) -> _Cloud:
     )
 
 
-def test_round_trip_of_every_property_is_exact(tmp_path: Path) -> None:
-    c = _cloud(1000)
+@pytest.mark.parametrize("n", [1000, 20000])  # 20000: several blocks of interleaved records
+def test_round_trip_of_every_property_is_exact(tmp_path: Path, n: int) -> None:
+    c = _cloud(n)
     rng = np.random.default_rng(1)
     extra: dict[str, NDArray[np.generic]] = {
-        "label_lidar": rng.integers(0, 256, 1000, dtype=np.uint8),
-        "label_image": rng.integers(0, 256, 1000, dtype=np.uint8),
-        "range": rng.random(1000).astype(np.float32) * 100,
-        "entropy": rng.random(1000),  # float64 -> double
-        "modalities": rng.integers(0, 8, 1000, dtype=np.uint8),
-        "ring": rng.integers(0, 128, 1000, dtype=np.uint16),
-        "offset": rng.integers(-30000, 30000, 1000, dtype=np.int16),
-        "t_us": rng.integers(-(2**31), 2**31 - 1, 1000, dtype=np.int32),
-        "id": rng.integers(0, 2**32 - 1, 1000, dtype=np.uint32),
-        "small": rng.integers(-128, 127, 1000, dtype=np.int8),
-        "moving": rng.random(1000) < 0.5,
-        "count": rng.integers(0, 1000, 1000),  # int64 that fits -> int
+        "label_lidar": rng.integers(0, 256, n, dtype=np.uint8),
+        "label_image": rng.integers(0, 256, n, dtype=np.uint8),
+        "range": rng.random(n).astype(np.float32) * 100,
+        "entropy": rng.random(n),  # float64 -> double
+        "modalities": rng.integers(0, 8, n, dtype=np.uint8),
+        "ring": rng.integers(0, 128, n, dtype=np.uint16),
+        "offset": rng.integers(-30000, 30000, n, dtype=np.int16),
+        "t_us": rng.integers(-(2**31), 2**31 - 1, n, dtype=np.int32),
+        "id": rng.integers(0, 2**32 - 1, n, dtype=np.uint32),
+        "small": rng.integers(-128, 127, n, dtype=np.int8),
+        "moving": rng.random(n) < 0.5,
+        "count": rng.integers(0, 1000, n),  # int64 that fits -> int
     }
     path = write_labeled_cloud(
         tmp_path / "scan.ply",
@@ -101,7 +102,7 @@ def test_round_trip_of_every_property_is_exact(tmp_path: Path) -> None:
     assert props["t_us"].dtype == np.int32 and props["id"].dtype == np.uint32
 
     cloud = read_labeled_cloud(path)
-    assert cloud.num_points == 1000
+    assert cloud.num_points == n
     np.testing.assert_array_equal(cloud.xyz, c.xyz)
     assert cloud.colors is not None and cloud.labels is not None
     np.testing.assert_array_equal(cloud.colors, c.colors)
