@@ -70,14 +70,14 @@ def indexed_messages(
     have chunk indexes). Raises ``McapError``, ``zstandard.ZstdError``, ``struct.error`` or
     ``RuntimeError`` (lz4) for a damaged chunk.
     """
-    reader = _ChunkReader(stream, summary, topics, start_ns, end_ns, check_crcs=check_crcs)
     lo = -1 if start_ns is None else start_ns
-    hi = None if end_ns is None else end_ns
+    hi = (1 << 64) if end_ns is None else end_ns
+    reader = _ChunkReader(stream, summary, topics, (lo, hi), check_crcs=check_crcs)
     chunks = [
         ci
         for ci in summary.chunk_indexes
         if ci.message_end_time >= lo
-        and (hi is None or ci.message_start_time <= hi)
+        and ci.message_start_time <= hi
         and reader.may_hold(ci.message_index_offsets)
     ]
     chunks.sort(key=lambda ci: (ci.message_start_time, ci.chunk_start_offset))
@@ -105,11 +105,11 @@ class _ChunkReader:
         stream: IO[bytes],
         summary: Any,
         topics: Collection[str] | None,
-        start_ns: int | None,
-        end_ns: int | None,
+        window: tuple[int, int],
         *,
         check_crcs: bool,
     ) -> None:
+        """``window``: the inclusive log times of the messages to keep."""
         self.stream = stream
         self.channels: dict[int, Channel] = dict(summary.channels)
         self.schemas: dict[int, Schema] = dict(summary.schemas)
@@ -119,8 +119,7 @@ class _ChunkReader:
             if self.topics is None
             else {cid for cid, ch in self.channels.items() if ch.topic in self.topics}
         )
-        self.start = -1 if start_ns is None else start_ns
-        self.end = (1 << 64) if end_ns is None else end_ns
+        self.start, self.end = window
         self.check_crcs = check_crcs
         self._zstd = zstandard.ZstdDecompressor()
 

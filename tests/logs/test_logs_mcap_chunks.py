@@ -49,27 +49,19 @@ def summary_of(fh: Any) -> Any:
     return summary
 
 
-def library(
-    path: Path, topics: list[str] | None, start: int | None, end: int | None
+def read(
+    path: Path, topics: list[str] | None, start: int | None, end: int | None, *, ours: bool
 ) -> list[tuple[Any, ...]]:
+    """The messages as ``indexed_messages`` (``ours``) or the library's reader gives them."""
     with path.open("rb") as fh:
-        reader = make_reader(fh)
-        return [
-            (c.topic, m.log_time, m.publish_time, m.sequence, bytes(m.data))
-            for _, c, m in reader.iter_messages(
+        if ours:
+            items = indexed_messages(fh, summary_of(fh), topics, start, end, check_crcs=True)
+        else:
+            items = make_reader(fh).iter_messages(
                 topics, log_time_order=True, starting_at=start, ending_at=end
             )
-        ]
-
-
-def ours(
-    path: Path, topics: list[str] | None, start: int | None, end: int | None
-) -> list[tuple[Any, ...]]:
-    with path.open("rb") as fh:
-        summary = summary_of(fh)
         return [
-            (c.topic, m.log_time, m.publish_time, m.sequence, bytes(m.data))
-            for _, c, m in indexed_messages(fh, summary, topics, start, end, check_crcs=True)
+            (c.topic, m.log_time, m.publish_time, m.sequence, bytes(m.data)) for _, c, m in items
         ]
 
 
@@ -93,10 +85,10 @@ def test_same_messages_in_the_same_order_as_the_library(
         (["/nowhere"], None, None),
     ]
     for topics, start, end in queries:
-        expected = library(path, topics, start, end)
-        got = ours(path, topics, start, end)
+        expected = read(path, topics, start, end, ours=False)
+        got = read(path, topics, start, end, ours=True)
         assert got == expected, (topics, start, end)
-    everything = ours(path, None, None, None)
+    everything = read(path, None, None, None, ours=True)
     assert len(everything) == 180
     stamps = [m[1] for m in everything]
     assert stamps == sorted(stamps)
