@@ -119,6 +119,25 @@ class Trajectory:
         gap_limit = self.config.max_gap_ns
         seg = np.diff(self._stamps)
         self._gap_segment = (seg > gap_limit) if gap_limit > 0 else np.zeros(k - 1, dtype=bool)
+        self._rotation_terms = self._segment_rotations()
+
+    def _segment_rotations(self) -> tuple[NDArray[np.float64], ...]:
+        """Per segment, the parts of the rotation interpolation that do not depend on the
+        query time, computed once for all segments by the same expressions a query would
+        evaluate (bit for bit the same results, ~half the work of a query): the rotation
+        vector ``r1 = log(q0^-1 q1)`` and, with twist, the scaled body rates ``d0`` and
+        ``d1 = J_r^-1(r1) dt w1`` (Hermite end tangents)."""
+        if self._stamps.size < 2:
+            return ()
+        q0, q1 = self._quats[:-1], self._quats[1:]
+        r1 = quat_log(quat_multiply(quat_conjugate(q0), q1))
+        if not self._hermite:
+            return (r1,)
+        assert self._ang_vel is not None
+        dt = ((self._stamps[1:] - self._stamps[:-1]).astype(np.float64) / _NS_PER_S)[:, None]
+        d0 = dt * self._ang_vel[:-1]
+        d1 = np.einsum("nij,nj->ni", so3_right_jacobian_inv(r1), dt * self._ang_vel[1:])
+        return r1, d0, d1
 
     # ----------------------------------------------------------------- construction helpers
     @classmethod
@@ -300,9 +319,8 @@ class Trajectory:
         else:
             p0, p1 = self._trans[seg], self._trans[seg + 1]
             trans = p0 + s[:, None] * (p1 - p0)
-            q0 = self._quats[seg]
-            delta = quat_log(quat_multiply(quat_conjugate(q0), self._quats[seg + 1]))
-            quats = quat_normalize(quat_multiply(q0, quat_exp(s[:, None] * delta)))
+            delta = self._rotation_terms[0][seg]
+            quats = quat_normalize(quat_multiply(self._quats[seg], quat_exp(s[:, None] * delta)))
         # Stamps on a knot return the knot itself, bit for bit.
         knot = np.searchsorted(self._stamps, t)
         knot_c = np.minimum(knot, k - 1)
@@ -385,11 +403,11 @@ class Trajectory:
         trans = (
             h00[:, None] * p0 + h10[:, None] * dt * v0 + h01[:, None] * p1 + h11[:, None] * dt * v1
         )
-        # Rotation as R0 exp(r(s)): r(0) = 0, r(1) = log(R0^T R1), r' from the body rates.
+        # Rotation as R0 exp(r(s)): r(0) = 0, r(1) = log(R0^T R1), r' from the body rates
+        # (the per-segment terms precomputed, see _segment_rotations).
         q0 = self._quats[seg]
-        r1 = quat_log(quat_multiply(quat_conjugate(q0), self._quats[seg + 1]))
-        d0 = dt * self._ang_vel[seg]
-        d1 = np.einsum("nij,nj->ni", so3_right_jacobian_inv(r1), dt * self._ang_vel[seg + 1])
+        r1_all, d0_all, d1_all = self._rotation_terms
+        r1, d0, d1 = r1_all[seg], d0_all[seg], d1_all[seg]
         r = h10[:, None] * d0 + h01[:, None] * r1 + h11[:, None] * d1
         return trans, quat_normalize(quat_multiply(q0, quat_exp(r)))
 

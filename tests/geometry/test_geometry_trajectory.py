@@ -247,3 +247,35 @@ def test_bad_shapes_are_errors() -> None:
     with pytest.raises(TrajectoryError, match="1-D array of int ns"):
         traj.poses_at(np.zeros((2, 2), np.int64))
     assert traj.poses_at(np.zeros(0, np.int64)).shape == (0, 4, 4)
+
+
+def test_precomputed_segment_rotations_give_the_per_query_formula_bit_for_bit() -> None:
+    """The per-segment terms (r1, d0, d1) are computed once; a query must give exactly what
+    evaluating the Hermite formula from the knots at query time gives."""
+    from semfuse_cli.geometry import quaternion as qm
+    from semfuse_cli.geometry.se3 import so3_right_jacobian_inv
+
+    rng = np.random.default_rng(11)
+    k = 40
+    stamps = np.cumsum(rng.integers(5 * MS, 15 * MS, k)).astype(np.int64)
+    quats = qm.quat_normalize(rng.normal(size=(k, 4)) * [0.1, 0.1, 1.0, 1.0] + [0, 0, 0, 2])
+    trans = np.cumsum(rng.normal(size=(k, 3)), axis=0)
+    lin, ang = rng.normal(size=(k, 3)), rng.normal(size=(k, 3))
+    traj = Trajectory(stamps, trans, quats, linear_velocity=lin, angular_velocity=ang)
+    assert traj.interpolation == "hermite"
+    t = rng.integers(stamps[0] + 1, stamps[-1], 500)
+    t = t[~np.isin(t, stamps)]
+    seg = np.searchsorted(stamps, t, side="right") - 1
+    dt_ns = (stamps[seg + 1] - stamps[seg]).astype(np.float64)
+    s = (t - stamps[seg]).astype(np.float64) / dt_ns
+    dt = (dt_ns / 1e9)[:, None]
+    q0 = traj._quats[seg]  # the hemisphere-aligned knots
+    r1 = qm.quat_log(qm.quat_multiply(qm.quat_conjugate(q0), traj._quats[seg + 1]))
+    d0 = dt * ang[seg]
+    d1 = np.einsum("nij,nj->ni", so3_right_jacobian_inv(r1), dt * ang[seg + 1])
+    s2, s3 = s * s, s * s * s  # the implementation's own expressions
+    h10, h01, h11 = s3 - 2 * s2 + s, -2 * s3 + 3 * s2, s3 - s2
+    r = h10[:, None] * d0 + h01[:, None] * r1 + h11[:, None] * d1
+    expected_q = qm.quat_normalize(qm.quat_multiply(q0, qm.quat_exp(r)))
+    got = traj.poses_at(t)
+    np.testing.assert_array_equal(got[:, :3, :3], quat_to_matrix(expected_q))
