@@ -20,8 +20,10 @@ _SMALL_ANGLE = 1e-8
 def quat_normalize(q: ArrayLike) -> Quat:
     """Unit quaternions ``(..., 4)``; raises ``ValueError`` for zero or non-finite input."""
     q = np.asarray(q, dtype=np.float64)
-    norm = np.linalg.norm(q, axis=-1, keepdims=True)
-    if not np.all(np.isfinite(norm)) or np.any(norm == 0.0):
+    # np.linalg.norm's own expression for real input, without its per-call overhead
+    # (these functions run per message and per pose query, on a few quaternions).
+    norm = np.sqrt(np.add.reduce(q * q, axis=-1, keepdims=True))
+    if not np.isfinite(norm).all() or (norm == 0.0).any():
         raise ValueError("quaternion with zero or non-finite norm cannot be normalized")
     out: Quat = q / norm
     return out
@@ -37,31 +39,34 @@ def quat_multiply(a: ArrayLike, b: ArrayLike) -> Quat:
     """Hamilton product ``a * b`` (apply ``b`` first, then ``a``), broadcast ``(..., 4)``."""
     a = np.asarray(a, dtype=np.float64)
     b = np.asarray(b, dtype=np.float64)
-    ax, ay, az, aw = np.moveaxis(a, -1, 0)
-    bx, by, bz, bw = np.moveaxis(b, -1, 0)
-    return np.stack(
-        [
-            aw * bx + ax * bw + ay * bz - az * by,
-            aw * by - ax * bz + ay * bw + az * bx,
-            aw * bz + ax * by - ay * bx + az * bw,
-            aw * bw - ax * bx - ay * by - az * bz,
-        ],
-        axis=-1,
-    )
+    ax, ay, az, aw = a[..., 0], a[..., 1], a[..., 2], a[..., 3]
+    bx, by, bz, bw = b[..., 0], b[..., 1], b[..., 2], b[..., 3]
+    out = np.empty(np.broadcast_shapes(a.shape, b.shape), dtype=np.float64)
+    out[..., 0] = aw * bx + ax * bw + ay * bz - az * by
+    out[..., 1] = aw * by - ax * bz + ay * bw + az * bx
+    out[..., 2] = aw * bz + ax * by - ay * bx + az * bw
+    out[..., 3] = aw * bw - ax * bx - ay * by - az * bz
+    return out
 
 
 def quat_to_matrix(q: ArrayLike) -> NDArray[np.float64]:
     """Rotation matrices ``(..., 3, 3)`` of quaternions ``(..., 4)`` (normalized first)."""
-    x, y, z, w = np.moveaxis(quat_normalize(q), -1, 0)
+    u = quat_normalize(q)
+    x, y, z, w = u[..., 0], u[..., 1], u[..., 2], u[..., 3]
     xx, yy, zz = x * x, y * y, z * z
     xy, xz, yz = x * y, x * z, y * z
     wx, wy, wz = w * x, w * y, w * z
-    rows = [
-        [1 - 2 * (yy + zz), 2 * (xy - wz), 2 * (xz + wy)],
-        [2 * (xy + wz), 1 - 2 * (xx + zz), 2 * (yz - wx)],
-        [2 * (xz - wy), 2 * (yz + wx), 1 - 2 * (xx + yy)],
-    ]
-    return np.stack([np.stack(r, axis=-1) for r in rows], axis=-2)
+    out = np.empty((*u.shape[:-1], 3, 3), dtype=np.float64)
+    out[..., 0, 0] = 1 - 2 * (yy + zz)
+    out[..., 0, 1] = 2 * (xy - wz)
+    out[..., 0, 2] = 2 * (xz + wy)
+    out[..., 1, 0] = 2 * (xy + wz)
+    out[..., 1, 1] = 1 - 2 * (xx + zz)
+    out[..., 1, 2] = 2 * (yz - wx)
+    out[..., 2, 0] = 2 * (xz - wy)
+    out[..., 2, 1] = 2 * (yz + wx)
+    out[..., 2, 2] = 1 - 2 * (xx + yy)
+    return out
 
 
 def matrix_to_quat(rot: ArrayLike) -> Quat:

@@ -95,6 +95,8 @@ def _collect(
                         taken += 1
                 seen += 1
             continue
+        if msg.topic in found.infos:  # a camera model is read once (the first message)
+            continue
         frame = decode_message(msg)
         if isinstance(frame, tuple):
             found.transforms.extend(frame)
