@@ -122,6 +122,7 @@ class _ChunkReader:
         self.start, self.end = window
         self.check_crcs = check_crcs
         self._zstd = zstandard.ZstdDecompressor()
+        self._raw = bytearray()
 
     def may_hold(self, channel_ids: Collection[int]) -> bool:
         """Whether a chunk with messages on ``channel_ids`` (empty: unknown) matters."""
@@ -132,23 +133,28 @@ class _ChunkReader:
     def read(self, offset: int, length: int) -> list[tuple[int, Item]]:
         """``(position in the chunk, item)`` of the wanted messages of the chunk record at
         ``offset`` (``length`` bytes with its opcode and length fields)."""
+        # The compressed chunk goes into one reused buffer (a fresh 1 MB object per chunk
+        # costs page faults); an uncompressed chunk's payloads are views, so it gets its own.
+        if len(self._raw) < length:
+            self._raw = bytearray(length)
+        raw = memoryview(self._raw)[:length]
         self.stream.seek(offset)
-        raw = self.stream.read(length)
-        if len(raw) != length:
-            raise EndOfFile(f"the chunk at offset {offset} ends early ({len(raw)} of {length} B)")
+        got = self.stream.readinto(raw)  # type: ignore[attr-defined]
+        if got != length:
+            raise EndOfFile(f"the chunk at offset {offset} ends early ({got} of {length} B)")
         opcode, _ = _RECORD.unpack_from(raw, 0)
         if opcode != _OP_CHUNK:
             raise McapError(f"the chunk index points at offset {offset}, which holds no chunk")
         _, _, size, crc = _CHUNK.unpack_from(raw, _RECORD.size)
         pos = _RECORD.size + _CHUNK.size
         (n,) = _U32.unpack_from(raw, pos)
-        compression = raw[pos + 4 : pos + 4 + n].decode()
+        compression = bytes(raw[pos + 4 : pos + 4 + n]).decode()
         pos += 4 + n
         (n,) = _U64.unpack_from(raw, pos)
         pos += 8
         if pos + n > length:
             raise McapError(f"the chunk at offset {offset} is shorter than its records")
-        data = self._decompress(compression, memoryview(raw)[pos : pos + n], size, offset)
+        data = self._decompress(compression, raw[pos : pos + n], size, offset)
         if self.check_crcs and crc != 0:
             actual = crc32(data)
             if actual != crc:
@@ -164,7 +170,7 @@ class _ChunkReader:
         elif compression == "lz4":
             data = lz4.frame.decompress(records)
         elif compression == "":
-            return records
+            return bytes(records)  # out of the reused buffer: the payloads will view it
         else:
             raise UnsupportedCompressionError(compression)
         if len(data) != size:
