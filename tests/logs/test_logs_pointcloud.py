@@ -86,6 +86,18 @@ def test_invalid_returns_are_masked_in_place() -> None:
     assert scan.xyz.shape == (6, 3) and scan.shape == (2, 3)
 
 
+def test_non_finite_intensity_reads_as_finite_and_the_message_is_untouched() -> None:
+    xyz = _xyz(4)
+    raw = np.array([1.5, np.nan, np.inf, -np.inf], np.float32)
+    cloud = encode.pointcloud2(STAMP, "l", _fields(xyz, intensity=raw), 2, 2)
+    before = bytes(np.asarray(cloud.data))
+    scan = decode_pointcloud2(_msg(cloud))
+    big = np.finfo(np.float32).max
+    np.testing.assert_array_equal(scan.intensity, [1.5, 0.0, big, -big])
+    assert scan.intensity.dtype == np.float32
+    assert bytes(np.asarray(cloud.data)) == before  # cleaned in a copy, not in the message
+
+
 def test_row_padding_is_skipped() -> None:
     xyz = _xyz(6)
     cloud = encode.pointcloud2(STAMP, "l", _fields(xyz), 2, 3)

@@ -130,17 +130,19 @@ def decode_pointcloud2(msg: LogMessage) -> LidarScan:
     ):
         intensity_name = "reflectivity"
     intensity = (
-        fields[intensity_name].astype(np.float32)
+        fields[intensity_name].astype(np.float32)  # a copy of our own
         if intensity_name
         else np.zeros(len(xyz), np.float32)
     )
+    if intensity_name and fields[intensity_name].dtype.kind == "f":  # integers are finite
+        np.nan_to_num(intensity, copy=False)
     time_name = _first(TIME_FIELDS, fields)
     ring_name = _first(RING_FIELDS, fields)
     return LidarScan(
         stamp_ns=stamp,
         frame_id=cloud.header.frame_id.lstrip("/"),
         xyz=xyz,
-        intensity=np.nan_to_num(intensity.reshape(-1)),
+        intensity=intensity.reshape(-1),
         valid=valid,
         time_offset_ns=_time_offsets(fields[time_name].reshape(-1), stamp) if time_name else None,
         shape=(height, width) if height > 1 else None,
