@@ -5,6 +5,7 @@ from __future__ import annotations
 from pathlib import Path
 
 import numpy as np
+import pytest
 from _logdata import camera_info, cloud_fields
 from mcap.writer import Writer
 from rosbags.convert.converter import migrate_message
@@ -14,10 +15,13 @@ from semfuse_cli.logs import decode_message, encode, open_log
 from semfuse_cli.logs._typestores import ros1_store, ros2_store
 
 
-def _write_ros1_mcap(path: Path) -> None:
+def _write_ros1_mcap(path: Path, repeat: int = 1) -> None:
+    """``repeat``: the cloud's rows repeated (1024: a 700 kB payload, read as a view)."""
     fields, _ = cloud_fields()
+    fields = {k: np.tile(v, repeat) for k, v in fields.items()}
+    cloud = encode.pointcloud2(5, "lidar", fields, 4 * repeat, 8)
     messages = [
-        ("/points", "sensor_msgs/msg/PointCloud2", encode.pointcloud2(5, "lidar", fields, 4, 8)),
+        ("/points", "sensor_msgs/msg/PointCloud2", cloud),
         ("/camera_info", "sensor_msgs/msg/CameraInfo", encode.camera_info(camera_info(6))),
     ]
     cache: dict[str, object] = {}
@@ -35,9 +39,10 @@ def _write_ros1_mcap(path: Path) -> None:
         writer.finish()  # type: ignore[no-untyped-call]
 
 
-def test_ros1_profile_mcap(tmp_path: Path) -> None:
+@pytest.mark.parametrize("repeat", [1, 1024])
+def test_ros1_profile_mcap(tmp_path: Path, repeat: int) -> None:
     path = tmp_path / "ros1.mcap"
-    _write_ros1_mcap(path)
+    _write_ros1_mcap(path, repeat)
     with open_log(path) as log:
         assert {t: s.msgtype for t, s in log.topics.items()} == {
             "/camera_info": "sensor_msgs/msg/CameraInfo",
@@ -47,6 +52,6 @@ def test_ros1_profile_mcap(tmp_path: Path) -> None:
     assert [m.ros_version for m in messages] == [1, 1]
     scan = decode_message(messages[0])
     info = decode_message(messages[1])
-    assert isinstance(scan, LidarScan) and scan.shape == (4, 8)
-    np.testing.assert_array_equal(scan.xyz, cloud_fields()[1])
+    assert isinstance(scan, LidarScan) and scan.shape == (4 * repeat, 8)
+    np.testing.assert_array_equal(scan.xyz, np.tile(cloud_fields()[1], (repeat, 1)))
     assert isinstance(info, CameraInfo) and info.k[0, 0] == 400.0  # read from ROS 1 'K'
