@@ -379,8 +379,7 @@ class Trajectory:
             a = np.where(end == 0, 0, k - 2)
             span = (self._stamps[a + 1] - self._stamps[a]).astype(np.float64) / _NS_PER_S
             lin = (self._trans[a + 1] - self._trans[a]) / span[:, None]
-            rel = quat_multiply(quat_conjugate(self._quats[a]), self._quats[a + 1])
-            ang = quat_log(rel) / span[:, None]
+            ang = self._rotation_terms[0][a] / span[:, None]  # the end segment's log(q0^-1 q1)
         else:  # one pose and no twist: hold it
             lin = np.zeros((t.size, 3))
             ang = np.zeros((t.size, 3))

@@ -145,7 +145,7 @@ class McapLog:
             gen = linear.iter_messages(
                 wanted, log_time_order=False, starting_at=start_ns, ending_at=end_ns
             )
-        elif not self._reader.get_summary().chunk_indexes:
+        elif not (summary := self._reader.get_summary()).chunk_indexes:
             # Unchunked: the library reads the records in file order and sorts them.
             gen = self._reader.iter_messages(
                 wanted, log_time_order=True, starting_at=start_ns, ending_at=end_ns
@@ -153,12 +153,7 @@ class McapLog:
         else:
             # The library's summary, our chunk walk (no copies of unwanted payloads).
             gen = indexed_messages(
-                self._stream,
-                self._reader.get_summary(),
-                wanted,
-                start_ns,
-                end_ns,
-                check_crcs=self.check_crcs,
+                self._stream, summary, wanted, start_ns, end_ns, check_crcs=self.check_crcs
             )
         try:
             yield from gen

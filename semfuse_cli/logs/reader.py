@@ -132,10 +132,10 @@ def open_log(
     (split bags are read as one log). With ``skip_corrupt`` a damaged log is read up to the
     damage and ``log.damage`` says what happened; otherwise damage raises
     :class:`CorruptLogError`. ``mcap_library`` reads every MCAP file, ROS 2 profile included,
-    with the ``mcap`` library's indexed reader instead of rosbags: 1.4-1.8x faster on the
-    simulator's zstd-chunked flights (``semfuse process`` uses it). ``check_crcs=False``
-    skips the MCAP chunk checksums there (for a second pass over chunks a first pass has
-    checked already: ~2.5 GB/s of CRC work saved).
+    through the ``mcap`` library's summary and semfuse's own chunk walk
+    (:mod:`._mcap_chunks`) instead of rosbags (``semfuse process`` uses it).
+    ``check_crcs=False`` skips the MCAP chunk checksums there, for a second pass over chunks
+    a first pass has checked already.
     """
     items = [paths] if isinstance(paths, str | Path) else list(paths)
     if not items:

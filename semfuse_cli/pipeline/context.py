@@ -102,7 +102,7 @@ def _collect(
             found.transforms.extend(frame)
         elif isinstance(frame, PoseStamped):
             found.poses.append(frame)
-        elif isinstance(frame, CameraInfo) and msg.topic not in found.infos:
+        elif isinstance(frame, CameraInfo):
             found.infos[msg.topic] = frame
     return found
 

@@ -16,7 +16,6 @@ from __future__ import annotations
 import dataclasses
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
@@ -39,7 +38,9 @@ _IMAGE_BITS = np.uint8(Modality.RGB_SEG | Modality.RGB_DET | Modality.THERMAL_DE
 
 @dataclass(frozen=True, slots=True, eq=False)
 class LabeledScan:
-    """A scan between labeling and storing: the fused cloud and the extra properties."""
+    """A scan between labeling and storing: the fused cloud and the extra properties.
+
+    ``synced.scan`` holds the scan's valid returns only (:meth:`ScanStage.label`)."""
 
     index: int
     synced: SyncedScan
@@ -199,7 +200,6 @@ class ScanStage:
         """Map frame, PLY file and map update of a labeled scan (scans in order)."""
         index, synced, fused, extra = labeled.index, labeled.synced, labeled.fused, labeled.extra
         scan, timer, tax = synced.scan, self.timer, self.taxonomy
-        valid, labels = scan.valid, fused.labels
         with timer.stage("to_map_frame"):
             points, in_map = self.points_in_map(synced)
         rng = point_ranges(scan.xyz).astype(np.float32, copy=False)
@@ -211,9 +211,9 @@ class ScanStage:
             with timer.stage("write_cloud"):
                 self._write(index, synced, points=points, fused=fused, extra=extra, in_map=in_map)
         if self.voxel_map is not None and in_map:
-            keep = valid & (labels != tax.unlabeled_id)
+            keep = fused.labels != tax.unlabeled_id  # the points are the valid ones (label)
             with timer.stage("mapping"):
-                self.voxel_map.integrate(points[keep[valid]], fused.scores[keep], scan.stamp_ns)
+                self.voxel_map.integrate(points[keep], fused.scores[keep], scan.stamp_ns)
 
     def _write(
         self,
@@ -229,21 +229,15 @@ class ScanStage:
         frame = "map" if in_map else scan.frame_id
         if in_map and self.trajectory is not None:
             frame = self.trajectory.frame_id
-        # Invalid returns (no echo) carry no position worth a vertex; a labeled scan holds
-        # valid points only (see label), so usually there is nothing to drop.
-        keep = None if scan.valid.all() else scan.valid
-
-        def kept(values: NDArray[Any]) -> NDArray[Any]:
-            return values if keep is None else values[keep]
-
+        # A labeled scan holds its valid returns only (see label): one vertex per point.
         path = write_labeled_cloud(
             self.run.cloud_path(index, max(scan.stamp_ns, 0)),
             points,
-            kept(fused.labels),
-            kept(fused.colors),
-            scores=kept(fused.scores) if self.config.output.cloud_scores else None,
-            in_fov=kept(fused.in_fov),
-            extra={name: kept(values) for name, values in extra.items()},
+            fused.labels,
+            fused.colors,
+            scores=fused.scores if self.config.output.cloud_scores else None,
+            in_fov=fused.in_fov,
+            extra=extra,
             class_names=self.taxonomy.names,
             comments=[f"stamp_ns {scan.stamp_ns}", f"frame_id {frame}"],
         )
