@@ -7,11 +7,13 @@ from pathlib import Path
 import numpy as np
 import pytest
 from _logdata import camera_info, cloud_fields
+from mcap.reader import make_reader
 from mcap.writer import Writer
 from rosbags.convert.converter import migrate_message
 
 from semfuse_cli.frames import CameraInfo, LidarScan
 from semfuse_cli.logs import decode_message, encode, open_log
+from semfuse_cli.logs._mcap_chunks import indexed_messages
 from semfuse_cli.logs._typestores import ros1_store, ros2_store
 
 
@@ -55,3 +57,12 @@ def test_ros1_profile_mcap(tmp_path: Path, repeat: int) -> None:
     assert isinstance(scan, LidarScan) and scan.shape == (4 * repeat, 8)
     np.testing.assert_array_equal(scan.xyz, np.tile(cloud_fields()[1], (repeat, 1)))
     assert isinstance(info, CameraInfo) and info.k[0, 0] == 400.0  # read from ROS 1 'K'
+    # The large cloud reached rosbags as a view of its chunk, the small one as a copy.
+    with path.open("rb") as fh:
+        summary = make_reader(fh).get_summary()
+        payloads = {
+            c.topic: m.data
+            for _, c, m in indexed_messages(fh, summary, None, None, None, check_crcs=True)
+        }
+    assert isinstance(payloads["/points"], memoryview if repeat > 1 else bytes)
+    assert isinstance(payloads["/camera_info"], bytes)
