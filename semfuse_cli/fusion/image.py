@@ -79,6 +79,15 @@ def class_alpha(taxonomy: Taxonomy, overrides: dict[str, float] | None = None) -
     return alpha
 
 
+def _runs(alpha: F32) -> tuple[tuple[int, int, float], ...]:
+    """``(first, stop, alpha)`` of each run of consecutive classes with the same alpha
+    (the taxonomy's dynamic classes are consecutive: three runs instead of 15 classes)."""
+    values = alpha.tolist()
+    starts = [k for k in range(len(values)) if k == 0 or values[k] != values[k - 1]]
+    stops = [*starts[1:], len(values)]
+    return tuple((a, b, values[a]) for a, b in zip(starts, stops, strict=True))
+
+
 @dataclass(frozen=True, slots=True, eq=False)
 class _Previous:
     """What the next frame needs: the fused scores, depth, pose and stamp of this one."""
@@ -125,6 +134,7 @@ class ImageFuser:
         self.taxonomy = taxonomy
         self.camera = camera
         self.alpha = class_alpha(taxonomy, dict(config.alpha))
+        self._alpha_runs = _runs(self.alpha)
         self.warper = PixelWarper(
             camera,
             tolerance_m=config.warp_tolerance_m,
@@ -236,9 +246,9 @@ class ImageFuser:
         scale: F32 | None = None
         if warp is not None:
             previous = warp.band(rows, band)
-            for k, a in enumerate(self.alpha.tolist()):  # Eq. 4; 2-D rows, see _scores
-                row = band[k : k + 1]
-                cv2.addWeighted(row, a, previous[k : k + 1], 1.0 - a, 0.0, dst=row)
+            for k0, k1, a in self._alpha_runs:  # Eq. 4, one call per run of equal alpha
+                rows_k = band[k0:k1]
+                cv2.addWeighted(rows_k, a, previous[k0:k1], 1.0 - a, 0.0, dst=rows_k)
             if self.config.normalize:
                 scale = inverse_sums(band)
         if votes is not None:

@@ -82,6 +82,7 @@ class _LensTable:
 
     def __init__(self, camera: CameraModel) -> None:
         w, h = camera.width, camera.height
+        self._scratch: tuple[F32, F32, F32] | None = None
         us = np.linspace(-0.5, w - 0.5, 2 * w)
         vs = np.linspace(-0.5, h - 0.5, 2 * h)
         border = np.concatenate(
@@ -130,16 +131,27 @@ class _LensTable:
     def lookup_cells(self, cx: F32, cy: F32) -> tuple[F32, F32]:
         """Pixels ``u, v`` at table cells ``cx, cy`` (``(h, w)`` planes each); NaN and
         cells off the table read :data:`OUTSIDE`."""
-        uv = cv2.remap(
+        shape = cx.shape
+        if self._scratch is None or self._scratch[0].shape[:2] != shape:
+            self._scratch = (
+                np.empty((*shape, 4), dtype=np.float32),
+                np.empty(shape, dtype=np.float32),
+                np.empty(shape, dtype=np.float32),
+            )
+        uv, rest_a, rest_b = self._scratch
+        cv2.remap(
             self.table,
             cx,
             cy,
             cv2.INTER_LINEAR,
+            dst=uv,
             borderMode=cv2.BORDER_CONSTANT,
             borderValue=(float(OUTSIDE), float(OUTSIDE), 0.0, 0.0),
         )
-        # Splitting all four channels costs what extracting one does.
-        u, v, _, _ = (np.asarray(c, dtype=np.float32) for c in cv2.split(uv))
+        # The interleaved result and the two unused channels are scratch kept between
+        # calls; splitting all four channels costs what extracting one does.
+        u, v = np.empty(shape, dtype=np.float32), np.empty(shape, dtype=np.float32)
+        cv2.split(uv, [u, v, rest_a, rest_b])
         return u, v
 
     def lookup(self, x: F32, y: F32) -> tuple[F32, F32]:
@@ -161,11 +173,15 @@ class RayProjector:
     where ``P`` maps normalized coordinates to pixels (``K``, no distortion) or to
     lens-table cells (:class:`_LensTable`). A camera whose lens cannot be tabulated goes
     through :meth:`CameraModel.project` per point.
+
+    A projector keeps scratch planes between calls: use one per thread (an
+    :class:`~.image.ImageFuser` owns its own).
     """
 
     def __init__(self, rays: F32, camera: CameraModel) -> None:
         """``rays``: ``(h, w, 3)`` unit-depth rays of any grid of source pixels."""
         self.camera = camera
+        self._scratch: tuple[F32, ...] | None = None
         ray_z = rays[:, :, 2]
         self._ray_z = None if np.all(ray_z == 1.0) else np.ascontiguousarray(ray_z)
         with np.errstate(divide="ignore", invalid="ignore"):
@@ -188,19 +204,17 @@ class RayProjector:
         in effect the rotation alone). Positions beyond the lens table are
         :data:`OUTSIDE`; behind the camera, anything (their depth is negative).
         """
-        z = np.asarray(cv2.patchNaNs(depth.copy(), _FAR_M), dtype=np.float32)
-        inverse = np.asarray(cv2.divide(1.0, z), dtype=np.float32)
+        z, inverse, hx, hy, hz, cell_u, cell_v = self._work(depth.shape)
+        np.copyto(z, depth)
+        cv2.patchNaNs(z, _FAR_M)
+        cv2.divide(1.0, z, dst=inverse)
         if self._ray_z is not None:
             cv2.divide(inverse, self._ray_z, dst=inverse)
         to_image = np.eye(3) if self._to_image is None else self._to_image
         a = (to_image @ np.asarray(t_camera_source, dtype=np.float64)[:3, :]).tolist()
-        hx, hy, hz = (
-            np.asarray(
-                cv2.scaleAdd(inverse, r[3], cv2.addWeighted(self._x, r[0], self._y, r[1], r[2])),
-                dtype=np.float32,
-            )
-            for r in a
-        )
+        for h, r in zip((hx, hy, hz), a, strict=True):
+            cv2.addWeighted(self._x, r[0], self._y, r[1], r[2], dst=h)
+            cv2.scaleAdd(inverse, r[3], h, dst=h)
         # X's z is the third homogeneous coordinate times z (times r_z).
         z_out = np.asarray(cv2.multiply(hz, z), dtype=np.float32)
         if self._ray_z is not None:
@@ -211,12 +225,21 @@ class RayProjector:
             exact, _ = self.camera.project(points.reshape(-1, 3))
             uv = exact.astype(np.float32).reshape(*z.shape, 2)
             return np.ascontiguousarray(uv[:, :, 0]), np.ascontiguousarray(uv[:, :, 1]), z_out
+        if self.table is None:  # K itself: the pixels are the result
+            cell_u, cell_v = np.empty_like(hx), np.empty_like(hy)
         with np.errstate(divide="ignore", invalid="ignore"):
-            u = np.asarray(cv2.divide(hx, hz), dtype=np.float32)
-            v = np.asarray(cv2.divide(hy, hz), dtype=np.float32)
+            cv2.divide(hx, hz, dst=cell_u)
+            cv2.divide(hy, hz, dst=cell_v)
         if self.table is not None:
-            u, v = self.table.lookup_cells(u, v)
-        return u, v, z_out
+            return (*self.table.lookup_cells(cell_u, cell_v), z_out)
+        return cell_u, cell_v, z_out
+
+    def _work(self, shape: tuple[int, ...]) -> tuple[F32, ...]:
+        """Seven ``shape`` float32 scratch planes, kept between calls (a projector serves
+        one camera's frames in turn; no fresh 1.6 MB planes per frame at 848x480)."""
+        if self._scratch is None or self._scratch[0].shape != shape:
+            self._scratch = tuple(np.empty(shape, dtype=np.float32) for _ in range(7))
+        return self._scratch
 
 
 class PixelWarper:
