@@ -140,4 +140,29 @@ def test_scores_bilinear_upsampling_is_exact_on_a_ramp() -> None:
     back = geometry.scores_to_image(ramp)[:, :, 0]
     # image column x -> grid (x + 0.5) / 4 - 0.5, clamped to [0, 3]
     expected = np.clip((np.arange(16) + 0.5) / 4 - 0.5, 0, 3)
-    np.testing.assert_allclose(back[0], expected, atol=1e-2)  # remap uses 5-bit weights
+    np.testing.assert_allclose(back[0], expected, atol=1e-6)  # cv2.resize: float weights
+
+
+def test_stretched_scores_are_bilinear_with_exact_weights() -> None:
+    """The resize path against a float64 bilinear reference: 80 x 48 cells of 15 classes
+    (the bundled segmentation's output grid) to 848 x 480 pixels."""
+    spec = replace(SPEC, width=320, height=192, resize="resize")
+    geometry = ImageGeometry.fit(848, 480, spec)
+    assert geometry.stretched
+    scores = np.random.default_rng(3).random((48, 80, 15), dtype=np.float32)
+    back = geometry.scores_to_image(scores)
+    xs = np.clip((np.arange(848) + 0.5) * 80 / 848 - 0.5, 0, 79)
+    ys = np.clip((np.arange(480) + 0.5) * 48 / 480 - 0.5, 0, 47)
+    x0, y0 = np.floor(xs).astype(int), np.floor(ys).astype(int)
+    x1, y1 = np.minimum(x0 + 1, 79), np.minimum(y0 + 1, 47)
+    fx, fy = (xs - x0)[None, :, None], (ys - y0)[:, None, None]
+    s = scores.astype(np.float64)
+    expected = (
+        s[y0][:, x0] * (1 - fx) * (1 - fy)
+        + s[y0][:, x1] * fx * (1 - fy)
+        + s[y1][:, x0] * (1 - fx) * fy
+        + s[y1][:, x1] * fx * fy
+    )
+    assert back.shape == (480, 848, 15) and back.dtype == np.float32
+    np.testing.assert_allclose(back, expected, atol=2e-5)
+    assert not ImageGeometry.fit(100, 50, replace(SPEC, resize="letterbox")).stretched
