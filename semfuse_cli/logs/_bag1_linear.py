@@ -180,6 +180,12 @@ class Bag1LinearLog:
                 continue
             yield rec
 
+    def index_times(
+        self, topic: str, start_ns: int | None = None, end_ns: int | None = None
+    ) -> list[int] | None:
+        """None: a damaged bag has no time index."""
+        return None
+
     def stamps(
         self,
         topics: Sequence[str] | None = None,

@@ -18,7 +18,7 @@ from mcap.reader import NonSeekingReader, make_reader
 from rosbags.typesys import Stores, get_types_from_msg, get_typestore
 
 from semfuse_cli.logs._damage import READ_ERRORS, describe
-from semfuse_cli.logs._mcap_chunks import indexed_messages
+from semfuse_cli.logs._mcap_chunks import indexed_messages, message_index_times
 from semfuse_cli.logs.errors import CorruptLogError, UnsupportedLogError
 from semfuse_cli.logs.records import LogMessage, RosVersion, TopicSummary, normalize_msgtype
 
@@ -29,10 +29,18 @@ _MESSAGE_ENCODINGS: dict[str, RosVersion] = {"ros1": 1, "cdr": 2}
 class McapLog:
     """A log read with the ``mcap`` library. Use as a context manager."""
 
-    def __init__(self, path: Path, *, skip_corrupt: bool = False, check_crcs: bool = True) -> None:
+    def __init__(
+        self,
+        path: Path,
+        *,
+        skip_corrupt: bool = False,
+        check_crcs: bool = True,
+        partial_chunks: bool = False,
+    ) -> None:
         self.path = path
         self.skip_corrupt = skip_corrupt
         self.check_crcs = check_crcs
+        self.partial_chunks = partial_chunks
         self.damage: str | None = None
         self._stream: IO[bytes] | None = None
         self._reader: Any = None
@@ -153,7 +161,13 @@ class McapLog:
         else:
             # The library's summary, our chunk walk (no copies of unwanted payloads).
             gen = indexed_messages(
-                self._stream, summary, wanted, start_ns, end_ns, check_crcs=self.check_crcs
+                self._stream,
+                summary,
+                wanted,
+                start_ns,
+                end_ns,
+                check_crcs=self.check_crcs,
+                partial=self.partial_chunks and wanted is not None,
             )
         try:
             yield from gen
@@ -164,6 +178,24 @@ class McapLog:
                     "--skip-corrupt to read what precedes the damage"
                 ) from err
             self.damage = describe(err)
+
+    def index_times(
+        self, topic: str, start_ns: int | None = None, end_ns: int | None = None
+    ) -> list[int] | None:
+        """Sorted log times of ``topic``'s messages in ``[start_ns, end_ns]``, read from the
+        message index records after each chunk (nothing decompressed); None when the file
+        has no chunk indexes or a chunk has no message indexes."""
+        if self._stream is None:
+            raise RuntimeError("use the log inside a `with open_log(...)` block")
+        summary = None if self._linear else self._reader.get_summary()
+        if summary is None or not summary.chunk_indexes:
+            return None
+        try:
+            return message_index_times(self._stream, summary, topic, start_ns, end_ns)
+        except READ_ERRORS as err:
+            raise CorruptLogError(
+                f"{self.path}: the MCAP file's message indexes are damaged ({describe(err)})"
+            ) from err
 
     def stamps(
         self,

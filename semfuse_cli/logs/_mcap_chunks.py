@@ -12,6 +12,13 @@ chunk, which lives as long as they do). Payloads under :data:`COPY_BELOW` bytes 
 so that a small message kept for a whole run (a pose, a camera model) does not hold on to
 a whole chunk.
 
+With ``partial``, a chunk is decompressed only as far as its last wanted message in the
+window, found in the message index records after the chunk (a chunk with none is not read
+at all): pass 1 reads the small topics of chunks that mostly end in a LiDAR or camera
+payload, and on the benchmark flight needs about a third of their bytes. A chunk's CRC
+covers all of its records, so it is checked only where a chunk is read to its end; pass 2,
+which reads the sensor data, checks the rest.
+
 The order is the library's: by log time, then chunk offset, then position in the chunk;
 chunks whose time ranges overlap are merged through one heap. Chunk CRCs are checked when
 asked, like the library's ``validate_crcs``, with ISA-L's CRC-32 (``isal``): zlib's took
@@ -40,12 +47,13 @@ from mcap.records import Channel, Message, Schema
 #: Payloads shorter than this are copied out of their chunk (bytes).
 COPY_BELOW = 65536
 
-_OP_SCHEMA, _OP_CHANNEL, _OP_MESSAGE, _OP_CHUNK = 0x03, 0x04, 0x05, 0x06
+_OP_SCHEMA, _OP_CHANNEL, _OP_MESSAGE, _OP_CHUNK, _OP_MESSAGE_INDEX = 0x03, 0x04, 0x05, 0x06, 0x07
 _RECORD = struct.Struct("<BQ")  # opcode, content length
 _CHUNK = struct.Struct("<QQQI")  # message start / end time, uncompressed size, its CRC
 _MESSAGE = struct.Struct("<HIQQ")  # channel id, sequence, log time, publish time
 _U32 = struct.Struct("<I")
 _U64 = struct.Struct("<Q")
+_INDEX = struct.Struct("<HI")  # a message index record: channel id, entries' byte length
 
 Item = tuple[Schema | None, Channel, Message]
 
@@ -62,13 +70,16 @@ def indexed_messages(
     end_ns: int | None,
     *,
     check_crcs: bool,
+    partial: bool = False,
 ) -> Iterator[Item]:
     """``(schema, channel, message)`` of ``topics`` (None: all) with
     ``start_ns <= log_time <= end_ns`` (None: open), in log-time order.
 
     ``summary`` is the ``mcap`` library's ``Summary`` of the file behind ``stream`` (it must
-    have chunk indexes). Raises ``McapError``, ``zstandard.ZstdError``, ``struct.error`` or
-    ``RuntimeError`` (lz4) for a damaged chunk.
+    have chunk indexes). ``partial``: decompress each chunk only up to its last wanted
+    message (module docstring; chunks without message indexes are read whole). Raises
+    ``McapError``, ``zstandard.ZstdError``, ``struct.error`` or ``RuntimeError`` (lz4) for
+    a damaged chunk.
     """
     lo = -1 if start_ns is None else start_ns
     hi = (1 << 64) if end_ns is None else end_ns
@@ -91,10 +102,45 @@ def indexed_messages(
         ):
             ci = chunks[nxt]
             nxt += 1
-            for index, item in reader.read(ci.chunk_start_offset, ci.chunk_length):
+            prefix = reader.prefix(ci) if partial else None
+            if prefix == 0:
+                continue  # no wanted message inside the window
+            for index, item in reader.read(ci.chunk_start_offset, ci.chunk_length, prefix):
                 heapq.heappush(pending, (item[2].log_time, ci.chunk_start_offset, index, item))
         if pending:
             yield heapq.heappop(pending)[3]
+
+
+def message_index_times(
+    stream: IO[bytes], summary: Any, topic: str, start_ns: int | None, end_ns: int | None
+) -> list[int] | None:
+    """Sorted log times of ``topic``'s messages in ``[start_ns, end_ns]`` from the message
+    index records after the chunks; None when a chunk has no message indexes (the topic's
+    messages cannot be told without reading it)."""
+    lo = -1 if start_ns is None else start_ns
+    hi = (1 << 64) if end_ns is None else end_ns
+    ids = {cid for cid, ch in summary.channels.items() if ch.topic == topic}
+    times: list[int] = []
+    for ci in summary.chunk_indexes:
+        offsets: dict[int, int] = ci.message_index_offsets
+        if not offsets:
+            return None
+        if ci.message_end_time < lo or ci.message_start_time > hi:
+            continue
+        for cid in ids.intersection(offsets):
+            stream.seek(offsets[cid])
+            head = stream.read(_RECORD.size + _INDEX.size)
+            if len(head) != _RECORD.size + _INDEX.size:
+                raise EndOfFile(f"the message index at offset {offsets[cid]} ends early")
+            opcode, length = _RECORD.unpack_from(head, 0)
+            channel, n = _INDEX.unpack_from(head, _RECORD.size)
+            if opcode != _OP_MESSAGE_INDEX or channel != cid or n % 16 or _INDEX.size + n > length:
+                raise McapError(f"no message index of channel {cid} at offset {offsets[cid]}")
+            body = stream.read(n)
+            if len(body) != n:
+                raise EndOfFile(f"the message index at offset {offsets[cid]} ends early")
+            times.extend(t for t in struct.unpack(f"<{n // 8}Q", body)[0::2] if lo <= t <= hi)
+    return sorted(times)
 
 
 class _ChunkReader:
@@ -130,9 +176,53 @@ class _ChunkReader:
             return True
         return not self.wanted.isdisjoint(channel_ids)
 
-    def read(self, offset: int, length: int) -> list[tuple[int, Item]]:
+    def prefix(self, ci: Any) -> int | None:
+        """How many decompressed bytes of chunk ``ci`` hold all its wanted messages inside
+        the window: 0 for none, None for all of them (the chunk ends with one, or its
+        message indexes are missing or name a channel the summary lacks)."""
+        offsets: dict[int, int] = ci.message_index_offsets
+        size, span = int(ci.uncompressed_size), int(ci.message_index_length)
+        if self.wanted is None or not offsets or span <= 0:
+            return None
+        if any(cid not in self.channels for cid in offsets):
+            return None  # a channel defined inside the chunk: it may be wanted
+        first = min(offsets.values())
+        self.stream.seek(first)
+        block = self.stream.read(span)
+        if len(block) != span:
+            raise EndOfFile(f"the message indexes at offset {first} end early")
+        last = -1  # where the last wanted message inside the window starts
+        starts: list[int] = []  # where every indexed message starts
+        pos = 0
+        while pos < span:
+            opcode, length = _RECORD.unpack_from(block, pos)
+            body = pos + _RECORD.size
+            pos = body + length
+            if pos > span:
+                raise McapError(f"a message index at offset {first} runs past its records")
+            if opcode != _OP_MESSAGE_INDEX:
+                continue
+            cid, n = _INDEX.unpack_from(block, body)
+            if _INDEX.size + n > length or n % 16:
+                raise McapError(f"a message index at offset {first} is malformed")
+            entries = struct.unpack_from(f"<{n // 8}Q", block, body + _INDEX.size)
+            times, places = entries[0::2], entries[1::2]
+            starts.extend(places)
+            if cid in self.wanted:
+                for t, at in zip(times, places, strict=True):
+                    if self.start <= t <= self.end and at > last:
+                        last = at
+        if last < 0:
+            return 0
+        # The wanted message ends where the next indexed message starts (or the chunk does;
+        # an unindexed channel or schema record in between only makes the prefix longer).
+        end = min((at for at in starts if at > last), default=size)
+        return None if end >= size else end
+
+    def read(self, offset: int, length: int, prefix: int | None = None) -> list[tuple[int, Item]]:
         """``(position in the chunk, item)`` of the wanted messages of the chunk record at
-        ``offset`` (``length`` bytes with its opcode and length fields)."""
+        ``offset`` (``length`` bytes with its opcode and length fields); with ``prefix``,
+        of its first ``prefix`` decompressed bytes only (and no CRC check)."""
         # The compressed chunk goes into one reused buffer (a fresh 1 MB object per chunk
         # costs page faults); an uncompressed chunk's payloads are views, so it gets its own.
         if len(self._raw) < length:
@@ -154,6 +244,8 @@ class _ChunkReader:
         pos += 8
         if pos + n > length:
             raise McapError(f"the chunk at offset {offset} is shorter than its records")
+        if prefix is not None:
+            return self._messages(self._head(compression, raw[pos : pos + n], prefix), offset)
         data = self._decompress(compression, raw[pos : pos + n], size, offset)
         if self.check_crcs and crc != 0:
             actual = crc32(data)
@@ -177,6 +269,32 @@ class _ChunkReader:
             raise McapError(
                 f"the chunk at offset {offset} decompresses to {len(data)} B, not {size} B"
             )
+        return data
+
+    def _head(self, compression: str, records: memoryview, size: int) -> Any:
+        """The first ``size`` bytes of the chunk's decompressed records."""
+        if compression == "zstd":
+            reader = self._zstd.stream_reader(records)
+            parts = [reader.read(size)]
+            got = len(parts[0])
+            while got < size and (more := reader.read(size - got)):
+                parts.append(more)
+                got += len(more)
+            data = parts[0] if len(parts) == 1 else b"".join(parts)
+        elif compression == "lz4":
+            lz4_reader = lz4.frame.LZ4FrameDecompressor()
+            data = lz4_reader.decompress(records, max_length=size)
+            while len(data) < size and not lz4_reader.eof:
+                more = lz4_reader.decompress(b"", max_length=size - len(data))
+                if not more:
+                    break
+                data += more
+        elif compression == "":
+            data = bytes(records[:size])  # out of the reused buffer: the payloads view it
+        else:
+            raise UnsupportedCompressionError(compression)
+        if len(data) != size:
+            raise McapError(f"a chunk's records end after {len(data)} B, before {size} B")
         return data
 
     def _messages(self, data: Any, offset: int) -> list[tuple[int, Item]]:

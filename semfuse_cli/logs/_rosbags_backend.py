@@ -110,6 +110,12 @@ class RosbagsLog:
                 ) from err
             self.damage = describe(err)
 
+    def index_times(
+        self, topic: str, start_ns: int | None = None, end_ns: int | None = None
+    ) -> list[int] | None:
+        """None: rosbags offers no index of message times without reading them."""
+        return None
+
     def stamps(
         self,
         topics: Sequence[str] | None = None,

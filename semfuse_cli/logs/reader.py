@@ -43,6 +43,13 @@ class Log(Protocol):
     @property
     def end_ns(self) -> int | None: ...
 
+    def index_times(
+        self, topic: str, start_ns: int | None = None, end_ns: int | None = None
+    ) -> list[int] | None:
+        """Sorted log times of a topic's messages in the window from the file's index
+        alone (no decompression), or None where the format or file offers none."""
+        ...
+
     def stamps(
         self,
         topics: Sequence[str] | None = None,
@@ -125,6 +132,7 @@ def open_log(
     skip_corrupt: bool = False,
     mcap_library: bool = False,
     check_crcs: bool = True,
+    partial_chunks: bool = False,
 ) -> Log:
     """Open a flight log for streaming.
 
@@ -135,7 +143,9 @@ def open_log(
     through the ``mcap`` library's summary and semfuse's own chunk walk
     (:mod:`._mcap_chunks`) instead of rosbags (``semfuse process`` uses it).
     ``check_crcs=False`` skips the MCAP chunk checksums there, for a second pass over chunks
-    a first pass has checked already.
+    a first pass has checked already. ``partial_chunks`` (with ``mcap_library``) decompresses
+    each chunk only up to its last wanted message when reading some topics: for a first pass
+    over small topics; a chunk read so is not CRC-checked (:mod:`._mcap_chunks`).
     """
     items = [paths] if isinstance(paths, str | Path) else list(paths)
     if not items:
@@ -153,7 +163,12 @@ def open_log(
     kind = kinds.pop()
     if kind == ".mcap" and mcap_library:
         _mcap_profile(resolved[0])  # a clear error for a file that is no MCAP
-        return McapLog(resolved[0], skip_corrupt=skip_corrupt, check_crcs=check_crcs)
+        return McapLog(
+            resolved[0],
+            skip_corrupt=skip_corrupt,
+            check_crcs=check_crcs,
+            partial_chunks=partial_chunks,
+        )
     opener = BACKENDS.get(kind)
     if opener is None:
         raise UnsupportedLogError(

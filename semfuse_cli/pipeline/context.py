@@ -107,6 +107,16 @@ def _collect(
     return found
 
 
+def _read_sample(log: Log, topic: str, times: list[int], sample: ScanSample) -> None:
+    """Hand the scans of ``topic`` logged at ``times`` to ``sample.on_scan``, one read each."""
+    for t in times:
+        for msg in log.messages(topics=[topic], start_ns=t, end_ns=t):
+            scan = decode_message(msg)
+            if isinstance(scan, LidarScan):
+                sample.on_scan(scan)
+            break
+
+
 def _halves(log: Log, window: tuple[int | None, int | None]) -> list[tuple[int | None, int | None]]:
     """``window`` split at its middle (inclusive ends: a message at the cut is read twice;
     duplicates are dropped when merging)."""
@@ -128,7 +138,8 @@ def read_context(
     second: Log | None = None,
 ) -> LogContext:
     """Read odometry, TF and camera infos of the selected topics (and, with ``sample``,
-    a few LiDAR scans in the same pass: a log is decompressed once for both).
+    a few LiDAR scans: each one on its own where the log indexes the scans' times, else in
+    the same pass, so that a log is decompressed once for both).
 
     ``window``: the log times to read (None: from the start, to the end). With ``second``,
     another open handle of the same log, the two halves of the window are read on two
@@ -139,9 +150,18 @@ def read_context(
         t for t in (selection.odometry, selection.rgb_info, selection.thermal_info) if t is not None
     ]
     lidar = selection.lidar if sample is not None and sample.count > 0 else None
+    picked = None
+    if lidar is not None and sample is not None:
+        # With an index of the scans' times the sample is read scan by scan afterwards, so
+        # the pass reads the small topics alone (and, on MCAP, only as much of each chunk
+        # as holds them).
+        times = log.index_times(lidar, sample.start_ns, sample.end_ns)
+        if times is not None:
+            picked = times[:: sample.step][: sample.count]
+            lidar = None
     topics = [*wanted, *selection.tf, *([lidar] if lidar else [])]
     lock = threading.Lock()
-    count = sample.count if sample is not None else 0
+    count = sample.count if sample is not None and lidar is not None else 0
     parts = _halves(log, window) if second is not None else [window]
     if second is None or len(parts) == 1:
         results = [
@@ -172,6 +192,8 @@ def read_context(
                 for handle, quota, part in zip((log, second), quotas, parts, strict=True)
             ]
             results = [f.result() for f in futures]
+    if picked and sample is not None and selection.lidar is not None:
+        _read_sample(log, selection.lidar, picked, sample)
     poses = list(results[0].poses)
     if len(results) > 1:
         seen = {(p.stamp_ns, p.child_frame_id) for p in poses}

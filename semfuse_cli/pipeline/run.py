@@ -129,15 +129,17 @@ def process_log(
     opts = options or ProcessOptions()
     tax = taxonomy or load_taxonomy()
 
-    def reopen(check_crcs: bool = True) -> Log:
-        return open_log(log_path, mcap_library=True, check_crcs=check_crcs)
+    def reopen(first_pass: bool = True) -> Log:
+        # Pass 1 reads small topics: only as much of each MCAP chunk as holds them, and
+        # checks the CRCs of the chunks it reads whole; pass 2 checks every chunk it reads.
+        return open_log(log_path, mcap_library=True, partial_chunks=first_pass)
 
     # OpenCV calls on one thread each: the run's own threads keep both cores busy, and
     # OpenCV's pool on top cost 5-6 % more CPU (and wall) on the benchmark flight.
     threads = cv2.getNumThreads()
     cv2.setNumThreads(1)
     try:
-        with open_log(log_path, mcap_library=True) as log:
+        with open_log(log_path, mcap_library=True, partial_chunks=True) as log:
             return _Run(log, cfg, opts, tax, progress, reopen=reopen).execute(out_dir)
     finally:
         cv2.setNumThreads(threads)
@@ -304,7 +306,6 @@ class _Run:
             parallel=self.options.parallel,
         )
         geometry = SyncGeometry(traj, ctx.tf, ctx.camera_infos or None)
-        # Pass 1 read (and checked) every chunk from the start to past the window.
         handles = contextlib.ExitStack()
         log = handles.enter_context(self.reopen(False)) if self.reopen is not None else self.log
         stream = FrameStream(

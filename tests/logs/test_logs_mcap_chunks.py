@@ -11,7 +11,12 @@ from mcap.reader import make_reader
 from mcap.writer import CompressionType, Writer
 
 from semfuse_cli.logs import _mcap_chunks
-from semfuse_cli.logs._mcap_chunks import COPY_BELOW, ChunkCrcError, indexed_messages
+from semfuse_cli.logs._mcap_chunks import (
+    COPY_BELOW,
+    ChunkCrcError,
+    indexed_messages,
+    message_index_times,
+)
 
 TOPICS = ("/a", "/b", "/big")
 
@@ -50,12 +55,21 @@ def summary_of(fh: Any) -> Any:
 
 
 def read(
-    path: Path, topics: list[str] | None, start: int | None, end: int | None, *, ours: bool
+    path: Path,
+    topics: list[str] | None,
+    start: int | None,
+    end: int | None,
+    *,
+    ours: bool,
+    partial: bool = False,
 ) -> list[tuple[Any, ...]]:
     """The messages as ``indexed_messages`` (``ours``) or the library's reader gives them."""
     with path.open("rb") as fh:
         if ours:
-            items = indexed_messages(fh, summary_of(fh), topics, start, end, check_crcs=True)
+            summary = summary_of(fh)
+            items = indexed_messages(
+                fh, summary, topics, start, end, check_crcs=True, partial=partial
+            )
         else:
             items = make_reader(fh).iter_messages(
                 topics, log_time_order=True, starting_at=start, ending_at=end
@@ -88,6 +102,8 @@ def test_same_messages_in_the_same_order_as_the_library(
         expected = read(path, topics, start, end, ours=False)
         got = read(path, topics, start, end, ours=True)
         assert got == expected, (topics, start, end)
+        # Chunks decompressed only up to their last wanted message: the same messages.
+        assert read(path, topics, start, end, ours=True, partial=True) == expected
     everything = read(path, None, None, None, ours=True)
     assert len(everything) == 180
     stamps = [m[1] for m in everything]
@@ -124,10 +140,10 @@ def test_chunks_without_a_wanted_channel_are_not_read(
     original = _mcap_chunks._ChunkReader.read
 
     def counting(
-        self: _mcap_chunks._ChunkReader, offset: int, length: int
+        self: _mcap_chunks._ChunkReader, offset: int, length: int, prefix: int | None = None
     ) -> list[tuple[Any, ...]]:
         read.append(offset)
-        return original(self, offset, length)
+        return original(self, offset, length, prefix)
 
     monkeypatch.setattr(_mcap_chunks._ChunkReader, "read", counting)
     with path.open("rb") as fh:
@@ -152,3 +168,70 @@ def test_a_damaged_chunk_fails_its_crc_unless_unchecked(tmp_path: Path) -> None:
         list(indexed_messages(fh, summary, None, None, None, check_crcs=True))
     with path.open("rb") as fh:
         assert len(list(indexed_messages(fh, summary, None, None, None, check_crcs=False))) == 180
+
+
+def test_partial_reads_stop_after_the_last_wanted_message(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """Each chunk here holds small /a and /b messages and ends with a 100 kB /big one:
+    reading /a and /b decompresses a few percent of the chunks' bytes, and none of a chunk
+    whose wanted messages lie outside the window."""
+    path = tmp_path / "f.mcap"
+    write_mcap(path, CompressionType.ZSTD, overlap=False)
+    heads: list[int] = []
+    original = _mcap_chunks._ChunkReader._head
+
+    def counting(self: _mcap_chunks._ChunkReader, compression: str, records: Any, size: int) -> Any:
+        heads.append(size)
+        return original(self, compression, records, size)
+
+    monkeypatch.setattr(_mcap_chunks._ChunkReader, "_head", counting)
+    with path.open("rb") as fh:
+        summary = summary_of(fh)
+        total = sum(ci.uncompressed_size for ci in summary.chunk_indexes)
+        got = list(
+            indexed_messages(fh, summary, ["/a", "/b"], None, None, check_crcs=True, partial=True)
+        )
+        assert len(got) == 120 and len(heads) >= 40
+        assert sum(heads) < 0.05 * total
+        heads.clear()
+        window = list(
+            indexed_messages(
+                fh, summary, ["/a"], 1_100_000_000, 1_190_000_000, check_crcs=True, partial=True
+            )
+        )
+    assert [m.log_time for _, _, m in window] == [1_100_000_000 + i * 10_000_000 for i in range(10)]
+    assert 0 < len(heads) <= 11
+
+
+def test_a_partial_read_skips_the_crc_of_the_bytes_it_does_not_read(tmp_path: Path) -> None:
+    """Damage in a chunk's unread tail goes unnoticed by a partial read (the CRC covers the
+    whole chunk; pass 2 checks it) and fails a whole read."""
+    path = tmp_path / "f.mcap"
+    write_mcap(path, CompressionType.NONE, overlap=False)
+    with path.open("rb") as fh:
+        summary = summary_of(fh)
+    ci = summary.chunk_indexes[len(summary.chunk_indexes) // 2]
+    data = bytearray(path.read_bytes())
+    data[ci.chunk_start_offset + ci.chunk_length - 20] ^= 0x01  # inside the /big payload
+    path.write_bytes(bytes(data))
+    with path.open("rb") as fh:
+        small = list(
+            indexed_messages(fh, summary, ["/a"], None, None, check_crcs=True, partial=True)
+        )
+        assert len(small) == 60
+        with pytest.raises(ChunkCrcError, match="crc validation failed"):
+            list(indexed_messages(fh, summary, ["/a"], None, None, check_crcs=True))
+
+
+@pytest.mark.parametrize("overlap", [False, True])
+def test_message_index_times_are_the_messages_log_times(tmp_path: Path, overlap: bool) -> None:
+    path = tmp_path / "f.mcap"
+    write_mcap(path, CompressionType.LZ4, overlap=overlap)
+    with path.open("rb") as fh:
+        summary = summary_of(fh)
+        for topic, start, end in (("/a", None, None), ("/big", 1_200_000_000, 1_300_000_002)):
+            expected = [m[1] for m in read(path, [topic], start, end, ours=False)]
+            assert message_index_times(fh, summary, topic, start, end) == expected
+            assert len(expected) == (60 if start is None else 11)
+        assert message_index_times(fh, summary, "/nowhere", None, None) == []

@@ -7,8 +7,9 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from semfuse_cli.frames import LidarScan
 from semfuse_cli.geometry.config import GeometryConfig
-from semfuse_cli.logs import open_log
+from semfuse_cli.logs import decode_message, open_log
 from semfuse_cli.pipeline.context import ScanSample, read_context
 from semfuse_cli.pipeline.topics import select_topics
 
@@ -44,21 +45,30 @@ def test_nuscenes_context() -> None:
     assert ctx.rgb_info is not None and ctx.rgb_info.frame_id == "CAM_FRONT"
 
 
-def test_two_threads_read_the_same_context() -> None:
+def _sampler(got: list[int]) -> ScanSample:
+    return ScanSample(count=6, step=3, on_scan=lambda scan: got.append(scan.stamp_ns))
+
+
+@pytest.mark.parametrize("mcap_library", [True, False])
+def test_two_threads_read_the_same_context(mcap_library: bool) -> None:
     """Pass 1 on two handles (two halves of the log at once) finds what one reader finds:
-    every pose once, the same static TF and camera infos, and the adaptation sample split
-    between the halves."""
+    every pose once, the same static TF and camera infos. The adaptation sample comes from
+    the scans' index where the log has one (the mcap back-end: the same scans for one
+    reader and two), else from each half alike (rosbags: half the sample each)."""
     path = ROOT / "sample_logs" / "urban_flight.mcap"
     got: dict[str, list[int]] = {"one": [], "two": []}
-
-    def sample(key: str) -> ScanSample:
-        return ScanSample(count=6, step=3, on_scan=lambda scan: got[key].append(scan.stamp_ns))
-
-    with open_log(path, mcap_library=True) as log, open_log(path, mcap_library=True) as other:
+    with (
+        open_log(path, mcap_library=mcap_library) as log,
+        open_log(path, mcap_library=mcap_library) as other,
+    ):
         sel = select_topics(log.topics)
-        one = read_context(log, sel, GeometryConfig(), sample("one"))
-        two = read_context(log, sel, GeometryConfig(), sample("two"), second=other)
+        assert sel.lidar is not None
+        indexed = log.index_times(sel.lidar)
+        one = read_context(log, sel, GeometryConfig(), _sampler(got["one"]))
+        two = read_context(log, sel, GeometryConfig(), _sampler(got["two"]), second=other)
         start, end = log.start_ns, log.end_ns
+        scans = [decode_message(m) for m in log.messages([sel.lidar])]
+    every = [s.stamp_ns for s in scans if isinstance(s, LidarScan)]
     assert one.trajectory is not None and two.trajectory is not None
     assert one.poses == two.poses == 200
     assert np.array_equal(one.trajectory.stamps_ns, two.trajectory.stamps_ns)
@@ -67,8 +77,14 @@ def test_two_threads_read_the_same_context() -> None:
     assert one.rgb_info is not None and two.rgb_info is not None
     assert np.array_equal(one.rgb_info.k, two.rgb_info.k)
     assert sorted(one.tf.frames) == sorted(two.tf.frames)
-    # 20 scans: one reader takes scans 0, 3, ..., 15; each half takes 3 of its own.
-    assert len(got["one"]) == len(got["two"]) == 6
-    assert start is not None and end is not None
-    middle = start + (end - start) // 2
-    assert sum(s <= middle for s in got["two"]) == 3
+    assert len(every) == 20 and len(got["one"]) == len(got["two"]) == 6
+    # One reader takes scans 0, 3, ..., 15.
+    assert got["one"] == every[0:18:3]
+    if mcap_library:
+        assert indexed is not None and len(indexed) == 20
+        assert got["two"] == got["one"]
+    else:
+        assert indexed is None
+        assert start is not None and end is not None
+        middle = start + (end - start) // 2
+        assert sum(s <= middle for s in got["two"]) == 3
