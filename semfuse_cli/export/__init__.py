@@ -53,6 +53,7 @@ from semfuse_cli.export.video import (
     available_h264_encoders,
     fps_from_stamps,
 )
+from semfuse_cli.io.page_cache import ReleaseBehind
 
 __all__ = [
     "H264_ENCODERS",
@@ -64,6 +65,7 @@ __all__ = [
     "PlyFormatError",
     "PlyHeader",
     "PlyProperty",
+    "ReleaseBehind",
     "RunFolder",
     "RunFolderError",
     "VideoError",

@@ -3,6 +3,8 @@
 * :mod:`~semfuse_cli.io.atomic` — every file semfuse writes goes through a
   ``.<name>.partial`` file that is renamed when complete, so an interrupted run leaves only
   whole files (JSON, YAML, text and bytes helpers included).
+* :mod:`~semfuse_cli.io.page_cache` — written files released from the page cache behind
+  the writer (the per-scan clouds of a run).
 * :mod:`~semfuse_cli.io.ply` — the PLY reader (ascii, binary little- and big-endian) and the
   writing core (header + packed structured records).
 
@@ -21,6 +23,7 @@ from semfuse_cli.io.atomic import (
     write_yaml_atomic,
 )
 from semfuse_cli.io.errors import FileError, FileInputError, FileWriteError, PlyFormatError
+from semfuse_cli.io.page_cache import ReleaseBehind
 from semfuse_cli.io.ply import (
     WRITE_TYPES,
     PlyElement,
@@ -46,6 +49,7 @@ __all__ = [
     "PlyFormatError",
     "PlyHeader",
     "PlyProperty",
+    "ReleaseBehind",
     "atomic_write",
     "is_property_name",
     "partial_path",

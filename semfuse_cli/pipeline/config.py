@@ -101,6 +101,10 @@ class OutputConfig:
     Attributes:
         clouds: one labeled PLY per scan in ``clouds/``.
         cloud_scores: the full per-class fused scores as ``score_<class>`` properties.
+        keep_clouds_cached: leave the written clouds in the OS page cache. Off (default),
+            each PLY's pages are released a few files after it is written (written back
+            first: nothing is lost), so a long run's gigabytes of clouds do not fill the
+            page cache; ``evaluate`` then reads them from disk.
         videos: the MP4 videos in ``videos/`` (fused mask, RGB segmentation, RGB and
             thermal detections).
         map: the semantic voxel map in ``map/`` (PLY and npz, both horizons).
@@ -119,6 +123,7 @@ class OutputConfig:
     SECTION: ClassVar[str] = "output"
     clouds: bool = True
     cloud_scores: bool = True
+    keep_clouds_cached: bool = False
     videos: bool = True
     map: bool = True
     image_follows_scans: bool = True
@@ -128,7 +133,8 @@ class OutputConfig:
     overlay_opacity: float = 0.5
 
     def __post_init__(self) -> None:
-        for name in ("clouds", "cloud_scores", "videos", "map", "image_follows_scans"):
+        flags = ("clouds", "cloud_scores", "keep_clouds_cached", "videos", "map")
+        for name in (*flags, "image_follows_scans"):
             if not isinstance(getattr(self, name), bool):
                 raise ConfigError(f"output.{name} must be true or false.")
         rate = self.image_rate_hz

@@ -461,6 +461,7 @@ class _Run:
         error: SemfuseError | None,
     ) -> None:
         outputs: dict[str, Any] = {}
+        scans.close()
         try:
             outputs["videos"] = images.close()
         except SemfuseError as err:

@@ -20,7 +20,7 @@ from pathlib import Path
 import numpy as np
 from numpy.typing import NDArray
 
-from semfuse_cli.export import RunFolder, write_labeled_cloud
+from semfuse_cli.export import ReleaseBehind, RunFolder, write_labeled_cloud
 from semfuse_cli.frames import LidarScan
 from semfuse_cli.fusion import CloudFuser, FusedCloud, Modality
 from semfuse_cli.fusion._scores import argmax_labels, labels_and_entropy
@@ -88,6 +88,8 @@ class ScanStage:
         self.voxel_map = voxel_map
         self.timer = timer
         self.counts = ScanCounts()
+        # The clouds are written once and not read again in the run (see io.page_cache).
+        self._behind = None if config.output.keep_clouds_cached else ReleaseBehind()
         self._to_base: dict[str, MotionChain] = {}
         c = taxonomy.num_classes
         self._uniform = np.float32(1.0 / c)
@@ -242,7 +244,14 @@ class ScanStage:
             comments=[f"stamp_ns {scan.stamp_ns}", f"frame_id {frame}"],
         )
         self.counts.clouds_written += 1
+        if self._behind is not None:
+            self._behind.written(path)
         return path
+
+    def close(self) -> None:
+        """The run is over: release the last clouds' pages too."""
+        if self._behind is not None:
+            self._behind.flush()
 
     def _count(self, synced: SyncedScan, fused: FusedCloud) -> None:
         c = self.counts

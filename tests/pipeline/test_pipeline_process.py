@@ -16,6 +16,7 @@ from pipeline_testdata import SAMPLE, SAMPLE_MAP, standin_config
 from semfuse_cli.cli import main
 from semfuse_cli.errors import ConfigError, SemfuseError
 from semfuse_cli.export import RunFolderError, read_labeled_cloud
+from semfuse_cli.io import page_cache
 from semfuse_cli.logs import open_log
 from semfuse_cli.mapping import SemanticVoxelMap
 from semfuse_cli.pipeline.config import ProcessConfig, load_process_config
@@ -160,6 +161,29 @@ def test_window_and_max_scans(tmp_path: Path) -> None:
     t0 = summary.report["input"]["start_ns"]
     assert len(stamps) == summary.report["counts"]["scans"] >= 4
     assert all(0.5e9 <= s - t0 <= 1.0e9 for s in stamps)
+
+
+@pytest.mark.parametrize("keep", [False, True])
+def test_clouds_leave_the_page_cache_unless_kept(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch, keep: bool
+) -> None:
+    """Each cloud is advised twice (write-back when written, drop a few files later or at
+    the end of the run); ``output.keep_clouds_cached`` turns that off."""
+    advised: list[str] = []
+    monkeypatch.setattr(page_cache, "release", lambda path: advised.append(Path(path).name))
+    output = {"videos": False, "map": False, "keep_clouds_cached": keep}
+    cfg = load_process_config(standin_config(tmp_path, output=output))
+    process_log(SAMPLE, tmp_path / "run", cfg, ProcessOptions(max_scans=6))
+    clouds = sorted(p.name for p in (tmp_path / "run" / "clouds").glob("*.ply"))
+    assert len(clouds) == 6
+    if keep:
+        assert advised == []
+    else:
+        assert sorted(advised) == sorted(clouds * 2)
+        # lag 4: the first cloud is dropped after the fifth was written
+        assert advised[:7] == [*clouds[:5], clouds[0], clouds[5]]
+    with pytest.raises(ConfigError, match=r"output\.keep_clouds_cached must be true or false"):
+        ProcessConfig.from_dict({"output": {"keep_clouds_cached": "yes"}})
 
 
 def test_interrupt_leaves_a_consistent_run(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
