@@ -119,6 +119,10 @@ class Trajectory:
         gap_limit = self.config.max_gap_ns
         seg = np.diff(self._stamps)
         self._gap_segment = (seg > gap_limit) if gap_limit > 0 else np.zeros(k - 1, dtype=bool)
+        # Start and end stamps of the gap segments, once: every synced frame asks
+        # covers_interval.
+        gaps = np.flatnonzero(self._gap_segment)
+        self._gap_bounds = (self._stamps[gaps], self._stamps[gaps + 1])
         self._rotation_terms = self._segment_rotations()
 
     def _segment_rotations(self) -> tuple[NDArray[np.float64], ...]:
@@ -269,8 +273,7 @@ class Trajectory:
         """True when every stamp in ``[start_ns, end_ns]`` can be evaluated (no gap inside)."""
         if not np.all(self.covers(np.array([start_ns, end_ns], dtype=np.int64))):
             return False
-        gap_idx = np.flatnonzero(self._gap_segment)
-        a, b = self._stamps[gap_idx], self._stamps[gap_idx + 1]
+        a, b = self._gap_bounds
         return not bool(np.any((a < end_ns) & (b > start_ns)))
 
     def pose_at(self, stamp_ns: int) -> NDArray[np.float64]:
@@ -331,7 +334,7 @@ class Trajectory:
 
     # -------------------------------------------------------------------------- helpers
     def _in_gap(self, t: NDArray[np.int64]) -> NDArray[np.bool_]:
-        if self._stamps.size < 2 or not np.any(self._gap_segment):
+        if self._stamps.size < 2 or self._gap_bounds[0].size == 0:
             return np.zeros(t.shape, dtype=bool)
         seg = np.searchsorted(self._stamps, t, side="right") - 1
         inside = (seg >= 0) & (seg < self._stamps.size - 1)

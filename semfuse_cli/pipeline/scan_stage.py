@@ -215,7 +215,10 @@ class ScanStage:
         if self.voxel_map is not None and in_map:
             keep = fused.labels != tax.unlabeled_id  # the points are the valid ones (label)
             with timer.stage("mapping"):
-                self.voxel_map.integrate(points[keep], fused.scores[keep], scan.stamp_ns)
+                if keep.all():  # usually: no copies of the points and scores
+                    self.voxel_map.integrate(points, fused.scores, scan.stamp_ns)
+                else:
+                    self.voxel_map.integrate(points[keep], fused.scores[keep], scan.stamp_ns)
 
     def _write(
         self,
