@@ -201,6 +201,14 @@ def test_from_poses_sorts_and_drops_exact_duplicates() -> None:
         ),
         ([pose(0, [0, 0, 0], yaw_quat(0)), pose(0, [1, 0, 0], yaw_quat(0))], "share the stamp"),
         ([PoseStamped(0, "map", "base_link", np.full((4, 4), np.nan))], "not a finite rigid"),
+        (  # the one scaled pose among rigid ones is named
+            [
+                pose(0, [0, 0, 0], yaw_quat(0)),
+                PoseStamped(7 * MS, "map", "base_link", np.diag([1.0, 1.0, 1.1, 1.0])),
+                pose(20 * MS, [1, 0, 0], yaw_quat(0.1)),
+            ],
+            "pose at 7000000 ns .* not a finite rigid",
+        ),
     ],
 )
 def test_from_poses_errors(poses: list[PoseStamped], match: str) -> None:
