@@ -155,15 +155,22 @@ def test_chunks_without_a_wanted_channel_are_not_read(
     assert 0 < len(read) == len(a_chunks) < len(summary.chunk_indexes) // 3
 
 
-def test_a_damaged_chunk_fails_its_crc_unless_unchecked(tmp_path: Path) -> None:
-    path = tmp_path / "f.mcap"
+def damaged_mcap(path: Path) -> Any:
+    """An uncompressed file with one bit flipped near the end of its middle chunk (inside
+    the chunk's last payload, a /big one); returns the file's summary."""
     write_mcap(path, CompressionType.NONE, overlap=False)
     with path.open("rb") as fh:
         summary = summary_of(fh)
     ci = summary.chunk_indexes[len(summary.chunk_indexes) // 2]
     data = bytearray(path.read_bytes())
-    data[ci.chunk_start_offset + ci.chunk_length - 20] ^= 0x01  # inside a payload
+    data[ci.chunk_start_offset + ci.chunk_length - 20] ^= 0x01
     path.write_bytes(bytes(data))
+    return summary
+
+
+def test_a_damaged_chunk_fails_its_crc_unless_unchecked(tmp_path: Path) -> None:
+    path = tmp_path / "f.mcap"
+    summary = damaged_mcap(path)
     with path.open("rb") as fh, pytest.raises(ChunkCrcError, match="crc validation failed"):
         list(indexed_messages(fh, summary, None, None, None, check_crcs=True))
     with path.open("rb") as fh:
@@ -208,13 +215,7 @@ def test_a_partial_read_skips_the_crc_of_the_bytes_it_does_not_read(tmp_path: Pa
     """Damage in a chunk's unread tail goes unnoticed by a partial read (the CRC covers the
     whole chunk; pass 2 checks it) and fails a whole read."""
     path = tmp_path / "f.mcap"
-    write_mcap(path, CompressionType.NONE, overlap=False)
-    with path.open("rb") as fh:
-        summary = summary_of(fh)
-    ci = summary.chunk_indexes[len(summary.chunk_indexes) // 2]
-    data = bytearray(path.read_bytes())
-    data[ci.chunk_start_offset + ci.chunk_length - 20] ^= 0x01  # inside the /big payload
-    path.write_bytes(bytes(data))
+    summary = damaged_mcap(path)
     with path.open("rb") as fh:
         small = list(
             indexed_messages(fh, summary, ["/a"], None, None, check_crcs=True, partial=True)
