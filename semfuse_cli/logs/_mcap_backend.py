@@ -167,7 +167,7 @@ class McapLog:
                 start_ns,
                 end_ns,
                 check_crcs=self.check_crcs,
-                partial=self.partial_chunks and wanted is not None,
+                partial=self.partial_chunks,
             )
         try:
             yield from gen

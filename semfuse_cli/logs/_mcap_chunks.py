@@ -111,6 +111,36 @@ def indexed_messages(
             yield heapq.heappop(pending)[3]
 
 
+def _index_entries(
+    stream: IO[bytes], ci: Any
+) -> Iterator[tuple[int, tuple[int, ...], tuple[int, ...]]]:
+    """``(channel id, log times, offsets in the chunk)`` of each message index record after
+    chunk ``ci`` (read in one piece: the records follow the chunk back to back)."""
+    offsets: dict[int, int] = ci.message_index_offsets
+    span = int(ci.message_index_length)
+    if not offsets or span <= 0:
+        return
+    first = min(offsets.values())
+    stream.seek(first)
+    block = stream.read(span)
+    if len(block) != span:
+        raise EndOfFile(f"the message indexes at offset {first} end early")
+    pos = 0
+    while pos < span:
+        opcode, length = _RECORD.unpack_from(block, pos)
+        body = pos + _RECORD.size
+        pos = body + length
+        if pos > span:
+            raise McapError(f"a message index at offset {first} runs past its records")
+        if opcode != _OP_MESSAGE_INDEX:
+            continue
+        cid, n = _INDEX.unpack_from(block, body)
+        if _INDEX.size + n > length or n % 16:
+            raise McapError(f"a message index at offset {first} is malformed")
+        entries = struct.unpack_from(f"<{n // 8}Q", block, body + _INDEX.size)
+        yield cid, entries[0::2], entries[1::2]
+
+
 def message_index_times(
     stream: IO[bytes], summary: Any, topic: str, start_ns: int | None, end_ns: int | None
 ) -> list[int] | None:
@@ -122,24 +152,15 @@ def message_index_times(
     ids = {cid for cid, ch in summary.channels.items() if ch.topic == topic}
     times: list[int] = []
     for ci in summary.chunk_indexes:
-        offsets: dict[int, int] = ci.message_index_offsets
-        if not offsets:
+        if not ci.message_index_offsets:
             return None
         if ci.message_end_time < lo or ci.message_start_time > hi:
             continue
-        for cid in ids.intersection(offsets):
-            stream.seek(offsets[cid])
-            head = stream.read(_RECORD.size + _INDEX.size)
-            if len(head) != _RECORD.size + _INDEX.size:
-                raise EndOfFile(f"the message index at offset {offsets[cid]} ends early")
-            opcode, length = _RECORD.unpack_from(head, 0)
-            channel, n = _INDEX.unpack_from(head, _RECORD.size)
-            if opcode != _OP_MESSAGE_INDEX or channel != cid or n % 16 or _INDEX.size + n > length:
-                raise McapError(f"no message index of channel {cid} at offset {offsets[cid]}")
-            body = stream.read(n)
-            if len(body) != n:
-                raise EndOfFile(f"the message index at offset {offsets[cid]} ends early")
-            times.extend(t for t in struct.unpack(f"<{n // 8}Q", body)[0::2] if lo <= t <= hi)
+        if ids.isdisjoint(ci.message_index_offsets):
+            continue
+        for cid, stamps, _ in _index_entries(stream, ci):
+            if cid in ids:
+                times.extend(t for t in stamps if lo <= t <= hi)
     return sorted(times)
 
 
@@ -181,32 +202,13 @@ class _ChunkReader:
         the window: 0 for none, None for all of them (the chunk ends with one, or its
         message indexes are missing or name a channel the summary lacks)."""
         offsets: dict[int, int] = ci.message_index_offsets
-        size, span = int(ci.uncompressed_size), int(ci.message_index_length)
-        if self.wanted is None or not offsets or span <= 0:
+        if self.wanted is None or not offsets or ci.message_index_length <= 0:
             return None
         if any(cid not in self.channels for cid in offsets):
             return None  # a channel defined inside the chunk: it may be wanted
-        first = min(offsets.values())
-        self.stream.seek(first)
-        block = self.stream.read(span)
-        if len(block) != span:
-            raise EndOfFile(f"the message indexes at offset {first} end early")
         last = -1  # where the last wanted message inside the window starts
         starts: list[int] = []  # where every indexed message starts
-        pos = 0
-        while pos < span:
-            opcode, length = _RECORD.unpack_from(block, pos)
-            body = pos + _RECORD.size
-            pos = body + length
-            if pos > span:
-                raise McapError(f"a message index at offset {first} runs past its records")
-            if opcode != _OP_MESSAGE_INDEX:
-                continue
-            cid, n = _INDEX.unpack_from(block, body)
-            if _INDEX.size + n > length or n % 16:
-                raise McapError(f"a message index at offset {first} is malformed")
-            entries = struct.unpack_from(f"<{n // 8}Q", block, body + _INDEX.size)
-            times, places = entries[0::2], entries[1::2]
+        for cid, times, places in _index_entries(self.stream, ci):
             starts.extend(places)
             if cid in self.wanted:
                 for t, at in zip(times, places, strict=True):
@@ -216,6 +218,7 @@ class _ChunkReader:
             return 0
         # The wanted message ends where the next indexed message starts (or the chunk does;
         # an unindexed channel or schema record in between only makes the prefix longer).
+        size = int(ci.uncompressed_size)
         end = min((at for at in starts if at > last), default=size)
         return None if end >= size else end
 
@@ -245,7 +248,8 @@ class _ChunkReader:
         if pos + n > length:
             raise McapError(f"the chunk at offset {offset} is shorter than its records")
         if prefix is not None:
-            return self._messages(self._head(compression, raw[pos : pos + n], prefix), offset)
+            head = self._decompress(compression, raw[pos : pos + n], prefix, offset, head=True)
+            return self._messages(head, offset)
         data = self._decompress(compression, raw[pos : pos + n], size, offset)
         if self.check_crcs and crc != 0:
             actual = crc32(data)
@@ -256,45 +260,42 @@ class _ChunkReader:
                 )
         return self._messages(data, offset)
 
-    def _decompress(self, compression: str, records: memoryview, size: int, offset: int) -> Any:
+    def _decompress(
+        self, compression: str, records: memoryview, size: int, offset: int, *, head: bool = False
+    ) -> Any:
+        """The chunk's ``size`` decompressed bytes; with ``head``, the first ``size`` bytes
+        of a longer chunk, through the decompressor's stream (nothing beyond is decoded)."""
         if compression == "zstd":
-            data = self._zstd.decompress(records, max_output_size=size)
+            if head:
+                reader = self._zstd.stream_reader(records)
+                parts = [reader.read(size)]
+                got = len(parts[0])
+                while got < size and (more := reader.read(size - got)):
+                    parts.append(more)
+                    got += len(more)
+                data = parts[0] if len(parts) == 1 else b"".join(parts)
+            else:
+                data = self._zstd.decompress(records, max_output_size=size)
         elif compression == "lz4":
-            data = lz4.frame.decompress(records)
+            if head:
+                lz4_reader = lz4.frame.LZ4FrameDecompressor()
+                data = lz4_reader.decompress(records, max_length=size)
+                while len(data) < size and not lz4_reader.eof:
+                    more = lz4_reader.decompress(b"", max_length=size - len(data))
+                    if not more:
+                        break
+                    data += more
+            else:
+                data = lz4.frame.decompress(records)
         elif compression == "":
-            return bytes(records)  # out of the reused buffer: the payloads will view it
+            # Out of the reused buffer: the payloads will view it.
+            return bytes(records[:size] if head else records)
         else:
             raise UnsupportedCompressionError(compression)
         if len(data) != size:
             raise McapError(
                 f"the chunk at offset {offset} decompresses to {len(data)} B, not {size} B"
             )
-        return data
-
-    def _head(self, compression: str, records: memoryview, size: int) -> Any:
-        """The first ``size`` bytes of the chunk's decompressed records."""
-        if compression == "zstd":
-            reader = self._zstd.stream_reader(records)
-            parts = [reader.read(size)]
-            got = len(parts[0])
-            while got < size and (more := reader.read(size - got)):
-                parts.append(more)
-                got += len(more)
-            data = parts[0] if len(parts) == 1 else b"".join(parts)
-        elif compression == "lz4":
-            lz4_reader = lz4.frame.LZ4FrameDecompressor()
-            data = lz4_reader.decompress(records, max_length=size)
-            while len(data) < size and not lz4_reader.eof:
-                more = lz4_reader.decompress(b"", max_length=size - len(data))
-                if not more:
-                    break
-                data += more
-        elif compression == "":
-            data = bytes(records[:size])  # out of the reused buffer: the payloads view it
-        else:
-            raise UnsupportedCompressionError(compression)
-        if len(data) != size:
-            raise McapError(f"a chunk's records end after {len(data)} B, before {size} B")
         return data
 
     def _messages(self, data: Any, offset: int) -> list[tuple[int, Item]]:

@@ -186,13 +186,22 @@ def test_partial_reads_stop_after_the_last_wanted_message(
     path = tmp_path / "f.mcap"
     write_mcap(path, CompressionType.ZSTD, overlap=False)
     heads: list[int] = []
-    original = _mcap_chunks._ChunkReader._head
+    original = _mcap_chunks._ChunkReader._decompress
 
-    def counting(self: _mcap_chunks._ChunkReader, compression: str, records: Any, size: int) -> Any:
-        heads.append(size)
-        return original(self, compression, records, size)
+    def counting(
+        self: _mcap_chunks._ChunkReader,
+        compression: str,
+        records: Any,
+        size: int,
+        offset: int,
+        *,
+        head: bool = False,
+    ) -> Any:
+        if head:
+            heads.append(size)
+        return original(self, compression, records, size, offset, head=head)
 
-    monkeypatch.setattr(_mcap_chunks._ChunkReader, "_head", counting)
+    monkeypatch.setattr(_mcap_chunks._ChunkReader, "_decompress", counting)
     with path.open("rb") as fh:
         summary = summary_of(fh)
         total = sum(ci.uncompressed_size for ci in summary.chunk_indexes)
