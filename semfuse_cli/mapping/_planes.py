@@ -60,7 +60,10 @@ def log_normalize_planes(c: F32) -> F32:
     # The other terms are summed from max(c, -80): below e^-80 a term cannot change a sum
     # of at least 1 in float32, and exp there is subnormal (or 0), which costs an x86 core
     # 10-100x per value (4.9 -> ~0.5 ms per call on the benchmark flight's scans).
-    terms = np.asarray(cv2.max(c, _EXP_FLOOR), dtype=np.float32)
+    # numpy for the floor: without a dst, OpenCV's bindings take a (4, 1) or (1, 1) array
+    # beside a number for a Scalar and return four values (a 4-class batch of one voxel
+    # came out wrong; found by test_planes_normalise_like_log_bayes).
+    terms = np.maximum(c, np.float32(_EXP_FLOOR))
     cv2.exp(terms, dst=terms)
     total = np.asarray(cv2.reduce(terms, 0, cv2.REDUCE_SUM, dtype=cv2.CV_32F), dtype=np.float32)
     cv2.log(total, dst=total)
