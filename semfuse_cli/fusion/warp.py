@@ -77,12 +77,26 @@ class Correspondence:
     valid: Mask
 
 
+class _Scratch:
+    """float32 work arrays of given shapes, kept between calls while the shapes stay (a
+    camera's frames in turn): fresh 1.6 MB planes per 848x480 frame cost the warp's
+    correspondence ~1 ms (measured). Not thread-safe: one owner per thread."""
+
+    def __init__(self) -> None:
+        self._arrays: tuple[F32, ...] = ()
+
+    def get(self, *shapes: tuple[int, ...]) -> tuple[F32, ...]:
+        if tuple(a.shape for a in self._arrays) != shapes:
+            self._arrays = tuple(np.empty(shape, dtype=np.float32) for shape in shapes)
+        return self._arrays
+
+
 class _LensTable:
     """Normalized image-plane coordinates ``(x/z, y/z)`` to pixels, tabulated."""
 
     def __init__(self, camera: CameraModel) -> None:
         w, h = camera.width, camera.height
-        self._scratch: tuple[F32, F32, F32] | None = None
+        self._scratch = _Scratch()
         us = np.linspace(-0.5, w - 0.5, 2 * w)
         vs = np.linspace(-0.5, h - 0.5, 2 * h)
         border = np.concatenate(
@@ -132,13 +146,7 @@ class _LensTable:
         """Pixels ``u, v`` at table cells ``cx, cy`` (``(h, w)`` planes each); NaN and
         cells off the table read :data:`OUTSIDE`."""
         shape = cx.shape
-        if self._scratch is None or self._scratch[0].shape[:2] != shape:
-            self._scratch = (
-                np.empty((*shape, 4), dtype=np.float32),
-                np.empty(shape, dtype=np.float32),
-                np.empty(shape, dtype=np.float32),
-            )
-        uv, rest_a, rest_b = self._scratch
+        uv, rest_a, rest_b = self._scratch.get((*shape, 4), shape, shape)
         cv2.remap(
             self.table,
             cx,
@@ -181,7 +189,7 @@ class RayProjector:
     def __init__(self, rays: F32, camera: CameraModel) -> None:
         """``rays``: ``(h, w, 3)`` unit-depth rays of any grid of source pixels."""
         self.camera = camera
-        self._scratch: tuple[F32, ...] | None = None
+        self._scratch = _Scratch()
         ray_z = rays[:, :, 2]
         self._ray_z = None if np.all(ray_z == 1.0) else np.ascontiguousarray(ray_z)
         with np.errstate(divide="ignore", invalid="ignore"):
@@ -204,7 +212,7 @@ class RayProjector:
         in effect the rotation alone). Positions beyond the lens table are
         :data:`OUTSIDE`; behind the camera, anything (their depth is negative).
         """
-        z, inverse, hx, hy, hz, cell_u, cell_v = self._work(depth.shape)
+        z, inverse, hx, hy, hz, cell_u, cell_v = self._scratch.get(*[depth.shape] * 7)
         np.copyto(z, depth)
         cv2.patchNaNs(z, _FAR_M)
         cv2.divide(1.0, z, dst=inverse)
@@ -233,13 +241,6 @@ class RayProjector:
         if self.table is not None:
             return (*self.table.lookup_cells(cell_u, cell_v), z_out)
         return cell_u, cell_v, z_out
-
-    def _work(self, shape: tuple[int, ...]) -> tuple[F32, ...]:
-        """Seven ``shape`` float32 scratch planes, kept between calls (a projector serves
-        one camera's frames in turn; no fresh 1.6 MB planes per frame at 848x480)."""
-        if self._scratch is None or self._scratch[0].shape != shape:
-            self._scratch = tuple(np.empty(shape, dtype=np.float32) for _ in range(7))
-        return self._scratch
 
 
 class PixelWarper:
