@@ -70,11 +70,11 @@ def _time_offsets(raw: NDArray[Any], stamp: int) -> NDArray[np.int64]:
         # Absolute float stamps lose precision in float32; subtract in float64 before rounding.
         rel = ns - stamp if absolute else ns
         return np.rint(np.nan_to_num(rel)).astype(np.int64)
-    values = raw.astype(np.int64, copy=False) if raw.dtype != np.uint64 else raw
-    median = int(np.median(sample.astype(np.int64) if raw.dtype != np.uint64 else sample))
+    values = raw.astype(np.int64)  # a copy of our own (uint64 ns stamps fit until 2262)
+    median = int(np.median(sample))
     if abs(median - stamp) < abs(median):
-        return values.astype(np.int64) - np.int64(stamp)
-    return values.astype(np.int64)
+        values -= np.int64(stamp)
+    return values
 
 
 def _first(names: tuple[str, ...], available: dict[str, Any]) -> str | None:
