@@ -113,7 +113,7 @@ class VideoWriter:
             keyframe_interval_s: seconds between keyframes (seeking granularity).
             encoder: an H.264 encoder name; the first of :data:`H264_ENCODERS` available
                 when None.
-            threads: encoder threads, 0 = automatic.
+            threads: threads of the encoder and of the colour conversion, 0 = automatic.
 
         Raises:
             ExportInputError: a bad fps, size or crf.
@@ -135,6 +135,10 @@ class VideoWriter:
         self._tmp = partial_path(self.path)
         self._result: Path | None = None
         self._closed = False
+        # One converter for the whole video: ``VideoFrame.reformat`` sets up a new one per
+        # frame, and with it (threads=0) a pool of slice threads started and joined again.
+        self._reformatter = av.video.reformatter.VideoReformatter()
+        self._threads = threads
         name = encoder or _pick_encoder()
         if not self.path.parent.is_dir():
             raise VideoError(
@@ -186,8 +190,12 @@ class VideoWriter:
         picture = av.VideoFrame.from_ndarray(rgb, format="rgb24")
         # Convert to BT.709 ourselves: swscale's default matrix is BT.601, which would
         # not match the BT.709 tags that browsers honour.
-        picture = picture.reformat(
-            format="yuv420p", dst_colorspace=_BT709, dst_color_range=_RANGE_MPEG
+        picture = self._reformatter.reformat(
+            picture,
+            format="yuv420p",
+            dst_colorspace=_BT709,
+            dst_color_range=_RANGE_MPEG,
+            threads=self._threads,
         )
         picture.pts = self.frames_written
         picture.time_base = 1 / self.rate

@@ -177,12 +177,11 @@ class BackProjection:
     def apply(self, scores: NDArray[np.float32]) -> NDArray[np.float32]:
         """``(h, w, C)`` pixel scores -> ``(N, C)`` point scores (``1 / C`` without a pixel)."""
         c = scores.shape[2]
-        rows = np.take(scores.reshape(-1, c), self.pixels, axis=0)  # faster than [pixels]
-        if self.points.size == self.num_points:  # every point has a pixel (points: 0..N-1)
-            return rows
-        out = np.full((self.num_points, c), 1.0 / c, dtype=np.float32)
-        out[self.points] = rows
-        return out
+        source, missing = self._sources()
+        rows = np.take(scores.reshape(-1, c), source, axis=0)  # faster than [source]
+        if missing.size:
+            rows[missing] = np.float32(1.0 / c)
+        return rows
 
     def apply_labels(self, labels: NDArray[np.uint8]) -> NDArray[np.uint8]:
         """``(h, w)`` pixel labels -> ``(N,)`` point labels; 0 (the argmax of the uniform
@@ -193,6 +192,18 @@ class BackProjection:
         out = np.zeros(self.num_points, dtype=np.uint8)
         out[self.points] = labels.reshape(-1)[self.pixels]
         return out
+
+    def _sources(self) -> tuple[NDArray[np.intp], NDArray[np.intp]]:
+        """The pixel each scan point reads (pixel 0 for points without one), and those
+        points: one gather of every row, then the few rows without a pixel overwritten
+        (5x faster than filling an ``(N, C)`` array and scattering the rows into it)."""
+        if self.points.size == self.num_points:  # every point has a pixel (points: 0..N-1)
+            return self.pixels, np.zeros(0, dtype=np.intp)
+        source = np.zeros(self.num_points, dtype=np.intp)
+        source[self.points] = self.pixels
+        has = np.zeros(self.num_points, dtype=bool)
+        has[self.points] = True
+        return source, np.flatnonzero(~has)
 
     def subset(self, index: NDArray[np.integer]) -> BackProjection:
         """The back-projection of the scan points ``index`` (sorted, unique) alone: point

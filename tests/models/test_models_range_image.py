@@ -13,6 +13,7 @@ from models_testdata import organized_scan, pixel_id_scores
 
 from semfuse_cli.frames import LidarScan
 from semfuse_cli.models import backproject_scores, build_range_image
+from semfuse_cli.models.lidar_input import BackProjection
 
 REAL = Path(__file__).resolve().parents[2].parent / "shared" / "real"
 
@@ -215,3 +216,26 @@ def test_real_nuscenes_scan_rows_follow_beam_elevation() -> None:
     pixel, _ = _pixel_of(backproject_scores(_coordinate_scores(64, 512), image))
     r, c = np.nonzero(valid)
     np.testing.assert_array_equal(pixel[shown], r * 10_000 + c)
+
+
+@settings(max_examples=30, deadline=None)
+@given(seed=st.integers(0, 2**16), keep=st.floats(0.0, 1.0), cut=st.floats(0.0, 1.0))
+def test_backprojection_gathers_like_a_per_point_lookup(seed: int, keep: float, cut: float) -> None:
+    """Scores and labels of each point are its pixel's, uniform (label 0) without one; the
+    same after cutting the scan to a subset of its points."""
+    rng = np.random.default_rng(seed)
+    n, h, w, c = 200, 3, 5, 4
+    points = np.flatnonzero(rng.random(n) < keep).astype(np.intp)
+    back = BackProjection(points, rng.integers(0, h * w, points.size).astype(np.intp), n)
+    subset = np.flatnonzero(rng.random(n) < cut)
+    scores = rng.random((h, w, c), dtype=np.float32)
+    labels = rng.integers(0, 255, (h, w)).astype(np.uint8)
+    for b in (back, back.subset(subset)):
+        pixel = dict(zip(b.points.tolist(), b.pixels.tolist(), strict=True))
+        want = np.full((b.num_points, c), np.float32(1 / c), dtype=np.float32)
+        want_labels = np.zeros(b.num_points, dtype=np.uint8)
+        for i, p in pixel.items():
+            want[i] = scores.reshape(-1, c)[p]
+            want_labels[i] = labels.reshape(-1)[p]
+        np.testing.assert_array_equal(b.apply(scores), want)
+        np.testing.assert_array_equal(b.apply_labels(labels), want_labels)
