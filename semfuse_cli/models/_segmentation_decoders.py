@@ -32,7 +32,7 @@ from semfuse_cli.models.errors import DecoderError
 LOGIT_FLOOR = -60.0
 
 
-def _class_first(
+def class_first_scores(
     outputs: Mapping[str, NDArray[Any]], context: DecodeContext
 ) -> NDArray[np.float32]:
     scores = drop_batch(pick_output(outputs, context, "output"), 3, "the score output", context)
@@ -51,7 +51,7 @@ def segmentation_logits(
 ) -> ClassProbabilities:
     """Soft-max over the class axis of ``(1, K, h, w)`` logits (each logit at least
     :data:`LOGIT_FLOOR` below the pixel's largest)."""
-    logits = _class_first(outputs, context)
+    logits = class_first_scores(outputs, context)
     # Subtracting the per-pixel maximum keeps exp() finite for large logits. OpenCV's exp
     # is ~3x faster than numpy's in float32, within 2.4e-7 of it on the probabilities.
     shifted = np.ascontiguousarray(logits - logits.max(axis=0, keepdims=True), dtype=np.float32)
@@ -67,7 +67,7 @@ def segmentation_probabilities(
 ) -> ClassProbabilities:
     """``(1, K, h, w)`` probabilities, renormalized over K (guards against rounding and
     sigmoid outputs); negative values are clipped to 0."""
-    probs = np.clip(_class_first(outputs, context), 0.0, None)
+    probs = np.clip(class_first_scores(outputs, context), 0.0, None)
     total = probs.sum(axis=0, keepdims=True)
     k = probs.shape[0]
     with np.errstate(invalid="ignore", divide="ignore"):

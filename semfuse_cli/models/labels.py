@@ -78,6 +78,12 @@ class ClassMapping:
         # OpenCV's transpose of the thin (C, M) planes is ~3x numpy's copy of fused.T.
         return np.asarray(cv2.transpose(fused), np.float32).reshape(h, w, self.num_fused)
 
+    def is_identity(self, num_classes: int) -> bool:
+        """Whether a model output with ``num_classes`` classes holds the fused classes
+        themselves, in their order (the bundled models): mapping it changes nothing."""
+        lut = self.lut_for(num_classes)
+        return lut.shape[0] == self.num_fused and bool(np.array_equal(lut, np.arange(lut.shape[0])))
+
     def fused_planes(self, probabilities: NDArray[np.float32]) -> NDArray[np.float32]:
         """``(K, h, w)`` model probabilities -> ``(C, h * w)`` fused class planes (the
         values of :meth:`map_probabilities`, class-major: what an argmax over the classes
@@ -96,7 +102,7 @@ class ClassMapping:
         matrix product with the one-hot ``(K, C)`` matrix does the same sums but is several
         times slower for these thin shapes."""
         lut = self.lut_for(flat.shape[0])
-        if lut.shape[0] == self.num_fused and np.array_equal(lut, np.arange(self.num_fused)):
+        if self.is_identity(flat.shape[0]):
             # The model's classes are the fused ones, in order (the bundled models): no sums.
             fused = np.array(flat, dtype=np.float32, copy=True)
         else:

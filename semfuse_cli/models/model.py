@@ -19,6 +19,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from semfuse_cli.frames import Detections, ImageFrame, LidarScan
+from semfuse_cli.models._segmentation_decoders import class_first_scores, segmentation_logits
 from semfuse_cli.models.decoding import (
     BoxDetections,
     ClassLabels,
@@ -237,7 +238,9 @@ class LidarSegmentationModel(_Model):
     def predict_range_image_planes(self, image: RangeImage) -> NDArray[np.float32]:
         """The same probabilities as ``(C, h * w)`` class planes, pixels row by row (no
         transpose from the network's class-major output; for an argmax over classes)."""
-        decoded = self.decode(self.run(self.input_tensor(image)))
+        return self._planes(self.decode(self.run(self.input_tensor(image))), image)
+
+    def _planes(self, decoded: Decoded, image: RangeImage) -> NDArray[np.float32]:
         if isinstance(decoded, ClassProbabilities) and decoded.probabilities.ndim == 3:
             _, h, w = decoded.probabilities.shape
             self._check_size(h, w, image)
@@ -245,6 +248,23 @@ class LidarSegmentationModel(_Model):
         scores, _ = self._dense_scores(decoded)
         self._check_size(scores.shape[0], scores.shape[1], image)
         return np.ascontiguousarray(scores.reshape(-1, scores.shape[2]).T)
+
+    def predict_range_image_ranking(self, image: RangeImage) -> NDArray[np.float32]:
+        """``(C, h * w)`` class planes whose argmax per pixel is the fused label.
+
+        With the built-in soft-max decoder and a model whose classes are the fused ones
+        (the bundled model), these are the logits themselves: the soft-max keeps their
+        order, so the labels need neither it nor the renormalization (~1.5 ms a range
+        image). Otherwise, the probabilities of :meth:`predict_range_image_planes`.
+        """
+        outputs = self.run(self.input_tensor(image))
+        if self.decoder is segmentation_logits:
+            logits = class_first_scores(outputs, self.context)
+            k, h, w = logits.shape
+            if self.class_mapping.is_identity(k):
+                self._check_size(h, w, image)
+                return np.ascontiguousarray(logits).reshape(k, h * w)
+        return self._planes(self.decode(outputs), image)
 
     def _check_size(self, h: int, w: int, image: RangeImage) -> None:
         if (h, w) != (image.height, image.width):

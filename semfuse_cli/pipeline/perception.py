@@ -200,7 +200,7 @@ class Perception:
         if not raw or model is plain:
             return scores, None
         with self.timer.stage("lidar_segmentation_raw"):
-            planes = plain.predict_range_image_planes(image)
+            planes = plain.predict_range_image_ranking(image)
             labels = plane_labels(planes).reshape(image.height, image.width)
             return scores, back.apply_labels(labels)
 

@@ -95,6 +95,16 @@ class FrameScaler:
         depth = cv2.resize(frame.depth, (w, h), interpolation=cv2.INTER_NEAREST)
         return dataclasses.replace(frame, depth=np.asarray(depth, dtype=np.float32))
 
+    def depth_image(self, frame: ImageFrame) -> ImageFrame:
+        """A depth image's raw pixels (millimetres or metres), nearest neighbour: the same
+        pixels :meth:`depth` keeps, picked before the conversion to metres, which then
+        touches a quarter of them at half size."""
+        w, h = self.size(frame.width, frame.height)
+        if (w, h) == (frame.width, frame.height):
+            return frame
+        pixels = cv2.resize(np.asarray(frame.pixels), (w, h), interpolation=cv2.INTER_NEAREST)
+        return dataclasses.replace(frame, pixels=np.ascontiguousarray(pixels))
+
     def jpeg_reduction(self, info: CameraInfo) -> int:
         """2, 4 or 8 when the working size is exactly that fraction of the camera's (then a
         JPEG decodes straight to it), else 1."""

@@ -104,9 +104,11 @@ class FrameStream:
                 else:
                     decoded = decode_message(msg)
                 frame: object = decoded
-                if kind == "depth" and isinstance(decoded, ImageFrame):
-                    frame = depth_from_image(decoded)
                 scaler = self.scalers.get(kind)
+                if kind == "depth" and isinstance(decoded, ImageFrame):
+                    if scaler is not None:  # scaled first: the same pixels, fewer converted
+                        decoded = scaler.depth_image(decoded)
+                    frame = depth_from_image(decoded)
                 if scaler is not None and isinstance(frame, DepthFrame):
                     frame = scaler.depth(frame)
                 elif scaler is not None and isinstance(frame, ImageFrame):

@@ -189,6 +189,24 @@ def test_lidar_segmentation_adaptation_helps_on_the_sample(
     assert ad > MIN_LIDAR_ADAPTED_MIOU, ad
 
 
+def test_lidar_labels_from_the_logits_equal_the_probabilities_argmax(
+    sample: Sample, models: dict[str, object]
+) -> None:
+    """The bundled LiDAR model's classes are the fused ones: its raw labels come from the
+    logits, with the labels of the soft-max probabilities."""
+    from semfuse_cli.fusion._scores import plane_labels
+
+    model = models["lidar_segmentation"]
+    assert isinstance(model, LidarSegmentationModel)
+    for scan in sample.scans[:3]:
+        image = model.range_image(scan)
+        ranking = model.predict_range_image_ranking(image)
+        planes = model.predict_range_image_planes(image)
+        assert ranking.shape == planes.shape == (C, image.height * image.width)
+        assert not np.allclose(ranking.sum(axis=0), 1.0)  # logits, not probabilities
+        np.testing.assert_array_equal(plane_labels(ranking), plane_labels(planes))
+
+
 def test_rgb_detection_finds_persons_and_cars(sample: Sample, models: dict[str, object]) -> None:
     model = models["rgb_detection"]
     assert isinstance(model, DetectionModel)

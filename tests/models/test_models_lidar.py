@@ -97,6 +97,8 @@ def test_range_image_planes_hold_the_same_probabilities(tmp_path: Path) -> None:
     labels = plane_labels(planes)
     np.testing.assert_array_equal(labels, scores.reshape(-1, TAX.num_classes).argmax(axis=1))
     assert set(labels.tolist()) <= {BUILDING, ROAD}
+    # Two model classes summed into 15 fused ones: the ranking planes are the probabilities.
+    np.testing.assert_array_equal(model.predict_range_image_ranking(image), planes)
 
 
 def test_adapted_normalization_replaces_z_and_intensity_statistics(tmp_path: Path) -> None:

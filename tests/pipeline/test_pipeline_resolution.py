@@ -8,6 +8,7 @@ import pytest
 from semfuse_cli.errors import ConfigError
 from semfuse_cli.frames import CameraInfo, DepthFrame, ImageFrame
 from semfuse_cli.geometry import CameraModel
+from semfuse_cli.logs.decode import depth_from_image
 from semfuse_cli.pipeline.resolution import (
     FrameScaler,
     ResolutionConfig,
@@ -59,6 +60,27 @@ def test_frames_scale_with_area_averaging_and_nearest_depth() -> None:
     thermal = ImageFrame(0, "th", np.full((512, 640), 30000, np.uint16), "mono16", "mono16")
     assert FrameScaler(320).image(thermal).pixels.dtype == np.uint16
     assert FrameScaler(0).image(rgb) is rgb
+
+
+@pytest.mark.parametrize("encoding", ["16UC1", "32FC1"])
+def test_depth_scaled_before_conversion_equals_converted_then_scaled(encoding: str) -> None:
+    rng = np.random.default_rng(3)
+    if encoding == "16UC1":
+        raw: np.ndarray = rng.integers(0, 9000, (480, 848)).astype(np.uint16)
+        raw[rng.random(raw.shape) < 0.2] = 0  # no return
+    else:
+        raw = rng.uniform(0.2, 9.0, (480, 848)).astype(np.float32)
+        raw[rng.random(raw.shape) < 0.1] = np.nan
+        raw[rng.random(raw.shape) < 0.1] = np.inf
+        raw[rng.random(raw.shape) < 0.1] = -1.0
+    image = ImageFrame(5, "depth", raw, encoding, encoding)
+    scaler = FrameScaler(424)
+    late = scaler.depth(depth_from_image(image))
+    early = depth_from_image(scaler.depth_image(image))
+    assert early.depth.shape == (240, 424)
+    np.testing.assert_array_equal(early.depth, late.depth)  # NaN where NaN, equal elsewhere
+    assert (early.stamp_ns, early.frame_id) == (5, "depth")
+    assert FrameScaler(0).depth_image(image) is image
 
 
 def test_config_rejects_tiny_widths() -> None:
