@@ -268,6 +268,7 @@ def fuse_point_sources(
     modalities[index] = Modality.LIDAR
     only = np.full((n, c), 1.0 / c, dtype=np.float32) if image_only else None
     only_modalities = modalities.copy() if image_only else None
+    touched = np.zeros(n, dtype=bool)  # points whose image-only scores are not uniform
     pairs: list[tuple[Index, Index, NDArray[np.float64], Modality]] = []
     for view in views:
         rows = index.size if view.candidates is None else view.candidates.size
@@ -293,6 +294,7 @@ def fuse_point_sources(
                 if only is not None and only_modalities is not None:
                     only[hits.visible] = c_img
                     only_modalities[hits.visible] = Modality.RGB_SEG
+                    touched[hits.visible] = True
         if config.use_detections and obs.detections is not None:
             point, cls, weight = _detection_pairs(hits, obs.detections, config, taxonomy, view.kind)
             pairs.append((point, cls, weight, _DETECTION_BIT[view.kind]))
@@ -308,6 +310,7 @@ def fuse_point_sources(
         votes.apply(scores)  # Eq. 3
         if only is not None:
             votes.apply(only)
+            touched[votes.targets] = True
         for point, _, weight, bit in pairs:
             modalities[point[weight > 0.0]] |= np.uint8(bit)
             if only_modalities is not None:
@@ -326,7 +329,10 @@ def fuse_point_sources(
     )
     if only is None or only_modalities is None:
         return fused, None
-    only_labels = argmax_labels(only)
+    # The argmax of the points the cameras touched; the others' uniform scores give 0.
+    only_labels = np.zeros(n, dtype=np.uint8)
+    seen = np.flatnonzero(touched)
+    only_labels[seen] = argmax_labels(only[seen])
     only_labels[~ok] = taxonomy.unlabeled_id
     return fused, FusedCloud(
         scores=only,

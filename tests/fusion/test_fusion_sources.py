@@ -64,3 +64,18 @@ def test_image_only_cloud_is_w_img_1_over_uniform_lidar_scores() -> None:
     # points no camera saw keep the uniform scores: no information
     unseen = scan.valid & ((only.modalities & np.uint8(0b1110)) == 0)
     np.testing.assert_allclose(only.scores[unseen], 1.0 / C, atol=1e-7)
+    # labels: the argmax of the scores, class 0 for the uniform ones
+    np.testing.assert_array_equal(only.labels[scan.valid], only.scores[scan.valid].argmax(1))
+    assert unseen.any() and np.all(only.labels[unseen] == 0)
+
+
+def test_image_only_labels_from_detections_alone() -> None:
+    """Without a segmentation, the image-only labels are the detections' votes."""
+    fuser, scan, lidar, rgb, thermal = _scene()
+    boxes_only = CameraObservation(rgb.stamp_ns, detections=rgb.detections)
+    _, only = fuser.fuse_sources(scan, lidar, boxes_only, thermal)
+    assert only is not None
+    voted = scan.valid & ((only.modalities & np.uint8(0b1110)) != 0)
+    assert voted.sum() > 5
+    np.testing.assert_array_equal(only.labels[scan.valid], only.scores[scan.valid].argmax(1))
+    assert np.all(only.labels[voted] == PERSON)
