@@ -38,7 +38,6 @@ from semfuse_cli.models.thermal import agc_to_uint8
 from semfuse_cli.pipeline.config import OutputConfig
 from semfuse_cli.pipeline.perception import Perception
 from semfuse_cli.pipeline.timing import StageTimer
-from semfuse_cli.pipeline.worker import Worker
 from semfuse_cli.sync import SyncedImage
 from semfuse_cli.taxonomy import Taxonomy
 
@@ -67,7 +66,6 @@ class ImageStage:
         rig: ImageRig | None,
         run: RunFolder,
         timer: StageTimer,
-        parallel: bool = True,
     ) -> None:
         self.output = output
         self.taxonomy = taxonomy
@@ -84,7 +82,6 @@ class ImageStage:
         self._seen_ns: int | None = None
         self._lut = taxonomy.color_lut()
         self._legend: dict[int, NDArray[np.uint8]] = {}
-        self._encoder = Worker("video-encoder", max_pending=16, inline=not parallel)
 
     def wants(self, synced: SyncedImage) -> bool:
         """Whether the image path takes this frame.
@@ -185,10 +182,8 @@ class ImageStage:
             self._append("thermal_detections", image)
 
     def _append(self, name: str, frame: NDArray[np.uint8]) -> None:
-        self._encoder.submit(lambda: self._encode(name, frame))
-
-    def _encode(self, name: str, frame: NDArray[np.uint8]) -> None:
-        """Runs on the encoder thread: H.264 encoding releases the GIL."""
+        """Encode a frame on this (the image path's) thread: a thread of its own for the
+        encoder cost more in GIL hand-overs than it overlapped."""
         writer = self.videos.get(name)
         if writer is None:
             fps = self.output.image_rate_hz or 10.0
@@ -199,7 +194,7 @@ class ImageStage:
                 height=frame.shape[0],
                 crf=self.output.video_crf,
                 preset=self.output.video_preset,
-                threads=1,  # four videos on one encoder thread: x264's own threads oversubscribe
+                threads=1,  # four videos on the image path's thread: x264's threads oversubscribe
             )
             self.videos[name] = writer
         if frame.shape[:2] != (writer.height, writer.width):  # a camera changed resolution
@@ -213,13 +208,11 @@ class ImageStage:
         Raises:
             VideoError: a frame could not be encoded or a file not finished.
         """
-        self._encoder.drain()
         closed = {name: writer.close() for name, writer in self.videos.items()}
         return {name: str(path) for name, path in closed.items() if path is not None}
 
     def abort(self) -> None:
         """Discard unfinished videos (an error mid-run)."""
-        self._encoder.drain(raise_errors=False)
         for writer in self.videos.values():
             writer.abort()
 

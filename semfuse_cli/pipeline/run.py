@@ -20,6 +20,7 @@ import contextlib
 import dataclasses
 import functools
 import platform
+import queue
 import sys
 import time
 from collections.abc import Callable
@@ -44,6 +45,7 @@ from semfuse_cli.pipeline.config import ProcessConfig, dump_config
 from semfuse_cli.pipeline.context import LogContext, ScanSample, read_context
 from semfuse_cli.pipeline.errors import PipelineError
 from semfuse_cli.pipeline.image_stage import ImageStage
+from semfuse_cli.pipeline.interrupts import DeferredInterrupt
 from semfuse_cli.pipeline.perception import Perception, load_perception
 from semfuse_cli.pipeline.resolution import FrameScaler
 from semfuse_cli.pipeline.scan_stage import LabeledScan, ScanStage
@@ -303,7 +305,6 @@ class _Run:
             rig=rig,
             run=run,
             timer=timer,
-            parallel=self.options.parallel,
         )
         geometry = SyncGeometry(traj, ctx.tf, ctx.camera_infos or None)
         handles = contextlib.ExitStack()
@@ -322,20 +323,30 @@ class _Run:
         interrupted = False
         error: SemfuseError | None = None
         expected = self._expected_scans(selection, start, end)
-        # The cloud path and the image path each run on a thread of their own (in order),
-        # overlapping with each other and with decoding on this thread.
+        # The cloud path's models and fusion, and the image path (fusion, overlays, videos)
+        # each run on a thread of their own (in order). This thread reads and decodes the
+        # log and stores the labeled scans (map frame, PLY, map update) between messages:
+        # three threads, not five, spend less of the two cores handing the GIL around.
         inline = not self.options.parallel
         cloud_path = Worker("cloud-path", max_pending=_BACKLOG, inline=inline)
-        cloud_store = Worker("cloud-store", max_pending=_BACKLOG, inline=inline)
         image_path = Worker("image-path", max_pending=_BACKLOG, inline=inline)
+        labeled: queue.SimpleQueue[LabeledScan] = queue.SimpleQueue()
+        guard = handles.enter_context(DeferredInterrupt())
 
-        def store_job(labeled: LabeledScan) -> None:
-            scans.store(labeled)
-            self._tick("scan", scans.counts.scans, expected)
+        def store_ready() -> None:
+            # The scans the cloud path finished, in order; a Ctrl-C waits for each to be
+            # stored whole. At most the cloud path's backlog waits here.
+            while True:
+                try:
+                    ready = labeled.get_nowait()
+                except queue.Empty:
+                    return
+                with guard.critical():
+                    scans.store(ready)
+                self._tick("scan", scans.counts.scans, expected)
 
         def scan_job(index: int, synced: SyncedScan) -> None:
-            # models and fusion here; map frame, PLY and map update on the next thread
-            cloud_store.submit(functools.partial(store_job, scans.label(index, synced)))
+            labeled.put(scans.label(index, synced))
 
         def image_job(synced: SyncedImage) -> None:
             images.process(synced)
@@ -345,6 +356,7 @@ class _Run:
         try:
             try:
                 for kind, item in stream.events(start, end, lazy=True):
+                    store_ready()
                     if kind == "scan":
                         assert isinstance(item, SyncedScan)
                         synced = stream.resolve_scan(item)
@@ -360,14 +372,16 @@ class _Run:
                                 image_path.submit(functools.partial(image_job, image))
             finally:
                 cloud_path.drain(raise_errors=False)
-                cloud_store.drain(raise_errors=False)
                 image_path.drain(raise_errors=False)
-                first = cloud_path.error or cloud_store.error or image_path.error
+            store_ready()
+            first = cloud_path.error or image_path.error
             if first is not None:
                 raise first
         except KeyboardInterrupt:
             interrupted = True
             self.notes.append("interrupted (Ctrl-C): the outputs hold the scans finished so far")
+            with contextlib.suppress(KeyboardInterrupt):  # a second Ctrl-C: stop storing
+                store_ready()
         except SemfuseError as err:
             error = err
         finally:

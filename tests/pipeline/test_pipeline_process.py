@@ -5,6 +5,7 @@ trained weights."""
 from __future__ import annotations
 
 import json
+import signal
 from pathlib import Path
 from typing import Any
 
@@ -203,6 +204,32 @@ def test_interrupt_leaves_a_consistent_run(tmp_path: Path, monkeypatch: pytest.M
     assert len(list((tmp_path / "run" / "clouds").glob("*.ply"))) == 2
     assert not list((tmp_path / "run").rglob(".*.partial"))
     assert SemanticVoxelMap.load_npz(tmp_path / "run" / "map" / "semantic_map.npz").num_scans == 2
+
+
+@pytest.mark.skipif(not hasattr(signal, "raise_signal"), reason="raises SIGINT")
+def test_ctrl_c_during_a_map_update_waits_for_it(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """The labeled scans are stored on the main thread, where Ctrl-C lands: a scan that is
+    being stored is stored whole (its PLY, its counts and its map update) before the run
+    ends."""
+    cfg = load_process_config(standin_config(tmp_path))
+    original = SemanticVoxelMap.integrate
+
+    def interrupted_integrate(self: SemanticVoxelMap, *args: Any, **kwargs: Any) -> None:
+        if self.num_scans == 2:
+            signal.raise_signal(signal.SIGINT)  # after the third PLY, before its map update
+        original(self, *args, **kwargs)
+
+    monkeypatch.setattr(SemanticVoxelMap, "integrate", interrupted_integrate)
+    summary = process_log(SAMPLE, tmp_path / "run", cfg)
+    assert summary.interrupted
+    report = _report(tmp_path / "run")
+    stored = report["counts"]["scans"]
+    assert stored >= 3
+    assert len(list((tmp_path / "run" / "clouds").glob("*.ply"))) == stored
+    npz = tmp_path / "run" / "map" / "semantic_map.npz"
+    assert SemanticVoxelMap.load_npz(npz).num_scans == stored
 
 
 def test_sources_narrow_the_cloud_properties(tmp_path: Path) -> None:
