@@ -172,3 +172,9 @@ def test_unknown_datatype_is_an_error() -> None:
     cloud.fields[0].datatype = 42
     with pytest.raises(DecodeError, match="unknown datatype 42"):
         decode_pointcloud2(_msg(cloud))
+
+
+def test_an_empty_cloud_decodes_to_no_points() -> None:
+    scan = decode_pointcloud2(_msg(encode.pointcloud2(STAMP, "l", _fields(_xyz(0)), 1, 0)))
+    assert scan.xyz.shape == (0, 3) and scan.xyz.dtype == np.float32
+    assert scan.valid.shape == (0,) and scan.num_valid == 0
