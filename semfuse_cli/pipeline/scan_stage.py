@@ -138,7 +138,8 @@ class ScanStage:
             base = self.fuser.base_frame
             chain = MotionChain(self.trajectory, self.fuser.tf, scan.frame_id, base)
             self._to_base[scan.frame_id] = chain
-        valid = np.flatnonzero(scan.valid)
+        # A labeled scan holds its valid returns only (label): no copy of a subset then.
+        valid = None if scan.valid.all() else np.flatnonzero(scan.valid)
         world = chain.points_in_world(scan, deskew=self.fuser.config.deskew, index=valid)
         return world.astype(np.float32), True
 
