@@ -325,11 +325,13 @@ class _Run:
         expected = self._expected_scans(selection, start, end)
         # The cloud path's models and fusion, and the image path (fusion, overlays, videos)
         # each run on a thread of their own (in order). This thread reads and decodes the
-        # log and stores the labeled scans (map frame, PLY, map update) between messages:
-        # three threads, not five, spend less of the two cores handing the GIL around.
+        # log and stores the labeled scans (map frame, map update) between messages; their
+        # PLY files are written on the image path's thread, which has time to spare. Three
+        # threads, not five, spend less of the two cores handing the GIL around.
         inline = not self.options.parallel
         cloud_path = Worker("cloud-path", max_pending=_BACKLOG, inline=inline)
         image_path = Worker("image-path", max_pending=_BACKLOG, inline=inline)
+        scans.file_writer = image_path.submit
         labeled: queue.SimpleQueue[LabeledScan] = queue.SimpleQueue()
         guard = handles.enter_context(DeferredInterrupt())
 
@@ -344,6 +346,15 @@ class _Run:
                 with guard.critical():
                     scans.store(ready)
                 self._tick("scan", scans.counts.scans, expected)
+
+        def settle() -> None:
+            # However the loop ended: the cloud path's last scans stored (a second Ctrl-C
+            # stops that between two scans), then the image path's last frames and files.
+            cloud_path.drain(raise_errors=False)
+            try:
+                store_ready()
+            finally:
+                image_path.drain(raise_errors=False)
 
         def scan_job(index: int, synced: SyncedScan) -> None:
             labeled.put(scans.label(index, synced))
@@ -371,17 +382,13 @@ class _Run:
                             if image is not None:
                                 image_path.submit(functools.partial(image_job, image))
             finally:
-                cloud_path.drain(raise_errors=False)
-                image_path.drain(raise_errors=False)
-            store_ready()
+                settle()
             first = cloud_path.error or image_path.error
             if first is not None:
                 raise first
         except KeyboardInterrupt:
             interrupted = True
             self.notes.append("interrupted (Ctrl-C): the outputs hold the scans finished so far")
-            with contextlib.suppress(KeyboardInterrupt):  # a second Ctrl-C: stop storing
-                store_ready()
         except SemfuseError as err:
             error = err
         finally:

@@ -14,6 +14,7 @@ outside the camera's view). Only valid returns become vertices.
 from __future__ import annotations
 
 import dataclasses
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -91,6 +92,9 @@ class ScanStage:
         # The clouds are written once and not read again in the run (see io.page_cache).
         self._behind = None if config.output.keep_clouds_cached else ReleaseBehind()
         self._to_base: dict[str, MotionChain] = {}
+        # Where the PLY files are written: at once (None), or handed to another thread's
+        # queue (the run's image path, which has time to spare; see pipeline.run).
+        self.file_writer: Callable[[Callable[[], object]], None] | None = None
         c = taxonomy.num_classes
         self._uniform = np.float32(1.0 / c)
 
@@ -211,8 +215,17 @@ class ScanStage:
         extra["modalities"] = fused.modalities
         self._count(synced, fused)
         if self.config.output.clouds:
-            with timer.stage("write_cloud"):
-                self._write(index, synced, points=points, fused=fused, extra=extra, in_map=in_map)
+
+            def write() -> None:
+                with timer.stage("write_cloud"):
+                    self._write(
+                        index, synced, points=points, fused=fused, extra=extra, in_map=in_map
+                    )
+
+            if self.file_writer is None:
+                write()
+            else:  # the arrays are not changed after this: the map update only reads them
+                self.file_writer(write)
         if self.voxel_map is not None and in_map:
             keep = fused.labels != tax.unlabeled_id  # the points are the valid ones (label)
             with timer.stage("mapping"):
