@@ -81,8 +81,7 @@ def indexed_messages(
     ``McapError``, ``zstandard.ZstdError``, ``struct.error`` or ``RuntimeError`` (lz4) for
     a damaged chunk.
     """
-    lo = -1 if start_ns is None else start_ns
-    hi = (1 << 64) if end_ns is None else end_ns
+    lo, hi = _bounds(start_ns, end_ns)
     reader = _ChunkReader(stream, summary, topics, (lo, hi), check_crcs=check_crcs)
     chunks = [
         ci
@@ -109,6 +108,11 @@ def indexed_messages(
                 heapq.heappush(pending, (item[2].log_time, ci.chunk_start_offset, index, item))
         if pending:
             yield heapq.heappop(pending)[3]
+
+
+def _bounds(start_ns: int | None, end_ns: int | None) -> tuple[int, int]:
+    """The inclusive log-time bounds of a window (None: open on that side)."""
+    return (-1 if start_ns is None else start_ns, (1 << 64) if end_ns is None else end_ns)
 
 
 def _index_entries(
@@ -147,8 +151,7 @@ def message_index_times(
     """Sorted log times of ``topic``'s messages in ``[start_ns, end_ns]`` from the message
     index records after the chunks; None when a chunk has no message indexes (the topic's
     messages cannot be told without reading it)."""
-    lo = -1 if start_ns is None else start_ns
-    hi = (1 << 64) if end_ns is None else end_ns
+    lo, hi = _bounds(start_ns, end_ns)
     ids = {cid for cid, ch in summary.channels.items() if ch.topic == topic}
     times: list[int] = []
     for ci in summary.chunk_indexes:

@@ -81,7 +81,9 @@ class ClassMapping:
     def is_identity(self, num_classes: int) -> bool:
         """Whether a model output with ``num_classes`` classes holds the fused classes
         themselves, in their order (the bundled models): mapping it changes nothing."""
-        lut = self.lut_for(num_classes)
+        return self._identity(self.lut_for(num_classes))
+
+    def _identity(self, lut: NDArray[np.int64]) -> bool:
         return lut.shape[0] == self.num_fused and bool(np.array_equal(lut, np.arange(lut.shape[0])))
 
     def fused_planes(self, probabilities: NDArray[np.float32]) -> NDArray[np.float32]:
@@ -102,7 +104,7 @@ class ClassMapping:
         matrix product with the one-hot ``(K, C)`` matrix does the same sums but is several
         times slower for these thin shapes."""
         lut = self.lut_for(flat.shape[0])
-        if self.is_identity(flat.shape[0]):
+        if self._identity(lut):
             # The model's classes are the fused ones, in order (the bundled models): no sums.
             fused = np.array(flat, dtype=np.float32, copy=True)
         else:

@@ -80,11 +80,7 @@ class FrameScaler:
 
     def image(self, frame: ImageFrame) -> ImageFrame:
         """Area-averaged (anti-aliased) colour, grey or 16-bit image."""
-        w, h = self.size(frame.width, frame.height)
-        if (w, h) == (frame.width, frame.height):
-            return frame
-        pixels = cv2.resize(np.asarray(frame.pixels), (w, h), interpolation=cv2.INTER_AREA)
-        return dataclasses.replace(frame, pixels=np.ascontiguousarray(pixels))
+        return self._resized(frame, cv2.INTER_AREA)
 
     def depth(self, frame: DepthFrame) -> DepthFrame:
         """Nearest-neighbour depth: no depth is invented between a foreground and a
@@ -99,10 +95,13 @@ class FrameScaler:
         """A depth image's raw pixels (millimetres or metres), nearest neighbour: the same
         pixels :meth:`depth` keeps, picked before the conversion to metres, which then
         touches a quarter of them at half size."""
+        return self._resized(frame, cv2.INTER_NEAREST)
+
+    def _resized(self, frame: ImageFrame, interpolation: int) -> ImageFrame:
         w, h = self.size(frame.width, frame.height)
         if (w, h) == (frame.width, frame.height):
             return frame
-        pixels = cv2.resize(np.asarray(frame.pixels), (w, h), interpolation=cv2.INTER_NEAREST)
+        pixels = cv2.resize(np.asarray(frame.pixels), (w, h), interpolation=interpolation)
         return dataclasses.replace(frame, pixels=np.ascontiguousarray(pixels))
 
     def jpeg_reduction(self, info: CameraInfo) -> int:
