@@ -86,14 +86,6 @@ def plane_sum(planes: F32) -> F32:
     return total.reshape(-1)
 
 
-def inverse_sums(planes: F32) -> F32:
-    """``(1, M) float32`` one over each column's sum (0 for all-zero columns)."""
-    total = plane_sum(planes).reshape(1, -1)
-    # Sums below the smallest normal float read as that: an all-zero column stays zero.
-    cv2.max(total, float(np.finfo(np.float32).tiny), dst=total)
-    return np.asarray(cv2.divide(1.0, total), dtype=np.float32)
-
-
 def normalize_planes(planes: F32) -> None:
     """Scale every column to sum one, in place (all-zero columns stay zero)."""
     total = plane_sum(planes)

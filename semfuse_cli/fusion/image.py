@@ -14,31 +14,27 @@ Per RGB frame, the recipe is:
 4. labels and the modalities; keep the result, the depth and the pose for the next frame.
    The per-pixel entropy is computed when :attr:`FusedImage.entropy` is first read.
 
-Internally the scores are ``(C, H*W)`` class planes (:mod:`._scores`), processed in bands
-of about 32k pixels: each band is transposed from the segmentation's ``(H, W, C)`` once,
-and every per-class operation is one OpenCV call on a contiguous row while the band's
-planes stay in the CPU cache through steps 2-4. The result is returned as an ``(H, W, C)``
-view of the planes (no transpose back), and the same planes are the next frame's previous
-scores (records are immutable), warped plane by plane (:func:`.warp.warp_planes`).
+Steps 2-4 are one compiled pass over the pixels (:mod:`._kernels`): each pixel's scores
+are read once from the segmentation's interleaved ``(H, W, C)`` array, its previous scores
+gathered from the previous result at the matched pixel, and the result written once,
+interleaved too. That result is the next frame's previous scores (records are immutable).
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass
 
-import cv2
 import numpy as np
 from numpy.typing import NDArray
 
 from semfuse_cli.frames import Detections
-from semfuse_cli.fusion._scores import argmax_planes, inverse_sums
+from semfuse_cli.fusion._kernels import fuse_pixels
 from semfuse_cli.fusion.config import ImageFusionConfig
 from semfuse_cli.fusion.detections import validated_boxes
 from semfuse_cli.fusion.errors import FusionConfigError, FusionInputError
 from semfuse_cli.fusion.image_detections import (
     PixelVotes,
     ThermalProjector,
-    apply_votes,
     combine_pixel_votes,
     rgb_box_pairs,
 )
@@ -48,7 +44,6 @@ from semfuse_cli.fusion.warp import (
     PixelWarper,
     clean_depth,
     relative_pose,
-    warp_planes,
 )
 from semfuse_cli.geometry import CameraModel, MotionChain, TfTree, Trajectory
 from semfuse_cli.sync import SyncedImage
@@ -56,10 +51,6 @@ from semfuse_cli.taxonomy import Taxonomy
 
 F32 = NDArray[np.float32]
 F64 = NDArray[np.float64]
-# Pixels per band of rows: the 15 class planes of a band and its warped previous scores
-# (2 x 2 MB at 848 px wide) stay in the cache through Eq. 4, Eq. 5 and the argmax; 32k
-# pixels measured ~3 % faster than 16k (fewer OpenCV calls) and as fast as 64k.
-_TILE_PIXELS = 32768
 
 
 def class_alpha(taxonomy: Taxonomy, overrides: dict[str, float] | None = None) -> F32:
@@ -79,20 +70,11 @@ def class_alpha(taxonomy: Taxonomy, overrides: dict[str, float] | None = None) -
     return alpha
 
 
-def _runs(alpha: F32) -> tuple[tuple[int, int, float], ...]:
-    """``(first, stop, alpha)`` of each run of consecutive classes with the same alpha
-    (the taxonomy's dynamic classes are consecutive: three runs instead of 15 classes)."""
-    values = alpha.tolist()
-    starts = [k for k in range(len(values)) if k == 0 or values[k] != values[k - 1]]
-    stops = [*starts[1:], len(values)]
-    return tuple((a, b, values[a]) for a, b in zip(starts, stops, strict=True))
-
-
 @dataclass(frozen=True, slots=True, eq=False)
 class _Previous:
     """What the next frame needs: the fused scores, depth, pose and stamp of this one."""
 
-    planes: F32  # (C, H*W) the fused scores (FusedImage.scores's memory)
+    scores: F32  # (H*W, C) the fused scores (FusedImage.scores's memory)
     depth: F32
     pose: F64
     stamp_ns: int
@@ -134,7 +116,6 @@ class ImageFuser:
         self.taxonomy = taxonomy
         self.camera = camera
         self.alpha = class_alpha(taxonomy, dict(config.alpha))
-        self._alpha_runs = _runs(self.alpha)
         self.warper = PixelWarper(
             camera,
             tolerance_m=config.warp_tolerance_m,
@@ -154,9 +135,10 @@ class ImageFuser:
             )
         )
         self._previous: _Previous | None = None
-        c, w = taxonomy.num_classes, camera.width
-        # Per-band scratch: the warped previous scores.
-        self._buffer = np.empty(c * max(1, _TILE_PIXELS // w) * w, dtype=np.float32)
+        # The kernel's positions when there is nothing to warp from (never read then).
+        self._unmatched = Correspondence(
+            np.zeros((1, 1), np.float32), np.zeros((1, 1), np.float32), np.zeros((1, 1), bool)
+        )
 
     def reset(self) -> None:
         """Forget the previous frame (a new sequence, or after a gap)."""
@@ -228,36 +210,6 @@ class ImageFuser:
             label_smoothing=cfg.detection_label_smoothing,
         )
 
-    def _fuse_rows(
-        self,
-        rows: slice,
-        scores: F32,
-        warp: _Warp | None,
-        votes: PixelVotes | None,
-        out: _Output,
-    ) -> None:
-        """Steps 2-4 on a band of image rows, as class planes that stay in the cache."""
-        _, w, c = scores.shape
-        first, stop = rows.start * w, rows.stop * w
-        band = out.planes[:, first:stop]
-        cv2.transpose(scores[rows].reshape(-1, c), dst=band)
-        if out.input_labels is not None:  # the segmentation's own labels, on the way
-            argmax_planes(band, out=out.input_labels[None, first:stop])
-        scale: F32 | None = None
-        if warp is not None:
-            previous = warp.band(rows, band)
-            for k0, k1, a in self._alpha_runs:  # Eq. 4, one call per run of equal alpha
-                rows_k = band[k0:k1]
-                cv2.addWeighted(rows_k, a, previous[k0:k1], 1.0 - a, 0.0, dst=rows_k)
-            if self.config.normalize:
-                scale = inverse_sums(band)
-        if votes is not None:
-            # Eq. 5's (1 - W) folds into the normalization: one multiply per class.
-            apply_votes(votes.between(first, stop), band, scale)
-        elif scale is not None:
-            np.multiply(band, scale, out=band)
-        argmax_planes(band, out=out.labels[None, first:stop])
-
     # ---------------------------------------------------------------------------- API
     def fuse(self, obs: ImageObservation, *, input_labels: bool = False) -> FusedImage:
         """Fuse one RGB frame (frames must come in time order; see :meth:`reset`).
@@ -273,64 +225,78 @@ class ImageFuser:
         h, w, c = scores.shape
         modalities = np.full(h * w, Modality.RGB_SEG, dtype=np.uint8)
         corr = self._correspondence(depth, pose, obs.stamp_ns)
-        warp = None
+        previous = _NO_PREVIOUS[c]
         if corr is not None and self._previous is not None:
             temporal = corr.valid.reshape(-1).view(np.uint8) * np.uint8(Modality.TEMPORAL)
             np.bitwise_or(modalities, temporal, out=modalities)
-            warp = _Warp(self._previous.planes.reshape(c, h, w), corr, self._buffer)
-        votes = self._votes(obs, depth, modalities)
-        keep = depth is not None and pose is not None and self.config.temporal_smoothing
-        out = _Output(
-            np.empty((c, h * w), dtype=np.float32),
-            np.empty(h * w, dtype=np.uint8),
-            np.empty(h * w, dtype=np.uint8) if input_labels else None,
+            previous = self._previous.scores
+        else:
+            corr = self._unmatched
+        votes = _VoteArrays.of(self._votes(obs, depth, modalities), c)
+        out = np.empty((h * w, c), dtype=np.float32)
+        labels = np.empty(h * w, dtype=np.uint8)
+        first_labels = np.empty(h * w if input_labels else 0, dtype=np.uint8)
+        fuse_pixels(
+            scores.reshape(h * w, c),
+            previous,
+            corr.map_x.reshape(-1),
+            corr.map_y.reshape(-1),
+            corr.valid.reshape(-1),
+            w,
+            self.alpha,
+            previous.shape[0] > 0 and self.config.normalize,
+            votes.targets,
+            votes.keep,
+            votes.classes,
+            votes.adds,
+            out,
+            labels,
+            first_labels,
         )
-        band = max(1, _TILE_PIXELS // w)
-        for top in range(0, h, band):
-            self._fuse_rows(slice(top, min(top + band, h)), scores, warp, votes, out)
-        if keep and depth is not None and pose is not None:
-            self._previous = _Previous(out.planes, depth, pose, obs.stamp_ns)
+        if depth is not None and pose is not None and self.config.temporal_smoothing:
+            self._previous = _Previous(out, depth, pose, obs.stamp_ns)
         else:
             self._previous = None
         return FusedImage(
-            out.planes.reshape(c, h, w).transpose(1, 2, 0),  # (H, W, C) view: no copy
-            out.labels.reshape(h, w),
+            out.reshape(h, w, c),
+            labels.reshape(h, w),
             modalities.reshape(h, w),
             obs.stamp_ns,
-            None if out.input_labels is None else out.input_labels.reshape(h, w),
+            first_labels.reshape(h, w) if input_labels else None,
         )
 
 
+class _NoPrevious(dict[int, F32]):
+    """``(0, C)`` float32 per class count: the kernel's "no previous frame"."""
+
+    def __missing__(self, c: int) -> F32:
+        value = np.zeros((0, c), dtype=np.float32)  # writable: one kernel signature
+        self[c] = value
+        return value
+
+
+_NO_PREVIOUS = _NoPrevious()
+
+
 @dataclass(frozen=True, slots=True, eq=False)
-class _Output:
-    """One frame's results, filled band by band."""
+class _VoteArrays:
+    """:class:`PixelVotes` as the kernel takes them (empty arrays: no votes)."""
 
-    planes: F32  # (C, H*W) fused scores
-    labels: NDArray[np.uint8]  # (H*W,)
-    input_labels: NDArray[np.uint8] | None  # (H*W,) argmax of the input scores, if asked
+    targets: NDArray[np.intp]
+    keep: F32  # (T,) 1 - W
+    classes: NDArray[np.intp]  # (A,)
+    adds: F32  # (A, T) W c_det of those classes
 
-
-class _Warp:
-    """The previous fused planes warped into the current frame, one band of rows at a time."""
-
-    def __init__(self, planes: F32, corr: Correspondence, buffer: F32) -> None:
-        self.planes = planes  # (C, H, W)
-        self.corr = corr
-        self.buffer = buffer
-        # Unmatched pixels are few: copying just their columns beats a masked copy per class.
-        self.miss = np.flatnonzero(~corr.valid.reshape(-1))
-
-    def band(self, rows: slice, current: F32) -> F32:
-        """``(C, m)`` previous scores of the band's pixels; ``current`` where unmatched."""
-        c, m = current.shape
-        out = self.buffer[: c * m].reshape(c, m)
-        warp_planes(self.planes, self.corr, rows, out)
-        first = rows.start * self.planes.shape[2]
-        lo, hi = np.searchsorted(self.miss, [first, first + m])
-        if hi > lo:
-            miss = self.miss[lo:hi] - first
-            out[:, miss] = current[:, miss]
-        return out
+    @staticmethod
+    def of(votes: PixelVotes | None, c: int) -> _VoteArrays:
+        if votes is None or votes.targets.size == 0:
+            none = np.zeros(0, dtype=np.intp)
+            return _VoteArrays(none, np.zeros(0, np.float32), none, np.zeros((0, 0), np.float32))
+        classes = np.array([k for k, _ in votes.adds], dtype=np.intp)
+        adds = np.array([a for _, a in votes.adds], dtype=np.float32).reshape(classes.size, -1)
+        return _VoteArrays(
+            votes.targets, np.float32(1.0) - votes.weight, classes, np.ascontiguousarray(adds)
+        )
 
 
 class ImageRig:

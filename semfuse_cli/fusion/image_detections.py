@@ -286,15 +286,6 @@ class PixelVotes:
     weight: F32
     adds: tuple[tuple[int, F32], ...]
 
-    def between(self, start: int, stop: int) -> PixelVotes:
-        """The votes on pixels ``start <= t < stop``, renumbered from ``start``."""
-        lo, hi = np.searchsorted(self.targets, [start, stop])
-        return PixelVotes(
-            self.targets[lo:hi] - start,
-            self.weight[lo:hi],
-            tuple((k, a[lo:hi]) for k, a in self.adds),
-        )
-
 
 def combine_pixel_votes(
     targets: Index,
@@ -327,32 +318,3 @@ def combine_pixel_votes(
             share = (1.0 - e) * share + e / num_classes
         adds.append((cls, weight * share.astype(np.float32)))
     return PixelVotes(touched, weight, tuple(adds))
-
-
-def apply_votes(votes: PixelVotes, planes: F32, scale: F32 | None = None) -> None:
-    """Eq. 5 on ``(C, M)`` class planes in place, with an optional per-column ``scale`` first.
-
-    ``planes[:, t] = scale[t] (1 - W) planes[:, t] + W c_det`` at the votes' targets and
-    ``scale * planes`` elsewhere: the normalization after Eq. 4 and Eq. 5's ``(1 - W)``
-    are one broadcast multiply (without ``scale``, only over the targets' span). Equals
-    :meth:`DetectionVotes.apply_planes` after scaling, up to float32 rounding (~1 ulp).
-    """
-    if votes.targets.size == 0:
-        if scale is not None:
-            np.multiply(planes, scale, out=planes)
-        return
-    keep = np.float32(1.0) - votes.weight
-    if scale is None:
-        lo, hi = int(votes.targets[0]), int(votes.targets[-1]) + 1
-        at = votes.targets - lo
-        factor = np.ones((1, hi - lo), dtype=np.float32)
-        factor[0, at] = keep
-        span = planes[:, lo:hi]
-        np.multiply(span, factor, out=span)
-    else:
-        lo, at = 0, votes.targets
-        factor = scale.copy()
-        factor[0, at] *= keep
-        np.multiply(planes, factor, out=planes)
-    for k, add in votes.adds:
-        planes[k, lo + at] += add

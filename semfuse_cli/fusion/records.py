@@ -113,19 +113,16 @@ class FusedImage:
     """One fused RGB segmentation (paper Sec. III-C, Eq. 4-5).
 
     Attributes:
-        scores: ``(H, W, C) float32`` fused, smoothed class probabilities. From
-            :class:`~semfuse_cli.fusion.image.ImageFuser` this is a view of ``(C, H, W)``
-            class planes (``scores.transpose(2, 0, 1)`` is contiguous), not an interleaved
-            array: indexing and numpy work as usual; ``np.ascontiguousarray(scores)`` gives
-            the interleaved copy (~4 ms at 848x480x15) where a library needs one.
+        scores: ``(H, W, C) float32`` fused, smoothed class probabilities (contiguous
+            from :class:`~semfuse_cli.fusion.image.ImageFuser`).
         labels: ``(H, W) uint8`` argmax class.
         modalities: ``(H, W) uint8`` :class:`Modality` bits (RGB_SEG, RGB_DET, THERMAL_DET,
             TEMPORAL).
         stamp_ns: the RGB stamp.
         input_labels: ``(H, W) uint8`` argmax of the input segmentation scores alone (before
             smoothing and detections), when the fuser was asked for them
-            (``ImageFuser.fuse(..., input_labels=True)``; taken while the scores pass by as
-            class planes), else None.
+            (``ImageFuser.fuse(..., input_labels=True)``; taken in the same pass over the
+            pixels), else None.
         entropy: ``(H, W) float32`` normalized entropy of ``scores`` in ``[0, 1]`` (a
             property): computed on first access and kept (~5 ms at 848x480x15), so a run
             that never reads it (``semfuse process`` does not) does not pay for it.

@@ -19,11 +19,10 @@ once instead, at one-pixel spacing over the normalized image plane, with
 float channels, which OpenCV interpolates exactly); the error against the exact model is
 below 0.001 px (tested). Cameras without distortion use ``K`` directly.
 
-The previous frame's scores are sampled at the nearest previous pixel
-(:func:`warp_planes`): the one whose depth the match was tested against, so a pixel at a
-depth edge never mixes the foreground's and the background's scores; and the previous
-frame's class planes are warped as they are, one ``cv2.remap`` per class, with no
-repacking (``docs/fusion.md``: nearest against bilinear, measured).
+The previous frame's scores are sampled at the nearest previous pixel (by the image
+fusion's kernel, :mod:`._kernels`): the one whose depth the match was tested against, so a
+pixel at a depth edge never mixes the foreground's and the background's scores
+(``docs/fusion.md``: nearest against bilinear, measured).
 """
 
 from __future__ import annotations
@@ -353,25 +352,6 @@ class PixelWarper:
             flat = np.asarray(base, dtype=np.float32)[band].reshape(valid.size, -1)
             out.reshape(valid.size, -1)[miss] = flat[miss]
         return out
-
-
-def warp_planes(planes: F32, corr: Correspondence, rows: slice, out: F32) -> None:
-    """``(C, H, W)`` previous class planes at the current pixels of ``rows``, into ``(C, m)``.
-
-    Nearest previous pixel (the one the depth test used), 0 where unmatched; one
-    ``cv2.remap`` per class plane.
-    """
-    map_x, map_y = corr.map_x[rows], corr.map_y[rows]
-    shape = map_x.shape
-    for k in range(planes.shape[0]):
-        cv2.remap(
-            planes[k],
-            map_x,
-            map_y,
-            cv2.INTER_NEAREST,
-            dst=out[k].reshape(shape),
-            borderMode=cv2.BORDER_CONSTANT,
-        )
 
 
 def relative_pose(

@@ -1,4 +1,4 @@
-"""The image path's vote combination and Eq. 5 on class planes match the generic ones."""
+"""The image path's vote combination and its Eq. 5 (in the fusion kernel) match the generic ones."""
 
 from __future__ import annotations
 
@@ -7,8 +7,9 @@ import pytest
 from fusion_scenes import C
 
 from semfuse_cli.fusion import combine_votes
-from semfuse_cli.fusion._scores import inverse_sums
-from semfuse_cli.fusion.image_detections import apply_votes, combine_pixel_votes
+from semfuse_cli.fusion._kernels import fuse_pixels
+from semfuse_cli.fusion.image import _NO_PREVIOUS, _VoteArrays
+from semfuse_cli.fusion.image_detections import PixelVotes, combine_pixel_votes
 
 
 def random_pairs(seed: int, n_targets: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -22,13 +23,27 @@ def random_pairs(seed: int, n_targets: int) -> tuple[np.ndarray, np.ndarray, np.
     return targets, classes, weights
 
 
+def kernel(scores: np.ndarray, votes: PixelVotes | None, normalize: bool) -> np.ndarray:
+    """``(M, C)`` scores through the fusion kernel without a previous frame."""
+    m, c = scores.shape
+    v = _VoteArrays.of(votes, c)
+    out = np.empty_like(scores)
+    nowhere = np.zeros(1, np.float32)
+    fuse_pixels(
+        scores, _NO_PREVIOUS[c], nowhere, nowhere, np.zeros(1, bool), 1,
+        np.ones(c, np.float32), normalize, v.targets, v.keep, v.classes, v.adds,
+        out, np.empty(m, np.uint8), np.empty(0, np.uint8),
+    )  # fmt: skip
+    return out
+
+
 @pytest.mark.parametrize("smoothing", [0.0, 0.1])
 @pytest.mark.parametrize("scaled", [False, True])
 def test_pixel_votes_equal_combine_votes(smoothing: float, scaled: bool) -> None:
     m = 300
     targets, classes, weights = random_pairs(int(smoothing * 10) + scaled, m)
     rng = np.random.default_rng(7)
-    planes = rng.random((C, m), dtype=np.float32)
+    scores = rng.random((m, C), dtype=np.float32)
     generic = combine_votes(
         targets, classes, weights, num_targets=m, num_classes=C, label_smoothing=smoothing
     )
@@ -37,32 +52,28 @@ def test_pixel_votes_equal_combine_votes(smoothing: float, scaled: bool) -> None
     )
     np.testing.assert_array_equal(pixel.targets, generic.targets)
     np.testing.assert_array_equal(pixel.weight, generic.weight.astype(np.float32))
-    expected = planes.copy()
-    scale = inverse_sums(planes) if scaled else None
-    if scale is not None:
-        expected *= scale
-    generic.apply_planes(expected)
-    got = planes.copy()
-    band = pixel.between(100, 250)  # one band, renumbered
-    apply_votes(pixel.between(0, 100), got[:, :100], None if scale is None else scale[:, :100])
-    apply_votes(band, got[:, 100:250], None if scale is None else scale[:, 100:250])
-    apply_votes(pixel.between(250, m), got[:, 250:], None if scale is None else scale[:, 250:])
+    expected = scores.copy()
+    if scaled:
+        expected /= expected.sum(axis=1, keepdims=True)
+    generic.apply(expected)
+    got = kernel(scores, pixel, normalize=scaled)
     # Scaling and (1 - W) are one multiply here, two there: float32 rounding only.
     np.testing.assert_allclose(got, expected, rtol=3e-7, atol=1e-8)
     untouched = np.setdiff1d(np.arange(m), generic.targets)
-    if scale is None:
-        np.testing.assert_array_equal(got[:, untouched], planes[:, untouched])
+    if not scaled:
+        np.testing.assert_array_equal(got[untouched], scores[untouched])
 
 
 def test_no_votes_only_scale() -> None:
     empty = combine_pixel_votes(
         np.zeros(3, np.intp), np.zeros(3, np.intp), np.zeros(3), num_targets=4, num_classes=C
     )
-    planes = np.full((C, 4), 2.0, dtype=np.float32)
-    planes[:, 3] = 0.0  # an all-zero column stays zero
-    apply_votes(empty, planes, inverse_sums(planes))
-    np.testing.assert_allclose(planes[:, :3], 1.0 / C, rtol=1e-6)
-    np.testing.assert_array_equal(planes[:, 3], 0.0)
+    scores = np.full((4, C), 2.0, dtype=np.float32)
+    scores[3] = 0.0  # an all-zero pixel stays zero
+    got = kernel(scores, empty, normalize=True)
+    np.testing.assert_allclose(got[:3], 1.0 / C, rtol=1e-6)
+    np.testing.assert_array_equal(got[3], 0.0)
+    np.testing.assert_array_equal(kernel(scores, None, normalize=False), scores)
 
 
 def test_one_class_of_boxes_votes_its_full_weight() -> None:

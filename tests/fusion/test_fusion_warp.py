@@ -12,7 +12,7 @@ from hypothesis import strategies as st
 
 from semfuse_cli.frames import CameraInfo
 from semfuse_cli.fusion import FusionInputError, PixelWarper, clean_depth, relative_pose
-from semfuse_cli.fusion.warp import OUTSIDE, Correspondence, _LensTable, warp_planes
+from semfuse_cli.fusion.warp import OUTSIDE, _LensTable
 from semfuse_cli.geometry import CameraModel
 
 CAM = camera()  # 100 x 80, f = 100
@@ -154,31 +154,6 @@ def test_clean_depth_and_relative_pose() -> None:
     a = quat_pose([1.0, 2.0, 3.0], [0.0, 0.0, np.sin(0.3), np.cos(0.3)])
     b = quat_pose([-1.0, 0.5, 3.0], [0.1, 0.0, 0.0, np.sqrt(0.99)])
     np.testing.assert_allclose(a @ relative_pose(a, b), b, atol=1e-12)
-
-
-def test_planes_are_warped_from_the_nearest_previous_pixel() -> None:
-    rng = np.random.default_rng(3)
-    c, h, w = 5, 12, 16
-    v, u = np.mgrid[0:h, 0:w].astype(np.float32)
-    # Positions up to half a pixel outside the centres, and halves (rounded to even).
-    map_x = (u * 1.04 - 0.45).astype(np.float32)
-    map_y = np.clip(v * 0.8 + 1.61, 0, h - 1).astype(np.float32)
-    map_x[2, :4] = [0.5, 1.5, 2.5, 3.49]
-    valid = np.ones((h, w), dtype=bool)
-    valid[0, 0] = False
-    map_x[0, 0] = map_y[0, 0] = OUTSIDE
-    corr = Correspondence(map_x, map_y, valid)
-    planes = rng.random((c, h, w), dtype=np.float32)
-    out = np.full((c, 4 * w), -1.0, dtype=np.float32)
-    warp_planes(planes, corr, slice(0, 4), out)  # the first band of four rows
-    use = valid[:4]
-    col, row = np.rint(map_x[:4][use]).astype(int), np.rint(map_y[:4][use]).astype(int)
-    assert col.max() == w - 1 and col[w - 1] == 0 and map_x[1, 0] < 0  # row 1, column 0
-    assert col[2 * w - 1 : 2 * w + 3].tolist() == [0, 2, 2, 3]  # row 2: 0.5 1.5 2.5 3.49
-    got = out.reshape(c, 4, w)
-    for k in range(c):
-        np.testing.assert_array_equal(got[k][use], planes[k][row, col])
-    np.testing.assert_array_equal(got[:, 0, 0], 0.0)  # unmatched: 0, the caller fills
 
 
 def test_rectified_camera_rays_off_unit_depth() -> None:
