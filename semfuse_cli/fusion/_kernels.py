@@ -45,7 +45,22 @@ def _argmax_py(scores: F32, p: int) -> int:
     return 0 if nan else at
 
 
-_argmax = numba.njit(nogil=True, cache=True, boundscheck=False, inline="always")(_argmax_py)
+def _argmax_finite_py(scores: F32, p: int) -> int:
+    """:func:`_argmax_py` of a row without NaN: the running maximum as ``max`` and the
+    index as a select, so the compiled loop has no branch (twice as fast on the bench's
+    random scores, whose argmax a branch cannot predict)."""
+    best = scores[p, 0]
+    at = 0
+    for k in range(1, scores.shape[1]):
+        value = scores[p, k]
+        at = k if value > best else at
+        best = max(best, value)
+    return at
+
+
+_inline = numba.njit(nogil=True, cache=True, boundscheck=False, inline="always")
+_argmax = _inline(_argmax_py)
+_argmax_finite = _inline(_argmax_finite_py)
 
 
 def _fuse_pixels_py(  # noqa: PLR0917 (numba: no keyword-only parameters)
@@ -90,8 +105,6 @@ def _fuse_pixels_py(  # noqa: PLR0917 (numba: no keyword-only parameters)
     beta = np.float32(1.0) - alpha
     t, n_targets, n_votes = 0, targets.shape[0], vote_classes.shape[0]
     for p in range(m):
-        if with_input:
-            input_labels[p] = _argmax(current, p)
         total = np.float32(0.0)
         if smooth and valid[p]:
             j = int(np.rint(map_y[p])) * width + int(np.rint(map_x[p]))
@@ -117,7 +130,12 @@ def _fuse_pixels_py(  # noqa: PLR0917 (numba: no keyword-only parameters)
         elif normalize:
             for k in range(c):
                 out[p, k] *= scale
-        labels[p] = _argmax(out, p)
+        # A finite sum means no NaN in the current scores nor in the fused ones (an
+        # infinite or NaN score makes the sum so; the scale and votes are finite).
+        finite = np.isfinite(total)
+        labels[p] = _argmax_finite(out, p) if finite else _argmax(out, p)
+        if with_input:
+            input_labels[p] = _argmax_finite(current, p) if finite else _argmax(current, p)
 
 
 fuse_pixels = numba.njit(nogil=True, cache=True, boundscheck=False)(_fuse_pixels_py)
