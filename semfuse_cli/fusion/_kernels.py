@@ -1,7 +1,7 @@
-"""The image fusion's per-pixel pass, compiled (numba): Eq. 4, the renormalization, Eq. 5
-and the argmax in one loop over the pixels.
+"""The image fusion's compiled per-pixel passes (numba).
 
-Why compiled: with OpenCV every step is one call per class plane, so a frame went through
+:func:`fuse_pixels` does Eq. 4, the renormalization, Eq. 5 and the argmax in one loop over
+the pixels. With OpenCV every step was one call per class plane, so a frame went through
 its 15 class planes about ten times (a transpose in, one nearest-pixel ``cv2.remap`` per
 plane, the smoothing, the class sums, the scaling, the argmax's compares and maxima), each
 pass streaming the 24 MB of an 848x480 frame's scores through the cache. Here each pixel's
@@ -11,9 +11,14 @@ of a float at a time per plane. The loop is plain arithmetic in the order the Op
 used (float32, no reassociation: the class sum runs class by class), so its values are the
 same up to float32 rounding.
 
-numba compiles the kernel on its first call (about a second) and keeps the machine code in
+:func:`match_depths` is the warp's depth test (:meth:`~.warp.PixelWarper.correspondence`),
+15 mask operations in OpenCV, one branchy pass here. What stays in OpenCV is what its SIMD
+does better than a scalar loop: the per-pixel projection and the lens table's bilinear
+look-up (a compiled version of both measured 8.4 against OpenCV's 6.2 ms a frame).
+
+numba compiles a kernel on its first call (about a second) and keeps the machine code in
 the package's ``__pycache__`` (or the user's cache directory when that is read-only), so
-later runs load it. The kernel releases the GIL (``nogil``): the pipeline's image thread
+later runs load it. The kernels release the GIL (``nogil``): the pipeline's image thread
 fuses while the others run Python.
 """
 
@@ -25,6 +30,8 @@ from numpy.typing import NDArray
 
 F32 = NDArray[np.float32]
 _TINY = np.float32(np.finfo(np.float32).tiny)
+#: Map value of unmatched pixels: far outside any image, so cv2.remap never reads there.
+OUTSIDE = np.float32(-1.0e5)
 
 
 def _argmax_py(scores: F32, p: int) -> int:
@@ -139,3 +146,53 @@ def _fuse_pixels_py(  # noqa: PLR0917 (numba: no keyword-only parameters)
 
 
 fuse_pixels = numba.njit(nogil=True, cache=True, boundscheck=False)(_fuse_pixels_py)
+
+
+def _match_depths_py(  # noqa: PLR0917 (numba: no keyword-only parameters)
+    map_x: F32,
+    map_y: F32,
+    z_prev: F32,
+    depth: F32,
+    prev_depth: F32,
+    tolerance_m: float,
+    tolerance_rel: float,
+    min_depth_m: float,
+    at_infinity: bool,
+    valid: NDArray[np.bool_],
+) -> None:
+    """The depth test of :meth:`~.warp.PixelWarper.correspondence`, in place.
+
+    Args:
+        map_x, map_y: ``(H, W)`` the pixels' positions in the previous image; set to
+            :data:`~.warp.OUTSIDE` where unmatched.
+        z_prev: ``(H, W)`` their depths in the previous camera.
+        depth, prev_depth: ``(H, W)`` the current and previous cleaned depths (NaN missing).
+        valid: ``(H, W)`` output, matched: in the image (rounding to a pixel), in front
+            (``z_prev >= min_depth_m``), and ``|z_prev - then| <= m + rel * then`` for the
+            previous depth ``then`` at the nearest previous pixel; or, ``at_infinity``, no
+            depth now nor then.
+
+    The same tests as the OpenCV calls they replace (one pass instead of 15), in float32:
+    identical masks and maps on the bench pairs.
+    """
+    h, w = depth.shape
+    right = np.nextafter(np.float32(w - 0.5), np.float32(0.0))
+    bottom = np.nextafter(np.float32(h - 0.5), np.float32(0.0))
+    tol_m, tol_rel = np.float32(tolerance_m), np.float32(tolerance_rel)
+    for r in range(h):
+        for q in range(w):
+            u, v, z = map_x[r, q], map_y[r, q], z_prev[r, q]
+            matched = False
+            if -0.5 <= u <= right and -0.5 <= v <= bottom and z >= min_depth_m:
+                then = prev_depth[int(np.rint(v)), int(np.rint(u))]
+                if np.isnan(then):
+                    matched = at_infinity and np.isnan(depth[r, q])
+                else:
+                    matched = abs(z - then) <= tol_m + tol_rel * then
+            valid[r, q] = matched
+            if not matched:
+                map_x[r, q] = OUTSIDE
+                map_y[r, q] = OUTSIDE
+
+
+match_depths = numba.njit(nogil=True, cache=True, boundscheck=False)(_match_depths_py)

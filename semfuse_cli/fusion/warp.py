@@ -33,14 +33,13 @@ import cv2
 import numpy as np
 from numpy.typing import NDArray
 
+from semfuse_cli.fusion._kernels import OUTSIDE, match_depths
 from semfuse_cli.fusion.errors import FusionInputError
 from semfuse_cli.geometry import CameraModel, invert_transform
 
 F32 = NDArray[np.float32]
 F64 = NDArray[np.float64]
 Mask = NDArray[np.bool_]
-# Map value of unmatched pixels: far outside any image, so cv2.remap never reads there.
-OUTSIDE = np.float32(-1.0e5)
 # Depth given to pixels without depth when they are warped "at infinity".
 _FAR_M = 1.0e6
 _MAX_TABLE = 4096
@@ -277,7 +276,6 @@ class PixelWarper:
         self.rays = camera.unproject_depth(pixels, np.ones(h * w)).astype(np.float32)
         self.rays = self.rays.reshape(h, w, 3)
         self._projector = RayProjector(self.rays, camera)
-        self._outside = np.full((h, w), OUTSIDE, dtype=np.float32)
 
     @property
     def shape(self) -> tuple[int, int]:
@@ -303,33 +301,23 @@ class PixelWarper:
         map_x, map_y, z_prev = self._projector.project(
             depth, np.asarray(t_prev_cur, dtype=np.float64)
         )
-        bound = (np.nextafter(np.float32(w - 0.5), 0), np.nextafter(np.float32(h - 0.5), 0))
-        inside = cv2.inRange(map_x, -0.5, float(bound[0]))
-        cv2.bitwise_and(inside, cv2.inRange(map_y, -0.5, float(bound[1])), dst=inside)
-        cv2.bitwise_and(inside, cv2.compare(z_prev, self.min_depth_m, cv2.CMP_GE), dst=inside)  # type: ignore[call-overload]
-        # The previous depth at the nearest previous pixel; outside the image (or NaN
-        # positions) reads NaN: "no depth then".
-        then = cv2.remap(
-            prev_depth,
+        # In the image, in front of the camera, and |z_prev - then| <= m + rel * then with
+        # the previous depth at the nearest previous pixel ("then"); or no depth now nor
+        # then (NaN), with ``at_infinity``. Unmatched positions become OUTSIDE.
+        valid = np.empty((h, w), dtype=bool)
+        match_depths(
             map_x,
             map_y,
-            cv2.INTER_NEAREST,
-            borderMode=cv2.BORDER_CONSTANT,
-            borderValue=float("nan"),
+            np.asarray(z_prev, dtype=np.float32),
+            depth,
+            prev_depth,
+            self.tolerance_m,
+            self.tolerance_rel,
+            self.min_depth_m,
+            self.at_infinity,
+            valid,
         )
-        # |z_prev - then| <= m + rel * then; NaN on either side (no depth now: z_prev is far
-        # away; none then: NaN) compares false.
-        limit = cv2.addWeighted(then, self.tolerance_rel, then, 0.0, self.tolerance_m)
-        matched = cv2.compare(cv2.absdiff(z_prev, then), limit, cv2.CMP_LE)
-        if self.at_infinity:
-            none_now = cv2.compare(depth, depth, cv2.CMP_NE)  # NaN
-            none_then = cv2.compare(then, then, cv2.CMP_NE)
-            cv2.bitwise_or(matched, cv2.bitwise_and(none_now, none_then), dst=matched)
-        cv2.bitwise_and(matched, inside, dst=matched)
-        unmatched = cv2.bitwise_not(matched)
-        for m in (map_x, map_y):
-            cv2.copyTo(self._outside, unmatched, m)
-        return Correspondence(map_x, map_y, matched > 0)
+        return Correspondence(map_x, map_y, valid)
 
     @staticmethod
     def warp(values: F32, corr: Correspondence, base: F32, rows: slice | None = None) -> F32:

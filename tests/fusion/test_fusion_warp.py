@@ -12,7 +12,8 @@ from hypothesis import strategies as st
 
 from semfuse_cli.frames import CameraInfo
 from semfuse_cli.fusion import FusionInputError, PixelWarper, clean_depth, relative_pose
-from semfuse_cli.fusion.warp import OUTSIDE, _LensTable
+from semfuse_cli.fusion._kernels import OUTSIDE
+from semfuse_cli.fusion.warp import _LensTable
 from semfuse_cli.geometry import CameraModel
 
 CAM = camera()  # 100 x 80, f = 100
