@@ -24,11 +24,33 @@ fuses while the others run Python.
 
 from __future__ import annotations
 
+from collections.abc import Callable
+from typing import Any, TypeVar, cast
+
 import numba
 import numpy as np
 from numpy.typing import NDArray
 
 F32 = NDArray[np.float32]
+T = TypeVar("T", bound=Callable[..., Any])
+
+
+def compiled(function: T, *, inline: bool = False) -> T:
+    """``function`` compiled by numba (no GIL, no bounds checks), its machine code cached.
+
+    Without a writable cache location (a read-only install and no writable home), numba
+    refuses to cache; the kernel is then compiled on each run instead of failing.
+    """
+    options: dict[str, Any] = {"nogil": True, "boundscheck": False}
+    if inline:
+        options["inline"] = "always"
+    try:
+        kernel = numba.njit(cache=True, **options)(function)
+    except RuntimeError:  # "cannot cache function ...: no locator available"
+        kernel = numba.njit(cache=False, **options)(function)
+    return cast(T, kernel)
+
+
 _TINY = np.float32(np.finfo(np.float32).tiny)
 #: Map value of unmatched pixels: far outside any image, so cv2.remap never reads there.
 OUTSIDE = np.float32(-1.0e5)
@@ -65,9 +87,8 @@ def _argmax_finite_py(scores: F32, p: int) -> int:
     return at
 
 
-_inline = numba.njit(nogil=True, cache=True, boundscheck=False, inline="always")
-_argmax = _inline(_argmax_py)
-_argmax_finite = _inline(_argmax_finite_py)
+_argmax = compiled(_argmax_py, inline=True)
+_argmax_finite = compiled(_argmax_finite_py, inline=True)
 
 
 def _fuse_pixels_py(  # noqa: PLR0917 (numba: no keyword-only parameters)
@@ -145,7 +166,7 @@ def _fuse_pixels_py(  # noqa: PLR0917 (numba: no keyword-only parameters)
             input_labels[p] = _argmax_finite(current, p) if finite else _argmax(current, p)
 
 
-fuse_pixels = numba.njit(nogil=True, cache=True, boundscheck=False)(_fuse_pixels_py)
+fuse_pixels = compiled(_fuse_pixels_py)
 
 
 def _match_depths_py(  # noqa: PLR0917 (numba: no keyword-only parameters)
@@ -195,4 +216,4 @@ def _match_depths_py(  # noqa: PLR0917 (numba: no keyword-only parameters)
                 map_y[r, q] = OUTSIDE
 
 
-match_depths = numba.njit(nogil=True, cache=True, boundscheck=False)(_match_depths_py)
+match_depths = compiled(_match_depths_py)

@@ -2,12 +2,16 @@
 
 from __future__ import annotations
 
+from typing import Any
+
+import numba
 import numpy as np
+import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 from hypothesis.extra.numpy import arrays
 
-from semfuse_cli.fusion._kernels import fuse_pixels
+from semfuse_cli.fusion._kernels import compiled, fuse_pixels
 from semfuse_cli.fusion.image import _NO_PREVIOUS, _VoteArrays
 
 NO_VOTES = _VoteArrays.of(None, 3)
@@ -108,3 +112,15 @@ def test_nan_pixels_get_label_zero() -> None:
 def test_labels_are_numpy_argmax_including_ties(scores: np.ndarray) -> None:
     _, labels, first = run(scores)
     assert labels.tolist() == first.tolist() == scores.argmax(axis=1).tolist()
+
+
+def test_a_kernel_without_a_cache_location_still_compiles() -> None:
+    # A function whose source file does not exist has no cache location (as a read-only
+    # install without a writable home): numba refuses cache=True; the kernel compiles.
+    namespace: dict[str, Any] = {}
+    exec(compile("def twice(x):\n    return 2 * x\n", "<generated>", "exec"), namespace)
+    with pytest.raises(RuntimeError, match="no locator available"):
+        numba.njit(cache=True)(namespace["twice"])
+    kernel: Any = compiled(namespace["twice"])
+    assert kernel(21) == 42
+    assert type(kernel._cache).__name__ == "NullCache"
