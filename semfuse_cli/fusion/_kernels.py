@@ -7,9 +7,10 @@ plane, the smoothing, the class sums, the scaling, the argmax's compares and max
 pass streaming the 24 MB of an 848x480 frame's scores through the cache. Here each pixel's
 scores are read once and written once, interleaved ``(H*W, C)`` as the segmentation gives
 them, and the previous frame's scores are gathered a pixel (60 bytes) at a time instead
-of a float at a time per plane. The loop is plain arithmetic in the order the OpenCV steps
-used (float32, no reassociation: the class sum runs class by class), so its values are the
-same up to float32 rounding.
+of a float at a time per plane. The arithmetic is the OpenCV steps' in float32, except
+that LLVM may reorder the class sum and fuse multiply-adds to vectorize the loops
+(``reassociate``): the values are the same up to float32 rounding (within 6e-8 on the bench
+frames, no label changed), and NaN and inf keep their IEEE behaviour.
 
 :func:`match_depths` is the warp's depth test (:meth:`~.warp.PixelWarper.correspondence`),
 15 mask operations in OpenCV, one branchy pass here. What stays in OpenCV is what its SIMD
@@ -35,15 +36,20 @@ F32 = NDArray[np.float32]
 T = TypeVar("T", bound=Callable[..., Any])
 
 
-def compiled(function: T, *, inline: bool = False) -> T:
+def compiled(function: T, *, inline: bool = False, reassociate: bool = False) -> T:
     """``function`` compiled by numba (no GIL, no bounds checks), its machine code cached.
 
-    Without a writable cache location (a read-only install and no writable home), numba
-    refuses to cache; the kernel is then compiled on each run instead of failing.
+    ``reassociate``: let LLVM reorder sums and fuse multiply-adds (``fastmath`` ``reassoc``
+    and ``contract``, never ``nnan``/``ninf``: NaN and inf behave as IEEE says), which lets
+    it vectorize the per-class loops. Without a writable cache location (a read-only
+    install and no writable home), numba refuses to cache; the kernel is then compiled on
+    each run instead of failing.
     """
     options: dict[str, Any] = {"nogil": True, "boundscheck": False}
     if inline:
         options["inline"] = "always"
+    if reassociate:
+        options["fastmath"] = {"reassoc", "contract"}
     try:
         kernel = numba.njit(cache=True, **options)(function)
     except RuntimeError:  # "cannot cache function ...: no locator available"
@@ -166,7 +172,9 @@ def _fuse_pixels_py(  # noqa: PLR0917 (numba: no keyword-only parameters)
             input_labels[p] = _argmax_finite(current, p) if finite else _argmax(current, p)
 
 
-fuse_pixels = compiled(_fuse_pixels_py)
+# Reassociated: the class sum and the scaling vectorize (16.4 -> 11 ms a frame on the bench
+# inputs; scores within 6e-8 of the sequential order, the same labels).
+fuse_pixels = compiled(_fuse_pixels_py, reassociate=True)
 
 
 def _match_depths_py(  # noqa: PLR0917 (numba: no keyword-only parameters)
