@@ -153,8 +153,8 @@ def labels_and_entropy(scores: NDArray[np.float32]) -> tuple[NDArray[np.uint8], 
 def image_entropy(scores: NDArray[np.float32]) -> F32:
     """``(H, W) float32`` normalized entropy of ``(H, W, C)`` scores.
 
-    Scores that are a view of ``(C, H, W)`` class planes (:class:`~.records.FusedImage`)
-    are read in place; interleaved ones are transposed a chunk at a time.
+    Scores that are a view of ``(C, H, W)`` class planes are read in place; interleaved
+    ones (:class:`~.records.FusedImage`'s) are transposed a chunk at a time.
     """
     h, w, c = scores.shape
     planes = scores.transpose(2, 0, 1)
