@@ -65,8 +65,8 @@ OUTSIDE = np.float32(-1.0e5)
 def _argmax_py(scores: F32, p: int) -> int:
     """Index of the largest of ``scores[p]``, the first one of ties; 0 when it holds a NaN.
 
-    Compare-and-branch per class (a branch-free select chain measured slower), the NaN
-    test folded in without a branch.
+    The exact rule for any row; :func:`_argmax_finite_py` is the fast one for rows
+    without NaN.
     """
     best = scores[p, 0]
     nan = np.isnan(best)
