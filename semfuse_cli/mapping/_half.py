@@ -38,7 +38,9 @@ _HALF_TO_FLOAT: F32 = (
 def to_float16(values: F32) -> F16:
     """``values.astype(np.float16)`` of a 2-D float32 array of finite values with
     ``|v| <= 65504``."""
-    if USE_OPENCV and values.size:
+    # Four values or fewer: numpy (OpenCV's bindings read a (1, 1) or (4, 1) array beside a
+    # number as a Scalar).
+    if USE_OPENCV and values.size > 4:
         return np.asarray(cv2.multiply(np.ascontiguousarray(values), 1.0, dtype=cv2.CV_16F))
     return _to_float16_numpy(values)
 

@@ -5,7 +5,7 @@ AVX-512); OpenCV's are 4-5x faster at the same accuracy (both within about 1e-6 
 the float64 logarithm, 3e-7 relative for ``exp``), and its transpose is about 3x faster than
 ``np.ascontiguousarray(a.T)``. Every call gets a
 non-empty 2-D array: the Python bindings read a 1-D array of up to four elements as a
-``Scalar``.
+``Scalar``, and a (1, 1) or (4, 1) one too when a number is the other operand (numpy then).
 """
 
 from __future__ import annotations
@@ -19,6 +19,9 @@ from numpy.typing import NDArray
 F32 = NDArray[np.float32]
 # Log-space terms below this add nothing to a sum that holds exp(0) = 1 (float32).
 _EXP_FLOOR = -80.0
+# Arrays this small go to numpy where OpenCV pairs them with a number: its bindings read a
+# (1, 1) or (4, 1) array there as a Scalar (even with a dst) and return four values.
+_SCALAR_SIZE = 4
 
 
 def transpose(a: NDArray[Any]) -> NDArray[Any]:
@@ -38,6 +41,9 @@ def clamped_log(scores: F32, min_probability: float) -> F32:
     """
     if scores.size == 0:
         return np.zeros(scores.shape, dtype=np.float32)
+    if scores.size <= _SCALAR_SIZE:  # OpenCV would take a (1, 1) or (4, 1) array for a number
+        small: F32 = np.log(np.maximum(scores, np.float32(min_probability))).astype(np.float32)
+        return small
     out = np.asarray(cv2.max(np.ascontiguousarray(scores), float(min_probability)), np.float32)
     cv2.log(out, dst=out)
     return out
@@ -45,8 +51,10 @@ def clamped_log(scores: F32, min_probability: float) -> F32:
 
 def clamp_below(a: F32, lowest: float) -> None:
     """``a = max(a, lowest)`` in place, for a 2-D ``float32`` array."""
-    if a.size:
+    if a.size > _SCALAR_SIZE:
         cv2.max(a, float(lowest), dst=a)
+    elif a.size:  # OpenCV would take a (1, 1) or (4, 1) array beside a number for a Scalar
+        np.maximum(a, np.float32(lowest), out=a)
 
 
 def log_normalize_planes(c: F32) -> F32:

@@ -115,3 +115,16 @@ def test_entropy_with_exact_zeros(zero_columns: int) -> None:
 def test_argmax_of_a_nan_column_is_zero() -> None:
     planes = np.array([[0.2, np.nan, 0.1], [0.7, 0.5, 0.1], [0.1, 0.5, 0.8]], np.float32)
     assert argmax_planes(planes).tolist() == [1, 0, 2]
+
+
+@pytest.mark.parametrize("shape", [(4, 1), (2, 1), (3, 4)])
+def test_entropy_of_tiny_planes_with_zeros(shape: tuple[int, int]) -> None:
+    # The exact-zero pass (max(p, tiny)) on the smallest inputs: four classes and one point,
+    # two classes; four values or fewer go to numpy, as OpenCV's bindings can read such an
+    # array beside a number as a Scalar.
+    planes = np.full(shape, 1.0 / shape[0], dtype=np.float32)
+    planes[0, 0] = 0.0
+    planes[1:, 0] = 1.0 / (shape[0] - 1)
+    got = entropy_planes(planes)
+    assert got.shape == (shape[1],)
+    np.testing.assert_allclose(got, plogp_entropy(planes.T), atol=2e-6)

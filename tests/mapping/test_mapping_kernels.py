@@ -174,3 +174,22 @@ def test_store_put_and_take_rows() -> None:
     drop.append(10)
     drop.put("folded", np.arange(3), np.zeros((3, 0), np.float32))  # a zero-width column
     assert drop["folded"].shape == (drop.capacity, 0)
+
+
+@pytest.mark.parametrize("shape", [(1, 1), (4, 1), (1, 4), (2, 1), (3, 5)])
+def test_tiny_arrays_beside_a_number(shape: tuple[int, int], half_path: bool) -> None:
+    """OpenCV's bindings read a (1, 1) or (4, 1) array beside a number as a Scalar (four
+    values back, or nothing clamped): such arrays go to numpy (one class and one point, or
+    a four-class taxonomy and one voxel)."""
+    rng = np.random.default_rng(sum(shape))
+    x = rng.uniform(0.01, 1.0, shape).astype(np.float32)
+    x.flat[0] = 1e-9
+    got = _planes.clamped_log(x, 1e-4)
+    assert got.shape == shape
+    np.testing.assert_allclose(got, np.log(np.maximum(x, 1e-4)), atol=1e-6)
+    low = -x
+    _planes.clamp_below(low, -0.5)
+    np.testing.assert_array_equal(low, np.maximum(-x, np.float32(-0.5)))
+    half = _half.to_float16(x)
+    assert half.shape == shape
+    np.testing.assert_array_equal(half.view(np.uint16), x.astype(np.float16).view(np.uint16))

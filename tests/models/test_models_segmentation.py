@@ -137,3 +137,19 @@ def test_softmax_keeps_every_probability_a_normal_float() -> None:
     np.testing.assert_allclose(probs[:, 1], second, rtol=1e-6)
     assert probs.min() >= np.finfo(np.float32).tiny * 1e10  # far above the subnormals
     assert probs.argmax(axis=0).tolist() == [0, 0]
+
+
+def test_softmax_of_a_single_pixel_with_four_classes() -> None:
+    """A (4, 1) class-by-pixel array beside the floor would be a Scalar to OpenCV's
+    bindings (nothing clamped): numpy takes it."""
+    from semfuse_cli.models._segmentation_decoders import LOGIT_FLOOR, segmentation_logits
+    from semfuse_cli.models.decoding import DecodeContext
+
+    logits = np.array([0.0, -1.0, -200.0, -300.0], np.float32)[:, None, None]
+    context = DecodeContext("image_segmentation", 1, 1, 4, {}, 0.0, 0.5, 10, False, Path("m"))
+    probs = segmentation_logits({"out": logits[None]}, context).probabilities.reshape(4)
+    floor = np.exp(LOGIT_FLOOR)
+    total = 1.0 + np.exp(-1.0) + 2 * floor
+    np.testing.assert_allclose(
+        probs, np.array([1.0, np.exp(-1.0), floor, floor]) / total, rtol=1e-6
+    )
