@@ -124,3 +124,53 @@ def test_a_kernel_without_a_cache_location_still_compiles() -> None:
     kernel: Any = compiled(namespace["twice"])
     assert kernel(21) == 42
     assert type(kernel._cache).__name__ == "NullCache"
+
+
+@settings(max_examples=40, deadline=None)
+@given(
+    seed=st.integers(0, 2**31 - 1),
+    m=st.integers(1, 60),
+    c=st.integers(1, 17),
+    smooth=st.booleans(),
+    normalize=st.booleans(),
+    votes=st.integers(0, 3),
+)
+def test_the_kernel_equals_the_equations_in_numpy(
+    *, seed: int, m: int, c: int, smooth: bool, normalize: bool, votes: int
+) -> None:
+    """Eq. 4, the renormalization and Eq. 5 written out in numpy, on random pixels."""
+    rng = np.random.default_rng(seed)
+    width = 7
+    current = rng.random((m, c), dtype=np.float32)
+    previous = rng.random((3 * width, c), dtype=np.float32)
+    map_x = rng.uniform(-0.49, width - 0.51, m).astype(np.float32)
+    map_y = rng.uniform(-0.49, 2.49, m).astype(np.float32)
+    valid = rng.random(m) < 0.8
+    alpha = rng.uniform(0.1, 0.9, c).astype(np.float32)
+    targets = np.sort(rng.choice(m, min(m, int(rng.integers(1, 10))), replace=False))
+    keep = rng.uniform(0.0, 1.0, targets.size).astype(np.float32)
+    classes = rng.choice(c, min(votes, c), replace=False).astype(np.intp)
+    adds = (rng.random((classes.size, targets.size)) * (1.0 - keep)).astype(np.float32)
+    if not classes.size:
+        targets, keep = targets[:0], keep[:0]
+        adds = np.zeros((0, 0), np.float32)
+    out, labels = np.empty((m, c), np.float32), np.empty(m, np.uint8)
+    fuse_pixels(
+        current, previous if smooth else _NO_PREVIOUS[c], map_x, map_y, valid, width, alpha,
+        smooth and normalize, targets, keep, classes, adds, out, labels, np.empty(0, np.uint8),
+    )  # fmt: skip
+    expected = current.astype(np.float64)
+    if smooth:
+        source = np.rint(map_y).astype(int) * width + np.rint(map_x).astype(int)
+        mixed = alpha * current + (1.0 - alpha) * previous[source].astype(np.float64)
+        expected = np.where(valid[:, None], mixed, expected)
+        if normalize:
+            expected /= np.maximum(expected.sum(axis=1, keepdims=True), 1e-38)
+    expected[targets] *= keep[:, None]
+    for a, k in enumerate(classes):
+        expected[targets, k] += adds[a]
+    np.testing.assert_allclose(out, expected, rtol=2e-6, atol=1e-7)
+    # The labels, where the top class leads the runner-up by more than the rounding.
+    ranked = np.sort(expected, axis=1)
+    clear = np.ones(m, bool) if c == 1 else ranked[:, -1] * (1 - 1e-5) > ranked[:, -2]
+    assert labels[clear].tolist() == expected.argmax(axis=1)[clear].tolist()
