@@ -232,7 +232,7 @@ class ImageFuser:
             previous = self._previous.scores
         else:
             corr = self._unmatched
-        votes = _VoteArrays.of(self._votes(obs, depth, modalities), c)
+        votes = _VoteArrays.of(self._votes(obs, depth, modalities))
         out = np.empty((h * w, c), dtype=np.float32)
         labels = np.empty(h * w, dtype=np.uint8)
         first_labels = np.empty(h * w if input_labels else 0, dtype=np.uint8)
@@ -288,15 +288,15 @@ class _VoteArrays:
     adds: F32  # (A, T) W c_det of those classes
 
     @staticmethod
-    def of(votes: PixelVotes | None, c: int) -> _VoteArrays:
+    def of(votes: PixelVotes | None) -> _VoteArrays:
         if votes is None or votes.targets.size == 0:
             none = np.zeros(0, dtype=np.intp)
             return _VoteArrays(none, np.zeros(0, np.float32), none, np.zeros((0, 0), np.float32))
         classes = np.array([k for k, _ in votes.adds], dtype=np.intp)
-        adds = np.array([a for _, a in votes.adds], dtype=np.float32).reshape(classes.size, -1)
-        return _VoteArrays(
-            votes.targets, np.float32(1.0) - votes.weight, classes, np.ascontiguousarray(adds)
-        )
+        adds = np.zeros((classes.size, votes.targets.size), dtype=np.float32)
+        for row, (_, add) in enumerate(votes.adds):
+            adds[row] = add
+        return _VoteArrays(votes.targets, np.float32(1.0) - votes.weight, classes, adds)
 
 
 class ImageRig:

@@ -309,8 +309,8 @@ class PixelWarper:
             map_x,
             map_y,
             np.asarray(z_prev, dtype=np.float32),
-            depth,
-            prev_depth,
+            np.ascontiguousarray(depth, dtype=np.float32),  # no copy for clean_depth's
+            np.ascontiguousarray(prev_depth, dtype=np.float32),
             self.tolerance_m,
             self.tolerance_rel,
             self.min_depth_m,

@@ -26,7 +26,7 @@ def random_pairs(seed: int, n_targets: int) -> tuple[np.ndarray, np.ndarray, np.
 def kernel(scores: np.ndarray, votes: PixelVotes | None, normalize: bool) -> np.ndarray:
     """``(M, C)`` scores through the fusion kernel without a previous frame."""
     m, c = scores.shape
-    v = _VoteArrays.of(votes, c)
+    v = _VoteArrays.of(votes)
     out = np.empty_like(scores)
     nowhere = np.zeros(1, np.float32)
     fuse_pixels(

@@ -14,7 +14,7 @@ from hypothesis.extra.numpy import arrays
 from semfuse_cli.fusion._kernels import compiled, fuse_pixels
 from semfuse_cli.fusion.image import _NO_PREVIOUS, _VoteArrays
 
-NO_VOTES = _VoteArrays.of(None, 3)
+NO_VOTES = _VoteArrays.of(None)
 
 
 def run(
