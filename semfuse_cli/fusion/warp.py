@@ -210,7 +210,11 @@ class RayProjector:
         in effect the rotation alone). Positions beyond the lens table are
         :data:`OUTSIDE`; behind the camera, anything (their depth is negative).
         """
-        z, inverse, hx, hy, hz, cell_u, cell_v = self._scratch.get(*[depth.shape] * 7)
+        # Scratch for the cell planes only where they are looked up in a table; otherwise
+        # they are the result, which the caller keeps (and the depth test writes into).
+        tabled = self.table is not None and self._to_image is not None
+        planes = self._scratch.get(*[depth.shape] * (7 if tabled else 5))
+        z, inverse, hx, hy, hz = planes[:5]
         np.copyto(z, depth)
         cv2.patchNaNs(z, _FAR_M)
         cv2.divide(1.0, z, dst=inverse)
@@ -231,8 +235,7 @@ class RayProjector:
             exact, _ = self.camera.project(points.reshape(-1, 3))
             uv = exact.astype(np.float32).reshape(*z.shape, 2)
             return np.ascontiguousarray(uv[:, :, 0]), np.ascontiguousarray(uv[:, :, 1]), z_out
-        if self.table is None:  # K itself: the pixels are the result
-            cell_u, cell_v = np.empty_like(hx), np.empty_like(hy)
+        cell_u, cell_v = planes[5:] if tabled else (np.empty_like(hx), np.empty_like(hy))
         with np.errstate(divide="ignore", invalid="ignore"):
             cv2.divide(hx, hz, dst=cell_u)
             cv2.divide(hy, hz, dst=cell_v)
