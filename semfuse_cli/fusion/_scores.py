@@ -18,6 +18,8 @@ import cv2
 import numpy as np
 from numpy.typing import NDArray
 
+from semfuse_cli._opencv import maximum
+
 F32 = NDArray[np.float32]
 # p log p is evaluated as p log(p + tiny), so p = 0 contributes exactly 0.
 _TINY = 1e-30
@@ -128,10 +130,7 @@ def entropy_planes(planes: F32, work: F32 | None = None) -> F32:
 def _plogp_sums(planes: F32) -> F32:
     """``(M,)`` column sums of ``p log max(p, tiny)`` of ``(C, M)`` planes."""
     p = np.ascontiguousarray(planes, dtype=np.float32)
-    if p.size <= 4:  # OpenCV's bindings would read a (1, 1) or (4, 1) array as a Scalar
-        logs = np.maximum(p, np.float32(_TINY))
-    else:
-        logs = np.asarray(cv2.max(p, _TINY), dtype=np.float32)
+    logs = maximum(p, _TINY)
     cv2.log(logs, dst=logs)
     cv2.multiply(logs, p, dst=logs)
     return plane_sum(logs)

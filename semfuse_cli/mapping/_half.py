@@ -16,6 +16,8 @@ import cv2
 import numpy as np
 from numpy.typing import NDArray
 
+from semfuse_cli._opencv import takes_number
+
 F32 = NDArray[np.float32]
 F16 = NDArray[np.float16]
 
@@ -38,9 +40,7 @@ _HALF_TO_FLOAT: F32 = (
 def to_float16(values: F32) -> F16:
     """``values.astype(np.float16)`` of a 2-D float32 array of finite values with
     ``|v| <= 65504``."""
-    # Four values or fewer: numpy (OpenCV's bindings read a (1, 1) or (4, 1) array beside a
-    # number as a Scalar).
-    if USE_OPENCV and values.size > 4:
+    if USE_OPENCV and takes_number(values):
         return np.asarray(cv2.multiply(np.ascontiguousarray(values), 1.0, dtype=cv2.CV_16F))
     return _to_float16_numpy(values)
 

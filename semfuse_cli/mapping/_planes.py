@@ -5,7 +5,7 @@ AVX-512); OpenCV's are 4-5x faster at the same accuracy (both within about 1e-6 
 the float64 logarithm, 3e-7 relative for ``exp``), and its transpose is about 3x faster than
 ``np.ascontiguousarray(a.T)``. Every call gets a
 non-empty 2-D array: the Python bindings read a 1-D array of up to four elements as a
-``Scalar``, and a (1, 1) or (4, 1) one too when a number is the other operand (numpy then).
+``Scalar``, and a (1, 1) or (4, 1) one too beside a number (:mod:`semfuse_cli._opencv`).
 """
 
 from __future__ import annotations
@@ -16,12 +16,11 @@ import cv2
 import numpy as np
 from numpy.typing import NDArray
 
+from semfuse_cli._opencv import maximum
+
 F32 = NDArray[np.float32]
 # Log-space terms below this add nothing to a sum that holds exp(0) = 1 (float32).
 _EXP_FLOOR = -80.0
-# Arrays this small go to numpy where OpenCV pairs them with a number: its bindings read a
-# (1, 1) or (4, 1) array there as a Scalar (even with a dst) and return four values.
-_SCALAR_SIZE = 4
 
 
 def transpose(a: NDArray[Any]) -> NDArray[Any]:
@@ -41,20 +40,15 @@ def clamped_log(scores: F32, min_probability: float) -> F32:
     """
     if scores.size == 0:
         return np.zeros(scores.shape, dtype=np.float32)
-    if scores.size <= _SCALAR_SIZE:  # OpenCV would take a (1, 1) or (4, 1) array for a number
-        small: F32 = np.log(np.maximum(scores, np.float32(min_probability))).astype(np.float32)
-        return small
-    out = np.asarray(cv2.max(np.ascontiguousarray(scores), float(min_probability)), np.float32)
+    out = maximum(np.ascontiguousarray(scores, dtype=np.float32), min_probability)
     cv2.log(out, dst=out)
     return out
 
 
 def clamp_below(a: F32, lowest: float) -> None:
     """``a = max(a, lowest)`` in place, for a 2-D ``float32`` array."""
-    if a.size > _SCALAR_SIZE:
-        cv2.max(a, float(lowest), dst=a)
-    elif a.size:  # OpenCV would take a (1, 1) or (4, 1) array beside a number for a Scalar
-        np.maximum(a, np.float32(lowest), out=a)
+    if a.size:
+        maximum(a, lowest, out=a)
 
 
 def log_normalize_planes(c: F32) -> F32:
@@ -68,10 +62,7 @@ def log_normalize_planes(c: F32) -> F32:
     # The other terms are summed from max(c, -80): below e^-80 a term cannot change a sum
     # of at least 1 in float32, and exp there is subnormal (or 0), which costs an x86 core
     # 10-100x per value (4.9 -> ~0.5 ms per call on the benchmark flight's scans).
-    # numpy for the floor: without a dst, OpenCV's bindings take a (4, 1) or (1, 1) array
-    # beside a number for a Scalar and return four values (a 4-class batch of one voxel
-    # came out wrong; found by test_planes_normalise_like_log_bayes).
-    terms = np.maximum(c, np.float32(_EXP_FLOOR))
+    terms = maximum(c, _EXP_FLOOR)  # a 4-class voxel alone is no Scalar (semfuse_cli._opencv)
     cv2.exp(terms, dst=terms)
     total = np.asarray(cv2.reduce(terms, 0, cv2.REDUCE_SUM, dtype=cv2.CV_32F), dtype=np.float32)
     cv2.log(total, dst=total)

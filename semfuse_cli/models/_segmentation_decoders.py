@@ -14,6 +14,7 @@ import cv2
 import numpy as np
 from numpy.typing import NDArray
 
+from semfuse_cli._opencv import maximum
 from semfuse_cli.models.decoding import (
     ClassLabels,
     ClassProbabilities,
@@ -56,12 +57,7 @@ def segmentation_logits(
     # is ~3x faster than numpy's in float32, within 2.4e-7 of it on the probabilities.
     shifted = np.ascontiguousarray(logits - logits.max(axis=0, keepdims=True), dtype=np.float32)
     flat = shifted.reshape(shifted.shape[0], -1)
-    # No subnormal probabilities (see LOGIT_FLOOR); numpy for four values or fewer, which
-    # OpenCV's bindings would read as a Scalar beside a number.
-    if flat.size > 4:
-        cv2.max(flat, LOGIT_FLOOR, dst=flat)
-    else:
-        np.maximum(flat, np.float32(LOGIT_FLOOR), out=flat)
+    maximum(flat, LOGIT_FLOOR, out=flat)  # no subnormal probabilities (see LOGIT_FLOOR)
     cv2.exp(flat, dst=flat)
     shifted /= shifted.sum(axis=0, keepdims=True)
     return ClassProbabilities(shifted)
