@@ -225,7 +225,7 @@ class ImageFuser:
         h, w, c = scores.shape
         modalities = np.full(h * w, Modality.RGB_SEG, dtype=np.uint8)
         corr = self._correspondence(depth, pose, obs.stamp_ns)
-        previous = _NO_PREVIOUS[c]
+        previous = np.zeros((0, c), dtype=np.float32)  # the kernel's "no previous frame"
         if corr is not None and self._previous is not None:
             temporal = corr.valid.reshape(-1).view(np.uint8) * np.uint8(Modality.TEMPORAL)
             np.bitwise_or(modalities, temporal, out=modalities)
@@ -264,18 +264,6 @@ class ImageFuser:
             obs.stamp_ns,
             first_labels.reshape(h, w) if input_labels else None,
         )
-
-
-class _NoPrevious(dict[int, F32]):
-    """``(0, C)`` float32 per class count: the kernel's "no previous frame"."""
-
-    def __missing__(self, c: int) -> F32:
-        value = np.zeros((0, c), dtype=np.float32)  # writable: one kernel signature
-        self[c] = value
-        return value
-
-
-_NO_PREVIOUS = _NoPrevious()
 
 
 @dataclass(frozen=True, slots=True, eq=False)

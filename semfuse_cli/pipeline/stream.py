@@ -106,13 +106,13 @@ class FrameStream:
                 frame: object = decoded
                 scaler = self.scalers.get(kind)
                 if kind == "depth" and isinstance(decoded, ImageFrame):
-                    if scaler is not None:  # scaled first: the same pixels, fewer converted
-                        decoded = scaler.depth_image(decoded)
-                    frame = depth_from_image(decoded)
-                if scaler is not None and isinstance(frame, DepthFrame):
-                    frame = scaler.depth(frame)
-                elif scaler is not None and isinstance(frame, ImageFrame):
-                    frame = scaler.image(frame)
+                    # Scaled before the conversion to metres: the same pixels, fewer converted.
+                    raw = decoded if scaler is None else scaler.depth_image(decoded)
+                    frame = depth_from_image(raw)
+                elif scaler is not None and isinstance(decoded, DepthFrame):
+                    frame = scaler.depth(decoded)
+                elif scaler is not None and isinstance(decoded, ImageFrame):
+                    frame = scaler.image(decoded)
         except SemfuseError as err:
             stats.undecodable[kind] = stats.undecodable.get(kind, 0) + 1
             stats.first_error = stats.first_error or f"{msg.topic}: {err}"

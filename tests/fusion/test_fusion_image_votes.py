@@ -8,7 +8,7 @@ from fusion_scenes import C
 
 from semfuse_cli.fusion import combine_votes
 from semfuse_cli.fusion._kernels import fuse_pixels
-from semfuse_cli.fusion.image import _NO_PREVIOUS, _VoteArrays
+from semfuse_cli.fusion.image import _VoteArrays
 from semfuse_cli.fusion.image_detections import PixelVotes, combine_pixel_votes
 
 
@@ -30,7 +30,7 @@ def kernel(scores: np.ndarray, votes: PixelVotes | None, normalize: bool) -> np.
     out = np.empty_like(scores)
     nowhere = np.zeros(1, np.float32)
     fuse_pixels(
-        scores, _NO_PREVIOUS[c], nowhere, nowhere, np.zeros(1, bool), 1,
+        scores, np.zeros((0, c), np.float32), nowhere, nowhere, np.zeros(1, bool), 1,
         np.ones(c, np.float32), normalize, v.targets, v.keep, v.classes, v.adds,
         out, np.empty(m, np.uint8), np.empty(0, np.uint8),
     )  # fmt: skip

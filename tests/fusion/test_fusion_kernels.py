@@ -12,7 +12,7 @@ from hypothesis import strategies as st
 from hypothesis.extra.numpy import arrays
 
 from semfuse_cli.fusion._kernels import compiled, fuse_pixels
-from semfuse_cli.fusion.image import _NO_PREVIOUS, _VoteArrays
+from semfuse_cli.fusion.image import _VoteArrays
 
 NO_VOTES = _VoteArrays.of(None)
 
@@ -35,7 +35,7 @@ def run(
     labels, first = np.full(m, 99, np.uint8), np.full(m, 99, np.uint8)
     fuse_pixels(
         current,
-        _NO_PREVIOUS[c] if previous is None else previous,
+        np.zeros((0, c), np.float32) if previous is None else previous,
         nowhere if map_x is None else map_x,
         nowhere if map_y is None else map_y,
         np.zeros(m, bool) if valid is None else valid,
@@ -155,9 +155,10 @@ def test_the_kernel_equals_the_equations_in_numpy(
         targets, keep = targets[:0], keep[:0]
         adds = np.zeros((0, 0), np.float32)
     out, labels = np.empty((m, c), np.float32), np.empty(m, np.uint8)
+    before = previous if smooth else np.zeros((0, c), np.float32)
     fuse_pixels(
-        current, previous if smooth else _NO_PREVIOUS[c], map_x, map_y, valid, width, alpha,
-        smooth and normalize, targets, keep, classes, adds, out, labels, np.empty(0, np.uint8),
+        current, before, map_x, map_y, valid, width, alpha, smooth and normalize,
+        targets, keep, classes, adds, out, labels, np.empty(0, np.uint8),
     )  # fmt: skip
     expected = current.astype(np.float64)
     if smooth:
