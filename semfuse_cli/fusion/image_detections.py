@@ -265,7 +265,8 @@ class _Region:
         """``(size,)`` flat pixel indices, row by row."""
         r = np.arange(self.rows.start, self.rows.stop, dtype=np.intp)
         c = np.arange(self.cols.start, self.cols.stop, dtype=np.intp)
-        return (r[:, None] * self.width + c[None, :]).ravel()
+        flat: NDArray[np.intp] = (r[:, None] * self.width + c[None, :]).ravel()
+        return flat
 
 
 @dataclass(frozen=True, slots=True, eq=False)

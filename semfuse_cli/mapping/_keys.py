@@ -174,4 +174,5 @@ def unpack(keys: NDArray[np.uint64]) -> NDArray[np.int32]:
     x = (k >> _SHIFT[0]).astype(np.int64)
     y = ((k >> _SHIFT[1]) & np.uint64((1 << _BITS_XY) - 1)).astype(np.int64)
     z = (k & np.uint64((1 << _BITS_Z) - 1)).astype(np.int64)
-    return (np.stack([x, y, z], axis=1) - _OFFSET).astype(np.int32)
+    cells: NDArray[np.int32] = (np.stack([x, y, z], axis=1) - _OFFSET).astype(np.int32)
+    return cells

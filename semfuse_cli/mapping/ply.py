@@ -51,7 +51,8 @@ def default_palette(num_classes: int) -> NDArray[np.uint8]:
         ],
         axis=1,
     )
-    return np.round(table * 255.0).astype(np.uint8)
+    colours: NDArray[np.uint8] = np.round(table * 255.0).astype(np.uint8)
+    return colours
 
 
 def write_map_ply(

@@ -147,7 +147,8 @@ class ImageGeometry:
         last = (pad + size * scale) * ratio - 1.0
         if last < first:
             first = last = (first + last) / 2.0
-        return np.clip(coords, first, last)
+        clipped: NDArray[np.float64] = np.clip(coords, first, last)
+        return clipped
 
 
 @functools.lru_cache(maxsize=16)

@@ -81,7 +81,7 @@ def camera_model(intrinsics: PinholeConfig) -> CameraModel:
     criteria = (cv2.TERM_CRITERIA_COUNT | cv2.TERM_CRITERIA_EPS, 100, 1e-12)
     norm = cv2.undistortPoints(pix, k, d, criteria=criteria).reshape(-1, 2)
     rays = np.concatenate([norm, np.ones((norm.shape[0], 1))], 1)
-    rays /= np.linalg.norm(rays, axis=1, keepdims=True)
+    rays = rays / np.linalg.norm(rays, axis=1, keepdims=True)
     block = (np.arange(h)[:, None] // _BLOCK) * (-(-w // _BLOCK)) + np.arange(w)[None, :] // _BLOCK
     block = block.ravel().astype(np.int32)
     nb = int(block.max()) + 1

@@ -86,4 +86,5 @@ def render_thermal(
     counts = counts + pattern
     if config.noise_counts > 0:
         counts += rng.standard_normal((h, w), dtype=np.float32) * np.float32(config.noise_counts)
-    return np.clip(np.round(counts), 0, 65535).astype(np.uint16)
+    out: NDArray[np.uint16] = np.clip(np.round(counts), 0, 65535).astype(np.uint16)
+    return out
