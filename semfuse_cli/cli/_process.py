@@ -24,6 +24,15 @@ def process_command(
     config: Annotated[
         Path | None, typer.Option("--config", "-c", help="YAML config (see --dump-config).")
     ] = None,
+    models: Annotated[
+        str | None,
+        typer.Option(
+            "--models",
+            help="Bundled model set: real (trained on real sensors; the default) or sim "
+            "(trained on semfuse's simulator, for simulated flights). Config: models.set.",
+            show_default=False,
+        ),
+    ] = None,
     sources: Annotated[
         str | None,
         typer.Option(
@@ -68,6 +77,8 @@ def process_command(
 
       semfuse process run_0.bag run_1.bag --config my.yaml --sources lidar,fused
 
+      semfuse process simulated.mcap --models sim
+
       semfuse process --dump-config > my.yaml
     """
     from semfuse_cli.errors import ConfigError
@@ -75,6 +86,8 @@ def process_command(
     from semfuse_cli.pipeline.config import load_process_config, parse_sources
 
     cfg = load_process_config(config)
+    if models is not None:
+        cfg = cfg.with_overrides(models=cfg.models.with_set(models))
     if sources is not None:
         cfg = cfg.with_overrides(sources=parse_sources(sources))
     if no_videos or no_clouds:

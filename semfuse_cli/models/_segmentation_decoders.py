@@ -51,8 +51,24 @@ def segmentation_logits(
     outputs: Mapping[str, NDArray[Any]], context: DecodeContext
 ) -> ClassProbabilities:
     """Soft-max over the class axis of ``(1, K, h, w)`` logits (each logit at least
-    :data:`LOGIT_FLOOR` below the pixel's largest)."""
+    :data:`LOGIT_FLOOR` below the pixel's largest).
+
+    Params: ``temperature`` (default 1) divides the logits first: above 1 for a model whose
+    soft-max is over-confident, as quantized models with a coarse output scale are.
+    ``align_corners`` (default false) says the logit grid's corner cells sit on the input's
+    corner pixels (TensorFlow's ``align_corners=True`` resizing, DeepLab's convention); the
+    logits are then resampled onto the half-pixel grid the rest of semfuse assumes.
+    """
     logits = class_first_scores(outputs, context)
+    temperature = float(context.params.get("temperature", 1.0))
+    if not temperature > 0:
+        raise DecoderError(
+            f"{context.manifest_path}: decoder.params.temperature is {temperature}; use > 0."
+        )
+    if temperature != 1.0:
+        logits = logits / np.float32(temperature)
+    if context.params.get("align_corners", False):
+        logits = align_corners_to_half_pixel(logits, context.input_width, context.input_height)
     # Subtracting the per-pixel maximum keeps exp() finite for large logits. OpenCV's exp
     # is ~3x faster than numpy's in float32, within 2.4e-7 of it on the probabilities.
     shifted = np.ascontiguousarray(logits - logits.max(axis=0, keepdims=True), dtype=np.float32)
@@ -61,6 +77,31 @@ def segmentation_logits(
     cv2.exp(flat, dst=flat)
     shifted /= shifted.sum(axis=0, keepdims=True)
     return ClassProbabilities(shifted)
+
+
+def align_corners_to_half_pixel(
+    scores: NDArray[np.float32], input_width: int, input_height: int
+) -> NDArray[np.float32]:
+    """``(K, h, w)`` scores whose corner cells sit on the input's corner pixels, resampled
+    onto the same-sized grid whose cells tile the input (cell ``j`` centred on input pixel
+    coordinate ``(j + 0.5) * W / w - 0.5``)."""
+    _, h, w = scores.shape
+
+    def axis(cells: int, size: int) -> tuple[float, float]:
+        if cells < 2 or size < 2:
+            return 1.0, 0.0
+        ratio = (cells - 1) / (size - 1)
+        return size / cells * ratio, (0.5 * size / cells - 0.5) * ratio
+
+    ax, bx = axis(w, input_width)
+    ay, by = axis(h, input_height)
+    warp = np.array([[ax, 0.0, bx], [0.0, ay, by]], dtype=np.float64)
+    flags = cv2.INTER_LINEAR | cv2.WARP_INVERSE_MAP
+    planes = [
+        cv2.warpAffine(plane, warp, (w, h), flags=flags, borderMode=cv2.BORDER_REPLICATE)
+        for plane in np.ascontiguousarray(scores, dtype=np.float32)
+    ]
+    return np.stack(planes).astype(np.float32, copy=False)
 
 
 def segmentation_probabilities(

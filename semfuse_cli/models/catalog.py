@@ -1,7 +1,9 @@
 """What ``semfuse models list`` and ``semfuse models check`` print, as records.
 
-Bundled models live in ``semfuse_cli/models/bundled/<name>/`` as ``model.onnx``,
-``manifest.yaml`` and ``MODEL_CARD.md``; configured models are the manifest or ``.onnx``
+Bundled models live in ``semfuse_cli/models/bundled/<set>/<role>/`` as the model file
+(``model.onnx`` or ``model.tflite``), ``manifest.yaml`` and ``MODEL_CARD.md``, in two sets:
+``real`` (trained on real sensor data, for a user's recordings) and ``sim`` (trained on
+semfuse's simulator, for simulated flights). Configured models are the manifest or model
 paths (or folders of them) the user's config names.
 """
 
@@ -23,16 +25,23 @@ from semfuse_cli.models.manifest import ImageInputSpec, LidarInputSpec, ModelMan
 from semfuse_cli.models.model import LidarSegmentationModel, Model, load_model
 from semfuse_cli.models.preprocess import prepare_image
 from semfuse_cli.models.runtime import RuntimeConfig, TensorInfo
+from semfuse_cli.models.sets import MODEL_SETS
 from semfuse_cli.taxonomy import Taxonomy, load_taxonomy
 
-#: Where bundled models are installed.
+#: Where bundled models are installed, one folder per model set.
 BUNDLED_DIR = Path(__file__).resolve().parent / "bundled"
+
+
+def bundled_manifest(role: str, model_set: str, bundled_dir: Path = BUNDLED_DIR) -> Path:
+    """The manifest of the bundled ``role`` model of ``model_set`` (it may be missing)."""
+    return bundled_dir / model_set / role / "manifest.yaml"
 
 
 @dataclass(frozen=True, slots=True)
 class ModelSummary:
     """One row of ``semfuse models list``.
 
+    ``model_set`` is the bundled set (``real``, ``sim``), empty for configured models.
     ``classes`` are the fused class names the model can produce; ``input_channels`` is the
     channel count (images) or the channel names (LiDAR). A model whose manifest does not
     load has ``problem`` set and empty fields.
@@ -41,6 +50,7 @@ class ModelSummary:
     name: str
     role: str
     source: Literal["bundled", "configured"]
+    model_set: str
     manifest_path: Path
     onnx_path: Path | None
     input_width: int
@@ -121,10 +131,13 @@ def _latency(stats: LatencyStats) -> str:
 
 
 def bundled_manifests(bundled_dir: Path = BUNDLED_DIR) -> list[Path]:
-    """The ``manifest.yaml`` of every bundled model, by name (none when the folder is absent)."""
-    if not bundled_dir.is_dir():
-        return []
-    return sorted(p for p in bundled_dir.glob("*/manifest.yaml") if p.is_file())
+    """The ``manifest.yaml`` of every bundled model, by set and role (none when the folder
+    is absent)."""
+    found = [bundled_manifest(r, s, bundled_dir) for s in MODEL_SETS for r in _ROLE_ORDER]
+    return [p for p in found if p.is_file()]
+
+
+_ROLE_ORDER = ("rgb_segmentation", "rgb_detection", "thermal_detection", "lidar_segmentation")
 
 
 def manifests_in(path: Path) -> list[Path]:
@@ -148,14 +161,17 @@ def list_models(
     """Bundled models first, then configured ones; a broken manifest becomes a row with
     ``problem`` set rather than an exception, so one bad file does not hide the others."""
     taxonomy = taxonomy or load_taxonomy()
-    rows = [_summary(p, "bundled", taxonomy) for p in bundled_manifests(bundled_dir)]
+    rows = [
+        _summary(p, "bundled", taxonomy, p.parent.parent.name)
+        for p in bundled_manifests(bundled_dir)
+    ]
     for entry in configured:
-        rows.extend(_summary(p, "configured", taxonomy) for p in manifests_in(Path(entry)))
+        rows.extend(_summary(p, "configured", taxonomy, "") for p in manifests_in(Path(entry)))
     return rows
 
 
 def _summary(
-    path: Path, source: Literal["bundled", "configured"], taxonomy: Taxonomy
+    path: Path, source: Literal["bundled", "configured"], taxonomy: Taxonomy, model_set: str
 ) -> ModelSummary:
     try:
         manifest = load_manifest(path, taxonomy)
@@ -164,6 +180,7 @@ def _summary(
             name=path.parent.name if path.name == "manifest.yaml" else path.stem,
             role="?",
             source=source,
+            model_set=model_set,
             manifest_path=path,
             onnx_path=None,
             input_width=0,
@@ -178,6 +195,7 @@ def _summary(
         name=manifest.name,
         role=manifest.role,
         source=source,
+        model_set=model_set,
         manifest_path=manifest.path,
         onnx_path=manifest.onnx_path,
         input_width=manifest.input.width,

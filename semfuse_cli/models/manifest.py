@@ -19,6 +19,13 @@ from semfuse_cli.models.thermal import AgcParams
 from semfuse_cli.taxonomy import Taxonomy, TaxonomyError, load_taxonomy
 
 Role = Literal["image_segmentation", "detection", "lidar_segmentation"]
+Runtime = Literal["onnxruntime", "litert"]
+RUNTIMES: tuple[Runtime, ...] = ("onnxruntime", "litert")
+
+#: Model file suffixes and the runtime each one defaults to.
+MODEL_SUFFIXES: Mapping[str, Runtime] = MappingProxyType(
+    {".onnx": "onnxruntime", ".tflite": "litert"}
+)
 ROLES: tuple[Role, ...] = ("image_segmentation", "detection", "lidar_segmentation")
 
 #: LiDAR range-image channels a model can ask for, in SalsaNext/RangeNet++ order.
@@ -123,7 +130,11 @@ class ModelManifest:
         name: model name (``name`` key, default the folder name for ``manifest.yaml``,
             otherwise the file stem).
         role: ``image_segmentation``, ``detection`` or ``lidar_segmentation``.
-        onnx_path: the ``.onnx`` file (``onnx`` key, relative to the manifest).
+        onnx_path: the model file, ``.onnx`` or ``.tflite`` (``model`` key, or ``onnx``,
+            relative to the manifest).
+        runtime: ``onnxruntime`` or ``litert`` (``runtime`` key; default by the file's suffix).
+        outputs: graph tensors to read instead of the graph's own outputs (``outputs`` key;
+            LiteRT only), e.g. the logits before a segmentation model's ``ArgMax``.
         description: free text.
         input: the input spec of the role.
         decoder: output decoder.
@@ -140,6 +151,8 @@ class ModelManifest:
     decoder: DecoderSpec
     labels: LabelMapSpec
     postprocess: PostprocessSpec
+    runtime: Runtime = "onnxruntime"
+    outputs: tuple[str, ...] = ()
 
     @property
     def image_input(self) -> ImageInputSpec:
@@ -191,14 +204,14 @@ def find_manifest(onnx_path: Path) -> Path:
 def manifest_path_for(path: Path | str) -> Path:
     """The manifest for a manifest or ``.onnx`` path."""
     path = Path(path)
-    if path.suffix.lower() == ".onnx":
+    if path.suffix.lower() in MODEL_SUFFIXES:
         return find_manifest(path)
     if path.suffix.lower() in MANIFEST_SUFFIXES:
         if not path.is_file():
             raise ManifestError(path, "", "does not exist.")
         return path
     raise ManifestError(
-        path, "", "is neither a .onnx model nor a .yaml manifest; pass one of those."
+        path, "", "is neither a model (.onnx, .tflite) nor a .yaml manifest; pass one of those."
     )
 
 
@@ -218,6 +231,7 @@ def load_manifest(path: Path | str, taxonomy: Taxonomy | None = None) -> ModelMa
     role: Role = top.string("role", choices=ROLES)  # type: ignore[assignment]
     name = top.optional_string("name") or _default_name(path)
     onnx_path = _onnx_path(top, path)
+    runtime, outputs = _runtime(top, onnx_path)
     description = top.optional_string("description") or ""
     spec: ImageInputSpec | LidarInputSpec
     if role == "lidar_segmentation":
@@ -242,6 +256,8 @@ def load_manifest(path: Path | str, taxonomy: Taxonomy | None = None) -> ModelMa
         decoder=decoder,
         labels=labels,
         postprocess=postprocess,
+        runtime=runtime,
+        outputs=outputs,
     )
 
 
@@ -252,19 +268,41 @@ def _default_name(path: Path) -> str:
 
 
 def _onnx_path(top: Section, path: Path) -> Path:
-    given = top.optional_string("onnx")
+    key = "onnx" if top.has("onnx") else "model"
+    if top.has("onnx") and top.has("model"):
+        raise top.fail("model", "and 'onnx' both name the model file; keep one of them.")
+    given = top.optional_string(key)
     if given is None:
         stem = path.name.removesuffix(path.suffix).removesuffix(".manifest")
-        given = "model.onnx" if stem == "manifest" else f"{stem}.onnx"
-    onnx_path = (path.parent / given).resolve()
-    if not onnx_path.is_file():
-        found = sorted(p.name for p in path.parent.glob("*.onnx")) or ["none"]
-        raise top.fail(
-            "onnx",
-            f"names {onnx_path}, which does not exist. ONNX files beside the manifest: "
-            f"{', '.join(found)}. Set 'onnx:' to the model file (relative to the manifest).",
+        stem = "model" if stem == "manifest" else stem
+        given = next(
+            (f"{stem}{s}" for s in MODEL_SUFFIXES if (path.parent / f"{stem}{s}").is_file()),
+            f"{stem}.onnx",
         )
-    return onnx_path
+    model_path = (path.parent / given).resolve()
+    if not model_path.is_file():
+        found = sorted(p.name for s in MODEL_SUFFIXES for p in path.parent.glob(f"*{s}")) or [
+            "none"
+        ]
+        raise top.fail(
+            key,
+            f"names {model_path}, which does not exist. Model files beside the manifest: "
+            f"{', '.join(found)}. Set 'model:' to the model file (relative to the manifest).",
+        )
+    return model_path
+
+
+def _runtime(top: Section, model_path: Path) -> tuple[Runtime, tuple[str, ...]]:
+    default = MODEL_SUFFIXES.get(model_path.suffix.lower(), "onnxruntime")
+    runtime: Runtime = top.string("runtime", default, RUNTIMES)  # type: ignore[assignment]
+    outputs = top.strings("outputs", ())
+    if outputs and runtime != "litert":
+        raise top.fail(
+            "outputs",
+            "selects intermediate tensors, which only the litert runtime reads; for an ONNX "
+            "model, export the tensor as a graph output instead.",
+        )
+    return runtime, outputs
 
 
 def _image_input(sec: Section) -> ImageInputSpec:

@@ -41,7 +41,7 @@ from semfuse_cli.models.manifest import ImageInputSpec, LidarInputSpec, ModelMan
 from semfuse_cli.models.preprocess import prepare_image
 from semfuse_cli.models.range_image import RangeImage, build_range_image
 from semfuse_cli.models.registry import resolve_decoder
-from semfuse_cli.models.runtime import OnnxSession, RuntimeConfig, TensorInfo
+from semfuse_cli.models.runtime import OnnxSession, RuntimeConfig, Session, TensorInfo
 from semfuse_cli.taxonomy import Taxonomy, load_taxonomy
 
 _LAYOUT_AXES = {"nchw": (1, 2, 3), "nhwc": (3, 1, 2)}  # axis of channels, height, width
@@ -53,7 +53,7 @@ class _Model:
     def __init__(
         self,
         manifest: ModelManifest,
-        session: OnnxSession,
+        session: Session,
         mapping: ClassMapping,
         decoder: Decoder,
         taxonomy: Taxonomy,
@@ -324,7 +324,7 @@ def load_model(
     taxonomy = taxonomy or load_taxonomy()
     manifest = load_manifest(path, taxonomy)
     decoder = resolve_decoder(manifest.decoder.name, manifest.role, manifest.path)
-    session = OnnxSession(manifest.onnx_path, runtime)
+    session = open_session(manifest, runtime)
     check_against_graph(manifest, session)
     mapping = class_mapping(manifest.labels, taxonomy)
     cls: type[_Model] = {
@@ -337,7 +337,21 @@ def load_model(
     return model
 
 
-def check_against_graph(manifest: ModelManifest, session: OnnxSession) -> None:
+def open_session(manifest: ModelManifest, runtime: RuntimeConfig | None = None) -> Session:
+    """The session of the manifest's runtime: onnxruntime, or LiteRT for ``.tflite`` files.
+
+    Raises:
+        LiteRtMissingError: a LiteRT model without LiteRT installed.
+        ProviderError, InferenceError: the runtime cannot provide or load the model.
+    """
+    if manifest.runtime == "litert":
+        from semfuse_cli.models._litert import LiteRtSession
+
+        return LiteRtSession(manifest.onnx_path, runtime, manifest.outputs)
+    return OnnxSession(manifest.onnx_path, runtime)
+
+
+def check_against_graph(manifest: ModelManifest, session: Session) -> None:
     """Compare the manifest's input with the graph's: name, rank, size, channels, dtype.
 
     Dynamic graph dimensions accept any manifest value.

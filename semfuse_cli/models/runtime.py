@@ -12,7 +12,7 @@ import logging
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, Literal
+from typing import Any, Literal, Protocol
 
 import numpy as np
 from numpy.typing import NDArray
@@ -127,6 +127,19 @@ def _provider_options(config: RuntimeConfig, providers: Sequence[str]) -> list[d
         PROVIDER_ALIASES.get(k.lower(), k): dict(v) for k, v in config.provider_options.items()
     }
     return [by_name.get(p, {}) for p in providers]
+
+
+class Session(Protocol):
+    """What a model needs of a runtime session (onnxruntime's or LiteRT's)."""
+
+    path: Path
+    providers: tuple[str, ...]
+    inputs: tuple[TensorInfo, ...]
+    outputs: tuple[TensorInfo, ...]
+
+    def input(self, name: str | None) -> TensorInfo: ...
+
+    def run(self, feeds: Mapping[str, NDArray[Any]]) -> dict[str, NDArray[Any]]: ...
 
 
 class OnnxSession:

@@ -24,6 +24,7 @@ from semfuse_cli.fusion.config import FusionConfig
 from semfuse_cli.geometry.config import GeometryConfig, build_section
 from semfuse_cli.mapping.config import MapConfig
 from semfuse_cli.models.runtime import RuntimeConfig
+from semfuse_cli.models.sets import DEFAULT_MODEL_SET, MODEL_SETS
 from semfuse_cli.pipeline.resolution import ResolutionConfig
 from semfuse_cli.pipeline.topics import TopicConfig
 from semfuse_cli.sync.config import SyncConfig
@@ -56,9 +57,12 @@ class ModelsConfig:
     """The ``models`` section.
 
     Attributes:
+        set: the bundled model set that ``bundled`` stands for: ``real`` (trained on real
+            sensor data; the default, for a user's recordings) or ``sim`` (trained on
+            semfuse's simulator, for simulated flights).
         rgb_segmentation, rgb_detection, thermal_detection, lidar_segmentation: ``bundled``
-            (the model shipped with semfuse), a path to a manifest or ``.onnx`` file, or
-            ``null`` to run without that model.
+            (the set's model), a path to a manifest or model file (``.onnx``, ``.tflite``),
+            or ``null`` to run without that model.
         runtime: onnxruntime settings shared by every model (providers, threads). One
             thread per model by default: the pipeline runs its stages on threads of their
             own, and onnxruntime's spinning worker threads on top of them cost a third more
@@ -69,6 +73,7 @@ class ModelsConfig:
     """
 
     SECTION: ClassVar[str] = "models"
+    set: str = DEFAULT_MODEL_SET
     rgb_segmentation: str | None = BUNDLED
     rgb_detection: str | None = BUNDLED
     thermal_detection: str | None = BUNDLED
@@ -77,6 +82,11 @@ class ModelsConfig:
     adaptation_scans: int = 20
 
     def __post_init__(self) -> None:
+        if self.set not in MODEL_SETS:
+            raise ConfigError(
+                f"models.set is {self.set!r}; use one of {', '.join(MODEL_SETS)} "
+                "(real: trained on real sensors, sim: on semfuse's simulator)."
+            )
         for role in MODEL_ROLES:
             value = getattr(self, role)
             if value is not None and not (isinstance(value, str) and value):
@@ -87,6 +97,10 @@ class ModelsConfig:
         if not isinstance(self.runtime, RuntimeConfig):
             raise ConfigError("models.runtime must be a mapping of onnxruntime settings.")
         _check_int("models.adaptation_scans", self.adaptation_scans, 0)
+
+    def with_set(self, model_set: str) -> ModelsConfig:
+        """A copy whose ``bundled`` models come from ``model_set`` (validated)."""
+        return dataclasses.replace(self, set=model_set)
 
     def path(self, role: str) -> str | None:
         """The configured model of ``role`` (``bundled``, a path, or None)."""

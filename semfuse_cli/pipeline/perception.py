@@ -27,7 +27,7 @@ from numpy.typing import NDArray
 from semfuse_cli.frames import Detections, ImageFrame, LidarScan
 from semfuse_cli.fusion._scores import plane_labels
 from semfuse_cli.models import load_model
-from semfuse_cli.models.catalog import BUNDLED_DIR
+from semfuse_cli.models.catalog import bundled_manifest
 from semfuse_cli.models.lidar_input import ChannelStatistics, backprojection
 from semfuse_cli.models.model import DetectionModel, LidarSegmentationModel, SegmentationModel
 from semfuse_cli.pipeline.config import BUNDLED, ModelsConfig
@@ -52,15 +52,16 @@ _ROLE_KIND = {
 }
 
 
-def model_location(role: str, value: str) -> Path:
-    """The manifest of a configured model: the bundled one for ``bundled``, else the path."""
+def model_location(role: str, value: str, model_set: str) -> Path:
+    """The manifest of a configured model: the bundled one of ``model_set`` for
+    ``bundled``, else the path."""
     if value == BUNDLED:
-        path = BUNDLED_DIR / role / "manifest.yaml"
+        path = bundled_manifest(role, model_set)
         if not path.is_file():
             raise PipelineError(
-                f"the bundled {role} model is not installed ({path} is missing); reinstall "
-                f"semfuse, train it with `make models`, or set models.{role} to your own "
-                "model's manifest (or null to run without it)."
+                f"the bundled {role} model of the {model_set} set is not installed ({path} "
+                f"is missing); reinstall semfuse, or set models.{role} to your own model's "
+                "manifest (or null to run without it)."
             )
         return path
     path = Path(value).expanduser()
@@ -246,7 +247,7 @@ def load_perception(
         if sensor not in available:
             notes.append(f"{role}: not run, the log has no {sensor} topic")
             continue
-        path = model_location(role, value)
+        path = model_location(role, value, config.set)
         model = load_model(path, config.runtime, taxonomy)
         if not isinstance(model, kind):
             raise PipelineError(

@@ -43,4 +43,6 @@ label_maps:
   coco_contiguous:     map_coco_contiguous.yaml
   flir_adas:           map_flir_adas.yaml
   hit_uav:             map_hit_uav.yaml
+  cityscapes:          map_cityscapes.yaml
+  coco_detection:      map_coco_detection.yaml
   detection3:          map_detection3.yaml

@@ -1,5 +1,5 @@
-"""The four bundled models: load through their manifests, run on the held-out sample flight
-(seed 7, never trained on) and reach real accuracy on its ground truth."""
+"""The four bundled models of the sim set: load through their manifests, run on the held-out
+sample flight (seed 7, never trained on) and reach real accuracy on its ground truth."""
 
 from __future__ import annotations
 
@@ -24,6 +24,7 @@ from semfuse_cli.models import (
 )
 
 SAMPLE = Path(__file__).resolve().parents[2] / "sample_logs" / "urban_flight.mcap"
+SIM_DIR = BUNDLED_DIR / "sim"
 NAMES = ("rgb_segmentation", "rgb_detection", "thermal_detection", "lidar_segmentation")
 C = 15
 PERSON, BICYCLE, CAR, TRUCK = 9, 10, 11, 12
@@ -97,7 +98,7 @@ def sample() -> Sample:
 
 @pytest.fixture(scope="module")
 def models() -> dict[str, SegmentationModel | DetectionModel | LidarSegmentationModel]:
-    return {name: load_model(BUNDLED_DIR / name / "manifest.yaml") for name in NAMES}
+    return {name: load_model(SIM_DIR / name / "manifest.yaml") for name in NAMES}
 
 
 def _miou(pred: NDArray[np.int64], true: NDArray[np.uint8]) -> float:
@@ -140,17 +141,17 @@ def _recall(
 
 
 def test_bundled_models_are_listed_without_problems() -> None:
-    rows = {r.name: r for r in list_models(bundled_dir=BUNDLED_DIR) if r.source == "bundled"}
+    rows = {r.name: r for r in list_models(bundled_dir=BUNDLED_DIR) if r.model_set == "sim"}
     assert sorted(rows) == sorted(NAMES)
     assert all(r.problem is None for r in rows.values())
     for name in NAMES:
-        folder = BUNDLED_DIR / name
+        folder = SIM_DIR / name
         assert (folder / "MODEL_CARD.md").is_file()
         assert (folder / "model.onnx").stat().st_size <= 5_000_000
 
 
 def test_check_model_runs_the_lidar_model() -> None:
-    report = check_model(BUNDLED_DIR / "lidar_segmentation" / "model.onnx", runs=1, warmup=0)
+    report = check_model(SIM_DIR / "lidar_segmentation" / "model.onnx", runs=1, warmup=0)
     assert report.name == "lidar_segmentation"
     assert report.end_to_end.median_ms > 0
 

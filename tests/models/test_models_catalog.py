@@ -63,8 +63,9 @@ def test_bundled_folder_is_discovered_even_when_empty(tmp_path: Path) -> None:
 
 def test_list_bundled_and_configured_models(tmp_path: Path) -> None:
     bundled = tmp_path / "bundled"
-    _segmenter(bundled / "deeplab")
-    (bundled / "deeplab" / "MODEL_CARD.md").write_text("# card\n")
+    _segmenter(bundled / "sim" / "rgb_segmentation")
+    (bundled / "sim" / "rgb_segmentation" / "MODEL_CARD.md").write_text("# card\n")
+    _segmenter(bundled / "elsewhere")  # not a set/role folder: not a bundled model
     configured = tmp_path / "mine"
     det = _detector(configured)
     _lidar(configured / "lidar_dir")
@@ -72,11 +73,11 @@ def test_list_bundled_and_configured_models(tmp_path: Path) -> None:
     rows = list_models(
         [configured / "det.onnx", configured / "lidar_dir" / "lidar.yaml", broken.parent], bundled
     )
-    assert [(r.name, r.source, r.role) for r in rows] == [
-        ("deeplab", "bundled", "image_segmentation"),
-        ("det", "configured", "detection"),
-        ("lidar", "configured", "lidar_segmentation"),
-        ("broken", "configured", "?"),
+    assert [(r.name, r.source, r.model_set, r.role) for r in rows] == [
+        ("rgb_segmentation", "bundled", "sim", "image_segmentation"),
+        ("det", "configured", "", "detection"),
+        ("lidar", "configured", "", "lidar_segmentation"),
+        ("broken", "configured", "", "?"),
     ]
     seg, detector, lidar, bad = rows
     assert seg.classes == ("road", "building")  # fused ids ascending
@@ -85,7 +86,7 @@ def test_list_bundled_and_configured_models(tmp_path: Path) -> None:
     assert detector.classes == ("person", "bicycle", "car") and detector.decoder == "yolov8"
     assert lidar.input_channels == "range,x,y,z,intensity"
     assert lidar.classes == ("bicycle", "car")  # training ids 1 car, 2 bicycle (0 ignored)
-    assert bad.problem is not None and "key 'onnx'" in bad.problem and bad.onnx_path is None
+    assert bad.problem is not None and "key 'model'" in bad.problem and bad.onnx_path is None
 
 
 def test_check_model_reports_shapes_and_latency(tmp_path: Path) -> None:

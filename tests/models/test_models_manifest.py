@@ -227,7 +227,9 @@ def test_lidar_manifest_errors(tmp_path: Path) -> None:
 def test_manifest_paths(tmp_path: Path) -> None:
     with pytest.raises(ManifestError, match="no manifest beside it"):
         find_manifest(tmp_path / "lonely.onnx")
-    with pytest.raises(ManifestError, match=r"neither a \.onnx model nor a \.yaml manifest"):
+    with pytest.raises(
+        ManifestError, match=r"neither a model \(\.onnx, \.tflite\) nor a \.yaml manifest"
+    ):
         load_manifest(tmp_path / "model.pt")
     with pytest.raises(ManifestError, match="does not exist"):
         load_manifest(tmp_path / "nothing.yaml")

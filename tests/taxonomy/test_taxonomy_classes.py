@@ -132,6 +132,8 @@ def test_label_map_names_and_unknown_source() -> None:
         "coco_contiguous",
         "flir_adas",
         "hit_uav",
+        "cityscapes",
+        "coco_detection",
         "detection3",
     )
     with pytest.raises(TaxonomyError, match=r"no label map 'kitti'.*Available: semantickitti"):

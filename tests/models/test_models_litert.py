@@ -1,0 +1,95 @@
+"""LiteRT models: the bundled real-set segmenter (a uint8 DeepLab .tflite) through its
+manifest, intermediate outputs, dequantization and the error paths."""
+
+from __future__ import annotations
+
+import sys
+from pathlib import Path
+
+import cv2
+import numpy as np
+import pytest
+
+from semfuse_cli.cli import main
+from semfuse_cli.frames import ImageFrame
+from semfuse_cli.models import BUNDLED_DIR, InferenceError, SegmentationModel, load_model
+from semfuse_cli.models._litert import LiteRtMissingError, LiteRtSession, tensor_names
+from semfuse_cli.models.decoding import ClassProbabilities
+from semfuse_cli.models.preprocess import prepare_image
+from semfuse_cli.taxonomy import load_taxonomy
+
+REAL_SEG = BUNDLED_DIR / "real" / "rgb_segmentation"
+LOGITS = "logits/semantic/BiasAdd;logits/semantic/Conv2D;logits/semantic/biases1"
+SHARED_MODELS = Path(__file__).resolve().parents[3] / "shared" / "models"
+
+
+@pytest.fixture(scope="module")
+def segmenter() -> SegmentationModel:
+    model = load_model(REAL_SEG / "manifest.yaml")
+    assert isinstance(model, SegmentationModel)
+    return model
+
+
+def test_the_logits_before_the_argmax_become_the_only_output() -> None:
+    full = LiteRtSession(REAL_SEG / "model.tflite")
+    assert [o.name for o in full.outputs] == ["ArgMax"]
+    cut = LiteRtSession(REAL_SEG / "model.tflite", outputs=[LOGITS])
+    assert [(o.name, o.shape, o.dtype) for o in cut.outputs] == [
+        (LOGITS, (1, 33, 33, 19), "tensor(float)")
+    ]
+    image = np.full((1, 513, 513, 3), 128, np.uint8)
+    logits = cut.run({cut.inputs[0].name: image})[LOGITS]
+    assert logits.dtype == np.float32 and logits.shape == (1, 33, 33, 19)
+    # dequantized: multiples of the output scale around the zero point, not raw uint8 codes
+    assert logits.min() < 0 < logits.max()
+    assert LOGITS in tensor_names((REAL_SEG / "model.tflite").read_bytes())
+
+
+def test_a_missing_tensor_is_named_with_the_closest(tmp_path: Path) -> None:
+    with pytest.raises(InferenceError, match=r"has no tensor 'logits/semantic'.*Closest: logits"):
+        LiteRtSession(REAL_SEG / "model.tflite", outputs=["logits/semantic"])
+
+
+def test_tflite_without_litert_is_one_line(
+    monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture[str]
+) -> None:
+    monkeypatch.setitem(sys.modules, "ai_edge_litert.interpreter", None)
+    with pytest.raises(LiteRtMissingError, match=r"pip install ai-edge-litert"):
+        LiteRtSession(REAL_SEG / "model.tflite")
+    with pytest.raises(SystemExit) as done:
+        main(["models", "check", str(REAL_SEG / "manifest.yaml")])
+    assert done.value.code == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and err[0].startswith("semfuse: error: LiteRT is not installed")
+
+
+def test_outputs_need_the_litert_runtime(tmp_path: Path) -> None:
+    from semfuse_cli.models import ManifestError, load_manifest
+
+    text = (
+        (REAL_SEG / "manifest.yaml").read_text().replace("runtime: litert", "runtime: onnxruntime")
+    )
+    (tmp_path / "model.tflite").symlink_to(REAL_SEG / "model.tflite")
+    (tmp_path / "manifest.yaml").write_text(text)
+    with pytest.raises(ManifestError, match=r"key 'outputs'.*only the litert runtime"):
+        load_manifest(tmp_path / "manifest.yaml")
+
+
+@pytest.mark.skipif(not SHARED_MODELS.is_dir(), reason=f"{SHARED_MODELS} is absent")
+def test_real_segmentation_agrees_with_the_cityscapes_reference(
+    segmenter: SegmentationModel,
+) -> None:
+    pixels = np.asarray(cv2.imread(str(SHARED_MODELS / "cityscapes_segmentation.bmp")))[..., ::-1]
+    mask = np.asarray(cv2.imread(str(SHARED_MODELS / "cityscapes_segmentation_mask.bmp")))
+    reference = mask[:, :, 0]
+    frame = ImageFrame(0, "camera", np.ascontiguousarray(pixels), "rgb8", "rgb8")
+    # the model's own 19 classes (trainIds), as decoded before the fused label map
+    prepared = prepare_image(frame, segmenter.spec)
+    decoded = segmenter.decode(segmenter.run(prepared.tensor))
+    assert isinstance(decoded, ClassProbabilities)
+    own = prepared.geometry.scores_to_image(np.moveaxis(decoded.probabilities, 0, -1))
+    assert float(np.mean(own.argmax(-1) == reference)) >= 0.90
+    # the fused labels against the reference mapped into the fused classes
+    fused = segmenter.predict(frame).argmax(-1)
+    lut = np.asarray(load_taxonomy().label_map("cityscapes").lut)
+    assert float(np.mean(fused == lut[reference.astype(np.intp)])) >= 0.90
