@@ -135,6 +135,10 @@ class ModelManifest:
         runtime: ``onnxruntime`` or ``litert`` (``runtime`` key; default by the file's suffix).
         outputs: graph tensors to read instead of the graph's own outputs (``outputs`` key;
             LiteRT only), e.g. the logits before a segmentation model's ``ArgMax``.
+        reliability: LiDAR models only: how often the model's prediction of each fused
+            class is right on real data (``reliability`` key: class name -> [0, 1], and
+            ``default`` for the classes not listed); None trusts every prediction. See
+            :func:`semfuse_cli.models.labels.calibrate` for how it is applied.
         description: free text.
         input: the input spec of the role.
         decoder: output decoder.
@@ -153,6 +157,7 @@ class ModelManifest:
     postprocess: PostprocessSpec
     runtime: Runtime = "onnxruntime"
     outputs: tuple[str, ...] = ()
+    reliability: Mapping[str, float] | None = None
 
     @property
     def image_input(self) -> ImageInputSpec:
@@ -245,6 +250,7 @@ def load_manifest(path: Path | str, taxonomy: Taxonomy | None = None) -> ModelMa
         if role == "detection"
         else PostprocessSpec()
     )
+    reliability = _reliability(top, role, taxonomy)
     top.finish()
     return ModelManifest(
         path=path,
@@ -258,6 +264,7 @@ def load_manifest(path: Path | str, taxonomy: Taxonomy | None = None) -> ModelMa
         postprocess=postprocess,
         runtime=runtime,
         outputs=outputs,
+        reliability=reliability,
     )
 
 
@@ -462,6 +469,30 @@ def _labels(top: Section, taxonomy: Taxonomy) -> LabelMapSpec:
     if num_classes is not None and num_classes <= max(table):
         raise top.fail("num_classes", f"is {num_classes}, but label_map uses index {max(table)}.")
     return LabelMapSpec(source=None, table=MappingProxyType(table), num_classes=num_classes)
+
+
+def _reliability(top: Section, role: Role, taxonomy: Taxonomy) -> Mapping[str, float] | None:
+    raw = top.raw("reliability")
+    if raw is None:
+        return None
+    if role != "lidar_segmentation":
+        raise top.fail("reliability", "is for LiDAR segmentation models only.")
+    if not isinstance(raw, Mapping) or not raw:
+        raise top.fail("reliability", "must map fused class names (and 'default') to [0, 1].")
+    out: dict[str, float] = {}
+    for name, value in raw.items():
+        key = f"reliability.{name}"
+        if name != "default" and name not in taxonomy.names:
+            raise ManifestError(
+                top.path,
+                key,
+                f"is not a fused class; the fused classes are {', '.join(taxonomy.names)} "
+                "(and 'default' for every class not listed).",
+            )
+        if isinstance(value, bool) or not isinstance(value, int | float) or not 0 <= value <= 1:
+            raise ManifestError(top.path, key, f"must be a number in [0, 1], got {value!r}.")
+        out[str(name)] = float(value)
+    return MappingProxyType(out)
 
 
 def _postprocess(sec: Section, taxonomy: Taxonomy) -> PostprocessSpec:

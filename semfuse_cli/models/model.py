@@ -41,6 +41,7 @@ from semfuse_cli.models.manifest import ImageInputSpec, LidarInputSpec, ModelMan
 from semfuse_cli.models.preprocess import prepare_image
 from semfuse_cli.models.range_image import RangeImage, build_range_image
 from semfuse_cli.models.registry import resolve_decoder
+from semfuse_cli.models.reliability import Reliability
 from semfuse_cli.models.runtime import OnnxSession, RuntimeConfig, Session, TensorInfo
 from semfuse_cli.taxonomy import Taxonomy, load_taxonomy
 
@@ -214,6 +215,8 @@ class LidarSegmentationModel(_Model):
         super().__init__(*args, **kwargs)
         spec = self.spec
         self.normalization = normalization or Normalization(spec.channels, spec.mean, spec.std)
+        prior = self.manifest.reliability
+        self.reliability = None if prior is None else Reliability.of(prior, self.taxonomy)
 
     @property
     def spec(self) -> LidarInputSpec:
@@ -233,7 +236,7 @@ class LidarSegmentationModel(_Model):
         """Fused ``(h, w, C)`` probabilities per range-image pixel."""
         scores, _ = self._dense_scores(self.decode(self.run(self.input_tensor(image))))
         self._check_size(scores.shape[0], scores.shape[1], image)
-        return scores
+        return scores if self.reliability is None else self.reliability.pixels(scores)
 
     def predict_range_image_planes(self, image: RangeImage) -> NDArray[np.float32]:
         """The same probabilities as ``(C, h * w)`` class planes, pixels row by row (no
@@ -244,21 +247,23 @@ class LidarSegmentationModel(_Model):
         if isinstance(decoded, ClassProbabilities) and decoded.probabilities.ndim == 3:
             _, h, w = decoded.probabilities.shape
             self._check_size(h, w, image)
-            return self.class_mapping.fused_planes(decoded.probabilities)
-        scores, _ = self._dense_scores(decoded)
-        self._check_size(scores.shape[0], scores.shape[1], image)
-        return np.ascontiguousarray(scores.reshape(-1, scores.shape[2]).T)
+            planes = self.class_mapping.fused_planes(decoded.probabilities)
+        else:
+            scores, _ = self._dense_scores(decoded)
+            self._check_size(scores.shape[0], scores.shape[1], image)
+            planes = np.ascontiguousarray(scores.reshape(-1, scores.shape[2]).T)
+        return planes if self.reliability is None else self.reliability.planes(planes)
 
     def predict_range_image_ranking(self, image: RangeImage) -> NDArray[np.float32]:
         """``(C, h * w)`` class planes whose argmax per pixel is the fused label.
 
         With the built-in soft-max decoder and a model whose classes are the fused ones
-        (the bundled model), these are the logits themselves: the soft-max keeps their
-        order, so the labels need neither it nor the renormalization (~1.5 ms a range
-        image). Otherwise, the probabilities of :meth:`predict_range_image_planes`.
+        (the bundled model) and no reliability prior, these are the logits themselves: the
+        soft-max keeps their order, so the labels need neither it nor the renormalization.
+        Otherwise, the probabilities of :meth:`predict_range_image_planes`.
         """
         outputs = self.run(self.input_tensor(image))
-        if self.decoder is segmentation_logits:
+        if self.decoder is segmentation_logits and self.reliability is None:
             logits = class_first_scores(outputs, self.context)
             k, h, w = logits.shape
             if self.class_mapping.is_identity(k):
