@@ -11,6 +11,11 @@
   the score is ``objectness * class score``; NMS here.
 * ``yolov8``: raw ``(1, 4 + K, N)`` columns ``cx, cy, w, h, class scores...`` (Ultralytics
   v8/v11 layout; the transposed ``(1, N, 4 + K)`` is recognized too); NMS here.
+* ``yolox``: Megvii YOLOX exports ``(1, N, 5 + K)`` rows ``x, y, w, h, objectness, class
+  scores...`` over the levels ``strides`` (default 8, 16, 32; cells row-major per level).
+  ``decoded: false`` (default, the raw export): ``cx, cy = (x, y + cell) * stride`` and
+  ``w, h = exp(w, h) * stride``; ``decoded: true``: rows are already ``cx, cy, w, h`` in
+  input pixels. The score is ``objectness * class score``; NMS here.
 
 Params common to all: output names (see each function), ``normalized`` (boxes in ``[0, 1]``
 of the input size rather than pixels) and ``class_offset`` (added to class ids, so the label
@@ -166,3 +171,34 @@ def yolov8(outputs: Mapping[str, NDArray[Any]], context: DecodeContext) -> BoxDe
     """Raw YOLOv8-layout output (param ``output`` names it; ``transpose`` forces the axis)."""
     rows = _rows(outputs, context, extra=4)
     return _yolo(rows, rows[:, 4:], context)
+
+
+def _yolox_grid(context: DecodeContext, n: int) -> tuple[NDArray[np.float32], NDArray[np.float32]]:
+    """Cell ``(N, 2)`` x, y indices and ``(N, 1)`` strides of the levels, row-major."""
+    strides = [int(s) for s in context.params.get("strides", (8, 16, 32))]
+    grids, steps = [], []
+    for s in strides:
+        h, w = context.input_height // s, context.input_width // s
+        yy, xx = np.mgrid[0:h, 0:w]
+        grids.append(np.stack([xx.reshape(-1), yy.reshape(-1)], axis=1))
+        steps.append(np.full(h * w, s))
+    total = sum(len(g) for g in grids)
+    if total != n:
+        raise DecoderError(
+            f"{context.manifest_path}: the YOLOX output has {n} candidates, but strides "
+            f"{strides} at {context.input_width} x {context.input_height} give {total}; set "
+            "decoder.params.strides to the model's levels (or decoded: true)."
+        )
+    grid = np.concatenate(grids).astype(np.float32)
+    return grid, np.concatenate(steps).astype(np.float32)[:, None]
+
+
+def yolox(outputs: Mapping[str, NDArray[Any]], context: DecodeContext) -> BoxDetections:
+    """YOLOX output (params ``output`` names it; ``strides``, ``decoded``, ``transpose``)."""
+    rows = _rows(outputs, context, extra=5)
+    if not bool(context.params.get("decoded", False)):
+        grid, stride = _yolox_grid(context, rows.shape[0])
+        xy = (rows[:, 0:2] + grid) * stride
+        wh = np.exp(np.minimum(rows[:, 2:4], 20.0)) * stride
+        rows = np.concatenate([xy, wh, rows[:, 4:]], axis=1)
+    return _yolo(rows, rows[:, 5:] * rows[:, 4:5], context)

@@ -23,6 +23,7 @@ BUILTIN_DECODERS: Mapping[str, Decoder] = MappingProxyType(
         "torchvision": det.torchvision,
         "yolov5": det.yolov5,
         "yolov8": det.yolov8,
+        "yolox": det.yolox,
     }
 )
 
@@ -35,6 +36,7 @@ DECODER_ROLES: Mapping[str, tuple[str, ...]] = MappingProxyType(
         "torchvision": ("detection",),
         "yolov5": ("detection",),
         "yolov8": ("detection",),
+        "yolox": ("detection",),
     }
 )
 
