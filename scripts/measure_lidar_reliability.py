@@ -40,10 +40,10 @@ REAL = Path(__file__).resolve().parents[2] / "shared" / "real"
 BOX_CLASSES = {"pedestrian": "person", "car": "car"}
 
 
-def kitti_scan(folder: Path) -> tuple[LidarScan, NDArray[np.uint32]]:
+def kitti_scan(folder: Path) -> tuple[LidarScan, NDArray[np.int64]]:
     """SemanticKITTI's scan and its raw semantic ids (lower 16 bits of the labels)."""
     raw = np.fromfile(folder / "000000.bin", dtype=np.float32).reshape(-1, 4)
-    labels = np.fromfile(folder / "000000.label", dtype=np.uint32) & 0xFFFF
+    labels = (np.fromfile(folder / "000000.label", dtype=np.uint32) & 0xFFFF).astype(np.int64)
     scan = LidarScan(
         stamp_ns=0,
         frame_id="velodyne",

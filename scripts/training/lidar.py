@@ -89,6 +89,8 @@ decoder:
   name: segmentation_logits
   params: {{output: logits}}
 label_map: {label_map}
+license: BSD-3-Clause
+attribution: "semfuse developers; trained on semfuse's own simulator by scripts/train_models.py"
 """
 
 

@@ -51,6 +51,8 @@ decoder:
   name: segmentation_logits
   params: {{output: logits}}
 label_map: {_identity_map()}
+license: BSD-3-Clause
+attribution: "semfuse developers; trained on semfuse's own simulator by scripts/train_models.py"
 """
 
 

@@ -9,7 +9,7 @@ import typer
 
 models_app = typer.Typer(
     help=(
-        "Inspect the bundled models and your own ONNX models.\n\n"
+        "Inspect the bundled model sets (real, sim) and your own models.\n\n"
         "Examples:\n\n"
         "  semfuse models list\n\n"
         "  semfuse models list --model my_models/\n\n"
@@ -24,15 +24,26 @@ def list_command(
     model: Annotated[
         list[Path] | None,
         typer.Option(
-            "--model", "-m", help="Also list this manifest, .onnx file or folder of models."
+            "--model", "-m", help="Also list this manifest, model file or folder of models."
         ),
     ] = None,
+    details: Annotated[
+        bool,
+        typer.Option(
+            "--details", "-d", help="Also print each model's classes, mapping and attribution."
+        ),
+    ] = False,
 ) -> None:
-    """List bundled and configured models with role, classes and input size.
+    """List the bundled model sets and your own models: role, input, classes, licence.
+
+    The ``real`` set (trained on real sensor data) is the default of ``process``; the
+    ``sim`` set (trained on semfuse's simulator) serves simulated flights (--models sim).
 
     Examples:
 
       semfuse models list
+
+      semfuse models list --details
 
       semfuse models list -m my_models/ -m other/segmenter.onnx
     """
@@ -42,14 +53,15 @@ def list_command(
     if not rows:
         typer.echo("no models found (none bundled in this install; pass --model PATH)")
         return
-    header = ("name", "source", "role", "input", "classes", "manifest")
+    header = ("set", "role", "name", "input", "classes", "licence", "manifest")
     table = [
         (
-            r.name,
-            r.source,
+            r.model_set or r.source,
             r.role or "-",
+            r.name,
             f"{r.input_width}x{r.input_height} {r.input_channels}" if not r.problem else "-",
-            str(len(r.classes)) if not r.problem else "-",
+            f"{len(r.own_classes)} -> {len(r.classes)}" if not r.problem else "-",
+            r.license or "-",
             str(r.manifest_path),
         )
         for r in rows
@@ -57,9 +69,29 @@ def list_command(
     widths = [max(len(row[i]) for row in [header, *table]) for i in range(len(header))]
     for row in [header, tuple("-" * w for w in widths), *table]:
         typer.echo("  ".join(c.ljust(w) for c, w in zip(row, widths, strict=True)).rstrip())
+    typer.echo("classes: the model's own classes -> the fused classes they map to")
     for r in rows:
         if r.problem:
             typer.echo(f"problem: {r.name}: {r.problem}")
+        elif details:
+            typer.echo(f"\n{r.model_set or r.source}/{r.role}: {r.name}")
+            typer.echo(f"  mapping: {_mapping_text(r.mapping)}")
+            if r.attribution:
+                typer.echo(f"  attribution: {r.attribution}")
+
+
+def _mapping_text(mapping: tuple[tuple[str, str], ...]) -> str:
+    """``own -> fused`` pairs; identity pairs as the name alone, dropped classes counted."""
+    kept = [
+        own if own == fused else f"{own} -> {fused}"
+        for own, fused in mapping
+        if fused != "unlabeled"
+    ]
+    dropped = [own for own, fused in mapping if fused == "unlabeled"]
+    text = ", ".join(kept)
+    if dropped:
+        text += f"; dropped (unlabeled): {', '.join(dropped)}"
+    return text
 
 
 @models_app.command("check")

@@ -42,8 +42,10 @@ class ModelSummary:
     """One row of ``semfuse models list``.
 
     ``model_set`` is the bundled set (``real``, ``sim``), empty for configured models.
-    ``classes`` are the fused class names the model can produce; ``input_channels`` is the
-    channel count (images) or the channel names (LiDAR). A model whose manifest does not
+    ``classes`` are the fused class names the model can produce; ``own_classes`` the
+    model's own class names, one per output class, and ``mapping`` each own class with the
+    fused class it becomes (``unlabeled``: dropped). ``input_channels`` is the channel count
+    (images) or the channel names (LiDAR). A model whose manifest does not
     load has ``problem`` set and empty fields.
     """
 
@@ -58,6 +60,10 @@ class ModelSummary:
     input_channels: str
     classes: tuple[str, ...]
     decoder: str
+    own_classes: tuple[str, ...] = ()
+    mapping: tuple[tuple[str, str], ...] = ()
+    license: str = ""
+    attribution: str = ""
     problem: str | None = None
 
 
@@ -191,6 +197,8 @@ def _summary(
             problem=str(err),
         )
     mapping = class_mapping(manifest.labels, taxonomy)
+    lut = mapping.lut_for(manifest.labels.num_classes or mapping.num_model_classes)
+    own = own_class_names(manifest, taxonomy, int(lut.shape[0]))
     return ModelSummary(
         name=manifest.name,
         role=manifest.role,
@@ -203,6 +211,25 @@ def _summary(
         input_channels=_channels(manifest),
         classes=tuple(taxonomy.names[i] for i in mapping.fused_ids),
         decoder=manifest.decoder.name,
+        own_classes=own,
+        mapping=tuple(
+            (name, taxonomy.name_of(int(fused))) for name, fused in zip(own, lut, strict=True)
+        ),
+        license=manifest.license,
+        attribution=manifest.attribution,
+    )
+
+
+def own_class_names(manifest: ModelManifest, taxonomy: Taxonomy, count: int) -> tuple[str, ...]:
+    """The model's own class names: the label map's source names, or where the manifest
+    maps indices inline, the fused class each index was trained as (``class K`` for the
+    indices it drops)."""
+    if manifest.labels.source is not None:
+        names = taxonomy.label_map(manifest.labels.source).names
+        return tuple(names.get(k, f"class {k}") for k in range(count))
+    table = manifest.labels.table or {}
+    return tuple(
+        table[k] if table.get(k, "unlabeled") != "unlabeled" else f"class {k}" for k in range(count)
     )
 
 

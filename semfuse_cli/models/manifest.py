@@ -138,7 +138,9 @@ class ModelManifest:
         reliability: LiDAR models only: how often the model's prediction of each fused
             class is right on real data (``reliability`` key: class name -> [0, 1], and
             ``default`` for the classes not listed); None trusts every prediction. See
-            :func:`semfuse_cli.models.labels.calibrate` for how it is applied.
+            :mod:`semfuse_cli.models.reliability` for how it is applied.
+        license, attribution: the weights' licence (an SPDX id) and who trained them on
+            what (``license`` and ``attribution`` keys; shown by ``semfuse models list``).
         description: free text.
         input: the input spec of the role.
         decoder: output decoder.
@@ -158,6 +160,8 @@ class ModelManifest:
     runtime: Runtime = "onnxruntime"
     outputs: tuple[str, ...] = ()
     reliability: Mapping[str, float] | None = None
+    license: str = ""
+    attribution: str = ""
 
     @property
     def image_input(self) -> ImageInputSpec:
@@ -251,6 +255,8 @@ def load_manifest(path: Path | str, taxonomy: Taxonomy | None = None) -> ModelMa
         else PostprocessSpec()
     )
     reliability = _reliability(top, role, taxonomy)
+    license_id = top.optional_string("license") or ""
+    attribution = top.optional_string("attribution") or ""
     top.finish()
     return ModelManifest(
         path=path,
@@ -265,6 +271,8 @@ def load_manifest(path: Path | str, taxonomy: Taxonomy | None = None) -> ModelMa
         runtime=runtime,
         outputs=outputs,
         reliability=reliability,
+        license=license_id,
+        attribution=attribution,
     )
 
 

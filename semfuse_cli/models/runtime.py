@@ -164,6 +164,7 @@ class OnnxSession:
         options = ort.SessionOptions()
         options.intra_op_num_threads = config.intra_op_num_threads
         options.inter_op_num_threads = config.inter_op_num_threads
+        options.log_severity_level = 3  # errors only: exporters leave harmless warnings
         options.graph_optimization_level = {
             "disable": ort.GraphOptimizationLevel.ORT_DISABLE_ALL,
             "basic": ort.GraphOptimizationLevel.ORT_ENABLE_BASIC,

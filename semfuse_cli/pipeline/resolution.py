@@ -24,6 +24,9 @@ import numpy as np
 from semfuse_cli.errors import ConfigError
 from semfuse_cli.frames import CameraInfo, DepthFrame, ImageFrame
 
+#: ``thermal_max_width: model``: the thermal detector's own input width.
+MODEL_WIDTH = "model"
+
 
 @dataclass(frozen=True, slots=True)
 class ResolutionConfig:
@@ -33,24 +36,38 @@ class ResolutionConfig:
         rgb_max_width: RGB (and its aligned depth) frames wider than this are scaled down to
             it, keeping the aspect ratio; 0 keeps the native size. The default 424 is the
             D455's own low-resolution mode and above the bundled segmenter's 320 x 192.
-        thermal_max_width: the same for thermal frames (the bundled detector takes 320).
+        thermal_max_width: the same for thermal frames, or ``model`` (the default): the
+            thermal detector's own input width (320 for the sim set's, 640 for the real
+            set's, whose persons are 5-15 px at UAV altitudes and would vanish at half size).
     """
 
     SECTION: ClassVar[str] = "resolution"
     rgb_max_width: int = 424
-    thermal_max_width: int = 320
+    thermal_max_width: int | str = MODEL_WIDTH
 
     def __post_init__(self) -> None:
         for name in ("rgb_max_width", "thermal_max_width"):
             value = getattr(self, name)
+            if name == "thermal_max_width" and value == MODEL_WIDTH:
+                continue
             if (
                 isinstance(value, bool)
                 or not isinstance(value, int)
                 or not (value == 0 or value >= 16)
             ):
+                also = ", 'model' (the detector's input width)" if name.startswith("th") else ""
                 raise ConfigError(
-                    f"resolution.{name} must be 0 (native) or a width >= 16 pixels, got {value!r}."
+                    f"resolution.{name} must be 0 (native){also} or a width >= 16 pixels, "
+                    f"got {value!r}."
                 )
+
+    def thermal_width(self, model_width: int | None) -> int:
+        """The thermal working width: ``model`` resolved to ``model_width`` (native
+        without a thermal model)."""
+        if self.thermal_max_width == MODEL_WIDTH:
+            return model_width or 0
+        assert isinstance(self.thermal_max_width, int)
+        return self.thermal_max_width
 
 
 def target_size(width: int, height: int, max_width: int) -> tuple[int, int]:

@@ -251,7 +251,10 @@ class _Run:
             else:
                 self.notes.append("lidar adaptation: no valid scan in the window; raw only")
         rgb_scale = FrameScaler(cfg.resolution.rgb_max_width)
-        thermal_scale = FrameScaler(cfg.resolution.thermal_max_width)
+        thermal_model = perception.thermal_det
+        thermal_scale = FrameScaler(
+            cfg.resolution.thermal_width(thermal_model.spec.width if thermal_model else None)
+        )
         reductions = {"rgb": rgb_scale.jpeg_reduction(ctx.rgb_info)} if ctx.rgb_info else {}
         ctx = dataclasses.replace(
             ctx,

@@ -21,3 +21,6 @@ decoder:
   params: {layout: nhwc, align_corners: true, temperature: 1.0}
 label_map: cityscapes
 num_classes: 19
+license: Apache-2.0
+attribution: "Google: DeepLab v3 with a MobileNet-EdgeTPU (slim) backbone, trained on Cityscapes,
+  uint8-quantized; google-coral/test_data @ 104342d2"

@@ -19,3 +19,5 @@ decoder:
   name: segmentation_logits
   params: {output: logits}
 label_map: {0: road, 1: sidewalk, 2: building, 3: barrier, 4: pole, 5: traffic_sign, 6: vegetation, 7: terrain, 8: sky, 9: person, 10: bicycle, 11: car, 12: truck, 13: water, 14: other_object}
+license: BSD-3-Clause
+attribution: "semfuse developers; trained on semfuse's own simulator by scripts/train_models.py"

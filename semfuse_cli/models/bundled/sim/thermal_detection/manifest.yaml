@@ -19,6 +19,8 @@ decoder:
   name: yolov8
   params: {output: detections, normalized: false}
 label_map: detection3
+license: BSD-3-Clause
+attribution: "semfuse developers; trained on semfuse's own simulator by scripts/train_models.py"
 postprocess:
   score_threshold: 0.35
   nms_iou_threshold: 0.5
