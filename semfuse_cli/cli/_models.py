@@ -14,6 +14,7 @@ models_app = typer.Typer(
         "  semfuse models list\n\n"
         "  semfuse models list --model my_models/\n\n"
         "  semfuse models check my_models/yolov8n.onnx\n\n"
+        "  semfuse models predict my_models/yolov8n.yaml street.jpg -o boxes.png\n\n"
     ),
     no_args_is_help=True,
 )
@@ -112,3 +113,27 @@ def check_command(
     report = check_model(path, runs=runs)
     for line in report.lines():
         typer.echo(line)
+
+
+@models_app.command("predict")
+def predict_command(
+    manifest: Annotated[Path, typer.Argument(help="An image model's manifest or model file.")],
+    image: Annotated[Path, typer.Argument(help="An image file (PNG, JPEG, BMP, TIFF).")],
+    out: Annotated[Path, typer.Option("-o", "--out", help="The drawing to write (PNG).")],
+) -> None:
+    """Run one image model on one image and draw what it found, to check a model before a
+    run: fused labels over the image for a segmenter, boxes for a detector.
+
+    Examples:
+
+      semfuse models predict my_models/yolov8n.yaml street.jpg -o street_boxes.png
+
+      semfuse models predict my_models/deeplab/manifest.yaml frame.png -o frame_labels.png
+    """
+    from semfuse_cli.export.model_preview import predict_image
+
+    preview = predict_image(manifest, image, out)
+    typer.echo(f"{preview.model} ({preview.role}) on {image}:")
+    for line in preview.lines:
+        typer.echo(f"  {line}")
+    typer.echo(f"drawing: {preview.out}")

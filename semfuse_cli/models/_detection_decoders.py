@@ -16,6 +16,9 @@
   ``decoded: false`` (default, the raw export): ``cx, cy = (x, y + cell) * stride`` and
   ``w, h = exp(w, h) * stride``; ``decoded: true``: rows are already ``cx, cy, w, h`` in
   input pixels. The score is ``objectness * class score``; NMS here.
+* ``nanodet``: NanoDet (GFL head) exports, per level ``(1, N, K)`` class scores and
+  ``(1, N, 4 * (reg_max + 1))`` distributions of the distances to the box sides, in strides
+  from each cell's prior point; NMS here.
 
 Params common to all: output names (see each function), ``normalized`` (boxes in ``[0, 1]``
 of the input size rather than pixels) and ``class_offset`` (added to class ids, so the label
@@ -202,3 +205,81 @@ def yolox(outputs: Mapping[str, NDArray[Any]], context: DecodeContext) -> BoxDet
         wh = np.exp(np.minimum(rows[:, 2:4], 20.0)) * stride
         rows = np.concatenate([xy, wh, rows[:, 4:]], axis=1)
     return _yolo(rows, rows[:, 5:] * rows[:, 4:5], context)
+
+
+def _nanodet_levels(
+    outputs: Mapping[str, NDArray[Any]], context: DecodeContext, bins: int
+) -> tuple[list[NDArray[Any]], list[NDArray[Any]]]:
+    """Per-level class scores ``(N_l, K)`` and box distributions ``(N_l, 4 * bins)``, finest
+    level first: the outputs named in ``params.scores`` / ``params.boxes``, else every
+    output recognized by its last axis (K classes, 4 * bins bin logits)."""
+
+    def named(param: str) -> list[NDArray[Any]] | None:
+        names = context.params.get(param)
+        if names is None:
+            return None
+        missing = [n for n in names if n not in outputs]
+        if missing:
+            raise DecoderError(
+                f"{context.manifest_path}: decoder.params.{param} names {missing}, but the "
+                f"model's outputs are {', '.join(outputs)}."
+            )
+        return [drop_batch(outputs[n], 2, n, context) for n in names]
+
+    scores, boxes = named("scores"), named("boxes")
+    if scores is None or boxes is None:
+        flat = [np.asarray(v).reshape(-1, np.asarray(v).shape[-1]) for v in outputs.values()]
+        scores = scores or [v for v in flat if v.shape[1] == context.num_classes]
+        boxes = boxes or [v for v in flat if v.shape[1] == 4 * bins]
+        scores.sort(key=len, reverse=True)
+        boxes.sort(key=len, reverse=True)
+    if not scores or len(scores) != len(boxes):
+        shapes = ", ".join(f"{k} {tuple(v.shape)}" for k, v in outputs.items())
+        raise DecoderError(
+            f"{context.manifest_path}: NanoDet needs one class-score output (last axis "
+            f"{context.num_classes}) and one box output (last axis {4 * bins}) per level; the "
+            f"model has {shapes}. Name them in decoder.params.scores and decoder.params.boxes."
+        )
+    return scores, boxes
+
+
+def nanodet(outputs: Mapping[str, NDArray[Any]], context: DecodeContext) -> BoxDetections:
+    """NanoDet (GFL head) outputs: per level ``(1, N, K)`` class scores and ``(1, N, 4 *
+    (reg_max + 1))`` side distributions (params ``scores``, ``boxes`` name them; ``strides``
+    default 8, 16, 32; ``reg_max`` 7; ``center_offset`` 0.5 cell for NanoDet-m's priors, 0 for
+    NanoDet-Plus; ``sigmoid`` true when the scores are logits). Each side's distance is the
+    expectation of its soft-maxed bins, in strides, from the cell's prior point."""
+    reg_max = int(context.params.get("reg_max", 7))
+    bins = reg_max + 1
+    strides = [int(s) for s in context.params.get("strides", (8, 16, 32))]
+    offset = float(context.params.get("center_offset", 0.5))
+    scores, dists = _nanodet_levels(outputs, context, bins)
+    if len(strides) != len(scores):
+        raise DecoderError(
+            f"{context.manifest_path}: the model has {len(scores)} levels but "
+            f"decoder.params.strides lists {len(strides)}."
+        )
+    points, steps = [], []
+    for stride, level in zip(strides, scores, strict=True):
+        w = -(-context.input_width // stride)
+        h = level.shape[0] // w
+        if h * w != level.shape[0]:
+            raise DecoderError(
+                f"{context.manifest_path}: a NanoDet level of {level.shape[0]} cells does not "
+                f"tile the {context.input_width} px wide input at stride {stride}."
+            )
+        yy, xx = np.mgrid[0:h, 0:w]
+        points.append((np.stack([xx.ravel(), yy.ravel()], axis=1) + offset) * stride)
+        steps.append(np.full(h * w, stride, np.float32))
+    class_scores = np.concatenate(scores).astype(np.float32)
+    if context.params.get("sigmoid", False):
+        class_scores = (1.0 / (1.0 + np.exp(-class_scores))).astype(np.float32)
+    logits = np.concatenate(dists).astype(np.float32).reshape(-1, 4, bins)
+    logits -= logits.max(axis=2, keepdims=True)
+    weights = np.exp(logits)
+    weights /= weights.sum(axis=2, keepdims=True)
+    sides = (weights @ np.arange(bins, dtype=np.float32)) * np.concatenate(steps)[:, None]
+    centre = np.concatenate(points).astype(np.float32)
+    lo, hi = centre - sides[:, 0:2], centre + sides[:, 2:4]
+    rows = np.concatenate([(lo + hi) / 2.0, hi - lo], axis=1)
+    return _yolo(rows, class_scores, context)

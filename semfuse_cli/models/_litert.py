@@ -14,7 +14,11 @@ Two things differ from onnxruntime and are handled here:
 
 from __future__ import annotations
 
-from collections.abc import Mapping, Sequence
+import contextlib
+import os
+import sys
+import tempfile
+from collections.abc import Iterator, Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
@@ -79,12 +83,14 @@ class LiteRtSession:
             content = with_outputs(content, outputs, self.path)
         threads = config.intra_op_num_threads or None
         try:
-            self._interpreter = interpreter_class(model_content=content, num_threads=threads)
-            self._interpreter.allocate_tensors()
+            with _native_stderr_captured() as said:
+                self._interpreter = interpreter_class(model_content=content, num_threads=threads)
+                self._interpreter.allocate_tensors()
         except Exception as err:  # LiteRT raises ValueError/RuntimeError with its own text
+            detail = " ".join(said).replace("\n", " ")
             raise InferenceError(
-                f"LiteRT cannot load {self.path}: {err}. Check that the file is a complete "
-                ".tflite model."
+                f"LiteRT cannot load {self.path}: {err} {detail}. Check that the file is a "
+                "complete .tflite model."
             ) from err
         self.providers: tuple[str, ...] = ("LiteRT-XNNPACK",)
         self._inputs = self._interpreter.get_input_details()
@@ -135,6 +141,26 @@ class LiteRtSession:
             d["name"]: _dequantized(self._interpreter.get_tensor(d["index"]), d)
             for d in self._outputs
         }
+
+
+@contextlib.contextmanager
+def _native_stderr_captured() -> Iterator[list[str]]:
+    """Hold back what LiteRT's C++ code prints on file descriptor 2 while a model loads
+    (its "Created TensorFlow Lite XNNPACK delegate" info line on every load); the text is
+    put in the yielded list for an error message. Models load before the pipeline starts
+    its threads, so nothing else is writing then."""
+    said: list[str] = []
+    sys.stderr.flush()
+    saved = os.dup(2)
+    with tempfile.TemporaryFile() as sink:
+        os.dup2(sink.fileno(), 2)
+        try:
+            yield said
+        finally:
+            os.dup2(saved, 2)
+            os.close(saved)
+            sink.seek(0)
+            said.append(sink.read().decode(errors="replace").strip())
 
 
 def _dequantized(value: NDArray[Any], detail: Mapping[str, Any]) -> NDArray[Any]:

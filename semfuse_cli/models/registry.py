@@ -24,6 +24,7 @@ BUILTIN_DECODERS: Mapping[str, Decoder] = MappingProxyType(
         "yolov5": det.yolov5,
         "yolov8": det.yolov8,
         "yolox": det.yolox,
+        "nanodet": det.nanodet,
     }
 )
 
@@ -37,6 +38,7 @@ DECODER_ROLES: Mapping[str, tuple[str, ...]] = MappingProxyType(
         "yolov5": ("detection",),
         "yolov8": ("detection",),
         "yolox": ("detection",),
+        "nanodet": ("detection",),
     }
 )
 
