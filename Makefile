@@ -5,11 +5,22 @@ PYTHON ?= python3
 VENV   := .venv
 BIN    := $(VENV)/bin
 STAMP  := $(VENV)/.installed
+TRAIN_STAMP := $(VENV)/.installed-train
 SAMPLE := sample_logs/urban_flight.mcap
 
-.PHONY: setup demo test lint format bench sample models clean
+.PHONY: setup setup-train demo test lint format bench sample models clean
 
 setup: $(STAMP)
+
+# The tests also run the training code (scripts/, semfuse adapt): the optional train extra.
+setup-train: $(TRAIN_STAMP)
+
+$(TRAIN_STAMP): $(STAMP)
+	@echo "==> installing the train extra (torch CPU, onnx) into $(VENV)"
+	@$(BIN)/python -m pip install --quiet -e '.[dev,train]' 2>&1 | grep -v "is ignored" || true
+	@$(BIN)/python -c "import torch, onnx" \
+		|| { echo "error: the train extra failed to install; see the pip output above"; exit 1; }
+	@touch $(TRAIN_STAMP)
 
 $(STAMP): pyproject.toml scripts/setup_system.sh
 	@test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
@@ -27,7 +38,7 @@ demo: setup
 	$(BIN)/semfuse process $(SAMPLE) -o runs/urban_flight --overwrite
 	$(BIN)/semfuse evaluate runs/urban_flight --ground-truth $(SAMPLE:.mcap=.ply)
 
-test: setup
+test: setup-train
 	$(BIN)/python -m pytest -q
 
 lint: setup
@@ -45,8 +56,7 @@ bench: setup
 sample: setup
 	$(BIN)/python scripts/make_sample.py sample_logs
 
-models: setup
-	$(BIN)/python -m pip install --quiet -e '.[train]'
+models: setup-train
 	$(BIN)/python scripts/train_models.py
 
 clean:

@@ -1,0 +1,217 @@
+"""Measure the real set's third-party and re-used models and write their model cards.
+
+For each model in ``semfuse_cli/models/bundled/real/`` other than the thermal detector
+(``scripts/train_thermal_real.py`` writes that card), this measures what can be measured
+here and writes ``MODEL_CARD.md`` beside the manifest:
+
+* ``rgb_segmentation`` (DeepLab MobileNet-EdgeTPU, Cityscapes): pixel agreement with the
+  reference mask of ``../shared/models/cityscapes_segmentation.bmp``, in the model's 19
+  classes and in the fused classes; latency.
+* ``rgb_detection`` (YOLOX-nano, COCO): the boxes found on the same image; latency.
+* ``lidar_segmentation`` (the sim network with a reliability prior): the prior's
+  measurement (``scripts/measure_lidar_reliability.py``); latency.
+
+Latency: ``semfuse models check`` on this machine, 2 onnxruntime/LiteRT threads, median of
+``--runs`` runs after warm-up, of the graph alone and of ``predict`` end to end.
+
+Example::
+
+    python scripts/real_model_cards.py --runs 30
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+
+import cv2
+import numpy as np
+
+from semfuse_cli.frames import ImageFrame
+from semfuse_cli.models import (
+    BUNDLED_DIR,
+    DetectionModel,
+    LidarSegmentationModel,
+    RuntimeConfig,
+    SegmentationModel,
+    check_model,
+    load_model,
+)
+from semfuse_cli.models.decoding import ClassProbabilities
+from semfuse_cli.models.preprocess import prepare_image
+from semfuse_cli.taxonomy import load_taxonomy
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from measure_lidar_reliability import counts  # noqa: E402
+
+REAL_SET = BUNDLED_DIR / "real"
+SHARED = Path(__file__).resolve().parents[2] / "shared" / "models"
+RUNTIME = RuntimeConfig(intra_op_num_threads=2)
+
+
+def latency_rows(role: str, runs: int) -> str:
+    report = check_model(REAL_SET / role / "manifest.yaml", RUNTIME, runs=runs)
+    return (
+        "| what | median ms |\n|---|---:|\n"
+        f"| graph alone | {report.inference.median_ms:.1f} |\n"
+        f"| `predict` end to end | {report.end_to_end.median_ms:.1f} |\n"
+    )
+
+
+def cityscapes_frame() -> tuple[ImageFrame, np.ndarray]:
+    pixels = np.asarray(cv2.imread(str(SHARED / "cityscapes_segmentation.bmp")))[..., ::-1]
+    mask = np.asarray(cv2.imread(str(SHARED / "cityscapes_segmentation_mask.bmp")))[:, :, 0]
+    return ImageFrame(0, "camera", np.ascontiguousarray(pixels), "rgb8", "rgb8"), mask
+
+
+def segmentation_card(runs: int) -> str:
+    model = load_model(REAL_SET / "rgb_segmentation" / "manifest.yaml", RUNTIME)
+    assert isinstance(model, SegmentationModel)
+    frame, mask = cityscapes_frame()
+    prepared = prepare_image(frame, model.spec)
+    decoded = model.decode(model.run(prepared.tensor))
+    assert isinstance(decoded, ClassProbabilities)
+    own = prepared.geometry.scores_to_image(np.moveaxis(decoded.probabilities, 0, -1))
+    own_agree = 100.0 * float(np.mean(own.argmax(-1) == mask))
+    lut = np.asarray(load_taxonomy().label_map("cityscapes").lut)
+    fused_agree = 100.0 * float(np.mean(model.predict(frame).argmax(-1) == lut[mask]))
+    return f"""# Model card: `deeplab_edgetpu_cityscapes` (real set, RGB segmentation)
+
+DeepLab v3 with a MobileNet-EdgeTPU (slim) backbone, trained on Cityscapes by Google and
+quantized to uint8 for the EdgeTPU: the model family the paper ran (Sec. III-B). Bundled
+unchanged from google-coral/test_data @ 104342d2 (`model.tflite`, Apache-2.0, `LICENSE`).
+
+## How semfuse runs it
+
+- Runtime: LiteRT (`runtime: litert`), XNNPACK on the CPU. The graph ends in an `ArgMax`;
+  the manifest's `outputs` makes the logits before it (`logits/semantic/BiasAdd`, 33 x 33 x
+  19, 1/16 of the input) the graph's output, and the operators after them are dropped.
+- Input: 513 x 513 uint8 RGB. Camera frames are letterboxed into it (the whole frame, aspect
+  kept, black bars), so a 16:9 frame fills 513 x 289.
+- Output: the dequantized logits, soft-maxed (temperature 1), resampled from the graph's
+  align-corners grid (TensorFlow's `align_corners=True`) onto semfuse's half-pixel grid and
+  scaled to the working resolution: 1.5 points more agreement than a plain resize.
+- Classes: Cityscapes' 19 trainIds (`cityscapes` label map): wall and fence become barrier,
+  traffic lights and signs traffic_sign, rider person, bus and train truck, motorcycle
+  bicycle; 13 fused classes in all (no water, other_object).
+
+## Accuracy on the Cityscapes sample (513 x 513, `../shared/models`)
+
+| classes | pixels agreeing with the reference mask |
+|---|---:|
+| the model's 19 | {own_agree:.1f} % |
+| fused (both mapped) | {fused_agree:.1f} % |
+
+## Latency (this 2-core machine, 2 threads, median of {runs})
+
+{latency_rows("rgb_segmentation", runs)}
+Reproduce: `python scripts/real_model_cards.py`.
+"""
+
+
+def detection_card(runs: int) -> str:
+    model = load_model(REAL_SET / "rgb_detection" / "manifest.yaml", RUNTIME)
+    assert isinstance(model, DetectionModel)
+    frame, _ = cityscapes_frame()
+    dets = model.predict(frame)
+    names = load_taxonomy().names
+    found = "\n".join(
+        f"| {names[c]} | {s:.2f} | {', '.join(f'{v:.0f}' for v in b)} |"
+        for b, c, s in zip(dets.boxes, dets.class_ids, dets.scores, strict=True)
+    )
+    return f"""# Model card: `yolox_nano_coco` (real set, RGB detection)
+
+YOLOX-nano (Megvii; Ge et al., "YOLOX: Exceeding YOLO Series in 2021"), 0.9 M parameters,
+trained on COCO's 80 categories; the ONNX export of Bigisland1729/object-detection-models @
+7f3f2fa3 (`model.onnx`, YOLOX is Apache-2.0, `LICENSE`). The paper's RGB detector was a
+MobileDet on COCO; YOLOX-nano plays that part.
+
+## How semfuse runs it
+
+- Input: 416 x 416 BGR, 0-255 floats; frames letterboxed (padding value 114, YOLOX's).
+- Decoder: the built-in `yolox` (grid and strides 8/16/32, score = objectness x class
+  score, class-wise NMS at IoU 0.45), score threshold 0.3.
+- Classes (`coco_detection` label map): person, bicycle, car; motorcycle -> bicycle; bus
+  and truck -> truck. The other 74 categories map to unlabeled and their detections are
+  dropped. `semfuse models list --details` prints the whole mapping.
+
+## On the Cityscapes sample (`../shared/models/cityscapes_segmentation.bmp`)
+
+| class | score | box x0, y0, x1, y1 (px) |
+|---|---:|---|
+{found}
+
+No COCO data is here to measure AP; upstream reports 25.8 COCO mAP for YOLOX-nano at 416.
+
+## Latency (this 2-core machine, 2 threads, median of {runs})
+
+{latency_rows("rgb_detection", runs)}
+Reproduce: `python scripts/real_model_cards.py`.
+"""
+
+
+def lidar_card(runs: int) -> str:
+    taxonomy = load_taxonomy()
+    model = load_model(REAL_SET / "lidar_segmentation" / "manifest.yaml", RUNTIME)
+    assert isinstance(model, LidarSegmentationModel) and model.reliability is not None
+    sim = load_model(BUNDLED_DIR / "sim" / "lidar_segmentation" / "manifest.yaml")
+    assert isinstance(sim, LidarSegmentationModel)
+    predicted, correct, used = counts(sim, taxonomy)
+    rows = "\n".join(
+        f"| {name} | {predicted[c]} | {100 * correct[c] / predicted[c]:.1f} % | "
+        f"{model.reliability.values[c]:.2f} |"
+        if predicted[c]
+        else f"| {name} | 0 | - | {model.reliability.values[c]:.2f} |"
+        for c, name in enumerate(taxonomy.names)
+    )
+    return f"""# Model card: `lidar_segmentation_sim_on_real` (real set, LiDAR segmentation)
+
+No LiDAR network trained on real data could be bundled (`../shared/models/README.md`). The
+real set runs the sim set's range-image network (trained on semfuse's simulated HDL-64,
+`../../sim/lidar_segmentation/MODEL_CARD.md`) with a **reliability prior**: per fused class,
+how often its prediction of that class is right on real scans. A prediction of class `c` is
+read as right with probability `r_c`, otherwise uninformative
+(`semfuse_cli/models/reliability.py`): `q_k = r_k p_k + (1 - sum_c r_c p_c) / C`.
+
+So on real data its guesses do not become confident labels: a point no camera sees keeps a
+high entropy, and classes the network cannot tell apart on real scans (person, car) are not
+asserted by the LiDAR alone. `semfuse adapt` trains a network on your own flights and
+writes its own prior.
+
+## The prior, measured
+
+Truth: {"; ".join(used)}. `r_c` is the precision shrunk by a pseudo-count of 200 points
+(`r_c = correct_c / (predicted_c + 200)`); classes never predicted get 0.
+
+| class | points predicted | precision | r_c |
+|---|---:|---:|---:|
+{rows}
+
+Reproduce: `python scripts/measure_lidar_reliability.py --model
+semfuse_cli/models/bundled/sim/lidar_segmentation/manifest.yaml --write
+semfuse_cli/models/bundled/real/lidar_segmentation/manifest.yaml`.
+
+## Latency (this 2-core machine, 2 threads, median of {runs})
+
+{latency_rows("lidar_segmentation", runs)}
+Reproduce: `python scripts/real_model_cards.py`.
+"""
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    parser.add_argument("--runs", type=int, default=30)
+    args = parser.parse_args()
+    for role, card in (
+        ("rgb_segmentation", segmentation_card),
+        ("rgb_detection", detection_card),
+        ("lidar_segmentation", lidar_card),
+    ):
+        path = REAL_SET / role / "MODEL_CARD.md"
+        path.write_text(card(args.runs))
+        print(f"wrote {path}")
+
+
+if __name__ == "__main__":
+    main()
