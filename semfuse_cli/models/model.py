@@ -38,9 +38,10 @@ from semfuse_cli.models.lidar_input import (
     range_image_tensor,
 )
 from semfuse_cli.models.manifest import ImageInputSpec, LidarInputSpec, ModelManifest, load_manifest
+from semfuse_cli.models.nms import nms
 from semfuse_cli.models.preprocess import prepare_image
 from semfuse_cli.models.range_image import RangeImage, build_range_image
-from semfuse_cli.models.registry import resolve_decoder
+from semfuse_cli.models.registry import is_user_decoder, resolve_decoder
 from semfuse_cli.models.reliability import Reliability
 from semfuse_cli.models.runtime import OnnxSession, RuntimeConfig, Session, TensorInfo
 from semfuse_cli.taxonomy import Taxonomy, load_taxonomy
@@ -158,6 +159,7 @@ class DetectionModel(_Model):
         for name, value in post.class_score_thresholds.items():
             thresholds[self.taxonomy.id_of(name)] = value
         self._thresholds = thresholds
+        self._user_decoder = is_user_decoder(self.manifest.decoder.name)
 
     @property
     def spec(self) -> ImageInputSpec:
@@ -172,8 +174,21 @@ class DetectionModel(_Model):
         fused = self.class_mapping.map_class_ids(class_ids)
         keep = fused != self.class_mapping.unlabeled_id
         keep[keep] = scores[keep] >= self._thresholds[fused[keep]]
-        boxes = prepared.geometry.boxes_to_image(boxes[keep])
-        fused, scores = fused[keep], scores[keep]
+        boxes, fused, scores = boxes[keep], fused[keep], scores[keep]
+        if self._user_decoder:
+            # A user decoder may return raw candidates: the manifest's NMS applies to them
+            # as to the built-ins' (a no-op on candidates that were suppressed already).
+            post = self.manifest.postprocess
+            kept = nms(
+                boxes,
+                scores,
+                fused,
+                iou_threshold=post.nms_iou_threshold,
+                max_detections=post.max_detections,
+                class_agnostic=post.class_agnostic_nms,
+            )
+            boxes, fused, scores = boxes[kept], fused[kept], scores[kept]
+        boxes = prepared.geometry.boxes_to_image(boxes)
         nonempty = (boxes[:, 2] > boxes[:, 0]) & (boxes[:, 3] > boxes[:, 1])
         boxes, fused, scores = boxes[nonempty], fused[nonempty], scores[nonempty]
         order = np.argsort(-scores, kind="stable")[: self.manifest.postprocess.max_detections]

@@ -16,7 +16,7 @@ from __future__ import annotations
 
 import threading
 from collections import OrderedDict
-from collections.abc import Callable, Collection
+from collections.abc import Callable, Collection, Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, TypeVar
@@ -71,6 +71,20 @@ def model_location(role: str, value: str, model_set: str) -> Path:
             ".onnx file, 'bundled', or null."
         )
     return path
+
+
+def _replaced_roles(config: ModelsConfig, loaded: Mapping[str, Any]) -> list[str]:
+    """One line saying which roles run the user's models and which still run the bundled
+    set, when the config replaces some roles but not all."""
+    own = [r for r in loaded if config.path(r) != BUNDLED]
+    bundled = [r for r in loaded if config.path(r) == BUNDLED]
+    if not own or not bundled:
+        return []
+    return [
+        f"models: {', '.join(f'{r} = {config.path(r)}' for r in own)}; "
+        f"{', '.join(bundled)} still run the bundled {config.set} set "
+        f"(set models.<role> to replace them, or null to turn one off)"
+    ]
 
 
 class _Entry:
@@ -256,6 +270,7 @@ def load_perception(
             )
         loaded[role] = model
         names[role] = str(model.manifest.path)
+    notes.extend(_replaced_roles(config, loaded))
     lidar = loaded.get("lidar_segmentation")
     perception = Perception(
         rgb_seg=loaded.get("rgb_segmentation"),
