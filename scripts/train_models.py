@@ -4,7 +4,7 @@ Usage::
 
     python scripts/train_models.py                       # all four (make models)
     python scripts/train_models.py --only lidar_segmentation --steps 500
-    python scripts/train_models.py --data build/train_data --out semfuse_cli/models/bundled
+    python scripts/train_models.py --data build/train_data --out semfuse_cli/models/bundled/sim
 
 Flights are simulated once and cached under ``--data`` (``build/train_data``). Each model
 is written to ``--out/<name>/`` as ``model.onnx``, ``manifest.yaml``, ``MODEL_CARD.md``
@@ -64,7 +64,7 @@ def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--only", action="append", choices=MODELS, help="train only NAME")
     parser.add_argument("--data", type=Path, default=Path("build/train_data"))
-    parser.add_argument("--out", type=Path, default=Path("semfuse_cli/models/bundled"))
+    parser.add_argument("--out", type=Path, default=Path("semfuse_cli/models/bundled/sim"))
     parser.add_argument("--steps", type=int, help="optimizer steps (default: per model)")
     parser.add_argument("--batch", type=int, help="batch size (default: per model)")
     parser.add_argument("--seed", type=int, default=0)

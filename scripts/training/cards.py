@@ -2,7 +2,7 @@
 
 Example::
 
-    write_card("rgb_segmentation", result, Path("semfuse_cli/models/bundled/rgb_segmentation"))
+    write_card("rgb_segmentation", result, Path("semfuse_cli/models/bundled/sim/rgb_segmentation"))
 """
 
 from __future__ import annotations
