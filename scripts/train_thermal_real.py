@@ -29,8 +29,14 @@ def _args() -> argparse.Namespace:
     p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawTextHelpFormatter)
     d = TrainConfig(out=Path("/work/thermal_run"))
     p.add_argument("--out", type=Path, default=d.out)
-    p.add_argument("--crop", type=int, nargs=2, default=(d.crop_width, d.crop_height),
-                   metavar=("W", "H"), help="native-scale training crop (default 384 320)")
+    p.add_argument(
+        "--crop",
+        type=int,
+        nargs=2,
+        default=(d.crop_width, d.crop_height),
+        metavar=("W", "H"),
+        help="native-scale training crop (default 384 320)",
+    )
     p.add_argument("--batch", type=int, default=d.batch)
     p.add_argument("--lr", type=float, default=d.lr)
     p.add_argument("--epochs", type=int, default=d.epochs, help="length of the LR schedule")
@@ -45,14 +51,17 @@ def _args() -> argparse.Namespace:
     p.add_argument("--resume", action="store_true", help="continue from --out/last.pt")
     p.add_argument("--time-steps", type=int, default=0, help="time N steps and exit")
     p.add_argument("--bundle", type=Path, help="export a checkpoint of --out into this folder")
-    p.add_argument("--checkpoint", default="best", choices=("best", "last"),
-                   help="which checkpoint --bundle exports")
+    p.add_argument(
+        "--checkpoint",
+        default="best",
+        choices=("best", "last"),
+        help="which checkpoint --bundle exports",
+    )
     return p.parse_args()
 
 
 def _time_steps(cfg: TrainConfig, n: int) -> None:
     import torch
-
     from training.hituav import load_split
     from training.yolox import grid_and_strides, warm_started
     from training.yolox_loss import yolox_loss
@@ -75,27 +84,41 @@ def _time_steps(cfg: TrainConfig, n: int) -> None:
         print(f"step {i}: {times[-1]:.2f} s (data {t1 - t0:.2f} s) loss {float(loss):.3f} {parts}")
     per = sorted(times[1:])[len(times[1:]) // 2]
     steps_per_epoch = len(samples) // cfg.batch
-    print(f"median {per:.2f} s/step at batch {cfg.batch}, crop {cfg.crop_width}x{cfg.crop_height},"
-          f" {cfg.threads} thread(s): {steps_per_epoch} steps/epoch, "
-          f"{3600 / (per * steps_per_epoch):.2f} epochs/hour")
+    print(
+        f"median {per:.2f} s/step at batch {cfg.batch}, crop {cfg.crop_width}x{cfg.crop_height},"
+        f" {cfg.threads} thread(s): {steps_per_epoch} steps/epoch, "
+        f"{3600 / (per * steps_per_epoch):.2f} epochs/hour"
+    )
 
 
 def main() -> None:
     a = _args()
     cfg = TrainConfig(
-        out=a.out, crop_width=a.crop[0], crop_height=a.crop[1], batch=a.batch, lr=a.lr,
-        epochs=a.epochs, minutes=a.minutes, save_minutes=a.save_minutes, val_every=a.val_every,
-        val_limit=a.val_limit, seed=a.seed, threads=a.threads, data=a.data, init_onnx=a.init_onnx,
+        out=a.out,
+        crop_width=a.crop[0],
+        crop_height=a.crop[1],
+        batch=a.batch,
+        lr=a.lr,
+        epochs=a.epochs,
+        minutes=a.minutes,
+        save_minutes=a.save_minutes,
+        val_every=a.val_every,
+        val_limit=a.val_limit,
+        seed=a.seed,
+        threads=a.threads,
+        data=a.data,
+        init_onnx=a.init_onnx,
     )
     if a.bundle:
         import torch
-
         from training.thermal_bundle import bundle
 
         torch.set_num_threads(a.threads)
         m = bundle(a.out, a.checkpoint, a.bundle)
-        print(f"{a.bundle}: step {m['step']}, AP50 {m['ap50']}, mAP50 {m['map50']:.4f}, "
-              f"{m['latency_ms_2_threads']:.1f} ms (2 threads), {m['onnx_bytes']} bytes")
+        print(
+            f"{a.bundle}: step {m['step']}, AP50 {m['ap50']}, mAP50 {m['map50']:.4f}, "
+            f"{m['latency_ms_2_threads']:.1f} ms (2 threads), {m['onnx_bytes']} bytes"
+        )
         return
     if a.time_steps:
         _time_steps(cfg, a.time_steps)

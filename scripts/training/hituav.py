@@ -62,14 +62,23 @@ def load_split(root: Path, split: str) -> list[Sample]:
     for im in sorted(data["images"], key=lambda i: i["filename"]):
         anns = per_image[im["id"]]
         xyxy = np.array(
-            [[a["bbox"][0], a["bbox"][1], a["bbox"][0] + a["bbox"][2], a["bbox"][1] + a["bbox"][3]]
-             for a in anns],
+            [
+                [
+                    a["bbox"][0],
+                    a["bbox"][1],
+                    a["bbox"][0] + a["bbox"][2],
+                    a["bbox"][1] + a["bbox"][3],
+                ]
+                for a in anns
+            ],
             np.float32,
         ).reshape(-1, 4)
         cat = np.array([a["category_id"] for a in anns], np.int64)
         keep = np.isin(cat, list(CATEGORY_TO_CLASS))
         classes = np.array([CATEGORY_TO_CLASS[int(c)] for c in cat[keep]], np.int64)
-        out.append(Sample(root / split / im["filename"], xyxy[keep], classes, xyxy[cat == DONT_CARE]))
+        out.append(
+            Sample(root / split / im["filename"], xyxy[keep], classes, xyxy[cat == DONT_CARE])
+        )
     return out
 
 

@@ -4,7 +4,8 @@ layout), ``manifest.yaml``, ``metrics.json`` (val AP50 through semfuse's runtime
 
 Example::
 
-    bundle(Path("/work/thermal_run"), "best", Path("semfuse_cli/models/bundled_real/thermal_detection"))
+    out = Path("semfuse_cli/models/bundled_real/thermal_detection")
+    bundle(Path("/work/thermal_run"), "best", out)
 """
 
 from __future__ import annotations
@@ -69,8 +70,10 @@ def latency_ms(onnx_path: Path, threads: int = 2) -> float:
 def _curve_summary(run: Path) -> list[str]:
     data = json.loads((run / "curve.json").read_text(encoding="utf-8"))
     curve, vals = data["curve"], data["vals"]
-    lines = ["| epoch | mean loss | box | obj | cls | val AP50 person / car / bicycle % |",
-             "|---|---|---|---|---|---|"]
+    lines = [
+        "| epoch | mean loss | box | obj | cls | val AP50 person / car / bicycle % |",
+        "|---|---|---|---|---|---|",
+    ]
     by_epoch = {v["epoch"]: v for v in vals}
     n = len(curve)
     picks = sorted({0, 1, 2, 4, 9, 19, 29, 49, 74, 99, 124, 149, 199, n - 1} & set(range(n)))
@@ -99,6 +102,9 @@ def _card(metrics: dict[str, Any], run: Path) -> str:
         f"--epochs {cfg['epochs']} --seed {cfg['seed']} --threads {cfg['threads']} "
         "[--minutes M] [--resume]"
     )
+    running = ""
+    if metrics["step"] < metrics["total_steps"]:
+        running = "; training was still running when it was bundled"
     return f"""# Model card: `{NAME}` (real data)
 
 Thermal person / car / bicycle detector for UAV thermal cameras, trained on **real** UAV
@@ -117,13 +123,13 @@ matches onnxruntime to 2.4e-5 on a random image). The first conv's weights are s
 the 3 colour channels (one grey channel = 3 equal channels), the class head keeps the COCO
 rows of person, car and bicycle. Pixel scale as in the COCO model: 0-255, no mean/std.
 
-- `model.onnx`: {metrics['onnx_bytes'] / 1e6:.2f} MB, opset 17, input `image` (1, 1, 512, 640)
+- `model.onnx`: {metrics["onnx_bytes"] / 1e6:.2f} MB, opset 17, input `image` (1, 1, 512, 640)
   float32 0-255, output `output` (1, 6720, 8) in the **raw YOLOX layout** (not grid-decoded):
   `x, y, w, h, objectness (sigmoid), person, car, bicycle (sigmoid)`; semfuse's built-in
   decoder `yolox` (`decoded: false`, strides 8, 16, 32) computes
   `cx, cy = (x, y + cell) * stride`, `w, h = exp(w, h) * stride`, score = objectness x class,
   and runs NMS. The same decoder reads the COCO `yolox_nano.onnx`.
-- {metrics['parameters']:,} parameters.
+- {metrics["parameters"]:,} parameters.
 
 ## Data
 
@@ -137,7 +143,7 @@ split is used for model selection and reported here; the data set's test split w
   no negative (background) objectness loss; in the AP, a prediction whose centre lies in a
   DontCare box is neither a true nor a false positive (it is dropped before matching).
 - Training at the camera's native scale (no resizing; persons are 5-15 px):
-  {cfg['crop_width']} x {cfg['crop_height']} random crops of the 640 x 512 frames, random
+  {cfg["crop_width"]} x {cfg["crop_height"]} random crops of the 640 x 512 frames, random
   horizontal and vertical flips, contrast x U(0.8, 1.2) about grey 128 and brightness
   +-16 levels. A box the crop cuts to under 40 % of its area becomes an ignore region too.
   Evaluation on the full 640 x 512 frames.
@@ -145,23 +151,23 @@ split is used for model selection and reported here; the data set's test split w
 ## Training
 
 - Loss: YOLOX (objectness BCE, class BCE against one-hot x IoU, 5 x GIoU loss; L1 on the raw
-  offsets in the last {cfg['l1_last_epochs']} epochs), SimOTA assignment (candidates: cell centre
+  offsets in the last {cfg["l1_last_epochs"]} epochs), SimOTA assignment (candidates: cell centre
   in the box or within 2.5 strides of its centre; a box can use stride 16 only from a longer
   side of 16 px and stride 32 from 32 px, so small persons get their positives at stride 8;
   dynamic k from the top-10 IoUs, at least 2).
-- AdamW (lr {cfg['lr']}, weight decay {cfg['weight_decay']} on weights), {cfg['warmup_steps']}
-  warm-up steps, cosine to {cfg['final_lr_fraction']} x lr over {cfg['epochs']} epochs of
-  {metrics['steps_per_epoch']} steps (batch {cfg['batch']}, one crop per image per epoch);
-  gradient-norm clip 10; torch CPU, {cfg['threads']} thread, seed {cfg['seed']}.
-- This checkpoint: `{metrics['checkpoint']}` at step {metrics['step']} (epoch
-  {metrics['epoch']} of {cfg['epochs']}){' - training was still running when it was bundled' if metrics['step'] < metrics['total_steps'] else ''}.
-- Reproduce: `{command}`; then
-  `python scripts/train_thermal_real.py --out /work/thermal_run --bundle semfuse_cli/models/bundled_real/thermal_detection`.
+- AdamW (lr {cfg["lr"]}, weight decay {cfg["weight_decay"]} on weights), {cfg["warmup_steps"]}
+  warm-up steps, cosine to {cfg["final_lr_fraction"]} x lr over {cfg["epochs"]} epochs of
+  {metrics["steps_per_epoch"]} steps (batch {cfg["batch"]}, one crop per image per epoch);
+  gradient-norm clip 10; torch CPU, {cfg["threads"]} thread, seed {cfg["seed"]}.
+- This checkpoint: `{metrics["checkpoint"]}` at step {metrics["step"]} (epoch
+  {metrics["epoch"]} of {cfg["epochs"]}){running}.
+- Reproduce: `{command}`; then `python scripts/train_thermal_real.py --out /work/thermal_run
+  --bundle semfuse_cli/models/bundled_real/thermal_detection` exports the best checkpoint.
 
 ## Val accuracy (HIT-UAV val, 290 frames at 640 x 512, through semfuse's runtime)
 
 AP at IoU 0.5 (VOC all-point, candidates above score 0.01, DontCare rule), precision / recall
-at the manifest's score threshold {SCORE_THRESHOLD}; mAP50 **{100 * metrics['map50']:.1f} %**.
+at the manifest's score threshold {SCORE_THRESHOLD}; mAP50 **{100 * metrics["map50"]:.1f} %**.
 Targets of issue 16 for comparison.
 
 | class | GT boxes | AP50 % | target % | precision % | recall % |
@@ -178,7 +184,7 @@ Before fine-tuning (COCO weights as above, zero-shot on thermal): AP50 person / 
 ## CPU latency (this machine)
 
 Graph alone at 640 x 512, onnxruntime {ort.__version__}, CPU provider, 2 intra-op threads,
-median of 50 runs: **{metrics['latency_ms_2_threads']:.1f} ms** (target <= 25 ms). The
+median of 50 runs: **{metrics["latency_ms_2_threads"]:.1f} ms** (target <= 25 ms). The
 machine is a shared 2-core x86_64 VM ({platform.python_version()}), so figures vary.
 
 ## Licences

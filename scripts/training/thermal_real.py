@@ -28,7 +28,7 @@ import numpy as np
 import torch
 
 from training.common import export_onnx
-from training.hituav import HITUAV, HEIGHT, WIDTH, evaluate, load_split, random_crop, read_image
+from training.hituav import HEIGHT, HITUAV, WIDTH, evaluate, load_split, random_crop, read_image
 from training.yolox import RawExport, YoloxNano, grid_and_strides, warm_started
 from training.yolox_loss import Targets, yolox_loss
 
@@ -84,7 +84,10 @@ def _optimizer(net: YoloxNano, cfg: TrainConfig) -> torch.optim.AdamW:
     decay = [p for n, p in net.named_parameters() if n.endswith("weight")]
     rest = [p for n, p in net.named_parameters() if not n.endswith("weight")]
     return torch.optim.AdamW(
-        [{"params": decay, "weight_decay": cfg.weight_decay}, {"params": rest, "weight_decay": 0.0}],
+        [
+            {"params": decay, "weight_decay": cfg.weight_decay},
+            {"params": rest, "weight_decay": 0.0},
+        ],
         lr=cfg.lr,
     )
 
@@ -101,7 +104,9 @@ def make_batch(
         c = random_crop(read_image(samples[i]), samples[i], cfg.crop_width, cfg.crop_height, rng)
         images.append(c.image)
         targets.append(
-            Targets(torch.from_numpy(c.boxes), torch.from_numpy(c.classes), torch.from_numpy(c.ignore))
+            Targets(
+                torch.from_numpy(c.boxes), torch.from_numpy(c.classes), torch.from_numpy(c.ignore)
+            )
         )
     return torch.from_numpy(np.stack(images)[:, None]), targets
 
@@ -129,7 +134,12 @@ def train(cfg: TrainConfig, *, resume: bool) -> dict[str, Any]:
     net = YoloxNano(3, 1)
     opt = _optimizer(net, cfg)
     state: dict[str, Any] = {
-        "step": 0, "best_map50": -1.0, "curve": [], "vals": [], "runs": [], "sums": {}
+        "step": 0,
+        "best_map50": -1.0,
+        "curve": [],
+        "vals": [],
+        "runs": [],
+        "sums": {},
     }
     if resume and last.exists():
         ckpt = torch.load(last, weights_only=False)
@@ -146,23 +156,36 @@ def train(cfg: TrainConfig, *, resume: bool) -> dict[str, Any]:
     grid, strides = grid_and_strides(cfg.crop_height, cfg.crop_width)
 
     def save() -> None:
-        _atomic_save({"model": net.state_dict(), "optimizer": opt.state_dict(), "state": state}, last)
-        _atomic_json({"curve": state["curve"], "vals": state["vals"], "config": state["config"]},
-                     cfg.out / "curve.json")
+        _atomic_save(
+            {"model": net.state_dict(), "optimizer": opt.state_dict(), "state": state}, last
+        )
+        _atomic_json(
+            {"curve": state["curve"], "vals": state["vals"], "config": state["config"]},
+            cfg.out / "curve.json",
+        )
 
     def validate(epoch: int) -> None:
         t0 = time.perf_counter()
         diff = export(net, cfg.out / "last.onnx")
         m = evaluate(cfg.out / "last.onnx", val_set, threads=cfg.threads)
-        m.update(epoch=epoch, step=state["step"], onnx_max_abs_diff=diff,
-                 seconds=time.perf_counter() - t0)
+        m.update(
+            epoch=epoch,
+            step=state["step"],
+            onnx_max_abs_diff=diff,
+            seconds=time.perf_counter() - t0,
+        )
         state["vals"].append(m)
-        print(f"  val epoch {epoch}: AP50 {m['ap50']} mAP50 {m['map50']:.4f} "
-              f"({m['seconds']:.0f} s, {m['frames']} frames)", flush=True)
+        print(
+            f"  val epoch {epoch}: AP50 {m['ap50']} mAP50 {m['map50']:.4f} "
+            f"({m['seconds']:.0f} s, {m['frames']} frames)",
+            flush=True,
+        )
         if m["map50"] > state["best_map50"]:
             state["best_map50"] = m["map50"]
-            _atomic_save({"model": net.state_dict(), "state": {"step": state["step"], "val": m}},
-                         cfg.out / "best.pt")
+            _atomic_save(
+                {"model": net.state_dict(), "state": {"step": state["step"], "val": m}},
+                cfg.out / "best.pt",
+            )
             os.replace(cfg.out / "last.onnx", cfg.out / "best.onnx")
             _atomic_json(m, cfg.out / "best_val.json")
 
@@ -190,13 +213,18 @@ def train(cfg: TrainConfig, *, resume: bool) -> dict[str, Any]:
         sums["n"] = sums.get("n", 0.0) + 1
         state["step"] = step + 1
         if step % 20 == 0:
-            print(f"step {step + 1}/{total} epoch {epoch} loss {float(loss):.3f} "
-                  f"box {parts['box']:.3f} obj {parts['obj']:.3f} cls {parts['cls']:.3f} "
-                  f"fg/img {parts['fg_per_image']:.1f} lr {opt.param_groups[0]['lr']:.2e} "
-                  f"{dt:.2f} s/step", flush=True)
+            print(
+                f"step {step + 1}/{total} epoch {epoch} loss {float(loss):.3f} "
+                f"box {parts['box']:.3f} obj {parts['obj']:.3f} cls {parts['cls']:.3f} "
+                f"fg/img {parts['fg_per_image']:.1f} lr {opt.param_groups[0]['lr']:.2e} "
+                f"{dt:.2f} s/step",
+                flush=True,
+            )
         if pos == steps_per_epoch - 1:
             n = sums.pop("n")
-            state["curve"].append({"epoch": epoch, "steps": int(n), **{k: v / n for k, v in sums.items()}})
+            state["curve"].append(
+                {"epoch": epoch, "steps": int(n), **{k: v / n for k, v in sums.items()}}
+            )
             sums.clear()
             if (epoch + 1) % cfg.val_every == 0 or state["step"] >= total:
                 validate(epoch)

@@ -56,7 +56,7 @@ class Bottleneck(nn.Module):
         self.shortcut = shortcut
 
     def forward(self, x: torch.Tensor) -> torch.Tensor:
-        y = self.conv2(self.conv1(x))
+        y: torch.Tensor = self.conv2(self.conv1(x))
         return x + y if self.shortcut else y
 
 
@@ -72,7 +72,8 @@ class CSPLayer(nn.Module):
     def forward(self, x: torch.Tensor) -> torch.Tensor:
         x1 = self.conv1(x)
         x2 = self.conv2(x)
-        return self.conv3(torch.cat((self.m(x1), x2), dim=1))
+        out: torch.Tensor = self.conv3(torch.cat((self.m(x1), x2), dim=1))
+        return out
 
 
 class SPPBottleneck(nn.Module):
@@ -85,7 +86,8 @@ class SPPBottleneck(nn.Module):
 
     def forward(self, x: torch.Tensor) -> torch.Tensor:
         x = self.conv1(x)
-        return self.conv2(torch.cat([x] + [p(x) for p in self.pools], dim=1))
+        out: torch.Tensor = self.conv2(torch.cat([x] + [p(x) for p in self.pools], dim=1))
+        return out
 
 
 class Focus(nn.Module):
@@ -98,7 +100,8 @@ class Focus(nn.Module):
     def forward(self, x: torch.Tensor) -> torch.Tensor:
         tl, tr = x[..., ::2, ::2], x[..., ::2, 1::2]
         bl, br = x[..., 1::2, ::2], x[..., 1::2, 1::2]
-        return self.conv(torch.cat((tl, bl, tr, br), dim=1))
+        out: torch.Tensor = self.conv(torch.cat((tl, bl, tr, br), dim=1))
+        return out
 
 
 class Head(nn.Module):

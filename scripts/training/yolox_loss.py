@@ -66,7 +66,7 @@ def giou_loss(pred: torch.Tensor, target: torch.Tensor) -> torch.Tensor:
     area_p = (pred[:, 2:] - pred[:, :2]).clamp(min=0).prod(1)
     area_t = (target[:, 2:] - target[:, :2]).clamp(min=0).prod(1)
     union = area_p + area_t - inter + 1e-9
-    enclose = (torch.maximum(pred[:, 2:], target[:, 2:]) - torch.minimum(pred[:, :2], target[:, :2]))
+    enclose = torch.maximum(pred[:, 2:], target[:, 2:]) - torch.minimum(pred[:, :2], target[:, :2])
     enclose_area = enclose.clamp(min=0).prod(1) + 1e-9
     giou = inter / union - (enclose_area - union) / enclose_area
     return 1.0 - giou
@@ -87,6 +87,7 @@ def simota(
     pred_boxes: torch.Tensor,
     obj_logit: torch.Tensor,
     cls_logit: torch.Tensor,
+    *,
     centres: torch.Tensor,
     strides: torch.Tensor,
     t: Targets,
@@ -160,8 +161,13 @@ def yolox_loss(
             continue
         with torch.no_grad():
             pos, matched, pos_iou = simota(
-                boxes[b].detach(), raw[b, :, 4].detach(), raw[b, :, 5:].detach(),
-                centres, strides, t, min_k,
+                boxes[b].detach(),
+                raw[b, :, 4].detach(),
+                raw[b, :, 5:].detach(),
+                centres=centres,
+                strides=strides,
+                t=t,
+                min_k=min_k,
             )
         obj_t[b, pos] = 1.0
         obj_w[b, pos] = 1.0
