@@ -11,6 +11,8 @@ Example::
 from __future__ import annotations
 
 import json
+import math
+import os
 import platform
 from pathlib import Path
 from typing import Any
@@ -93,7 +95,7 @@ def _card(metrics: dict[str, Any], run: Path) -> str:
     ap = metrics["ap50"]
     rows = "\n".join(
         f"| {k} | {metrics['gt_boxes'][k]} | {100 * ap[k]:.1f} | {TARGETS[k]:.0f} | "
-        f"{100 * metrics['precision'][k]:.1f} | {100 * metrics['recall'][k]:.1f} |"
+        f"{_pct(metrics['precision'][k])} | {_pct(metrics['recall'][k])} |"
         for k in CLASSES
     )
     command = (
@@ -184,8 +186,11 @@ Before fine-tuning (COCO weights as above, zero-shot on thermal): AP50 person / 
 ## CPU latency (this machine)
 
 Graph alone at 640 x 512, onnxruntime {ort.__version__}, CPU provider, 2 intra-op threads,
-median of 50 runs: **{metrics["latency_ms_2_threads"]:.1f} ms** (target <= 25 ms). The
-machine is a shared 2-core x86_64 VM ({platform.python_version()}), so figures vary.
+median of 50 runs: **{metrics["latency_ms_2_threads"]:.1f} ms** (target <= 25 ms); with 1
+thread {metrics["latency_ms_1_thread"]:.1f} ms. Measured on a shared 2-core x86_64 VM (Python
+{platform.python_version()}) while training and other work ran on it (1-minute load average
+{metrics["load_average_1min"]:.1f}), so these are upper bounds: a second thread that has to
+wait for a busy core makes 2 threads slower than 1; re-measure on an idle machine.
 
 ## Licences
 
@@ -218,13 +223,29 @@ def bundle(run: Path, which: str, out: Path, threads: int = 2) -> dict[str, Any]
         "onnx_bytes": (out / "model.onnx").stat().st_size,
         "parameters": sum(p.numel() for p in net.parameters()),
         "latency_ms_2_threads": latency_ms(out / "model.onnx", threads),
+        "latency_ms_1_thread": latency_ms(out / "model.onnx", 1),
+        "load_average_1min": os.getloadavg()[0],
         "eval_resolution": f"{WIDTH} x {HEIGHT}",
         "train_config": {k: _num(v) for k, v in cfg.items()},
     }
-    (out / "metrics.json").write_text(json.dumps(metrics, indent=1) + "\n", encoding="utf-8")
+    text = json.dumps(_finite(metrics), indent=1, allow_nan=False)
+    (out / "metrics.json").write_text(text + "\n", encoding="utf-8")
     (out / "MODEL_CARD.md").write_text(_card(metrics, run), encoding="utf-8")
     (out / "NOTICE").write_text(NOTICE, encoding="utf-8")
     return metrics
+
+
+def _finite(v: Any) -> Any:
+    """NaN (a class with no prediction above the threshold) as JSON null."""
+    if isinstance(v, dict):
+        return {k: _finite(x) for k, x in v.items()}
+    if isinstance(v, float) and not math.isfinite(v):
+        return None
+    return v
+
+
+def _pct(v: float) -> str:
+    return f"{100 * v:.1f}" if math.isfinite(v) else "-"
 
 
 def _num(v: str) -> Any:

@@ -109,3 +109,57 @@ def test_coco_yolox_nano_loads_and_decodes(tmp_path: Path) -> None:
     assert dets.boxes.shape == (len(dets), 4) and len(dets) <= 100
     assert np.all(dets.boxes[:, 2:] >= dets.boxes[:, :2])
     assert np.all((dets.scores >= 0.05) & (dets.scores <= 1.0))
+
+
+REAL_THERMAL = (
+    Path(__file__).resolve().parents[2]
+    / "semfuse_cli"
+    / "models"
+    / "bundled_real"
+    / "thermal_detection"
+)
+HITUAV = Path(__file__).resolve().parents[2].parent / "shared" / "real" / "hituav"
+VAL_IMAGE = "0_80_50_0_06963.jpg"  # 21 cars and other vehicles
+
+
+@pytest.mark.skipif(not REAL_THERMAL.exists(), reason="no bundled real thermal detector")
+def test_bundled_real_thermal_detector_runs_on_16_bit_frames() -> None:
+    model = load_detection_model(REAL_THERMAL / "manifest.yaml")
+    assert (model.manifest.input.width, model.manifest.input.height) == (640, 512)
+    raw = np.random.default_rng(0).integers(20000, 22000, size=(512, 640)).astype(np.uint16)
+    dets = model.predict(ImageFrame(0, "thermal", raw, "mono16", "mono16"))
+    assert set(dets.class_ids.tolist()) <= {PERSON, CAR, BICYCLE}
+
+
+@pytest.mark.skipif(
+    not (REAL_THERMAL.exists() and (HITUAV / "val" / VAL_IMAGE).exists()),
+    reason="no bundled real thermal detector or ../shared/real/hituav",
+)
+def test_bundled_real_thermal_detector_finds_hituav_cars() -> None:
+    import json
+
+    import cv2
+
+    data = json.loads((HITUAV / "annotations" / "val.json").read_text(encoding="utf-8"))
+    image_id = next(im["id"] for im in data["images"] if im["filename"] == VAL_IMAGE)
+    gt = np.array(
+        [
+            [x, y, x + w, y + h]
+            for a in data["annotation"]  # HIT-UAV's key; Car 1 and OtherVehicle 3 are cars
+            if a["image_id"] == image_id and a["category_id"] in (1, 3)
+            for x, y, w, h in [a["bbox"]]
+        ],
+        np.float32,
+    )
+    image = cv2.imread(str(HITUAV / "val" / VAL_IMAGE), cv2.IMREAD_GRAYSCALE)
+    dets = load_detection_model(REAL_THERMAL / "manifest.yaml").predict(
+        ImageFrame(0, "thermal", image, "mono8", "mono8")
+    )
+    cars = dets.boxes[dets.class_ids == CAR]
+    lt = np.maximum(gt[:, None, :2], cars[None, :, :2])
+    rb = np.minimum(gt[:, None, 2:], cars[None, :, 2:])
+    inter = np.prod(np.clip(rb - lt, 0, None), axis=2)
+    area = lambda b: np.prod(b[:, 2:] - b[:, :2], axis=1)  # noqa: E731
+    iou = inter / (area(gt)[:, None] + area(cars)[None] - inter)
+    found = (iou.max(axis=1) >= 0.5).mean() if len(cars) else 0.0
+    assert len(gt) == 21 and found >= 0.5
