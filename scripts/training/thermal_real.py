@@ -71,6 +71,20 @@ def _atomic_json(obj: Any, path: Path) -> None:
     os.replace(tmp, path)
 
 
+SCHEDULE_KEYS = ("crop_width", "crop_height", "batch", "lr", "epochs", "warmup_steps", "seed")
+
+
+def _check_same_schedule(saved: dict[str, str], cfg: TrainConfig) -> None:
+    """A resumed run must keep the options that define the schedule and the crops."""
+    now = {k: str(v) for k, v in asdict(cfg).items()}
+    diff = [f"{k} {saved[k]} (now {now[k]})" for k in SCHEDULE_KEYS if saved.get(k) != now[k]]
+    if diff:
+        raise SystemExit(
+            f"--resume: the checkpoint was trained with {', '.join(diff)}; pass the same "
+            "options (see curve.json's config) or start a new --out."
+        )
+
+
 def lr_at(cfg: TrainConfig, step: int, total: int) -> float:
     """Linear warm-up, then cosine from ``lr`` to ``final_lr_fraction * lr``."""
     if step < cfg.warmup_steps:
@@ -146,6 +160,7 @@ def train(cfg: TrainConfig, *, resume: bool) -> dict[str, Any]:
         net.load_state_dict(ckpt["model"])
         opt.load_state_dict(ckpt["optimizer"])
         state = ckpt["state"]
+        _check_same_schedule(state["config"], cfg)
         print(f"resumed from {last} at step {state['step']}", flush=True)
     else:
         net = warm_started(cfg.init_onnx)
