@@ -166,11 +166,13 @@ split is used for model selection and reported here; the data set's test split w
 - Reproduce: `{command}`; then `python scripts/train_thermal_real.py --out /work/thermal_run
   --bundle semfuse_cli/models/bundled_real/thermal_detection` exports the best checkpoint.
 
-## Val accuracy (HIT-UAV val, 290 frames at 640 x 512, through semfuse's runtime)
+## Val accuracy (HIT-UAV val, {metrics["frames"]} frames at 640 x 512, through semfuse's runtime)
 
 AP at IoU 0.5 (VOC all-point, candidates above score 0.01, DontCare rule), precision / recall
 at the manifest's score threshold {SCORE_THRESHOLD}; mAP50 **{100 * metrics["map50"]:.1f} %**.
-Targets of issue 16 for comparison.
+Targets of issue 16 for comparison. The checkpoint was chosen by val mAP50 among the
+per-epoch validations, so these val figures are slightly optimistic; HIT-UAV's test split,
+kept apart, is the unbiased measure.
 
 | class | GT boxes | AP50 % | target % | precision % | recall % |
 |---|---|---|---|---|---|
