@@ -11,7 +11,7 @@ import pytest
 from models_testdata import constant_graph, write_manifest
 
 from semfuse_cli.frames import ImageFrame
-from semfuse_cli.models import DecoderError, load_detection_model
+from semfuse_cli.models import DecoderError, DetectionModel, load_detection_model
 from semfuse_cli.taxonomy import load_taxonomy
 
 TAX = load_taxonomy()
@@ -39,7 +39,7 @@ def _raw_rows() -> np.ndarray:
     return rows
 
 
-def _model(tmp_path: Path, rows: np.ndarray, params: str) -> object:
+def _model(tmp_path: Path, rows: np.ndarray, params: str) -> DetectionModel:
     constant_graph(tmp_path / "model.onnx", {"output": rows}, input_shape=(1, 1, H, W))
     write_manifest(
         tmp_path / "manifest.yaml",
@@ -59,7 +59,7 @@ def _frame() -> ImageFrame:
 
 
 def test_yolox_raw_rows_are_grid_decoded(tmp_path: Path) -> None:
-    dets = _model(tmp_path, _raw_rows(), "{}").predict(_frame())  # type: ignore[attr-defined]
+    dets = _model(tmp_path, _raw_rows(), "{}").predict(_frame())
     np.testing.assert_allclose(dets.boxes, [[20, 6, 36, 14], [16, 0, 32, 16]], atol=1e-5)
     assert dets.class_ids.tolist() == [PERSON, CAR]
     np.testing.assert_allclose(dets.scores, [0.9, 0.6], rtol=1e-6)
@@ -69,7 +69,7 @@ def test_yolox_nms_suppresses_a_second_box_of_the_same_class(tmp_path: Path) -> 
     rows = _raw_rows()
     rows[0, _cell(8, 3, 2)] = (0.5, -0.75, np.log(2.0), 0.0, 0.8, 1.0, 0.0, 0.0)  # same box
     rows[0, _cell(8, 4, 2)] = (0.5, -0.75, np.log(2.0), 0.0, 0.7, 0.0, 0.0, 1.0)  # bicycle
-    dets = _model(tmp_path, rows, "{}").predict(_frame())  # type: ignore[attr-defined]
+    dets = _model(tmp_path, rows, "{}").predict(_frame())
     assert dets.class_ids.tolist() == [PERSON, BICYCLE, CAR]
     np.testing.assert_allclose(dets.boxes[1], [28, 6, 44, 14], atol=1e-5)
 
@@ -77,7 +77,7 @@ def test_yolox_nms_suppresses_a_second_box_of_the_same_class(tmp_path: Path) -> 
 def test_yolox_decoded_rows_pass_through(tmp_path: Path) -> None:
     rows = np.zeros((1, 3, 8), np.float32)  # any candidate count: no grid needed
     rows[0, 0] = (30.0, 12.0, 10.0, 6.0, 1.0, 0.0, 0.0, 0.95)
-    dets = _model(tmp_path, rows, "{decoded: true}").predict(_frame())  # type: ignore[attr-defined]
+    dets = _model(tmp_path, rows, "{decoded: true}").predict(_frame())
     np.testing.assert_allclose(dets.boxes, [[25, 9, 35, 15]])
     assert dets.class_ids.tolist() == [BICYCLE]
 
@@ -85,7 +85,7 @@ def test_yolox_decoded_rows_pass_through(tmp_path: Path) -> None:
 def test_yolox_strides_that_do_not_fit_the_output(tmp_path: Path) -> None:
     model = _model(tmp_path, _raw_rows(), "{strides: [8, 16]}")
     with pytest.raises(DecoderError, match=r"42 candidates, but strides \[8, 16\]"):
-        model.predict(_frame())  # type: ignore[attr-defined]
+        model.predict(_frame())
 
 
 @pytest.mark.skipif(not YOLOX_NANO.exists(), reason="../shared/models/yolox_nano.onnx absent")
@@ -151,7 +151,7 @@ def test_bundled_real_thermal_detector_finds_hituav_cars() -> None:
         ],
         np.float32,
     )
-    image = cv2.imread(str(HITUAV / "val" / VAL_IMAGE), cv2.IMREAD_GRAYSCALE)
+    image = np.asarray(cv2.imread(str(HITUAV / "val" / VAL_IMAGE), cv2.IMREAD_GRAYSCALE))
     dets = load_detection_model(REAL_THERMAL / "manifest.yaml").predict(
         ImageFrame(0, "thermal", image, "mono8", "mono8")
     )
@@ -159,7 +159,8 @@ def test_bundled_real_thermal_detector_finds_hituav_cars() -> None:
     lt = np.maximum(gt[:, None, :2], cars[None, :, :2])
     rb = np.minimum(gt[:, None, 2:], cars[None, :, 2:])
     inter = np.prod(np.clip(rb - lt, 0, None), axis=2)
-    area = lambda b: np.prod(b[:, 2:] - b[:, :2], axis=1)  # noqa: E731
-    iou = inter / (area(gt)[:, None] + area(cars)[None] - inter)
+    area_gt = np.prod(gt[:, 2:] - gt[:, :2], axis=1)
+    area_cars = np.prod(cars[:, 2:] - cars[:, :2], axis=1)
+    iou = inter / (area_gt[:, None] + area_cars[None] - inter)
     found = (iou.max(axis=1) >= 0.5).mean() if len(cars) else 0.0
     assert len(gt) == 21 and found >= 0.5
