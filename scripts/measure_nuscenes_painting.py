@@ -31,7 +31,7 @@ from semfuse_cli.io.ply import read_ply
 from semfuse_cli.taxonomy import load_taxonomy
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from measure_lidar_reliability import REAL, in_boxes, nuscenes_scan  # noqa: E402
+from measure_lidar_reliability import REAL, in_boxes, nuscenes_scan
 
 BOX_CLASSES = {"pedestrian": "person", "car": "car"}
 

@@ -43,7 +43,7 @@ from semfuse_cli.models.preprocess import prepare_image
 from semfuse_cli.taxonomy import load_taxonomy
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from measure_lidar_reliability import counts  # noqa: E402
+from measure_lidar_reliability import counts
 
 REAL_SET = BUNDLED_DIR / "real"
 SHARED = Path(__file__).resolve().parents[2] / "shared" / "models"

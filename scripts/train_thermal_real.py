@@ -7,7 +7,7 @@ Usage::
     python scripts/train_thermal_real.py --out /work/thermal_run --resume --minutes 170
     python scripts/train_thermal_real.py --time-steps 5          # s/step, then exit
     python scripts/train_thermal_real.py --out /work/thermal_run \
-        --bundle semfuse_cli/models/bundled_real/thermal_detection  # export best.pt + card
+        --bundle semfuse_cli/models/bundled/real/thermal_detection  # export best.pt + card
 
 Outputs (checkpoints, ``curve.json``, ONNX exports) go to ``--out``; 1 torch thread by
 default. Needs the ``train`` extra (torch, onnx).

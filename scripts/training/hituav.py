@@ -161,6 +161,9 @@ decoder:
   name: yolox
   params: {{output: output, strides: [8, 16, 32], decoded: false}}
 label_map: detection3
+license: Apache-2.0
+attribution: "semfuse developers: YOLOX-nano (Megvii, COCO weights) fine-tuned on HIT-UAV
+  (Suo et al., Scientific Data 10, 227, 2023; CC BY 4.0) by scripts/train_thermal_real.py"
 postprocess:
   score_threshold: {score_threshold}
   nms_iou_threshold: 0.5

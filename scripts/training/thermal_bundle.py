@@ -4,7 +4,7 @@ layout), ``manifest.yaml``, ``metrics.json`` (val AP50 through semfuse's runtime
 
 Example::
 
-    out = Path("semfuse_cli/models/bundled_real/thermal_detection")
+    out = Path("semfuse_cli/models/bundled/real/thermal_detection")
     bundle(Path("/work/thermal_run"), "best", out)
 """
 
@@ -14,6 +14,7 @@ import json
 import math
 import os
 import platform
+import shutil
 from pathlib import Path
 from typing import Any
 
@@ -164,7 +165,7 @@ split is used for model selection and reported here; the data set's test split w
 - This checkpoint: `{metrics["checkpoint"]}` at step {metrics["step"]} (epoch
   {metrics["epoch"]} of {cfg["epochs"]}){running}.
 - Reproduce: `{command}`; then `python scripts/train_thermal_real.py --out /work/thermal_run
-  --bundle semfuse_cli/models/bundled_real/thermal_detection` exports the best checkpoint.
+  --bundle semfuse_cli/models/bundled/real/thermal_detection` exports the best checkpoint.
 
 ## Val accuracy (HIT-UAV val, {metrics["frames"]} frames at 640 x 512, through semfuse's runtime)
 
@@ -234,6 +235,7 @@ def bundle(run: Path, which: str, out: Path, threads: int = 2) -> dict[str, Any]
     (out / "metrics.json").write_text(text + "\n", encoding="utf-8")
     (out / "MODEL_CARD.md").write_text(_card(metrics, run), encoding="utf-8")
     (out / "NOTICE").write_text(NOTICE, encoding="utf-8")
+    shutil.copyfile(out.parent / "rgb_detection" / "LICENSE", out / "LICENSE")  # Apache-2.0
     return metrics
 
 

@@ -11,7 +11,7 @@ import pytest
 from models_testdata import constant_graph, write_manifest
 
 from semfuse_cli.frames import ImageFrame
-from semfuse_cli.models import DecoderError, DetectionModel, load_detection_model
+from semfuse_cli.models import BUNDLED_DIR, DecoderError, DetectionModel, load_detection_model
 from semfuse_cli.taxonomy import load_taxonomy
 
 TAX = load_taxonomy()
@@ -111,18 +111,11 @@ def test_coco_yolox_nano_loads_and_decodes(tmp_path: Path) -> None:
     assert np.all((dets.scores >= 0.05) & (dets.scores <= 1.0))
 
 
-REAL_THERMAL = (
-    Path(__file__).resolve().parents[2]
-    / "semfuse_cli"
-    / "models"
-    / "bundled_real"
-    / "thermal_detection"
-)
+REAL_THERMAL = BUNDLED_DIR / "real" / "thermal_detection"
 HITUAV = Path(__file__).resolve().parents[2].parent / "shared" / "real" / "hituav"
 VAL_IMAGE = "0_80_50_0_06963.jpg"  # 21 cars and other vehicles
 
 
-@pytest.mark.skipif(not REAL_THERMAL.exists(), reason="no bundled real thermal detector")
 def test_bundled_real_thermal_detector_runs_on_16_bit_frames() -> None:
     model = load_detection_model(REAL_THERMAL / "manifest.yaml")
     assert (model.manifest.input.width, model.manifest.input.height) == (640, 512)
