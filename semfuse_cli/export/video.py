@@ -19,7 +19,6 @@ from __future__ import annotations
 
 import contextlib
 import math
-import os
 from collections.abc import Sequence
 from fractions import Fraction
 from pathlib import Path
@@ -29,8 +28,9 @@ from typing import TYPE_CHECKING, Any, Self
 import numpy as np
 from numpy.typing import NDArray
 
-from semfuse_cli.export.atomic import partial_path
+from semfuse_cli.export.atomic import Partial
 from semfuse_cli.export.errors import ExportInputError, VideoError
+from semfuse_cli.io.errors import FileWriteError
 
 if TYPE_CHECKING:
     from av.container import OutputContainer
@@ -132,7 +132,6 @@ class VideoWriter:
         self.encoded_size = (self.width + self.width % 2, self.height + self.height % 2)
         self.rate = Fraction(fps).limit_denominator(1001)
         self.frames_written = 0
-        self._tmp = partial_path(self.path)
         self._result: Path | None = None
         self._closed = False
         # One converter for the whole video: ``VideoFrame.reformat`` sets up a new one per
@@ -144,6 +143,11 @@ class VideoWriter:
             raise VideoError(
                 f"cannot write video {self.path}: folder {self.path.parent} does not exist."
             )
+        try:
+            self._partial = Partial(self.path)
+        except FileWriteError as err:
+            raise VideoError(str(err)) from err
+        self._tmp = self._partial.tmp
         try:
             self._container: OutputContainer = av.open(
                 str(self._tmp), "w", format="mp4", options={"movflags": "+faststart"}
@@ -251,10 +255,13 @@ class VideoWriter:
             for packet in self._stream.encode(None):
                 self._container.mux(packet)
             self._container.close()
-            os.replace(self._tmp, self.path)
         except (av.error.FFmpegError, OSError) as err:
             self._discard()
             raise VideoError(f"finishing video {self.path} failed: {err}.") from err
+        try:
+            self._partial.commit()
+        except FileWriteError as err:
+            raise VideoError(str(err)) from err
         self._result = self.path
         return self.path
 
@@ -271,7 +278,7 @@ class VideoWriter:
             # The file is deleted next, so a failure to write its trailer does not matter.
             with contextlib.suppress(Exception):
                 container.close()
-        self._tmp.unlink(missing_ok=True)
+        self._partial.discard()
 
     @property
     def closed(self) -> bool:

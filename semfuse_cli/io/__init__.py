@@ -14,7 +14,9 @@ errors as their own at their boundary.
 
 from semfuse_cli.io.atomic import (
     PARTIAL_SUFFIX,
+    Partial,
     atomic_write,
+    copy_file_atomic,
     partial_path,
     to_plain,
     write_bytes_atomic,
@@ -44,6 +46,7 @@ __all__ = [
     "FileError",
     "FileInputError",
     "FileWriteError",
+    "Partial",
     "PlyElement",
     "PlyFormat",
     "PlyFormatError",
@@ -51,6 +54,7 @@ __all__ = [
     "PlyProperty",
     "ReleaseBehind",
     "atomic_write",
+    "copy_file_atomic",
     "is_property_name",
     "partial_path",
     "ply_header",

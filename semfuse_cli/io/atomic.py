@@ -1,8 +1,11 @@
 """Atomic file writes: write ``.name.partial`` beside the target, then ``os.replace`` it.
 
-The one implementation semfuse writes its files with: export's run folder and clouds, the
-evaluation report, the voxel map's ``.npz`` and PLY. Those packages re-raise
-:class:`~semfuse_cli.io.errors.FileWriteError` as their own error type.
+The one implementation semfuse writes its files with: the run folder and its clouds,
+videos and map, the evaluation report, ``export``, and the logs and annotated maps of
+``simulate``. :class:`Partial` is the primitive (streaming writers hold one while they
+write); :func:`atomic_write` and the ``write_*_atomic`` helpers wrap it for files written
+in one go. The stage packages re-raise :class:`~semfuse_cli.io.errors.FileWriteError` as
+their own error type.
 
 A reader (or a user looking at the run folder after Ctrl-C) sees either no file or the
 complete one, never a half-written file: ``os.replace`` is atomic within one file system,
@@ -15,13 +18,20 @@ Example::
     with atomic_write(folder / "map.npz") as tmp, open(tmp, "wb") as fh:
         np.savez(fh, **arrays)          # the caller writes tmp any way it likes
     write_json_atomic(folder / "report.json", report)
+
+    video = Partial(folder / "fused.mp4")   # a streaming writer
+    encode_into(video.tmp)
+    video.commit()                      # or video.discard() when it fails
 """
 
 from __future__ import annotations
 
+import contextlib
+import errno
 import json
 import math
 import os
+import shutil
 from collections.abc import Iterator, Mapping
 from contextlib import contextmanager
 from dataclasses import asdict, is_dataclass
@@ -42,6 +52,106 @@ def partial_path(path: str | Path) -> Path:
     return target.with_name(f".{target.name}{PARTIAL_SUFFIX}")
 
 
+class Partial:
+    """One file (or folder) written under its partial name and renamed onto its target.
+
+    The primitive every semfuse writer uses: :func:`atomic_write` for files written in one
+    block, and the streaming writers (videos, logs) that write for a long time between
+    opening and closing. Create it, write :attr:`tmp`, then :meth:`commit` or
+    :meth:`discard`. A stale partial of a killed run is removed on creation.
+
+    Attributes:
+        target: the final path.
+        tmp: ``.<name>.partial`` beside it (:func:`partial_path`).
+    """
+
+    def __init__(self, path: str | Path, *, folder: bool = False, durable: bool = False) -> None:
+        """
+        Args:
+            path: the final file or folder; its parent folder must exist.
+            folder: the partial is a folder (a ROS 2 bag): :meth:`commit` may then replace
+                a folder at ``path``, which the caller must have checked is its own.
+            durable: ``fsync`` the file before the rename and the folder after it.
+
+        Raises:
+            FileWriteError: the parent folder does not exist, or a stale partial cannot
+                be removed.
+        """
+        self.target = Path(path)
+        self.tmp = partial_path(self.target)
+        self.folder = folder
+        self.durable = durable
+        parent = self.target.parent
+        if not parent.is_dir():
+            raise FileWriteError(
+                f"cannot write {self.target}: folder {parent} does not exist; create it first."
+            )
+        try:
+            _remove(self.tmp)
+        except OSError as err:
+            raise write_error(self.target, err) from err
+
+    def commit(self) -> Path:
+        """Rename the partial onto the target (an earlier target is replaced whole).
+
+        Raises:
+            FileWriteError: nothing was written, or the rename failed; the partial is then
+                removed and the target left as it was.
+        """
+        try:
+            if not self.tmp.exists():
+                raise FileWriteError(
+                    f"nothing was written for {self.target}: {self.tmp.name} was not created."
+                )
+            if self.durable and not self.folder:
+                _fsync(self.tmp, directory=False)
+            if self.folder and self.target.is_dir():
+                self._replace_folder()
+            else:
+                os.replace(self.tmp, self.target)
+            if self.durable:
+                _fsync(self.target.parent, directory=True)
+        except OSError as err:
+            self.discard()
+            raise write_error(self.target, err) from err
+        except BaseException:
+            self.discard()
+            raise
+        return self.target
+
+    def _replace_folder(self) -> None:
+        # os.replace cannot rename onto a non-empty folder: move the old one aside first,
+        # so a failed rename leaves it in place, and remove it once the new one is there.
+        aside = self.target.with_name(f".{self.target.name}.replaced")
+        _remove(aside)
+        os.replace(self.target, aside)
+        try:
+            os.replace(self.tmp, self.target)
+        except OSError:
+            os.replace(aside, self.target)
+            raise
+        shutil.rmtree(aside, ignore_errors=True)
+
+    def discard(self) -> None:
+        """Remove the partial (file or folder); the target is left as it was. Never raises."""
+        with contextlib.suppress(OSError):
+            _remove(self.tmp)
+
+
+def _remove(path: Path) -> None:
+    """Remove a file or folder of semfuse's own partial names; nothing when missing."""
+    if path.is_dir() and not path.is_symlink():
+        shutil.rmtree(path)
+    else:
+        path.unlink(missing_ok=True)
+
+
+def write_error(target: Path, err: OSError) -> FileWriteError:
+    """The error of a failed write of ``target``: what failed, and a hint for a full disk."""
+    hint = " Free some disk space and rerun." if err.errno in (errno.ENOSPC, errno.EDQUOT) else ""
+    return FileWriteError(f"writing {target} failed: {err}. Nothing was written.{hint}")
+
+
 @contextmanager
 def atomic_write(path: str | Path, *, durable: bool = False) -> Iterator[Path]:
     """Yield a temporary path to write; rename it onto ``path`` when the block succeeds.
@@ -58,31 +168,16 @@ def atomic_write(path: str | Path, *, durable: bool = False) -> Iterator[Path]:
         FileWriteError: the folder does not exist, the block wrote nothing, or an
             ``OSError`` happened while writing or renaming.
     """
-    target = Path(path)
-    folder = target.parent
-    if not folder.is_dir():
-        raise FileWriteError(
-            f"cannot write {target}: folder {folder} does not exist; create it first."
-        )
-    tmp = partial_path(target)
+    partial = Partial(path, durable=durable)
     try:
-        tmp.unlink(missing_ok=True)
-        yield tmp
-        if not tmp.is_file():
-            raise FileWriteError(
-                f"nothing was written for {target}: the block did not create {tmp.name}."
-            )
-        if durable:
-            _fsync(tmp, directory=False)
-        os.replace(tmp, target)
-        if durable:
-            _fsync(folder, directory=True)
+        yield partial.tmp
     except OSError as err:
-        tmp.unlink(missing_ok=True)
-        raise FileWriteError(f"writing {target} failed: {err}. Nothing was written.") from err
+        partial.discard()
+        raise write_error(partial.target, err) from err
     except BaseException:
-        tmp.unlink(missing_ok=True)
+        partial.discard()
         raise
+    partial.commit()
 
 
 def _fsync(path: Path, *, directory: bool) -> None:
@@ -91,6 +186,13 @@ def _fsync(path: Path, *, directory: bool) -> None:
         os.fsync(fd)
     finally:
         os.close(fd)
+
+
+def copy_file_atomic(source: str | Path, path: str | Path, *, durable: bool = False) -> Path:
+    """Copy ``source`` to ``path`` atomically, streaming (no whole copy in memory)."""
+    with atomic_write(path, durable=durable) as tmp:
+        shutil.copyfile(source, tmp)
+    return Path(path)
 
 
 def write_bytes_atomic(path: str | Path, data: bytes, *, durable: bool = False) -> Path:

@@ -43,3 +43,63 @@ def test_errors(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
         write_json_atomic(tmp_path / "r.json", {"bad": 1j})
     with pytest.raises(FileInputError, match="cannot write a object"):
         to_plain(object(), finite_floats=True)
+
+
+def test_a_partial_folder_replaces_the_old_folder_whole(tmp_path: Path) -> None:
+    from semfuse_cli.io import Partial
+
+    target = tmp_path / "bag"
+    target.mkdir()
+    (target / "old.db3").write_text("old")
+    partial = Partial(target, folder=True)
+    partial.tmp.mkdir()
+    (partial.tmp / "new.db3").write_text("new")
+    assert partial.commit() == target
+    assert [p.name for p in target.iterdir()] == ["new.db3"]
+    assert [p.name for p in tmp_path.iterdir()] == ["bag"]
+
+
+def test_a_failed_commit_keeps_the_old_folder(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    from semfuse_cli.io import Partial
+
+    target = tmp_path / "bag"
+    target.mkdir()
+    (target / "old.db3").write_text("old")
+    partial = Partial(target, folder=True)
+    partial.tmp.mkdir()
+    (partial.tmp / "new.db3").write_text("new")
+    real_replace = os.replace
+
+    def fail_onto_target(src: str | os.PathLike[str], dst: str | os.PathLike[str]) -> None:
+        if Path(src) == partial.tmp:
+            raise OSError(28, "No space left on device")
+        real_replace(src, dst)
+
+    monkeypatch.setattr("semfuse_cli.io.atomic.os.replace", fail_onto_target)
+    with pytest.raises(FileWriteError, match=r"No space left on device.*Free some disk space"):
+        partial.commit()
+    assert [p.name for p in target.iterdir()] == ["old.db3"]
+    assert [p.name for p in tmp_path.iterdir()] == ["bag"]
+
+
+def test_a_file_partial_never_replaces_a_folder(tmp_path: Path) -> None:
+    from semfuse_cli.io import Partial
+
+    (tmp_path / "x").mkdir()
+    (tmp_path / "x" / "keep").write_text("mine")
+    partial = Partial(tmp_path / "x")
+    partial.tmp.write_text("new")
+    with pytest.raises(FileWriteError, match=r"writing .*x failed"):
+        partial.commit()
+    assert (tmp_path / "x" / "keep").read_text() == "mine"
+    assert [p.name for p in tmp_path.iterdir()] == ["x"]
+
+
+def test_copy_file_atomic_streams_a_copy(tmp_path: Path) -> None:
+    from semfuse_cli.io import copy_file_atomic
+
+    (tmp_path / "a").write_bytes(b"abc" * 1000)
+    copy_file_atomic(tmp_path / "a", tmp_path / "b")
+    assert (tmp_path / "b").read_bytes() == b"abc" * 1000
