@@ -11,7 +11,9 @@ and the noisy 16-bit depth and thermal images barely compress), so the committed
 
 from __future__ import annotations
 
+import os
 import sys
+import tempfile
 from dataclasses import replace
 from pathlib import Path
 
@@ -109,10 +111,28 @@ boxes of persons, bicycles, cars and trucks (`std_msgs/String` JSON, fused class
 """
 
 
+def _simulate_into(folder: Path) -> SimResult:
+    """The sample flight, simulated beside and then moved onto the sample's files: this
+    script owns them, and `simulate` itself replaces only logs that carry its mark."""
+    with tempfile.TemporaryDirectory(dir=folder, prefix=".make_sample.") as tmp:
+        staged = simulate(Path(tmp) / f"{SAMPLE_NAME}.mcap", sample_config())
+        moved = {}
+        for path in (staged.log_path, staged.map_path, staged.map_sidecar_path):
+            if path is not None:
+                moved[path] = folder / path.name
+                os.replace(path, moved[path])
+    return replace(
+        staged,
+        log_path=moved[staged.log_path],
+        map_path=moved.get(staged.map_path) if staged.map_path else None,
+        map_sidecar_path=(moved.get(staged.map_sidecar_path) if staged.map_sidecar_path else None),
+    )
+
+
 def main(argv: list[str]) -> int:
     folder = Path(argv[1]) if len(argv) > 1 else Path("sample_logs")
     folder.mkdir(parents=True, exist_ok=True)
-    result = simulate(folder / f"{SAMPLE_NAME}.mcap", sample_config())
+    result = _simulate_into(folder)
     (folder / "README.md").write_text(readme(result, folder), encoding="utf-8")
     total = sum(p.stat().st_size for p in folder.iterdir() if p.is_file())
     print(f"wrote {folder} ({total / 1e6:.2f} MB)")

@@ -80,7 +80,7 @@ def main() -> None:
     _raycast_rate()
     config = preset_config(duration_s=args.duration, seed=0)
     if args.keep is not None:
-        result = simulate(args.keep, config)
+        result = simulate(args.keep, config, overwrite=True)
         _report(result, args.duration)
         return
     with tempfile.TemporaryDirectory(prefix="semfuse-bench-sim-") as tmp:

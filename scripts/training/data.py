@@ -194,7 +194,7 @@ def load_flight(data_dir: Path, spec: FlightSpec) -> dict[str, NDArray[np.generi
     if not cache.is_file():
         log_path = data_dir / f"{spec.name}.mcap"
         t0 = time.perf_counter()
-        simulate(log_path, sim_config(spec))
+        simulate(log_path, sim_config(spec), overwrite=True)  # a log it left before
         t1 = time.perf_counter()
         arrays = extract(log_path, spec)
         np.savez(cache, **arrays)  # type: ignore[arg-type]

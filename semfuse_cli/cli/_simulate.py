@@ -33,11 +33,20 @@ def simulate_command(
     config: Annotated[
         Path | None, typer.Option(help="YAML file with any simulator setting (see docs).")
     ] = None,
+    overwrite: Annotated[
+        bool,
+        typer.Option(
+            "--overwrite",
+            help="Replace an existing log (and its annotated map) that semfuse wrote; "
+            "nothing else is ever replaced.",
+        ),
+    ] = False,
 ) -> None:
     """Simulate a UAV (or car) flight over a procedural city, with ground truth.
 
     Writes the log with LiDAR, RGB-D, thermal, odometry and /tf_static, and beside it the
     annotated voxel map (OUT's stem + .ply, with a .yaml sidecar) for `semfuse evaluate`.
+    An existing OUT is replaced only with --overwrite and only when semfuse wrote it.
 
     Examples:
 
@@ -46,6 +55,8 @@ def simulate_command(
       semfuse simulate car.bag --lidar hdl-64 --duration 20 --seed 3
 
       semfuse simulate flight_ros2 --format ros2 --no-thermal
+
+      semfuse simulate flight.mcap --seed 4 --overwrite
     """
     import yaml
     from tqdm import tqdm
@@ -77,7 +88,7 @@ def simulate_command(
             bar.total = total
             bar.update(done - bar.n)
 
-        result = simulate(out, sim, progress=progress)
+        result = simulate(out, sim, progress=progress, overwrite=overwrite)
     typer.echo(f"wrote {result.log_path} ({result.wall_s:.1f} s)")
     for topic, count in sorted(result.messages.items()):
         typer.echo(f"  {topic}: {count}")

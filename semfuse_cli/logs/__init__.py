@@ -15,6 +15,7 @@ from semfuse_cli.logs.errors import (
     UnknownMessageTypeError,
     UnsupportedLogError,
 )
+from semfuse_cli.logs.provenance import check_replaceable, written_by_semfuse
 from semfuse_cli.logs.reader import BACKENDS, Log, open_log
 from semfuse_cli.logs.records import LogMessage, TopicSummary
 from semfuse_cli.logs.write import FORMATS, LogFormat, LogWriter, open_writer
@@ -36,9 +37,11 @@ __all__ = [
     "TopicSummary",
     "UnknownMessageTypeError",
     "UnsupportedLogError",
+    "check_replaceable",
     "decode_message",
     "depth_from_image",
     "encode",
     "open_log",
     "open_writer",
+    "written_by_semfuse",
 ]

@@ -13,7 +13,6 @@ few million points, so memory follows the mapped area, not the flight length.
 
 from __future__ import annotations
 
-import os
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -21,6 +20,8 @@ import numpy as np
 import yaml
 from numpy.typing import NDArray
 
+from semfuse_cli.io.atomic import Partial
+from semfuse_cli.io.errors import FileWriteError
 from semfuse_cli.sim.errors import SimError
 from semfuse_cli.taxonomy import load_taxonomy
 
@@ -28,6 +29,8 @@ _BITS = 18  # per axis: +-2^17 voxels (+-32 km at 0.25 m)
 _OFFSET = 1 << (_BITS - 1)
 _MASK = (1 << _BITS) - 1
 _FLUSH = 4_000_000
+# The first comment of every annotated map PLY; it also tells a map this simulator wrote.
+_COMMENT = "semfuse simulator annotated map"
 
 
 @dataclass(frozen=True, slots=True, eq=False)
@@ -150,10 +153,57 @@ def map_paths(out: Path) -> tuple[Path, Path]:
     return out.with_name(stem + ".ply"), out.with_name(stem + ".yaml")
 
 
-def _atomic_write(path: Path, data: bytes) -> None:
-    tmp = path.with_name(f".{path.name}.partial")
-    tmp.write_bytes(data)
-    os.replace(tmp, path)
+def check_map_replaceable(out: Path, *, overwrite: bool) -> None:
+    """Raise unless the annotated map beside the log ``out`` may be written: files that
+    are missing or empty are; existing ones only with ``overwrite`` and only when this
+    simulator wrote them (the PLY's header comment, the sidecar's ``map_file`` and
+    ``map_vote`` keys).
+
+    Raises:
+        SimError: a map file exists and may not be replaced.
+    """
+    ply, side = map_paths(out)
+    for path, ours in ((ply, _is_our_ply), (side, lambda p: _is_our_sidecar(p, ply.name))):
+        if path.is_symlink() or (path.exists() and not path.is_file()):
+            raise SimError(
+                f"{path} (the annotated map beside {out.name}) exists and is not a file; "
+                "semfuse will not replace it. Choose another log name."
+            )
+        if not path.exists() or path.stat().st_size == 0:
+            continue
+        if not overwrite:
+            raise SimError(
+                f"{path} (the annotated map beside {out.name}) already exists; pass "
+                "--overwrite to replace it, or choose another log name."
+            )
+        if not ours(path):
+            raise SimError(
+                f"{path} exists and is not an annotated map semfuse simulate wrote, so "
+                "semfuse will not replace it, even with --overwrite; choose another log "
+                "name or move it away first."
+            )
+
+
+def _head(path: Path, size: int) -> bytes:
+    try:
+        with path.open("rb") as fh:
+            return fh.read(size)
+    except OSError:
+        return b""
+
+
+def _is_our_ply(path: Path) -> bool:
+    header = _head(path, 4096).partition(b"end_header")[0]
+    return header.startswith(b"ply\n") and f"\ncomment {_COMMENT}".encode() in header
+
+
+def _is_our_sidecar(path: Path, ply_name: str) -> bool:
+    text = _head(path, 1 << 20)
+    try:
+        data = yaml.safe_load(text.decode("utf-8"))
+    except (UnicodeDecodeError, yaml.YAMLError):
+        return False
+    return isinstance(data, dict) and data.get("map_file") == ply_name and "map_vote" in data
 
 
 def ply_bytes(amap: AnnotatedMap, comments: list[str]) -> bytes:
@@ -176,11 +226,34 @@ def ply_bytes(amap: AnnotatedMap, comments: list[str]) -> bytes:
 
 
 def write_annotated_map(out: Path, amap: AnnotatedMap, description: str) -> tuple[Path, Path]:
-    """Write the PLY and its YAML sidecar next to the log ``out``; returns both paths."""
+    """Write the PLY and its YAML sidecar next to the log ``out``; returns both paths.
+
+    Raises:
+        SimError: a file cannot be written; an earlier map is then left as it was.
+    """
+    staged = stage_annotated_map(out, amap, description)
+    try:
+        for partial in staged:
+            partial.commit()
+    except FileWriteError as err:
+        raise SimError(f"cannot write the annotated map next to {out}: {err}") from err
+    finally:
+        for partial in staged:
+            partial.discard()
+    return staged[0].target, staged[1].target
+
+
+def stage_annotated_map(out: Path, amap: AnnotatedMap, description: str) -> list[Partial]:
+    """The PLY and its sidecar written under their partial names (the caller commits or
+    discards them, e.g. together with the log).
+
+    Raises:
+        SimError: a file cannot be written (nothing is left of it).
+    """
     ply, side = map_paths(out)
     tax = load_taxonomy()
     comments = [
-        f"semfuse simulator annotated map: {description}",
+        f"{_COMMENT}: {description}",
         f"voxel_size {amap.voxel_size}",
         "voxel index = floor(xyz / voxel_size), grid origin at (0,0,0) of frame map",
         "xyz = centroid of the noise-free LiDAR hits in the voxel; label = majority fused id",
@@ -212,9 +285,16 @@ def write_annotated_map(out: Path, amap: AnnotatedMap, description: str) -> tupl
             for c in tax.classes
         ],
     }
+    staged: list[Partial] = []
     try:
-        _atomic_write(ply, ply_bytes(amap, comments))
-        _atomic_write(side, yaml.safe_dump(sidecar, sort_keys=False).encode())
-    except OSError as err:
+        for path, data in (
+            (ply, ply_bytes(amap, comments)),
+            (side, yaml.safe_dump(sidecar, sort_keys=False).encode()),
+        ):
+            staged.append(Partial(path))
+            staged[-1].tmp.write_bytes(data)
+    except (OSError, FileWriteError) as err:
+        for partial in staged:
+            partial.discard()
         raise SimError(f"cannot write the annotated map next to {out}: {err}") from err
-    return ply, side
+    return staged

@@ -6,7 +6,8 @@ Recipe:
 2. lay out every sensor's message stamps for the flight (each at its rate and phase);
 3. walk through them in time order — LiDAR sweeps, RGB-D frames, thermal frames and
    odometry — simulating each and writing it through the log writer;
-4. accumulate the noise-free LiDAR hits into the annotated map and write it beside the log.
+4. accumulate the noise-free LiDAR hits into the annotated map and write it beside the log;
+   the log and the map are renamed into place together, when all are complete.
 """
 
 from __future__ import annotations
@@ -20,10 +21,16 @@ from types import MappingProxyType
 
 import numpy as np
 
-from semfuse_cli.logs import open_writer
-from semfuse_cli.sim.annotated_map import VoxelAccumulator, write_annotated_map
+from semfuse_cli.io.atomic import Partial
+from semfuse_cli.io.errors import FileWriteError
+from semfuse_cli.logs import check_replaceable, open_writer
+from semfuse_cli.sim.annotated_map import (
+    VoxelAccumulator,
+    check_map_replaceable,
+    stage_annotated_map,
+)
 from semfuse_cli.sim.config import SimConfig
-from semfuse_cli.sim.errors import SimConfigError
+from semfuse_cli.sim.errors import SimConfigError, SimError
 from semfuse_cli.sim.lidar import LidarSim, lidar_model
 from semfuse_cli.sim.odometry import OdometryBatch, OdometrySource
 from semfuse_cli.sim.publish import Publisher
@@ -190,50 +197,75 @@ class _Flight:
         )
         self.timings.add("write", t0)
 
-    def write_map(self, out: Path) -> tuple[Path, Path, int]:
-        """The annotated map beside the log; its paths and voxel count."""
+    def stage_map(self, out: Path) -> tuple[list[Partial], int]:
+        """The annotated map beside the log, under partial names; its voxel count."""
         t0 = time.perf_counter()
         amap = self.gt_map.result()
         cfg = self.config
         desc = f"seed {cfg.seed}, {cfg.duration_s:g} s, {cfg.platform.kind} with {cfg.lidar.model}"
-        ply, sidecar = write_annotated_map(out, amap, desc)
+        staged = stage_annotated_map(out, amap, desc)
         self.timings.add("map", t0)
-        return ply, sidecar, amap.num_voxels
+        return staged, amap.num_voxels
 
 
 def simulate(
-    out: Path | str, config: SimConfig, *, progress: ProgressFn | None = None
+    out: Path | str,
+    config: SimConfig,
+    *,
+    progress: ProgressFn | None = None,
+    overwrite: bool = False,
 ) -> SimResult:
     """Simulate a flight into the log ``out`` and its annotated map beside it.
+
+    The log and the map are written under partial names and renamed when all are complete,
+    so a failure (a full disk) leaves no partial file and earlier files as they were.
 
     Args:
         out: ``flight.mcap``, ``flight.bag`` or a ROS 2 bag folder (per ``config.format``).
         config: every setting; see :func:`~semfuse_cli.sim.config.preset_config`.
         progress: called as ``progress(done, total)`` after each message batch.
+        overwrite: replace an existing log (and its map) that semfuse wrote; other
+            existing paths are never replaced (see
+            :func:`~semfuse_cli.logs.provenance.check_replaceable`).
 
     Raises:
         SimConfigError: the name does not fit the format.
-        LogWriteError: the log cannot be written (from the log layer).
+        LogWriteError: the path may not be replaced, or the log cannot be written.
+        SimError: the annotated map may not be replaced or cannot be written.
     """
     out = Path(out)
     check_output(out, config)
+    # Before any work: refuse what may not be replaced.
+    check_replaceable(out, config.format, overwrite=overwrite)
+    if config.ground_truth.annotated_map:
+        check_map_replaceable(out, overwrite=overwrite)
     wall = time.perf_counter()
     timings = Timings()
     flight = _Flight(config, timings)
     total = _count(config)
-    with open_writer(out, config.format) as writer:
-        pub = Publisher(writer, config)
-        pub.static(flight.rig.static_transforms)
-        for done, (stamp, sensor, index) in enumerate(schedule(config), start=1):
-            flight.step(pub, stamp, sensor, index)
-            if progress is not None:
-                progress(done, total)
-        t0 = time.perf_counter()
-    timings.add("write", t0)  # closing the log flushes its last chunks
-    map_path = side_path = None
+    staged: list[Partial] = []
     num_voxels = 0
-    if config.ground_truth.annotated_map:
-        map_path, side_path, num_voxels = flight.write_map(out)
+    try:
+        with open_writer(out, config.format, overwrite=overwrite) as writer:
+            pub = Publisher(writer, config)
+            pub.static(flight.rig.static_transforms)
+            for done, (stamp, sensor, index) in enumerate(schedule(config), start=1):
+                flight.step(pub, stamp, sensor, index)
+                if progress is not None:
+                    progress(done, total)
+            if config.ground_truth.annotated_map:
+                staged, num_voxels = flight.stage_map(out)
+            t0 = time.perf_counter()
+        timings.add("write", t0)  # closing the log flushes its last chunks
+        for partial in staged:
+            partial.commit()
+    except FileWriteError as err:
+        raise SimError(f"cannot write the annotated map next to {out}: {err}") from err
+    finally:
+        for partial in staged:
+            partial.discard()
+    map_path = staged[0].target if staged else None
+    side_path = staged[1].target if staged else None
     scene = flight.scene
     return SimResult(
         log_path=out,
