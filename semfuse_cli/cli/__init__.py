@@ -5,6 +5,7 @@ Heavy imports happen inside the commands so that ``semfuse --help`` stays fast.
 
 from __future__ import annotations
 
+import importlib
 import os
 import sys
 
@@ -12,9 +13,10 @@ import sys
 # order of magnitude on a busy 2-core machine; stages parallelize on their own. Must be set
 # before numpy is first imported. A user's own setting wins.
 os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
-from typing import Annotated
+from typing import Annotated, Any
 
 import typer
+import typer.main
 
 from semfuse_cli import __version__
 from semfuse_cli.cli._evaluate import evaluate_command, export_app
@@ -63,42 +65,84 @@ def _root(
     """semfuse: semantic fusion for flight logs."""
 
 
-app.command(
-    "info",
-    help=info.__doc__,
-    no_args_is_help=True,
-)(info)
-
-
-app.command("process", help=process_command.__doc__, no_args_is_help=True)(process_command)
-app.command("evaluate", help=evaluate_command.__doc__, no_args_is_help=True)(evaluate_command)
+# Commands name what is missing themselves (click's "Missing argument"); only the groups
+# stop at no arguments (see main: "a command is missing").
+app.command("info", help=info.__doc__)(info)
+app.command("process", help=process_command.__doc__)(process_command)
+app.command("evaluate", help=evaluate_command.__doc__)(evaluate_command)
 app.add_typer(export_app, name="export")
-app.command("simulate", help=simulate_command.__doc__, no_args_is_help=True)(simulate_command)
+app.command("simulate", help=simulate_command.__doc__)(simulate_command)
 app.add_typer(models_app, name="models")
 
+EXIT_OK = 0
 EXIT_ERROR = 2
+EXIT_INTERRUPTED = 130
 
 
 def main(argv: list[str] | None = None) -> None:
-    """Console entry point: library errors become one line on stderr and exit code 2."""
-    try:
-        # Without standalone mode click returns a command's typer.Exit code instead of raising.
-        code = app(args=argv, standalone_mode=False)
-        sys.exit(code if isinstance(code, int) else 0)
-    except SemfuseError as err:
-        typer.echo(f"semfuse: error: {err}", err=True)
-        sys.exit(EXIT_ERROR)
-    except KeyboardInterrupt:
-        typer.echo("semfuse: interrupted", err=True)
-        sys.exit(130)
-    except typer.Exit as done:
-        sys.exit(done.exit_code)
-    except typer.Abort:
-        sys.exit(1)
-    except Exception as err:  # click usage errors
-        import click
+    """Console entry point; every way out is one of three exit codes.
 
-        if isinstance(err, click.ClickException):
-            err.show()
-            sys.exit(err.exit_code)
-        raise
+    0: done. 2: an error: a library error or a usage error (bad option, missing argument,
+    bad value), as ``semfuse: error: ...`` on stderr (a usage error after click's usage
+    line); no traceback. 130: interrupted (Ctrl-C).
+    """
+    args = sys.argv[1:] if argv is None else list(argv)
+    usage_errors = _click_exception_types()
+    try:
+        # The command itself, not typer's standalone wrapper: that one turns Ctrl-C into a
+        # silent exit code and prints usage errors its own way.
+        command = typer.main.get_command(app)
+        with command.make_context("semfuse", args) as ctx:
+            command.invoke(ctx)
+        code = EXIT_OK
+    except SemfuseError as err:
+        code = _fail(f"semfuse: error: {err}")
+    except usage_errors as err:
+        code = _usage_error(err)
+    except KeyboardInterrupt:
+        code = _fail("semfuse: interrupted", EXIT_INTERRUPTED)
+    except typer.Exit as done:
+        code = done.exit_code
+    except typer.Abort:
+        code = _fail("semfuse: aborted", EXIT_INTERRUPTED)
+    except BrokenPipeError:
+        # The reader of stdout went away (`semfuse info x | head -1`); nothing more to say.
+        os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
+        code = EXIT_ERROR
+    sys.exit(code)
+
+
+def _fail(line: str, code: int = EXIT_ERROR) -> int:
+    typer.echo(" ".join(line.split()), err=True)
+    return code
+
+
+def _click_exception_types() -> tuple[type[Exception], ...]:
+    """The ``ClickException`` classes typer may raise: typer >= 0.20 bundles its own click
+    (``typer._click``); older typer raises those of the installed ``click``."""
+    found: list[type[Exception]] = []
+    for name in ("typer._click.exceptions", "click.exceptions"):
+        try:
+            module = importlib.import_module(name)
+        except ImportError:
+            continue
+        cls = getattr(module, "ClickException", None)
+        if isinstance(cls, type) and issubclass(cls, Exception):
+            found.append(cls)
+    return tuple(found)
+
+
+def _usage_error(err: Exception) -> int:
+    """Click's usage line, then one ``semfuse: error:`` line that says where to look."""
+    ctx: Any = getattr(err, "ctx", None)
+    path = ctx.command_path if ctx is not None else "semfuse"
+    if ctx is not None:
+        typer.echo(ctx.get_usage(), err=True)
+    if type(err).__name__ == "NoArgsIsHelpError":
+        group = getattr(ctx.command, "commands", None) is not None
+        message = "a command is missing." if group else "arguments are missing."
+    else:
+        format_message = getattr(err, "format_message", None)
+        message = format_message() if callable(format_message) else str(err)
+        message = message.strip().rstrip(".") + "."
+    return _fail(f"semfuse: error: {message} `{path} --help` shows the usage.")

@@ -100,8 +100,14 @@ def export_map(
     position: Annotated[
         str, typer.Option(help="PLY vertex position: center (voxel centre) or mean.")
     ] = "center",
+    overwrite: Annotated[
+        bool, typer.Option("--overwrite", help="Replace an existing output file.")
+    ] = False,
 ) -> None:
     """Export the semantic voxel map of a run as PLY (one horizon) or npz (everything).
+
+    The output goes outside any run folder; an existing file is replaced only with
+    --overwrite.
 
     Examples:
 
@@ -109,8 +115,7 @@ def export_map(
 
       semfuse export map runs/flight --format ply --horizon short -o recent.ply
     """
-    from semfuse_cli.export import RunFolder
-    from semfuse_cli.io.atomic import write_bytes_atomic
+    from semfuse_cli.export import RunFolder, check_export_target, copy_file_atomic
     from semfuse_cli.mapping import MapHorizonError, SemanticVoxelMap, write_map_ply
     from semfuse_cli.pipeline.errors import PipelineError
     from semfuse_cli.taxonomy import load_taxonomy
@@ -122,6 +127,7 @@ def export_map(
     if position not in ("center", "mean"):
         raise PipelineError(f"--position must be center or mean, got {position!r}.")
     folder = RunFolder.open(run)
+    check_export_target(out, overwrite=overwrite)
     source = folder.map_path("semantic_map.npz")
     if not source.is_file():
         raise PipelineError(
@@ -129,7 +135,7 @@ def export_map(
             "output.map: false."
         )
     if fmt == "npz":
-        write_bytes_atomic(out, source.read_bytes())
+        copy_file_atomic(source, out)
         typer.echo(f"wrote {out}")
         return
     voxel_map = SemanticVoxelMap.load_npz(source)

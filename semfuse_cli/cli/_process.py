@@ -41,7 +41,18 @@ def process_command(
         float | None, typer.Option(help="End of the window, seconds from the log's start.")
     ] = None,
     overwrite: Annotated[
-        bool, typer.Option("--overwrite", help="Replace an earlier run in the run folder.")
+        bool,
+        typer.Option(
+            "--overwrite",
+            help="Replace an earlier run in the run folder (only a folder semfuse made, "
+            "and never one that holds the input log).",
+        ),
+    ] = False,
+    skip_corrupt: Annotated[
+        bool,
+        typer.Option(
+            "--skip-corrupt", help="Read a damaged log up to the damage instead of failing."
+        ),
     ] = False,
     no_videos: Annotated[bool, typer.Option("--no-videos", help="Write no videos.")] = False,
     no_clouds: Annotated[
@@ -68,6 +79,8 @@ def process_command(
 
       semfuse process run_0.bag run_1.bag --config my.yaml --sources lidar,fused
 
+      semfuse process damaged.mcap --skip-corrupt
+
       semfuse process --dump-config > my.yaml
     """
     from semfuse_cli.errors import ConfigError
@@ -91,7 +104,17 @@ def process_command(
         return
     if not logs:
         raise ConfigError("give the log to process: semfuse process FLIGHT.mcap (see --help).")
-    _run(logs, out, cfg, max_scans, start, end, overwrite=overwrite, quiet=quiet)
+    _run(
+        logs,
+        out,
+        cfg,
+        max_scans,
+        start,
+        end,
+        overwrite=overwrite,
+        skip_corrupt=skip_corrupt,
+        quiet=quiet,
+    )
 
 
 def _run(
@@ -103,13 +126,20 @@ def _run(
     end: float | None,
     *,
     overwrite: bool,
+    skip_corrupt: bool,
     quiet: bool,
 ) -> None:
     from tqdm import tqdm
 
     from semfuse_cli.pipeline.run import ProcessOptions, process_log
 
-    options = ProcessOptions(max_scans=max_scans, start_s=start, end_s=end, overwrite=overwrite)
+    options = ProcessOptions(
+        max_scans=max_scans,
+        start_s=start,
+        end_s=end,
+        overwrite=overwrite,
+        skip_corrupt=skip_corrupt,
+    )
     out_dir = out or Path("runs") / _stem(logs[0])
     bar: tqdm[Any] | None = None
 

@@ -13,6 +13,7 @@ Everything written goes through a ``.<name>.partial`` file that is renamed when 
 
 from semfuse_cli.export.atomic import (
     atomic_write,
+    copy_file_atomic,
     partial_path,
     write_bytes_atomic,
     write_json_atomic,
@@ -46,7 +47,14 @@ from semfuse_cli.export.ply import (
     read_ply_header,
     write_labeled_cloud,
 )
-from semfuse_cli.export.run_folder import RunFolder, read_marker
+from semfuse_cli.export.run_folder import (
+    RunFolder,
+    check_export_target,
+    check_inputs_outside,
+    is_run_folder,
+    read_marker,
+    run_folder_of,
+)
 from semfuse_cli.export.video import (
     H264_ENCODERS,
     VideoWriter,
@@ -74,15 +82,20 @@ __all__ = [
     "atomic_write",
     "available_h264_encoders",
     "blend",
+    "check_export_target",
+    "check_inputs_outside",
     "colorize_labels",
+    "copy_file_atomic",
     "draw_detections",
     "fps_from_stamps",
+    "is_run_folder",
     "legend",
     "partial_path",
     "read_labeled_cloud",
     "read_marker",
     "read_ply",
     "read_ply_header",
+    "run_folder_of",
     "scores_to_labels",
     "to_display_rgb",
     "write_bytes_atomic",

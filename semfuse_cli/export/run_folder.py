@@ -10,8 +10,12 @@ Layout::
       map/...                                the semantic voxel map
 
 The marker is what lets ``--overwrite`` delete an earlier run safely: semfuse only ever
-clears a folder it made itself. A non-empty folder without the marker is refused even with
-``overwrite=True``, so a mistyped ``-o ~`` cannot delete a user's files.
+clears a folder it made itself (:func:`is_run_folder`: a marker file semfuse wrote). A
+non-empty folder without the marker is refused even with ``overwrite=True``, so a mistyped
+``-o ~`` cannot delete a user's files; so is a folder that holds (or lies inside) one of
+the run's input logs (:func:`check_inputs_outside`), which clearing would delete.
+:func:`run_folder_of` finds the run folder a path lies in, so ``export`` writes nothing
+into one.
 """
 
 from __future__ import annotations
@@ -21,6 +25,7 @@ import json
 import os
 import re
 import shutil
+from collections.abc import Sequence
 from pathlib import Path
 
 from semfuse_cli.export.atomic import PARTIAL_SUFFIX, write_json_atomic
@@ -40,20 +45,30 @@ class RunFolder:
         map_dir: ``root / "map"``, the voxel map.
     """
 
-    def __init__(self, out_dir: str | Path, *, overwrite: bool = False) -> None:
+    def __init__(
+        self,
+        out_dir: str | Path,
+        *,
+        overwrite: bool = False,
+        inputs: Sequence[str | Path] = (),
+    ) -> None:
         """Create (or, with ``overwrite``, clear) the run folder and its sub-folders.
 
         Args:
             out_dir: the folder (``-o``); created with its parents when missing.
             overwrite: delete the contents of an earlier semfuse run in ``out_dir``.
+            inputs: the run's input logs (files or ROS 2 bag folders), which must lie
+                outside ``out_dir``.
 
         Raises:
-            RunFolderError: ``out_dir`` is a file; it holds an earlier run and
-                ``overwrite`` is False; it is not empty and not a semfuse run folder; or
-                it cannot be created or cleared.
+            RunFolderError: an input lies inside ``out_dir`` (or it inside an input
+                folder); ``out_dir`` is a file; it holds an earlier run and ``overwrite``
+                is False; it is not empty and not a semfuse run folder; or it cannot be
+                created or cleared.
         """
         self._set_paths(Path(out_dir))
         root = self.root
+        check_inputs_outside(root, inputs)
         if root.exists() and not root.is_dir():
             raise RunFolderError(f"output path {root} is a file, not a folder; choose a new -o.")
         if root.is_dir() and any(root.iterdir()):
@@ -91,7 +106,7 @@ class RunFolder:
 
     def _clear_earlier_run(self, overwrite: bool) -> None:
         root = self.root
-        if not (root / MARKER).is_file():
+        if not is_run_folder(root):
             raise RunFolderError(
                 f"output folder {root} is not empty and does not hold a semfuse run, so "
                 "semfuse will not write into it (nor delete its files, even with --overwrite); "
@@ -144,6 +159,84 @@ class RunFolder:
 
     def __repr__(self) -> str:
         return f"RunFolder({str(self.root)!r})"
+
+
+def is_run_folder(path: str | Path) -> bool:
+    """True when ``path`` carries a run marker semfuse wrote (a JSON file, tool semfuse):
+    the only kind of folder ``--overwrite`` clears."""
+    marker = Path(path) / MARKER
+    if marker.is_symlink() or not marker.is_file():
+        return False
+    try:
+        return read_marker(path).get("tool") == "semfuse"
+    except RunFolderError:
+        return False
+
+
+def run_folder_of(path: str | Path) -> Path | None:
+    """The run folder ``path`` lies in (or is): its nearest folder with a run marker, links
+    resolved; None when there is none."""
+    for folder in _spellings(Path(path)):
+        for candidate in (folder, *folder.parents):
+            if (candidate / MARKER).exists():
+                return candidate
+    return None
+
+
+def check_export_target(out: str | Path, *, overwrite: bool) -> None:
+    """Raise unless ``semfuse export`` may write the file ``out``: never inside a run folder
+    (whose files are the run's, e.g. its lossless map), never onto a folder, and onto an
+    existing file only with ``overwrite``.
+
+    Raises:
+        RunFolderError: ``out`` lies inside a run folder, is a folder, or exists and
+            ``overwrite`` is False.
+    """
+    path = Path(out)
+    run = run_folder_of(path)
+    if run is not None:
+        raise RunFolderError(
+            f"{path} lies inside the run folder {run}; export writes nothing into a run "
+            "folder (its files belong to the run). Choose an -o path outside it."
+        )
+    if path.is_dir():
+        raise RunFolderError(f"{path} is a folder; give -o a file name.")
+    if (path.exists() or path.is_symlink()) and not overwrite:
+        raise RunFolderError(
+            f"{path} already exists; pass --overwrite to replace it, or choose another -o."
+        )
+
+
+def check_inputs_outside(out_dir: str | Path, inputs: Sequence[str | Path]) -> None:
+    """Raise when an input log lies inside ``out_dir`` (clearing the folder would delete
+    it) or ``out_dir`` inside an input's folder (a ROS 2 bag folder).
+
+    Both are compared as given (absolute) and with links resolved.
+
+    Raises:
+        RunFolderError: an input and the output folder overlap.
+    """
+    outs = _spellings(Path(out_dir))
+    for given in inputs:
+        log = Path(given)
+        for a in _spellings(log):
+            if any(a == o or a.is_relative_to(o) for o in outs):
+                raise RunFolderError(
+                    f"the input log {log} lies inside the output folder {out_dir}, which "
+                    "semfuse clears for a run (--overwrite would delete the log); choose an "
+                    "-o folder outside the log's folder."
+                )
+            if log.is_dir() and any(o.is_relative_to(a) for o in outs):
+                raise RunFolderError(
+                    f"the output folder {out_dir} lies inside the input log folder {log}; "
+                    "choose an -o folder outside it."
+                )
+
+
+def _spellings(path: Path) -> list[Path]:
+    """``path`` made absolute as given, and with its links resolved."""
+    given = Path(os.path.abspath(path))
+    return [given] if given == path.resolve() else [given, path.resolve()]
 
 
 def _check_name(name: str) -> str:

@@ -23,7 +23,7 @@ import platform
 import queue
 import sys
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -33,7 +33,12 @@ import numpy as np
 
 from semfuse_cli import __version__
 from semfuse_cli.errors import SemfuseError
-from semfuse_cli.export import RunFolder, write_json_atomic, write_text_atomic
+from semfuse_cli.export import (
+    RunFolder,
+    check_inputs_outside,
+    write_json_atomic,
+    write_text_atomic,
+)
 from semfuse_cli.frames import LidarScan
 from semfuse_cli.fusion import CloudFuser, ImageFuser, ImageRig
 from semfuse_cli.geometry import CameraModel
@@ -62,6 +67,9 @@ Progress = Callable[[str, int, int | None], None]
 # Pass 1 reads this far past the end of a --end window: the trajectory must cover the last
 # scan's sweep and the frames matched to it.
 _PASS1_MARGIN_NS = 2_000_000_000
+# --start / --end beyond this (about 30 years) cannot be a time in a log; it also keeps
+# the window's nanoseconds inside int64.
+_MAX_WINDOW_S = 1e9
 # Jobs each path thread may have waiting. Deeper backlogs let the two paths drift further
 # apart than the perception cache reaches (frames then segmented twice; see _Cache).
 _BACKLOG = 2
@@ -80,6 +88,7 @@ class ProcessOptions:
         max_scans: stop after this many scans (None: all).
         start_s, end_s: the time window, seconds from the log's first message.
         overwrite: replace an earlier run in the output folder.
+        skip_corrupt: read a damaged log up to the damage instead of failing.
         parallel: run the cloud path, the image path and the video encoder on threads of
             their own (False: all in one thread, e.g. to profile).
     """
@@ -88,6 +97,7 @@ class ProcessOptions:
     start_s: float | None = None
     end_s: float | None = None
     overwrite: bool = False
+    skip_corrupt: bool = False
     parallel: bool = True
 
     def __post_init__(self) -> None:
@@ -95,8 +105,11 @@ class ProcessOptions:
             raise PipelineError(f"--max-scans must be >= 1, got {self.max_scans}.")
         for name in ("start_s", "end_s"):
             value = getattr(self, name)
-            if value is not None and value < 0:
-                raise PipelineError(f"--{name[:-2]} must be >= 0 seconds, got {value}.")
+            if value is not None and not 0 <= value <= _MAX_WINDOW_S:
+                raise PipelineError(
+                    f"--{name[:-2]} must be a number of seconds from 0 to {_MAX_WINDOW_S:.0e} "
+                    f"(from the log's start), got {value}."
+                )
         if self.start_s is not None and self.end_s is not None and self.end_s <= self.start_s:
             raise PipelineError(f"--end ({self.end_s} s) must be after --start ({self.start_s} s).")
 
@@ -130,19 +143,27 @@ def process_log(
     cfg = config or ProcessConfig()
     opts = options or ProcessOptions()
     tax = taxonomy or load_taxonomy()
+    inputs: Sequence[str | Path] = [log_path] if isinstance(log_path, str | Path) else log_path
+    check_inputs_outside(out_dir, inputs)  # before any work; RunFolder checks it again
 
     def reopen(first_pass: bool = True) -> Log:
         # Pass 1 reads small topics: only as much of each MCAP chunk as holds them, and
         # checks the CRCs of the chunks it reads whole; pass 2 checks every chunk it reads.
-        return open_log(log_path, mcap_library=True, partial_chunks=first_pass)
+        return open_log(
+            log_path,
+            mcap_library=True,
+            partial_chunks=first_pass,
+            skip_corrupt=opts.skip_corrupt,
+        )
 
     # OpenCV calls on one thread each: the run's own threads keep both cores busy, and
     # OpenCV's pool on top cost 5-6 % more CPU (and wall) on the benchmark flight.
     threads = cv2.getNumThreads()
     cv2.setNumThreads(1)
     try:
-        with open_log(log_path, mcap_library=True, partial_chunks=True) as log:
-            return _Run(log, cfg, opts, tax, progress, reopen=reopen).execute(out_dir)
+        with reopen(True) as log:
+            run = _Run(log, cfg, opts, tax, progress, reopen=reopen, inputs=inputs)
+            return run.execute(out_dir)
     finally:
         cv2.setNumThreads(threads)
 
@@ -157,8 +178,10 @@ class _Run:
         progress: Progress | None,
         *,
         reopen: Callable[[bool], Log] | None = None,
+        inputs: Sequence[str | Path] = (),
     ) -> None:
         self.log = log
+        self.inputs = inputs
         # More handles of the log: pass 1 reads its two halves at once, and pass 2 reads
         # chunks pass 1 has checked already, without their CRCs.
         self.reopen = reopen
@@ -259,7 +282,7 @@ class _Run:
             thermal_info=thermal_scale.info(ctx.thermal_info) if ctx.thermal_info else None,
         )
         self.notes.extend(ctx.notes)
-        run = RunFolder(out_dir, overwrite=self.options.overwrite)
+        run = RunFolder(out_dir, overwrite=self.options.overwrite, inputs=self.inputs)
         write_text_atomic(run.file("config.yaml"), dump_config(cfg))
         rgb_cam, thermal_cam = self._cameras(ctx, perception)
         traj = ctx.trajectory
@@ -393,6 +416,9 @@ class _Run:
             error = err
         finally:
             handles.close()
+        damage = log.damage or self.log.damage
+        if damage:
+            self.notes.append(f"damaged log: read up to the damage ({damage})")
         self._finish(
             run,
             stream,
