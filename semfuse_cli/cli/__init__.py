@@ -5,6 +5,7 @@ Heavy imports happen inside the commands so that ``semfuse --help`` stays fast.
 
 from __future__ import annotations
 
+import contextlib
 import importlib
 import os
 import sys
@@ -106,8 +107,10 @@ def main(argv: list[str] | None = None) -> None:
     except typer.Abort:
         code = _fail("semfuse: aborted", EXIT_INTERRUPTED)
     except BrokenPipeError:
-        # The reader of stdout went away (`semfuse info x | head -1`); nothing more to say.
-        os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
+        # The reader of stdout went away (`semfuse info x | head -1`); nothing more to say,
+        # and Python's flush of stdout at exit must not fail again.
+        with contextlib.suppress(OSError, ValueError):
+            os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
         code = EXIT_ERROR
     sys.exit(code)
 
