@@ -35,7 +35,7 @@ $(STAMP): pyproject.toml scripts/setup_system.sh
 demo: setup
 	@test -e $(SAMPLE) || $(MAKE) --no-print-directory sample
 	$(BIN)/semfuse info $(SAMPLE)
-	$(BIN)/semfuse process $(SAMPLE) -o runs/urban_flight --overwrite
+	$(BIN)/semfuse process $(SAMPLE) -o runs/urban_flight --overwrite --models sim
 	$(BIN)/semfuse evaluate runs/urban_flight --ground-truth $(SAMPLE:.mcap=.ply)
 
 test: setup-train

@@ -83,7 +83,7 @@ def test_models_predict_draws_the_labels(
     )
     assert code == 0, err
     assert "person: 75.0 % of pixels" in out and "road: 25.0 % of pixels" in out
-    drawn = cv2.imread(str(out_png))
+    drawn = np.asarray(cv2.imread(str(out_png)))
     assert drawn.shape[1] == 80 and drawn.shape[0] > 40  # the legend below the image
 
 
