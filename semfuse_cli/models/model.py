@@ -38,10 +38,12 @@ from semfuse_cli.models.lidar_input import (
     range_image_tensor,
 )
 from semfuse_cli.models.manifest import ImageInputSpec, LidarInputSpec, ModelManifest, load_manifest
+from semfuse_cli.models.nms import nms
 from semfuse_cli.models.preprocess import prepare_image
 from semfuse_cli.models.range_image import RangeImage, build_range_image
-from semfuse_cli.models.registry import resolve_decoder
-from semfuse_cli.models.runtime import OnnxSession, RuntimeConfig, TensorInfo
+from semfuse_cli.models.registry import is_user_decoder, resolve_decoder
+from semfuse_cli.models.reliability import Reliability
+from semfuse_cli.models.runtime import OnnxSession, RuntimeConfig, Session, TensorInfo
 from semfuse_cli.taxonomy import Taxonomy, load_taxonomy
 
 _LAYOUT_AXES = {"nchw": (1, 2, 3), "nhwc": (3, 1, 2)}  # axis of channels, height, width
@@ -53,7 +55,7 @@ class _Model:
     def __init__(
         self,
         manifest: ModelManifest,
-        session: OnnxSession,
+        session: Session,
         mapping: ClassMapping,
         decoder: Decoder,
         taxonomy: Taxonomy,
@@ -157,6 +159,7 @@ class DetectionModel(_Model):
         for name, value in post.class_score_thresholds.items():
             thresholds[self.taxonomy.id_of(name)] = value
         self._thresholds = thresholds
+        self._user_decoder = is_user_decoder(self.manifest.decoder.name)
 
     @property
     def spec(self) -> ImageInputSpec:
@@ -171,8 +174,21 @@ class DetectionModel(_Model):
         fused = self.class_mapping.map_class_ids(class_ids)
         keep = fused != self.class_mapping.unlabeled_id
         keep[keep] = scores[keep] >= self._thresholds[fused[keep]]
-        boxes = prepared.geometry.boxes_to_image(boxes[keep])
-        fused, scores = fused[keep], scores[keep]
+        boxes, fused, scores = boxes[keep], fused[keep], scores[keep]
+        if self._user_decoder:
+            # A user decoder may return raw candidates: the manifest's NMS applies to them
+            # as to the built-ins' (a no-op on candidates that were suppressed already).
+            post = self.manifest.postprocess
+            kept = nms(
+                boxes,
+                scores,
+                fused,
+                iou_threshold=post.nms_iou_threshold,
+                max_detections=post.max_detections,
+                class_agnostic=post.class_agnostic_nms,
+            )
+            boxes, fused, scores = boxes[kept], fused[kept], scores[kept]
+        boxes = prepared.geometry.boxes_to_image(boxes)
         nonempty = (boxes[:, 2] > boxes[:, 0]) & (boxes[:, 3] > boxes[:, 1])
         boxes, fused, scores = boxes[nonempty], fused[nonempty], scores[nonempty]
         order = np.argsort(-scores, kind="stable")[: self.manifest.postprocess.max_detections]
@@ -214,6 +230,8 @@ class LidarSegmentationModel(_Model):
         super().__init__(*args, **kwargs)
         spec = self.spec
         self.normalization = normalization or Normalization(spec.channels, spec.mean, spec.std)
+        prior = self.manifest.reliability
+        self.reliability = None if prior is None else Reliability.of(prior, self.taxonomy)
 
     @property
     def spec(self) -> LidarInputSpec:
@@ -233,7 +251,7 @@ class LidarSegmentationModel(_Model):
         """Fused ``(h, w, C)`` probabilities per range-image pixel."""
         scores, _ = self._dense_scores(self.decode(self.run(self.input_tensor(image))))
         self._check_size(scores.shape[0], scores.shape[1], image)
-        return scores
+        return scores if self.reliability is None else self.reliability.pixels(scores)
 
     def predict_range_image_planes(self, image: RangeImage) -> NDArray[np.float32]:
         """The same probabilities as ``(C, h * w)`` class planes, pixels row by row (no
@@ -244,21 +262,23 @@ class LidarSegmentationModel(_Model):
         if isinstance(decoded, ClassProbabilities) and decoded.probabilities.ndim == 3:
             _, h, w = decoded.probabilities.shape
             self._check_size(h, w, image)
-            return self.class_mapping.fused_planes(decoded.probabilities)
-        scores, _ = self._dense_scores(decoded)
-        self._check_size(scores.shape[0], scores.shape[1], image)
-        return np.ascontiguousarray(scores.reshape(-1, scores.shape[2]).T)
+            planes = self.class_mapping.fused_planes(decoded.probabilities)
+        else:
+            scores, _ = self._dense_scores(decoded)
+            self._check_size(scores.shape[0], scores.shape[1], image)
+            planes = np.ascontiguousarray(scores.reshape(-1, scores.shape[2]).T)
+        return planes if self.reliability is None else self.reliability.planes(planes)
 
     def predict_range_image_ranking(self, image: RangeImage) -> NDArray[np.float32]:
         """``(C, h * w)`` class planes whose argmax per pixel is the fused label.
 
         With the built-in soft-max decoder and a model whose classes are the fused ones
-        (the bundled model), these are the logits themselves: the soft-max keeps their
-        order, so the labels need neither it nor the renormalization (~1.5 ms a range
-        image). Otherwise, the probabilities of :meth:`predict_range_image_planes`.
+        (the bundled model) and no reliability prior, these are the logits themselves: the
+        soft-max keeps their order, so the labels need neither it nor the renormalization.
+        Otherwise, the probabilities of :meth:`predict_range_image_planes`.
         """
         outputs = self.run(self.input_tensor(image))
-        if self.decoder is segmentation_logits:
+        if self.decoder is segmentation_logits and self.reliability is None:
             logits = class_first_scores(outputs, self.context)
             k, h, w = logits.shape
             if self.class_mapping.is_identity(k):
@@ -324,7 +344,7 @@ def load_model(
     taxonomy = taxonomy or load_taxonomy()
     manifest = load_manifest(path, taxonomy)
     decoder = resolve_decoder(manifest.decoder.name, manifest.role, manifest.path)
-    session = OnnxSession(manifest.onnx_path, runtime)
+    session = open_session(manifest, runtime)
     check_against_graph(manifest, session)
     mapping = class_mapping(manifest.labels, taxonomy)
     cls: type[_Model] = {
@@ -337,7 +357,21 @@ def load_model(
     return model
 
 
-def check_against_graph(manifest: ModelManifest, session: OnnxSession) -> None:
+def open_session(manifest: ModelManifest, runtime: RuntimeConfig | None = None) -> Session:
+    """The session of the manifest's runtime: onnxruntime, or LiteRT for ``.tflite`` files.
+
+    Raises:
+        LiteRtMissingError: a LiteRT model without LiteRT installed.
+        ProviderError, InferenceError: the runtime cannot provide or load the model.
+    """
+    if manifest.runtime == "litert":
+        from semfuse_cli.models._litert import LiteRtSession
+
+        return LiteRtSession(manifest.onnx_path, runtime, manifest.outputs)
+    return OnnxSession(manifest.onnx_path, runtime)
+
+
+def check_against_graph(manifest: ModelManifest, session: Session) -> None:
     """Compare the manifest's input with the graph's: name, rank, size, channels, dtype.
 
     Dynamic graph dimensions accept any manifest value.

@@ -12,7 +12,7 @@ import logging
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, Literal
+from typing import Any, Literal, Protocol
 
 import numpy as np
 from numpy.typing import NDArray
@@ -129,6 +129,19 @@ def _provider_options(config: RuntimeConfig, providers: Sequence[str]) -> list[d
     return [by_name.get(p, {}) for p in providers]
 
 
+class Session(Protocol):
+    """What a model needs of a runtime session (onnxruntime's or LiteRT's)."""
+
+    path: Path
+    providers: tuple[str, ...]
+    inputs: tuple[TensorInfo, ...]
+    outputs: tuple[TensorInfo, ...]
+
+    def input(self, name: str | None) -> TensorInfo: ...
+
+    def run(self, feeds: Mapping[str, NDArray[Any]]) -> dict[str, NDArray[Any]]: ...
+
+
 class OnnxSession:
     """One loaded ONNX graph: its inputs, outputs and a ``run`` on named arrays."""
 
@@ -151,6 +164,7 @@ class OnnxSession:
         options = ort.SessionOptions()
         options.intra_op_num_threads = config.intra_op_num_threads
         options.inter_op_num_threads = config.inter_op_num_threads
+        options.log_severity_level = 3  # errors only: exporters leave harmless warnings
         options.graph_optimization_level = {
             "disable": ort.GraphOptimizationLevel.ORT_DISABLE_ALL,
             "basic": ort.GraphOptimizationLevel.ORT_ENABLE_BASIC,
