@@ -5,7 +5,7 @@
 """
 
 from semfuse_cli.logs import encode
-from semfuse_cli.logs.decode import DECODERS, Frame, decode_message, depth_from_image
+from semfuse_cli.logs.decode import DECODERS, Frame, ImageBounds, decode_message, depth_from_image
 from semfuse_cli.logs.errors import (
     CorruptLogError,
     DecodeError,
@@ -26,6 +26,7 @@ __all__ = [
     "CorruptLogError",
     "DecodeError",
     "Frame",
+    "ImageBounds",
     "Log",
     "LogError",
     "LogFormat",

@@ -78,8 +78,8 @@ def indexed_messages(
     ``summary`` is the ``mcap`` library's ``Summary`` of the file behind ``stream`` (it must
     have chunk indexes). ``partial``: decompress each chunk only up to its last wanted
     message (module docstring; chunks without message indexes are read whole). Raises
-    ``McapError``, ``zstandard.ZstdError``, ``struct.error`` or ``RuntimeError`` (lz4) for
-    a damaged chunk.
+    ``McapError`` (a chunk that does not decompress names its offset) or ``struct.error``
+    for a damaged chunk.
     """
     lo, hi = _bounds(start_ns, end_ns)
     reader = _ChunkReader(stream, summary, topics, (lo, hi), check_crcs=check_crcs)
@@ -251,9 +251,9 @@ class _ChunkReader:
         if pos + n > length:
             raise McapError(f"the chunk at offset {offset} is shorter than its records")
         if prefix is not None:
-            head = self._decompress(compression, raw[pos : pos + n], prefix, offset, head=True)
+            head = self._inflate(compression, raw[pos : pos + n], prefix, offset, head=True)
             return self._messages(head, offset)
-        data = self._decompress(compression, raw[pos : pos + n], size, offset)
+        data = self._inflate(compression, raw[pos : pos + n], size, offset)
         if self.check_crcs and crc != 0:
             actual = crc32(data)
             if actual != crc:
@@ -262,6 +262,19 @@ class _ChunkReader:
                     f"{crc}, calculated: {actual}"
                 )
         return self._messages(data, offset)
+
+    def _inflate(
+        self, compression: str, records: memoryview, size: int, offset: int, *, head: bool = False
+    ) -> Any:
+        """:meth:`_decompress`, its decompressor's errors as an ``McapError`` that names
+        the chunk (zstd and lz4 name no position)."""
+        try:
+            return self._decompress(compression, records, size, offset, head=head)
+        except (zstandard.ZstdError, RuntimeError) as err:
+            text = " ".join(str(err).split()) or type(err).__name__
+            raise McapError(
+                f"the {compression} chunk at offset {offset} does not decompress ({text})"
+            ) from err
 
     def _decompress(
         self, compression: str, records: memoryview, size: int, offset: int, *, head: bool = False

@@ -16,7 +16,7 @@ from semfuse_cli.frames import CameraInfo, LidarScan, PoseStamped, Transform
 from semfuse_cli.geometry.config import GeometryConfig
 from semfuse_cli.geometry.tf_tree import TfTree
 from semfuse_cli.geometry.trajectory import Trajectory
-from semfuse_cli.logs import Log, decode_message
+from semfuse_cli.logs import DecodeError, Log, LogMessage, decode_message
 from semfuse_cli.pipeline.errors import PipelineError
 from semfuse_cli.pipeline.topics import TopicSelection
 
@@ -88,8 +88,8 @@ def _collect(
             )
             if inside:
                 if taken < quota and seen % sample.step == 0:
-                    scan = decode_message(msg)
-                    if isinstance(scan, LidarScan):
+                    scan = _sample_scan(msg)
+                    if scan is not None:
                         with lock:
                             sample.on_scan(scan)
                         taken += 1
@@ -111,10 +111,20 @@ def _read_sample(log: Log, topic: str, times: list[int], sample: ScanSample) -> 
     """Hand the scans of ``topic`` logged at ``times`` to ``sample.on_scan``, one read each."""
     for t in times:
         for msg in log.messages(topics=[topic], start_ns=t, end_ns=t):
-            scan = decode_message(msg)
-            if isinstance(scan, LidarScan):
+            scan = _sample_scan(msg)
+            if scan is not None:
                 sample.on_scan(scan)
             break
+
+
+def _sample_scan(msg: LogMessage) -> LidarScan | None:
+    """The scan of a sampled LiDAR message; None when it does not decode (pass 2 counts
+    such a scan as undecodable; the adaptation does without it)."""
+    try:
+        scan = decode_message(msg)
+    except DecodeError:
+        return None
+    return scan if isinstance(scan, LidarScan) else None
 
 
 def _halves(log: Log, window: tuple[int | None, int | None]) -> list[tuple[int | None, int | None]]:

@@ -15,6 +15,7 @@ Distortion coefficients act on normalized coordinates and stay as they are.
 from __future__ import annotations
 
 import dataclasses
+from collections.abc import Mapping
 from dataclasses import dataclass
 from typing import ClassVar
 
@@ -23,6 +24,7 @@ import numpy as np
 
 from semfuse_cli.errors import ConfigError
 from semfuse_cli.frames import CameraInfo, DepthFrame, ImageFrame
+from semfuse_cli.logs.decode.bounds import DEFAULT_MAX_PIXELS, ImageBounds
 
 
 @dataclass(frozen=True, slots=True)
@@ -34,11 +36,16 @@ class ResolutionConfig:
             it, keeping the aspect ratio; 0 keeps the native size. The default 424 is the
             D455's own low-resolution mode and above the bundled segmenter's 320 x 192.
         thermal_max_width: the same for thermal frames (the bundled detector takes 320).
+        max_image_megapixels: the largest camera frame (and ``CameraInfo``) a log may
+            declare, in millions of pixels. A frame whose header declares more is dropped
+            before it is decoded, counted as undecodable: a damaged or hostile header
+            cannot make the decoder allocate gigabytes.
     """
 
     SECTION: ClassVar[str] = "resolution"
     rgb_max_width: int = 424
     thermal_max_width: int = 320
+    max_image_megapixels: float = DEFAULT_MAX_PIXELS / 1e6
 
     def __post_init__(self) -> None:
         for name in ("rgb_max_width", "thermal_max_width"):
@@ -51,6 +58,34 @@ class ResolutionConfig:
                 raise ConfigError(
                     f"resolution.{name} must be 0 (native) or a width >= 16 pixels, got {value!r}."
                 )
+        cap = self.max_image_megapixels
+        if isinstance(cap, bool) or not isinstance(cap, int | float) or not 0 < cap < 1e4:
+            raise ConfigError(
+                f"resolution.max_image_megapixels must be a number in (0, 10000), got {cap!r}."
+            )
+
+    @property
+    def max_image_pixels(self) -> int:
+        return int(self.max_image_megapixels * 1e6)
+
+
+def image_bounds(config: ResolutionConfig, infos: Mapping[str, CameraInfo]) -> ImageBounds:
+    """What each camera frame of the log may declare: its ``CameraInfo``'s size, at most
+    ``max_image_megapixels``.
+
+    Raises:
+        ConfigError: a ``CameraInfo`` declares more pixels than the cap.
+    """
+    cap = config.max_image_pixels
+    for info in infos.values():
+        if info.width * info.height > cap:
+            raise ConfigError(
+                f"the CameraInfo of frame {info.frame_id!r} declares {info.width}x"
+                f"{info.height} = {info.width * info.height / 1e6:.1f} Mpx, more than "
+                f"resolution.max_image_megapixels ({config.max_image_megapixels:g}); raise it "
+                "if the camera really is that large"
+            )
+    return ImageBounds(cap, {i.frame_id: (i.width, i.height) for i in infos.values()})
 
 
 def target_size(width: int, height: int, max_width: int) -> tuple[int, int]:

@@ -47,7 +47,7 @@ from semfuse_cli.pipeline.errors import PipelineError
 from semfuse_cli.pipeline.image_stage import ImageStage
 from semfuse_cli.pipeline.interrupts import DeferredInterrupt
 from semfuse_cli.pipeline.perception import Perception, load_perception
-from semfuse_cli.pipeline.resolution import FrameScaler
+from semfuse_cli.pipeline.resolution import FrameScaler, image_bounds
 from semfuse_cli.pipeline.scan_stage import LabeledScan, ScanStage
 from semfuse_cli.pipeline.stream import FrameStream
 from semfuse_cli.pipeline.timing import StageTimer
@@ -250,6 +250,7 @@ class _Run:
                 perception.adapt(statistics.result())
             else:
                 self.notes.append("lidar adaptation: no valid scan in the window; raw only")
+        bounds = image_bounds(cfg.resolution, ctx.camera_infos)  # the native sizes
         rgb_scale = FrameScaler(cfg.resolution.rgb_max_width)
         thermal_scale = FrameScaler(cfg.resolution.thermal_max_width)
         reductions = {"rgb": rgb_scale.jpeg_reduction(ctx.rgb_info)} if ctx.rgb_info else {}
@@ -318,6 +319,7 @@ class _Run:
             timer=timer,
             scalers={"rgb": rgb_scale, "depth": rgb_scale, "thermal": thermal_scale},
             jpeg_reduction=reductions,
+            bounds=bounds,
         )
         self._describe(selection, ctx, perception, start, end)
         interrupted = False

@@ -20,7 +20,12 @@ import numpy as np
 from semfuse_cli.errors import SemfuseError
 from semfuse_cli.frames import DepthFrame, ImageFrame, LidarScan
 from semfuse_cli.logs import Log, decode_message
-from semfuse_cli.logs.decode import decode_compressed_image, depth_from_image
+from semfuse_cli.logs.decode import (
+    DEFAULT_BOUNDS,
+    ImageBounds,
+    decode_compressed_image,
+    depth_from_image,
+)
 from semfuse_cli.logs.decode._common import stamp_ns
 from semfuse_cli.logs.records import LogMessage
 from semfuse_cli.pipeline.resolution import FrameScaler
@@ -70,8 +75,12 @@ class FrameStream:
         timer: StageTimer | None = None,
         scalers: Mapping[str, FrameScaler] | None = None,
         jpeg_reduction: Mapping[str, int] | None = None,
+        bounds: ImageBounds = DEFAULT_BOUNDS,
     ) -> None:
+        """``bounds``: the largest image a message may declare (larger ones are counted as
+        undecodable without decoding them)."""
         self.log = log
+        self.bounds = bounds
         self.timer = timer or StageTimer()
         self.stats = StreamStats()
         self.scalers = dict(scalers or {})
@@ -100,9 +109,9 @@ class FrameStream:
                 reduce = self.jpeg_reduction.get(kind, 1)
                 decoded: object
                 if reduce > 1 and msg.msgtype == "sensor_msgs/msg/CompressedImage":
-                    decoded = decode_compressed_image(msg, reduce)
+                    decoded = decode_compressed_image(msg, reduce, self.bounds)
                 else:
-                    decoded = decode_message(msg)
+                    decoded = decode_message(msg, self.bounds)
                 frame: object = decoded
                 scaler = self.scalers.get(kind)
                 if kind == "depth" and isinstance(decoded, ImageFrame):

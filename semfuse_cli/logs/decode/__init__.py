@@ -6,6 +6,7 @@ from collections.abc import Callable
 from typing import Any
 
 from semfuse_cli.frames import CameraInfo, ImageFrame, LidarScan, PoseStamped, Transform
+from semfuse_cli.logs.decode.bounds import DEFAULT_BOUNDS, ImageBounds, compressed_size
 from semfuse_cli.logs.decode.camera_info import decode_camera_info
 from semfuse_cli.logs.decode.image import decode_compressed_image, decode_image, depth_from_image
 from semfuse_cli.logs.decode.pointcloud import decode_pointcloud2
@@ -27,8 +28,15 @@ DECODERS: dict[str, Callable[[LogMessage], Any]] = {
 }
 
 
-def decode_message(msg: LogMessage) -> Frame:
-    """The frame of one message; :class:`UnknownMessageTypeError` for other types."""
+def decode_message(msg: LogMessage, bounds: ImageBounds = DEFAULT_BOUNDS) -> Frame:
+    """The frame of one message; :class:`UnknownMessageTypeError` for other types.
+
+    ``bounds``: the largest image an image message may declare (checked before decoding).
+    """
+    if msg.msgtype == "sensor_msgs/msg/Image":
+        return decode_image(msg, bounds)
+    if msg.msgtype == "sensor_msgs/msg/CompressedImage":
+        return decode_compressed_image(msg, bounds=bounds)
     decoder = DECODERS.get(msg.msgtype)
     if decoder is None:
         raise UnknownMessageTypeError(
@@ -41,7 +49,10 @@ def decode_message(msg: LogMessage) -> Frame:
 
 __all__ = [
     "DECODERS",
+    "DEFAULT_BOUNDS",
     "Frame",
+    "ImageBounds",
+    "compressed_size",
     "decode_camera_info",
     "decode_compressed_image",
     "decode_image",

@@ -43,6 +43,14 @@ def decode_camera_info(msg: LogMessage) -> CameraInfo:
         raise DecodeError(f"{where}: K must have 9 and P 12 values, got {k.size} and {p.size}")
     if not r.any():
         r = np.eye(3).reshape(-1)
+    if r.size != 9:
+        raise DecodeError(f"{where}: R must have 9 values, got {r.size}")
+    for name, values in (("K", k), ("D", d), ("R", r), ("P", p)):
+        if not np.isfinite(values).all():
+            raise DecodeError(
+                f"{where}: {name} holds non-finite values ({values.tolist()}); recalibrate "
+                "the camera or fix the camera_info topic"
+            )
     if int(data.width) <= 0 or int(data.height) <= 0 or k[0] <= 0 or k[4] <= 0:
         raise DecodeError(
             f"{where}: uncalibrated camera (size {data.width}x{data.height}, fx={k[0]}, "

@@ -8,6 +8,7 @@ from numpy.typing import NDArray
 
 from semfuse_cli.frames import DepthFrame, ImageFrame
 from semfuse_cli.logs.decode._common import stamp_ns
+from semfuse_cli.logs.decode.bounds import DEFAULT_BOUNDS, ImageBounds, compressed_size
 from semfuse_cli.logs.encode import IMAGE_ENCODINGS
 from semfuse_cli.logs.errors import DecodeError
 from semfuse_cli.logs.records import LogMessage
@@ -26,8 +27,12 @@ _TO_NORMALIZED: dict[str, tuple[str, int | None]] = {
 }
 
 
-def decode_image(msg: LogMessage) -> ImageFrame:
-    """A raw image with any row padding; big-endian 16/32-bit data is byte-swapped."""
+def decode_image(msg: LogMessage, bounds: ImageBounds = DEFAULT_BOUNDS) -> ImageFrame:
+    """A raw image with any row padding; big-endian 16/32-bit data is byte-swapped.
+
+    The declared size must fit ``bounds`` and the data: ``height x step`` bytes exactly,
+    rows of at least ``width`` pixels.
+    """
     img = msg.data
     where = f"topic {msg.topic} at {msg.log_time_ns} ns"
     encoding = str(img.encoding)
@@ -39,13 +44,14 @@ def decode_image(msg: LogMessage) -> ImageFrame:
     channels, dtype_code = IMAGE_ENCODINGS[encoding]
     dtype = np.dtype((">" if img.is_bigendian else "<") + dtype_code)
     height, width, step = int(img.height), int(img.width), int(img.step)
+    bounds.check(where, img.header.frame_id.lstrip("/"), width, height)
     row_bytes = width * channels * dtype.itemsize
     data = np.asarray(img.data, dtype=np.uint8)
-    if step < row_bytes or data.size < step * height:
+    if step < row_bytes or data.size != step * height:
         raise DecodeError(
             f"{where}: image size disagrees with its step: {width}x{height} {encoding} needs "
             f"rows of {row_bytes} bytes and {row_bytes * height} bytes in all, but step is "
-            f"{step} and data has {data.size} bytes"
+            f"{step} and data has {data.size} bytes (height x step = {step * height})"
         )
     rows = data[: step * height].reshape(height, step)[:, :row_bytes]
     pixels = np.ascontiguousarray(rows).view(dtype).astype(dtype.newbyteorder("="), copy=False)
@@ -69,12 +75,15 @@ _REDUCED_COLOR = {
 }
 
 
-def decode_compressed_image(msg: LogMessage, reduction: int = 1) -> ImageFrame:
+def decode_compressed_image(
+    msg: LogMessage, reduction: int = 1, bounds: ImageBounds = DEFAULT_BOUNDS
+) -> ImageFrame:
     """JPEG or PNG (8- or 16-bit, incl. ``compressedDepth``) compressed images.
 
     ``reduction`` 2, 4 or 8 decodes a colour JPEG at that fraction of its size in the DCT
     domain (several times faster than decoding it whole and resizing; pixel centres map as
-    for an area resize); other images ignore it.
+    for an area resize); other images ignore it. The size in the PNG or JPEG header must
+    fit ``bounds`` before anything is decoded.
     """
     img = msg.data
     where = f"topic {msg.topic} at {msg.log_time_ns} ns"
@@ -84,6 +93,13 @@ def decode_compressed_image(msg: LogMessage, reduction: int = 1) -> ImageFrame:
         data = data[12:]  # compressed_depth_image_transport's config header
     if not any(k in fmt for k in ("jpeg", "jpg", "png")):
         raise DecodeError(f"{where}: unsupported compressed format {img.format!r}; use jpeg or png")
+    size = compressed_size(data.data)
+    if size is None:
+        raise DecodeError(
+            f"{where}: the {img.format!r} data ({data.size} bytes) does not decode: it has no "
+            "PNG or JPEG header that states the image size"
+        )
+    bounds.check(where, img.header.frame_id.lstrip("/"), *size)
     flag = cv2.IMREAD_UNCHANGED
     if reduction in _REDUCED_COLOR and ("jpeg" in fmt or "jpg" in fmt) and "depth" not in fmt:
         flag = _REDUCED_COLOR[reduction]

@@ -31,6 +31,12 @@ def _point_dtype(cloud: Any, where: str) -> np.dtype[Any]:
         if code is None:
             raise DecodeError(f"{where}: field {f.name!r} has unknown datatype {f.datatype}")
         count = max(int(f.count), 1)
+        end = int(f.offset) + np.dtype(code).itemsize * count
+        if end > int(cloud.point_step):
+            raise DecodeError(
+                f"{where}: field {f.name!r} spans bytes {f.offset}-{end} of each point, but "
+                f"point_step is {cloud.point_step}; the message's point_step or fields are wrong"
+            )
         names.append(f.name)
         formats.append((order + code, (count,)) if count > 1 else order + code)
         offsets.append(int(f.offset))
@@ -47,6 +53,36 @@ def _point_dtype(cloud: Any, where: str) -> np.dtype[Any]:
         raise DecodeError(
             f"{where}: fields do not fit point_step {cloud.point_step}: {err}"
         ) from err
+
+
+def _check_sizes(
+    where: str, width: int, height: int, *, point_step: int, row_step: int, size: int
+) -> None:
+    """The declared layout must describe the data exactly: ``height`` rows of ``row_step``
+    bytes, each ``width`` points of ``point_step`` bytes and less than one point of padding
+    (a wrong point_step that still fits the fields would read every point at the wrong
+    place)."""
+    if width < 0 or height < 0 or point_step < 0 or row_step < 0:
+        raise DecodeError(
+            f"{where}: PointCloud2 declares a negative size ({width}x{height} points, "
+            f"point_step {point_step}, row_step {row_step})"
+        )
+    if width * height and point_step == 0:
+        raise DecodeError(f"{where}: PointCloud2 declares {width}x{height} points of 0 bytes")
+    needed = width * point_step
+    if row_step < needed or (point_step and row_step - needed >= point_step):
+        raise DecodeError(
+            f"{where}: PointCloud2 rows disagree with point_step: {width} points of "
+            f"{point_step} bytes need rows of {needed} bytes, but row_step is {row_step}; "
+            "the message's point_step, width or row_step is wrong"
+        )
+    if size != row_step * height:
+        raise DecodeError(
+            f"{where}: PointCloud2 data is {'shorter' if size < row_step * height else 'longer'}"
+            " than width x height x point_step: "
+            f"{width}x{height} points of {point_step} bytes (row_step {row_step}) need "
+            f"{row_step * height} bytes, data has {size}"
+        )
 
 
 def _time_offsets(raw: NDArray[Any], stamp: int) -> NDArray[np.int64]:
@@ -94,13 +130,8 @@ def decode_pointcloud2(msg: LogMessage) -> LidarScan:
     height, width = int(cloud.height), int(cloud.width)
     point_step, row_step = int(cloud.point_step), int(cloud.row_step)
     data = np.asarray(cloud.data, dtype=np.uint8)
+    _check_sizes(where, width, height, point_step=point_step, row_step=row_step, size=data.size)
     needed = width * point_step
-    if row_step < needed or data.size < row_step * height:
-        raise DecodeError(
-            f"{where}: PointCloud2 data is shorter than width x height x point_step: "
-            f"{width}x{height} points of {point_step} bytes (row_step {row_step}) need "
-            f"{row_step * height} bytes, data has {data.size}"
-        )
     dtype = _point_dtype(cloud, where)
     missing = [c for c in "xyz" if c not in (dtype.names or ())]
     if missing:
