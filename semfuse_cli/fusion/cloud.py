@@ -556,7 +556,8 @@ class CloudFuser:
         """
         observations = self._observed(rgb, thermal)
         index = np.flatnonzero(scan.valid)
-        views = self._views(scan, index, observations) if observations else []
+        # A scan without valid points has nothing to project (its cloud is empty).
+        views = self._views(scan, index, observations) if observations and index.size else []
 
         return fuse_point_sources(
             lidar_scores,

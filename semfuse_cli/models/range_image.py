@@ -130,11 +130,15 @@ def _assemble(
     """The range image whose pixels show ``point_index`` (-1 empty), with every scan
     point's continuous position."""
     ok, rng = points.ok, points.rng
+    xyz, reflect, ranges = scan.xyz, scan.intensity, rng
+    if scan.num_points == 0:  # an empty scan: one dummy point for the (empty) pixels to index
+        xyz = np.zeros((1, 3), np.float32)
+        reflect = ranges = np.zeros(1, np.float32)
     valid = point_index >= 0
     safe = np.where(valid, point_index, 0)
-    image_xyz = np.where(valid[..., None], scan.xyz[safe], np.float32(0.0)).astype(np.float32)
-    intensity = np.where(valid, scan.intensity[safe], np.float32(0.0)).astype(np.float32)
-    image_range = np.where(valid, rng[safe], np.float32(0.0)).astype(np.float32)
+    image_xyz = np.where(valid[..., None], xyz[safe], np.float32(0.0)).astype(np.float32)
+    intensity = np.where(valid, reflect[safe], np.float32(0.0)).astype(np.float32)
+    image_range = np.where(valid, ranges[safe], np.float32(0.0)).astype(np.float32)
     nan = np.float32(np.nan)
     return RangeImage(
         range=image_range,

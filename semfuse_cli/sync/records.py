@@ -117,7 +117,7 @@ class SyncDiagnostics:
         frames_in: frames pushed per stream kind.
         emitted: records produced.
         skipped: references dropped, by reason (``no_pose``, ``no_tf``,
-            ``no_camera_info``, ``missing_rgb``, ...).
+            ``no_camera_info``, ``no_valid_points``, ``missing_rgb``, ...).
         invalid_frames: non-reference frames dropped before matching, by
             ``"<kind>:<reason>"``.
         out_of_order: frames older than their stream's newest frame, per kind.

@@ -171,7 +171,7 @@ class _Synchronizer(Generic[Out]):
             "no_pose": self.config.on_missing_pose,
             "no_tf": self.config.on_missing_tf,
             "no_camera_info": self.config.on_missing_camera_info,
-        }[problem.reason]
+        }.get(problem.reason, "skip")
         if policy == "error":
             raise SyncError(problem.message)
         if kind == self.reference:

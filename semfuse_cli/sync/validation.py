@@ -2,7 +2,8 @@
 
 A frame whose time the odometry does not cover, a camera frame without ``CameraInfo`` or
 a frame id that TF does not connect to the base would give a silently wrong projection
-downstream; here it becomes a clear error or a counted skip (``sync.on_missing_*``).
+downstream; here it becomes a clear error or a counted skip (``sync.on_missing_*``). A scan
+without a single valid point has nothing to label: it is always a counted skip.
 """
 
 from __future__ import annotations
@@ -19,6 +20,8 @@ from semfuse_cli.geometry.trajectory import Trajectory
 NO_POSE = "no_pose"
 NO_TF = "no_tf"
 NO_CAMERA_INFO = "no_camera_info"
+#: A scan without one valid return (every point NaN, zero or missing): always skipped.
+NO_VALID_POINTS = "no_valid_points"
 
 SensorFrame = LidarScan | ImageFrame | DepthFrame
 
@@ -57,6 +60,12 @@ class SyncGeometry:
     def check(self, kind: str, frame: SensorFrame) -> Problem | None:
         """The first problem of ``frame`` (stamp already on the common clock), or None."""
         what = f"{kind} frame {frame.frame_id!r} at {frame.stamp_ns} ns"
+        if isinstance(frame, LidarScan) and not frame.valid.any():
+            return Problem(
+                NO_VALID_POINTS,
+                f"{what} has no valid point ({frame.num_points} points, none finite and "
+                "non-zero); the scan is skipped",
+            )
         infos = self.camera_infos
         if not isinstance(frame, LidarScan) and infos is not None and frame.frame_id not in infos:
             known = ", ".join(sorted(infos)) or "none"
