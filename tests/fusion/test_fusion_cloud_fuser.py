@@ -157,3 +157,18 @@ def test_observation_for_a_missing_camera_is_an_error() -> None:
     assert plain.labels.tolist() == [ROAD] and not plain.in_fov.any()
     other = only_rgb.with_config(CloudFusionConfig(w_img=0.2))
     assert other.config.w_img == 0.2 and other.cameras["rgb"] is CAM
+
+
+@pytest.mark.parametrize("points", [0, 3])
+def test_a_scan_without_valid_points_fuses_to_its_lidar_scores(points: int) -> None:
+    scan = LidarScan(
+        SCAN_NS,
+        "lidar",
+        np.full((points, 3), np.nan, np.float32),
+        np.zeros(points, np.float32),
+        np.zeros(points, bool),
+        time_offset_ns=np.zeros(points, np.int64),
+    )
+    lidar = one_hot(ROAD, points)
+    out = fuser().fuse(scan, lidar, rgb=CameraObservation(CAM_NS, gradient_scores(CAM)))
+    assert out.scores.shape == (points, C) and not out.in_fov.any()

@@ -239,3 +239,12 @@ def test_backprojection_gathers_like_a_per_point_lookup(seed: int, keep: float, 
             want_labels[i] = labels.reshape(-1)[p]
         np.testing.assert_array_equal(b.apply(scores), want)
         np.testing.assert_array_equal(b.apply_labels(labels), want_labels)
+
+
+def test_scan_without_points() -> None:
+    scan = LidarScan(
+        0, "lidar", np.zeros((0, 3), np.float32), np.zeros(0, np.float32), np.zeros(0, bool)
+    )
+    image = build_range_image(scan, 2, 4)
+    assert not image.valid.any() and image.xyz.shape == (2, 4, 3) and image.point_row.size == 0
+    assert backproject_scores(np.full((2, 4, 5), 0.2, np.float32), image).shape == (0, 5)

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import dataclasses
+
 import numpy as np
 import pytest
 
@@ -135,3 +137,18 @@ def test_base_frame_override_and_no_trajectory() -> None:
     assert geo.check("rgb", image(T0)) is None
     assert SyncGeometry().base is None
     assert SyncGeometry().check("lidar", scan(T0, offsets=False)) is None
+
+
+@pytest.mark.parametrize("points", [0, 4])
+def test_a_scan_without_valid_points_is_skipped_and_counted(points: int) -> None:
+    empty = dataclasses.replace(
+        scan(T0 + 100 * MS),
+        xyz=np.full((points, 3), np.nan, np.float32),
+        intensity=np.zeros(points, np.float32),
+        valid=np.zeros(points, bool),
+        time_offset_ns=np.zeros(points, np.int64),
+    )
+    sync = ScanSynchronizer(geometry=geometry(), streams=())
+    out = [*sync.push("lidar", empty), *sync.push("lidar", scan(T0 + 200 * MS)), *sync.flush()]
+    assert [s.scan.stamp_ns for s in out] == [T0 + 200 * MS]
+    assert sync.diagnostics().skipped == {"no_valid_points": 1}
