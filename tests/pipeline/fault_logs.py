@@ -51,5 +51,5 @@ def rewrite_log(
             writer.add_message(
                 channels[channel.id], message.log_time, data, message.publish_time, message.sequence
             )
-        writer.finish()
+        writer.finish()  # type: ignore[no-untyped-call]
     return dst
