@@ -55,7 +55,9 @@ def segmentation_logits(
     logits = class_first_scores(outputs, context)
     # Subtracting the per-pixel maximum keeps exp() finite for large logits. OpenCV's exp
     # is ~3x faster than numpy's in float32, within 2.4e-7 of it on the probabilities.
-    shifted = np.ascontiguousarray(logits - logits.max(axis=0, keepdims=True), dtype=np.float32)
+    top = logits.max(axis=0, keepdims=True)
+    _check_finite(top, "logits", context)  # the maximum is NaN or inf where any logit is
+    shifted = np.ascontiguousarray(logits - top, dtype=np.float32)
     flat = shifted.reshape(shifted.shape[0], -1)
     maximum(flat, LOGIT_FLOOR, out=flat)  # no subnormal probabilities (see LOGIT_FLOOR)
     cv2.exp(flat, dst=flat)
@@ -70,6 +72,7 @@ def segmentation_probabilities(
     sigmoid outputs); negative values are clipped to 0."""
     probs = np.clip(class_first_scores(outputs, context), 0.0, None)
     total = probs.sum(axis=0, keepdims=True)
+    _check_finite(total, "probabilities", context)  # the sum is not finite where one is not
     k = probs.shape[0]
     with np.errstate(invalid="ignore", divide="ignore"):
         probs = np.where(total > 0, probs / total, np.float32(1.0 / k))
@@ -87,3 +90,14 @@ def segmentation_labels(outputs: Mapping[str, NDArray[Any]], context: DecodeCont
     if labels.dtype.kind == "f":
         labels = np.rint(labels)
     return ClassLabels(labels.astype(np.int64), confidence=confidence)
+
+
+def _check_finite(summary: NDArray[np.float32], what: str, context: DecodeContext) -> None:
+    """Raise when a per-pixel maximum or sum is not finite: a NaN or inf in the model's
+    output (the soft-max and the clipping would hide it as a uniform pixel)."""
+    if not np.isfinite(summary).all():
+        bad = int(np.count_nonzero(~np.isfinite(summary)))
+        raise DecoderError(
+            f"{context.manifest_path}: the model's {what} are NaN or infinite at {bad} of "
+            f"{summary.size} pixels; check the model (its weights, its input) and its output."
+        )

@@ -112,6 +112,12 @@ class ClassMapping:
             for k in np.flatnonzero(lut != self.unlabeled_id):
                 fused[lut[k]] += flat[k]
         total = fused.sum(axis=0)
+        if not np.isfinite(total).all():  # NaN or inf anywhere in a pixel's kept classes
+            bad = int(np.count_nonzero(~np.isfinite(total)))
+            raise DecoderError(
+                f"the model's class scores are not finite at {bad} of {total.size} pixels; "
+                "check the model (a NaN in its weights or input) and its decoder."
+            )
         np.divide(fused, total, out=fused, where=total > 0)
         fused[:, total <= 0] = np.float32(1.0 / self.num_fused)
         return fused

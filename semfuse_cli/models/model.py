@@ -11,7 +11,8 @@ graph (input name, size, channels, dtype) and returns the model of the manifest'
 
 from __future__ import annotations
 
-from collections.abc import Iterable, Mapping
+import contextlib
+from collections.abc import Iterable, Iterator, Mapping
 from pathlib import Path
 from typing import Any
 
@@ -19,6 +20,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from semfuse_cli.frames import Detections, ImageFrame, LidarScan
+from semfuse_cli.models._results import ResultCheck
 from semfuse_cli.models._segmentation_decoders import class_first_scores, segmentation_logits
 from semfuse_cli.models.decoding import (
     BoxDetections,
@@ -40,7 +42,7 @@ from semfuse_cli.models.lidar_input import (
 from semfuse_cli.models.manifest import ImageInputSpec, LidarInputSpec, ModelManifest, load_manifest
 from semfuse_cli.models.preprocess import prepare_image
 from semfuse_cli.models.range_image import RangeImage, build_range_image
-from semfuse_cli.models.registry import resolve_decoder
+from semfuse_cli.models.registry import describe_failure, is_user_decoder, resolve_decoder
 from semfuse_cli.models.runtime import OnnxSession, RuntimeConfig, TensorInfo
 from semfuse_cli.taxonomy import Taxonomy, load_taxonomy
 
@@ -63,6 +65,10 @@ class _Model:
         self.class_mapping = mapping
         self.decoder = decoder
         self.taxonomy = taxonomy
+        self.check = ResultCheck(manifest.path, manifest.decoder.name, mapping)
+        # The built-in decoders normalize by construction: their probabilities skip the
+        # full pass over them (see _results).
+        self.user_decoder = is_user_decoder(manifest.decoder.name)
         self.input_info: TensorInfo = session.input(manifest.input.name)
         post = manifest.postprocess
         thresholds = [post.score_threshold, *post.class_score_thresholds.values()]
@@ -93,10 +99,10 @@ class _Model:
             result = self.decoder(outputs, self.context)
         except ModelError:
             raise
-        except Exception as err:  # a user decoder may raise anything
+        except (Exception, SystemExit) as err:  # a user decoder may raise (or exit) anything
             raise DecoderError(
                 f"{self.manifest.path}: decoder '{self.manifest.decoder.name}' failed on outputs "
-                f"{ {k: tuple(v.shape) for k, v in outputs.items()} }: {type(err).__name__}: {err}"
+                f"{ {k: tuple(v.shape) for k, v in outputs.items()} }: {describe_failure(err)}"
             ) from err
         wanted: tuple[type, ...] = (
             (BoxDetections,)
@@ -114,23 +120,38 @@ class _Model:
     def _dense_scores(self, decoded: Decoded) -> tuple[NDArray[np.float32], bool]:
         """Fused ``(h, w, C)`` scores of a dense decoder result, and whether it was labels."""
         if isinstance(decoded, ClassProbabilities):
-            probs = decoded.probabilities
-            if probs.ndim != 3:
-                raise DecoderError(
-                    f"{self.manifest.path}: decoder returned probabilities of shape {probs.shape}; "
-                    "expected (K, h, w)."
-                )
-            return self.class_mapping.map_probabilities(probs), False
+            probs = self._probabilities(decoded)
+            with self._named():
+                return self.class_mapping.map_probabilities(probs), False
         if isinstance(decoded, ClassLabels):
-            if decoded.labels.ndim != 2:
-                raise DecoderError(
-                    f"{self.manifest.path}: decoder returned labels of shape "
-                    f"{decoded.labels.shape}; expected (h, w)."
-                )
-            return self.class_mapping.map_labels(decoded.labels, decoded.confidence), True
+            labels = self.check.labels(decoded.labels, decoded.confidence)
+            with self._named():
+                return self.class_mapping.map_labels(labels, decoded.confidence), True
         raise DecoderError(
             f"{self.manifest.path}: expected dense scores, got {type(decoded).__name__}."
         )
+
+    @contextlib.contextmanager
+    def _named(self) -> Iterator[None]:
+        """The class mapping's errors (too many classes, non-finite scores), naming the
+        manifest."""
+        try:
+            yield
+        except DecoderError as err:
+            raise DecoderError(f"{self.manifest.path}: {err}") from err
+
+    def _probabilities(self, decoded: ClassProbabilities) -> NDArray[np.float32]:
+        """The ``(K, h, w)`` probabilities, checked in full for a user decoder (a NaN
+        from a built-in one is caught in the class mapping)."""
+        probs = decoded.probabilities
+        if self.user_decoder:
+            return self.check.probabilities(probs)
+        if probs.ndim != 3:
+            raise DecoderError(
+                f"{self.manifest.path}: decoder returned probabilities of shape {probs.shape}; "
+                "expected (K, h, w)."
+            )
+        return probs
 
 
 class SegmentationModel(_Model):
@@ -167,7 +188,7 @@ class DetectionModel(_Model):
         prepared = prepare_image(image, self.spec)
         decoded = self.decode(self.run(prepared.tensor))
         assert isinstance(decoded, BoxDetections)
-        boxes, class_ids, scores = self._check(decoded)
+        boxes, class_ids, scores = self.check.detections(decoded)
         fused = self.class_mapping.map_class_ids(class_ids)
         keep = fused != self.class_mapping.unlabeled_id
         keep[keep] = scores[keep] >= self._thresholds[fused[keep]]
@@ -183,26 +204,6 @@ class DetectionModel(_Model):
             class_ids=fused[order].astype(np.int32),
             scores=np.clip(scores[order], 0.0, 1.0).astype(np.float32),
         )
-
-    def _check(
-        self, decoded: BoxDetections
-    ) -> tuple[NDArray[np.float32], NDArray[np.int64], NDArray[np.float32]]:
-        boxes = np.asarray(decoded.boxes, dtype=np.float32)
-        if boxes.size == 0:
-            boxes = np.zeros((0, 4), np.float32)
-        elif boxes.ndim != 2 or boxes.shape[1] != 4:
-            raise DecoderError(
-                f"{self.manifest.path}: decoder returned boxes of shape {boxes.shape}; expected "
-                "(M, 4) as x_min, y_min, x_max, y_max."
-            )
-        class_ids = np.asarray(decoded.class_ids).reshape(-1).astype(np.int64)
-        scores = np.asarray(decoded.scores, dtype=np.float32).reshape(-1)
-        if not boxes.shape[0] == class_ids.shape[0] == scores.shape[0]:
-            raise DecoderError(
-                f"{self.manifest.path}: decoder returned {boxes.shape[0]} boxes, "
-                f"{class_ids.shape[0]} class ids and {scores.shape[0]} scores; they must match."
-            )
-        return boxes, class_ids, scores
 
 
 class LidarSegmentationModel(_Model):
@@ -242,9 +243,11 @@ class LidarSegmentationModel(_Model):
 
     def _planes(self, decoded: Decoded, image: RangeImage) -> NDArray[np.float32]:
         if isinstance(decoded, ClassProbabilities) and decoded.probabilities.ndim == 3:
-            _, h, w = decoded.probabilities.shape
+            probs = self._probabilities(decoded)
+            _, h, w = probs.shape
             self._check_size(h, w, image)
-            return self.class_mapping.fused_planes(decoded.probabilities)
+            with self._named():
+                return self.class_mapping.fused_planes(probs)
         scores, _ = self._dense_scores(decoded)
         self._check_size(scores.shape[0], scores.shape[1], image)
         return np.ascontiguousarray(scores.reshape(-1, scores.shape[2]).T)

@@ -71,12 +71,24 @@ def resolve_decoder(name: str, role: str, manifest_path: Path) -> Decoder:
         raise DecoderError(f"{where}: '{name}' must look like 'package.module:function'.")
     try:
         module = importlib.import_module(module_name)
-    except ImportError as err:
+    except ModuleNotFoundError as err:
         raise DecoderError(
             f"{where}: cannot import module '{module_name}' of decoder '{name}': {err}. Install "
             "the package that provides it, or put its folder on PYTHONPATH."
         ) from err
-    func = getattr(module, attr, None)
+    except (Exception, SystemExit) as err:  # the module's own code runs: anything may happen
+        raise DecoderError(
+            f"{where}: importing module '{module_name}' of decoder '{name}' failed: "
+            f"{describe_failure(err)}. Fix the module (python -c 'import {module_name}' "
+            "shows the traceback)."
+        ) from err
+    try:
+        func = getattr(module, attr, None)
+    except (Exception, SystemExit) as err:
+        raise DecoderError(
+            f"{where}: looking up '{attr}' in module '{module_name}' failed: "
+            f"{describe_failure(err)}."
+        ) from err
     if func is None or not callable(func):
         public = sorted(
             n for n in dir(module) if not n.startswith("_") and callable(getattr(module, n))
@@ -87,3 +99,13 @@ def resolve_decoder(name: str, role: str, manifest_path: Path) -> Decoder:
         )
     decoder: Decoder = func
     return decoder
+
+
+def describe_failure(err: BaseException) -> str:
+    """One line for what a user decoder's module or function raised."""
+    if isinstance(err, SystemExit):
+        return f"it called sys.exit({err.code!r})"
+    if isinstance(err, SyntaxError):
+        return f"SyntaxError: {err.msg} ({err.filename}, line {err.lineno})"
+    text = " ".join(str(err).split())
+    return f"{type(err).__name__}: {text}" if text else type(err).__name__

@@ -15,9 +15,11 @@ from typing import Any
 import numpy as np
 import pytest
 from fault_logs import rewrite_log
+from models_testdata import constant_graph, write_manifest
 from pipeline_testdata import SAMPLE, standin_config
 
 from semfuse_cli.cli import main
+from semfuse_cli.export import read_labeled_cloud
 
 LIDAR = "/ouster/points"
 RGB = "/camera/color/image_raw/compressed"
@@ -133,3 +135,30 @@ def test_a_png_bomb_frame_is_dropped_before_decoding(
     counts = report["counts"]
     assert counts["undecodable"]["rgb"] >= 3
     assert "declares 30000x30000" in counts["first_decode_error"]
+
+
+def test_nan_from_a_model_stops_the_run_before_it_reaches_a_cloud(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    logits = np.zeros((1, 15, 48, 80), np.float32)
+    logits[0, 3, 10:20, 10:20] = np.nan
+    seg = tmp_path / "nan_seg"
+    constant_graph(seg / "model.onnx", {"logits": logits}, input_shape=(1, 3, 48, 80))
+    manifest = write_manifest(
+        seg / "manifest.yaml",
+        """\
+        role: image_segmentation
+        input: {width: 80, height: 48}
+        label_map: {0: road, 1: sidewalk, 2: building, 3: barrier, 4: pole, 5: traffic_sign,
+                    6: vegetation, 7: terrain, 8: sky, 9: person, 10: bicycle, 11: car,
+                    12: truck, 13: water, 14: other_object}
+        """,
+    )
+    config = standin_config(tmp_path, models={"rgb_segmentation": str(manifest)})
+    log = rewrite_log(SAMPLE, tmp_path / "flight.mcap", {}, seconds=0.5)
+    code, err, _ = _process(log, tmp_path / "run", config, capsys)
+    assert code == 2 and err.count("\n") == 1
+    assert f"{manifest}: the model's logits are NaN or infinite at 100 of 3840 pixels" in err
+    for cloud in (tmp_path / "run" / "clouds").glob("*.ply"):
+        scores = read_labeled_cloud(cloud).scores
+        assert scores is not None and np.isfinite(scores).all()
