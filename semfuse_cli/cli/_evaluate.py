@@ -128,11 +128,11 @@ def export_map(
             f"{run} has no map ({source} is missing); the run had no odometry or ran with "
             "output.map: false."
         )
+    voxel_map = SemanticVoxelMap.load_npz(source)  # a damaged map is an error, not a copy
     if fmt == "npz":
         write_bytes_atomic(out, source.read_bytes())
         typer.echo(f"wrote {out}")
         return
-    voxel_map = SemanticVoxelMap.load_npz(source)
     try:
         snapshot = voxel_map.snapshot(horizon)  # type: ignore[arg-type]
     except MapHorizonError as err:

@@ -254,6 +254,7 @@ def load_annotated_map(
     fused = _map_labels(raw, set_name, tax, path)
     if len(ignore):
         fused[np.isin(raw, np.asarray(ignore, dtype=np.int64))] = tax.unlabeled_id
+    _check_labeled(raw, fused, set_name, tax, path)
     xyz = np.stack([vertices[a] for a in "xyz"], axis=1)
     return build_annotated_map(
         xyz,
@@ -265,6 +266,27 @@ def load_annotated_map(
         path=path,
         sidecar=side_path,
         voxel_size_source=size_source,
+    )
+
+
+def _check_labeled(
+    raw: NDArray[np.int64], fused: NDArray[np.uint8], set_name: str, tax: Taxonomy, path: Path
+) -> None:
+    """A map without a voxel, or without one voxel of a taxonomy class, scores nothing:
+    every IoU would be '-'. Most often the label set is the wrong one."""
+    if raw.size == 0:
+        raise EvaluationError(
+            f"annotated map {path} holds no voxels; give the PLY of a map with labelled voxels."
+        )
+    if np.any(fused != tax.unlabeled_id):
+        return
+    found = np.unique(raw)
+    shown = ", ".join(str(int(v)) for v in found[:12]) + (", ..." if found.size > 12 else "")
+    raise EvaluationError(
+        f"annotated map {path}: none of its {raw.size} voxels has a label of the taxonomy "
+        f"{tax.name!r} (labels {shown} read as label set {set_name!r}); give the map's "
+        f"label set (--label-set or `label_set:` in its sidecar; known: "
+        f"{', '.join(_label_set_names(tax))})."
     )
 
 

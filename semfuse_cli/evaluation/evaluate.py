@@ -136,8 +136,9 @@ def evaluate_clouds(
         The report, with ``run_dir`` None.
 
     Raises:
-        EvaluationError: no clouds, a label that is no fused id, a map with another number
-            of classes, a paper class name that the taxonomy lacks.
+        EvaluationError: no clouds, a map without a labelled voxel, a label that is no
+            fused id, a map with another number of classes, a paper class name that the
+            taxonomy lacks.
     """
     cfg = config or EvaluationConfig()
     tax = taxonomy or load_taxonomy()
@@ -145,6 +146,12 @@ def evaluate_clouds(
         raise EvaluationError(
             f"the annotated map has {ground_truth.num_classes} classes, the taxonomy "
             f"{tax.name!r} has {tax.num_classes}; load the map with the same taxonomy."
+        )
+    if not np.any(ground_truth.labels != ground_truth.unlabeled_id):
+        raise EvaluationError(
+            f"the annotated map{f' {ground_truth.path}' if ground_truth.path else ''} has no "
+            f"labelled voxel ({ground_truth.num_voxels} voxels, all unlabeled); nothing can "
+            "be scored against it."
         )
     paper_ids = _paper_ids(cfg, tax)
     acc = _Accumulator(ground_truth, cfg)

@@ -139,7 +139,7 @@ def test_npz_errors(tmp_path: Path) -> None:
     with pytest.raises(MapFileError, match="inconsistent map state"):
         SemanticVoxelMap.load_npz(tmp_path / "short.npz")
     _resave(good, tmp_path / "scans.npz", scan_stamps_ns=np.zeros(1, np.int64))
-    with pytest.raises(MapFileError, match=r"does not fit its \d+ voxels and 1 scans"):
+    with pytest.raises(MapFileError, match=r"first_scan is scan \d+, but the map has 1 scans"):
         SemanticVoxelMap.load_npz(tmp_path / "scans.npz")
     _resave(good, tmp_path / "nowin.npz", window_rows=None)
     with pytest.raises(MapFileError, match="lacks the scan window"):
