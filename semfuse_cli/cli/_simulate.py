@@ -50,6 +50,7 @@ def simulate_command(
     import yaml
     from tqdm import tqdm
 
+    from semfuse_cli.io.strict_yaml import describe_yaml_error, load_yaml
     from semfuse_cli.sim import SimConfig, preset_config, simulate
     from semfuse_cli.sim.errors import SimConfigError
 
@@ -66,9 +67,13 @@ def simulate_command(
     )
     if config is not None:
         try:
-            data = yaml.safe_load(config.read_text()) or {}
-        except (OSError, yaml.YAMLError) as err:
+            data = load_yaml(config.read_text(encoding="utf-8")) or {}
+        except OSError as err:
             raise SimConfigError(f"{config}: cannot read the simulator config: {err}") from err
+        except yaml.YAMLError as err:
+            raise SimConfigError(
+                f"{config}: the simulator config is not valid YAML {describe_yaml_error(err)}."
+            ) from err
         overrides = SimConfig.from_dict(data)
         sim = replace(overrides, duration_s=duration, seed=seed, format=sim.format)
     with tqdm(total=0, unit="msg", desc="simulating", leave=False, disable=None) as bar:

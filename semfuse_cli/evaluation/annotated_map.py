@@ -21,6 +21,7 @@ from numpy.typing import ArrayLike, NDArray
 from semfuse_cli.evaluation import _voxel_keys
 from semfuse_cli.evaluation.errors import EvaluationError, ply_errors
 from semfuse_cli.io.ply import read_ply, read_ply_header
+from semfuse_cli.io.strict_yaml import describe_yaml_error, load_yaml
 from semfuse_cli.taxonomy import Taxonomy, TaxonomyError, load_taxonomy
 
 #: Label-set name of maps that already hold fused ids (0..C-1, anything else is ignored).
@@ -322,11 +323,13 @@ def _find_sidecar(ply: Path, explicit: Path | None) -> Path | None:
 
 def _read_yaml(path: Path) -> dict[str, Any]:
     try:
-        data = yaml.safe_load(path.read_text(encoding="utf-8"))
+        data = load_yaml(path.read_text(encoding="utf-8"))
     except OSError as err:
         raise EvaluationError(f"cannot read sidecar {path}: {err}.") from err
     except yaml.YAMLError as err:
-        raise EvaluationError(f"sidecar {path} is not valid YAML: {err}") from err
+        raise EvaluationError(
+            f"sidecar {path} is not valid YAML {describe_yaml_error(err)}."
+        ) from err
     if data is None:
         return {}
     if not isinstance(data, dict):

@@ -9,26 +9,8 @@ from typing import Any
 
 import yaml
 
+from semfuse_cli.io.strict_yaml import describe_yaml_error, load_yaml
 from semfuse_cli.models.errors import ManifestError
-
-
-class _UniqueKeyLoader(yaml.SafeLoader):
-    """SafeLoader that rejects a key given twice in one mapping (YAML keeps the last)."""
-
-
-def _construct_mapping(loader: yaml.SafeLoader, node: yaml.MappingNode) -> dict[Any, Any]:
-    seen: set[Any] = set()
-    for key_node, _ in node.value:
-        key = loader.construct_object(key_node)
-        if key in seen:
-            raise yaml.constructor.ConstructorError(
-                None, None, f"key {key!r} appears twice", key_node.start_mark
-            )
-        seen.add(key)
-    return loader.construct_mapping(node)
-
-
-_UniqueKeyLoader.add_constructor(yaml.resolver.BaseResolver.DEFAULT_MAPPING_TAG, _construct_mapping)
 
 
 def read_yaml_mapping(path: Path) -> dict[str, Any]:
@@ -38,9 +20,9 @@ def read_yaml_mapping(path: Path) -> dict[str, Any]:
     except OSError as err:
         raise ManifestError(path, "", f"cannot read the manifest: {err.strerror}.") from err
     try:
-        data = yaml.load(text, Loader=_UniqueKeyLoader)  # a SafeLoader subclass
+        data = load_yaml(text)
     except yaml.YAMLError as err:
-        raise ManifestError(path, "", f"is not valid YAML: {err}") from err
+        raise ManifestError(path, "", f"is not valid YAML {describe_yaml_error(err)}.") from err
     if not isinstance(data, dict):
         raise ManifestError(
             path,

@@ -22,6 +22,7 @@ import yaml
 from semfuse_cli.errors import ConfigError
 from semfuse_cli.fusion.config import FusionConfig
 from semfuse_cli.geometry.config import GeometryConfig, build_section
+from semfuse_cli.io.strict_yaml import describe_yaml_error, load_yaml
 from semfuse_cli.mapping.config import MapConfig
 from semfuse_cli.models.runtime import RuntimeConfig
 from semfuse_cli.pipeline.resolution import ResolutionConfig
@@ -268,9 +269,9 @@ def load_process_config(path: str | Path | None) -> ProcessConfig:
     except OSError as err:
         raise ConfigError(f"cannot read the config file {p}: {err.strerror or err}.") from err
     try:
-        data = yaml.safe_load(text)
+        data = load_yaml(text)
     except yaml.YAMLError as err:
-        raise ConfigError(f"{p} is not valid YAML: {err}") from err
+        raise ConfigError(f"{p} is not valid YAML {describe_yaml_error(err)}.") from err
     try:
         return ProcessConfig.from_dict(data)
     except ConfigError as err:

@@ -16,6 +16,7 @@ from typing import Any, cast
 import numpy as np
 import yaml
 
+from semfuse_cli.io.strict_yaml import describe_yaml_error, load_yaml
 from semfuse_cli.taxonomy._taxonomy import MAX_LABEL_ID, ClassInfo, Color, LabelMap, Taxonomy
 from semfuse_cli.taxonomy.errors import TaxonomyError
 
@@ -42,31 +43,6 @@ _MAP_OPTIONAL = ("source", "description", "reference", "aliases", "train_map")
 # --------------------------------------------------------------------------- YAML reading
 
 
-class _StrictLoader(getattr(yaml, "CSafeLoader", yaml.SafeLoader)):  # type: ignore[misc]
-    """Safe YAML loader that rejects duplicate keys."""
-
-
-def _construct_mapping(loader: yaml.SafeLoader, node: yaml.MappingNode) -> dict[Any, Any]:
-    loader.flatten_mapping(node)
-    seen: dict[Any, int] = {}
-    for key_node, _ in node.value:
-        key = loader.construct_object(key_node, deep=True)
-        if isinstance(key, (list, dict)):
-            continue  # unhashable keys are rejected by construct_mapping below
-        if key in seen:
-            raise yaml.constructor.ConstructorError(
-                "while constructing a mapping",
-                node.start_mark,
-                f"found duplicate key {key!r} (first on line {seen[key] + 1})",
-                key_node.start_mark,
-            )
-        seen[key] = key_node.start_mark.line
-    return loader.construct_mapping(node, deep=True)
-
-
-_StrictLoader.add_constructor(yaml.resolver.BaseResolver.DEFAULT_MAPPING_TAG, _construct_mapping)
-
-
 def _read_yaml(path: Path, what: str) -> dict[str, Any]:
     try:
         text = path.read_text(encoding="utf-8")
@@ -78,24 +54,16 @@ def _read_yaml(path: Path, what: str) -> dict[str, Any]:
     except (OSError, UnicodeDecodeError) as err:
         raise TaxonomyError(f"cannot read {what} {path}: {err}.") from err
     try:
-        data = yaml.load(text, Loader=_StrictLoader)  # a SafeLoader subclass: no code runs
+        data = load_yaml(text)
     except yaml.YAMLError as err:
-        raise TaxonomyError(f"{path}: malformed YAML{_describe(err)}. Fix the file.") from err
+        raise TaxonomyError(
+            f"{path}: malformed YAML {describe_yaml_error(err)}. Fix the file."
+        ) from err
     if not isinstance(data, dict):
         raise TaxonomyError(
             f"{path}: expected a YAML mapping at the top level, got {type(data).__name__}."
         )
     return data
-
-
-def _describe(err: yaml.YAMLError) -> str:
-    # PyYAML's own str() spans several lines and names "<unicode string>"; say it on one line.
-    if not isinstance(err, yaml.MarkedYAMLError):
-        return f": {err}"
-    mark = err.problem_mark or err.context_mark
-    where = f" at line {mark.line + 1}, column {mark.column + 1}" if mark else ""
-    context = f" ({err.context})" if err.context else ""
-    return f"{where}: {err.problem or 'cannot parse'}{context}"
 
 
 # --------------------------------------------------------------------------- value checks

@@ -172,7 +172,11 @@ def test_lidar_manifest_defaults_to_semantickitti_statistics(tmp_path: Path) -> 
             "not a known key",
         ),
         (SEGMENTATION + "name: 3\n", "name", "must be a string"),
-        (SEGMENTATION + "role: detection\n", "", "appears twice"),
+        (
+            SEGMENTATION + "role: detection\n",
+            "",
+            r"line 6, column 1: found duplicate key .role. \(first on line 1\)",
+        ),
         ("- just\n- a list\n", "", "must be a YAML mapping"),
     ],
 )
