@@ -21,6 +21,7 @@ from numpy.typing import ArrayLike, NDArray
 from semfuse_cli.evaluation import _voxel_keys
 from semfuse_cli.evaluation.errors import EvaluationError, ply_errors
 from semfuse_cli.io.ply import read_ply, read_ply_header
+from semfuse_cli.io.strict_yaml import describe_yaml_error, load_yaml
 from semfuse_cli.taxonomy import Taxonomy, TaxonomyError, load_taxonomy
 
 #: Label-set name of maps that already hold fused ids (0..C-1, anything else is ignored).
@@ -254,6 +255,7 @@ def load_annotated_map(
     fused = _map_labels(raw, set_name, tax, path)
     if len(ignore):
         fused[np.isin(raw, np.asarray(ignore, dtype=np.int64))] = tax.unlabeled_id
+    _check_labeled(raw, fused, set_name, tax, path)
     xyz = np.stack([vertices[a] for a in "xyz"], axis=1)
     return build_annotated_map(
         xyz,
@@ -265,6 +267,27 @@ def load_annotated_map(
         path=path,
         sidecar=side_path,
         voxel_size_source=size_source,
+    )
+
+
+def _check_labeled(
+    raw: NDArray[np.int64], fused: NDArray[np.uint8], set_name: str, tax: Taxonomy, path: Path
+) -> None:
+    """A map without a voxel, or without one voxel of a taxonomy class, scores nothing:
+    every IoU would be '-'. Most often the label set is the wrong one."""
+    if raw.size == 0:
+        raise EvaluationError(
+            f"annotated map {path} holds no voxels; give the PLY of a map with labelled voxels."
+        )
+    if np.any(fused != tax.unlabeled_id):
+        return
+    found = np.unique(raw)
+    shown = ", ".join(str(int(v)) for v in found[:12]) + (", ..." if found.size > 12 else "")
+    raise EvaluationError(
+        f"annotated map {path}: none of its {raw.size} voxels has a label of the taxonomy "
+        f"{tax.name!r} (labels {shown} read as label set {set_name!r}); give the map's "
+        f"label set (--label-set or `label_set:` in its sidecar; known: "
+        f"{', '.join(_label_set_names(tax))})."
     )
 
 
@@ -300,11 +323,13 @@ def _find_sidecar(ply: Path, explicit: Path | None) -> Path | None:
 
 def _read_yaml(path: Path) -> dict[str, Any]:
     try:
-        data = yaml.safe_load(path.read_text(encoding="utf-8"))
+        data = load_yaml(path.read_text(encoding="utf-8"))
     except OSError as err:
         raise EvaluationError(f"cannot read sidecar {path}: {err}.") from err
     except yaml.YAMLError as err:
-        raise EvaluationError(f"sidecar {path} is not valid YAML: {err}") from err
+        raise EvaluationError(
+            f"sidecar {path} is not valid YAML {describe_yaml_error(err)}."
+        ) from err
     if data is None:
         return {}
     if not isinstance(data, dict):
