@@ -4,9 +4,12 @@ from __future__ import annotations
 
 import json
 from pathlib import Path
-from typing import Annotated
+from typing import TYPE_CHECKING, Annotated
 
 import typer
+
+if TYPE_CHECKING:
+    from semfuse_cli.export import RunFolder
 
 export_app = typer.Typer(
     help=(
@@ -30,6 +33,17 @@ def default_ground_truth(run_dir: Path) -> Path | None:
         return None
     candidate = log.with_suffix(".ply") if log.suffix else log.parent / f"{log.name}.ply"
     return candidate if candidate.is_file() else None
+
+
+def _open_run(run: Path, command: str) -> RunFolder:
+    """The run folder, refused when its run failed or never finished; an interrupted
+    run's outputs hold the scans it finished: a warning, and on."""
+    from semfuse_cli.export import open_finished_run
+
+    folder, warning = open_finished_run(run, command)
+    if warning is not None:
+        typer.echo(f"semfuse: warning: {warning}", err=True)
+    return folder
 
 
 def evaluate_command(
@@ -67,10 +81,9 @@ def evaluate_command(
     """
     from semfuse_cli.evaluation import evaluate_run, format_table, write_report
     from semfuse_cli.evaluation.write import report_json
-    from semfuse_cli.export import RunFolder
     from semfuse_cli.pipeline.errors import PipelineError
 
-    RunFolder.open(run)  # a clear error first when RUN is not a run folder
+    _open_run(run, "evaluate")  # a clear error first when RUN is not a finished run
     gt = ground_truth or default_ground_truth(run)
     if gt is None:
         raise PipelineError(
@@ -109,7 +122,6 @@ def export_map(
 
       semfuse export map runs/flight --format ply --horizon short -o recent.ply
     """
-    from semfuse_cli.export import RunFolder
     from semfuse_cli.io.atomic import write_bytes_atomic
     from semfuse_cli.mapping import MapHorizonError, SemanticVoxelMap, write_map_ply
     from semfuse_cli.pipeline.errors import PipelineError
@@ -121,7 +133,7 @@ def export_map(
         raise PipelineError(f"--horizon must be long or short, got {horizon!r}.")
     if position not in ("center", "mean"):
         raise PipelineError(f"--position must be center or mean, got {position!r}.")
-    folder = RunFolder.open(run)
+    folder = _open_run(run, "export map")
     source = folder.map_path("semantic_map.npz")
     if not source.is_file():
         raise PipelineError(

@@ -57,8 +57,10 @@ def process_command(
 
     Runs the bundled models on the log's LiDAR, RGB(-D) and thermal data, fuses them (paper
     Eq. 1-5) and integrates the labeled scans into a voxel map (Eq. 6-13). A log without
-    some sensor runs with what it has and says what it skipped. Ctrl-C stops early and
-    leaves a consistent run folder.
+    some sensor runs with what it has and says what it skipped, and what it dropped (scans
+    without a pose, frames that do not decode, ...). Ctrl-C, SIGTERM and SIGHUP stop early
+    and leave a consistent run folder (exit 130); a run that drops more than half of its
+    scans, or labels no point, fails (exit 2) with the main reason.
 
     Examples:
 
@@ -143,8 +145,13 @@ def _run(
         typer.echo(f"  video {name}: {path}")
     if "map" in outputs:
         typer.echo(f"  map: {outputs['map']['voxels']} voxels in {summary.run.map_dir}")
+    for line in summary.drops.lines():
+        typer.echo(f"  {line}")
+    if counts.get("first_decode_error"):
+        typer.echo(f"  first undecodable message: {counts['first_decode_error']}")
     if summary.interrupted:
-        typer.echo("interrupted: the run folder holds what was finished", err=True)
+        signal = report.get("signal") or "interrupt"
+        typer.echo(f"interrupted ({signal}): the run folder holds what was finished", err=True)
         raise typer.Exit(130)
 
 

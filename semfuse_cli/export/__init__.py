@@ -46,7 +46,13 @@ from semfuse_cli.export.ply import (
     read_ply_header,
     write_labeled_cloud,
 )
-from semfuse_cli.export.run_folder import RunFolder, read_marker
+from semfuse_cli.export.run_folder import (
+    RunFolder,
+    RunState,
+    open_finished_run,
+    read_marker,
+    read_run_state,
+)
 from semfuse_cli.export.video import (
     H264_ENCODERS,
     VideoWriter,
@@ -68,6 +74,7 @@ __all__ = [
     "ReleaseBehind",
     "RunFolder",
     "RunFolderError",
+    "RunState",
     "VideoError",
     "VideoWriter",
     "append_legend",
@@ -78,11 +85,13 @@ __all__ = [
     "draw_detections",
     "fps_from_stamps",
     "legend",
+    "open_finished_run",
     "partial_path",
     "read_labeled_cloud",
     "read_marker",
     "read_ply",
     "read_ply_header",
+    "read_run_state",
     "scores_to_labels",
     "to_display_rgb",
     "write_bytes_atomic",

@@ -4,6 +4,7 @@ Layout::
 
     <out>/
       .semfuse-run            marker: this folder holds a semfuse run (JSON: version, start)
+      run.json                written last; its ``status``: complete, interrupted or failed
       config.yaml, report.json, ...          (written by the pipeline through file())
       clouds/scan_000123_<stamp_ns>.ply      one labeled cloud per scan
       videos/<name>.mp4                      fused mask, RGB segmentation, detections
@@ -12,6 +13,12 @@ Layout::
 The marker is what lets ``--overwrite`` delete an earlier run safely: semfuse only ever
 clears a folder it made itself. A non-empty folder without the marker is refused even with
 ``overwrite=True``, so a mistyped ``-o ~`` cannot delete a user's files.
+
+What a folder holds is :func:`read_run_state`: the status in ``run.json``, or
+``incomplete`` for a marker without one (a killed process, or a disk too full to write
+it). :func:`open_finished_run` is how ``evaluate`` and ``export`` open a run: they refuse a
+failed or incomplete one and warn about an interrupted one, whose outputs are valid for the
+scans it finished.
 """
 
 from __future__ import annotations
@@ -21,12 +28,16 @@ import json
 import os
 import re
 import shutil
+from dataclasses import dataclass
 from pathlib import Path
+from typing import Any
 
 from semfuse_cli.export.atomic import PARTIAL_SUFFIX, write_json_atomic
 from semfuse_cli.export.errors import RunFolderError
 
 MARKER = ".semfuse-run"
+#: The run report, written last: a marker without it is a run that never finished.
+RUN_REPORT = "run.json"
 _NAME_RE = re.compile(r"^[A-Za-z0-9_][A-Za-z0-9_.-]*$")
 
 
@@ -98,12 +109,18 @@ class RunFolder:
                 "choose a new or empty folder with -o."
             )
         if not overwrite:
+            what = "a semfuse run" if (root / RUN_REPORT).is_file() else "an incomplete semfuse run"
             raise RunFolderError(
-                f"output folder {root} already holds a semfuse run; pass --overwrite to "
+                f"output folder {root} already holds {what}; pass --overwrite to "
                 "replace it, or choose a new folder with -o."
             )
         try:
+            # run.json first, the marker not at all (it is rewritten): a clear that is cut
+            # short leaves a folder that says it holds an incomplete run.
+            (root / RUN_REPORT).unlink(missing_ok=True)
             for entry in root.iterdir():
+                if entry.name == MARKER:
+                    continue
                 if entry.is_dir() and not entry.is_symlink():
                     shutil.rmtree(entry)
                 else:
@@ -180,3 +197,108 @@ def read_marker(run_dir: str | Path) -> dict[str, object]:
     if not isinstance(data, dict):
         raise RunFolderError(f"run marker {path} is not a JSON object.")
     return data
+
+
+@dataclass(frozen=True, slots=True)
+class RunState:
+    """What a run folder says about its run.
+
+    Attributes:
+        status: ``complete``, ``interrupted``, ``failed`` (from ``run.json``) or
+            ``incomplete`` (a marker without ``run.json``).
+        error: the error of a failed run.
+        signal: the signal that stopped an interrupted run (``SIGINT``, ``SIGTERM``, ...).
+        scans: the scans the run stored.
+        log: the processed log's first file.
+    """
+
+    status: str
+    error: str | None = None
+    signal: str | None = None
+    scans: int | None = None
+    log: str | None = None
+
+
+def read_run_state(run_dir: str | Path) -> RunState:
+    """The state of the run in ``run_dir`` (a run folder: see :meth:`RunFolder.open`).
+
+    ``run.json`` of an older semfuse has no ``status``: its ``error`` and ``interrupted``
+    say it.
+
+    Raises:
+        RunFolderError: ``run.json`` exists but is not a JSON object.
+    """
+    path = Path(run_dir) / RUN_REPORT
+    if not path.is_file():
+        return RunState("incomplete")
+    try:
+        report = json.loads(path.read_text(encoding="utf-8"))
+    except (OSError, ValueError) as err:
+        raise RunFolderError(
+            f"cannot read the run report {path}: {err}; rerun `semfuse process` with --overwrite."
+        ) from err
+    if not isinstance(report, dict):
+        raise RunFolderError(f"run report {path} is not a JSON object; rerun `semfuse process`.")
+    status = report.get("status")
+    if status not in ("complete", "interrupted", "failed"):
+        status = "complete"
+        if report.get("interrupted"):
+            status = "interrupted"
+        if report.get("error"):
+            status = "failed"
+    return RunState(
+        status=str(status),
+        error=_str_or_none(report.get("error")),
+        signal=_str_or_none(report.get("signal")),
+        scans=_int_or_none(_get(report, "counts", "scans")),
+        log=_str_or_none(_get(report, "input", "files", 0)),
+    )
+
+
+def open_finished_run(run_dir: str | Path, command: str) -> tuple[RunFolder, str | None]:
+    """A run folder for ``semfuse <command>`` (``evaluate``, ``export map``), with a warning
+    for an interrupted run (its outputs hold the scans it finished), else None.
+
+    Raises:
+        RunFolderError: not a run folder, or its run failed or never finished.
+    """
+    folder = RunFolder.open(run_dir)
+    state = read_run_state(run_dir)
+    root = folder.root
+    again = f"`semfuse process {state.log or 'LOG'} -o {root} --overwrite`"
+    if state.status == "incomplete":
+        raise RunFolderError(
+            f"{root} holds an incomplete run: it has the {MARKER} marker but no "
+            f"{RUN_REPORT}, so the process was killed (or the disk filled up) before it "
+            f"finished, and `semfuse {command}` needs a finished run; rerun {again}."
+        )
+    if state.status == "failed":
+        raise RunFolderError(
+            f"{root} holds a failed run, and `semfuse {command}` needs a finished run; fix "
+            f"the cause and rerun {again}. The run's error: {state.error or 'not recorded'}"
+        )
+    if state.status == "interrupted":
+        scans = f"the {state.scans} scans" if state.scans is not None else "the scans"
+        return folder, (
+            f"{root} holds an interrupted run ({state.signal or 'a signal'}); `semfuse "
+            f"{command}` goes on with {scans} it finished before it was stopped."
+        )
+    return folder, None
+
+
+def _get(data: Any, *keys: str | int) -> Any:
+    """``data[k0][k1]...``, or None where a key is missing or a value of another type."""
+    for key in keys:
+        try:
+            data = data[key]
+        except (KeyError, IndexError, TypeError):
+            return None
+    return data
+
+
+def _str_or_none(value: Any) -> str | None:
+    return value if isinstance(value, str) else None
+
+
+def _int_or_none(value: Any) -> int | None:
+    return value if isinstance(value, int) and not isinstance(value, bool) else None

@@ -22,6 +22,7 @@ from __future__ import annotations
 import json
 import math
 import os
+import shutil
 from collections.abc import Iterator, Mapping
 from contextlib import contextmanager
 from dataclasses import asdict, is_dataclass
@@ -78,11 +79,25 @@ def atomic_write(path: str | Path, *, durable: bool = False) -> Iterator[Path]:
         if durable:
             _fsync(folder, directory=True)
     except OSError as err:
+        reason = _reason(err, folder)  # before the partial file is gone
         tmp.unlink(missing_ok=True)
-        raise FileWriteError(f"writing {target} failed: {err}. Nothing was written.") from err
+        raise FileWriteError(f"writing {target} failed: {reason}. Nothing was written.") from err
     except BaseException:
         tmp.unlink(missing_ok=True)
         raise
+
+
+def _reason(err: OSError, folder: Path) -> str:
+    """The error's text; a short write without an errno (numpy's ``tofile``: "7524
+    requested and 450 written") also says how much room its file system has left, which
+    is what tells a full disk."""
+    if err.errno is not None:
+        return str(err)
+    try:
+        free = shutil.disk_usage(folder).free
+    except OSError:
+        return str(err)
+    return f"{err} (a short write; {free / 2**20:.1f} MiB free on its file system)"
 
 
 def _fsync(path: Path, *, directory: bool) -> None:

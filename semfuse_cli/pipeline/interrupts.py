@@ -1,16 +1,24 @@
-"""Ctrl-C that waits for the end of a step that must not be cut in half.
+"""Ctrl-C, SIGTERM and SIGHUP that stop a run early, but never inside a step that must not
+be cut in half.
 
-The run ends on Ctrl-C with what it finished (``KeyboardInterrupt`` is raised in the main
-thread). A scan entering the voxel map on the main thread must enter it whole: the map's
-rows, window and statistics change together. :class:`DeferredInterrupt` holds a Ctrl-C that
-arrives inside :meth:`~DeferredInterrupt.critical` until the block is done, then raises it.
+The run ends on any of these signals with what it finished (:class:`Interrupted`, a
+``KeyboardInterrupt``, is raised in the main thread). A scan entering the voxel map on the
+main thread must enter it whole: the map's rows, window and statistics change together.
+:class:`DeferredInterrupt` holds a signal that arrives inside
+:meth:`~DeferredInterrupt.critical` until the block is done, then raises it.
+
+The handlers are installed explicitly, whatever the process inherited: a shell starts
+background jobs (``cmd &`` in a script) with SIGINT ignored, and Python then installs no
+``KeyboardInterrupt`` handler of its own, yet ``kill -INT`` must still stop a run cleanly.
+One exception: a SIGHUP that was ignored at the start stays ignored, because ``nohup``
+ignores it precisely so that the run survives the closing terminal.
 
 Example::
 
     with DeferredInterrupt() as guard:
         for scan in scans:
             with guard.critical():
-                voxel_map.integrate(...)  # a Ctrl-C here is raised after the block
+                voxel_map.integrate(...)  # a signal here is raised after the block
 """
 
 from __future__ import annotations
@@ -22,28 +30,43 @@ from collections.abc import Iterator
 from types import FrameType, TracebackType
 from typing import Any, Self
 
+#: The signals that stop a run (those this platform has).
+SIGNALS: tuple[signal.Signals, ...] = tuple(
+    getattr(signal, name) for name in ("SIGINT", "SIGTERM", "SIGHUP") if hasattr(signal, name)
+)
+
+
+class Interrupted(KeyboardInterrupt):
+    """A run was stopped by a signal; ``signal_name`` says which (``SIGINT``, ...)."""
+
+    def __init__(self, signum: int) -> None:
+        self.signal_name = signal.Signals(signum).name
+        super().__init__(self.signal_name)
+
 
 class DeferredInterrupt:
-    """Raises a Ctrl-C (SIGINT) only outside :meth:`critical` blocks.
+    """Raises :class:`Interrupted` on SIGINT, SIGTERM or SIGHUP, only outside
+    :meth:`critical` blocks; restores the previous handlers on exit.
 
-    It takes over SIGINT only where Python's own handler is in place and only on the main
-    thread (signal handlers can be set there alone); elsewhere it changes nothing, and
+    Signal handlers can be set on the main thread alone: elsewhere it installs nothing, and
     :meth:`critical` is a plain block.
     """
 
     def __init__(self) -> None:
         self._depth = 0
-        self._pending = False
-        self._previous: Any = None
+        self._pending: int | None = None
+        self._previous: dict[int, Any] = {}
         self.installed = False
 
     def __enter__(self) -> Self:
-        if (
-            threading.current_thread() is threading.main_thread()
-            and signal.getsignal(signal.SIGINT) is signal.default_int_handler
-        ):
-            self._previous = signal.signal(signal.SIGINT, self._handle)
-            self.installed = True
+        if threading.current_thread() is not threading.main_thread():
+            return self
+        for signum in SIGNALS:
+            current = signal.getsignal(signum)
+            if signum != signal.SIGINT and current is signal.SIG_IGN:
+                continue  # nohup's SIGHUP (and an ignored SIGTERM) stay ignored
+            self._previous[signum] = signal.signal(signum, self._handle)
+        self.installed = True
         return self
 
     def __exit__(
@@ -52,25 +75,27 @@ class DeferredInterrupt:
         exc: BaseException | None,
         tb: TracebackType | None,
     ) -> None:
-        if self.installed:
-            signal.signal(signal.SIGINT, self._previous)
-            self.installed = False
+        for signum, previous in self._previous.items():
+            # None: a handler not set from Python; the default is the closest there is.
+            signal.signal(signum, signal.SIG_DFL if previous is None else previous)
+        self._previous.clear()
+        self.installed = False
 
     def _handle(self, signum: int, frame: FrameType | None) -> None:
         if self._depth:
-            self._pending = True
+            self._pending = self._pending or signum
             return
-        raise KeyboardInterrupt
+        raise Interrupted(signum)
 
     @contextlib.contextmanager
     def critical(self) -> Iterator[None]:
-        """A block a Ctrl-C does not cut: one that arrives inside is raised at its end
+        """A block a signal does not cut: one that arrives inside is raised at its end
         (unless the block raised an error of its own)."""
         self._depth += 1
         try:
             yield
         finally:
             self._depth -= 1
-        if not self._depth and self._pending:
-            self._pending = False
-            raise KeyboardInterrupt
+        if not self._depth and self._pending is not None:
+            signum, self._pending = self._pending, None
+            raise Interrupted(signum)

@@ -3,10 +3,13 @@
 Pass 1 reads the trajectory, TF and camera models; the LiDAR normalization is adapted on a
 few scans spread over the window; pass 2 streams the sensor frames through both
 synchronizers into the cloud path (:class:`ScanStage`) and the image path
-(:class:`ImageStage`). The run folder gets ``config.yaml`` first and ``run.json`` last; an
-interruption (Ctrl-C) or an error still finishes what was done: the clouds written so far,
-the videos up to the last frame, the map of the scans so far and a ``run.json`` that says
-what happened.
+(:class:`ImageStage`). Everything that can be checked before (the topics, the models,
+TF, the camera infos, the fusers' config) is, before the run folder is created: a bad
+input creates nothing. The folder then gets ``config.yaml`` first and ``run.json`` last,
+with a ``status``: ``complete``; ``interrupted`` (SIGINT, SIGTERM, SIGHUP) or ``failed``
+(any error) still finish what was done: the clouds written so far, the videos up to the
+last frame, the map of the scans so far, and ``run.json`` says what that was. A run that
+goes to its end but drops most of its scans, or labels no point, fails too (``drops``).
 
 Example::
 
@@ -23,6 +26,7 @@ import platform
 import queue
 import sys
 import time
+import traceback
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -43,12 +47,13 @@ from semfuse_cli.mapping import SemanticVoxelMap, write_map_ply
 from semfuse_cli.models.lidar_input import ChannelStatisticsAccumulator
 from semfuse_cli.pipeline.config import ProcessConfig, dump_config
 from semfuse_cli.pipeline.context import LogContext, ScanSample, read_context
-from semfuse_cli.pipeline.errors import PipelineError
-from semfuse_cli.pipeline.image_stage import ImageStage
-from semfuse_cli.pipeline.interrupts import DeferredInterrupt
+from semfuse_cli.pipeline.drops import DropReport, RunFacts, run_problem, tally_drops
+from semfuse_cli.pipeline.errors import PipelineError, RunQualityError, UnexpectedError
+from semfuse_cli.pipeline.image_stage import ImageCounts, ImageStage
+from semfuse_cli.pipeline.interrupts import DeferredInterrupt, Interrupted
 from semfuse_cli.pipeline.perception import Perception, load_perception
 from semfuse_cli.pipeline.resolution import FrameScaler
-from semfuse_cli.pipeline.scan_stage import LabeledScan, ScanStage
+from semfuse_cli.pipeline.scan_stage import LabeledScan, ScanCounts, ScanStage
 from semfuse_cli.pipeline.stream import FrameStream
 from semfuse_cli.pipeline.timing import StageTimer
 from semfuse_cli.pipeline.topics import TopicSelection, select_topics
@@ -103,12 +108,14 @@ class ProcessOptions:
 
 @dataclass(slots=True)
 class RunSummary:
-    """What a run did: its folder, the run report (``run.json``) and the notes."""
+    """What a run did: its folder, the run report (``run.json``), the notes and what it
+    dropped."""
 
     run: RunFolder
     report: dict[str, Any]
     notes: list[str] = field(default_factory=list)
     interrupted: bool = False
+    drops: DropReport = field(default_factory=DropReport)
 
 
 def process_log(
@@ -147,6 +154,85 @@ def process_log(
         cv2.setNumThreads(threads)
 
 
+@dataclass(slots=True, eq=False)
+class _Parts:
+    """What a run builds from the log and the config before its folder exists."""
+
+    selection: TopicSelection
+    ctx: LogContext
+    perception: Perception
+    window: tuple[int | None, int | None]
+    fuser: CloudFuser | None
+    voxel_map: SemanticVoxelMap | None
+    image_fuser: ImageFuser | None
+    rig: ImageRig | None
+    stream: FrameStream
+
+
+@dataclass(slots=True, eq=False)
+class _Stages:
+    """The two paths of a run, writing into its folder."""
+
+    scans: ScanStage
+    images: ImageStage
+    no_valid_points: int = 0  # scans dropped before the cloud path: no valid return
+
+
+@dataclass(slots=True)
+class _Ending:
+    """How a run ended: ``run.json``'s ``status`` (``complete``, ``interrupted`` or
+    ``failed``), the first error, the signal, and errors that came after the first."""
+
+    status: str = "complete"
+    error: BaseException | None = None
+    signal: str | None = None
+    later_errors: list[str] = field(default_factory=list)
+
+    def interrupt(self, err: KeyboardInterrupt) -> None:
+        self.status = "interrupted"
+        self.signal = err.signal_name if isinstance(err, Interrupted) else "SIGINT"
+
+    def fail(self, err: BaseException) -> None:
+        if self.error is None:
+            self.status, self.error = "failed", err
+        else:
+            self.later_errors.append(_describe_error(err))
+
+    def as_report(self) -> dict[str, Any]:
+        err = self.error
+        out: dict[str, Any] = {
+            "interrupted": self.signal is not None,
+            "signal": self.signal,
+            "error": _describe_error(err) if err is not None else None,
+        }
+        if err is not None and not isinstance(err, SemfuseError):
+            out["traceback"] = traceback.format_exception(err)
+        if self.later_errors:
+            out["later_errors"] = list(self.later_errors)
+        return out
+
+
+def _describe_error(err: BaseException) -> str:
+    if isinstance(err, SemfuseError):
+        return str(err)
+    return f"{type(err).__name__}: {err}"
+
+
+def _raised(err: BaseException, run: RunFolder) -> BaseException:
+    """The error a failed run raises: its own when semfuse raised it on purpose (or it is
+    no ``Exception``, e.g. ``SystemExit``), an :class:`UnexpectedError` otherwise."""
+    if isinstance(err, RunQualityError):  # its outputs are worth a look
+        return RunQualityError(
+            f"{err} The run folder {run.root} keeps what it made (run.json: status failed)."
+        )
+    if isinstance(err, SemfuseError) or not isinstance(err, Exception):
+        return err
+    return UnexpectedError(
+        f"unexpected {_describe_error(err)}. This is a bug in semfuse; please report it "
+        f"with {run.file('run.json')}, which holds the traceback."
+    )
+
+
 class _Run:
     def __init__(
         self,
@@ -169,6 +255,7 @@ class _Run:
         self.timer = StageTimer()
         self.notes: list[str] = []
         self.report: dict[str, Any] = {}
+        self.drops = DropReport()
 
     # ----------------------------------------------------------------------- set-up
     def _window(self) -> tuple[int | None, int | None]:
@@ -231,14 +318,72 @@ class _Run:
 
     # ----------------------------------------------------------------------- the run
     def execute(self, out_dir: str | Path) -> RunSummary:
-        cfg, timer = self.config, self.timer
+        # SIGINT, SIGTERM and SIGHUP stop the run from here on (pipeline/interrupts.py);
+        # before the folder exists that leaves nothing behind.
+        with DeferredInterrupt() as guard, contextlib.ExitStack() as handles:
+            parts = self._prepare(handles)
+            run = RunFolder(out_dir, overwrite=self.options.overwrite)
+            ending = _Ending()
+            stages: _Stages | None = None
+            try:
+                write_text_atomic(run.file("config.yaml"), dump_config(self.config))
+                stages = self._stages(run, parts)
+                self._stream(parts, stages, guard)
+            except KeyboardInterrupt as err:
+                ending.interrupt(err)
+                self.notes.append(
+                    f"interrupted ({ending.signal}): the outputs hold the scans finished so far"
+                )
+            except BaseException as err:  # written into run.json, then raised (below)
+                ending.fail(err)
+            handles.close()  # the log
+            try:
+                with guard.critical():  # the final writes are not cut: they end the run
+                    self._finish(run, parts, stages, ending)
+            except KeyboardInterrupt:
+                pass  # it came while the outputs were finished; they were, whole
+        if ending.error is not None:
+            raise _raised(ending.error, run) from ending.error
+        interrupted = ending.status == "interrupted"
+        return RunSummary(run, self.report, self.notes, interrupted, self.drops)
+
+    def _prepare(self, handles: contextlib.ExitStack) -> _Parts:
+        """Everything a run needs from the log and the config, checked before the run
+        folder exists: a bad input (no TF to a camera, a NaN CameraInfo, an unknown class
+        in the config) fails here and creates nothing."""
+        cfg = self.config
         selection = self._select()
         start, end = self._window()
         available = {k for k in ("lidar", "rgb", "thermal") if getattr(selection, k)}
-        perception, model_notes = load_perception(cfg.models, self.taxonomy, available, timer)
+        perception, model_notes = load_perception(cfg.models, self.taxonomy, available, self.timer)
         self.notes.extend(model_notes)
+        ctx, scalers, reductions = self._context(selection, perception, start, end)
+        fuser, voxel_map, image_fuser, rig = self._fusers(selection, ctx, perception)
+        geometry = SyncGeometry(ctx.trajectory, ctx.tf, ctx.camera_infos or None)
+        log = handles.enter_context(self.reopen(False)) if self.reopen is not None else self.log
+        stream = FrameStream(
+            log,
+            selection,
+            cfg.sync,
+            geometry,
+            image_path=selection.rgb is not None,
+            timer=self.timer,
+            scalers=scalers,
+            jpeg_reduction=reductions,
+        )
+        self._describe(selection, ctx, perception, start, end)
+        return _Parts(
+            selection, ctx, perception, (start, end), fuser, voxel_map, image_fuser, rig, stream
+        )
+
+    def _context(
+        self, selection: TopicSelection, perception: Perception, start: int | None, end: int | None
+    ) -> tuple[LogContext, dict[str, FrameScaler], dict[str, int]]:
+        """Pass 1 (trajectory, TF, camera infos, the LiDAR adaptation), with the camera
+        infos scaled to the processing resolution; the frame scalers and JPEG reductions."""
+        cfg = self.config
         sample, statistics = self._adaptation_sample(perception, selection, start, end)
-        with timer.stage("pass1_context"), contextlib.ExitStack() as stack:
+        with self.timer.stage("pass1_context"), contextlib.ExitStack() as stack:
             second = stack.enter_context(self.reopen(True)) if self.reopen is not None else None
             # From the start (static TF is latched there) to just past the window.
             until = None if end is None else end + _PASS1_MARGIN_NS
@@ -259,8 +404,15 @@ class _Run:
             thermal_info=thermal_scale.info(ctx.thermal_info) if ctx.thermal_info else None,
         )
         self.notes.extend(ctx.notes)
-        run = RunFolder(out_dir, overwrite=self.options.overwrite)
-        write_text_atomic(run.file("config.yaml"), dump_config(cfg))
+        scalers = {"rgb": rgb_scale, "depth": rgb_scale, "thermal": thermal_scale}
+        return ctx, scalers, reductions
+
+    def _fusers(
+        self, selection: TopicSelection, ctx: LogContext, perception: Perception
+    ) -> tuple[CloudFuser | None, SemanticVoxelMap | None, ImageFuser | None, ImageRig | None]:
+        """The cloud fuser and the map (with odometry and a LiDAR), the image fuser and
+        its rig (with an RGB camera and its segmentation)."""
+        cfg = self.config
         rgb_cam, thermal_cam = self._cameras(ctx, perception)
         traj = ctx.trajectory
         fuser = None
@@ -280,16 +432,6 @@ class _Run:
         voxel_map = None
         if cfg.output.map and fuser is not None:
             voxel_map = SemanticVoxelMap(self.taxonomy.num_classes, cfg.mapping)
-        scans = ScanStage(
-            cfg,
-            self.taxonomy,
-            perception,
-            fuser=fuser,
-            trajectory=traj,
-            run=run,
-            voxel_map=voxel_map,
-            timer=timer,
-        )
         image_fuser = rig = None
         if rgb_cam is not None and perception.rgb_seg is not None:
             image_fuser = ImageFuser(cfg.fusion.image, self.taxonomy, rgb_cam, thermal_cam)
@@ -297,32 +439,35 @@ class _Run:
                 rig = ImageRig(
                     traj, ctx.tf, rgb_cam.frame_id, thermal_cam.frame_id if thermal_cam else None
                 )
-        images = ImageStage(
-            cfg.output,
+        return fuser, voxel_map, image_fuser, rig
+
+    def _stages(self, run: RunFolder, parts: _Parts) -> _Stages:
+        scans = ScanStage(
+            self.config,
             self.taxonomy,
-            perception,
-            fuser=image_fuser,
-            rig=rig,
+            parts.perception,
+            fuser=parts.fuser,
+            trajectory=parts.ctx.trajectory,
             run=run,
-            timer=timer,
+            voxel_map=parts.voxel_map,
+            timer=self.timer,
         )
-        geometry = SyncGeometry(traj, ctx.tf, ctx.camera_infos or None)
-        handles = contextlib.ExitStack()
-        log = handles.enter_context(self.reopen(False)) if self.reopen is not None else self.log
-        stream = FrameStream(
-            log,
-            selection,
-            cfg.sync,
-            geometry,
-            image_path=selection.rgb is not None,
-            timer=timer,
-            scalers={"rgb": rgb_scale, "depth": rgb_scale, "thermal": thermal_scale},
-            jpeg_reduction=reductions,
+        images = ImageStage(
+            self.config.output,
+            self.taxonomy,
+            parts.perception,
+            fuser=parts.image_fuser,
+            rig=parts.rig,
+            run=run,
+            timer=self.timer,
         )
-        self._describe(selection, ctx, perception, start, end)
-        interrupted = False
-        error: SemfuseError | None = None
-        expected = self._expected_scans(selection, start, end)
+        return _Stages(scans, images)
+
+    def _stream(self, parts: _Parts, stages: _Stages, guard: DeferredInterrupt) -> None:
+        """Pass 2: every synced scan and image frame through its path, in order."""
+        scans, images, stream = stages.scans, stages.images, parts.stream
+        start, end = parts.window
+        expected = self._expected_scans(parts.selection, start, end)
         # The cloud path's models and fusion, and the image path (fusion, overlays, videos)
         # each run on a thread of their own (in order). This thread reads and decodes the
         # log and stores the labeled scans (map frame, map update) between messages; their
@@ -333,10 +478,9 @@ class _Run:
         image_path = Worker("image-path", max_pending=_BACKLOG, inline=inline)
         scans.file_writer = image_path.submit
         labeled: queue.SimpleQueue[LabeledScan] = queue.SimpleQueue()
-        guard = handles.enter_context(DeferredInterrupt())
 
         def store_ready() -> None:
-            # The scans the cloud path finished, in order; a Ctrl-C waits for each to be
+            # The scans the cloud path finished, in order; a signal waits for each to be
             # stored whole. At most the cloud path's backlog waits here.
             while True:
                 try:
@@ -348,13 +492,25 @@ class _Run:
                 self._tick("scan", scans.counts.scans, expected)
 
         def settle() -> None:
-            # However the loop ended: the cloud path's last scans stored (a second Ctrl-C
+            # However the loop ended: the cloud path's last scans stored (a second signal
             # stops that between two scans), then the image path's last frames and files.
-            cloud_path.drain(raise_errors=False)
+            # Both threads are waited for whole: the outputs are closed after this.
             try:
+                with guard.critical():
+                    cloud_path.drain(raise_errors=False)
                 store_ready()
             finally:
-                image_path.drain(raise_errors=False)
+                with guard.critical():
+                    image_path.drain(raise_errors=False)
+
+        def settle_after(err: BaseException) -> None:
+            # The loop's own error (or signal) is the one the run reports: what settling
+            # after it raises (the same full disk, a second signal) stops it, no more.
+            try:
+                settle()
+            except BaseException as later:
+                if later is not err and not isinstance(later, KeyboardInterrupt):
+                    self.notes.append(f"after the error: {_describe_error(later)}")
 
         def scan_job(index: int, synced: SyncedScan) -> None:
             labeled.put(scans.label(index, synced))
@@ -365,46 +521,31 @@ class _Run:
 
         submitted = 0
         try:
-            try:
-                for kind, item in stream.events(start, end, lazy=True):
-                    store_ready()
-                    if kind == "scan":
-                        assert isinstance(item, SyncedScan)
-                        synced = stream.resolve_scan(item)
-                        cloud_path.submit(functools.partial(scan_job, submitted, synced))
-                        submitted += 1
-                        if self.options.max_scans and submitted >= self.options.max_scans:
-                            break
-                    else:
-                        assert isinstance(item, SyncedImage)
-                        if images.wants(item):
-                            image = stream.resolve_image(item)
-                            if image is not None:
-                                image_path.submit(functools.partial(image_job, image))
-            finally:
-                settle()
-            first = cloud_path.error or image_path.error
-            if first is not None:
-                raise first
-        except KeyboardInterrupt:
-            interrupted = True
-            self.notes.append("interrupted (Ctrl-C): the outputs hold the scans finished so far")
-        except SemfuseError as err:
-            error = err
-        finally:
-            handles.close()
-        self._finish(
-            run,
-            stream,
-            scans=scans,
-            images=images,
-            voxel_map=voxel_map,
-            interrupted=interrupted,
-            error=error,
-        )
-        if error is not None:
-            raise error
-        return RunSummary(run, self.report, self.notes, interrupted)
+            for kind, item in stream.events(start, end, lazy=True):
+                store_ready()
+                if kind == "scan":
+                    assert isinstance(item, SyncedScan)
+                    if not item.scan.num_valid:  # nothing to label, write or map
+                        stages.no_valid_points += 1
+                        continue
+                    synced = stream.resolve_scan(item)
+                    cloud_path.submit(functools.partial(scan_job, submitted, synced))
+                    submitted += 1
+                    if self.options.max_scans and submitted >= self.options.max_scans:
+                        break
+                else:
+                    assert isinstance(item, SyncedImage)
+                    if images.wants(item):
+                        image = stream.resolve_image(item)
+                        if image is not None:
+                            image_path.submit(functools.partial(image_job, image))
+        except BaseException as err:
+            settle_after(err)
+            raise
+        settle()
+        first = cloud_path.error or image_path.error
+        if first is not None:
+            raise first
 
     def _expected_scans(
         self, selection: TopicSelection, start: int | None, end: int | None, limit: bool = True
@@ -471,41 +612,43 @@ class _Run:
 
     # ----------------------------------------------------------------------- finish
     def _finish(
-        self,
-        run: RunFolder,
-        stream: FrameStream,
-        *,
-        scans: ScanStage,
-        images: ImageStage,
-        voxel_map: SemanticVoxelMap | None,
-        interrupted: bool,
-        error: SemfuseError | None,
+        self, run: RunFolder, parts: _Parts, stages: _Stages | None, ending: _Ending
     ) -> None:
+        """Close the outputs (the videos, the map of the scans stored) and write run.json,
+        whatever ended the run; an error here is kept in ``ending``, after the first."""
         outputs: dict[str, Any] = {}
-        scans.close()
-        try:
-            outputs["videos"] = images.close()
-        except SemfuseError as err:
-            self.notes.append(f"videos: {err}")
-            images.abort()
-        if voxel_map is not None and voxel_map.num_scans:
-            with self.timer.stage("write_map"):
-                outputs["map"] = self._write_map(run, voxel_map)
-        c, ic = scans.counts, images.counts
-        outputs["clouds"] = c.clouds_written
-        outputs["clouds_dir"] = str(run.clouds_dir)
+        stream = parts.stream
+        if stages is not None:
+            self._close_outputs(run, parts, stages, ending, outputs)
+        c = stages.scans.counts if stages is not None else ScanCounts()
+        ic = stages.images.counts if stages is not None else ImageCounts()
         sync: dict[str, Any] = {}
-        if stream.scan_sync is not None:
-            sync["scan"] = stream.scan_sync.diagnostics().to_dict()
-        if stream.image_sync is not None:
-            sync["image"] = stream.image_sync.diagnostics().to_dict()
+        scan_sync = stream.scan_sync.diagnostics() if stream.scan_sync is not None else None
+        image_sync = stream.image_sync.diagnostics() if stream.image_sync is not None else None
+        if scan_sync is not None:
+            sync["scan"] = scan_sync.to_dict()
+        if image_sync is not None:
+            sync["image"] = image_sync.to_dict()
+        drops = tally_drops(
+            stream.stats.undecodable,
+            scan_sync,
+            image_sync,
+            scans_stored=c.scans,
+            no_valid_points=stages.no_valid_points if stages is not None else 0,
+        )
+        self.drops = drops
+        if ending.status == "complete":
+            self._check_result(parts, c, drops, ending)
         labels = {
             self.taxonomy.names[i]: int(n)
             for i, n in enumerate(c.label_histogram[: self.taxonomy.num_classes])
             if n
         }
+        outputs["clouds"] = c.clouds_written
+        outputs["clouds_dir"] = str(run.clouds_dir)
         self.report.update(
             {
+                "status": ending.status,
                 "counts": {
                     "messages": dict(stream.stats.messages),
                     "undecodable": dict(stream.stats.undecodable),
@@ -521,19 +664,88 @@ class _Run:
                     "image_frames_smoothed": ic.smoothed,
                     "fused_labels": labels,
                 },
+                "dropped": drops.to_dict(),
                 "sync": sync,
                 "timing_ms": self.timer.summary(),
                 "load": self.timer.load({"scans": c.scans, "image_frames": ic.frames}),
                 "outputs": outputs,
+                "completed": self._completed(parts, c, outputs),
                 "notes": list(self.notes),
-                "interrupted": interrupted,
-                "error": str(error) if error is not None else None,
+                **ending.as_report(),
                 "finished": time.strftime("%Y-%m-%dT%H:%M:%S%z"),
             }
         )
         if stream.stats.first_error:
             self.report["counts"]["first_decode_error"] = stream.stats.first_error
-        write_json_atomic(run.file("run.json"), self.report)
+        try:
+            write_json_atomic(run.file("run.json"), self.report)
+        except SemfuseError as err:  # the marker without run.json says: incomplete
+            ending.fail(err)
+
+    def _close_outputs(
+        self,
+        run: RunFolder,
+        parts: _Parts,
+        stages: _Stages,
+        ending: _Ending,
+        outputs: dict[str, Any],
+    ) -> None:
+        """Finish the videos and write the map of the scans stored; each on its own, so
+        that one failing (a full disk) does not lose the others."""
+        try:
+            stages.scans.close()
+        except Exception as err:
+            ending.fail(err)
+        try:
+            outputs["videos"] = stages.images.close()
+        except Exception as err:
+            stages.images.abort()
+            ending.fail(err)
+        voxel_map = parts.voxel_map
+        if voxel_map is None or not voxel_map.num_scans:
+            return
+        if not stages.scans.map_intact:
+            self.notes.append("map not written: an error cut a scan's map update in half")
+            return
+        try:
+            with self.timer.stage("write_map"):
+                outputs["map"] = self._write_map(run, voxel_map)
+        except Exception as err:
+            ending.fail(err)
+
+    def _check_result(
+        self, parts: _Parts, c: ScanCounts, drops: DropReport, ending: _Ending
+    ) -> None:
+        """Fail a run that went to its end but dropped most scans or labeled nothing."""
+        traj = parts.ctx.trajectory
+        facts = RunFacts(
+            scans_stored=c.scans,
+            points=c.points,
+            labeled_points=c.points - int(c.label_histogram[self.taxonomy.unlabeled_id]),
+            points_in_fov=c.points_in_fov,
+            lidar_model=parts.perception.lidar is not None,
+            scan_stamps_ns=parts.stream.stats.scan_stamps_ns,
+            odometry_ns=(traj.start_ns, traj.end_ns) if traj is not None else None,
+            first_decode_error=parts.stream.stats.first_error,
+        )
+        problem = run_problem(drops, facts)
+        if problem is not None:
+            ending.fail(RunQualityError(problem))
+
+    def _completed(self, parts: _Parts, c: ScanCounts, outputs: dict[str, Any]) -> dict[str, Any]:
+        """What the run finished: scans, clouds (and how many are missing), the map."""
+        voxel_map = parts.voxel_map
+        map_scans = voxel_map.num_scans if voxel_map is not None else 0
+        return {
+            "scans": c.scans,
+            "clouds_written": c.clouds_written,
+            "clouds_missing": c.scans - c.clouds_written if self.config.output.clouds else 0,
+            "map_scans": map_scans,
+            "map_written": "map" in outputs,
+            # Every scan with a pose enters the map: the map is whole when it holds them all.
+            "map_complete": "map" in outputs and map_scans == c.scans,
+            "videos": sorted(outputs.get("videos", {})),
+        }
 
     def _write_map(self, run: RunFolder, voxel_map: SemanticVoxelMap) -> dict[str, Any]:
         files: dict[str, Any] = {}

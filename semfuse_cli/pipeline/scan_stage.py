@@ -89,6 +89,8 @@ class ScanStage:
         self.voxel_map = voxel_map
         self.timer = timer
         self.counts = ScanCounts()
+        # False while a scan's map update is cut by an error: that map is not written.
+        self.map_intact = True
         # The clouds are written once and not read again in the run (see io.page_cache).
         self._behind = None if config.output.keep_clouds_cached else ReleaseBehind()
         self._to_base: dict[str, MotionChain] = {}
@@ -213,7 +215,6 @@ class ScanStage:
         extra["range"] = rng
         extra["entropy"] = fused.entropy
         extra["modalities"] = fused.modalities
-        self._count(synced, fused)
         if self.config.output.clouds:
 
             def write() -> None:
@@ -228,11 +229,17 @@ class ScanStage:
                 self.file_writer(write)
         if self.voxel_map is not None and in_map:
             keep = fused.labels != tax.unlabeled_id  # the points are the valid ones (label)
+            self.map_intact = False  # until the update is done: an error would cut it
             with timer.stage("mapping"):
                 if keep.all():  # usually: no copies of the points and scores
                     self.voxel_map.integrate(points, fused.scores, scan.stamp_ns)
                 else:
                     self.voxel_map.integrate(points[keep], fused.scores[keep], scan.stamp_ns)
+            self.map_intact = True
+        # Counted once stored: a scan whose PLY write is refused (the image path failed, a
+        # full disk) is not stored, and a stored scan whose PLY fails later is a missing
+        # cloud (scans - clouds_written).
+        self._count(synced, fused)
 
     def _write(
         self,

@@ -41,11 +41,21 @@ Event = tuple[Literal["scan"], SyncedScan] | tuple[Literal["image"], SyncedImage
 
 @dataclass(slots=True)
 class StreamStats:
-    """What pass 2 read: messages per sensor kind and the ones that could not be decoded."""
+    """What pass 2 read: messages per sensor kind, the ones that could not be decoded and
+    the first and last header stamp of the scans (a run that drops its scans for want of
+    a pose says how far their clock is from the odometry's)."""
 
     messages: dict[str, int] = field(default_factory=dict)
     undecodable: dict[str, int] = field(default_factory=dict)
     first_error: str | None = None
+    scan_stamps_ns: tuple[int, int] | None = None
+
+    def saw_scan(self, stamp_ns: int) -> None:
+        span = self.scan_stamps_ns
+        if span is None:
+            self.scan_stamps_ns = (stamp_ns, stamp_ns)
+        elif not span[0] <= stamp_ns <= span[1]:
+            self.scan_stamps_ns = (min(span[0], stamp_ns), max(span[1], stamp_ns))
 
 
 class FrameStream:
@@ -132,6 +142,8 @@ class FrameStream:
             if frame is None:
                 frame = self._decode(kind, msg)
             if frame is not None:
+                if kind == "lidar":
+                    stats.saw_scan(frame.stamp_ns)
                 yield kind, frame
 
     def events(

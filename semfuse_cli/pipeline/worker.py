@@ -31,6 +31,9 @@ class Worker:
         self.inline = inline
         self._jobs: queue.Queue[object] = queue.Queue(maxsize=max(1, max_pending))
         self._error: BaseException | None = None
+        # After a job failed, the later ones are skipped, even once its error was re-raised:
+        # a stage does not go on from a half-done step (a video missing a frame).
+        self.failed = False
         self._thread: threading.Thread | None = None
 
     def _run(self) -> None:
@@ -39,10 +42,10 @@ class Worker:
             try:
                 if job is _STOP:
                     return
-                if self._error is None:  # after a failure, later jobs are skipped
+                if not self.failed:
                     job()  # type: ignore[operator]
             except BaseException as err:  # re-raised in the submitting thread
-                self._error = err
+                self._error, self.failed = err, True
             finally:
                 self._jobs.task_done()
 
@@ -50,10 +53,12 @@ class Worker:
         """Queue ``job``; blocks while the backlog is full. Re-raises an earlier job's error."""
         self.raise_error()
         if self.inline:
+            if self.failed:
+                return
             try:
                 job()
             except BaseException as err:
-                self._error = err
+                self._error, self.failed = err, True
                 self.raise_error()
             return
         if self._thread is None:
