@@ -33,6 +33,14 @@ _REASONS = {
     NO_VALID_POINTS: "no valid point",
 }
 
+# A run's main reason for dropping its scans, as the error says it.
+_WHY = {
+    "no_pose": "no pose at the scan stamp",
+    "no_tf": "no TF path from the LiDAR to the base frame",
+    UNDECODABLE: "their PointCloud2 messages do not decode",
+    NO_VALID_POINTS: "no valid point in the scan",
+}
+
 
 @dataclass(frozen=True, slots=True)
 class DropReport:
@@ -130,6 +138,7 @@ class RunFacts:
         labeled_points: points with a label other than ``unlabeled``.
         points_in_fov: points inside a camera's view.
         lidar_model: whether a LiDAR segmentation model ran.
+        camera_models: whether a camera model labeled the points (segmentation, detection).
         scan_stamps_ns: first and last scan header stamp read, or None.
         odometry_ns: the trajectory's first and last stamp, or None.
         first_decode_error: the first message that did not decode.
@@ -140,6 +149,7 @@ class RunFacts:
     labeled_points: int
     points_in_fov: int
     lidar_model: bool
+    camera_models: bool = False
     scan_stamps_ns: tuple[int, int] | None = None
     odometry_ns: tuple[int, int] | None = None
     first_decode_error: str | None = None
@@ -151,15 +161,21 @@ def run_problem(drops: DropReport, facts: RunFacts) -> str | None:
     dominant = drops.dominant()
     if dominant is not None and 2 * drops.scans_dropped > drops.scans_seen:
         reason, n = dominant
-        what = _REASONS.get(reason, reason.replace("_", " "))
+        why = _WHY.get(reason, reason.replace("_", " "))
         lost = f"{drops.scans_dropped} of {drops.scans_seen} scans were dropped"
-        most = "" if n == drops.scans_dropped else f", most ({n})"
-        return f"{lost}{most} for {what}{_hint(reason, facts)}"
+        most = "" if n == drops.scans_dropped else f", {n} for the main reason"
+        return f"{lost}{most}: {why}{_hint(reason, facts)}"
     if facts.scans_stored and facts.points and not facts.labeled_points:
         if facts.lidar_model:
             cause = (
                 "the LiDAR model labeled every point unlabeled; check the label_map of "
                 "models.lidar_segmentation's manifest"
+            )
+        elif not facts.camera_models:
+            cause = (
+                "no model that labels points ran (models.lidar_segmentation, "
+                "rgb_segmentation, rgb_detection and thermal_detection are off or unfed); "
+                "turn one on"
             )
         else:
             cause = (
@@ -199,7 +215,10 @@ def _hint(reason: str, facts: RunFacts) -> str:
         return "; add the LiDAR's mounting to geometry.tf.extrinsics."
     if reason.startswith("missing_"):
         kind = reason.removeprefix("missing_")
-        return f"; widen sync.{kind}.tolerance_ns or set sync.{kind}.missing: keep."
+        return (
+            f" (no {kind} frame within the tolerance); widen sync.{kind}.tolerance_ns or "
+            f"set sync.{kind}.missing: keep."
+        )
     return "."
 
 

@@ -130,9 +130,13 @@ def process_log(
     """Run the whole pipeline over a log (see the module doc).
 
     Raises:
-        SemfuseError: bad input (the log, the topics, a model, the config); the run folder
-            then holds what was finished and a ``run.json`` with the error.
-        KeyboardInterrupt: never; an interrupt ends the run early (``interrupted``).
+        SemfuseError: bad input (the log, the topics, a model, the config): before the run
+            folder exists when it can be found then, else with the folder holding what was
+            finished and a ``run.json`` with ``status: failed`` and the error. Also a run
+            that dropped most of its scans or labeled no point (:class:`RunQualityError`),
+            and any other exception once the folder exists, as :class:`UnexpectedError`.
+        KeyboardInterrupt: only before the run folder exists (:class:`Interrupted` for
+            SIGTERM and SIGHUP); after that a signal ends the run early (``interrupted``).
     """
     cfg = config or ProcessConfig()
     opts = options or ProcessOptions()
@@ -343,7 +347,10 @@ class _Run:
             except KeyboardInterrupt:
                 pass  # it came while the outputs were finished; they were, whole
         if ending.error is not None:
-            raise _raised(ending.error, run) from ending.error
+            raised = _raised(ending.error, run)
+            if raised is ending.error:
+                raise raised
+            raise raised from ending.error
         interrupted = ending.status == "interrupted"
         return RunSummary(run, self.report, self.notes, interrupted, self.drops)
 
@@ -724,6 +731,7 @@ class _Run:
             labeled_points=c.points - int(c.label_histogram[self.taxonomy.unlabeled_id]),
             points_in_fov=c.points_in_fov,
             lidar_model=parts.perception.lidar is not None,
+            camera_models=bool(parts.fuser is not None and parts.fuser.cameras),
             scan_stamps_ns=parts.stream.stats.scan_stamps_ns,
             odometry_ns=(traj.start_ns, traj.end_ns) if traj is not None else None,
             first_decode_error=parts.stream.stats.first_error,

@@ -2,11 +2,20 @@
 
 from __future__ import annotations
 
+import json
 from pathlib import Path
 
 import pytest
 
-from semfuse_cli.export import RunFolder, RunFolderError, read_marker, write_text_atomic
+from semfuse_cli.export import (
+    RunFolder,
+    RunFolderError,
+    RunState,
+    open_finished_run,
+    read_marker,
+    read_run_state,
+    write_text_atomic,
+)
 from semfuse_cli.export.run_folder import MARKER
 
 
@@ -96,3 +105,47 @@ def test_bad_file_names(tmp_path: Path, name: str) -> None:
 def test_bad_scan_index(tmp_path: Path) -> None:
     with pytest.raises(RunFolderError, match="must be >= 0"):
         RunFolder(tmp_path).cloud_path(-1, 5)
+
+
+def test_the_run_state_says_what_a_folder_holds(tmp_path: Path) -> None:
+    run = RunFolder(tmp_path / "r")
+    assert read_run_state(run.root) == RunState("incomplete")  # a marker, no run.json
+    report = {
+        "status": "interrupted",
+        "signal": "SIGTERM",
+        "counts": {"scans": 4},
+        "input": {"files": ["f.mcap"]},
+    }
+    write_text_atomic(run.file("run.json"), json.dumps(report))
+    assert read_run_state(run.root) == RunState("interrupted", None, "SIGTERM", 4, "f.mcap")
+    # run.json of an older semfuse: no status
+    for old, status in (({"error": "boom"}, "failed"), ({"interrupted": True}, "interrupted")):
+        write_text_atomic(run.file("run.json"), json.dumps(old))
+        assert read_run_state(run.root).status == status
+    write_text_atomic(run.file("run.json"), "{not json")
+    with pytest.raises(RunFolderError, match=r"cannot read the run report .*run.json"):
+        read_run_state(run.root)
+
+
+def test_only_finished_runs_open_for_evaluate_and_export(tmp_path: Path) -> None:
+    run = RunFolder(tmp_path / "r")
+    with pytest.raises(RunFolderError, match=r"holds an incomplete run: it has the \.semfuse-run"):
+        open_finished_run(run.root, "evaluate")
+    write_text_atomic(run.file("run.json"), json.dumps({"status": "failed", "error": "boom"}))
+    with pytest.raises(RunFolderError, match=r"holds a failed run.*The run's error: boom$"):
+        open_finished_run(run.root, "export map")
+    write_text_atomic(run.file("run.json"), json.dumps({"status": "interrupted"}))
+    folder, warning = open_finished_run(run.root, "evaluate")
+    assert folder.root == run.root
+    assert warning is not None and "interrupted run (a signal); `semfuse evaluate`" in warning
+    write_text_atomic(run.file("run.json"), json.dumps({"status": "complete"}))
+    assert open_finished_run(run.root, "evaluate")[1] is None
+
+
+def test_overwrite_removes_the_run_report_and_keeps_the_marker(tmp_path: Path) -> None:
+    run = RunFolder(tmp_path / "r")
+    write_text_atomic(run.file("run.json"), "{}")
+    (run.clouds_dir / ".scan_000001_2.ply.partial").write_text("half")
+    again = RunFolder(run.root, overwrite=True)
+    assert sorted(p.name for p in again.root.iterdir()) == [MARKER, "clouds", "map", "videos"]
+    assert read_run_state(again.root).status == "incomplete"  # until the new run.json

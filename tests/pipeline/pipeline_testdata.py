@@ -4,11 +4,17 @@ is exercised end to end without depending on trained weights."""
 
 from __future__ import annotations
 
+import dataclasses
+from collections.abc import Callable
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 import yaml
 from models_testdata import constant_graph, conv1x1_graph, write_manifest
+
+from semfuse_cli.logs import open_log, open_writer
+from semfuse_cli.logs.records import LogMessage
 
 SAMPLE = Path(__file__).resolve().parents[2] / "sample_logs" / "urban_flight.mcap"
 SAMPLE_MAP = SAMPLE.with_suffix(".ply")
@@ -86,3 +92,29 @@ def standin_config(folder: Path, **sections: object) -> Path:
     path = folder / "config.yaml"
     path.write_text(yaml.safe_dump(data), encoding="utf-8")
     return path
+
+
+def rewrite_sample(
+    dst: Path, change: Callable[[LogMessage], Any], *, seconds: float | None = None
+) -> Path:
+    """The sample flight (its first ``seconds``, or all of it) with each message's data
+    replaced by ``change(message)`` (the message's own data to keep it, None to leave the
+    message out), as MCAP."""
+    with open_log(SAMPLE) as log, open_writer(dst, "mcap") as writer:
+        end = None
+        if seconds is not None and log.start_ns is not None:
+            end = log.start_ns + int(seconds * 1e9)
+        for msg in log.messages(None, None, end):
+            data = change(msg)
+            if data is not None:
+                latched = msg.topic == "/tf_static"
+                writer.write(msg.topic, msg.msgtype, msg.log_time_ns, data, latched=latched)
+    return dst
+
+
+def with_stamp(data: Any, stamp_ns: int) -> Any:
+    """A copy of a message with its header stamp set."""
+    stamp = dataclasses.replace(
+        data.header.stamp, sec=stamp_ns // 1_000_000_000, nanosec=stamp_ns % 1_000_000_000
+    )
+    return dataclasses.replace(data, header=dataclasses.replace(data.header, stamp=stamp))
