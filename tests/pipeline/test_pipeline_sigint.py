@@ -17,15 +17,10 @@ from pipeline_testdata import SAMPLE
 @pytest.mark.skipif(os.name != "posix", reason="sends SIGINT")
 def test_sigint_finishes_what_was_done_and_exits_130(tmp_path: Path) -> None:
     run = tmp_path / "run"
-    args = ["process", str(SAMPLE), "-o", str(run), "-q"]
-    # A shell starts background jobs with SIGINT ignored and a child inherits that (Python
-    # then installs no KeyboardInterrupt handler), so the child installs it itself.
-    start = (
-        "import runpy, signal, sys; signal.signal(signal.SIGINT, signal.default_int_handler); "
-        f"sys.argv = ['semfuse', *{args!r}]; runpy.run_module('semfuse_cli', run_name='__main__')"
-    )
+    # The child inherits this process's SIGINT, ignored when the suite runs as a background
+    # job; semfuse installs its own handler either way (pipeline/interrupts.py).
     proc = subprocess.Popen(
-        [sys.executable, "-c", start],
+        [sys.executable, "-m", "semfuse_cli", "process", str(SAMPLE), "-o", str(run), "-q"],
         stdout=subprocess.PIPE,
         stderr=subprocess.PIPE,
         text=True,
