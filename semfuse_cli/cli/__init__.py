@@ -9,6 +9,7 @@ import contextlib
 import importlib
 import os
 import sys
+import traceback
 
 # The hot paths use small (N, 3) x (3, 3) products, which OpenBLAS threads slow down by an
 # order of magnitude on a busy 2-core machine; stages parallelize on their own. Must be set
@@ -83,9 +84,10 @@ EXIT_INTERRUPTED = 130
 def main(argv: list[str] | None = None) -> None:
     """Console entry point; every way out is one of three exit codes.
 
-    0: done. 2: an error: a library error or a usage error (bad option, missing argument,
-    bad value), as ``semfuse: error: ...`` on stderr (a usage error after click's usage
-    line); no traceback. 130: interrupted (Ctrl-C).
+    0: done. 2: an error: a library error, a usage error (bad option, missing argument,
+    bad value) or an unexpected exception (a bug), as ``semfuse: error: ...`` on stderr (a
+    usage error after click's usage line); no traceback unless ``SEMFUSE_TRACEBACK`` is
+    set. 130: interrupted (Ctrl-C, SIGTERM, SIGHUP).
     """
     args = sys.argv[1:] if argv is None else list(argv)
     usage_errors = _click_exception_types()
@@ -112,6 +114,13 @@ def main(argv: list[str] | None = None) -> None:
         with contextlib.suppress(OSError, ValueError):
             os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
         code = EXIT_ERROR
+    except Exception as err:  # not raised on purpose: still one line, never a traceback
+        if os.environ.get("SEMFUSE_TRACEBACK"):
+            traceback.print_exc()
+        code = _fail(
+            f"semfuse: error: unexpected {type(err).__name__}: {err} (this is a bug in "
+            "semfuse; rerun with SEMFUSE_TRACEBACK=1 for the traceback and report it)"
+        )
     sys.exit(code)
 
 

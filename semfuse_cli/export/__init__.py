@@ -49,10 +49,13 @@ from semfuse_cli.export.ply import (
 )
 from semfuse_cli.export.run_folder import (
     RunFolder,
+    RunState,
     check_export_target,
     check_inputs_outside,
     is_run_folder,
+    open_finished_run,
     read_marker,
+    read_run_state,
     run_folder_of,
 )
 from semfuse_cli.export.video import (
@@ -76,6 +79,7 @@ __all__ = [
     "ReleaseBehind",
     "RunFolder",
     "RunFolderError",
+    "RunState",
     "VideoError",
     "VideoWriter",
     "append_legend",
@@ -90,11 +94,13 @@ __all__ = [
     "fps_from_stamps",
     "is_run_folder",
     "legend",
+    "open_finished_run",
     "partial_path",
     "read_labeled_cloud",
     "read_marker",
     "read_ply",
     "read_ply_header",
+    "read_run_state",
     "run_folder_of",
     "scores_to_labels",
     "to_display_rgb",

@@ -149,7 +149,8 @@ def _remove(path: Path) -> None:
 def write_error(target: Path, err: OSError) -> FileWriteError:
     """The error of a failed write of ``target``: what failed, and a hint for a full disk."""
     hint = " Free some disk space and rerun." if err.errno in (errno.ENOSPC, errno.EDQUOT) else ""
-    return FileWriteError(f"writing {target} failed: {err}. Nothing was written.{hint}")
+    reason = _reason(err, target.parent)
+    return FileWriteError(f"writing {target} failed: {reason}. Nothing was written.{hint}")
 
 
 @contextmanager
@@ -172,12 +173,26 @@ def atomic_write(path: str | Path, *, durable: bool = False) -> Iterator[Path]:
     try:
         yield partial.tmp
     except OSError as err:
+        error = write_error(partial.target, err)  # before the partial file is gone
         partial.discard()
-        raise write_error(partial.target, err) from err
+        raise error from err
     except BaseException:
         partial.discard()
         raise
     partial.commit()
+
+
+def _reason(err: OSError, folder: Path) -> str:
+    """The error's text; a short write without an errno (numpy's ``tofile``: "7524
+    requested and 450 written") also says how much room its file system has left, which
+    is what tells a full disk."""
+    if err.errno is not None:
+        return str(err)
+    try:
+        free = shutil.disk_usage(folder).free
+    except OSError:
+        return str(err)
+    return f"{err} (a short write; {free / 2**20:.1f} MiB free on its file system)"
 
 
 def _fsync(path: Path, *, directory: bool) -> None:

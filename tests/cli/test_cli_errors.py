@@ -98,3 +98,21 @@ def test_help_and_version_exit_0(capsys: pytest.CaptureFixture[str]) -> None:
     assert code == 0 and out.startswith("semfuse ")
     code, out, _ = _run(["process", "--help"], capsys)
     assert code == 0 and "--skip-corrupt" in out
+
+
+def test_an_unexpected_exception_is_one_line(
+    monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture[str]
+) -> None:
+    def broken(**_: object) -> None:
+        raise ValueError("boom")
+
+    monkeypatch.setattr("semfuse_cli.models.catalog.list_models", broken)
+    monkeypatch.delenv("SEMFUSE_TRACEBACK", raising=False)
+    with pytest.raises(SystemExit) as done:
+        main(["models", "list"])
+    err = capsys.readouterr().err
+    assert done.value.code == 2
+    assert err.strip().splitlines() == [
+        "semfuse: error: unexpected ValueError: boom (this is a bug in semfuse; rerun with "
+        "SEMFUSE_TRACEBACK=1 for the traceback and report it)"
+    ]

@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 from semfuse_cli.cli import main
-from semfuse_cli.export import RunFolder
+from semfuse_cli.export import RunFolder, write_json_atomic
 from semfuse_cli.mapping import SemanticVoxelMap
 
 
@@ -30,6 +30,7 @@ def run(tmp_path: Path) -> Path:
     scores[:, 2] = 0.5
     voxel_map.integrate(xyz, scores / scores.sum(axis=1, keepdims=True), 1_000)
     voxel_map.save_npz(folder.map_path("semantic_map.npz"))
+    write_json_atomic(folder.file("run.json"), {"status": "complete"})  # a finished run
     return folder.root
 
 
