@@ -134,6 +134,13 @@ def _rows(
             f"{context.manifest_path}: YOLO output has shape {tuple(raw.shape)}; expected "
             f"{extra} box values plus class scores per candidate."
         )
+    if rows.shape[1] - extra != context.num_classes:
+        raise DecoderError(
+            f"{context.manifest_path}: the model scores {rows.shape[1] - extra} classes (output "
+            f"{tuple(raw.shape)}), but its label map covers {context.num_classes}; pick the "
+            "label map of the model's training set (coco_contiguous or coco_detection for "
+            "COCO's 80), or map every class in an inline label_map."
+        )
     return np.asarray(rows, dtype=np.float32)
 
 

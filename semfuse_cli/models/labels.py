@@ -65,7 +65,9 @@ class ClassMapping:
         if not self.extendable:
             raise DecoderError(
                 f"the model outputs {num_classes} classes but label map '{self.source}' covers "
-                f"{k}; pick the label map of the model's training set or write an inline one."
+                f"{k}: classes {k}..{num_classes - 1} have no fused class. Pick the label map "
+                "of the model's training set, or map every class in an inline label_map "
+                "(unlabeled drops one)."
             )
         return np.concatenate([self.lut, np.full(num_classes - k, self.unlabeled_id, np.int64)])
 
@@ -163,6 +165,4 @@ def class_mapping(spec: LabelMapSpec, taxonomy: Taxonomy) -> ClassMapping:
     lut = np.full(k, uid, dtype=np.int64)
     for index, name in table.items():
         lut[index] = taxonomy.id_of(name)
-    return ClassMapping(
-        lut, taxonomy.num_classes, uid, extendable=spec.num_classes is None, source="inline"
-    )
+    return ClassMapping(lut, taxonomy.num_classes, uid, extendable=False, source="inline")

@@ -476,6 +476,14 @@ def _labels(top: Section, taxonomy: Taxonomy) -> LabelMapSpec:
         table[index] = target
     if num_classes is not None and num_classes <= max(table):
         raise top.fail("num_classes", f"is {num_classes}, but label_map uses index {max(table)}.")
+    missing = sorted(set(range(num_classes or max(table) + 1)) - set(table))
+    if missing:
+        shown = ", ".join(str(i) for i in missing[:8]) + (", ..." if len(missing) > 8 else "")
+        raise top.fail(
+            "label_map",
+            f"has no entry for model class(es) {shown}; map every class the model outputs "
+            "(to unlabeled to drop one), so that none is dropped by accident.",
+        )
     return LabelMapSpec(source=None, table=MappingProxyType(table), num_classes=num_classes)
 
 

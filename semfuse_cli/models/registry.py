@@ -1,12 +1,16 @@
-"""Decoder look-up: an explicit table of built-ins, plus ``package.module:function`` entries
-imported with :mod:`importlib` for user decoders."""
+"""Decoder look-up: an explicit table of built-ins, plus user decoders: ``package.module:
+function`` entries imported with :mod:`importlib`, or ``./file.py:function`` files named
+relative to the manifest."""
 
 from __future__ import annotations
 
+import hashlib
 import importlib
+import importlib.util
+import sys
 from collections.abc import Mapping
 from pathlib import Path
-from types import MappingProxyType
+from types import MappingProxyType, ModuleType
 
 from semfuse_cli.models import _detection_decoders as det
 from semfuse_cli.models import _segmentation_decoders as seg
@@ -72,20 +76,15 @@ def resolve_decoder(name: str, role: str, manifest_path: Path) -> Decoder:
         return BUILTIN_DECODERS[name]
     module_name, _, attr = name.partition(":")
     if not module_name or not attr:
-        raise DecoderError(f"{where}: '{name}' must look like 'package.module:function'.")
-    try:
-        module = importlib.import_module(module_name)
-    except ModuleNotFoundError as err:
         raise DecoderError(
-            f"{where}: cannot import module '{module_name}' of decoder '{name}': {err}. Install "
-            "the package that provides it, or put its folder on PYTHONPATH."
-        ) from err
-    except (Exception, SystemExit) as err:  # the module's own code runs: anything may happen
-        raise DecoderError(
-            f"{where}: importing module '{module_name}' of decoder '{name}' failed: "
-            f"{describe_failure(err)}. Fix the module (python -c 'import {module_name}' "
-            "shows the traceback)."
-        ) from err
+            f"{where}: '{name}' must look like 'package.module:function' or "
+            "'./file.py:function' (a file relative to the manifest)."
+        )
+    if module_name.endswith(".py"):
+        module = _module_from_file(module_name, name, manifest_path, where)
+        module_name = str((manifest_path.parent / module_name).resolve())
+    else:
+        module = _module_from_path(module_name, name, where)
     try:
         func = getattr(module, attr, None)
     except (Exception, SystemExit) as err:
@@ -103,6 +102,52 @@ def resolve_decoder(name: str, role: str, manifest_path: Path) -> Decoder:
         )
     decoder: Decoder = func
     return decoder
+
+
+def _module_from_path(module_name: str, name: str, where: str) -> ModuleType:
+    try:
+        return importlib.import_module(module_name)
+    except ModuleNotFoundError as err:
+        raise DecoderError(
+            f"{where}: cannot import module '{module_name}' of decoder '{name}': {err}. Install "
+            "the package that provides it, put its folder on PYTHONPATH, or name the file "
+            "relative to the manifest ('./my_decoder.py:decode')."
+        ) from err
+    except (Exception, SystemExit) as err:  # the module's own code runs: anything may happen
+        raise DecoderError(
+            f"{where}: importing module '{module_name}' of decoder '{name}' failed: "
+            f"{describe_failure(err)}. Fix the module (python -c 'import {module_name}' "
+            "shows the traceback)."
+        ) from err
+
+
+def _module_from_file(file: str, name: str, manifest_path: Path, where: str) -> ModuleType:
+    """The module of a decoder file named relative to the manifest (``./heads.py``), loaded
+    once per resolved path under a private module name, so two manifests' ``decode.py``
+    files stay apart."""
+    path = (manifest_path.parent / file).resolve()
+    if not path.is_file():
+        raise DecoderError(
+            f"{where}: decoder '{name}' names {path}, which does not exist; the path is "
+            "relative to the manifest's folder."
+        )
+    key = f"_semfuse_user_decoder_{hashlib.sha1(str(path).encode()).hexdigest()[:12]}"
+    if key in sys.modules:
+        return sys.modules[key]
+    spec = importlib.util.spec_from_file_location(key, path)
+    if spec is None or spec.loader is None:
+        raise DecoderError(f"{where}: decoder '{name}': {path} is not a Python module.")
+    module = importlib.util.module_from_spec(spec)
+    sys.modules[key] = module
+    try:
+        spec.loader.exec_module(module)
+    except (Exception, SystemExit) as err:  # the module's own code runs: anything may happen
+        del sys.modules[key]
+        raise DecoderError(
+            f"{where}: importing {path} of decoder '{name}' failed: {describe_failure(err)}. "
+            f"Fix the file (python {path} shows the traceback)."
+        ) from err
+    return module
 
 
 def describe_failure(err: BaseException) -> str:

@@ -37,13 +37,16 @@ def test_all_mass_on_dropped_classes_gives_uniform() -> None:
 
 def test_label_maps_become_confidence_vectors() -> None:
     mapping = class_mapping(LabelMapSpec(None, {0: "road", 1: "car", 2: "unlabeled"}, None), TAX)
-    scores = mapping.map_labels(np.array([[0, 1, 2, 7]]), confidence=0.86)
+    scores = mapping.map_labels(np.array([[0, 1, 2]]), confidence=0.86)
     c = TAX.num_classes
     assert scores[0, 0, ROAD] == pytest.approx(0.86)
     assert scores[0, 0, CAR] == pytest.approx(0.14 / (c - 1))
     assert scores[0, 1, CAR] == pytest.approx(0.86)
-    np.testing.assert_allclose(scores[0, 2:], 1 / c)  # unlabeled, and an index beyond the table
+    np.testing.assert_allclose(scores[0, 2:], 1 / c)  # unlabeled
     np.testing.assert_allclose(scores.sum(axis=-1), 1.0, rtol=1e-6)
+    # a class the table does not map is an error, not a silent drop
+    with pytest.raises(DecoderError, match=r"outputs 8 classes but label map 'inline' covers 3"):
+        mapping.map_labels(np.array([[0, 7]]), confidence=0.86)
 
 
 def test_taxonomy_label_map_and_class_ids() -> None:
