@@ -4,9 +4,10 @@ Prints one line per figure (``name: value unit``) and exits 0.
 
 * Models named on the command line (manifests or ``.onnx`` files) and the bundled ones are
   timed with ``check_model`` (dummy inputs of the model's own size, ``--threads``).
-* The bundled models are also timed with the default ``RuntimeConfig`` on inputs of the
-  paper's sensors (RGB 848 x 480, thermal 640 x 512 mono16, OS0-128 128 x 1024), printed
-  beside the paper's Table I (EdgeTPU / iGPU) figures.
+* The bundled models of both sets (``real_<role>``, ``sim_<role>``) are also timed with the
+  default ``RuntimeConfig`` and with 2 threads on inputs of the paper's sensors (RGB
+  848 x 480, thermal 640 x 512 mono16, OS0-128 128 x 1024), printed beside the paper's
+  Table I (EdgeTPU / iGPU) figures.
 * With no model given or bundled, random-weight ONNX graphs with
   the shapes of the paper's models are built in a temporary folder (needs the ``onnx``
   package) and timed on inputs of the paper's sensors:
@@ -331,21 +332,20 @@ PAPER_TABLE_I = {
 
 
 def _bench_bundled(runs: int, rng: np.random.Generator) -> None:
-    """The bundled models, default RuntimeConfig, on sensor-sized inputs."""
+    """The bundled models of both sets on sensor-sized inputs, with the default
+    RuntimeConfig and with 2 threads."""
     for row in list_models():
         if row.source != "bundled" or row.problem is not None:
             continue
-        _bench_model(
-            Path(row.manifest_path),
-            f"bundled_{row.name}",
-            RuntimeConfig(),
-            runs,
-            rng,
-            rgb_size=(848, 480),
-        )
-        paper = PAPER_TABLE_I.get(row.name)
+        role = Path(row.manifest_path).parent.name  # bundled/<set>/<role>/manifest.yaml
+        for label, config in (
+            (f"{row.model_set}_{role}", RuntimeConfig()),
+            (f"{row.model_set}_{role}_2_threads", RuntimeConfig(intra_op_num_threads=2)),
+        ):
+            _bench_model(Path(row.manifest_path), label, config, runs, rng, rgb_size=(848, 480))
+        paper = PAPER_TABLE_I.get(role)
         if paper:
-            print(f"bundled_{row.name}_paper_table_i: {paper}")
+            print(f"{row.model_set}_{role}_paper_table_i: {paper}")
 
 
 def main() -> None:

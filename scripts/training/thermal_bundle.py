@@ -27,7 +27,7 @@ from training.hituav import CLASSES, HEIGHT, WIDTH, evaluate, load_split, manife
 from training.thermal_real import export
 from training.yolox import YoloxNano
 
-NAME = "thermal_detection"
+NAME = "hituav_thermal_yolox"
 SCORE_THRESHOLD = 0.3
 CITATION = (
     'J. Suo, T. Wang, X. Zhang, H. Chen, W. Zhou, W. Shi, "HIT-UAV: A high-altitude infrared '

@@ -1,4 +1,4 @@
-name: thermal_detection
+name: hituav_thermal_yolox
 role: detection
 description: "YOLOX-nano thermal detector fine-tuned on HIT-UAV (real UAV thermal, 8-bit):
   person, car (incl. other vehicles), bicycle; 16-bit raw frames go through the AGC first"
