@@ -87,8 +87,14 @@ unchanged from google-coral/test_data @ 104342d2 (`model.tflite`, Apache-2.0, `L
 - Runtime: LiteRT (`runtime: litert`), XNNPACK on the CPU. The graph ends in an `ArgMax`;
   the manifest's `outputs` makes the logits before it (`logits/semantic/BiasAdd`, 33 x 33 x
   19, 1/16 of the input) the graph's output, and the operators after them are dropped.
-- Input: 513 x 513 uint8 RGB. Camera frames are letterboxed into it (the whole frame, aspect
-  kept, black bars), so a 16:9 frame fills 513 x 289.
+- Input: 513 x 513 uint8 RGB, in tiles (`resize: tile`): the frame is scaled to height 513
+  and overlapping 513 x 513 tiles cover its width (two for a 16:9 frame), their scores
+  averaged where they overlap. A letterbox would shrink a 16:9 frame to 513 x 289; on the
+  nuScenes sample's six cameras (`python scripts/measure_segmentation_fit.py`, real set,
+  424 px working width) tiles paint 33.3 % of the camera-visible LiDAR points in pedestrian
+  boxes person against 8.3 % for the letterbox, cars 76.2 against 78.6 %, and at most 2.1 %
+  of the points outside every box person or car in either mode: tiles, for twice the
+  inference.
 - Output: the dequantized logits, soft-maxed (temperature 1), resampled from the graph's
   align-corners grid (TensorFlow's `align_corners=True`) onto semfuse's half-pixel grid and
   scaled to the working resolution: 1.5 points more agreement than a plain resize.

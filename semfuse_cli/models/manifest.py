@@ -45,7 +45,9 @@ class ImageInputSpec:
 
     ``tensor = (pixel * pixel_scale - mean) / std`` per channel (model channel order), for
     float inputs; ``uint8`` inputs are fed raw. ``resize`` stretches the image to
-    ``width x height``; ``letterbox`` keeps its aspect ratio and pads with ``pad_value``.
+    ``width x height``; ``letterbox`` keeps its aspect ratio and pads with ``pad_value``;
+    ``tile`` (segmentation only) runs overlapping input-sized tiles of the frame scaled to
+    the input height (see ``tiling.py``).
     """
 
     name: str | None
@@ -58,7 +60,7 @@ class ImageInputSpec:
     pixel_scale: float
     mean: tuple[float, ...]
     std: tuple[float, ...]
-    resize: Literal["resize", "letterbox"]
+    resize: Literal["resize", "letterbox", "tile"]
     pad_value: float
     interpolation: Literal["linear", "nearest", "area", "cubic"]
     agc: AgcParams
@@ -247,6 +249,8 @@ def load_manifest(path: Path | str, taxonomy: Taxonomy | None = None) -> ModelMa
         spec = _lidar_input(top.section("input"))
     else:
         spec = _image_input(top.section("input"))
+        if spec.resize == "tile" and role != "image_segmentation":
+            raise top.fail("input.resize", "is tile, which only segmentation models take.")
     decoder = _decoder(top, role)
     labels = _labels(top, taxonomy)
     postprocess = (
@@ -355,7 +359,7 @@ def _image_input(sec: Section) -> ImageInputSpec:
         pixel_scale=1.0 if dtype == "uint8" else pixel_scale,
         mean=mean,
         std=std,
-        resize=sec.string("resize", "resize", ("resize", "letterbox")),  # type: ignore[arg-type]
+        resize=sec.string("resize", "resize", ("resize", "letterbox", "tile")),  # type: ignore[arg-type]
         pad_value=sec.number("pad_value", 0.0, lo=0.0, hi=255.0),
         interpolation=sec.string(  # type: ignore[arg-type]
             "interpolation", "linear", ("linear", "nearest", "area", "cubic")

@@ -46,6 +46,7 @@ from semfuse_cli.models.range_image import RangeImage, build_range_image
 from semfuse_cli.models.registry import describe_failure, is_user_decoder, resolve_decoder
 from semfuse_cli.models.reliability import Reliability
 from semfuse_cli.models.runtime import OnnxSession, RuntimeConfig, Session, TensorInfo
+from semfuse_cli.models.tiling import tiled_scores
 from semfuse_cli.taxonomy import Taxonomy, load_taxonomy
 
 _LAYOUT_AXES = {"nchw": (1, 2, 3), "nhwc": (3, 1, 2)}  # axis of channels, height, width
@@ -164,7 +165,13 @@ class SegmentationModel(_Model):
         return self.manifest.image_input
 
     def predict(self, image: ImageFrame) -> NDArray[np.float32]:
-        """Fused class probabilities at the image's resolution (resize/letterbox undone)."""
+        """Fused class probabilities at the image's resolution (resize/letterbox undone, or
+        the tiles of ``resize: tile`` merged)."""
+        if self.spec.resize == "tile":
+            return tiled_scores(image, self.spec, self._predict_whole)
+        return self._predict_whole(image)
+
+    def _predict_whole(self, image: ImageFrame) -> NDArray[np.float32]:
         prepared = prepare_image(image, self.spec)
         scores, from_labels = self._dense_scores(self.decode(self.run(prepared.tensor)))
         return prepared.geometry.scores_to_image(scores, nearest=from_labels)

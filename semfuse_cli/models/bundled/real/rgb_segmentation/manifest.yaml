@@ -13,7 +13,7 @@ input:
   channels: 3
   color_order: rgb
   dtype: uint8
-  resize: letterbox
+  resize: tile
   pad_value: 0
   interpolation: linear
 decoder:
