@@ -13,7 +13,7 @@ import shutil
 from abc import ABC, abstractmethod
 from pathlib import Path
 from types import TracebackType
-from typing import Any, Literal, Self
+from typing import IO, Any, Literal, Self
 
 from mcap.writer import CompressionType
 from mcap.writer import Writer as McapWriter
@@ -21,6 +21,7 @@ from rosbags.convert.converter import migrate_message
 from rosbags.rosbag1 import Writer as Bag1Writer
 from rosbags.rosbag2 import StoragePlugin
 from rosbags.rosbag2 import Writer as Bag2Writer
+from rosbags.typesys.store import Typestore
 
 from semfuse_cli import __version__
 from semfuse_cli.logs._typestores import ros1_store, ros2_store
@@ -88,37 +89,68 @@ class LogWriter(ABC):
             _remove(self.tmp)
 
 
-class _McapLogWriter(LogWriter):
-    def __init__(self, path: Path) -> None:
-        super().__init__(path)
-        self._file = self.tmp.open("wb")
-        self._mcap = McapWriter(self._file, compression=CompressionType.ZSTD)
+class McapRos2Stream:
+    """ROS 2 messages into an open binary file as an MCAP of the ``ros2`` profile: one
+    ``ros2msg`` schema per message type (the definition with its dependencies, as rosbag2
+    writes it), one ``cdr`` channel per topic, zstd chunks.
+
+    The record part of the ``.mcap`` log writer, for callers that own the file (the
+    semantic MCAP export writes it through the atomic writer). ``store`` is the type
+    store the messages belong to: ROS 2 Humble by default, or one with more packages
+    registered (Foxglove's ``foxglove_msgs``).
+    """
+
+    def __init__(self, stream: IO[bytes], *, store: Typestore | None = None) -> None:
+        self._store = store or ros2_store()
+        self._mcap = McapWriter(stream, compression=CompressionType.ZSTD)
         self._mcap.start(profile="ros2", library=f"semfuse {__version__}")
         self._schemas: dict[str, int] = {}
+        self._channels: dict[str, int] = {}
         self._sequence: dict[int, int] = {}
 
     def write(
         self, topic: str, msgtype: str, stamp_ns: int, msg: Any, *, latched: bool = False
     ) -> None:
-        channel = self._connections.get(topic)
+        """Append ``msg`` (a message object of ``msgtype`` in the store) on ``topic``."""
+        channel = self._channels.get(topic)
         if channel is None:
             schema = self._schemas.get(msgtype)
             if schema is None:
-                text, _ = ros2_store().generate_msgdef(msgtype, ros_version=2)
+                text, _ = self._store.generate_msgdef(msgtype, ros_version=2)
                 schema = self._mcap.register_schema(msgtype, "ros2msg", text.encode())
                 self._schemas[msgtype] = schema
             qos = _LATCHED_QOS if latched else _DEFAULT_QOS
             channel = self._mcap.register_channel(
                 topic, "cdr", schema, metadata={"offered_qos_profiles": qos}
             )
-            self._connections[topic] = channel
+            self._channels[topic] = channel
         seq = self._sequence.get(channel, 0)
         self._sequence[channel] = seq + 1
-        data = bytes(ros2_store().serialize_cdr(msg, msgtype))
+        data = bytes(self._store.serialize_cdr(msg, msgtype))
         self._mcap.add_message(channel, int(stamp_ns), data, int(stamp_ns), seq)
 
-    def close(self) -> None:
+    def add_metadata(self, name: str, data: dict[str, str]) -> None:
+        """A metadata record (string keys and values) in the file."""
+        self._mcap.add_metadata(name, data)
+
+    def finish(self) -> None:
+        """Write the summary; the caller closes the file."""
         self._mcap.finish()  # type: ignore[no-untyped-call]
+
+
+class _McapLogWriter(LogWriter):
+    def __init__(self, path: Path) -> None:
+        super().__init__(path)
+        self._file = self.tmp.open("wb")
+        self._stream = McapRos2Stream(self._file)
+
+    def write(
+        self, topic: str, msgtype: str, stamp_ns: int, msg: Any, *, latched: bool = False
+    ) -> None:
+        self._stream.write(topic, msgtype, stamp_ns, msg, latched=latched)
+
+    def close(self) -> None:
+        self._stream.finish()
         self._file.close()
         self._finish()
 
