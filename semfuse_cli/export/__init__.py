@@ -9,6 +9,11 @@ Everything written goes through a ``.<name>.partial`` file that is renamed when 
   when a video is opened).
 * :mod:`~semfuse_cli.export.overlay` — label colours, blending, detection boxes, legends.
 * :class:`RunFolder` — the layout of one run's output folder and overwrite protection.
+* :class:`SemanticMcapWriter` / :func:`export_mcap` — the semantic MCAP for Foxglove;
+  :func:`export_rerun` — the same for Rerun (optional ``rerun-sdk``).
+* :mod:`~semfuse_cli.export.trajectory` — ``trajectory_tum.txt`` and ``trajectory_kitti.txt``.
+* :func:`write_run_report` — ``report.html``, one self-contained page about a run.
+* :class:`RunContents` — a finished run folder read back for the exports.
 """
 
 from semfuse_cli.export.atomic import (
@@ -27,6 +32,7 @@ from semfuse_cli.export.errors import (
     RunFolderError,
     VideoError,
 )
+from semfuse_cli.export.frame_index import FRAME_INDEX_FILE, FrameIndex, read_frame_index
 from semfuse_cli.export.overlay import (
     append_legend,
     blend,
@@ -46,7 +52,16 @@ from semfuse_cli.export.ply import (
     read_ply_header,
     write_labeled_cloud,
 )
+from semfuse_cli.export.run_contents import (
+    RunContents,
+    best_snapshot,
+    load_map_snapshot,
+    timeline,
+)
 from semfuse_cli.export.run_folder import RunFolder, read_marker
+from semfuse_cli.export.semantic_mcap import SemanticMcapWriter
+from semfuse_cli.export.targets import check_target
+from semfuse_cli.export.trajectory import PoseTrack, read_tum, write_trajectory
 from semfuse_cli.export.video import (
     H264_ENCODERS,
     VideoWriter,
@@ -56,38 +71,50 @@ from semfuse_cli.export.video import (
 from semfuse_cli.io.page_cache import ReleaseBehind
 
 __all__ = [
+    "FRAME_INDEX_FILE",
     "H264_ENCODERS",
     "ExportError",
     "ExportFileError",
     "ExportInputError",
+    "FrameIndex",
     "LabeledCloud",
     "PlyElement",
     "PlyFormatError",
     "PlyHeader",
     "PlyProperty",
+    "PoseTrack",
     "ReleaseBehind",
+    "RunContents",
     "RunFolder",
     "RunFolderError",
+    "SemanticMcapWriter",
     "VideoError",
     "VideoWriter",
     "append_legend",
     "atomic_write",
     "available_h264_encoders",
+    "best_snapshot",
     "blend",
+    "check_target",
     "colorize_labels",
     "draw_detections",
     "fps_from_stamps",
     "legend",
+    "load_map_snapshot",
     "partial_path",
+    "read_frame_index",
     "read_labeled_cloud",
     "read_marker",
     "read_ply",
     "read_ply_header",
+    "read_tum",
     "scores_to_labels",
+    "timeline",
     "to_display_rgb",
     "write_bytes_atomic",
     "write_json_atomic",
     "write_labeled_cloud",
     "write_text_atomic",
+    "write_trajectory",
     "write_yaml_atomic",
 ]
