@@ -26,6 +26,7 @@ demo: setup
 	$(BIN)/semfuse info $(SAMPLE)
 	$(BIN)/semfuse process $(SAMPLE) -o runs/urban_flight --overwrite
 	$(BIN)/semfuse evaluate runs/urban_flight --ground-truth $(SAMPLE:.mcap=.ply)
+	$(BIN)/python scripts/check_report.py runs/urban_flight --screenshot runs/urban_flight_report.png
 
 test: setup
 	$(BIN)/python -m pytest -q

@@ -18,6 +18,7 @@ import typer
 
 from semfuse_cli import __version__
 from semfuse_cli.cli._evaluate import evaluate_command, export_app
+from semfuse_cli.cli._export import export_mcap_command, export_rerun_command
 from semfuse_cli.cli._info import info
 from semfuse_cli.cli._models import models_app
 from semfuse_cli.cli._process import process_command
@@ -34,6 +35,7 @@ app = typer.Typer(
         "  semfuse process flight.mcap -o runs/flight\n\n"
         "  semfuse evaluate runs/flight --ground-truth annotated_map.ply\n\n"
         "  semfuse export map runs/flight --format ply -o map.ply\n\n"
+        "  semfuse export mcap runs/flight -o flight_semantic.mcap\n\n"
         "  semfuse info run_0.bag run_1.bag --json\n\n"
         "  semfuse simulate flight.mcap --duration 3\n\n"
         "  semfuse models list\n\n"
@@ -72,6 +74,8 @@ app.command(
 
 app.command("process", help=process_command.__doc__, no_args_is_help=True)(process_command)
 app.command("evaluate", help=evaluate_command.__doc__, no_args_is_help=True)(evaluate_command)
+export_app.command("mcap", no_args_is_help=True)(export_mcap_command)
+export_app.command("rerun", no_args_is_help=True)(export_rerun_command)
 app.add_typer(export_app, name="export")
 app.command("simulate", help=simulate_command.__doc__, no_args_is_help=True)(simulate_command)
 app.add_typer(models_app, name="models")

@@ -15,6 +15,8 @@ export_app = typer.Typer(
         "  semfuse export map runs/flight --format ply -o flight_map.ply\n\n"
         "  semfuse export map runs/flight --format npz -o flight_map.npz\n\n"
         "  semfuse export map runs/flight --horizon short -o last_scans.ply\n\n"
+        "  semfuse export mcap runs/flight -o flight_semantic.mcap\n\n"
+        "  semfuse export rerun runs/flight -o flight.rrd\n\n"
     ),
     no_args_is_help=True,
     rich_markup_mode=None,
@@ -57,7 +59,8 @@ def evaluate_command(
     """Score a run against an annotated map: Table II per label source (all points and
     inside the camera's field of view), confusion matrix, IoU by distance.
 
-    Writes report.md, report.json and report.png into RUN and prints the table.
+    Writes report.md, report.json and report.png into RUN, adds the evaluation to
+    RUN/report.html and prints the table.
 
     Examples:
 
@@ -79,6 +82,10 @@ def evaluate_command(
         )
     report = evaluate_run(run, gt, voxel_size=voxel_size, label_set=label_set)
     files = write_report(report)
+    from semfuse_cli.export.report_html import write_run_report
+    from semfuse_cli.taxonomy import load_taxonomy
+
+    write_run_report(run, taxonomy=load_taxonomy())
     if json_out:
         typer.echo(report_json(report))
         return

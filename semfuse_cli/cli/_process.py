@@ -47,6 +47,14 @@ def process_command(
     no_clouds: Annotated[
         bool, typer.Option("--no-clouds", help="Write no per-scan clouds.")
     ] = False,
+    mcap: Annotated[
+        bool,
+        typer.Option(
+            "--mcap",
+            help="Also write semantic.mcap (Foxglove: clouds, map, images, detections, TF) "
+            "during the run.",
+        ),
+    ] = False,
     quiet: Annotated[bool, typer.Option("--quiet", "-q", help="No progress bar.")] = False,
     dump_config: Annotated[
         bool,
@@ -68,6 +76,8 @@ def process_command(
 
       semfuse process run_0.bag run_1.bag --config my.yaml --sources lidar,fused
 
+      semfuse process flight.mcap --mcap    # and open runs/flight/semantic.mcap in Foxglove
+
       semfuse process --dump-config > my.yaml
     """
     from semfuse_cli.errors import ConfigError
@@ -77,13 +87,14 @@ def process_command(
     cfg = load_process_config(config)
     if sources is not None:
         cfg = cfg.with_overrides(sources=parse_sources(sources))
-    if no_videos or no_clouds:
+    if no_videos or no_clouds or mcap:
         import dataclasses
 
         output = dataclasses.replace(
             cfg.output,
             videos=cfg.output.videos and not no_videos,
             clouds=cfg.output.clouds and not no_clouds,
+            mcap=cfg.output.mcap or mcap,
         )
         cfg = cfg.with_overrides(output=output)
     if dump_config:
@@ -143,6 +154,9 @@ def _run(
         typer.echo(f"  video {name}: {path}")
     if "map" in outputs:
         typer.echo(f"  map: {outputs['map']['voxels']} voxels in {summary.run.map_dir}")
+    for key in ("mcap", "report"):
+        if key in outputs:
+            typer.echo(f"  {key}: {outputs[key]}")
     if summary.interrupted:
         typer.echo("interrupted: the run folder holds what was finished", err=True)
         raise typer.Exit(130)

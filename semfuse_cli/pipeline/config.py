@@ -30,6 +30,8 @@ from semfuse_cli.sync.config import SyncConfig
 
 #: The label sources a run can keep per point (``evaluate`` compares them, Table II).
 SOURCES: tuple[str, ...] = ("lidar_raw", "lidar", "image", "fused")
+#: LiDAR point fields the labeled clouds can keep (``output.cloud_fields``).
+CLOUD_FIELDS: tuple[str, ...] = ("time", "ring", "intensity")
 #: Model roles of a run, in the order they are listed.
 MODEL_ROLES: tuple[str, ...] = (
     "rgb_segmentation",
@@ -118,6 +120,13 @@ class OutputConfig:
         video_preset: x264 speed preset; ``ultrafast`` keeps encoding cheap (larger files),
             ``medium`` gives smaller files for a few times the CPU.
         overlay_opacity: how strongly class colours cover the image in the overlays.
+        cloud_fields: LiDAR point fields the labeled clouds keep, from :data:`CLOUD_FIELDS`:
+            ``time`` (int ns after the scan stamp), ``ring`` (ushort beam index),
+            ``intensity`` (float); a field the LiDAR does not publish is left out.
+        mcap: write ``semantic.mcap`` (Foxglove) while the run goes (``--mcap``).
+        mcap_map_interval_s: seconds of log time between two maps in ``semantic.mcap``
+            (the final map is always written); 0 writes the final map only.
+        mcap_scores: the per-class scores in ``semantic.mcap``'s clouds too.
     """
 
     SECTION: ClassVar[str] = "output"
@@ -131,10 +140,14 @@ class OutputConfig:
     video_crf: int = 23
     video_preset: str = "ultrafast"
     overlay_opacity: float = 0.5
+    cloud_fields: tuple[str, ...] = ()
+    mcap: bool = False
+    mcap_map_interval_s: float = 5.0
+    mcap_scores: bool = False
 
     def __post_init__(self) -> None:
         flags = ("clouds", "cloud_scores", "keep_clouds_cached", "videos", "map")
-        for name in (*flags, "image_follows_scans"):
+        for name in (*flags, "image_follows_scans", "mcap", "mcap_scores"):
             if not isinstance(getattr(self, name), bool):
                 raise ConfigError(f"output.{name} must be true or false.")
         rate = self.image_rate_hz
@@ -151,6 +164,13 @@ class OutputConfig:
         op = self.overlay_opacity
         if isinstance(op, bool) or not isinstance(op, int | float) or not 0.0 <= op <= 1.0:
             raise ConfigError(f"output.overlay_opacity must lie in [0, 1], got {op!r}.")
+        every = self.mcap_map_interval_s
+        if isinstance(every, bool) or not isinstance(every, int | float) or not every >= 0:
+            raise ConfigError(
+                f"output.mcap_map_interval_s must be a number >= 0 (0: the final map only), "
+                f"got {every!r}."
+            )
+        object.__setattr__(self, "cloud_fields", _cloud_fields(self.cloud_fields))
 
 
 @dataclass(frozen=True, slots=True)
@@ -256,6 +276,20 @@ def parse_sources(value: object) -> tuple[str, ...]:
         )
     wanted = set(items) | {"fused"}
     return tuple(s for s in SOURCES if s in wanted)
+
+
+def _cloud_fields(value: object) -> tuple[str, ...]:
+    if not isinstance(value, list | tuple) or not all(isinstance(v, str) for v in value):
+        raise ConfigError(
+            f"output.cloud_fields must be a list of {', '.join(CLOUD_FIELDS)}, got {value!r}."
+        )
+    bad = [v for v in value if v not in CLOUD_FIELDS]
+    if bad:
+        raise ConfigError(
+            f"output.cloud_fields: {bad[0]!r} is not a LiDAR field the clouds can keep; "
+            f"choose from {', '.join(CLOUD_FIELDS)}."
+        )
+    return tuple(dict.fromkeys(value))
 
 
 def load_process_config(path: str | Path | None) -> ProcessConfig:

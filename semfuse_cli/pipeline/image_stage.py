@@ -11,7 +11,8 @@ RGB and thermal detections found, fused with the warped previous frame and the d
 * ``videos/thermal_detections.mp4``: the thermal image (after AGC) with its boxes.
 
 Videos open on their first frame (their size is the first frame's) and play at the image
-path's rate.
+path's rate. ``image_frames.json`` gives every video frame its camera stamp and keeps the
+detections; with ``output.mcap`` the same frames and boxes go to ``semantic.mcap``.
 """
 
 from __future__ import annotations
@@ -22,6 +23,8 @@ import numpy as np
 from numpy.typing import NDArray
 
 from semfuse_cli.export import (
+    FRAME_INDEX_FILE,
+    FrameIndex,
     RunFolder,
     VideoWriter,
     append_legend,
@@ -36,6 +39,7 @@ from semfuse_cli.fusion import FusedImage, ImageFuser, ImageObservation, ImageRi
 from semfuse_cli.fusion._scores import argmax_labels
 from semfuse_cli.models.thermal import agc_to_uint8
 from semfuse_cli.pipeline.config import OutputConfig
+from semfuse_cli.pipeline.mcap_stream import McapStream
 from semfuse_cli.pipeline.perception import Perception
 from semfuse_cli.pipeline.timing import StageTimer
 from semfuse_cli.sync import SyncedImage
@@ -82,6 +86,8 @@ class ImageStage:
         self._seen_ns: int | None = None
         self._lut = taxonomy.color_lut()
         self._legend: dict[int, NDArray[np.uint8]] = {}
+        self.frames = FrameIndex()
+        self.mcap: McapStream | None = None
 
     def wants(self, synced: SyncedImage) -> bool:
         """Whether the image path takes this frame.
@@ -116,6 +122,7 @@ class ImageStage:
         c.frames += 1
         c.with_depth += synced.depth is not None
         c.with_thermal += synced.thermal is not None
+        self._keep_detections(rgb_dets, thermal_dets)
         fused = None
         if scores is not None and self.fuser is not None:
             with self.timer.stage("image_fusion"):
@@ -123,10 +130,18 @@ class ImageStage:
                 # The segmentation video's labels come out of the fuser's own pass.
                 fused = self.fuser.fuse(obs, input_labels=self.output.videos)
             c.smoothed += int(np.any(fused.modalities & np.uint8(Modality.TEMPORAL)))
-        if self.output.videos:
+        if self.output.videos or self.mcap is not None:
             with self.timer.stage("write_videos"):
                 self._write_videos(synced, scores, fused, rgb_dets, thermal_dets)
         return fused
+
+    def _keep_detections(self, rgb: Detections | None, thermal: Detections | None) -> None:
+        for camera, dets in (("rgb", rgb), ("thermal", thermal)):
+            if dets is None:
+                continue
+            self.frames.add_detections(camera, dets)
+            if self.mcap is not None:
+                self.mcap.detections(camera, dets)
 
     def _observation(
         self,
@@ -166,22 +181,31 @@ class ImageStage:
         rgb_dets: Detections | None,
         thermal_dets: Detections | None,
     ) -> None:
-        base = to_display_rgb(synced.rgb.pixels)
+        rgb = synced.rgb
+        base = to_display_rgb(rgb.pixels)
         names, colors = self.taxonomy.names, self.taxonomy.colors
         if fused is not None:
-            self._append("fused_mask", self._overlay(base, fused.labels))
+            self._append("fused_mask", self._overlay(base, fused.labels), rgb)
         if scores is not None:
             seg = fused.input_labels if fused is not None else None
-            self._append(
-                "rgb_segmentation", self._overlay(base, _argmax(scores) if seg is None else seg)
-            )
+            labels = _argmax(scores) if seg is None else seg
+            self._append("rgb_segmentation", self._overlay(base, labels), rgb)
         if rgb_dets is not None:
-            self._append("rgb_detections", draw_detections(base, rgb_dets, names, colors))
+            self._append("rgb_detections", draw_detections(base, rgb_dets, names, colors), rgb)
         if thermal_dets is not None and synced.thermal is not None:
             image = draw_detections(_thermal_view(synced.thermal), thermal_dets, names, colors)
-            self._append("thermal_detections", image)
+            self._append("thermal_detections", image, synced.thermal)
 
-    def _append(self, name: str, frame: NDArray[np.uint8]) -> None:
+    def _append(self, name: str, frame: NDArray[np.uint8], source: ImageFrame) -> None:
+        """Hand one frame of video ``name`` (made from the camera image ``source``) to its
+        video and to ``semantic.mcap``."""
+        if self.mcap is not None:
+            self.mcap.image(name, source.stamp_ns, source.frame_id, frame)
+        if self.output.videos:
+            self._encode(name, frame)
+            self.frames.add_frame(name, source.stamp_ns, source.frame_id)
+
+    def _encode(self, name: str, frame: NDArray[np.uint8]) -> None:
         """Encode a frame on this (the image path's) thread: a thread of its own for the
         encoder cost more in GIL hand-overs than it overlapped."""
         writer = self.videos.get(name)
@@ -210,6 +234,13 @@ class ImageStage:
         """
         closed = {name: writer.close() for name, writer in self.videos.items()}
         return {name: str(path) for name, path in closed.items() if path is not None}
+
+    def write_frame_index(self) -> str | None:
+        """Write ``image_frames.json`` (frame stamps, detections); its path, or None when
+        the image path saw no frame."""
+        if not self.frames.videos and not self.frames.detections:
+            return None
+        return str(self.frames.write(self.run.file(FRAME_INDEX_FILE)))
 
     def abort(self) -> None:
         """Discard unfinished videos (an error mid-run)."""

@@ -6,7 +6,8 @@ synchronizers into the cloud path (:class:`ScanStage`) and the image path
 (:class:`ImageStage`). The run folder gets ``config.yaml`` first and ``run.json`` last; an
 interruption (Ctrl-C) or an error still finishes what was done: the clouds written so far,
 the videos up to the last frame, the map of the scans so far and a ``run.json`` that says
-what happened.
+what happened. Every run also gets the trajectory at the scan stamps (TUM and KITTI),
+``image_frames.json`` and ``report.html``; with ``output.mcap``, ``semantic.mcap``.
 
 Example::
 
@@ -33,19 +34,28 @@ import numpy as np
 
 from semfuse_cli import __version__
 from semfuse_cli.errors import SemfuseError
-from semfuse_cli.export import RunFolder, write_json_atomic, write_text_atomic
+from semfuse_cli.export import (
+    PoseTrack,
+    RunFolder,
+    SemanticMcapWriter,
+    write_json_atomic,
+    write_text_atomic,
+    write_trajectory,
+)
+from semfuse_cli.export.report_html import REPORT_FILE, build_report_html, write_report_html
 from semfuse_cli.frames import LidarScan
 from semfuse_cli.fusion import CloudFuser, ImageFuser, ImageRig
-from semfuse_cli.geometry import CameraModel
+from semfuse_cli.geometry import CameraModel, GeometryError, TfTree, Trajectory
 from semfuse_cli.logs import Log, open_log
 from semfuse_cli.logs.inspect import first_encodings
-from semfuse_cli.mapping import SemanticVoxelMap, write_map_ply
+from semfuse_cli.mapping import SemanticVoxelMap, VoxelSnapshot, write_map_ply
 from semfuse_cli.models.lidar_input import ChannelStatisticsAccumulator
 from semfuse_cli.pipeline.config import ProcessConfig, dump_config
 from semfuse_cli.pipeline.context import LogContext, ScanSample, read_context
 from semfuse_cli.pipeline.errors import PipelineError
 from semfuse_cli.pipeline.image_stage import ImageStage
 from semfuse_cli.pipeline.interrupts import DeferredInterrupt
+from semfuse_cli.pipeline.mcap_stream import McapStream, sensor_extrinsics
 from semfuse_cli.pipeline.perception import Perception, load_perception
 from semfuse_cli.pipeline.resolution import FrameScaler
 from semfuse_cli.pipeline.scan_stage import LabeledScan, ScanStage
@@ -70,6 +80,7 @@ MAP_FILES = {
     "long": "semantic_map_long.ply",
     "npz": "semantic_map.npz",
 }
+MCAP_FILE = "semantic.mcap"
 
 
 @dataclass(frozen=True, slots=True)
@@ -169,6 +180,10 @@ class _Run:
         self.timer = StageTimer()
         self.notes: list[str] = []
         self.report: dict[str, Any] = {}
+        self._snapshot: VoxelSnapshot | None = None  # the map the report pictures
+        self._track: PoseTrack | None = None  # the poses of the trajectory files
+        self._tf: TfTree | None = None
+        self._camera_frames: list[str] = []
 
     # ----------------------------------------------------------------------- set-up
     def _window(self) -> tuple[int | None, int | None]:
@@ -320,6 +335,8 @@ class _Run:
             jpeg_reduction=reductions,
         )
         self._describe(selection, ctx, perception, start, end)
+        self._tf = ctx.tf
+        self._camera_frames = [c.frame_id for c in (rgb_cam, thermal_cam) if c is not None]
         interrupted = False
         error: SemfuseError | None = None
         expected = self._expected_scans(selection, start, end)
@@ -332,6 +349,8 @@ class _Run:
         cloud_path = Worker("cloud-path", max_pending=_BACKLOG, inline=inline)
         image_path = Worker("image-path", max_pending=_BACKLOG, inline=inline)
         scans.file_writer = image_path.submit
+        mcap = self._open_mcap(run, traj, ctx.tf, image_path.submit)
+        scans.mcap = images.mcap = mcap
         labeled: queue.SimpleQueue[LabeledScan] = queue.SimpleQueue()
         guard = handles.enter_context(DeferredInterrupt())
 
@@ -399,12 +418,44 @@ class _Run:
             scans=scans,
             images=images,
             voxel_map=voxel_map,
+            mcap=mcap,
             interrupted=interrupted,
             error=error,
         )
         if error is not None:
             raise error
         return RunSummary(run, self.report, self.notes, interrupted)
+
+    def _open_mcap(
+        self,
+        run: RunFolder,
+        traj: Trajectory | None,
+        tf: TfTree,
+        submit: Callable[[Callable[[], object]], None],
+    ) -> McapStream | None:
+        """``semantic.mcap`` when ``output.mcap`` asks for it (the camera extrinsics
+        first; the LiDAR's follow with its first scan)."""
+        out = self.config.output
+        if not out.mcap:
+            return None
+        tax = self.taxonomy
+        writer = SemanticMcapWriter(
+            run.file(MCAP_FILE),
+            class_names=tax.names,
+            colors=tax.colors,
+            metadata={"log": self.log.name},
+        )
+        stream = McapStream(
+            writer,
+            trajectory=traj,
+            tf=tf,
+            scores=out.mcap_scores,
+            map_interval_s=out.mcap_map_interval_s,
+        )
+        for frame in self._camera_frames:
+            stream.sensor_frame(self.log.start_ns or 0, frame)
+        stream.submit = submit
+        return stream
 
     def _expected_scans(
         self, selection: TopicSelection, start: int | None, end: int | None, limit: bool = True
@@ -478,6 +529,7 @@ class _Run:
         scans: ScanStage,
         images: ImageStage,
         voxel_map: SemanticVoxelMap | None,
+        mcap: McapStream | None,
         interrupted: bool,
         error: SemfuseError | None,
     ) -> None:
@@ -491,6 +543,10 @@ class _Run:
         if voxel_map is not None and voxel_map.num_scans:
             with self.timer.stage("write_map"):
                 outputs["map"] = self._write_map(run, voxel_map)
+        with self.timer.stage("write_products"):
+            self._products(
+                run, scans=scans, images=images, voxel_map=voxel_map, mcap=mcap, outputs=outputs
+            )
         c, ic = scans.counts, images.counts
         outputs["clouds"] = c.clouds_written
         outputs["clouds_dir"] = str(run.clouds_dir)
@@ -533,7 +589,89 @@ class _Run:
         )
         if stream.stats.first_error:
             self.report["counts"]["first_decode_error"] = stream.stats.first_error
+        self._write_report(run)
         write_json_atomic(run.file("run.json"), self.report)
+
+    def _products(
+        self,
+        run: RunFolder,
+        *,
+        scans: ScanStage,
+        images: ImageStage,
+        voxel_map: SemanticVoxelMap | None,
+        mcap: McapStream | None,
+        outputs: dict[str, Any],
+    ) -> None:
+        """The end-of-run files besides clouds, videos and map: the frame index, the
+        trajectory, the extrinsics (into run.json) and the semantic MCAP."""
+        index = images.write_frame_index()
+        if index is not None:
+            outputs["image_frames"] = index
+        traj = scans.trajectory
+        if traj is not None:
+            outputs["trajectory"] = self._write_trajectory(run, traj, scans.scan_stamps)
+            frames = [*scans.lidar_frames, *self._camera_frames]
+            if self._tf is not None:
+                edges = sensor_extrinsics(self._tf, traj.child_frame_id, frames)
+                self.report.setdefault("context", {})["static_tf"] = [
+                    {
+                        "parent": e.parent_frame_id,
+                        "child": e.child_frame_id,
+                        "transform": e.transform,
+                    }
+                    for e in edges
+                ]
+        elif scans.scan_stamps:
+            self.notes.append("no odometry: no trajectory files")
+        if scans.missing_fields:
+            missing = ", ".join(sorted(scans.missing_fields))
+            self.notes.append(f"output.cloud_fields: the LiDAR has no {missing}; clouds omit it")
+        if mcap is not None:
+            try:
+                mcap.finish(scans.scan_stamps, voxel_map, self._snapshot)
+            finally:
+                outputs["mcap"] = str(mcap.writer.close())
+
+    def _write_trajectory(
+        self, run: RunFolder, traj: Trajectory, stamps: list[int]
+    ) -> dict[str, Any] | None:
+        """``trajectory_tum.txt``, ``trajectory_kitti.txt`` and the KITTI times: the
+        odometry at the stored scans' stamps."""
+        if not stamps:
+            return None
+        at = np.asarray(stamps, dtype=np.int64)
+        try:
+            track = PoseTrack(at, traj.poses_at(at), traj.frame_id, traj.child_frame_id)
+        except GeometryError as err:
+            self.notes.append(f"trajectory files: {err}")
+            return None
+        files = write_trajectory(run.root, track)
+        self._track = track
+        return {
+            **files,
+            "frame_id": traj.frame_id,
+            "child_frame_id": traj.child_frame_id,
+            "poses": len(track),
+        }
+
+    def _write_report(self, run: RunFolder) -> None:
+        """``report.html`` from the finished report (a failure is a note, not an error:
+        the run's products are all written by now)."""
+        outputs = self.report["outputs"]
+        outputs["report"] = str(run.file(REPORT_FILE))
+        try:
+            text = build_report_html(
+                self.report,
+                taxonomy=self.taxonomy,
+                snapshot=self._snapshot,
+                track=self._track,
+                run_root=run.root,
+            )
+            write_report_html(run.file(REPORT_FILE), text)
+        except SemfuseError as err:
+            del outputs["report"]
+            self.notes.append(f"report.html: {err}")
+            self.report["notes"] = list(self.notes)
 
     def _write_map(self, run: RunFolder, voxel_map: SemanticVoxelMap) -> dict[str, Any]:
         files: dict[str, Any] = {}
@@ -547,6 +685,7 @@ class _Run:
             path = run.map_path(MAP_FILES[horizon])
             write_map_ply(snap, path, colors=colors)
             files[horizon] = {"file": str(path), "voxels": int(snap.labels.shape[0])}
+            self._snapshot = snap  # the long horizon where it is kept (best_snapshot's)
         npz = run.map_path(MAP_FILES["npz"])
         voxel_map.save_npz(npz)
         files["npz"] = str(npz)

@@ -8,7 +8,9 @@ map update (Eq. 6-13).
 Per-point label sources in each PLY (``evaluate`` reads each as one row of Table II):
 ``label`` (fused), ``label_lidar`` (adapted normalization), ``label_lidar_raw`` (training
 normalization) and ``label_image`` (image segmentation and detections only; ``unlabeled``
-outside the camera's view). Only valid returns become vertices.
+outside the camera's view). Only valid returns become vertices. ``output.cloud_fields``
+keeps the LiDAR's ``time``, ``ring`` and ``intensity`` too; with ``output.mcap`` each
+stored scan also goes to ``semantic.mcap`` (:class:`~semfuse_cli.pipeline.mcap_stream.McapStream`).
 """
 
 from __future__ import annotations
@@ -21,13 +23,14 @@ from pathlib import Path
 import numpy as np
 from numpy.typing import NDArray
 
-from semfuse_cli.export import ReleaseBehind, RunFolder, write_labeled_cloud
+from semfuse_cli.export import ReleaseBehind, RunFolder, best_snapshot, write_labeled_cloud
 from semfuse_cli.frames import LidarScan
 from semfuse_cli.fusion import CloudFuser, FusedCloud, Modality
 from semfuse_cli.fusion._scores import argmax_labels, labels_and_entropy
 from semfuse_cli.geometry import MotionChain, Trajectory, point_ranges
 from semfuse_cli.mapping import SemanticVoxelMap
 from semfuse_cli.pipeline.config import ProcessConfig
+from semfuse_cli.pipeline.mcap_stream import McapStream
 from semfuse_cli.pipeline.perception import Perception
 from semfuse_cli.pipeline.timing import StageTimer
 from semfuse_cli.sync import SyncedScan
@@ -35,6 +38,7 @@ from semfuse_cli.taxonomy import Taxonomy
 
 F32 = NDArray[np.float32]
 _IMAGE_BITS = np.uint8(Modality.RGB_SEG | Modality.RGB_DET | Modality.THERMAL_DET)
+_INT32 = np.iinfo(np.int32)
 
 
 @dataclass(frozen=True, slots=True, eq=False)
@@ -95,6 +99,12 @@ class ScanStage:
         # Where the PLY files are written: at once (None), or handed to another thread's
         # queue (the run's image path, which has time to spare; see pipeline.run).
         self.file_writer: Callable[[Callable[[], object]], None] | None = None
+        self.mcap: McapStream | None = None
+        # The stamps of the stored scans (the trajectory files' poses) and the LiDAR
+        # frames seen (their extrinsics go into run.json).
+        self.scan_stamps: list[int] = []
+        self.lidar_frames: dict[str, None] = {}
+        self.missing_fields: set[str] = set()
         c = taxonomy.num_classes
         self._uniform = np.float32(1.0 / c)
 
@@ -213,7 +223,22 @@ class ScanStage:
         extra["range"] = rng
         extra["entropy"] = fused.entropy
         extra["modalities"] = fused.modalities
+        extra.update(self._lidar_fields(scan))
         self._count(synced, fused)
+        self.scan_stamps.append(scan.stamp_ns)
+        self.lidar_frames[scan.frame_id] = None
+        frame = self._frame(scan, in_map)
+        if self.mcap is not None:
+            self.mcap.scan(
+                scan.stamp_ns,
+                frame,
+                points=points,
+                labels=fused.labels,
+                entropy=fused.entropy,
+                scores=fused.scores,
+                extra=extra,
+                sensor_frame=scan.frame_id,
+            )
         if self.config.output.clouds:
 
             def write() -> None:
@@ -233,6 +258,34 @@ class ScanStage:
                     self.voxel_map.integrate(points, fused.scores, scan.stamp_ns)
                 else:
                     self.voxel_map.integrate(points[keep], fused.scores[keep], scan.stamp_ns)
+            if self.mcap is not None and self.mcap.map_due(scan.stamp_ns):
+                with timer.stage("mcap_map"):
+                    self.mcap.voxel_map(scan.stamp_ns, frame, best_snapshot(self.voxel_map))
+
+    def _lidar_fields(self, scan: LidarScan) -> dict[str, NDArray[np.generic]]:
+        """The LiDAR fields ``output.cloud_fields`` keeps, of those the scan has (``time``:
+        int32 ns after the scan stamp; PLY has no 64-bit integers)."""
+        found: dict[str, NDArray[np.generic] | None] = {
+            "intensity": scan.intensity,
+            "ring": scan.ring,
+            "time": None
+            if scan.time_offset_ns is None
+            else np.clip(scan.time_offset_ns, _INT32.min, _INT32.max).astype(np.int32),
+        }
+        out: dict[str, NDArray[np.generic]] = {}
+        for name in self.config.output.cloud_fields:
+            values = found[name]
+            if values is None:
+                self.missing_fields.add(name)
+            else:
+                out[name] = values
+        return out
+
+    def _frame(self, scan: LidarScan, in_map: bool) -> str:
+        """The frame of a stored scan's points."""
+        if in_map and self.trajectory is not None:
+            return self.trajectory.frame_id
+        return "map" if in_map else scan.frame_id
 
     def _write(
         self,
@@ -245,9 +298,7 @@ class ScanStage:
         in_map: bool,
     ) -> Path:
         scan = synced.scan
-        frame = "map" if in_map else scan.frame_id
-        if in_map and self.trajectory is not None:
-            frame = self.trajectory.frame_id
+        frame = self._frame(scan, in_map)
         # A labeled scan holds its valid returns only (see label): one vertex per point.
         path = write_labeled_cloud(
             self.run.cloud_path(index, max(scan.stamp_ns, 0)),
