@@ -131,18 +131,18 @@ class SemanticMcapWriter:
         self._lock = threading.Lock()
         self._target: AbstractContextManager[Path] = atomic_write(self.path)
         tmp = self._target.__enter__()
-        try:
-            self._file: IO[bytes] = tmp.open("wb")
-        except OSError as err:
-            self._discard()
-            raise ExportFileError(f"cannot write {self.path}: {err}.") from err
-        self._stream = McapRos2Stream(self._file, store=semantic_store())
         info = {
             "class_names": json.dumps(list(self.class_names)),
             "class_colors": json.dumps(table.tolist()),
             **(metadata or {}),
         }
-        self._stream.add_metadata("semfuse", dict(info))
+        try:
+            self._file: IO[bytes] = tmp.open("wb")
+            self._stream = McapRos2Stream(self._file, store=semantic_store())
+            self._stream.add_metadata("semfuse", dict(info))
+        except OSError as err:
+            self._discard()
+            raise ExportFileError(f"cannot write {self.path}: {err}.") from err
         self._closed = False
         self.messages = 0
 
@@ -151,7 +151,10 @@ class SemanticMcapWriter:
         with self._lock:
             if self._closed:
                 raise ExportFileError(f"{self.path} is closed; open a new SemanticMcapWriter.")
-            self._stream.write(topic, msgtype, stamp_ns, msg, **kw)
+            try:
+                self._stream.write(topic, msgtype, stamp_ns, msg, **kw)
+            except OSError as err:
+                raise ExportFileError(f"writing {self.path} failed: {err}.") from err
             self.messages += 1
 
     def cloud(

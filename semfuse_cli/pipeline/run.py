@@ -45,7 +45,7 @@ from semfuse_cli.export import (
 from semfuse_cli.export.report_html import REPORT_FILE, build_report_html, write_report_html
 from semfuse_cli.frames import LidarScan
 from semfuse_cli.fusion import CloudFuser, ImageFuser, ImageRig
-from semfuse_cli.geometry import CameraModel, GeometryError, TfTree, Trajectory
+from semfuse_cli.geometry import CameraModel, TfTree, Trajectory
 from semfuse_cli.logs import Log, open_log
 from semfuse_cli.logs.inspect import first_encodings
 from semfuse_cli.mapping import SemanticVoxelMap, VoxelSnapshot, write_map_ply
@@ -603,13 +603,20 @@ class _Run:
         outputs: dict[str, Any],
     ) -> None:
         """The end-of-run files besides clouds, videos and map: the frame index, the
-        trajectory, the extrinsics (into run.json) and the semantic MCAP."""
-        index = images.write_frame_index()
-        if index is not None:
-            outputs["image_frames"] = index
+        trajectory, the extrinsics (into run.json) and the semantic MCAP. A product that
+        cannot be written is a note, as a video is: run.json is still written."""
+        try:
+            index = images.write_frame_index()
+            if index is not None:
+                outputs["image_frames"] = index
+        except SemfuseError as err:
+            self.notes.append(f"image_frames.json: {err}")
         traj = scans.trajectory
         if traj is not None:
-            outputs["trajectory"] = self._write_trajectory(run, traj, scans.scan_stamps)
+            try:
+                outputs["trajectory"] = self._write_trajectory(run, traj, scans.scan_stamps)
+            except SemfuseError as err:
+                self.notes.append(f"trajectory files: {err}")
             frames = [*scans.lidar_frames, *self._camera_frames]
             if self._tf is not None:
                 edges = sensor_extrinsics(self._tf, traj.child_frame_id, frames)
@@ -629,8 +636,10 @@ class _Run:
         if mcap is not None:
             try:
                 mcap.finish(scans.scan_stamps, voxel_map, self._snapshot)
-            finally:
                 outputs["mcap"] = str(mcap.writer.close())
+            except SemfuseError as err:
+                mcap.writer.abort()
+                self.notes.append(f"semantic.mcap: {err}")
 
     def _write_trajectory(
         self, run: RunFolder, traj: Trajectory, stamps: list[int]
@@ -640,11 +649,7 @@ class _Run:
         if not stamps:
             return None
         at = np.asarray(stamps, dtype=np.int64)
-        try:
-            track = PoseTrack(at, traj.poses_at(at), traj.frame_id, traj.child_frame_id)
-        except GeometryError as err:
-            self.notes.append(f"trajectory files: {err}")
-            return None
+        track = PoseTrack(at, traj.poses_at(at), traj.frame_id, traj.child_frame_id)
         files = write_trajectory(run.root, track)
         self._track = track
         return {

@@ -266,3 +266,23 @@ def test_export_rerun_without_the_sdk_says_how_to_install_it(
     code, _, err = _run(["export", "rerun", str(run_dir), "-o", str(out)], capsys)
     assert code == 2 and "pip install 'semfuse[rerun]'" in err
     assert err.startswith("semfuse: error: ") and not out.exists()
+
+
+def test_a_failing_semantic_mcap_is_a_note_and_the_run_finishes(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    from semfuse_cli.export import ExportFileError
+    from semfuse_cli.pipeline.mcap_stream import McapStream
+
+    def full_disk(*_: object) -> None:
+        raise ExportFileError("writing semantic.mcap failed: [Errno 28] No space left on device.")
+
+    monkeypatch.setattr(McapStream, "finish", full_disk)
+    cfg = load_process_config(standin_config(tmp_path, output={"mcap": True, "videos": False}))
+    summary = process_log(SAMPLE, tmp_path / "run", cfg, ProcessOptions(max_scans=2))
+    report = _report(tmp_path / "run")
+    assert report["error"] is None and "mcap" not in report["outputs"]
+    assert any(n.startswith("semantic.mcap: writing") for n in report["notes"])
+    assert summary.report["outputs"]["trajectory"]["poses"] == 2
+    assert not (tmp_path / "run" / "semantic.mcap").exists()
+    assert not list((tmp_path / "run").rglob(".*.partial"))
