@@ -37,6 +37,7 @@ demo: setup
 	$(BIN)/semfuse info $(SAMPLE)
 	$(BIN)/semfuse process $(SAMPLE) -o runs/urban_flight --overwrite --models sim
 	$(BIN)/semfuse evaluate runs/urban_flight --ground-truth $(SAMPLE:.mcap=.ply)
+	$(BIN)/python scripts/check_report.py runs/urban_flight --screenshot runs/urban_flight_report.png
 
 test: setup-train
 	$(BIN)/python -m pytest -q

@@ -67,6 +67,14 @@ def process_command(
     no_clouds: Annotated[
         bool, typer.Option("--no-clouds", help="Write no per-scan clouds.")
     ] = False,
+    mcap: Annotated[
+        bool,
+        typer.Option(
+            "--mcap",
+            help="Also write semantic.mcap (Foxglove: clouds, map, images, detections, TF) "
+            "during the run.",
+        ),
+    ] = False,
     quiet: Annotated[bool, typer.Option("--quiet", "-q", help="No progress bar.")] = False,
     dump_config: Annotated[
         bool,
@@ -94,6 +102,8 @@ def process_command(
 
       semfuse process damaged.mcap --skip-corrupt
 
+      semfuse process flight.mcap --mcap    # and open runs/flight/semantic.mcap in Foxglove
+
       semfuse process --dump-config > my.yaml
     """
     from semfuse_cli.errors import ConfigError
@@ -105,13 +115,14 @@ def process_command(
         cfg = cfg.with_overrides(models=cfg.models.with_set(models))
     if sources is not None:
         cfg = cfg.with_overrides(sources=parse_sources(sources))
-    if no_videos or no_clouds:
+    if no_videos or no_clouds or mcap:
         import dataclasses
 
         output = dataclasses.replace(
             cfg.output,
             videos=cfg.output.videos and not no_videos,
             clouds=cfg.output.clouds and not no_clouds,
+            mcap=cfg.output.mcap or mcap,
         )
         cfg = cfg.with_overrides(output=output)
     if dump_config:
@@ -192,6 +203,9 @@ def _run(
         typer.echo(f"  {line}")
     if counts.get("first_decode_error"):
         typer.echo(f"  first undecodable message: {counts['first_decode_error']}")
+    for key in ("mcap", "report"):
+        if key in outputs:
+            typer.echo(f"  {key}: {outputs[key]}")
     if summary.interrupted:
         signal = report.get("signal") or "interrupt"
         typer.echo(f"interrupted ({signal}): the run folder holds what was finished", err=True)

@@ -10,6 +10,8 @@ with a ``status``: ``complete``; ``interrupted`` (SIGINT, SIGTERM, SIGHUP) or ``
 (any error) still finish what was done: the clouds written so far, the videos up to the
 last frame, the map of the scans so far, and ``run.json`` says what that was. A run that
 goes to its end but drops most of its scans, or labels no point, fails too (``drops``).
+Every run also gets the trajectory at the scan stamps (TUM and KITTI),
+``image_frames.json`` and ``report.html``; with ``output.mcap``, ``semantic.mcap``.
 
 Example::
 
@@ -38,18 +40,22 @@ import numpy as np
 from semfuse_cli import __version__
 from semfuse_cli.errors import SemfuseError
 from semfuse_cli.export import (
+    PoseTrack,
     RunFolder,
+    SemanticMcapWriter,
     check_inputs_outside,
     write_json_atomic,
     write_text_atomic,
+    write_trajectory,
 )
+from semfuse_cli.export.report_html import REPORT_FILE, build_report_html, write_report_html
 from semfuse_cli.frames import LidarScan
 from semfuse_cli.fusion import CloudFuser, ImageFuser, ImageRig
-from semfuse_cli.geometry import CameraModel
+from semfuse_cli.geometry import CameraModel, TfTree, Trajectory
 from semfuse_cli.logs import Log, open_log
 from semfuse_cli.logs.decode.bounds import ImageBounds
 from semfuse_cli.logs.inspect import first_encodings
-from semfuse_cli.mapping import SemanticVoxelMap, write_map_ply
+from semfuse_cli.mapping import SemanticVoxelMap, VoxelSnapshot, write_map_ply
 from semfuse_cli.models.lidar_input import ChannelStatisticsAccumulator
 from semfuse_cli.pipeline.config import ProcessConfig, dump_config
 from semfuse_cli.pipeline.context import LogContext, ScanSample, read_context
@@ -57,6 +63,7 @@ from semfuse_cli.pipeline.drops import DropReport, RunFacts, run_problem, tally_
 from semfuse_cli.pipeline.errors import PipelineError, RunQualityError, UnexpectedError
 from semfuse_cli.pipeline.image_stage import ImageCounts, ImageStage
 from semfuse_cli.pipeline.interrupts import DeferredInterrupt, Interrupted
+from semfuse_cli.pipeline.mcap_stream import McapStream, sensor_extrinsics
 from semfuse_cli.pipeline.perception import Perception, load_perception
 from semfuse_cli.pipeline.resolution import FrameScaler, image_bounds
 from semfuse_cli.pipeline.scan_stage import LabeledScan, ScanCounts, ScanStage
@@ -84,6 +91,7 @@ MAP_FILES = {
     "long": "semantic_map_long.ply",
     "npz": "semantic_map.npz",
 }
+MCAP_FILE = "semantic.mcap"
 
 
 @dataclass(frozen=True, slots=True)
@@ -202,6 +210,7 @@ class _Stages:
     scans: ScanStage
     images: ImageStage
     no_valid_points: int = 0  # scans dropped before the cloud path: no valid return
+    mcap: McapStream | None = None
 
 
 @dataclass(slots=True)
@@ -284,6 +293,10 @@ class _Run:
         self.timer = StageTimer()
         self.notes: list[str] = []
         self.report: dict[str, Any] = {}
+        self._snapshot: VoxelSnapshot | None = None  # the map the report pictures
+        self._track: PoseTrack | None = None  # the poses of the trajectory files
+        self._tf: TfTree | None = None
+        self._camera_frames: list[str] = []
         self.drops = DropReport()
 
     # ----------------------------------------------------------------------- set-up
@@ -456,6 +469,8 @@ class _Run:
         its rig (with an RGB camera and its segmentation)."""
         cfg = self.config
         rgb_cam, thermal_cam = self._cameras(ctx, perception)
+        self._tf = ctx.tf
+        self._camera_frames = [c.frame_id for c in (rgb_cam, thermal_cam) if c is not None]
         traj = ctx.trajectory
         fuser = None
         if traj is not None and selection.lidar is not None:
@@ -503,7 +518,33 @@ class _Run:
             run=run,
             timer=self.timer,
         )
-        return _Stages(scans, images)
+        mcap = self._open_mcap(run, parts.ctx.trajectory)
+        scans.mcap = images.mcap = mcap
+        return _Stages(scans, images, mcap=mcap)
+
+    def _open_mcap(self, run: RunFolder, traj: Trajectory | None) -> McapStream | None:
+        """``semantic.mcap`` when ``output.mcap`` asks for it (the camera extrinsics
+        first; the LiDAR's follow with its first scan)."""
+        out = self.config.output
+        if not out.mcap or self._tf is None:
+            return None
+        tax = self.taxonomy
+        writer = SemanticMcapWriter(
+            run.file(MCAP_FILE),
+            class_names=tax.names,
+            colors=tax.colors,
+            metadata={"log": self.log.name},
+        )
+        stream = McapStream(
+            writer,
+            trajectory=traj,
+            tf=self._tf,
+            scores=out.mcap_scores,
+            map_interval_s=out.mcap_map_interval_s,
+        )
+        for frame in self._camera_frames:
+            stream.sensor_frame(self.log.start_ns or 0, frame)
+        return stream
 
     def _stream(self, parts: _Parts, stages: _Stages, guard: DeferredInterrupt) -> None:
         """Pass 2: every synced scan and image frame through its path, in order."""
@@ -519,6 +560,8 @@ class _Run:
         cloud_path = Worker("cloud-path", max_pending=_BACKLOG, inline=inline)
         image_path = Worker("image-path", max_pending=_BACKLOG, inline=inline)
         scans.file_writer = image_path.submit
+        if stages.mcap is not None:
+            stages.mcap.submit = image_path.submit
         labeled: queue.SimpleQueue[LabeledScan] = queue.SimpleQueue()
 
         def store_ready() -> None:
@@ -662,6 +705,18 @@ class _Run:
         stream = parts.stream
         if stages is not None:
             self._close_outputs(run, parts, stages, ending, outputs)
+            try:
+                with self.timer.stage("write_products"):
+                    self._products(
+                        run,
+                        scans=stages.scans,
+                        images=stages.images,
+                        voxel_map=parts.voxel_map,
+                        mcap=stages.mcap,
+                        outputs=outputs,
+                    )
+            except Exception as err:
+                ending.fail(err)
         c = stages.scans.counts if stages is not None else ScanCounts()
         ic = stages.images.counts if stages is not None else ImageCounts()
         sync: dict[str, Any] = {}
@@ -719,6 +774,7 @@ class _Run:
         )
         if stream.stats.first_error:
             self.report["counts"]["first_decode_error"] = stream.stats.first_error
+        self._write_report(run)
         try:
             write_json_atomic(run.file("run.json"), self.report)
         except SemfuseError as err:  # the marker without run.json says: incomplete
@@ -790,6 +846,94 @@ class _Run:
             "videos": sorted(outputs.get("videos", {})),
         }
 
+    def _products(
+        self,
+        run: RunFolder,
+        *,
+        scans: ScanStage,
+        images: ImageStage,
+        voxel_map: SemanticVoxelMap | None,
+        mcap: McapStream | None,
+        outputs: dict[str, Any],
+    ) -> None:
+        """The end-of-run files besides clouds, videos and map: the frame index, the
+        trajectory, the extrinsics (into run.json) and the semantic MCAP. A product that
+        cannot be written is a note, as a video is: run.json is still written."""
+        try:
+            index = images.write_frame_index()
+            if index is not None:
+                outputs["image_frames"] = index
+        except SemfuseError as err:
+            self.notes.append(f"image_frames.json: {err}")
+        traj = scans.trajectory
+        if traj is not None:
+            try:
+                written = self._write_trajectory(run, traj, scans.scan_stamps)
+                if written is not None:
+                    outputs["trajectory"] = written
+            except SemfuseError as err:
+                self.notes.append(f"trajectory files: {err}")
+            frames = [*scans.lidar_frames, *self._camera_frames]
+            if self._tf is not None:
+                edges = sensor_extrinsics(self._tf, traj.child_frame_id, frames)
+                self.report.setdefault("context", {})["static_tf"] = [
+                    {
+                        "parent": e.parent_frame_id,
+                        "child": e.child_frame_id,
+                        "transform": e.transform,
+                    }
+                    for e in edges
+                ]
+        elif scans.scan_stamps:
+            self.notes.append("no odometry: no trajectory files")
+        if scans.missing_fields:
+            missing = ", ".join(sorted(scans.missing_fields))
+            self.notes.append(f"output.cloud_fields: the LiDAR has no {missing}; clouds omit it")
+        if mcap is not None:
+            try:
+                mcap.finish(scans.scan_stamps, voxel_map, self._snapshot)
+                outputs["mcap"] = str(mcap.writer.close())
+            except SemfuseError as err:
+                mcap.writer.abort()
+                self.notes.append(f"semantic.mcap: {err}")
+
+    def _write_trajectory(
+        self, run: RunFolder, traj: Trajectory, stamps: list[int]
+    ) -> dict[str, Any] | None:
+        """``trajectory_tum.txt``, ``trajectory_kitti.txt`` and the KITTI times: the
+        odometry at the stored scans' stamps."""
+        if not stamps:
+            return None
+        at = np.asarray(stamps, dtype=np.int64)
+        track = PoseTrack(at, traj.poses_at(at), traj.frame_id, traj.child_frame_id)
+        files = write_trajectory(run.root, track)
+        self._track = track
+        return {
+            **files,
+            "frame_id": traj.frame_id,
+            "child_frame_id": traj.child_frame_id,
+            "poses": len(track),
+        }
+
+    def _write_report(self, run: RunFolder) -> None:
+        """``report.html`` from the finished report (a failure is a note, not an error:
+        the run's products are all written by now)."""
+        outputs = self.report["outputs"]
+        outputs["report"] = str(run.file(REPORT_FILE))
+        try:
+            text = build_report_html(
+                self.report,
+                taxonomy=self.taxonomy,
+                snapshot=self._snapshot,
+                track=self._track,
+                run_root=run.root,
+            )
+            write_report_html(run.file(REPORT_FILE), text)
+        except Exception as err:  # the report pictures the run; it must not fail it
+            del outputs["report"]
+            self.notes.append(f"report.html: {_describe_error(err)}")
+            self.report["notes"] = list(self.notes)
+
     def _write_map(self, run: RunFolder, voxel_map: SemanticVoxelMap) -> dict[str, Any]:
         files: dict[str, Any] = {}
         colors = self.taxonomy.colors
@@ -802,6 +946,7 @@ class _Run:
             path = run.map_path(MAP_FILES[horizon])
             write_map_ply(snap, path, colors=colors)
             files[horizon] = {"file": str(path), "voxels": int(snap.labels.shape[0])}
+            self._snapshot = snap  # the long horizon where it is kept (best_snapshot's)
         npz = run.map_path(MAP_FILES["npz"])
         voxel_map.save_npz(npz)
         files["npz"] = str(npz)
