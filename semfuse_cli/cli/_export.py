@@ -32,11 +32,11 @@ def export_mcap_command(
 
       semfuse export mcap runs/flight -o flight_semantic.mcap --scores --overwrite
     """
-    from semfuse_cli.export import check_target
+    from semfuse_cli.export import check_export_target
     from semfuse_cli.export.mcap_export import export_mcap
     from semfuse_cli.taxonomy import load_taxonomy
 
-    target = check_target(out, overwrite=overwrite)
+    target = check_export_target(out, overwrite=overwrite)
     summary = export_mcap(run, target, taxonomy=load_taxonomy(), scores=scores)
     kinds = ", ".join(f"{n} {k.removesuffix('Item').lower()}s" for k, n in summary.counts.items())
     typer.echo(
@@ -59,12 +59,12 @@ def export_rerun_command(
 
       rerun flight.rrd
     """
-    from semfuse_cli.export import check_target
+    from semfuse_cli.export import check_export_target
     from semfuse_cli.export.rerun_export import export_rerun, import_rerun
     from semfuse_cli.taxonomy import load_taxonomy
 
     import_rerun()  # the missing package first, before any other check
-    target = check_target(out, overwrite=overwrite)
+    target = check_export_target(out, overwrite=overwrite)
     summary = export_rerun(run, target, taxonomy=load_taxonomy())
     total = sum(summary.counts.values())
     typer.echo(f"wrote {target} ({total} items; map of {summary.map_voxels} voxels)")

@@ -71,7 +71,6 @@ from semfuse_cli.export.run_folder import (
     run_folder_of,
 )
 from semfuse_cli.export.semantic_mcap import SemanticMcapWriter
-from semfuse_cli.export.targets import check_target
 from semfuse_cli.export.trajectory import PoseTrack, read_tum, write_trajectory
 from semfuse_cli.export.video import (
     H264_ENCODERS,
@@ -109,7 +108,6 @@ __all__ = [
     "blend",
     "check_export_target",
     "check_inputs_outside",
-    "check_target",
     "colorize_labels",
     "copy_file_atomic",
     "draw_detections",

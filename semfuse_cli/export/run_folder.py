@@ -200,14 +200,14 @@ def run_folder_of(path: str | Path) -> Path | None:
     return None
 
 
-def check_export_target(out: str | Path, *, overwrite: bool) -> None:
-    """Raise unless ``semfuse export`` may write the file ``out``: never inside a run folder
-    (whose files are the run's, e.g. its lossless map), never onto a folder, and onto an
-    existing file only with ``overwrite``.
+def check_export_target(out: str | Path, *, overwrite: bool) -> Path:
+    """``out`` as a :class:`Path` when every ``semfuse export`` may write it: never inside a
+    run folder (whose files are the run's, e.g. its lossless map), never onto a folder,
+    into a folder that exists, and onto an existing file only with ``overwrite``.
 
     Raises:
-        RunFolderError: ``out`` lies inside a run folder, is a folder, or exists and
-            ``overwrite`` is False.
+        RunFolderError: ``out`` lies inside a run folder, is a folder, its folder does not
+            exist, or it exists and ``overwrite`` is False.
     """
     path = Path(out)
     run = run_folder_of(path)
@@ -218,10 +218,15 @@ def check_export_target(out: str | Path, *, overwrite: bool) -> None:
         )
     if path.is_dir():
         raise RunFolderError(f"{path} is a folder; give -o a file name.")
+    if not path.parent.is_dir():
+        raise RunFolderError(
+            f"the folder {path.parent} of {path.name} does not exist; create it first."
+        )
     if (path.exists() or path.is_symlink()) and not overwrite:
         raise RunFolderError(
             f"{path} already exists; pass --overwrite to replace it, or choose another -o."
         )
+    return path
 
 
 def check_inputs_outside(out_dir: str | Path, inputs: Sequence[str | Path]) -> None:

@@ -20,8 +20,10 @@ from semfuse_cli.export import (
     ExportFileError,
     ExportInputError,
     FrameIndex,
+    RunFolder,
+    RunFolderError,
     SemanticMcapWriter,
-    check_target,
+    check_export_target,
     read_frame_index,
 )
 from semfuse_cli.export.run_contents import CloudItem, PoseItem, RunContents, timeline
@@ -107,15 +109,18 @@ def test_writer_is_atomic_and_an_error_keeps_the_earlier_file(tmp_path: Path) ->
 
 def test_export_target_rule(tmp_path: Path) -> None:
     free = tmp_path / "new.mcap"
-    assert check_target(free, overwrite=False) == free
+    assert check_export_target(free, overwrite=False) == free
     free.write_bytes(b"x")
-    with pytest.raises(ExportFileError, match="already exists; pass --overwrite"):
-        check_target(free, overwrite=False)
-    assert check_target(free, overwrite=True) == free
-    with pytest.raises(ExportFileError, match="is a folder"):
-        check_target(tmp_path, overwrite=True)
-    with pytest.raises(ExportFileError, match="does not exist; create it first"):
-        check_target(tmp_path / "no" / "x.mcap", overwrite=True)
+    with pytest.raises(RunFolderError, match="already exists; pass --overwrite"):
+        check_export_target(free, overwrite=False)
+    assert check_export_target(free, overwrite=True) == free
+    with pytest.raises(RunFolderError, match="is a folder"):
+        check_export_target(tmp_path, overwrite=True)
+    with pytest.raises(RunFolderError, match="does not exist; create it first"):
+        check_export_target(tmp_path / "no" / "x.mcap", overwrite=True)
+    run = RunFolder(tmp_path / "run")
+    with pytest.raises(RunFolderError, match="lies inside the run folder"):
+        check_export_target(run.file("semantic.mcap"), overwrite=True)
 
 
 def test_frame_index_round_trip_and_errors(tmp_path: Path) -> None:
