@@ -8,7 +8,7 @@ STAMP  := $(VENV)/.installed
 TRAIN_STAMP := $(VENV)/.installed-train
 SAMPLE := sample_logs/urban_flight.mcap
 
-.PHONY: setup setup-train demo test lint format bench sample models clean
+.PHONY: setup setup-train demo test test-fast lint format bench sample models clean
 
 setup: $(STAMP)
 
@@ -41,6 +41,10 @@ demo: setup
 
 test: setup-train
 	$(BIN)/python -m pytest -q
+
+# The quick loop: everything but the end-to-end runs and real processes (marker `slow`).
+test-fast: setup-train
+	$(BIN)/python -m pytest -q -m "not slow"
 
 lint: setup
 	$(BIN)/ruff check .

@@ -18,6 +18,7 @@ def _run(args: list[str], capsys: pytest.CaptureFixture[str]) -> tuple[int, str,
     return int(done.value.code or 0), out.out, out.err
 
 
+@pytest.mark.slow
 def test_simulate_then_info(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
     out = tmp_path / "short.mcap"
     code, text, err = _run(

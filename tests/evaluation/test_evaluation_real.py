@@ -23,7 +23,7 @@ from semfuse_cli.taxonomy import load_taxonomy
 REAL = Path(__file__).resolve().parents[2].parent / "shared" / "real" / "semantickitti_000000"
 MAP = REAL / "annotated_map_25cm.ply"
 
-pytestmark = pytest.mark.real
+pytestmark = [pytest.mark.real, pytest.mark.slow]
 
 TAX = load_taxonomy()
 KITTI = TAX.label_map("semantickitti")

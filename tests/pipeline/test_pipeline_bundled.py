@@ -21,6 +21,8 @@ from semfuse_cli.pipeline.config import ProcessConfig
 from semfuse_cli.pipeline.run import process_log
 from semfuse_cli.taxonomy import load_taxonomy
 
+pytestmark = pytest.mark.slow  # end to end: real processes or whole runs
+
 
 def _run(tmp_path_factory: pytest.TempPathFactory, model_set: str) -> Path:
     run = tmp_path_factory.mktemp(model_set) / "run"

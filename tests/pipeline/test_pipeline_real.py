@@ -13,6 +13,8 @@ from semfuse_cli.export import read_labeled_cloud
 from semfuse_cli.pipeline.config import load_process_config
 from semfuse_cli.pipeline.run import process_log
 
+pytestmark = pytest.mark.slow  # end to end: real processes or whole runs
+
 OUSTER = REAL / "ouster_os1_128_urban.mcap"
 NUSCENES = REAL / "nuscenes_sample.mcap"
 

@@ -13,6 +13,8 @@ from pathlib import Path
 import pytest
 from pipeline_testdata import SAMPLE
 
+pytestmark = pytest.mark.slow  # end to end: real processes or whole runs
+
 
 @pytest.mark.skipif(os.name != "posix", reason="sends SIGINT")
 def test_sigint_finishes_what_was_done_and_exits_130(tmp_path: Path) -> None:

@@ -19,7 +19,10 @@ from pipeline_testdata import SAMPLE, SAMPLE_MAP, standin_config
 from semfuse_cli.cli import main
 from semfuse_cli.export.run_folder import MARKER
 
-pytestmark = pytest.mark.skipif(os.name != "posix", reason="POSIX signals")
+pytestmark = [
+    pytest.mark.skipif(os.name != "posix", reason="POSIX signals"),
+    pytest.mark.slow,  # real processes, signalled
+]
 
 # The child stores each scan 0.1 s slower, so that a signal always finds the run going.
 _CHILD = """

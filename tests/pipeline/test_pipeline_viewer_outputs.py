@@ -28,6 +28,8 @@ from semfuse_cli.logs import open_log
 from semfuse_cli.pipeline.config import load_process_config
 from semfuse_cli.pipeline.run import ProcessOptions, process_log
 
+pytestmark = pytest.mark.slow  # end to end: real processes or whole runs
+
 SCANS = 6
 OUTPUT = {
     "mcap": True,

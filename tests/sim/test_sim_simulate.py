@@ -140,6 +140,7 @@ def test_without_thermal_and_ground_truth_topics(tmp_path: Path) -> None:
     assert result.map_path is None and not (tmp_path / "f.ply").exists()
 
 
+@pytest.mark.slow
 def test_car_preset_with_shadows_and_progress(tmp_path: Path) -> None:
     calls: list[tuple[int, int]] = []
     result = simulate(
