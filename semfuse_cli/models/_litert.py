@@ -26,7 +26,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from semfuse_cli.models.errors import InferenceError, ModelError
-from semfuse_cli.models.runtime import RuntimeConfig, TensorInfo
+from semfuse_cli.models.runtime import RuntimeConfig, TensorInfo, select_input
 
 #: numpy dtypes as onnxruntime's type strings, which :class:`TensorInfo` carries.
 _TYPE_NAMES: Mapping[str, str] = {
@@ -104,20 +104,7 @@ class LiteRtSession:
         Raises:
             InferenceError: there is no such input, or several and no name was given.
         """
-        names = [i.name for i in self.inputs]
-        if name is None:
-            if len(self.inputs) != 1:
-                raise InferenceError(
-                    f"{self.path} has {len(self.inputs)} inputs ({', '.join(names)}); "
-                    "name the image input in the manifest as input.name."
-                )
-            return self.inputs[0]
-        for info in self.inputs:
-            if info.name == name:
-                return info
-        raise InferenceError(
-            f"{self.path} has no input '{name}'; its inputs are {', '.join(names)}."
-        )
+        return select_input(self.inputs, name, self.path)
 
     def run(self, feeds: Mapping[str, NDArray[Any]]) -> dict[str, NDArray[Any]]:
         """Run the graph; every output by name, quantized outputs dequantized to float32.

@@ -194,20 +194,7 @@ class OnnxSession:
         Raises:
             InferenceError: there is no such input, or several and no name was given.
         """
-        names = [i.name for i in self.inputs]
-        if name is None:
-            if len(self.inputs) != 1:
-                raise InferenceError(
-                    f"{self.path} has {len(self.inputs)} inputs ({', '.join(names)}); "
-                    "name the image input in the manifest as input.name."
-                )
-            return self.inputs[0]
-        for info in self.inputs:
-            if info.name == name:
-                return info
-        raise InferenceError(
-            f"{self.path} has no input '{name}'; its inputs are {', '.join(names)}."
-        )
+        return select_input(self.inputs, name, self.path)
 
     def run(self, feeds: Mapping[str, NDArray[Any]]) -> dict[str, NDArray[Any]]:
         """Run the graph; returns every output by name.
@@ -225,6 +212,27 @@ class OnnxSession:
                 f"{expected}): {err}"
             ) from err
         return {info.name: np.asarray(v) for info, v in zip(self.outputs, values, strict=True)}
+
+
+def select_input(inputs: Sequence[TensorInfo], name: str | None, path: Path) -> TensorInfo:
+    """The input of a session's ``inputs`` called ``name``, or the only one when ``name`` is
+    None (onnxruntime's and LiteRT's sessions alike).
+
+    Raises:
+        InferenceError: there is no such input, or several and no name was given.
+    """
+    names = [i.name for i in inputs]
+    if name is None:
+        if len(inputs) != 1:
+            raise InferenceError(
+                f"{path} has {len(inputs)} inputs ({', '.join(names)}); "
+                "name the image input in the manifest as input.name."
+            )
+        return inputs[0]
+    for info in inputs:
+        if info.name == name:
+            return info
+    raise InferenceError(f"{path} has no input '{name}'; its inputs are {', '.join(names)}.")
 
 
 def _tensor_info(arg: Any) -> TensorInfo:
