@@ -1,15 +1,18 @@
 """Benchmark `semfuse process` end to end on the >= 60 s benchmark flight.
 
-Usage: ``python scripts/bench/bench_process.py [--flight F.mcap] [--duration S] [--short S]``.
+Usage: ``python scripts/bench/bench_process.py [--flight F.mcap] [--duration S] [--short S]
+[--models sim,real]``.
 
 The benchmark flight is the simulator's full-rate UAV flight (OS0-128 at 1024 columns and
 10 Hz, RGB-D 848 x 480 at 30 Hz, thermal 640 x 512 at 9 Hz, odometry at 100 Hz), made once
 with ``bench_sim.py``'s settings into ``build/bench/bench_flight.mcap`` (several minutes;
-reused afterwards). Each run is a separate process with the bundled models and every
-output (clouds, videos, map, report), so its peak memory is its own: the flight's first
+reused afterwards). Each run is a separate process with one bundled model set (``sim``,
+the simulator-trained set the flight is made for, and ``real``, the default set for real
+recordings, in the same invocation: their figures are comparable) and every output
+(clouds, videos, map, report), so its peak memory is its own: the flight's first
 ``--short`` seconds, then the whole flight. Peak memory must not grow with flight length
 (the voxel map grows with the area flown over, not with time). Prints one ``name: value
-unit`` line per figure.
+unit`` line per figure, prefixed with the set.
 """
 
 from __future__ import annotations
@@ -40,9 +43,10 @@ def ensure_flight(path: Path, duration: float) -> Path:
     return path
 
 
-def run(flight: Path, out: Path, end_s: float | None) -> dict[str, object]:
+def run(flight: Path, out: Path, end_s: float | None, models: str) -> dict[str, object]:
     """One `semfuse process` in a fresh interpreter; returns its run.json."""
     cmd = [sys.executable, "-m", "semfuse_cli", "process", str(flight), "-o", str(out), "-q"]
+    cmd += ["--models", models]
     if end_s is not None:
         cmd += ["--end", f"{end_s:g}"]
     subprocess.run(cmd, check=True, stdout=subprocess.DEVNULL)
@@ -55,26 +59,34 @@ def main() -> None:
     parser.add_argument("--flight", type=Path, default=FLIGHT)
     parser.add_argument("--duration", type=float, default=60.0, help="flight to simulate (s)")
     parser.add_argument("--short", type=float, default=20.0, help="the short run's length (s)")
+    parser.add_argument("--models", default="sim,real", help="model sets, in this order")
     args = parser.parse_args()
     flight = ensure_flight(args.flight, args.duration)
     with tempfile.TemporaryDirectory() as tmp:
-        for label, end in (("short", args.short), ("full", None)):
-            report = run(flight, Path(tmp) / label, end)
-            load = report["load"]
-            counts = report["counts"]
-            assert isinstance(load, dict) and isinstance(counts, dict)
-            timing = report["timing_ms"]
-            assert isinstance(timing, dict)
-            print(f"{label}_scans: {counts['scans']} scans")
-            print(f"{label}_image_frames: {counts['image_frames_processed']} frames")
-            print(f"{label}_wall: {load['wall_s']:.1f} s")
-            print(f"{label}_scans_per_s: {load['scans_per_s']:.2f} scans/s")
-            print(f"{label}_frames_per_s: {load['image_frames_per_s']:.2f} frames/s")
-            print(f"{label}_cpu_load: {load['cpu_load_percent']:.0f} %")
-            print(f"{label}_peak_rss: {load['peak_rss_mib']:.0f} MiB")
-            if label == "full":
-                for stage, row in sorted(timing.items(), key=lambda kv: -kv[1]["total_s"]):
-                    print(f"stage_{stage}: {row['mean_ms']:.1f} ms mean, {row['count']} calls")
+        for models in args.models.split(","):
+            bench_set(flight, Path(tmp) / models, models, args.short)
+
+
+def bench_set(flight: Path, tmp: Path, models: str, short: float) -> None:
+    """The short and the full run of one model set."""
+    for run_label, end in (("short", short), ("full", None)):
+        label = f"{models}_{run_label}"
+        report = run(flight, tmp / run_label, end, models)
+        load = report["load"]
+        counts = report["counts"]
+        assert isinstance(load, dict) and isinstance(counts, dict)
+        timing = report["timing_ms"]
+        assert isinstance(timing, dict)
+        print(f"{label}_scans: {counts['scans']} scans")
+        print(f"{label}_image_frames: {counts['image_frames_processed']} frames")
+        print(f"{label}_wall: {load['wall_s']:.1f} s")
+        print(f"{label}_scans_per_s: {load['scans_per_s']:.2f} scans/s")
+        print(f"{label}_frames_per_s: {load['image_frames_per_s']:.2f} frames/s")
+        print(f"{label}_cpu_load: {load['cpu_load_percent']:.0f} %")
+        print(f"{label}_peak_rss: {load['peak_rss_mib']:.0f} MiB")
+        if run_label == "full":
+            for stage, row in sorted(timing.items(), key=lambda kv: -kv[1]["total_s"]):
+                print(f"{models}_stage_{stage}: {row['mean_ms']:.1f} ms mean, {row['count']} calls")
 
 
 if __name__ == "__main__":
