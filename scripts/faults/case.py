@@ -60,6 +60,7 @@ class Plan:
             they do to every other user.
         timeout_s: a shorter limit per command than the campaign's (a case that may run
             forever on a bug).
+        notes: remarks kept with the outcome (why success is right here, say).
     """
 
     steps: list[Step]
@@ -91,8 +92,3 @@ class Case:
 def step(*args: str | Path, expect: frozenset[int] = ERROR) -> Step:
     """A step from command-line words (paths become strings)."""
     return Step(tuple(str(a) for a in args), expect)
-
-
-def single(*args: str | Path, expect: frozenset[int] = ERROR, **plan: object) -> Plan:
-    """A plan of one step."""
-    return Plan([step(*args, expect=expect)], **plan)  # type: ignore[arg-type]

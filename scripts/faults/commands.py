@@ -39,7 +39,8 @@ def export_map(
 def simulate(
     out: Path | str, *extra: str, expect: frozenset[int] = ERROR, duration: float = 0.2
 ) -> Step:
-    """``semfuse simulate OUT --duration 0.2 --columns 512 --no-thermal``: a short flight."""
+    """``semfuse simulate OUT --duration 0.2 --columns 512 --no-camera --no-thermal``: a
+    short LiDAR flight (what the cases about where simulate writes need)."""
     return step(
         "simulate",
         out,
@@ -47,6 +48,7 @@ def simulate(
         f"{duration:g}",
         "--columns",
         "512",
+        "--no-camera",
         "--no-thermal",
         *extra,
         expect=expect,

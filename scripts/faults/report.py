@@ -79,7 +79,9 @@ def failures(outcomes: Sequence[Outcome]) -> str:
         if "error-line" in o.failures:
             why.append("stderr does not end in one 'semfuse: error:' line")
         if "memory" in o.failures and o.rss_delta_mb is not None:
-            why.append(f"peak RSS {o.rss_delta_mb:+.0f} MB over a normal run")
+            capped = any(s.memory_capped for s in o.steps)
+            cap = " (killed at the memory cap)" if capped else ""
+            why.append(f"peak RSS {o.rss_delta_mb:+.0f} MB over a normal run{cap}")
         lines.append(f"{o.id} [{', '.join(o.failures)}]: {'; '.join(why)}")
     return "\n".join(lines)
 

@@ -2,7 +2,7 @@
 
 A real process is ``python -m semfuse_cli ARGS`` in the case folder, with SIGINT, SIGTERM
 and SIGHUP at their defaults (however the campaign itself was started: a background job
-ignores SIGINT, and children inherit that), reaped with ``os.wait4`` for its peak RSS.
+ignores SIGINT, and children inherit that), watched for its peak RSS as it runs.
 A memory guard kills a command whose RSS passes a cap, to keep a decompression bomb from
 taking the machine down; such a case fails the memory criterion anyway.
 """
@@ -206,16 +206,23 @@ def _watch(
     limits: Limits,
 ) -> tuple[int, int, bool, bool, list[str]]:
     """Wait for ``proc`` while sending its signals and guarding time and memory:
-    (wait status, peak RSS in KB, timed out, killed at the memory cap, signals not sent)."""
+    (wait status, peak RSS in KB, timed out, killed at the memory cap, signals not sent).
+
+    The peak is the command's own high-water mark (``VmHWM``, read as it runs): the
+    ``ru_maxrss`` that ``wait4`` reports starts from this process's RSS at the fork, which
+    ``exec`` does not reset.
+    """
     pending = list(triggers)
     timed_out = capped = False
-    page_kb = os.sysconf("SC_PAGE_SIZE") // 1024
+    peak_kb = 0
     while True:
-        pid, status, usage = os.wait4(proc.pid, os.WNOHANG)
+        pid, status, _ = os.wait4(proc.pid, os.WNOHANG)
         if pid:
             proc.returncode = os.waitstatus_to_exitcode(status)
             unsent = [f"{signal.Signals(t.signal).name} ({t.when or t.after_s})" for t in pending]
-            return status, int(usage.ru_maxrss), timed_out, capped, unsent
+            return status, peak_kb, timed_out, capped, unsent
+        rss_kb, hwm_kb = _memory_kb(proc.pid)
+        peak_kb = max(peak_kb, hwm_kb)
         elapsed = time.perf_counter() - start
         if pending and _due(pending[0], folder, elapsed):
             os.kill(proc.pid, pending.pop(0).signal)
@@ -223,7 +230,7 @@ def _watch(
             if elapsed > limits.timeout_s:
                 timed_out = True
                 _kill_group(proc.pid)
-            elif _rss_kb(proc.pid, page_kb) > limits.memory_cap_mb * 1024:
+            elif rss_kb > limits.memory_cap_mb * 1024:
                 capped = True
                 _kill_group(proc.pid)
         time.sleep(_POLL_S)
@@ -235,12 +242,18 @@ def _due(trigger: Trigger, folder: Path, elapsed: float) -> bool:
     return trigger.when is None or len(list(folder.glob(trigger.when))) >= trigger.count
 
 
-def _rss_kb(pid: int, page_kb: int) -> int:
+def _memory_kb(pid: int) -> tuple[int, int]:
+    """The current and the peak RSS of a running process (0, 0 once it has exited)."""
+    values = {"VmRSS:": 0, "VmHWM:": 0}
     try:
-        with open(f"/proc/{pid}/statm", encoding="ascii") as f:
-            return int(f.read().split()[1]) * page_kb
+        with open(f"/proc/{pid}/status", encoding="ascii", errors="replace") as f:
+            for line in f:
+                words = line.split()
+                if words and words[0] in values:
+                    values[words[0]] = int(words[1])
     except (OSError, IndexError, ValueError):
-        return 0
+        pass
+    return values["VmRSS:"], values["VmHWM:"]
 
 
 def _kill_group(pid: int) -> None:
@@ -375,13 +388,18 @@ def _failures(outcome: Outcome) -> list[str]:
 
 
 def judge_memory(outcome: Outcome, normal_mb: dict[str, float]) -> None:
-    """Compare the case's peak RSS with a normal run's of the same command (``process``,
-    ``info``, ...) and add the ``memory`` failure above :data:`RSS_LIMIT_MB`."""
-    if outcome.rss_mb is None or not outcome.steps:
+    """Compare each step's peak RSS with a normal run's of the same command (``process``,
+    ``info``, ...; the smallest for others) and add the ``memory`` failure above
+    :data:`RSS_LIMIT_MB` or where the guard killed a step."""
+    deltas = []
+    for result in outcome.steps:
+        if result.rss_mb is None or not normal_mb:
+            continue
+        command = result.args[0] if result.args else ""
+        deltas.append(result.rss_mb - normal_mb.get(command, min(normal_mb.values())))
+    if not deltas:
         return
-    command = outcome.steps[0].args[0] if outcome.steps[0].args else ""
-    base = normal_mb.get(command, normal_mb.get("", 0.0))
-    outcome.rss_delta_mb = outcome.rss_mb - base
+    outcome.rss_delta_mb = max(deltas)
     capped = any(s.memory_capped for s in outcome.steps)
     if (outcome.rss_delta_mb > RSS_LIMIT_MB or capped) and "memory" not in outcome.failures:
         outcome.failures.append("memory")
