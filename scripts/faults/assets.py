@@ -33,7 +33,7 @@ THERMAL_INFO_TOPIC = "/thermal/camera_info"
 ODOM_TOPIC = "/odom"
 TF_TOPIC = "/tf_static"
 
-BUNDLED_MODELS = Path(__file__).resolve().parents[2] / "semfuse_cli" / "models" / "bundled"
+BUNDLED_MODELS = Path(__file__).resolve().parents[2] / "semfuse_cli" / "models" / "bundled" / "sim"
 
 
 class Assets:
@@ -97,8 +97,8 @@ class Assets:
         return run
 
     def model(self, role: str, dest: Path) -> Path:
-        """A copy of a bundled model folder (``model.onnx`` + ``manifest.yaml``) in ``dest``;
-        returns its manifest."""
+        """A copy of a bundled sim-set model folder (``model.onnx``, ``manifest.yaml``) in
+        ``dest``; returns its manifest."""
         folder = dest / role
         shutil.copytree(BUNDLED_MODELS / role, folder)
         return folder / "manifest.yaml"

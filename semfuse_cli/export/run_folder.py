@@ -41,6 +41,9 @@ from semfuse_cli.export.atomic import PARTIAL_SUFFIX, write_json_atomic
 from semfuse_cli.export.errors import RunFolderError
 
 MARKER = ".semfuse-run"
+#: Room set aside for ``run.json`` on a disk the run fills (see ``RunFolder._reserve``).
+RESERVE = ".semfuse-reserve"
+RESERVE_BYTES = 1 << 20
 #: The run report, written last: a marker without it is a run that never finished.
 RUN_REPORT = "run.json"
 _NAME_RE = re.compile(r"^[A-Za-z0-9_][A-Za-z0-9_.-]*$")
@@ -77,7 +80,9 @@ class RunFolder:
                 is False; it is not empty and not a semfuse run folder; or it cannot be
                 created or cleared.
         """
-        self._set_paths(Path(out_dir))
+        # Lexically normalized: `runs/../mine` is `mine`, whether or not `runs` exists, so
+        # the checks below look at the folder that will be written.
+        self._set_paths(Path(os.path.abspath(out_dir)))
         root = self.root
         check_inputs_outside(root, inputs)
         if root.exists() and not root.is_dir():
@@ -90,6 +95,24 @@ class RunFolder:
             write_json_atomic(root / MARKER, _marker_content())
         except OSError as err:
             raise RunFolderError(f"cannot create the output folder {root}: {err}.") from err
+        self._reserve()
+
+    def _reserve(self) -> None:
+        """Set aside room for the run's last file: a run that fills its disk still writes
+        ``run.json`` (:meth:`release_reserve` frees the room when it is refused). A disk
+        too full for the reserve itself gets none."""
+        try:
+            with (self.root / RESERVE).open("wb") as f:
+                f.write(bytes(RESERVE_BYTES))
+        except OSError:
+            (self.root / RESERVE).unlink(missing_ok=True)
+
+    def release_reserve(self) -> bool:
+        """Delete the room :meth:`_reserve` set aside; True when there was some."""
+        path = self.root / RESERVE
+        had = path.is_file()
+        path.unlink(missing_ok=True)
+        return had
 
     @classmethod
     def open(cls, run_dir: str | Path) -> RunFolder:

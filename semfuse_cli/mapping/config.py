@@ -96,16 +96,17 @@ class MapConfig:
                 f"got {self.dynamic_classes!r}."
             )
 
-    def check_classes(self, num_classes: int) -> None:
-        """Raise :class:`MapConfigError` when this config does not fit ``num_classes``."""
-        if self.dynamic_policy != "short_only":
+    def check_classes(self, num_classes: int, *, any_policy: bool = False) -> None:
+        """Raise :class:`MapConfigError` when this config does not fit ``num_classes``;
+        with ``any_policy`` also when ``dynamic_classes`` is unused (``keep``), as for a
+        user's config, where a class id that is none is a typo."""
+        if self.dynamic_policy != "short_only" and not any_policy:
             return
         bad = [c for c in self.dynamic_classes if c >= num_classes]
         if bad:
             raise MapConfigError(
                 f"mapping.dynamic_classes {bad} are not class ids of a {num_classes}-class "
-                f"taxonomy (valid: 0..{num_classes - 1}); fix the ids or use "
-                "dynamic_policy: keep."
+                f"taxonomy (valid: 0..{num_classes - 1}); fix the ids."
             )
         if len(set(self.dynamic_classes)) >= num_classes:
             raise MapConfigError(

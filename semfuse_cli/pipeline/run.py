@@ -400,6 +400,7 @@ class _Run:
         folder exists: a bad input (no TF to a camera, a NaN CameraInfo, an unknown class
         in the config) fails here and creates nothing."""
         cfg = self.config
+        cfg.mapping.check_classes(self.taxonomy.num_classes, any_policy=True)
         selection = self._select()
         start, end = self._window()
         available = {k for k in ("lidar", "rgb", "thermal") if getattr(selection, k)}
@@ -776,9 +777,20 @@ class _Run:
             self.report["counts"]["first_decode_error"] = stream.stats.first_error
         self._write_report(run)
         try:
-            write_json_atomic(run.file("run.json"), self.report)
+            self._write_run_json(run)
         except SemfuseError as err:  # the marker without run.json says: incomplete
             ending.fail(err)
+        finally:
+            run.release_reserve()
+
+    def _write_run_json(self, run: RunFolder) -> None:
+        """``run.json``; on a full disk, again once the room set aside for it is free."""
+        try:
+            write_json_atomic(run.file("run.json"), self.report)
+        except SemfuseError:
+            if not run.release_reserve():
+                raise
+            write_json_atomic(run.file("run.json"), self.report)
 
     def _close_outputs(
         self,

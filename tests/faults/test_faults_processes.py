@@ -28,10 +28,10 @@ def assets(tmp_path_factory: pytest.TempPathFactory) -> Assets:
 
 
 SIGNAL_CASES: dict[str, str | None] = {
-    "signals/sigint-first-cloud": "run.json has no status",
-    "signals/sigterm-first-cloud": "SIGTERM kills the run (exit -15), the folder without run.json",
-    "signals/sighup-folder-made": "SIGHUP kills the run (exit -1), the folder without run.json",
-    "signals/sigkill-at-start-rerun-overwrite": "the rerun's run.json has no status",
+    "signals/sigint-first-cloud": None,
+    "signals/sigterm-first-cloud": None,
+    "signals/sighup-folder-made": None,
+    "signals/sigkill-at-start-rerun-overwrite": None,
 }
 
 
@@ -47,7 +47,6 @@ def test_signal_ends_the_run_cleanly(case_id: str, assets: Assets, tmp_path: Pat
     assert not outcome.failures, failures([outcome])
 
 
-@pytest.mark.xfail(strict=True, reason="issue 15: a full disk leaves the run without run.json")
 def test_full_disk_fails_cleanly(assets: Assets, tmp_path: Path) -> None:
     if (why := mount_reason()) is not None:
         pytest.skip(why)
@@ -66,7 +65,6 @@ def normal_process_mb(assets: Assets, tmp_path_factory: pytest.TempPathFactory) 
     return outcome.rss_mb
 
 
-@pytest.mark.xfail(strict=True, reason="issue 15: the 30000 x 30000 PNG is decoded (GBs)")
 def test_decompression_bomb_stays_within_memory(
     normal_process_mb: float, assets: Assets, tmp_path: Path
 ) -> None:
