@@ -134,13 +134,18 @@ def _gt_edits() -> dict[str, tuple[GtEdit, frozenset[int]]]:
     }
 
 
+def _rewritten(run: Path) -> tuple[Path, ...]:
+    """What ``evaluate`` rewrites in a run on purpose: the run's page, with its evaluation."""
+    return (run / "report.html",)
+
+
 def _evaluate_with(edit: GtEdit, expect: frozenset[int]) -> Callable[[Assets, Path], Plan]:
     def build(assets: Assets, folder: Path) -> Plan:
         run = copy_into(assets.run(), folder)
         gt = copy_into(assets.ground_truth(), folder / "gt")
         copy_into(assets.ground_truth().with_suffix(".yaml"), folder / "gt")
         edit(gt)
-        return Plan([commands.evaluate(run, "-g", gt, expect=expect)])
+        return Plan([commands.evaluate(run, "-g", gt, expect=expect)], replaceable=_rewritten(run))
 
     return build
 
@@ -148,7 +153,7 @@ def _evaluate_with(edit: GtEdit, expect: frozenset[int]) -> Callable[[Assets, Pa
 def _evaluate_path(make: Callable[[Path], Path]) -> Callable[[Assets, Path], Plan]:
     def build(assets: Assets, folder: Path) -> Plan:
         run = copy_into(assets.run(), folder)
-        return Plan([commands.evaluate(run, "-g", make(folder))])
+        return Plan([commands.evaluate(run, "-g", make(folder))], replaceable=_rewritten(run))
 
     return build
 
@@ -284,7 +289,7 @@ def _on_run(edit: RunEdit, command: str, expect: frozenset[int]) -> Callable[[As
             step = commands.export_map(
                 run, folder / "exported.npz", "--format", "npz", expect=expect
             )
-        return Plan([step])
+        return Plan([step], replaceable=_rewritten(run) if command == "evaluate" else ())
 
     return build
 

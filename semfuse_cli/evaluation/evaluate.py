@@ -170,6 +170,15 @@ def evaluate_clouds(
         sources.append(
             SourceResult(name, property_of_source(name), tally.clouds, all_points, in_fov)
         )
+    fused = next((r for r in sources if r.name == "fused"), sources[0] if sources else None)
+    if fused is not None and fused.all_points.scores.counts.evaluated == 0:
+        counts = fused.all_points.scores.counts
+        raise EvaluationError(
+            f"no point of the {acc.clouds} clouds lies in a labelled voxel of the annotated "
+            f"map ({counts.outside_map} of {counts.total} points are outside it); the map "
+            "and the run do not overlap: check that the map is of this flight and in the "
+            "run's map frame, and its voxel size."
+        )
     gt_voxels = ground_truth.class_voxel_counts()
     gt_voxels.flags.writeable = False
     return EvaluationReport(

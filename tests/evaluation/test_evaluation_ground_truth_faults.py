@@ -58,3 +58,13 @@ def test_an_unlabeled_map_in_memory_scores_nothing() -> None:
     )
     with pytest.raises(EvaluationError, match=r"map gt\.ply has no labelled voxel \(1 voxels"):
         evaluate_clouds([cloud], gt)
+
+
+def test_a_map_that_does_not_overlap_the_run_is_an_error() -> None:
+    gt = build_annotated_map(np.zeros((1, 3)) + 0.5, [TAX.id_of("road")], 1.0, path=Path("gt.ply"))
+    far = np.full((3, 3), 500.0, np.float32)  # the run's points, 500 m from every voxel
+    cloud = LabeledCloud("c.ply", far, {"fused": np.zeros(3, np.uint8)})
+    with pytest.raises(
+        EvaluationError, match=r"no point of the 1 clouds lies in a labelled voxel .*3 of 3 points"
+    ):
+        evaluate_clouds([cloud], gt)
