@@ -8,7 +8,9 @@ from __future__ import annotations
 import contextlib
 import importlib
 import os
+import signal
 import sys
+import threading
 import traceback
 
 # The hot paths use small (N, 3) x (3, 3) products, which OpenBLAS threads slow down by an
@@ -95,6 +97,7 @@ def main(argv: list[str] | None = None) -> None:
     """
     args = sys.argv[1:] if argv is None else list(argv)
     usage_errors = _click_exception_types()
+    previous = _stop_on_termination()
     try:
         # The command itself, not typer's standalone wrapper: that one turns Ctrl-C into a
         # silent exit code and prints usage errors its own way.
@@ -125,7 +128,32 @@ def main(argv: list[str] | None = None) -> None:
             f"semfuse: error: unexpected {type(err).__name__}: {err} (this is a bug in "
             "semfuse; rerun with SEMFUSE_TRACEBACK=1 for the traceback and report it)"
         )
+    finally:
+        for signum, handler in previous.items():
+            signal.signal(signum, handler)
     sys.exit(code)
+
+
+def _stop_on_termination() -> dict[int, Any]:
+    """SIGTERM and SIGHUP stop a command as Ctrl-C does (exit 130) from the start, also
+    while it loads; one ignored when semfuse started (``nohup``'s SIGHUP) stays ignored.
+    The run installs its own handlers on top (``pipeline/interrupts.py``). Returns the
+    handlers replaced."""
+    replaced: dict[int, Any] = {}
+    if threading.current_thread() is not threading.main_thread():
+        return replaced
+    for name in ("SIGTERM", "SIGHUP"):
+        signum = getattr(signal, name, None)
+        if signum is None or signal.getsignal(signum) == signal.SIG_IGN:
+            continue
+        replaced[signum] = signal.signal(signum, _interrupt)
+    return replaced
+
+
+def _interrupt(signum: int, frame: Any) -> None:
+    from semfuse_cli.pipeline.interrupts import Interrupted
+
+    raise Interrupted(signum)
 
 
 def _fail(line: str, code: int = EXIT_ERROR) -> int:

@@ -116,3 +116,25 @@ def test_an_unexpected_exception_is_one_line(
         "semfuse: error: unexpected ValueError: boom (this is a bug in semfuse; rerun with "
         "SEMFUSE_TRACEBACK=1 for the traceback and report it)"
     ]
+
+
+@pytest.mark.parametrize("name", ["SIGTERM", "SIGHUP"])
+def test_sigterm_and_sighup_stop_any_command_with_130(
+    name: str, monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture[str]
+) -> None:
+    import os
+    import signal
+
+    signum = getattr(signal, name)
+    before = signal.getsignal(signum)
+
+    def terminated(**_: object) -> None:
+        os.kill(os.getpid(), signum)  # arrives while the command runs (or loads)
+        raise AssertionError("the signal did not stop the command")
+
+    monkeypatch.setattr("semfuse_cli.models.catalog.list_models", terminated)
+    with pytest.raises(SystemExit) as done:
+        main(["models", "list"])
+    assert done.value.code == 130
+    assert capsys.readouterr().err.strip() == "semfuse: interrupted"
+    assert signal.getsignal(signum) == before  # the previous handler is back
