@@ -38,11 +38,15 @@ class VoxelRuns:
         keys: ``(U,) uint64`` packed keys of the scan's distinct voxels, ascending.
         run: ``(N,) int64`` per point, the position of its voxel in ``keys``.
         counts: ``(U,) int64`` points per voxel.
+        low, high: ``(3,) int64`` smallest and largest voxel index per axis (zeros when
+            the scan has no points).
     """
 
     keys: NDArray[np.uint64]
     run: NDArray[np.int64]
     counts: NDArray[np.int64]
+    low: NDArray[np.int64]
+    high: NDArray[np.int64]
 
 
 def pack_coords(coords: NDArray[np.float32], voxel_size: float) -> NDArray[np.uint64]:
@@ -70,9 +74,10 @@ def voxel_runs(coords: NDArray[np.float32], voxel_size: float) -> VoxelRuns:
     """
     q, low, high = _floor_indices(coords, voxel_size)
     n = q.shape[1]
+    bounds = low.astype(np.int64), high.astype(np.int64)
     if n == 0:
         empty = np.zeros(0, dtype=np.int64)
-        return VoxelRuns(np.zeros(0, dtype=np.uint64), empty, empty)
+        return VoxelRuns(np.zeros(0, dtype=np.uint64), empty, empty, *bounds)
     bits = [int(span).bit_length() for span in (high - low).astype(np.int64).tolist()]
     point_bits = (n - 1).bit_length()
     local = sum(bits) + point_bits <= 64
@@ -110,8 +115,8 @@ def voxel_runs(coords: NDArray[np.float32], voxel_size: float) -> VoxelRuns:
         np.right_shift(keys, np.uint64(bits[2]), out=fields[1])
         fields[1] &= np.uint64((1 << bits[1]) - 1)
         np.bitwise_and(keys, np.uint64((1 << bits[2]) - 1), out=fields[2])
-        keys = _pack_columns(fields.view(np.int64) + low.astype(np.int64)[:, None])
-    return VoxelRuns(keys, run, counts)
+        keys = _pack_columns(fields.view(np.int64) + bounds[0][:, None])
+    return VoxelRuns(keys, run, counts, *bounds)
 
 
 def _floor_indices(
@@ -166,6 +171,24 @@ def pack(idx: NDArray[np.int64]) -> NDArray[np.uint64]:
     u = (np.asarray(idx, dtype=np.int64) + _OFFSET).astype(np.uint64)
     keys: NDArray[np.uint64] = (u[:, 0] << _SHIFT[0]) | (u[:, 1] << _SHIFT[1]) | u[:, 2]
     return keys
+
+
+def pack_columns(idx: NDArray[np.int64]) -> NDArray[np.uint64]:
+    """Pack ``(3, N) int64`` voxel indices (all in range) into ``(N,) uint64`` keys."""
+    return _pack_columns(np.asarray(idx, dtype=np.int64))
+
+
+def unpack_columns(keys: NDArray[np.uint64]) -> NDArray[np.int64]:
+    """Inverse of :func:`pack_columns`: ``(N,) uint64`` keys to ``(3, N) int64`` indices."""
+    k = np.asarray(keys, dtype=np.uint64)
+    out = np.empty((3, k.shape[0]), dtype=np.uint64)
+    np.right_shift(k, _SHIFT[0], out=out[0])
+    np.right_shift(k, _SHIFT[1], out=out[1])
+    out[1] &= np.uint64((1 << _BITS_XY) - 1)
+    np.bitwise_and(k, np.uint64((1 << _BITS_Z) - 1), out=out[2])
+    idx = out.view(np.int64)
+    idx -= _OFFSET[:, None]
+    return idx
 
 
 def unpack(keys: NDArray[np.uint64]) -> NDArray[np.int32]:

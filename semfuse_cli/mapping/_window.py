@@ -12,6 +12,7 @@ from __future__ import annotations
 from collections import deque
 from collections.abc import Iterable, Iterator
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
@@ -50,19 +51,20 @@ class WindowEvidence:
     contribute.
 
     Attributes:
-        rows: ``(W,) int64`` sorted distinct rows observed within the window.
+        rows: ``(W,)`` sorted distinct rows observed within the window (``int64``; voxel
+            keys, ``uint64``, for a map on disk).
         total: ``(W, C) float32`` sum of their window observations.
         static: ``(W, C) float32`` the same without dynamic observations.
         has_static: ``(W,) bool`` whether any non-dynamic observation is among them.
     """
 
-    rows: NDArray[np.int64]
+    rows: NDArray[Any]
     total: F32
     static: F32
     has_static: NDArray[np.bool_]
 
-    def lookup(self, rows: NDArray[np.int64]) -> tuple[NDArray[np.bool_], NDArray[np.int64]]:
-        """For map ``rows``: whether each is in the window, and its position here."""
+    def lookup(self, rows: NDArray[Any]) -> tuple[NDArray[np.bool_], NDArray[np.int64]]:
+        """For map ``rows`` (or keys): whether each is in the window, and its position here."""
         pos = np.searchsorted(self.rows, rows)
         inside = pos < self.rows.shape[0]
         inside[inside] = self.rows[pos[inside]] == rows[inside]
@@ -110,25 +112,45 @@ class ScanWindow:
         return self._evidence
 
     def _sum(self) -> WindowEvidence:
-        c = self._num_classes
         records = list(self._records)
-        if not records:
-            empty = np.zeros((0, c), dtype=np.float32)
-            return WindowEvidence(np.zeros(0, np.int64), empty, empty, np.zeros(0, np.bool_))
-        rows = np.concatenate([r.rows for r in records]).astype(np.int64)
-        order = np.argsort(rows, kind="stable")
-        rows = rows[order]
-        obs = np.concatenate([r.obs for r in records])[order].astype(np.float32)
-        dynamic = np.concatenate([r.dynamic for r in records])[order]
-        starts = _run_starts(rows)
-        total = np.add.reduceat(obs, starts, axis=0) if rows.size else obs
-        obs[dynamic] = 0.0  # zero log-likelihood: the observation contributes nothing
-        static = np.add.reduceat(obs, starts, axis=0) if rows.size else obs
-        has_static = np.add.reduceat((~dynamic).astype(np.int64), starts) > 0
-        return WindowEvidence(rows[starts], total, static, has_static)
+        return window_evidence(
+            [r.rows for r in records],
+            [r.obs for r in records],
+            [r.dynamic for r in records],
+            self._num_classes,
+        )
 
 
-def _run_starts(sorted_values: NDArray[np.int64]) -> NDArray[np.int64]:
+def window_evidence(
+    ids: list[NDArray[Any]],
+    obs: list[NDArray[np.floating]],
+    dynamic: list[NDArray[np.bool_]],
+    num_classes: int,
+) -> WindowEvidence:
+    """Per-voxel sums over the window's records (oldest first); ``ids`` name each record's
+    voxels (map rows, or voxel keys for a map on disk) and become ``WindowEvidence.rows``.
+
+    Each voxel's observations are summed in record order, whatever the ids are, so rows and
+    keys give bit-identical sums."""
+    if not ids:
+        empty = np.zeros((0, num_classes), dtype=np.float32)
+        return WindowEvidence(np.zeros(0, np.int64), empty, empty, np.zeros(0, np.bool_))
+    all_ids = np.concatenate(ids)
+    if all_ids.dtype != np.uint64:
+        all_ids = all_ids.astype(np.int64)
+    order = np.argsort(all_ids, kind="stable")
+    all_ids = all_ids[order]
+    values = np.concatenate(obs)[order].astype(np.float32)
+    flags = np.concatenate(dynamic)[order]
+    starts = _run_starts(all_ids)
+    total = np.add.reduceat(values, starts, axis=0) if all_ids.size else values
+    values[flags] = 0.0  # zero log-likelihood: the observation contributes nothing
+    static = np.add.reduceat(values, starts, axis=0) if all_ids.size else values
+    has_static = np.add.reduceat((~flags).astype(np.int64), starts) > 0
+    return WindowEvidence(all_ids[starts], total, static, has_static)
+
+
+def _run_starts(sorted_values: NDArray[Any]) -> NDArray[np.int64]:
     is_start = np.ones(sorted_values.shape[0], dtype=np.bool_)
     is_start[1:] = sorted_values[1:] != sorted_values[:-1]
     return np.flatnonzero(is_start)

@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, fields
 from typing import Literal
 
 from semfuse_cli.mapping.errors import MapConfigError
@@ -16,6 +16,9 @@ Horizon = Literal["short", "long"]
 
 #: Upper bound of ``horizon_scans``; the window costs about ``n * 35 B`` per voxel of a scan.
 MAX_HORIZON_SCANS = 10_000
+#: Settings of where the map is kept (memory or disk), not of what it holds: they are not
+#: stored in map files and maps that differ only in them merge.
+STORAGE_FIELDS = ("tile_size", "working_radius")
 
 
 @dataclass(frozen=True, slots=True)
@@ -45,6 +48,13 @@ class MapConfig:
             ``"mean"`` takes their geometric mean, so each scan is one vote per voxel.
         deque_dtype: storage type of the per-scan log-probabilities in the deque;
             ``"float16"`` halves the window's memory, ``"float32"`` keeps them exact.
+        tile_size: edge length in metres of the cubic tiles a map with a spill folder keeps
+            in memory or on disk, rounded to a whole number of voxels (see
+            :attr:`tile_voxels`).
+        working_radius: tiles farther than this many metres from the latest scan's centre,
+            and observed by none of the last ``n`` scans, are written to the spill folder and
+            leave memory (read back when a scan reaches them again); ``0`` keeps every tile
+            in memory. Only maps given a spill folder spill.
     """
 
     voxel_size: float = 0.25
@@ -55,6 +65,8 @@ class MapConfig:
     min_probability: float = 1e-6
     point_fusion: PointFusion = "product"
     deque_dtype: DequeDtype = "float16"
+    tile_size: float = 32.0
+    working_radius: float = 150.0
 
     def __post_init__(self) -> None:
         if not (isinstance(self.voxel_size, int | float) and math.isfinite(self.voxel_size)):
@@ -83,6 +95,7 @@ class MapConfig:
                 "mapping.horizon_scans = 0 with eviction = 'drop' would discard every scan; "
                 "set eviction: fold or horizon_scans >= 1."
             )
+        self._check_storage()
         if not (0.0 < self.min_probability < 1.0):
             raise MapConfigError(
                 f"mapping.min_probability must lie in (0, 1), got {self.min_probability!r}; "
@@ -95,6 +108,31 @@ class MapConfig:
                 "mapping.dynamic_classes must be non-negative integer class ids, "
                 f"got {self.dynamic_classes!r}."
             )
+
+    def _check_storage(self) -> None:
+        for key in STORAGE_FIELDS:
+            value = getattr(self, key)
+            if isinstance(value, bool) or not (
+                isinstance(value, int | float) and math.isfinite(value) and value >= 0
+            ):
+                raise MapConfigError(
+                    f"mapping.{key} must be a finite number of metres >= 0, got {value!r}."
+                )
+        if self.tile_size < self.voxel_size:
+            raise MapConfigError(
+                f"mapping.tile_size ({self.tile_size} m) must be at least one voxel "
+                f"({self.voxel_size} m); the default is 32 m."
+            )
+
+    @property
+    def tile_voxels(self) -> int:
+        """Voxels along each edge of a tile: ``tile_size / voxel_size``, rounded."""
+        return max(1, round(self.tile_size / self.voxel_size))
+
+    def content_fields(self) -> dict[str, object]:
+        """The settings that decide the map's content (all but :data:`STORAGE_FIELDS`), as
+        stored in map files and compared by merges."""
+        return {f.name: getattr(self, f.name) for f in fields(self) if f.name not in STORAGE_FIELDS}
 
     def check_classes(self, num_classes: int) -> None:
         """Raise :class:`MapConfigError` when this config does not fit ``num_classes``."""

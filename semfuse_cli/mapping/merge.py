@@ -17,7 +17,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from semfuse_cli.mapping._window import ScanRecord, normalized_or_zero
-from semfuse_cli.mapping.config import MapConfig
+from semfuse_cli.mapping.config import STORAGE_FIELDS, MapConfig
 from semfuse_cli.mapping.errors import MapMergeError
 from semfuse_cli.mapping.voxel_map import SemanticVoxelMap
 
@@ -67,7 +67,7 @@ def _check_compatible(a: SemanticVoxelMap, b: SemanticVoxelMap) -> None:
     diffs = [
         f"{f.name}: {getattr(a.config, f.name)!r} vs {getattr(b.config, f.name)!r}"
         for f in fields(MapConfig)
-        if getattr(a.config, f.name) != getattr(b.config, f.name)
+        if f.name not in STORAGE_FIELDS and getattr(a.config, f.name) != getattr(b.config, f.name)
     ]
     if diffs:
         raise MapMergeError(

@@ -10,7 +10,6 @@ from __future__ import annotations
 
 import json
 import zipfile
-from dataclasses import asdict
 from pathlib import Path
 from typing import Any
 
@@ -26,7 +25,7 @@ from semfuse_cli.mapping.voxel_map import SemanticVoxelMap
 
 FORMAT = "semfuse.semantic_voxel_map"
 VERSION = 1
-_PREFIX = "voxel_"
+PREFIX = "voxel_"
 
 
 def save_map_npz(voxel_map: SemanticVoxelMap, path: Path) -> None:
@@ -41,7 +40,7 @@ def save_map_npz(voxel_map: SemanticVoxelMap, path: Path) -> None:
         "format": np.array(FORMAT),
         "version": np.array(VERSION),
         "num_classes": np.array(c),
-        "config": np.array(json.dumps(asdict(voxel_map.config))),
+        "config": np.array(json.dumps(voxel_map.config.content_fields())),
         "scan_stamps_ns": stamps,
         "window_scan_ids": np.array([r.scan_id for r in window], dtype=np.int64),
         "window_offsets": np.cumsum([0] + [r.rows.shape[0] for r in window], dtype=np.int64),
@@ -51,7 +50,7 @@ def save_map_npz(voxel_map: SemanticVoxelMap, path: Path) -> None:
         ),
         "window_dynamic": np.concatenate([np.zeros(0, np.bool_)] + [r.dynamic for r in window]),
     }
-    payload.update({_PREFIX + name: arr for name, arr in cols.items()})
+    payload.update({PREFIX + name: arr for name, arr in cols.items()})
 
     with map_write_errors("voxel map"), atomic_write(path) as tmp, open(tmp, "wb") as fh:
         np.savez(fh, allow_pickle=False, **payload)
@@ -83,7 +82,7 @@ def load_map_npz(path: Path) -> SemanticVoxelMap:
     num_classes, config = _read_header(path, content)
     cols: dict[str, NDArray[Any]] = {}
     for col in columns(num_classes, config):
-        key = _PREFIX + col.name
+        key = PREFIX + col.name
         if key not in content:
             raise MapFileError(f"{path} lacks the per-voxel column {col.name!r}; it is damaged.")
         cols[col.name] = content[key]

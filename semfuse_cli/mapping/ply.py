@@ -2,15 +2,16 @@
 
 from __future__ import annotations
 
-from collections.abc import Iterator
+from collections.abc import Iterable, Iterator
 from pathlib import Path
 from typing import Literal
 
 import numpy as np
 from numpy.typing import NDArray
 
+from semfuse_cli.io.errors import FileInputError
 from semfuse_cli.io.ply import PlyElement, ply_properties, write_ply
-from semfuse_cli.mapping.errors import MapInputError, map_write_errors
+from semfuse_cli.mapping.errors import MapFileError, MapInputError, map_write_errors
 from semfuse_cli.mapping.snapshot import VoxelSnapshot
 
 Position = Literal["center", "mean"]
@@ -33,7 +34,8 @@ def ply_vertex_dtype(num_classes: int) -> np.dtype[np.void]:
     return np.dtype(fields)
 
 
-_CHUNK = 1 << 18
+#: Vertices per block written at a time.
+PLY_CHUNK = 1 << 18
 
 
 def default_palette(num_classes: int) -> NDArray[np.uint8]:
@@ -79,9 +81,46 @@ def write_map_ply(
         MapInputError: bad ``position`` or colour table.
         MapFileError: the file cannot be written.
     """
+
+    def chunks() -> Iterator[VoxelSnapshot]:
+        # Chunks of vertices keep the buffer small next to a map of millions of voxels.
+        for begin in range(0, snapshot.num_voxels, PLY_CHUNK):
+            yield _slice(snapshot, slice(begin, begin + PLY_CHUNK))
+
+    write_map_ply_chunks(
+        chunks(),
+        snapshot.num_voxels,
+        path,
+        num_classes=snapshot.num_classes,
+        voxel_size=snapshot.voxel_size,
+        horizon=snapshot.horizon,
+        colors=colors,
+        position=position,
+    )
+
+
+def write_map_ply_chunks(
+    chunks: Iterable[VoxelSnapshot],
+    count: int,
+    path: str | Path,
+    *,
+    num_classes: int,
+    voxel_size: float,
+    horizon: str,
+    colors: NDArray[np.uint8] | None = None,
+    position: Position = "center",
+) -> None:
+    """:func:`write_map_ply` of a snapshot given as consecutive chunks (``count`` voxels in
+    all, :data:`PLY_CHUNK` per chunk but the last, for the same bytes), e.g. streamed
+    from tiles.
+
+    Raises:
+        MapInputError: bad ``position`` or colour table.
+        MapFileError: the file cannot be written, or the chunks do not hold ``count`` voxels.
+    """
     if position not in ("center", "mean"):
         raise MapInputError(f"position must be 'center' or 'mean', got {position!r}.")
-    c = snapshot.num_classes
+    c = num_classes
     table = default_palette(c) if colors is None else np.asarray(colors)
     if table.shape != (c, 3) or table.dtype != np.uint8:
         raise MapInputError(
@@ -89,22 +128,33 @@ def write_map_ply(
             f"{table.shape} {table.dtype}."
         )
     dtype = ply_vertex_dtype(c)
-    element = PlyElement("vertex", snapshot.num_voxels, ply_properties(dtype))
+    element = PlyElement("vertex", count, ply_properties(dtype))
     comments = [
         "semfuse semantic voxel map",
-        f"voxel_size {snapshot.voxel_size!r}",
-        f"horizon {snapshot.horizon}",
+        f"voxel_size {voxel_size!r}",
+        f"horizon {horizon}",
         f"position {position}",
     ]
-
-    def chunks() -> Iterator[NDArray[np.void]]:
-        # Chunks of vertices keep the buffer small next to a map of millions of voxels.
-        for begin in range(0, snapshot.num_voxels, _CHUNK):
-            part = slice(begin, begin + _CHUNK)
-            yield _vertices(snapshot, part, table, position, dtype)
-
+    records = (_vertices(chunk, slice(None), table, position, dtype) for chunk in chunks)
     with map_write_errors("map PLY"):
-        write_ply(path, element, chunks(), comments=comments)
+        try:
+            write_ply(path, element, records, comments=comments)
+        except FileInputError as err:
+            raise MapFileError(f"the map PLY {path} was not written: {err}") from err
+
+
+def _slice(snapshot: VoxelSnapshot, part: slice) -> VoxelSnapshot:
+    """The voxels ``part`` of a snapshot (views)."""
+    names = ("keys", "centers", "means", "log_probs", "labels", "counts", "scan_counts")
+    views = {name: getattr(snapshot, name)[part] for name in names}
+    return VoxelSnapshot(
+        voxel_size=snapshot.voxel_size,
+        horizon=snapshot.horizon,
+        first_ns=snapshot.first_ns[part],
+        last_ns=snapshot.last_ns[part],
+        entropy=snapshot.entropy[part],
+        **views,
+    )
 
 
 def _vertices(

@@ -23,20 +23,24 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from semfuse_cli.mapping import _half, _keys, _planes
+from semfuse_cli.mapping import _half, _keys, _planes, _readout, _tiles
+from semfuse_cli.mapping._spill import WorkingSet
 from semfuse_cli.mapping._store import VoxelStore, row_nbytes
 from semfuse_cli.mapping._voxel_hash import VoxelHashIndex
-from semfuse_cli.mapping._window import ScanRecord, ScanWindow
+from semfuse_cli.mapping._window import ScanRecord, ScanWindow, WindowEvidence
 from semfuse_cli.mapping.config import Horizon, MapConfig
-from semfuse_cli.mapping.errors import MapConfigError, MapHorizonError, MapInputError
-from semfuse_cli.mapping.log_bayes import entropy, log_normalize
+from semfuse_cli.mapping.errors import (
+    MapConfigError,
+    MapFileError,
+    MapInputError,
+    MapMergeError,
+)
+from semfuse_cli.mapping.log_bayes import entropy
 from semfuse_cli.mapping.snapshot import VoxelSnapshot
 
 F32 = NDArray[np.float32]
 I64 = NDArray[np.int64]
 
-#: Voxels per chunk when reading a whole map out, bounding the temporaries.
-_CHUNK_ROWS = 1 << 16
 #: Most negative log-probability a ``float16`` observation holds (its lowest finite value).
 FLOAT16_LOWEST = float(np.finfo(np.float16).min)
 #: Labels are exported as ``uint8``.
@@ -49,9 +53,23 @@ class SemanticVoxelMap:
     Args:
         num_classes: ``C``, the number of classes of the score vectors (2..256).
         config: the map settings; defaults to :class:`MapConfig` ``()``.
+        spill_dir: a folder (missing or empty) for tiles that leave memory: with one, the
+            map keeps the tiles within ``config.working_radius`` of the latest scan in memory
+            and writes the others there (see :mod:`semfuse_cli.mapping._spill`); without one
+            (or with ``working_radius = 0``) every voxel stays in memory.
+
+    Raises:
+        MapConfigError: a bad class count or a config that does not fit it.
+        MapFileError: ``spill_dir`` is a file or a folder with files in it.
     """
 
-    def __init__(self, num_classes: int, config: MapConfig | None = None) -> None:
+    def __init__(
+        self,
+        num_classes: int,
+        config: MapConfig | None = None,
+        *,
+        spill_dir: str | Path | None = None,
+    ) -> None:
         config = MapConfig() if config is None else config
         if isinstance(num_classes, bool) or not isinstance(num_classes, int | np.integer):
             raise MapConfigError(f"num_classes must be an integer, got {num_classes!r}.")
@@ -70,6 +88,9 @@ class SemanticVoxelMap:
         self._dynamic = np.zeros(self._num_classes, dtype=np.bool_)
         if config.dynamic_policy == "short_only":
             self._dynamic[list(config.dynamic_classes)] = True
+        self._working: WorkingSet | None = None
+        if spill_dir is not None and config.working_radius > 0:
+            self._working = WorkingSet(_empty_folder(Path(spill_dir)), config)
 
     # ------------------------------------------------------------------ properties
 
@@ -83,8 +104,20 @@ class SemanticVoxelMap:
 
     @property
     def num_voxels(self) -> int:
-        """Voxels observed at least once."""
-        return self._store.size
+        """Voxels observed at least once (in memory and in tile files)."""
+        on_disk = self._working.voxels_on_disk if self._working is not None else 0
+        return self._store.size + on_disk
+
+    @property
+    def spilled(self) -> bool:
+        """Whether tiles of this map have been written to its spill folder (then its
+        complete state is memory and folder together; see :meth:`save_tiles`)."""
+        return self._working is not None and self._working.spilled
+
+    @property
+    def spill_dir(self) -> Path | None:
+        """The folder tiles are spilled to (None: the map stays in memory)."""
+        return self._working.folder if self._working is not None else None
 
     @property
     def num_scans(self) -> int:
@@ -98,9 +131,12 @@ class SemanticVoxelMap:
 
     @property
     def nbytes(self) -> int:
-        """Bytes held by the map: voxel rows (with capacity slack), hash index, window of the
-        last ``n`` scans, scan table."""
-        return self._store.nbytes + self._index.nbytes + self._window.nbytes + 8 * len(self._stamps)
+        """Bytes held in memory by the map: voxel rows (with capacity slack), hash index,
+        window of the last ``n`` scans, scan table (tiles on disk excluded)."""
+        held = self._store.nbytes + self._index.nbytes + self._window.nbytes
+        if self._working is not None:
+            held += self._working.nbytes
+        return held + 8 * len(self._stamps)
 
     @property
     def window_nbytes(self) -> int:
@@ -148,7 +184,11 @@ class SemanticVoxelMap:
                 voxels.run, weights=coords[axis], minlength=voxels.counts.shape[0]
             )
 
-        # 3. Find the voxels' rows, appending rows for voxels seen for the first time.
+        # 3. Find the voxels' rows, appending rows for voxels seen for the first time
+        #    (after reading back the tiles on disk that the scan reaches).
+        working = self._working if voxels.counts.shape[0] else None
+        if working is not None:
+            self._read_tiles(working.touch(voxels.low, voxels.high, scan_id))
         rows = self._rows_for(voxels.keys, scan_id)
 
         # 4. Enter the observations into the window; fold or drop the scan leaving it.
@@ -157,6 +197,11 @@ class SemanticVoxelMap:
         # 5. Running mean position, counts and last observing scan.
         self._update_stats(rows, xyz_sum, voxels.counts, scan_id)
         self._stamps.append(int(stamp_ns))
+
+        # 6. Tiles far from this scan and outside the window leave memory.
+        if working is not None:
+            window_start = scan_id + 1 - self._config.horizon_scans
+            self._spill_tiles(working.due(voxels.low, voxels.high, window_start))
 
     def _check_scan(self, points: F32, scores: F32, stamp_ns: int) -> tuple[F32, F32]:
         points = np.asarray(points)
@@ -228,6 +273,8 @@ class SemanticVoxelMap:
         count = int(new.sum())
         if count:
             first = store.append(count)
+            if self._working is not None:
+                self._working.row_ids.append(count, first + self._working.voxels_on_disk)
             store["keys"][first : first + count] = voxel_keys[new]
             store["first_scan"][first : first + count] = scan_id
             self._index.insert(store["keys"][: store.size], first)
@@ -305,48 +352,151 @@ class SemanticVoxelMap:
         store["num_scans"][rows] += np.uint32(1)
         store["last_scan"][rows] = scan_id
 
+    # ------------------------------------------------------------------ tiles on disk
+
+    def _read_tiles(self, codes: NDArray[np.uint64]) -> None:
+        """Append the voxels of the tile files ``codes`` (tiles a scan reaches again)."""
+        if not codes.size:
+            return
+        from semfuse_cli.mapping.tile_io import read_tile
+
+        working, store = self._working, self._store
+        assert working is not None
+        parts = [
+            read_tile(
+                working.tile_file(code),
+                num_classes=self._num_classes,
+                config=self._config,
+                tile_voxels=working.tile_voxels,
+                index=_tiles.tile_indices(codes[i : i + 1])[0],
+                with_row_ids=True,
+            )
+            for i, code in enumerate(codes)  # a loop over tiles
+        ]
+        count = sum(int(cols["keys"].shape[0]) for cols in parts)
+        first = store.append(count)
+        for name in store.arrays:
+            store[name][first : first + count] = np.concatenate([cols[name] for cols in parts])
+        working.row_ids.put(first, np.concatenate([cols["row_ids"] for cols in parts]))
+        self._index.insert(store["keys"][: store.size], first)
+
+    def _spill_tiles(self, codes: NDArray[np.uint64]) -> None:
+        """Write the voxels of tiles ``codes`` (sorted; outside the window) to their files
+        and drop them from memory."""
+        if not codes.size:
+            return
+        from semfuse_cli.mapping.tile_io import write_tile
+
+        working, store = self._working, self._store
+        assert working is not None
+        size = store.size
+        keys = store["keys"][:size]
+        row_tiles = _tiles.tile_codes(keys, working.tile_voxels)
+        pos = np.minimum(np.searchsorted(codes, row_tiles), codes.shape[0] - 1)
+        leaving = codes[pos] == row_tiles
+        if not working.row_ids.active:
+            working.row_ids.start(size)
+        ids = working.row_ids.view(size)
+        counts = np.zeros(codes.shape[0], np.int64)
+        working.folder.mkdir(parents=True, exist_ok=True)
+        for tile, rows in _group_by_tile(np.flatnonzero(leaving), row_tiles, keys):
+            cols = {name: store.take(name, rows) for name in store.arrays}
+            index = _tiles.tile_indices(np.array([tile], np.uint64))[0]
+            write_tile(working.folder, index, working.tile_voxels, cols, ids[rows])
+            counts[np.searchsorted(codes, tile)] = rows.shape[0]
+        self._keep_rows(~leaving)
+        working.spilled_out(codes, counts)
+
+    def _keep_rows(self, keep: NDArray[np.bool_]) -> None:
+        """Compact the store to the rows where ``keep`` holds; renumber window and index."""
+        store, size = self._store, self._store.size
+        new_row = np.cumsum(keep) - 1
+        kept = int(keep.sum())
+        for arr in store.arrays.values():
+            arr[:kept] = arr[:size][keep]
+            arr[kept:size] = 0  # append() hands out zeroed rows
+        store.size = kept
+        assert self._working is not None
+        self._working.row_ids.keep(keep)
+        records = []
+        for record in self._window:
+            if not keep[record.rows].all():
+                raise AssertionError("a tile in the window was spilled")
+            records.append(
+                ScanRecord(
+                    record.scan_id,
+                    new_row[record.rows].astype(np.int32),
+                    record.obs,
+                    record.dynamic,
+                )
+            )
+        self._window.replace(records)
+        self._index.rebuild(store["keys"][:kept])
+
+    def save_tiles(self) -> Path:
+        """Write the whole map into its spill folder as a tiled map (every tile in memory,
+        then ``manifest.npz``) and return the folder; the map stays usable.
+
+        Raises:
+            MapFileError: the map has no spill folder, or a file cannot be written.
+        """
+        from semfuse_cli.mapping.tile_io import KeyedRecord, Manifest, write_manifest, write_tile
+
+        working, store = self._working, self._store
+        if working is None:
+            raise MapFileError(
+                "this map has no spill folder; save it with save_npz(), or build it with "
+                "SemanticVoxelMap(..., spill_dir=FOLDER)."
+            )
+        size = store.size
+        keys = store["keys"][:size]
+        ids = working.row_ids.view(size)
+        row_tiles = _tiles.tile_codes(keys, working.tile_voxels)
+        written, counts = [], []
+        working.folder.mkdir(parents=True, exist_ok=True)
+        for tile, rows in _group_by_tile(np.arange(size), row_tiles, keys):
+            cols = {name: store.take(name, rows) for name in store.arrays}
+            index = _tiles.tile_indices(np.array([tile], np.uint64))[0]
+            write_tile(working.folder, index, working.tile_voxels, cols, ids[rows])
+            written.append(tile)
+            counts.append(rows.shape[0])
+        disk_codes, disk_counts = working.disk_tiles()
+        codes = np.concatenate([np.array(written, np.uint64), disk_codes])
+        order = np.argsort(codes)
+        window = [
+            KeyedRecord(r.scan_id, keys[r.rows], ids[r.rows], r.obs, r.dynamic)
+            for r in self._window
+        ]
+        manifest = Manifest(
+            num_classes=self._num_classes,
+            config=self._config,
+            tile_voxels=working.tile_voxels,
+            row_order="rows",
+            scan_stamps_ns=self.scan_stamps_ns,
+            tiles=_tiles.tile_indices(codes[order]),
+            counts=np.concatenate([np.array(counts, np.int64), disk_counts])[order],
+            window=window,
+        )
+        write_manifest(working.folder, manifest)
+        return working.folder
+
     # ------------------------------------------------------------------ read-out
 
     def _require(self, horizon: Horizon) -> None:
-        if horizon not in ("short", "long"):
-            raise MapHorizonError(f"horizon must be 'short' or 'long', got {horizon!r}.")
-        if horizon == "short" and not self._config.keeps_short:
-            raise MapHorizonError(
-                "this map keeps no short horizon (MapConfig.horizon_scans = 0); query "
-                "horizon='long', or build the map with horizon_scans >= 1."
-            )
-        if horizon == "long" and not self._config.keeps_long:
-            raise MapHorizonError(
-                "this map keeps no infinite-horizon estimate (MapConfig.eviction = 'drop' "
-                "discards scans that leave the window); query horizon='short', or build the map "
-                "with eviction='fold'."
-            )
+        _readout.require_horizon(self._config, horizon)
+
+    def _window_evidence(self) -> WindowEvidence | None:
+        return self._window.evidence() if self._config.keeps_short else None
 
     def _has_evidence(self, rows: NDArray[np.int64], horizon: Horizon) -> NDArray[np.bool_]:
         """Whether each row holds evidence for ``horizon``."""
-        found = np.zeros(rows.shape[0], dtype=np.bool_)
-        if horizon == "long":
-            found |= self._store["num_folded"][rows] > 0
-        if self._config.keeps_short:
-            window = self._window.evidence()
-            inside, pos = window.lookup(rows)
-            if horizon == "long":
-                inside[inside] = window.has_static[pos[inside]]
-            found |= inside
-        return found
+        folded = self._store["num_folded"][rows] if horizon == "long" else None
+        return _readout.has_evidence(horizon, folded, self._window_evidence(), rows)
 
     def _estimate(self, rows: NDArray[np.int64], horizon: Horizon) -> F32:
         """Normalised log-probabilities ``(R, C)`` of ``rows`` (uniform where no evidence)."""
-        store = self._store
-        if horizon == "long":
-            acc = store["folded"][rows].astype(np.float32)
-        else:
-            acc = np.zeros((rows.shape[0], self._num_classes), dtype=np.float32)
-        if self._config.keeps_short:
-            window = self._window.evidence()
-            inside, pos = window.lookup(rows)
-            acc[inside] += (window.static if horizon == "long" else window.total)[pos[inside]]
-        return log_normalize(acc)
+        folded = self._store["folded"][rows] if horizon == "long" else None
+        return _readout.estimate(horizon, folded, self._window_evidence(), rows, self._num_classes)
 
     def query(self, points: F32, horizon: Horizon) -> tuple[F32, NDArray[np.bool_]]:
         """Class probabilities of the voxels that contain ``points``.
@@ -367,7 +517,10 @@ class SemanticVoxelMap:
         found = np.zeros(pts.shape[0], dtype=np.bool_)
         idx, inside = _keys.voxel_indices_within(pts, self._config.voxel_size)
         hit = np.flatnonzero(inside)
-        rows = self._index.find(_keys.pack(idx[hit]), self._store["keys"][: self._store.size])
+        keys = _keys.pack(idx[hit])
+        rows = self._index.find(keys, self._store["keys"][: self._store.size])
+        if self.spilled and horizon == "long":  # tiles on disk have no window evidence
+            self._query_disk(keys[rows < 0], hit[rows < 0], probs, found)
         hit, rows64 = hit[rows >= 0], rows[rows >= 0].astype(np.int64)
         has = self._has_evidence(rows64, horizon)
         hit, rows64 = hit[has], rows64[has]
@@ -375,9 +528,56 @@ class SemanticVoxelMap:
         found[hit] = True
         return probs, found
 
+    def _query_disk(
+        self,
+        keys: NDArray[np.uint64],
+        where: NDArray[np.intp],
+        probs: F32,
+        found: NDArray[np.bool_],
+    ) -> None:
+        """Long-horizon read-out of query voxels in tiles on disk (read, not kept)."""
+        from semfuse_cli.mapping.tile_io import read_tile
+
+        working = self._working
+        assert working is not None
+        point_tiles = _tiles.tile_codes(keys, working.tile_voxels)
+        disk, _ = working.disk_tiles()
+        for code in np.intersect1d(point_tiles, disk):  # a loop over tiles
+            cols = read_tile(
+                working.tile_file(code),
+                num_classes=self._num_classes,
+                config=self._config,
+                tile_voxels=working.tile_voxels,
+                index=_tiles.tile_indices(np.array([code], np.uint64))[0],
+                with_row_ids=True,
+            )
+            mine = np.flatnonzero(point_tiles == code)
+            pos = np.minimum(np.searchsorted(cols["keys"], keys[mine]), cols["keys"].shape[0] - 1)
+            hit = cols["keys"][pos] == keys[mine]
+            hit &= cols["num_folded"][pos] > 0
+            folded = cols["folded"][pos[hit]]
+            estimate = _readout.estimate("long", folded, None, pos[hit], self._num_classes)
+            probs[where[mine[hit]]] = np.exp(estimate)
+            found[where[mine[hit]]] = True
+
     def snapshot(self, horizon: Horizon) -> VoxelSnapshot:
-        """All voxels with evidence for ``horizon``, sorted by voxel index."""
+        """All voxels with evidence for ``horizon``, sorted by voxel index.
+
+        A spilled map is read back from its tiles for this (the whole snapshot is in memory
+        then); :func:`semfuse_cli.mapping.stream.write_map_ply_streamed` exports one without.
+        """
         self._require(horizon)
+        if self.spilled:
+            from semfuse_cli.mapping import stream
+            from semfuse_cli.mapping.stored import TiledMap
+
+            source = TiledMap.open(self.save_tiles())
+            return _readout.concatenate(
+                list(stream.snapshot_parts(source, horizon)),
+                horizon,
+                self._config.voxel_size,
+                self._num_classes,
+            )
         store = self._store
         order = np.argsort(store["keys"][: store.size]).astype(np.int64)
         rows = order[self._has_evidence(order, horizon)]
@@ -385,8 +585,8 @@ class SemanticVoxelMap:
         log_probs = np.empty((count, self._num_classes), dtype=np.float32)
         labels = np.empty(count, dtype=np.uint8)
         ent = np.empty(count, dtype=np.float32)
-        for begin in range(0, count, _CHUNK_ROWS):  # bounds the temporaries of big maps
-            part = slice(begin, begin + _CHUNK_ROWS)
+        for begin in range(0, count, _readout.CHUNK_ROWS):  # bounds the temporaries of big maps
+            part = slice(begin, begin + _readout.CHUNK_ROWS)
             log_probs[part] = self._estimate(rows[part], horizon)
             labels[part] = np.argmax(log_probs[part], axis=1)
             ent[part] = entropy(log_probs[part])
@@ -417,7 +617,17 @@ class SemanticVoxelMap:
         return merge_maps(self, other)
 
     def save_npz(self, path: str | Path) -> None:
-        """Write the complete map state losslessly to an ``.npz`` file (atomically)."""
+        """Write the complete map state losslessly to an ``.npz`` file (atomically).
+
+        A spilled map is streamed from its tiles into the same file it would have written
+        without spilling (:func:`semfuse_cli.mapping.stream.write_map_npz_streamed`).
+        """
+        if self.spilled:
+            from semfuse_cli.mapping import stream
+            from semfuse_cli.mapping.stored import TiledMap
+
+            stream.write_map_npz_streamed(TiledMap.open(self.save_tiles()), Path(path))
+            return
         from semfuse_cli.mapping.npz_io import save_map_npz
 
         save_map_npz(self, Path(path))
@@ -452,9 +662,41 @@ class SemanticVoxelMap:
         """Read-only views of the used rows of every column, the scan stamps and the window.
 
         The views must not outlive the caller's use: a held view makes the next growth copy.
+
+        Raises:
+            MapMergeError: the map is spilled (its state is partly on disk).
         """
+        if self.spilled:
+            raise MapMergeError(
+                "this map has spilled tiles to disk; write it with save_tiles() and combine "
+                "tiled maps with semfuse_cli.mapping.merge_tiled_maps()."
+            )
         size = self._store.size
         views = {name: arr[:size] for name, arr in self._store.arrays.items()}
         for view in views.values():
             view.flags.writeable = False
         return views, self.scan_stamps_ns, list(self._window)
+
+
+def _empty_folder(folder: Path) -> Path:
+    """``folder`` if it is missing or empty (a spill folder must hold only this map's tiles)."""
+    if folder.exists() and (not folder.is_dir() or any(folder.iterdir())):
+        raise MapFileError(
+            f"spill folder {folder} is a file or holds files already; give the map a new or "
+            "empty folder."
+        )
+    return folder
+
+
+def _group_by_tile(
+    rows: NDArray[np.integer], row_tiles: NDArray[np.uint64], keys: NDArray[np.uint64]
+) -> list[tuple[np.uint64, NDArray[np.int64]]]:
+    """``rows`` grouped by tile (tiles ascending), each group sorted by key."""
+    rows = rows.astype(np.int64)
+    order = rows[np.lexsort((keys[rows], row_tiles[rows]))]
+    tiles = row_tiles[order]
+    if not order.size:
+        return []
+    starts = np.flatnonzero(np.concatenate([[True], tiles[1:] != tiles[:-1]]))
+    ends = np.append(starts[1:], order.shape[0])
+    return [(tiles[a], order[a:b]) for a, b in zip(starts, ends, strict=True)]

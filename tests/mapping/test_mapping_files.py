@@ -234,8 +234,8 @@ def test_chunked_read_out_and_export_match_one_piece(
     voxel_map = build_map(MapConfig(horizon_scans=2))
     whole = voxel_map.snapshot("long")
     write_map_ply(whole, tmp_path / "whole.ply")
-    monkeypatch.setattr("semfuse_cli.mapping.voxel_map._CHUNK_ROWS", 7)
-    monkeypatch.setattr("semfuse_cli.mapping.ply._CHUNK", 5)
+    monkeypatch.setattr("semfuse_cli.mapping._readout.CHUNK_ROWS", 7)
+    monkeypatch.setattr("semfuse_cli.mapping.ply.PLY_CHUNK", 5)
     pieces = voxel_map.snapshot("long")
     for name in ("keys", "log_probs", "labels", "entropy", "counts"):
         np.testing.assert_array_equal(getattr(pieces, name), getattr(whole, name), err_msg=name)

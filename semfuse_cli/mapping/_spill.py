@@ -1,0 +1,176 @@
+"""The working set of a map with a spill folder: which tiles are in memory, which on disk.
+
+Every scan *touches* the tiles its bounding box meets (a superset of the tiles it observes).
+A tile can leave memory once none of the last ``n`` scans touched it: then no window record
+refers to its voxels, so their whole state is the per-voxel rows, and writing those rows to
+a tile file and reading them back later is lossless. Tiles farther than the working radius
+from the latest scan's centre leave memory together, once one of them is a tile edge beyond
+the radius (so that a vehicle moving along the boundary does not spill every scan); a scan
+whose box meets a tile on disk reads the tile back before it is integrated.
+
+Each voxel also carries its *row id*: the row it would have in a map that never spilled
+(rows there never move, so that is the number of voxels that existed before it). Saving a
+spilled map to one ``.npz`` writes the voxels in row-id order, byte for byte the file the
+same map would have written without spilling.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+from numpy.typing import NDArray
+
+from semfuse_cli.mapping import _tiles
+from semfuse_cli.mapping.config import MapConfig
+
+U64 = NDArray[np.uint64]
+I64 = NDArray[np.int64]
+
+
+class WorkingSet:
+    """The tiles a live map knows, their state and when a scan last touched each.
+
+    Attributes:
+        folder: where tile files go.
+        tile_voxels: tile edge in voxels; ``edge_m`` in metres.
+        codes: ``(K,) uint64`` every tile touched so far, sorted.
+        touched: ``(K,) int64`` the last scan that touched each.
+        resident: ``(K,) bool`` whether each tile's voxels are in memory.
+        on_disk: ``(K,) int64`` voxels in each non-resident tile's file (0: none).
+    """
+
+    def __init__(self, folder: Path, config: MapConfig) -> None:
+        self.folder = folder
+        self.tile_voxels = config.tile_voxels
+        self.voxel_size = float(config.voxel_size)
+        self.edge_m = self.tile_voxels * self.voxel_size
+        self.radius = float(config.working_radius)
+        self.codes: U64 = np.zeros(0, np.uint64)
+        self.touched: I64 = np.zeros(0, np.int64)
+        self.resident = np.zeros(0, np.bool_)
+        self.on_disk: I64 = np.zeros(0, np.int64)
+        self.row_ids = RowIds()
+
+    @property
+    def spilled(self) -> bool:
+        """Whether any voxels have ever been written to a tile file."""
+        return self.row_ids.active
+
+    @property
+    def nbytes(self) -> int:
+        """Bytes of the tile table and the row ids."""
+        table = self.codes.nbytes + self.touched.nbytes + self.resident.nbytes
+        return int(table + self.on_disk.nbytes + self.row_ids.nbytes)
+
+    @property
+    def voxels_on_disk(self) -> int:
+        return int(self.on_disk.sum())
+
+    def touch(self, low: I64, high: I64, scan_id: int) -> U64:
+        """Record that a scan with voxel index box ``low..high`` arrives; return the codes
+        of the tiles in its box that must be read back from disk first."""
+        box = _tiles.codes_in_box(low, high, self.tile_voxels)
+        pos = np.searchsorted(self.codes, box)
+        known = pos < self.codes.shape[0]
+        known[known] = self.codes[pos[known]] == box[known]
+        if not known.all():
+            self._add(box[~known])
+            pos = np.searchsorted(self.codes, box)
+        self.touched[pos] = scan_id
+        back = pos[~self.resident[pos]]
+        self.resident[back] = True
+        loaded = back[self.on_disk[back] > 0]
+        codes = self.codes[loaded]
+        self.on_disk[back] = 0
+        return codes
+
+    def _add(self, codes: U64) -> None:
+        merged = np.union1d(self.codes, codes)
+        pos = np.searchsorted(merged, self.codes)
+        touched = np.zeros(merged.shape[0], np.int64)
+        resident = np.ones(merged.shape[0], np.bool_)
+        on_disk = np.zeros(merged.shape[0], np.int64)
+        touched[pos], resident[pos], on_disk[pos] = self.touched, self.resident, self.on_disk
+        self.codes, self.touched, self.resident, self.on_disk = merged, touched, resident, on_disk
+
+    def due(self, low: I64, high: I64, window_start: int) -> U64:
+        """Tiles to spill after a scan with box ``low..high``: those beyond the working
+        radius and outside the window, once one of them is beyond radius + one tile edge."""
+        if self.radius <= 0.0:
+            return np.zeros(0, np.uint64)
+        free = np.flatnonzero(self.resident & (self.touched < window_start))
+        if not free.size:
+            return np.zeros(0, np.uint64)
+        centre = (low + high + 1).astype(np.float64) * (0.5 * self.voxel_size)
+        dist = _tiles.distances(self.codes[free], centre, self.edge_m)
+        if not (dist > self.radius + self.edge_m).any():
+            return np.zeros(0, np.uint64)
+        out: U64 = self.codes[free[dist > self.radius]]
+        return out
+
+    def spilled_out(self, codes: U64, counts: I64) -> None:
+        """Mark ``codes`` as out of memory, ``counts`` voxels in their files."""
+        pos = np.searchsorted(self.codes, codes)
+        self.resident[pos] = False
+        self.on_disk[pos] = counts
+
+    def disk_tiles(self) -> tuple[U64, I64]:
+        """Codes and voxel counts of the non-resident tiles with a file."""
+        on = (~self.resident) & (self.on_disk > 0)
+        return self.codes[on], self.on_disk[on]
+
+    def tile_file(self, code: np.uint64) -> Path:
+        return self.folder / _tiles.file_name(_tiles.tile_indices(np.array([code]))[0])
+
+
+class RowIds:
+    """Row ids of the rows in memory, ``None`` until the first spill (then row == id)."""
+
+    def __init__(self) -> None:
+        self._ids: I64 | None = None
+        self.size = 0
+
+    @property
+    def active(self) -> bool:
+        return self._ids is not None
+
+    @property
+    def nbytes(self) -> int:
+        return 0 if self._ids is None else int(self._ids.nbytes)
+
+    def start(self, size: int) -> None:
+        """Begin tracking, with the current ``size`` rows numbered ``0..size-1``."""
+        self._ids = np.arange(max(size, 1024), dtype=np.int64)
+        self.size = size
+
+    def view(self, size: int) -> I64:
+        """Ids of the first ``size`` rows (rows themselves before tracking started)."""
+        if self._ids is None:
+            return np.arange(size, dtype=np.int64)
+        return self._ids[:size]
+
+    def append(self, count: int, first_id: int) -> None:
+        """Number ``count`` new rows ``first_id, first_id + 1, ...``."""
+        if self._ids is None:
+            return
+        needed = self.size + count
+        if needed > self._ids.shape[0]:
+            grown = np.empty(max(needed, self._ids.shape[0] + self._ids.shape[0] // 8), np.int64)
+            grown[: self.size] = self._ids[: self.size]
+            self._ids = grown
+        self._ids[self.size : needed] = np.arange(first_id, first_id + count, dtype=np.int64)
+        self.size = needed
+
+    def put(self, first: int, ids: I64) -> None:
+        """Give the rows ``first:`` (read back from disk, just appended) their ``ids``."""
+        assert self._ids is not None and first == self.size
+        self.append(ids.shape[0], 0)
+        self._ids[first : first + ids.shape[0]] = ids
+
+    def keep(self, keep: NDArray[np.bool_]) -> None:
+        """Drop the rows where ``keep`` is False (``keep`` covers the ``size`` rows)."""
+        assert self._ids is not None
+        kept = self._ids[: self.size][keep]
+        self._ids[: kept.shape[0]] = kept
+        self.size = kept.shape[0]
