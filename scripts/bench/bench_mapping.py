@@ -10,14 +10,23 @@ Prints one ``name: value unit`` line per figure:
 * the voxel hash index against Open3D's ``core.HashMap`` on the same keys;
 * bytes per voxel of each mode, the window's size, read-out and export times;
 * a simulated UAV flight that always sweeps new ground, measured for a few hundred scans and
-  extrapolated to 10 minutes (6000 scans at 10 Hz) with the linear memory model.
+  extrapolated to 10 minutes (6000 scans at 10 Hz) with the linear memory model;
+* bounded memory, measured: the same flight for ``--memory-scans`` scans (10 minutes at
+  10 Hz by default, about 10 minutes of bench time) into a map with a spill folder, in a
+  fresh interpreter that reports its peak RSS (``ru_maxrss``) after 600 scans and at the
+  end, and the ratio of the two (target <= 1.3).
 
-Usage: ``python scripts/bench/bench_mapping.py [--flight-scans 200] [--repeats 20]``
+Usage: ``python scripts/bench/bench_mapping.py [--flight-scans 200] [--repeats 20]
+[--memory-scans 6000] [--memory-only] [--no-spill]``
 """
 
 from __future__ import annotations
 
 import argparse
+import json
+import resource
+import subprocess
+import sys
 import tempfile
 import time
 from collections.abc import Callable
@@ -418,12 +427,101 @@ def bench_flight(scans: int) -> None:
         )
 
 
+# ---------------------------------------------------------------- bounded memory, measured
+
+#: Scans after which the memory flight reports its first peak (1 minute at 10 Hz).
+MEMORY_CHECKPOINT = 600
+
+
+def peak_rss_mib() -> float:
+    """The process's peak resident set so far (Linux reports ``ru_maxrss`` in KiB)."""
+    return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
+
+
+def memory_flight_child(scans: int, spill: bool) -> None:
+    """The straight 3 m/s flight of :func:`bench_flight` for ``scans`` scans into a map with
+    a spill folder (the default tile size and working radius); prints one JSON line per
+    checkpoint. Runs alone in its interpreter, so ``ru_maxrss`` is this flight's peak."""
+    rng = np.random.default_rng(3)
+    speed, altitude, max_range, rate_hz = 3.0, 20.0, 75.0, 10.0
+    rays = lidar_rays(128, 1024, (-45.0, 45.0))
+    blocks = city_blocks(rng, (-120.0, 120.0 + scans * speed / rate_hz))
+    with tempfile.TemporaryDirectory() as tmp:
+        spill_dir = Path(tmp) / "tiles" if spill else None
+        voxel_map = SemanticVoxelMap(NUM_CLASSES, MapConfig(), spill_dir=spill_dir)
+        integrate_ms: list[float] = []
+        start = time.perf_counter()
+        for k in range(scans):
+            origin = np.array([k * speed / rate_hz, 0.0, altitude])
+            near = np.abs(blocks[:, 0] - origin[0]) < max_range + 30.0
+            xyz = cast(origin, rays, blocks[near], max_range)
+            xyz = xyz[np.isfinite(xyz[:, 0])]
+            scores = random_scores(rng, xyz.shape[0])
+            t0 = time.perf_counter()
+            voxel_map.integrate(xyz, scores, int(k * 1e9 / rate_hz))
+            integrate_ms.append((time.perf_counter() - t0) * 1e3)
+            if k + 1 in (MEMORY_CHECKPOINT, scans):
+                disk = sum(f.stat().st_size for f in spill_dir.glob("*")) if spill_dir else 0
+                row = {
+                    "scans": k + 1,
+                    "peak_rss_mib": peak_rss_mib(),
+                    "rss_mib": current_rss_mib(),
+                    "voxels": voxel_map.num_voxels,
+                    "nbytes_mib": voxel_map.nbytes / 2**20,
+                    "integrate_ms_median": float(np.median(integrate_ms)),
+                    "integrate_ms_mean": float(np.mean(integrate_ms)),
+                    "disk_mib": disk / 2**20,
+                    "wall_s": time.perf_counter() - start,
+                    **voxel_map.spill_stats,
+                }
+                print(json.dumps(row), flush=True)
+                integrate_ms = []
+
+
+def bench_memory_flight(scans: int, spill: bool) -> None:
+    """Run :func:`memory_flight_child` in a fresh interpreter and report its peaks."""
+    cmd = [sys.executable, __file__, "--memory-child", str(scans)]
+    if not spill:
+        cmd.append("--no-spill")
+    out = subprocess.run(cmd, check=True, capture_output=True, text=True).stdout
+    rows = [json.loads(line) for line in out.splitlines() if line.startswith("{")]
+    label = "spill" if spill else "in_memory"
+    for row in rows:
+        n = row["scans"]
+        emit(f"mapping.memory_flight_peak_rss[{label},{n}]", row["peak_rss_mib"], "MiB")
+        emit(f"mapping.memory_flight_voxels[{label},{n}]", row["voxels"], "voxels")
+        emit(f"mapping.memory_flight_nbytes[{label},{n}]", row["nbytes_mib"], "MiB")
+        emit(f"mapping.memory_flight_integrate_mean[{label},{n}]", row["integrate_ms_mean"], "ms")
+        for key in ("voxels_in_memory", "tiles_written", "tiles_read"):
+            if key in row:
+                emit(f"mapping.memory_flight_{key}[{label},{n}]", row[key], "")
+        if spill:
+            emit(f"mapping.memory_flight_disk[{label},{n}]", row["disk_mib"], "MiB")
+        emit(f"mapping.memory_flight_wall[{label},{n}]", row["wall_s"], "s")
+    if len(rows) == 2:
+        ratio = rows[1]["peak_rss_mib"] / rows[0]["peak_rss_mib"]
+        emit(f"mapping.memory_flight_peak_ratio[{label}]", ratio, "x (target <= 1.3)")
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--repeats", type=int, default=15, help="timed scans per mode")
     parser.add_argument("--flight-scans", type=int, default=300, help="simulated flight scans")
+    parser.add_argument(
+        "--memory-scans", type=int, default=6000, help="bounded-memory flight scans (0: skip)"
+    )
+    parser.add_argument("--memory-only", action="store_true", help="only the memory flight")
+    parser.add_argument("--no-spill", action="store_true", help="memory flight without spilling")
+    parser.add_argument("--memory-child", type=int, default=0, help=argparse.SUPPRESS)
     args = parser.parse_args()
-    bench_flight(args.flight_scans)  # first, so that its RSS growth is the map's own
+    if args.memory_child:
+        memory_flight_child(args.memory_child, spill=not args.no_spill)
+        return
+    if args.memory_scans:
+        bench_memory_flight(args.memory_scans, spill=not args.no_spill)
+    if args.memory_only:
+        return
+    bench_flight(args.flight_scans)  # first in this process, so its RSS growth is the map's
     voxel_map = bench_integration(args.repeats)
     bench_real_scan(args.repeats // 2)
     bench_hash(canyon_scans(1)[0][0])

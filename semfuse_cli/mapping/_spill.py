@@ -22,6 +22,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from semfuse_cli.mapping import _tiles
+from semfuse_cli.mapping._store import compact
 from semfuse_cli.mapping.config import MapConfig
 
 U64 = NDArray[np.uint64]
@@ -51,6 +52,8 @@ class WorkingSet:
         self.resident = np.zeros(0, np.bool_)
         self.on_disk: I64 = np.zeros(0, np.int64)
         self.row_ids = RowIds()
+        self.tiles_written = 0
+        self.tiles_read = 0
 
     @property
     def spilled(self) -> bool:
@@ -168,9 +171,8 @@ class RowIds:
         self.append(ids.shape[0], 0)
         self._ids[first : first + ids.shape[0]] = ids
 
-    def keep(self, keep: NDArray[np.bool_]) -> None:
-        """Drop the rows where ``keep`` is False (``keep`` covers the ``size`` rows)."""
+    def keep(self, rows: I64) -> None:
+        """Keep only the ids of ``rows`` (ascending), as ``VoxelStore.keep_rows``."""
         assert self._ids is not None
-        kept = self._ids[: self.size][keep]
-        self._ids[: kept.shape[0]] = kept
-        self.size = kept.shape[0]
+        compact(self._ids, rows)
+        self.size = int(rows.shape[0])

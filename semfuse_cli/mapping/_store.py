@@ -17,6 +17,8 @@ from numpy.typing import NDArray
 
 from semfuse_cli.mapping.config import MapConfig
 
+_COMPACT_ROWS = 1 << 16
+
 
 @dataclass(frozen=True, slots=True)
 class Column:
@@ -42,6 +44,18 @@ def columns(num_classes: int, config: MapConfig) -> tuple[Column, ...]:
         Column("folded", (long_c,), np.dtype(np.float32), "infinite-horizon L (Eq. 12)"),
         Column("num_folded", long_1, np.dtype(np.uint32), "scans fused into `folded`"),
     )
+
+
+def compact(arr: NDArray[Any], rows: NDArray[np.int64]) -> None:
+    """Move ``arr[rows]`` (``rows`` ascending) to ``arr[: len(rows)]`` in place.
+
+    Chunk by chunk, so the temporary is one chunk, not a second map: each chunk is read
+    before it is written and rows only move down, so no chunk overwrites rows a later chunk
+    still reads.
+    """
+    for begin in range(0, rows.shape[0], _COMPACT_ROWS):
+        part = rows[begin : begin + _COMPACT_ROWS]
+        arr[begin : begin + part.shape[0]] = arr[part]
 
 
 def row_nbytes(num_classes: int, config: MapConfig) -> int:
@@ -103,6 +117,14 @@ class VoxelStore:
             self._grow(max(needed, self.capacity + self.capacity // 8, 4096))
         self.size = needed
         return first
+
+    def keep_rows(self, rows: NDArray[np.int64]) -> None:
+        """Keep only ``rows`` (ascending), moved to the front in their order; the rows
+        freed behind them are zeroed (``append`` hands out zeroed rows)."""
+        for arr in self.arrays.values():
+            compact(arr, rows)
+            arr[rows.shape[0] : self.size] = 0
+        self.size = int(rows.shape[0])
 
     def _grow(self, capacity: int) -> None:
         old = self.capacity

@@ -16,11 +16,18 @@ from semfuse_cli.mapping import _keys
 U64 = NDArray[np.uint64]
 
 
+#: Keys per chunk in :func:`tile_codes` (its temporaries are 24 B per key).
+_CHUNK = 1 << 18
+
+
 def tile_codes(keys: U64, tile_voxels: int) -> U64:
     """``(V,) uint64`` tile code of each packed voxel key."""
-    idx = _keys.unpack_columns(keys)
-    np.floor_divide(idx, tile_voxels, out=idx)
-    return _keys.pack_columns(idx)
+    out = np.empty(keys.shape[0], dtype=np.uint64)
+    for begin in range(0, keys.shape[0], _CHUNK):  # chunks bound the temporaries
+        idx = _keys.unpack_columns(keys[begin : begin + _CHUNK])
+        np.floor_divide(idx, tile_voxels, out=idx)
+        out[begin : begin + idx.shape[1]] = _keys.pack_columns(idx)
+    return out
 
 
 def tile_indices(codes: U64) -> NDArray[np.int64]:

@@ -16,6 +16,9 @@ from numpy.typing import NDArray
 
 _GOLDEN = np.uint64(0x9E3779B97F4A7C15)
 _EMPTY = np.int32(-1)
+#: A slot whose key was removed: lookups probe past it, inserts do not reuse it (a rebuild
+#: clears them).
+_REMOVED = np.int32(-2)
 _MIN_BITS = 10
 
 
@@ -26,6 +29,7 @@ class VoxelHashIndex:
         self._bits = _MIN_BITS
         self._table: NDArray[np.int32] = np.full(1 << self._bits, _EMPTY, dtype=np.int32)
         self._size = 0
+        self._removed = 0
 
     @property
     def size(self) -> int:
@@ -58,14 +62,14 @@ class VoxelHashIndex:
         occupied = rows >= 0
         hit = occupied & (row_keys.take(rows) == keys)
         out = np.where(hit, rows, _EMPTY)
-        pending = np.flatnonzero(occupied ^ hit)
+        pending = np.flatnonzero((rows != _EMPTY) ^ hit)  # another key or a removed one
         slot = (slot[pending] + 1) & mask
         while pending.size:  # the keys that met another key: probe on
             rows = self._table.take(slot)
             occupied = rows >= 0
             hit = occupied & (row_keys.take(rows) == keys.take(pending))
             out[pending[hit]] = rows[hit]
-            probe_on = occupied & ~hit
+            probe_on = (rows != _EMPTY) & ~hit
             pending = pending[probe_on]
             slot = (slot[probe_on] + 1) & mask
         return out
@@ -76,7 +80,7 @@ class VoxelHashIndex:
         ``row_keys`` is the map's whole key column, the new rows appended at its end.
         """
         total = int(row_keys.shape[0])
-        if total * 2 > self._table.shape[0]:
+        if (total + self._removed) * 2 > self._table.shape[0]:
             self.rebuild(row_keys)
             return
         rows = np.arange(first_row, total, dtype=np.int32)
@@ -91,16 +95,30 @@ class VoxelHashIndex:
         while total * 4 > (1 << bits):
             bits += 1
         self._bits = bits
+        del self._table  # the old table is not needed: release it before the new one
         self._table = np.full(1 << bits, _EMPTY, dtype=np.int32)
         self._place(np.asarray(row_keys, dtype=np.uint64), np.arange(total, dtype=np.int32))
         self._size = total
+        self._removed = 0
+
+    def renumber(self, new_rows: NDArray[np.int32]) -> None:
+        """Rows moved: row ``r`` is now ``new_rows[r]``, or removed where that is ``-1``
+        (a compaction of the map's rows). Linear in the table, no re-hashing."""
+        used = np.flatnonzero(self._table >= 0)
+        moved = new_rows.take(self._table.take(used))
+        gone = moved < 0
+        moved[gone] = _REMOVED
+        self._table[used] = moved
+        removed = int(gone.sum())
+        self._removed += removed
+        self._size -= removed
 
     def _place(self, keys: NDArray[np.uint64], rows: NDArray[np.int32]) -> None:
         mask = (1 << self._bits) - 1
         pending = np.arange(keys.shape[0], dtype=np.int64)
         slot = self._slots(keys)
         while pending.size:
-            free = self._table[slot] < 0
+            free = self._table[slot] == _EMPTY
             claim = slot[free]
             self._table[claim] = rows[pending[free]]
             # Several new keys may race for one free slot; the one whose row was written

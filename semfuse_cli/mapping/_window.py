@@ -17,8 +17,6 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from semfuse_cli.mapping.log_bayes import log_normalize
-
 F32 = NDArray[np.float32]
 
 
@@ -154,10 +152,3 @@ def _run_starts(sorted_values: NDArray[Any]) -> NDArray[np.int64]:
     is_start = np.ones(sorted_values.shape[0], dtype=np.bool_)
     is_start[1:] = sorted_values[1:] != sorted_values[:-1]
     return np.flatnonzero(is_start)
-
-
-def normalized_or_zero(acc: F32, has: NDArray[np.bool_]) -> F32:
-    """``log_normalize`` of the rows with evidence; zero rows (no evidence) elsewhere."""
-    out = np.zeros_like(acc)
-    out[has] = log_normalize(acc[has])
-    return out

@@ -65,7 +65,7 @@ class MapConfig:
     min_probability: float = 1e-6
     point_fusion: PointFusion = "product"
     deque_dtype: DequeDtype = "float16"
-    tile_size: float = 32.0
+    tile_size: float = 16.0
     working_radius: float = 150.0
 
     def __post_init__(self) -> None:

@@ -16,7 +16,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from semfuse_cli.mapping._window import ScanRecord, normalized_or_zero
+from semfuse_cli.mapping._window import ScanRecord
 from semfuse_cli.mapping.config import STORAGE_FIELDS, MapConfig
 from semfuse_cli.mapping.errors import MapMergeError
 from semfuse_cli.mapping.voxel_map import SemanticVoxelMap
@@ -32,18 +32,18 @@ def merge_maps(a: SemanticVoxelMap, b: SemanticVoxelMap) -> SemanticVoxelMap:
     Raises:
         MapMergeError: the maps differ in class count or configuration.
     """
-    _check_compatible(a, b)
+    check_compatible((a.num_classes, a.config), (b.num_classes, b.config))
     cols_a, stamps_a, window_a = a._state()
     cols_b, stamps_b, window_b = b._state()
 
     # 1. One scan table in time order; each map's scan ids are renumbered into it.
-    remap_a, remap_b, stamps = _merge_scan_tables(stamps_a, stamps_b)
+    remap_a, remap_b, stamps = merge_scan_tables(stamps_a, stamps_b)
 
     # 2. The union of both maps' voxels in key order, and where each map's rows went.
-    keys, row_a, row_b, to_merged_a, to_merged_b = _union_rows(cols_a["keys"], cols_b["keys"])
+    keys, row_a, row_b, to_merged_a, to_merged_b = union_rows(cols_a["keys"], cols_b["keys"])
 
     # 3. Statistics that simply add up (counts, weighted means, first/last seen).
-    merged = _merge_stats(cols_a, cols_b, row_a, row_b, remap_a=remap_a, remap_b=remap_b)
+    merged = merge_stats(cols_a, cols_b, row_a, row_b, remap_a=remap_a, remap_b=remap_b)
     merged["keys"] = keys
 
     # 4. The n newest scans of both windows stay; the older ones join the folded estimates.
@@ -52,22 +52,25 @@ def merge_maps(a: SemanticVoxelMap, b: SemanticVoxelMap) -> SemanticVoxelMap:
     records.sort(key=lambda r: r.scan_id)
     first_kept = max(len(records) - a.config.horizon_scans, 0)
     kept, leaving = records[first_kept:], records[:first_kept]
+    folds = [(r.rows[~r.dynamic].astype(np.int64), r.obs[~r.dynamic]) for r in leaving]
     merged.update(
-        _merge_folded(a, cols_a=cols_a, cols_b=cols_b, row_a=row_a, row_b=row_b, leaving=leaving)
+        merge_folded(a.config.keeps_long, cols_a, cols_b, row_a=row_a, row_b=row_b, folds=folds)
     )
     return SemanticVoxelMap._from_state(a.num_classes, a.config, merged, stamps, kept)
 
 
-def _check_compatible(a: SemanticVoxelMap, b: SemanticVoxelMap) -> None:
-    if a.num_classes != b.num_classes:
+def check_compatible(a: tuple[int, MapConfig], b: tuple[int, MapConfig]) -> None:
+    """Raise :class:`MapMergeError` unless maps of (classes, config) ``a`` and ``b`` merge."""
+    (classes_a, config_a), (classes_b, config_b) = a, b
+    if classes_a != classes_b:
         raise MapMergeError(
-            f"cannot merge a {a.num_classes}-class map with a {b.num_classes}-class map; "
+            f"cannot merge a {classes_a}-class map with a {classes_b}-class map; "
             "both must use the same taxonomy."
         )
     diffs = [
-        f"{f.name}: {getattr(a.config, f.name)!r} vs {getattr(b.config, f.name)!r}"
+        f"{f.name}: {getattr(config_a, f.name)!r} vs {getattr(config_b, f.name)!r}"
         for f in fields(MapConfig)
-        if f.name not in STORAGE_FIELDS and getattr(a.config, f.name) != getattr(b.config, f.name)
+        if f.name not in STORAGE_FIELDS and getattr(config_a, f.name) != getattr(config_b, f.name)
     ]
     if diffs:
         raise MapMergeError(
@@ -76,7 +79,7 @@ def _check_compatible(a: SemanticVoxelMap, b: SemanticVoxelMap) -> None:
         )
 
 
-def _merge_scan_tables(
+def merge_scan_tables(
     stamps_a: I64, stamps_b: I64
 ) -> tuple[NDArray[np.uint32], NDArray[np.uint32], I64]:
     stamps = np.concatenate([stamps_a, stamps_b])
@@ -88,7 +91,7 @@ def _merge_scan_tables(
     return new_id[: stamps_a.shape[0]], new_id[stamps_a.shape[0] :], stamps[order]
 
 
-def _union_rows(
+def union_rows(
     keys_a: NDArray[np.uint64], keys_b: NDArray[np.uint64]
 ) -> tuple[NDArray[np.uint64], I64, I64, I64, I64]:
     """Sorted union of the keys; per merged row its row in a and b (-1: absent); per row of
@@ -120,7 +123,7 @@ def _gather(column: NDArray[Any], rows: I64, fill: Any) -> NDArray[Any]:
     return out
 
 
-def _merge_stats(
+def merge_stats(
     cols_a: Columns,
     cols_b: Columns,
     row_a: I64,
@@ -159,17 +162,19 @@ def _renumber(record: ScanRecord, scan_ids: NDArray[np.uint32], rows: I64) -> Sc
     )
 
 
-def _merge_folded(
-    like: SemanticVoxelMap,
-    *,
+def merge_folded(
+    keeps_long: bool,
     cols_a: Columns,
     cols_b: Columns,
+    *,
     row_a: I64,
     row_b: I64,
-    leaving: list[ScanRecord],
+    folds: list[tuple[I64, NDArray[Any]]],
 ) -> Columns:
-    """Infinite-horizon columns: both folded estimates plus the scans leaving the window."""
-    if not like.config.keeps_long:
+    """Infinite-horizon columns: both folded estimates plus the observations of the scans
+    leaving the window, ``folds`` (merged rows, their non-dynamic observations), oldest
+    scan first."""
+    if not keeps_long:
         return {
             "folded": np.zeros((row_a.shape[0], 0), np.float32),
             "num_folded": np.zeros((row_a.shape[0], 0), np.uint32),
@@ -177,12 +182,35 @@ def _merge_folded(
     acc = _gather(cols_a["folded"], row_a, 0.0) + _gather(cols_b["folded"], row_b, 0.0)
     count = _gather(cols_a["num_folded"], row_a, 0).astype(np.int64)
     count += _gather(cols_b["num_folded"], row_b, 0)
-    for record in leaving:  # at most 2n scans; each is one vectorised update
-        static = ~record.dynamic
-        rows = record.rows[static]
-        acc[rows] += record.obs[static].astype(np.float32)
+    for rows, obs in folds:  # at most 2n scans; each is one vectorised update
+        acc[rows] += obs.astype(np.float32)
         count[rows] += 1
+    has = count > 0
+    out = np.zeros_like(acc)
+    out[has] = _normalize_each(acc[has])
     return {
-        "folded": normalized_or_zero(acc, count > 0),
+        "folded": out,
         "num_folded": np.minimum(count, np.iinfo(np.uint32).max).astype(np.uint32),
     }
+
+
+def _normalize_each(acc: NDArray[np.float32]) -> NDArray[np.float32]:
+    """Eq. 10-12 of ``(R, C)`` rows, each row's result independent of the others and of
+    ``R``: a merge done tile by tile then equals the whole merge bit for bit.
+
+    These are the operations, in the same order, of numpy's class-major reductions in
+    ``log_normalize`` (max and sum over the ``C`` class rows in turn), which numpy replaces
+    by pairwise summation when the rows happen to be contiguous (``R = 1``).
+    """
+    planes = acc.T.copy()  # (R, C) -> (C, R); ascontiguousarray would alias a (1, C) input
+    top = planes[0].copy()
+    for row in planes[1:]:  # a loop over the C classes
+        np.maximum(top, row, out=top)
+    planes -= top
+    terms = np.exp(planes)
+    total = terms[0].copy()
+    for row in terms[1:]:
+        total += row
+    planes -= np.log(total)
+    out: NDArray[np.float32] = np.ascontiguousarray(planes.T)
+    return out

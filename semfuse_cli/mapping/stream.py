@@ -40,7 +40,7 @@ from semfuse_cli.mapping.stored import StoredMap
 
 Columns = dict[str, NDArray[Any]]
 #: Most voxels read into one block of a slab (unless one x-plane alone holds more).
-BLOCK_ROWS = 1 << 20
+BLOCK_ROWS = 1 << 18
 _STATS = ("keys", "mean", "num_points", "num_scans", "first_scan", "last_scan")
 _COPY_BYTES = 16 << 20
 

@@ -115,6 +115,19 @@ class SemanticVoxelMap:
         return self._working is not None and self._working.spilled
 
     @property
+    def spill_stats(self) -> dict[str, int]:
+        """Tile traffic of a map with a spill folder: ``tiles_written``, ``tiles_read``,
+        ``voxels_in_memory``, ``voxels_on_disk`` (empty without a spill folder)."""
+        if self._working is None:
+            return {}
+        return {
+            "tiles_written": self._working.tiles_written,
+            "tiles_read": self._working.tiles_read,
+            "voxels_in_memory": self._store.size,
+            "voxels_on_disk": self._working.voxels_on_disk,
+        }
+
+    @property
     def spill_dir(self) -> Path | None:
         """The folder tiles are spilled to (None: the map stays in memory)."""
         return self._working.folder if self._working is not None else None
@@ -373,6 +386,7 @@ class SemanticVoxelMap:
             )
             for i, code in enumerate(codes)  # a loop over tiles
         ]
+        working.tiles_read += len(parts)
         count = sum(int(cols["keys"].shape[0]) for cols in parts)
         first = store.append(count)
         for name in store.arrays:
@@ -404,20 +418,19 @@ class SemanticVoxelMap:
             index = _tiles.tile_indices(np.array([tile], np.uint64))[0]
             write_tile(working.folder, index, working.tile_voxels, cols, ids[rows])
             counts[np.searchsorted(codes, tile)] = rows.shape[0]
+            working.tiles_written += 1
         self._keep_rows(~leaving)
         working.spilled_out(codes, counts)
 
     def _keep_rows(self, keep: NDArray[np.bool_]) -> None:
         """Compact the store to the rows where ``keep`` holds; renumber window and index."""
-        store, size = self._store, self._store.size
-        new_row = np.cumsum(keep) - 1
-        kept = int(keep.sum())
-        for arr in store.arrays.values():
-            arr[:kept] = arr[:size][keep]
-            arr[kept:size] = 0  # append() hands out zeroed rows
-        store.size = kept
+        store = self._store
+        new_row = np.cumsum(keep, dtype=np.int32)
+        new_row -= 1
+        kept_rows = np.flatnonzero(keep)
+        store.keep_rows(kept_rows)
         assert self._working is not None
-        self._working.row_ids.keep(keep)
+        self._working.row_ids.keep(kept_rows)
         records = []
         for record in self._window:
             if not keep[record.rows].all():
@@ -425,13 +438,14 @@ class SemanticVoxelMap:
             records.append(
                 ScanRecord(
                     record.scan_id,
-                    new_row[record.rows].astype(np.int32),
+                    new_row[record.rows],
                     record.obs,
                     record.dynamic,
                 )
             )
         self._window.replace(records)
-        self._index.rebuild(store["keys"][:kept])
+        new_row[~keep] = -1
+        self._index.renumber(new_row)
 
     def save_tiles(self) -> Path:
         """Write the whole map into its spill folder as a tiled map (every tile in memory,
