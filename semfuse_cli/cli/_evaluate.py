@@ -4,9 +4,12 @@ from __future__ import annotations
 
 import json
 from pathlib import Path
-from typing import Annotated
+from typing import TYPE_CHECKING, Annotated
 
 import typer
+
+if TYPE_CHECKING:
+    from semfuse_cli.mapping.stored import TiledMap
 
 export_app = typer.Typer(
     help=(
@@ -112,6 +115,8 @@ def export_map(
     from semfuse_cli.export import RunFolder
     from semfuse_cli.io.atomic import write_bytes_atomic
     from semfuse_cli.mapping import MapHorizonError, SemanticVoxelMap, write_map_ply
+    from semfuse_cli.mapping.stored import TILES_DIR, TiledMap
+    from semfuse_cli.mapping.tile_io import MANIFEST
     from semfuse_cli.pipeline.errors import PipelineError
     from semfuse_cli.taxonomy import load_taxonomy
 
@@ -123,6 +128,10 @@ def export_map(
         raise PipelineError(f"--position must be center or mean, got {position!r}.")
     folder = RunFolder.open(run)
     source = folder.map_path("semantic_map.npz")
+    tiles = folder.map_dir / TILES_DIR
+    if (tiles / MANIFEST).is_file():  # the run spilled: stream the tiles
+        _export_tiled(TiledMap.open(tiles), run, out, fmt, horizon, position)
+        return
     if not source.is_file():
         raise PipelineError(
             f"{run} has no map ({source} is missing); the run had no odometry or ran with "
@@ -139,3 +148,31 @@ def export_map(
         raise PipelineError(f"{run}: {err}") from err
     write_map_ply(snapshot, out, colors=load_taxonomy().colors, position=position)  # type: ignore[arg-type]
     typer.echo(f"wrote {out} ({snapshot.labels.shape[0]} voxels, {horizon} horizon)")
+
+
+def _export_tiled(
+    source: TiledMap, run: Path, out: Path, fmt: str, horizon: str, position: str
+) -> None:
+    """``export map`` of a run whose map spilled to tiles: streamed, tile by tile."""
+    from semfuse_cli.mapping import MapHorizonError
+    from semfuse_cli.mapping.stream import write_map_npz_streamed, write_map_ply_streamed
+    from semfuse_cli.pipeline.errors import PipelineError
+    from semfuse_cli.taxonomy import load_taxonomy
+
+    try:
+        if fmt == "npz":
+            write_map_npz_streamed(source, out)
+            typer.echo(f"wrote {out}")
+            return
+        count = write_map_ply_streamed(
+            source,
+            out,
+            horizon=horizon,  # type: ignore[arg-type]
+            colors=load_taxonomy().colors,
+            position=position,  # type: ignore[arg-type]
+        )
+    except MapHorizonError as err:
+        raise PipelineError(f"{run}: {err}") from err
+    finally:
+        source.close()
+    typer.echo(f"wrote {out} ({count} voxels, {horizon} horizon)")

@@ -40,6 +40,8 @@ from semfuse_cli.geometry import CameraModel
 from semfuse_cli.logs import Log, open_log
 from semfuse_cli.logs.inspect import first_encodings
 from semfuse_cli.mapping import SemanticVoxelMap, write_map_ply
+from semfuse_cli.mapping.stored import TILES_DIR, TiledMap
+from semfuse_cli.mapping.stream import write_map_ply_streamed
 from semfuse_cli.models.lidar_input import ChannelStatisticsAccumulator
 from semfuse_cli.pipeline.config import ProcessConfig, dump_config
 from semfuse_cli.pipeline.context import LogContext, ScanSample, read_context
@@ -279,7 +281,10 @@ class _Run:
             )
         voxel_map = None
         if cfg.output.map and fuser is not None:
-            voxel_map = SemanticVoxelMap(self.taxonomy.num_classes, cfg.mapping)
+            # Tiles far from the vehicle go to map/tiles (only on long flights).
+            voxel_map = SemanticVoxelMap(
+                self.taxonomy.num_classes, cfg.mapping, spill_dir=run.map_dir / TILES_DIR
+            )
         scans = ScanStage(
             cfg,
             self.taxonomy,
@@ -536,12 +541,14 @@ class _Run:
         write_json_atomic(run.file("run.json"), self.report)
 
     def _write_map(self, run: RunFolder, voxel_map: SemanticVoxelMap) -> dict[str, Any]:
-        files: dict[str, Any] = {}
-        colors = self.taxonomy.colors
         cfg = self.config.mapping
         horizons = ["short"] if cfg.horizon_scans > 0 else []
         if cfg.eviction == "fold":
             horizons.append("long")
+        if voxel_map.spilled:
+            return self._write_tiled_map(run, voxel_map, horizons)
+        files: dict[str, Any] = {}
+        colors = self.taxonomy.colors
         for horizon in horizons:
             snap = voxel_map.snapshot(horizon)  # type: ignore[arg-type]
             path = run.map_path(MAP_FILES[horizon])
@@ -553,6 +560,29 @@ class _Run:
         files["voxels"] = voxel_map.num_voxels
         files["bytes"] = voxel_map.nbytes
         files["bytes_per_voxel"] = voxel_map.bytes_per_voxel
+        return files
+
+    def _write_tiled_map(
+        self, run: RunFolder, voxel_map: SemanticVoxelMap, horizons: list[str]
+    ) -> dict[str, Any]:
+        """A map that spilled: its tiles and manifest in map/tiles, the PLY files streamed
+        from them (no single npz; `semfuse export map --format npz` writes one)."""
+        files: dict[str, Any] = {"tiles": str(voxel_map.save_tiles())}
+        source = TiledMap.open(run.map_dir / TILES_DIR)
+        for horizon in horizons:
+            path = run.map_path(MAP_FILES[horizon])
+            count = write_map_ply_streamed(
+                source,
+                path,
+                horizon=horizon,  # type: ignore[arg-type]
+                colors=self.taxonomy.colors,
+            )
+            files[horizon] = {"file": str(path), "voxels": count}
+        source.close()
+        files["voxels"] = voxel_map.num_voxels
+        files["bytes"] = voxel_map.nbytes
+        files["bytes_per_voxel"] = voxel_map.bytes_per_voxel
+        files["spill"] = voxel_map.spill_stats
         return files
 
 
