@@ -1,9 +1,12 @@
 """Files of a map kept in tiles: one ``.npz`` per tile and a manifest (see docs/mapping.md).
 
-A tile file ``<ix>_<iy>_<iz>.npz`` holds every per-voxel column of the voxels inside tile
-``(ix, iy, iz)``, sorted by voxel key, with the offsets of each x-plane of the tile (so that
-one x-range is a contiguous row range) and, for maps built by integration, each voxel's row
-number in the map (its row in the single ``.npz`` file the map saves to). The manifest
+A tile file ``<ix>_<iy>_<iz>.npz`` holds the voxels inside tile ``(ix, iy, iz)``, sorted by
+voxel key, as one record per voxel (every per-voxel column, and for maps built by
+integration the voxel's row in the single ``.npz`` file the map saves to), with the offsets
+of each x-plane of the tile, so that one x-range is one contiguous row range. One array of
+records instead of a member per column keeps a tile's file cheap to write and open (a
+``.npy`` header costs ~0.1 ms to parse), which counts when a spill writes dozens of
+tiles. The manifest
 ``manifest.npz`` holds what is not per voxel: class count, configuration, scan stamps, the
 window of the last ``n`` scans (voxels named by key) and the list of tiles. Every file is
 plain numpy (``allow_pickle=False``) written atomically; the manifest is written last, so a
@@ -93,6 +96,19 @@ class Manifest:
 # ----------------------------------------------------------------------------- tiles
 
 
+def voxel_dtype(num_classes: int, config: MapConfig, with_row_ids: bool) -> np.dtype[np.void]:
+    """The record of one voxel in a tile file: the map's columns (those this configuration
+    keeps) and, for ``rows`` maps, ``row_id``."""
+    fields: list[tuple[str, Any, tuple[int, ...]]] = [
+        (col.name, col.dtype.newbyteorder("<"), col.row_shape)
+        for col in columns(num_classes, config)
+        if int(np.prod(col.row_shape, dtype=np.int64))
+    ]
+    if with_row_ids:
+        fields.append(("row_id", np.dtype("<i8"), ()))
+    return np.dtype(fields)
+
+
 def write_tile(
     folder: Path,
     index: NDArray[np.int64],
@@ -100,22 +116,32 @@ def write_tile(
     cols: Columns,
     row_ids: I64 | None,
 ) -> Path:
-    """Write one tile's voxels (``cols`` sorted by key, every column of the map) atomically.
+    """Write one tile's voxels atomically: ``cols`` holds every column of the map in
+    :func:`~semfuse_cli.mapping._store.columns` order, rows sorted by key; stored as one
+    record per voxel (:func:`voxel_dtype`).
 
     Raises:
         MapFileError: the file cannot be written.
     """
     keys = cols["keys"]
     local_x = unpack_columns(keys)[0] - int(index[0]) * tile_voxels
+    fields: list[tuple[str, Any, tuple[int, ...]]] = [
+        (name, arr.dtype.newbyteorder("<"), arr.shape[1:])
+        for name, arr in cols.items()
+        if arr.ndim == 1 or arr.shape[1]  # zero-width columns are not stored
+    ]
+    if row_ids is not None:
+        fields.append(("row_id", np.dtype("<i8"), ()))
+    dtype = np.dtype(fields)
+    voxels = np.empty(keys.shape[0], dtype=dtype)
+    for name in dtype.names or ():
+        voxels[name] = row_ids if name == "row_id" else cols[name]
     payload: Columns = {
         "format": np.array(TILE_FORMAT),
-        "version": np.array(VERSION),
-        "tile": np.asarray(index, dtype=np.int64),
-        "tile_voxels": np.array(tile_voxels),
+        "header": np.array([VERSION, *np.asarray(index).tolist(), tile_voxels], dtype=np.int64),
         "x_offsets": np.searchsorted(local_x, np.arange(tile_voxels + 1)).astype(np.int64),
-        "row_ids": np.zeros(0, np.int64) if row_ids is None else row_ids.astype(np.int64),
+        "voxels": voxels,
     }
-    payload.update({PREFIX + name: arr for name, arr in cols.items()})
     path = folder / _tiles.file_name(index)
     with map_write_errors(f"map tile {path}"), atomic_write(path) as tmp, open(tmp, "wb") as fh:
         np.savez(fh, allow_pickle=False, **payload)
@@ -147,6 +173,7 @@ class TileFile:
     ) -> None:
         self.path = path
         self.columns: tuple[Column, ...] = columns(num_classes, config)
+        self._dtype = voxel_dtype(num_classes, config, with_row_ids)
         try:
             self._npz = NpzMembers(path)
         except FileNotFoundError as err:
@@ -154,7 +181,7 @@ class TileFile:
         except (OSError, ValueError, EOFError, zipfile.BadZipFile) as err:
             raise MapFileError(f"map tile {path} is no readable .npz file ({err}).") from err
         try:
-            self._check(index, tile_voxels, with_row_ids)
+            self._check(index, tile_voxels)
         except BaseException:
             self._npz.close()
             raise
@@ -168,41 +195,36 @@ class TileFile:
     def close(self) -> None:
         self._npz.close()
 
-    def _check(self, index: NDArray[np.int64], tile_voxels: int, with_row_ids: bool) -> None:
+    def _check(self, index: NDArray[np.int64], tile_voxels: int) -> None:
         npz, path = self._npz, self.path
         try:
             marker = str(npz.read("format"))
-            version = int(npz.read("version"))
-            tile = npz.read("tile")
-            voxels = int(npz.read("tile_voxels"))
+            header = npz.read("header").astype(np.int64)
             self.x_offsets: I64 = npz.read("x_offsets").astype(np.int64)
-            self.size = int(npz.shape(PREFIX + "keys")[0])
-            shapes = {col.name: npz.shape(PREFIX + col.name) for col in self.columns}
-            dtypes = {col.name: npz.read(PREFIX + col.name, 0, 0).dtype for col in self.columns}
-            id_shape = npz.shape("row_ids")
+            shape = npz.shape("voxels")
+            dtype = npz.read("voxels", 0, 0).dtype
         except (KeyError, ValueError, TypeError, OSError) as err:
             raise MapFileError(f"map tile {path} is damaged or no semfuse tile ({err}).") from err
-        if marker != TILE_FORMAT or version != VERSION:
+        if marker != TILE_FORMAT or header.shape != (5,) or header[0] != VERSION:
             raise MapFileError(
-                f"{path} is no semfuse map tile of version {VERSION} (format {marker!r}, "
-                f"version {version}); rebuild the map with this semfuse."
+                f"{path} is no semfuse map tile of version {VERSION} (format {marker!r}); "
+                "rebuild the map with this semfuse."
             )
-        size = self.size
+        self.size = size = int(shape[0]) if len(shape) == 1 else -1
         offsets = self.x_offsets
         if (
-            not np.array_equal(tile, index)
-            or voxels != tile_voxels
+            not np.array_equal(header[1:4], index)
+            or header[4] != tile_voxels
+            or size < 0
+            or dtype != self._dtype
             or offsets.shape != (tile_voxels + 1,)
             or offsets[0] != 0
             or offsets[-1] != size
             or np.any(np.diff(offsets) < 0)
-            or id_shape != ((size,) if with_row_ids else (0,))
-            or any(shapes[c.name] != (size, *c.row_shape) for c in self.columns)
-            or any(dtypes[c.name] != c.dtype for c in self.columns)
         ):
             raise MapFileError(
-                f"map tile {path} does not fit its map (tile {tile.tolist()} of "
-                f"{voxels} voxels, expected {np.asarray(index).tolist()} of {tile_voxels}); "
+                f"map tile {path} does not fit its map (tile {header[1:4].tolist()} of "
+                f"{header[4]} voxels, expected {np.asarray(index).tolist()} of {tile_voxels}); "
                 "it is damaged or from another map."
             )
 
@@ -210,15 +232,21 @@ class TileFile:
         """Rows ``start:stop`` (key order) of columns ``names`` (``"row_ids"`` among them
         when the file has row ids); every column and the row ids when ``names`` is empty."""
         stop = self.size if stop is None else stop
-        has_ids = self._npz.shape("row_ids")[0] > 0
+        has_ids = "row_id" in (self._dtype.names or ())
         wanted = list(names) or [c.name for c in self.columns] + (["row_ids"] if has_ids else [])
         try:
-            cols = {
-                name: self._npz.read(name if name == "row_ids" else PREFIX + name, start, stop)
-                for name in wanted
-            }
-        except (ValueError, OSError, KeyError) as err:
+            voxels = self._npz.read("voxels", start, stop)
+        except (ValueError, OSError) as err:
             raise MapFileError(f"map tile {self.path} is damaged ({err}).") from err
+        cols: Columns = {}
+        shapes = {c.name: (c.dtype, c.row_shape) for c in self.columns}
+        for name in wanted:
+            if name == "row_ids":
+                cols[name] = np.ascontiguousarray(voxels["row_id"])
+            elif name in (self._dtype.names or ()):
+                cols[name] = np.ascontiguousarray(voxels[name], dtype=shapes[name][0])
+            else:  # a column this configuration keeps no values in
+                cols[name] = np.zeros((voxels.shape[0], *shapes[name][1]), shapes[name][0])
         keys = cols.get("keys")
         if keys is not None and keys.shape[0] > 1 and not bool(np.all(keys[1:] > keys[:-1])):
             raise MapFileError(f"map tile {self.path} holds unsorted voxel keys; it is damaged.")

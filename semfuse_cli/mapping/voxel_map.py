@@ -387,6 +387,8 @@ class SemanticVoxelMap:
             for i, code in enumerate(codes)  # a loop over tiles
         ]
         working.tiles_read += len(parts)
+        for code in codes:  # the tile lives in memory again; a spill writes a new file
+            working.tile_file(code).unlink()
         count = sum(int(cols["keys"].shape[0]) for cols in parts)
         first = store.append(count)
         for name in store.arrays:
