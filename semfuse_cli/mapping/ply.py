@@ -2,9 +2,10 @@
 
 from __future__ import annotations
 
+import tempfile
 from collections.abc import Iterable, Iterator
 from pathlib import Path
-from typing import Literal
+from typing import IO, Literal
 
 import numpy as np
 from numpy.typing import NDArray
@@ -101,7 +102,7 @@ def write_map_ply(
 
 def write_map_ply_chunks(
     chunks: Iterable[VoxelSnapshot],
-    count: int,
+    count: int | None,
     path: str | Path,
     *,
     num_classes: int,
@@ -109,10 +110,15 @@ def write_map_ply_chunks(
     horizon: str,
     colors: NDArray[np.uint8] | None = None,
     position: Position = "center",
-) -> None:
-    """:func:`write_map_ply` of a snapshot given as consecutive chunks (``count`` voxels in
-    all, :data:`PLY_CHUNK` per chunk but the last, for the same bytes), e.g. streamed
-    from tiles.
+) -> int:
+    """:func:`write_map_ply` of a snapshot given as consecutive chunks (:data:`PLY_CHUNK`
+    voxels per chunk but the last, for the same bytes), e.g. streamed from tiles; returns
+    the number of voxels written.
+
+    Args:
+        count: the voxels the chunks hold in all; ``None`` when not known beforehand: the
+            vertices then go through a temporary file beside ``path`` until they are counted
+            (the header, which states the count, comes first).
 
     Raises:
         MapInputError: bad ``position`` or colour table.
@@ -128,7 +134,6 @@ def write_map_ply_chunks(
             f"{table.shape} {table.dtype}."
         )
     dtype = ply_vertex_dtype(c)
-    element = PlyElement("vertex", count, ply_properties(dtype))
     comments = [
         "semfuse semantic voxel map",
         f"voxel_size {voxel_size!r}",
@@ -138,9 +143,28 @@ def write_map_ply_chunks(
     records = (_vertices(chunk, slice(None), table, position, dtype) for chunk in chunks)
     with map_write_errors("map PLY"):
         try:
-            write_ply(path, element, records, comments=comments)
+            if count is not None:
+                element = PlyElement("vertex", count, ply_properties(dtype))
+                write_ply(path, element, records, comments=comments)
+                return count
+            with tempfile.TemporaryFile(dir=Path(path).parent, prefix=".semfuse-ply-") as body:
+                count = 0
+                for block in records:
+                    block.tofile(body)
+                    count += int(block.shape[0])
+                body.seek(0)
+                element = PlyElement("vertex", count, ply_properties(dtype))
+                write_ply(path, element, _read_back(body, dtype, count), comments=comments)
+                return count
         except FileInputError as err:
             raise MapFileError(f"the map PLY {path} was not written: {err}") from err
+        except OSError as err:
+            raise MapFileError(f"the map PLY {path} was not written: {err}.") from err
+
+
+def _read_back(body: IO[bytes], dtype: np.dtype[np.void], count: int) -> Iterator[NDArray[np.void]]:
+    for begin in range(0, count, PLY_CHUNK):
+        yield np.fromfile(body, dtype=dtype, count=min(PLY_CHUNK, count - begin))
 
 
 def _slice(snapshot: VoxelSnapshot, part: slice) -> VoxelSnapshot:

@@ -12,6 +12,7 @@ tile, at a time. Example::
 from __future__ import annotations
 
 from abc import ABC, abstractmethod
+from collections import OrderedDict
 from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
@@ -39,6 +40,8 @@ I64 = NDArray[np.int64]
 TILES_DIR = "tiles"
 #: The file of a run's map when it stayed in memory, inside ``map/``.
 NPZ_FILE = "semantic_map.npz"
+#: Tile files a :class:`TiledMap` keeps open at most.
+_OPEN_FILES = 64
 
 
 class StoredMap(ABC):
@@ -111,7 +114,8 @@ class TiledMap(StoredMap):
         self._indices = manifest.tiles
         if self.codes.shape[0] > 1 and not bool(np.all(self.codes[1:] > self.codes[:-1])):
             raise MapFileError(f"{folder / MANIFEST} lists its tiles out of order; it is damaged.")
-        self._open: dict[int, TileFile] = {}
+        self._files: dict[int, TileFile] = {}  # checked tiles (their index, ~1 KB each)
+        self._open: OrderedDict[int, None] = OrderedDict()  # those with an open file
 
     @classmethod
     def open(cls, folder: str | Path) -> TiledMap:
@@ -123,12 +127,8 @@ class TiledMap(StoredMap):
         return cls(Path(folder))
 
     def _tile(self, tile: int) -> TileFile:
-        opened = self._open.get(tile)
+        opened = self._files.get(tile)
         if opened is None:
-            if len(self._open) >= 64:  # keep a slab's files open, not the whole map's
-                for old in self._open.values():
-                    old.close()
-                self._open.clear()
             opened = TileFile(
                 self.folder / _tiles.file_name(self._indices[tile]),
                 num_classes=self.num_classes,
@@ -143,12 +143,18 @@ class TiledMap(StoredMap):
                     f"map tile {opened.path} holds {opened.size} voxels, the manifest says "
                     f"{self.counts[tile]}; the tiled map is inconsistent."
                 )
-            self._open[tile] = opened
+            self._files[tile] = opened
+        self._open[tile] = None
+        self._open.move_to_end(tile)
+        if len(self._open) > _OPEN_FILES:  # a slab's files stay open, not the whole map's
+            oldest, _ = self._open.popitem(last=False)
+            self._files[oldest].close()
         return opened
 
     def close(self) -> None:
-        for opened in self._open.values():
-            opened.close()
+        """Close the open tile files."""
+        for tile in self._open:
+            self._files[tile].close()
         self._open.clear()
 
     def x_offsets(self, tile: int) -> I64:

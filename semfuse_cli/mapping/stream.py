@@ -158,19 +158,6 @@ def _part(
     )
 
 
-def count_with_evidence(source: StoredMap, horizon: Horizon) -> int:
-    """Voxels of ``source`` with evidence for ``horizon`` (the snapshot's size)."""
-    require_horizon(source.config, horizon)
-    evidence = source.window_evidence()
-    if horizon == "short":
-        return 0 if evidence is None else int(evidence.rows.shape[0])
-    total = 0
-    for tile in range(source.codes.shape[0]):
-        cols = source.read(tile, names=("keys", "num_folded"))
-        total += int(has_evidence("long", cols["num_folded"], evidence, cols["keys"]).sum())
-    return total
-
-
 def write_map_ply_streamed(
     source: StoredMap,
     path: str | Path,
@@ -180,14 +167,15 @@ def write_map_ply_streamed(
     position: Position = "center",
 ) -> int:
     """:func:`~semfuse_cli.mapping.write_map_ply` of ``source``'s snapshot, streamed: the
-    same bytes, a few chunks in memory. Returns the number of voxels written.
+    same bytes, a few chunks in memory, one pass over the tiles (the vertices wait in a
+    temporary file until they are counted). Returns the number of voxels written.
 
     Raises:
         MapHorizonError: the map does not keep ``horizon``.
         MapInputError: bad ``position`` or colour table.
         MapFileError: a damaged tile, or the file cannot be written.
     """
-    count = count_with_evidence(source, horizon)
+    require_horizon(source.config, horizon)
 
     def chunks() -> Iterator[VoxelSnapshot]:
         held: list[VoxelSnapshot] = []
@@ -201,9 +189,9 @@ def write_map_ply_streamed(
         if held:
             yield _joined(held)
 
-    write_map_ply_chunks(
+    return write_map_ply_chunks(
         chunks(),
-        count,
+        None,
         path,
         num_classes=source.num_classes,
         voxel_size=float(source.config.voxel_size),
@@ -211,7 +199,6 @@ def write_map_ply_streamed(
         colors=colors,
         position=position,
     )
-    return count
 
 
 def _joined(parts: list[VoxelSnapshot]) -> VoxelSnapshot:

@@ -193,6 +193,7 @@ class TileFile:
         self.close()
 
     def close(self) -> None:
+        """Close the file (its checked index stays: :meth:`read` reopens it)."""
         self._npz.close()
 
     def _check(self, index: NDArray[np.int64], tile_voxels: int) -> None:
@@ -202,7 +203,7 @@ class TileFile:
             header = npz.read("header").astype(np.int64)
             self.x_offsets: I64 = npz.read("x_offsets").astype(np.int64)
             shape = npz.shape("voxels")
-            dtype = npz.read("voxels", 0, 0).dtype
+            dtype = npz.dtype("voxels")
         except (KeyError, ValueError, TypeError, OSError) as err:
             raise MapFileError(f"map tile {path} is damaged or no semfuse tile ({err}).") from err
         if marker != TILE_FORMAT or header.shape != (5,) or header[0] != VERSION:

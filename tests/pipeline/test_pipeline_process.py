@@ -287,3 +287,43 @@ def test_dump_config_prints_the_defaults(capsys: pytest.CaptureFixture[str]) -> 
     data = yaml.safe_load(capsys.readouterr().out)
     assert data["sources"] == ["lidar", "fused"]
     assert ProcessConfig.from_dict(data).output.image_rate_hz == 10.0
+
+
+def test_a_run_that_spills_its_map_writes_the_same_map(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    # 2 m tiles kept within 1 m and a window of 1 scan: the sample flight's map spills.
+    mapping = {"horizon_scans": 1, "tile_size": 2.0, "working_radius": 1.0}
+    runs = {}
+    for name, radius in (("spilled", 1.0), ("memory", 0.0)):
+        output = {"videos": False, "clouds": name == "spilled"}
+        folder = tmp_path / name
+        folder.mkdir()
+        config = standin_config(
+            folder, mapping={**mapping, "working_radius": radius}, output=output
+        )
+        runs[name] = process_log(SAMPLE, folder / "run", load_process_config(config)).run.root
+    spilled, memory = runs["spilled"] / "map", runs["memory"] / "map"
+    report = _report(runs["spilled"])["outputs"]["map"]
+    assert report["spill"]["tiles_written"] > 0 and (spilled / "tiles" / "manifest.npz").is_file()
+    assert not (spilled / "semantic_map.npz").exists()
+    for name in ("semantic_map_short.ply", "semantic_map_long.ply"):
+        assert (spilled / name).read_bytes() == (memory / name).read_bytes()
+    with pytest.raises(SystemExit) as done:
+        main(
+            [
+                "export",
+                "map",
+                str(runs["spilled"]),
+                "--format",
+                "npz",
+                "-o",
+                str(tmp_path / "m.npz"),
+            ]
+        )
+    assert done.value.code == 0
+    assert (tmp_path / "m.npz").read_bytes() == (memory / "semantic_map.npz").read_bytes()
+    with pytest.raises(SystemExit) as done:
+        main(["evaluate", str(runs["spilled"]), "--ground-truth", str(SAMPLE_MAP)])
+    assert done.value.code == 0
+    assert "fused" in capsys.readouterr().out
