@@ -27,6 +27,8 @@ from semfuse_cli.mapping.config import MapConfig
 
 U64 = NDArray[np.uint64]
 I64 = NDArray[np.int64]
+#: Most tiles a scan's bounding box may touch (16 m tiles: 320 m x 320 m x 48 m).
+MAX_BOX_TILES = 1200
 
 
 class WorkingSet:
@@ -70,10 +72,17 @@ class WorkingSet:
     def voxels_on_disk(self) -> int:
         return int(self.on_disk.sum())
 
-    def touch(self, low: I64, high: I64, scan_id: int) -> U64:
-        """Record that a scan with voxel index box ``low..high`` arrives; return the codes
-        of the tiles in its box that must be read back from disk first."""
-        box = _tiles.codes_in_box(low, high, self.tile_voxels)
+    def touch(self, keys: U64, low: I64, high: I64, scan_id: int) -> U64:
+        """Record that a scan with voxels ``keys`` (voxel index box ``low..high``) arrives;
+        return the codes of the tiles it touches that must be read back from disk first.
+
+        It touches the tiles of its box; when a stray return makes the box span more than
+        :data:`MAX_BOX_TILES` tiles, exactly the tiles of its voxels."""
+        spans = (high // self.tile_voxels) - (low // self.tile_voxels) + 1
+        if int(np.prod(spans)) > MAX_BOX_TILES:
+            box = np.unique(_tiles.tile_codes(keys, self.tile_voxels))
+        else:
+            box = _tiles.codes_in_box(low, high, self.tile_voxels)
         pos = np.searchsorted(self.codes, box)
         known = pos < self.codes.shape[0]
         known[known] = self.codes[pos[known]] == box[known]

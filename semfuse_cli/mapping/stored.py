@@ -167,7 +167,10 @@ class TiledMap(StoredMap):
 
 
 class MemoryTiles(StoredMap):
-    """A map in memory (not spilled) seen as tiles, e.g. to merge it with a tiled map."""
+    """A map in memory (not spilled) seen as tiles, e.g. to merge it with a tiled map.
+
+    It holds read-only views of the map's columns: integrating into the map while it is in
+    use makes the map copy its columns when they grow."""
 
     def __init__(self, voxel_map: SemanticVoxelMap, tile_voxels: int | None = None) -> None:
         cols, stamps, records = voxel_map._state()

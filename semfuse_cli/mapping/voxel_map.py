@@ -201,7 +201,7 @@ class SemanticVoxelMap:
         #    (after reading back the tiles on disk that the scan reaches).
         working = self._working if voxels.counts.shape[0] else None
         if working is not None:
-            self._read_tiles(working.touch(voxels.low, voxels.high, scan_id))
+            self._read_tiles(working.touch(voxels.keys, voxels.low, voxels.high, scan_id))
         rows = self._rows_for(voxels.keys, scan_id)
 
         # 4. Enter the observations into the window; fold or drop the scan leaving it.

@@ -334,3 +334,15 @@ def test_export_command_streams_a_spilled_run(
         main(["export", "map", str(run.root), "-o", str(tmp_path / "x.ply")])
     assert done.value.code == 2
     assert "is no readable .npz file" in capsys.readouterr().err
+
+
+def test_a_stray_return_does_not_touch_every_tile_of_its_box(tmp_path: Path) -> None:
+    from semfuse_cli.mapping._spill import MAX_BOX_TILES
+
+    scans = out_and_back(30)
+    xyz, probs, stamp = scans[10]
+    scans[10] = (np.vstack([xyz, [[3000.0, 0.0, 0.0]]]).astype(np.float32),
+                 np.vstack([probs, probs[:1]]), stamp)  # fmt: skip
+    spilled = build(CONFIGS[0], scans, tmp_path / "tiles")
+    assert spilled._working is not None and spilled._working.codes.shape[0] < MAX_BOX_TILES
+    assert_same_snapshots(build(CONFIGS[0], scans, None), spilled)
