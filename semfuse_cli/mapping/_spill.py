@@ -17,16 +17,28 @@ same map would have written without spilling.
 from __future__ import annotations
 
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
 
-from semfuse_cli.mapping import _tiles
-from semfuse_cli.mapping._store import compact
+from semfuse_cli.mapping import _readout, _tiles
+from semfuse_cli.mapping._store import VoxelStore, compact
+from semfuse_cli.mapping._voxel_hash import VoxelHashIndex
+from semfuse_cli.mapping._window import ScanRecord, ScanWindow
 from semfuse_cli.mapping.config import MapConfig
+from semfuse_cli.mapping.errors import MapFileError
+from semfuse_cli.mapping.tile_io import (
+    KeyedRecord,
+    Manifest,
+    read_tile,
+    write_manifest,
+    write_tile,
+)
 
 U64 = NDArray[np.uint64]
 I64 = NDArray[np.int64]
+Columns = dict[str, NDArray[Any]]
 #: Most tiles a scan's bounding box may touch (16 m tiles: 320 m x 320 m x 48 m).
 MAX_BOX_TILES = 1200
 
@@ -43,8 +55,10 @@ class WorkingSet:
         on_disk: ``(K,) int64`` voxels in each non-resident tile's file (0: none).
     """
 
-    def __init__(self, folder: Path, config: MapConfig) -> None:
-        self.folder = folder
+    def __init__(self, folder: Path, num_classes: int, config: MapConfig) -> None:
+        self.folder = _empty_folder(folder)
+        self.num_classes = num_classes
+        self.config = config
         self.tile_voxels = config.tile_voxels
         self.voxel_size = float(config.voxel_size)
         self.edge_m = self.tile_voxels * self.voxel_size
@@ -133,7 +147,109 @@ class WorkingSet:
         return self.codes[on], self.on_disk[on]
 
     def tile_file(self, code: np.uint64) -> Path:
-        return self.folder / _tiles.file_name(_tiles.tile_indices(np.array([code]))[0])
+        return self.folder / _tiles.file_name(_index_of(code))
+
+    # -------------------------------------------------------------- moving voxels
+
+    def _read(self, code: np.uint64) -> Columns:
+        return read_tile(
+            self.tile_file(code),
+            num_classes=self.num_classes,
+            config=self.config,
+            tile_voxels=self.tile_voxels,
+            index=_index_of(code),
+            with_row_ids=True,
+        )
+
+    def read_back(self, codes: U64, store: VoxelStore, index: VoxelHashIndex) -> None:
+        """Append the voxels of the tile files ``codes`` (tiles a scan reaches again) to the
+        map's rows and index; the files go (a spill writes new ones)."""
+        if not codes.size:
+            return
+        parts = [self._read(code) for code in codes]  # a loop over tiles
+        self.tiles_read += len(parts)
+        for code in codes:
+            self.tile_file(code).unlink()
+        count = sum(int(cols["keys"].shape[0]) for cols in parts)
+        first = store.append(count)
+        for name in store.arrays:
+            store[name][first : first + count] = np.concatenate([cols[name] for cols in parts])
+        self.row_ids.put(first, np.concatenate([cols["row_ids"] for cols in parts]))
+        index.insert(store["keys"][: store.size], first)
+
+    def spill(
+        self, codes: U64, store: VoxelStore, index: VoxelHashIndex, window: ScanWindow
+    ) -> None:
+        """Write the voxels of tiles ``codes`` (sorted, outside the window) to their files
+        and drop them from the map's rows, window rows and index."""
+        if not codes.size:
+            return
+        size = store.size
+        keys = store["keys"][:size]
+        row_tiles = _tiles.tile_codes(keys, self.tile_voxels)
+        pos = np.minimum(np.searchsorted(codes, row_tiles), codes.shape[0] - 1)
+        leaving = codes[pos] == row_tiles
+        if not self.row_ids.active:
+            self.row_ids.start(size)
+        ids = self.row_ids.view(size)
+        counts = np.zeros(codes.shape[0], np.int64)
+        self.folder.mkdir(parents=True, exist_ok=True)
+        for tile, rows in _group_by_tile(np.flatnonzero(leaving), row_tiles, keys):
+            cols = {name: store.take(name, rows) for name in store.arrays}
+            write_tile(self.folder, _index_of(tile), self.tile_voxels, cols, ids[rows])
+            counts[np.searchsorted(codes, tile)] = rows.shape[0]
+            self.tiles_written += 1
+        _keep_rows(~leaving, store, index, window, self.row_ids)
+        self.spilled_out(codes, counts)
+
+    def write_all(self, store: VoxelStore, window: ScanWindow, stamps: I64) -> Path:
+        """Write every tile in memory and then the manifest; return the folder."""
+        size = store.size
+        keys = store["keys"][:size]
+        ids = self.row_ids.view(size)
+        row_tiles = _tiles.tile_codes(keys, self.tile_voxels)
+        written, counts = [], []
+        self.folder.mkdir(parents=True, exist_ok=True)
+        for tile, rows in _group_by_tile(np.arange(size), row_tiles, keys):
+            cols = {name: store.take(name, rows) for name in store.arrays}
+            write_tile(self.folder, _index_of(tile), self.tile_voxels, cols, ids[rows])
+            written.append(tile)
+            counts.append(rows.shape[0])
+        disk_codes, disk_counts = self.disk_tiles()
+        codes = np.concatenate([np.array(written, np.uint64), disk_codes])
+        order = np.argsort(codes)
+        records = [
+            KeyedRecord(r.scan_id, keys[r.rows], ids[r.rows], r.obs, r.dynamic) for r in window
+        ]
+        manifest = Manifest(
+            num_classes=self.num_classes,
+            config=self.config,
+            tile_voxels=self.tile_voxels,
+            row_order="rows",
+            scan_stamps_ns=stamps,
+            tiles=_tiles.tile_indices(codes[order]),
+            counts=np.concatenate([np.array(counts, np.int64), disk_counts])[order],
+            window=records,
+        )
+        write_manifest(self.folder, manifest)
+        return self.folder
+
+    def query(self, keys: U64) -> tuple[NDArray[np.intp], NDArray[np.float32]]:
+        """Long-horizon read-out of voxels ``keys`` found in tiles on disk (read, not kept):
+        their positions in ``keys`` and their ``(R, C)`` log-probabilities."""
+        point_tiles = _tiles.tile_codes(keys, self.tile_voxels)
+        disk, _ = self.disk_tiles()
+        where, values = [np.zeros(0, np.intp)], [np.zeros((0, self.num_classes), np.float32)]
+        for code in np.intersect1d(point_tiles, disk):  # a loop over tiles
+            cols = self._read(code)
+            mine = np.flatnonzero(point_tiles == code)
+            last = cols["keys"].shape[0] - 1
+            pos = np.minimum(np.searchsorted(cols["keys"], keys[mine]), last)
+            hit = (cols["keys"][pos] == keys[mine]) & (cols["num_folded"][pos] > 0)
+            folded = cols["folded"][pos[hit]]
+            where.append(mine[hit])
+            values.append(_readout.estimate("long", folded, None, pos[hit], self.num_classes))
+        return np.concatenate(where), np.concatenate(values)
 
 
 class RowIds:
@@ -185,3 +301,55 @@ class RowIds:
         assert self._ids is not None
         compact(self._ids, rows)
         self.size = int(rows.shape[0])
+
+
+def _index_of(code: np.uint64) -> I64:
+    index: I64 = _tiles.tile_indices(np.array([code], np.uint64))[0]
+    return index
+
+
+def _keep_rows(
+    keep: NDArray[np.bool_],
+    store: VoxelStore,
+    index: VoxelHashIndex,
+    window: ScanWindow,
+    row_ids: RowIds,
+) -> None:
+    """Compact the rows to those where ``keep`` holds; renumber window records and index."""
+    new_row = np.cumsum(keep, dtype=np.int32)
+    new_row -= 1
+    kept = np.flatnonzero(keep)
+    store.keep_rows(kept)
+    row_ids.keep(kept)
+    records = []
+    for record in window:  # at most n records
+        if not keep[record.rows].all():
+            raise AssertionError("a tile in the window was spilled")
+        records.append(ScanRecord(record.scan_id, new_row[record.rows], record.obs, record.dynamic))
+    window.replace(records)
+    new_row[~keep] = -1
+    index.renumber(new_row)
+
+
+def _empty_folder(folder: Path) -> Path:
+    """``folder`` if it is missing or empty (a spill folder must hold only this map's tiles)."""
+    if folder.exists() and (not folder.is_dir() or any(folder.iterdir())):
+        raise MapFileError(
+            f"spill folder {folder} is a file or holds files already; give the map a new or "
+            "empty folder."
+        )
+    return folder
+
+
+def _group_by_tile(
+    rows: NDArray[np.integer], row_tiles: U64, keys: U64
+) -> list[tuple[np.uint64, I64]]:
+    """``rows`` grouped by tile (tiles ascending), each group sorted by key."""
+    rows = rows.astype(np.int64)
+    order = rows[np.lexsort((keys[rows], row_tiles[rows]))]
+    tiles = row_tiles[order]
+    if not order.size:
+        return []
+    starts = np.flatnonzero(np.concatenate([[True], tiles[1:] != tiles[:-1]]))
+    ends = np.append(starts[1:], order.shape[0])
+    return [(tiles[a], order[a:b]) for a, b in zip(starts, ends, strict=True)]

@@ -23,7 +23,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from semfuse_cli.mapping import _half, _keys, _planes, _readout, _tiles
+from semfuse_cli.mapping import _half, _keys, _planes, _readout
 from semfuse_cli.mapping._spill import WorkingSet
 from semfuse_cli.mapping._store import VoxelStore, row_nbytes
 from semfuse_cli.mapping._voxel_hash import VoxelHashIndex
@@ -90,7 +90,7 @@ class SemanticVoxelMap:
             self._dynamic[list(config.dynamic_classes)] = True
         self._working: WorkingSet | None = None
         if spill_dir is not None and config.working_radius > 0:
-            self._working = WorkingSet(_empty_folder(Path(spill_dir)), config)
+            self._working = WorkingSet(Path(spill_dir), self._num_classes, config)
 
     # ------------------------------------------------------------------ properties
 
@@ -201,7 +201,8 @@ class SemanticVoxelMap:
         #    (after reading back the tiles on disk that the scan reaches).
         working = self._working if voxels.counts.shape[0] else None
         if working is not None:
-            self._read_tiles(working.touch(voxels.keys, voxels.low, voxels.high, scan_id))
+            codes = working.touch(voxels.keys, voxels.low, voxels.high, scan_id)
+            working.read_back(codes, self._store, self._index)
         rows = self._rows_for(voxels.keys, scan_id)
 
         # 4. Enter the observations into the window; fold or drop the scan leaving it.
@@ -214,7 +215,8 @@ class SemanticVoxelMap:
         # 6. Tiles far from this scan and outside the window leave memory.
         if working is not None:
             window_start = scan_id + 1 - self._config.horizon_scans
-            self._spill_tiles(working.due(voxels.low, voxels.high, window_start))
+            codes = working.due(voxels.low, voxels.high, window_start)
+            working.spill(codes, self._store, self._index, self._window)
 
     def _check_scan(self, points: F32, scores: F32, stamp_ns: int) -> tuple[F32, F32]:
         points = np.asarray(points)
@@ -367,88 +369,6 @@ class SemanticVoxelMap:
 
     # ------------------------------------------------------------------ tiles on disk
 
-    def _read_tiles(self, codes: NDArray[np.uint64]) -> None:
-        """Append the voxels of the tile files ``codes`` (tiles a scan reaches again)."""
-        if not codes.size:
-            return
-        from semfuse_cli.mapping.tile_io import read_tile
-
-        working, store = self._working, self._store
-        assert working is not None
-        parts = [
-            read_tile(
-                working.tile_file(code),
-                num_classes=self._num_classes,
-                config=self._config,
-                tile_voxels=working.tile_voxels,
-                index=_tiles.tile_indices(codes[i : i + 1])[0],
-                with_row_ids=True,
-            )
-            for i, code in enumerate(codes)  # a loop over tiles
-        ]
-        working.tiles_read += len(parts)
-        for code in codes:  # the tile lives in memory again; a spill writes a new file
-            working.tile_file(code).unlink()
-        count = sum(int(cols["keys"].shape[0]) for cols in parts)
-        first = store.append(count)
-        for name in store.arrays:
-            store[name][first : first + count] = np.concatenate([cols[name] for cols in parts])
-        working.row_ids.put(first, np.concatenate([cols["row_ids"] for cols in parts]))
-        self._index.insert(store["keys"][: store.size], first)
-
-    def _spill_tiles(self, codes: NDArray[np.uint64]) -> None:
-        """Write the voxels of tiles ``codes`` (sorted; outside the window) to their files
-        and drop them from memory."""
-        if not codes.size:
-            return
-        from semfuse_cli.mapping.tile_io import write_tile
-
-        working, store = self._working, self._store
-        assert working is not None
-        size = store.size
-        keys = store["keys"][:size]
-        row_tiles = _tiles.tile_codes(keys, working.tile_voxels)
-        pos = np.minimum(np.searchsorted(codes, row_tiles), codes.shape[0] - 1)
-        leaving = codes[pos] == row_tiles
-        if not working.row_ids.active:
-            working.row_ids.start(size)
-        ids = working.row_ids.view(size)
-        counts = np.zeros(codes.shape[0], np.int64)
-        working.folder.mkdir(parents=True, exist_ok=True)
-        for tile, rows in _group_by_tile(np.flatnonzero(leaving), row_tiles, keys):
-            cols = {name: store.take(name, rows) for name in store.arrays}
-            index = _tiles.tile_indices(np.array([tile], np.uint64))[0]
-            write_tile(working.folder, index, working.tile_voxels, cols, ids[rows])
-            counts[np.searchsorted(codes, tile)] = rows.shape[0]
-            working.tiles_written += 1
-        self._keep_rows(~leaving)
-        working.spilled_out(codes, counts)
-
-    def _keep_rows(self, keep: NDArray[np.bool_]) -> None:
-        """Compact the store to the rows where ``keep`` holds; renumber window and index."""
-        store = self._store
-        new_row = np.cumsum(keep, dtype=np.int32)
-        new_row -= 1
-        kept_rows = np.flatnonzero(keep)
-        store.keep_rows(kept_rows)
-        assert self._working is not None
-        self._working.row_ids.keep(kept_rows)
-        records = []
-        for record in self._window:
-            if not keep[record.rows].all():
-                raise AssertionError("a tile in the window was spilled")
-            records.append(
-                ScanRecord(
-                    record.scan_id,
-                    new_row[record.rows],
-                    record.obs,
-                    record.dynamic,
-                )
-            )
-        self._window.replace(records)
-        new_row[~keep] = -1
-        self._index.renumber(new_row)
-
     def save_tiles(self) -> Path:
         """Write the whole map into its spill folder as a tiled map (every tile in memory,
         then ``manifest.npz``) and return the folder; the map stays usable.
@@ -456,45 +376,12 @@ class SemanticVoxelMap:
         Raises:
             MapFileError: the map has no spill folder, or a file cannot be written.
         """
-        from semfuse_cli.mapping.tile_io import KeyedRecord, Manifest, write_manifest, write_tile
-
-        working, store = self._working, self._store
-        if working is None:
+        if self._working is None:
             raise MapFileError(
                 "this map has no spill folder; save it with save_npz(), or build it with "
                 "SemanticVoxelMap(..., spill_dir=FOLDER)."
             )
-        size = store.size
-        keys = store["keys"][:size]
-        ids = working.row_ids.view(size)
-        row_tiles = _tiles.tile_codes(keys, working.tile_voxels)
-        written, counts = [], []
-        working.folder.mkdir(parents=True, exist_ok=True)
-        for tile, rows in _group_by_tile(np.arange(size), row_tiles, keys):
-            cols = {name: store.take(name, rows) for name in store.arrays}
-            index = _tiles.tile_indices(np.array([tile], np.uint64))[0]
-            write_tile(working.folder, index, working.tile_voxels, cols, ids[rows])
-            written.append(tile)
-            counts.append(rows.shape[0])
-        disk_codes, disk_counts = working.disk_tiles()
-        codes = np.concatenate([np.array(written, np.uint64), disk_codes])
-        order = np.argsort(codes)
-        window = [
-            KeyedRecord(r.scan_id, keys[r.rows], ids[r.rows], r.obs, r.dynamic)
-            for r in self._window
-        ]
-        manifest = Manifest(
-            num_classes=self._num_classes,
-            config=self._config,
-            tile_voxels=working.tile_voxels,
-            row_order="rows",
-            scan_stamps_ns=self.scan_stamps_ns,
-            tiles=_tiles.tile_indices(codes[order]),
-            counts=np.concatenate([np.array(counts, np.int64), disk_counts])[order],
-            window=window,
-        )
-        write_manifest(working.folder, manifest)
-        return working.folder
+        return self._working.write_all(self._store, self._window, self.scan_stamps_ns)
 
     # ------------------------------------------------------------------ read-out
 
@@ -535,46 +422,17 @@ class SemanticVoxelMap:
         hit = np.flatnonzero(inside)
         keys = _keys.pack(idx[hit])
         rows = self._index.find(keys, self._store["keys"][: self._store.size])
-        if self.spilled and horizon == "long":  # tiles on disk have no window evidence
-            self._query_disk(keys[rows < 0], hit[rows < 0], probs, found)
+        if self._working is not None and self.spilled and horizon == "long":
+            # Tiles on disk hold no window evidence: their long horizon is the fold.
+            where, log_probs = self._working.query(keys[rows < 0])
+            probs[hit[rows < 0][where]] = np.exp(log_probs)
+            found[hit[rows < 0][where]] = True
         hit, rows64 = hit[rows >= 0], rows[rows >= 0].astype(np.int64)
         has = self._has_evidence(rows64, horizon)
         hit, rows64 = hit[has], rows64[has]
         probs[hit] = np.exp(self._estimate(rows64, horizon))
         found[hit] = True
         return probs, found
-
-    def _query_disk(
-        self,
-        keys: NDArray[np.uint64],
-        where: NDArray[np.intp],
-        probs: F32,
-        found: NDArray[np.bool_],
-    ) -> None:
-        """Long-horizon read-out of query voxels in tiles on disk (read, not kept)."""
-        from semfuse_cli.mapping.tile_io import read_tile
-
-        working = self._working
-        assert working is not None
-        point_tiles = _tiles.tile_codes(keys, working.tile_voxels)
-        disk, _ = working.disk_tiles()
-        for code in np.intersect1d(point_tiles, disk):  # a loop over tiles
-            cols = read_tile(
-                working.tile_file(code),
-                num_classes=self._num_classes,
-                config=self._config,
-                tile_voxels=working.tile_voxels,
-                index=_tiles.tile_indices(np.array([code], np.uint64))[0],
-                with_row_ids=True,
-            )
-            mine = np.flatnonzero(point_tiles == code)
-            pos = np.minimum(np.searchsorted(cols["keys"], keys[mine]), cols["keys"].shape[0] - 1)
-            hit = cols["keys"][pos] == keys[mine]
-            hit &= cols["num_folded"][pos] > 0
-            folded = cols["folded"][pos[hit]]
-            estimate = _readout.estimate("long", folded, None, pos[hit], self._num_classes)
-            probs[where[mine[hit]]] = np.exp(estimate)
-            found[where[mine[hit]]] = True
 
     def snapshot(self, horizon: Horizon) -> VoxelSnapshot:
         """All voxels with evidence for ``horizon``, sorted by voxel index.
@@ -692,27 +550,3 @@ class SemanticVoxelMap:
         for view in views.values():
             view.flags.writeable = False
         return views, self.scan_stamps_ns, list(self._window)
-
-
-def _empty_folder(folder: Path) -> Path:
-    """``folder`` if it is missing or empty (a spill folder must hold only this map's tiles)."""
-    if folder.exists() and (not folder.is_dir() or any(folder.iterdir())):
-        raise MapFileError(
-            f"spill folder {folder} is a file or holds files already; give the map a new or "
-            "empty folder."
-        )
-    return folder
-
-
-def _group_by_tile(
-    rows: NDArray[np.integer], row_tiles: NDArray[np.uint64], keys: NDArray[np.uint64]
-) -> list[tuple[np.uint64, NDArray[np.int64]]]:
-    """``rows`` grouped by tile (tiles ascending), each group sorted by key."""
-    rows = rows.astype(np.int64)
-    order = rows[np.lexsort((keys[rows], row_tiles[rows]))]
-    tiles = row_tiles[order]
-    if not order.size:
-        return []
-    starts = np.flatnonzero(np.concatenate([[True], tiles[1:] != tiles[:-1]]))
-    ends = np.append(starts[1:], order.shape[0])
-    return [(tiles[a], order[a:b]) for a, b in zip(starts, ends, strict=True)]
