@@ -40,8 +40,10 @@ I64 = NDArray[np.int64]
 TILES_DIR = "tiles"
 #: The file of a run's map when it stayed in memory, inside ``map/``.
 NPZ_FILE = "semantic_map.npz"
-#: Tile files a :class:`TiledMap` keeps open at most.
+#: Tile files a :class:`TiledMap` keeps open at most, and tiles whose checked index (zip
+#: directory, ``.npy`` headers, x-plane offsets) it keeps to reopen them cheaply.
 _OPEN_FILES = 64
+_CHECKED_TILES = 4096
 
 
 class StoredMap(ABC):
@@ -114,7 +116,7 @@ class TiledMap(StoredMap):
         self._indices = manifest.tiles
         if self.codes.shape[0] > 1 and not bool(np.all(self.codes[1:] > self.codes[:-1])):
             raise MapFileError(f"{folder / MANIFEST} lists its tiles out of order; it is damaged.")
-        self._files: dict[int, TileFile] = {}  # checked tiles (their index, ~1 KB each)
+        self._files: OrderedDict[int, TileFile] = OrderedDict()  # checked (~1 KB each)
         self._open: OrderedDict[int, None] = OrderedDict()  # those with an open file
 
     @classmethod
@@ -144,6 +146,11 @@ class TiledMap(StoredMap):
                     f"{self.counts[tile]}; the tiled map is inconsistent."
                 )
             self._files[tile] = opened
+            if len(self._files) > _CHECKED_TILES:  # bounded, whatever the map's size
+                oldest, old = self._files.popitem(last=False)
+                old.close()
+                self._open.pop(oldest, None)
+        self._files.move_to_end(tile)
         self._open[tile] = None
         self._open.move_to_end(tile)
         if len(self._open) > _OPEN_FILES:  # a slab's files stay open, not the whole map's
