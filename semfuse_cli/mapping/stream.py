@@ -49,10 +49,14 @@ _COPY_BYTES = 16 << 20
 
 
 def key_blocks(
-    source: StoredMap, names: Sequence[str], budget: int = BLOCK_ROWS
+    source: StoredMap, names: Sequence[str], budget: int | None = None
 ) -> Iterator[Columns]:
-    """The voxels of ``source`` in key order, in blocks: columns ``names`` (and ``keys``)."""
+    """The voxels of ``source`` in key order, in blocks of at most ``budget`` voxels
+    (:data:`BLOCK_ROWS`) or one x-plane: columns ``names`` (and ``keys``)."""
+    budget = BLOCK_ROWS if budget is None else budget
     wanted = list(dict.fromkeys(["keys", *names]))
+    if not source.codes.size:
+        return
     slab_of = _tiles.tile_indices(source.codes)[:, 0]
     starts = np.flatnonzero(np.concatenate([[True], slab_of[1:] != slab_of[:-1]]))
     ends = np.append(starts[1:], slab_of.shape[0]).astype(np.int64)

@@ -346,3 +346,30 @@ def test_a_stray_return_does_not_touch_every_tile_of_its_box(tmp_path: Path) -> 
     spilled = build(CONFIGS[0], scans, tmp_path / "tiles")
     assert spilled._working is not None and spilled._working.codes.shape[0] < MAX_BOX_TILES
     assert_same_snapshots(build(CONFIGS[0], scans, None), spilled)
+
+
+def test_streams_cut_the_map_into_blocks_and_chunks(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    from semfuse_cli.mapping import stream
+    from semfuse_cli.mapping._keys import unpack
+
+    monkeypatch.setattr("semfuse_cli.mapping.stream.BLOCK_ROWS", 50)
+    source = TiledMap.open(build(CONFIGS[0], out_and_back(30), tmp_path / "tiles").save_tiles())
+    blocks = list(stream.key_blocks(source, ()))
+    keys = np.concatenate([b["keys"] for b in blocks])
+    assert len(blocks) > 20
+    for block in blocks:  # at most 50 voxels, or one x-plane
+        planes = np.unique(unpack(block["keys"])[:, 0])
+        assert block["keys"].shape[0] <= 50 or planes.shape[0] == 1
+    assert keys.shape[0] == source.num_voxels and bool(np.all(keys[1:] > keys[:-1]))
+
+
+def test_an_empty_map_streams_to_empty_files(tmp_path: Path) -> None:
+    empty = SemanticVoxelMap(C, CONFIGS[0])
+    write_map_ply(empty.snapshot("long"), tmp_path / "memory.ply")
+    write_map_ply_streamed(MemoryTiles(empty), tmp_path / "view.ply")
+    assert (tmp_path / "view.ply").read_bytes() == (tmp_path / "memory.ply").read_bytes()
+    empty.save_npz(tmp_path / "memory.npz")
+    write_map_npz_streamed(MemoryTiles(empty), tmp_path / "view.npz")
+    assert (tmp_path / "view.npz").read_bytes() == (tmp_path / "memory.npz").read_bytes()
