@@ -37,7 +37,6 @@ TILE_FORMAT = "semfuse.voxel_map_tile"
 MANIFEST_FORMAT = "semfuse.semantic_voxel_map.tiles"
 VERSION = 1
 MANIFEST = "manifest.npz"
-PREFIX = "voxel_"
 #: ``rows``: voxels carry their row number in the map's ``.npz`` (maps built by integration);
 #: ``keys``: the ``.npz`` lists voxels in key order (merged maps).
 RowOrder = Literal["rows", "keys"]
