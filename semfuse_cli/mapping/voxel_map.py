@@ -23,20 +23,24 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from semfuse_cli.mapping import _half, _keys, _planes
+from semfuse_cli.mapping import _half, _keys, _planes, _readout
+from semfuse_cli.mapping._spill import WorkingSet
 from semfuse_cli.mapping._store import VoxelStore, row_nbytes
 from semfuse_cli.mapping._voxel_hash import VoxelHashIndex
-from semfuse_cli.mapping._window import ScanRecord, ScanWindow
+from semfuse_cli.mapping._window import ScanRecord, ScanWindow, WindowEvidence
 from semfuse_cli.mapping.config import Horizon, MapConfig
-from semfuse_cli.mapping.errors import MapConfigError, MapHorizonError, MapInputError
-from semfuse_cli.mapping.log_bayes import entropy, log_normalize
+from semfuse_cli.mapping.errors import (
+    MapConfigError,
+    MapFileError,
+    MapInputError,
+    MapMergeError,
+)
+from semfuse_cli.mapping.log_bayes import entropy
 from semfuse_cli.mapping.snapshot import VoxelSnapshot
 
 F32 = NDArray[np.float32]
 I64 = NDArray[np.int64]
 
-#: Voxels per chunk when reading a whole map out, bounding the temporaries.
-_CHUNK_ROWS = 1 << 16
 #: Most negative log-probability a ``float16`` observation holds (its lowest finite value).
 FLOAT16_LOWEST = float(np.finfo(np.float16).min)
 #: Labels are exported as ``uint8``.
@@ -49,9 +53,23 @@ class SemanticVoxelMap:
     Args:
         num_classes: ``C``, the number of classes of the score vectors (2..256).
         config: the map settings; defaults to :class:`MapConfig` ``()``.
+        spill_dir: a folder (missing or empty) for tiles that leave memory: with one, the
+            map keeps the tiles within ``config.working_radius`` of the latest scan in memory
+            and writes the others there (see :mod:`semfuse_cli.mapping._spill`); without one
+            (or with ``working_radius = 0``) every voxel stays in memory.
+
+    Raises:
+        MapConfigError: a bad class count or a config that does not fit it.
+        MapFileError: ``spill_dir`` is a file or a folder with files in it.
     """
 
-    def __init__(self, num_classes: int, config: MapConfig | None = None) -> None:
+    def __init__(
+        self,
+        num_classes: int,
+        config: MapConfig | None = None,
+        *,
+        spill_dir: str | Path | None = None,
+    ) -> None:
         config = MapConfig() if config is None else config
         if isinstance(num_classes, bool) or not isinstance(num_classes, int | np.integer):
             raise MapConfigError(f"num_classes must be an integer, got {num_classes!r}.")
@@ -70,6 +88,23 @@ class SemanticVoxelMap:
         self._dynamic = np.zeros(self._num_classes, dtype=np.bool_)
         if config.dynamic_policy == "short_only":
             self._dynamic[list(config.dynamic_classes)] = True
+        self._working: WorkingSet | None = None
+        if spill_dir is not None:
+            self.spill_to(spill_dir)
+
+    def spill_to(self, folder: str | Path) -> None:
+        """Let tiles far from the latest scans leave memory for ``folder`` (missing or
+        empty), for a map made before its folder existed; nothing with
+        ``working_radius: 0``.
+
+        Raises:
+            MapConfigError: the map holds scans already, or spills elsewhere.
+            MapFileError: ``folder`` is a file or a folder with files in it.
+        """
+        if self._working is not None or self.num_scans:
+            raise MapConfigError("a map chooses its spill folder before its first scan.")
+        if self._config.working_radius > 0:
+            self._working = WorkingSet(Path(folder), self._num_classes, self._config)
 
     # ------------------------------------------------------------------ properties
 
@@ -83,8 +118,33 @@ class SemanticVoxelMap:
 
     @property
     def num_voxels(self) -> int:
-        """Voxels observed at least once."""
-        return self._store.size
+        """Voxels observed at least once (in memory and in tile files)."""
+        on_disk = self._working.voxels_on_disk if self._working is not None else 0
+        return self._store.size + on_disk
+
+    @property
+    def spilled(self) -> bool:
+        """Whether tiles of this map have been written to its spill folder (then its
+        complete state is memory and folder together; see :meth:`save_tiles`)."""
+        return self._working is not None and self._working.spilled
+
+    @property
+    def spill_stats(self) -> dict[str, int]:
+        """Tile traffic of a map with a spill folder: ``tiles_written``, ``tiles_read``,
+        ``voxels_in_memory``, ``voxels_on_disk`` (empty without a spill folder)."""
+        if self._working is None:
+            return {}
+        return {
+            "tiles_written": self._working.tiles_written,
+            "tiles_read": self._working.tiles_read,
+            "voxels_in_memory": self._store.size,
+            "voxels_on_disk": self._working.voxels_on_disk,
+        }
+
+    @property
+    def spill_dir(self) -> Path | None:
+        """The folder tiles are spilled to (None: the map stays in memory)."""
+        return self._working.folder if self._working is not None else None
 
     @property
     def num_scans(self) -> int:
@@ -98,9 +158,12 @@ class SemanticVoxelMap:
 
     @property
     def nbytes(self) -> int:
-        """Bytes held by the map: voxel rows (with capacity slack), hash index, window of the
-        last ``n`` scans, scan table."""
-        return self._store.nbytes + self._index.nbytes + self._window.nbytes + 8 * len(self._stamps)
+        """Bytes held in memory by the map: voxel rows (with capacity slack), hash index,
+        window of the last ``n`` scans, scan table (tiles on disk excluded)."""
+        held = self._store.nbytes + self._index.nbytes + self._window.nbytes
+        if self._working is not None:
+            held += self._working.nbytes
+        return held + 8 * len(self._stamps)
 
     @property
     def window_nbytes(self) -> int:
@@ -148,7 +211,12 @@ class SemanticVoxelMap:
                 voxels.run, weights=coords[axis], minlength=voxels.counts.shape[0]
             )
 
-        # 3. Find the voxels' rows, appending rows for voxels seen for the first time.
+        # 3. Find the voxels' rows, appending rows for voxels seen for the first time
+        #    (after reading back the tiles on disk that the scan reaches).
+        working = self._working if voxels.counts.shape[0] else None
+        if working is not None:
+            codes = working.touch(voxels.keys, voxels.low, voxels.high, scan_id)
+            working.read_back(codes, self._store, self._index)
         rows = self._rows_for(voxels.keys, scan_id)
 
         # 4. Enter the observations into the window; fold or drop the scan leaving it.
@@ -157,6 +225,12 @@ class SemanticVoxelMap:
         # 5. Running mean position, counts and last observing scan.
         self._update_stats(rows, xyz_sum, voxels.counts, scan_id)
         self._stamps.append(int(stamp_ns))
+
+        # 6. Tiles far from this scan and outside the window leave memory.
+        if working is not None:
+            window_start = scan_id + 1 - self._config.horizon_scans
+            codes = working.due(voxels.low, voxels.high, window_start)
+            working.spill(codes, self._store, self._index, self._window)
 
     def _check_scan(self, points: F32, scores: F32, stamp_ns: int) -> tuple[F32, F32]:
         points = np.asarray(points)
@@ -228,6 +302,8 @@ class SemanticVoxelMap:
         count = int(new.sum())
         if count:
             first = store.append(count)
+            if self._working is not None:
+                self._working.row_ids.append(count, first + self._working.voxels_on_disk)
             store["keys"][first : first + count] = voxel_keys[new]
             store["first_scan"][first : first + count] = scan_id
             self._index.insert(store["keys"][: store.size], first)
@@ -305,48 +381,39 @@ class SemanticVoxelMap:
         store["num_scans"][rows] += np.uint32(1)
         store["last_scan"][rows] = scan_id
 
+    # ------------------------------------------------------------------ tiles on disk
+
+    def save_tiles(self) -> Path:
+        """Write the whole map into its spill folder as a tiled map (every tile in memory,
+        then ``manifest.npz``) and return the folder; the map stays usable.
+
+        Raises:
+            MapFileError: the map has no spill folder, or a file cannot be written.
+        """
+        if self._working is None:
+            raise MapFileError(
+                "this map has no spill folder; save it with save_npz(), or build it with "
+                "SemanticVoxelMap(..., spill_dir=FOLDER)."
+            )
+        return self._working.write_all(self._store, self._window, self.scan_stamps_ns)
+
     # ------------------------------------------------------------------ read-out
 
     def _require(self, horizon: Horizon) -> None:
-        if horizon not in ("short", "long"):
-            raise MapHorizonError(f"horizon must be 'short' or 'long', got {horizon!r}.")
-        if horizon == "short" and not self._config.keeps_short:
-            raise MapHorizonError(
-                "this map keeps no short horizon (MapConfig.horizon_scans = 0); query "
-                "horizon='long', or build the map with horizon_scans >= 1."
-            )
-        if horizon == "long" and not self._config.keeps_long:
-            raise MapHorizonError(
-                "this map keeps no infinite-horizon estimate (MapConfig.eviction = 'drop' "
-                "discards scans that leave the window); query horizon='short', or build the map "
-                "with eviction='fold'."
-            )
+        _readout.require_horizon(self._config, horizon)
+
+    def _window_evidence(self) -> WindowEvidence | None:
+        return self._window.evidence() if self._config.keeps_short else None
 
     def _has_evidence(self, rows: NDArray[np.int64], horizon: Horizon) -> NDArray[np.bool_]:
         """Whether each row holds evidence for ``horizon``."""
-        found = np.zeros(rows.shape[0], dtype=np.bool_)
-        if horizon == "long":
-            found |= self._store["num_folded"][rows] > 0
-        if self._config.keeps_short:
-            window = self._window.evidence()
-            inside, pos = window.lookup(rows)
-            if horizon == "long":
-                inside[inside] = window.has_static[pos[inside]]
-            found |= inside
-        return found
+        folded = self._store["num_folded"][rows] if horizon == "long" else None
+        return _readout.has_evidence(horizon, folded, self._window_evidence(), rows)
 
     def _estimate(self, rows: NDArray[np.int64], horizon: Horizon) -> F32:
         """Normalised log-probabilities ``(R, C)`` of ``rows`` (uniform where no evidence)."""
-        store = self._store
-        if horizon == "long":
-            acc = store["folded"][rows].astype(np.float32)
-        else:
-            acc = np.zeros((rows.shape[0], self._num_classes), dtype=np.float32)
-        if self._config.keeps_short:
-            window = self._window.evidence()
-            inside, pos = window.lookup(rows)
-            acc[inside] += (window.static if horizon == "long" else window.total)[pos[inside]]
-        return log_normalize(acc)
+        folded = self._store["folded"][rows] if horizon == "long" else None
+        return _readout.estimate(horizon, folded, self._window_evidence(), rows, self._num_classes)
 
     def query(self, points: F32, horizon: Horizon) -> tuple[F32, NDArray[np.bool_]]:
         """Class probabilities of the voxels that contain ``points``.
@@ -367,7 +434,13 @@ class SemanticVoxelMap:
         found = np.zeros(pts.shape[0], dtype=np.bool_)
         idx, inside = _keys.voxel_indices_within(pts, self._config.voxel_size)
         hit = np.flatnonzero(inside)
-        rows = self._index.find(_keys.pack(idx[hit]), self._store["keys"][: self._store.size])
+        keys = _keys.pack(idx[hit])
+        rows = self._index.find(keys, self._store["keys"][: self._store.size])
+        if self._working is not None and self.spilled and horizon == "long":
+            # Tiles on disk hold no window evidence: their long horizon is the fold.
+            where, log_probs = self._working.query(keys[rows < 0])
+            probs[hit[rows < 0][where]] = np.exp(log_probs)
+            found[hit[rows < 0][where]] = True
         hit, rows64 = hit[rows >= 0], rows[rows >= 0].astype(np.int64)
         has = self._has_evidence(rows64, horizon)
         hit, rows64 = hit[has], rows64[has]
@@ -376,8 +449,23 @@ class SemanticVoxelMap:
         return probs, found
 
     def snapshot(self, horizon: Horizon) -> VoxelSnapshot:
-        """All voxels with evidence for ``horizon``, sorted by voxel index."""
+        """All voxels with evidence for ``horizon``, sorted by voxel index.
+
+        A spilled map is read back from its tiles for this (the whole snapshot is in memory
+        then); :func:`semfuse_cli.mapping.stream.write_map_ply_streamed` exports one without.
+        """
         self._require(horizon)
+        if self.spilled:
+            from semfuse_cli.mapping import stream
+            from semfuse_cli.mapping.stored import TiledMap
+
+            source = TiledMap.open(self.save_tiles())
+            return _readout.concatenate(
+                list(stream.snapshot_parts(source, horizon)),
+                horizon,
+                self._config.voxel_size,
+                self._num_classes,
+            )
         store = self._store
         order = np.argsort(store["keys"][: store.size]).astype(np.int64)
         rows = order[self._has_evidence(order, horizon)]
@@ -385,8 +473,8 @@ class SemanticVoxelMap:
         log_probs = np.empty((count, self._num_classes), dtype=np.float32)
         labels = np.empty(count, dtype=np.uint8)
         ent = np.empty(count, dtype=np.float32)
-        for begin in range(0, count, _CHUNK_ROWS):  # bounds the temporaries of big maps
-            part = slice(begin, begin + _CHUNK_ROWS)
+        for begin in range(0, count, _readout.CHUNK_ROWS):  # bounds the temporaries of big maps
+            part = slice(begin, begin + _readout.CHUNK_ROWS)
             log_probs[part] = self._estimate(rows[part], horizon)
             labels[part] = np.argmax(log_probs[part], axis=1)
             ent[part] = entropy(log_probs[part])
@@ -417,7 +505,17 @@ class SemanticVoxelMap:
         return merge_maps(self, other)
 
     def save_npz(self, path: str | Path) -> None:
-        """Write the complete map state losslessly to an ``.npz`` file (atomically)."""
+        """Write the complete map state losslessly to an ``.npz`` file (atomically).
+
+        A spilled map is streamed from its tiles into the same file it would have written
+        without spilling (:func:`semfuse_cli.mapping.stream.write_map_npz_streamed`).
+        """
+        if self.spilled:
+            from semfuse_cli.mapping import stream
+            from semfuse_cli.mapping.stored import TiledMap
+
+            stream.write_map_npz_streamed(TiledMap.open(self.save_tiles()), Path(path))
+            return
         from semfuse_cli.mapping.npz_io import save_map_npz
 
         save_map_npz(self, Path(path))
@@ -452,7 +550,15 @@ class SemanticVoxelMap:
         """Read-only views of the used rows of every column, the scan stamps and the window.
 
         The views must not outlive the caller's use: a held view makes the next growth copy.
+
+        Raises:
+            MapMergeError: the map is spilled (its state is partly on disk).
         """
+        if self.spilled:
+            raise MapMergeError(
+                "this map has spilled tiles to disk; write it with save_tiles() and combine "
+                "tiled maps with semfuse_cli.mapping.merge_tiled_maps()."
+            )
         size = self._store.size
         views = {name: arr[:size] for name, arr in self._store.arrays.items()}
         for view in views.values():

@@ -16,14 +16,18 @@ from semfuse_cli.export import (
     read_run_state,
     write_text_atomic,
 )
-from semfuse_cli.export.run_folder import MARKER
+from semfuse_cli.export.run_folder import MARKER, RESERVE, RESERVE_BYTES
 
 
 def test_new_folder_gets_the_layout_and_a_marker(tmp_path: Path) -> None:
     run = RunFolder(tmp_path / "runs" / "flight")
     root = tmp_path / "runs" / "flight"
     assert run.root == root
-    assert sorted(p.name for p in root.iterdir()) == [MARKER, "clouds", "map", "videos"]
+    # the reserve keeps room for run.json on a disk the run fills; the run frees it
+    assert sorted(p.name for p in root.iterdir()) == [RESERVE, MARKER, "clouds", "map", "videos"]
+    assert (root / RESERVE).stat().st_size == RESERVE_BYTES
+    assert run.release_reserve() and not (root / RESERVE).exists()
+    assert not run.release_reserve()
     assert read_marker(root)["tool"] == "semfuse"
     assert run.cloud_path(123, 1_700_000_000_123_456_789) == (
         root / "clouds" / "scan_000123_1700000000123456789.ply"
@@ -48,7 +52,13 @@ def test_earlier_run_needs_overwrite_which_clears_it(tmp_path: Path) -> None:
         RunFolder(tmp_path / "out")
     assert run.cloud_path(0, 10).exists()
     again = RunFolder(tmp_path / "out", overwrite=True)
-    assert sorted(p.name for p in again.root.iterdir()) == [MARKER, "clouds", "map", "videos"]
+    assert sorted(p.name for p in again.root.iterdir()) == [
+        RESERVE,
+        MARKER,
+        "clouds",
+        "map",
+        "videos",
+    ]
     assert list(again.clouds_dir.iterdir()) == []
 
 
@@ -147,5 +157,11 @@ def test_overwrite_removes_the_run_report_and_keeps_the_marker(tmp_path: Path) -
     write_text_atomic(run.file("run.json"), "{}")
     (run.clouds_dir / ".scan_000001_2.ply.partial").write_text("half")
     again = RunFolder(run.root, overwrite=True)
-    assert sorted(p.name for p in again.root.iterdir()) == [MARKER, "clouds", "map", "videos"]
+    assert sorted(p.name for p in again.root.iterdir()) == [
+        RESERVE,
+        MARKER,
+        "clouds",
+        "map",
+        "videos",
+    ]
     assert read_run_state(again.root).status == "incomplete"  # until the new run.json
