@@ -41,9 +41,12 @@ app = typer.Typer(
         "  semfuse info run_0.bag run_1.bag --json\n\n"
         "  semfuse simulate flight.mcap --duration 3\n\n"
         "  semfuse models list\n\n"
+        "Shell completion: semfuse --install-completion (or --show-completion).\n\n"
     ),
     no_args_is_help=True,
-    add_completion=False,
+    # typer's own --install-completion / --show-completion (bash, zsh, fish, PowerShell);
+    # main() answers the shell's completion requests (_SEMFUSE_COMPLETE).
+    add_completion=True,
     pretty_exceptions_enable=False,
     rich_markup_mode=None,
 )
@@ -76,6 +79,7 @@ app.add_typer(export_app, name="export")
 app.command("simulate", help=simulate_command.__doc__)(simulate_command)
 app.add_typer(models_app, name="models")
 
+COMPLETE_VAR = "_SEMFUSE_COMPLETE"
 EXIT_OK = 0
 EXIT_ERROR = 2
 EXIT_INTERRUPTED = 130
@@ -91,10 +95,12 @@ def main(argv: list[str] | None = None) -> None:
     """
     args = sys.argv[1:] if argv is None else list(argv)
     usage_errors = _click_exception_types()
+    # The command itself, not typer's standalone wrapper: that one turns Ctrl-C into a
+    # silent exit code and prints usage errors its own way.
+    command = typer.main.get_command(app)
+    # A shell asking for completions (typer's scripts set _SEMFUSE_COMPLETE): answer, exit.
+    command._main_shell_completion({}, "semfuse", COMPLETE_VAR)
     try:
-        # The command itself, not typer's standalone wrapper: that one turns Ctrl-C into a
-        # silent exit code and prints usage errors its own way.
-        command = typer.main.get_command(app)
         with command.make_context("semfuse", args) as ctx:
             command.invoke(ctx)
         code = EXIT_OK

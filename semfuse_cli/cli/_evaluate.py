@@ -8,6 +8,8 @@ from typing import TYPE_CHECKING, Annotated
 
 import typer
 
+from semfuse_cli.cli._output import Output, Quiet, Verbose
+
 if TYPE_CHECKING:
     from semfuse_cli.export import RunFolder
 
@@ -67,6 +69,8 @@ def evaluate_command(
     json_out: Annotated[
         bool, typer.Option("--json", help="Print report.json instead of the table.")
     ] = False,
+    verbose: Verbose = 0,
+    quiet: Quiet = False,
 ) -> None:
     """Score a run against an annotated map: Table II per label source (all points and
     inside the camera's field of view), confusion matrix, IoU by distance.
@@ -83,6 +87,7 @@ def evaluate_command(
     from semfuse_cli.evaluation.write import report_json
     from semfuse_cli.pipeline.errors import PipelineError
 
+    out = Output.of(verbose, quiet)
     _open_run(run, "evaluate")  # a clear error first when RUN is not a finished run
     gt = ground_truth or default_ground_truth(run)
     if gt is None:
@@ -93,10 +98,11 @@ def evaluate_command(
     report = evaluate_run(run, gt, voxel_size=voxel_size, label_set=label_set)
     files = write_report(report)
     if json_out:
-        typer.echo(report_json(report))
+        out.result(report_json(report))
         return
-    typer.echo(format_table(report))
-    typer.echo(f"\nwrote {files.markdown}, {files.json}, {files.chart}")
+    out.detail(f"ground truth: {gt}")
+    out.result(format_table(report))
+    out.info(f"\nwrote {files.markdown}, {files.json}, {files.chart}")
 
 
 @export_app.command("map")
@@ -116,6 +122,8 @@ def export_map(
     overwrite: Annotated[
         bool, typer.Option("--overwrite", help="Replace an existing output file.")
     ] = False,
+    verbose: Verbose = 0,
+    quiet: Quiet = False,
 ) -> None:
     """Export the semantic voxel map of a run as PLY (one horizon) or npz (everything).
 
@@ -133,6 +141,7 @@ def export_map(
     from semfuse_cli.pipeline.errors import PipelineError
     from semfuse_cli.taxonomy import load_taxonomy
 
+    out_ = Output.of(verbose, quiet)
     if fmt not in ("ply", "npz"):
         raise PipelineError(f"--format must be ply or npz, got {fmt!r}.")
     if horizon not in ("long", "short"):
@@ -150,11 +159,11 @@ def export_map(
     voxel_map = SemanticVoxelMap.load_npz(source)  # a damaged map is an error, not a copy
     if fmt == "npz":
         copy_file_atomic(source, out)
-        typer.echo(f"wrote {out}")
+        out_.info(f"wrote {out}")
         return
     try:
         snapshot = voxel_map.snapshot(horizon)  # type: ignore[arg-type]
     except MapHorizonError as err:
         raise PipelineError(f"{run}: {err}") from err
     write_map_ply(snapshot, out, colors=load_taxonomy().colors, position=position)  # type: ignore[arg-type]
-    typer.echo(f"wrote {out} ({snapshot.labels.shape[0]} voxels, {horizon} horizon)")
+    out_.info(f"wrote {out} ({snapshot.labels.shape[0]} voxels, {horizon} horizon)")

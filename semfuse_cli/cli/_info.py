@@ -8,6 +8,18 @@ from typing import Annotated
 
 import typer
 
+from semfuse_cli.cli._output import (
+    NoDepth,
+    NoOdometry,
+    NoRgb,
+    NoThermal,
+    Output,
+    Quiet,
+    Topics,
+    Verbose,
+    off_roles,
+)
+
 
 def info(
     log: Annotated[
@@ -23,8 +35,22 @@ def info(
             "--skip-corrupt", help="Read a damaged log up to the damage instead of failing."
         ),
     ] = False,
+    config: Annotated[
+        Path | None,
+        typer.Option("--config", "-c", help="The process config whose topics to apply."),
+    ] = None,
+    topic: Topics = None,
+    no_rgb: NoRgb = False,
+    no_depth: NoDepth = False,
+    no_thermal: NoThermal = False,
+    no_odometry: NoOdometry = False,
+    verbose: Verbose = 0,
+    quiet: Quiet = False,
 ) -> None:
-    """Show what is in a flight log: topics, types, counts, rates, gaps and sensor roles.
+    """Show what is in a flight log (topics, types, counts, rates, gaps, sensor roles) and
+    what `semfuse process` would do with it (the topic of every role, and why).
+
+    The same --topic, --no-rgb, ... and --config as `process` show what those change.
 
     Examples:
 
@@ -32,15 +58,26 @@ def info(
 
       semfuse info flight_0.bag flight_1.bag --json
 
+      semfuse info ouster.mcap --no-rgb
+
       semfuse info rosbag2_folder/ --skip-corrupt
     """
     from semfuse_cli.logs import open_log
     from semfuse_cli.logs.inspect import summarize_log
     from semfuse_cli.logs.report import format_summary
+    from semfuse_cli.pipeline.config import apply_topic_flags, load_process_config
+    from semfuse_cli.pipeline.preview import format_preview, preview_process
 
+    out = Output.of(verbose, quiet)
+    off = off_roles(rgb=no_rgb, depth=no_depth, thermal=no_thermal, odometry=no_odometry)
+    cfg = apply_topic_flags(load_process_config(config), topic or [], off)
     with open_log(log, skip_corrupt=skip_corrupt) as opened:
         summary = summarize_log(opened)
+    preview = preview_process(summary, cfg.topics)
     if as_json:
-        typer.echo(json.dumps(summary.to_dict(), indent=2))
-    else:
-        typer.echo(format_summary(summary))
+        data = summary.to_dict()
+        data["process"] = preview.to_dict()
+        out.result(json.dumps(data, indent=2))
+        return
+    out.result(format_summary(summary))
+    out.info(format_preview(preview))

@@ -7,6 +7,8 @@ from typing import Annotated
 
 import typer
 
+from semfuse_cli.cli._output import Output, Quiet, Verbose
+
 models_app = typer.Typer(
     help=(
         "Inspect the bundled model sets (real, sim) and your own models.\n\n"
@@ -34,6 +36,8 @@ def list_command(
             "--details", "-d", help="Also print each model's classes, mapping and attribution."
         ),
     ] = False,
+    verbose: Verbose = 0,
+    quiet: Quiet = False,
 ) -> None:
     """List the bundled model sets and your own models: role, input, classes, licence.
 
@@ -50,6 +54,8 @@ def list_command(
     """
     from semfuse_cli.models.catalog import list_models
 
+    out = Output.of(verbose, quiet)
+    details = details or out.verbose
     rows = list_models(configured=model or ())
     if not rows:
         typer.echo("no models found (none bundled in this install; pass --model PATH)")
@@ -69,8 +75,8 @@ def list_command(
     ]
     widths = [max(len(row[i]) for row in [header, *table]) for i in range(len(header))]
     for row in [header, tuple("-" * w for w in widths), *table]:
-        typer.echo("  ".join(c.ljust(w) for c, w in zip(row, widths, strict=True)).rstrip())
-    typer.echo("classes: the model's own classes -> the fused classes they map to")
+        out.result("  ".join(c.ljust(w) for c, w in zip(row, widths, strict=True)).rstrip())
+    out.info("classes: the model's own classes -> the fused classes they map to")
     for r in rows:
         if r.problem:
             typer.echo(f"problem: {r.name}: {r.problem}")
@@ -99,6 +105,8 @@ def _mapping_text(mapping: tuple[tuple[str, str], ...]) -> str:
 def check_command(
     path: Annotated[Path, typer.Argument(help="A model manifest (.yaml) or .onnx file.")],
     runs: Annotated[int, typer.Option(min=1, help="Timed runs after warm-up.")] = 10,
+    verbose: Verbose = 0,
+    quiet: Quiet = False,
 ) -> None:
     """Load a model through its manifest, run a dummy input, print shapes and latency.
 
@@ -110,9 +118,10 @@ def check_command(
     """
     from semfuse_cli.models.catalog import check_model
 
+    out = Output.of(verbose, quiet)
     report = check_model(path, runs=runs)
     for line in report.lines():
-        typer.echo(line)
+        out.result(line)
 
 
 @models_app.command("predict")
@@ -120,6 +129,8 @@ def predict_command(
     manifest: Annotated[Path, typer.Argument(help="An image model's manifest or model file.")],
     image: Annotated[Path, typer.Argument(help="An image file (PNG, JPEG, BMP, TIFF).")],
     out: Annotated[Path, typer.Option("-o", "--out", help="The drawing to write (PNG).")],
+    verbose: Verbose = 0,
+    quiet: Quiet = False,
 ) -> None:
     """Run one image model on one image and draw what it found, to check a model before a
     run: fused labels over the image for a segmenter, boxes for a detector.
@@ -132,8 +143,9 @@ def predict_command(
     """
     from semfuse_cli.export.model_preview import predict_image
 
+    said = Output.of(verbose, quiet)
     preview = predict_image(manifest, image, out)
-    typer.echo(f"{preview.model} ({preview.role}) on {image}:")
+    said.info(f"{preview.model} ({preview.role}) on {image}:")
     for line in preview.lines:
-        typer.echo(f"  {line}")
-    typer.echo(f"drawing: {preview.out}")
+        said.result(f"  {line}")
+    said.info(f"drawing: {preview.out}")

@@ -7,6 +7,19 @@ from typing import Annotated, Any
 
 import typer
 
+from semfuse_cli.cli._output import (
+    NoDepth,
+    NoOdometry,
+    NoRgb,
+    NoThermal,
+    Output,
+    Quiet,
+    Settings,
+    Topics,
+    Verbose,
+    off_roles,
+)
+
 
 def process_command(
     logs: Annotated[
@@ -24,6 +37,12 @@ def process_command(
     config: Annotated[
         Path | None, typer.Option("--config", "-c", help="YAML config (see --dump-config).")
     ] = None,
+    topic: Topics = None,
+    no_rgb: NoRgb = False,
+    no_depth: NoDepth = False,
+    no_thermal: NoThermal = False,
+    no_odometry: NoOdometry = False,
+    settings: Settings = None,
     models: Annotated[
         str | None,
         typer.Option(
@@ -67,7 +86,8 @@ def process_command(
     no_clouds: Annotated[
         bool, typer.Option("--no-clouds", help="Write no per-scan clouds.")
     ] = False,
-    quiet: Annotated[bool, typer.Option("--quiet", "-q", help="No progress bar.")] = False,
+    verbose: Verbose = 0,
+    quiet: Quiet = False,
     dump_config: Annotated[
         bool,
         typer.Option("--dump-config", help="Print the resolved config as YAML and exit."),
@@ -88,6 +108,12 @@ def process_command(
 
       semfuse process flight.mcap -o runs/f1 --max-scans 50 --start 10
 
+      semfuse process ouster.mcap --no-rgb
+
+      semfuse process truck.bag -t lidar=/luminar/points -t odometry=/gps/odom
+
+      semfuse process flight.mcap --set fusion.cloud.w_img=0.5 --set resolution.rgb_max_width=0
+
       semfuse process run_0.bag run_1.bag --config my.yaml --sources lidar,fused
 
       semfuse process simulated.mcap --models sim
@@ -97,10 +123,18 @@ def process_command(
       semfuse process --dump-config > my.yaml
     """
     from semfuse_cli.errors import ConfigError
+    from semfuse_cli.pipeline.config import (
+        apply_settings,
+        apply_topic_flags,
+        load_process_config,
+        parse_sources,
+    )
     from semfuse_cli.pipeline.config import dump_config as dump
-    from semfuse_cli.pipeline.config import load_process_config, parse_sources
 
-    cfg = load_process_config(config)
+    out_ = Output.of(verbose, quiet)
+    cfg = apply_settings(load_process_config(config), settings or [])
+    off = off_roles(rgb=no_rgb, depth=no_depth, thermal=no_thermal, odometry=no_odometry)
+    cfg = apply_topic_flags(cfg, topic or [], off)
     if models is not None:
         cfg = cfg.with_overrides(models=cfg.models.with_set(models))
     if sources is not None:
@@ -128,7 +162,7 @@ def process_command(
         end,
         overwrite=overwrite,
         skip_corrupt=skip_corrupt,
-        quiet=quiet,
+        out_=out_,
     )
 
 
@@ -142,7 +176,7 @@ def _run(
     *,
     overwrite: bool,
     skip_corrupt: bool,
-    quiet: bool,
+    out_: Output,
 ) -> None:
     from tqdm import tqdm
 
@@ -160,7 +194,7 @@ def _run(
 
     def progress(kind: str, scans: int, expected: int | None) -> None:
         nonlocal bar
-        if quiet or kind != "scan":
+        if out_.quiet or kind != "scan":
             return
         if bar is None:
             bar = tqdm(total=expected, unit="scan", desc="process", dynamic_ncols=True)
@@ -172,30 +206,42 @@ def _run(
     finally:
         if bar is not None:
             bar.close()
+    _print_summary(summary, out_)
+    if summary.interrupted:
+        signal = summary.report.get("signal") or "interrupt"
+        typer.echo(f"interrupted ({signal}): the run folder holds what was finished", err=True)
+        raise typer.Exit(130)
+
+
+def _print_summary(summary: Any, out_: Output) -> None:
     report = summary.report
     counts, load = report["counts"], report["load"]
-    typer.echo(f"run folder: {summary.run.root}")
+    out_.result(f"run folder: {summary.run.root}")
+    if out_.verbose:
+        for key, reason in report["topics"].get("reasons", {}).items():
+            out_.detail(f"  topic {key}: {report['topics'].get(key) or '-'} ({reason})")
     for note in summary.notes:
-        typer.echo(f"  skipped/note: {note}")
-    typer.echo(
+        out_.info(f"  skipped/note: {note}")
+    out_.info(
         f"  {counts['scans']} scans, {counts['image_frames_processed']} image frames in "
         f"{load['wall_s']:.1f} s ({load['scans_per_s']:.2f} scans/s, "
         f"{load['image_frames_per_s']:.2f} frames/s, CPU {load['cpu_load_percent']:.0f} %)"
     )
     outputs = report["outputs"]
-    typer.echo(f"  clouds: {outputs['clouds']} in {summary.run.clouds_dir}")
+    out_.info(f"  clouds: {outputs['clouds']} in {summary.run.clouds_dir}")
     for name, path in outputs.get("videos", {}).items():
-        typer.echo(f"  video {name}: {path}")
+        out_.info(f"  video {name}: {path}")
     if "map" in outputs:
-        typer.echo(f"  map: {outputs['map']['voxels']} voxels in {summary.run.map_dir}")
+        out_.info(f"  map: {outputs['map']['voxels']} voxels in {summary.run.map_dir}")
     for line in summary.drops.lines():
-        typer.echo(f"  {line}")
+        out_.info(f"  {line}")
     if counts.get("first_decode_error"):
-        typer.echo(f"  first undecodable message: {counts['first_decode_error']}")
-    if summary.interrupted:
-        signal = report.get("signal") or "interrupt"
-        typer.echo(f"interrupted ({signal}): the run folder holds what was finished", err=True)
-        raise typer.Exit(130)
+        out_.info(f"  first undecodable message: {counts['first_decode_error']}")
+    for stage, timing in report.get("timing_ms", {}).items():
+        out_.detail(
+            f"  timing {stage}: {timing['count']} x {timing['mean_ms']:.1f} ms "
+            f"(p90 {timing['p90_ms']:.1f} ms)"
+        )
 
 
 def _stem(path: Path) -> str:

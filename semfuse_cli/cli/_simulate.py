@@ -8,6 +8,8 @@ from typing import Annotated
 
 import typer
 
+from semfuse_cli.cli._output import Output, Quiet, Verbose
+
 
 def simulate_command(
     out: Annotated[
@@ -41,6 +43,8 @@ def simulate_command(
             "nothing else is ever replaced.",
         ),
     ] = False,
+    verbose: Verbose = 0,
+    quiet: Quiet = False,
 ) -> None:
     """Simulate a UAV (or car) flight over a procedural city, with ground truth.
 
@@ -65,6 +69,7 @@ def simulate_command(
     from semfuse_cli.sim import SimConfig, preset_config, simulate
     from semfuse_cli.sim.errors import SimConfigError
 
+    out_ = Output.of(verbose, quiet)
     chosen = fmt or {".mcap": "mcap", ".bag": "bag"}.get(out.suffix.lower(), "ros2")
     sim = preset_config(
         duration_s=duration,
@@ -87,15 +92,16 @@ def simulate_command(
             ) from err
         overrides = SimConfig.from_dict(data)
         sim = replace(overrides, duration_s=duration, seed=seed, format=sim.format)
-    with tqdm(total=0, unit="msg", desc="simulating", leave=False, disable=None) as bar:
+    hide = True if out_.quiet else None  # None: shown on a terminal only
+    with tqdm(total=0, unit="msg", desc="simulating", leave=False, disable=hide) as bar:
 
         def progress(done: int, total: int) -> None:
             bar.total = total
             bar.update(done - bar.n)
 
         result = simulate(out, sim, progress=progress, overwrite=overwrite)
-    typer.echo(f"wrote {result.log_path} ({result.wall_s:.1f} s)")
+    out_.result(f"wrote {result.log_path} ({result.wall_s:.1f} s)")
     for topic, count in sorted(result.messages.items()):
-        typer.echo(f"  {topic}: {count}")
+        out_.info(f"  {topic}: {count}")
     if result.map_path is not None:
-        typer.echo(f"annotated map: {result.map_path} ({result.num_voxels} voxels)")
+        out_.result(f"annotated map: {result.map_path} ({result.num_voxels} voxels)")

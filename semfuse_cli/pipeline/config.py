@@ -12,7 +12,7 @@ what a run writes to ``config.yaml`` and what ``semfuse process --dump-config`` 
 from __future__ import annotations
 
 import dataclasses
-from collections.abc import Mapping
+from collections.abc import Iterable, Mapping
 from dataclasses import dataclass, field, fields
 from pathlib import Path
 from typing import Any, ClassVar
@@ -27,7 +27,7 @@ from semfuse_cli.mapping.config import MapConfig
 from semfuse_cli.models.runtime import RuntimeConfig
 from semfuse_cli.models.sets import DEFAULT_MODEL_SET, MODEL_SETS
 from semfuse_cli.pipeline.resolution import ResolutionConfig
-from semfuse_cli.pipeline.topics import TopicConfig
+from semfuse_cli.pipeline.topics import NONE, TopicConfig, parse_topic_flags
 from semfuse_cli.sync.config import SyncConfig
 
 #: The label sources a run can keep per point (``evaluate`` compares them, Table II).
@@ -290,6 +290,80 @@ def load_process_config(path: str | Path | None) -> ProcessConfig:
         return ProcessConfig.from_dict(data)
     except ConfigError as err:
         raise ConfigError(f"{p}: {err}") from err
+
+
+def apply_settings(config: ProcessConfig, items: Iterable[str]) -> ProcessConfig:
+    """``config`` with ``--set KEY=VALUE`` overrides: ``KEY`` is a dotted config key
+    (``fusion.cloud.w_img``), ``VALUE`` is YAML (``0.5``, ``none``, ``[cuda, cpu]``,
+    ``{person: 0.9}``).
+
+    Raises:
+        ConfigError: no ``=``, an unknown key (the error lists the section's keys), a
+            value that is not YAML or not valid for the key.
+    """
+    items = list(items)
+    if not items:
+        return config
+    data = config.to_dict()
+    for item in items:
+        key, sep, text = item.partition("=")
+        key = key.strip()
+        if not sep or not key:
+            raise ConfigError(
+                f"--set takes KEY=VALUE (e.g. --set fusion.cloud.w_img=0.5), got {item!r}."
+            )
+        try:
+            value = load_yaml(text) if text.strip() else None
+        except yaml.YAMLError as err:
+            raise ConfigError(
+                f"--set {key}: the value is not valid YAML {describe_yaml_error(err)}."
+            ) from err
+        _set_key(data, key, value)
+    try:
+        return ProcessConfig.from_dict(data)
+    except ConfigError as err:
+        raise ConfigError(f"--set: {err}") from err
+
+
+def apply_topic_flags(
+    config: ProcessConfig, topics: Iterable[str], off: Iterable[str] = ()
+) -> ProcessConfig:
+    """``config`` with ``--topic ROLE=TOPIC`` and ``--no-ROLE`` applied (they win over the
+    config file and ``--set``).
+
+    Raises:
+        ConfigError: a malformed ``--topic``, or one that names a role a ``--no-`` flag
+            turns off.
+    """
+    named = parse_topic_flags(topics)
+    changes: dict[str, str] = dict(named)
+    for role in off:
+        if named.get(role, NONE) != NONE:
+            raise ConfigError(
+                f"--topic {role}={named[role]} and --no-{role} contradict each other; "
+                "give one of them."
+            )
+        changes[role] = NONE
+    if not changes:
+        return config
+    return config.with_overrides(topics=dataclasses.replace(config.topics, **changes))
+
+
+def _set_key(data: dict[str, Any], key: str, value: Any) -> None:
+    node: Any = data
+    parts = key.split(".")
+    for depth, part in enumerate(parts):
+        where = ".".join(parts[:depth]) or "the config"
+        if not isinstance(node, dict) or part not in node:
+            known = ", ".join(sorted(node)) if isinstance(node, dict) else "no keys"
+            raise ConfigError(
+                f"--set {key}: {part!r} is not a key of {where} (it has: {known}; "
+                "`semfuse process --dump-config` prints them all)."
+            )
+        if depth == len(parts) - 1:
+            node[part] = value
+        else:
+            node = node[part]
 
 
 def dump_config(config: ProcessConfig) -> str:

@@ -306,8 +306,8 @@ class _Run:
         if selection.lidar is None and selection.rgb is None:
             raise PipelineError(
                 f"{self.log.name} has neither a LiDAR (PointCloud2) nor an RGB image topic "
-                "semfuse can use; `semfuse info` lists its topics, and topics.lidar / "
-                "topics.rgb in the config name them."
+                "semfuse can use; `semfuse info` lists its topics and their roles, and "
+                "--topic lidar=TOPIC or --topic rgb=TOPIC names one."
             )
         return selection
 
@@ -355,7 +355,9 @@ class _Run:
             ending = _Ending()
             stages: _Stages | None = None
             try:
-                write_text_atomic(run.file("config.yaml"), dump_config(self.config))
+                # The topics this run used, frozen: a rerun from config.yaml reads the same.
+                frozen = self.config.with_overrides(topics=parts.selection.as_config())
+                write_text_atomic(run.file("config.yaml"), dump_config(frozen))
                 stages = self._stages(run, parts)
                 self._stream(parts, stages, guard)
             except KeyboardInterrupt as err:

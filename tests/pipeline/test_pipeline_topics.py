@@ -83,10 +83,61 @@ def test_explicit_topic_must_exist_and_fit() -> None:
         select_topics(UAV, config=TopicConfig(rgb="/odom"))
 
 
-def test_camera_without_info_is_an_error() -> None:
+def test_an_image_without_camera_info_is_no_camera() -> None:
     topics = _topics(cam__image_raw=IMAGE, odom="nav_msgs/msg/Odometry")
-    with pytest.raises(TopicSelectionError, match=r"/cam/image_raw has no CameraInfo topic"):
-        select_topics(topics)
+    sel = select_topics(topics)
+    assert sel.rgb is None and sel.rgb_info is None
+    assert (
+        "rgb: /cam/image_raw not used: no CameraInfo topic beside it (name one with "
+        "--topic rgb_info=TOPIC to use it)" in sel.skipped
+    )
+    # Named, it must have one.
+    with pytest.raises(
+        TopicSelectionError,
+        match=r"the rgb topic /cam/image_raw has no CameraInfo topic beside it \(found: none\); "
+        r"name it with --topic rgb_info=TOPIC, or run without that camera with --no-rgb",
+    ):
+        select_topics(topics, config=TopicConfig(rgb="/cam/image_raw"))
+
+
+OUSTER_IMG_NODE = _topics(
+    os_cloud_node__points="sensor_msgs/msg/PointCloud2",
+    img_node__range_image=IMAGE,
+    img_node__intensity_image=IMAGE,
+    img_node__noise_image=IMAGE,
+    os_cloud_node__imu="sensor_msgs/msg/Imu",
+    os_node__lidar_packets="ouster_ros/msg/PacketMsg",
+)
+
+
+def test_lidar_images_are_no_camera() -> None:
+    mono = dict.fromkeys(OUSTER_IMG_NODE, "mono8")
+    sel = select_topics(OUSTER_IMG_NODE, mono)
+    assert sel.lidar == "/os_cloud_node/points"
+    assert sel.rgb is None and sel.thermal is None
+    assert "/img_node/range_image: a LiDAR image (the driver's picture of its scan)" in sel.skipped
+    reasons = {c.key: c.reason for c in sel.choices}
+    assert reasons["lidar"] == "the only PointCloud2 topic"
+    assert reasons["rgb"] == "no image topic in the log"
+
+
+def test_roles_turned_off_and_named() -> None:
+    sel = select_topics(UAV, config=TopicConfig(rgb="none", thermal="none", odometry="none"))
+    assert sel.rgb is None and sel.rgb_info is None and sel.thermal is None
+    assert sel.thermal_info is None and sel.odometry is None
+    reasons = {c.key: c.reason for c in sel.choices}
+    assert reasons["rgb"] == "turned off (--no-rgb or topics.rgb: none)"
+    assert reasons["odometry"] == "turned off (--no-odometry or topics.odometry: none)"
+    assert "rgb: turned off" in sel.skipped
+    # The frozen selection reads back to the same choice.
+    again = select_topics(UAV, config=sel.as_config())
+    assert again.as_config() == sel.as_config()
+    assert sel.as_config().lidar == "/ouster/points" and sel.as_config().rgb == "none"
+
+
+def test_ros1_tf_type_has_the_tf_role() -> None:
+    topics = {"/tf": TopicSummary("/tf", "tf/msg/tfMessage", 5)}
+    assert select_topics(topics).tf == ("/tf",)
 
 
 def test_nuscenes_front_camera_is_preferred() -> None:

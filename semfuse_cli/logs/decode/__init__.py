@@ -25,6 +25,7 @@ DECODERS: dict[str, Callable[[LogMessage], Any]] = {
     "geometry_msgs/msg/PoseStamped": decode_pose_stamped,
     "geometry_msgs/msg/PoseWithCovarianceStamped": decode_pose_stamped,
     "tf2_msgs/msg/TFMessage": decode_tf,
+    "tf/msg/tfMessage": decode_tf,  # ROS 1's tf: the same transforms
 }
 
 
