@@ -20,6 +20,34 @@ FloatArray = NDArray[np.float32]
 DoubleArray = NDArray[np.float64]
 
 
+@dataclass(frozen=True, slots=True)
+class TimeLayout:
+    """How a driver publishes each point's time: the field(s), the PointField type and the
+    unit of its message definition (the reference, absolute or relative to the scan stamp,
+    is told from the values: drivers offer both)."""
+
+    driver: str
+    fields: tuple[str, ...]
+    datatype: str  # numpy name of the PointField type: uint32, float32, float64
+    unit: str  # ns, s, or s+ns (a seconds field and a nanoseconds field)
+    source: str  # the definition it comes from
+
+
+@dataclass(frozen=True, slots=True)
+class TimeReading:
+    """The per-point time a scan was read with: its layout and reference."""
+
+    layout: TimeLayout
+    absolute: bool  # the values were times on the stamp's clock (subtracted)
+
+    def describe(self) -> str:
+        ref = "absolute" if self.absolute else "relative to the scan stamp"
+        return (
+            f"{'/'.join(self.layout.fields)} ({self.layout.driver}: {self.layout.datatype} "
+            f"{self.layout.unit}, {ref})"
+        )
+
+
 @dataclass(frozen=True, slots=True, eq=False)
 class LidarScan:
     """One LiDAR sweep.
@@ -34,6 +62,8 @@ class LidarScan:
         shape: organized ``(H, W)`` with ``N == H * W`` in row-major order, or None.
         ring: ``(N,) uint16`` beam index, or None.
         fields: every other point field by name, ``(N,)`` arrays in their native dtype.
+        time_reading: how ``time_offset_ns`` was read (the driver's time field, its type,
+            unit and reference), or None.
     """
 
     stamp_ns: int
@@ -45,6 +75,7 @@ class LidarScan:
     shape: tuple[int, int] | None = None
     ring: NDArray[np.uint16] | None = None
     fields: Mapping[str, NDArray[np.generic]] = field(default_factory=dict)
+    time_reading: TimeReading | None = None
 
     @property
     def num_points(self) -> int:
@@ -75,6 +106,7 @@ class LidarScan:
             None,
             None if self.ring is None else self.ring[index],
             {name: values[index] for name, values in self.fields.items()} if fields else {},
+            self.time_reading,
         )
 
 

@@ -153,7 +153,7 @@ def export_map(
     source = folder.map_path("semantic_map.npz")
     if not source.is_file():
         raise PipelineError(
-            f"{run} has no map ({source} is missing); the run had no odometry or ran with "
+            f"{run} has no map ({source} is missing); the run had no LiDAR or ran with "
             "output.map: false."
         )
     voxel_map = SemanticVoxelMap.load_npz(source)  # a damaged map is an error, not a copy

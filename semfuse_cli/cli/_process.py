@@ -221,7 +221,9 @@ def _print_summary(summary: Any, out_: Output) -> None:
         for key, reason in report["topics"].get("reasons", {}).items():
             out_.detail(f"  topic {key}: {report['topics'].get(key) or '-'} ({reason})")
     for note in summary.notes:
-        out_.info(f"  skipped/note: {note}")
+        # A damaged log is a loss: said at every verbosity, as the drops below.
+        say = out_.result if note.startswith("damaged log") else out_.info
+        say(f"  skipped/note: {note}")
     out_.info(
         f"  {counts['scans']} scans, {counts['image_frames_processed']} image frames in "
         f"{load['wall_s']:.1f} s ({load['scans_per_s']:.2f} scans/s, "
@@ -233,10 +235,11 @@ def _print_summary(summary: Any, out_: Output) -> None:
         out_.info(f"  video {name}: {path}")
     if "map" in outputs:
         out_.info(f"  map: {outputs['map']['voxels']} voxels in {summary.run.map_dir}")
+    # What was lost is printed at every verbosity.
     for line in summary.drops.lines():
-        out_.info(f"  {line}")
+        out_.result(f"  {line}")
     if counts.get("first_decode_error"):
-        out_.info(f"  first undecodable message: {counts['first_decode_error']}")
+        out_.result(f"  first undecodable message: {counts['first_decode_error']}")
     for stage, timing in report.get("timing_ms", {}).items():
         out_.detail(
             f"  timing {stage}: {timing['count']} x {timing['mean_ms']:.1f} ms "

@@ -394,6 +394,8 @@ class CloudFuser:
             self._from_base[kind] = MotionChain(trajectory, tf, self.base_frame, cam.frame_id)
             self._tangents[kind] = frustum_tangents(cam)
         self._to_base: dict[str, MotionChain] = {}
+        # The cull cones of cameras given with observations (calibration changes).
+        self._other_tangents: dict[int, tuple[CameraModel, tuple[float, float] | None]] = {}
 
     def with_config(self, config: CloudFusionConfig) -> CloudFuser:
         """The same rig with other settings (e.g. clustering off, for an ablation)."""
@@ -475,7 +477,7 @@ class CloudFuser:
             rows = swept_frustum_candidates(
                 xyz,
                 t_cam_base @ t_ref_lidar,
-                self._tangents[key],
+                self._tangents_of(key, obs),
                 min_depth_m=cfg.min_depth_m,
                 max_depth_m=cfg.max_depth_m,
                 slack=slack,
@@ -496,10 +498,38 @@ class CloudFuser:
         slot = np.cumsum(wanted) - 1  # row of each wanted point in `in_base`
         return [
             PointView(
-                key, self.cameras[key], in_base[slot[rows]], obs, t_cb, self._tangents[key], rows
+                key,
+                self._camera_of(key, obs),
+                in_base[slot[rows]],
+                obs,
+                t_cb,
+                self._tangents_of(key, obs),
+                rows,
             )
             for key, obs, t_cb, rows in culled
         ]
+
+    def _camera_of(self, key: ViewKind, obs: CameraObservation) -> CameraModel:
+        """The observation's camera model (its calibration at that stamp), else the rig's."""
+        cam = obs.camera
+        if cam is None:
+            return self.cameras[key]
+        if cam.frame_id != self.cameras[key].frame_id:
+            raise FusionInputError(
+                f"the {key} observation's camera is frame {cam.frame_id!r}, but this "
+                f"CloudFuser's {key} camera is {self.cameras[key].frame_id!r}."
+            )
+        return cam
+
+    def _tangents_of(self, key: ViewKind, obs: CameraObservation) -> tuple[float, float] | None:
+        cam = obs.camera
+        if cam is None:
+            return self._tangents[key]
+        cached = self._other_tangents.get(id(cam))
+        if cached is None or cached[0] is not cam:
+            cached = (cam, frustum_tangents(cam))
+            self._other_tangents[id(cam)] = cached
+        return cached[1]
 
     def _observed(
         self, rgb: CameraObservation | None, thermal: CameraObservation | None
@@ -577,23 +607,31 @@ class CloudFuser:
         rgb_scores: NDArray[np.float32] | None = None,
         rgb_detections: Detections | None = None,
         thermal_detections: Detections | None = None,
+        rgb_camera: CameraModel | None = None,
+        thermal_camera: CameraModel | None = None,
     ) -> tuple[CameraObservation | None, CameraObservation | None]:
         """The RGB and thermal observations of a synced scan and the model outputs on it.
 
         The RGB (and its aligned depth) and thermal stamps come from the synced frames; a
-        camera whose frame is missing contributes nothing.
+        camera whose frame is missing contributes nothing. ``rgb_camera``,
+        ``thermal_camera``: the models in effect at the frames' stamps, where a calibration
+        changes during the log (None: the rig's).
         """
         rgb = thermal = None
         if synced.rgb is not None and "rgb" in self.cameras:
             depth = synced.depth.depth if synced.depth is not None else None
-            rgb = CameraObservation(synced.rgb.stamp_ns, rgb_scores, rgb_detections, depth)
+            rgb = CameraObservation(
+                synced.rgb.stamp_ns, rgb_scores, rgb_detections, depth, rgb_camera
+            )
         elif rgb_scores is not None or rgb_detections is not None:
             raise FusionInputError(
                 "RGB scores or detections were given for a scan without an RGB frame (or a "
                 "fuser without an RGB camera); they cannot be projected without its stamp."
             )
         if synced.thermal is not None and "thermal" in self.cameras:
-            thermal = CameraObservation(synced.thermal.stamp_ns, detections=thermal_detections)
+            thermal = CameraObservation(
+                synced.thermal.stamp_ns, detections=thermal_detections, camera=thermal_camera
+            )
         elif thermal_detections is not None:
             raise FusionInputError(
                 "thermal detections were given for a scan without a thermal frame (or a "

@@ -16,6 +16,7 @@ from numpy.typing import NDArray
 from semfuse_cli.frames import Detections
 from semfuse_cli.fusion._scores import image_entropy
 from semfuse_cli.fusion.overlay import overlay_labels
+from semfuse_cli.geometry import CameraModel
 from semfuse_cli.taxonomy import Taxonomy
 
 
@@ -40,12 +41,15 @@ class CameraObservation:
         detections: boxes in this camera's pixels, or None.
         depth: ``(H, W) float32`` aligned depth in metres (NaN or 0 where missing), or None;
             used by the cloud's ``depth`` occlusion test.
+        camera: the camera model in effect at ``stamp_ns``, where the calibration changes
+            during the log; None: the fuser's own model of that camera.
     """
 
     stamp_ns: int
     scores: NDArray[np.float32] | None = None
     detections: Detections | None = None
     depth: NDArray[np.float32] | None = None
+    camera: CameraModel | None = None
 
 
 @dataclass(frozen=True, slots=True, eq=False)

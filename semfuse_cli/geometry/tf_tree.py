@@ -1,10 +1,12 @@
 """TF tree: static and dynamic transforms between named frames, looked up by name.
 
 Edges follow ROS: each ``Transform`` is ``T_parent_child`` and each frame has at most one
-parent. Static edges are single matrices (a re-published edge replaces the old one); dynamic
-edges (``/tf``) become a :class:`Trajectory` each, so a lookup at many stamps is one
-vectorized call. Extrinsics from the config replace the log's edge between the same two frames
-(in either direction) and any other parent of the override's child.
+parent. Static edges are single matrices; a static edge published again with other values
+(a recalibration, KITTI's per-drive ``Tr``) becomes a step function: each value applies
+from its stamp on, the first also before it. Dynamic edges (``/tf``) become a
+:class:`Trajectory` each, so a lookup at many stamps is one vectorized call. Extrinsics
+from the config replace the log's edge between the same two frames (in either direction)
+and any other parent of the override's child.
 """
 
 from __future__ import annotations
@@ -30,6 +32,29 @@ class _Edge:
     static: NDArray[np.float64] | None  # T_parent_child, or None for a dynamic edge
     dynamic: Trajectory | None
     source: str  # "log", "config" or "trajectory", for error messages
+    steps: _Steps | None = None  # a static edge with several values over time
+
+
+@dataclass(frozen=True, slots=True, eq=False)
+class _Steps:
+    """The values of a re-published static edge: ``matrices[i]`` from ``stamps[i]`` on."""
+
+    stamps: NDArray[np.int64]  # (K,) increasing
+    matrices: NDArray[np.float64]  # (K, 4, 4)
+
+    def at(self, stamps: NDArray[np.int64]) -> NDArray[np.float64]:
+        index = np.clip(np.searchsorted(self.stamps, stamps, side="right") - 1, 0, None)
+        out: NDArray[np.float64] = self.matrices[index]
+        return out
+
+
+@dataclass(frozen=True, slots=True)
+class StaticChange:
+    """A static edge the log published with different values: each from its stamp on."""
+
+    parent: str
+    child: str
+    stamps_ns: tuple[int, ...]  # where each value starts (the first applies before too)
 
 
 @dataclass(frozen=True, slots=True)
@@ -66,7 +91,7 @@ class TfTree:
                 non-rigid transform.
         """
         self.config = config or TfConfig()
-        static: dict[tuple[str, str], NDArray[np.float64]] = {}
+        static: dict[tuple[str, str], list[tuple[int, NDArray[np.float64]]]] = {}
         dynamic: dict[tuple[str, str], list[PoseStamped]] = {}
         for tf in transforms:
             key = (tf.parent_frame_id, tf.child_frame_id)
@@ -76,19 +101,29 @@ class TfTree:
                     "transform; fix the log's TF or override it in geometry.tf.extrinsics."
                 )
             if tf.static:
-                static[key] = np.asarray(tf.transform, dtype=np.float64)
+                static.setdefault(key, []).append(
+                    (int(tf.stamp_ns), np.asarray(tf.transform, dtype=np.float64))
+                )
             else:
                 dynamic.setdefault(key, []).append(
                     PoseStamped(tf.stamp_ns, key[0], key[1], tf.transform)
                 )
         edges: list[_Edge] = []
-        for key, mat in static.items():
+        self.static_changes: tuple[StaticChange, ...] = ()
+        changes: list[StaticChange] = []
+        for key, values in static.items():
             if key in dynamic:
                 raise GeometryError(
                     f"TF edge {key[0]} -> {key[1]} is on both /tf_static and /tf; a frame pair "
                     "must be either static or dynamic."
                 )
-            edges.append(_Edge(key[0], key[1], mat, None, "log"))
+            steps = _static_steps(values)
+            if steps.stamps.size == 1:
+                edges.append(_Edge(key[0], key[1], steps.matrices[0], None, "log"))
+            else:
+                edges.append(_Edge(key[0], key[1], None, None, "log", steps))
+                changes.append(StaticChange(key[0], key[1], tuple(int(t) for t in steps.stamps)))
+        self.static_changes = tuple(changes)
         for key, poses in dynamic.items():
             traj = Trajectory.from_poses(poses, trajectory_config)
             edges.append(_Edge(key[0], key[1], None, traj, "log"))
@@ -98,6 +133,8 @@ class TfTree:
             pair = {ov.parent, ov.child}
             edges = [e for e in edges if {e.parent, e.child} != pair and e.child != ov.child]
             edges.append(_Edge(ov.parent, ov.child, ov.matrix, None, "config"))
+        overridden = {e.child for e in edges if e.source == "config"}
+        self.static_changes = tuple(c for c in changes if c.child not in overridden)
         parents: dict[str, _Edge] = {}
         for edge in edges:
             if edge.child in parents:
@@ -120,6 +157,16 @@ class TfTree:
         """Every frame id in the tree, sorted."""
         return tuple(sorted(self._adjacent))
 
+    def ancestors(self, frame_id: str) -> tuple[str, ...]:
+        """``frame_id``, its parent, and so on up to the root of its tree (just
+        ``(frame_id,)`` when TF does not know the frame)."""
+        chain = [frame_id]
+        while True:
+            up = [s.edge.parent for s in self._adjacent.get(chain[-1], []) if s.forward]
+            if not up or up[0] in chain:
+                return tuple(chain)
+            chain.append(up[0])
+
     def has_frame(self, frame_id: str) -> bool:
         return frame_id in self._adjacent
 
@@ -132,7 +179,8 @@ class TfTree:
         return True
 
     def is_static(self, target: str, source: str) -> bool:
-        """True when every edge between the two frames is static (no stamp needed)."""
+        """True when every edge between the two frames is static with one value (no stamp
+        needed)."""
         return all(step.edge.static is not None for step in self._path(target, source))
 
     def lookup(self, target: str, source: str, stamp_ns: int | None = None) -> NDArray[np.float64]:
@@ -142,6 +190,11 @@ class TfTree:
             dynamic = [s.edge for s in path if s.edge.static is None]
             if dynamic:
                 e = dynamic[0]
+                if e.steps is not None:
+                    raise FrameLookupError(
+                        f"the TF edge {e.parent} -> {e.child} changes during the log (a "
+                        f"re-published static transform); pass stamp_ns to look it up."
+                    )
                 raise FrameLookupError(
                     f"the TF path {source} -> {target} contains the dynamic edge "
                     f"{e.parent} -> {e.child}; pass stamp_ns to look it up at a time."
@@ -169,6 +222,8 @@ class TfTree:
             edge = step.edge
             if edge.static is not None:
                 mat: NDArray[np.float64] = np.broadcast_to(edge.static, (stamps.size, 4, 4))
+            elif edge.steps is not None:
+                mat = edge.steps.at(stamps)
             else:
                 assert edge.dynamic is not None
                 mat = edge.dynamic.poses_at(stamps)
@@ -176,6 +231,8 @@ class TfTree:
         return out
 
     def _path(self, target: str, source: str) -> tuple[_Step, ...]:
+        if target == source:
+            return ()  # a frame in itself: the identity, known to TF or not
         key = (target, source)
         cached = self._paths.get(key)
         if cached is not None:
@@ -217,3 +274,25 @@ class TfTree:
         path = tuple(reversed(steps))
         self._paths[key] = path
         return path
+
+
+def _static_steps(values: list[tuple[int, NDArray[np.float64]]]) -> _Steps:
+    """The distinct values of one static edge in stamp order (a value equal to the one
+    before it is a re-publication, not a change; at one stamp the last published wins)."""
+    ordered = sorted(enumerate(values), key=lambda item: (item[1][0], item[0]))
+    stamps: list[int] = []
+    matrices: list[NDArray[np.float64]] = []
+    for _, (stamp, matrix) in ordered:
+        if stamps and stamp == stamps[-1]:
+            matrices[-1] = matrix
+        elif not matrices or not np.array_equal(matrix, matrices[-1]):
+            stamps.append(stamp)
+            matrices.append(matrix)
+    # A value repeated after a same-stamp replacement is no change either.
+    keep = [0] + [
+        i for i in range(1, len(matrices)) if not np.array_equal(matrices[i], matrices[i - 1])
+    ]
+    return _Steps(
+        np.asarray([stamps[i] for i in keep], dtype=np.int64),
+        np.stack([matrices[i] for i in keep]),
+    )

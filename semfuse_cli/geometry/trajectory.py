@@ -36,6 +36,9 @@ from semfuse_cli.geometry.se3 import (
 )
 
 _NS_PER_S = 1e9
+# A static rig's trajectory spans +-2^62 - 1 ns (146 years each way): the knots' difference
+# still fits int64.
+_STATIC_SPAN_NS = 2**62 - 1
 
 
 @dataclass(frozen=True, slots=True)
@@ -209,6 +212,37 @@ class Trajectory:
             angular_velocity=ang,
             config=config,
         )
+
+    @classmethod
+    def constant(
+        cls, pose: ArrayLike, *, frame_id: str, child_frame_id: str, stamp_ns: int = 0
+    ) -> Trajectory:
+        """A static rig: ``pose`` (``T_frame_child``) at every stamp, no gaps.
+
+        Two knots far apart, with the same pose, cover every stamp of a log (until the
+        year 2116) and interpolate to ``pose`` exactly; ``stamp_ns`` is kept for nothing
+        but the record of where the pose came from.
+        """
+        matrix = np.asarray(pose, dtype=np.float64).reshape(4, 4)
+        if not is_rigid(matrix):
+            raise TrajectoryError(
+                f"the static pose {frame_id or '?'}->{child_frame_id or '?'} at {stamp_ns} ns "
+                "is not a finite rigid transform."
+            )
+        trans, quats = transform_to_quat(matrix[None])
+        return cls(
+            np.array([-_STATIC_SPAN_NS, _STATIC_SPAN_NS], dtype=np.int64),
+            np.repeat(trans, 2, axis=0),
+            np.repeat(quats, 2, axis=0),
+            frame_id=frame_id,
+            child_frame_id=child_frame_id,
+            config=TrajectoryConfig(interpolation="linear", max_gap_ns=0),
+        )
+
+    @property
+    def is_constant(self) -> bool:
+        """True for a static rig's trajectory (:meth:`constant`)."""
+        return self._stamps.size == 2 and int(self._stamps[-1]) == _STATIC_SPAN_NS
 
     def _name(self) -> str:
         return f"{self.frame_id or '?'}->{self.child_frame_id or '?'}"

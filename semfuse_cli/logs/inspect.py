@@ -8,6 +8,7 @@ from typing import Any
 
 import numpy as np
 
+from semfuse_cli.logs.decode._common import stamp_ns
 from semfuse_cli.logs.reader import Log
 from semfuse_cli.logs.roles import Role, topic_roles
 
@@ -86,6 +87,50 @@ def first_encodings(log: Log, topics: Sequence[str]) -> dict[str, str]:
             raw = msg.msgtype == "sensor_msgs/msg/Image"
             found[topic] = str(msg.data.encoding if raw else msg.data.format)
             break
+    return found
+
+
+@dataclass(frozen=True, slots=True)
+class HeaderSample:
+    """The headers of a topic's first messages: the frame id, and how far the header
+    stamps are from the log (recording) times."""
+
+    topic: str
+    frame_id: str
+    offsets_ns: tuple[int, ...]  # header stamp - log time, per message read
+
+    @property
+    def offset_ns(self) -> int:
+        """The median offset (a late message or two do not move it)."""
+        return int(np.median(np.asarray(self.offsets_ns, dtype=np.int64)))
+
+
+def _header(data: Any) -> Any:
+    header = getattr(data, "header", None)
+    if header is None:  # TFMessage: the first transform's header
+        transforms = getattr(data, "transforms", None)
+        if transforms:
+            header = getattr(transforms[0], "header", None)
+    return header
+
+
+def header_samples(log: Log, topics: Sequence[str], count: int = 3) -> dict[str, HeaderSample]:
+    """The headers of the first ``count`` messages of each topic (topics without a header,
+    or without messages, are left out)."""
+    found: dict[str, HeaderSample] = {}
+    for topic in topics:
+        frame_id, offsets = "", []
+        for msg in log.messages(topics=[topic]):
+            header = _header(msg.data)
+            if header is None:
+                break
+            stamp = stamp_ns(header.stamp)
+            frame_id = str(header.frame_id).lstrip("/")
+            offsets.append(stamp - msg.log_time_ns)
+            if len(offsets) >= count:
+                break
+        if offsets:
+            found[topic] = HeaderSample(topic, frame_id, tuple(offsets))
     return found
 
 

@@ -1,22 +1,37 @@
 """Pass 1 over a log: the trajectory, the TF tree and the camera models.
 
-These are small (a pose per odometry message, a few transforms, one CameraInfo per camera)
-and every frame of pass 2 needs them, so they are read first, in one pass over just their
-topics.
+These are small (a pose per odometry message, a few transforms, a CameraInfo per camera
+frame) and every frame of pass 2 needs them, so they are read first, in one pass over just
+their topics. Logs as others record them need a few decisions here, each noted:
+
+* every ``CameraInfo`` is read: a camera whose calibration changes applies each one from
+  its stamp on (:class:`CalibrationTimeline`); a re-published static transform likewise
+  (:class:`TfTree`);
+* an odometry ``child_frame_id`` that is empty or unknown to TF is taken as the root of
+  the LiDAR frame's TF tree (:func:`resolve_base_frame`);
+* no odometry, or a single pose, is a static rig: a constant trajectory, so fusion and the
+  map still run (in the odometry frame, or in the LiDAR's TF root without odometry);
+* header stamps far from the log times, or far from each other's, are reported
+  (:func:`clock_notes`); semfuse uses the header stamps.
 """
 
 from __future__ import annotations
 
+import dataclasses
 import threading
-from collections.abc import Callable
+from collections.abc import Callable, Mapping
 from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass, field
 
+import numpy as np
+
 from semfuse_cli.frames import CameraInfo, LidarScan, PoseStamped, Transform
+from semfuse_cli.geometry.calibration import CalibrationTimeline
 from semfuse_cli.geometry.config import GeometryConfig
 from semfuse_cli.geometry.tf_tree import TfTree
 from semfuse_cli.geometry.trajectory import Trajectory
 from semfuse_cli.logs import DecodeError, Log, LogMessage, decode_message
+from semfuse_cli.logs.inspect import HeaderSample
 from semfuse_cli.pipeline.errors import PipelineError
 from semfuse_cli.pipeline.topics import TopicSelection
 
@@ -26,11 +41,20 @@ class LogContext:
     """What pass 1 found.
 
     Attributes:
-        trajectory: ``T_world_base(t)`` from the odometry topic, or None without one.
+        trajectory: ``T_world_base(t)`` from the odometry topic; constant for a static rig
+            (a single pose, or no odometry); None only for a log with neither a LiDAR nor
+            a camera frame to put a base at.
         tf: static and dynamic transforms (the odometry edge included).
         rgb_info, thermal_info: the first CameraInfo of each selected camera, or None.
         poses: number of odometry messages read.
-        notes: what pass 1 could not use (e.g. too few poses for a trajectory).
+        notes: what pass 1 decided or could not use (a default base frame, a static rig,
+            calibration changes, header stamps far from the log times).
+        rgb_calibration, thermal_calibration: every calibration of each camera over the
+            log (each from its stamp on), or None.
+        static_rig: why the trajectory is constant (``single pose``, ``no odometry``), or
+            None for a moving platform.
+        clock: header stamp minus log time per topic, seconds (the median of its first
+            messages).
     """
 
     trajectory: Trajectory | None
@@ -39,11 +63,21 @@ class LogContext:
     thermal_info: CameraInfo | None
     poses: int
     notes: tuple[str, ...] = ()
+    rgb_calibration: CalibrationTimeline | None = None
+    thermal_calibration: CalibrationTimeline | None = None
+    static_rig: str | None = None
+    clock: Mapping[str, float] = field(default_factory=dict)
 
     @property
     def camera_infos(self) -> dict[str, CameraInfo]:
         """CameraInfo by camera frame id (what the synchronizers check frames against)."""
         return {i.frame_id: i for i in (self.rgb_info, self.thermal_info) if i is not None}
+
+    @property
+    def calibrations(self) -> tuple[CalibrationTimeline, ...]:
+        """Every camera's calibrations over the log."""
+        found = (self.rgb_calibration, self.thermal_calibration)
+        return tuple(t for t in found if t is not None)
 
 
 @dataclass(frozen=True, slots=True)
@@ -64,7 +98,7 @@ class _Found:
 
     poses: list[PoseStamped] = field(default_factory=list)
     transforms: list[Transform] = field(default_factory=list)
-    infos: dict[str, CameraInfo] = field(default_factory=dict)
+    infos: dict[str, list[CameraInfo]] = field(default_factory=dict)
 
 
 def _collect(
@@ -95,15 +129,14 @@ def _collect(
                         taken += 1
                 seen += 1
             continue
-        if msg.topic in found.infos:  # a camera model is read once (the first message)
-            continue
         frame = decode_message(msg)
         if isinstance(frame, tuple):
             found.transforms.extend(frame)
         elif isinstance(frame, PoseStamped):
             found.poses.append(frame)
         elif isinstance(frame, CameraInfo):
-            found.infos[msg.topic] = frame
+            # Every one: a calibration may change during the log (CalibrationTimeline).
+            found.infos.setdefault(msg.topic, []).append(frame)
     return found
 
 
@@ -146,6 +179,7 @@ def read_context(
     *,
     window: tuple[int | None, int | None] = (None, None),
     second: Log | None = None,
+    headers: Mapping[str, HeaderSample] | None = None,
 ) -> LogContext:
     """Read odometry, TF and camera infos of the selected topics (and, with ``sample``,
     a few LiDAR scans: each one on its own where the log indexes the scans' times, else in
@@ -155,6 +189,8 @@ def read_context(
     another open handle of the same log, the two halves of the window are read on two
     threads at once: decompression releases the GIL, so pass 1 takes about half the time
     on two cores. The sample is then taken from each half alike (half its scans each).
+    ``headers``: the first headers of the sensor topics (:func:`header_samples`), for the
+    LiDAR's frame and the clock notes.
     """
     wanted = [
         t for t in (selection.odometry, selection.rgb_info, selection.thermal_info) if t is not None
@@ -204,47 +240,232 @@ def read_context(
             results = [f.result() for f in futures]
     if picked and sample is not None and selection.lidar is not None:
         _read_sample(log, selection.lidar, picked, sample)
-    poses = list(results[0].poses)
-    if len(results) > 1:
-        seen = {(p.stamp_ns, p.child_frame_id) for p in poses}
-        poses += [p for p in results[1].poses if (p.stamp_ns, p.child_frame_id) not in seen]
-    transforms = list(results[0].transforms)
-    if len(results) > 1:  # a message at the cut was read by both halves
-        first = {_edge_key(t) for t in transforms}
-        transforms += [t for t in results[1].transforms if _edge_key(t) not in first]
-    infos: dict[str, CameraInfo] = {}
-    for r in results:
-        for name, info in r.infos.items():
-            infos.setdefault(name, info)
+    poses, transforms, infos = _merged(results)
+    headers = dict(headers or {})
+    sensor_frame = _sensor_frame(selection, headers, infos)
     notes: list[str] = []
-    trajectory = None
-    if len(poses) >= 2:
-        trajectory = Trajectory.from_poses(poses, config.trajectory)
-    elif selection.odometry is not None:
-        notes.append(
-            f"odometry {selection.odometry}: {len(poses)} pose(s), a trajectory needs at "
-            "least 2; running without motion compensation or map"
-        )
+    trajectory, static_rig, static_world = _trajectory(
+        poses, transforms, selection, sensor_frame=sensor_frame, config=config, notes=notes
+    )
     tf = TfTree(
         transforms,
-        trajectories=(trajectory,) if trajectory is not None else (),
+        # A static rig without odometry has no world frame of its own: nothing to add.
+        trajectories=(trajectory,) if trajectory is not None and not static_world else (),
         config=config.tf,
         trajectory_config=config.trajectory,
     )
+    notes += [
+        f"TF {c.parent} -> {c.child}: the static transform changes {len(c.stamps_ns) - 1} "
+        f"time(s) during the log; each value applies from its stamp on"
+        for c in tf.static_changes
+    ]
+    timelines: dict[str, CalibrationTimeline | None] = {}
     for key, topic in (("rgb_info", selection.rgb_info), ("thermal_info", selection.thermal_info)):
         if topic is not None and topic not in infos:
             raise PipelineError(
                 f"{log.name}: the camera info topic {topic} ({key}) has no message; "
                 "record it or give the intrinsics in the config"
             )
+        timeline = CalibrationTimeline.from_infos(infos[topic]) if topic is not None else None
+        timelines[key] = timeline
+        if timeline is not None and timeline.changes:
+            notes.append(
+                f"{key} {topic}: the calibration changes {timeline.changes} time(s) during "
+                "the log; each frame is projected with the one in effect at its stamp"
+            )
+    notes += clock_notes(headers, selection)
+    rgb, thermal = timelines["rgb_info"], timelines["thermal_info"]
     return LogContext(
         trajectory=trajectory,
         tf=tf,
-        rgb_info=infos.get(selection.rgb_info) if selection.rgb_info else None,
-        thermal_info=infos.get(selection.thermal_info) if selection.thermal_info else None,
+        rgb_info=rgb.first if rgb is not None else None,
+        thermal_info=thermal.first if thermal is not None else None,
         poses=len(poses),
         notes=tuple(notes),
+        rgb_calibration=rgb,
+        thermal_calibration=thermal,
+        static_rig=static_rig,
+        clock={t: round(h.offset_ns * 1e-9, 6) for t, h in headers.items()},
     )
+
+
+def _merged(
+    results: list[_Found],
+) -> tuple[list[PoseStamped], list[Transform], dict[str, list[CameraInfo]]]:
+    """The poses, transforms and camera infos of the pass's readers (a message at the cut
+    between two halves was read by both)."""
+    poses = list(results[0].poses)
+    transforms = list(results[0].transforms)
+    infos = {name: list(found) for name, found in results[0].infos.items()}
+    for r in results[1:]:
+        seen = {(p.stamp_ns, p.child_frame_id) for p in poses}
+        poses += [p for p in r.poses if (p.stamp_ns, p.child_frame_id) not in seen]
+        first = {_edge_key(t) for t in transforms}
+        transforms += [t for t in r.transforms if _edge_key(t) not in first]
+        for name, found in r.infos.items():
+            have = {i.stamp_ns for i in infos.get(name, [])}
+            infos.setdefault(name, []).extend(i for i in found if i.stamp_ns not in have)
+    return poses, transforms, infos
+
+
+def _sensor_frame(
+    selection: TopicSelection,
+    headers: Mapping[str, HeaderSample],
+    infos: Mapping[str, list[CameraInfo]],
+) -> str | None:
+    """The frame the platform's base is found from: the LiDAR's, else the RGB camera's."""
+    if selection.lidar is not None and selection.lidar in headers:
+        return headers[selection.lidar].frame_id
+    if selection.rgb_info is not None and infos.get(selection.rgb_info):
+        return infos[selection.rgb_info][0].frame_id
+    return None
+
+
+def resolve_base_frame(
+    tf: TfTree, child: str, world: str, sensor_frame: str | None
+) -> tuple[str, str | None]:
+    """The base frame of the odometry, and why when it is not its ``child_frame_id``.
+
+    An empty ``child_frame_id`` (``PoseStamped`` has none; some drivers leave Odometry's
+    empty) or one TF does not know is taken as the root of the sensor frame's TF tree: the
+    frame the rig hangs from (the sensor frame itself when TF does not know it either).
+    Where the odometry's own frame lies on that path, the frame just below it.
+    """
+    if not sensor_frame or (child and (tf.has_frame(child) or child == sensor_frame)):
+        return child, None
+    chain = tf.ancestors(sensor_frame)
+    base = chain[chain.index(world) - 1] if world in chain[1:] else chain[-1]
+    what = "empty" if not child else f"{child!r}, a frame TF does not know"
+    where = (
+        f"the LiDAR/camera frame {sensor_frame!r} itself (TF does not know it)"
+        if base == sensor_frame
+        else f"the root of the TF tree of {sensor_frame!r}"
+    )
+    return base, f"its child_frame_id is {what}; taken as {base!r}, {where}"
+
+
+def _trajectory(
+    poses: list[PoseStamped],
+    transforms: list[Transform],
+    selection: TopicSelection,
+    *,
+    sensor_frame: str | None,
+    config: GeometryConfig,
+    notes: list[str],
+) -> tuple[Trajectory | None, str | None, bool]:
+    """The trajectory, why it is constant (or None), and whether it has no world frame of
+    its own (a static rig without odometry)."""
+    rig = TfTree(transforms, config=config.tf, trajectory_config=config.trajectory)
+    odometry = selection.odometry
+    if poses:
+        world = poses[0].frame_id.lstrip("/") or "odom"
+        child = poses[0].child_frame_id.lstrip("/")
+        base, why = resolve_base_frame(rig, child, world, sensor_frame)
+        if why is not None:
+            notes.append(f"odometry {odometry}: {why} (docs/geometry.md)")
+        if world == base:
+            world = f"{base}_odom"  # the odometry's frame must differ from the base
+        poses = [dataclasses.replace(p, frame_id=world, child_frame_id=base) for p in poses]
+        if len(poses) >= 2:
+            return Trajectory.from_poses(poses, config.trajectory), None, False
+        notes.append(
+            f"odometry {odometry}: a single pose, a static rig: fusion runs with that pose "
+            f"for every frame, the map is built in {world!r}"
+        )
+        return (
+            Trajectory.constant(poses[0].transform, frame_id=world, child_frame_id=base),
+            "single pose",
+            False,
+        )
+    if sensor_frame is None:
+        return None, None, False
+    base = rig.ancestors(sensor_frame)[-1]
+    choice = next((c for c in selection.choices if c.key == "odometry"), None)
+    why = f"{odometry} has no pose" if odometry is not None or choice is None else choice.reason
+    notes.append(
+        f"no odometry ({why}): a static rig: fusion runs, the clouds and the map are in "
+        f"{base!r} (the LiDAR/camera frame's TF root)"
+    )
+    return Trajectory.constant(np.eye(4), frame_id=base, child_frame_id=base), "no odometry", True
+
+
+def first_scan(log: Log, topic: str | None) -> LidarScan | None:
+    """The first scan of the LiDAR topic that decodes (None: none, or no topic)."""
+    if topic is None:
+        return None
+    for msg in log.messages(topics=[topic]):
+        scan = _sample_scan(msg)
+        if scan is not None:
+            return scan
+        break
+    return None
+
+
+def deskew_status(
+    scan: LidarScan | None, topic: str | None, enabled: bool
+) -> tuple[dict[str, object], str | None]:
+    """``run.json``'s ``deskew`` (on or off, the time field, its driver, type, unit and
+    reference) and a note when it is off for want of a time field."""
+    if scan is None or topic is None:
+        return {"status": "off", "reason": "no LiDAR scan"}, None
+    reading = scan.time_reading
+    if reading is None:
+        names = ", ".join(["x", "y", "z", *scan.fields]) if scan.fields else "x, y, z"
+        reason = f"{topic} has no per-point time field (fields: {names})"
+        return {"status": "off", "reason": reason}, (
+            f"deskew off: {reason}; each scan is projected as if taken at its stamp"
+        )
+    layout = reading.layout
+    out: dict[str, object] = {
+        "status": "on" if enabled else "off",
+        "time_field": "/".join(layout.fields),
+        "driver": layout.driver,
+        "type": layout.datatype,
+        "unit": layout.unit,
+        "reference": "absolute" if reading.absolute else "relative",
+        "source": layout.source,
+    }
+    if not enabled:
+        out["reason"] = "fusion.cloud.deskew is false"
+    return out, None
+
+
+#: Header stamps further than this from the log times (or from each other's) are noted.
+CLOCK_NOTE_NS = 1_000_000_000
+
+
+def _duration(ns: int) -> str:
+    s = abs(ns) * 1e-9
+    if s >= 86_400:
+        return f"{s / 86_400:.1f} days"
+    if s >= 3_600:
+        return f"{s / 3_600:.1f} h"
+    return f"{s:.1f} s"
+
+
+def clock_notes(headers: Mapping[str, HeaderSample], selection: TopicSelection) -> list[str]:
+    """Notes on header stamps far from the log times, and on sensors whose header clocks
+    disagree with the odometry's (then their frames cannot be matched to poses)."""
+    notes = [
+        f"{topic}: header stamps are {_duration(h.offset_ns)} "
+        f"{'after' if h.offset_ns > 0 else 'before'} the log times; semfuse uses the header "
+        "stamps"
+        for topic, h in headers.items()
+        if abs(h.offset_ns) > CLOCK_NOTE_NS
+    ]
+    odometry = headers.get(selection.odometry) if selection.odometry else None
+    if odometry is not None:
+        for key in ("lidar", "rgb", "thermal"):
+            topic = getattr(selection, key)
+            h = headers.get(topic) if topic else None
+            if h is not None and abs(h.offset_ns - odometry.offset_ns) > CLOCK_NOTE_NS:
+                gap = h.offset_ns - odometry.offset_ns
+                notes.append(
+                    f"{topic}: its header clock is {_duration(gap)} "
+                    f"{'ahead of' if gap > 0 else 'behind'} the odometry's "
+                    f"({selection.odometry}); correct it with sync.{key}.offset_ns"
+                )
+    return notes
 
 
 def _edge_key(t: Transform) -> tuple[int, str, str, bool]:

@@ -16,6 +16,7 @@ path's rate.
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
@@ -34,6 +35,8 @@ from semfuse_cli.export import (
 from semfuse_cli.frames import Detections, ImageFrame
 from semfuse_cli.fusion import FusedImage, ImageFuser, ImageObservation, ImageRig, Modality
 from semfuse_cli.fusion._scores import argmax_labels
+from semfuse_cli.fusion.config import ImageFusionConfig
+from semfuse_cli.geometry.calibration import CameraModels
 from semfuse_cli.models.thermal import agc_to_uint8
 from semfuse_cli.pipeline.config import OutputConfig
 from semfuse_cli.pipeline.perception import Perception
@@ -53,6 +56,51 @@ class ImageCounts:
     smoothed: int = 0
 
 
+class ImageFusers:
+    """One image fuser per calibration of the RGB (and thermal) camera, by stamp: a frame
+    is fused with the camera model in effect at its stamp, and a change of calibration
+    starts the temporal smoothing afresh (the previous frame was another camera)."""
+
+    def __init__(
+        self,
+        config: ImageFusionConfig,
+        taxonomy: Taxonomy,
+        rgb: CameraModels,
+        thermal: CameraModels | None = None,
+    ) -> None:
+        self.config = config
+        self.taxonomy = taxonomy
+        self.rgb = rgb
+        self.thermal = thermal
+        self._fusers: dict[tuple[int, int], ImageFuser] = {}
+        self._current: tuple[int, int] | None = None
+        self.first = self._fuser((0, 0))
+
+    @property
+    def changes(self) -> bool:
+        """True when some camera's calibration changes during the log."""
+        more_thermal = self.thermal is not None and len(self.thermal.models) > 1
+        return len(self.rgb.models) > 1 or more_thermal
+
+    def _fuser(self, key: tuple[int, int]) -> ImageFuser:
+        fuser = self._fusers.get(key)
+        if fuser is None:
+            thermal = self.thermal.models[key[1]] if self.thermal is not None else None
+            fuser = ImageFuser(self.config, self.taxonomy, self.rgb.models[key[0]], thermal)
+            self._fusers[key] = fuser
+        return fuser
+
+    def at(self, stamp_ns: int) -> ImageFuser:
+        """The fuser for an RGB frame at ``stamp_ns`` (one kept per calibration: a frame
+        fused after a change of calibration has no previous frame of that camera)."""
+        thermal = self.thermal.index_at(stamp_ns) if self.thermal is not None else 0
+        key = (self.rgb.index_at(stamp_ns), thermal)
+        if key != self._current and self._current is not None:
+            self._fusers.pop(key, None)  # back to an earlier calibration: start afresh
+        self._current = key
+        return self._fuser(key)
+
+
 class ImageStage:
     """Fuses the image path's RGB frames and writes the videos (see the module doc)."""
 
@@ -66,8 +114,12 @@ class ImageStage:
         rig: ImageRig | None,
         run: RunFolder,
         timer: StageTimer,
+        retarget: Callable[[int], ImageFuser] | None = None,
     ) -> None:
+        """``retarget``: the fuser for a frame's stamp, where a camera's calibration
+        changes during the log (:class:`ImageFusers`); None: ``fuser`` for every frame."""
         self.output = output
+        self.retarget = retarget
         self.taxonomy = taxonomy
         self.perception = perception
         self.fuser = fuser
@@ -117,6 +169,8 @@ class ImageStage:
         c.with_depth += synced.depth is not None
         c.with_thermal += synced.thermal is not None
         fused = None
+        if self.retarget is not None:
+            self.fuser = self.retarget(rgb.stamp_ns)
         if scores is not None and self.fuser is not None:
             with self.timer.stage("image_fusion"):
                 obs = self._observation(synced, scores, rgb_dets, thermal_dets)

@@ -15,7 +15,7 @@ Distortion coefficients act on normalized coordinates and stay as they are.
 from __future__ import annotations
 
 import dataclasses
-from collections.abc import Mapping
+from collections.abc import Iterable, Mapping
 from dataclasses import dataclass
 from typing import ClassVar
 
@@ -24,6 +24,7 @@ import numpy as np
 
 from semfuse_cli.errors import ConfigError
 from semfuse_cli.frames import CameraInfo, DepthFrame, ImageFrame
+from semfuse_cli.geometry.calibration import CalibrationTimeline
 from semfuse_cli.logs.decode.bounds import DEFAULT_MAX_PIXELS, ImageBounds
 
 #: ``thermal_max_width: model``: the thermal detector's own input width.
@@ -86,15 +87,23 @@ class ResolutionConfig:
         return self.thermal_max_width
 
 
-def image_bounds(config: ResolutionConfig, infos: Mapping[str, CameraInfo]) -> ImageBounds:
-    """What each camera frame of the log may declare: its ``CameraInfo``'s size, at most
+def image_bounds(
+    config: ResolutionConfig,
+    infos: Mapping[str, CameraInfo],
+    calibrations: Iterable[CalibrationTimeline] = (),
+) -> ImageBounds:
+    """What each camera frame of the log may declare: its ``CameraInfo``'s size (any of
+    them, where a calibration changes the size during the log), at most
     ``max_image_megapixels``.
 
     Raises:
         ConfigError: a ``CameraInfo`` declares more pixels than the cap.
     """
     cap = config.max_image_pixels
-    for info in infos.values():
+    sizes: dict[str, set[tuple[int, int]]] = {}
+    every = [*infos.values(), *(i for t in calibrations for i in t.infos)]
+    for info in every:
+        sizes.setdefault(info.frame_id, set()).add((info.width, info.height))
         if info.width * info.height > cap:
             raise ConfigError(
                 f"the CameraInfo of frame {info.frame_id!r} declares {info.width}x"
@@ -102,7 +111,13 @@ def image_bounds(config: ResolutionConfig, infos: Mapping[str, CameraInfo]) -> I
                 f"resolution.max_image_megapixels ({config.max_image_megapixels:g}); raise it "
                 "if the camera really is that large"
             )
-    return ImageBounds(cap, {i.frame_id: (i.width, i.height) for i in infos.values()})
+    return ImageBounds(
+        cap,
+        {
+            frame: next(iter(found)) if len(found) == 1 else frozenset(found)
+            for frame, found in sizes.items()
+        },
+    )
 
 
 def target_size(width: int, height: int, max_width: int) -> tuple[int, int]:

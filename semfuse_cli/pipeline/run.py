@@ -44,18 +44,24 @@ from semfuse_cli.export import (
     write_text_atomic,
 )
 from semfuse_cli.frames import LidarScan
-from semfuse_cli.fusion import CloudFuser, ImageFuser, ImageRig
-from semfuse_cli.geometry import CameraModel
+from semfuse_cli.fusion import CloudFuser, ImageRig
+from semfuse_cli.geometry.calibration import CameraModels
 from semfuse_cli.logs import Log, open_log
 from semfuse_cli.logs.decode.bounds import ImageBounds
-from semfuse_cli.logs.inspect import first_encodings
+from semfuse_cli.logs.inspect import first_encodings, header_samples
 from semfuse_cli.mapping import SemanticVoxelMap, write_map_ply
 from semfuse_cli.models.lidar_input import ChannelStatisticsAccumulator
 from semfuse_cli.pipeline.config import ProcessConfig, dump_config
-from semfuse_cli.pipeline.context import LogContext, ScanSample, read_context
+from semfuse_cli.pipeline.context import (
+    LogContext,
+    ScanSample,
+    deskew_status,
+    first_scan,
+    read_context,
+)
 from semfuse_cli.pipeline.drops import DropReport, RunFacts, run_problem, tally_drops
 from semfuse_cli.pipeline.errors import PipelineError, RunQualityError, UnexpectedError
-from semfuse_cli.pipeline.image_stage import ImageCounts, ImageStage
+from semfuse_cli.pipeline.image_stage import ImageCounts, ImageFusers, ImageStage
 from semfuse_cli.pipeline.interrupts import DeferredInterrupt, Interrupted
 from semfuse_cli.pipeline.perception import Perception, load_perception
 from semfuse_cli.pipeline.resolution import FrameScaler, image_bounds
@@ -190,7 +196,7 @@ class _Parts:
     window: tuple[int | None, int | None]
     fuser: CloudFuser | None
     voxel_map: SemanticVoxelMap | None
-    image_fuser: ImageFuser | None
+    image_fuser: ImageFusers | None
     rig: ImageRig | None
     stream: FrameStream
 
@@ -285,6 +291,8 @@ class _Run:
         self.notes: list[str] = []
         self.report: dict[str, Any] = {}
         self.drops = DropReport()
+        self._camera_models: dict[str, CameraModels] = {}
+        self._deskew: dict[str, object] = {}
 
     # ----------------------------------------------------------------------- set-up
     def _window(self) -> tuple[int | None, int | None]:
@@ -336,13 +344,15 @@ class _Run:
 
     def _cameras(
         self, ctx: LogContext, perception: Perception
-    ) -> tuple[CameraModel | None, CameraModel | None]:
+    ) -> tuple[CameraModels | None, CameraModels | None]:
+        """The camera models of the RGB and (with a thermal detector) the thermal camera,
+        one per calibration the log has."""
         rectified = self.config.fusion.cloud.rectified
         rgb = thermal = None
-        if ctx.rgb_info is not None:
-            rgb = CameraModel.from_camera_info(ctx.rgb_info, rectified)
-        if ctx.thermal_info is not None and perception.thermal_det is not None:
-            thermal = CameraModel.from_camera_info(ctx.thermal_info, rectified)
+        if ctx.rgb_calibration is not None:
+            rgb = CameraModels(ctx.rgb_calibration, rectified)
+        if ctx.thermal_calibration is not None and perception.thermal_det is not None:
+            thermal = CameraModels(ctx.thermal_calibration, rectified)
         return rgb, thermal
 
     # ----------------------------------------------------------------------- the run
@@ -424,28 +434,50 @@ class _Run:
         cfg = self.config
         sample, statistics = self._adaptation_sample(perception, selection, start, end)
         with self.timer.stage("pass1_context"), contextlib.ExitStack() as stack:
+            sensors = [
+                t
+                for t in (selection.lidar, selection.rgb, selection.thermal, selection.odometry)
+                if t is not None
+            ]
+            headers = header_samples(self.log, sensors)
+            self._deskew, note = deskew_status(
+                first_scan(self.log, selection.lidar), selection.lidar, cfg.fusion.cloud.deskew
+            )
+            if note is not None:
+                self.notes.append(note)
             second = stack.enter_context(self.reopen(True)) if self.reopen is not None else None
             # From the start (static TF is latched there) to just past the window.
             until = None if end is None else end + _PASS1_MARGIN_NS
             ctx = read_context(
-                self.log, selection, cfg.geometry, sample, window=(None, until), second=second
+                self.log,
+                selection,
+                cfg.geometry,
+                sample,
+                window=(None, until),
+                second=second,
+                headers=headers,
             )
         if statistics is not None:
             if statistics.count:
                 perception.adapt(statistics.result())
             else:
                 self.notes.append("lidar adaptation: no valid scan in the window; raw only")
-        bounds = image_bounds(cfg.resolution, ctx.camera_infos)  # the native sizes
+        bounds = image_bounds(cfg.resolution, ctx.camera_infos, ctx.calibrations)  # native
         rgb_scale = FrameScaler(cfg.resolution.rgb_max_width)
         thermal_model = perception.thermal_det
         thermal_scale = FrameScaler(
             cfg.resolution.thermal_width(thermal_model.spec.width if thermal_model else None)
         )
-        reductions = {"rgb": rgb_scale.jpeg_reduction(ctx.rgb_info)} if ctx.rgb_info else {}
+        reductions = {}
+        if ctx.rgb_calibration is not None and len(ctx.rgb_calibration.sizes) == 1:
+            reductions["rgb"] = rgb_scale.jpeg_reduction(ctx.rgb_calibration.first)
+        rgb_cal, thermal_cal = ctx.rgb_calibration, ctx.thermal_calibration
         ctx = dataclasses.replace(
             ctx,
             rgb_info=rgb_scale.info(ctx.rgb_info) if ctx.rgb_info else None,
             thermal_info=thermal_scale.info(ctx.thermal_info) if ctx.thermal_info else None,
+            rgb_calibration=rgb_cal.map(rgb_scale.info) if rgb_cal else None,
+            thermal_calibration=thermal_cal.map(thermal_scale.info) if thermal_cal else None,
         )
         self.notes.extend(ctx.notes)
         scalers = {"rgb": rgb_scale, "depth": rgb_scale, "thermal": thermal_scale}
@@ -453,11 +485,14 @@ class _Run:
 
     def _fusers(
         self, selection: TopicSelection, ctx: LogContext, perception: Perception
-    ) -> tuple[CloudFuser | None, SemanticVoxelMap | None, ImageFuser | None, ImageRig | None]:
-        """The cloud fuser and the map (with odometry and a LiDAR), the image fuser and
-        its rig (with an RGB camera and its segmentation)."""
+    ) -> tuple[CloudFuser | None, SemanticVoxelMap | None, ImageFusers | None, ImageRig | None]:
+        """The cloud fuser and the map (with a LiDAR; a static rig's trajectory is
+        constant), the image fusers and their rig (with an RGB camera and its
+        segmentation)."""
         cfg = self.config
-        rgb_cam, thermal_cam = self._cameras(ctx, perception)
+        rgb_cams, thermal_cams = self._cameras(ctx, perception)
+        rgb_cam = rgb_cams.first if rgb_cams is not None else None
+        thermal_cam = thermal_cams.first if thermal_cams is not None else None
         traj = ctx.trajectory
         fuser = None
         if traj is not None and selection.lidar is not None:
@@ -470,20 +505,24 @@ class _Run:
                 thermal_camera=thermal_cam,
             )
         elif selection.lidar is not None:
-            self.notes.append(
-                "no odometry: clouds stay in the LiDAR frame, without camera fusion or map"
-            )
+            self.notes.append("no frame to put the rig's base at: clouds stay in the LiDAR frame")
         voxel_map = None
         if cfg.output.map and fuser is not None:
             voxel_map = SemanticVoxelMap(self.taxonomy.num_classes, cfg.mapping)
-        image_fuser = rig = None
-        if rgb_cam is not None and perception.rgb_seg is not None:
-            image_fuser = ImageFuser(cfg.fusion.image, self.taxonomy, rgb_cam, thermal_cam)
+        image_fusers = rig = None
+        if rgb_cams is not None and perception.rgb_seg is not None:
+            image_fusers = ImageFusers(cfg.fusion.image, self.taxonomy, rgb_cams, thermal_cams)
             if traj is not None:
                 rig = ImageRig(
-                    traj, ctx.tf, rgb_cam.frame_id, thermal_cam.frame_id if thermal_cam else None
+                    traj,
+                    ctx.tf,
+                    rgb_cams.first.frame_id,
+                    thermal_cam.frame_id if thermal_cam else None,
                 )
-        return fuser, voxel_map, image_fuser, rig
+        self._camera_models = {
+            kind: cams for kind, cams in (("rgb", rgb_cams), ("thermal", thermal_cams)) if cams
+        }
+        return fuser, voxel_map, image_fusers, rig
 
     def _stages(self, run: RunFolder, parts: _Parts) -> _Stages:
         scans = ScanStage(
@@ -495,15 +534,18 @@ class _Run:
             run=run,
             voxel_map=parts.voxel_map,
             timer=self.timer,
+            cameras=self._camera_models,
         )
+        fusers = parts.image_fuser
         images = ImageStage(
             self.config.output,
             self.taxonomy,
             parts.perception,
-            fuser=parts.image_fuser,
+            fuser=fusers.first if fusers is not None else None,
             rig=parts.rig,
             run=run,
             timer=self.timer,
+            retarget=fusers.at if fusers is not None and fusers.changes else None,
         )
         return _Stages(scans, images)
 
@@ -633,12 +675,8 @@ class _Run:
                     "max_scans": self.options.max_scans,
                 },
                 "topics": selection.as_dict(),
-                "context": {
-                    "odometry_poses": ctx.poses,
-                    "trajectory": ctx.trajectory is not None,
-                    "rgb_camera": ctx.rgb_info.frame_id if ctx.rgb_info else None,
-                    "thermal_camera": ctx.thermal_info.frame_id if ctx.thermal_info else None,
-                },
+                "context": _context_report(ctx),
+                "deskew": self._deskew,
                 "models": dict(perception.names),
                 "sources": list(self.config.sources),
             }
@@ -811,6 +849,31 @@ class _Run:
         files["bytes"] = voxel_map.nbytes
         files["bytes_per_voxel"] = voxel_map.bytes_per_voxel
         return files
+
+
+def _context_report(ctx: LogContext) -> dict[str, Any]:
+    """``run.json``'s ``context``: what pass 1 found and decided."""
+    traj = ctx.trajectory
+    calibrations = {
+        kind: [t.stamp_ns for t in timeline.infos]
+        for kind, timeline in (("rgb", ctx.rgb_calibration), ("thermal", ctx.thermal_calibration))
+        if timeline is not None
+    }
+    return {
+        "odometry_poses": ctx.poses,
+        "trajectory": traj is not None,
+        "static_rig": ctx.static_rig,
+        "map_frame": traj.frame_id if traj is not None else None,
+        "base_frame": traj.child_frame_id if traj is not None else None,
+        "rgb_camera": ctx.rgb_info.frame_id if ctx.rgb_info else None,
+        "thermal_camera": ctx.thermal_info.frame_id if ctx.thermal_info else None,
+        # Where each calibration starts (more than one: it changes during the log).
+        "calibrations_from_ns": calibrations,
+        "tf_static_changes": {
+            f"{c.parent}->{c.child}": list(c.stamps_ns) for c in ctx.tf.static_changes
+        },
+        "header_minus_log_time_s": dict(ctx.clock),
+    }
 
 
 def _versions() -> dict[str, str]:

@@ -14,7 +14,7 @@ outside the camera's view). Only valid returns become vertices.
 from __future__ import annotations
 
 import dataclasses
-from collections.abc import Callable
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -25,7 +25,8 @@ from semfuse_cli.export import ReleaseBehind, RunFolder, write_labeled_cloud
 from semfuse_cli.frames import LidarScan
 from semfuse_cli.fusion import CloudFuser, FusedCloud, Modality
 from semfuse_cli.fusion._scores import argmax_labels, labels_and_entropy
-from semfuse_cli.geometry import MotionChain, Trajectory, point_ranges
+from semfuse_cli.geometry import CameraModel, MotionChain, Trajectory, point_ranges
+from semfuse_cli.geometry.calibration import CameraModels
 from semfuse_cli.mapping import SemanticVoxelMap
 from semfuse_cli.pipeline.config import ProcessConfig
 from semfuse_cli.pipeline.perception import Perception
@@ -78,8 +79,13 @@ class ScanStage:
         run: RunFolder,
         voxel_map: SemanticVoxelMap | None,
         timer: StageTimer,
+        cameras: Mapping[str, CameraModels] | None = None,
     ) -> None:
+        """``cameras``: the camera models by kind (``rgb``, ``thermal``) over the log; a
+        camera with several calibrations projects each scan with the one in effect at its
+        frame's stamp."""
         self.config = config
+        self.changing = {k: c for k, c in (cameras or {}).items() if len(c.models) > 1}
         self.taxonomy = taxonomy
         self.perception = perception
         self.fuser = fuser
@@ -125,12 +131,20 @@ class ScanStage:
             rgb_scores=p.rgb_scores(rgb) if rgb is not None else None,
             rgb_detections=p.rgb_detections(rgb) if rgb is not None else None,
             thermal_detections=p.thermal_detections(thermal) if thermal is not None else None,
+            rgb_camera=self._camera("rgb", rgb.stamp_ns) if rgb is not None else None,
+            thermal_camera=(
+                self._camera("thermal", thermal.stamp_ns) if thermal is not None else None
+            ),
         )
         image_only = self.image_source and (rgb_obs is not None or thermal_obs is not None)
         with self.timer.stage("cloud_fusion"):
             return fuser.fuse_sources(
                 synced.scan, lidar, rgb_obs, thermal_obs, image_only=image_only
             )
+
+    def _camera(self, kind: str, stamp_ns: int) -> CameraModel | None:
+        cams = self.changing.get(kind)
+        return cams.at(stamp_ns) if cams is not None else None
 
     def points_in_map(self, synced: SyncedScan) -> tuple[F32, bool]:
         """The scan's valid points in the map frame, deskewed (each point moved with the

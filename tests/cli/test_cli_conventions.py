@@ -214,7 +214,11 @@ def test_shell_completion_answers_through_typer() -> None:
     assert {"--no-rgb", "--no-odometry"} <= set(done.stdout.split())
 
 
-def test_show_completion_prints_typer_script(capsys: pytest.CaptureFixture[str]) -> None:
+def test_show_completion_prints_typer_script(
+    capsys: pytest.CaptureFixture[str], monkeypatch: pytest.MonkeyPatch
+) -> None:
+    # typer's own switch: take the shell named on the command line, not the detected one.
+    monkeypatch.setenv("_TYPER_COMPLETE_TEST_DISABLE_SHELL_DETECTION", "1")
     with pytest.raises(SystemExit) as done:
         main(["--show-completion", "bash"])
     assert done.value.code == 0

@@ -35,21 +35,24 @@ class ImageBounds:
     Attributes:
         max_pixels: at most this many pixels (width x height) per image.
         sizes: ``(width, height)`` by camera frame id, from its ``CameraInfo``: an image of
-            such a frame must have exactly that size.
+            such a frame must have exactly that size (or one of a set of sizes, for a
+            camera whose calibration changes its size during the log).
     """
 
     max_pixels: int = DEFAULT_MAX_PIXELS
-    sizes: Mapping[str, tuple[int, int]] = field(default_factory=dict)
+    sizes: Mapping[str, tuple[int, int] | frozenset[tuple[int, int]]] = field(default_factory=dict)
 
     def check(self, where: str, frame_id: str, width: int, height: int) -> None:
         """Raise :class:`DecodeError` when an image of ``width x height`` is not allowed."""
         if width <= 0 or height <= 0:
             raise DecodeError(f"{where}: the image declares a size of {width}x{height} pixels")
         expected = self.sizes.get(frame_id)
-        if expected is not None and (width, height) != expected:
+        allowed = {expected} if isinstance(expected, tuple) else expected
+        if allowed is not None and (width, height) not in allowed:
+            said = " or ".join(f"{w}x{h}" for w, h in sorted(allowed))
             raise DecodeError(
                 f"{where}: the image declares {width}x{height} pixels, but the CameraInfo of "
-                f"frame {frame_id!r} says {expected[0]}x{expected[1]}; the frame is dropped"
+                f"frame {frame_id!r} says {said}; the frame is dropped"
             )
         if width * height > self.max_pixels:
             raise DecodeError(

@@ -8,7 +8,7 @@ import cv2
 import numpy as np
 from numpy.typing import NDArray
 
-from semfuse_cli.frames import LidarScan
+from semfuse_cli.frames import LidarScan, TimeLayout, TimeReading
 from semfuse_cli.logs.decode._common import stamp_ns
 from semfuse_cli.logs.encode import POINTFIELD_DTYPES
 from semfuse_cli.logs.errors import DecodeError
@@ -85,33 +85,82 @@ def _check_sizes(
         )
 
 
-def _time_offsets(raw: NDArray[Any], stamp: int) -> NDArray[np.int64]:
-    """Per-point times in ns relative to the scan stamp, from ns or s, relative or absolute.
+#: The per-point time of the common drivers, from their point definitions (docs/logs.md).
+DRIVER_TIME_LAYOUTS: tuple[TimeLayout, ...] = (
+    TimeLayout("Ouster", ("t",), "uint32", "ns", "ouster-ros ouster_ros::Point"),
+    TimeLayout("Velodyne", ("time",), "float32", "s", "velodyne_pointcloud PointXYZIRT"),
+    TimeLayout(
+        "Hesai / Robosense",
+        ("timestamp",),
+        "float64",
+        "s",
+        "HesaiLidar_General_ROS PointXYZIT, rslidar_sdk PointXYZIRT",
+    ),
+    TimeLayout("Livox", ("offset_time",), "uint32", "ns", "livox_ros_driver CustomPoint"),
+    TimeLayout("Luminar", ("time_sec", "time_nsec"), "uint32", "s+ns", "Luminar ROS driver point"),
+)
 
-    The unit and the reference are told from the median of an evenly strided sample of at
-    most ~4k points (the whole-scan median costs a partition of every point, ~3 ms for an
-    OS0-128, and decides the same).
+
+def time_layout(fields: dict[str, Any]) -> TimeLayout | None:
+    """The per-point time layout of a cloud's fields (name -> array), or None.
+
+    A driver's layout matches by its field names and types; otherwise the first field of
+    :data:`TIME_FIELDS`, whose unit follows its type (floats seconds, integers ns).
     """
+    for layout in DRIVER_TIME_LAYOUTS:
+        if all(f in fields and fields[f].dtype == np.dtype(layout.datatype) for f in layout.fields):
+            return layout
+    name = _first(TIME_FIELDS, fields)
+    if name is None:
+        return None
+    dtype = fields[name].dtype
+    unit = "s" if np.issubdtype(dtype, np.floating) else "ns"
+    return TimeLayout("generic", (name,), dtype.name, unit, "semfuse's default by type")
+
+
+def _time_offsets(
+    layout: TimeLayout, fields: dict[str, Any], stamp: int
+) -> tuple[NDArray[np.int64], bool]:
+    """Per-point times in ns relative to the scan stamp, and whether they were absolute.
+
+    The unit is the layout's; the reference is told from the median of an evenly strided
+    sample of at most ~4k points (the whole-scan median costs a partition of every point,
+    ~3 ms for an OS0-128, and decides the same): absolute when closer to the stamp than to
+    zero.
+    """
+    raw = fields[layout.fields[0]].reshape(-1)
     if raw.size == 0:
-        return np.zeros(0, np.int64)
-    sample = raw[:: max(1, raw.size // _MEDIAN_SAMPLE)]
+        return np.zeros(0, np.int64), False
+    step = max(1, raw.size // _MEDIAN_SAMPLE)
+    if layout.unit == "s+ns":
+        nsec = fields[layout.fields[1]].reshape(-1)
+        values = raw.astype(np.int64) * 1_000_000_000 + nsec.astype(np.int64)
+        return _relative_ints(values, values[::step], stamp)
     if np.issubdtype(raw.dtype, np.floating):
         ns = raw.astype(np.float64)
-        picked = sample.astype(np.float64)
-        # Seconds, unless the values are too large to be seconds since the epoch (then ns).
-        if abs(float(np.nanmedian(picked))) < 1e12:
+        picked = ns[::step].copy()
+        # Seconds; a float field too large to be seconds since the epoch holds ns
+        # (livox_ros_driver2 publishes float64 ns in its timestamp).
+        if layout.unit == "s" and abs(float(np.nanmedian(picked))) < 1e12:
             ns *= 1e9
             picked *= 1e9
         median = float(np.nanmedian(picked))
         absolute = abs(median - stamp) < abs(median)
         # Absolute float stamps lose precision in float32; subtract in float64 before rounding.
         rel = ns - stamp if absolute else ns
-        return np.rint(np.nan_to_num(rel)).astype(np.int64)
+        return np.rint(np.nan_to_num(rel)).astype(np.int64), absolute
     values = raw.astype(np.int64)  # a copy of our own (uint64 ns stamps fit until 2262)
+    return _relative_ints(values, values[::step], stamp)
+
+
+def _relative_ints(
+    values: NDArray[np.int64], sample: NDArray[np.int64], stamp: int
+) -> tuple[NDArray[np.int64], bool]:
     median = int(np.median(sample))
-    if abs(median - stamp) < abs(median):
+    absolute = abs(median - stamp) < abs(median)
+    if absolute:
         values -= np.int64(stamp)
-    return values
+    return values, absolute
 
 
 def _first(names: tuple[str, ...], available: dict[str, Any]) -> str | None:
@@ -179,7 +228,11 @@ def decode_pointcloud2(msg: LogMessage) -> LidarScan:
     )
     if intensity_name and fields[intensity_name].dtype.kind == "f":  # integers are finite
         np.nan_to_num(intensity, copy=False)
-    time_name = _first(TIME_FIELDS, fields)
+    layout = time_layout(fields)
+    offsets = reading = None
+    if layout is not None:
+        offsets, absolute = _time_offsets(layout, fields, stamp)
+        reading = TimeReading(layout, absolute)
     ring_name = _first(RING_FIELDS, fields)
     return LidarScan(
         stamp_ns=stamp,
@@ -187,8 +240,9 @@ def decode_pointcloud2(msg: LogMessage) -> LidarScan:
         xyz=xyz,
         intensity=intensity.reshape(-1),
         valid=valid,
-        time_offset_ns=_time_offsets(fields[time_name].reshape(-1), stamp) if time_name else None,
+        time_offset_ns=offsets,
         shape=(height, width) if height > 1 else None,
         ring=fields[ring_name].reshape(-1).astype(np.uint16) if ring_name else None,
         fields=fields,
+        time_reading=reading,
     )
