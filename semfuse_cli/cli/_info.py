@@ -48,7 +48,9 @@ def info(
     quiet: Quiet = False,
 ) -> None:
     """Show what is in a flight log (topics, types, counts, rates, gaps, sensor roles) and
-    what `semfuse process` would do with it (the topic of every role, and why).
+    what `semfuse process` would do with it: the topic of every role and why, each
+    PointCloud2's fields and time field (deskewing), header stamps far from the log times,
+    the odometry's coverage of the scans, calibrations and static transforms that change.
 
     The same --topic, --no-rgb, ... and --config as `process` show what those change.
 
@@ -64,7 +66,7 @@ def info(
     """
     from semfuse_cli.logs import open_log
     from semfuse_cli.logs.inspect import summarize_log
-    from semfuse_cli.logs.report import format_summary
+    from semfuse_cli.logs.report import format_summary, mismatch_warnings
     from semfuse_cli.pipeline.config import apply_topic_flags, load_process_config
     from semfuse_cli.pipeline.preview import format_preview, preview_process
 
@@ -73,7 +75,9 @@ def info(
     cfg = apply_topic_flags(load_process_config(config), topic or [], off)
     with open_log(log, skip_corrupt=skip_corrupt) as opened:
         summary = summarize_log(opened)
-    preview = preview_process(summary, cfg.topics)
+        preview = preview_process(opened, summary, cfg.topics)
+    for line in mismatch_warnings(summary):
+        out.warn(line)
     if as_json:
         data = summary.to_dict()
         data["process"] = preview.to_dict()

@@ -44,12 +44,22 @@ class TopicStats:
 
 
 @dataclass(frozen=True, slots=True)
+class CountMismatch:
+    """A topic whose message count in the log's index or metadata is not what was read."""
+
+    topic: str
+    declared: int
+    read: int
+
+
+@dataclass(frozen=True, slots=True)
 class LogSummary:
     path: str
     start_ns: int | None
     end_ns: int | None
     topics: tuple[TopicStats, ...]
     damage: str | None
+    mismatches: tuple[CountMismatch, ...] = ()
 
     @property
     def duration_s(self) -> float:
@@ -75,6 +85,7 @@ class LogSummary:
             "duration_s": self.duration_s,
             "message_count": sum(t.count for t in self.topics),
             "damage": self.damage,
+            "count_mismatches": [asdict(m) for m in self.mismatches],
             "topics": topics,
         }
 
@@ -174,10 +185,19 @@ def summarize_log(log: Log) -> LogSummary:
     topics = tuple(_stats(t, s.msgtype, stamps[t], encodings.get(t)) for t, s in summaries.items())
     firsts = [t.first_ns for t in topics if t.first_ns is not None]
     lasts = [t.last_ns for t in topics if t.last_ns is not None]
+    # A bag folder's metadata.yaml (or a file's index) that disagrees with its messages:
+    # a stale copy, a bag cut by hand, a recorder that died.
+    # (A damaged log read up to the damage says so itself.)
+    mismatches = tuple(
+        CountMismatch(t, s.count, len(stamps[t]))
+        for t, s in summaries.items()
+        if s.count != len(stamps[t]) and log.damage is None
+    )
     return LogSummary(
         path=log.name,
         start_ns=min(firsts) if firsts else None,
         end_ns=max(lasts) if lasts else None,
         topics=topics,
         damage=log.damage,
+        mismatches=mismatches,
     )

@@ -15,6 +15,7 @@ from semfuse_cli.logs.records import LogMessage, TopicSummary
 
 MCAP_MAGIC = b"\x89MCAP0\r\n"
 ROSBAG1_MAGIC = b"#ROSBAG V2.0\n"
+LFS_POINTER = b"version https://git-lfs.github.com/spec/"
 
 
 class Log(Protocol):
@@ -121,6 +122,21 @@ def _mcap_profile(path: Path) -> str:
     return body[4 : 4 + size].decode(errors="replace")
 
 
+def _refuse_lfs_pointers(path: Path) -> None:
+    """A Git LFS pointer (a clone without ``git lfs``) is not the log: say so, not that
+    the file is damaged. A bag folder's data files are looked at too."""
+    files = sorted(p for p in path.iterdir() if p.is_file()) if path.is_dir() else [path]
+    for file in files:
+        if file.name == "metadata.yaml" or file.stat().st_size > 1024:
+            continue  # a pointer is about 130 bytes
+        with file.open("rb") as f:
+            if f.read(len(LFS_POINTER)) == LFS_POINTER:
+                raise UnsupportedLogError(
+                    f"{file}: a Git LFS pointer, not the file: fetch it with git lfs "
+                    f"(`git lfs pull --include {file.name}` in its repository)"
+                )
+
+
 def log_kind(path: Path) -> str:
     """The :data:`BACKENDS` key of a path."""
     return "folder" if path.is_dir() else path.suffix.lower()
@@ -154,6 +170,8 @@ def open_log(
     for path in resolved:
         if not path.exists():
             raise LogNotFoundError(f"{path}: no such file or folder")
+    for path in resolved:
+        _refuse_lfs_pointers(path)
     kinds = {log_kind(p) for p in resolved}
     if len(kinds) > 1 or (len(resolved) > 1 and kinds != {".bag"}):
         raise UnsupportedLogError(

@@ -74,3 +74,13 @@ def format_summary(summary: LogSummary) -> str:
     if summary.damage:
         lines += ["", f"damaged: read up to the damage ({summary.damage})"]
     return "\n".join(lines)
+
+
+def mismatch_warnings(summary: LogSummary) -> list[str]:
+    """One line per topic whose declared message count differs from the messages read."""
+    return [
+        f"{m.topic}: the log's index or metadata says {m.declared} messages, {m.read} were "
+        "read (a stale metadata.yaml, or a log cut or copied by hand); the messages read "
+        "are what semfuse uses"
+        for m in summary.mismatches
+    ]

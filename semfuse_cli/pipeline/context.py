@@ -434,7 +434,8 @@ def deskew_status(
 CLOCK_NOTE_NS = 1_000_000_000
 
 
-def _duration(ns: int) -> str:
+def duration(ns: int) -> str:
+    """``|ns|`` in days, hours or seconds, for notes."""
     s = abs(ns) * 1e-9
     if s >= 86_400:
         return f"{s / 86_400:.1f} days"
@@ -447,7 +448,7 @@ def clock_notes(headers: Mapping[str, HeaderSample], selection: TopicSelection) 
     """Notes on header stamps far from the log times, and on sensors whose header clocks
     disagree with the odometry's (then their frames cannot be matched to poses)."""
     notes = [
-        f"{topic}: header stamps are {_duration(h.offset_ns)} "
+        f"{topic}: header stamps are {duration(h.offset_ns)} "
         f"{'after' if h.offset_ns > 0 else 'before'} the log times; semfuse uses the header "
         "stamps"
         for topic, h in headers.items()
@@ -461,7 +462,7 @@ def clock_notes(headers: Mapping[str, HeaderSample], selection: TopicSelection) 
             if h is not None and abs(h.offset_ns - odometry.offset_ns) > CLOCK_NOTE_NS:
                 gap = h.offset_ns - odometry.offset_ns
                 notes.append(
-                    f"{topic}: its header clock is {_duration(gap)} "
+                    f"{topic}: its header clock is {duration(gap)} "
                     f"{'ahead of' if gap > 0 else 'behind'} the odometry's "
                     f"({selection.odometry}); correct it with sync.{key}.offset_ns"
                 )

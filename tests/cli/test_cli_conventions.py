@@ -31,7 +31,8 @@ CONFIG_KEY = re.compile(
     r"(?:\.[a-z_]+)+(?![\w{])"
 )
 # Flags of other tools that messages tell the user to run.
-FOREIGN_FLAGS = {"--force-reinstall"}  # pip install --force-reinstall av
+# pip install --force-reinstall av; git lfs pull --include FILE
+FOREIGN_FLAGS = {"--force-reinstall", "--include"}
 # GeometryConfig sections of the geometry library that `process` takes elsewhere (its
 # config loader says where: fusion.cloud, the LiDAR model's manifest).
 LIBRARY_SECTIONS = {"geometry.projection", "geometry.range_image"}

@@ -260,41 +260,124 @@ def luminar_fields(stamp_ns: int, truck_x: float, speed_mps: float) -> dict[str,
     return {**fields, **driver_times("luminar", times, stamp_ns, absolute=True)}
 
 
-def write_moving_lidar_log(
-    path: Path, driver: str, *, absolute: bool, scans: int = 3, speed_mps: float = 10.0
-) -> Path:
-    """A platform driving at ``speed_mps`` past a parked box (x = 30 m) with a forward
-    LiDAR whose per-point times follow ``driver``'s layout; odometry at 100 Hz."""
-    from semfuse_cli.logs import open_writer
+Message = tuple[str, str, int, Any]  # topic, type, log time, ROS 2 message object
 
+
+def moving_lidar_messages(
+    driver: str, *, absolute: bool, scans: int = 3, speed_mps: float = 10.0
+) -> list[Message]:
+    """A platform driving at ``speed_mps`` past a parked box (x = 30 m) with a forward
+    LiDAR whose per-point times follow ``driver``'s layout; odometry at 100 Hz, in log
+    time order."""
     mount = np.eye(4)
     mount[:3, 3] = (1.5, 0.0, 2.0)
-    with open_writer(path, "mcap") as out:
-        out.write(
+    out: list[Message] = [
+        (
             "/tf_static",
             "tf2_msgs/msg/TFMessage",
-            T_LOG,
+            T_LOG - 50_000_000,
             encode.tf_message([Transform(T_LOG, "base_link", "lidar", mount, True)]),
-            latched=True,
         )
-        for k in range(scans * 10 + 11):
-            t = T_LOG + k * 10_000_000 - 50_000_000
-            pose = np.eye(4)
-            pose[0, 3] = speed_mps * (k * 0.01 - 0.05)
-            out.write(
-                "/odom",
-                "nav_msgs/msg/Odometry",
-                t,
-                encode.odometry(PoseStamped(t, "odom", "base_link", pose)),
-            )
-        for i in range(scans):
-            t = T_LOG + i * 100_000_000
-            fields, times = forward_sweep(t, speed_mps * i * 0.1, speed_mps)
-            fields = {**fields, **driver_times(driver, times, t, absolute=absolute)}
-            count = fields["x"].shape[0]
-            cloud = encode.pointcloud2(t, "lidar", fields, 1, count)
-            out.write("/points", "sensor_msgs/msg/PointCloud2", t + 100_000_000, cloud)
+    ]
+    for k in range(scans * 10 + 11):
+        t = T_LOG + k * 10_000_000 - 50_000_000
+        pose = np.eye(4)
+        pose[0, 3] = speed_mps * (k * 0.01 - 0.05)
+        odom = encode.odometry(PoseStamped(t, "odom", "base_link", pose))
+        out.append(("/odom", "nav_msgs/msg/Odometry", t, odom))
+    for i in range(scans):
+        t = T_LOG + i * 100_000_000
+        fields, times = forward_sweep(t, speed_mps * i * 0.1, speed_mps)
+        fields = {**fields, **driver_times(driver, times, t, absolute=absolute)}
+        cloud = encode.pointcloud2(t, "lidar", fields, 1, fields["x"].shape[0])
+        out.append(("/points", "sensor_msgs/msg/PointCloud2", t + 100_000_000, cloud))
+    return sorted(out, key=lambda m: m[2])
+
+
+def write_moving_lidar_log(path: Path, driver: str, *, absolute: bool) -> Path:
+    """:func:`moving_lidar_messages` as an MCAP file."""
+    from semfuse_cli.logs import open_writer
+
+    with open_writer(path, "mcap") as out:
+        for topic, msgtype, t, msg in moving_lidar_messages(driver, absolute=absolute):
+            out.write(topic, msgtype, t, msg, latched=topic == "/tf_static")
     return path
+
+
+def write_foxy_bag(
+    folder: Path, messages: list[Message], declared: Mapping[str, int] | None = None
+) -> Path:
+    """A rosbag2 folder as ROS 2 Foxy records it: ``metadata.yaml`` version 4 and one
+    sqlite3 file (no ``schema`` table; ``topics`` with ``offered_qos_profiles``), written
+    by hand (rosbags writes versions 8 and 9 only). ``declared``: message counts
+    metadata.yaml states instead of the true ones (a stale or hand-edited file)."""
+    import sqlite3
+
+    folder.mkdir(parents=True)
+    db = folder / f"{folder.name}_0.db3"
+    topics: dict[str, tuple[int, str]] = {}
+    counts: dict[str, int] = {}
+    con = sqlite3.connect(db)
+    con.executescript(
+        """
+        CREATE TABLE topics(id INTEGER PRIMARY KEY, name TEXT NOT NULL, type TEXT NOT NULL,
+            serialization_format TEXT NOT NULL, offered_qos_profiles TEXT NOT NULL);
+        CREATE TABLE messages(id INTEGER PRIMARY KEY, topic_id INTEGER NOT NULL,
+            timestamp INTEGER NOT NULL, data BLOB NOT NULL);
+        CREATE INDEX timestamp_idx ON messages (timestamp ASC);
+        """
+    )
+    for topic, msgtype, t, msg in messages:
+        if topic not in topics:
+            topics[topic] = (len(topics) + 1, msgtype)
+            con.execute(
+                "INSERT INTO topics VALUES (?, ?, ?, 'cdr', '')", (topics[topic][0], topic, msgtype)
+            )
+        data = bytes(ros2_store().serialize_cdr(msg, msgtype))
+        con.execute(
+            "INSERT INTO messages (topic_id, timestamp, data) VALUES (?, ?, ?)",
+            (topics[topic][0], t, data),
+        )
+        counts[topic] = counts.get(topic, 0) + 1
+    con.commit()
+    con.close()
+    stated = {**counts, **(declared or {})}
+    start = min(m[2] for m in messages)
+    entries = "".join(
+        f"""    - topic_metadata:
+        name: {topic}
+        type: {msgtype}
+        serialization_format: cdr
+        offered_qos_profiles: ""
+      message_count: {stated[topic]}
+"""
+        for topic, (_, msgtype) in topics.items()
+    )
+    (folder / "metadata.yaml").write_text(
+        f"""rosbag2_bagfile_information:
+  version: 4
+  storage_identifier: sqlite3
+  relative_file_paths:
+    - {db.name}
+  duration:
+    nanoseconds: {max(m[2] for m in messages) - start}
+  starting_time:
+    nanoseconds_since_epoch: {start}
+  message_count: {sum(stated.values())}
+  topics_with_message_count:
+{entries}  compression_format: ""
+  compression_mode: ""
+""",
+        encoding="utf-8",
+    )
+    return folder
+
+
+LFS_POINTER = (
+    "version https://git-lfs.github.com/spec/v1\n"
+    "oid sha256:4d7a214614ab2935c943f9e0ff69d22eadbb8f32b1258daaa5e2ca24d17e2393\n"
+    "size 5251290\n"
+)
 
 
 def street_ranges_at(

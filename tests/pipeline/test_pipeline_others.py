@@ -4,6 +4,7 @@ with the one flag semfuse's own message names, and gives correct output."""
 from __future__ import annotations
 
 import json
+import re
 from pathlib import Path
 from typing import Any
 
@@ -13,8 +14,11 @@ import yaml
 from _logdata import rotation_z
 from others_logs import (
     KITTI_SIZE,
+    LFS_POINTER,
     TRUCK_CLOCK_NS,
     kitti_calibrations,
+    moving_lidar_messages,
+    write_foxy_bag,
     write_kitti_calibration_log,
     write_moving_lidar_log,
     write_ouster_img_node_mcap,
@@ -196,3 +200,49 @@ def test_driver_time_layouts_deskew(
         x, y, z = read_labeled_cloud(ply).xyz.T
         front = (y > 1.2) & (y < 2.8) & (z > 0.2) & (z < 1.3) & (x > 25) & (x < 35)
         assert np.median(x[front]) == pytest.approx(30.0, abs=0.05)  # deskewed
+
+
+def test_foxy_bag_folder_processes_and_info_warns_of_stale_counts(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    messages = moving_lidar_messages("velodyne", absolute=False)
+    bag = write_foxy_bag(tmp_path / "foxy_drive", messages, declared={"/points": 20})
+    code, out, err = _cli(["info", str(bag)], capsys)
+    assert code == 0, err
+    assert (
+        "semfuse: warning: /points: the log's index or metadata says 20 messages, 3 were read"
+        in err
+    )
+    assert re.search(r"/points +sensor_msgs/msg/PointCloud2 +3 ", out)
+    assert "deskew on: time (Velodyne: float32 s, relative to the scan stamp)" in out
+    assert "odometry covers 3 of 3 scans" in out
+    run = tmp_path / "run"
+    code, _, err = _cli(["process", str(bag), "-o", str(run), "-q", "--no-videos"], capsys)
+    assert code == 0, err
+    report = _report(run)
+    assert report["counts"]["scans"] == 3 and report["deskew"]["driver"] == "Velodyne"
+    x, y, z = read_labeled_cloud(sorted((run / "clouds").glob("*.ply"))[-1]).xyz.T
+    front = (y > 1.2) & (y < 2.8) & (z > 0.2) & (z < 1.3) & (x > 25) & (x < 35)
+    assert np.median(x[front]) == pytest.approx(30.0, abs=0.05)
+
+
+@pytest.mark.parametrize("name", ["flight.mcap", "drive.bag", "folder"])
+def test_git_lfs_pointers_are_named(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str], name: str
+) -> None:
+    path = tmp_path / name
+    if name == "folder":  # a bag folder whose data file was not fetched
+        path.mkdir()
+        (path / "metadata.yaml").write_text("rosbag2_bagfile_information: {}\n")
+        (path / "folder_0.db3").write_text(LFS_POINTER)
+        pointer = path / "folder_0.db3"
+    else:
+        path.write_text(LFS_POINTER)
+        pointer = path
+    for command in ("info", "process"):
+        code, _, err = _cli([command, str(path)], capsys)
+        assert code == 2
+        assert err == (
+            f"semfuse: error: {pointer}: a Git LFS pointer, not the file: fetch it with git "
+            f"lfs (`git lfs pull --include {pointer.name}` in its repository)\n"
+        )
