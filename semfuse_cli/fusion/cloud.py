@@ -45,6 +45,7 @@ from semfuse_cli.fusion.visibility import (
 from semfuse_cli.geometry import (
     CameraModel,
     MotionChain,
+    Projection,
     ProjectionConfig,
     TfTree,
     Trajectory,
@@ -54,6 +55,8 @@ from semfuse_cli.geometry import (
     sample_bilinear,
     unique_stamps,
 )
+from semfuse_cli.geometry.lidar_spacing import AngularSpacing, angular_spacing
+from semfuse_cli.geometry.visibility import angular_buffer_visible
 from semfuse_cli.sync import SyncedScan
 from semfuse_cli.taxonomy import Taxonomy
 
@@ -129,40 +132,19 @@ def _in_front(view: PointView, cfg: CloudFusionConfig) -> tuple[Index, NDArray[n
     return (keep if rows is None else rows[keep]), points[keep]
 
 
-def _project(view: PointView, index: Index, cfg: CloudFusionConfig) -> _Hits:
+def _project(
+    view: PointView, index: Index, cfg: CloudFusionConfig, spacing: AngularSpacing
+) -> _Hits:
     """Steps 2 of the recipe: which of the scan points ``index`` this camera sees."""
     cam = view.camera
     tangents = view.tangents if view.tangents is not None else frustum_tangents(cam)
     cand, points = _in_front(view, cfg)
     keep = frustum_candidates(points, tangents, cfg.min_depth_m, cfg.max_depth_m)
     cand = cand[keep]
-    proj = project_points(
-        cam,
-        points[keep],
-        ProjectionConfig(
-            deskew=cfg.deskew,
-            min_depth_m=cfg.min_depth_m,
-            max_depth_m=cfg.max_depth_m,
-            occlusion=cfg.zbuffer,
-            occlusion_radius_px=cfg.occlusion_radius_px,
-            occlusion_tolerance_m=cfg.occlusion_tolerance_m,
-            occlusion_tolerance_rel=cfg.occlusion_tolerance_rel,
-        ),
-    )
-    visible = proj.visible
     depth_img = view.observation.depth
     if cfg.depth_check and depth_img is not None:
         _check_image(depth_img, (cam.height, cam.width), f"the {view.kind} depth image")
-        idx = np.flatnonzero(visible)
-        visible = visible.copy()
-        visible[idx] = depth_image_visible(
-            proj.uv[idx],
-            proj.depth[idx],
-            depth_img,
-            radius_px=cfg.depth_radius_px,
-            tolerance_m=cfg.depth_tolerance_m,
-            tolerance_rel=cfg.depth_tolerance_rel,
-        )
+    proj, visible = _visibility(cam, points[keep], depth_img, cfg, spacing)
     seen = np.flatnonzero(visible)
     return _Hits(
         in_image=index[cand[proj.in_image]],
@@ -170,6 +152,81 @@ def _project(view: PointView, index: Index, cfg: CloudFusionConfig) -> _Hits:
         uv=proj.uv[seen],
         depth=proj.depth[seen],
     )
+
+
+def occlusion_tolerance_rel(cfg: CloudFusionConfig, spacing: AngularSpacing) -> float:
+    """The depth buffer's relative tolerance: how much deeper than the nearest return in
+    the window a surface seen at ``occlusion_grazing_deg`` from grazing gets over the
+    window's vertical half-angle (its own samples must not hide it)."""
+    half = cfg.occlusion_radius_cells * cfg.occlusion_cell * spacing.vertical_rad
+    return float(half / np.tan(np.radians(cfg.occlusion_grazing_deg)))
+
+
+def _visibility(
+    camera: CameraModel,
+    points: NDArray[np.float64],
+    depth_image: NDArray[np.floating] | None,
+    cfg: CloudFusionConfig,
+    spacing: AngularSpacing,
+) -> tuple[Projection, NDArray[np.bool_]]:
+    proj = project_points(
+        camera,
+        points,
+        ProjectionConfig(
+            deskew=cfg.deskew, min_depth_m=cfg.min_depth_m, max_depth_m=cfg.max_depth_m
+        ),
+    )
+    visible = proj.visible.copy()
+    fx, fy = float(camera.k[0, 0]), float(camera.k[1, 1])
+    if cfg.zbuffer:
+        idx = np.flatnonzero(visible)
+        cell = cfg.occlusion_cell
+        visible[idx] = angular_buffer_visible(
+            proj.uv[idx],
+            proj.depth[idx],
+            (fx, fy),
+            (cell * spacing.horizontal_rad, cell * spacing.vertical_rad),
+            radius_cells=cfg.occlusion_radius_cells,
+            tolerance_m=cfg.occlusion_tolerance_m,
+            tolerance_rel=occlusion_tolerance_rel(cfg, spacing),
+        )
+    if cfg.depth_check and depth_image is not None:
+        idx = np.flatnonzero(visible)
+        visible[idx] = depth_image_visible(
+            proj.uv[idx],
+            proj.depth[idx],
+            depth_image,
+            radius_px=round(float(np.radians(cfg.depth_radius_deg)) * fx),
+            tolerance_m=cfg.depth_tolerance_m,
+            tolerance_rel=cfg.depth_tolerance_rel,
+        )
+    return proj, visible
+
+
+def occlusion_visible(
+    camera: CameraModel,
+    points: NDArray[np.float64],
+    depth_image: NDArray[np.floating] | None,
+    config: CloudFusionConfig,
+    spacing: AngularSpacing | None = None,
+) -> NDArray[np.bool_]:
+    """``(M,) bool``: which camera-frame points ``(M, 3)`` the camera sees, by the
+    configured occlusion tests (in the image, not behind nearer scan points, not behind
+    the depth image): the test of :func:`fuse_points` on its own. ``spacing``: the LiDAR's
+    (default: ``lidar_spacing_deg``, else :data:`DEFAULT_SPACING`)."""
+    return _visibility(camera, points, depth_image, config, spacing_of(config, spacing))[1]
+
+
+#: The angular spacing assumed where neither the config nor a scan says (an HDL-64's).
+DEFAULT_SPACING = AngularSpacing(float(np.radians(0.17)), float(np.radians(0.42)))
+
+
+def spacing_of(config: CloudFusionConfig, measured: AngularSpacing | None) -> AngularSpacing:
+    """The configured spacing, else the measured one, else :data:`DEFAULT_SPACING`."""
+    if config.lidar_spacing_deg is not None:
+        h, v = config.lidar_spacing_deg
+        return AngularSpacing(float(np.radians(h)), float(np.radians(v)))
+    return measured if measured is not None else DEFAULT_SPACING
 
 
 def _detection_pairs(
@@ -210,6 +267,7 @@ def fuse_points(
     valid: NDArray[np.bool_] | None = None,
     stamp_ns: int = 0,
     frame_id: str = "",
+    spacing: AngularSpacing | None = None,
 ) -> FusedCloud:
     """Fuse one scan's LiDAR scores with the camera views (recipe steps 2-5).
 
@@ -221,6 +279,8 @@ def fuse_points(
         valid: ``(N,) bool`` the scan's valid returns (default: all). Invalid points keep
             their LiDAR scores, get the ``unlabeled_id`` and no modality bits.
         stamp_ns, frame_id: copied into the result.
+        spacing: the LiDAR's angular spacing, for the occlusion test (see
+            :func:`spacing_of`).
 
     Raises:
         FusionInputError: scores, points, depth or detections of the wrong shape or value.
@@ -234,6 +294,7 @@ def fuse_points(
         stamp_ns=stamp_ns,
         frame_id=frame_id,
         image_only=False,
+        spacing=spacing,
     )
     return fused
 
@@ -248,6 +309,7 @@ def fuse_point_sources(
     stamp_ns: int = 0,
     frame_id: str = "",
     image_only: bool = True,
+    spacing: AngularSpacing | None = None,
 ) -> tuple[FusedCloud, FusedCloud | None]:
     """:func:`fuse_points`, and with ``image_only`` the image-only cloud from the same
     projection: ``w_img = 1`` over uniform LiDAR scores (see
@@ -269,6 +331,7 @@ def fuse_point_sources(
     only = np.full((n, c), 1.0 / c, dtype=np.float32) if image_only else None
     only_modalities = modalities.copy() if image_only else None
     touched = np.zeros(n, dtype=bool)  # points whose image-only scores are not uniform
+    spacing = spacing_of(config, spacing)
     pairs: list[tuple[Index, Index, NDArray[np.float64], Modality]] = []
     for view in views:
         rows = index.size if view.candidates is None else view.candidates.size
@@ -278,7 +341,7 @@ def fuse_point_sources(
                 f"the {view.kind} view has points of shape {view.points.shape}; it needs "
                 f"({rows}, 3), one row per {what}."
             )
-        hits = _project(view, index, config)
+        hits = _project(view, index, config, spacing)
         obs = view.observation
         if obs.scores is not None:
             cam = view.camera
@@ -394,6 +457,8 @@ class CloudFuser:
             self._from_base[kind] = MotionChain(trajectory, tf, self.base_frame, cam.frame_id)
             self._tangents[kind] = frustum_tangents(cam)
         self._to_base: dict[str, MotionChain] = {}
+        # Each LiDAR's angular spacing, measured on its first scan (the occlusion test).
+        self._spacings: dict[str, AngularSpacing | None] = {}
         # The cull cones of cameras given with observations (calibration changes).
         self._other_tangents: dict[int, tuple[CameraModel, tuple[float, float] | None]] = {}
 
@@ -598,7 +663,18 @@ class CloudFuser:
             stamp_ns=scan.stamp_ns,
             frame_id=scan.frame_id,
             image_only=image_only,
+            spacing=self.spacing(scan) if views else None,
         )
+
+    def spacing(self, scan: LidarScan) -> AngularSpacing | None:
+        """The angular spacing of ``scan``'s LiDAR, measured once per frame id (None: too
+        few returns; the default applies)."""
+        if scan.frame_id not in self._spacings:
+            found = None
+            if self.config.lidar_spacing_deg is None:
+                found = angular_spacing(scan.xyz[scan.valid])
+            self._spacings[scan.frame_id] = found
+        return self._spacings[scan.frame_id]
 
     def observations(
         self,

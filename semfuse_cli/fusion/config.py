@@ -101,10 +101,20 @@ class CloudFusionConfig:
         occlusion: which points a camera cannot see despite projecting into its image:
             ``zbuffer`` (a depth buffer of the scan's own points), ``depth`` (the aligned
             RGB-D depth image, RGB camera only), ``both`` or ``none`` (the paper).
-        occlusion_radius_px, occlusion_tolerance_m, occlusion_tolerance_rel: the depth
-            buffer (see :func:`semfuse_cli.geometry.depth_buffer_visible`).
-        depth_radius_px: the depth image is min-filtered over ``(2 r + 1)^2`` pixels, so
-            background points right beside a foreground edge count as hidden.
+        lidar_spacing_deg: ``[horizontal, vertical]`` angle between the LiDAR's
+            neighbouring returns; null (default): measured on each LiDAR's first scan
+            (:func:`semfuse_cli.geometry.lidar_spacing.angular_spacing`).
+        occlusion_cell: the scan's depth buffer has cells of this many LiDAR spacings
+            (angles, not pixels: the test does not depend on the working resolution; see
+            :func:`semfuse_cli.geometry.angular_buffer_visible`).
+        occlusion_radius_cells: the buffer is min-filtered over ``(2 r + 1)^2`` cells.
+        occlusion_grazing_deg: surfaces seen at more than this angle from grazing are not
+            hidden by themselves: the relative depth tolerance is the window's vertical
+            half-angle over ``tan`` of it (HDL-64: 13 %, OS0-128: 19 %).
+        occlusion_tolerance_m: added to that tolerance (range noise).
+        depth_radius_deg: the depth image is min-filtered over this angle around each
+            point (in pixels of the working resolution), so background points right beside
+            a foreground edge count as hidden.
         depth_tolerance_m, depth_tolerance_rel: a point is hidden when it lies more than
             ``depth * rel + m`` behind the depth image. Stereo depth noise grows with
             ``z^2`` (D455: ~4 % at 20 m) and the min-filter picks its low tail: with 3 %
@@ -125,10 +135,12 @@ class CloudFusionConfig:
     cluster_min_points: int = 3
     detection_label_smoothing: float = 0.0
     occlusion: OcclusionMode = "both"
-    occlusion_radius_px: int = 3
-    occlusion_tolerance_m: float = 0.3
-    occlusion_tolerance_rel: float = 0.02
-    depth_radius_px: int = 1
+    lidar_spacing_deg: tuple[float, float] | None = None
+    occlusion_cell: float = 0.8
+    occlusion_radius_cells: int = 1
+    occlusion_grazing_deg: float = 3.0
+    occlusion_tolerance_m: float = 0.1
+    depth_radius_deg: float = 0.2
     depth_tolerance_m: float = 0.3
     depth_tolerance_rel: float = 0.08
     deskew: bool = True
@@ -145,15 +157,32 @@ class CloudFusionConfig:
         _check_foreground(s, self)
         _choice(s, "occlusion", self.occlusion, OCCLUSION_MODES)
         _choice(s, "sampling", self.sampling, ("exact", "fast"))
-        for name in ("occlusion_radius_px", "depth_radius_px"):
-            _int(s, name, getattr(self, name), 0)
+        _int(s, "occlusion_radius_cells", self.occlusion_radius_cells, 0)
         for name in (
             "occlusion_tolerance_m",
-            "occlusion_tolerance_rel",
+            "depth_radius_deg",
             "depth_tolerance_m",
             "depth_tolerance_rel",
         ):
             _float(s, name, getattr(self, name))
+        cell = _float(s, "occlusion_cell", self.occlusion_cell)
+        grazing = _float(s, "occlusion_grazing_deg", self.occlusion_grazing_deg)
+        if cell <= 0.0 or not 0.0 < grazing < 90.0:
+            raise FusionConfigError(
+                f"{s}.occlusion_cell must be > 0 and {s}.occlusion_grazing_deg in (0, 90), "
+                f"got {cell} and {grazing}."
+            )
+        spacing = self.lidar_spacing_deg
+        if spacing is not None:
+            if not isinstance(spacing, list | tuple) or len(spacing) != 2:
+                raise FusionConfigError(
+                    f"{s}.lidar_spacing_deg must be [horizontal, vertical] degrees or null "
+                    f"(measured), got {spacing!r}."
+                )
+            values = tuple(_float(s, "lidar_spacing_deg", v) for v in spacing)
+            if min(values) <= 0:
+                raise FusionConfigError(f"{s}.lidar_spacing_deg must be positive, got {spacing}.")
+            object.__setattr__(self, "lidar_spacing_deg", values)
         lo = _float(s, "min_depth_m", self.min_depth_m)
         hi = _float(s, "max_depth_m", self.max_depth_m, allow_inf=True)
         if hi <= lo:
@@ -281,5 +310,7 @@ class FusionConfig:
             values = {f.name: getattr(section, f.name) for f in fields(section)}
             if name == "image":
                 values["alpha"] = dict(values["alpha"])
+            elif values["lidar_spacing_deg"] is not None:
+                values["lidar_spacing_deg"] = list(values["lidar_spacing_deg"])
             out[name] = values
         return out

@@ -53,6 +53,7 @@ from semfuse_cli.geometry.tf_tree import TfTree
 from semfuse_cli.geometry.trajectory import TimeGap, Trajectory
 from semfuse_cli.geometry.visibility import (
     Projection,
+    angular_buffer_visible,
     depth_buffer_visible,
     inside_image,
     project_points,
@@ -81,6 +82,7 @@ __all__ = [
     "TrajectoryConfig",
     "TrajectoryError",
     "TrajectoryGapError",
+    "angular_buffer_visible",
     "apply_per_point",
     "build_range_image",
     "depth_buffer_visible",

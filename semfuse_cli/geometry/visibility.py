@@ -93,6 +93,57 @@ def depth_buffer_visible(
     return np.asarray(z <= nearest * (1.0 + tolerance_rel) + tolerance_m)
 
 
+def angular_buffer_visible(
+    uv: ArrayLike,
+    depth: ArrayLike,
+    focal_px: tuple[float, float],
+    cell_rad: tuple[float, float],
+    *,
+    radius_cells: int = 1,
+    tolerance_m: float = 0.1,
+    tolerance_rel: float = 0.05,
+) -> Mask:
+    """``(N,) bool``: points not hidden behind nearer points, on a depth buffer whose cells
+    are angles, not pixels.
+
+    A cell spans ``cell_rad`` (horizontal, vertical) of the camera's view: a pixel
+    position ``u`` falls into cell ``floor((u + 0.5) / (fx * cell_rad[0]))``. With cells
+    as large as the LiDAR's angular spacing, a sampled surface fills every cell of its
+    outline and the buffer, min-filtered over ``(2 r + 1)^2`` cells, hides what the camera
+    sees it cover; since ``u / fx`` does not depend on the image's size, neither does the
+    result (the working resolution only changes the pixel positions' rounding).
+
+    Args:
+        uv: ``(N, 2)`` pixel positions inside the image.
+        depth: ``(N,)`` positive depths.
+        focal_px: ``(fx, fy)`` of the image ``uv`` are in.
+        cell_rad: the cell's angular size.
+        radius_cells: the min-filter's radius in cells.
+        tolerance_m, tolerance_rel: visible when
+            ``depth <= buffer * (1 + tolerance_rel) + tolerance_m``.
+    """
+    p = np.asarray(uv, dtype=np.float64)
+    z = np.asarray(depth, dtype=np.float32)
+    if z.size == 0:
+        return np.zeros(0, dtype=bool)
+    cw, ch = focal_px[0] * cell_rad[0], focal_px[1] * cell_rad[1]
+    col = np.floor((p[:, 0] + 0.5) / cw).astype(np.intp)
+    row = np.floor((p[:, 1] + 0.5) / ch).astype(np.intp)
+    col -= col.min()
+    row -= row.min()
+    width, height = int(col.max()) + 1, int(row.max()) + 1
+    flat = row * width + col
+    buffer = np.full(height * width, np.inf, dtype=np.float32)
+    np.minimum.at(buffer, flat, z)
+    if radius_cells > 0:
+        size = 2 * radius_cells + 1
+        kernel = np.ones((size, size), dtype=np.uint8)
+        image = cv2.erode(buffer.reshape(height, width), kernel, borderType=cv2.BORDER_REPLICATE)
+        buffer = np.asarray(image, dtype=np.float32).ravel()
+    nearest = buffer[flat]
+    return np.asarray(z <= nearest * (1.0 + tolerance_rel) + tolerance_m)
+
+
 def project_points(
     camera: CameraModel, points: ArrayLike, config: ProjectionConfig | None = None
 ) -> Projection:

@@ -121,7 +121,9 @@ def test_matches_fuse_points_with_the_direct_chain() -> None:
             thermal,
         ),
     ]
-    want = fuse_points(lidar, views, f.config, TAX, valid=scan.valid)
+    # The fuser measures its LiDAR's spacing on the scan; the function takes it.
+    spacing = f.spacing(scan)
+    want = fuse_points(lidar, views, f.config, TAX, valid=scan.valid, spacing=spacing)
     np.testing.assert_allclose(got.scores, want.scores, atol=1e-5)
     np.testing.assert_array_equal(got.in_fov, want.in_fov)
     np.testing.assert_array_equal(got.modalities, want.modalities)
