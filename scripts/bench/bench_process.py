@@ -5,7 +5,8 @@ Usage: ``python scripts/bench/bench_process.py [--flight F.mcap] [--duration S] 
 The benchmark flight is the simulator's full-rate UAV flight (OS0-128 at 1024 columns and
 10 Hz, RGB-D 848 x 480 at 30 Hz, thermal 640 x 512 at 9 Hz, odometry at 100 Hz), made once
 with ``bench_sim.py``'s settings into ``build/bench/bench_flight.mcap`` (several minutes;
-reused afterwards). Each run is a separate process with the bundled models and every
+reused afterwards). Each run is a separate process with the bundled models (the sim set
+by default: ``--models``) and every
 output (clouds, videos, map, report), so its peak memory is its own: the flight's first
 ``--short`` seconds, then the whole flight. Peak memory must not grow with flight length
 (the voxel map grows with the area flown over, not with time). Prints one ``name: value
@@ -40,9 +41,10 @@ def ensure_flight(path: Path, duration: float) -> Path:
     return path
 
 
-def run(flight: Path, out: Path, end_s: float | None) -> dict[str, object]:
+def run(flight: Path, out: Path, end_s: float | None, models: str = "sim") -> dict[str, object]:
     """One `semfuse process` in a fresh interpreter; returns its run.json."""
     cmd = [sys.executable, "-m", "semfuse_cli", "process", str(flight), "-o", str(out), "-q"]
+    cmd += ["--models", models]
     if end_s is not None:
         cmd += ["--end", f"{end_s:g}"]
     subprocess.run(cmd, check=True, stdout=subprocess.DEVNULL)
@@ -55,11 +57,14 @@ def main() -> None:
     parser.add_argument("--flight", type=Path, default=FLIGHT)
     parser.add_argument("--duration", type=float, default=60.0, help="flight to simulate (s)")
     parser.add_argument("--short", type=float, default=20.0, help="the short run's length (s)")
+    parser.add_argument(
+        "--models", default="sim", help="model set (sim: the benchmark flight is simulated)"
+    )
     args = parser.parse_args()
     flight = ensure_flight(args.flight, args.duration)
     with tempfile.TemporaryDirectory() as tmp:
         for label, end in (("short", args.short), ("full", None)):
-            report = run(flight, Path(tmp) / label, end)
+            report = run(flight, Path(tmp) / label, end, args.models)
             load = report["load"]
             counts = report["counts"]
             assert isinstance(load, dict) and isinstance(counts, dict)

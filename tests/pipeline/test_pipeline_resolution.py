@@ -2,19 +2,25 @@
 
 from __future__ import annotations
 
+from pathlib import Path
+
 import numpy as np
 import pytest
+from models_testdata import conv1x1_graph, write_manifest
+from pipeline_testdata import SAMPLE, standin_config
 
 from semfuse_cli.errors import ConfigError
 from semfuse_cli.frames import CameraInfo, DepthFrame, ImageFrame
 from semfuse_cli.geometry import CameraModel
 from semfuse_cli.logs.decode import depth_from_image
+from semfuse_cli.pipeline.config import load_process_config
 from semfuse_cli.pipeline.resolution import (
     FrameScaler,
     ResolutionConfig,
     scale_camera_info,
     target_size,
 )
+from semfuse_cli.pipeline.run import ProcessOptions, process_log
 
 
 def _info(width: int = 848, height: int = 480) -> CameraInfo:
@@ -86,3 +92,39 @@ def test_depth_scaled_before_conversion_equals_converted_then_scaled(encoding: s
 def test_config_rejects_tiny_widths() -> None:
     with pytest.raises(ConfigError, match=r"resolution\.rgb_max_width"):
         ResolutionConfig(rgb_max_width=8)
+
+
+def test_native_width_runs_a_model_with_a_large_input(tmp_path: Path) -> None:
+    """``resolution.rgb_max_width: 0`` (native frames) with a segmenter whose input is
+    larger than the camera's frames: the scores come back at the frame's size."""
+    rng = np.random.default_rng(0)
+    big = conv1x1_graph(
+        tmp_path / "big" / "model.onnx",
+        rng.normal(0, 1, (15, 3)).astype(np.float32),
+        np.zeros(15, np.float32),
+        576,
+        1024,
+    )
+    manifest = write_manifest(
+        big.parent / "manifest.yaml",
+        """\
+        role: image_segmentation
+        input: {width: 1024, height: 576}
+        label_map: {0: road, 1: sidewalk, 2: building, 3: barrier, 4: pole, 5: traffic_sign,
+                    6: vegetation, 7: terrain, 8: sky, 9: person, 10: bicycle, 11: car,
+                    12: truck, 13: water, 14: other_object}
+        """,
+    )
+    cfg = standin_config(
+        tmp_path,
+        models={"rgb_segmentation": str(manifest)},
+        resolution={"rgb_max_width": 0},
+        output={"videos": False},
+    )
+    summary = process_log(
+        SAMPLE, tmp_path / "run", load_process_config(cfg), ProcessOptions(max_scans=2)
+    )
+    counts = summary.report["counts"]
+    assert summary.report["status"] == "complete"
+    assert counts["scans"] == 2 and counts["image_frames_processed"] >= 1
+    assert counts["points_in_camera_fov"] > 0
