@@ -24,8 +24,9 @@ from semfuse_cli.logs import DecodeError, Log, decode_message
 from semfuse_cli.logs.inspect import HeaderSample, LogSummary, header_samples
 from semfuse_cli.logs.records import TopicSummary
 from semfuse_cli.logs.roles import TF_TYPES
-from semfuse_cli.pipeline.context import CLOCK_NOTE_NS, duration, first_scan
+from semfuse_cli.pipeline.context import first_scan
 from semfuse_cli.pipeline.errors import TopicSelectionError
+from semfuse_cli.pipeline.platform import CLOCK_NOTE_NS, duration
 from semfuse_cli.pipeline.topics import TopicConfig, TopicSelection, select_topics
 
 _CLOUD = "sensor_msgs/msg/PointCloud2"
