@@ -38,7 +38,9 @@ class ResolutionConfig:
     Attributes:
         rgb_max_width: RGB (and its aligned depth) frames wider than this are scaled down to
             it, keeping the aspect ratio; 0 keeps the native size. The default 424 is the
-            D455's own low-resolution mode and above the bundled segmenter's 320 x 192.
+            D455's own low-resolution mode and above the bundled segmenter's 320 x 192;
+            measured against native 848 it scored as well or better on a held-out flight
+            and ran 17-34 % faster (docs/fusion.md, "Working resolution").
         thermal_max_width: the same for thermal frames, or ``model`` (the default): the
             thermal detector's own input width (320 for the sim set's, 640 for the real
             set's, whose persons are 5-15 px at UAV altitudes and would vanish at half size).

@@ -93,6 +93,19 @@ def test_truck_bag_with_an_empty_child_frame_and_a_far_clock(
         front = (y > 1.2) & (y < 2.8) & (z > 0.2) & (z < 1.3) & (x > 25) & (x < 35)
         assert front.sum() > 50
         assert np.median(x[front]) == pytest.approx(30.0, abs=0.05)
+    # Odometry can be turned off: a static rig in the LiDAR's TF root.
+    code, _, err = _cli(
+        ["process", str(log), "-o", str(tmp_path / "still"), "-q", "--no-videos", "--no-odometry"],
+        capsys,
+    )
+    assert code == 0, err
+    still = _report(tmp_path / "still")
+    assert still["context"]["static_rig"] == "no odometry"
+    assert still["context"]["map_frame"] == "base_link"
+    assert any(
+        n.startswith("no odometry (turned off (--no-odometry or topics.odometry: none))")
+        for n in still["notes"]
+    )
 
 
 def _expected_in_fov(xyz_velo: np.ndarray, frame: Any, width: int) -> np.ndarray:
