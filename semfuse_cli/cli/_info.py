@@ -84,4 +84,4 @@ def info(
         out.result(json.dumps(data, indent=2))
         return
     out.result(format_summary(summary))
-    out.info(format_preview(preview))
+    out.info(format_preview(preview, verbose=out.verbose))

@@ -19,7 +19,8 @@ Verbose = Annotated[
         "--verbose",
         "-v",
         count=True,
-        help="More detail (reasons, notes, timings); -vv for even more.",
+        help="More detail: the reasons behind choices, timings.",
+        show_default=False,
     ),
 ]
 Quiet = Annotated[
@@ -56,14 +57,15 @@ NoOdometry = Annotated[
     bool,
     typer.Option(
         "--no-odometry",
-        help="Ignore the odometry: a static rig (fusion runs, the map is in the LiDAR frame).",
+        help="Ignore the odometry: a static rig (fusion runs; the map is in the LiDAR's TF root).",
     ),
 ]
 
 
 @dataclass(frozen=True, slots=True)
 class Output:
-    """What a command prints at its verbosity: ``quiet`` -1, normal 0, ``-v`` 1, ..."""
+    """What a command prints at its verbosity: ``-q`` -1, normal 0, ``-v`` 1 (more ``v``
+    count as one)."""
 
     level: int = 0
 

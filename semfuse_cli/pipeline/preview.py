@@ -203,8 +203,9 @@ def _scan_stamps(log: Log, topic: str) -> np.ndarray[Any, np.dtype[np.int64]]:
     return np.asarray([t for _, t in log.stamps(topics=[topic])], dtype=np.int64)
 
 
-def format_preview(preview: ProcessPreview) -> str:
-    """The part of ``semfuse info`` that says what ``process`` will do."""
+def format_preview(preview: ProcessPreview, *, verbose: bool = False) -> str:
+    """The part of ``semfuse info`` that says what ``process`` will do; ``verbose``: with
+    every topic's header offset from its log times, not only the far ones."""
     lines: list[str] = []
     for cloud in preview.clouds:
         shape = f"{cloud.organized[0]}x{cloud.organized[1]}" if cloud.organized else "unorganized"
@@ -214,7 +215,11 @@ def format_preview(preview: ProcessPreview) -> str:
             + ", ".join(cloud.fields),
             f"  deskew {cloud.deskew}",
         ]
-    far = {t: h for t, h in (preview.clocks or {}).items() if abs(h.offset_ns) > CLOCK_NOTE_NS}
+    clocks = preview.clocks or {}
+    if verbose and clocks:
+        lines += ["", "header stamp - log time (median of the first messages):"]
+        lines += [f"  {t}: {h.offset_ns * 1e-9:+.6f} s" for t, h in clocks.items()]
+    far = {t: h for t, h in clocks.items() if abs(h.offset_ns) > CLOCK_NOTE_NS}
     if far:
         lines += ["", "header stamps far from the log times (semfuse uses the header stamps):"]
         lines += [

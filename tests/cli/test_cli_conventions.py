@@ -4,6 +4,7 @@ takes -v and -q, --set and --topic, and typer's shell completion answers."""
 from __future__ import annotations
 
 import ast
+import functools
 import os
 import re
 import subprocess
@@ -56,8 +57,13 @@ def _all_flags() -> set[str]:
     return flags | {"--help"}
 
 
-def _message_strings() -> Iterator[tuple[str, int, str]]:
+@functools.cache
+def _message_strings() -> tuple[tuple[str, int, str], ...]:
     """Every string constant of the package that is not a docstring (messages, hints)."""
+    return tuple(_walk_strings())
+
+
+def _walk_strings() -> Iterator[tuple[str, int, str]]:
     for path in sorted(PACKAGE.rglob("*.py")):
         tree = ast.parse(path.read_text(encoding="utf-8"))
         docstrings = set()
