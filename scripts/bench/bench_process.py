@@ -43,7 +43,7 @@ def ensure_flight(path: Path, duration: float) -> Path:
     return path
 
 
-def run(flight: Path, out: Path, end_s: float | None, models: str) -> dict[str, object]:
+def run(flight: Path, out: Path, end_s: float | None, models: str = "sim") -> dict[str, object]:
     """One `semfuse process` in a fresh interpreter; returns its run.json."""
     cmd = [sys.executable, "-m", "semfuse_cli", "process", str(flight), "-o", str(out), "-q"]
     cmd += ["--models", models]

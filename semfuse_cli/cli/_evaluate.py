@@ -8,6 +8,8 @@ from typing import TYPE_CHECKING, Annotated
 
 import typer
 
+from semfuse_cli.cli._output import Output, Quiet, Verbose
+
 if TYPE_CHECKING:
     from semfuse_cli.export import RunFolder
     from semfuse_cli.mapping.stored import TiledMap
@@ -70,6 +72,8 @@ def evaluate_command(
     json_out: Annotated[
         bool, typer.Option("--json", help="Print report.json instead of the table.")
     ] = False,
+    verbose: Verbose = 0,
+    quiet: Quiet = False,
 ) -> None:
     """Score a run against an annotated map: Table II per label source (all points and
     inside the camera's field of view), confusion matrix, IoU by distance.
@@ -87,6 +91,7 @@ def evaluate_command(
     from semfuse_cli.evaluation.write import report_json
     from semfuse_cli.pipeline.errors import PipelineError
 
+    out = Output.of(verbose, quiet)
     _open_run(run, "evaluate")  # a clear error first when RUN is not a finished run
     gt = ground_truth or default_ground_truth(run)
     if gt is None:
@@ -101,10 +106,11 @@ def evaluate_command(
 
     write_run_report(run, taxonomy=load_taxonomy())
     if json_out:
-        typer.echo(report_json(report))
+        out.result(report_json(report))
         return
-    typer.echo(format_table(report))
-    typer.echo(f"\nwrote {files.markdown}, {files.json}, {files.chart}")
+    out.detail(f"ground truth: {gt}")
+    out.result(format_table(report))
+    out.info(f"\nwrote {files.markdown}, {files.json}, {files.chart}")
 
 
 @export_app.command("map")
@@ -124,6 +130,8 @@ def export_map(
     overwrite: Annotated[
         bool, typer.Option("--overwrite", help="Replace an existing output file.")
     ] = False,
+    verbose: Verbose = 0,
+    quiet: Quiet = False,
 ) -> None:
     """Export the semantic voxel map of a run as PLY (one horizon) or npz (everything).
 
@@ -143,6 +151,7 @@ def export_map(
     from semfuse_cli.pipeline.errors import PipelineError
     from semfuse_cli.taxonomy import load_taxonomy
 
+    out_ = Output.of(verbose, quiet)
     if fmt not in ("ply", "npz"):
         raise PipelineError(f"--format must be ply or npz, got {fmt!r}.")
     if horizon not in ("long", "short"):
@@ -154,28 +163,28 @@ def export_map(
     source = folder.map_path("semantic_map.npz")
     tiles = folder.map_dir / TILES_DIR
     if (tiles / MANIFEST).is_file():  # the run spilled: stream the tiles
-        _export_tiled(TiledMap.open(tiles), run, out, fmt, horizon, position)
+        _export_tiled(TiledMap.open(tiles), run, out, fmt, horizon, position, out_)
         return
     if not source.is_file():
         raise PipelineError(
-            f"{run} has no map ({source} is missing); the run had no odometry or ran with "
+            f"{run} has no map ({source} is missing); the run had no LiDAR or ran with "
             "output.map: false."
         )
     voxel_map = SemanticVoxelMap.load_npz(source)  # a damaged map is an error, not a copy
     if fmt == "npz":
         copy_file_atomic(source, out)
-        typer.echo(f"wrote {out}")
+        out_.info(f"wrote {out}")
         return
     try:
         snapshot = voxel_map.snapshot(horizon)  # type: ignore[arg-type]
     except MapHorizonError as err:
         raise PipelineError(f"{run}: {err}") from err
     write_map_ply(snapshot, out, colors=load_taxonomy().colors, position=position)  # type: ignore[arg-type]
-    typer.echo(f"wrote {out} ({snapshot.labels.shape[0]} voxels, {horizon} horizon)")
+    out_.info(f"wrote {out} ({snapshot.labels.shape[0]} voxels, {horizon} horizon)")
 
 
 def _export_tiled(
-    source: TiledMap, run: Path, out: Path, fmt: str, horizon: str, position: str
+    source: TiledMap, run: Path, out: Path, fmt: str, horizon: str, position: str, out_: Output
 ) -> None:
     """``export map`` of a run whose map spilled to tiles: streamed, tile by tile."""
     from semfuse_cli.mapping import MapHorizonError
@@ -186,7 +195,7 @@ def _export_tiled(
     try:
         if fmt == "npz":
             write_map_npz_streamed(source, out)
-            typer.echo(f"wrote {out}")
+            out_.info(f"wrote {out}")
             return
         count = write_map_ply_streamed(
             source,
@@ -199,4 +208,4 @@ def _export_tiled(
         raise PipelineError(f"{run}: {err}") from err
     finally:
         source.close()
-    typer.echo(f"wrote {out} ({count} voxels, {horizon} horizon)")
+    out_.info(f"wrote {out} ({count} voxels, {horizon} horizon)")

@@ -8,6 +8,8 @@ from typing import Annotated
 
 import typer
 
+from semfuse_cli.cli._output import Output, Quiet, Verbose
+
 _Run = Annotated[Path, typer.Argument(help="The run folder of `semfuse process`.")]
 _Overwrite = Annotated[bool, typer.Option("--overwrite", help="Replace an existing output file.")]
 
@@ -19,6 +21,8 @@ def export_mcap_command(
         bool, typer.Option("--scores", help="Carry the per-class scores in the clouds.")
     ] = False,
     overwrite: _Overwrite = False,
+    verbose: Verbose = 0,
+    quiet: Quiet = False,
 ) -> None:
     """Write a run as one semantic MCAP for Foxglove (and rosbags, RViz bag players,
     `semfuse info`): labeled clouds (PointCloud2 with label, rgb, entropy), the map, the
@@ -39,7 +43,7 @@ def export_mcap_command(
     target = check_export_target(out, overwrite=overwrite)
     summary = export_mcap(run, target, taxonomy=load_taxonomy(), scores=scores)
     kinds = ", ".join(f"{n} {k.removesuffix('Item').lower()}s" for k, n in summary.counts.items())
-    typer.echo(
+    Output.of(verbose, quiet).info(
         f"wrote {target} ({summary.messages} messages: {kinds or 'nothing'}; "
         f"map of {summary.map_voxels} voxels)"
     )
@@ -49,6 +53,8 @@ def export_rerun_command(
     run: _Run,
     out: Annotated[Path, typer.Option("-o", "--out", help="The .rrd file to write.")],
     overwrite: _Overwrite = False,
+    verbose: Verbose = 0,
+    quiet: Quiet = False,
 ) -> None:
     """Write a run as a Rerun recording (.rrd): clouds, map, images, detections and the
     trajectory on one timeline. Needs the optional rerun-sdk: pip install 'semfuse[rerun]'.
@@ -67,4 +73,6 @@ def export_rerun_command(
     target = check_export_target(out, overwrite=overwrite)
     summary = export_rerun(run, target, taxonomy=load_taxonomy())
     total = sum(summary.counts.values())
-    typer.echo(f"wrote {target} ({total} items; map of {summary.map_voxels} voxels)")
+    Output.of(verbose, quiet).info(
+        f"wrote {target} ({total} items; map of {summary.map_voxels} voxels)"
+    )

@@ -8,6 +8,7 @@ from typing import Any
 
 import numpy as np
 
+from semfuse_cli.logs.decode._common import stamp_ns
 from semfuse_cli.logs.reader import Log
 from semfuse_cli.logs.roles import Role, topic_roles
 
@@ -43,12 +44,22 @@ class TopicStats:
 
 
 @dataclass(frozen=True, slots=True)
+class CountMismatch:
+    """A topic whose message count in the log's index or metadata is not what was read."""
+
+    topic: str
+    declared: int
+    read: int
+
+
+@dataclass(frozen=True, slots=True)
 class LogSummary:
     path: str
     start_ns: int | None
     end_ns: int | None
     topics: tuple[TopicStats, ...]
     damage: str | None
+    mismatches: tuple[CountMismatch, ...] = ()
 
     @property
     def duration_s(self) -> float:
@@ -74,6 +85,7 @@ class LogSummary:
             "duration_s": self.duration_s,
             "message_count": sum(t.count for t in self.topics),
             "damage": self.damage,
+            "count_mismatches": [asdict(m) for m in self.mismatches],
             "topics": topics,
         }
 
@@ -86,6 +98,50 @@ def first_encodings(log: Log, topics: Sequence[str]) -> dict[str, str]:
             raw = msg.msgtype == "sensor_msgs/msg/Image"
             found[topic] = str(msg.data.encoding if raw else msg.data.format)
             break
+    return found
+
+
+@dataclass(frozen=True, slots=True)
+class HeaderSample:
+    """The headers of a topic's first messages: the frame id, and how far the header
+    stamps are from the log (recording) times."""
+
+    topic: str
+    frame_id: str
+    offsets_ns: tuple[int, ...]  # header stamp - log time, per message read
+
+    @property
+    def offset_ns(self) -> int:
+        """The median offset (a late message or two do not move it)."""
+        return int(np.median(np.asarray(self.offsets_ns, dtype=np.int64)))
+
+
+def _header(data: Any) -> Any:
+    header = getattr(data, "header", None)
+    if header is None:  # TFMessage: the first transform's header
+        transforms = getattr(data, "transforms", None)
+        if transforms:
+            header = getattr(transforms[0], "header", None)
+    return header
+
+
+def header_samples(log: Log, topics: Sequence[str], count: int = 3) -> dict[str, HeaderSample]:
+    """The headers of the first ``count`` messages of each topic (topics without a header,
+    or without messages, are left out)."""
+    found: dict[str, HeaderSample] = {}
+    for topic in topics:
+        frame_id, offsets = "", []
+        for msg in log.messages(topics=[topic]):
+            header = _header(msg.data)
+            if header is None:
+                break
+            stamp = stamp_ns(header.stamp)
+            frame_id = str(header.frame_id).lstrip("/")
+            offsets.append(stamp - msg.log_time_ns)
+            if len(offsets) >= count:
+                break
+        if offsets:
+            found[topic] = HeaderSample(topic, frame_id, tuple(offsets))
     return found
 
 
@@ -129,10 +185,19 @@ def summarize_log(log: Log) -> LogSummary:
     topics = tuple(_stats(t, s.msgtype, stamps[t], encodings.get(t)) for t, s in summaries.items())
     firsts = [t.first_ns for t in topics if t.first_ns is not None]
     lasts = [t.last_ns for t in topics if t.last_ns is not None]
+    # A bag folder's metadata.yaml (or a file's index) that disagrees with its messages:
+    # a stale copy, a bag cut by hand, a recorder that died.
+    # (A damaged log read up to the damage says so itself.)
+    mismatches = tuple(
+        CountMismatch(t, s.count, len(stamps[t]))
+        for t, s in summaries.items()
+        if s.count != len(stamps[t]) and log.damage is None
+    )
     return LogSummary(
         path=log.name,
         start_ns=min(firsts) if firsts else None,
         end_ns=max(lasts) if lasts else None,
         topics=topics,
         damage=log.damage,
+        mismatches=mismatches,
     )

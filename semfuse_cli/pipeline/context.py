@@ -1,23 +1,31 @@
 """Pass 1 over a log: the trajectory, the TF tree and the camera models.
 
-These are small (a pose per odometry message, a few transforms, one CameraInfo per camera)
-and every frame of pass 2 needs them, so they are read first, in one pass over just their
-topics.
+These are small (a pose per odometry message, a few transforms, a CameraInfo per camera
+frame) and every frame of pass 2 needs them, so they are read first, in one pass over just
+their topics. Logs as others record them need a few decisions here, each noted:
+
+* every ``CameraInfo`` is read: a camera whose calibration changes applies each one from
+  its stamp on (:class:`CalibrationTimeline`); a re-published static transform likewise
+  (:class:`TfTree`);
+* the platform's base frame, a static rig and the clocks (:mod:`.platform`).
 """
 
 from __future__ import annotations
 
 import threading
-from collections.abc import Callable
+from collections.abc import Callable, Mapping
 from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass, field
 
 from semfuse_cli.frames import CameraInfo, LidarScan, PoseStamped, Transform
+from semfuse_cli.geometry.calibration import CalibrationTimeline
 from semfuse_cli.geometry.config import GeometryConfig
 from semfuse_cli.geometry.tf_tree import TfTree
 from semfuse_cli.geometry.trajectory import Trajectory
 from semfuse_cli.logs import DecodeError, Log, LogMessage, decode_message
+from semfuse_cli.logs.inspect import HeaderSample
 from semfuse_cli.pipeline.errors import PipelineError
+from semfuse_cli.pipeline.platform import clock_notes, platform_trajectory
 from semfuse_cli.pipeline.topics import TopicSelection
 
 
@@ -26,11 +34,20 @@ class LogContext:
     """What pass 1 found.
 
     Attributes:
-        trajectory: ``T_world_base(t)`` from the odometry topic, or None without one.
+        trajectory: ``T_world_base(t)`` from the odometry topic; constant for a static rig
+            (a single pose, or no odometry); None only for a log with neither a LiDAR nor
+            a camera frame to put a base at.
         tf: static and dynamic transforms (the odometry edge included).
         rgb_info, thermal_info: the first CameraInfo of each selected camera, or None.
         poses: number of odometry messages read.
-        notes: what pass 1 could not use (e.g. too few poses for a trajectory).
+        notes: what pass 1 decided or could not use (a default base frame, a static rig,
+            calibration changes, header stamps far from the log times).
+        rgb_calibration, thermal_calibration: every calibration of each camera over the
+            log (each from its stamp on), or None.
+        static_rig: why the trajectory is constant (``single pose``, ``no odometry``), or
+            None for a moving platform.
+        clock: header stamp minus log time per topic, seconds (the median of its first
+            messages).
     """
 
     trajectory: Trajectory | None
@@ -39,11 +56,21 @@ class LogContext:
     thermal_info: CameraInfo | None
     poses: int
     notes: tuple[str, ...] = ()
+    rgb_calibration: CalibrationTimeline | None = None
+    thermal_calibration: CalibrationTimeline | None = None
+    static_rig: str | None = None
+    clock: Mapping[str, float] = field(default_factory=dict)
 
     @property
     def camera_infos(self) -> dict[str, CameraInfo]:
         """CameraInfo by camera frame id (what the synchronizers check frames against)."""
         return {i.frame_id: i for i in (self.rgb_info, self.thermal_info) if i is not None}
+
+    @property
+    def calibrations(self) -> tuple[CalibrationTimeline, ...]:
+        """Every camera's calibrations over the log."""
+        found = (self.rgb_calibration, self.thermal_calibration)
+        return tuple(t for t in found if t is not None)
 
 
 @dataclass(frozen=True, slots=True)
@@ -64,7 +91,7 @@ class _Found:
 
     poses: list[PoseStamped] = field(default_factory=list)
     transforms: list[Transform] = field(default_factory=list)
-    infos: dict[str, CameraInfo] = field(default_factory=dict)
+    infos: dict[str, list[CameraInfo]] = field(default_factory=dict)
 
 
 def _collect(
@@ -95,15 +122,14 @@ def _collect(
                         taken += 1
                 seen += 1
             continue
-        if msg.topic in found.infos:  # a camera model is read once (the first message)
-            continue
         frame = decode_message(msg)
         if isinstance(frame, tuple):
             found.transforms.extend(frame)
         elif isinstance(frame, PoseStamped):
             found.poses.append(frame)
         elif isinstance(frame, CameraInfo):
-            found.infos[msg.topic] = frame
+            # Every one: a calibration may change during the log (CalibrationTimeline).
+            found.infos.setdefault(msg.topic, []).append(frame)
     return found
 
 
@@ -146,6 +172,7 @@ def read_context(
     *,
     window: tuple[int | None, int | None] = (None, None),
     second: Log | None = None,
+    headers: Mapping[str, HeaderSample] | None = None,
 ) -> LogContext:
     """Read odometry, TF and camera infos of the selected topics (and, with ``sample``,
     a few LiDAR scans: each one on its own where the log indexes the scans' times, else in
@@ -155,6 +182,8 @@ def read_context(
     another open handle of the same log, the two halves of the window are read on two
     threads at once: decompression releases the GIL, so pass 1 takes about half the time
     on two cores. The sample is then taken from each half alike (half its scans each).
+    ``headers``: the first headers of the sensor topics (:func:`header_samples`), for the
+    LiDAR's frame and the clock notes.
     """
     wanted = [
         t for t in (selection.odometry, selection.rgb_info, selection.thermal_info) if t is not None
@@ -204,47 +233,126 @@ def read_context(
             results = [f.result() for f in futures]
     if picked and sample is not None and selection.lidar is not None:
         _read_sample(log, selection.lidar, picked, sample)
-    poses = list(results[0].poses)
-    if len(results) > 1:
-        seen = {(p.stamp_ns, p.child_frame_id) for p in poses}
-        poses += [p for p in results[1].poses if (p.stamp_ns, p.child_frame_id) not in seen]
-    transforms = list(results[0].transforms)
-    if len(results) > 1:  # a message at the cut was read by both halves
-        first = {_edge_key(t) for t in transforms}
-        transforms += [t for t in results[1].transforms if _edge_key(t) not in first]
-    infos: dict[str, CameraInfo] = {}
-    for r in results:
-        for name, info in r.infos.items():
-            infos.setdefault(name, info)
+    poses, transforms, infos = _merged(results)
+    headers = dict(headers or {})
+    sensor_frame = _sensor_frame(selection, headers, infos)
     notes: list[str] = []
-    trajectory = None
-    if len(poses) >= 2:
-        trajectory = Trajectory.from_poses(poses, config.trajectory)
-    elif selection.odometry is not None:
-        notes.append(
-            f"odometry {selection.odometry}: {len(poses)} pose(s), a trajectory needs at "
-            "least 2; running without motion compensation or map"
-        )
+    trajectory, static_rig, static_world = platform_trajectory(
+        poses, transforms, selection, sensor_frame=sensor_frame, config=config, notes=notes
+    )
     tf = TfTree(
         transforms,
-        trajectories=(trajectory,) if trajectory is not None else (),
+        # A static rig without odometry has no world frame of its own: nothing to add.
+        trajectories=(trajectory,) if trajectory is not None and not static_world else (),
         config=config.tf,
         trajectory_config=config.trajectory,
     )
+    notes += [
+        f"TF {c.parent} -> {c.child}: the static transform changes {len(c.stamps_ns) - 1} "
+        f"time(s) during the log; each value applies from its stamp on"
+        for c in tf.static_changes
+    ]
+    timelines: dict[str, CalibrationTimeline | None] = {}
     for key, topic in (("rgb_info", selection.rgb_info), ("thermal_info", selection.thermal_info)):
         if topic is not None and topic not in infos:
             raise PipelineError(
                 f"{log.name}: the camera info topic {topic} ({key}) has no message; "
                 "record it or give the intrinsics in the config"
             )
+        timeline = CalibrationTimeline.from_infos(infos[topic]) if topic is not None else None
+        timelines[key] = timeline
+        if timeline is not None and timeline.changes:
+            notes.append(
+                f"{key} {topic}: the calibration changes {timeline.changes} time(s) during "
+                "the log; each frame is projected with the one in effect at its stamp"
+            )
+    notes += clock_notes(headers, selection)
+    rgb, thermal = timelines["rgb_info"], timelines["thermal_info"]
     return LogContext(
         trajectory=trajectory,
         tf=tf,
-        rgb_info=infos.get(selection.rgb_info) if selection.rgb_info else None,
-        thermal_info=infos.get(selection.thermal_info) if selection.thermal_info else None,
+        rgb_info=rgb.first if rgb is not None else None,
+        thermal_info=thermal.first if thermal is not None else None,
         poses=len(poses),
         notes=tuple(notes),
+        rgb_calibration=rgb,
+        thermal_calibration=thermal,
+        static_rig=static_rig,
+        clock={t: round(h.offset_ns * 1e-9, 6) for t, h in headers.items()},
     )
+
+
+def _merged(
+    results: list[_Found],
+) -> tuple[list[PoseStamped], list[Transform], dict[str, list[CameraInfo]]]:
+    """The poses, transforms and camera infos of the pass's readers (a message at the cut
+    between two halves was read by both)."""
+    poses = list(results[0].poses)
+    transforms = list(results[0].transforms)
+    infos = {name: list(found) for name, found in results[0].infos.items()}
+    for r in results[1:]:
+        seen = {(p.stamp_ns, p.child_frame_id) for p in poses}
+        poses += [p for p in r.poses if (p.stamp_ns, p.child_frame_id) not in seen]
+        first = {_edge_key(t) for t in transforms}
+        transforms += [t for t in r.transforms if _edge_key(t) not in first]
+        for name, found in r.infos.items():
+            have = {i.stamp_ns for i in infos.get(name, [])}
+            infos.setdefault(name, []).extend(i for i in found if i.stamp_ns not in have)
+    return poses, transforms, infos
+
+
+def _sensor_frame(
+    selection: TopicSelection,
+    headers: Mapping[str, HeaderSample],
+    infos: Mapping[str, list[CameraInfo]],
+) -> str | None:
+    """The frame the platform's base is found from: the LiDAR's, else the RGB camera's."""
+    if selection.lidar is not None and selection.lidar in headers:
+        return headers[selection.lidar].frame_id
+    if selection.rgb_info is not None and infos.get(selection.rgb_info):
+        return infos[selection.rgb_info][0].frame_id
+    return None
+
+
+def first_scan(log: Log, topic: str | None) -> LidarScan | None:
+    """The first scan of the LiDAR topic that decodes (None: none, or no topic)."""
+    if topic is None:
+        return None
+    for msg in log.messages(topics=[topic]):
+        scan = _sample_scan(msg)
+        if scan is not None:
+            return scan
+        break
+    return None
+
+
+def deskew_status(
+    scan: LidarScan | None, topic: str | None, enabled: bool
+) -> tuple[dict[str, object], str | None]:
+    """``run.json``'s ``deskew`` (on or off, the time field, its driver, type, unit and
+    reference) and a note when it is off for want of a time field."""
+    if scan is None or topic is None:
+        return {"status": "off", "reason": "no LiDAR scan"}, None
+    reading = scan.time_reading
+    if reading is None:
+        names = ", ".join(["x", "y", "z", *scan.fields]) if scan.fields else "x, y, z"
+        reason = f"{topic} has no per-point time field (fields: {names})"
+        return {"status": "off", "reason": reason}, (
+            f"deskew off: {reason}; each scan is projected as if taken at its stamp"
+        )
+    layout = reading.layout
+    out: dict[str, object] = {
+        "status": "on" if enabled else "off",
+        "time_field": "/".join(layout.fields),
+        "driver": layout.driver,
+        "type": layout.datatype,
+        "unit": layout.unit,
+        "reference": "absolute" if reading.absolute else "relative",
+        "source": layout.source,
+    }
+    if not enabled:
+        out["reason"] = "fusion.cloud.deskew is false"
+    return out, None
 
 
 def _edge_key(t: Transform) -> tuple[int, str, str, bool]:
