@@ -7,7 +7,9 @@
   the boxes and emits a YOLOv8-layout ``(1, 4 + K, N)`` tensor (cx, cy, w, h in input
   pixels, sigmoid class scores), so semfuse's ``yolov8`` decoder runs the NMS.
 * :class:`LidarNet` - SalsaNext-style range-image segmenter: residual dilated context
-  blocks, two down/up stages with skips, logits at the full 64 x 512.
+  blocks, two down/up stages with skips, logits at the full 64 x 512. It and the building
+  blocks (:func:`cbr`, :class:`DSConv`) live in ``semfuse_cli.adaptation.net``, which
+  ``semfuse adapt`` fine-tunes: one definition of the bundled LiDAR network.
 
 Example::
 
@@ -18,39 +20,15 @@ Example::
 from __future__ import annotations
 
 import torch
-import torch.nn.functional as F  # noqa: N812
 from torch import nn
 
+from semfuse_cli.adaptation.net import DSConv, LidarNet, cbr, upsample_to
 
-def cbr(
-    cin: int, cout: int, k: int = 3, s: int = 1, *, d: int = 1, groups: int = 1
-) -> nn.Sequential:
-    """Conv + BatchNorm + ReLU."""
-    pad = d * (k // 2)
-    return nn.Sequential(
-        nn.Conv2d(cin, cout, k, s, pad, dilation=d, groups=groups, bias=False),
-        nn.BatchNorm2d(cout),
-        nn.ReLU(inplace=True),
-    )
-
-
-class DSConv(nn.Module):
-    """Depthwise-separable conv (MobileNet): dw 3x3 + BN + ReLU, pw 1x1 + BN (+ ReLU);
-    residual when shapes allow."""
-
-    def __init__(self, cin: int, cout: int, s: int = 1, d: int = 1) -> None:
-        super().__init__()
-        self.dw = cbr(cin, cin, 3, s, d=d, groups=cin)
-        self.pw = nn.Sequential(nn.Conv2d(cin, cout, 1, bias=False), nn.BatchNorm2d(cout))
-        self.res = s == 1 and cin == cout
-
-    def forward(self, x: torch.Tensor) -> torch.Tensor:
-        y = self.pw(self.dw(x))
-        return F.relu(y + x if self.res else y)
+__all__ = ["DSConv", "DetNet", "ExportWrapper", "LidarNet", "SegNet", "cbr"]
 
 
 def _up(x: torch.Tensor, ref: torch.Tensor) -> torch.Tensor:
-    return F.interpolate(x, size=ref.shape[-2:], mode="bilinear", align_corners=False)
+    return upsample_to(x, ref)
 
 
 class SegNet(nn.Module):
@@ -136,31 +114,6 @@ class DetNet(nn.Module):
         raw = self.forward(x)
         out = torch.cat([self.boxes(raw), torch.sigmoid(raw[..., 4:])], -1)
         return out.transpose(1, 2)  # (B, 4 + K, N)
-
-
-class LidarNet(nn.Module):
-    """SalsaNext-lite on ``(1, 5, 64, 512)`` range images; logits at full resolution."""
-
-    def __init__(self, num_classes: int, in_ch: int = 5) -> None:
-        super().__init__()
-        self.stem = cbr(in_ch, 16, 3)  # 64 x 512
-        self.down1 = nn.Sequential(DSConv(16, 32, 2), DSConv(32, 32, d=2))  # 32 x 256
-        self.down2 = nn.Sequential(
-            DSConv(32, 64, 2), DSConv(64, 64, d=2), DSConv(64, 64, d=4), DSConv(64, 64, d=8)
-        )  # 16 x 128
-        self.up1 = nn.Sequential(cbr(64 + 32, 48, 1), DSConv(48, 48))
-        self.reduce = cbr(48, 24, 1)
-        self.skip0 = cbr(16, 24, 1)
-        self.head = nn.Conv2d(24, num_classes, 1)
-
-    def forward(self, x: torch.Tensor) -> torch.Tensor:
-        f0 = self.stem(x)
-        f1 = self.down1(f0)
-        f2 = self.down2(f1)
-        y = self.up1(torch.cat([_up(f2, f1), f1], 1))
-        y = F.relu(_up(self.reduce(y), f0) + self.skip0(f0))
-        out: torch.Tensor = self.head(y)
-        return out
 
 
 class ExportWrapper(nn.Module):

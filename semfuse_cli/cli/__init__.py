@@ -21,6 +21,7 @@ import typer
 import typer.main
 
 from semfuse_cli import __version__
+from semfuse_cli.cli._adapt import adapt_command
 from semfuse_cli.cli._evaluate import evaluate_command, export_app
 from semfuse_cli.cli._info import info
 from semfuse_cli.cli._models import models_app
@@ -41,6 +42,7 @@ app = typer.Typer(
         "  semfuse info run_0.bag run_1.bag --json\n\n"
         "  semfuse simulate flight.mcap --duration 3\n\n"
         "  semfuse models list\n\n"
+        "  semfuse adapt runs/f1 runs/f2 -o my_lidar\n\n"
     ),
     no_args_is_help=True,
     add_completion=False,
@@ -75,6 +77,7 @@ app.command("evaluate", help=evaluate_command.__doc__)(evaluate_command)
 app.add_typer(export_app, name="export")
 app.command("simulate", help=simulate_command.__doc__)(simulate_command)
 app.add_typer(models_app, name="models")
+app.command("adapt", help=adapt_command.__doc__)(adapt_command)
 
 EXIT_OK = 0
 EXIT_ERROR = 2

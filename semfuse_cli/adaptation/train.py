@@ -1,0 +1,246 @@
+"""Fine-tuning the LiDAR network on pseudo-labeled range images.
+
+The recipe, per step:
+
+1. draw a batch of images (any subsampling phase of a scan, ``RangeSpec.phases``: every
+   labeled point of a scan is in one of them), rare classes oversampled: a class is rare
+   when it holds less than ``rare_share`` of all pseudo-labeled pixels (persons,
+   bicycles), and an image with at least ``min_rare_pixels`` of one is drawn
+   ``rare_boost`` times as often;
+2. augment each image: a random rotation about the sensor's z axis (the columns rolled,
+   ``x``/``y`` rotated with them) and a left-right mirror (columns reversed, ``y``
+   negated). The cameras see one sector of each scan; rotating the scans makes the network
+   learn what it sees there for every azimuth, which is where it must label alone;
+3. normalize: ``z`` and ``intensity`` with the image's own run's statistics, the other
+   channels with all runs' (:meth:`TrainingSet.normalization_arrays`); empty pixels 0;
+4. cross-entropy over the labeled pixels, each class weighted by the inverse square root of
+   its pixel share as drawn (oversampling included; normalized to a mean weight of 1 per
+   labeled pixel), so a rare class's emphasis is ``sqrt(rare_boost / share)`` in all;
+5. AdamW, one-cycle learning rate; BatchNorm stays in eval mode (the warm start folded it
+   into the convolutions, see :mod:`.net`).
+
+Example::
+
+    result = fine_tune(net, data, mean, std, options=TrainOptions(epochs=8))
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from collections.abc import Callable
+from dataclasses import dataclass
+
+import numpy as np
+import torch
+import torch.nn.functional as F  # noqa: N812
+from numpy.typing import NDArray
+from torch import nn
+
+from semfuse_cli.adaptation.dataset import TrainingSet
+from semfuse_cli.adaptation.errors import AdaptationError
+from semfuse_cli.adaptation.net import freeze_batchnorm
+from semfuse_cli.adaptation.pseudo_labels import IGNORE
+from semfuse_cli.models.manifest import LIDAR_CHANNELS
+
+_X, _Y = LIDAR_CHANNELS.index("x"), LIDAR_CHANNELS.index("y")
+
+
+@dataclass(frozen=True, slots=True)
+class TrainOptions:
+    """Fine-tuning settings (module doc)."""
+
+    epochs: int = 8
+    batch: int = 8
+    lr: float = 2e-3
+    weight_decay: float = 1e-4
+    seed: int = 0
+    threads: int = 1
+    rare_share: float = 0.02
+    rare_boost: float = 4.0
+    min_rare_pixels: int = 10
+    rotate: bool = True
+    mirror: bool = True
+    weight_power: float = 0.5
+    weight_floor: float = 0.0
+
+    def __post_init__(self) -> None:
+        if self.epochs < 1:
+            raise AdaptationError(f"--epochs must be >= 1, got {self.epochs}.")
+        if self.batch < 1:
+            raise AdaptationError(f"--batch must be >= 1, got {self.batch}.")
+        if self.threads < 1:
+            raise AdaptationError(f"--threads must be >= 1, got {self.threads}.")
+        if not self.lr > 0:
+            raise AdaptationError(f"the learning rate must be > 0, got {self.lr}.")
+
+
+@dataclass(frozen=True, slots=True)
+class EpochStats:
+    """One epoch: mean loss, the share of labeled pixels predicted right (training
+    batches, before the step), wall seconds and the last learning rate."""
+
+    epoch: int
+    loss: float
+    pixel_accuracy: float
+    seconds: float
+    lr: float
+
+
+@dataclass(frozen=True, slots=True)
+class TrainResult:
+    """The training curve, the loss's class weights, and the last epoch's ``(C, C)`` counts
+    of labeled pixels by pseudo-label (rows) and prediction (columns): the precision against
+    the training runs' own pseudo-labels, when there is no validation run."""
+
+    curve: list[EpochStats]
+    class_weights: NDArray[np.float32]
+    last_epoch_counts: NDArray[np.int64]
+    seconds: float
+
+
+#: Called after every step: (epoch, step, steps per epoch, running loss).
+StepProgress = Callable[[int, int, int, float], None]
+
+
+def class_weights(
+    pixels: NDArray[np.int64] | NDArray[np.float64], power: float = 0.5, floor: float = 0.0
+) -> NDArray[np.float32]:
+    """``(C,)`` loss weights ``(share_c + floor) ** -power``, scaled to a mean of 1 per
+    labeled pixel; 0 for classes without pixels."""
+    total = pixels.sum()
+    share = pixels / max(total, 1)
+    w = np.where(pixels > 0, np.maximum(share + floor, 1e-12) ** -power, 0.0)
+    scale = (share * w).sum()
+    return (w / scale if scale > 0 else w).astype(np.float32)
+
+
+def sample_weights(class_pixels: NDArray[np.int64], options: TrainOptions) -> NDArray[np.float64]:
+    """``(n,)`` drawing probabilities of the images (rare classes oversampled; the phases
+    of a scan are images of their own, each drawn by its own pixels)."""
+    total = class_pixels.sum(axis=0)
+    share = total / max(total.sum(), 1)
+    rare = (total > 0) & (share < options.rare_share)
+    has_rare = (class_pixels[:, rare] >= options.min_rare_pixels).any(axis=1)
+    w = np.where(has_rare, options.rare_boost, 1.0)
+    return np.asarray(w / w.sum(), dtype=np.float64)
+
+
+def drawn_pixels(class_pixels: NDArray[np.int64], draw: NDArray[np.float64]) -> NDArray[np.float64]:
+    """``(C,)`` expected labeled pixels per class of one image drawn with ``draw``."""
+    return np.asarray(draw @ class_pixels, dtype=np.float64)
+
+
+def augment(
+    x: NDArray[np.float32],
+    y: NDArray[np.uint8],
+    valid: NDArray[np.bool_],
+    rng: np.random.Generator,
+    options: TrainOptions,
+) -> tuple[NDArray[np.float32], NDArray[np.uint8], NDArray[np.bool_]]:
+    """Rotated and mirrored copies of a batch of raw images (module doc, step 2)."""
+    x, y, valid = x.copy(), y.copy(), valid.copy()
+    width = x.shape[-1]
+    for i in range(x.shape[0]):
+        if options.rotate:
+            k = int(rng.integers(width))
+            # Column u looks at azimuth pi (1 - 2 u / w): rolling by k turns the scan by
+            # -2 pi k / w about z.
+            phi = -2.0 * math.pi * k / width
+            c, s = math.cos(phi), math.sin(phi)
+            px, py = x[i, _X].copy(), x[i, _Y].copy()
+            x[i, _X], x[i, _Y] = c * px - s * py, s * px + c * py
+            x[i] = np.roll(x[i], k, axis=-1)
+            y[i] = np.roll(y[i], k, axis=-1)
+            valid[i] = np.roll(valid[i], k, axis=-1)
+        if options.mirror and rng.random() < 0.5:
+            x[i] = x[i, :, :, ::-1]
+            x[i, _Y] = -x[i, _Y]
+            y[i] = y[i, :, ::-1]
+            valid[i] = valid[i, :, ::-1]
+    return x, y, valid
+
+
+def normalize(
+    x: NDArray[np.float32],
+    valid: NDArray[np.bool_],
+    mean: NDArray[np.float32],
+    std: NDArray[np.float32],
+) -> NDArray[np.float32]:
+    """``(x - mean) / std`` per image and channel, 0 in empty pixels."""
+    out = (x - mean[:, :, None, None]) / std[:, :, None, None]
+    out *= valid[:, None]
+    return np.ascontiguousarray(out, dtype=np.float32)
+
+
+def fine_tune(
+    net: nn.Module,
+    data: TrainingSet,
+    mean: NDArray[np.float32],
+    std: NDArray[np.float32],
+    *,
+    options: TrainOptions,
+    progress: StepProgress | None = None,
+) -> TrainResult:
+    """Fine-tune ``net`` on ``data`` (module doc); ``mean``/``std`` ``(n, 5)`` per image."""
+    n = data.size
+    # An epoch draws as many images as there are scans (a scan's phases are alternatives).
+    steps = max(1, math.ceil(data.num_scans / options.batch))
+    rng = np.random.default_rng(options.seed)
+    torch.manual_seed(options.seed)
+    threads = torch.get_num_threads()
+    torch.set_num_threads(options.threads)
+    draw = sample_weights(data.class_pixels, options)
+    # Weights from the pixel shares as drawn (oversampling included), so the two do not
+    # compound: a class's total emphasis is sqrt(boost / share), not boost / sqrt(share).
+    drawn = drawn_pixels(data.class_pixels, draw)
+    weights = torch.from_numpy(class_weights(drawn, options.weight_power, options.weight_floor))
+    opt = torch.optim.AdamW(net.parameters(), lr=options.lr, weight_decay=options.weight_decay)
+    sched = torch.optim.lr_scheduler.OneCycleLR(
+        opt, max_lr=options.lr, total_steps=steps * options.epochs, pct_start=0.1
+    )
+    curve: list[EpochStats] = []
+    c = data.num_classes
+    counts = np.zeros((c, c), np.int64)
+    start = time.perf_counter()
+    try:
+        net.train()
+        freeze_batchnorm(net)
+        for epoch in range(1, options.epochs + 1):
+            t0 = time.perf_counter()
+            losses, right, labeled = [], 0, 0
+            for step in range(1, steps + 1):
+                idx = np.sort(rng.choice(n, size=min(options.batch, n), p=draw))
+                xb, yb, vb = augment(data.x[idx], data.y[idx], data.valid[idx], rng, options)
+                inputs = torch.from_numpy(normalize(xb, vb, mean[idx], std[idx]))
+                target = torch.from_numpy(yb.astype(np.int64))
+                logits = net(inputs)
+                loss = F.cross_entropy(logits, target, weight=weights, ignore_index=IGNORE)
+                opt.zero_grad(set_to_none=True)
+                loss.backward()  # type: ignore[no-untyped-call]
+                opt.step()
+                sched.step()
+                with torch.no_grad():
+                    mask = target != IGNORE
+                    truth, pred = target[mask], logits.argmax(1)[mask]
+                    right += int((pred == truth).sum())
+                    labeled += int(mask.sum())
+                    if epoch == options.epochs:
+                        cells = np.bincount((truth * c + pred).numpy(), minlength=c * c)
+                        counts += cells.reshape(c, c)
+                losses.append(float(loss.item()))
+                if progress is not None:
+                    progress(epoch, step, steps, float(np.mean(losses[-20:])))
+            curve.append(
+                EpochStats(
+                    epoch=epoch,
+                    loss=float(np.mean(losses)),
+                    pixel_accuracy=right / max(labeled, 1),
+                    seconds=time.perf_counter() - t0,
+                    lr=float(sched.get_last_lr()[0]),
+                )
+            )
+    finally:
+        net.eval()
+        torch.set_num_threads(threads)
+    return TrainResult(curve, weights.numpy(), counts, time.perf_counter() - start)
