@@ -56,6 +56,7 @@ from semfuse_cli.adaptation.runs import (
     AdaptRun,
     LidarGeometry,
     first_scan,
+    iter_log_scans,
     lidar_geometry,
     open_adapt_run,
 )
@@ -347,8 +348,8 @@ def _validate(
             tax.num_classes,
         )
     stats = val.adaptation
-    if stats is None:
-        stats = adapted.statistics(_scans(val))
+    if stats is None:  # an older run.json: the statistics of the whole val log
+        stats = adapted.statistics(iter_log_scans(val))
     models = {"base": _adapted(base, stats), "adapted": _adapted(adapted, stats)}
 
     def tick(done: int, total: int) -> None:
@@ -375,12 +376,6 @@ def _validate(
 
 def _adapted(model: LidarSegmentationModel, stats: Any) -> LidarSegmentationModel:
     return model.adapted(stats) if model.spec.adapt_normalization else model
-
-
-def _scans(run: AdaptRun) -> Any:
-    from semfuse_cli.adaptation.runs import iter_log_scans
-
-    return iter_log_scans(run)
 
 
 def _prior_source(validation: ValidationReport | None) -> str:

@@ -55,7 +55,7 @@ def report_dict(
                 "run": str(r.run.root),
                 "log": r.run.log_name,
                 "clouds": len(r.run.clouds),
-                "images_used": r.scans,
+                "scans_used": r.scans,
                 "propagated": r.propagated,
                 "vote_voxels": r.votes_voxels,
                 "statistics": {
@@ -74,6 +74,7 @@ def report_dict(
         "training": {
             **dataclasses.asdict(options),
             "images": data.size,
+            "scans": data.num_scans,
             "class_weights": _per_class(trained.class_weights, tax),
             "seconds": round(trained.seconds, 1),
             "curve": [dataclasses.asdict(e) for e in trained.curve],
@@ -170,13 +171,13 @@ def card_markdown(report: dict[str, Any], tax: Taxonomy) -> str:
         f"LiDAR: {report['geometry']}; range image {report['range_image'][0]} x "
         f"{report['range_image'][1]}.",
         "",
-        "| run | log | clouds | images used | propagation | voxels with votes |",
+        "| run | log | clouds | scans used | propagation | voxels with votes |",
         "|---|---|---|---|---|---|",
     ]
     for r in report["runs"]:
         prop = "yes" if r["propagated"] else "no (no map frame)"
         out.append(
-            f"| {r['run']} | {r['log']} | {r['clouds']} | {r['images_used']} | {prop} | "
+            f"| {r['run']} | {r['log']} | {r['clouds']} | {r['scans_used']} | {prop} | "
             f"{r['vote_voxels']} |"
         )
     out += _pseudo_label_table(report)
@@ -235,7 +236,8 @@ def _training_section(report: dict[str, Any]) -> list[str]:
         "",
         "## Training",
         "",
-        f"{t['epochs']} epochs of {t['images']} images, batch {t['batch']}, AdamW "
+        f"{t['epochs']} epoch(s) of {t['scans']} scans each ({t['images']} images: the "
+        f"scans' subsampling phases), batch {t['batch']}, AdamW "
         f"(one-cycle, max learning rate {t['lr']:g}), seed {t['seed']}, {t['threads']} "
         f"torch thread(s): {t['seconds']:.0f} s. Warm start from the base model (max "
         f"difference to onnxruntime {report['warm_start_max_abs_diff']:.2g}); export check "

@@ -201,11 +201,8 @@ class TrainingSet:
         self.close()
 
     def close(self) -> None:
-        """Delete the temporary files."""
-        for name in ("_x", "_valid", "_y"):
-            arr = getattr(self, name, None)
-            if isinstance(arr, np.memmap):
-                arr._mmap.close()  # type: ignore[attr-defined]
+        """Delete the temporary files (a mapping still open elsewhere keeps its pages
+        until it is dropped; the names are gone at once)."""
         shutil.rmtree(self.folder, ignore_errors=True)
 
     @property

@@ -3,12 +3,18 @@
 A point of a run's cloud becomes a pseudo-label when
 
 1. a camera saw it (``in_fov``) and the fusion labeled it;
-2. the fused label is confident: ``1 - H`` of the fused scores (``H`` the normalized
-   entropy the cloud stores) is at least ``min_confidence``;
-3. the cameras' own label (``label_image``) is the fused label: the LiDAR network being
+2. the cameras' own label (``label_image``) is the fused label: the LiDAR network being
    adapted never decides a pseudo-label on its own;
-4. and either the LiDAR network agrees (``label_lidar`` is the fused label too) or the
-   image source alone is confident.
+3. and either the LiDAR network agrees (``label_lidar`` is the fused label too) and the
+   fused label is confident, ``1 - H >= min_confidence`` (``H`` the normalized entropy of
+   the fused scores the cloud stores), or the image source alone is confident: its own
+   probability of the label is at least ``min_confidence`` (bounded below, see next).
+
+Why the image's own confidence and not the fused entropy when the LiDAR disagrees: the
+fused scores carry the LiDAR's share ``1 - w``, so a LiDAR that is unsure by design (a
+model with a reliability prior: the real set's) caps the fused confidence, ``1 - H`` of
+``0.7 e_k + 0.3 u`` is 0.51 however sure the image is, and a fused-entropy test would
+select nothing there.
 
 **The image's own confidence** is not stored in a cloud, but the fused scores bound it.
 The cloud fusion blends ``c = (1 - w) c_lidar + w c_img`` (Eq. 2, ``w`` = the run's
@@ -47,8 +53,8 @@ class SelectionRule:
     """When a fused label becomes a pseudo-label (module doc).
 
     Attributes:
-        min_confidence: least ``1 - H`` of the fused scores, and least bound on the image's
-            probability of the label when the LiDAR disagrees; in ``[0, 1]``.
+        min_confidence: least ``1 - H`` of the fused scores where the LiDAR agrees, and
+            least bound on the image's probability of the label otherwise; in ``[0, 1]``.
         w_img: the run's image weight in the cloud fusion (Eq. 2), in ``(0, 1]``.
     """
 
@@ -104,16 +110,16 @@ def select_pseudo_labels(record: CloudRecord, rule: SelectionRule) -> Selection:
             "lidar,image,fused)."
         )
     labels = record.labels
-    confident = (1.0 - record.entropy) >= rule.min_confidence
-    base = record.in_fov & (labels != IGNORE) & confident & (record.label_image == labels)
+    base = record.in_fov & (labels != IGNORE) & (record.label_image == labels)
     if record.label_lidar is not None:
         lidar_agrees = record.label_lidar == labels
     else:
         lidar_agrees = np.zeros(record.num_points, dtype=bool)
-    agreed = base & lidar_agrees
+    confident = (1.0 - record.entropy) >= rule.min_confidence
+    agreed = base & lidar_agrees & confident
     if record.scores is not None:
         bound = image_confidence_bound(record.scores, labels, lidar_agrees, rule.w_img)
-        image_only = base & ~lidar_agrees & (bound >= rule.min_confidence)
+        image_only = base & ~agreed & (bound >= rule.min_confidence)
     else:
         image_only = np.zeros(record.num_points, dtype=bool)
     chosen = agreed | image_only

@@ -197,7 +197,10 @@ def _recorded_statistics(section: Any) -> ChannelStatistics | None:
     if not isinstance(section, dict):
         return None
     channels, mean, std = section.get("channels"), section.get("mean"), section.get("std")
+    n = len(LIDAR_CHANNELS)
     if channels != list(LIDAR_CHANNELS) or not isinstance(mean, list) or not isinstance(std, list):
+        return None
+    if len(mean) != n or len(std) != n:
         return None
     try:
         return ChannelStatistics(

@@ -16,8 +16,8 @@ The recipe, per step:
 4. cross-entropy over the labeled pixels, each class weighted by the inverse square root of
    its pixel share as drawn (oversampling included; normalized to a mean weight of 1 per
    labeled pixel), so a rare class's emphasis is ``sqrt(rare_boost / share)`` in all;
-5. AdamW, one-cycle learning rate; BatchNorm stays in eval mode (the warm start folded it
-   into the convolutions, see :mod:`.net`).
+5. AdamW, one-cycle learning rate (:func:`one_cycle`); BatchNorm stays in eval mode (the
+   warm start folded it into the convolutions, see :mod:`.net`).
 
 Example::
 
@@ -126,6 +126,21 @@ def sample_weights(class_pixels: NDArray[np.int64], options: TrainOptions) -> ND
     return np.asarray(w / w.sum(), dtype=np.float64)
 
 
+def one_cycle(total: int, warmup: float = 0.1, final: float = 0.01) -> Callable[[int], float]:
+    """The learning-rate factor of each step: a linear warm-up over the first ``warmup`` of
+    the ``total`` steps (at least one), then a cosine down to ``final`` (torch's
+    ``OneCycleLR`` fails on runs of a few steps, e.g. one scan)."""
+    rise = max(1, round(warmup * total))
+
+    def factor(step: int) -> float:
+        if step < rise:
+            return (step + 1) / rise
+        t = (step - rise) / max(1, total - rise)
+        return final + (1.0 - final) * 0.5 * (1.0 + math.cos(math.pi * min(t, 1.0)))
+
+    return factor
+
+
 def drawn_pixels(class_pixels: NDArray[np.int64], draw: NDArray[np.float64]) -> NDArray[np.float64]:
     """``(C,)`` expected labeled pixels per class of one image drawn with ``draw``."""
     return np.asarray(draw @ class_pixels, dtype=np.float64)
@@ -196,9 +211,7 @@ def fine_tune(
     drawn = drawn_pixels(data.class_pixels, draw)
     weights = torch.from_numpy(class_weights(drawn, options.weight_power, options.weight_floor))
     opt = torch.optim.AdamW(net.parameters(), lr=options.lr, weight_decay=options.weight_decay)
-    sched = torch.optim.lr_scheduler.OneCycleLR(
-        opt, max_lr=options.lr, total_steps=steps * options.epochs, pct_start=0.1
-    )
+    sched = torch.optim.lr_scheduler.LambdaLR(opt, one_cycle(steps * options.epochs))
     curve: list[EpochStats] = []
     c = data.num_classes
     counts = np.zeros((c, c), np.int64)

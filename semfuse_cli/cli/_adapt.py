@@ -92,7 +92,7 @@ def adapt_command(
     report = result.report
     typer.echo(f"wrote {result.manifest}, {result.out / 'model.onnx'}, {result.card}")
     typer.echo(
-        f"  {report['training']['images']} training images, "
+        f"  {report['training']['scans']} training scans, "
         f"{report['training']['seconds']:.0f} s training, {report['wall_s']:.0f} s in all"
     )
     validation = report["validation"]

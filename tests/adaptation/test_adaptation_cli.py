@@ -47,6 +47,7 @@ def runs(tmp_path: Path) -> dict[str, Path]:
 def test_adapt_writes_a_model_process_can_load(
     runs: dict[str, Path], tiny_manifest: Path, tmp_path: Path, capsys: pytest.CaptureFixture[str]
 ) -> None:
+    write_truth(tmp_path / "f1.ply", SCANS)  # beside f1's log: its pseudo-labels are checked
     out = tmp_path / "model"
     args = ["adapt", str(runs["f1"]), str(runs["f2"]), "-o", str(out), "--base"]
     args += [str(tiny_manifest), "--epochs", "2", "--val", str(runs["f3"]), "-q"]
@@ -60,58 +61,31 @@ def test_adapt_writes_a_model_process_can_load(
     assert model.spec.adapt_normalization and (model.spec.height, model.spec.width) == (16, 64)
     assert model.reliability is not None
     report = json.loads((out / "adapt.json").read_text())
-    # the pseudo-labels: in the camera's view (columns 24-39) the fused labels are the truth
-    classes = report["pseudo_labels"]["classes"]
-    assert classes["building"]["total"] > 0 and classes["person"]["total"] > 0
-    assert report["pseudo_labels"]["with_truth"] is False  # no map beside f1, f2
-    assert [r["images_used"] for r in report["runs"]] == [SCANS, SCANS]
+    # in the camera's view (columns 24-39) the fused labels are the truth, so the
+    # pseudo-labels there are right (boundary voxels of the map may hold another class)
+    pl = report["pseudo_labels"]
+    assert pl["with_truth"] is True
+    for name in ("road", "building", "person"):
+        row = pl["classes"][name]
+        assert row["total"] > 0
+        in_view = [row["precision"][k] for k in ("agreed", "image_only")]
+        assert any(v is not None for v in in_view), name
+        assert all(v is None or v > 0.9 for v in in_view), (name, in_view)
+    assert [r["scans_used"] for r in report["runs"]] == [SCANS, SCANS]
+    assert report["training"]["images"] == 2 * SCANS  # 16 x 64 scans: one phase each
     assert len(report["training"]["curve"]) == 2
     assert report["validation"]["reference"].startswith("annotated map")
     assert set(report["validation"]["sources"]) == {"base", "adapted", "adapted+prior"}
-    # the run's range statistics are the normalization of every channel
+    assert report["reliability_source"].startswith("the --val run")
+    # the training runs' range statistics are the manifest's (both runs are alike)
     assert report["normalization"]["mean"][0] == pytest.approx(
         report["runs"][0]["statistics"]["mean"][0], rel=1e-4
     )
     card = (out / "MODEL_CARD.md").read_text()
     assert "## Pseudo-labels" in card and "## Before / after" in card
     assert "| person | " in card and "semfuse adapt" in card
-    # an existing output needs --overwrite, and then is replaced
+    # an existing output needs --overwrite
     assert "already holds a semfuse adapt output" in _error(args, capsys)
-    code, _, err = _run([*args, "--overwrite", "--epochs", "1"], capsys)
-    assert code == 0, err
-    assert len(json.loads((out / "adapt.json").read_text())["training"]["curve"]) == 1
-
-
-def test_pseudo_label_precision_uses_the_maps_beside_the_logs(
-    runs: dict[str, Path], tiny_manifest: Path, tmp_path: Path, capsys: pytest.CaptureFixture[str]
-) -> None:
-    write_truth(tmp_path / "f1.ply", SCANS)
-    out = tmp_path / "model"
-    code, _, err = _run(
-        [
-            "adapt",
-            str(runs["f1"]),
-            "-o",
-            str(out),
-            "--base",
-            str(tiny_manifest),
-            "--epochs",
-            "1",
-            "-q",
-        ],
-        capsys,
-    )
-    assert code == 0, err
-    report = json.loads((out / "adapt.json").read_text())
-    pl = report["pseudo_labels"]
-    assert pl["with_truth"] is True
-    # the fused labels in view are the truth: every checked pseudo-label in view is right
-    for name in ("road", "building", "person"):
-        assert pl["classes"][name]["precision"]["image_only"] in (None, 1.0) or name
-        agreed = pl["classes"][name]["precision"]
-        assert all(v is None or v > 0.9 for k, v in agreed.items() if k != "propagated"), name
-    assert report["validation"] is None
-    assert "optimistic" in report["reliability_source"]
 
 
 def test_without_torch_adapt_says_how_to_install_it(
@@ -253,3 +227,18 @@ def test_a_base_of_another_kind_is_refused(
         ["adapt", str(runs["f1"]), "-o", str(tmp_path / "m"), "--base", str(manifest)], capsys
     )
     assert "is not a model semfuse adapt can fine-tune" in line and "not the fused classes" in line
+
+
+def test_overwrite_replaces_only_the_outputs_files(tmp_path: Path) -> None:
+    from semfuse_cli.adaptation.output import MARKER, check_output_dir, start_output_dir
+
+    out = tmp_path / "model"
+    check_output_dir(out, overwrite=False)  # a new folder is fine
+    start_output_dir(out)
+    (out / "model.onnx").write_bytes(b"old")
+    (out / "notes.md").write_text("mine")
+    check_output_dir(out, overwrite=True)
+    start_output_dir(out)
+    assert not (out / "model.onnx").exists()  # the earlier output's files are gone
+    assert (out / "notes.md").read_text() == "mine"  # anything else stays
+    assert json.loads((out / MARKER).read_text())["tool"] == "semfuse adapt"

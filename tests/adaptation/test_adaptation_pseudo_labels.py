@@ -66,22 +66,26 @@ def test_selection_follows_each_rule() -> None:
         {2: 0.95},  # 4: confident, but the image said road: no
         {9: 0.75, 0: 0.25},  # 5: person, LiDAR disagrees; bound (0.75-0.15)/0.7 = 0.857
         {9: 0.6, 0: 0.4},  # 6: person, bound (0.6 - 0.15) / 0.7 = 0.64 < 0.7: no
+        # 7: a sure image, a LiDAR unsure by design (0.7 e_k + 0.3 u): 1 - H is 0.51, but
+        # the image's bound (0.72 - 0.15) / 0.7 = 0.81 selects it
+        {11: 0.7 + 0.3 / 15},
     ]
     scores = _scores(rows)
     record = _record(
         scores,
-        lidar=[0, 0, 0, 2, 2, 0, 0],
-        image=[0, 0, 2, 2, 0, 9, 9],
-        fov=[True, False, True, True, True, True, True],
+        lidar=[0, 0, 0, 2, 2, 0, 0, 0],
+        image=[0, 0, 2, 2, 0, 9, 9, 11],
+        fov=[True, False, True, True, True, True, True, True],
     )
     h = record.entropy
     # normalized entropies: 0.75/0.25 (row 5) and 0.6/0.4 (row 6) are confident enough,
     # 0.4/0.3/0.3 is not: the bound decides row 6
     assert h[0] < 1e-4 and max(h[5], h[6]) < 0.3 < h[3]
+    assert 1 - h[7] == pytest.approx(0.51, abs=0.01)
     sel = select_pseudo_labels(record, SelectionRule(min_confidence=0.7, w_img=0.7))
-    assert sel.labels.tolist() == [0, IGNORE, 2, IGNORE, IGNORE, 9, IGNORE]
-    assert sel.agreed.tolist() == [True, False, False, False, False, False, False]
-    assert sel.image_only.tolist() == [False, False, True, False, False, True, False]
+    assert sel.labels.tolist() == [0, IGNORE, 2, IGNORE, IGNORE, 9, IGNORE, 11]
+    assert sel.agreed.tolist() == [True, False, False, False, False, False, False, False]
+    assert sel.image_only.tolist() == [False, False, True, False, False, True, False, True]
 
 
 def test_the_image_bound_uses_the_lidar_mass_it_can_have() -> None:
