@@ -20,12 +20,15 @@ def adapt_command(
             "--base", help="LiDAR manifest to start from (default: the sim set's LiDAR model)."
         ),
     ] = None,
-    epochs: Annotated[int, typer.Option(help="Passes over the training images.")] = 10,
+    epochs: Annotated[
+        int, typer.Option(help="Training epochs (each draws one image per training scan).")
+    ] = 10,
     min_confidence: Annotated[
         float,
         typer.Option(
             "--min-confidence",
-            help="Least 1 - normalized entropy of a fused label to become a pseudo-label.",
+            help="Pseudo-labels: least 1 - normalized entropy of the fused label where the "
+            "LiDAR agrees, least image probability of it where it does not.",
         ),
     ] = 0.7,
     val: Annotated[
