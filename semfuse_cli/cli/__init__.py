@@ -23,6 +23,7 @@ import typer
 import typer.main
 
 from semfuse_cli import __version__
+from semfuse_cli.cli._adapt import adapt_command
 from semfuse_cli.cli._evaluate import evaluate_command, export_app
 from semfuse_cli.cli._export import export_mcap_command, export_rerun_command
 from semfuse_cli.cli._info import info
@@ -45,6 +46,7 @@ app = typer.Typer(
         "  semfuse info run_0.bag run_1.bag --json\n\n"
         "  semfuse simulate flight.mcap --duration 3\n\n"
         "  semfuse models list\n\n"
+        "  semfuse adapt runs/f1 runs/f2 -o my_lidar\n\n"
         "Shell completion: semfuse --install-completion (or --show-completion).\n\n"
     ),
     no_args_is_help=True,
@@ -84,6 +86,7 @@ export_app.command("rerun")(export_rerun_command)
 app.add_typer(export_app, name="export")
 app.command("simulate", help=simulate_command.__doc__)(simulate_command)
 app.add_typer(models_app, name="models")
+app.command("adapt", help=adapt_command.__doc__)(adapt_command)
 
 COMPLETE_VAR = "_SEMFUSE_COMPLETE"
 EXIT_OK = 0
