@@ -50,7 +50,7 @@ def test_fused_beats_lidar_only_and_adaptation_helps(report: EvaluationReport) -
     assert fused > lidar + 0.05  # measured: 0.178 vs 0.101
     assert lidar > raw  # measured: 0.101 vs 0.065
     assert _paper_miou(report, "fused", fov=True) > 3 * _paper_miou(report, "lidar", fov=True)
-    assert _paper_miou(report, "image", fov=True) > 0.35  # measured: 0.454
+    assert _paper_miou(report, "image", fov=True) > 0.35  # measured: 0.449
 
 
 def test_the_real_set_keeps_lidar_only_points_uncertain(
