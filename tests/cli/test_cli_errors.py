@@ -127,14 +127,19 @@ def test_sigterm_and_sighup_stop_any_command_with_130(
 
     signum = getattr(signal, name)
     before = signal.getsignal(signum)
+    # as a shell starts it; an ignored signal (CI's or nohup's SIGHUP) stays ignored, by design
+    signal.signal(signum, signal.SIG_DFL)
 
     def terminated(**_: object) -> None:
         os.kill(os.getpid(), signum)  # arrives while the command runs (or loads)
         raise AssertionError("the signal did not stop the command")
 
     monkeypatch.setattr("semfuse_cli.models.catalog.list_models", terminated)
-    with pytest.raises(SystemExit) as done:
-        main(["models", "list"])
+    try:
+        with pytest.raises(SystemExit) as done:
+            main(["models", "list"])
+        assert signal.getsignal(signum) == signal.SIG_DFL  # the previous handler is back
+    finally:
+        signal.signal(signum, before)
     assert done.value.code == 130
     assert capsys.readouterr().err.strip() == "semfuse: interrupted"
-    assert signal.getsignal(signum) == before  # the previous handler is back
