@@ -101,7 +101,8 @@ def _read_only(assets: Assets, folder: Path, mount: Mount) -> list[Step]:
 
 
 def _simulate_onto(name: str) -> Callable[[Assets, Path, Mount], list[Step]]:
-    return lambda assets, folder, mount: [commands.simulate(mount.path / name)]
+    # A short flight may fit: then success is right; no traceback, no partial files either way.
+    return lambda assets, folder, mount: [commands.simulate(mount.path / name, expect=EITHER)]
 
 
 def _export_onto(fmt: str, leave: int) -> Callable[[Assets, Path, Mount], list[Step]]:

@@ -150,7 +150,10 @@ def _sidecar_traversal(assets: Assets, folder: Path) -> Plan:
     side.write_text(
         side.read_text().replace("map_file: base.ply", "map_file: ../../../../etc/passwd")
     )
-    return Plan([commands.evaluate(run, "-g", gt, expect=EITHER)])
+    # evaluate rewrites the run's own report.html on purpose
+    return Plan(
+        [commands.evaluate(run, "-g", gt, expect=EITHER)], replaceable=(run / "report.html",)
+    )
 
 
 def cases() -> list[Case]:

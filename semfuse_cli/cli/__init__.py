@@ -144,16 +144,18 @@ def main(argv: list[str] | None = None) -> None:
 
 
 def _stop_on_termination() -> dict[int, Any]:
-    """SIGTERM and SIGHUP stop a command as Ctrl-C does (exit 130) from the start, also
-    while it loads; one ignored when semfuse started (``nohup``'s SIGHUP) stays ignored.
+    """SIGINT, SIGTERM and SIGHUP stop a command with exit 130 from the start, also while
+    it loads (and whatever a library set since Python started), as the run's own handlers
+    do (``pipeline/interrupts.py``): SIGINT even where the shell ignored it (a script's
+    background job), SIGHUP not where it was ignored (``nohup``).
     The run installs its own handlers on top (``pipeline/interrupts.py``). Returns the
     handlers replaced."""
     replaced: dict[int, Any] = {}
     if threading.current_thread() is not threading.main_thread():
         return replaced
-    for name in ("SIGTERM", "SIGHUP"):
+    for name in ("SIGINT", "SIGTERM", "SIGHUP"):
         signum = getattr(signal, name, None)
-        if signum is None or signal.getsignal(signum) == signal.SIG_IGN:
+        if signum is None or (name == "SIGHUP" and signal.getsignal(signum) == signal.SIG_IGN):
             continue
         replaced[signum] = signal.signal(signum, _interrupt)
     return replaced

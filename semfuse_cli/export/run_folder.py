@@ -85,6 +85,12 @@ class RunFolder:
         self._set_paths(Path(os.path.abspath(out_dir)))
         root = self.root
         check_inputs_outside(root, inputs)
+        outer = run_folder_of(root.parent)
+        if outer is not None:
+            raise RunFolderError(
+                f"{root} lies inside the run folder {outer}, whose files belong to that run; "
+                "choose an -o outside it."
+            )
         if root.exists() and not root.is_dir():
             raise RunFolderError(f"output path {root} is a file, not a folder; choose a new -o.")
         if root.is_dir() and any(root.iterdir()):
@@ -99,13 +105,15 @@ class RunFolder:
 
     def _reserve(self) -> None:
         """Set aside room for the run's last file: a run that fills its disk still writes
-        ``run.json`` (:meth:`release_reserve` frees the room when it is refused). A disk
-        too full for the reserve itself gets none."""
-        try:
-            with (self.root / RESERVE).open("wb") as f:
-                f.write(bytes(RESERVE_BYTES))
-        except OSError:
-            (self.root / RESERVE).unlink(missing_ok=True)
+        ``run.json`` (:meth:`release_reserve` frees the room when it is refused): 1 MiB, or
+        64 or 16 KiB on a small disk, none on one too full for that."""
+        for size in (RESERVE_BYTES, RESERVE_BYTES // 16, RESERVE_BYTES // 64):
+            try:
+                with (self.root / RESERVE).open("wb") as f:
+                    f.write(bytes(size))
+                return
+            except OSError:  # a small disk: a smaller reserve, or none
+                (self.root / RESERVE).unlink(missing_ok=True)
 
     def release_reserve(self) -> bool:
         """Delete the room :meth:`_reserve` set aside; True when there was some."""

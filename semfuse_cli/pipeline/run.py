@@ -318,6 +318,12 @@ class _Run:
             raise PipelineError(f"{self.log.name} holds no messages; nothing to process.")
         start = first + int(o.start_s * 1e9) if o.start_s is not None else None
         end = first + int(o.end_s * 1e9) if o.end_s is not None else None
+        last = self.log.end_ns
+        if start is not None and last is not None and start > last:
+            raise PipelineError(
+                f"--start {o.start_s:g} s is after the log's end ({(last - first) / 1e9:.1f} s "
+                f"from its start); nothing to process. Choose a start within the log."
+            )
         return start, end
 
     def _select(self) -> TopicSelection:
@@ -377,22 +383,32 @@ class _Run:
         # before the folder exists that leaves nothing behind.
         with DeferredInterrupt() as guard, contextlib.ExitStack() as handles:
             parts = self._prepare(handles)
-            run = RunFolder(out_dir, overwrite=self.options.overwrite, inputs=self.inputs)
             ending = _Ending()
             stages: _Stages | None = None
+            made: RunFolder | None = None
             try:
+                # A signal while the folder is made waits for it: the run then ends
+                # interrupted, with a run.json (raised at the block's end, in this try).
+                with guard.critical():
+                    made = RunFolder(out_dir, overwrite=self.options.overwrite, inputs=self.inputs)
+                run = made
                 # The topics this run used, frozen: a rerun from config.yaml reads the same.
                 frozen = self.config.with_overrides(topics=parts.selection.as_config())
                 write_text_atomic(run.file("config.yaml"), dump_config(frozen))
                 stages = self._stages(run, parts)
                 self._stream(parts, stages, guard)
             except KeyboardInterrupt as err:
+                if made is None:
+                    raise  # before the folder: nothing was made
                 ending.interrupt(err)
                 self.notes.append(
                     f"interrupted ({ending.signal}): the outputs hold the scans finished so far"
                 )
             except BaseException as err:  # written into run.json, then raised (below)
+                if made is None:
+                    raise  # the folder was refused (or could not be made): nothing to say
                 ending.fail(err)
+            run = made
             handles.close()  # the log
             damage = (self.pass2_log and self.pass2_log.damage) or self.log.damage
             if damage:
