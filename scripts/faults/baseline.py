@@ -25,7 +25,11 @@ def _info(assets: Assets, folder: Path) -> Plan:
 
 def _evaluate(assets: Assets, folder: Path) -> Plan:
     run = copy_into(assets.run(), folder)
-    return Plan([commands.evaluate(run, "-g", str(assets.ground_truth()), expect=OK)])
+    # evaluate rewrites the run's own report.html on purpose
+    return Plan(
+        [commands.evaluate(run, "-g", str(assets.ground_truth()), expect=OK)],
+        replaceable=(run / "report.html",),
+    )
 
 
 def _export(assets: Assets, folder: Path) -> Plan:
