@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import contextlib
 import json
+import shutil
 import sqlite3
 from abc import ABC, abstractmethod
 from pathlib import Path
@@ -30,7 +31,7 @@ from rosbags.rosbag2 import WriterError as Bag2WriterError
 from rosbags.typesys.store import Typestore
 
 from semfuse_cli import __version__
-from semfuse_cli.io.atomic import Partial, write_error
+from semfuse_cli.io.atomic import Partial, partial_path, write_error
 from semfuse_cli.io.errors import FileWriteError
 from semfuse_cli.logs._typestores import ros1_store, ros2_store
 from semfuse_cli.logs.errors import LogWriteError
@@ -338,4 +339,17 @@ def open_writer(
         plugin = StoragePlugin.MCAP if ros2_storage == "mcap" else StoragePlugin.SQLITE3
         return _Bag2Writer(target, plugin, overwrite=overwrite)
     except _WRITE_ERRORS as err:
+        _remove_partial(target)
         raise LogWriteError(f"{target}: cannot write: {err}") from err
+    except BaseException:  # Ctrl-C while the writer opened its partial log: none is left
+        _remove_partial(target)
+        raise
+
+
+def _remove_partial(target: Path) -> None:
+    """The partial log a writer that failed to open may have left (file or folder)."""
+    tmp = partial_path(target)
+    if tmp.is_dir() and not tmp.is_symlink():
+        shutil.rmtree(tmp, ignore_errors=True)
+    else:
+        tmp.unlink(missing_ok=True)
