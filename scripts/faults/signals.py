@@ -53,10 +53,12 @@ def _process(
     return Step(base.args, expect, triggers, killed)
 
 
-def _interrupted(triggers: tuple[Trigger, ...]) -> Callable[[Assets, Path], Plan]:
+def _interrupted(
+    triggers: tuple[Trigger, ...], expect: frozenset[int] = INTERRUPTED
+) -> Callable[[Assets, Path], Plan]:
     def build(assets: Assets, folder: Path) -> Plan:
         log = copy_into(assets.long_flight(), folder)
-        step = _process(log, folder, triggers=triggers)
+        step = _process(log, folder, triggers=triggers, expect=expect)
         return Plan([step], process=True, check=no_partials(folder))
 
     return build
@@ -105,8 +107,16 @@ def cases() -> list[Case]:
     for sig_name, sig in SIGNALS.items():
         for moment in MOMENTS:
             what = f"{sig_name.upper()} to process at {moment}"
+            # A signal in the last scans may find the run writing its outputs, which then
+            # finish whole: a complete run (0) is as right as an interrupted one (130).
+            ends = frozenset({0, 130}) if moment == "last-scans" else INTERRUPTED
             out.append(
-                Case(f"{sig_name}-{moment}", "signals", what, _interrupted((_at(moment, sig),)))
+                Case(
+                    f"{sig_name}-{moment}",
+                    "signals",
+                    what,
+                    _interrupted((_at(moment, sig),), ends),
+                )
             )
     twice = (
         _at("mid-run", signal.SIGINT),

@@ -409,12 +409,12 @@ class _Run:
                     raise  # the folder was refused (or could not be made): nothing to say
                 ending.fail(err)
             run = made
-            handles.close()  # the log
-            damage = (self.pass2_log and self.pass2_log.damage) or self.log.damage
-            if damage:
-                self.notes.append(f"damaged log: read up to the damage ({damage})")
             try:
                 with guard.critical():  # the final writes are not cut: they end the run
+                    handles.close()  # the log
+                    damage = (self.pass2_log and self.pass2_log.damage) or self.log.damage
+                    if damage:
+                        self.notes.append(f"damaged log: read up to the damage ({damage})")
                     self._finish(run, parts, stages, ending)
             except KeyboardInterrupt:
                 pass  # it came while the outputs were finished; they were, whole
