@@ -73,8 +73,9 @@ class WorkingSet:
 
     @property
     def spilled(self) -> bool:
-        """Whether any voxels have ever been written to a tile file."""
-        return self.row_ids.active
+        """Whether any voxels have ever been written to a tile file (tiles without voxels
+        leave memory without one)."""
+        return self.tiles_written > 0
 
     @property
     def nbytes(self) -> int:
@@ -189,6 +190,9 @@ class WorkingSet:
         row_tiles = _tiles.tile_codes(keys, self.tile_voxels)
         pos = np.minimum(np.searchsorted(codes, row_tiles), codes.shape[0] - 1)
         leaving = codes[pos] == row_tiles
+        if not leaving.any():  # tiles a scan's box met but no voxel lies in: no files
+            self.spilled_out(codes, np.zeros(codes.shape[0], np.int64))
+            return
         if not self.row_ids.active:
             self.row_ids.start(size)
         ids = self.row_ids.view(size)

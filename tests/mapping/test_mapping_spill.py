@@ -373,3 +373,21 @@ def test_an_empty_map_streams_to_empty_files(tmp_path: Path) -> None:
     empty.save_npz(tmp_path / "memory.npz")
     write_map_npz_streamed(MemoryTiles(empty), tmp_path / "view.npz")
     assert (tmp_path / "view.npz").read_bytes() == (tmp_path / "memory.npz").read_bytes()
+
+
+def test_tiles_without_voxels_leave_memory_without_a_file(tmp_path: Path) -> None:
+    from semfuse_cli.mapping import _tiles
+
+    rng = np.random.default_rng(5)
+    voxel_map = SemanticVoxelMap(C, CONFIGS[0], spill_dir=tmp_path / "tiles")
+    corners = np.array([[0.0, 0.0, 0.0], [12.0, 12.0, 12.0]])  # a box of mostly empty tiles
+    xyz = (corners[rng.integers(0, 2, 200)] + rng.uniform(-1, 1, (200, 3))).astype(np.float32)
+    voxel_map.integrate(xyz, rng.dirichlet(np.ones(C), 200).astype(np.float32), 0)
+    working = voxel_map._working
+    assert working is not None
+    full = np.unique(_tiles.tile_codes(voxel_map._store["keys"][: voxel_map._store.size], 6))
+    empty = np.setdiff1d(working.codes, full)
+    assert empty.size > 20
+    working.spill(empty, voxel_map._store, voxel_map._index, voxel_map._window)
+    assert not voxel_map.spilled and not (tmp_path / "tiles").exists()
+    assert int(working.resident.sum()) == working.codes.shape[0] - empty.shape[0]
