@@ -111,9 +111,9 @@ def write_map_ply_chunks(
     colors: NDArray[np.uint8] | None = None,
     position: Position = "center",
 ) -> int:
-    """:func:`write_map_ply` of a snapshot given as consecutive chunks (:data:`PLY_CHUNK`
-    voxels per chunk but the last, for the same bytes), e.g. streamed from tiles; returns
-    the number of voxels written.
+    """:func:`write_map_ply` of a snapshot given as consecutive chunks of any sizes (a vertex
+    depends on its voxel alone), e.g. streamed from tiles; returns the number of voxels
+    written.
 
     Args:
         count: the voxels the chunks hold in all; ``None`` when not known beforehand: the

@@ -28,7 +28,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from semfuse_cli.io.atomic import atomic_write
-from semfuse_cli.mapping import _readout, _tiles, ply
+from semfuse_cli.mapping import _readout, _tiles
 from semfuse_cli.mapping._readout import estimate, has_evidence, require_horizon, snapshot_part
 from semfuse_cli.mapping._store import columns
 from semfuse_cli.mapping._window import WindowEvidence
@@ -40,9 +40,9 @@ from semfuse_cli.mapping.stored import StoredMap
 
 Columns = dict[str, NDArray[Any]]
 #: Most voxels read into one block of a slab (unless one x-plane alone holds more).
-BLOCK_ROWS = 1 << 18
+BLOCK_ROWS = 1 << 16
 _STATS = ("keys", "mean", "num_points", "num_scans", "first_scan", "last_scan")
-_COPY_BYTES = 16 << 20
+_COPY_BYTES = 1 << 20
 
 
 # ----------------------------------------------------------------------------- key order
@@ -71,11 +71,15 @@ def key_blocks(
                 if off[xb] > off[xa]
             ]
             if len(parts) == 1:  # one tile's range is sorted already
-                yield parts[0]
+                yield parts.pop()
                 continue
             block = {name: np.concatenate([p[name] for p in parts]) for name in wanted}
+            del parts  # one copy of the block at a time, also while it is out
             order = np.argsort(block["keys"])
-            yield {name: values[order] for name, values in block.items()}
+            for name in wanted:
+                block[name] = block[name][order]
+            yield block
+            del block
 
 
 def _plane_ranges(per_plane: NDArray[np.int64], budget: int) -> list[tuple[int, int]]:
@@ -106,10 +110,14 @@ class _Chunker:
             self._rows += rows
         while self._rows >= self.size:
             whole = self._joined()
-            yield {name: v[: self.size] for name, v in whole.items()}
-            rest = {name: v[self.size :] for name, v in whole.items()}
             self._rows -= self.size
-            self._held = [rest] if self._rows else []
+            # Copies, so that neither the chunk nor the rest keeps the joined block alive.
+            self._held = [{name: v[self.size :].copy() for name, v in whole.items()}]
+            chunk = {name: v[: self.size].copy() for name, v in whole.items()}
+            del whole
+            yield chunk
+        if not self._rows:
+            self._held = []
 
     def flush(self) -> Iterator[Columns]:
         if self._rows:
@@ -141,8 +149,11 @@ def snapshot_parts(source: StoredMap, horizon: Horizon) -> Iterator[VoxelSnapsho
     chunker = _Chunker(_readout.CHUNK_ROWS)
     for block in key_blocks(source, names):
         keep = has_evidence(horizon, block["num_folded"] if long else None, evidence, block["keys"])
-        for chunk in chunker.add({name: v[keep] for name, v in block.items()}):
+        kept = {name: v[keep] for name, v in block.items()}
+        del block
+        for chunk in chunker.add(kept):
             yield _part(source, horizon, evidence, chunk)
+        del kept
     for chunk in chunker.flush():
         yield _part(source, horizon, evidence, chunk)
 
@@ -180,21 +191,10 @@ def write_map_ply_streamed(
         MapFileError: a damaged tile, or the file cannot be written.
     """
     require_horizon(source.config, horizon)
-
-    def chunks() -> Iterator[VoxelSnapshot]:
-        held: list[VoxelSnapshot] = []
-        rows = 0
-        for part in snapshot_parts(source, horizon):
-            held.append(part)
-            rows += part.num_voxels
-            if rows >= ply.PLY_CHUNK:  # a multiple of CHUNK_ROWS
-                yield _joined(held)
-                held, rows = [], 0
-        if held:
-            yield _joined(held)
-
+    # One PLY block per snapshot part: a vertex depends on its voxel alone (unlike the
+    # read-out, whose chunks must equal the in-memory ones), so any blocks give these bytes.
     return write_map_ply_chunks(
-        chunks(),
+        snapshot_parts(source, horizon),
         None,
         path,
         num_classes=source.num_classes,
@@ -203,13 +203,6 @@ def write_map_ply_streamed(
         colors=colors,
         position=position,
     )
-
-
-def _joined(parts: list[VoxelSnapshot]) -> VoxelSnapshot:
-    from semfuse_cli.mapping._readout import concatenate
-
-    first = parts[0]
-    return concatenate(parts, first.horizon, first.voxel_size, first.num_classes)
 
 
 # ----------------------------------------------------------------------------- npz
