@@ -251,6 +251,10 @@ def test_report_renders_in_headless_chromium(run_dir: Path, tmp_path: Path) -> N
         pytest.skip("no Chromium on PATH (Debian: apt-get install chromium)")
     shot = tmp_path / "report.png"
     check = checker.check_report(run_dir, chromium, screenshot=shot)
+    if check.videos and not (check.played_s or 0.0) > 0.1:
+        # Chromium's media pipeline may not start within its virtual-time budget on a
+        # busy machine (seen under load 7+): one more try before the video counts as dead.
+        check = checker.check_report(run_dir, chromium, screenshot=shot)
     assert check.errors == [] and check.console == []
     assert check.images and all(w > 100 and h > 100 for w, h in check.images)
     assert check.videos == 4 and check.played_s > 0.1
