@@ -14,94 +14,67 @@ Every choice carries its reason (:class:`RoleChoice`), which ``semfuse info`` pr
 
 from __future__ import annotations
 
-import re
-from collections.abc import Iterable, Mapping, Sequence
+from collections.abc import Iterable, Mapping
 from dataclasses import dataclass, fields
 
 from semfuse_cli.errors import ConfigError
 from semfuse_cli.logs.records import TopicSummary
 from semfuse_cli.logs.roles import TF_TYPES, Role, topic_roles
+from semfuse_cli.pipeline.camera_choice import Pool, choose_cameras, with_depths
+from semfuse_cli.pipeline.cameras import (
+    CameraTopics,
+    check_shared_depth,
+    filter_named,
+    named,
+    with_keys,
+)
 from semfuse_cli.pipeline.errors import TopicSelectionError
-
-#: ``topics.ROLE: none`` (or ``--no-ROLE``, ``-t ROLE=none``): the run does without it.
-NONE = "none"
-#: The ``topics`` keys, in the order they are chosen.
-TOPIC_KEYS: tuple[str, ...] = (
-    "lidar",
-    "rgb",
-    "rgb_info",
-    "depth",
-    "thermal",
-    "thermal_info",
-    "odometry",
+from semfuse_cli.pipeline.ranking import (
+    CAMERAS,
+    NONE,
+    OFF_FLAGS,
+    TOPIC_KEYS,
+    off_reason,
+    pick,
 )
-#: Roles a run can do without, and the flag that says so.
-OFF_FLAGS: Mapping[str, str] = {
-    "rgb": "--no-rgb",
-    "depth": "--no-depth",
-    "thermal": "--no-thermal",
-    "odometry": "--no-odometry",
-}
 
-# Higher is better; the first matching pattern of a role gives a topic its rank.
-_PREFERENCES: Mapping[Role, Sequence[str]] = {
-    Role.LIDAR: (
-        r"^/ouster/points$",
-        r"^/os_cloud_node/points$",
-        r"velodyne_points",
-        r"^/points$",
-        r"lidar.*points|points.*lidar",
-        r"points",
-        r"lidar",
-    ),
-    Role.RGB: (
-        r"color/image_raw$",
-        r"color/image_raw/compressed$",
-        r"color",
-        r"rgb",
-        r"front(/|$)",
-        r"front",
-        r"image_rect_color",
-        r"image",
-    ),
-    Role.DEPTH: (r"aligned_depth_to_color", r"depth/image_rect_raw", r"depth"),
-    Role.THERMAL: (r"thermal/image_raw$", r"thermal", r"lwir", r"flir", r"image"),
-    Role.ODOMETRY: (r"^/odom$", r"odometry", r"odom", r"pose"),
-}
-_SENSORS: tuple[tuple[str, Role], ...] = (
-    ("lidar", Role.LIDAR),
-    ("rgb", Role.RGB),
-    ("depth", Role.DEPTH),
-    ("thermal", Role.THERMAL),
-    ("odometry", Role.ODOMETRY),
-)
-_CAMERAS = {"rgb": "rgb_info", "thermal": "thermal_info"}
-_TYPE_NAMES = {
-    Role.LIDAR: "PointCloud2",
-    Role.RGB: "image",
-    Role.DEPTH: "depth image",
-    Role.THERMAL: "thermal image",
-    Role.ODOMETRY: "odometry",
-}
+__all__ = ["NONE", "OFF_FLAGS", "TOPIC_KEYS", "TopicConfig", "TopicSelection", "select_topics"]
+
+CAMERA_KEYS: tuple[str, ...] = ("rgb", "rgb_info", "depth", "thermal", "thermal_info")
+TopicValue = str | tuple[str, ...] | None
 
 
 @dataclass(frozen=True, slots=True)
 class TopicConfig:
     """The ``topics`` config section: per role a topic name, ``none`` (the run does
-    without it), or None to choose automatically."""
+    without it), or None to choose automatically.
+
+    The camera keys (:data:`CAMERA_KEYS`) take a list too: ``rgb: [/a/image, /b/image]``
+    uses those two cameras; ``rgb_info`` and ``depth`` lists pair with ``rgb`` by position
+    (``none`` for a camera without depth). ``cameras``: the names of the cameras to use
+    (null: every camera with a calibration; ``semfuse info`` lists the names).
+    """
 
     lidar: str | None = None
-    rgb: str | None = None
-    rgb_info: str | None = None
-    depth: str | None = None
-    thermal: str | None = None
-    thermal_info: str | None = None
+    rgb: TopicValue = None
+    rgb_info: TopicValue = None
+    depth: TopicValue = None
+    thermal: TopicValue = None
+    thermal_info: TopicValue = None
     odometry: str | None = None
+    cameras: tuple[str, ...] | None = None
 
     def __post_init__(self) -> None:
         for f in fields(self):
             value = getattr(self, f.name)
-            if value is not None and not (isinstance(value, str) and value.strip()):
+            if isinstance(value, list):
+                value = tuple(value)
+                object.__setattr__(self, f.name, value)
+            if f.name == "cameras":
+                _check_names(value)
+            elif isinstance(value, tuple) and f.name in CAMERA_KEYS:
+                _check_list(f.name, value)
+            elif value is not None and not (isinstance(value, str) and value.strip()):
                 raise ConfigError(
                     f"topics.{f.name} must be a topic name, 'none' (run without it) or null "
                     f"(choose automatically), got {value!r}."
@@ -109,11 +82,42 @@ class TopicConfig:
 
     def is_off(self, key: str) -> bool:
         """True when the role is turned off (its camera's info goes with a camera)."""
-        value: str | None = getattr(self, key)
+        value = getattr(self, key)
         if value == NONE:
             return True
-        camera = next((c for c, info in _CAMERAS.items() if info == key), None)
+        camera = next((c for c, info in CAMERAS.items() if info == key), None)
         return camera is not None and getattr(self, camera) == NONE
+
+    def named(self, key: str) -> tuple[str, ...] | None:
+        """The topics named for ``key`` (None: chosen automatically, or off)."""
+        value = getattr(self, key)
+        if value is None or value == NONE:
+            return None
+        return value if isinstance(value, tuple) else (value,)
+
+
+def _check_list(key: str, value: tuple[object, ...]) -> None:
+    bad = [v for v in value if not (isinstance(v, str) and v.strip())]
+    if not value or bad or (key in CAMERAS and NONE in value):
+        what = "topic names" if key in CAMERAS else "topic names or 'none'"
+        raise ConfigError(
+            f"topics.{key} as a list must hold one or more {what}, one per camera, got "
+            f"{list(value)!r}."
+        )
+
+
+def _check_names(value: object) -> None:
+    if value is None:
+        return
+    if (
+        not isinstance(value, tuple)
+        or not value
+        or not all(isinstance(v, str) and v.strip() for v in value)
+    ):
+        raise ConfigError(
+            f"topics.cameras must be a list of camera names (`semfuse info` lists them) or "
+            f"null (every camera), got {value!r}."
+        )
 
 
 @dataclass(frozen=True, slots=True)
@@ -128,7 +132,11 @@ class RoleChoice:
 @dataclass(frozen=True, slots=True)
 class TopicSelection:
     """The chosen topic per role (None: the log has none, or it is turned off), what was
-    left out and why, and the reason for every choice."""
+    left out and why, and the reason for every choice.
+
+    ``rgb``, ``rgb_info``, ``depth``, ``thermal``, ``thermal_info`` are the first camera
+    of each kind; ``cameras`` holds every camera of the run (those first ones included).
+    """
 
     lidar: str | None
     rgb: str | None
@@ -140,28 +148,45 @@ class TopicSelection:
     tf: tuple[str, ...]
     skipped: tuple[str, ...]  # one line per unused candidate or missing modality
     choices: tuple[RoleChoice, ...] = ()
+    cameras: tuple[CameraTopics, ...] = ()
 
     def as_dict(self) -> dict[str, object]:
-        """``run.json``'s ``topics``: the topic per role, tf, skipped and the reasons."""
+        """``run.json``'s ``topics``: the topic per role, the cameras, tf, skipped and the
+        reasons."""
         out: dict[str, object] = {key: getattr(self, key) for key in TOPIC_KEYS}
+        out["cameras"] = [c.as_dict() for c in self.cameras]
         out["tf"] = list(self.tf)
         out["skipped"] = list(self.skipped)
         out["reasons"] = {c.key: c.reason for c in self.choices}
         return out
 
+    def of_kind(self, kind: str) -> tuple[CameraTopics, ...]:
+        """The cameras of one kind (``rgb``, ``thermal``), the first one first."""
+        return tuple(c for c in self.cameras if c.kind == kind)
+
     def as_config(self) -> TopicConfig:
         """The topics this selection used, frozen: ``none`` where a role has no topic (so
-        that a rerun from ``config.yaml`` chooses the same)."""
-        return TopicConfig(**{key: getattr(self, key) or NONE for key in TOPIC_KEYS})
+        that a rerun from ``config.yaml`` chooses the same); lists for several cameras."""
+        values: dict[str, TopicValue] = {key: getattr(self, key) or NONE for key in TOPIC_KEYS}
+        for kind, info in CAMERAS.items():
+            cams = self.of_kind(kind)
+            if len(cams) > 1:
+                values[kind] = tuple(c.image for c in cams)
+                values[info] = tuple(c.info for c in cams)
+                if kind == "rgb":
+                    values["depth"] = tuple(c.depth or NONE for c in cams)
+        return TopicConfig(**values)  # type: ignore[arg-type]
 
 
-def parse_topic_flags(items: Iterable[str]) -> dict[str, str]:
-    """``-t ROLE=TOPIC`` values (``ROLE=none`` turns it off) as ``{role: topic}``.
+def parse_topic_flags(items: Iterable[str]) -> dict[str, str | tuple[str, ...]]:
+    """``-t ROLE=TOPIC`` values (``ROLE=none`` turns it off) as ``{role: topic}``; a camera
+    key given more than once names several cameras (a tuple); ``-t cameras=A,B`` names
+    the cameras to use.
 
     Raises:
-        ConfigError: no ``=``, an unknown role, or a role given twice.
+        ConfigError: no ``=``, an unknown role, or a single-stream role given twice.
     """
-    out: dict[str, str] = {}
+    out: dict[str, str | tuple[str, ...]] = {}
     for item in items:
         key, sep, topic = item.partition("=")
         key, topic = key.strip(), topic.strip()
@@ -169,88 +194,25 @@ def parse_topic_flags(items: Iterable[str]) -> dict[str, str]:
             raise ConfigError(
                 f"--topic takes ROLE=TOPIC (e.g. --topic rgb=/camera/image_raw), got {item!r}."
             )
+        if key == "cameras":
+            out[key] = tuple(n.strip() for n in topic.split(",") if n.strip())
+            continue
         if key not in TOPIC_KEYS:
             raise ConfigError(
-                f"--topic {item}: {key!r} is no role; the roles are {', '.join(TOPIC_KEYS)}."
+                f"--topic {item}: {key!r} is no role; the roles are "
+                f"{', '.join(TOPIC_KEYS)} and cameras."
             )
-        if key in out:
+        if key in out and key not in CAMERA_KEYS:
             raise ConfigError(
                 f"--topic {key}= is given twice ({out[key]} and {topic}); a run takes one "
                 f"{key} topic."
             )
-        out[key] = topic
+        if key in out:
+            before = out[key]
+            out[key] = (*(before if isinstance(before, tuple) else (before,)), topic)
+        else:
+            out[key] = topic
     return out
-
-
-def _rank(topic: str, role: Role) -> int:
-    patterns = _PREFERENCES.get(role, ())
-    for i, pattern in enumerate(patterns):
-        if re.search(pattern, topic, re.IGNORECASE):
-            return len(patterns) - i
-    return 0
-
-
-def _namespace(topic: str) -> str:
-    """``/cam/color/image_raw/compressed`` -> ``/cam/color``."""
-    parts = topic.rstrip("/").split("/")
-    while parts and parts[-1] in (
-        "compressed",
-        "compressedDepth",
-        "image_raw",
-        "image_rect",
-        "image_rect_color",
-        "image_rect_raw",
-        "image_color",
-        "image_rect_compressed",
-        "image",
-        "theora",
-    ):
-        parts.pop()
-    return "/".join(parts)
-
-
-def _off_reason(key: str) -> str:
-    flag = OFF_FLAGS.get(key)
-    return f"turned off ({flag + ' or ' if flag else ''}topics.{key}: none)"
-
-
-def _off_hint(key: str) -> str:
-    flag = OFF_FLAGS.get(key)
-    return f", or run without it with {flag}" if flag else ""
-
-
-def _pick(role: Role, candidates: list[str], key: str) -> tuple[str | None, list[str], str]:
-    """The best candidate, the others and the reason; a tie raises with the candidates
-    and a hint."""
-    what = _TYPE_NAMES.get(role, role.value)
-    if not candidates:
-        return None, [], f"no {what} topic in the log"
-    ranked = sorted(candidates, key=lambda t: (-_rank(t, role), t))
-    best = _rank(ranked[0], role)
-    tied = [t for t in ranked if _rank(t, role) == best]
-    if len(tied) > 1:
-        raise TopicSelectionError(
-            f"several topics can be the {key} input: {', '.join(tied)}; pick one with "
-            f"--topic {key}=TOPIC (or 'topics: {{{key}: TOPIC}}' in the config)"
-            f"{_off_hint(key)}"
-        )
-    if len(ranked) == 1:
-        return ranked[0], [], f"the only {what} topic"
-    return ranked[0], ranked[1:], f"the best-known name of {len(ranked)} {what} topics"
-
-
-def _camera_info(image: str | None, infos: Sequence[str]) -> str | None:
-    if image is None:
-        return None
-    namespace = _namespace(image)
-    # Walk up the namespace: /a/b/color -> /a/b/color/camera_info, /a/b/camera_info, ...
-    parts = namespace.split("/")
-    while parts:
-        candidate = "/".join([*parts, "camera_info"])
-        if candidate in infos:
-            return candidate
-        parts.pop()
-    return None
 
 
 def _candidates(
@@ -274,7 +236,7 @@ def select_topics(
     encodings: Mapping[str, str] | None = None,
     config: TopicConfig | None = None,
 ) -> TopicSelection:
-    """Choose the topic of every sensor role in a log.
+    """Choose the topic of every sensor role in a log, and its cameras.
 
     Args:
         topics: the log's topics (``log.topics``).
@@ -287,77 +249,61 @@ def select_topics(
     encodings = encodings or {}
     by_role, skipped = _candidates(topics, encodings)
     for key in TOPIC_KEYS:
-        value = getattr(config, key)
-        if value is not None and value != NONE:
-            _check_explicit(key, value, topics)
-    infos = by_role.get(Role.CAMERA_INFO, [])
-    chosen: dict[str, str | None] = {}
-    choices: list[RoleChoice] = []
-    for key, role in _SENSORS:
-        explicit = getattr(config, key)
-        candidates = [t for t in by_role.get(role, []) if t not in chosen.values()]
-        if config.is_off(key):
-            pick, rest, reason = None, [], _off_reason(key)
-            skipped.append(f"{key}: turned off")
-        elif explicit is not None:
-            pick, rest, reason = explicit, [t for t in candidates if t != explicit], "named"
-        else:
-            if key in _CAMERAS and not getattr(config, _CAMERAS[key]):
-                # An image without a CameraInfo beside it cannot be projected: no camera.
-                lone = [t for t in candidates if _camera_info(t, infos) is None]
-                skipped.extend(
-                    f"{key}: {t} not used: no CameraInfo topic beside it (name one with "
-                    f"--topic {_CAMERAS[key]}=TOPIC to use it)"
-                    for t in lone
-                )
-                candidates = [t for t in candidates if t not in lone]
-            pick, rest, reason = _pick(role, candidates, key)
-            if pick is None:
-                skipped.append(f"{key}: no topic in the log")
-        chosen[key] = pick
-        choices.append(RoleChoice(key, pick, reason))
-        skipped.extend(
-            f"{key}: {t} not used (one {key} stream per run)"
-            for t in rest
-            if t not in chosen.values()
-        )
-    for camera, info_key in _CAMERAS.items():
-        info, reason = _info_choice(config, camera, info_key, chosen[camera], infos)
-        chosen[info_key] = info
-        choices.append(RoleChoice(info_key, info, reason))
+        for value in config.named(key) or ():
+            if value != NONE:
+                _check_explicit(key, value, topics)
+    pool = Pool(by_role, by_role.get(Role.CAMERA_INFO, []), skipped=skipped)
+    lidar = _choose_single(config, "lidar", Role.LIDAR, pool)
+    ambiguous = {t for t in by_role.get(Role.RGB, []) if t in by_role.get(Role.THERMAL, [])}
+    rgb = with_depths(config, choose_cameras(config, "rgb", pool, ambiguous), pool)
+    thermal = choose_cameras(config, "thermal", pool)
+    odometry = _choose_single(config, "odometry", Role.ODOMETRY, pool)
+    choices = [RoleChoice(*c) for c in pool.choices]
+    found = named([*rgb, *thermal])
+    cameras = with_keys(filter_named(found, config.cameras))
+    check_shared_depth(cameras)
+    kept = {c.name for c in cameras}
+    skipped.extend(
+        f"{c.kind}: {c.image} not used (camera {c.name} is not in topics.cameras)"
+        for c in found
+        if c.name not in kept
+    )
+    rgb0 = next((c for c in cameras if c.kind == "rgb"), None)
+    thermal0 = next((c for c in cameras if c.kind == "thermal"), None)
     order = {key: i for i, key in enumerate(TOPIC_KEYS)}
     return TopicSelection(
-        lidar=chosen["lidar"],
-        rgb=chosen["rgb"],
-        rgb_info=chosen["rgb_info"],
-        depth=chosen["depth"],
-        thermal=chosen["thermal"],
-        thermal_info=chosen["thermal_info"],
-        odometry=chosen["odometry"],
+        lidar=lidar,
+        rgb=rgb0.image if rgb0 else None,
+        rgb_info=rgb0.info if rgb0 else None,
+        depth=rgb0.depth if rgb0 else None,
+        thermal=thermal0.image if thermal0 else None,
+        thermal_info=thermal0.info if thermal0 else None,
+        odometry=odometry,
         tf=tuple(sorted(by_role.get(Role.TF, []))),
         skipped=tuple(skipped),
         choices=tuple(sorted(choices, key=lambda c: order[c.key])),
+        cameras=cameras,
     )
 
 
-def _info_choice(
-    config: TopicConfig, camera: str, key: str, image: str | None, infos: Sequence[str]
-) -> tuple[str | None, str]:
-    """The CameraInfo topic of a chosen camera and why; an error for a named image
-    without one."""
-    if image is None:
-        return None, f"no {camera} camera"
-    named = getattr(config, key)
-    if named is not None and named != NONE:
-        return named, "named"
-    info = _camera_info(image, infos)
-    if info is None:
-        raise TopicSelectionError(
-            f"the {camera} topic {image} has no CameraInfo topic beside it "
-            f"(found: {', '.join(infos) or 'none'}); name it with --topic {key}=TOPIC, "
-            f"or run without that camera with {OFF_FLAGS[camera]}"
-        )
-    return info, f"beside {image}"
+def _choose_single(config: TopicConfig, key: str, role: Role, pool: Pool) -> str | None:
+    """The topic of a one-stream role (``lidar``, ``odometry``)."""
+    explicit = getattr(config, key)
+    candidates, skipped = pool.free(role), pool.skipped
+    if config.is_off(key):
+        chosen, rest, reason = None, [], off_reason(key)
+        skipped.append(f"{key}: turned off")
+    elif explicit is not None:
+        chosen, rest, reason = explicit, [t for t in candidates if t != explicit], "named"
+    else:
+        chosen, rest, reason = pick(role, candidates, key)
+        if chosen is None:
+            skipped.append(f"{key}: no topic in the log")
+    pool.choices.append((key, chosen, reason))
+    skipped.extend(f"{key}: {t} not used (one {key} stream per run)" for t in rest)
+    if chosen is not None:
+        pool.taken.add(chosen)
+    return chosen
 
 
 _KEY_ROLES: Mapping[str, Role] = {

@@ -173,8 +173,10 @@ def test_topic_flags_and_off_switches() -> None:
         apply_topic_flags(ProcessConfig(), ["rgb=/cam"], ["rgb"])
     with pytest.raises(ConfigError, match=r"'camera' is no role; the roles are lidar, rgb"):
         apply_topic_flags(ProcessConfig(), ["camera=/cam"])
-    with pytest.raises(ConfigError, match=r"--topic rgb= is given twice"):
-        apply_topic_flags(ProcessConfig(), ["rgb=/a", "rgb=/b"])
+    with pytest.raises(ConfigError, match=r"--topic lidar= is given twice"):
+        apply_topic_flags(ProcessConfig(), ["lidar=/a", "lidar=/b"])
+    two = apply_topic_flags(ProcessConfig(), ["rgb=/a/image", "rgb=/b/image", "cameras=a,b"])
+    assert two.topics.rgb == ("/a/image", "/b/image") and two.topics.cameras == ("a", "b")
     with pytest.raises(ConfigError, match=r"--topic takes ROLE=TOPIC"):
         apply_topic_flags(ProcessConfig(), ["/camera/image_raw"])
 

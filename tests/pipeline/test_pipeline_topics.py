@@ -140,18 +140,32 @@ def test_ros1_tf_type_has_the_tf_role() -> None:
     assert select_topics(topics).tf == ("/tf",)
 
 
-def test_nuscenes_front_camera_is_preferred() -> None:
+def test_nuscenes_uses_all_six_cameras_front_first() -> None:
     path = REAL / "nuscenes_sample.mcap"
     if not path.exists():
         pytest.skip(f"real recording {path} not found")
     with open_log(path) as log:
-        sel = select_topics(log.topics)
+        topics = log.topics
+    sel = select_topics(topics)
     assert sel.lidar == "/LIDAR_TOP"
     assert sel.rgb == "/CAM_FRONT/image_rect_compressed"
     assert sel.rgb_info == "/CAM_FRONT/camera_info"
     assert sel.thermal is None and sel.depth is None and sel.odometry == "/odom"
-    unused = [s for s in sel.skipped if s.startswith("rgb: ")]
-    assert len(unused) == 5
+    assert [c.name for c in sel.cameras] == [
+        "CAM_FRONT",
+        "CAM_FRONT_LEFT",
+        "CAM_FRONT_RIGHT",
+        "CAM_BACK",
+        "CAM_BACK_LEFT",
+        "CAM_BACK_RIGHT",
+    ]
+    assert [c.key for c in sel.cameras][:2] == ["rgb", "rgb@CAM_FRONT_LEFT"]
+    assert not [s for s in sel.skipped if s.startswith("rgb: ")]
+    frozen = sel.as_config()
+    assert isinstance(frozen.rgb, tuple) and len(frozen.rgb) == 6
+    assert select_topics(topics, config=frozen).cameras == sel.cameras
+    two = select_topics(topics, config=TopicConfig(cameras=("CAM_BACK", "CAM_FRONT")))
+    assert [(c.name, c.key) for c in two.cameras] == [("CAM_FRONT", "rgb"), ("CAM_BACK", "rgb@CAM_BACK")]
 
 
 def test_bundled_sample_flight() -> None:
