@@ -370,7 +370,7 @@ def apply_topic_flags(
             turns off.
     """
     named = parse_topic_flags(topics)
-    changes: dict[str, str] = dict(named)
+    changes: dict[str, Any] = dict(named)
     for role in off:
         if named.get(role, NONE) != NONE:
             raise ConfigError(

@@ -42,12 +42,14 @@ class LogContext:
         poses: number of odometry messages read.
         notes: what pass 1 decided or could not use (a default base frame, a static rig,
             calibration changes, header stamps far from the log times).
-        rgb_calibration, thermal_calibration: every calibration of each camera over the
-            log (each from its stamp on), or None.
+        rgb_calibration, thermal_calibration: every calibration of the first RGB and
+            thermal camera over the log (each from its stamp on), or None.
         static_rig: why the trajectory is constant (``single pose``, ``no odometry``), or
             None for a moving platform.
         clock: header stamp minus log time per topic, seconds (the median of its first
             messages).
+        cameras: every camera's calibrations by camera name (the first ones included).
+        skipped_cameras: cameras left out because their CameraInfo topic has no message.
     """
 
     trajectory: Trajectory | None
@@ -60,15 +62,21 @@ class LogContext:
     thermal_calibration: CalibrationTimeline | None = None
     static_rig: str | None = None
     clock: Mapping[str, float] = field(default_factory=dict)
+    cameras: Mapping[str, CalibrationTimeline] = field(default_factory=dict)
+    skipped_cameras: tuple[str, ...] = ()
 
     @property
     def camera_infos(self) -> dict[str, CameraInfo]:
         """CameraInfo by camera frame id (what the synchronizers check frames against)."""
+        if self.cameras:
+            return {t.first.frame_id: t.first for t in self.cameras.values()}
         return {i.frame_id: i for i in (self.rgb_info, self.thermal_info) if i is not None}
 
     @property
     def calibrations(self) -> tuple[CalibrationTimeline, ...]:
         """Every camera's calibrations over the log."""
+        if self.cameras:
+            return tuple(self.cameras.values())
         found = (self.rgb_calibration, self.thermal_calibration)
         return tuple(t for t in found if t is not None)
 
@@ -185,9 +193,10 @@ def read_context(
     ``headers``: the first headers of the sensor topics (:func:`header_samples`), for the
     LiDAR's frame and the clock notes.
     """
-    wanted = [
-        t for t in (selection.odometry, selection.rgb_info, selection.thermal_info) if t is not None
+    infos_wanted = [c.info for c in selection.cameras] or [
+        t for t in (selection.rgb_info, selection.thermal_info) if t is not None
     ]
+    wanted = [*([selection.odometry] if selection.odometry else []), *infos_wanted]
     lidar = selection.lidar if sample is not None and sample.count > 0 else None
     picked = None
     if lidar is not None and sample is not None:
@@ -252,22 +261,12 @@ def read_context(
         f"time(s) during the log; each value applies from its stamp on"
         for c in tf.static_changes
     ]
-    timelines: dict[str, CalibrationTimeline | None] = {}
-    for key, topic in (("rgb_info", selection.rgb_info), ("thermal_info", selection.thermal_info)):
-        if topic is not None and topic not in infos:
-            raise PipelineError(
-                f"{log.name}: the camera info topic {topic} ({key}) has no message; "
-                "record it or give the intrinsics in the config"
-            )
-        timeline = CalibrationTimeline.from_infos(infos[topic]) if topic is not None else None
-        timelines[key] = timeline
-        if timeline is not None and timeline.changes:
-            notes.append(
-                f"{key} {topic}: the calibration changes {timeline.changes} time(s) during "
-                "the log; each frame is projected with the one in effect at its stamp"
-            )
+    cameras, skipped = _calibrations(log, selection, infos, notes)
     notes += clock_notes(headers, selection)
-    rgb, thermal = timelines["rgb_info"], timelines["thermal_info"]
+    rgb = next((cameras[c.name] for c in selection.of_kind("rgb") if c.name in cameras), None)
+    thermal = next(
+        (cameras[c.name] for c in selection.of_kind("thermal") if c.name in cameras), None
+    )
     return LogContext(
         trajectory=trajectory,
         tf=tf,
@@ -279,7 +278,45 @@ def read_context(
         thermal_calibration=thermal,
         static_rig=static_rig,
         clock={t: round(h.offset_ns * 1e-9, 6) for t, h in headers.items()},
+        cameras=cameras,
+        skipped_cameras=skipped,
     )
+
+
+def _calibrations(
+    log: Log,
+    selection: TopicSelection,
+    infos: Mapping[str, list[CameraInfo]],
+    notes: list[str],
+) -> tuple[dict[str, CalibrationTimeline], tuple[str, ...]]:
+    """Every camera's calibrations by name, and the cameras skipped: a camera whose
+    CameraInfo topic has no message is left out (a note) while another camera of its kind
+    remains; the only camera of a kind without one is an error."""
+    cameras: dict[str, CalibrationTimeline] = {}
+    skipped: list[str] = []
+    for cam in selection.cameras:
+        found = infos.get(cam.info)
+        if not found:
+            if len(selection.of_kind(cam.kind)) == 1:
+                raise PipelineError(
+                    f"{log.name}: the camera info topic {cam.info} ({cam.kind}_info) has no "
+                    "message; record it or give the intrinsics in the config"
+                )
+            notes.append(
+                f"camera {cam.name} ({cam.image}) skipped: its CameraInfo topic {cam.info} "
+                "has no message"
+            )
+            skipped.append(cam.name)
+            continue
+        timeline = CalibrationTimeline.from_infos(found)
+        cameras[cam.name] = timeline
+        if timeline.changes:
+            notes.append(
+                f"{cam.kind}_info {cam.info}: the calibration changes {timeline.changes} "
+                "time(s) during the log; each frame is projected with the one in effect at "
+                "its stamp"
+            )
+    return cameras, tuple(skipped)
 
 
 def _merged(

@@ -14,7 +14,8 @@ Every choice carries its reason (:class:`RoleChoice`), which ``semfuse info`` pr
 
 from __future__ import annotations
 
-from collections.abc import Iterable, Mapping
+import dataclasses
+from collections.abc import Collection, Iterable, Mapping
 from dataclasses import dataclass, fields
 
 from semfuse_cli.errors import ConfigError
@@ -149,6 +150,36 @@ class TopicSelection:
     skipped: tuple[str, ...]  # one line per unused candidate or missing modality
     choices: tuple[RoleChoice, ...] = ()
     cameras: tuple[CameraTopics, ...] = ()
+
+    def __post_init__(self) -> None:
+        if self.cameras:
+            return
+        # Built by hand with one camera per kind: those are its cameras.
+        found = [
+            CameraTopics("", kind, image, info, self.depth if kind == "rgb" else None)
+            for kind, image, info in (
+                ("rgb", self.rgb, self.rgb_info),
+                ("thermal", self.thermal, self.thermal_info),
+            )
+            if image is not None and info is not None
+        ]
+        object.__setattr__(self, "cameras", with_keys(named(found)))
+
+    def without(self, names: Collection[str]) -> TopicSelection:
+        """The selection without the cameras ``names`` (their kind's next camera becomes
+        the first)."""
+        kept = with_keys([c for c in self.cameras if c.name not in names])
+        rgb = next((c for c in kept if c.kind == "rgb"), None)
+        thermal = next((c for c in kept if c.kind == "thermal"), None)
+        return dataclasses.replace(
+            self,
+            rgb=rgb.image if rgb else None,
+            rgb_info=rgb.info if rgb else None,
+            depth=rgb.depth if rgb else None,
+            thermal=thermal.image if thermal else None,
+            thermal_info=thermal.info if thermal else None,
+            cameras=kept,
+        )
 
     def as_dict(self) -> dict[str, object]:
         """``run.json``'s ``topics``: the topic per role, the cameras, tf, skipped and the
