@@ -17,6 +17,7 @@ from __future__ import annotations
 import threading
 from collections import OrderedDict
 from collections.abc import Callable, Collection, Mapping
+from contextlib import AbstractContextManager, nullcontext
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, TypeVar
@@ -98,24 +99,24 @@ class _Entry:
 
 @dataclass(slots=True)
 class _Cache:
-    """The last few frames' model outputs, keyed by (what, stamp); thread-safe.
+    """The last few frames' model outputs, keyed by (what, camera frame, stamp); thread-safe.
 
     The cloud path and the image path run on their own threads and often need the same
     frame's segmentation: the first to ask computes it, the other waits for that result.
     """
 
     size: int = 6
-    items: OrderedDict[tuple[str, int], _Entry] = field(default_factory=OrderedDict)
+    items: OrderedDict[tuple[str, str, int], _Entry] = field(default_factory=OrderedDict)
     lock: threading.Lock = field(default_factory=threading.Lock)
 
-    def get(self, key: tuple[str, int], compute: Callable[[], T]) -> T:
+    def get(self, key: tuple[str, str, int], compute: Callable[[], T]) -> T:
         with self.lock:
             entry = self.items.get(key)
             owner = entry is None
             if entry is None:
                 entry = self.items[key] = _Entry()
-                kind = [k for k in self.items if k[0] == key[0]]
-                if len(kind) > self.size:  # per kind: a few frames of each model's output
+                kind = [k for k in self.items if k[:2] == key[:2]]
+                if len(kind) > self.size:  # per model and camera: a few frames each
                     del self.items[kind[0]]
             else:
                 self.items.move_to_end(key)
@@ -146,6 +147,8 @@ class Perception:
             :meth:`adapt`; until then the raw one).
         adaptation: the log's channel statistics used for ``lidar``, or None.
         names: the manifest path of each loaded role (for the run report).
+        camera_timers: per camera frame id, a timer of that camera's model calls (set by a
+            run with several cameras).
     """
 
     rgb_seg: SegmentationModel | None = None
@@ -156,6 +159,7 @@ class Perception:
     adaptation: ChannelStatistics | None = None
     names: dict[str, str] = field(default_factory=dict)
     timer: StageTimer = field(default_factory=StageTimer)
+    camera_timers: dict[str, StageTimer] = field(default_factory=dict)  # by camera frame
     _cache: _Cache = field(default_factory=_Cache)
 
     def adapt(self, stats: ChannelStatistics) -> None:
@@ -170,7 +174,9 @@ class Perception:
         model = self.rgb_seg
         if model is None:
             return None
-        return self._cache.get(("rgb_seg", frame.stamp_ns), lambda: self._seg(model, frame))
+        return self._cache.get(
+            ("rgb_seg", frame.frame_id, frame.stamp_ns), lambda: self._seg(model, frame)
+        )
 
     def rgb_detections(self, frame: ImageFrame) -> Detections | None:
         """RGB detections of ``frame`` (cached), or None without a model."""
@@ -178,7 +184,8 @@ class Perception:
         if model is None:
             return None
         return self._cache.get(
-            ("rgb_det", frame.stamp_ns), lambda: self._det(model, frame, "rgb_detection")
+            ("rgb_det", frame.frame_id, frame.stamp_ns),
+            lambda: self._det(model, frame, "rgb_detection"),
         )
 
     def thermal_detections(self, frame: ImageFrame) -> Detections | None:
@@ -187,7 +194,7 @@ class Perception:
         if model is None:
             return None
         return self._cache.get(
-            ("thermal_det", frame.stamp_ns),
+            ("thermal_det", frame.frame_id, frame.stamp_ns),
             lambda: self._det(model, frame, "thermal_detection"),
         )
 
@@ -220,12 +227,18 @@ class Perception:
             return scores, back.apply_labels(labels)
 
     def _seg(self, model: SegmentationModel, frame: ImageFrame) -> NDArray[np.float32]:
-        with self.timer.stage("rgb_segmentation"):
+        with self.timer.stage("rgb_segmentation"), self._per_camera("rgb_segmentation", frame):
             return model.predict(frame)
 
     def _det(self, model: DetectionModel, frame: ImageFrame, name: str) -> Detections:
-        with self.timer.stage(name):
+        with self.timer.stage(name), self._per_camera(name, frame):
             return model.predict(frame)
+
+    def _per_camera(self, stage: str, frame: ImageFrame) -> AbstractContextManager[None]:
+        """The stage timed per camera frame too (run.json's ``cameras``), where the run has
+        several cameras."""
+        timer = self.camera_timers.get(frame.frame_id)
+        return timer.stage(stage) if timer is not None else nullcontext()
 
 
 def load_perception(

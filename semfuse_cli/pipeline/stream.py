@@ -38,8 +38,10 @@ from semfuse_cli.sync import (
     SyncConfig,
     SyncedImage,
     SyncedScan,
+    SyncedView,
     SyncGeometry,
 )
+from semfuse_cli.sync.synchronizer import base_kind
 
 Event = tuple[Literal["scan"], SyncedScan] | tuple[Literal["image"], SyncedImage]
 
@@ -95,28 +97,42 @@ class FrameStream:
         self.stats = StreamStats()
         self.scalers = dict(scalers or {})
         self.jpeg_reduction = dict(jpeg_reduction or {})
-        self.kind_of: dict[str, str] = {}
+        self.kind_of: dict[str, str] = {}  # topic -> stream key (rgb, rgb@cam_back, ...)
         self._decoded: OrderedDict[int, tuple[object, object]] = OrderedDict()
-        for kind in ("lidar", "rgb", "depth", "thermal"):
-            topic = getattr(selection, kind)
-            if topic is not None:
-                self.kind_of[topic] = kind
-        kinds = set(self.kind_of.values())
+        if selection.lidar is not None:
+            self.kind_of[selection.lidar] = "lidar"
+        for cam in selection.cameras:
+            self.kind_of[cam.image] = cam.key
+            if cam.depth is not None:
+                self.kind_of[cam.depth] = cam.depth_key
+        keys = set(self.kind_of.values())
         self.scan_sync: ScanSynchronizer | None = None
-        self.image_sync: ImageSynchronizer | None = None
-        if "lidar" in kinds:
-            streams = [k for k in ("rgb", "depth", "thermal") if k in kinds]
-            self.scan_sync = ScanSynchronizer(config, geometry, streams)
-        if image_path and "rgb" in kinds:
-            others = [k for k in ("depth", "thermal", "lidar") if k in kinds]
-            self.image_sync = ImageSynchronizer(config, geometry, others)
+        if "lidar" in keys:
+            self.scan_sync = ScanSynchronizer(config, geometry, sorted(keys - {"lidar"}))
+        # One image path per RGB camera: its frames are pushed as that synchronizer's
+        # "rgb", its depth as "depth", the first thermal camera and the LiDAR as they are.
+        self.image_syncs: list[tuple[ImageSynchronizer, dict[str, str]]] = []
+        for cam in selection.of_kind("rgb") if image_path else ():
+            local = {cam.key: "rgb", "thermal": "thermal", "lidar": "lidar"}
+            if cam.depth is not None:
+                local[cam.depth_key] = "depth"
+            others = [k for k in ("depth", "thermal", "lidar") if k in local.values()]
+            others = [k for k in others if k == "depth" or k in keys]
+            sync = ImageSynchronizer(config, geometry, others, camera=cam.name)
+            self.image_syncs.append((sync, local))
+
+    @property
+    def image_sync(self) -> ImageSynchronizer | None:
+        """The first RGB camera's image synchronizer (None: no image path)."""
+        return self.image_syncs[0][0] if self.image_syncs else None
 
     def _decode(self, kind: str, msg: LogMessage) -> SensorFrame | None:
         """Decode (and scale) one message; None, counted, when it does not decode."""
         stats = self.stats
+        key, kind = kind, base_kind(kind)
         try:
             with self.timer.stage(f"decode_{kind}"):
-                reduce = self.jpeg_reduction.get(kind, 1)
+                reduce = self.jpeg_reduction.get(key, 1)
                 decoded: object
                 if reduce > 1 and msg.msgtype == "sensor_msgs/msg/CompressedImage":
                     decoded = decode_compressed_image(msg, reduce, self.bounds)
@@ -146,7 +162,8 @@ class FrameStream:
         stats = self.stats
         for msg in self.log.messages(list(self.kind_of), start_ns, end_ns):
             kind = self.kind_of[msg.topic]
-            stats.messages[kind] = stats.messages.get(kind, 0) + 1
+            counted = base_kind(kind)
+            stats.messages[counted] = stats.messages.get(counted, 0) + 1
             frame: SensorFrame | None = _pending(kind, msg) if lazy and kind != "lidar" else None
             if frame is None:
                 frame = self._decode(kind, msg)
@@ -164,18 +181,19 @@ class FrameStream:
         :meth:`resolve_scan` or :meth:`resolve_image` asks for them: at 30 Hz cameras and a
         10 Hz LiDAR, two thirds of the frames are never used and never decoded.
         """
-        scan_sync, image_sync = self.scan_sync, self.image_sync
+        scan_sync = self.scan_sync
         for kind, frame in self._frames(start_ns, end_ns, lazy):
             if scan_sync is not None:
                 for synced in scan_sync.push(kind, frame):
                     yield "scan", synced
-            if image_sync is not None:
-                for image in image_sync.push(kind, frame):
-                    yield "image", image
+            for image_sync, local in self.image_syncs:
+                if kind in local:
+                    for image in image_sync.push(local[kind], frame):
+                        yield "image", image
         if scan_sync is not None:
             for synced in scan_sync.flush():
                 yield "scan", synced
-        if image_sync is not None:
+        for image_sync, _ in self.image_syncs:
             for image in image_sync.flush():
                 yield "image", image
 
@@ -201,11 +219,28 @@ class FrameStream:
         """``synced`` with its camera frames decoded (a frame that does not decode: None)."""
         rgb = self._resolve(synced.rgb)
         depth = self._resolve(synced.depth) if rgb is not None else None
-        changes = self._changes(synced, rgb, depth)
-        if changes is None:
+        others = tuple(self._resolve_view(v) for v in synced.others)
+        changes = self._changes(synced, rgb, depth) or {}
+        if any(a is not b for a, b in zip(others, synced.others, strict=True)):
+            changes["others"] = others
+        if not changes:
             return synced
         return dataclasses.replace(
             synced, dt_rgb_ns=synced.dt_rgb_ns if rgb is not None else None, **changes
+        )
+
+    def _resolve_view(self, view: SyncedView) -> SyncedView:
+        """A further camera's frames decoded (a frame that does not decode: None)."""
+        image = self._resolve(view.image)
+        depth = self._resolve(view.depth) if image is not None else None
+        if image is view.image and depth is view.depth:
+            return view
+        return dataclasses.replace(
+            view,
+            image=image,
+            depth=depth,
+            dt_ns=view.dt_ns if image is not None else None,
+            dt_depth_ns=view.dt_depth_ns if depth is not None else None,
         )
 
     def resolve_image(self, synced: SyncedImage) -> SyncedImage | None:
@@ -266,6 +301,6 @@ def _pending(kind: str, msg: LogMessage) -> ImageFrame | DepthFrame | None:
         frame_id = str(header.frame_id).lstrip("/")  # type: ignore[union-attr]
     except (AttributeError, TypeError, ValueError):
         return None
-    if kind == "depth":
+    if base_kind(kind) == "depth":
         return _PendingDepth(stamp, frame_id, _NO_DEPTH, kind, msg)
     return _PendingImage(stamp, frame_id, _NO_PIXELS, "pending", "pending", kind, msg)

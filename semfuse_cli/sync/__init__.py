@@ -8,7 +8,13 @@ clear :class:`SyncError` or a counted skip, per ``sync.on_missing_*``.
 
 from semfuse_cli.sync.config import LidarStreamConfig, StreamConfig, SyncConfig
 from semfuse_cli.sync.errors import SyncError, UnknownStreamError
-from semfuse_cli.sync.records import PairDiagnostics, SyncDiagnostics, SyncedImage, SyncedScan
+from semfuse_cli.sync.records import (
+    PairDiagnostics,
+    SyncDiagnostics,
+    SyncedImage,
+    SyncedScan,
+    SyncedView,
+)
 from semfuse_cli.sync.synchronizer import KINDS, ImageSynchronizer, ScanSynchronizer
 from semfuse_cli.sync.validation import SensorFrame, SyncGeometry
 
@@ -26,5 +32,6 @@ __all__ = [
     "SyncGeometry",
     "SyncedImage",
     "SyncedScan",
+    "SyncedView",
     "UnknownStreamError",
 ]

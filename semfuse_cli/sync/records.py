@@ -17,6 +17,27 @@ from semfuse_cli.frames import DepthFrame, ImageFrame, LidarScan
 
 
 @dataclass(frozen=True, slots=True, eq=False)
+class SyncedView:
+    """One more camera's frames matched to a scan (a rig's cameras beyond the first RGB
+    and the first thermal one).
+
+    Attributes:
+        camera: the camera's name.
+        kind: ``rgb`` or ``thermal``.
+        image: nearest frame within the kind's tolerance, or None.
+        depth: the depth frame aligned with ``image`` (RGB cameras), or None.
+        dt_ns: ``image - scan``, or None; dt_depth_ns: ``depth - image``, or None.
+    """
+
+    camera: str
+    kind: str
+    image: ImageFrame | None = None
+    depth: DepthFrame | None = None
+    dt_ns: int | None = None
+    dt_depth_ns: int | None = None
+
+
+@dataclass(frozen=True, slots=True, eq=False)
 class SyncedScan:
     """One LiDAR scan with its nearest camera frames (the cloud path).
 
@@ -28,6 +49,7 @@ class SyncedScan:
         dt_rgb_ns: ``rgb - scan`` stamp difference, or None.
         dt_depth_ns: ``depth - rgb``, or None.
         dt_thermal_ns: ``thermal - scan``, or None.
+        others: the rig's other cameras' frames (see :class:`SyncedView`).
     """
 
     scan: LidarScan
@@ -37,6 +59,7 @@ class SyncedScan:
     dt_rgb_ns: int | None = None
     dt_depth_ns: int | None = None
     dt_thermal_ns: int | None = None
+    others: tuple[SyncedView, ...] = ()
 
 
 @dataclass(frozen=True, slots=True, eq=False)
@@ -50,6 +73,7 @@ class SyncedImage:
         scan: nearest scan within ``sync.lidar.image_tolerance_ns``, or None.
         pose: ``T_world_base (4, 4) float64`` at the RGB stamp, or None without odometry.
         dt_depth_ns, dt_thermal_ns, dt_scan_ns: ``target - rgb`` stamp differences or None.
+        camera: the RGB camera's name ("" where the run has one camera unnamed).
     """
 
     rgb: ImageFrame
@@ -60,6 +84,7 @@ class SyncedImage:
     dt_depth_ns: int | None = None
     dt_thermal_ns: int | None = None
     dt_scan_ns: int | None = None
+    camera: str = ""
 
 
 @dataclass(frozen=True, slots=True)

@@ -22,7 +22,7 @@ from semfuse_cli.sync._matcher import NearestMatcher, Pending, Resolution, Targe
 from semfuse_cli.sync.config import StreamConfig, SyncConfig
 from semfuse_cli.sync.diagnostics import Counts, PairStats
 from semfuse_cli.sync.errors import SyncError, UnknownStreamError
-from semfuse_cli.sync.records import SyncDiagnostics, SyncedImage, SyncedScan
+from semfuse_cli.sync.records import SyncDiagnostics, SyncedImage, SyncedScan, SyncedView
 from semfuse_cli.sync.validation import SensorFrame, SyncGeometry
 
 KINDS = ("lidar", "rgb", "depth", "thermal")
@@ -34,6 +34,12 @@ _TYPES: dict[str, type] = {
 }
 
 Out = TypeVar("Out", SyncedScan, SyncedImage)
+
+
+def base_kind(key: str) -> str:
+    """The sensor kind of a stream key: ``rgb@cam_back`` -> ``rgb`` (a camera beyond the
+    first of its kind has its own key)."""
+    return key.partition("@")[0]
 
 
 def _ms(ns: float) -> str:
@@ -54,7 +60,7 @@ class _Synchronizer(Generic[Out]):
     ) -> None:
         self.config = config or SyncConfig()
         self.geometry = geometry or SyncGeometry()
-        unknown = sorted(set(streams) - set(KINDS))
+        unknown = sorted({base_kind(s) for s in streams} - set(KINDS))
         if unknown:
             raise UnknownStreamError(
                 f"unknown stream kind {unknown[0]!r}; the kinds are {', '.join(KINDS)}."
@@ -94,7 +100,7 @@ class _Synchronizer(Generic[Out]):
             UnknownStreamError: an unknown kind or a frame of the wrong type.
             SyncError: a frame fails a check or a match is missing under an ``error`` policy.
         """
-        expected = _TYPES.get(kind)
+        expected = _TYPES.get(base_kind(kind))
         if expected is None:
             raise UnknownStreamError(
                 f"unknown stream kind {kind!r}; push one of {', '.join(KINDS)}."
@@ -155,7 +161,7 @@ class _Synchronizer(Generic[Out]):
             "depth": cfg.depth.offset_ns,
             "thermal": cfg.thermal.offset_ns,
         }
-        return offsets[kind]
+        return offsets[base_kind(kind)]
 
     def _on_common_clock(self, kind: str, frame: SensorFrame) -> SensorFrame:
         offset = self._offset(kind)
@@ -246,26 +252,32 @@ class ScanSynchronizer(_Synchronizer[SyncedScan]):
         geometry: trajectory, TF and camera infos to check frames against (optional).
         streams: the camera streams the log has; others are not waited for or counted.
         """
-        if "depth" in streams and "rgb" not in streams:
-            raise SyncError(
-                "the depth stream is matched through the RGB frame, but the rgb stream is "
-                "not enabled; enable rgb or drop depth from the streams."
-            )
+        for key in streams:
+            kind, _, camera = key.partition("@")
+            rgb = f"rgb@{camera}" if camera else "rgb"
+            if kind == "depth" and rgb not in streams:
+                raise SyncError(
+                    f"the {key} stream is matched through the RGB frame, but the {rgb} stream "
+                    "is not enabled; enable it or drop the depth from the streams."
+                )
         super().__init__(config, geometry, streams)
 
     def _targets(self) -> list[TargetSpec]:
         cfg = self.config
         specs = []
-        if "rgb" in self.streams:
-            specs.append(TargetSpec("rgb", cfg.rgb.tolerance_ns))
-        if "depth" in self.streams:
-            specs.append(TargetSpec("depth", cfg.depth.tolerance_ns, anchor="rgb"))
-        if "thermal" in self.streams:
-            specs.append(TargetSpec("thermal", cfg.thermal.tolerance_ns))
+        for key in _ordered(self.streams):
+            kind, _, camera = key.partition("@")
+            if kind == "rgb":
+                specs.append(TargetSpec(key, cfg.rgb.tolerance_ns))
+            elif kind == "depth":
+                anchor = f"rgb@{camera}" if camera else "rgb"
+                specs.append(TargetSpec(key, cfg.depth.tolerance_ns, anchor=anchor))
+            elif kind == "thermal":
+                specs.append(TargetSpec(key, cfg.thermal.tolerance_ns))
         return specs
 
     def _stream_config(self, kind: str) -> tuple[int, str]:
-        stream: StreamConfig = getattr(self.config, kind)
+        stream: StreamConfig = getattr(self.config, base_kind(kind))
         return stream.tolerance_ns, stream.missing
 
     def _build(self, item: Pending) -> SyncedScan:
@@ -276,7 +288,19 @@ class ScanSynchronizer(_Synchronizer[SyncedScan]):
         assert rgb is None or isinstance(rgb, ImageFrame)
         assert depth is None or isinstance(depth, DepthFrame)
         assert thermal is None or isinstance(thermal, ImageFrame)
-        return SyncedScan(item.frame, rgb, depth, thermal, dt_rgb, dt_depth, dt_thermal)
+        others = []
+        for key in _ordered(self.streams):
+            kind, _, camera = key.partition("@")
+            if not camera or kind == "depth":
+                continue
+            image, dt = _pick(item, key)
+            view_depth, dt_view_depth = _pick(item, f"depth@{camera}")
+            assert image is None or isinstance(image, ImageFrame)
+            assert view_depth is None or isinstance(view_depth, DepthFrame)
+            others.append(SyncedView(camera, kind, image, view_depth, dt, dt_view_depth))
+        return SyncedScan(
+            item.frame, rgb, depth, thermal, dt_rgb, dt_depth, dt_thermal, tuple(others)
+        )
 
 
 class ImageSynchronizer(_Synchronizer[SyncedImage]):
@@ -290,8 +314,12 @@ class ImageSynchronizer(_Synchronizer[SyncedImage]):
         config: SyncConfig | None = None,
         geometry: SyncGeometry | None = None,
         streams: Collection[str] = ("depth", "thermal", "lidar"),
+        camera: str = "",
     ) -> None:
-        """Args as :class:`ScanSynchronizer`; ``geometry.trajectory`` gives the poses."""
+        """Args as :class:`ScanSynchronizer`; ``geometry.trajectory`` gives the poses.
+        ``camera``: the name of the RGB camera whose frames are pushed as ``rgb`` (each
+        camera of a rig has a synchronizer of its own), copied into the records."""
+        self.camera = camera
         super().__init__(config, geometry, streams)
 
     def _targets(self) -> list[TargetSpec]:
@@ -321,7 +349,15 @@ class ImageSynchronizer(_Synchronizer[SyncedImage]):
         assert scan is None or isinstance(scan, LidarScan)
         traj = self.geometry.trajectory
         pose = traj.pose_at(item.stamp) if traj is not None else None
-        return SyncedImage(item.frame, depth, thermal, scan, pose, dt_depth, dt_thermal, dt_scan)
+        return SyncedImage(
+            item.frame, depth, thermal, scan, pose, dt_depth, dt_thermal, dt_scan, self.camera
+        )
+
+
+def _ordered(streams: Collection[str]) -> list[str]:
+    """Stream keys in a fixed order: the first camera's plain keys, then the others'."""
+    plain = [k for k in ("rgb", "depth", "thermal") if k in streams]
+    return plain + sorted(k for k in streams if "@" in k)
 
 
 def _pick(item: Pending, kind: str) -> tuple[object | None, int | None]:
