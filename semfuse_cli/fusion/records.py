@@ -7,6 +7,7 @@ the record and must not be mutated.
 
 from __future__ import annotations
 
+from collections.abc import Mapping
 from dataclasses import dataclass, field
 from enum import IntFlag
 
@@ -80,6 +81,21 @@ class ImageObservation:
 
 
 @dataclass(frozen=True, slots=True, eq=False)
+class CameraHits:
+    """The points of a cloud one camera saw (indices into the cloud, ascending).
+
+    Attributes:
+        kind: ``rgb`` or ``thermal``.
+        in_image: the points that project into the camera's image (geometric FoV).
+        visible: those of them that passed the occlusion test.
+    """
+
+    kind: str
+    in_image: NDArray[np.intp]
+    visible: NDArray[np.intp]
+
+
+@dataclass(frozen=True, slots=True, eq=False)
 class FusedCloud:
     """One semantically labeled scan (paper Sec. III-C, Eq. 2-3).
 
@@ -96,6 +112,7 @@ class FusedCloud:
             ``[0, 1]`` (0: certain, 1: uniform).
         stamp_ns: the scan stamp.
         frame_id: the scan's frame (the points are the scan's ``xyz``).
+        cameras: per camera name, the points it saw (:class:`CameraHits`).
     """
 
     scores: NDArray[np.float32]
@@ -106,6 +123,7 @@ class FusedCloud:
     entropy: NDArray[np.float32]
     stamp_ns: int = 0
     frame_id: str = ""
+    cameras: Mapping[str, CameraHits] = field(default_factory=dict)
 
     @property
     def num_points(self) -> int:
