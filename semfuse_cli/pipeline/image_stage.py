@@ -119,9 +119,17 @@ class ImageStage:
         run: RunFolder,
         timer: StageTimer,
         retarget: Callable[[int], ImageFuser] | None = None,
+        camera: str = "",
+        frames: FrameIndex | None = None,
+        thermal_video: bool = True,
     ) -> None:
         """``retarget``: the fuser for a frame's stamp, where a camera's calibration
-        changes during the log (:class:`ImageFusers`); None: ``fuser`` for every frame."""
+        changes during the log (:class:`ImageFusers`); None: ``fuser`` for every frame.
+
+        ``camera``: the RGB camera's name where the rig has several; its videos are then
+        ``<video>_<camera>.mp4`` and its detections ``rgb_<camera>`` in the frame index
+        (``frames``, shared by the cameras' stages). ``thermal_video``: whether this
+        stage writes the thermal video (one stage of a rig does)."""
         self.output = output
         self.retarget = retarget
         self.taxonomy = taxonomy
@@ -138,8 +146,10 @@ class ImageStage:
         self._seen_ns: int | None = None
         self._lut = taxonomy.color_lut()
         self._legend: dict[int, NDArray[np.uint8]] = {}
-        self.frames = FrameIndex()
+        self.frames = frames if frames is not None else FrameIndex()
         self.mcap: McapStream | None = None
+        self.suffix = f"_{camera}" if camera else ""
+        self.thermal_video = thermal_video
 
     def wants(self, synced: SyncedImage) -> bool:
         """Whether the image path takes this frame.
@@ -190,7 +200,10 @@ class ImageStage:
         return fused
 
     def _keep_detections(self, rgb: Detections | None, thermal: Detections | None) -> None:
-        for camera, dets in (("rgb", rgb), ("thermal", thermal)):
+        given = [(f"rgb{self.suffix}", rgb)]
+        if self.thermal_video:  # the thermal detections once, not once per RGB camera
+            given.append(("thermal", thermal))
+        for camera, dets in given:
             if dets is None:
                 continue
             self.frames.add_detections(camera, dets)
@@ -246,13 +259,18 @@ class ImageStage:
             self._append("rgb_segmentation", self._overlay(base, labels), rgb)
         if rgb_dets is not None:
             self._append("rgb_detections", draw_detections(base, rgb_dets, names, colors), rgb)
-        if thermal_dets is not None and synced.thermal is not None:
+        if thermal_dets is not None and synced.thermal is not None and self.thermal_video:
             image = draw_detections(_thermal_view(synced.thermal), thermal_dets, names, colors)
-            self._append("thermal_detections", image, synced.thermal)
+            self._append("thermal_detections", image, synced.thermal, camera_video=False)
 
-    def _append(self, name: str, frame: NDArray[np.uint8], source: ImageFrame) -> None:
+    def _append(
+        self, name: str, frame: NDArray[np.uint8], source: ImageFrame, camera_video: bool = True
+    ) -> None:
         """Hand one frame of video ``name`` (made from the camera image ``source``) to its
-        video and to ``semantic.mcap``."""
+        video and to ``semantic.mcap`` (``camera_video``: one of this RGB camera's, named
+        with its suffix)."""
+        if camera_video:
+            name += self.suffix
         if self.mcap is not None:
             self.mcap.image(name, source.stamp_ns, source.frame_id, frame)
         if self.output.videos:
@@ -289,7 +307,7 @@ class ImageStage:
         closed = {name: writer.close() for name, writer in self.videos.items()}
         return {name: str(path) for name, path in closed.items() if path is not None}
 
-    def write_frame_index(self) -> str | None:
+    def write_frame_index(self) -> str | None:  # for the stages sharing ``frames``: once
         """Write ``image_frames.json`` (frame stamps, detections); its path, or None when
         the image path saw no frame."""
         if not self.frames.videos and not self.frames.detections:

@@ -29,7 +29,7 @@ import queue
 import sys
 import time
 import traceback
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Iterable, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -40,6 +40,7 @@ import numpy as np
 from semfuse_cli import __version__
 from semfuse_cli.errors import SemfuseError
 from semfuse_cli.export import (
+    FrameIndex,
     PoseTrack,
     RunFolder,
     SemanticMcapWriter,
@@ -51,6 +52,7 @@ from semfuse_cli.export import (
 from semfuse_cli.export.report_html import REPORT_FILE, build_report_html, write_report_html
 from semfuse_cli.frames import LidarScan
 from semfuse_cli.fusion import CloudFuser, ImageRig
+from semfuse_cli.fusion.cloud import RigCamera
 from semfuse_cli.geometry import TfTree, Trajectory
 from semfuse_cli.geometry.calibration import CameraModels
 from semfuse_cli.logs import Log, open_log
@@ -207,8 +209,7 @@ class _Parts:
     window: tuple[int | None, int | None]
     fuser: CloudFuser | None
     voxel_map: SemanticVoxelMap | None
-    image_fuser: ImageFusers | None
-    rig: ImageRig | None
+    image_fusers: dict[str, tuple[ImageFusers, ImageRig | None]]  # by RGB camera name
     stream: FrameStream
 
 
@@ -217,7 +218,7 @@ class _Stages:
     """The two paths of a run, writing into its folder."""
 
     scans: ScanStage
-    images: ImageStage
+    images: dict[str, ImageStage]  # by RGB camera name, the first camera first
     no_valid_points: int = 0  # scans dropped before the cloud path: no valid return
     mcap: McapStream | None = None
 
@@ -365,17 +366,18 @@ class _Run:
         return ScanSample(wanted, step, add, start, end), acc
 
     def _cameras(
-        self, ctx: LogContext, perception: Perception
-    ) -> tuple[CameraModels | None, CameraModels | None]:
-        """The camera models of the RGB and (with a thermal detector) the thermal camera,
-        one per calibration the log has."""
+        self, selection: TopicSelection, ctx: LogContext, perception: Perception
+    ) -> dict[str, CameraModels]:
+        """The camera models by stream key, one per calibration the log has: every RGB
+        camera, and the thermal ones with a thermal detector."""
         rectified = self.config.fusion.cloud.rectified
-        rgb = thermal = None
-        if ctx.rgb_calibration is not None:
-            rgb = CameraModels(ctx.rgb_calibration, rectified)
-        if ctx.thermal_calibration is not None and perception.thermal_det is not None:
-            thermal = CameraModels(ctx.thermal_calibration, rectified)
-        return rgb, thermal
+        out: dict[str, CameraModels] = {}
+        for cam in selection.cameras:
+            timeline = ctx.cameras.get(cam.name)
+            if timeline is None or (cam.kind == "thermal" and perception.thermal_det is None):
+                continue
+            out[cam.key] = CameraModels(timeline, rectified)
+        return out
 
     # ----------------------------------------------------------------------- the run
     def execute(self, out_dir: str | Path) -> RunSummary:
@@ -438,7 +440,9 @@ class _Run:
         perception, model_notes = load_perception(cfg.models, self.taxonomy, available, self.timer)
         self.notes.extend(model_notes)
         ctx, scalers, reductions, bounds = self._context(selection, perception, start, end)
-        fuser, voxel_map, image_fuser, rig = self._fusers(selection, ctx, perception)
+        if ctx.skipped_cameras:
+            selection = selection.without(ctx.skipped_cameras)
+        fuser, voxel_map, image_fusers = self._fusers(selection, ctx, perception)
         geometry = SyncGeometry(ctx.trajectory, ctx.tf, ctx.camera_infos or None)
         log = handles.enter_context(self.reopen(False)) if self.reopen is not None else self.log
         self.pass2_log = log
@@ -455,7 +459,7 @@ class _Run:
         )
         self._describe(selection, ctx, perception, start, end)
         return _Parts(
-            selection, ctx, perception, (start, end), fuser, voxel_map, image_fuser, rig, stream
+            selection, ctx, perception, (start, end), fuser, voxel_map, image_fusers, stream
         )
 
     def _context(
@@ -502,8 +506,15 @@ class _Run:
             cfg.resolution.thermal_width(thermal_model.spec.width if thermal_model else None)
         )
         reductions = {}
-        if ctx.rgb_calibration is not None and len(ctx.rgb_calibration.sizes) == 1:
-            reductions["rgb"] = rgb_scale.jpeg_reduction(ctx.rgb_calibration.first)
+        scaled = {}
+        for cam in selection.cameras:
+            timeline = ctx.cameras.get(cam.name)
+            if timeline is None:
+                continue
+            scale = rgb_scale if cam.kind == "rgb" else thermal_scale
+            if cam.kind == "rgb" and len(timeline.sizes) == 1:
+                reductions[cam.key] = rgb_scale.jpeg_reduction(timeline.first)
+            scaled[cam.name] = timeline.map(scale.info)
         rgb_cal, thermal_cal = ctx.rgb_calibration, ctx.thermal_calibration
         ctx = dataclasses.replace(
             ctx,
@@ -511,6 +522,7 @@ class _Run:
             thermal_info=thermal_scale.info(ctx.thermal_info) if ctx.thermal_info else None,
             rgb_calibration=rgb_cal.map(rgb_scale.info) if rgb_cal else None,
             thermal_calibration=thermal_cal.map(thermal_scale.info) if thermal_cal else None,
+            cameras=scaled,
         )
         self.notes.extend(ctx.notes)
         scalers = {"rgb": rgb_scale, "depth": rgb_scale, "thermal": thermal_scale}
@@ -518,46 +530,49 @@ class _Run:
 
     def _fusers(
         self, selection: TopicSelection, ctx: LogContext, perception: Perception
-    ) -> tuple[CloudFuser | None, SemanticVoxelMap | None, ImageFusers | None, ImageRig | None]:
-        """The cloud fuser and the map (with a LiDAR; a static rig's trajectory is
-        constant), the image fusers and their rig (with an RGB camera and its
+    ) -> tuple[
+        CloudFuser | None,
+        SemanticVoxelMap | None,
+        dict[str, tuple[ImageFusers, ImageRig | None]],
+    ]:
+        """The cloud fuser over every camera and the map (with a LiDAR; a static rig's
+        trajectory is constant), and per RGB camera its image fusers and rig (with a
         segmentation)."""
         cfg = self.config
-        rgb_cams, thermal_cams = self._cameras(ctx, perception)
-        rgb_cam = rgb_cams.first if rgb_cams is not None else None
-        thermal_cam = thermal_cams.first if thermal_cams is not None else None
+        models = self._cameras(selection, ctx, perception)
+        cams = {c.key: c for c in selection.cameras if c.key in models}
         self._tf = ctx.tf
-        self._camera_frames = [c.frame_id for c in (rgb_cam, thermal_cam) if c is not None]
+        self._camera_frames = [m.first.frame_id for m in models.values()]
         traj = ctx.trajectory
         fuser = None
         if traj is not None and selection.lidar is not None:
-            fuser = CloudFuser(
-                cfg.fusion.cloud,
-                self.taxonomy,
-                traj,
-                ctx.tf,
-                rgb_camera=rgb_cam if perception.rgb_seg or perception.rgb_det else None,
-                thermal_camera=thermal_cam,
-            )
+            sees = perception.rgb_seg is not None or perception.rgb_det is not None
+            rig = [
+                RigCamera(key, c.kind, c.name, models[key].first)  # type: ignore[arg-type]
+                for key, c in cams.items()
+                if c.kind == "thermal" or sees
+            ]
+            fuser = CloudFuser(cfg.fusion.cloud, self.taxonomy, traj, ctx.tf, rig=rig)
         elif selection.lidar is not None:
             self.notes.append("no frame to put the rig's base at: clouds stay in the LiDAR frame")
         voxel_map = None
         if cfg.output.map and fuser is not None:
             voxel_map = SemanticVoxelMap(self.taxonomy.num_classes, cfg.mapping)
-        image_fusers = rig = None
-        if rgb_cams is not None and perception.rgb_seg is not None:
-            image_fusers = ImageFusers(cfg.fusion.image, self.taxonomy, rgb_cams, thermal_cams)
+        image_fusers: dict[str, tuple[ImageFusers, ImageRig | None]] = {}
+        thermal = models.get("thermal")
+        for key, cam in cams.items():
+            if cam.kind != "rgb" or perception.rgb_seg is None:
+                continue
+            fusers = ImageFusers(cfg.fusion.image, self.taxonomy, models[key], thermal)
+            rig_of = None
             if traj is not None:
-                rig = ImageRig(
-                    traj,
-                    ctx.tf,
-                    rgb_cams.first.frame_id,
-                    thermal_cam.frame_id if thermal_cam else None,
-                )
-        self._camera_models = {
-            kind: cams for kind, cams in (("rgb", rgb_cams), ("thermal", thermal_cams)) if cams
-        }
-        return fuser, voxel_map, image_fusers, rig
+                thermal_frame = thermal.first.frame_id if thermal else None
+                rig_of = ImageRig(traj, ctx.tf, models[key].first.frame_id, thermal_frame)
+            image_fusers[cam.name] = (fusers, rig_of)
+        self._camera_models = models
+        if len(cams) > 1:  # each camera's model calls timed on their own (run.json)
+            perception.camera_timers = {m.first.frame_id: StageTimer() for m in models.values()}
+        return fuser, voxel_map, image_fusers
 
     def _stages(self, run: RunFolder, parts: _Parts) -> _Stages:
         scans = ScanStage(
@@ -571,22 +586,39 @@ class _Run:
             timer=self.timer,
             cameras=self._camera_models,
         )
-        fusers = parts.image_fuser
-        images = ImageStage(
-            self.config.output,
-            self.taxonomy,
-            parts.perception,
-            fuser=fusers.first if fusers is not None else None,
-            rig=parts.rig,
-            run=run,
-            timer=self.timer,
-            retarget=fusers.at if fusers is not None and fusers.changes else None,
-        )
+        images = self._image_stages(run, parts)
         if parts.voxel_map is not None:  # tiles far from the vehicle go to map/tiles
             parts.voxel_map.spill_to(run.map_dir / TILES_DIR)
         mcap = self._open_mcap(run, parts.ctx.trajectory)
-        scans.mcap = images.mcap = mcap
+        scans.mcap = mcap
+        for stage in images.values():
+            stage.mcap = mcap
         return _Stages(scans, images, mcap=mcap)
+
+    def _image_stages(self, run: RunFolder, parts: _Parts) -> dict[str, ImageStage]:
+        """One image stage per RGB camera (the first camera's with the thermal video),
+        sharing one frame index; the first RGB camera's takes the run's frames without
+        a segmentation too (its detection videos)."""
+        rgb = parts.selection.of_kind("rgb")
+        named = len(rgb) > 1
+        index = FrameIndex()
+        stages: dict[str, ImageStage] = {}
+        for i, cam in enumerate(rgb):
+            fusers, rig = parts.image_fusers.get(cam.name, (None, None))
+            stages[cam.name] = ImageStage(
+                self.config.output,
+                self.taxonomy,
+                parts.perception,
+                fuser=fusers.first if fusers is not None else None,
+                rig=rig,
+                run=run,
+                timer=self.timer,
+                retarget=fusers.at if fusers is not None and fusers.changes else None,
+                camera=cam.name if named else "",
+                frames=index,
+                thermal_video=i == 0,
+            )
+        return stages
 
     def _open_mcap(self, run: RunFolder, traj: Trajectory | None) -> McapStream | None:
         """``semantic.mcap`` when ``output.mcap`` asks for it (the camera extrinsics
@@ -666,8 +698,8 @@ class _Run:
         def scan_job(index: int, synced: SyncedScan) -> None:
             labeled.put(scans.label(index, synced))
 
-        def image_job(synced: SyncedImage) -> None:
-            images.process(synced)
+        def image_job(stage: ImageStage, synced: SyncedImage) -> None:
+            stage.process(synced)
             self._tick("image", scans.counts.scans, expected)
 
         submitted = 0
@@ -686,10 +718,11 @@ class _Run:
                         break
                 else:
                     assert isinstance(item, SyncedImage)
-                    if images.wants(item):
+                    stage = images.get(item.camera)
+                    if stage is not None and stage.wants(item):
                         image = stream.resolve_image(item)
                         if image is not None:
-                            image_path.submit(functools.partial(image_job, image))
+                            image_path.submit(functools.partial(image_job, stage, image))
         except BaseException as err:
             settle_after(err)
             raise
@@ -772,7 +805,7 @@ class _Run:
                     self._products(
                         run,
                         scans=stages.scans,
-                        images=stages.images,
+                        images=next(iter(stages.images.values()), None),
                         voxel_map=parts.voxel_map,
                         mcap=stages.mcap,
                         outputs=outputs,
@@ -780,7 +813,7 @@ class _Run:
             except Exception as err:
                 ending.fail(err)
         c = stages.scans.counts if stages is not None else ScanCounts()
-        ic = stages.images.counts if stages is not None else ImageCounts()
+        ic = _image_counts(stages.images.values() if stages is not None else ())
         sync: dict[str, Any] = {}
         scan_sync = stream.scan_sync.diagnostics() if stream.scan_sync is not None else None
         image_sync = stream.image_sync.diagnostics() if stream.image_sync is not None else None
@@ -788,6 +821,7 @@ class _Run:
             sync["scan"] = scan_sync.to_dict()
         if image_sync is not None:
             sync["image"] = image_sync.to_dict()
+        self.report["cameras"] = self._camera_report(parts, stages)
         drops = tally_drops(
             stream.stats.undecodable,
             scan_sync,
@@ -844,6 +878,30 @@ class _Run:
         finally:
             run.release_reserve()
 
+    def _camera_report(self, parts: _Parts, stages: _Stages | None) -> dict[str, Any]:
+        """``run.json``'s ``cameras``: per camera its topics, frame, the scans it saw,
+        its image path's counts and sync, and its models' timing."""
+        out: dict[str, Any] = {}
+        stream, perception = parts.stream, parts.perception
+        syncs = {sync.camera: sync for sync, _ in stream.image_syncs}
+        scan_counts = stages.scans.counts.cameras if stages is not None else {}
+        for cam in parts.selection.cameras:
+            models = self._camera_models.get(cam.key)
+            frame = models.first.frame_id if models is not None else None
+            entry: dict[str, Any] = {**cam.as_dict(), "frame_id": frame}
+            entry["cloud"] = scan_counts.get(cam.name, {})
+            stage = stages.images.get(cam.name) if stages is not None else None
+            if stage is not None:
+                entry["image"] = dataclasses.asdict(stage.counts)
+            sync = syncs.get(cam.name)
+            if sync is not None:
+                entry["image_sync"] = sync.diagnostics().to_dict()
+            timer = perception.camera_timers.get(frame or "")
+            if timer is not None:
+                entry["timing_ms"] = timer.summary()
+            out[cam.name] = entry
+        return out
+
     def _write_run_json(self, run: RunFolder) -> None:
         """``run.json``; on a full disk, again once the room set aside for it is free."""
         try:
@@ -867,11 +925,13 @@ class _Run:
             stages.scans.close()
         except Exception as err:
             ending.fail(err)
-        try:
-            outputs["videos"] = stages.images.close()
-        except Exception as err:
-            stages.images.abort()
-            ending.fail(err)
+        outputs["videos"] = {}
+        for stage in stages.images.values():
+            try:
+                outputs["videos"].update(stage.close())
+            except Exception as err:
+                stage.abort()
+                ending.fail(err)
         voxel_map = parts.voxel_map
         if voxel_map is None or not voxel_map.num_scans:
             return
@@ -924,7 +984,7 @@ class _Run:
         run: RunFolder,
         *,
         scans: ScanStage,
-        images: ImageStage,
+        images: ImageStage | None,
         voxel_map: SemanticVoxelMap | None,
         mcap: McapStream | None,
         outputs: dict[str, Any],
@@ -933,7 +993,7 @@ class _Run:
         trajectory, the extrinsics (into run.json) and the semantic MCAP. A product that
         cannot be written is a note, as a video is: run.json is still written."""
         try:
-            index = images.write_frame_index()
+            index = images.write_frame_index() if images is not None else None
             if index is not None:
                 outputs["image_frames"] = index
         except SemfuseError as err:
@@ -1052,6 +1112,15 @@ class _Run:
         files["bytes_per_voxel"] = voxel_map.bytes_per_voxel
         files["spill"] = voxel_map.spill_stats
         return files
+
+
+def _image_counts(stages: Iterable[ImageStage]) -> ImageCounts:
+    """The image path's counts over every RGB camera."""
+    total = ImageCounts()
+    for stage in stages:
+        for f in dataclasses.fields(ImageCounts):
+            setattr(total, f.name, getattr(total, f.name) + getattr(stage.counts, f.name))
+    return total
 
 
 def _context_report(ctx: LogContext) -> dict[str, Any]:

@@ -16,6 +16,7 @@ stored scan also goes to ``semantic.mcap`` (:class:`~semfuse_cli.pipeline.mcap_s
 from __future__ import annotations
 
 import dataclasses
+import re
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -27,6 +28,7 @@ from semfuse_cli.export import ReleaseBehind, RunFolder, best_snapshot, write_la
 from semfuse_cli.frames import LidarScan
 from semfuse_cli.fusion import CloudFuser, FusedCloud, Modality
 from semfuse_cli.fusion._scores import argmax_labels, labels_and_entropy
+from semfuse_cli.fusion.records import CameraHits, CameraObservation
 from semfuse_cli.geometry import CameraModel, MotionChain, Trajectory, point_ranges
 from semfuse_cli.geometry.calibration import CameraModels
 from semfuse_cli.mapping import SemanticVoxelMap
@@ -67,6 +69,22 @@ class ScanCounts:
     label_histogram: NDArray[np.int64] = field(
         default_factory=lambda: np.zeros(256, dtype=np.int64)
     )
+    cameras: dict[str, dict[str, int]] = field(default_factory=dict)
+
+    def add_camera(self, name: str, hits: CameraHits | None) -> None:
+        """Count one scan's view of one camera (None: it had no frame near the scan)."""
+        c = self.cameras.setdefault(
+            name, {"scans_with_frame": 0, "points_in_fov": 0, "points_visible": 0}
+        )
+        if hits is not None:
+            c["scans_with_frame"] += 1
+            c["points_in_fov"] += int(hits.in_image.size)
+            c["points_visible"] += int(hits.visible.size)
+
+
+def field_name(camera: str) -> str:
+    """A camera name as part of a PLY property name (letters, digits and ``_``)."""
+    return re.sub(r"\W", "_", camera)
 
 
 class ScanStage:
@@ -134,6 +152,7 @@ class ScanStage:
     ) -> tuple[FusedCloud, FusedCloud | None]:
         """The fused cloud and, when the ``image`` source is kept, the image-only cloud."""
         p = self.perception
+        more = self._more_observations(synced, fuser)
         rgb = synced.rgb if "rgb" in fuser.cameras else None
         thermal = synced.thermal if "thermal" in fuser.cameras else None
         rgb_obs, thermal_obs = fuser.observations(
@@ -146,15 +165,58 @@ class ScanStage:
                 self._camera("thermal", thermal.stamp_ns) if thermal is not None else None
             ),
         )
-        image_only = self.image_source and (rgb_obs is not None or thermal_obs is not None)
+        image_only = self.image_source and (
+            rgb_obs is not None or thermal_obs is not None or bool(more)
+        )
         with self.timer.stage("cloud_fusion"):
             return fuser.fuse_sources(
-                synced.scan, lidar, rgb_obs, thermal_obs, image_only=image_only
+                synced.scan, lidar, rgb_obs, thermal_obs, more=more, image_only=image_only
             )
+
+    def _more_observations(
+        self, synced: SyncedScan, fuser: CloudFuser
+    ) -> dict[str, CameraObservation]:
+        """The observations of the rig's cameras beyond the first RGB and thermal one, by
+        stream key (a camera without a frame near the scan says nothing)."""
+        p, out = self.perception, {}
+        for view in synced.others:
+            key, frame = f"{view.kind}@{view.camera}", view.image
+            if frame is None or key not in fuser.cameras:
+                continue
+            camera = self._camera(key, frame.stamp_ns)
+            if view.kind == "rgb":
+                depth = view.depth.depth if view.depth is not None else None
+                scores, dets = p.rgb_scores(frame), p.rgb_detections(frame)
+                out[key] = CameraObservation(frame.stamp_ns, scores, dets, depth, camera)
+            else:
+                dets = p.thermal_detections(frame)
+                out[key] = CameraObservation(frame.stamp_ns, detections=dets, camera=camera)
+        return out
 
     def _camera(self, kind: str, stamp_ns: int) -> CameraModel | None:
         cams = self.changing.get(kind)
         return cams.at(stamp_ns) if cams is not None else None
+
+    def _camera_fields(self, fused: FusedCloud) -> dict[str, NDArray[np.generic]]:
+        """``in_fov_<camera>`` (projects into its image) and ``visible_<camera>`` (passed
+        its occlusion test) for every camera of the rig, 0 where it had no frame."""
+        out: dict[str, NDArray[np.generic]] = {}
+        if self.fuser is None:
+            return out
+        n = fused.num_points
+        for cam in self.fuser.rig.values():
+            hits = fused.cameras.get(cam.name)
+            name = field_name(cam.name)
+            for flag, rows in (
+                ("in_fov", hits.in_image if hits else None),
+                ("visible", hits.visible if hits else None),
+            ):
+                mask = np.zeros(n, dtype=np.uint8)
+                if rows is not None:
+                    mask[rows] = 1
+                out[f"{flag}_{name}"] = mask
+            self.counts.add_camera(cam.name, hits)
+        return out
 
     def points_in_map(self, synced: SyncedScan) -> tuple[F32, bool]:
         """The scan's valid points in the map frame, deskewed (each point moved with the
@@ -213,7 +275,7 @@ class ScanStage:
             labels = labels.copy()
             labels[(fused.modalities & _IMAGE_BITS) == 0] = tax.unlabeled_id
             fused = dataclasses.replace(fused, labels=labels, colors=tax.colorize(labels))
-        extra: dict[str, NDArray[np.generic]] = {}
+        extra: dict[str, NDArray[np.generic]] = self._camera_fields(fused)
         if has_lidar_model and "lidar" in self.config.sources:
             extra["label_lidar"] = argmax_labels(lidar)
         if raw is not None:
