@@ -18,6 +18,7 @@ import contextlib
 import os
 import sys
 import tempfile
+import threading
 from collections.abc import Iterator, Mapping, Sequence
 from pathlib import Path
 from typing import Any
@@ -93,6 +94,7 @@ class LiteRtSession:
                 "complete .tflite model."
             ) from err
         self.providers: tuple[str, ...] = ("LiteRT-XNNPACK",)
+        self._lock = threading.Lock()
         self._inputs = self._interpreter.get_input_details()
         self._outputs = self._interpreter.get_output_details()
         self.inputs = tuple(_tensor_info(d, dequantized=False) for d in self._inputs)
@@ -113,21 +115,24 @@ class LiteRtSession:
             InferenceError: LiteRT rejected the inputs.
         """
         by_name = {d["name"]: d for d in self._inputs}
-        try:
-            for name, value in feeds.items():
-                self._interpreter.set_tensor(by_name[name]["index"], value)
-            self._interpreter.invoke()
-        except Exception as err:  # LiteRT raises ValueError with its own text
-            shapes = ", ".join(f"{k} {v.shape} {v.dtype}" for k, v in feeds.items())
-            expected = ", ".join(f"{i.name} {i.shape} {i.dtype}" for i in self.inputs)
-            raise InferenceError(
-                f"LiteRT failed to run {self.path} on {shapes} (the graph expects {expected}): "
-                f"{err}"
-            ) from err
-        return {
-            d["name"]: _dequantized(self._interpreter.get_tensor(d["index"]), d)
-            for d in self._outputs
-        }
+        # An interpreter holds one set of tensors: the run's two paths (and a rig's several
+        # cameras) take turns, as onnxruntime sessions need not.
+        with self._lock:
+            try:
+                for name, value in feeds.items():
+                    self._interpreter.set_tensor(by_name[name]["index"], value)
+                self._interpreter.invoke()
+            except Exception as err:  # LiteRT raises ValueError with its own text
+                shapes = ", ".join(f"{k} {v.shape} {v.dtype}" for k, v in feeds.items())
+                expected = ", ".join(f"{i.name} {i.shape} {i.dtype}" for i in self.inputs)
+                raise InferenceError(
+                    f"LiteRT failed to run {self.path} on {shapes} (the graph expects "
+                    f"{expected}): {err}"
+                ) from err
+            return {
+                d["name"]: _dequantized(self._interpreter.get_tensor(d["index"]), d)
+                for d in self._outputs
+            }
 
 
 @contextlib.contextmanager
