@@ -1,7 +1,8 @@
 """How well a run paints the nuScenes sample's pedestrians and cars: the in-box figures.
 
-For the camera-visible LiDAR points (``in_fov``: the point projects into a camera's image)
-of a run of ``../shared/real/nuscenes_sample.mcap``, it reports
+For the camera-visible LiDAR points (``in_fov``: the point projects into some camera's
+image; and per camera, ``in_fov_<camera>``) of a run of
+``../shared/real/nuscenes_sample.mcap``, it reports
 
 * per box class (pedestrian -> person, car -> car): the share of the points inside boxes of
   that class whose fused label is the box's class;
@@ -36,9 +37,9 @@ from measure_lidar_reliability import REAL, in_boxes, nuscenes_scan
 BOX_CLASSES = {"pedestrian": "person", "car": "car"}
 
 
-def painting(run: Path, log: Path, boxes_file: Path) -> dict[str, float | int]:
-    """The in-box figures of the run's first cloud (percent, and the point counts)."""
-    taxonomy = load_taxonomy()
+def painting(run: Path, log: Path, boxes_file: Path) -> dict[str, dict[str, float | int]]:
+    """The in-box figures of the run's first cloud (percent, and the point counts): over
+    every camera (``all``, the cloud's ``in_fov``) and per camera (``in_fov_<camera>``)."""
     clouds = sorted((run / "clouds").glob("*.ply"))
     if not clouds:
         raise SystemExit(f"{run} has no clouds")
@@ -51,8 +52,19 @@ def painting(run: Path, log: Path, boxes_file: Path) -> dict[str, float | int]:
     ):
         raise SystemExit(f"{clouds[0]} does not hold the log's scan point for point")
     label = cloud["label"].astype(np.int64)
-    visible = cloud["in_fov"].astype(bool)
     boxes = json.loads(boxes_file.read_text())["boxes"]
+    masks = {"all": cloud["in_fov"].astype(bool)}
+    masks.update(
+        {k[len("in_fov_") :]: cloud[k].astype(bool) for k in cloud if k.startswith("in_fov_")}
+    )
+    return {name: _figures(label, xyz, boxes, mask) for name, mask in masks.items()}
+
+
+def _figures(
+    label: np.ndarray, xyz: np.ndarray, boxes: list[dict], visible: np.ndarray
+) -> dict[str, float | int]:
+    """The in-box and outside-box shares of the points ``visible``."""
+    taxonomy = load_taxonomy()
     out: dict[str, float | int] = {"visible_points": int(visible.sum())}
     any_box = in_boxes(xyz, boxes)
     for box_class, fused in BOX_CLASSES.items():
@@ -75,8 +87,11 @@ def main() -> None:
     parser.add_argument("--boxes", type=Path, default=REAL / "nuscenes_sample_boxes.json")
     args = parser.parse_args()
     figures = painting(args.run, args.log, args.boxes)
-    for key, value in figures.items():
-        print(f"{key}: {value:.1f}" if isinstance(value, float) else f"{key}: {value}")
+    keys = list(figures["all"])
+    print("camera".ljust(16) + "".join(k.replace("_percent", " %").rjust(24) for k in keys))
+    for name, row in figures.items():
+        cells = (f"{v:.1f}" if isinstance(v, float) else str(v) for v in row.values())
+        print(name.ljust(16) + "".join(c.rjust(24) for c in cells))
 
 
 if __name__ == "__main__":
