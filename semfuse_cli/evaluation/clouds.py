@@ -13,7 +13,7 @@ Vertex properties (DESIGN.md's run layout, the contract with the export stage):
 from __future__ import annotations
 
 from collections.abc import Iterator, Mapping
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 from types import MappingProxyType
 from typing import Any
@@ -55,6 +55,8 @@ class LabeledCloud:
             ``"fused"``. Read-only mapping.
         in_fov: ``(N,) bool`` inside a camera's field of view, or None when not recorded.
         range_m: ``(N,) float32`` distance from the sensor, or None when not recorded.
+        camera_fov: per camera name, ``(N,) bool`` inside that camera's field of view
+            (the ``in_fov_<camera>`` properties of a rig's clouds).
     """
 
     name: str
@@ -62,6 +64,7 @@ class LabeledCloud:
     labels: Mapping[str, NDArray[np.uint8]]
     in_fov: NDArray[np.bool_] | None = None
     range_m: NDArray[np.float32] | None = None
+    camera_fov: Mapping[str, NDArray[np.bool_]] = field(default_factory=dict)
 
     def __post_init__(self) -> None:
         n = self.xyz.shape[0]
@@ -122,7 +125,8 @@ def read_labeled_cloud(path: str | Path) -> LabeledCloud:
     xyz = np.stack([v[a] for a in "xyz"], axis=1).astype(np.float32, copy=False)
     in_fov = np.asarray(v["in_fov"] != 0) if "in_fov" in names else None
     range_m = v["range"].astype(np.float32, copy=False) if "range" in names else None
-    return LabeledCloud(path.name, xyz, labels, in_fov, range_m)
+    cameras = {p[len("in_fov_") :]: np.asarray(v[p] != 0) for p in names if p.startswith("in_fov_")}
+    return LabeledCloud(path.name, xyz, labels, in_fov, range_m, cameras)
 
 
 def _as_uint8(values: NDArray[Any], path: Path, prop: str) -> NDArray[np.uint8]:

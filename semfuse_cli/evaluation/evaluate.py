@@ -48,6 +48,10 @@ from semfuse_cli.taxonomy import Taxonomy, TaxonomyError, load_taxonomy
 Progress = Callable[[int, int], None]
 
 
+#: The sources scored per camera (in each camera's own FoV).
+_CAMERA_SOURCES = ("image", "fused")
+
+
 class _Tally:
     """Counts of one source over the cells (fov, distance bin, gt code, predicted column)."""
 
@@ -71,6 +75,8 @@ class _Accumulator:
         self.edges = np.asarray(config.distance_edges_m, dtype=np.float64)
         self.num_bins = self.edges.size + 2  # B+1 distance bins, then "no valid range"
         self.tallies: dict[str, _Tally] = {}
+        # Per (camera, source): the fused and image-only labels in each camera's FoV.
+        self.camera_tallies: dict[tuple[str, str], _Tally] = {}
         self.clouds = 0
         self.points = 0
         self.with_fov = 0
@@ -100,6 +106,17 @@ class _Accumulator:
             if tally is None:
                 tally = self.tallies[source] = _Tally(self.num_bins, c)
             tally.add(base + column)
+        for camera, mask in cloud.camera_fov.items():
+            inside = ((mask.astype(np.int64) * self.num_bins + bins) * (c + 2) + gt_code) * (c + 1)
+            for source in _CAMERA_SOURCES:
+                labels = cloud.labels.get(source)
+                if labels is None:
+                    continue
+                key = (camera, source)
+                tally = self.camera_tallies.get(key)
+                if tally is None:
+                    tally = self.camera_tallies[key] = _Tally(self.num_bins, c)
+                tally.add(inside + np.where(labels < c, labels, c))
         self.clouds += 1
         self.points += cloud.num_points
 
@@ -170,6 +187,11 @@ def evaluate_clouds(
         sources.append(
             SourceResult(name, property_of_source(name), tally.clouds, all_points, in_fov)
         )
+    cameras = []
+    for (camera, source), tally in acc.camera_tallies.items():
+        seen = _subset(tally.counts[1], paper_ids, lowers, uppers)
+        prop = property_of_source(source)
+        cameras.append(SourceResult(f"{source}@{camera}", prop, tally.clouds, seen, seen))
     fused = next((r for r in sources if r.name == "fused"), sources[0] if sources else None)
     if fused is not None and fused.all_points.scores.counts.evaluated == 0:
         counts = fused.all_points.scores.counts
@@ -198,6 +220,7 @@ def evaluate_clouds(
         distance_edges_m=cfg.distance_edges_m,
         sources=tuple(sources),
         semfuse_version=__version__,
+        cameras=tuple(cameras),
     )
 
 

@@ -177,6 +177,8 @@ class EvaluationReport:
         distance_edges_m: inner edges of the distance bins.
         sources: one result per source, in table order (fused last).
         semfuse_version: the version that made the report.
+        cameras: per camera of a rig, the image-only and fused labels in that camera's
+            FoV (``fused@CAM_FRONT``; ``in_fov`` and ``all_points`` both that subset).
     """
 
     run_dir: Path | None
@@ -195,6 +197,7 @@ class EvaluationReport:
     distance_edges_m: tuple[float, ...]
     sources: tuple[SourceResult, ...]
     semfuse_version: str
+    cameras: tuple[SourceResult, ...] = ()
 
     @property
     def source_names(self) -> tuple[str, ...]:
@@ -243,6 +246,7 @@ class EvaluationReport:
             "paper_classes": list(self.paper_classes),
             "distance_edges_m": list(self.distance_edges_m),
             "sources": [s.to_dict(self.class_names) for s in self.sources],
+            "cameras": [s.to_dict(self.class_names) for s in self.cameras],
         }
 
 

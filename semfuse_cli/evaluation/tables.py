@@ -80,7 +80,8 @@ def _iou_table(
     names = [report.class_names[i] for i in class_ids]
     header = ["source", *(_short(n) for n in names), "Mean", "mIoU(all)", "points"]
     rows = []
-    for source in report.sources:
+    # In the FoV, a rig's cameras follow, each scored in its own FoV.
+    for source in (*report.sources, *(report.cameras if fov else ())):
         subset = _subset_of(source, fov)
         if subset is None:
             continue
