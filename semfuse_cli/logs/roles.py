@@ -31,6 +31,8 @@ _BY_TYPE: dict[str, Role] = {
 }
 _THERMAL_NAME = re.compile(r"(thermal|lwir|flir|boson|infra_?red|/ir/|_ir\b|seek)", re.I)
 _DEPTH_NAME = re.compile(r"depth", re.I)
+# RealSense's near-infrared stereo imagers (/camera/infra1/...): neither colour nor thermal.
+_STEREO_IR_NAME = re.compile(r"/infra\d+(/|$)", re.I)
 # Ouster's img_node (ouster-ros: /ouster/range_image, signal_image, reflec_image,
 # nearir_image; older drivers: /img_node/range_image, intensity_image, noise_image) and
 # other drivers' range images.
@@ -60,6 +62,8 @@ def topic_roles(topic: str, msgtype: str, encoding: str | None = None) -> tuple[
     enc = (encoding or "").strip()
     if LIDAR_IMAGE_NAME.search(topic):
         return (Role.LIDAR_IMAGE,)
+    if _STEREO_IR_NAME.search(topic):
+        return ()
     if _DEPTH_NAME.search(topic) or "compresseddepth" in enc.lower():
         return (Role.DEPTH,)
     if _THERMAL_NAME.search(topic):
