@@ -185,6 +185,7 @@ def with_depths(config: TopicConfig, cameras: list[CameraTopics], pool: Pool) ->
         reason = "the depth topic in each camera's namespace"
     if not candidates and named_depths is None:
         skipped.append("depth: no topic in the log")
+        reason = "no depth image topic in the log"
     pool.taken.update(c.depth for c in out if c.depth)
     choices.append(("depth", out[0].depth, reason))
     return out

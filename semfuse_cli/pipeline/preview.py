@@ -99,9 +99,7 @@ def preview_process(
         selection = select_topics(topics, encodings, config)
     except TopicSelectionError as err:
         return ProcessPreview(None, str(err), tuple(c for c in clouds if c), clocks)
-    infos = {
-        t: _infos(log, t) for t in (selection.rgb_info, selection.thermal_info) if t is not None
-    }
+    infos = {c.info: _infos(log, c.info) for c in selection.cameras}
     changes = {
         t: CalibrationTimeline.from_infos(found).changes for t, found in infos.items() if found
     }
@@ -235,6 +233,13 @@ def format_preview(preview: ProcessPreview, *, verbose: bool = False) -> str:
         lines.append(f"  {choice.key.ljust(width)}  {choice.topic or '-'}  ({choice.reason})")
     if preview.selection.tf:
         lines.append(f"  {'tf'.ljust(width)}  {', '.join(preview.selection.tf)}")
+    cameras = preview.selection.cameras
+    if len(cameras) > 1:
+        lines.append(f"  cameras ({len(cameras)}; pick some with -t cameras=NAME,NAME):")
+        name_width = max(len(c.name) for c in cameras)
+        for cam in cameras:
+            depth = f" + {cam.depth}" if cam.depth else ""
+            lines.append(f"    {cam.name.ljust(name_width)}  {cam.kind:<7}  {cam.image}{depth}")
     left = [s for s in preview.selection.skipped if "no topic in the log" not in s]
     if left:
         lines.append("  not used:")
