@@ -356,8 +356,10 @@ class ImageSynchronizer(_Synchronizer[SyncedImage]):
 
 def _ordered(streams: Collection[str]) -> list[str]:
     """Stream keys in a fixed order: the first camera's plain keys, then the others'."""
+    order = {"rgb": 0, "depth": 1, "thermal": 2}  # an RGB stream before the depth on it
     plain = [k for k in ("rgb", "depth", "thermal") if k in streams]
-    return plain + sorted(k for k in streams if "@" in k)
+    named = [k for k in streams if "@" in k]
+    return plain + sorted(named, key=lambda k: (k.partition("@")[2], order.get(base_kind(k), 3)))
 
 
 def _pick(item: Pending, kind: str) -> tuple[object | None, int | None]:
