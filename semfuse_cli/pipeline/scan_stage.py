@@ -74,8 +74,15 @@ class ScanCounts:
     def add_camera(self, name: str, hits: CameraHits | None) -> None:
         """Count one scan's view of one camera (None: it had no frame near the scan)."""
         c = self.cameras.setdefault(
-            name, {"scans_with_frame": 0, "points_in_fov": 0, "points_visible": 0}
+            name,
+            {
+                "scans_with_frame": 0,
+                "scans_without_frame": 0,
+                "points_in_fov": 0,
+                "points_visible": 0,
+            },
         )
+        c["scans_without_frame"] += hits is None
         if hits is not None:
             c["scans_with_frame"] += 1
             c["points_in_fov"] += int(hits.in_image.size)

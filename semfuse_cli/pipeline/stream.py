@@ -109,6 +109,8 @@ class FrameStream:
         self.scan_sync: ScanSynchronizer | None = None
         if "lidar" in keys:
             self.scan_sync = ScanSynchronizer(config, geometry, sorted(keys - {"lidar"}))
+            for cam in selection.cameras:
+                self.scan_sync.camera_of.update({cam.key: cam.name, cam.depth_key: cam.name})
         # One image path per RGB camera: its frames are pushed as that synchronizer's
         # "rgb", its depth as "depth", the first thermal camera and the LiDAR as they are.
         self.image_syncs: list[tuple[ImageSynchronizer, dict[str, str]]] = []
@@ -119,6 +121,7 @@ class FrameStream:
             others = [k for k in ("depth", "thermal", "lidar") if k in local.values()]
             others = [k for k in others if k == "depth" or k in keys]
             sync = ImageSynchronizer(config, geometry, others, camera=cam.name)
+            sync.camera_of.update({"rgb": cam.name, "depth": cam.name})
             self.image_syncs.append((sync, local))
 
     @property

@@ -81,6 +81,9 @@ class SyncConfig:
         on_missing_camera_info: a camera frame without ``CameraInfo``: ``skip`` or ``error``.
         on_missing_tf: a frame whose ``frame_id`` is not connected to the base in TF.
         histogram_bins: number of bins over ``[-tolerance, +tolerance]`` in the diagnostics.
+        camera_offsets_ns: per camera name, an offset added to that camera's (and its
+            depth's) stamps instead of ``rgb.offset_ns`` / ``depth.offset_ns`` /
+            ``thermal.offset_ns``: each camera of a rig on its own clock.
     """
 
     SECTION: ClassVar[str] = "sync"
@@ -93,9 +96,17 @@ class SyncConfig:
     on_missing_camera_info: InvalidPolicy = "error"
     on_missing_tf: InvalidPolicy = "error"
     histogram_bins: int = 20
+    camera_offsets_ns: Mapping[str, int] = field(default_factory=dict)
 
     def __post_init__(self) -> None:
         s = self.SECTION
+        if not isinstance(self.camera_offsets_ns, Mapping):
+            raise ConfigError(
+                f"{s}.camera_offsets_ns must map camera names to offsets in ns, got "
+                f"{self.camera_offsets_ns!r}."
+            )
+        for name, offset in self.camera_offsets_ns.items():
+            check_int(s, f"camera_offsets_ns.{name}", offset)
         for name, kind in (
             ("lidar", LidarStreamConfig),
             ("rgb", StreamConfig),

@@ -60,6 +60,8 @@ class _Synchronizer(Generic[Out]):
     ) -> None:
         self.config = config or SyncConfig()
         self.geometry = geometry or SyncGeometry()
+        # The camera name of each camera stream key (its offset: sync.camera_offsets_ns).
+        self.camera_of: dict[str, str] = {}
         unknown = sorted({base_kind(s) for s in streams} - set(KINDS))
         if unknown:
             raise UnknownStreamError(
@@ -155,6 +157,9 @@ class _Synchronizer(Generic[Out]):
     # ------------------------------------------------------------------------- helpers
     def _offset(self, kind: str) -> int:
         cfg = self.config
+        camera = self.camera_of.get(kind)
+        if camera is not None and camera in cfg.camera_offsets_ns:
+            return int(cfg.camera_offsets_ns[camera])
         offsets = {
             "lidar": cfg.lidar.offset_ns,
             "rgb": cfg.rgb.offset_ns,

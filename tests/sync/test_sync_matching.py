@@ -197,3 +197,32 @@ def test_image_path_pairs_rgb_with_depth_thermal_and_scan() -> None:
     assert diag.pair("rgb", "lidar").matched == len(out)
     with pytest.raises(KeyError, match="rgb -> imu"):
         diag.pair("rgb", "imu")
+
+
+def test_a_second_camera_is_matched_on_its_own_stream_and_clock() -> None:
+    """``rgb@back`` frames (and their depth) come with each scan as a SyncedView, with the
+    camera's own offset (sync.camera_offsets_ns); a scan without a back frame has none."""
+    frames: list[tuple[str, SensorFrame, int]] = []
+    for i in range(5):
+        t = T0 + i * 100 * MS
+        frames.append(("lidar", scan(t), t + 100 * MS))
+        frames.append(("rgb", rgb(t + 2 * MS), t + 3 * MS))
+        if i != 3:  # the back camera drops a frame
+            back = ImageFrame(t + 30 * MS, "back", PIX, "rgb8", "rgb8")
+            frames.append(("rgb@back", back, t + 31 * MS))
+            frames.append(
+                ("depth@back", DepthFrame(t + 31 * MS, "back", np.ones((2, 2))), t + 32 * MS)
+            )
+    cfg = SyncConfig(camera_offsets_ns={"back": -25 * MS})
+    sync = ScanSynchronizer(cfg, None, ["rgb", "rgb@back", "depth@back"])
+    sync.camera_of.update({"rgb@back": "back", "depth@back": "back"})
+    out = list(sync.run(log_order(frames)))
+    assert len(out) == 5
+    views = [s.others[0] for s in out]
+    assert [v.camera for v in views] == ["back"] * 5
+    assert [v.dt_ns for v in views] == [5 * MS, 5 * MS, 5 * MS, None, 5 * MS]
+    assert [v.dt_depth_ns for v in views] == [MS, MS, MS, None, MS]
+    assert all(s.dt_rgb_ns == 2 * MS for s in out)  # the first camera keeps rgb.offset_ns
+    pairs = {(p.reference, p.target): p for p in sync.diagnostics().pairs}
+    assert pairs[("lidar", "rgb@back")].matched == 4
+    assert pairs[("rgb@back", "depth@back")].matched == 4
