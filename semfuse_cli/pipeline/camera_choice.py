@@ -8,7 +8,7 @@ from dataclasses import dataclass, field
 from typing import TYPE_CHECKING
 
 from semfuse_cli.logs.roles import Role
-from semfuse_cli.pipeline.cameras import CameraTopics, group_by_info, pair_depths
+from semfuse_cli.pipeline.cameras import CameraTopics, camera_root, group_by_info, pair_depths
 from semfuse_cli.pipeline.errors import TopicSelectionError
 from semfuse_cli.pipeline.ranking import (
     CAMERAS,
@@ -176,7 +176,10 @@ def with_depths(config: TopicConfig, cameras: list[CameraTopics], pool: Pool) ->
         ]
         reason = "named"
     elif len(cameras) == 1:
-        chosen, rest, reason = pick(Role.DEPTH, candidates, "depth")
+        # The camera's own namespace first (a rig with one calibrated camera left).
+        mine = [t for t in candidates if camera_root(t) == camera_root(cameras[0].info)]
+        chosen, rest, reason = pick(Role.DEPTH, mine or candidates, "depth")
+        rest += [t for t in candidates if mine and t not in mine]
         skipped.extend(f"depth: {t} not used (one depth stream per camera)" for t in rest)
         out = [CameraTopics("", "rgb", cameras[0].image, cameras[0].info, chosen)]
     else:

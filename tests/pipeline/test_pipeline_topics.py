@@ -165,7 +165,10 @@ def test_nuscenes_uses_all_six_cameras_front_first() -> None:
     assert isinstance(frozen.rgb, tuple) and len(frozen.rgb) == 6
     assert select_topics(topics, config=frozen).cameras == sel.cameras
     two = select_topics(topics, config=TopicConfig(cameras=("CAM_BACK", "CAM_FRONT")))
-    assert [(c.name, c.key) for c in two.cameras] == [("CAM_FRONT", "rgb"), ("CAM_BACK", "rgb@CAM_BACK")]
+    assert [(c.name, c.key) for c in two.cameras] == [
+        ("CAM_FRONT", "rgb"),
+        ("CAM_BACK", "rgb@CAM_BACK"),
+    ]
 
 
 def test_bundled_sample_flight() -> None:
