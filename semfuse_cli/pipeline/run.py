@@ -24,12 +24,9 @@ from __future__ import annotations
 import contextlib
 import dataclasses
 import functools
-import platform
 import queue
-import sys
 import time
-import traceback
-from collections.abc import Callable, Iterable, Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -71,12 +68,20 @@ from semfuse_cli.pipeline.context import (
     read_context,
 )
 from semfuse_cli.pipeline.drops import DropReport, RunFacts, run_problem, tally_drops
-from semfuse_cli.pipeline.errors import PipelineError, RunQualityError, UnexpectedError
-from semfuse_cli.pipeline.image_stage import ImageCounts, ImageFusers, ImageStage
-from semfuse_cli.pipeline.interrupts import DeferredInterrupt, Interrupted
+from semfuse_cli.pipeline.ending import Ending, describe_error, raised_error
+from semfuse_cli.pipeline.errors import PipelineError, RunQualityError
+from semfuse_cli.pipeline.image_stage import ImageFusers, ImageStage
+from semfuse_cli.pipeline.interrupts import DeferredInterrupt
 from semfuse_cli.pipeline.mcap_stream import McapStream, sensor_extrinsics
 from semfuse_cli.pipeline.perception import Perception, load_perception
 from semfuse_cli.pipeline.resolution import FrameScaler, image_bounds
+from semfuse_cli.pipeline.run_report import (
+    adaptation_report,
+    camera_report,
+    context_report,
+    image_counts,
+    versions,
+)
 from semfuse_cli.pipeline.scan_stage import LabeledScan, ScanCounts, ScanStage
 from semfuse_cli.pipeline.stream import FrameStream
 from semfuse_cli.pipeline.timing import StageTimer
@@ -223,61 +228,6 @@ class _Stages:
     mcap: McapStream | None = None
 
 
-@dataclass(slots=True)
-class _Ending:
-    """How a run ended: ``run.json``'s ``status`` (``complete``, ``interrupted`` or
-    ``failed``), the first error, the signal, and errors that came after the first."""
-
-    status: str = "complete"
-    error: BaseException | None = None
-    signal: str | None = None
-    later_errors: list[str] = field(default_factory=list)
-
-    def interrupt(self, err: KeyboardInterrupt) -> None:
-        self.status = "interrupted"
-        self.signal = err.signal_name if isinstance(err, Interrupted) else "SIGINT"
-
-    def fail(self, err: BaseException) -> None:
-        if self.error is None:
-            self.status, self.error = "failed", err
-        else:
-            self.later_errors.append(_describe_error(err))
-
-    def as_report(self) -> dict[str, Any]:
-        err = self.error
-        out: dict[str, Any] = {
-            "interrupted": self.signal is not None,
-            "signal": self.signal,
-            "error": _describe_error(err) if err is not None else None,
-        }
-        if err is not None and not isinstance(err, SemfuseError):
-            out["traceback"] = traceback.format_exception(err)
-        if self.later_errors:
-            out["later_errors"] = list(self.later_errors)
-        return out
-
-
-def _describe_error(err: BaseException) -> str:
-    if isinstance(err, SemfuseError):
-        return str(err)
-    return f"{type(err).__name__}: {err}"
-
-
-def _raised(err: BaseException, run: RunFolder) -> BaseException:
-    """The error a failed run raises: its own when semfuse raised it on purpose (or it is
-    no ``Exception``, e.g. ``SystemExit``), an :class:`UnexpectedError` otherwise."""
-    if isinstance(err, RunQualityError):  # its outputs are worth a look
-        return RunQualityError(
-            f"{err} The run folder {run.root} keeps what it made (run.json: status failed)."
-        )
-    if isinstance(err, SemfuseError) or not isinstance(err, Exception):
-        return err
-    return UnexpectedError(
-        f"unexpected {_describe_error(err)}. This is a bug in semfuse; please report it "
-        f"with {run.file('run.json')}, which holds the traceback."
-    )
-
-
 class _Run:
     def __init__(
         self,
@@ -385,7 +335,7 @@ class _Run:
         # before the folder exists that leaves nothing behind.
         with DeferredInterrupt() as guard, contextlib.ExitStack() as handles:
             parts = self._prepare(handles)
-            ending = _Ending()
+            ending = Ending()
             stages: _Stages | None = None
             made: RunFolder | None = None
             try:
@@ -421,7 +371,7 @@ class _Run:
             except KeyboardInterrupt:
                 pass  # it came while the outputs were finished; they were, whole
         if ending.error is not None:
-            raised = _raised(ending.error, run)
+            raised = raised_error(ending.error, run)
             if raised is ending.error:
                 raise raised
             raise raised from ending.error
@@ -693,7 +643,7 @@ class _Run:
                 settle()
             except BaseException as later:
                 if later is not err and not isinstance(later, KeyboardInterrupt):
-                    self.notes.append(f"after the error: {_describe_error(later)}")
+                    self.notes.append(f"after the error: {describe_error(later)}")
 
         def scan_job(index: int, synced: SyncedScan) -> None:
             labeled.put(scans.label(index, synced))
@@ -761,7 +711,7 @@ class _Run:
         self.report.update(
             {
                 "semfuse": __version__,
-                "versions": _versions(),
+                "versions": versions(),
                 "started": time.strftime("%Y-%m-%dT%H:%M:%S%z"),
                 "input": {
                     "log": self.log.name,
@@ -773,26 +723,19 @@ class _Run:
                     "max_scans": self.options.max_scans,
                 },
                 "topics": selection.as_dict(),
-                "context": _context_report(ctx),
+                "context": context_report(ctx),
                 "deskew": self._deskew,
                 "models": dict(perception.names),
                 "sources": list(self.config.sources),
             }
         )
-        stats = perception.adaptation
-        if stats is not None:
-            lidar = perception.lidar_raw
-            self.report["lidar_adaptation"] = {
-                "adapted_channels": list(lidar.spec.adapt_channels) if lidar else [],
-                "channels": list(stats.channels),
-                "mean": [round(float(v), 5) for v in stats.mean],
-                "std": [round(float(v), 5) for v in stats.std],
-                "pixels": int(stats.count),
-            }
+        adaptation = adaptation_report(perception)
+        if adaptation is not None:
+            self.report["lidar_adaptation"] = adaptation
 
     # ----------------------------------------------------------------------- finish
     def _finish(
-        self, run: RunFolder, parts: _Parts, stages: _Stages | None, ending: _Ending
+        self, run: RunFolder, parts: _Parts, stages: _Stages | None, ending: Ending
     ) -> None:
         """Close the outputs (the videos, the map of the scans stored) and write run.json,
         whatever ended the run; an error here is kept in ``ending``, after the first."""
@@ -813,7 +756,7 @@ class _Run:
             except Exception as err:
                 ending.fail(err)
         c = stages.scans.counts if stages is not None else ScanCounts()
-        ic = _image_counts(stages.images.values() if stages is not None else ())
+        ic = image_counts(stages.images.values() if stages is not None else ())
         sync: dict[str, Any] = {}
         scan_sync = stream.scan_sync.diagnostics() if stream.scan_sync is not None else None
         image_sync = stream.image_sync.diagnostics() if stream.image_sync is not None else None
@@ -821,7 +764,14 @@ class _Run:
             sync["scan"] = scan_sync.to_dict()
         if image_sync is not None:
             sync["image"] = image_sync.to_dict()
-        self.report["cameras"] = self._camera_report(parts, stages)
+        self.report["cameras"] = camera_report(
+            parts.selection,
+            stream,
+            perception=parts.perception,
+            models=self._camera_models,
+            scans=stages.scans if stages is not None else None,
+            images=stages.images if stages is not None else {},
+        )
         drops = tally_drops(
             stream.stats.undecodable,
             scan_sync,
@@ -878,30 +828,6 @@ class _Run:
         finally:
             run.release_reserve()
 
-    def _camera_report(self, parts: _Parts, stages: _Stages | None) -> dict[str, Any]:
-        """``run.json``'s ``cameras``: per camera its topics, frame, the scans it saw,
-        its image path's counts and sync, and its models' timing."""
-        out: dict[str, Any] = {}
-        stream, perception = parts.stream, parts.perception
-        syncs = {sync.camera: sync for sync, _ in stream.image_syncs}
-        scan_counts = stages.scans.counts.cameras if stages is not None else {}
-        for cam in parts.selection.cameras:
-            models = self._camera_models.get(cam.key)
-            frame = models.first.frame_id if models is not None else None
-            entry: dict[str, Any] = {**cam.as_dict(), "frame_id": frame}
-            entry["cloud"] = scan_counts.get(cam.name, {})
-            stage = stages.images.get(cam.name) if stages is not None else None
-            if stage is not None:
-                entry["image"] = dataclasses.asdict(stage.counts)
-            sync = syncs.get(cam.name)
-            if sync is not None:
-                entry["image_sync"] = sync.diagnostics().to_dict()
-            timer = perception.camera_timers.get(frame or "")
-            if timer is not None:
-                entry["timing_ms"] = timer.summary()
-            out[cam.name] = entry
-        return out
-
     def _write_run_json(self, run: RunFolder) -> None:
         """``run.json``; on a full disk, again once the room set aside for it is free."""
         try:
@@ -916,7 +842,7 @@ class _Run:
         run: RunFolder,
         parts: _Parts,
         stages: _Stages,
-        ending: _Ending,
+        ending: Ending,
         outputs: dict[str, Any],
     ) -> None:
         """Finish the videos and write the map of the scans stored; each on its own, so
@@ -945,7 +871,7 @@ class _Run:
             ending.fail(err)
 
     def _check_result(
-        self, parts: _Parts, c: ScanCounts, drops: DropReport, ending: _Ending
+        self, parts: _Parts, c: ScanCounts, drops: DropReport, ending: Ending
     ) -> None:
         """Fail a run that went to its end but dropped most scans or labeled nothing."""
         traj = parts.ctx.trajectory
@@ -1064,7 +990,7 @@ class _Run:
             write_report_html(run.file(REPORT_FILE), text)
         except Exception as err:  # the report pictures the run; it must not fail it
             del outputs["report"]
-            self.notes.append(f"report.html: {_describe_error(err)}")
+            self.notes.append(f"report.html: {describe_error(err)}")
             self.report["notes"] = list(self.notes)
 
     def _write_map(self, run: RunFolder, voxel_map: SemanticVoxelMap) -> dict[str, Any]:
@@ -1112,50 +1038,3 @@ class _Run:
         files["bytes_per_voxel"] = voxel_map.bytes_per_voxel
         files["spill"] = voxel_map.spill_stats
         return files
-
-
-def _image_counts(stages: Iterable[ImageStage]) -> ImageCounts:
-    """The image path's counts over every RGB camera."""
-    total = ImageCounts()
-    for stage in stages:
-        for f in dataclasses.fields(ImageCounts):
-            setattr(total, f.name, getattr(total, f.name) + getattr(stage.counts, f.name))
-    return total
-
-
-def _context_report(ctx: LogContext) -> dict[str, Any]:
-    """``run.json``'s ``context``: what pass 1 found and decided."""
-    traj = ctx.trajectory
-    calibrations = {
-        kind: [t.stamp_ns for t in timeline.infos]
-        for kind, timeline in (("rgb", ctx.rgb_calibration), ("thermal", ctx.thermal_calibration))
-        if timeline is not None
-    }
-    return {
-        "odometry_poses": ctx.poses,
-        "trajectory": traj is not None,
-        "static_rig": ctx.static_rig,
-        "map_frame": traj.frame_id if traj is not None else None,
-        "base_frame": traj.child_frame_id if traj is not None else None,
-        "rgb_camera": ctx.rgb_info.frame_id if ctx.rgb_info else None,
-        "thermal_camera": ctx.thermal_info.frame_id if ctx.thermal_info else None,
-        # Where each calibration starts (more than one: it changes during the log).
-        "calibrations_from_ns": calibrations,
-        "tf_static_changes": {
-            f"{c.parent}->{c.child}": list(c.stamps_ns) for c in ctx.tf.static_changes
-        },
-        "header_minus_log_time_s": dict(ctx.clock),
-    }
-
-
-def _versions() -> dict[str, str]:
-    import cv2
-    import onnxruntime
-
-    return {
-        "python": sys.version.split()[0],
-        "platform": platform.platform(),
-        "numpy": np.__version__,
-        "onnxruntime": onnxruntime.__version__,
-        "opencv": cv2.__version__,
-    }
