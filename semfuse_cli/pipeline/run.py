@@ -23,8 +23,6 @@ from __future__ import annotations
 
 import contextlib
 import dataclasses
-import functools
-import queue
 import time
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
@@ -82,12 +80,12 @@ from semfuse_cli.pipeline.run_report import (
     image_counts,
     versions,
 )
-from semfuse_cli.pipeline.scan_stage import LabeledScan, ScanCounts, ScanStage
+from semfuse_cli.pipeline.runner import PassRunner, Stages
+from semfuse_cli.pipeline.scan_stage import ScanCounts, ScanStage
 from semfuse_cli.pipeline.stream import FrameStream
 from semfuse_cli.pipeline.timing import StageTimer
 from semfuse_cli.pipeline.topics import TopicSelection, select_topics
-from semfuse_cli.pipeline.worker import Worker
-from semfuse_cli.sync import SyncedImage, SyncedScan, SyncGeometry
+from semfuse_cli.sync import SyncGeometry
 from semfuse_cli.taxonomy import Taxonomy, load_taxonomy
 
 #: Called after each scan or image with (kind, scans done, scans expected or None).
@@ -99,9 +97,6 @@ _PASS1_MARGIN_NS = 2_000_000_000
 # --start / --end beyond this (about 30 years) cannot be a time in a log; it also keeps
 # the window's nanoseconds inside int64.
 _MAX_WINDOW_S = 1e9
-# Jobs each path thread may have waiting. Deeper backlogs let the two paths drift further
-# apart than the perception cache reaches (frames then segmented twice; see _Cache).
-_BACKLOG = 2
 MAP_FILES = {
     "short": "semantic_map_short.ply",
     "long": "semantic_map_long.ply",
@@ -218,16 +213,6 @@ class _Parts:
     stream: FrameStream
 
 
-@dataclass(slots=True, eq=False)
-class _Stages:
-    """The two paths of a run, writing into its folder."""
-
-    scans: ScanStage
-    images: dict[str, ImageStage]  # by RGB camera name, the first camera first
-    no_valid_points: int = 0  # scans dropped before the cloud path: no valid return
-    mcap: McapStream | None = None
-
-
 class _Run:
     def __init__(
         self,
@@ -336,7 +321,7 @@ class _Run:
         with DeferredInterrupt() as guard, contextlib.ExitStack() as handles:
             parts = self._prepare(handles)
             ending = Ending()
-            stages: _Stages | None = None
+            stages: Stages | None = None
             made: RunFolder | None = None
             try:
                 # A signal while the folder is made waits for it: the run then ends
@@ -524,7 +509,7 @@ class _Run:
             perception.camera_timers = {m.first.frame_id: StageTimer() for m in models.values()}
         return fuser, voxel_map, image_fusers
 
-    def _stages(self, run: RunFolder, parts: _Parts) -> _Stages:
+    def _stages(self, run: RunFolder, parts: _Parts) -> Stages:
         scans = ScanStage(
             self.config,
             self.taxonomy,
@@ -543,7 +528,7 @@ class _Run:
         scans.mcap = mcap
         for stage in images.values():
             stage.mcap = mcap
-        return _Stages(scans, images, mcap=mcap)
+        return Stages(scans, images, mcap=mcap)
 
     def _image_stages(self, run: RunFolder, parts: _Parts) -> dict[str, ImageStage]:
         """One image stage per RGB camera (the first camera's with the thermal video),
@@ -594,92 +579,17 @@ class _Run:
             stream.sensor_frame(self.log.start_ns or 0, frame)
         return stream
 
-    def _stream(self, parts: _Parts, stages: _Stages, guard: DeferredInterrupt) -> None:
+    def _stream(self, parts: _Parts, stages: Stages, guard: DeferredInterrupt) -> None:
         """Pass 2: every synced scan and image frame through its path, in order."""
-        scans, images, stream = stages.scans, stages.images, parts.stream
-        start, end = parts.window
-        expected = self._expected_scans(parts.selection, start, end)
-        # The cloud path's models and fusion, and the image path (fusion, overlays, videos)
-        # each run on a thread of their own (in order). This thread reads and decodes the
-        # log and stores the labeled scans (map frame, map update) between messages; their
-        # PLY files are written on the image path's thread, which has time to spare. Three
-        # threads, not five, spend less of the two cores handing the GIL around.
-        inline = not self.options.parallel
-        cloud_path = Worker("cloud-path", max_pending=_BACKLOG, inline=inline)
-        image_path = Worker("image-path", max_pending=_BACKLOG, inline=inline)
-        scans.file_writer = image_path.submit
-        if stages.mcap is not None:
-            stages.mcap.submit = image_path.submit
-        labeled: queue.SimpleQueue[LabeledScan] = queue.SimpleQueue()
+        expected = self._expected_scans(parts.selection, *parts.window)
 
-        def store_ready() -> None:
-            # The scans the cloud path finished, in order; a signal waits for each to be
-            # stored whole. At most the cloud path's backlog waits here.
-            while True:
-                try:
-                    ready = labeled.get_nowait()
-                except queue.Empty:
-                    return
-                with guard.critical():
-                    scans.store(ready)
-                self._tick("scan", scans.counts.scans, expected)
+        def tick(kind: str, done: int) -> None:
+            self._tick(kind, done, expected)
 
-        def settle() -> None:
-            # However the loop ended: the cloud path's last scans stored (a second signal
-            # stops that between two scans), then the image path's last frames and files.
-            # Both threads are waited for whole: the outputs are closed after this.
-            try:
-                with guard.critical():
-                    cloud_path.drain(raise_errors=False)
-                store_ready()
-            finally:
-                with guard.critical():
-                    image_path.drain(raise_errors=False)
-
-        def settle_after(err: BaseException) -> None:
-            # The loop's own error (or signal) is the one the run reports: what settling
-            # after it raises (the same full disk, a second signal) stops it, no more.
-            try:
-                settle()
-            except BaseException as later:
-                if later is not err and not isinstance(later, KeyboardInterrupt):
-                    self.notes.append(f"after the error: {describe_error(later)}")
-
-        def scan_job(index: int, synced: SyncedScan) -> None:
-            labeled.put(scans.label(index, synced))
-
-        def image_job(stage: ImageStage, synced: SyncedImage) -> None:
-            stage.process(synced)
-            self._tick("image", scans.counts.scans, expected)
-
-        submitted = 0
-        try:
-            for kind, item in stream.events(start, end, lazy=True):
-                store_ready()
-                if kind == "scan":
-                    assert isinstance(item, SyncedScan)
-                    if not item.scan.num_valid:  # nothing to label, write or map
-                        stages.no_valid_points += 1
-                        continue
-                    synced = stream.resolve_scan(item)
-                    cloud_path.submit(functools.partial(scan_job, submitted, synced))
-                    submitted += 1
-                    if self.options.max_scans and submitted >= self.options.max_scans:
-                        break
-                else:
-                    assert isinstance(item, SyncedImage)
-                    stage = images.get(item.camera)
-                    if stage is not None and stage.wants(item):
-                        image = stream.resolve_image(item)
-                        if image is not None:
-                            image_path.submit(functools.partial(image_job, stage, image))
-        except BaseException as err:
-            settle_after(err)
-            raise
-        settle()
-        first = cloud_path.error or image_path.error
-        if first is not None:
-            raise first
+        runner = PassRunner(
+            stages, guard, parallel=self.options.parallel, tick=tick, notes=self.notes
+        )
+        runner.run(parts.stream, parts.window, self.options.max_scans)
 
     def _expected_scans(
         self, selection: TopicSelection, start: int | None, end: int | None, limit: bool = True
@@ -734,9 +644,7 @@ class _Run:
             self.report["lidar_adaptation"] = adaptation
 
     # ----------------------------------------------------------------------- finish
-    def _finish(
-        self, run: RunFolder, parts: _Parts, stages: _Stages | None, ending: Ending
-    ) -> None:
+    def _finish(self, run: RunFolder, parts: _Parts, stages: Stages | None, ending: Ending) -> None:
         """Close the outputs (the videos, the map of the scans stored) and write run.json,
         whatever ended the run; an error here is kept in ``ending``, after the first."""
         outputs: dict[str, Any] = {}
@@ -841,7 +749,7 @@ class _Run:
         self,
         run: RunFolder,
         parts: _Parts,
-        stages: _Stages,
+        stages: Stages,
         ending: Ending,
         outputs: dict[str, Any],
     ) -> None:
