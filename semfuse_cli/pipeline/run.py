@@ -42,7 +42,6 @@ from semfuse_cli.export import (
     check_inputs_outside,
     write_json_atomic,
     write_text_atomic,
-    write_trajectory,
 )
 from semfuse_cli.export.report_html import REPORT_FILE, build_report_html, write_report_html
 from semfuse_cli.frames import LidarScan
@@ -53,9 +52,8 @@ from semfuse_cli.geometry.calibration import CameraModels
 from semfuse_cli.logs import Log, open_log
 from semfuse_cli.logs.decode.bounds import ImageBounds
 from semfuse_cli.logs.inspect import first_encodings, header_samples
-from semfuse_cli.mapping import SemanticVoxelMap, VoxelSnapshot, write_map_ply
-from semfuse_cli.mapping.stored import TILES_DIR, TiledMap
-from semfuse_cli.mapping.stream import write_map_ply_streamed
+from semfuse_cli.mapping import SemanticVoxelMap, VoxelSnapshot
+from semfuse_cli.mapping.stored import TILES_DIR
 from semfuse_cli.models.lidar_input import ChannelStatisticsAccumulator
 from semfuse_cli.pipeline.config import ProcessConfig, dump_config
 from semfuse_cli.pipeline.context import (
@@ -70,6 +68,7 @@ from semfuse_cli.pipeline.ending import Ending, describe_error, raised_error
 from semfuse_cli.pipeline.errors import PipelineError, RunQualityError
 from semfuse_cli.pipeline.image_stage import ImageFusers, ImageStage
 from semfuse_cli.pipeline.interrupts import DeferredInterrupt
+from semfuse_cli.pipeline.map_output import write_map, write_trajectory_files
 from semfuse_cli.pipeline.mcap_stream import McapStream, sensor_extrinsics
 from semfuse_cli.pipeline.perception import Perception, load_perception
 from semfuse_cli.pipeline.resolution import FrameScaler, image_bounds
@@ -97,11 +96,6 @@ _PASS1_MARGIN_NS = 2_000_000_000
 # --start / --end beyond this (about 30 years) cannot be a time in a log; it also keeps
 # the window's nanoseconds inside int64.
 _MAX_WINDOW_S = 1e9
-MAP_FILES = {
-    "short": "semantic_map_short.ply",
-    "long": "semantic_map_long.ply",
-    "npz": "semantic_map.npz",
-}
 MCAP_FILE = "semantic.mcap"
 
 
@@ -774,7 +768,10 @@ class _Run:
             return
         try:
             with self.timer.stage("write_map"):
-                outputs["map"] = self._write_map(run, voxel_map)
+                outputs["map"], snapshot = write_map(
+                    run, voxel_map, self.config.mapping, self.taxonomy.colors
+                )
+                self._snapshot = snapshot or self._snapshot
         except Exception as err:
             ending.fail(err)
 
@@ -835,7 +832,7 @@ class _Run:
         traj = scans.trajectory
         if traj is not None:
             try:
-                written = self._write_trajectory(run, traj, scans.scan_stamps)
+                written, self._track = write_trajectory_files(run, traj, scans.scan_stamps)
                 if written is not None:
                     outputs["trajectory"] = written
             except SemfuseError as err:
@@ -864,24 +861,6 @@ class _Run:
                 mcap.writer.abort()
                 self.notes.append(f"semantic.mcap: {err}")
 
-    def _write_trajectory(
-        self, run: RunFolder, traj: Trajectory, stamps: list[int]
-    ) -> dict[str, Any] | None:
-        """``trajectory_tum.txt``, ``trajectory_kitti.txt`` and the KITTI times: the
-        odometry at the stored scans' stamps."""
-        if not stamps:
-            return None
-        at = np.asarray(stamps, dtype=np.int64)
-        track = PoseTrack(at, traj.poses_at(at), traj.frame_id, traj.child_frame_id)
-        files = write_trajectory(run.root, track)
-        self._track = track
-        return {
-            **files,
-            "frame_id": traj.frame_id,
-            "child_frame_id": traj.child_frame_id,
-            "poses": len(track),
-        }
-
     def _write_report(self, run: RunFolder) -> None:
         """``report.html`` from the finished report (a failure is a note, not an error:
         the run's products are all written by now)."""
@@ -900,49 +879,3 @@ class _Run:
             del outputs["report"]
             self.notes.append(f"report.html: {describe_error(err)}")
             self.report["notes"] = list(self.notes)
-
-    def _write_map(self, run: RunFolder, voxel_map: SemanticVoxelMap) -> dict[str, Any]:
-        cfg = self.config.mapping
-        horizons = ["short"] if cfg.horizon_scans > 0 else []
-        if cfg.eviction == "fold":
-            horizons.append("long")
-        if voxel_map.spilled:
-            return self._write_tiled_map(run, voxel_map, horizons)
-        files: dict[str, Any] = {}
-        colors = self.taxonomy.colors
-        for horizon in horizons:
-            snap = voxel_map.snapshot(horizon)  # type: ignore[arg-type]
-            path = run.map_path(MAP_FILES[horizon])
-            write_map_ply(snap, path, colors=colors)
-            files[horizon] = {"file": str(path), "voxels": int(snap.labels.shape[0])}
-            self._snapshot = snap  # the long horizon where it is kept (best_snapshot's)
-        npz = run.map_path(MAP_FILES["npz"])
-        voxel_map.save_npz(npz)
-        files["npz"] = str(npz)
-        files["voxels"] = voxel_map.num_voxels
-        files["bytes"] = voxel_map.nbytes
-        files["bytes_per_voxel"] = voxel_map.bytes_per_voxel
-        return files
-
-    def _write_tiled_map(
-        self, run: RunFolder, voxel_map: SemanticVoxelMap, horizons: list[str]
-    ) -> dict[str, Any]:
-        """A map that spilled: its tiles and manifest in map/tiles, the PLY files streamed
-        from them (no single npz; `semfuse export map --format npz` writes one)."""
-        files: dict[str, Any] = {"tiles": str(voxel_map.save_tiles())}
-        source = TiledMap.open(run.map_dir / TILES_DIR)
-        for horizon in horizons:
-            path = run.map_path(MAP_FILES[horizon])
-            count = write_map_ply_streamed(
-                source,
-                path,
-                horizon=horizon,  # type: ignore[arg-type]
-                colors=self.taxonomy.colors,
-            )
-            files[horizon] = {"file": str(path), "voxels": count}
-        source.close()
-        files["voxels"] = voxel_map.num_voxels
-        files["bytes"] = voxel_map.nbytes
-        files["bytes_per_voxel"] = voxel_map.bytes_per_voxel
-        files["spill"] = voxel_map.spill_stats
-        return files
