@@ -22,7 +22,6 @@ Example::
 from __future__ import annotations
 
 import contextlib
-import dataclasses
 import time
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
@@ -35,7 +34,6 @@ import numpy as np
 from semfuse_cli import __version__
 from semfuse_cli.errors import SemfuseError
 from semfuse_cli.export import (
-    FrameIndex,
     PoseTrack,
     RunFolder,
     SemanticMcapWriter,
@@ -46,7 +44,6 @@ from semfuse_cli.export import (
 from semfuse_cli.export.report_html import REPORT_FILE, build_report_html, write_report_html
 from semfuse_cli.frames import LidarScan
 from semfuse_cli.fusion import CloudFuser, ImageRig
-from semfuse_cli.fusion.cloud import RigCamera
 from semfuse_cli.geometry import TfTree, Trajectory
 from semfuse_cli.geometry.calibration import CameraModels
 from semfuse_cli.logs import Log, open_log
@@ -55,6 +52,7 @@ from semfuse_cli.logs.inspect import first_encodings, header_samples
 from semfuse_cli.mapping import SemanticVoxelMap, VoxelSnapshot
 from semfuse_cli.mapping.stored import TILES_DIR
 from semfuse_cli.models.lidar_input import ChannelStatisticsAccumulator
+from semfuse_cli.pipeline.build import camera_models, make_fusers, make_image_stages, scaled_context
 from semfuse_cli.pipeline.config import ProcessConfig, dump_config
 from semfuse_cli.pipeline.context import (
     LogContext,
@@ -294,20 +292,6 @@ class _Run:
         step = max(1, expected // wanted)
         return ScanSample(wanted, step, add, start, end), acc
 
-    def _cameras(
-        self, selection: TopicSelection, ctx: LogContext, perception: Perception
-    ) -> dict[str, CameraModels]:
-        """The camera models by stream key, one per calibration the log has: every RGB
-        camera, and the thermal ones with a thermal detector."""
-        rectified = self.config.fusion.cloud.rectified
-        out: dict[str, CameraModels] = {}
-        for cam in selection.cameras:
-            timeline = ctx.cameras.get(cam.name)
-            if timeline is None or (cam.kind == "thermal" and perception.thermal_det is None):
-                continue
-            out[cam.key] = CameraModels(timeline, rectified)
-        return out
-
     # ----------------------------------------------------------------------- the run
     def execute(self, out_dir: str | Path) -> RunSummary:
         # SIGINT, SIGTERM and SIGHUP stop the run from here on (pipeline/interrupts.py);
@@ -371,7 +355,12 @@ class _Run:
         ctx, scalers, reductions, bounds = self._context(selection, perception, start, end)
         if ctx.skipped_cameras:
             selection = selection.without(ctx.skipped_cameras)
-        fuser, voxel_map, image_fusers = self._fusers(selection, ctx, perception)
+        models = camera_models(selection, ctx, perception, cfg.fusion.cloud.rectified)
+        self._camera_models, self._tf = models, ctx.tf
+        self._camera_frames = [m.first.frame_id for m in models.values()]
+        fuser, voxel_map, image_fusers = make_fusers(
+            cfg, self.taxonomy, selection, ctx, perception, models=models, notes=self.notes
+        )
         geometry = SyncGeometry(ctx.trajectory, ctx.tf, ctx.camera_infos or None)
         log = handles.enter_context(self.reopen(False)) if self.reopen is not None else self.log
         self.pass2_log = log
@@ -429,79 +418,9 @@ class _Run:
             else:
                 self.notes.append("lidar adaptation: no valid scan in the window; raw only")
         bounds = image_bounds(cfg.resolution, ctx.camera_infos, ctx.calibrations)  # native
-        rgb_scale = FrameScaler(cfg.resolution.rgb_max_width)
-        thermal_model = perception.thermal_det
-        thermal_scale = FrameScaler(
-            cfg.resolution.thermal_width(thermal_model.spec.width if thermal_model else None)
-        )
-        reductions = {}
-        scaled = {}
-        for cam in selection.cameras:
-            timeline = ctx.cameras.get(cam.name)
-            if timeline is None:
-                continue
-            scale = rgb_scale if cam.kind == "rgb" else thermal_scale
-            if cam.kind == "rgb" and len(timeline.sizes) == 1:
-                reductions[cam.key] = rgb_scale.jpeg_reduction(timeline.first)
-            scaled[cam.name] = timeline.map(scale.info)
-        rgb_cal, thermal_cal = ctx.rgb_calibration, ctx.thermal_calibration
-        ctx = dataclasses.replace(
-            ctx,
-            rgb_info=rgb_scale.info(ctx.rgb_info) if ctx.rgb_info else None,
-            thermal_info=thermal_scale.info(ctx.thermal_info) if ctx.thermal_info else None,
-            rgb_calibration=rgb_cal.map(rgb_scale.info) if rgb_cal else None,
-            thermal_calibration=thermal_cal.map(thermal_scale.info) if thermal_cal else None,
-            cameras=scaled,
-        )
+        ctx, scalers, reductions = scaled_context(ctx, selection, cfg.resolution, perception)
         self.notes.extend(ctx.notes)
-        scalers = {"rgb": rgb_scale, "depth": rgb_scale, "thermal": thermal_scale}
         return ctx, scalers, reductions, bounds
-
-    def _fusers(
-        self, selection: TopicSelection, ctx: LogContext, perception: Perception
-    ) -> tuple[
-        CloudFuser | None,
-        SemanticVoxelMap | None,
-        dict[str, tuple[ImageFusers, ImageRig | None]],
-    ]:
-        """The cloud fuser over every camera and the map (with a LiDAR; a static rig's
-        trajectory is constant), and per RGB camera its image fusers and rig (with a
-        segmentation)."""
-        cfg = self.config
-        models = self._cameras(selection, ctx, perception)
-        cams = {c.key: c for c in selection.cameras if c.key in models}
-        self._tf = ctx.tf
-        self._camera_frames = [m.first.frame_id for m in models.values()]
-        traj = ctx.trajectory
-        fuser = None
-        if traj is not None and selection.lidar is not None:
-            sees = perception.rgb_seg is not None or perception.rgb_det is not None
-            rig = [
-                RigCamera(key, c.kind, c.name, models[key].first)  # type: ignore[arg-type]
-                for key, c in cams.items()
-                if c.kind == "thermal" or sees
-            ]
-            fuser = CloudFuser(cfg.fusion.cloud, self.taxonomy, traj, ctx.tf, rig=rig)
-        elif selection.lidar is not None:
-            self.notes.append("no frame to put the rig's base at: clouds stay in the LiDAR frame")
-        voxel_map = None
-        if cfg.output.map and fuser is not None:
-            voxel_map = SemanticVoxelMap(self.taxonomy.num_classes, cfg.mapping)
-        image_fusers: dict[str, tuple[ImageFusers, ImageRig | None]] = {}
-        thermal = models.get("thermal")
-        for key, cam in cams.items():
-            if cam.kind != "rgb" or perception.rgb_seg is None:
-                continue
-            fusers = ImageFusers(cfg.fusion.image, self.taxonomy, models[key], thermal)
-            rig_of = None
-            if traj is not None:
-                thermal_frame = thermal.first.frame_id if thermal else None
-                rig_of = ImageRig(traj, ctx.tf, models[key].first.frame_id, thermal_frame)
-            image_fusers[cam.name] = (fusers, rig_of)
-        self._camera_models = models
-        if len(cams) > 1:  # each camera's model calls timed on their own (run.json)
-            perception.camera_timers = {m.first.frame_id: StageTimer() for m in models.values()}
-        return fuser, voxel_map, image_fusers
 
     def _stages(self, run: RunFolder, parts: _Parts) -> Stages:
         scans = ScanStage(
@@ -515,7 +434,15 @@ class _Run:
             timer=self.timer,
             cameras=self._camera_models,
         )
-        images = self._image_stages(run, parts)
+        images = make_image_stages(
+            self.config,
+            self.taxonomy,
+            parts.perception,
+            run,
+            timer=self.timer,
+            rgb=parts.selection.of_kind("rgb"),
+            image_fusers=parts.image_fusers,
+        )
         if parts.voxel_map is not None:  # tiles far from the vehicle go to map/tiles
             parts.voxel_map.spill_to(run.map_dir / TILES_DIR)
         mcap = self._open_mcap(run, parts.ctx.trajectory)
@@ -523,31 +450,6 @@ class _Run:
         for stage in images.values():
             stage.mcap = mcap
         return Stages(scans, images, mcap=mcap)
-
-    def _image_stages(self, run: RunFolder, parts: _Parts) -> dict[str, ImageStage]:
-        """One image stage per RGB camera (the first camera's with the thermal video),
-        sharing one frame index; the first RGB camera's takes the run's frames without
-        a segmentation too (its detection videos)."""
-        rgb = parts.selection.of_kind("rgb")
-        named = len(rgb) > 1
-        index = FrameIndex()
-        stages: dict[str, ImageStage] = {}
-        for i, cam in enumerate(rgb):
-            fusers, rig = parts.image_fusers.get(cam.name, (None, None))
-            stages[cam.name] = ImageStage(
-                self.config.output,
-                self.taxonomy,
-                parts.perception,
-                fuser=fusers.first if fusers is not None else None,
-                rig=rig,
-                run=run,
-                timer=self.timer,
-                retarget=fusers.at if fusers is not None and fusers.changes else None,
-                camera=cam.name if named else "",
-                frames=index,
-                thermal_video=i == 0,
-            )
-        return stages
 
     def _open_mcap(self, run: RunFolder, traj: Trajectory | None) -> McapStream | None:
         """``semantic.mcap`` when ``output.mcap`` asks for it (the camera extrinsics
