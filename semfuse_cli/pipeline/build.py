@@ -6,24 +6,42 @@ from __future__ import annotations
 
 import dataclasses
 from collections.abc import Mapping, Sequence
+from dataclasses import dataclass
 
 from semfuse_cli.export import FrameIndex, RunFolder
+from semfuse_cli.frames import LidarScan
 from semfuse_cli.fusion import CloudFuser, ImageRig
 from semfuse_cli.fusion.cloud import RigCamera
 from semfuse_cli.geometry.calibration import CameraModels
 from semfuse_cli.mapping import SemanticVoxelMap
+from semfuse_cli.models.lidar_input import ChannelStatisticsAccumulator
 from semfuse_cli.pipeline.cameras import CameraTopics
 from semfuse_cli.pipeline.config import ProcessConfig
-from semfuse_cli.pipeline.context import LogContext
+from semfuse_cli.pipeline.context import LogContext, ScanSample
 from semfuse_cli.pipeline.image_stage import ImageFusers, ImageStage
 from semfuse_cli.pipeline.perception import Perception
 from semfuse_cli.pipeline.resolution import FrameScaler, ResolutionConfig
+from semfuse_cli.pipeline.stream import FrameStream
 from semfuse_cli.pipeline.timing import StageTimer
 from semfuse_cli.pipeline.topics import TopicSelection
 from semfuse_cli.taxonomy import Taxonomy
 
 #: Per RGB camera name: its image fusers (one per calibration) and its rig.
 ImageFuserSets = dict[str, tuple[ImageFusers, ImageRig | None]]
+
+
+@dataclass(slots=True, eq=False)
+class Parts:
+    """What a run builds from the log and the config before its folder exists."""
+
+    selection: TopicSelection
+    ctx: LogContext
+    perception: Perception
+    window: tuple[int | None, int | None]
+    fuser: CloudFuser | None
+    voxel_map: SemanticVoxelMap | None
+    image_fusers: dict[str, tuple[ImageFusers, ImageRig | None]]  # by RGB camera name
+    stream: FrameStream
 
 
 def scaled_context(
@@ -153,3 +171,25 @@ def make_image_stages(
             thermal_video=i == 0,
         )
     return stages
+
+
+def adaptation_sample(
+    perception: Perception,
+    wanted: int,
+    expected: int,
+    timer: StageTimer,
+    window: tuple[int | None, int | None],
+) -> tuple[ScanSample | None, ChannelStatisticsAccumulator | None]:
+    """The LiDAR scans pass 1 hands to the adaptation: ``wanted`` of the ``expected``
+    scans spread evenly over the window (paper Sec. IV-B: statistics of the log itself)."""
+    model = perception.lidar_raw
+    if model is None or wanted == 0:
+        return None, None
+    acc = ChannelStatisticsAccumulator(model.spec.channels)
+
+    def add(scan: LidarScan) -> None:
+        with timer.stage("lidar_adaptation"):
+            acc.add(model.range_image(scan))
+
+    step = max(1, expected // wanted)
+    return ScanSample(wanted, step, add, window[0], window[1]), acc

@@ -161,6 +161,8 @@ def with_depths(config: TopicConfig, cameras: list[CameraTopics], pool: Pool) ->
         choices.append(("depth", None, off_reason("depth")))
         return cameras
     if not cameras:
+        if not candidates:
+            skipped.append("depth: no topic in the log")
         choices.append(("depth", None, "no rgb camera"))
         return cameras
     if named_depths is not None:

@@ -22,7 +22,6 @@ Example::
 from __future__ import annotations
 
 import contextlib
-import time
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -31,54 +30,48 @@ from typing import Any
 import cv2
 import numpy as np
 
-from semfuse_cli import __version__
-from semfuse_cli.errors import SemfuseError
 from semfuse_cli.export import (
     PoseTrack,
     RunFolder,
     SemanticMcapWriter,
     check_inputs_outside,
-    write_json_atomic,
     write_text_atomic,
 )
-from semfuse_cli.export.report_html import REPORT_FILE, build_report_html, write_report_html
-from semfuse_cli.frames import LidarScan
-from semfuse_cli.fusion import CloudFuser, ImageRig
 from semfuse_cli.geometry import TfTree, Trajectory
 from semfuse_cli.geometry.calibration import CameraModels
 from semfuse_cli.logs import Log, open_log
 from semfuse_cli.logs.decode.bounds import ImageBounds
 from semfuse_cli.logs.inspect import first_encodings, header_samples
-from semfuse_cli.mapping import SemanticVoxelMap, VoxelSnapshot
+from semfuse_cli.mapping import VoxelSnapshot
 from semfuse_cli.mapping.stored import TILES_DIR
-from semfuse_cli.models.lidar_input import ChannelStatisticsAccumulator
-from semfuse_cli.pipeline.build import camera_models, make_fusers, make_image_stages, scaled_context
+from semfuse_cli.pipeline.build import (
+    Parts,
+    adaptation_sample,
+    camera_models,
+    make_fusers,
+    make_image_stages,
+    scaled_context,
+)
 from semfuse_cli.pipeline.config import ProcessConfig, dump_config
 from semfuse_cli.pipeline.context import (
     LogContext,
-    ScanSample,
     deskew_status,
     first_scan,
     read_context,
 )
-from semfuse_cli.pipeline.drops import DropReport, RunFacts, run_problem, tally_drops
-from semfuse_cli.pipeline.ending import Ending, describe_error, raised_error
-from semfuse_cli.pipeline.errors import PipelineError, RunQualityError
-from semfuse_cli.pipeline.image_stage import ImageFusers, ImageStage
+from semfuse_cli.pipeline.drops import DropReport
+from semfuse_cli.pipeline.ending import Ending, raised_error
+from semfuse_cli.pipeline.errors import PipelineError
+from semfuse_cli.pipeline.finish import RunEnd
 from semfuse_cli.pipeline.interrupts import DeferredInterrupt
-from semfuse_cli.pipeline.map_output import write_map, write_trajectory_files
-from semfuse_cli.pipeline.mcap_stream import McapStream, sensor_extrinsics
+from semfuse_cli.pipeline.mcap_stream import McapStream
 from semfuse_cli.pipeline.perception import Perception, load_perception
 from semfuse_cli.pipeline.resolution import FrameScaler, image_bounds
 from semfuse_cli.pipeline.run_report import (
-    adaptation_report,
-    camera_report,
-    context_report,
-    image_counts,
-    versions,
+    run_header,
 )
 from semfuse_cli.pipeline.runner import PassRunner, Stages
-from semfuse_cli.pipeline.scan_stage import ScanCounts, ScanStage
+from semfuse_cli.pipeline.scan_stage import ScanStage
 from semfuse_cli.pipeline.stream import FrameStream
 from semfuse_cli.pipeline.timing import StageTimer
 from semfuse_cli.pipeline.topics import TopicSelection, select_topics
@@ -191,21 +184,7 @@ def process_log(
         cv2.setNumThreads(threads)
 
 
-@dataclass(slots=True, eq=False)
-class _Parts:
-    """What a run builds from the log and the config before its folder exists."""
-
-    selection: TopicSelection
-    ctx: LogContext
-    perception: Perception
-    window: tuple[int | None, int | None]
-    fuser: CloudFuser | None
-    voxel_map: SemanticVoxelMap | None
-    image_fusers: dict[str, tuple[ImageFusers, ImageRig | None]]  # by RGB camera name
-    stream: FrameStream
-
-
-class _Run:
+class _Run(RunEnd):
     def __init__(
         self,
         log: Log,
@@ -269,30 +248,6 @@ class _Run:
             )
         return selection
 
-    def _adaptation_sample(
-        self,
-        perception: Perception,
-        selection: TopicSelection,
-        start: int | None,
-        end: int | None,
-    ) -> tuple[ScanSample | None, ChannelStatisticsAccumulator | None]:
-        """The LiDAR scans pass 1 hands to the adaptation: ``models.adaptation_scans``
-        spread evenly over the window (paper Sec. IV-B: statistics of the log itself)."""
-        model, wanted = perception.lidar_raw, self.config.models.adaptation_scans
-        if model is None or selection.lidar is None or wanted == 0:
-            return None, None
-        acc = ChannelStatisticsAccumulator(model.spec.channels)
-        expected = self._expected_scans(selection, start, end, limit=False) or 1
-        timer = self.timer
-
-        def add(scan: LidarScan) -> None:
-            with timer.stage("lidar_adaptation"):
-                acc.add(model.range_image(scan))
-
-        step = max(1, expected // wanted)
-        return ScanSample(wanted, step, add, start, end), acc
-
-    # ----------------------------------------------------------------------- the run
     def execute(self, out_dir: str | Path) -> RunSummary:
         # SIGINT, SIGTERM and SIGHUP stop the run from here on (pipeline/interrupts.py);
         # before the folder exists that leaves nothing behind.
@@ -341,7 +296,7 @@ class _Run:
         interrupted = ending.status == "interrupted"
         return RunSummary(run, self.report, self.notes, interrupted, self.drops)
 
-    def _prepare(self, handles: contextlib.ExitStack) -> _Parts:
+    def _prepare(self, handles: contextlib.ExitStack) -> Parts:
         """Everything a run needs from the log and the config, checked before the run
         folder exists: a bad input (no TF to a camera, a NaN CameraInfo, an unknown class
         in the config) fails here and creates nothing."""
@@ -376,7 +331,7 @@ class _Run:
             bounds=bounds,
         )
         self._describe(selection, ctx, perception, start, end)
-        return _Parts(
+        return Parts(
             selection, ctx, perception, (start, end), fuser, voxel_map, image_fusers, stream
         )
 
@@ -387,7 +342,12 @@ class _Run:
         infos scaled to the processing resolution; the frame scalers, JPEG reductions and
         the sizes the frames may declare (the native ones)."""
         cfg = self.config
-        sample, statistics = self._adaptation_sample(perception, selection, start, end)
+        expected = self._expected_scans(selection, start, end, limit=False) or 1
+        sample, statistics = adaptation_sample(
+            perception, self.config.models.adaptation_scans, expected, self.timer, (start, end)
+        )
+        if selection.lidar is None:
+            sample = statistics = None
         with self.timer.stage("pass1_context"), contextlib.ExitStack() as stack:
             sensors = [
                 t
@@ -422,7 +382,7 @@ class _Run:
         self.notes.extend(ctx.notes)
         return ctx, scalers, reductions, bounds
 
-    def _stages(self, run: RunFolder, parts: _Parts) -> Stages:
+    def _stages(self, run: RunFolder, parts: Parts) -> Stages:
         scans = ScanStage(
             self.config,
             self.taxonomy,
@@ -475,7 +435,7 @@ class _Run:
             stream.sensor_frame(self.log.start_ns or 0, frame)
         return stream
 
-    def _stream(self, parts: _Parts, stages: Stages, guard: DeferredInterrupt) -> None:
+    def _stream(self, parts: Parts, stages: Stages, guard: DeferredInterrupt) -> None:
         """Pass 2: every synced scan and image frame through its path, in order."""
         expected = self._expected_scans(parts.selection, *parts.window)
 
@@ -513,271 +473,15 @@ class _Run:
         start: int | None,
         end: int | None,
     ) -> None:
-        paths = getattr(self.log, "paths", None)
         self.report.update(
-            {
-                "semfuse": __version__,
-                "versions": versions(),
-                "started": time.strftime("%Y-%m-%dT%H:%M:%S%z"),
-                "input": {
-                    "log": self.log.name,
-                    "files": [str(p) for p in paths] if paths else [self.log.name],
-                    "start_ns": self.log.start_ns,
-                    "end_ns": self.log.end_ns,
-                    "window_start_ns": start,
-                    "window_end_ns": end,
-                    "max_scans": self.options.max_scans,
-                },
-                "topics": selection.as_dict(),
-                "context": context_report(ctx),
-                "deskew": self._deskew,
-                "models": dict(perception.names),
-                "sources": list(self.config.sources),
-            }
-        )
-        adaptation = adaptation_report(perception)
-        if adaptation is not None:
-            self.report["lidar_adaptation"] = adaptation
-
-    # ----------------------------------------------------------------------- finish
-    def _finish(self, run: RunFolder, parts: _Parts, stages: Stages | None, ending: Ending) -> None:
-        """Close the outputs (the videos, the map of the scans stored) and write run.json,
-        whatever ended the run; an error here is kept in ``ending``, after the first."""
-        outputs: dict[str, Any] = {}
-        stream = parts.stream
-        if stages is not None:
-            self._close_outputs(run, parts, stages, ending, outputs)
-            try:
-                with self.timer.stage("write_products"):
-                    self._products(
-                        run,
-                        scans=stages.scans,
-                        images=next(iter(stages.images.values()), None),
-                        voxel_map=parts.voxel_map,
-                        mcap=stages.mcap,
-                        outputs=outputs,
-                    )
-            except Exception as err:
-                ending.fail(err)
-        c = stages.scans.counts if stages is not None else ScanCounts()
-        ic = image_counts(stages.images.values() if stages is not None else ())
-        sync: dict[str, Any] = {}
-        scan_sync = stream.scan_sync.diagnostics() if stream.scan_sync is not None else None
-        image_sync = stream.image_sync.diagnostics() if stream.image_sync is not None else None
-        if scan_sync is not None:
-            sync["scan"] = scan_sync.to_dict()
-        if image_sync is not None:
-            sync["image"] = image_sync.to_dict()
-        self.report["cameras"] = camera_report(
-            parts.selection,
-            stream,
-            perception=parts.perception,
-            models=self._camera_models,
-            scans=stages.scans if stages is not None else None,
-            images=stages.images if stages is not None else {},
-        )
-        drops = tally_drops(
-            stream.stats.undecodable,
-            scan_sync,
-            image_sync,
-            scans_stored=c.scans,
-            no_valid_points=stages.no_valid_points if stages is not None else 0,
-        )
-        self.drops = drops
-        if ending.status == "complete":
-            self._check_result(parts, c, drops, ending)
-        labels = {
-            self.taxonomy.names[i]: int(n)
-            for i, n in enumerate(c.label_histogram[: self.taxonomy.num_classes])
-            if n
-        }
-        outputs["clouds"] = c.clouds_written
-        outputs["clouds_dir"] = str(run.clouds_dir)
-        self.report.update(
-            {
-                "status": ending.status,
-                "counts": {
-                    "messages": dict(stream.stats.messages),
-                    "undecodable": dict(stream.stats.undecodable),
-                    "scans": c.scans,
-                    "valid_points": c.points,
-                    "points_in_camera_fov": c.points_in_fov,
-                    "scans_with_rgb": c.with_rgb,
-                    "scans_with_thermal": c.with_thermal,
-                    "rgb_frames_matched": ic.frames_seen,
-                    "image_frames_processed": ic.frames,
-                    "image_frames_with_depth": ic.with_depth,
-                    "image_frames_with_thermal": ic.with_thermal,
-                    "image_frames_smoothed": ic.smoothed,
-                    "fused_labels": labels,
-                },
-                "dropped": drops.to_dict(),
-                "sync": sync,
-                "timing_ms": self.timer.summary(),
-                "load": self.timer.load({"scans": c.scans, "image_frames": ic.frames}),
-                "outputs": outputs,
-                "completed": self._completed(parts, c, outputs),
-                "notes": list(self.notes),
-                **ending.as_report(),
-                "finished": time.strftime("%Y-%m-%dT%H:%M:%S%z"),
-            }
-        )
-        if stream.stats.first_error:
-            self.report["counts"]["first_decode_error"] = stream.stats.first_error
-        self._write_report(run)
-        try:
-            self._write_run_json(run)
-        except SemfuseError as err:  # the marker without run.json says: incomplete
-            ending.fail(err)
-        finally:
-            run.release_reserve()
-
-    def _write_run_json(self, run: RunFolder) -> None:
-        """``run.json``; on a full disk, again once the room set aside for it is free."""
-        try:
-            write_json_atomic(run.file("run.json"), self.report)
-        except SemfuseError:
-            if not run.release_reserve():
-                raise
-            write_json_atomic(run.file("run.json"), self.report)
-
-    def _close_outputs(
-        self,
-        run: RunFolder,
-        parts: _Parts,
-        stages: Stages,
-        ending: Ending,
-        outputs: dict[str, Any],
-    ) -> None:
-        """Finish the videos and write the map of the scans stored; each on its own, so
-        that one failing (a full disk) does not lose the others."""
-        try:
-            stages.scans.close()
-        except Exception as err:
-            ending.fail(err)
-        outputs["videos"] = {}
-        for stage in stages.images.values():
-            try:
-                outputs["videos"].update(stage.close())
-            except Exception as err:
-                stage.abort()
-                ending.fail(err)
-        voxel_map = parts.voxel_map
-        if voxel_map is None or not voxel_map.num_scans:
-            return
-        if not stages.scans.map_intact:
-            self.notes.append("map not written: an error cut a scan's map update in half")
-            return
-        try:
-            with self.timer.stage("write_map"):
-                outputs["map"], snapshot = write_map(
-                    run, voxel_map, self.config.mapping, self.taxonomy.colors
-                )
-                self._snapshot = snapshot or self._snapshot
-        except Exception as err:
-            ending.fail(err)
-
-    def _check_result(
-        self, parts: _Parts, c: ScanCounts, drops: DropReport, ending: Ending
-    ) -> None:
-        """Fail a run that went to its end but dropped most scans or labeled nothing."""
-        traj = parts.ctx.trajectory
-        facts = RunFacts(
-            scans_stored=c.scans,
-            points=c.points,
-            labeled_points=c.points - int(c.label_histogram[self.taxonomy.unlabeled_id]),
-            points_in_fov=c.points_in_fov,
-            lidar_model=parts.perception.lidar is not None,
-            camera_models=bool(parts.fuser is not None and parts.fuser.cameras),
-            scan_stamps_ns=parts.stream.stats.scan_stamps_ns,
-            odometry_ns=(traj.start_ns, traj.end_ns) if traj is not None else None,
-            first_decode_error=parts.stream.stats.first_error,
-        )
-        problem = run_problem(drops, facts)
-        if problem is not None:
-            ending.fail(RunQualityError(problem))
-
-    def _completed(self, parts: _Parts, c: ScanCounts, outputs: dict[str, Any]) -> dict[str, Any]:
-        """What the run finished: scans, clouds (and how many are missing), the map."""
-        voxel_map = parts.voxel_map
-        map_scans = voxel_map.num_scans if voxel_map is not None else 0
-        return {
-            "scans": c.scans,
-            "clouds_written": c.clouds_written,
-            "clouds_missing": c.scans - c.clouds_written if self.config.output.clouds else 0,
-            "map_scans": map_scans,
-            "map_written": "map" in outputs,
-            # Every scan with a pose enters the map: the map is whole when it holds them all.
-            "map_complete": "map" in outputs and map_scans == c.scans,
-            "videos": sorted(outputs.get("videos", {})),
-        }
-
-    def _products(
-        self,
-        run: RunFolder,
-        *,
-        scans: ScanStage,
-        images: ImageStage | None,
-        voxel_map: SemanticVoxelMap | None,
-        mcap: McapStream | None,
-        outputs: dict[str, Any],
-    ) -> None:
-        """The end-of-run files besides clouds, videos and map: the frame index, the
-        trajectory, the extrinsics (into run.json) and the semantic MCAP. A product that
-        cannot be written is a note, as a video is: run.json is still written."""
-        try:
-            index = images.write_frame_index() if images is not None else None
-            if index is not None:
-                outputs["image_frames"] = index
-        except SemfuseError as err:
-            self.notes.append(f"image_frames.json: {err}")
-        traj = scans.trajectory
-        if traj is not None:
-            try:
-                written, self._track = write_trajectory_files(run, traj, scans.scan_stamps)
-                if written is not None:
-                    outputs["trajectory"] = written
-            except SemfuseError as err:
-                self.notes.append(f"trajectory files: {err}")
-            frames = [*scans.lidar_frames, *self._camera_frames]
-            if self._tf is not None:
-                edges = sensor_extrinsics(self._tf, traj.child_frame_id, frames)
-                self.report.setdefault("context", {})["static_tf"] = [
-                    {
-                        "parent": e.parent_frame_id,
-                        "child": e.child_frame_id,
-                        "transform": e.transform,
-                    }
-                    for e in edges
-                ]
-        elif scans.scan_stamps:
-            self.notes.append("no odometry: no trajectory files")
-        if scans.missing_fields:
-            missing = ", ".join(sorted(scans.missing_fields))
-            self.notes.append(f"output.cloud_fields: the LiDAR has no {missing}; clouds omit it")
-        if mcap is not None:
-            try:
-                mcap.finish(scans.scan_stamps, voxel_map, self._snapshot)
-                outputs["mcap"] = str(mcap.writer.close())
-            except SemfuseError as err:
-                mcap.writer.abort()
-                self.notes.append(f"semantic.mcap: {err}")
-
-    def _write_report(self, run: RunFolder) -> None:
-        """``report.html`` from the finished report (a failure is a note, not an error:
-        the run's products are all written by now)."""
-        outputs = self.report["outputs"]
-        outputs["report"] = str(run.file(REPORT_FILE))
-        try:
-            text = build_report_html(
-                self.report,
-                taxonomy=self.taxonomy,
-                snapshot=self._snapshot,
-                track=self._track,
-                run_root=run.root,
+            run_header(
+                self.log,
+                selection,
+                ctx,
+                perception,
+                window=(start, end),
+                max_scans=self.options.max_scans,
+                deskew=self._deskew,
+                sources=self.config.sources,
             )
-            write_report_html(run.file(REPORT_FILE), text)
-        except Exception as err:  # the report pictures the run; it must not fail it
-            del outputs["report"]
-            self.notes.append(f"report.html: {describe_error(err)}")
-            self.report["notes"] = list(self.notes)
+        )

@@ -6,12 +6,15 @@ from __future__ import annotations
 import dataclasses
 import platform
 import sys
+import time
 from collections.abc import Iterable, Mapping
 from typing import Any
 
 import numpy as np
 
+from semfuse_cli import __version__
 from semfuse_cli.geometry.calibration import CameraModels
+from semfuse_cli.logs import Log
 from semfuse_cli.pipeline.context import LogContext
 from semfuse_cli.pipeline.image_stage import ImageCounts, ImageStage
 from semfuse_cli.pipeline.perception import Perception
@@ -112,3 +115,42 @@ def versions() -> dict[str, str]:
         "onnxruntime": onnxruntime.__version__,
         "opencv": cv2.__version__,
     }
+
+
+def run_header(
+    log: Log,
+    selection: TopicSelection,
+    ctx: LogContext,
+    perception: Perception,
+    *,
+    window: tuple[int | None, int | None],
+    max_scans: int | None,
+    deskew: Mapping[str, object],
+    sources: Iterable[str],
+) -> dict[str, Any]:
+    """``run.json``'s description of the run before it starts: versions, the input and
+    its window, the topics, the context, deskewing, the models and the LiDAR adaptation."""
+    paths = getattr(log, "paths", None)
+    out: dict[str, Any] = {
+        "semfuse": __version__,
+        "versions": versions(),
+        "started": time.strftime("%Y-%m-%dT%H:%M:%S%z"),
+        "input": {
+            "log": log.name,
+            "files": [str(p) for p in paths] if paths else [log.name],
+            "start_ns": log.start_ns,
+            "end_ns": log.end_ns,
+            "window_start_ns": window[0],
+            "window_end_ns": window[1],
+            "max_scans": max_scans,
+        },
+        "topics": selection.as_dict(),
+        "context": context_report(ctx),
+        "deskew": dict(deskew),
+        "models": dict(perception.names),
+        "sources": list(sources),
+    }
+    adaptation = adaptation_report(perception)
+    if adaptation is not None:
+        out["lidar_adaptation"] = adaptation
+    return out

@@ -40,23 +40,27 @@ def test_lidar_only_log_runs_and_says_what_it_skipped(tmp_path: Path) -> None:
 
 
 @pytest.mark.skipif(not NUSCENES.is_file(), reason=f"{NUSCENES} is absent")
-def test_nuscenes_sample_uses_the_front_camera_and_no_thermal(tmp_path: Path) -> None:
+def test_nuscenes_sample_fuses_all_six_cameras(tmp_path: Path) -> None:
     cfg = load_process_config(standin_config(tmp_path))
     summary = process_log(NUSCENES, tmp_path / "run", cfg)
     notes = "\n".join(summary.notes)
     assert "thermal: no topic in the log" in notes
-    assert "/CAM_BACK/image_rect_compressed not used" in notes
     report = summary.report
     assert report["topics"]["rgb"] == "/CAM_FRONT/image_rect_compressed"
+    assert len(report["topics"]["cameras"]) == 6
     assert report["counts"]["scans"] == 1
+    names = [c["name"] for c in report["topics"]["cameras"]]
     assert set(report["outputs"]["videos"]) == {
-        "fused_mask",
-        "rgb_segmentation",
-        "rgb_detections",
+        f"{video}_{name}"
+        for video in ("fused_mask", "rgb_segmentation", "rgb_detections")
+        for name in names
     }
     cloud = read_labeled_cloud(sorted((tmp_path / "run" / "clouds").glob("*.ply"))[0])
     assert cloud.in_fov is not None
     fov = cloud.in_fov
-    # the front camera sees a sector ahead of the car: a minority of a 360 degree sweep
-    assert 0.05 < fov.mean() < 0.5
+    # The six cameras see most of the sweep; each one a sector of it.
+    assert fov.mean() > 0.5
+    each = [cloud.extra[f"in_fov_{name}"] != 0 for name in names]
+    assert all(0.05 < m.mean() < 0.25 for m in each)
+    np.testing.assert_array_equal(np.logical_or.reduce(each), fov)
     assert np.count_nonzero(cloud.extra["label_image"][fov] != 255) > 0
