@@ -249,54 +249,78 @@ class ScanStage:
         return labeled.fused
 
     def label(self, index: int, synced: SyncedScan) -> LabeledScan:
-        """Models and fusion: the scan's fused cloud and its per-source labels.
+        """The cloud path's recipe for one scan (paper Fig. 2, models and late fusion).
 
         The LiDAR model sees the whole scan (its range image); everything after it works on
         the valid returns alone (:meth:`LidarScan.subset`; about half an OS0's points are
         missing returns), so the labeled scan's points are its valid ones.
         """
-        tax = self.taxonomy
         keep = np.flatnonzero(synced.scan.valid)
+        # 1. LiDAR segmentation of the range image, adapted normalization (and raw).
         lidar, raw, has_lidar_model = self._lidar(synced.scan, keep)
+        # 2. The valid returns only; the driver's other fields are not used after this.
         if keep.size != synced.scan.num_points:
-            # The driver's other fields (ambient, reflectivity, ...) are not used after this.
             synced = dataclasses.replace(synced, scan=synced.scan.subset(keep, fields=False))
-        scan = synced.scan
-        only = None
+        # 3. Each camera's segmentation and detections, the points deskewed into each
+        #    camera (Eq. 1), occlusion-tested and blended (Eq. 2-3); the image-only cloud.
         if self.fuser is not None:
             fused, only = self._fuse(synced, lidar, self.fuser)
         else:
-            labels, entropy = labels_and_entropy(lidar)
-            fused = FusedCloud(
-                scores=lidar,
-                labels=labels,
-                colors=tax.colorize(labels),
-                in_fov=np.zeros(scan.num_points, dtype=bool),
-                modalities=np.full(scan.num_points, np.uint8(Modality.LIDAR)),
-                entropy=entropy,
-                stamp_ns=scan.stamp_ns,
-                frame_id=scan.frame_id,
-            )
-        labels = fused.labels
-        if not has_lidar_model:  # without LiDAR segmentation only camera-touched points count
-            labels = labels.copy()
-            labels[(fused.modalities & _IMAGE_BITS) == 0] = tax.unlabeled_id
-            fused = dataclasses.replace(fused, labels=labels, colors=tax.colorize(labels))
-        extra: dict[str, NDArray[np.generic]] = self._camera_fields(fused)
-        if has_lidar_model and "lidar" in self.config.sources:
-            extra["label_lidar"] = argmax_labels(lidar)
+            fused, only = self._lidar_only(synced.scan, lidar), None
+        # 4. Without LiDAR segmentation only the points a camera labeled count.
+        if not has_lidar_model:
+            fused = self._camera_labeled_only(fused)
+        # 5. Per camera its flags, per source its labels (the rows of Table II).
+        extra = self._camera_fields(fused)
+        extra.update(self._source_labels(lidar, raw, has_lidar_model, only, fused.num_points))
+        return LabeledScan(index, synced, fused, extra)
+
+    def _lidar_only(self, scan: LidarScan, lidar: F32) -> FusedCloud:
+        """The cloud of a scan without a camera rig: the LiDAR's labels."""
+        labels, entropy = labels_and_entropy(lidar)
+        return FusedCloud(
+            scores=lidar,
+            labels=labels,
+            colors=self.taxonomy.colorize(labels),
+            in_fov=np.zeros(scan.num_points, dtype=bool),
+            modalities=np.full(scan.num_points, np.uint8(Modality.LIDAR)),
+            entropy=entropy,
+            stamp_ns=scan.stamp_ns,
+            frame_id=scan.frame_id,
+        )
+
+    def _camera_labeled_only(self, fused: FusedCloud) -> FusedCloud:
+        tax = self.taxonomy
+        labels = fused.labels.copy()
+        labels[(fused.modalities & _IMAGE_BITS) == 0] = tax.unlabeled_id
+        return dataclasses.replace(fused, labels=labels, colors=tax.colorize(labels))
+
+    def _source_labels(
+        self,
+        lidar: F32,
+        raw: NDArray[np.uint8] | None,
+        has_lidar_model: bool,
+        only: FusedCloud | None,
+        n: int,
+    ) -> dict[str, NDArray[np.generic]]:
+        """``label_lidar``, ``label_lidar_raw`` and ``label_image`` as ``sources`` keeps
+        them (``unlabeled`` where the cameras said nothing)."""
+        tax, sources = self.taxonomy, self.config.sources
+        out: dict[str, NDArray[np.generic]] = {}
+        if has_lidar_model and "lidar" in sources:
+            out["label_lidar"] = argmax_labels(lidar)
         if raw is not None:
-            extra["label_lidar_raw"] = raw
-        elif has_lidar_model and "lidar_raw" in self.config.sources:  # no adaptation: the same
-            same = extra.get("label_lidar")
-            extra["label_lidar_raw"] = same if same is not None else argmax_labels(lidar)
+            out["label_lidar_raw"] = raw
+        elif has_lidar_model and "lidar_raw" in sources:  # no adaptation: the same labels
+            same = out.get("label_lidar")
+            out["label_lidar_raw"] = same if same is not None else argmax_labels(lidar)
         if only is not None:
             image_labels = only.labels.copy()
             image_labels[(only.modalities & _IMAGE_BITS) == 0] = tax.unlabeled_id
-            extra["label_image"] = image_labels
+            out["label_image"] = image_labels
         elif self.image_source:  # no camera frame for this scan: the cameras said nothing
-            extra["label_image"] = np.full(scan.num_points, tax.unlabeled_id, np.uint8)
-        return LabeledScan(index, synced, fused, extra)
+            out["label_image"] = np.full(n, tax.unlabeled_id, np.uint8)
+        return out
 
     def store(self, labeled: LabeledScan) -> None:
         """Map frame, PLY file and map update of a labeled scan (scans in order)."""
