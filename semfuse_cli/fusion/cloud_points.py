@@ -302,16 +302,40 @@ def fuse_point_sources(
     if ok.shape != (n,):
         raise FusionInputError(f"the valid mask must be ({n},), got {ok.shape}.")
     index = np.flatnonzero(ok)
-    in_fov = np.zeros(n, dtype=bool)
-    modalities = np.zeros(n, dtype=np.uint8)
-    modalities[index] = Modality.LIDAR
-    only = np.full((n, c), 1.0 / c, dtype=np.float32) if image_only else None
-    only_modalities = modalities.copy() if image_only else None
-    touched = np.zeros(n, dtype=bool)  # points whose image-only scores are not uniform
-    spacing = spacing_of(config, spacing)
-    pairs: list[tuple[Index, Index, NDArray[np.float64], Modality]] = []
-    samples: list[tuple[Index, NDArray[np.float32]]] = []  # each segmenting camera's
-    cameras: dict[str, CameraHits] = {}
+    blend = _Blend.start(scores, index, image_only)
+    seen = _seen_by(
+        views, index, config, taxonomy, spacing=spacing_of(config, spacing), in_fov=blend.in_fov
+    )
+    if seen.samples:  # Eq. 2, where some camera's segmentation sees the point
+        blend.images(seen.samples, config.w_img)
+    if seen.pairs:  # Eq. 3, every camera's boxes voting together
+        blend.detections(seen.pairs, config.detection_label_smoothing)
+    return blend.clouds(taxonomy, ok, stamp_ns, frame_id, seen.cameras)
+
+
+@dataclass(slots=True)
+class _Seen:
+    """What the cameras saw of a scan: per segmenting camera its visible points and their
+    sampled scores, the detection pairs, and per camera its hits."""
+
+    samples: list[tuple[Index, NDArray[np.float32]]]
+    pairs: list[tuple[Index, Index, NDArray[np.float64], Modality]]
+    cameras: dict[str, CameraHits]
+
+
+def _seen_by(
+    views: Sequence[PointView],
+    index: Index,
+    config: CloudFusionConfig,
+    taxonomy: Taxonomy,
+    *,
+    spacing: AngularSpacing,
+    in_fov: NDArray[np.bool_],
+) -> _Seen:
+    """Project every view (steps 2 and 4 of the recipe); sets ``in_fov`` where a
+    segmenting camera's image holds the point."""
+    c = taxonomy.num_classes
+    seen = _Seen([], [], {})
     for view in views:
         rows = index.size if view.candidates is None else view.candidates.size
         if view.points.shape != (rows, 3):
@@ -321,7 +345,7 @@ def fuse_point_sources(
                 f"({rows}, 3), one row per {what}."
             )
         hits = _project(view, index, config, spacing)
-        cameras[view.name or view.kind] = CameraHits(
+        seen.cameras[view.name or view.kind] = CameraHits(
             view.kind, np.sort(hits.in_image), np.sort(hits.visible)
         )
         obs = view.observation
@@ -331,70 +355,110 @@ def fuse_point_sources(
             in_fov[hits.in_image] = True
             if hits.visible.size:
                 c_img = sample_bilinear(obs.scores, hits.uv, config.sampling)
-                samples.append((hits.visible, c_img))
+                seen.samples.append((hits.visible, c_img))
         if config.use_detections and obs.detections is not None:
             point, cls, weight = _detection_pairs(hits, obs.detections, config, taxonomy, view.kind)
-            pairs.append((point, cls, weight, _DETECTION_BIT[view.kind]))
-    if samples:
-        one = len(samples) == 1
-        visible, c_img = samples[0] if one else least_entropy_views(samples, n)
-        w = np.float32(config.w_img)
-        scores[visible] = (1.0 - w) * scores[visible] + w * c_img  # Eq. 2
-        modalities[visible] |= np.uint8(Modality.RGB_SEG)
-        if config.w_img == 1.0:  # the LiDAR no longer contributes there
-            modalities[visible] &= np.uint8(0xFF ^ Modality.LIDAR)
-        if only is not None and only_modalities is not None:
-            only[visible] = c_img
-            only_modalities[visible] = Modality.RGB_SEG
-            touched[visible] = True
-    if pairs:
+            seen.pairs.append((point, cls, weight, _DETECTION_BIT[view.kind]))
+    return seen
+
+
+@dataclass(slots=True)
+class _Blend:
+    """The scores being fused and the image-only ones (``only``: None without them)."""
+
+    scores: NDArray[np.float32]
+    modalities: NDArray[np.uint8]
+    in_fov: NDArray[np.bool_]
+    only: NDArray[np.float32] | None
+    only_modalities: NDArray[np.uint8] | None
+    touched: NDArray[np.bool_]  # points whose image-only scores are not uniform
+
+    @classmethod
+    def start(cls, scores: NDArray[np.float32], index: Index, image_only: bool) -> _Blend:
+        n, c = scores.shape
+        modalities = np.zeros(n, dtype=np.uint8)
+        modalities[index] = Modality.LIDAR
+        only = np.full((n, c), 1.0 / c, dtype=np.float32) if image_only else None
+        only_modalities = modalities.copy() if image_only else None
+        return cls(scores, modalities, np.zeros(n, bool), only, only_modalities, np.zeros(n, bool))
+
+    def images(self, samples: list[tuple[Index, NDArray[np.float32]]], w_img: float) -> None:
+        """Eq. 2 with each point's camera (the least-entropy one where several see it)."""
+        n = self.scores.shape[0]
+        visible, c_img = samples[0] if len(samples) == 1 else least_entropy_views(samples, n)
+        w = np.float32(w_img)
+        self.scores[visible] = (1.0 - w) * self.scores[visible] + w * c_img
+        self.modalities[visible] |= np.uint8(Modality.RGB_SEG)
+        if w_img == 1.0:  # the LiDAR no longer contributes there
+            self.modalities[visible] &= np.uint8(0xFF ^ Modality.LIDAR)
+        if self.only is not None and self.only_modalities is not None:
+            self.only[visible] = c_img
+            self.only_modalities[visible] = Modality.RGB_SEG
+            self.touched[visible] = True
+
+    def detections(
+        self, pairs: list[tuple[Index, Index, NDArray[np.float64], Modality]], smoothing: float
+    ) -> None:
+        """Eq. 3: the boxes' votes, combined as in :mod:`.detections`."""
+        n, c = self.scores.shape
         votes = combine_votes(
             np.concatenate([p[0] for p in pairs]),
             np.concatenate([p[1] for p in pairs]),
             np.concatenate([p[2] for p in pairs]),
             num_targets=n,
             num_classes=c,
-            label_smoothing=config.detection_label_smoothing,
+            label_smoothing=smoothing,
         )
-        votes.apply(scores)  # Eq. 3
-        if only is not None:
-            votes.apply(only)
-            touched[votes.targets] = True
+        votes.apply(self.scores)
+        if self.only is not None:
+            votes.apply(self.only)
+            self.touched[votes.targets] = True
         for point, _, weight, bit in pairs:
-            modalities[point[weight > 0.0]] |= np.uint8(bit)
-            if only_modalities is not None:
-                only_modalities[point[weight > 0.0]] |= np.uint8(bit)
-    labels, entropy = labels_and_entropy(scores)
-    labels[~ok] = taxonomy.unlabeled_id
-    fused = FusedCloud(
-        scores=scores,
-        labels=labels,
-        colors=taxonomy.colorize(labels),
-        in_fov=in_fov,
-        modalities=modalities,
-        entropy=entropy,
-        stamp_ns=stamp_ns,
-        frame_id=frame_id,
-        cameras=cameras,
-    )
-    if only is None or only_modalities is None:
-        return fused, None
-    # The argmax of the points the cameras touched; the others' uniform scores give 0.
-    only_labels = np.zeros(n, dtype=np.uint8)
-    seen = np.flatnonzero(touched)
-    only_labels[seen] = argmax_labels(only[seen])
-    only_labels[~ok] = taxonomy.unlabeled_id
-    return fused, FusedCloud(
-        scores=only,
-        labels=only_labels,
-        colors=taxonomy.colorize(only_labels),
-        in_fov=in_fov,
-        modalities=only_modalities,
-        entropy=np.zeros(n, dtype=np.float32),
-        stamp_ns=stamp_ns,
-        frame_id=frame_id,
-        cameras=cameras,
-    )
+            self.modalities[point[weight > 0.0]] |= np.uint8(bit)
+            if self.only_modalities is not None:
+                self.only_modalities[point[weight > 0.0]] |= np.uint8(bit)
+
+    def clouds(
+        self,
+        taxonomy: Taxonomy,
+        ok: NDArray[np.bool_],
+        stamp_ns: int,
+        frame_id: str,
+        cameras: dict[str, CameraHits],
+    ) -> tuple[FusedCloud, FusedCloud | None]:
+        """Step 5: labels, colours and entropy of the fused (and the image-only) cloud."""
+        labels, entropy = labels_and_entropy(self.scores)
+        labels[~ok] = taxonomy.unlabeled_id
+        fused = FusedCloud(
+            scores=self.scores,
+            labels=labels,
+            colors=taxonomy.colorize(labels),
+            in_fov=self.in_fov,
+            modalities=self.modalities,
+            entropy=entropy,
+            stamp_ns=stamp_ns,
+            frame_id=frame_id,
+            cameras=cameras,
+        )
+        if self.only is None or self.only_modalities is None:
+            return fused, None
+        # The argmax of the points the cameras touched; the others' uniform scores give 0.
+        n = self.scores.shape[0]
+        only_labels = np.zeros(n, dtype=np.uint8)
+        seen = np.flatnonzero(self.touched)
+        only_labels[seen] = argmax_labels(self.only[seen])
+        only_labels[~ok] = taxonomy.unlabeled_id
+        return fused, FusedCloud(
+            scores=self.only,
+            labels=only_labels,
+            colors=taxonomy.colorize(only_labels),
+            in_fov=self.in_fov,
+            modalities=self.only_modalities,
+            entropy=np.zeros(n, dtype=np.float32),
+            stamp_ns=stamp_ns,
+            frame_id=frame_id,
+            cameras=cameras,
+        )
 
 
 def least_entropy_views(
