@@ -18,7 +18,7 @@ from semfuse_cli.pipeline.config import ProcessConfig
 from semfuse_cli.pipeline.drops import DropReport, RunFacts, run_problem, tally_drops
 from semfuse_cli.pipeline.ending import Ending, describe_error
 from semfuse_cli.pipeline.errors import RunQualityError
-from semfuse_cli.pipeline.image_stage import ImageStage
+from semfuse_cli.pipeline.image_stage import ImageCounts, ImageStage
 from semfuse_cli.pipeline.map_output import write_map, write_trajectory_files
 from semfuse_cli.pipeline.mcap_stream import McapStream, sensor_extrinsics
 from semfuse_cli.pipeline.run_report import camera_report, image_counts
@@ -48,7 +48,6 @@ class RunEnd:
         """Close the outputs (the videos, the map of the scans stored) and write run.json,
         whatever ended the run; an error here is kept in ``ending``, after the first."""
         outputs: dict[str, Any] = {}
-        stream = parts.stream
         if stages is not None:
             self._close_outputs(run, parts, stages, ending, outputs)
             try:
@@ -65,6 +64,37 @@ class RunEnd:
                 ending.fail(err)
         c = stages.scans.counts if stages is not None else ScanCounts()
         ic = image_counts(stages.images.values() if stages is not None else ())
+        sync = self._sync_and_drops(parts, stages, c)
+        if ending.status == "complete":
+            self._check_result(parts, c, self.drops, ending)
+        outputs["clouds"] = c.clouds_written
+        outputs["clouds_dir"] = str(run.clouds_dir)
+        self.report.update(
+            {
+                "status": ending.status,
+                "counts": self._counts(parts, c, ic),
+                "dropped": self.drops.to_dict(),
+                "sync": sync,
+                "timing_ms": self.timer.summary(),
+                "load": self.timer.load({"scans": c.scans, "image_frames": ic.frames}),
+                "outputs": outputs,
+                "completed": self._completed(parts, c, outputs),
+                "notes": list(self.notes),
+                **ending.as_report(),
+                "finished": time.strftime("%Y-%m-%dT%H:%M:%S%z"),
+            }
+        )
+        self._write_report(run)
+        try:
+            self._write_run_json(run)
+        except SemfuseError as err:  # the marker without run.json says: incomplete
+            ending.fail(err)
+        finally:
+            run.release_reserve()
+
+    def _sync_and_drops(self, parts: Parts, stages: Stages | None, c: ScanCounts) -> dict[str, Any]:
+        """``run.json``'s ``sync`` (and ``cameras``); the drops tallied into ``drops``."""
+        stream = parts.stream
         sync: dict[str, Any] = {}
         scan_sync = stream.scan_sync.diagnostics() if stream.scan_sync is not None else None
         image_sync = stream.image_sync.diagnostics() if stream.image_sync is not None else None
@@ -80,61 +110,40 @@ class RunEnd:
             scans=stages.scans if stages is not None else None,
             images=stages.images if stages is not None else {},
         )
-        drops = tally_drops(
+        self.drops = tally_drops(
             stream.stats.undecodable,
             scan_sync,
             image_sync,
             scans_stored=c.scans,
             no_valid_points=stages.no_valid_points if stages is not None else 0,
         )
-        self.drops = drops
-        if ending.status == "complete":
-            self._check_result(parts, c, drops, ending)
+        return sync
+
+    def _counts(self, parts: Parts, c: ScanCounts, ic: ImageCounts) -> dict[str, Any]:
+        """``run.json``'s ``counts``: messages, scans, points, frames, fused labels."""
+        stats = parts.stream.stats
+        tax = self.taxonomy
         labels = {
-            self.taxonomy.names[i]: int(n)
-            for i, n in enumerate(c.label_histogram[: self.taxonomy.num_classes])
-            if n
+            tax.names[i]: int(n) for i, n in enumerate(c.label_histogram[: tax.num_classes]) if n
         }
-        outputs["clouds"] = c.clouds_written
-        outputs["clouds_dir"] = str(run.clouds_dir)
-        self.report.update(
-            {
-                "status": ending.status,
-                "counts": {
-                    "messages": dict(stream.stats.messages),
-                    "undecodable": dict(stream.stats.undecodable),
-                    "scans": c.scans,
-                    "valid_points": c.points,
-                    "points_in_camera_fov": c.points_in_fov,
-                    "scans_with_rgb": c.with_rgb,
-                    "scans_with_thermal": c.with_thermal,
-                    "rgb_frames_matched": ic.frames_seen,
-                    "image_frames_processed": ic.frames,
-                    "image_frames_with_depth": ic.with_depth,
-                    "image_frames_with_thermal": ic.with_thermal,
-                    "image_frames_smoothed": ic.smoothed,
-                    "fused_labels": labels,
-                },
-                "dropped": drops.to_dict(),
-                "sync": sync,
-                "timing_ms": self.timer.summary(),
-                "load": self.timer.load({"scans": c.scans, "image_frames": ic.frames}),
-                "outputs": outputs,
-                "completed": self._completed(parts, c, outputs),
-                "notes": list(self.notes),
-                **ending.as_report(),
-                "finished": time.strftime("%Y-%m-%dT%H:%M:%S%z"),
-            }
-        )
-        if stream.stats.first_error:
-            self.report["counts"]["first_decode_error"] = stream.stats.first_error
-        self._write_report(run)
-        try:
-            self._write_run_json(run)
-        except SemfuseError as err:  # the marker without run.json says: incomplete
-            ending.fail(err)
-        finally:
-            run.release_reserve()
+        out: dict[str, Any] = {
+            "messages": dict(stats.messages),
+            "undecodable": dict(stats.undecodable),
+            "scans": c.scans,
+            "valid_points": c.points,
+            "points_in_camera_fov": c.points_in_fov,
+            "scans_with_rgb": c.with_rgb,
+            "scans_with_thermal": c.with_thermal,
+            "rgb_frames_matched": ic.frames_seen,
+            "image_frames_processed": ic.frames,
+            "image_frames_with_depth": ic.with_depth,
+            "image_frames_with_thermal": ic.with_thermal,
+            "image_frames_smoothed": ic.smoothed,
+            "fused_labels": labels,
+        }
+        if stats.first_error:
+            out["first_decode_error"] = stats.first_error
+        return out
 
     def _write_run_json(self, run: RunFolder) -> None:
         """``run.json``; on a full disk, again once the room set aside for it is free."""
