@@ -190,56 +190,18 @@ def read_context(
     another open handle of the same log, the two halves of the window are read on two
     threads at once: decompression releases the GIL, so pass 1 takes about half the time
     on two cores. The sample is then taken from each half alike (half its scans each).
-    ``headers``: the first headers of the sensor topics (:func:`header_samples`), for the
-    LiDAR's frame and the clock notes.
+    ``headers``: the sensor topics' first headers (:func:`header_samples`; clock notes).
     """
-    infos_wanted = [c.info for c in selection.cameras] or [
-        t for t in (selection.rgb_info, selection.thermal_info) if t is not None
+    wanted = [
+        *([selection.odometry] if selection.odometry else []),
+        *(c.info for c in selection.cameras),
     ]
-    wanted = [*([selection.odometry] if selection.odometry else []), *infos_wanted]
-    lidar = selection.lidar if sample is not None and sample.count > 0 else None
-    picked = None
-    if lidar is not None and sample is not None:
-        # With an index of the scans' times the sample is read scan by scan afterwards, so
-        # the pass reads the small topics alone (and, on MCAP, only as much of each chunk
-        # as holds them).
-        times = log.index_times(lidar, sample.start_ns, sample.end_ns)
-        if times is not None:
-            picked = times[:: sample.step][: sample.count]
-            lidar = None
+    lidar, picked = _sample_plan(log, selection, sample)
     topics = [*wanted, *selection.tf, *([lidar] if lidar else [])]
-    lock = threading.Lock()
     count = sample.count if sample is not None and lidar is not None else 0
-    parts = _halves(log, window) if second is not None else [window]
-    if second is None or len(parts) == 1:
-        results = [
-            _collect(
-                log,
-                topics=topics,
-                lidar=lidar,
-                sample=sample,
-                quota=count,
-                window=window,
-                lock=lock,
-            )
-        ]
-    else:
-        quotas = [(count + 1) // 2, count // 2]
-        with ThreadPoolExecutor(max_workers=2, thread_name_prefix="pass1") as pool:
-            futures = [
-                pool.submit(
-                    _collect,
-                    handle,
-                    topics=topics,
-                    lidar=lidar,
-                    sample=sample,
-                    quota=quota,
-                    window=part,
-                    lock=lock,
-                )
-                for handle, quota, part in zip((log, second), quotas, parts, strict=True)
-            ]
-            results = [f.result() for f in futures]
+    results = _read_pass(
+        log, second, topics=topics, lidar=lidar, sample=sample, count=count, window=window
+    )
     if picked and sample is not None and selection.lidar is not None:
         _read_sample(log, selection.lidar, picked, sample)
     poses, transforms, infos = _merged(results)
@@ -249,18 +211,7 @@ def read_context(
     trajectory, static_rig, static_world = platform_trajectory(
         poses, transforms, selection, sensor_frame=sensor_frame, config=config, notes=notes
     )
-    tf = TfTree(
-        transforms,
-        # A static rig without odometry has no world frame of its own: nothing to add.
-        trajectories=(trajectory,) if trajectory is not None and not static_world else (),
-        config=config.tf,
-        trajectory_config=config.trajectory,
-    )
-    notes += [
-        f"TF {c.parent} -> {c.child}: the static transform changes {len(c.stamps_ns) - 1} "
-        f"time(s) during the log; each value applies from its stamp on"
-        for c in tf.static_changes
-    ]
+    tf = _tf_tree(transforms, trajectory if not static_world else None, config, notes)
     cameras, skipped = _calibrations(log, selection, infos, notes)
     notes += clock_notes(headers, selection)
     rgb = next((cameras[c.name] for c in selection.of_kind("rgb") if c.name in cameras), None)
@@ -281,6 +232,87 @@ def read_context(
         cameras=cameras,
         skipped_cameras=skipped,
     )
+
+
+def _sample_plan(
+    log: Log, selection: TopicSelection, sample: ScanSample | None
+) -> tuple[str | None, list[int] | None]:
+    """The LiDAR topic the pass reads for the sample, or the times of the scans to read
+    one by one afterwards: with an index of the scans' times the pass reads the small
+    topics alone (and, on MCAP, only as much of each chunk as holds them)."""
+    lidar = selection.lidar if sample is not None and sample.count > 0 else None
+    if lidar is None or sample is None:
+        return lidar, None
+    times = log.index_times(lidar, sample.start_ns, sample.end_ns)
+    if times is None:
+        return lidar, None
+    return None, times[:: sample.step][: sample.count]
+
+
+def _read_pass(
+    log: Log,
+    second: Log | None,
+    *,
+    topics: list[str],
+    lidar: str | None,
+    sample: ScanSample | None,
+    count: int,
+    window: tuple[int | None, int | None],
+) -> list[_Found]:
+    """What the pass's readers found: one reader over the window, or with ``second`` two
+    over its halves at once (each with half the sample's quota)."""
+    lock = threading.Lock()
+    parts = _halves(log, window) if second is not None else [window]
+    if second is None or len(parts) == 1:
+        return [
+            _collect(
+                log,
+                topics=topics,
+                lidar=lidar,
+                sample=sample,
+                quota=count,
+                window=window,
+                lock=lock,
+            )
+        ]
+    quotas = [(count + 1) // 2, count // 2]
+    with ThreadPoolExecutor(max_workers=2, thread_name_prefix="pass1") as pool:
+        futures = [
+            pool.submit(
+                _collect,
+                handle,
+                topics=topics,
+                lidar=lidar,
+                sample=sample,
+                quota=quota,
+                window=part,
+                lock=lock,
+            )
+            for handle, quota, part in zip((log, second), quotas, parts, strict=True)
+        ]
+        return [f.result() for f in futures]
+
+
+def _tf_tree(
+    transforms: list[Transform],
+    trajectory: Trajectory | None,
+    config: GeometryConfig,
+    notes: list[str],
+) -> TfTree:
+    """The TF tree with the odometry edge (None: a static rig without a world frame of
+    its own: nothing to add); a note per static transform that changes."""
+    tf = TfTree(
+        transforms,
+        trajectories=(trajectory,) if trajectory is not None else (),
+        config=config.tf,
+        trajectory_config=config.trajectory,
+    )
+    notes += [
+        f"TF {c.parent} -> {c.child}: the static transform changes {len(c.stamps_ns) - 1} "
+        f"time(s) during the log; each value applies from its stamp on"
+        for c in tf.static_changes
+    ]
+    return tf
 
 
 def _calibrations(
