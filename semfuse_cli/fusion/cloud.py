@@ -85,6 +85,34 @@ _MOTION_SAMPLES = 33
 _SLACK_FACTOR = 1.5
 
 
+def _cull_slack(
+    radius: NDArray[np.float32],
+    mid_pose: NDArray[np.float64],
+    sample_poses: NDArray[np.float64],
+    *,
+    used: NDArray[np.int64] | None,
+    mid: int,
+    samples: NDArray[np.int64],
+) -> NDArray[np.float32]:
+    """Per point, how far the cull may be off: float32 rounding (1e-4 r + 1 mm) and, when
+    deskewing, the base motion rates over the sweep times the point's time from mid-sweep
+    (exact for constant rates, widened 1.5x)."""
+    slack = radius * np.float32(1e-4)
+    slack += np.float32(1e-3)
+    if used is None or not samples.size:
+        return slack
+    rel = invert_transform(mid_pose)[None] @ sample_poses
+    dt = np.abs(samples - mid).astype(np.float64) * 1e-9
+    cos = (np.trace(rel[:, :3, :3], axis1=1, axis2=2) - 1.0) / 2.0
+    rotation = float(np.max(np.arccos(np.clip(cos, -1.0, 1.0)) / dt))
+    translation = float(np.max(np.linalg.norm(rel[:, :3, 3], axis=1) / dt))
+    motion = radius * np.float32(rotation)
+    motion += np.float32(translation)
+    motion *= np.abs((used - mid).astype(np.float32)) * np.float32(_SLACK_FACTOR * 1e-9)
+    slack += motion
+    return slack
+
+
 class CloudFuser:
     """Fuses every scan of a flight (recipe steps 1-5) for one camera rig.
 
@@ -165,8 +193,7 @@ class CloudFuser:
         superset of the points in each camera's cone: each point gets a slack that bounds
         how far deskewing moves it (base motion rates times its time from mid-sweep, 1.5x).
         Only the union of the kept points is deskewed; on an OS0-128 most of the 131k points
-        lie outside both cameras' views. All poses come from two trajectory look-ups (one
-        costs ~0.5 ms however few stamps it has).
+        lie outside every camera's view. All poses come from two trajectory look-ups.
         """
         cfg = self.config
         t_l = scan.stamp_ns
@@ -176,34 +203,14 @@ class CloudFuser:
         x, y, z = cv2.split(xyz.reshape(-1, 1, 3))
         radius = np.asarray(cv2.magnitude(cv2.magnitude(x, y), z), dtype=np.float32).reshape(-1)
         radius += np.float32(np.linalg.norm(t_base_lidar[:3, 3]))
-        # 1e-4 r + 1 mm cover the float32 rounding of the cull.
-        slack = radius * np.float32(1e-4)
-        slack += np.float32(1e-3)
-        offsets = scan.time_offset_ns
-        used = None
-        mid = 0
-        samples = np.zeros(0, dtype=np.int64)
-        if cfg.deskew and offsets is not None and index.size:
-            used = offsets if everything else offsets[index]
-            lo, hi = int(used.min()), int(used.max())
-            mid = (lo + hi) // 2
-            samples = np.unique(np.rint(np.linspace(lo, hi, _MOTION_SAMPLES)).astype(np.int64))
-            samples = samples[samples != mid]
+        used, mid, samples = self._sweep(scan, index, everything)
         cams = len(observations)
         stamps = [t_l, t_l + mid, *(obs.stamp_ns for _, obs in observations)]
         poses = self.trajectory.poses_at(np.concatenate([stamps, t_l + samples]))
         base_world = invert_transform(poses[0])
-        if used is not None and samples.size:
-            # Base motion from mid-sweep to each sample, as rates (exact for constant ones).
-            rel = invert_transform(poses[1])[None] @ poses[2 + cams :]
-            dt = np.abs(samples - mid).astype(np.float64) * 1e-9
-            cos = (np.trace(rel[:, :3, :3], axis1=1, axis2=2) - 1.0) / 2.0
-            rotation = float(np.max(np.arccos(np.clip(cos, -1.0, 1.0)) / dt))
-            translation = float(np.max(np.linalg.norm(rel[:, :3, 3], axis=1) / dt))
-            motion = radius * np.float32(rotation)
-            motion += np.float32(translation)
-            motion *= np.abs((used - mid).astype(np.float32)) * np.float32(_SLACK_FACTOR * 1e-9)
-            slack += motion
+        slack = _cull_slack(
+            radius, poses[1], poses[2 + cams :], used=used, mid=mid, samples=samples
+        )
         # Raw points -> base at the scan stamp, as if measured at mid-sweep.
         t_ref_lidar = base_world @ poses[1] @ t_base_lidar
         culled: list[tuple[str, CameraObservation, NDArray[np.float64], Index]] = []
@@ -223,29 +230,68 @@ class CloudFuser:
         wanted = np.zeros(index.size, dtype=bool)
         for *_, rows in culled:
             wanted[rows] = True
-        union = np.flatnonzero(wanted)
-        if not union.size:
-            in_base = np.zeros((0, 3))
-        elif used is not None:
-            times, inverse = unique_stamps(t_l + used[union].astype(np.int64))
-            per_time = base_world[None] @ self.trajectory.poses_at(times) @ t_base_lidar[None]
-            in_base = apply_per_point(per_time, inverse, xyz[union])
-        else:
-            in_base = self._points_in_base(scan, index[union])
+        in_base = self._deskewed(
+            scan,
+            index,
+            xyz,
+            wanted=wanted,
+            used=used,
+            base_world=base_world,
+            t_base_lidar=t_base_lidar,
+        )
         slot = np.cumsum(wanted) - 1  # row of each wanted point in `in_base`
         return [
-            PointView(
-                self.rig[key].kind,
-                self._camera_of(key, obs),
-                in_base[slot[rows]],
-                obs,
-                t_cb,
-                self._tangents_of(key, obs),
-                rows,
-                self.rig[key].name,
-            )
-            for key, obs, t_cb, rows in culled
+            self._view(key, obs, in_base[slot[rows]], t_cb, rows) for key, obs, t_cb, rows in culled
         ]
+
+    def _view(
+        self,
+        key: str,
+        obs: CameraObservation,
+        points: NDArray[np.float64],
+        t_cam_base: NDArray[np.float64],
+        rows: Index,
+    ) -> PointView:
+        cam = self.rig[key]
+        tangents = self._tangents_of(key, obs)
+        camera = self._camera_of(key, obs)
+        return PointView(cam.kind, camera, points, obs, t_cam_base, tangents, rows, cam.name)
+
+    def _sweep(
+        self, scan: LidarScan, index: Index, everything: bool
+    ) -> tuple[NDArray[np.int64] | None, int, NDArray[np.int64]]:
+        """The points' time offsets (None: not deskewed), the mid-sweep offset and the
+        instants the motion bound samples (mid-sweep left out)."""
+        offsets = scan.time_offset_ns
+        if not (self.config.deskew and offsets is not None and index.size):
+            return None, 0, np.zeros(0, dtype=np.int64)
+        used = offsets if everything else offsets[index]
+        lo, hi = int(used.min()), int(used.max())
+        mid = (lo + hi) // 2
+        samples = np.unique(np.rint(np.linspace(lo, hi, _MOTION_SAMPLES)).astype(np.int64))
+        return used, mid, samples[samples != mid]
+
+    def _deskewed(
+        self,
+        scan: LidarScan,
+        index: Index,
+        xyz: NDArray[np.float32],
+        *,
+        wanted: NDArray[np.bool_],
+        used: NDArray[np.int64] | None,
+        base_world: NDArray[np.float64],
+        t_base_lidar: NDArray[np.float64],
+    ) -> NDArray[np.float64]:
+        """The ``wanted`` points in the base frame at the scan stamp, each moved with the
+        pose at its own time."""
+        union = np.flatnonzero(wanted)
+        if not union.size:
+            return np.zeros((0, 3))
+        if used is None:
+            return self._points_in_base(scan, index[union])
+        times, inverse = unique_stamps(scan.stamp_ns + used[union].astype(np.int64))
+        per_time = base_world[None] @ self.trajectory.poses_at(times) @ t_base_lidar[None]
+        return apply_per_point(per_time, inverse, xyz[union])
 
     def _camera_of(self, key: str, obs: CameraObservation) -> CameraModel:
         """The observation's camera model (its calibration at that stamp), else the rig's."""
