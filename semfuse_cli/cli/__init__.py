@@ -26,6 +26,7 @@ from semfuse_cli import __version__
 from semfuse_cli.cli._adapt import adapt_command
 from semfuse_cli.cli._evaluate import evaluate_command, export_app
 from semfuse_cli.cli._export import export_mcap_command, export_rerun_command
+from semfuse_cli.cli._export_map import export_map_command, export_objects_command
 from semfuse_cli.cli._info import info
 from semfuse_cli.cli._models import models_app
 from semfuse_cli.cli._process import process_command
@@ -81,6 +82,8 @@ def _root(
 app.command("info", help=info.__doc__)(info)
 app.command("process", help=process_command.__doc__)(process_command)
 app.command("evaluate", help=evaluate_command.__doc__)(evaluate_command)
+export_app.command("map")(export_map_command)
+export_app.command("objects")(export_objects_command)
 export_app.command("mcap")(export_mcap_command)
 export_app.command("rerun")(export_rerun_command)
 app.add_typer(export_app, name="export")

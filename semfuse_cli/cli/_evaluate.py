@@ -12,7 +12,6 @@ from semfuse_cli.cli._output import Output, Quiet, Verbose
 
 if TYPE_CHECKING:
     from semfuse_cli.export import RunFolder
-    from semfuse_cli.mapping.stored import TiledMap
 
 export_app = typer.Typer(
     help=(
@@ -21,6 +20,8 @@ export_app = typer.Typer(
         "  semfuse export map runs/flight --format ply -o flight_map.ply\n\n"
         "  semfuse export map runs/flight --format npz -o flight_map.npz\n\n"
         "  semfuse export map runs/flight --horizon short -o last_scans.ply\n\n"
+        "  semfuse export map runs/flight --format laz -o flight_map.laz\n\n"
+        "  semfuse export objects runs/flight -o persons.geojson\n\n"
         "  semfuse export mcap runs/flight -o flight_semantic.mcap\n\n"
         "  semfuse export rerun runs/flight -o flight.rrd\n\n"
     ),
@@ -40,7 +41,7 @@ def default_ground_truth(run_dir: Path) -> Path | None:
     return candidate if candidate.is_file() else None
 
 
-def _open_run(run: Path, command: str) -> RunFolder:
+def open_run(run: Path, command: str) -> RunFolder:
     """The run folder, refused when its run failed or never finished; an interrupted
     run's outputs hold the scans it finished: a warning, and on."""
     from semfuse_cli.export import open_finished_run
@@ -92,7 +93,7 @@ def evaluate_command(
     from semfuse_cli.pipeline.errors import PipelineError
 
     out = Output.of(verbose, quiet)
-    _open_run(run, "evaluate")  # a clear error first when RUN is not a finished run
+    open_run(run, "evaluate")  # a clear error first when RUN is not a finished run
     gt = ground_truth or default_ground_truth(run)
     if gt is None:
         raise PipelineError(
@@ -111,101 +112,3 @@ def evaluate_command(
     out.detail(f"ground truth: {gt}")
     out.result(format_table(report))
     out.info(f"\nwrote {files.markdown}, {files.json}, {files.chart}")
-
-
-@export_app.command("map")
-def export_map(
-    run: Annotated[Path, typer.Argument(help="The run folder of `semfuse process`.")],
-    out: Annotated[Path, typer.Option("-o", "--out", help="Output file.")],
-    fmt: Annotated[
-        str, typer.Option("--format", help="ply (one vertex per voxel) or npz (lossless).")
-    ] = "ply",
-    horizon: Annotated[
-        str,
-        typer.Option(help="long (every scan) or short (the last n scans); PLY only."),
-    ] = "long",
-    position: Annotated[
-        str, typer.Option(help="PLY vertex position: center (voxel centre) or mean.")
-    ] = "center",
-    overwrite: Annotated[
-        bool, typer.Option("--overwrite", help="Replace an existing output file.")
-    ] = False,
-    verbose: Verbose = 0,
-    quiet: Quiet = False,
-) -> None:
-    """Export the semantic voxel map of a run as PLY (one horizon) or npz (everything).
-
-    The output goes outside any run folder; an existing file is replaced only with
-    --overwrite.
-
-    Examples:
-
-      semfuse export map runs/flight --format ply -o flight_map.ply
-
-      semfuse export map runs/flight --format ply --horizon short -o recent.ply
-    """
-    from semfuse_cli.export import check_export_target, copy_file_atomic
-    from semfuse_cli.mapping import MapHorizonError, SemanticVoxelMap, write_map_ply
-    from semfuse_cli.mapping.stored import TILES_DIR, TiledMap
-    from semfuse_cli.mapping.tile_io import MANIFEST
-    from semfuse_cli.pipeline.errors import PipelineError
-    from semfuse_cli.taxonomy import load_taxonomy
-
-    out_ = Output.of(verbose, quiet)
-    if fmt not in ("ply", "npz"):
-        raise PipelineError(f"--format must be ply or npz, got {fmt!r}.")
-    if horizon not in ("long", "short"):
-        raise PipelineError(f"--horizon must be long or short, got {horizon!r}.")
-    if position not in ("center", "mean"):
-        raise PipelineError(f"--position must be center or mean, got {position!r}.")
-    folder = _open_run(run, "export map")
-    check_export_target(out, overwrite=overwrite)
-    source = folder.map_path("semantic_map.npz")
-    tiles = folder.map_dir / TILES_DIR
-    if (tiles / MANIFEST).is_file():  # the run spilled: stream the tiles
-        _export_tiled(TiledMap.open(tiles), run, out, fmt, horizon, position, out_)
-        return
-    if not source.is_file():
-        raise PipelineError(
-            f"{run} has no map ({source} is missing); the run had no LiDAR or ran with "
-            "output.map: false."
-        )
-    voxel_map = SemanticVoxelMap.load_npz(source)  # a damaged map is an error, not a copy
-    if fmt == "npz":
-        copy_file_atomic(source, out)
-        out_.info(f"wrote {out}")
-        return
-    try:
-        snapshot = voxel_map.snapshot(horizon)  # type: ignore[arg-type]
-    except MapHorizonError as err:
-        raise PipelineError(f"{run}: {err}") from err
-    write_map_ply(snapshot, out, colors=load_taxonomy().colors, position=position)  # type: ignore[arg-type]
-    out_.info(f"wrote {out} ({snapshot.labels.shape[0]} voxels, {horizon} horizon)")
-
-
-def _export_tiled(
-    source: TiledMap, run: Path, out: Path, fmt: str, horizon: str, position: str, out_: Output
-) -> None:
-    """``export map`` of a run whose map spilled to tiles: streamed, tile by tile."""
-    from semfuse_cli.mapping import MapHorizonError
-    from semfuse_cli.mapping.stream import write_map_npz_streamed, write_map_ply_streamed
-    from semfuse_cli.pipeline.errors import PipelineError
-    from semfuse_cli.taxonomy import load_taxonomy
-
-    try:
-        if fmt == "npz":
-            write_map_npz_streamed(source, out)
-            out_.info(f"wrote {out}")
-            return
-        count = write_map_ply_streamed(
-            source,
-            out,
-            horizon=horizon,  # type: ignore[arg-type]
-            colors=load_taxonomy().colors,
-            position=position,  # type: ignore[arg-type]
-        )
-    except MapHorizonError as err:
-        raise PipelineError(f"{run}: {err}") from err
-    finally:
-        source.close()
-    out_.info(f"wrote {out} ({count} voxels, {horizon} horizon)")

@@ -89,7 +89,7 @@ def export_mcap(
         if track is not None:
             writer.trajectory(track.frame_id, track.stamps_ns, track.poses)
             frame = track.frame_id
-        snapshot = contents.map_snapshot()
+        snapshot = contents.map_points()
         if snapshot is not None:
             writer.voxel_map(last, frame, snapshot)
             summary.map_voxels = snapshot.num_voxels

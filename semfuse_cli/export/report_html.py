@@ -26,10 +26,10 @@ from numpy.typing import NDArray
 
 from semfuse_cli.export.atomic import write_text_atomic
 from semfuse_cli.export.errors import ExportInputError
+from semfuse_cli.export.map_source import MapView
 from semfuse_cli.export.run_contents import RunContents
 from semfuse_cli.export.topdown import render_topdown
 from semfuse_cli.export.trajectory import PoseTrack
-from semfuse_cli.mapping import VoxelSnapshot
 from semfuse_cli.taxonomy import Taxonomy
 
 REPORT_FILE = "report.html"
@@ -77,7 +77,7 @@ def build_report_html(
     report: Mapping[str, Any],
     *,
     taxonomy: Taxonomy,
-    snapshot: VoxelSnapshot | None = None,
+    snapshot: MapView | None = None,
     track: PoseTrack | None = None,
     evaluation: Mapping[str, Any] | None = None,
     evaluation_chart: bytes | None = None,
@@ -142,7 +142,7 @@ def write_run_report(run_dir: str | Path, *, taxonomy: Taxonomy) -> Path:
     text = build_report_html(
         contents.report,
         taxonomy=taxonomy,
-        snapshot=contents.map_snapshot(),
+        snapshot=contents.map_points(),
         track=contents.trajectory(),
         evaluation=evaluation,
         evaluation_chart=chart,
@@ -209,7 +209,7 @@ def _header(report: Mapping[str, Any]) -> str:
     return f"<h1>semfuse run report{flag}</h1><p class='sub'>{' · '.join(b for b in bits if b)}</p>"
 
 
-def _summary(report: Mapping[str, Any], snapshot: VoxelSnapshot | None) -> str:
+def _summary(report: Mapping[str, Any], snapshot: MapView | None) -> str:
     counts, load = report.get("counts", {}), report.get("load", {})
     outputs = report.get("outputs", {})
     voxels = outputs.get("map", {}).get("voxels", snapshot.num_voxels if snapshot else None)
@@ -233,9 +233,7 @@ def _summary(report: Mapping[str, Any], snapshot: VoxelSnapshot | None) -> str:
     return "<h2>The run</h2>" + _table((), rows, "kv")
 
 
-def _map_section(
-    snapshot: VoxelSnapshot | None, track: PoseTrack | None, taxonomy: Taxonomy
-) -> str:
+def _map_section(snapshot: MapView | None, track: PoseTrack | None, taxonomy: Taxonomy) -> str:
     track_xy = track.poses[:, :2, 3] if track is not None and len(track) else None
     picture = render_topdown(snapshot, taxonomy.colors, track_xy)
     if picture is None:
@@ -265,9 +263,7 @@ def _hex(color: NDArray[np.uint8]) -> str:
     return f"#{r:02x}{g:02x}{b:02x}"
 
 
-def _labels_section(
-    report: Mapping[str, Any], snapshot: VoxelSnapshot | None, taxonomy: Taxonomy
-) -> str:
+def _labels_section(report: Mapping[str, Any], snapshot: MapView | None, taxonomy: Taxonomy) -> str:
     points = report.get("counts", {}).get("fused_labels", {}) or {}
     voxels: dict[str, int] = {}
     if snapshot is not None and snapshot.num_voxels:

@@ -87,7 +87,7 @@ def export_rerun(run_dir: str | Path, out: str | Path, *, taxonomy: Taxonomy) ->
             rec.set_time(TIMELINE, timestamp=np.datetime64(item.stamp_ns, "ns"))
             _log_item(rr, rec, item)
             summary.counts[type(item).__name__] += 1
-        snapshot = contents.map_snapshot()
+        snapshot = contents.map_points()
         if snapshot is not None:
             rec.set_time(TIMELINE, timestamp=np.datetime64(last, "ns"))
             rec.log(

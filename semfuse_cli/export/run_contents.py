@@ -2,8 +2,8 @@
 
 The semantic MCAP and Rerun exports are made from the run folder alone: the labeled clouds
 (``clouds/*.ply``), the videos with their frame stamps and detections (``image_frames.json``),
-the trajectory (``trajectory_tum.txt``), the extrinsics (``run.json``) and the map (through
-the map's public API, :func:`load_map_snapshot`). :func:`timeline` merges clouds, video
+the trajectory (``trajectory_tum.txt``), the extrinsics (``run.json``) and the map (its npz
+or its tiles, :mod:`~semfuse_cli.export.map_source`). :func:`timeline` merges clouds, video
 frames, detections and poses into one stream ordered by stamp, reading each cloud and
 decoding each frame only when it is next, so memory does not grow with the run.
 """
@@ -22,6 +22,7 @@ from numpy.typing import NDArray
 
 from semfuse_cli.export.errors import ExportInputError
 from semfuse_cli.export.frame_index import FRAME_INDEX_FILE, FrameIndex, read_frame_index
+from semfuse_cli.export.map_source import MapPoints, has_map, open_run_map, read_map_points
 from semfuse_cli.export.ply import LabeledCloud, read_labeled_cloud
 from semfuse_cli.export.run_folder import RunFolder
 from semfuse_cli.export.trajectory import TUM_FILE, PoseTrack, read_tum
@@ -116,6 +117,18 @@ class RunContents:
             return None
         return read_tum(path, str(info.get("frame_id", "map")), str(info.get("child_frame_id", "")))
 
+    @property
+    def map_frame(self) -> str:
+        """The frame of the map and the clouds: the trajectory's world frame (``map``)."""
+        info = self.report.get("outputs", {}).get("trajectory") or {}
+        return str(info.get("frame_id", "map"))
+
+    @property
+    def log_path(self) -> Path | None:
+        """The processed log's (first) file, as ``run.json`` names it."""
+        files = self.report.get("input", {}).get("files") or []
+        return Path(files[0]) if files else None
+
     def static_transforms(self) -> list[Transform]:
         """The fixed extrinsics the run used (base to each sensor), from ``run.json``."""
         edges = self.report.get("context", {}).get("static_tf") or []
@@ -159,10 +172,20 @@ class RunContents:
         for stamp, pose in zip(track.stamps_ns, track.poses, strict=True):
             yield PoseItem(PoseStamped(int(stamp), track.frame_id, track.child_frame_id, pose))
 
-    def map_snapshot(self) -> VoxelSnapshot | None:
-        """The final map (long horizon where kept), or None when the run has no map."""
-        path = self.folder.map_path(MAP_NPZ)
-        return load_map_snapshot(path) if path.is_file() else None
+    def map_points(self) -> MapPoints | None:
+        """The final map (long horizon where kept), or None when the run has no map; read
+        part by part from the npz or, for a run whose map spilled, from its tiles.
+
+        Raises:
+            ExportInputError: a damaged map.
+        """
+        if not has_map(self.folder.map_dir):
+            return None
+        source = open_run_map(self.folder.map_dir)
+        try:
+            return read_map_points(source)
+        finally:
+            source.close()
 
 
 def best_snapshot(voxel_map: SemanticVoxelMap) -> VoxelSnapshot:

@@ -52,11 +52,11 @@ from semfuse_cli.export._foxglove_msgs import (
 )
 from semfuse_cli.export.atomic import atomic_write
 from semfuse_cli.export.errors import ExportFileError, ExportInputError
+from semfuse_cli.export.map_source import MapView, as_points
 from semfuse_cli.frames import Detections, PoseStamped, Transform
 from semfuse_cli.logs import encode
 from semfuse_cli.logs.errors import LogWriteError
 from semfuse_cli.logs.write import McapRos2Stream
-from semfuse_cli.mapping import VoxelSnapshot
 
 CLOUD_TOPIC = "/semfuse/cloud"
 MAP_TOPIC = "/semfuse/map"
@@ -191,19 +191,17 @@ class SemanticMcapWriter:
         columns["label"] = np.asarray(labels, dtype=np.uint8)
         self._write(CLOUD_TOPIC, POINTCLOUD2, stamp_ns, _pointcloud(stamp_ns, frame_id, columns))
 
-    def voxel_map(self, stamp_ns: int, frame_id: str, snapshot: VoxelSnapshot) -> None:
+    def voxel_map(self, stamp_ns: int, frame_id: str, snapshot: MapView) -> None:
         """The map on ``/semfuse/map``: one point per voxel centre (see the module doc)."""
-        log_probs = snapshot.log_probs
-        best = np.exp(log_probs.max(axis=1)) if snapshot.num_voxels else np.zeros(0, np.float32)
-        norm = np.float32(np.log(max(snapshot.num_classes, 2)))
+        points = as_points(snapshot)
         columns: dict[str, NDArray[np.generic]] = {
-            "x": snapshot.centers[:, 0],
-            "y": snapshot.centers[:, 1],
-            "z": snapshot.centers[:, 2],
-            "rgb": packed_rgb(self._lut[snapshot.labels]),
-            "probability": best.astype(np.float32),
-            "entropy": (snapshot.entropy / norm).astype(np.float32),
-            "label": snapshot.labels,
+            "x": points.centers[:, 0],
+            "y": points.centers[:, 1],
+            "z": points.centers[:, 2],
+            "rgb": packed_rgb(self._lut[points.labels]),
+            "probability": points.probability,
+            "entropy": points.entropy,
+            "label": points.labels,
         }
         self._write(MAP_TOPIC, POINTCLOUD2, stamp_ns, _pointcloud(stamp_ns, frame_id, columns))
 

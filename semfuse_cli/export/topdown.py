@@ -13,7 +13,7 @@ import cv2
 import numpy as np
 from numpy.typing import NDArray
 
-from semfuse_cli.mapping import VoxelSnapshot
+from semfuse_cli.export.map_source import MapView
 
 _BACKGROUND = 246
 _UNLABELED_GREY = 170
@@ -24,7 +24,7 @@ _MARGIN_PX = 12
 
 
 def render_topdown(
-    snapshot: VoxelSnapshot | None,
+    snapshot: MapView | None,
     colors: NDArray[np.uint8],
     track_xy: NDArray[np.float64] | None = None,
     *,
@@ -79,7 +79,7 @@ def render_topdown(
 
 def _paint_voxels(
     image: NDArray[np.uint8],
-    snapshot: VoxelSnapshot,
+    snapshot: MapView,
     colors: NDArray[np.uint8],
     lo: NDArray[np.float64],
     m_per_px: float,

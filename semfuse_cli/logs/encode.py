@@ -265,3 +265,20 @@ def tf_message(transforms: Sequence[Transform]) -> Any:
 def string(text: str) -> Any:
     """A ``std_msgs/String``."""
     return _types()["std_msgs/msg/String"](data=text)
+
+
+def navsat_fix(
+    stamp_ns: int, frame_id: str, lat_deg: float, lon_deg: float, height_m: float
+) -> Any:
+    """A ``sensor_msgs/NavSatFix`` of a GNSS fix (status FIX, GPS, covariance unknown)."""
+    types = _types()
+    status = types["sensor_msgs/msg/NavSatStatus"](status=0, service=1)
+    return types["sensor_msgs/msg/NavSatFix"](
+        header=header(stamp_ns, frame_id),
+        status=status,
+        latitude=float(lat_deg),
+        longitude=float(lon_deg),
+        altitude=float(height_m),
+        position_covariance=np.zeros(9, np.float64),
+        position_covariance_type=0,
+    )

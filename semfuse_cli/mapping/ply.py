@@ -2,8 +2,9 @@
 
 from __future__ import annotations
 
+import math
 import tempfile
-from collections.abc import Iterable, Iterator
+from collections.abc import Iterable, Iterator, Sequence
 from pathlib import Path
 from typing import IO, Literal
 
@@ -18,7 +19,34 @@ from semfuse_cli.mapping.snapshot import VoxelSnapshot
 Position = Literal["center", "mean"]
 
 
-def ply_vertex_dtype(num_classes: int) -> np.dtype[np.void]:
+def score_names(num_classes: int, class_names: Sequence[str] | None = None) -> list[str]:
+    """The probability properties: ``score_<class>`` as the labeled clouds name them
+    (``score_<id>`` without class names).
+
+    Raises:
+        MapInputError: ``class_names`` does not name ``num_classes`` classes.
+    """
+    if class_names is None:
+        return [f"score_{i}" for i in range(num_classes)]
+    if len(class_names) != num_classes:
+        raise MapInputError(
+            f"class_names names {len(class_names)} classes, the map has {num_classes}; pass "
+            "the taxonomy the map was built with."
+        )
+    return [f"score_{name}" for name in class_names]
+
+
+def normalized_entropy(entropy_nats: NDArray[np.float32], num_classes: int) -> NDArray[np.float32]:
+    """Entropy in nats divided by ``ln C``: 0 certain .. 1 uniform, the clouds' unit."""
+    out: NDArray[np.float32] = (entropy_nats / np.float32(math.log(max(num_classes, 2)))).astype(
+        np.float32
+    )
+    return out
+
+
+def ply_vertex_dtype(
+    num_classes: int, class_names: Sequence[str] | None = None
+) -> np.dtype[np.void]:
     """The vertex record written by :func:`write_map_ply` (also what a reader expects)."""
     fields: list[tuple[str, str]] = [
         ("x", "<f4"),
@@ -31,7 +59,7 @@ def ply_vertex_dtype(num_classes: int) -> np.dtype[np.void]:
         ("count", "<i4"),
         ("entropy", "<f4"),
     ]
-    fields += [(f"p_{i}", "<f4") for i in range(num_classes)]
+    fields += [(name, "<f4") for name in score_names(num_classes, class_names)]
     return np.dtype(fields)
 
 
@@ -64,12 +92,14 @@ def write_map_ply(
     *,
     colors: NDArray[np.uint8] | None = None,
     position: Position = "center",
+    class_names: Sequence[str] | None = None,
 ) -> None:
     """Write a snapshot as a PLY point cloud, one vertex per voxel.
 
     Vertex properties: ``x y z`` (float, voxel centre or mean position), ``label`` (uchar),
     ``red green blue`` (uchar, the label's colour), ``count`` (int, points fused),
-    ``entropy`` (float, nats) and ``p_0 … p_{C-1}`` (float class probabilities).
+    ``entropy`` (float, normalized: 0 certain .. 1 uniform, as in the labeled clouds) and
+    ``score_<class>`` (float class probabilities, named as in the clouds).
 
     Args:
         snapshot: the voxels to write.
@@ -77,9 +107,10 @@ def write_map_ply(
         colors: ``(C, 3) uint8`` colour per class (the taxonomy's colour table);
             :func:`default_palette` when omitted.
         position: ``"center"`` (voxel centres, the annotated-map convention) or ``"mean"``.
+        class_names: the ``C`` class names (``score_<id>`` properties when omitted).
 
     Raises:
-        MapInputError: bad ``position`` or colour table.
+        MapInputError: bad ``position``, colour table or class names.
         MapFileError: the file cannot be written.
     """
 
@@ -97,6 +128,7 @@ def write_map_ply(
         horizon=snapshot.horizon,
         colors=colors,
         position=position,
+        class_names=class_names,
     )
 
 
@@ -110,6 +142,7 @@ def write_map_ply_chunks(
     horizon: str,
     colors: NDArray[np.uint8] | None = None,
     position: Position = "center",
+    class_names: Sequence[str] | None = None,
 ) -> int:
     """:func:`write_map_ply` of a snapshot given as consecutive chunks of any sizes (a vertex
     depends on its voxel alone), e.g. streamed from tiles; returns the number of voxels
@@ -133,12 +166,13 @@ def write_map_ply_chunks(
             f"colors must be a ({c}, 3) uint8 table (one RGB colour per class), got "
             f"{table.shape} {table.dtype}."
         )
-    dtype = ply_vertex_dtype(c)
+    dtype = ply_vertex_dtype(c, class_names)
     comments = [
         "semfuse semantic voxel map",
         f"voxel_size {voxel_size!r}",
         f"horizon {horizon}",
         f"position {position}",
+        "entropy normalized 0..1 (nats / ln C)",
     ]
     records = (_vertices(chunk, slice(None), table, position, dtype) for chunk in chunks)
     with map_write_errors("map PLY"):
@@ -198,8 +232,9 @@ def _vertices(
     for axis, name in enumerate(("red", "green", "blue")):
         vertices[name] = rgb[:, axis]
     vertices["count"] = np.minimum(snapshot.counts[part], np.iinfo(np.int32).max)
-    vertices["entropy"] = snapshot.entropy[part]
+    vertices["entropy"] = normalized_entropy(snapshot.entropy[part], snapshot.num_classes)
     probs = np.exp(snapshot.log_probs[part])
-    for i in range(probs.shape[1]):  # a loop over classes, not voxels
-        vertices[f"p_{i}"] = probs[:, i]
+    names = dtype.names[-probs.shape[1] :] if dtype.names else ()
+    for i, name in enumerate(names):  # a loop over classes, not voxels
+        vertices[name] = probs[:, i]
     return vertices

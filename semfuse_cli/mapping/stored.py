@@ -86,6 +86,9 @@ class StoredMap(ABC):
             self.num_classes,
         )
 
+    def close(self) -> None:  # noqa: B027 (a map in memory holds no files)
+        """Release the files the map holds open."""
+
     @abstractmethod
     def x_offsets(self, tile: int) -> I64:
         """``(T + 1,)`` first row of each x-plane of tile number ``tile`` (and its size)."""

@@ -180,6 +180,7 @@ def write_map_ply_streamed(
     horizon: Horizon = "long",
     colors: NDArray[np.uint8] | None = None,
     position: Position = "center",
+    class_names: Sequence[str] | None = None,
 ) -> int:
     """:func:`~semfuse_cli.mapping.write_map_ply` of ``source``'s snapshot, streamed: the
     same bytes, a few chunks in memory, one pass over the tiles (the vertices wait in a
@@ -202,6 +203,7 @@ def write_map_ply_streamed(
         horizon=horizon,
         colors=colors,
         position=position,
+        class_names=class_names,
     )
 
 
@@ -332,15 +334,30 @@ def _write_zip(
     shapes: dict[str, tuple[int, ...]],
     dtypes: dict[str, np.dtype[Any]],
 ) -> None:
-    """The members as ``np.savez`` writes them: stored, zip64, ``.npy`` version 1.0."""
     from semfuse_cli.mapping.npz_io import PREFIX
 
+    write_npz_members(fh, small, files, shapes, dtypes, prefix=PREFIX)
+
+
+def write_npz_members(
+    fh: Any,
+    small: Columns,
+    files: dict[str, Path],
+    shapes: dict[str, tuple[int, ...]],
+    dtypes: dict[str, np.dtype[Any]],
+    *,
+    prefix: str = "",
+) -> None:
+    """An ``.npz`` as ``np.savez`` writes it (stored, zip64, ``.npy`` version 1.0) into the
+    open file ``fh``: the arrays ``small``, then each ``files[name]`` (the raw C-order bytes
+    of an array of ``shapes[name]`` and ``dtypes[name]``) as member ``prefix + name``,
+    copied in pieces."""
     with zipfile.ZipFile(fh, mode="w", compression=zipfile.ZIP_STORED, allowZip64=True) as zf:
         for name, value in small.items():
             with zf.open(name + ".npy", "w", force_zip64=True) as member:
                 np.lib.format.write_array(member, np.asanyarray(value), allow_pickle=False)
         for name, file in files.items():
-            with zf.open(PREFIX + name + ".npy", "w", force_zip64=True) as member:
+            with zf.open(prefix + name + ".npy", "w", force_zip64=True) as member:
                 header = {
                     "shape": shapes[name],
                     "fortran_order": False,

@@ -16,6 +16,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from semfuse_cli.export import SemanticMcapWriter
+from semfuse_cli.export.map_source import MapView
 from semfuse_cli.export.run_contents import best_snapshot
 from semfuse_cli.frames import Detections, PoseStamped, Transform
 from semfuse_cli.geometry import TfTree, Trajectory
@@ -132,7 +133,7 @@ class McapStream:
         self,
         stamps_ns: Sequence[int],
         voxel_map: SemanticVoxelMap | None,
-        snapshot: VoxelSnapshot | None,
+        snapshot: MapView | None,
     ) -> None:
         """The end of the run (every queued write done): the trajectory at the scan stamps
         and the final map (``snapshot``, or taken from ``voxel_map``)."""

@@ -48,6 +48,7 @@ from semfuse_cli.export import (
     write_text_atomic,
     write_trajectory,
 )
+from semfuse_cli.export.map_source import MapView, read_map_points
 from semfuse_cli.export.report_html import REPORT_FILE, build_report_html, write_report_html
 from semfuse_cli.frames import LidarScan
 from semfuse_cli.fusion import CloudFuser, ImageRig
@@ -56,7 +57,7 @@ from semfuse_cli.geometry.calibration import CameraModels
 from semfuse_cli.logs import Log, open_log
 from semfuse_cli.logs.decode.bounds import ImageBounds
 from semfuse_cli.logs.inspect import first_encodings, header_samples
-from semfuse_cli.mapping import SemanticVoxelMap, VoxelSnapshot, write_map_ply
+from semfuse_cli.mapping import SemanticVoxelMap, write_map_ply
 from semfuse_cli.mapping.stored import TILES_DIR, TiledMap
 from semfuse_cli.mapping.stream import write_map_ply_streamed
 from semfuse_cli.models.lidar_input import ChannelStatisticsAccumulator
@@ -302,7 +303,7 @@ class _Run:
         self.timer = StageTimer()
         self.notes: list[str] = []
         self.report: dict[str, Any] = {}
-        self._snapshot: VoxelSnapshot | None = None  # the map the report pictures
+        self._snapshot: MapView | None = None  # the map the report pictures
         self._track: PoseTrack | None = None  # the poses of the trajectory files
         self._tf: TfTree | None = None
         self._camera_frames: list[str] = []
@@ -1019,7 +1020,7 @@ class _Run:
         for horizon in horizons:
             snap = voxel_map.snapshot(horizon)  # type: ignore[arg-type]
             path = run.map_path(MAP_FILES[horizon])
-            write_map_ply(snap, path, colors=colors)
+            write_map_ply(snap, path, colors=colors, class_names=self.taxonomy.names)
             files[horizon] = {"file": str(path), "voxels": int(snap.labels.shape[0])}
             self._snapshot = snap  # the long horizon where it is kept (best_snapshot's)
         npz = run.map_path(MAP_FILES["npz"])
@@ -1044,8 +1045,10 @@ class _Run:
                 path,
                 horizon=horizon,  # type: ignore[arg-type]
                 colors=self.taxonomy.colors,
+                class_names=self.taxonomy.names,
             )
             files[horizon] = {"file": str(path), "voxels": count}
+        self._snapshot = read_map_points(source)  # the report's picture, part by part
         source.close()
         files["voxels"] = voxel_map.num_voxels
         files["bytes"] = voxel_map.nbytes

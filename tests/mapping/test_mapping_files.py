@@ -146,11 +146,13 @@ def test_npz_errors(tmp_path: Path) -> None:
         SemanticVoxelMap.load_npz(tmp_path / "nowin.npz")
 
 
-def read_ply(path: Path, num_classes: int) -> tuple[list[str], NDArray[np.void]]:
+def read_ply(
+    path: Path, num_classes: int, names: list[str] | None = None
+) -> tuple[list[str], NDArray[np.void]]:
     raw = path.read_bytes()
     end = raw.index(b"end_header\n") + len(b"end_header\n")
     header = raw[:end].decode("ascii").splitlines()
-    return header, np.frombuffer(raw[end:], dtype=ply_vertex_dtype(num_classes))
+    return header, np.frombuffer(raw[end:], dtype=ply_vertex_dtype(num_classes, names))
 
 
 @pytest.mark.parametrize("position", ["center", "mean"])
@@ -158,8 +160,11 @@ def test_ply_holds_every_voxel_property(tmp_path: Path, position: str) -> None:
     snap = build_map(MapConfig(horizon_scans=2)).snapshot("long")
     colors = np.array([[i * 10, 255 - i, 7] for i in range(C)], dtype=np.uint8)
     path = tmp_path / "map.ply"
-    write_map_ply(snap, path, colors=colors, position=position)  # type: ignore[arg-type]
-    header, vertices = read_ply(path, C)
+    names = [f"class{i}" for i in range(C)]
+    write_map_ply(
+        snap, path, colors=colors, position=position, class_names=names,  # type: ignore[arg-type]
+    )  # fmt: skip
+    header, vertices = read_ply(path, C, names)
     assert header[:2] == ["ply", "format binary_little_endian 1.0"]
     assert f"element vertex {snap.num_voxels}" in header
     props = [line for line in header if line.startswith("property")]
@@ -174,15 +179,18 @@ def test_ply_holds_every_voxel_property(tmp_path: Path, position: str) -> None:
         "property int count",
         "property float entropy",
     ]
-    assert props[9:] == [f"property float p_{i}" for i in range(C)]
+    assert props[9:] == [f"property float score_class{i}" for i in range(C)]
     xyz = np.stack([vertices["x"], vertices["y"], vertices["z"]], axis=1)
     np.testing.assert_array_equal(xyz, snap.centers if position == "center" else snap.means)
     np.testing.assert_array_equal(vertices["label"], snap.labels)
     np.testing.assert_array_equal(vertices["red"], colors[snap.labels, 0])
     np.testing.assert_array_equal(vertices["green"], colors[snap.labels, 1])
     np.testing.assert_array_equal(vertices["count"], snap.counts)
-    np.testing.assert_array_equal(vertices["entropy"], snap.entropy)
-    probs = np.stack([vertices[f"p_{i}"] for i in range(C)], axis=1)
+    # The clouds' unit: nats / ln C, 0 certain .. 1 uniform.
+    np.testing.assert_allclose(vertices["entropy"], snap.entropy / np.log(C), rtol=1e-6)
+    assert vertices["entropy"].min() >= 0.0 and vertices["entropy"].max() <= 1.0 + 1e-6
+    assert "comment entropy normalized 0..1 (nats / ln C)" in header
+    probs = np.stack([vertices[f"score_class{i}"] for i in range(C)], axis=1)
     np.testing.assert_array_equal(probs, snap.probs)
     assert [p.name for p in tmp_path.iterdir()] == ["map.ply"]
 

@@ -326,7 +326,7 @@ def test_export_command_streams_a_spilled_run(
     assert (tmp_path / "map.npz").read_bytes() == (tmp_path / "memory.npz").read_bytes()
     write_map_ply(
         memory.snapshot("short"), tmp_path / "memory.ply", colors=load_taxonomy().colors,
-        position="mean",
+        position="mean", class_names=load_taxonomy().names,
     )  # fmt: skip
     assert (tmp_path / "map.ply").read_bytes() == (tmp_path / "memory.ply").read_bytes()
     assert "short horizon" in capsys.readouterr().out
