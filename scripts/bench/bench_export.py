@@ -8,6 +8,7 @@ resolution). Files go to a temporary folder that is removed afterwards.
 
 from __future__ import annotations
 
+import functools
 import tempfile
 import time
 from collections.abc import Callable
@@ -127,10 +128,45 @@ def _bench_overlays() -> None:
         print(f"{name}: {_best_ms(fn):.2f} ms")
 
 
+def _bench_maps(folder: Path) -> None:
+    """The map formats of ``export map`` for one map of ~200k voxels (0.25 m, 15 classes)."""
+    from semfuse_cli.export.map_las import write_map_las
+    from semfuse_cli.export.map_plain import write_map_npz_plain
+    from semfuse_cli.mapping import MapConfig, MemoryTiles, SemanticVoxelMap
+    from semfuse_cli.mapping.stream import write_map_ply_streamed
+
+    tax = load_taxonomy()
+    rng = np.random.default_rng(1)
+    voxel_map = SemanticVoxelMap(tax.num_classes, MapConfig(voxel_size=0.25))
+    for stamp in range(4):
+        xyz = rng.uniform(-40, 40, (60_000, 3)).astype(np.float32)
+        xyz[:, 2] *= 0.1
+        scores = rng.dirichlet(np.full(tax.num_classes, 0.3), 60_000).astype(np.float32)
+        voxel_map.integrate(xyz, scores, 1_000 + stamp)
+    source = MemoryTiles(voxel_map)
+    names, colors = tax.names, tax.colors
+    writers: dict[str, Callable[[Path], object]] = {
+        "ply": lambda p: write_map_ply_streamed(source, p, colors=colors, class_names=names),
+        "npz_plain": lambda p: write_map_npz_plain(
+            source, p, class_names=names, colors=colors, frame="map"
+        ),
+        "las": lambda p: write_map_las(source, p, class_names=names, colors=colors),
+        "laz": lambda p: write_map_las(
+            source, p, class_names=names, colors=colors, compressed=True
+        ),
+    }
+    print(f"map_voxels: {source.num_voxels}")
+    for name, write in writers.items():
+        path = folder / f"map.{name}"
+        ms = _best_ms(functools.partial(write, path), repeats=3)
+        print(f"map_export_{name}: {ms:.0f} ms, {path.stat().st_size / 1e6:.1f} MB")
+
+
 def main() -> None:
     with tempfile.TemporaryDirectory(prefix="semfuse-bench-export-") as tmp:
         _bench_ply(Path(tmp))
         _bench_video(Path(tmp))
+        _bench_maps(Path(tmp))
     _bench_overlays()
 
 

@@ -14,6 +14,9 @@ Everything written goes through a ``.<name>.partial`` file that is renamed when 
 * :mod:`~semfuse_cli.export.trajectory` — ``trajectory_tum.txt`` and ``trajectory_kitti.txt``.
 * :func:`write_run_report` — ``report.html``, one self-contained page about a run.
 * :class:`RunContents` — a finished run folder read back for the exports.
+* :mod:`~semfuse_cli.export.map_export` — ``export map`` (PLY, npz, plain npz, LAS/LAZ)
+  and ``export objects`` (GeoJSON), from the npz or tile by tile; WGS84 from NavSatFix
+  (:mod:`~semfuse_cli.export.georef`).
 """
 
 from semfuse_cli.export.atomic import (

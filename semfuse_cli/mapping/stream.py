@@ -217,6 +217,8 @@ def write_map_npz_streamed(source: StoredMap, path: str | Path) -> None:
     Raises:
         MapFileError: a damaged tile, or the file cannot be written.
     """
+    from semfuse_cli.mapping.npz_io import PREFIX
+
     path = Path(path)
     cols = columns(source.num_classes, source.config)
     with (
@@ -229,7 +231,7 @@ def write_map_npz_streamed(source: StoredMap, path: str | Path) -> None:
         sizes = {col.name: (source.num_voxels, *col.row_shape) for col in cols}
         dtypes = {col.name: col.dtype for col in cols}
         with atomic_write(path) as tmp, open(tmp, "wb") as fh:
-            _write_zip(fh, small, files, sizes, dtypes)
+            write_npz_members(fh, small, files, sizes, dtypes, prefix=PREFIX)
 
 
 def _header_arrays(source: StoredMap, window_rows: NDArray[np.int32]) -> Columns:
@@ -325,18 +327,6 @@ def _rank_into(
     pos = np.minimum(np.searchsorted(block_keys, keys), block_keys.shape[0] - 1)
     hit = block_keys[pos] == keys
     ranks[hit] = done + pos[hit]
-
-
-def _write_zip(
-    fh: Any,
-    small: Columns,
-    files: dict[str, Path],
-    shapes: dict[str, tuple[int, ...]],
-    dtypes: dict[str, np.dtype[Any]],
-) -> None:
-    from semfuse_cli.mapping.npz_io import PREFIX
-
-    write_npz_members(fh, small, files, shapes, dtypes, prefix=PREFIX)
 
 
 def write_npz_members(

@@ -309,6 +309,11 @@ def test_a_run_that_spills_its_map_writes_the_same_map(
     assert not (spilled / "semantic_map.npz").exists()
     for name in ("semantic_map_short.ply", "semantic_map_long.ply"):
         assert (spilled / name).read_bytes() == (memory / name).read_bytes()
+    # The report pictures the spilled map, read back from its tiles, as the map in memory.
+    voxels = f"{report['long']['voxels']:,} voxels of"
+    for run in runs.values():
+        page = (run / "report.html").read_text(encoding="utf-8")
+        assert voxels in page and "data:image/png;base64," in page
     with pytest.raises(SystemExit) as done:
         main(
             [
