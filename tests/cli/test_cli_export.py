@@ -62,7 +62,7 @@ def test_no_output_inside_a_run_folder(
     assert sorted(p.relative_to(run) for p in run.rglob("*")) == listing
 
 
-@pytest.mark.parametrize("fmt", ["ply", "npz"])
+@pytest.mark.parametrize("fmt", ["ply", "npz", "npz-plain", "las", "laz"])
 def test_an_existing_file_needs_overwrite(
     run: Path, tmp_path: Path, fmt: str, capsys: pytest.CaptureFixture[str]
 ) -> None:
@@ -88,3 +88,10 @@ def test_a_folder_is_no_output_file(
         ["export", "map", str(run), "-o", str(tmp_path / "maps"), "--overwrite"], capsys
     )
     assert code == 2 and "is a folder; give -o a file name" in err
+
+
+def test_bad_map_options_name_the_choices(run: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    code, _, err = _run(["export", "map", str(run), "--format", "xyz", "-o", "m.xyz"], capsys)
+    assert code == 2 and "--format must be ply or npz or npz-plain or las or laz" in err
+    code, _, err = _run(["export", "objects", str(run), "--horizon", "mid", "-o", "o"], capsys)
+    assert code == 2 and "--horizon must be long or short, got 'mid'" in err

@@ -296,7 +296,7 @@ def test_a_run_that_spills_its_map_writes_the_same_map(
     mapping = {"horizon_scans": 1, "tile_size": 2.0, "working_radius": 1.0}
     runs = {}
     for name, radius in (("spilled", 1.0), ("memory", 0.0)):
-        output = {"videos": False, "clouds": name == "spilled"}
+        output = {"videos": False, "clouds": name == "spilled", "mcap": name == "spilled"}
         folder = tmp_path / name
         folder.mkdir()
         config = standin_config(
@@ -309,11 +309,14 @@ def test_a_run_that_spills_its_map_writes_the_same_map(
     assert not (spilled / "semantic_map.npz").exists()
     for name in ("semantic_map_short.ply", "semantic_map_long.ply"):
         assert (spilled / name).read_bytes() == (memory / name).read_bytes()
-    # The report pictures the spilled map, read back from its tiles, as the map in memory.
+    # The report pictures the spilled map, read back from its tiles, as the map in memory,
+    # and the semantic MCAP ends with it.
     voxels = f"{report['long']['voxels']:,} voxels of"
     for run in runs.values():
         page = (run / "report.html").read_text(encoding="utf-8")
         assert voxels in page and "data:image/png;base64," in page
+    final = _last_map_points(runs["spilled"] / "semantic.mcap")
+    assert final == report["long"]["voxels"]
     with pytest.raises(SystemExit) as done:
         main(
             [
@@ -332,3 +335,17 @@ def test_a_run_that_spills_its_map_writes_the_same_map(
         main(["evaluate", str(runs["spilled"]), "--ground-truth", str(SAMPLE_MAP)])
     assert done.value.code == 0
     assert "fused" in capsys.readouterr().out
+
+
+def _last_map_points(path: Path) -> int:
+    """The points of the last map message in a semantic MCAP."""
+    from mcap.reader import make_reader
+    from mcap_ros2.decoder import DecoderFactory
+
+    with path.open("rb") as f:
+        reader = make_reader(f, decoder_factories=[DecoderFactory()])
+        sizes = [
+            int(m.width * m.height)
+            for _, channel, _, m in reader.iter_decoded_messages(topics=["/semfuse/map"])
+        ]
+    return sizes[-1]
