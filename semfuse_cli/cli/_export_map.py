@@ -104,7 +104,7 @@ def export_objects_command(
     ] = "person,car",
     min_voxels: Annotated[
         int, typer.Option("--min-voxels", help="Smallest object, in voxels.", min=1)
-    ] = 3,
+    ] = 10,
     horizon: _Horizon = "long",
     log: _Log = None,
     overwrite: _Overwrite = False,

@@ -37,7 +37,7 @@ from semfuse_cli.mapping import StoredMap
 from semfuse_cli.mapping.config import Horizon
 
 DEFAULT_CLASSES = ("person", "car")
-DEFAULT_MIN_VOXELS = 3
+DEFAULT_MIN_VOXELS = 10
 # Half of the 26 neighbour offsets: each pair of touching voxels is found once.
 _HALF_OFFSETS = np.array(
     [

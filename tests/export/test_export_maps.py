@@ -214,7 +214,7 @@ def test_objects_match_the_hand_made_clusters(
 ) -> None:
     run = _run(tmp_path, spilled=False)
     out = tmp_path / "objects.geojson"
-    code, text, err = _cli(["export", "objects", run, "-o", out], capsys)
+    code, text, err = _cli(["export", "objects", run, "-o", out, "--min-voxels", "3"], capsys)
     assert code == 0, err
     assert "2 person, 1 car" in text and "no WGS84 coordinates" in text
     collection = json.loads(out.read_text())
@@ -236,6 +236,9 @@ def test_objects_match_the_hand_made_clusters(
     assert 0.85 < person_a["probability"] <= 1.0
     geometry = collection["features"][2]["geometry"]
     assert geometry == {"type": "Point", "coordinates": car["center"]}
+    # By default an object has 10 voxels or more: person B (3) is left out.
+    code, text, _ = _cli(["export", "objects", run, "-o", tmp_path / "default.geojson"], capsys)
+    assert code == 0 and "1 person, 1 car" in text
     # The stray voxel is an object of its own with --min-voxels 1.
     code, _, err = _cli(
         ["export", "objects", run, "-o", out, "--min-voxels", "1", "--classes", "person"], capsys
