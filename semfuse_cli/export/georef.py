@@ -164,7 +164,7 @@ def run_georeference(
         ExportInputError: the log has fixes, but too few or on one line.
     """
     if log_path is None or not Path(log_path).exists():
-        return None, f"no WGS84 coordinates: the run's log {log_path} is not there"
+        return None, f"no WGS84 coordinates: the run's log {log_path} is not there (--log LOG)"
     gnss = read_gnss(log_path)
     if gnss is None:
         return None, "no WGS84 coordinates: the log has no sensor_msgs/NavSatFix"
