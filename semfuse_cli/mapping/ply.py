@@ -167,13 +167,7 @@ def write_map_ply_chunks(
             f"{table.shape} {table.dtype}."
         )
     dtype = ply_vertex_dtype(c, class_names)
-    comments = [
-        "semfuse semantic voxel map",
-        f"voxel_size {voxel_size!r}",
-        f"horizon {horizon}",
-        f"position {position}",
-        "entropy normalized 0..1 (nats / ln C)",
-    ]
+    comments = _comments(voxel_size, horizon, position)
     records = (_vertices(chunk, slice(None), table, position, dtype) for chunk in chunks)
     with map_write_errors("map PLY"):
         try:
@@ -194,6 +188,16 @@ def write_map_ply_chunks(
             raise MapFileError(f"the map PLY {path} was not written: {err}") from err
         except OSError as err:
             raise MapFileError(f"the map PLY {path} was not written: {err}.") from err
+
+
+def _comments(voxel_size: float, horizon: str, position: Position) -> list[str]:
+    return [
+        "semfuse semantic voxel map",
+        f"voxel_size {voxel_size!r}",
+        f"horizon {horizon}",
+        f"position {position}",
+        "entropy normalized 0..1 (nats / ln C)",
+    ]
 
 
 def _read_back(body: IO[bytes], dtype: np.dtype[np.void], count: int) -> Iterator[NDArray[np.void]]:
