@@ -180,6 +180,7 @@ def write_map_ply_streamed(
     horizon: Horizon = "long",
     colors: NDArray[np.uint8] | None = None,
     position: Position = "center",
+    class_names: Sequence[str] | None = None,
 ) -> int:
     """:func:`~semfuse_cli.mapping.write_map_ply` of ``source``'s snapshot, streamed: the
     same bytes, a few chunks in memory, one pass over the tiles (the vertices wait in a
@@ -202,6 +203,7 @@ def write_map_ply_streamed(
         horizon=horizon,
         colors=colors,
         position=position,
+        class_names=class_names,
     )
 
 
@@ -215,6 +217,8 @@ def write_map_npz_streamed(source: StoredMap, path: str | Path) -> None:
     Raises:
         MapFileError: a damaged tile, or the file cannot be written.
     """
+    from semfuse_cli.mapping.npz_io import PREFIX
+
     path = Path(path)
     cols = columns(source.num_classes, source.config)
     with (
@@ -227,7 +231,7 @@ def write_map_npz_streamed(source: StoredMap, path: str | Path) -> None:
         sizes = {col.name: (source.num_voxels, *col.row_shape) for col in cols}
         dtypes = {col.name: col.dtype for col in cols}
         with atomic_write(path) as tmp, open(tmp, "wb") as fh:
-            _write_zip(fh, small, files, sizes, dtypes)
+            write_npz_members(fh, small, files, sizes, dtypes, prefix=PREFIX)
 
 
 def _header_arrays(source: StoredMap, window_rows: NDArray[np.int32]) -> Columns:
@@ -325,22 +329,25 @@ def _rank_into(
     ranks[hit] = done + pos[hit]
 
 
-def _write_zip(
+def write_npz_members(
     fh: Any,
     small: Columns,
     files: dict[str, Path],
     shapes: dict[str, tuple[int, ...]],
     dtypes: dict[str, np.dtype[Any]],
+    *,
+    prefix: str = "",
 ) -> None:
-    """The members as ``np.savez`` writes them: stored, zip64, ``.npy`` version 1.0."""
-    from semfuse_cli.mapping.npz_io import PREFIX
-
+    """An ``.npz`` as ``np.savez`` writes it (stored, zip64, ``.npy`` version 1.0) into the
+    open file ``fh``: the arrays ``small``, then each ``files[name]`` (the raw C-order bytes
+    of an array of ``shapes[name]`` and ``dtypes[name]``) as member ``prefix + name``,
+    copied in pieces."""
     with zipfile.ZipFile(fh, mode="w", compression=zipfile.ZIP_STORED, allowZip64=True) as zf:
         for name, value in small.items():
             with zf.open(name + ".npy", "w", force_zip64=True) as member:
                 np.lib.format.write_array(member, np.asanyarray(value), allow_pickle=False)
         for name, file in files.items():
-            with zf.open(PREFIX + name + ".npy", "w", force_zip64=True) as member:
+            with zf.open(prefix + name + ".npy", "w", force_zip64=True) as member:
                 header = {
                     "shape": shapes[name],
                     "fortran_order": False,

@@ -9,10 +9,11 @@ from typing import Any
 
 from semfuse_cli.errors import SemfuseError
 from semfuse_cli.export import PoseTrack, RunFolder, write_json_atomic
+from semfuse_cli.export.map_source import MapView
 from semfuse_cli.export.report_html import REPORT_FILE, build_report_html, write_report_html
 from semfuse_cli.geometry import TfTree
 from semfuse_cli.geometry.calibration import CameraModels
-from semfuse_cli.mapping import SemanticVoxelMap, VoxelSnapshot
+from semfuse_cli.mapping import SemanticVoxelMap
 from semfuse_cli.pipeline.build import Parts
 from semfuse_cli.pipeline.config import ProcessConfig
 from semfuse_cli.pipeline.drops import DropReport, RunFacts, run_problem, tally_drops
@@ -38,7 +39,7 @@ class RunEnd:
     notes: list[str]
     report: dict[str, Any]
     drops: DropReport
-    _snapshot: VoxelSnapshot | None
+    _snapshot: MapView | None
     _track: PoseTrack | None
     _tf: TfTree | None
     _camera_frames: list[str]
@@ -184,7 +185,7 @@ class RunEnd:
         try:
             with self.timer.stage("write_map"):
                 outputs["map"], snapshot = write_map(
-                    run, voxel_map, self.config.mapping, self.taxonomy.colors
+                    run, voxel_map, self.config.mapping, self.taxonomy
                 )
                 self._snapshot = snapshot or self._snapshot
         except Exception as err:

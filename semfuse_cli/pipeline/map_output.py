@@ -10,13 +10,14 @@ from __future__ import annotations
 from typing import Any
 
 import numpy as np
-from numpy.typing import NDArray
 
 from semfuse_cli.export import PoseTrack, RunFolder, write_trajectory
+from semfuse_cli.export.map_source import MapView, read_map_points
 from semfuse_cli.geometry import Trajectory
-from semfuse_cli.mapping import MapConfig, SemanticVoxelMap, VoxelSnapshot, write_map_ply
+from semfuse_cli.mapping import MapConfig, SemanticVoxelMap, write_map_ply
 from semfuse_cli.mapping.stored import TILES_DIR, TiledMap
 from semfuse_cli.mapping.stream import write_map_ply_streamed
+from semfuse_cli.taxonomy import Taxonomy
 
 MAP_FILES = {
     "short": "semantic_map_short.ply",
@@ -26,21 +27,22 @@ MAP_FILES = {
 
 
 def write_map(
-    run: RunFolder, voxel_map: SemanticVoxelMap, config: MapConfig, colors: NDArray[np.uint8]
-) -> tuple[dict[str, Any], VoxelSnapshot | None]:
-    """The map's files (``run.json``'s ``outputs.map``) and the snapshot the report
-    pictures (the long horizon where it is kept; None for a spilled map)."""
+    run: RunFolder, voxel_map: SemanticVoxelMap, config: MapConfig, taxonomy: Taxonomy
+) -> tuple[dict[str, Any], MapView | None]:
+    """The map's files (``run.json``'s ``outputs.map``) and the map the report pictures
+    (the long horizon where it is kept; a spilled map read back part by part)."""
+    colors = taxonomy.colors
     horizons = ["short"] if config.horizon_scans > 0 else []
     if config.eviction == "fold":
         horizons.append("long")
     if voxel_map.spilled:
-        return _write_tiled_map(run, voxel_map, horizons, colors), None
+        return _write_tiled_map(run, voxel_map, horizons, taxonomy)
     files: dict[str, Any] = {}
-    snapshot = None
+    snapshot: MapView | None = None
     for horizon in horizons:
         snap = voxel_map.snapshot(horizon)  # type: ignore[arg-type]
         path = run.map_path(MAP_FILES[horizon])
-        write_map_ply(snap, path, colors=colors)
+        write_map_ply(snap, path, colors=colors, class_names=taxonomy.names)
         files[horizon] = {"file": str(path), "voxels": int(snap.labels.shape[0])}
         snapshot = snap
     npz = run.map_path(MAP_FILES["npz"])
@@ -51,10 +53,11 @@ def write_map(
 
 
 def _write_tiled_map(
-    run: RunFolder, voxel_map: SemanticVoxelMap, horizons: list[str], colors: NDArray[np.uint8]
-) -> dict[str, Any]:
+    run: RunFolder, voxel_map: SemanticVoxelMap, horizons: list[str], taxonomy: Taxonomy
+) -> tuple[dict[str, Any], MapView]:
     """A map that spilled: its tiles and manifest in map/tiles, the PLY files streamed
-    from them (no single npz; `semfuse export map --format npz` writes one)."""
+    from them (no single npz; `semfuse export map --format npz` writes one), and the map
+    read back part by part for the report's picture."""
     files: dict[str, Any] = {"tiles": str(voxel_map.save_tiles())}
     source = TiledMap.open(run.map_dir / TILES_DIR)
     for horizon in horizons:
@@ -63,13 +66,15 @@ def _write_tiled_map(
             source,
             path,
             horizon=horizon,  # type: ignore[arg-type]
-            colors=colors,
+            colors=taxonomy.colors,
+            class_names=taxonomy.names,
         )
         files[horizon] = {"file": str(path), "voxels": count}
+    picture = read_map_points(source)
     source.close()
     files.update(_sizes(voxel_map))
     files["spill"] = voxel_map.spill_stats
-    return files
+    return files, picture
 
 
 def _sizes(voxel_map: SemanticVoxelMap) -> dict[str, Any]:

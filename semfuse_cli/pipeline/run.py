@@ -37,12 +37,12 @@ from semfuse_cli.export import (
     check_inputs_outside,
     write_text_atomic,
 )
+from semfuse_cli.export.map_source import MapView
 from semfuse_cli.geometry import TfTree, Trajectory
 from semfuse_cli.geometry.calibration import CameraModels
 from semfuse_cli.logs import Log, open_log
 from semfuse_cli.logs.decode.bounds import ImageBounds
 from semfuse_cli.logs.inspect import first_encodings, header_samples
-from semfuse_cli.mapping import VoxelSnapshot
 from semfuse_cli.mapping.stored import TILES_DIR
 from semfuse_cli.pipeline.build import (
     Parts,
@@ -209,7 +209,7 @@ class _Run(RunEnd):
         self.timer = StageTimer()
         self.notes: list[str] = []
         self.report: dict[str, Any] = {}
-        self._snapshot: VoxelSnapshot | None = None  # the map the report pictures
+        self._snapshot: MapView | None = None  # the map the report pictures
         self._track: PoseTrack | None = None  # the poses of the trajectory files
         self._tf: TfTree | None = None
         self._camera_frames: list[str] = []
