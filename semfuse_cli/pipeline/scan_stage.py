@@ -1,9 +1,19 @@
 """The cloud path of one run: each synced scan to a labeled cloud, a PLY file and the map.
 
-Per scan: LiDAR segmentation (adapted and, when kept, raw normalization), the camera
-models' outputs on the paired RGB and thermal frames, the cloud fusion (Eq. 2-3), the
-image-only labels, the points moved into the map frame (deskewed), one PLY file and the
-map update (Eq. 6-13).
+The recipe per scan (the cloud path of the paper's Fig. 2), in :meth:`ScanStage.label`
+(on the cloud path's thread) and :meth:`ScanStage.store` (in scan order):
+
+1. LiDAR segmentation of the range image, adapted normalization (and raw);
+2. the valid returns only from here on;
+3. each camera's segmentation and detections, the points deskewed into each camera
+   (Eq. 1), occlusion-tested and blended (Eq. 2-3), and the image-only cloud;
+4. without LiDAR segmentation, only the points a camera labeled;
+5. per camera its FoV flags, per source its labels;
+6. the points into the map frame, each with the pose at its time;
+7. the per-point properties (range, entropy, modalities, the LiDAR's fields);
+8. the semantic MCAP and the PLY file;
+9. the map update (Eq. 6-13);
+10. the counts.
 
 Per-point label sources in each PLY (``evaluate`` reads each as one row of Table II):
 ``label`` (fused), ``label_lidar`` (adapted normalization), ``label_lidar_raw`` (training
@@ -323,19 +333,22 @@ class ScanStage:
         return out
 
     def store(self, labeled: LabeledScan) -> None:
-        """Map frame, PLY file and map update of a labeled scan (scans in order)."""
-        index, synced, fused, extra = labeled.index, labeled.synced, labeled.fused, labeled.extra
-        scan, timer, tax = synced.scan, self.timer, self.taxonomy
-        with timer.stage("to_map_frame"):
+        """The rest of the recipe for a labeled scan, scans in order: map frame, PLY file,
+        map update (Eq. 6-13)."""
+        synced, fused, extra = labeled.synced, labeled.fused, labeled.extra
+        scan = synced.scan
+        # 6. The valid points into the map frame, each with the pose at its time (Eq. 1).
+        with self.timer.stage("to_map_frame"):
             points, in_map = self.points_in_map(synced)
-        rng = point_ranges(scan.xyz).astype(np.float32, copy=False)
-        extra["range"] = rng
+        # 7. The per-point properties every cloud keeps.
+        extra["range"] = point_ranges(scan.xyz).astype(np.float32, copy=False)
         extra["entropy"] = fused.entropy
         extra["modalities"] = fused.modalities
         extra.update(self._lidar_fields(scan))
         self.scan_stamps.append(scan.stamp_ns)
         self.lidar_frames[scan.frame_id] = None
         frame = self._frame(scan, in_map)
+        # 8. The semantic MCAP and the PLY file (written on the image path's thread).
         if self.mcap is not None:
             self.mcap.scan(
                 scan.stamp_ns,
@@ -348,33 +361,45 @@ class ScanStage:
                 sensor_frame=scan.frame_id,
             )
         if self.config.output.clouds:
-
-            def write() -> None:
-                with timer.stage("write_cloud"):
-                    self._write(
-                        index, synced, points=points, fused=fused, extra=extra, in_map=in_map
-                    )
-
-            if self.file_writer is None:
-                write()
-            else:  # the arrays are not changed after this: the map update only reads them
-                self.file_writer(write)
+            self._hand_over_cloud(labeled, points, in_map)
+        # 9. The map update: log-space Bayes over the labeled points (Eq. 6-13).
         if self.voxel_map is not None and in_map:
-            keep = fused.labels != tax.unlabeled_id  # the points are the valid ones (label)
-            self.map_intact = False  # until the update is done: an error would cut it
-            with timer.stage("mapping"):
-                if keep.all():  # usually: no copies of the points and scores
-                    self.voxel_map.integrate(points, fused.scores, scan.stamp_ns)
-                else:
-                    self.voxel_map.integrate(points[keep], fused.scores[keep], scan.stamp_ns)
-            self.map_intact = True
-            if self.mcap is not None and self.mcap.map_due(scan.stamp_ns):
-                with timer.stage("mcap_map"):
-                    self.mcap.voxel_map(scan.stamp_ns, frame, best_snapshot(self.voxel_map))
-        # Counted once stored: a scan whose PLY write is refused (the image path failed, a
-        # full disk) is not stored, and a stored scan whose PLY fails later is a missing
-        # cloud (scans - clouds_written).
+            self._integrate(points, fused, scan.stamp_ns, frame)
+        # 10. Counted once stored: a scan whose PLY write is refused (the image path
+        #     failed, a full disk) is not stored, and a stored scan whose PLY fails later
+        #     is a missing cloud (scans - clouds_written).
         self._count(synced, fused)
+
+    def _hand_over_cloud(self, labeled: LabeledScan, points: F32, in_map: bool) -> None:
+        def write() -> None:
+            with self.timer.stage("write_cloud"):
+                self._write(
+                    labeled.index,
+                    labeled.synced,
+                    points=points,
+                    fused=labeled.fused,
+                    extra=labeled.extra,
+                    in_map=in_map,
+                )
+
+        if self.file_writer is None:
+            write()
+        else:  # the arrays are not changed after this: the map update only reads them
+            self.file_writer(write)
+
+    def _integrate(self, points: F32, fused: FusedCloud, stamp_ns: int, frame: str) -> None:
+        assert self.voxel_map is not None
+        keep = fused.labels != self.taxonomy.unlabeled_id  # the valid points (label)
+        self.map_intact = False  # until the update is done: an error would cut it
+        with self.timer.stage("mapping"):
+            if keep.all():  # usually: no copies of the points and scores
+                self.voxel_map.integrate(points, fused.scores, stamp_ns)
+            else:
+                self.voxel_map.integrate(points[keep], fused.scores[keep], stamp_ns)
+        self.map_intact = True
+        if self.mcap is not None and self.mcap.map_due(stamp_ns):
+            with self.timer.stage("mcap_map"):
+                self.mcap.voxel_map(stamp_ns, frame, best_snapshot(self.voxel_map))
 
     def _lidar_fields(self, scan: LidarScan) -> dict[str, NDArray[np.generic]]:
         """The LiDAR fields ``output.cloud_fields`` keeps, of those the scan has (``time``:
