@@ -46,8 +46,8 @@ class ImageInputSpec:
     ``tensor = (pixel * pixel_scale - mean) / std`` per channel (model channel order), for
     float inputs; ``uint8`` inputs are fed raw. ``resize`` stretches the image to
     ``width x height``; ``letterbox`` keeps its aspect ratio and pads with ``pad_value``;
-    ``tile`` (segmentation only) runs overlapping input-sized tiles of the frame scaled to
-    the input height (see ``tiling.py``).
+    ``tile`` runs overlapping input-sized tiles of the frame scaled to the input height
+    (see ``tiling.py``).
     """
 
     name: str | None
@@ -249,8 +249,6 @@ def load_manifest(path: Path | str, taxonomy: Taxonomy | None = None) -> ModelMa
         spec = _lidar_input(top.section("input"))
     else:
         spec = _image_input(top.section("input"))
-        if spec.resize == "tile" and role != "image_segmentation":
-            raise top.fail("input.resize", "is tile, which only segmentation models take.")
     decoder = _decoder(top, role)
     labels = _labels(top, taxonomy)
     postprocess = (

@@ -46,7 +46,7 @@ from semfuse_cli.models.range_image import RangeImage, build_range_image
 from semfuse_cli.models.registry import describe_failure, is_user_decoder, resolve_decoder
 from semfuse_cli.models.reliability import Reliability
 from semfuse_cli.models.runtime import OnnxSession, RuntimeConfig, Session, TensorInfo
-from semfuse_cli.models.tiling import tiled_scores
+from semfuse_cli.models.tiling import TileBoxes, tiled_boxes, tiled_scores
 from semfuse_cli.taxonomy import Taxonomy, load_taxonomy
 
 _LAYOUT_AXES = {"nchw": (1, 2, 3), "nhwc": (3, 1, 2)}  # axis of channels, height, width
@@ -194,16 +194,53 @@ class DetectionModel(_Model):
         return self.manifest.image_input
 
     def predict(self, image: ImageFrame) -> Detections:
-        """Detections above the score thresholds, best first, at most ``max_detections``."""
-        prepared = prepare_image(image, self.spec)
-        decoded = self.decode(self.run(prepared.tensor))
+        """Detections above the score thresholds, best first, at most ``max_detections``
+        (resize/letterbox undone, or the tiles of ``resize: tile`` merged)."""
+        if self.spec.resize == "tile":
+            # One object in two tiles' overlap is found twice: the NMS merges the two.
+            raw = tiled_boxes(image, self.spec, self._tile_boxes)
+            boxes, fused, scores = self._kept(*raw, suppress=True)
+        else:
+            prepared = prepare_image(image, self.spec)
+            boxes, fused, scores = self._kept(
+                *self._raw_boxes(prepared.tensor), suppress=self._user_decoder
+            )
+            boxes = prepared.geometry.boxes_to_image(boxes)
+        nonempty = (boxes[:, 2] > boxes[:, 0]) & (boxes[:, 3] > boxes[:, 1])
+        boxes, fused, scores = boxes[nonempty], fused[nonempty], scores[nonempty]
+        order = np.argsort(-scores, kind="stable")[: self.manifest.postprocess.max_detections]
+        return Detections(
+            stamp_ns=image.stamp_ns,
+            frame_id=image.frame_id,
+            boxes=boxes[order].astype(np.float32),
+            class_ids=fused[order].astype(np.int32),
+            scores=np.clip(scores[order], 0.0, 1.0).astype(np.float32),
+        )
+
+    def _raw_boxes(self, tensor: NDArray[Any]) -> TileBoxes:
+        """The decoder's checked boxes (input pixels), model class ids and scores."""
+        decoded = self.decode(self.run(tensor))
         assert isinstance(decoded, BoxDetections)
-        boxes, class_ids, scores = self.check.detections(decoded)
+        return self.check.detections(decoded)
+
+    def _tile_boxes(self, tile: ImageFrame) -> TileBoxes:
+        return self._raw_boxes(prepare_image(tile, self.spec).tensor)
+
+    def _kept(
+        self,
+        boxes: NDArray[np.float32],
+        class_ids: NDArray[np.int64],
+        scores: NDArray[np.float32],
+        *,
+        suppress: bool,
+    ) -> tuple[NDArray[np.float32], NDArray[np.int64], NDArray[np.float32]]:
+        """The boxes of mapped classes above their thresholds, with ``suppress`` after the
+        manifest's NMS too; class ids fused."""
         fused = self.class_mapping.map_class_ids(class_ids)
         keep = fused != self.class_mapping.unlabeled_id
         keep[keep] = scores[keep] >= self._thresholds[fused[keep]]
         boxes, fused, scores = boxes[keep], fused[keep], scores[keep]
-        if self._user_decoder:
+        if suppress:
             # A user decoder may return raw candidates: the manifest's NMS applies to them
             # as to the built-ins' (a no-op on candidates that were suppressed already).
             post = self.manifest.postprocess
@@ -216,17 +253,7 @@ class DetectionModel(_Model):
                 class_agnostic=post.class_agnostic_nms,
             )
             boxes, fused, scores = boxes[kept], fused[kept], scores[kept]
-        boxes = prepared.geometry.boxes_to_image(boxes)
-        nonempty = (boxes[:, 2] > boxes[:, 0]) & (boxes[:, 3] > boxes[:, 1])
-        boxes, fused, scores = boxes[nonempty], fused[nonempty], scores[nonempty]
-        order = np.argsort(-scores, kind="stable")[: self.manifest.postprocess.max_detections]
-        return Detections(
-            stamp_ns=image.stamp_ns,
-            frame_id=image.frame_id,
-            boxes=boxes[order].astype(np.float32),
-            class_ids=fused[order].astype(np.int32),
-            scores=np.clip(scores[order], 0.0, 1.0).astype(np.float32),
-        )
+        return boxes, fused, scores
 
 
 class LidarSegmentationModel(_Model):

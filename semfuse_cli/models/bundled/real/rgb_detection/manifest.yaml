@@ -14,7 +14,7 @@ input:
   pixel_scale: 1.0
   mean: [0.0, 0.0, 0.0]
   std: [1.0, 1.0, 1.0]
-  resize: letterbox
+  resize: tile
   pad_value: 114
   interpolation: linear
 decoder:
