@@ -25,6 +25,7 @@ import argparse
 import json
 import sys
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -61,7 +62,7 @@ def painting(run: Path, log: Path, boxes_file: Path) -> dict[str, dict[str, floa
 
 
 def _figures(
-    label: np.ndarray, xyz: np.ndarray, boxes: list[dict], visible: np.ndarray
+    label: np.ndarray, xyz: np.ndarray, boxes: list[dict[str, Any]], visible: np.ndarray
 ) -> dict[str, float | int]:
     """The in-box and outside-box shares of the points ``visible``."""
     taxonomy = load_taxonomy()

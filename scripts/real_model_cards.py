@@ -22,8 +22,12 @@ Example::
 from __future__ import annotations
 
 import argparse
+import dataclasses
+import os
 import sys
+import time
 from pathlib import Path
+from typing import Literal
 
 import cv2
 import numpy as np
@@ -48,6 +52,13 @@ from measure_lidar_reliability import counts
 REAL_SET = BUNDLED_DIR / "real"
 SHARED = Path(__file__).resolve().parents[2] / "shared" / "models"
 RUNTIME = RuntimeConfig(intra_op_num_threads=2)
+ROLES = ("rgb_segmentation", "rgb_detection", "lidar_segmentation")
+
+
+def load() -> str:
+    """The machine's 1-minute load average, where other work shared it."""
+    busy = os.getloadavg()[0]
+    return f"; load average {busy:.0f} while measured" if busy > 2.5 else ""
 
 
 def latency_rows(role: str, runs: int) -> str:
@@ -90,11 +101,11 @@ unchanged from google-coral/test_data @ 104342d2 (`model.tflite`, Apache-2.0, `L
 - Input: 513 x 513 uint8 RGB, in tiles (`resize: tile`): the frame is scaled to height 513
   and overlapping 513 x 513 tiles cover its width (two for a 16:9 frame), their scores
   averaged where they overlap. A letterbox would shrink a 16:9 frame to 513 x 289; on the
-  nuScenes sample's six cameras (`python scripts/measure_segmentation_fit.py`, real set,
-  424 px working width) tiles paint 33.3 % of the camera-visible LiDAR points in pedestrian
-  boxes person against 8.3 % for the letterbox, cars 76.2 against 78.6 %, and at most 2.1 %
-  of the points outside every box person or car in either mode: tiles, for twice the
-  inference.
+  nuScenes sample's six cameras (`python scripts/measure_input_fit.py --role
+  rgb_segmentation`, real set, 424 px working width, detector in tiles) tiles paint 56.0 %
+  of the camera-visible LiDAR points in pedestrian boxes person against 41.3 % for the
+  letterbox, cars 81.0 against 88.6 %, and at most 1.0 % of the points outside every box
+  person or car in either mode: tiles, for twice the inference.
 - Output: the dequantized logits, soft-maxed (temperature 1), resampled from the graph's
   align-corners grid (TensorFlow's `align_corners=True`) onto semfuse's half-pixel grid and
   scaled to the working resolution: 1.5 points more agreement than a plain resize.
@@ -109,11 +120,32 @@ unchanged from google-coral/test_data @ 104342d2 (`model.tflite`, Apache-2.0, `L
 | the model's 19 | {own_agree:.1f} % |
 | fused (both mapped) | {fused_agree:.1f} % |
 
-## Latency (this 2-core machine, 2 threads, median of {runs})
+## Latency (this 2-core machine, 2 threads, median of {runs}{load()})
 
 {latency_rows("rgb_segmentation", runs)}
 Reproduce: `python scripts/real_model_cards.py`.
 """
+
+
+def frame_latency_ms(
+    model: DetectionModel, resize: Literal["tile", "letterbox"], runs: int
+) -> float:
+    """Median ``predict`` time of ``model`` with ``input.resize: resize`` on a 424 x 238
+    frame (a 16:9 camera at the 424 px working width)."""
+    spec = dataclasses.replace(model.manifest.image_input, resize=resize)
+    manifest = dataclasses.replace(model.manifest, input=spec)
+    variant = DetectionModel(
+        manifest, model.session, model.class_mapping, model.decoder, model.taxonomy
+    )
+    pixels = np.random.default_rng(0).integers(0, 256, size=(238, 424, 3), dtype=np.uint8)
+    frame = ImageFrame(0, "camera", pixels, "rgb8", "rgb8")
+    variant.predict(frame)
+    times = []
+    for _ in range(runs):
+        start = time.perf_counter()
+        variant.predict(frame)
+        times.append(1e3 * (time.perf_counter() - start))
+    return float(np.median(times))
 
 
 def detection_card(runs: int) -> str:
@@ -126,6 +158,8 @@ def detection_card(runs: int) -> str:
         f"| {names[c]} | {s:.2f} | {', '.join(f'{v:.0f}' for v in b)} |"
         for b, c, s in zip(dets.boxes, dets.class_ids, dets.scores, strict=True)
     )
+    tiled = frame_latency_ms(model, "tile", runs)
+    boxed = frame_latency_ms(model, "letterbox", runs)
     return f"""# Model card: `yolox_nano_coco` (real set, RGB detection)
 
 YOLOX-nano (Megvii; Ge et al., "YOLOX: Exceeding YOLO Series in 2021"), 0.9 M parameters,
@@ -135,12 +169,35 @@ MobileDet on COCO; YOLOX-nano plays that part.
 
 ## How semfuse runs it
 
-- Input: 416 x 416 BGR, 0-255 floats; frames letterboxed (padding value 114, YOLOX's).
+- Input: 416 x 416 BGR, 0-255 floats, in tiles (`resize: tile`): the frame is scaled to
+  height 416 and overlapping 416 x 416 tiles cover its width (two for a 16:9 frame); each
+  tile's boxes return to the frame and the NMS merges an object found in both tiles. A
+  letterbox would shrink a 16:9 frame to 416 x 234, where a pedestrian at 13-17 m of the
+  nuScenes sample is 25-35 px tall and scores 0.15-0.23; in tiles the same people score
+  0.4-0.8.
 - Decoder: the built-in `yolox` (grid and strides 8/16/32, score = objectness x class
-  score, class-wise NMS at IoU 0.45), score threshold 0.3.
+  score, class-wise NMS at IoU 0.45), score threshold 0.3 (YOLOX's own demo default). The
+  fusion weighs a box by its score (Eq. 3), so weaker boxes add little: at 0.2 the nuScenes
+  figures below do not change.
 - Classes (`coco_detection` label map): person, bicycle, car; motorcycle -> bicycle; bus
   and truck -> truck. The other 74 categories map to unlabeled and their detections are
   dropped. `semfuse models list --details` prints the whole mapping.
+
+## On the nuScenes sample (`../shared/real/nuscenes_sample.mcap`, six cameras)
+
+Real set, 424 px working width; camera-visible LiDAR points inside the sample's pedestrian
+and car boxes painted with the box's class, and visible points outside every box painted
+person or car (`python scripts/measure_input_fit.py --role rgb_detection`):
+
+| input | pedestrian | car | outside: person | outside: car |
+|---|---:|---:|---:|---:|
+| tiles (bundled) | 56.0 % | 81.0 % | 0.4 % | 0.6 % |
+| letterbox | 42.2 % | 79.7 % | 0.4 % | 0.6 % |
+
+Every pedestrian point a box's foreground reaches is painted person (40 of 40); the rest
+are people the detector does not find at any scale tried (under umbrellas, in a dark
+doorway, heads above barriers at 35-65 m) or points the occlusion test hides
+(`python scripts/diagnose_nuscenes_painting.py RUN`).
 
 ## On the Cityscapes sample (`../shared/models/cityscapes_segmentation.bmp`)
 
@@ -150,10 +207,12 @@ MobileDet on COCO; YOLOX-nano plays that part.
 
 No COCO data is here to measure AP; upstream reports 25.8 COCO mAP for YOLOX-nano at 416.
 
-## Latency (this 2-core machine, 2 threads, median of {runs})
+## Latency (this 2-core machine, 2 threads, median of {runs}{load()})
 
-{latency_rows("rgb_detection", runs)}
-Reproduce: `python scripts/real_model_cards.py`.
+{latency_rows("rgb_detection", runs)}| `predict`, 424 x 238 frame in tiles (2 runs) | {tiled:.1f} |
+| `predict`, 424 x 238 frame letterboxed | {boxed:.1f} |
+
+Reproduce: `python scripts/real_model_cards.py --only rgb_detection`.
 """
 
 
@@ -198,7 +257,7 @@ Reproduce: `python scripts/measure_lidar_reliability.py --model
 semfuse_cli/models/bundled/sim/lidar_segmentation/manifest.yaml --write
 semfuse_cli/models/bundled/real/lidar_segmentation/manifest.yaml`.
 
-## Latency (this 2-core machine, 2 threads, median of {runs})
+## Latency (this 2-core machine, 2 threads, median of {runs}{load()})
 
 {latency_rows("lidar_segmentation", runs)}
 Reproduce: `python scripts/real_model_cards.py`.
@@ -208,12 +267,15 @@ Reproduce: `python scripts/real_model_cards.py`.
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--runs", type=int, default=30)
+    parser.add_argument("--only", choices=ROLES, default=None, help="write this card alone")
     args = parser.parse_args()
     for role, card in (
         ("rgb_segmentation", segmentation_card),
         ("rgb_detection", detection_card),
         ("lidar_segmentation", lidar_card),
     ):
+        if args.only not in (None, role):
+            continue
         path = REAL_SET / role / "MODEL_CARD.md"
         path.write_text(card(args.runs))
         print(f"wrote {path}")
