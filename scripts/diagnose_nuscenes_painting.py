@@ -23,7 +23,6 @@ Example::
 
 from __future__ import annotations
 
-import argparse
 import json
 import sys
 from collections import Counter
@@ -37,8 +36,8 @@ from semfuse_cli.io.ply import read_ply
 from semfuse_cli.taxonomy import load_taxonomy
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from measure_lidar_reliability import REAL, in_boxes, nuscenes_scan
-from measure_nuscenes_painting import BOX_CLASSES
+from measure_lidar_reliability import in_boxes, nuscenes_scan
+from measure_nuscenes_painting import BOX_CLASSES, run_arguments
 
 BANDS_M = (0.0, 20.0, 30.0, 45.0, np.inf)
 
@@ -52,11 +51,7 @@ def reached(modalities: NDArray[np.uint8]) -> NDArray[np.str_]:
 
 
 def main() -> None:
-    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    parser.add_argument("run", type=Path, help="run folder of the nuScenes sample")
-    parser.add_argument("--log", type=Path, default=REAL / "nuscenes_sample.mcap")
-    parser.add_argument("--boxes", type=Path, default=REAL / "nuscenes_sample_boxes.json")
-    args = parser.parse_args()
+    args = run_arguments(__doc__)
     cloud = read_ply(sorted((args.run / "clouds").glob("*.ply"))[0])
     scan = nuscenes_scan(args.log)
     xyz = scan.xyz[scan.valid]

@@ -81,12 +81,17 @@ def _figures(
     return out
 
 
-def main() -> None:
-    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+def run_arguments(doc: str) -> argparse.Namespace:
+    """``run``, ``--log`` and ``--boxes`` of a script that reads a run of the sample."""
+    parser = argparse.ArgumentParser(description=doc.split("\n\n", maxsplit=1)[0])
     parser.add_argument("run", type=Path, help="run folder of the nuScenes sample")
     parser.add_argument("--log", type=Path, default=REAL / "nuscenes_sample.mcap")
     parser.add_argument("--boxes", type=Path, default=REAL / "nuscenes_sample_boxes.json")
-    args = parser.parse_args()
+    return parser.parse_args()
+
+
+def main() -> None:
+    args = run_arguments(__doc__)
     figures = painting(args.run, args.log, args.boxes)
     keys = list(figures["all"])
     print("camera".ljust(16) + "".join(k.replace("_percent", " %").rjust(24) for k in keys))
