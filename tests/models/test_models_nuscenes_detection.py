@@ -1,11 +1,15 @@
 """The real set's RGB detector on the nuScenes sample's 1600 x 900 cameras at the 424 px
 working width (``../shared/real``, skipped where it is absent): in tiles it finds the
-pedestrians that a letterboxed frame leaves below the score threshold."""
+pedestrians that a letterboxed frame leaves below the score threshold, and a run of the
+sample paints them (``scripts/measure_nuscenes_painting.py``'s figures)."""
 
 from __future__ import annotations
 
 import dataclasses
+import importlib.util
+import sys
 from pathlib import Path
+from types import ModuleType
 
 import numpy as np
 import pytest
@@ -18,6 +22,7 @@ from semfuse_cli.taxonomy import load_taxonomy
 LOG = Path(__file__).resolve().parents[2].parent / "shared" / "real" / "nuscenes_sample.mcap"
 MANIFEST = BUNDLED_DIR / "real" / "rgb_detection" / "manifest.yaml"
 PERSON = load_taxonomy().id_of("person")
+SCRIPT = Path(__file__).resolve().parents[2] / "scripts" / "measure_nuscenes_painting.py"
 
 
 def _frame(camera: str) -> ImageFrame:
@@ -57,3 +62,32 @@ def test_tiles_find_the_pedestrians_a_letterbox_misses(camera: str, pedestrians:
     found = _persons(tiled, frame)  # 0.67 0.60 | 0.79 0.76 | 0.42 when written
     assert found.size == pedestrians and found.min() >= 0.38, found
     assert _persons(boxed, frame).size == 0  # every one of them under the 0.3 threshold
+
+
+def _painting_script() -> ModuleType:
+    spec = importlib.util.spec_from_file_location("measure_nuscenes_painting", SCRIPT)
+    assert spec is not None and spec.loader is not None
+    module = importlib.util.module_from_spec(spec)
+    sys.modules[spec.name] = module
+    spec.loader.exec_module(module)
+    return module
+
+
+@pytest.mark.slow
+@pytest.mark.skipif(not LOG.exists(), reason=f"real recording {LOG} is absent")
+def test_a_run_of_the_sample_paints_its_pedestrians_and_cars(tmp_path: Path) -> None:
+    from semfuse_cli.pipeline.config import ProcessConfig
+    from semfuse_cli.pipeline.run import ProcessOptions, process_log
+
+    config = ProcessConfig.from_dict({"output": {"videos": False}})
+    process_log(LOG, tmp_path / "run", config, ProcessOptions())
+    figures = _painting_script().painting(
+        tmp_path / "run", LOG, LOG.with_name("nuscenes_sample_boxes.json")
+    )
+    every = figures["all"]  # 56.0 / 81.0 / 0.4 / 0.6 % when written (letterbox: 42.2 %)
+    assert (every["pedestrian_points"], every["car_points"]) == (109, 79)
+    assert every["pedestrian_painted_percent"] >= 54.0, every
+    assert every["car_painted_percent"] >= 78.0, every
+    assert every["outside_person_percent"] < 1.0 and every["outside_car_percent"] < 1.0
+    for camera in ("CAM_FRONT_LEFT", "CAM_BACK_RIGHT"):  # 0 and 42.9 % letterboxed
+        assert figures[camera]["pedestrian_painted_percent"] >= 70.0, figures[camera]
