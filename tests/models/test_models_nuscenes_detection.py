@@ -6,10 +6,8 @@ sample paints them (``scripts/measure_nuscenes_painting.py``'s figures)."""
 from __future__ import annotations
 
 import dataclasses
-import importlib.util
 import sys
 from pathlib import Path
-from types import ModuleType
 
 import numpy as np
 import pytest
@@ -22,7 +20,7 @@ from semfuse_cli.taxonomy import load_taxonomy
 LOG = Path(__file__).resolve().parents[2].parent / "shared" / "real" / "nuscenes_sample.mcap"
 MANIFEST = BUNDLED_DIR / "real" / "rgb_detection" / "manifest.yaml"
 PERSON = load_taxonomy().id_of("person")
-SCRIPT = Path(__file__).resolve().parents[2] / "scripts" / "measure_nuscenes_painting.py"
+SCRIPTS = Path(__file__).resolve().parents[2] / "scripts"  # measure_nuscenes_painting.py
 
 
 def _frame(camera: str) -> ImageFrame:
@@ -64,15 +62,6 @@ def test_tiles_find_the_pedestrians_a_letterbox_misses(camera: str, pedestrians:
     assert _persons(boxed, frame).size == 0  # every one of them under the 0.3 threshold
 
 
-def _painting_script() -> ModuleType:
-    spec = importlib.util.spec_from_file_location("measure_nuscenes_painting", SCRIPT)
-    assert spec is not None and spec.loader is not None
-    module = importlib.util.module_from_spec(spec)
-    sys.modules[spec.name] = module
-    spec.loader.exec_module(module)
-    return module
-
-
 @pytest.mark.slow
 @pytest.mark.skipif(not LOG.exists(), reason=f"real recording {LOG} is absent")
 def test_a_run_of_the_sample_paints_its_pedestrians_and_cars(tmp_path: Path) -> None:
@@ -81,9 +70,10 @@ def test_a_run_of_the_sample_paints_its_pedestrians_and_cars(tmp_path: Path) -> 
 
     config = ProcessConfig.from_dict({"output": {"videos": False}})
     process_log(LOG, tmp_path / "run", config, ProcessOptions())
-    figures = _painting_script().painting(
-        tmp_path / "run", LOG, LOG.with_name("nuscenes_sample_boxes.json")
-    )
+    sys.path.insert(0, str(SCRIPTS))  # the scripts import each other so
+    from measure_nuscenes_painting import painting
+
+    figures = painting(tmp_path / "run", LOG, LOG.with_name("nuscenes_sample_boxes.json"))
     every = figures["all"]  # 56.0 / 81.0 / 0.4 / 0.6 % when written (letterbox: 42.2 %)
     assert (every["pedestrian_points"], every["car_points"]) == (109, 79)
     assert every["pedestrian_painted_percent"] >= 54.0, every
