@@ -25,6 +25,7 @@ import argparse
 import json
 import sys
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -61,7 +62,7 @@ def painting(run: Path, log: Path, boxes_file: Path) -> dict[str, dict[str, floa
 
 
 def _figures(
-    label: np.ndarray, xyz: np.ndarray, boxes: list[dict], visible: np.ndarray
+    label: np.ndarray, xyz: np.ndarray, boxes: list[dict[str, Any]], visible: np.ndarray
 ) -> dict[str, float | int]:
     """The in-box and outside-box shares of the points ``visible``."""
     taxonomy = load_taxonomy()
@@ -80,12 +81,17 @@ def _figures(
     return out
 
 
-def main() -> None:
-    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+def run_arguments(doc: str) -> argparse.Namespace:
+    """``run``, ``--log`` and ``--boxes`` of a script that reads a run of the sample."""
+    parser = argparse.ArgumentParser(description=doc.split("\n\n", maxsplit=1)[0])
     parser.add_argument("run", type=Path, help="run folder of the nuScenes sample")
     parser.add_argument("--log", type=Path, default=REAL / "nuscenes_sample.mcap")
     parser.add_argument("--boxes", type=Path, default=REAL / "nuscenes_sample_boxes.json")
-    args = parser.parse_args()
+    return parser.parse_args()
+
+
+def main() -> None:
+    args = run_arguments(__doc__)
     figures = painting(args.run, args.log, args.boxes)
     keys = list(figures["all"])
     print("camera".ljust(16) + "".join(k.replace("_percent", " %").rjust(24) for k in keys))
