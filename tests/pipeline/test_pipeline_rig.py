@@ -7,6 +7,7 @@ import json
 from pathlib import Path
 from typing import Any
 
+import numpy as np
 import pytest
 from pipeline_testdata import SAMPLE, SAMPLE_MAP, standin_config
 
@@ -94,7 +95,7 @@ def test_two_cameras_are_fused_with_their_own_flags_videos_and_rows(
     assert "thermal_detections.mp4" in videos
     cloud = read_ply(next((run / "clouds").glob("scan_*.ply")))
     assert (cloud["in_fov_cam2"] == cloud["in_fov_camera"]).all()
-    assert (cloud["visible_cam2"] <= cloud["in_fov_cam2"]).all()
+    assert not np.any((cloud["visible_cam2"] != 0) & (cloud["in_fov_cam2"] == 0))
     assert ((cloud["in_fov"] != 0) == (cloud["in_fov_camera"] != 0)).all()
     code, err = _run(capsys, "evaluate", run, "--ground-truth", SAMPLE_MAP)
     assert code == 0, err

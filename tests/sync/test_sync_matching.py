@@ -211,7 +211,11 @@ def test_a_second_camera_is_matched_on_its_own_stream_and_clock() -> None:
             back = ImageFrame(t + 30 * MS, "back", PIX, "rgb8", "rgb8")
             frames.append(("rgb@back", back, t + 31 * MS))
             frames.append(
-                ("depth@back", DepthFrame(t + 31 * MS, "back", np.ones((2, 2))), t + 32 * MS)
+                (
+                    "depth@back",
+                    DepthFrame(t + 31 * MS, "back", np.ones((2, 2), np.float32)),
+                    t + 32 * MS,
+                )
             )
     cfg = SyncConfig(camera_offsets_ns={"back": -25 * MS})
     sync = ScanSynchronizer(cfg, None, ["rgb", "rgb@back", "depth@back"])
