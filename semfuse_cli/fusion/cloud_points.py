@@ -12,9 +12,10 @@ camera vote together (Eq. 3, :mod:`.detections`). Every camera's geometric hits
 
 from __future__ import annotations
 
+import functools
 from collections.abc import Sequence
 from dataclasses import dataclass
-from typing import Literal
+from typing import Any, Literal
 
 import cv2
 import numpy as np
@@ -429,17 +430,10 @@ class _Blend:
         """Step 5: labels, colours and entropy of the fused (and the image-only) cloud."""
         labels, entropy = labels_and_entropy(self.scores)
         labels[~ok] = taxonomy.unlabeled_id
-        fused = FusedCloud(
-            scores=self.scores,
-            labels=labels,
-            colors=taxonomy.colorize(labels),
-            in_fov=self.in_fov,
-            modalities=self.modalities,
-            entropy=entropy,
-            stamp_ns=stamp_ns,
-            frame_id=frame_id,
-            cameras=cameras,
+        made = functools.partial(
+            _cloud, taxonomy, self.in_fov, stamp_ns=stamp_ns, frame_id=frame_id, cameras=cameras
         )
+        fused = made(scores=self.scores, labels=labels, modalities=self.modalities, entropy=entropy)
         if self.only is None or self.only_modalities is None:
             return fused, None
         # The argmax of the points the cameras touched; the others' uniform scores give 0.
@@ -448,17 +442,32 @@ class _Blend:
         seen = np.flatnonzero(self.touched)
         only_labels[seen] = argmax_labels(self.only[seen])
         only_labels[~ok] = taxonomy.unlabeled_id
-        return fused, FusedCloud(
-            scores=self.only,
-            labels=only_labels,
-            colors=taxonomy.colorize(only_labels),
-            in_fov=self.in_fov,
-            modalities=self.only_modalities,
-            entropy=np.zeros(n, dtype=np.float32),
-            stamp_ns=stamp_ns,
-            frame_id=frame_id,
-            cameras=cameras,
+        zeros = np.zeros(n, dtype=np.float32)
+        only = made(
+            scores=self.only, labels=only_labels, modalities=self.only_modalities, entropy=zeros
         )
+        return fused, only
+
+
+def _cloud(
+    taxonomy: Taxonomy,
+    in_fov: NDArray[np.bool_],
+    *,
+    scores: NDArray[np.float32],
+    labels: NDArray[np.uint8],
+    modalities: NDArray[np.uint8],
+    entropy: NDArray[np.float32],
+    **fields: Any,
+) -> FusedCloud:
+    return FusedCloud(
+        scores=scores,
+        labels=labels,
+        colors=taxonomy.colorize(labels),
+        in_fov=in_fov,
+        modalities=modalities,
+        entropy=entropy,
+        **fields,
+    )
 
 
 def least_entropy_views(

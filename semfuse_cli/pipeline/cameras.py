@@ -28,9 +28,8 @@ from dataclasses import dataclass
 
 from semfuse_cli.pipeline.errors import TopicSelectionError
 
-# Trailing topic parts that say what a stream is, not which camera: stripped to find the
-# camera's namespace.
-_STREAM_PARTS = frozenset(
+#: Trailing parts of an image topic that name the stream, not the camera.
+IMAGE_PARTS = frozenset(
     {
         "compressed",
         "compressedDepth",
@@ -42,14 +41,17 @@ _STREAM_PARTS = frozenset(
         "image_rect_compressed",
         "image",
         "theora",
-        "camera_info",
-        "color",
-        "rgb",
-        "aligned_depth_to_color",
-        "depth",
-        "depth_registered",
     }
 )
+# What else names a stream within a camera's namespace: stripped to find the camera.
+_STREAM_PARTS = IMAGE_PARTS | {
+    "camera_info",
+    "color",
+    "rgb",
+    "aligned_depth_to_color",
+    "depth",
+    "depth_registered",
+}
 
 
 @dataclass(frozen=True, slots=True)

@@ -7,6 +7,7 @@ import re
 from collections.abc import Mapping, Sequence
 
 from semfuse_cli.logs.roles import Role
+from semfuse_cli.pipeline.cameras import IMAGE_PARTS
 from semfuse_cli.pipeline.errors import TopicSelectionError
 
 #: ``topics.ROLE: none`` (or ``--no-ROLE``, ``-t ROLE=none``): the run does without it.
@@ -86,18 +87,7 @@ def rank(topic: str, role: Role) -> int:
 def namespace(topic: str) -> str:
     """``/cam/color/image_raw/compressed`` -> ``/cam/color``."""
     parts = topic.rstrip("/").split("/")
-    while parts and parts[-1] in (
-        "compressed",
-        "compressedDepth",
-        "image_raw",
-        "image_rect",
-        "image_rect_color",
-        "image_rect_raw",
-        "image_color",
-        "image_rect_compressed",
-        "image",
-        "theora",
-    ):
+    while parts and parts[-1] in IMAGE_PARTS:
         parts.pop()
     return "/".join(parts)
 

@@ -17,6 +17,7 @@ from __future__ import annotations
 import dataclasses
 from collections.abc import Collection, Iterable, Mapping
 from dataclasses import dataclass, fields
+from typing import Any
 
 from semfuse_cli.errors import ConfigError
 from semfuse_cli.logs.records import TopicSummary
@@ -169,17 +170,7 @@ class TopicSelection:
         """The selection without the cameras ``names`` (their kind's next camera becomes
         the first)."""
         kept = with_keys([c for c in self.cameras if c.name not in names])
-        rgb = next((c for c in kept if c.kind == "rgb"), None)
-        thermal = next((c for c in kept if c.kind == "thermal"), None)
-        return dataclasses.replace(
-            self,
-            rgb=rgb.image if rgb else None,
-            rgb_info=rgb.info if rgb else None,
-            depth=rgb.depth if rgb else None,
-            thermal=thermal.image if thermal else None,
-            thermal_info=thermal.info if thermal else None,
-            cameras=kept,
-        )
+        return dataclasses.replace(self, **_first_cameras(kept), cameras=kept)
 
     def as_dict(self) -> dict[str, object]:
         """``run.json``'s ``topics``: the topic per role, the cameras, tf, skipped and the
@@ -299,22 +290,29 @@ def select_topics(
         for c in found
         if c.name not in kept
     )
-    rgb0 = next((c for c in cameras if c.kind == "rgb"), None)
-    thermal0 = next((c for c in cameras if c.kind == "thermal"), None)
     order = {key: i for i, key in enumerate(TOPIC_KEYS)}
     return TopicSelection(
         lidar=lidar,
-        rgb=rgb0.image if rgb0 else None,
-        rgb_info=rgb0.info if rgb0 else None,
-        depth=rgb0.depth if rgb0 else None,
-        thermal=thermal0.image if thermal0 else None,
-        thermal_info=thermal0.info if thermal0 else None,
+        **_first_cameras(cameras),
         odometry=odometry,
         tf=tuple(sorted(by_role.get(Role.TF, []))),
         skipped=tuple(skipped),
         choices=tuple(sorted(choices, key=lambda c: order[c.key])),
         cameras=cameras,
     )
+
+
+def _first_cameras(cameras: Collection[CameraTopics]) -> dict[str, Any]:
+    """The topics of the first RGB and the first thermal camera, by ``topics`` key."""
+    rgb = next((c for c in cameras if c.kind == "rgb"), None)
+    thermal = next((c for c in cameras if c.kind == "thermal"), None)
+    return {
+        "rgb": rgb.image if rgb else None,
+        "rgb_info": rgb.info if rgb else None,
+        "depth": rgb.depth if rgb else None,
+        "thermal": thermal.image if thermal else None,
+        "thermal_info": thermal.info if thermal else None,
+    }
 
 
 def _choose_single(config: TopicConfig, key: str, role: Role, pool: Pool) -> str | None:
