@@ -36,7 +36,7 @@ def sample_config() -> SimConfig:
         jpeg_quality=80,
     )
     thermal = replace(base.thermal, intrinsics=base.thermal.intrinsics.scaled(320, 256))
-    return replace(base, lidar=lidar, camera=camera, thermal=thermal)
+    return replace(base, lidar=lidar, cameras=(camera,), thermal=thermal)
 
 
 def _size(path: Path) -> int:

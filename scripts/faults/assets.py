@@ -128,7 +128,7 @@ def _sim_config(fmt: str) -> SimConfig:
         base.camera, intrinsics=base.camera.intrinsics.scaled(424, 240), jpeg_quality=80
     )
     thermal = replace(base.thermal, intrinsics=base.thermal.intrinsics.scaled(320, 256))
-    return replace(base, lidar=lidar, camera=camera, thermal=thermal)
+    return replace(base, lidar=lidar, cameras=(camera,), thermal=thermal)
 
 
 def _recompress_bag(src: Path, dst: Path, compression: str) -> None:

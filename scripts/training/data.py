@@ -99,7 +99,13 @@ def sim_config(spec: FlightSpec) -> SimConfig:
     odom = replace(base.odometry, rate_hz=10.0)
     gt = replace(base.ground_truth, annotated_map=False)
     return replace(
-        base, lidar=li, camera=cam, thermal=th, platform=platform, odometry=odom, ground_truth=gt
+        base,
+        lidar=li,
+        cameras=(cam,),
+        thermal=th,
+        platform=platform,
+        odometry=odom,
+        ground_truth=gt,
     )
 
 

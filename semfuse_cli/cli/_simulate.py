@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from dataclasses import replace
 from pathlib import Path
-from typing import Annotated
+from typing import Annotated, Any
 
 import typer
 
@@ -27,8 +27,24 @@ def simulate_command(
         str, typer.Option(help="os0-128 (the paper's UAV) or hdl-64 (a KITTI-like car).")
     ] = "os0-128",
     columns: Annotated[int, typer.Option(help="LiDAR columns: 512, 1024 or 2048.")] = 1024,
-    thermal: Annotated[bool, typer.Option(help="Simulate the thermal camera.")] = True,
-    camera: Annotated[bool, typer.Option(help="Simulate the RGB-D camera.")] = True,
+    rig: Annotated[
+        str,
+        typer.Option(
+            help="Cameras: default (one RGB-D, 45 deg down), paper (two stacked RGB-D: "
+            "cam_upper, cam_lower, plus thermal) or surround (six RGB cameras around a car). "
+            "Default: the config's rig key, else default.",
+            show_default=False,
+        ),
+    ] = "",
+    thermal: Annotated[
+        bool | None,
+        typer.Option(
+            "--thermal/--no-thermal",
+            help="Simulate the thermal camera (default: on, except for --rig surround).",
+            show_default=False,
+        ),
+    ] = None,
+    camera: Annotated[bool, typer.Option(help="Simulate the RGB(-D) cameras.")] = True,
     ground_truth_topics: Annotated[
         bool, typer.Option(help="Also write per-point/per-pixel labels and boxes as topics.")
     ] = True,
@@ -58,19 +74,22 @@ def simulate_command(
 
       semfuse simulate car.bag --lidar hdl-64 --duration 20 --seed 3
 
+      semfuse simulate paper_rig.mcap --rig paper --duration 10
+
+      semfuse simulate street.mcap --rig surround --lidar hdl-64
+
       semfuse simulate flight_ros2 --format ros2 --no-thermal
 
       semfuse simulate flight.mcap --seed 4 --overwrite
     """
-    import yaml
     from tqdm import tqdm
 
-    from semfuse_cli.io.strict_yaml import describe_yaml_error, load_yaml
     from semfuse_cli.sim import SimConfig, preset_config, simulate
     from semfuse_cli.sim.errors import SimConfigError
 
     out_ = Output.of(verbose, quiet)
     chosen = fmt or {".mcap": "mcap", ".bag": "bag"}.get(out.suffix.lower(), "ros2")
+    data = _read_config(config) if config is not None else None
     sim = preset_config(
         duration_s=duration,
         seed=seed,
@@ -80,16 +99,13 @@ def simulate_command(
         thermal=thermal,
         camera=camera,
         ground_truth_topics=ground_truth_topics,
+        rig=rig or "default",
     )
-    if config is not None:
-        try:
-            data = load_yaml(config.read_text(encoding="utf-8")) or {}
-        except OSError as err:
-            raise SimConfigError(f"{config}: cannot read the simulator config: {err}") from err
-        except yaml.YAMLError as err:
+    if data is not None:
+        if rig and data.setdefault("rig", rig) != rig:
             raise SimConfigError(
-                f"{config}: the simulator config is not valid YAML {describe_yaml_error(err)}."
-            ) from err
+                f"--rig {rig} and the config's rig: {data['rig']} disagree; drop one of them."
+            )
         overrides = SimConfig.from_dict(data)
         sim = replace(overrides, duration_s=duration, seed=seed, format=sim.format)
     hide = True if out_.quiet else None  # None: shown on a terminal only
@@ -105,3 +121,26 @@ def simulate_command(
         out_.info(f"  {topic}: {count}")
     if result.map_path is not None:
         out_.result(f"annotated map: {result.map_path} ({result.num_voxels} voxels)")
+
+
+def _read_config(path: Path) -> dict[str, Any]:
+    """The simulator config file as a mapping (strict YAML: duplicate keys are errors)."""
+    import yaml
+
+    from semfuse_cli.io.strict_yaml import describe_yaml_error, load_yaml
+    from semfuse_cli.sim.errors import SimConfigError
+
+    try:
+        data = load_yaml(path.read_text(encoding="utf-8")) or {}
+    except OSError as err:
+        raise SimConfigError(f"{path}: cannot read the simulator config: {err}") from err
+    except yaml.YAMLError as err:
+        raise SimConfigError(
+            f"{path}: the simulator config is not valid YAML {describe_yaml_error(err)}."
+        ) from err
+    if not isinstance(data, dict):
+        raise SimConfigError(
+            f"{path}: the simulator config must be a mapping of settings, "
+            f"got {type(data).__name__}."
+        )
+    return data

@@ -8,6 +8,7 @@ lands on the pixel that sees it.
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import dataclass
 
 import cv2
@@ -16,7 +17,7 @@ from numpy.typing import NDArray
 
 from semfuse_cli.frames import CameraInfo
 from semfuse_cli.sim._linalg import rotate
-from semfuse_cli.sim.config import PinholeConfig
+from semfuse_cli.sim.mounts import PinholeConfig
 from semfuse_cli.sim.raycast import Hits, SceneCaster
 
 _BLOCK = 8  # pixels per side of the blocks used to cull rays against moving agents
@@ -131,14 +132,49 @@ def render(
 ) -> View:
     """Cast every pixel's ray from the camera pose ``T_map_cam (4, 4)``; ``near_agents``
     and ``agents`` cull the agents' cast (see :mod:`semfuse_cli.sim.culling`)."""
-    rot = t_map_cam[:3, :3].astype(np.float32)
-    origin = t_map_cam[:3, 3].astype(np.float32)
-    n = model.rays.shape[0]
-    rays = np.empty((n, 6), np.float32)
-    rays[:, :3] = origin
-    rays[:, 3:] = rotate(model.rays, rot)
+    return render_many((model,), caster, (t_map_cam,), t_s, near_agents=near_agents, agents=agents)
+
+
+def render_many(
+    models: Sequence[CameraModel],
+    caster: SceneCaster,
+    poses: Sequence[NDArray[np.float64]],
+    t_s: float,
+    *,
+    near_agents: NDArray[np.bool_] | None = None,
+    agents: NDArray[np.bool_] | None = None,
+) -> View:
+    """Render cameras exposed at the same instant in one cast, their pixels one camera after
+    the other (:func:`split_view` parts them): the agents' scene is built once for all and
+    Embree gets one large batch. ``near_agents`` covers all their pixels, ``agents`` is the
+    union of what they may see; the view's ``pose`` is the first camera's."""
+    bounds = np.cumsum([0, *(m.rays.shape[0] for m in models)])
+    rays = np.empty((int(bounds[-1]), 6), np.float32)
+    for model, pose, lo, hi in zip(models, poses, bounds[:-1], bounds[1:], strict=True):
+        rays[lo:hi, :3] = pose[:3, 3].astype(np.float32)
+        rays[lo:hi, 3:] = rotate(model.rays, pose[:3, :3].astype(np.float32))
     hits = caster.cast_rays(rays, t_s, near_agents, agents)
     finite = np.where(hits.hit, hits.distance, np.float32(0.0))
     points = np.multiply(rays[:, 3:], finite[:, None])
-    points += origin
-    return View(hits=hits, directions=rays[:, 3:], points=points, t_s=t_s, pose=t_map_cam)
+    points += rays[:, :3]
+    return View(hits=hits, directions=rays[:, 3:], points=points, t_s=t_s, pose=poses[0])
+
+
+def split_view(
+    view: View, models: Sequence[CameraModel], poses: Sequence[NDArray[np.float64]]
+) -> list[View]:
+    """The per-camera views of a :func:`render_many` view (slices, no copies)."""
+    if len(models) == 1:
+        return [view]
+    bounds = np.cumsum([0, *(m.rays.shape[0] for m in models)])
+    h = view.hits
+    return [
+        View(
+            hits=Hits(h.distance[lo:hi], h.triangle[lo:hi], h.normal[lo:hi]),
+            directions=view.directions[lo:hi],
+            points=view.points[lo:hi],
+            t_s=view.t_s,
+            pose=pose,
+        )
+        for pose, lo, hi in zip(poses, bounds[:-1], bounds[1:], strict=True)
+    ]

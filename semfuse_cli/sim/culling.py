@@ -97,3 +97,13 @@ def cull_view(
     agents = seen.copy()
     agents[owner[seen_sh]] = True
     return AgentCull(pixels, shadow_pixels, agents)
+
+
+def merge_culls(culls: list[AgentCull]) -> AgentCull:
+    """The culls of cameras rendered together: their pixels one camera after the other, and
+    every agent any of them may see or see the shadow of."""
+    return AgentCull(
+        np.concatenate([c.pixels for c in culls]),
+        np.concatenate([c.shadow_pixels for c in culls]),
+        np.logical_or.reduce([c.agents for c in culls]),
+    )

@@ -15,7 +15,7 @@ import numpy as np
 from semfuse_cli.frames import PoseStamped, Transform
 from semfuse_cli.logs import LogWriter, encode
 from semfuse_cli.sim.boxes import Boxes
-from semfuse_cli.sim.config import LidarConfig, SimConfig
+from semfuse_cli.sim.config import CameraConfig, LidarConfig, SimConfig
 from semfuse_cli.sim.lidar import OUSTER_OFFSETS, OUSTER_POINT_STEP, Sweep
 from semfuse_cli.sim.sensors import ColorFrame, ThermalFrame
 
@@ -38,6 +38,10 @@ class GroundTruthTopics:
     thermal_labels: str = "/ground_truth/thermal/labels"
     thermal_boxes: str = "/ground_truth/thermal/boxes"
     odometry: str = "/ground_truth/odom"
+
+    def camera(self, name: str) -> tuple[str, str]:
+        """Labels and boxes topics of the camera ``name`` (``camera``: the two above)."""
+        return f"/ground_truth/{name}/labels", f"/ground_truth/{name}/boxes"
 
 
 GT = GroundTruthTopics()
@@ -97,9 +101,8 @@ class Publisher:
             )
             self._write(GT.lidar_labels, POINTCLOUD2, sweep.stamp_ns, labels)
 
-    def color(self, frame: ColorFrame) -> None:
+    def color(self, frame: ColorFrame, cam: CameraConfig) -> None:
         """Colour (JPEG), its CameraInfo, aligned depth and its CameraInfo, ground truth."""
-        cam = self.config.camera
         stamp, fid = frame.stamp_ns, cam.frame_id
         jpeg = encode.compressed_image(stamp, fid, frame.rgb, "jpeg", cam.jpeg_quality)
         self._write(cam.color_topic, COMPRESSED, stamp, jpeg)
@@ -109,9 +112,10 @@ class Publisher:
             self._write(cam.depth_topic, IMAGE, stamp, depth)
             self._write(cam.depth_info_topic, CAMERA_INFO, stamp, encode.camera_info(frame.info))
         if self.config.ground_truth.topics:
+            labels_topic, boxes_topic = GT.camera(cam.name)
             labels = encode.image(stamp, fid, frame.labels, "mono8")
-            self._write(GT.camera_labels, IMAGE, stamp, labels)
-            self._write(GT.camera_boxes, STRING, stamp, encode.string(boxes_json(frame.boxes)))
+            self._write(labels_topic, IMAGE, stamp, labels)
+            self._write(boxes_topic, STRING, stamp, encode.string(boxes_json(frame.boxes)))
 
     def thermal(self, frame: ThermalFrame) -> None:
         """Raw mono16 counts, the thermal CameraInfo, ground truth."""

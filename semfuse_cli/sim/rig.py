@@ -8,7 +8,8 @@ import numpy as np
 from numpy.typing import NDArray
 
 from semfuse_cli.frames import Transform
-from semfuse_cli.sim.config import Extrinsic, SimConfig
+from semfuse_cli.sim.config import SimConfig
+from semfuse_cli.sim.mounts import Extrinsic
 
 Mat4 = NDArray[np.float64]
 
@@ -55,22 +56,27 @@ class Rig:
     """Where each sensor sits on ``base_link``.
 
     Attributes:
-        t_base_lidar / t_base_camera / t_base_thermal: ``(4, 4) float64`` ``T_base_sensor``
-            of the LiDAR frame and the two optical frames.
+        t_base_lidar / t_base_thermal: ``(4, 4) float64`` ``T_base_sensor`` of the LiDAR
+            frame and the thermal optical frame.
+        t_base_cameras: ``T_base_sensor`` of each camera's optical frame, in config order.
         static_transforms: every configured edge, for ``/tf_static``.
     """
 
     t_base_lidar: Mat4
-    t_base_camera: Mat4
+    t_base_cameras: tuple[Mat4, ...]
     t_base_thermal: Mat4
     static_transforms: tuple[Transform, ...]
+
+    @property
+    def t_base_camera(self) -> Mat4:
+        """The first camera's ``T_base_sensor`` (the default rig's one camera)."""
+        return self.t_base_cameras[0]
 
 
 def build_rig(config: SimConfig) -> Rig:
     """The rig of ``config``; ``/tf_static`` lists the edges of the enabled sensors once."""
     chains = [config.lidar.extrinsics]
-    if config.camera.enabled:
-        chains.append(config.camera.extrinsics)
+    chains += [cam.extrinsics for cam in config.cameras if cam.enabled]
     if config.thermal.enabled:
         chains.append(config.thermal.extrinsics)
     edges: dict[str, Transform] = {}
@@ -88,7 +94,7 @@ def build_rig(config: SimConfig) -> Rig:
             )
     return Rig(
         t_base_lidar=chain_matrix(config.lidar.extrinsics),
-        t_base_camera=chain_matrix(config.camera.extrinsics),
+        t_base_cameras=tuple(chain_matrix(cam.extrinsics) for cam in config.cameras),
         t_base_thermal=chain_matrix(config.thermal.extrinsics),
         static_transforms=tuple(edges.values()),
     )

@@ -15,10 +15,10 @@ from numpy.typing import NDArray
 from semfuse_cli.frames import CameraInfo
 from semfuse_cli.sim._linalg import dot3
 from semfuse_cli.sim.boxes import Boxes, boxes_from_instances
-from semfuse_cli.sim.camera import CameraModel, View, camera_model, render
+from semfuse_cli.sim.camera import CameraModel, View, camera_model, render_many, split_view
 from semfuse_cli.sim.classes import class_ids
-from semfuse_cli.sim.config import SimConfig
-from semfuse_cli.sim.culling import AgentCull, cull_view
+from semfuse_cli.sim.config import CameraConfig, SimConfig
+from semfuse_cli.sim.culling import AgentCull, cull_view, merge_culls
 from semfuse_cli.sim.materials import MaterialTable, material_table
 from semfuse_cli.sim.raycast import SceneCaster
 from semfuse_cli.sim.rgb import render_depth, render_rgb, vignette
@@ -47,7 +47,7 @@ class Timings:
 @dataclass(frozen=True, slots=True, eq=False)
 class ColorFrame:
     """RGB ``(H, W, 3) uint8``, depth ``(H, W) uint16`` mm (None if disabled), labels
-    ``(H, W) uint8`` and boxes of one RGB-D frame."""
+    ``(H, W) uint8`` and boxes of one RGB-D frame of the camera named ``camera``."""
 
     stamp_ns: int
     rgb: NDArray[np.uint8]
@@ -55,6 +55,7 @@ class ColorFrame:
     labels: NDArray[np.uint8]
     boxes: Boxes
     info: CameraInfo
+    camera: str = "camera"
 
 
 @dataclass(frozen=True, slots=True, eq=False)
@@ -88,8 +89,36 @@ def sun_lit(
     return lit
 
 
+@dataclass(frozen=True, slots=True, eq=False)
+class _ColorCamera:
+    """What is fixed about one RGB-D camera: its config, rays and noise banks."""
+
+    config: CameraConfig
+    model: CameraModel
+    vignetting: NDArray[np.float32]
+    rgb_noise: NoiseBank
+    depth_noise: NoiseBank
+    purpose: str  # of its per-frame random stream
+
+
+def _color_camera(cfg: CameraConfig, seed: int) -> _ColorCamera:
+    model = camera_model(cfg.intrinsics)
+    n = model.rays.shape[0]
+    # The default camera keeps its historical stream names: its frames stay bit-identical.
+    prefix = "" if cfg.name == "camera" else f"{cfg.name}/"
+    return _ColorCamera(
+        cfg,
+        model,
+        vignette(model),
+        NoiseBank(3 * n, seed, f"{prefix}camera_noise"),
+        NoiseBank(n, seed, f"{prefix}depth_noise"),
+        f"{prefix}camera",
+    )
+
+
 class CameraSim:
-    """Everything fixed about the two cameras, and their per-frame recipes."""
+    """Everything fixed about the cameras (every RGB-D one and the thermal one), and their
+    per-frame recipes."""
 
     def __init__(
         self,
@@ -108,12 +137,8 @@ class CameraSim:
         self.trajectory = trajectory
         self.timings = timings
         self.materials: MaterialTable = material_table()
-        self.color = camera_model(config.camera.intrinsics)
+        self._colors = [_color_camera(cam, config.seed) for cam in config.cameras]
         self.thermal = camera_model(config.thermal.intrinsics)
-        self._vignette = vignette(self.color)
-        n = self.color.rays.shape[0]
-        self._rgb_noise = NoiseBank(3 * n, config.seed, "camera_noise")
-        self._depth_noise = NoiseBank(n, config.seed, "depth_noise")
         self._pattern = fixed_pattern(self.thermal, config.thermal, config.seed)
         self.shadow_map: ShadowMap | None = None
         if config.scene.shadows:
@@ -121,23 +146,42 @@ class CameraSim:
             self.shadow_map = build_shadow_map(scene.static, scene.sun, threads=config.threads)
             timings.add("shadow_map", t0)
 
-    def _view(
-        self, model: CameraModel, t_base_cam: NDArray[np.float64], stamp_ns: int, *, stage: str
-    ) -> tuple[View, NDArray[np.bool_] | None]:
+    @property
+    def color(self) -> CameraModel:
+        """The first camera's model (the default rig's one camera)."""
+        return self._colors[0].model
+
+    def _views(
+        self,
+        models: list[CameraModel],
+        t_base_cams: list[NDArray[np.float64]],
+        stamp_ns: int,
+        *,
+        stage: str,
+    ) -> list[tuple[View, NDArray[np.bool_] | None]]:
+        """Cameras exposed at ``stamp_ns``: culled one by one, cast and shadow-tested
+        together (one agents' scene for all, see :func:`render_many`)."""
         t0 = time.perf_counter()
-        pose = self.trajectory.poses(np.array([stamp_ns]))[0] @ t_base_cam
+        base = self.trajectory.poses(np.array([stamp_ns]))[0]
+        poses = [base @ t for t in t_base_cams]
         t_s = (stamp_ns - self.trajectory.start_ns) * 1e-9
         sun = self.scene.sun if self.shadow_map is not None else None
-        cull = cull_view(model, pose, self.scene.actors, t_s, sun)
-        view = render(model, self.caster, pose, t_s, near_agents=cull.pixels, agents=cull.agents)
-        t0 = self.timings.add(f"{stage}_cast", t0)
-        lit = (
-            sun_lit(view, self.caster, self.shadow_map, cull)
-            if self.shadow_map is not None
-            else None
+        culls = [
+            cull_view(m, pose, self.scene.actors, t_s, sun)
+            for m, pose in zip(models, poses, strict=True)
+        ]
+        cull = culls[0] if len(culls) == 1 else merge_culls(culls)
+        whole = render_many(
+            models, self.caster, poses, t_s, near_agents=cull.pixels, agents=cull.agents
         )
+        views = split_view(whole, models, poses)
+        t0 = self.timings.add(f"{stage}_cast", t0)
+        lits: list[NDArray[np.bool_] | None] = [None] * len(views)
+        if self.shadow_map is not None:
+            lit = sun_lit(whole, self.caster, self.shadow_map, cull)
+            lits = list(np.split(lit, np.cumsum([m.rays.shape[0] for m in models])[:-1]))
         self.timings.add(f"{stage}_shadows", t0)
-        return view, lit
+        return list(zip(views, lits, strict=True))
 
     def _labels(
         self, view: View, model: CameraModel, stamp_ns: int, frame_id: str
@@ -156,38 +200,62 @@ class CameraSim:
         return labels, boxes
 
     def color_frame(self, index: int, stamp_ns: int) -> ColorFrame:
-        """The RGB-D frame ``index`` at ``stamp_ns``."""
-        cfg = self.config.camera
-        view, lit = self._view(self.color, self.rig.t_base_camera, stamp_ns, stage="camera")
+        """The first camera's RGB-D frame ``index`` at ``stamp_ns``."""
+        return self.color_frames((0,), index, stamp_ns)[0]
+
+    def color_frames(self, cameras: tuple[int, ...], index: int, stamp_ns: int) -> list[ColorFrame]:
+        """RGB-D frame ``index`` of each of ``cameras`` (indices into ``config.cameras``),
+        all exposed at ``stamp_ns``."""
+        cams = [self._colors[i] for i in cameras]
+        views = self._views(
+            [c.model for c in cams],
+            [self.rig.t_base_cameras[i] for i in cameras],
+            stamp_ns,
+            stage="camera",
+        )
+        return [
+            self._shade(cam, view, lit, index, stamp_ns)
+            for cam, (view, lit) in zip(cams, views, strict=True)
+        ]
+
+    def _shade(
+        self,
+        cam: _ColorCamera,
+        view: View,
+        lit: NDArray[np.bool_] | None,
+        index: int,
+        stamp_ns: int,
+    ) -> ColorFrame:
+        cfg, model = cam.config, cam.model
         t0 = time.perf_counter()
-        rng = stream(self.config.seed, "camera", index)
+        rng = stream(self.config.seed, cam.purpose, index)
         rgb = render_rgb(
             view,
-            self.color,
+            model,
             caster=self.caster,
             materials=self.materials,
             sun=self.scene.sun,
             lit=lit,
             config=cfg,
-            vignetting=self._vignette,
-            noise=self._rgb_noise.take(rng),
+            vignetting=cam.vignetting,
+            noise=cam.rgb_noise.take(rng),
         )
         depth = (
-            render_depth(view, self.color, cfg, self._depth_noise.take(rng), rng)
-            if cfg.depth
-            else None
+            render_depth(view, model, cfg, cam.depth_noise.take(rng), rng) if cfg.depth else None
         )
         t0 = self.timings.add("camera_shading", t0)
-        labels, boxes = self._labels(view, self.color, stamp_ns, cfg.frame_id)
+        labels, boxes = self._labels(view, model, stamp_ns, cfg.frame_id)
         self.timings.add("camera_ground_truth", t0)
         return ColorFrame(
-            stamp_ns, rgb, depth, labels, boxes, self.color.camera_info(stamp_ns, cfg.frame_id)
+            stamp_ns, rgb, depth, labels, boxes, model.camera_info(stamp_ns, cfg.frame_id), cfg.name
         )
 
     def thermal_frame(self, index: int, stamp_ns: int) -> ThermalFrame:
         """The thermal frame ``index`` at ``stamp_ns``."""
         cfg = self.config.thermal
-        view, lit = self._view(self.thermal, self.rig.t_base_thermal, stamp_ns, stage="thermal")
+        ((view, lit),) = self._views(
+            [self.thermal], [self.rig.t_base_thermal], stamp_ns, stage="thermal"
+        )
         t0 = time.perf_counter()
         counts = render_thermal(
             view,

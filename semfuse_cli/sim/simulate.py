@@ -81,18 +81,35 @@ def _stamps(config: SimConfig, period_ns: int, phase_ns: int) -> Iterator[int]:
         stamp += period_ns
 
 
+def camera_groups(config: SimConfig) -> list[tuple[int, ...]]:
+    """The enabled cameras (indices into ``config.cameras``) grouped by equal rate and
+    phase: a group's frames share their stamps and are rendered together."""
+    groups: dict[tuple[int, int], list[int]] = {}
+    for i, cam in enumerate(config.cameras):
+        if cam.enabled:
+            groups.setdefault((cam.period_ns, cam.phase_ns), []).append(i)
+    return [tuple(g) for g in groups.values()]
+
+
+def _order(sensor: str) -> int:
+    return _ORDER.get(sensor, _ORDER["camera"])
+
+
 def schedule(config: SimConfig) -> Iterator[tuple[int, str, int]]:
-    """``(stamp_ns, sensor, index)`` of every message batch, in time order."""
+    """``(stamp_ns, sensor, index)`` of every message batch, in time order; ``sensor`` is
+    ``odom``, ``lidar``, ``thermal`` or ``camera:<g>`` for group ``g`` of
+    :func:`camera_groups` (whose frames are in config order at equal stamps)."""
     streams = [
         ((s, "odom", k) for k, s in enumerate(_stamps(config, config.odometry.period_ns, 0)))
     ]
     streams.append(
         (s, "lidar", k) for k, s in enumerate(_stamps(config, config.lidar.period_ns, 0))
     )
-    if config.camera.enabled:
+    for g, group in enumerate(camera_groups(config)):
+        cam = config.cameras[group[0]]
         streams.append(
-            (s, "camera", k)
-            for k, s in enumerate(_stamps(config, config.camera.period_ns, config.camera.phase_ns))
+            (s, f"camera:{g}", k)
+            for k, s in enumerate(_stamps(config, cam.period_ns, cam.phase_ns))
         )
     if config.thermal.enabled:
         streams.append(
@@ -101,14 +118,15 @@ def schedule(config: SimConfig) -> Iterator[tuple[int, str, int]]:
                 _stamps(config, config.thermal.period_ns, config.thermal.phase_ns)
             )
         )
-    return heapq.merge(*streams, key=lambda e: (e[0], _ORDER[e[1]]))
+    return heapq.merge(*streams, key=lambda e: (e[0], _order(e[1])))
 
 
 def _count(config: SimConfig) -> int:
     d = config.duration_ns
     n = -(-d // config.odometry.period_ns) + -(-d // config.lidar.period_ns)
-    if config.camera.enabled:
-        n += -(-(d - config.camera.phase_ns) // config.camera.period_ns)
+    for group in camera_groups(config):
+        cam = config.cameras[group[0]]
+        n += -(-(d - cam.phase_ns) // cam.period_ns)
     if config.thermal.enabled:
         n += -(-(d - config.thermal.phase_ns) // config.thermal.period_ns)
     return int(n)
@@ -153,6 +171,7 @@ class _Flight:
         )
         self.odometry = OdometrySource(config.odometry, self.trajectory, config.seed)
         self.gt_map = VoxelAccumulator(config.ground_truth.voxel_size_m)
+        self.groups = camera_groups(config)
         self._batch: tuple[int, OdometryBatch] | None = None
 
     def step(self, pub: Publisher, stamp: int, sensor: str, index: int) -> None:
@@ -168,15 +187,17 @@ class _Flight:
                 t0 = self.timings.add("map", t0)
             pub.sweep(sweep)
             self.timings.add("write", t0)
-        elif sensor == "camera":
-            frame = self.cameras.color_frame(index, stamp)
-            t0 = time.perf_counter()
-            pub.color(frame)
-            self.timings.add("write", t0)
-        else:
+        elif sensor == "thermal":
             thermal = self.cameras.thermal_frame(index, stamp)
             t0 = time.perf_counter()
             pub.thermal(thermal)
+            self.timings.add("write", t0)
+        else:
+            group = self.groups[int(sensor.partition(":")[2])]
+            frames = self.cameras.color_frames(group, index, stamp)
+            t0 = time.perf_counter()
+            for i, frame in zip(group, frames, strict=True):
+                pub.color(frame, self.config.cameras[i])
             self.timings.add("write", t0)
 
     def _odometry(self, pub: Publisher, index: int) -> None:
@@ -203,6 +224,8 @@ class _Flight:
         amap = self.gt_map.result()
         cfg = self.config
         desc = f"seed {cfg.seed}, {cfg.duration_s:g} s, {cfg.platform.kind} with {cfg.lidar.model}"
+        if cfg.rig != "default":
+            desc += f", rig {cfg.rig}"
         staged = stage_annotated_map(out, amap, desc)
         self.timings.add("map", t0)
         return staged, amap.num_voxels

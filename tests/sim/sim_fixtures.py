@@ -137,7 +137,7 @@ def tiny_config(
         scene=replace(base.scene, blocks=(2, 2), block_size_m=(30.0, 40.0), shadows=shadows),
         platform=replace(base.platform, route_origin_block=(0, 0)),
         lidar=replace(base.lidar, beam_altitudes_deg=beams),
-        camera=replace(base.camera, intrinsics=base.camera.intrinsics.scaled(106, 60)),
+        cameras=(replace(base.camera, intrinsics=base.camera.intrinsics.scaled(106, 60)),),
         thermal=replace(base.thermal, intrinsics=base.thermal.intrinsics.scaled(80, 64)),
         ground_truth=replace(base.ground_truth, min_box_pixels=2),
     )

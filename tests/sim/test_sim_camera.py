@@ -63,7 +63,9 @@ def _config(pitch_deg: float = 90.0) -> SimConfig:
         blur_sigma_px=0.0,
         extrinsics=chain("thermal_link", "thermal_optical_frame"),
     )
-    return replace(base, scene=replace(base.scene, shadows=False), camera=camera, thermal=thermal)
+    return replace(
+        base, scene=replace(base.scene, shadows=False), cameras=(camera,), thermal=thermal
+    )
 
 
 def _person_scene() -> Scene:

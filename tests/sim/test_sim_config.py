@@ -147,4 +147,4 @@ def test_frame_ids_must_differ() -> None:
         base.camera, frame_id="os_lidar", extrinsics=(Extrinsic("base_link", "os_lidar"),)
     )
     with pytest.raises(SimConfigError, match="must differ"):
-        replace(base, camera=camera)
+        replace(base, cameras=(camera,))
