@@ -56,6 +56,7 @@ format: setup
 	$(BIN)/ruff format .
 
 bench: setup
+	$(BIN)/python scripts/bench/bench_process.py --make-flights
 	@for f in scripts/bench/bench_*.py; do echo "==> $$f"; $(BIN)/python $$f || exit 1; done
 
 sample: setup

@@ -1,12 +1,17 @@
 """Benchmark `semfuse process` end to end on the >= 60 s benchmark flight.
 
-Usage: ``python scripts/bench/bench_process.py [--flight F.mcap] [--duration S] [--short S]
-[--models sim,real]``.
+Usage: ``python scripts/bench/bench_process.py [--rig default|paper] [--flight F.mcap]
+[--duration S] [--short S] [--models sim,real]``; ``--make-flights`` only makes every rig's
+flight (``make bench`` does that first).
 
 The benchmark flight is the simulator's full-rate UAV flight (OS0-128 at 1024 columns and
 10 Hz, RGB-D 848 x 480 at 30 Hz, thermal 640 x 512 at 9 Hz, odometry at 100 Hz), made once
 with ``bench_sim.py``'s settings into ``build/bench/bench_flight.mcap`` (several minutes;
-reused afterwards). Each run is a separate process with one bundled model set (``sim``,
+reused afterwards). ``--rig paper`` takes the paper rig's flight instead (same seed and
+route; two stacked RGB-D 640 x 400 at 30 Hz, ``cam_upper`` and ``cam_lower``, thermal at
+9 Hz, OS0-128 at 10 Hz), made once into ``build/bench/bench_flight_paper.mcap``.
+
+Each run is a separate process with one bundled model set (``sim``,
 the simulator-trained set the flight is made for, and ``real``, the default set for real
 recordings, in the same invocation: their figures are comparable) and every output
 (clouds, videos, map, report), so its peak memory is its own: the flight's first
@@ -27,18 +32,22 @@ from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[2]
 FLIGHT = ROOT / "build" / "bench" / "bench_flight.mcap"
+PAPER_FLIGHT = ROOT / "build" / "bench" / "bench_flight_paper.mcap"
+FLIGHTS = {"default": FLIGHT, "paper": PAPER_FLIGHT}
+"""The benchmark flight of each simulator rig (``semfuse simulate --rig``)."""
 
 
-def ensure_flight(path: Path, duration: float) -> Path:
-    """Simulate the benchmark flight unless it is there already."""
+def ensure_flight(path: Path, duration: float, rig: str = "default") -> Path:
+    """Simulate the benchmark flight of ``rig`` unless it is there already."""
     if path.is_file():
         return path
     from semfuse_cli.sim import preset_config, simulate
 
     path.parent.mkdir(parents=True, exist_ok=True)
-    print(f"simulating the {duration:g} s benchmark flight into {path} (once) ...", flush=True)
+    print(f"simulating the {duration:g} s {rig} rig flight into {path} (once) ...", flush=True)
     t0 = time.perf_counter()
-    simulate(path, preset_config(duration_s=duration, seed=0, ground_truth_topics=False))
+    config = preset_config(duration_s=duration, seed=0, ground_truth_topics=False, rig=rig)
+    simulate(path, config)
     print(f"flight_simulation: {time.perf_counter() - t0:.1f} s")
     return path
 
@@ -56,12 +65,18 @@ def run(flight: Path, out: Path, end_s: float | None, models: str = "sim") -> di
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
-    parser.add_argument("--flight", type=Path, default=FLIGHT)
+    parser.add_argument("--rig", choices=sorted(FLIGHTS), default="default")
+    parser.add_argument("--flight", type=Path, default=None, help="default: the rig's flight")
     parser.add_argument("--duration", type=float, default=60.0, help="flight to simulate (s)")
     parser.add_argument("--short", type=float, default=20.0, help="the short run's length (s)")
     parser.add_argument("--models", default="sim,real", help="model sets, in this order")
+    parser.add_argument("--make-flights", action="store_true", help="make the flights, exit")
     args = parser.parse_args()
-    flight = ensure_flight(args.flight, args.duration)
+    if args.make_flights:
+        for rig, path in FLIGHTS.items():
+            ensure_flight(path, args.duration, rig)
+        return
+    flight = ensure_flight(args.flight or FLIGHTS[args.rig], args.duration, args.rig)
     with tempfile.TemporaryDirectory() as tmp:
         for models in args.models.split(","):
             bench_set(flight, Path(tmp) / models, models, args.short)

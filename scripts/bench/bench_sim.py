@@ -1,10 +1,11 @@
 """Benchmark the simulator: a full-rate flight with every sensor, and where the time goes.
 
-Usage: ``python scripts/bench/bench_sim.py [--duration S] [--keep FLIGHT.mcap]``. By default
-it simulates the 60 s benchmark flight (OS0-128 at 1024 columns and 10 Hz, RGB-D 848 x 480
-at 30 Hz, thermal 640 x 512 at 9 Hz, odometry at 100 Hz, all ground truth) into a temporary
-folder that is removed afterwards; ``--keep`` writes it (and its annotated map) to a path
-instead, for use as the benchmark flight. Prints one line per figure (``name: value unit``)
+Usage: ``python scripts/bench/bench_sim.py [--rig R] [--duration S] [--keep FLIGHT.mcap]``.
+By default it simulates the 60 s benchmark flight (OS0-128 at 1024 columns and 10 Hz, RGB-D
+848 x 480 at 30 Hz, thermal 640 x 512 at 9 Hz, odometry at 100 Hz, all ground truth) into a
+temporary folder that is removed afterwards; ``--rig paper`` the paper rig's (two stacked
+RGB-D 640 x 400 at 30 Hz instead of one); ``--keep`` writes it (and its annotated map) to a
+path instead, for use as the benchmark flight. Prints one line per figure (``name: value unit``)
 and exits 0.
 """
 
@@ -54,13 +55,13 @@ def _report(result: SimResult, duration: float) -> None:
     for stage in sorted(t):
         print(f"stage_{stage}: {t[stage]:.1f} s")
     sweeps = msgs.get(cfg.lidar.topic, 0)
-    colour = msgs.get(cfg.camera.color_topic, 0)
+    colour = sum(msgs.get(cam.color_topic, 0) for cam in cfg.cameras)
     thermal = msgs.get(cfg.thermal.topic, 0)
     if sweeps:
         print(f"lidar_sweep: {t.get('lidar', 0.0) / sweeps * 1e3:.1f} ms")
     if colour:
         cam = sum(v for k, v in t.items() if k.startswith("camera_"))
-        print(f"colour_depth_frame: {cam / colour * 1e3:.1f} ms")
+        print(f"colour_depth_frame: {cam / colour * 1e3:.1f} ms (per camera)")
     if thermal:
         th = sum(v for k, v in t.items() if k.startswith("thermal_"))
         print(f"thermal_frame: {th / thermal * 1e3:.1f} ms")
@@ -76,9 +77,10 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--duration", type=float, default=60.0, help="flight length (s)")
     parser.add_argument("--keep", type=Path, default=None, help="write the flight here")
+    parser.add_argument("--rig", default="default", help="default, paper or surround")
     args = parser.parse_args()
     _raycast_rate()
-    config = preset_config(duration_s=args.duration, seed=0)
+    config = preset_config(duration_s=args.duration, seed=0, rig=args.rig)
     if args.keep is not None:
         result = simulate(args.keep, config, overwrite=True)
         _report(result, args.duration)

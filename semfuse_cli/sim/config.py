@@ -221,7 +221,7 @@ def preset_config(
     integer("columns", columns)
     choice("columns", columns, COLUMN_CHOICES)
     parts = rig_parts(rig, lidar=lidar, columns=columns)
-    on = rig != "surround" if thermal is None else thermal
+    on = parts.thermal.enabled if thermal is None else thermal
     base = SimConfig()
     return replace(
         base,

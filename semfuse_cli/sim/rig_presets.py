@@ -169,6 +169,6 @@ def rig_parts(rig: str, *, lidar: str = "os0-128", columns: int = 1024) -> RigPa
         return RigParts(
             PlatformConfig(), LidarConfig(columns=columns), paper_cameras(), ThermalConfig()
         )
-    return RigParts(
-        _car_platform(), _surround_lidar(lidar, columns), surround_cameras(), _car_thermal()
-    )
+    # nuScenes-like: no thermal camera unless asked for (it would look ahead, as the car's)
+    thermal = replace(_car_thermal(), enabled=False)
+    return RigParts(_car_platform(), _surround_lidar(lidar, columns), surround_cameras(), thermal)

@@ -141,3 +141,26 @@ def tiny_config(
         thermal=replace(base.thermal, intrinsics=base.thermal.intrinsics.scaled(80, 64)),
         ground_truth=replace(base.ground_truth, min_box_pixels=2),
     )
+
+
+def tiny_rig(rig: str, duration_s: float = 0.25, *, lidar: str = "os0-128") -> SimConfig:
+    """:func:`tiny_config`'s small city and sensors with the cameras of ``rig`` (each at an
+    eighth of its resolution)."""
+    tiny = tiny_config(duration_s, lidar=lidar)
+    base = preset_config(duration_s=duration_s, seed=4, columns=512, rig=rig, lidar=lidar)
+    cameras = tuple(
+        replace(
+            c, intrinsics=c.intrinsics.scaled(c.intrinsics.width // 8, c.intrinsics.height // 8)
+        )
+        for c in base.cameras
+    )
+    return replace(
+        tiny,
+        rig=base.rig,
+        platform=replace(base.platform, route_origin_block=(0, 0)),
+        lidar=replace(base.lidar, beam_altitudes_deg=base.lidar.beam_altitudes_deg[::4]),
+        cameras=cameras,
+        thermal=replace(
+            tiny.thermal, extrinsics=base.thermal.extrinsics, enabled=base.thermal.enabled
+        ),
+    )
