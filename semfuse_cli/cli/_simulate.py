@@ -24,8 +24,13 @@ def simulate_command(
         str, typer.Option("--format", help="Log format: mcap, bag or ros2 (default from OUT).")
     ] = "",
     lidar: Annotated[
-        str, typer.Option(help="os0-128 (the paper's UAV) or hdl-64 (a KITTI-like car).")
-    ] = "os0-128",
+        str,
+        typer.Option(
+            help="os0-128 (the paper's UAV) or hdl-64 (a KITTI-like car; the default of "
+            "--rig surround).",
+            show_default=False,
+        ),
+    ] = "",
     columns: Annotated[int, typer.Option(help="LiDAR columns: 512, 1024 or 2048.")] = 1024,
     rig: Annotated[
         str,
@@ -76,7 +81,7 @@ def simulate_command(
 
       semfuse simulate paper_rig.mcap --rig paper --duration 10
 
-      semfuse simulate street.mcap --rig surround --lidar hdl-64
+      semfuse simulate street.mcap --rig surround --duration 5
 
       semfuse simulate flight_ros2 --format ros2 --no-thermal
 
@@ -94,7 +99,7 @@ def simulate_command(
         duration_s=duration,
         seed=seed,
         fmt=chosen,
-        lidar=lidar,
+        lidar=lidar or None,
         columns=columns,
         thermal=thermal,
         camera=camera,

@@ -3,9 +3,11 @@
 A deterministic simulator of the paper's platform (DJI M210 with an Ouster OS0-128, a
 RealSense D455 RGB-D camera and a FLIR ADK thermal camera, Bultmann et al. 2021,
 Sec. III-A) flying over a procedural urban scene, or of a KITTI-like car with a Velodyne
-HDL-64E. It writes a log through :mod:`semfuse_cli.logs` with every sensor, odometry and
-``/tf_static``, per-point / per-pixel labels and 2-D boxes on ``/ground_truth/...`` topics,
-and the annotated voxel map beside the log. See ``docs/simulator.md``.
+HDL-64E; ``rig`` picks the cameras (``paper``: two stacked RGB-D cameras, ``surround``: six
+cameras around a car; :mod:`~semfuse_cli.sim.rig_presets`). It writes a log through
+:mod:`semfuse_cli.logs` with every sensor, odometry and ``/tf_static``, per-point /
+per-pixel labels and 2-D boxes on ``/ground_truth/...`` topics, and the annotated voxel map
+beside the log. See ``docs/simulator.md``.
 
 Example::
 

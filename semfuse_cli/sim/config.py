@@ -202,7 +202,7 @@ def preset_config(
     duration_s: float = 10.0,
     seed: int = 0,
     fmt: str = "mcap",
-    lidar: str = "os0-128",
+    lidar: str | None = None,
     columns: int = 1024,
     thermal: bool | None = None,
     camera: bool = True,
@@ -214,7 +214,8 @@ def preset_config(
     ``lidar="os0-128"`` is the paper's UAV; ``lidar="hdl-64"`` puts a KITTI-like Velodyne
     HDL-64E (and the cameras, looking ahead) on a car driving the streets at 8 m/s — the
     ground-vehicle domain the LiDAR segmentation model is trained on. ``rig`` picks the
-    cameras (:mod:`~semfuse_cli.sim.rig_presets`); ``camera`` False disables all of them;
+    cameras (:mod:`~semfuse_cli.sim.rig_presets`); ``lidar`` None is the rig's (the
+    OS0-128; the HDL-64E on ``surround``'s car); ``camera`` False disables all cameras;
     ``thermal`` None keeps the rig's choice (on, except for ``surround``).
     """
     choice("format", fmt, FORMATS)

@@ -4,7 +4,8 @@
 45 deg down, the thermal camera, the OS0-128), or with ``lidar="hdl-64"`` a KITTI-like car.
 ``paper`` is the paper's full rig (Bultmann et al. 2021, Sec. III-A): two D455 stacked on
 top of each other to double the vertical field of view, plus the thermal camera. ``surround``
-is a car with six cameras around it at nuScenes-like yaws and a LiDAR on the roof.
+is a car with six cameras around it at nuScenes-like yaws and a LiDAR on the roof (the
+HDL-64E unless another is named).
 """
 
 from __future__ import annotations
@@ -150,13 +151,21 @@ def _surround_lidar(lidar: str, columns: int) -> LidarConfig:
     )
 
 
-def rig_parts(rig: str, *, lidar: str = "os0-128", columns: int = 1024) -> RigParts:
-    """The platform and sensors of ``rig`` with the LiDAR preset ``lidar``.
+RIG_LIDARS: dict[str, str] = {"default": "os0-128", "paper": "os0-128", "surround": "hdl-64"}
+"""Each rig's LiDAR when none is named: the car's roof carries the KITTI-like HDL-64E,
+whose +2 to -24 deg beams the level cameras see most of (the OS0-128's lower beams hit the
+road next to the car, below every camera)."""
+
+
+def rig_parts(rig: str, *, lidar: str | None = None, columns: int = 1024) -> RigParts:
+    """The platform and sensors of ``rig`` with the LiDAR preset ``lidar`` (None: the
+    rig's, :data:`RIG_LIDARS`).
 
     Raises:
         SimConfigError: an unknown rig or LiDAR, or ``paper`` with the car's HDL-64E.
     """
     choice("rig", rig, RIG_NAMES)
+    lidar = RIG_LIDARS[rig] if lidar is None else lidar
     choice("lidar", lidar, LIDAR_PRESETS)
     if rig == "default":
         return _default(lidar, columns)

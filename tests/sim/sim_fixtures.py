@@ -22,6 +22,7 @@ from semfuse_cli.sim.materials import material_id
 from semfuse_cli.sim.mesh import MeshBuilder, Part, quad, quads
 from semfuse_cli.sim.paths import PathLoop
 from semfuse_cli.sim.props import Piece
+from semfuse_cli.sim.rig_presets import RIG_LIDARS
 from semfuse_cli.sim.rng import stream
 from semfuse_cli.sim.scene import Scene, instance_classes
 from semfuse_cli.sim.trajectory import Trajectory
@@ -143,9 +144,10 @@ def tiny_config(
     )
 
 
-def tiny_rig(rig: str, duration_s: float = 0.25, *, lidar: str = "os0-128") -> SimConfig:
+def tiny_rig(rig: str, duration_s: float = 0.25, *, lidar: str | None = None) -> SimConfig:
     """:func:`tiny_config`'s small city and sensors with the cameras of ``rig`` (each at an
-    eighth of its resolution)."""
+    eighth of its resolution) and its LiDAR (``lidar`` None: the rig's)."""
+    lidar = lidar or RIG_LIDARS[rig]
     tiny = tiny_config(duration_s, lidar=lidar)
     base = preset_config(duration_s=duration_s, seed=4, columns=512, rig=rig, lidar=lidar)
     cameras = tuple(

@@ -103,6 +103,7 @@ def test_each_camera_has_its_topics_info_tf_and_ground_truth(rig_flight: SimResu
 def test_surround_cameras_look_around_a_car_at_sensor_height() -> None:
     cfg = preset_config(rig="surround")
     assert cfg.platform.kind == "car" and not cfg.thermal.enabled
+    assert cfg.lidar.model == "HDL-64E"
     rig = build_rig(cfg)
     yaws = [np.degrees(np.arctan2(t[1, 2], t[0, 2])) for t in rig.t_base_cameras]
     np.testing.assert_allclose(yaws, [0.0, 55.0, -55.0, 180.0, 110.0, -110.0], atol=1e-9)
