@@ -5,8 +5,9 @@ By default it simulates the 60 s benchmark flight (OS0-128 at 1024 columns and 1
 848 x 480 at 30 Hz, thermal 640 x 512 at 9 Hz, odometry at 100 Hz, all ground truth) into a
 temporary folder that is removed afterwards; ``--rig paper`` the paper rig's (two stacked
 RGB-D 640 x 400 at 30 Hz instead of one); ``--keep`` writes it (and its annotated map) to a
-path instead, for use as the benchmark flight. Prints one line per figure (``name: value unit``)
-and exits 0.
+path instead, for use as the benchmark flight. A rig with several cameras also times its
+first two cameras cast in one batch against one after the other (30 instants, alternating).
+Prints one line per figure (``name: value unit``) and exits 0.
 """
 
 from __future__ import annotations
@@ -18,11 +19,12 @@ from pathlib import Path
 
 import numpy as np
 
-from semfuse_cli.sim import SimResult, preset_config, simulate
+from semfuse_cli.sim import SimConfig, SimResult, preset_config, simulate
 from semfuse_cli.sim.camera import camera_model, render
 from semfuse_cli.sim.raycast import SceneCaster
 from semfuse_cli.sim.rig import build_rig
 from semfuse_cli.sim.scene import build_scene
+from semfuse_cli.sim.sensors import CameraSim, Timings
 from semfuse_cli.sim.trajectory import build_trajectory
 
 
@@ -44,6 +46,26 @@ def _raycast_rate() -> None:
     print(f"scene_triangles: {scene.static.num_triangles + scene.actors.mesh.num_triangles} count")
     print(f"raycast_colour_frame: {best * 1e3:.1f} ms")
     print(f"raycast_rate: {rays / best / 1e6:.2f} Mrays/s")
+
+
+def _joint_cast(cfg: SimConfig, instants: int = 30) -> None:
+    """The rig's first two cameras cast in one batch or one after the other, alternating."""
+    scene = build_scene(cfg)
+    caster = SceneCaster(scene)
+    traj = build_trajectory(cfg, scene.route, scene.start_s)
+    cams = CameraSim(cfg, scene, caster, build_rig(cfg), trajectory=traj, timings=Timings())
+    first = cfg.start_time_ns + cfg.camera.phase_ns
+    joint, split = [], []
+    for k in range(0, 2 * instants, 2):
+        t0 = time.perf_counter()
+        cams.color_frames((0, 1), k, first + k * cfg.camera.period_ns)
+        t1 = time.perf_counter()
+        for cam in (0, 1):
+            cams.color_frames((cam,), k + 1, first + (k + 1) * cfg.camera.period_ns)
+        joint.append(t1 - t0)
+        split.append(time.perf_counter() - t1)
+    print(f"two_cameras_one_cast: {np.median(joint) * 1e3:.0f} ms")
+    print(f"two_cameras_one_after_the_other: {np.median(split) * 1e3:.0f} ms")
 
 
 def _report(result: SimResult, duration: float) -> None:
@@ -81,6 +103,8 @@ def main() -> None:
     args = parser.parse_args()
     _raycast_rate()
     config = preset_config(duration_s=args.duration, seed=0, rig=args.rig)
+    if len(config.cameras) > 1:
+        _joint_cast(config)
     if args.keep is not None:
         result = simulate(args.keep, config, overwrite=True)
         _report(result, args.duration)
