@@ -22,6 +22,7 @@ from semfuse_cli.sim.materials import material_id
 from semfuse_cli.sim.mesh import MeshBuilder, Part, quad, quads
 from semfuse_cli.sim.paths import PathLoop
 from semfuse_cli.sim.props import Piece
+from semfuse_cli.sim.rig_presets import RIG_LIDARS
 from semfuse_cli.sim.rng import stream
 from semfuse_cli.sim.scene import Scene, instance_classes
 from semfuse_cli.sim.trajectory import Trajectory
@@ -137,7 +138,31 @@ def tiny_config(
         scene=replace(base.scene, blocks=(2, 2), block_size_m=(30.0, 40.0), shadows=shadows),
         platform=replace(base.platform, route_origin_block=(0, 0)),
         lidar=replace(base.lidar, beam_altitudes_deg=beams),
-        camera=replace(base.camera, intrinsics=base.camera.intrinsics.scaled(106, 60)),
+        cameras=(replace(base.camera, intrinsics=base.camera.intrinsics.scaled(106, 60)),),
         thermal=replace(base.thermal, intrinsics=base.thermal.intrinsics.scaled(80, 64)),
         ground_truth=replace(base.ground_truth, min_box_pixels=2),
+    )
+
+
+def tiny_rig(rig: str, duration_s: float = 0.25, *, lidar: str | None = None) -> SimConfig:
+    """:func:`tiny_config`'s small city and sensors with the cameras of ``rig`` (each at an
+    eighth of its resolution) and its LiDAR (``lidar`` None: the rig's)."""
+    lidar = lidar or RIG_LIDARS[rig]
+    tiny = tiny_config(duration_s, lidar=lidar)
+    base = preset_config(duration_s=duration_s, seed=4, columns=512, rig=rig, lidar=lidar)
+    cameras = tuple(
+        replace(
+            c, intrinsics=c.intrinsics.scaled(c.intrinsics.width // 8, c.intrinsics.height // 8)
+        )
+        for c in base.cameras
+    )
+    return replace(
+        tiny,
+        rig=base.rig,
+        platform=replace(base.platform, route_origin_block=(0, 0)),
+        lidar=replace(base.lidar, beam_altitudes_deg=base.lidar.beam_altitudes_deg[::4]),
+        cameras=cameras,
+        thermal=replace(
+            tiny.thermal, extrinsics=base.thermal.extrinsics, enabled=base.thermal.enabled
+        ),
     )
