@@ -1,15 +1,16 @@
 """Benchmark `semfuse process` end to end on the >= 60 s benchmark flight.
 
-Usage: ``python scripts/bench/bench_process.py [--rig default|paper] [--flight F.mcap]
+Usage: ``python scripts/bench/bench_process.py [--rig default,paper] [--flight F.mcap]
 [--duration S] [--short S] [--models sim,real]``; ``--make-flights`` only makes every rig's
 flight (``make bench`` does that first).
 
 The benchmark flight is the simulator's full-rate UAV flight (OS0-128 at 1024 columns and
 10 Hz, RGB-D 848 x 480 at 30 Hz, thermal 640 x 512 at 9 Hz, odometry at 100 Hz), made once
 with ``bench_sim.py``'s settings into ``build/bench/bench_flight.mcap`` (several minutes;
-reused afterwards). ``--rig paper`` takes the paper rig's flight instead (same seed and
-route; two stacked RGB-D 640 x 400 at 30 Hz, ``cam_upper`` and ``cam_lower``, thermal at
-9 Hz, OS0-128 at 10 Hz), made once into ``build/bench/bench_flight_paper.mcap``.
+reused afterwards), and the paper rig's flight (same seed and route; two stacked RGB-D
+640 x 400 at 30 Hz, ``cam_upper`` and ``cam_lower``, thermal at 9 Hz, OS0-128 at 10 Hz),
+made once into ``build/bench/bench_flight_paper.mcap``: one invocation measures both rigs
+(``--rig`` picks some), the paper rig's lines prefixed ``paper_``.
 
 Each run is a separate process with one bundled model set (``sim``,
 the simulator-trained set the flight is made for, and ``real``, the default set for real
@@ -65,7 +66,9 @@ def run(flight: Path, out: Path, end_s: float | None, models: str = "sim") -> di
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
-    parser.add_argument("--rig", choices=sorted(FLIGHTS), default="default")
+    parser.add_argument(
+        "--rig", default="default,paper", help="simulator rigs, in this order (default,paper)"
+    )
     parser.add_argument("--flight", type=Path, default=None, help="default: the rig's flight")
     parser.add_argument("--duration", type=float, default=60.0, help="flight to simulate (s)")
     parser.add_argument("--short", type=float, default=20.0, help="the short run's length (s)")
@@ -76,17 +79,24 @@ def main() -> None:
         for rig, path in FLIGHTS.items():
             ensure_flight(path, args.duration, rig)
         return
-    flight = ensure_flight(args.flight or FLIGHTS[args.rig], args.duration, args.rig)
+    rigs = args.rig.split(",")
+    unknown = sorted(set(rigs) - set(FLIGHTS))
+    if unknown:
+        parser.error(f"--rig {unknown[0]}: the rigs are {', '.join(sorted(FLIGHTS))}")
     with tempfile.TemporaryDirectory() as tmp:
-        for models in args.models.split(","):
-            bench_set(flight, Path(tmp) / models, models, args.short)
+        for rig in rigs:
+            flight = ensure_flight(args.flight or FLIGHTS[rig], args.duration, rig)
+            for models in args.models.split(","):
+                prefix = models if rig == "default" else f"{rig}_{models}"
+                bench_set(flight, Path(tmp) / rig / models, prefix, args.short)
 
 
 def bench_set(flight: Path, tmp: Path, models: str, short: float) -> None:
-    """The short and the full run of one model set."""
+    """The short and the full run of one model set (``models``: the set, prefixed with
+    the rig for rigs other than the default)."""
     for run_label, end in (("short", short), ("full", None)):
         label = f"{models}_{run_label}"
-        report = run(flight, tmp / run_label, end, models)
+        report = run(flight, tmp / run_label, end, models.rsplit("_", 1)[-1])
         load = report["load"]
         counts = report["counts"]
         assert isinstance(load, dict) and isinstance(counts, dict)
