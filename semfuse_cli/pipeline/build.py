@@ -18,6 +18,7 @@ from semfuse_cli.models.lidar_input import ChannelStatisticsAccumulator
 from semfuse_cli.pipeline.cameras import CameraTopics
 from semfuse_cli.pipeline.config import ProcessConfig
 from semfuse_cli.pipeline.context import LogContext, ScanSample
+from semfuse_cli.pipeline.frame_gate import FrameGate
 from semfuse_cli.pipeline.image_stage import ImageFusers, ImageStage
 from semfuse_cli.pipeline.perception import Perception
 from semfuse_cli.pipeline.resolution import FrameScaler, ResolutionConfig
@@ -154,6 +155,7 @@ def make_image_stages(
     video."""
     named = len(rgb) > 1
     index = FrameIndex()
+    gate = FrameGate(config.models.image_rate_hz)
     stages: dict[str, ImageStage] = {}
     for i, cam in enumerate(rgb):
         fusers, rig = image_fusers.get(cam.name, (None, None))
@@ -169,6 +171,7 @@ def make_image_stages(
             camera=cam.name if named else "",
             frames=index,
             thermal_video=i == 0,
+            gate=gate,
         )
     return stages
 

@@ -73,6 +73,9 @@ class ModelsConfig:
         adaptation_scans: how many scans, spread evenly over the processed window, give the
             log's own z and intensity statistics (the paper's adapted normalization); 0
             turns the adaptation off (``lidar`` then equals ``lidar_raw``).
+        image_rate_hz: at most this many frames per second of each camera through the
+            image models (null: every frame the paths take); a scan whose frame is not
+            taken is fused without that camera (:mod:`semfuse_cli.pipeline.frame_gate`).
     """
 
     SECTION: ClassVar[str] = "models"
@@ -83,8 +86,17 @@ class ModelsConfig:
     lidar_segmentation: str | None = BUNDLED
     runtime: RuntimeConfig = field(default_factory=lambda: RuntimeConfig(intra_op_num_threads=1))
     adaptation_scans: int = 20
+    image_rate_hz: float | None = None
 
     def __post_init__(self) -> None:
+        rate = self.image_rate_hz
+        if rate is not None and (
+            isinstance(rate, bool) or not isinstance(rate, int | float) or not 0 < rate <= 1000
+        ):
+            raise ConfigError(
+                f"models.image_rate_hz must be a number of frames per second in (0, 1000], "
+                f"or null for every frame; got {rate!r}."
+            )
         if self.set not in MODEL_SETS:
             raise ConfigError(
                 f"models.set is {self.set!r}; use one of {', '.join(MODEL_SETS)} "

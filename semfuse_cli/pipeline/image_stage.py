@@ -42,6 +42,7 @@ from semfuse_cli.fusion.config import ImageFusionConfig
 from semfuse_cli.geometry.calibration import CameraModels
 from semfuse_cli.models.thermal import agc_to_uint8
 from semfuse_cli.pipeline.config import OutputConfig
+from semfuse_cli.pipeline.frame_gate import FrameGate
 from semfuse_cli.pipeline.mcap_stream import McapStream
 from semfuse_cli.pipeline.perception import Perception
 from semfuse_cli.pipeline.timing import StageTimer
@@ -122,6 +123,7 @@ class ImageStage:
         camera: str = "",
         frames: FrameIndex | None = None,
         thermal_video: bool = True,
+        gate: FrameGate | None = None,
     ) -> None:
         """``retarget``: the fuser for a frame's stamp, where a camera's calibration
         changes during the log (:class:`ImageFusers`); None: ``fuser`` for every frame.
@@ -129,7 +131,8 @@ class ImageStage:
         ``camera``: the RGB camera's name where the rig has several; its videos are then
         ``<video>_<camera>.mp4`` and its detections ``rgb_<camera>`` in the frame index
         (``frames``, shared by the cameras' stages). ``thermal_video``: whether this
-        stage writes the thermal video (one stage of a rig does)."""
+        stage writes the thermal video (one stage of a rig does). ``gate``: the frame
+        budget of the image path (``models.image_rate_hz``), shared by its cameras."""
         self.output = output
         self.retarget = retarget
         self.taxonomy = taxonomy
@@ -149,6 +152,7 @@ class ImageStage:
         self.frames = frames if frames is not None else FrameIndex()
         self.mcap: McapStream | None = None
         self.suffix = f"_{camera}" if camera else ""
+        self.gate = gate or FrameGate(None)
         self.thermal_video = thermal_video
 
     def wants(self, synced: SyncedImage) -> bool:
@@ -157,9 +161,15 @@ class ImageStage:
         With ``output.image_follows_scans`` (default) and a LiDAR, the frames nearest to a
         scan are taken: the frames the cloud path fuses too, so each is segmented once.
         Otherwise at most ``image_rate_hz`` frames per second (10 % slack, so 30 Hz frames
-        at 10 Hz are every third frame).
+        at 10 Hz are every third frame). Either way within the frame budget
+        (``models.image_rate_hz``).
         """
         self.counts.frames_seen += 1
+        if not self._wanted(synced):
+            return False
+        return self.gate.admit(synced.rgb.frame_id, synced.rgb.stamp_ns)
+
+    def _wanted(self, synced: SyncedImage) -> bool:
         t = synced.rgb.stamp_ns
         previous, self._seen_ns = self._seen_ns, t
         if self.output.image_follows_scans and synced.dt_scan_ns is not None:

@@ -41,10 +41,14 @@ def camera_report(
         model = models.get(cam.key)
         frame = model.first.frame_id if model is not None else None
         entry: dict[str, Any] = {**cam.as_dict(), "frame_id": frame}
-        entry["cloud"] = scan_counts.get(cam.name, {})
+        entry["cloud"] = dict(scan_counts.get(cam.name, {}))
+        if scans is not None and scans.gate.period_ns:
+            entry["cloud"]["frames_over_budget"] = scans.gate.skipped.get(frame or "", 0)
         stage = images.get(cam.name)
         if stage is not None:
             entry["image"] = dataclasses.asdict(stage.counts)
+            if stage.gate.period_ns:
+                entry["image"]["frames_over_budget"] = stage.gate.skipped.get(frame or "", 0)
         sync = syncs.get(cam.name)
         if sync is not None:
             entry["image_sync"] = sync.diagnostics().to_dict()

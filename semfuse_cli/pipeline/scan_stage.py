@@ -43,6 +43,7 @@ from semfuse_cli.geometry import CameraModel, MotionChain, Trajectory, point_ran
 from semfuse_cli.geometry.calibration import CameraModels
 from semfuse_cli.mapping import SemanticVoxelMap
 from semfuse_cli.pipeline.config import ProcessConfig
+from semfuse_cli.pipeline.frame_gate import FrameGate
 from semfuse_cli.pipeline.mcap_stream import McapStream
 from semfuse_cli.pipeline.perception import Perception
 from semfuse_cli.pipeline.timing import StageTimer
@@ -134,6 +135,7 @@ class ScanStage:
         self.voxel_map = voxel_map
         self.timer = timer
         self.counts = ScanCounts()
+        self.gate = FrameGate(config.models.image_rate_hz)
         # False while a scan's map update is cut by an error: that map is not written.
         self.map_intact = True
         # The clouds are written once and not read again in the run (see io.page_cache).
@@ -169,6 +171,7 @@ class ScanStage:
     ) -> tuple[FusedCloud, FusedCloud | None]:
         """The fused cloud and, when the ``image`` source is kept, the image-only cloud."""
         p = self.perception
+        synced = self._gated(synced)
         more = self._more_observations(synced, fuser)
         rgb = synced.rgb if "rgb" in fuser.cameras else None
         thermal = synced.thermal if "thermal" in fuser.cameras else None
@@ -189,6 +192,24 @@ class ScanStage:
             return fuser.fuse_sources(
                 synced.scan, lidar, rgb_obs, thermal_obs, more=more, image_only=image_only
             )
+
+    def _gated(self, synced: SyncedScan) -> SyncedScan:
+        """``synced`` without the RGB frames the frame budget does not take."""
+        rgb = synced.rgb
+        first = rgb is not None and not self.gate.admit(rgb.frame_id, rgb.stamp_ns)
+        others = tuple(
+            dataclasses.replace(v, image=None, depth=None)
+            if v.kind == "rgb"
+            and v.image is not None
+            and not self.gate.admit(v.image.frame_id, v.image.stamp_ns)
+            else v
+            for v in synced.others
+        )
+        if not first and all(a is b for a, b in zip(others, synced.others, strict=True)):
+            return synced
+        if first:
+            synced = dataclasses.replace(synced, rgb=None, depth=None, dt_rgb_ns=None)
+        return dataclasses.replace(synced, others=others)
 
     def _more_observations(
         self, synced: SyncedScan, fuser: CloudFuser

@@ -1,0 +1,37 @@
+"""At most so many camera frames per second through the image models (``models.image_rate_hz``).
+
+On a CPU the RGB models cost far more than a scan's LiDAR work (the real set's tiled
+DeepLab and YOLOX about 0.3 s a frame on one core): a budget of frames per second keeps a
+run at the LiDAR's rate. Each camera's frames are taken when at least ``1 / rate`` (10 %
+slack) after the last frame taken of that camera; a scan whose camera frame is not taken
+is fused without that camera (LiDAR and the other cameras), and the image path skips the
+frame. The cloud path and the image path each keep a gate: both see the frames nearest
+to the scans in order, so they take the same ones (a frame only one of them takes is
+segmented once more, not wrong).
+"""
+
+from __future__ import annotations
+
+import threading
+
+
+class FrameGate:
+    """Admits at most ``rate_hz`` frames per second per camera (None: every frame)."""
+
+    def __init__(self, rate_hz: float | None) -> None:
+        self.period_ns = int(1e9 / rate_hz) if rate_hz else 0
+        self._last: dict[str, int] = {}
+        self._lock = threading.Lock()
+        self.skipped: dict[str, int] = {}
+
+    def admit(self, camera: str, stamp_ns: int) -> bool:
+        """Whether ``camera``'s frame at ``stamp_ns`` goes through the image models."""
+        if not self.period_ns:
+            return True
+        with self._lock:
+            last = self._last.get(camera)
+            if last is not None and 0 <= stamp_ns - last < 0.9 * self.period_ns:
+                self.skipped[camera] = self.skipped.get(camera, 0) + 1
+                return False
+            self._last[camera] = stamp_ns
+            return True

@@ -1,0 +1,51 @@
+"""The frame budget: at most so many frames a second per camera through the image models."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import pytest
+from pipeline_testdata import SAMPLE, standin_config
+
+from semfuse_cli.cli import main
+from semfuse_cli.errors import ConfigError
+from semfuse_cli.pipeline.config import ModelsConfig
+from semfuse_cli.pipeline.frame_gate import FrameGate
+
+MS = 1_000_000
+
+
+def test_the_gate_takes_one_frame_per_period_per_camera() -> None:
+    gate = FrameGate(10.0)  # 100 ms, 10 % slack
+    stamps = [0, 33 * MS, 66 * MS, 99 * MS, 132 * MS, 200 * MS]
+    assert [gate.admit("a", t) for t in stamps] == [True, False, False, True, False, True]
+    assert gate.admit("b", 33 * MS)  # each camera on its own
+    assert gate.skipped == {"a": 3}
+    assert all(FrameGate(None).admit("a", t) for t in stamps)
+
+
+@pytest.mark.parametrize("rate", [0, -1, True, "fast", 1e6])
+def test_a_bad_rate_is_refused(rate: object) -> None:
+    with pytest.raises(ConfigError, match=r"models.image_rate_hz must be a number"):
+        ModelsConfig(image_rate_hz=rate)  # type: ignore[arg-type]
+
+
+@pytest.mark.slow
+def test_a_run_within_a_budget_fuses_fewer_frames(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    config = standin_config(tmp_path / "cfg", models={"adaptation_scans": 0, "image_rate_hz": 2.5})
+    run = tmp_path / "run"
+    with pytest.raises(SystemExit) as done:
+        main(["process", str(SAMPLE), "-o", str(run), "-c", str(config), "-q", "--end", "2"])
+    assert done.value.code in (None, 0), capsys.readouterr().err
+    report = json.loads((run / "run.json").read_text())
+    camera = report["cameras"]["camera"]
+    scans = report["counts"]["scans"]
+    assert scans >= 15
+    # 2 s at 2.5 frames/s: 5 frames through the models in each path, the others skipped.
+    assert camera["cloud"]["scans_with_frame"] == 5
+    assert camera["cloud"]["frames_over_budget"] == scans - 5
+    assert camera["image"]["frames"] == 5 and camera["image"]["frames_over_budget"] > 0
+    assert report["counts"]["scans_with_rgb"] == scans  # matched, then left out by the budget
