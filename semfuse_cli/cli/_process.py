@@ -37,6 +37,15 @@ def process_command(
     config: Annotated[
         Path | None, typer.Option("--config", "-c", help="YAML config (see --dump-config).")
     ] = None,
+    preset: Annotated[
+        str | None,
+        typer.Option(
+            "--preset",
+            help="Named settings over the config: paper (the paper's method: no occlusion "
+            "test, its clustering rule read literally).",
+            show_default=False,
+        ),
+    ] = None,
     topic: Topics = None,
     no_rgb: NoRgb = False,
     no_depth: NoDepth = False,
@@ -126,6 +135,8 @@ def process_command(
 
       semfuse process simulated.mcap --models sim
 
+      semfuse process simulated.mcap --models sim --preset paper -o runs/paper
+
       semfuse process damaged.mcap --skip-corrupt
 
       semfuse process flight.mcap --mcap    # and open runs/flight/semantic.mcap in Foxglove
@@ -140,9 +151,11 @@ def process_command(
         parse_sources,
     )
     from semfuse_cli.pipeline.config import dump_config as dump
+    from semfuse_cli.pipeline.presets import apply_preset
 
     out_ = Output.of(verbose, quiet)
-    cfg = apply_settings(load_process_config(config), settings or [])
+    cfg = apply_preset(load_process_config(config), preset)
+    cfg = apply_settings(cfg, settings or [])
     off = off_roles(rgb=no_rgb, depth=no_depth, thermal=no_thermal, odometry=no_odometry)
     cfg = apply_topic_flags(cfg, topic or [], off)
     if models is not None:

@@ -26,6 +26,8 @@ from semfuse_cli.geometry.config import (
 OcclusionMode = Literal["none", "zbuffer", "depth", "both"]
 OCCLUSION_MODES: tuple[str, ...] = ("none", "zbuffer", "depth", "both")
 SamplingMethod = Literal["exact", "fast"]
+ClusterRule = Literal["nearest", "per_cluster"]
+CLUSTER_RULES: tuple[str, ...] = ("nearest", "per_cluster")
 
 T = TypeVar("T")
 
@@ -71,6 +73,7 @@ def _check_foreground(section: str, cfg: Any) -> None:
     _float(section, "cluster_gap_m", cfg.cluster_gap_m)
     _float(section, "cluster_gap_rel", cfg.cluster_gap_rel)
     _int(section, "cluster_min_points", cfg.cluster_min_points, 1)
+    _choice(section, "cluster_rule", cfg.cluster_rule, CLUSTER_RULES)
     smoothing = _check_unit(section, "detection_label_smoothing", cfg.detection_label_smoothing)
     if smoothing >= 1.0:
         raise FusionConfigError(
@@ -97,6 +100,10 @@ class CloudFusionConfig:
         cluster_gap_m, cluster_gap_rel: consecutive depths (sorted) further apart than
             ``max(cluster_gap_m, cluster_gap_rel * depth)`` start a new cluster.
         cluster_min_points: boxes with fewer points are fused whole (no clustering).
+        cluster_rule: ``nearest``: the clusters that hold the box's nearest ``quantile``
+            of points are fused whole; ``per_cluster``: every cluster's own nearest
+            ``quantile`` of points is fused (the paper's sentence read literally; the
+            ``paper`` preset).
         detection_label_smoothing: ``c_det = (1 - e) one_hot(k) + e / C``; 0 is one-hot.
         occlusion: which points a camera cannot see despite projecting into its image:
             ``zbuffer`` (a depth buffer of the scan's own points), ``depth`` (the aligned
@@ -133,6 +140,7 @@ class CloudFusionConfig:
     cluster_gap_m: float = 0.5
     cluster_gap_rel: float = 0.05
     cluster_min_points: int = 3
+    cluster_rule: ClusterRule = "nearest"
     detection_label_smoothing: float = 0.0
     occlusion: OcclusionMode = "both"
     lidar_spacing_deg: tuple[float, float] | None = None
@@ -220,9 +228,9 @@ class ImageFusionConfig:
             at infinity (rotation only) where the previous frame had no depth either.
         max_gap_ns: frames further apart than this are not blended (the state resets).
         use_detections: fuse RGB and thermal detection boxes (Eq. 5).
-        use_clustering, quantile, cluster_gap_m, cluster_gap_rel, cluster_min_points: the
-            depth foreground of each box, as in :class:`CloudFusionConfig`, on the aligned
-            depth image.
+        use_clustering, quantile, cluster_gap_m, cluster_gap_rel, cluster_min_points,
+            cluster_rule: the depth foreground of each box, as in :class:`CloudFusionConfig`,
+            on the aligned depth image.
         detection_label_smoothing: as in :class:`CloudFusionConfig`.
         cluster_samples: at most this many depth pixels per box go into the clustering.
         thermal_grid_stride: stride of the coarse RGB-to-thermal grid that finds the RGB
@@ -244,6 +252,7 @@ class ImageFusionConfig:
     cluster_gap_m: float = 0.5
     cluster_gap_rel: float = 0.05
     cluster_min_points: int = 20
+    cluster_rule: ClusterRule = "nearest"
     detection_label_smoothing: float = 0.0
     cluster_samples: int = 4096
     thermal_grid_stride: int = 4

@@ -15,14 +15,56 @@ far behind them is not; a few stray points in front (a twig) join the foreground
 of replacing it, because the quantile counts points, not clusters. Because clusters are
 contiguous in depth, the rule is a depth limit per box: the last depth of the cluster that
 holds the quantile point. ``quantile = 1`` keeps every cluster (no clustering).
+
+``cluster_rule: per_cluster`` (the ``paper`` preset) takes the sentence literally instead:
+every cluster keeps its own nearest ``quantile`` fraction of points, the background's
+clusters included (:func:`cluster_ranges`).
 """
 
 from __future__ import annotations
+
+from typing import Protocol
 
 import numpy as np
 from numpy.typing import NDArray
 
 F64 = NDArray[np.float64]
+
+
+class ClusterSettings(Protocol):
+    """The clustering keys shared by ``fusion.cloud`` and ``fusion.image``."""
+
+    @property
+    def quantile(self) -> float: ...
+    @property
+    def cluster_gap_m(self) -> float: ...
+    @property
+    def cluster_gap_rel(self) -> float: ...
+    @property
+    def cluster_min_points(self) -> int: ...
+    @property
+    def cluster_rule(self) -> str: ...
+
+
+def foreground_mask(
+    depth: NDArray[np.floating], group: NDArray[np.intp], num_groups: int, cfg: ClusterSettings
+) -> NDArray[np.bool_]:
+    """``(P,)`` which (point, box) pairs are foreground under ``cfg.cluster_rule``:
+    ``nearest`` (:func:`foreground_limits`) or ``per_cluster`` (:func:`cluster_ranges`)."""
+    if cfg.cluster_rule == "nearest":
+        limits = foreground_limits(
+            depth,
+            group,
+            num_groups,
+            quantile=cfg.quantile,
+            gap_m=cfg.cluster_gap_m,
+            gap_rel=cfg.cluster_gap_rel,
+            min_points=cfg.cluster_min_points,
+        )
+        with np.errstate(invalid="ignore"):
+            return np.asarray(depth <= limits[group])
+    ranges = cluster_ranges(depth, group, num_groups, cfg)
+    return in_ranges(depth, group, ranges)
 
 
 def foreground_limits(
@@ -81,3 +123,52 @@ def _sorted_by_box(
         start, stop = int(ends[k] - counts[k]), int(ends[k])
         out[start:stop] = np.sort(depth[start:stop])
     return out, group, counts
+
+
+#: Per box, the ``(J, 2)`` depth ranges ``[first, quantile depth]`` of its clusters, in
+#: depth order; None for a box fused whole (fewer than ``cluster_min_points`` pairs).
+Ranges = list[F64 | None]
+
+
+def cluster_ranges(
+    depth: NDArray[np.floating], group: NDArray[np.intp], num_groups: int, cfg: ClusterSettings
+) -> Ranges:
+    """The paper's rule read literally: per box, each depth cluster (split as in
+    :func:`foreground_limits`) keeps the depths from its nearest point to its own
+    ``floor(quantile * (m - 1))``-th nearest of ``m``."""
+    out: Ranges = [None] * num_groups
+    finite = np.isfinite(depth)
+    d, g, counts = _sorted_by_box(
+        np.asarray(depth, dtype=np.float64)[finite], group[finite], num_groups
+    )
+    if d.size == 0:
+        return out
+    gap = np.maximum(cfg.cluster_gap_m, cfg.cluster_gap_rel * d[:-1])
+    breaks = (g[1:] != g[:-1]) | (d[1:] - d[:-1] > gap)
+    first = np.concatenate([[0], np.flatnonzero(breaks) + 1])  # each cluster's first pair
+    size = np.diff(np.append(first, d.size))
+    last = first + np.floor(cfg.quantile * (size - 1)).astype(np.intp)
+    box = g[first]
+    for k in np.flatnonzero(counts >= max(cfg.cluster_min_points, 1)).tolist():
+        mine = box == k
+        out[k] = np.stack([d[first[mine]], d[last[mine]]], axis=1)
+    return out
+
+
+def in_ranges(
+    depth: NDArray[np.floating], group: NDArray[np.intp], ranges: Ranges
+) -> NDArray[np.bool_]:
+    """``(P,)`` whether each pair's depth lies in one of its box's ranges (a box without
+    ranges keeps all of its pairs; a NaN depth none)."""
+    keep = np.ones(depth.shape, dtype=bool)
+    for k, box_ranges in enumerate(ranges):
+        if box_ranges is None:
+            continue
+        mine = np.flatnonzero(group == k)
+        d = depth[mine]
+        at = np.searchsorted(box_ranges[:, 0], d, side="right") - 1
+        inside = at >= 0
+        with np.errstate(invalid="ignore"):
+            inside[inside] &= d[inside] <= box_ranges[at[inside], 1]
+        keep[mine] = inside
+    return keep

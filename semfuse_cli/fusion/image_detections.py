@@ -28,7 +28,7 @@ from numpy.typing import NDArray
 
 from semfuse_cli.fusion.config import ImageFusionConfig
 from semfuse_cli.fusion.detections import Boxes, compact_votes, gaussian_weights
-from semfuse_cli.fusion.foreground import foreground_limits
+from semfuse_cli.fusion.foreground import cluster_ranges, foreground_limits, in_ranges
 from semfuse_cli.fusion.warp import RayProjector
 from semfuse_cli.geometry import CameraModel
 
@@ -56,9 +56,17 @@ def _keep_foreground(
         picked = finite[::step]
         samples.append(picked)
         groups.append(np.full(picked.size, k, dtype=np.intp))
+    sampled = np.concatenate(samples) if samples else np.zeros(0)
+    grouped = np.concatenate(groups) if groups else np.zeros(0, dtype=np.intp)
+    if cfg.cluster_rule == "per_cluster":
+        ranges = cluster_ranges(sampled, grouped, len(depth_lists), cfg)
+        return [
+            in_ranges(depth, np.zeros(depth.size, dtype=np.intp), [box_ranges])
+            for depth, box_ranges in zip(depth_lists, ranges, strict=True)
+        ]
     limits = foreground_limits(
-        np.concatenate(samples) if samples else np.zeros(0),
-        np.concatenate(groups) if groups else np.zeros(0, dtype=np.intp),
+        sampled,
+        grouped,
         len(depth_lists),
         quantile=cfg.quantile,
         gap_m=cfg.cluster_gap_m,

@@ -10,7 +10,8 @@ import numpy as np
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from semfuse_cli.fusion import foreground_limits
+from semfuse_cli.fusion import CloudFusionConfig, foreground_limits
+from semfuse_cli.fusion.foreground import cluster_ranges, foreground_mask, in_ranges
 
 PERSON = [5.0, 5.1, 5.2, 5.3]
 WALL = [10.0, 10.1, 10.2, 10.3, 10.4, 10.5]
@@ -83,3 +84,50 @@ def test_pairs_in_any_order(groups: list[list[float]], q: float, seed: int) -> N
     opts: dict[str, Any] = {"quantile": q, "gap_m": 0.7, "gap_rel": 0.0, "min_points": 1}
     shuffled = foreground_limits(depth[order], group[order], len(groups), **opts)
     assert shuffled.tolist() == [reference(g, q, 0.7) for g in groups]
+
+
+# --------------------------------------------------------------------------- per_cluster
+def _cfg(**kw: Any) -> CloudFusionConfig:
+    """A cloud config with the tests' clustering: gaps of 0.5 m, no minimum box size."""
+    opts: dict[str, Any] = {"cluster_gap_rel": 0.0, "cluster_min_points": 1} | kw
+    return CloudFusionConfig(**opts)
+
+
+def masks(groups: list[list[float]], rule: str, **kw: Any) -> list[bool]:
+    """``foreground_mask`` under ``rule`` for boxes of the given depths."""
+    depth = np.concatenate([np.array(g, dtype=np.float64) for g in groups])
+    group = np.concatenate([np.full(len(g), i, dtype=np.intp) for i, g in enumerate(groups)])
+    mask = foreground_mask(depth, group, len(groups), _cfg(cluster_rule=rule, **kw))
+    out: list[bool] = mask.tolist()
+    return out
+
+
+def test_per_cluster_keeps_each_clusters_own_nearest_quarter() -> None:
+    # Person (4 points): floor(0.25 * 3) = 0, its nearest point; wall (6 points):
+    # floor(0.25 * 5) = 1, its two nearest. The nearest rule keeps the person whole.
+    assert masks([PERSON + WALL], "per_cluster") == [True] + [False] * 3 + [True] * 2 + [False] * 4
+    assert masks([PERSON + WALL], "nearest") == [True] * 4 + [False] * 6
+
+
+def test_per_cluster_works_in_any_order_and_per_box() -> None:
+    shuffled = [10.3, 5.2, 10.0, 5.0, 10.1]  # wall (3 points) and person (2 points)
+    assert masks([shuffled, PERSON], "per_cluster") == [
+        False,
+        False,
+        True,
+        True,
+        False,
+        True,
+        False,
+        False,
+        False,
+    ]
+
+
+def test_per_cluster_fuses_small_boxes_whole_and_ignores_nan() -> None:
+    assert masks([PERSON + WALL], "per_cluster", cluster_min_points=11) == [True] * 10
+    depth = np.array([1.0, np.nan, 1.1, 8.0])
+    group = np.zeros(4, dtype=np.intp)
+    ranges = cluster_ranges(depth, group, 1, _cfg(cluster_rule="per_cluster", quantile=1.0))
+    assert ranges[0] is not None and ranges[0].tolist() == [[1.0, 1.1], [8.0, 8.0]]
+    assert in_ranges(depth, group, ranges).tolist() == [True, False, True, True]
