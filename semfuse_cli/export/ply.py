@@ -164,7 +164,7 @@ def write_labeled_cloud(
     # is byte-identical to one scalar property per header line.
     vertices = np.empty(n, dtype=np.dtype([(f, t, s) if s else (f, t) for f, t, s in fields]))
     # Filled _FILL_ROWS records at a time, so each block of records stays in the CPU cache
-    # while its fields arrive (3.1 -> 1.9 ms for a 72k-point scan with scores).
+    # while its fields arrive (a whole-array copy per field evicts it between fields).
     for start in range(0, n, _FILL_ROWS):
         block = vertices[start : start + _FILL_ROWS]
         for f, _, _ in fields:

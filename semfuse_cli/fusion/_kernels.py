@@ -15,7 +15,7 @@ frames, no label changed), and NaN and inf keep their IEEE behaviour.
 :func:`match_depths` is the warp's depth test (:meth:`~.warp.PixelWarper.correspondence`),
 15 mask operations in OpenCV, one branchy pass here. What stays in OpenCV is what its SIMD
 does better than a scalar loop: the per-pixel projection and the lens table's bilinear
-look-up (a compiled version of both measured 8.4 against OpenCV's 6.2 ms a frame).
+look-up (a compiled version of both measured slower than OpenCV's).
 
 numba compiles a kernel on its first call (1.4 s for :func:`fuse_pixels`, 0.3 s for
 :func:`match_depths`) and keeps the machine code in the package's ``__pycache__`` (or the
@@ -173,8 +173,8 @@ def _fuse_pixels_py(  # noqa: PLR0917 (numba: no keyword-only parameters)
             input_labels[p] = _argmax_finite(current, p) if finite else _argmax(current, p)
 
 
-# Reassociated: the class sum and the scaling vectorize (16.4 -> 11 ms a frame on the bench
-# inputs; scores within 6e-8 of the sequential order, the same labels).
+# Reassociated so that the class sum and the scaling vectorize; the scores stay within 6e-8
+# of the sequential order, with the same labels.
 fuse_pixels = compiled(_fuse_pixels_py, reassociate=True)
 
 

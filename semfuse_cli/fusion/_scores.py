@@ -1,9 +1,9 @@
 """Per-point / per-pixel reductions over the class axis: argmax, entropy, normalization.
 
-numpy reduces a short last axis (``C = 15``) slowly: ``argmax(axis=-1)`` over an
-848x480x15 image takes ~16 ms on the development VM. Transposed to one contiguous plane per
-class (``cv2.transpose``, 2 ms), every reduction becomes ``C`` element-wise OpenCV calls on
-long rows, 3-5x faster. The functions here take and return such ``(C, M)`` planes.
+numpy reduces a short last axis (``C = 15``) slowly. Transposed to one contiguous plane
+per class (one ``cv2.transpose``), every reduction becomes ``C`` element-wise OpenCV calls
+on long rows, 3-5x faster than ``argmax(axis=-1)`` and its kin. The functions here take
+and return such ``(C, M)`` planes.
 
 Every OpenCV call gets 2-D ``(1, M)`` row views: the Python bindings read a 1-D array of
 up to four elements as a ``Scalar``, which would silently break small inputs.

@@ -6,12 +6,13 @@ into the thermal camera (``t_thermal_rgb``, Eq. 1 between the cameras) and proje
 falls inside the box or not, and its Gaussian weight is the box's at that thermal
 position (paper: "the RGB-D depth enables projection from RGB to thermal image"). Pixels
 without depth get no thermal evidence. Projecting all 407k pixels through the thermal lens
-each frame would cost ~40 ms, so a coarse grid (every ``stride``-th pixel) finds the RGB
-region of each box first and only that region is mapped exactly. The grid itself goes
-through OpenCV in float32 (:class:`.warp.RayProjector`, the thermal lens tabulated; under
-0.001 px from the exact model, against a margin of a grid step) when every box lies on the
-lens table, else through the exact model; a region may then differ by a grid step at its
-edge, the pixels in the box and their weights do not (tested against the exact grid).
+each frame would cost more than the rest of the image fusion, so a coarse grid (every
+``stride``-th pixel) finds the RGB region of each box first and only that region is mapped
+exactly. The grid itself goes through OpenCV in float32 (:class:`.warp.RayProjector`, the
+thermal lens tabulated; under 0.001 px from the exact model, against a margin of a grid
+step) when every box lies on the lens table, else through the exact model; a region may
+then differ by a grid step at its edge, the pixels in the box and their weights do not
+(tested against the exact grid).
 
 Both kinds of box keep only their depth foreground (:mod:`.foreground`, on the depth image)
 when clustering is on; a box with too few depth pixels is fused whole.

@@ -128,7 +128,7 @@ class FusedImage:
             (``ImageFuser.fuse(..., input_labels=True)``; taken in the same pass over the
             pixels), else None.
         entropy: ``(H, W) float32`` normalized entropy of ``scores`` in ``[0, 1]`` (a
-            property): computed on first access and kept (~5 ms at 848x480x15), so a run
+            property): computed on first access and kept (a pass over every score), so a run
             that never reads it (``semfuse process`` does not) does not pay for it.
     """
 

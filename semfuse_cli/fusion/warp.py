@@ -13,7 +13,8 @@ Pixels without depth (sky, beyond the sensor's range) are warped as points at in
 by the rotation alone, and matched only where the previous frame had no depth either.
 
 The projection into the previous frame runs per pixel each frame (407k pixels at
-848x480), too slow through the full lens model (44 ms). The lens model is tabulated
+848x480); through the full lens model it would cost several times the rest of the warp.
+The lens model is tabulated
 once instead, at one-pixel spacing over the normalized image plane, with
 :meth:`CameraModel.project` itself, and looked up bilinearly with ``cv2.remap`` (four
 float channels, which OpenCV interpolates exactly); the error against the exact model is
@@ -77,8 +78,8 @@ class Correspondence:
 
 class _Scratch:
     """float32 work arrays of given shapes, kept between calls while the shapes stay (a
-    camera's frames in turn): fresh 1.6 MB planes per 848x480 frame cost the warp's
-    correspondence ~1 ms (measured). Not thread-safe: one owner per thread."""
+    camera's frames in turn): fresh 1.6 MB planes per frame cost page faults on every
+    frame. Not thread-safe: one owner per thread."""
 
     def __init__(self) -> None:
         self._arrays: tuple[F32, ...] = ()

@@ -26,7 +26,7 @@ def point_ranges(xyz: NDArray[np.floating]) -> NDArray[np.floating]:
     """``(...)`` Euclidean norms of ``(..., 3)`` points, in their dtype.
 
     Per coordinate plane: ``np.linalg.norm(xyz, axis=-1)`` reduces the short last axis
-    about 7x slower (3.7 vs 0.5 ms for 131k points here).
+    about 7x slower.
     """
     x, y, z = xyz[..., 0], xyz[..., 1], xyz[..., 2]
     out: NDArray[np.floating] = np.sqrt(x * x + y * y + z * z)

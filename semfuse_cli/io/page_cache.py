@@ -4,8 +4,7 @@
 scores: 3.6 GB for a 60 s flight) and never reads them back. By default the kernel keeps
 every written page cached, so a long run grows the page cache by its whole output,
 evicting what other programs had there, and each new page costs the kernel a fresh frame
-(on the development VM ~12 ms of system time per 6 MB file while the cache grows, against
-~2 ms when written pages are released behind the writer).
+(several times the system time of a write whose pages are released behind the writer).
 
 :class:`ReleaseBehind` advises the kernel (``posix_fadvise(POSIX_FADV_DONTNEED)``) twice
 per file: right after writing, which starts the write-back of its dirty pages without

@@ -8,7 +8,7 @@ re-packed by another tool) are read whole and sliced.
 
 Opening parses the zip directory and each ``.npy`` header once; :meth:`NpzMembers.close`
 keeps that index, and a later read reopens the file (a map export passes over thousands of
-tiles several times). numpy parses a header with ``ast.literal_eval`` (~0.1 ms); headers
+tiles several times). numpy parses a header with ``ast.literal_eval``, slowly; headers
 that differ only in their shape are parsed once per process.
 """
 

@@ -61,7 +61,7 @@ def log_normalize_planes(c: F32) -> F32:
     # Eq. 11: the maximising class contributes exp(0) = 1 exactly, the "1 +" of the paper.
     # The other terms are summed from max(c, -80): below e^-80 a term cannot change a sum
     # of at least 1 in float32, and exp there is subnormal (or 0), which costs an x86 core
-    # 10-100x per value (4.9 -> ~0.5 ms per call on the benchmark flight's scans).
+    # 10-100x per value.
     terms = maximum(c, _EXP_FLOOR)  # a 4-class voxel alone is no Scalar (semfuse_cli._opencv)
     cv2.exp(terms, dst=terms)
     total = np.asarray(cv2.reduce(terms, 0, cv2.REDUCE_SUM, dtype=cv2.CV_32F), dtype=np.float32)

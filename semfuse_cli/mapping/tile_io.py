@@ -4,8 +4,8 @@ A tile file ``<ix>_<iy>_<iz>.npz`` holds the voxels inside tile ``(ix, iy, iz)``
 voxel key, as one record per voxel (every per-voxel column, and for maps built by
 integration the voxel's row in the single ``.npz`` file the map saves to), with the offsets
 of each x-plane of the tile, so that one x-range is one contiguous row range. One array of
-records instead of a member per column keeps a tile's file cheap to write and open (a
-``.npy`` header costs ~0.1 ms to parse), which counts when a spill writes dozens of
+records instead of a member per column keeps a tile's file cheap to write and open (each
+``.npy`` header is parsed with ``ast.literal_eval``), which counts when a spill writes dozens of
 tiles. The manifest
 ``manifest.npz`` holds what is not per voxel: class count, configuration, scan stamps, the
 window of the last ``n`` scans (voxels named by key) and the list of tiles. Every file is

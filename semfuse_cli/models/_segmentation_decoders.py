@@ -26,8 +26,8 @@ from semfuse_cli.models.errors import DecoderError
 
 #: Floor of the max-shifted logits before the soft-max. Below about -87, ``exp`` in float32
 #: is subnormal (or 0), and every later operation on a subnormal costs an x86 core 10-100x
-#: its normal time: on the bundled LiDAR model's range images, where 2 % of the
-#: probabilities were subnormal, the decode took 4.1 ms instead of 1.1. Probabilities at
+#: its normal time: on the bundled LiDAR model's range images 2 % of the probabilities
+#: were subnormal, enough to make the decode several times slower. Probabilities at
 #: the floor are at least ``e^-60 / K`` (about 1e-27): no label, entropy or map update
 #: changes with them.
 LOGIT_FLOOR = -60.0

@@ -1,9 +1,9 @@
 """Small dense products on large arrays without BLAS.
 
 ``(N, 3) @ (3, 3)`` through numpy goes to multi-threaded OpenBLAS, whose spinning threads
-stall badly when the cores are shared (measured: 0.8 ms alone, 40-90 ms next to Open3D's
-threads). OpenCV's ``transform`` and plain element-wise sums do the same work in well under
-a millisecond per 400k vectors and are immune to that.
+stall badly when the cores are shared (50-100x slower next to Open3D's threads than
+alone). OpenCV's ``transform`` and plain element-wise sums do the same work single-threaded
+and are immune to that.
 """
 
 from __future__ import annotations

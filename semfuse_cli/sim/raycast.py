@@ -2,7 +2,7 @@
 
 The static geometry is one BVH built once. The moving agents are posed at an instant and
 cast as a second, small scene built for that instant; each ray keeps the nearer of its two
-hits. Building that BVH dominates the agents' cost (~4 ms for all agents), so callers pass
+hits. Building that BVH dominates the agents' cost, so callers pass
 the subset of agents that can matter (those in a camera's view, or within the LiDAR's range)
 and a mask of the rays that may hit them. Triangle attributes of both scenes live in one
 table (static triangles first, then the agents', then one "sky" row for misses), so every

@@ -21,9 +21,10 @@ def stream(seed: int, purpose: str, *index: int) -> np.random.Generator:
 class NoiseBank:
     """Standard-normal noise drawn once and reused at a random offset per frame.
 
-    Drawing 1.2 M Gaussian samples per colour frame costs ~12 ms; slicing a pre-drawn bank at
-    a random offset costs nothing and is statistically the same per frame (white, N(0, 1)),
-    only correlated between frames through shifted reuse, which no consumer can notice.
+    Drawing 1.2 M Gaussian samples per colour frame is a large share of its noise model;
+    slicing a pre-drawn bank at a random offset costs nothing and is statistically the same
+    per frame (white, N(0, 1)), only correlated between frames through shifted reuse, which
+    no consumer can notice.
     """
 
     def __init__(self, size: int, seed: int, purpose: str) -> None:

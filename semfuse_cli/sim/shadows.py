@@ -6,7 +6,7 @@ light view) store the distance to the first surface. A point is lit when it is n
 along the sun direction than that surface (plus a slope-scaled bias against self-shadowing
 acne). Moving agents are few and small: only the pixels near their swept shadow volumes
 cast a real shadow ray against the agents' scene. This replaces one full shadow ray per
-pixel (measured ~50 ms per colour frame) by a gather (~3 ms).
+pixel, the costliest step of a colour frame, by a gather.
 """
 
 from __future__ import annotations

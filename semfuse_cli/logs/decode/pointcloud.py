@@ -124,8 +124,8 @@ def _time_offsets(
     """Per-point times in ns relative to the scan stamp, and whether they were absolute.
 
     The unit is the layout's; the reference is told from the median of an evenly strided
-    sample of at most ~4k points (the whole-scan median costs a partition of every point,
-    ~3 ms for an OS0-128, and decides the same): absolute when closer to the stamp than to
+    sample of at most ~4k points (the whole-scan median costs a partition of every point
+    and decides the same): absolute when closer to the stamp than to
     zero.
     """
     raw = fields[layout.fields[0]].reshape(-1)
@@ -197,9 +197,8 @@ def decode_pointcloud2(msg: LogMessage) -> LidarScan:
         for n in dtype.names or ()
     }
     # Each coordinate gathered once into a contiguous column; the tests run on those and
-    # OpenCV interleaves them (2.3 -> 1.0 ms for an OS0-128 scan, against np.stack and
-    # the tests on the strided fields). Per column: numpy reduces the short axis of an
-    # (N, 3) array ~10x slower.
+    # OpenCV interleaves them: strided fields and np.stack touch every point more often,
+    # and numpy reduces the short axis of an (N, 3) array ~10x slower than a column.
     x, y, z = (np.ascontiguousarray(fields.pop(c).reshape(-1), dtype=np.float32) for c in "xyz")
     if x.size:
         xyz = np.asarray(cv2.merge([x, y, z]), dtype=np.float32).reshape(-1, 3)
