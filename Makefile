@@ -8,7 +8,7 @@ STAMP  := $(VENV)/.installed
 TRAIN_STAMP := $(VENV)/.installed-train
 SAMPLE := sample_logs/urban_flight.mcap
 
-.PHONY: setup setup-train demo test test-fast lint format bench sample models clean
+.PHONY: setup setup-train demo test test-fast lint format bench compare-paper sample models clean
 
 setup: $(STAMP)
 
@@ -57,6 +57,11 @@ format: setup
 
 bench: setup
 	@for f in scripts/bench/bench_*.py; do echo "==> $$f"; $(BIN)/python $$f || exit 1; done
+
+# The paper's method (--preset paper) and semfuse's defaults on the sample: both Table II rows.
+compare-paper: setup
+	@test -e $(SAMPLE) || $(MAKE) --no-print-directory sample
+	$(BIN)/python scripts/compare_paper.py $(SAMPLE) --models sim
 
 sample: setup
 	$(BIN)/python scripts/make_sample.py sample_logs

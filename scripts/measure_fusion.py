@@ -177,8 +177,8 @@ class Models:
 
 
 def bundled_models(taxonomy: Taxonomy) -> Models | None:
-    """The bundled models, or None when one of them is not installed yet."""
-    paths = [BUNDLED_DIR / role / "manifest.yaml" for role in ROLES]
+    """The bundled sim set (the flight is simulated), or None when a model is missing."""
+    paths = [BUNDLED_DIR / "sim" / role / "manifest.yaml" for role in ROLES]
     if not all(p.is_file() for p in paths):
         return None
     seg, det, th, lidar = (load_model(p, taxonomy=taxonomy) for p in paths)

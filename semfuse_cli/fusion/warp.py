@@ -14,11 +14,10 @@ by the rotation alone, and matched only where the previous frame had no depth ei
 
 The projection into the previous frame runs per pixel each frame (407k pixels at
 848x480); through the full lens model it would cost several times the rest of the warp.
-The lens model is tabulated
-once instead, at one-pixel spacing over the normalized image plane, with
-:meth:`CameraModel.project` itself, and looked up bilinearly with ``cv2.remap`` (four
-float channels, which OpenCV interpolates exactly); the error against the exact model is
-below 0.001 px (tested). Cameras without distortion use ``K`` directly.
+The lens model is tabulated once instead, at one-pixel spacing over the normalized image
+plane, with :meth:`CameraModel.project` itself, and looked up bilinearly with
+``cv2.remap`` (four float channels, which OpenCV interpolates exactly); the error against
+the exact model is below 0.001 px (tested). Cameras without distortion use ``K`` directly.
 
 The previous frame's scores are sampled at the nearest previous pixel (by the image
 fusion's kernel, :mod:`._kernels`): the one whose depth the match was tested against, so a
