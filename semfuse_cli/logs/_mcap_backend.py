@@ -1,10 +1,12 @@
 """MCAP files of any profile read with the ``mcap`` library.
 
-Used for profiles other than ``ros2`` (ROS 1 in MCAP), for damaged files, which it reads
-linearly up to the damage, and by ``semfuse process`` for every MCAP file. A file with a
-summary is read through its chunk indexes by :mod:`._mcap_chunks` (no copies of the
-payloads it does not return). Messages are deserialized with rosbags from the schemas the file
-carries (``ros1msg`` or ``ros2msg``), so every back-end yields the same message objects.
+Used for profiles other than ``ros2`` (ROS 1 in MCAP), with ``--skip-corrupt``, and by
+``semfuse process`` for every MCAP file. A file with a summary is read through its chunk
+indexes by :mod:`._mcap_chunks` (no copies of the payloads it does not return), up to the
+first damaged chunk with ``--skip-corrupt``; a file without a readable summary (a truncated
+recording) is read linearly by the library's ``NonSeekingReader``, up to the damage.
+Messages are deserialized with rosbags from the schemas the file carries (``ros1msg`` or
+``ros2msg``), so every back-end yields the same message objects.
 """
 
 from __future__ import annotations

@@ -1,28 +1,28 @@
 """Time-ordered messages of an indexed MCAP file, read chunk by chunk without copies.
 
 The ``mcap`` library's seeking reader turns every record of a chunk into Python objects and
-copies every message's payload, wanted or not: pass 1 of ``semfuse process`` reads five
-small topics of a log whose chunks are mostly LiDAR and camera payloads, and paid ~2.5 s of
-its 7.7 s (60 s benchmark flight) copying and parsing them, holding the GIL. This reader
-takes the library's summary (chunk indexes, channels, schemas) and walks each decompressed
-chunk with :mod:`struct`: only messages of wanted channels inside the time window become
-records, and their payloads are ``memoryview`` slices of the decompressed chunk, which
-rosbags deserializes without a copy (the numpy arrays of a decoded message then view the
-chunk, which lives as long as they do). Payloads under :data:`COPY_BELOW` bytes are copied,
-so that a small message kept for a whole run (a pose, a camera model) does not hold on to
-a whole chunk.
+copies every message's payload, wanted or not, holding the GIL; pass 1 of ``semfuse
+process`` reads five small topics of a log whose chunks are mostly LiDAR and camera
+payloads. This reader takes the library's summary (chunk indexes, channels, schemas) and
+walks each decompressed chunk with :mod:`struct`: only messages of wanted channels inside
+the time window become records, and their payloads are ``memoryview`` slices of the
+decompressed chunk, which rosbags deserializes without a copy (the numpy arrays of a decoded
+message then view the chunk, which lives as long as they do). Payloads under
+:data:`COPY_BELOW` bytes are copied, so that a small message kept for a whole run (a pose, a
+camera model) does not hold on to a whole chunk. ``scripts/measure_readers.py`` compares it
+with the libraries' readers (``docs/logs.md``).
 
 With ``partial``, a chunk is decompressed only as far as its last wanted message in the
 window, found in the message index records after the chunk (a chunk with none is not read
 at all): pass 1 reads the small topics of chunks that mostly end in a LiDAR or camera
-payload, and on the benchmark flight needs about a third of their bytes. A chunk's CRC
-covers all of its records, so it is checked only where a chunk is read to its end; pass 2,
-which reads the sensor data, checks the rest.
+payload, about a third of their bytes on the benchmark flight. A chunk's CRC covers all of
+its records, so it is checked only where a chunk is read to its end; pass 2, which reads
+the sensor data, checks the rest.
 
 The order is the library's: by log time, then chunk offset, then position in the chunk;
 chunks whose time ranges overlap are merged through one heap. Chunk CRCs are checked when
-asked, like the library's ``validate_crcs``, with ISA-L's CRC-32 (``isal``): zlib's took
-1.2 s of pass 1's CPU on the 60 s benchmark flight (5.8 GB of decompressed chunks).
+asked, like the library's ``validate_crcs``, with ISA-L's CRC-32 (``isal``), several times
+faster than zlib's on gigabytes of decompressed chunks.
 """
 
 from __future__ import annotations
@@ -36,7 +36,7 @@ from typing import IO, Any, cast
 import lz4.frame
 import zstandard
 
-try:  # ISA-L's CRC-32: the same checksum as zlib's, ~6x faster (30 vs 5 GB/s here)
+try:  # ISA-L's CRC-32: the same checksum as zlib's, faster
     from isal.isal_zlib import crc32
 except ImportError:  # pragma: no cover - a platform without an isal wheel
     from zlib import crc32

@@ -6,6 +6,8 @@ from pathlib import Path
 
 import pytest
 from _logdata import write_noise_log, write_sample_log
+from mcap.reader import NonSeekingReader
+from rosbags.highlevel import AnyReader
 
 from semfuse_cli.logs import (
     CorruptLogError,
@@ -15,6 +17,7 @@ from semfuse_cli.logs import (
     decode_message,
     open_log,
 )
+from semfuse_cli.logs._damage import READ_ERRORS
 
 
 def test_missing_file(tmp_path: Path) -> None:
@@ -80,6 +83,40 @@ def test_truncated_log(tmp_path: Path, fmt: str, name: str) -> None:
     assert stamps == sorted(stamps)
     for m in read:
         decode_message(m)
+
+
+def _library_count(path: Path) -> int:
+    """Messages the libraries' own readers yield before they raise (rosbags for a bag, the
+    ``mcap`` library's linear reader for MCAP): what semfuse's readers must match."""
+    count = 0
+    try:
+        if path.suffix == ".bag":
+            with AnyReader([path]) as reader:
+                for _ in reader.messages():
+                    count += 1
+        else:
+            with path.open("rb") as f:
+                linear = NonSeekingReader(f, validate_crcs=True)
+                for _ in linear.iter_messages(log_time_order=False):
+                    count += 1
+    except READ_ERRORS:
+        pass
+    return count
+
+
+@pytest.mark.parametrize(("fmt", "name"), [("mcap", "t.mcap"), ("bag", "t.bag")])
+def test_skip_corrupt_recovers_at_least_what_the_libraries_do(
+    tmp_path: Path, fmt: str, name: str
+) -> None:
+    # Why logs/_bag1_linear.py exists: rosbags reads nothing of a truncated bag (its index
+    # is at the end); semfuse reads every complete chunk (docs/logs.md, measure_readers.py).
+    path = tmp_path / name
+    write_noise_log(path, fmt)
+    _truncate(path, 0.5)
+    library = _library_count(path)
+    with open_log(path, skip_corrupt=True, mcap_library=fmt == "mcap") as log:
+        ours = sum(1 for _ in log.messages())
+    assert ours >= library > 0 if fmt == "mcap" else ours > library == 0
 
 
 def test_corrupted_mcap_chunk(tmp_path: Path) -> None:
