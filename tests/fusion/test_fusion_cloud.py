@@ -116,6 +116,25 @@ def test_clustering_keeps_the_wall_behind_a_person_unpainted() -> None:
     assert (off.labels[n_person:] == PERSON).sum() == 24  # the paper's Fig. 7 (b)
 
 
+@pytest.mark.xfail(
+    strict=True,
+    reason="the cloud path applies fusion.cloud.cluster_rule once fusion/cloud.py calls "
+    "foreground.foreground_mask (issue 22, the lead's file); the image path does already",
+)
+def test_the_paper_rule_paints_each_clusters_nearest_quarter() -> None:
+    # The wall recedes from 10.0 to 11.15 m (one cluster): the literal rule keeps its own
+    # nearest floor(0.25 * 23) + 1 = 6 points, the default keeps none of it.
+    pts, n_person = person_and_wall()
+    pts[n_person:] *= np.linspace(1.0, 1.115, len(pts) - n_person)[:, None]
+    lidar = one_hot(BUILDING, len(pts), 0.6)
+    dets = detections([[30, 5, 70, 65]], [PERSON], [0.95])
+    nearest = fuse(lidar, [view(pts, detections=dets)])
+    paper = fuse(lidar, [view(pts, detections=dets)], cluster_rule="per_cluster")
+    assert (nearest.labels[n_person:] == PERSON).sum() == 0
+    assert (paper.labels[n_person:] == PERSON).sum() == 6
+    assert (paper.labels[:n_person] == PERSON).all()  # all at 5 m: their quantile depth
+
+
 def test_zbuffer_keeps_seg_off_points_hidden_behind_a_person() -> None:
     # The LiDAR, offset from the camera, saw a wall point that projects onto the person.
     pts = pixel_points(CAM, [[50.0, 40.0], [50.0, 40.0], [80.0, 40.0]], [5.0, 12.0, 12.0])

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import itertools
 import math
 from typing import Any
@@ -10,8 +11,9 @@ import numpy as np
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from semfuse_cli.fusion import CloudFusionConfig, foreground_limits
+from semfuse_cli.fusion import CloudFusionConfig, ImageFusionConfig, foreground_limits
 from semfuse_cli.fusion.foreground import cluster_ranges, foreground_mask, in_ranges
+from semfuse_cli.fusion.image_detections import _keep_foreground
 
 PERSON = [5.0, 5.1, 5.2, 5.3]
 WALL = [10.0, 10.1, 10.2, 10.3, 10.4, 10.5]
@@ -131,3 +133,13 @@ def test_per_cluster_fuses_small_boxes_whole_and_ignores_nan() -> None:
     ranges = cluster_ranges(depth, group, 1, _cfg(cluster_rule="per_cluster", quantile=1.0))
     assert ranges[0] is not None and ranges[0].tolist() == [[1.0, 1.1], [8.0, 8.0]]
     assert in_ranges(depth, group, ranges).tolist() == [True, False, True, True]
+
+
+def test_the_image_path_takes_the_rule_on_its_sampled_depths() -> None:
+    box = np.array(PERSON + WALL + [np.nan])  # the last pixel has no depth
+    cfg = ImageFusionConfig(cluster_gap_rel=0.0, cluster_min_points=1)
+    paper_cfg = dataclasses.replace(cfg, cluster_rule="per_cluster")
+    nearest = _keep_foreground([np.arange(11)], [box], cfg)[0].tolist()
+    paper = _keep_foreground([np.arange(11)], [box], paper_cfg)[0].tolist()
+    assert nearest == [True] * 4 + [False] * 7
+    assert paper == [True, False, False, False, True, True] + [False] * 5
