@@ -6,12 +6,13 @@ into the thermal camera (``t_thermal_rgb``, Eq. 1 between the cameras) and proje
 falls inside the box or not, and its Gaussian weight is the box's at that thermal
 position (paper: "the RGB-D depth enables projection from RGB to thermal image"). Pixels
 without depth get no thermal evidence. Projecting all 407k pixels through the thermal lens
-each frame would cost ~40 ms, so a coarse grid (every ``stride``-th pixel) finds the RGB
-region of each box first and only that region is mapped exactly. The grid itself goes
-through OpenCV in float32 (:class:`.warp.RayProjector`, the thermal lens tabulated; under
-0.001 px from the exact model, against a margin of a grid step) when every box lies on the
-lens table, else through the exact model; a region may then differ by a grid step at its
-edge, the pixels in the box and their weights do not (tested against the exact grid).
+each frame would cost more than the rest of the image fusion, so a coarse grid (every
+``stride``-th pixel) finds the RGB region of each box first and only that region is mapped
+exactly. The grid itself goes through OpenCV in float32 (:class:`.warp.RayProjector`, the
+thermal lens tabulated; under 0.001 px from the exact model, against a margin of a grid
+step) when every box lies on the lens table, else through the exact model; a region may
+then differ by a grid step at its edge, the pixels in the box and their weights do not
+(tested against the exact grid).
 
 Both kinds of box keep only their depth foreground (:mod:`.foreground`, on the depth image)
 when clustering is on; a box with too few depth pixels is fused whole.
@@ -28,7 +29,7 @@ from numpy.typing import NDArray
 
 from semfuse_cli.fusion.config import ImageFusionConfig
 from semfuse_cli.fusion.detections import Boxes, compact_votes, gaussian_weights
-from semfuse_cli.fusion.foreground import foreground_limits
+from semfuse_cli.fusion.foreground import cluster_ranges, foreground_limits, in_ranges
 from semfuse_cli.fusion.warp import RayProjector
 from semfuse_cli.geometry import CameraModel
 
@@ -56,9 +57,17 @@ def _keep_foreground(
         picked = finite[::step]
         samples.append(picked)
         groups.append(np.full(picked.size, k, dtype=np.intp))
+    sampled = np.concatenate(samples) if samples else np.zeros(0)
+    grouped = np.concatenate(groups) if groups else np.zeros(0, dtype=np.intp)
+    if cfg.cluster_rule == "per_cluster":
+        ranges = cluster_ranges(sampled, grouped, len(depth_lists), cfg)
+        return [
+            in_ranges(depth, np.zeros(depth.size, dtype=np.intp), [box_ranges])
+            for depth, box_ranges in zip(depth_lists, ranges, strict=True)
+        ]
     limits = foreground_limits(
-        np.concatenate(samples) if samples else np.zeros(0),
-        np.concatenate(groups) if groups else np.zeros(0, dtype=np.intp),
+        sampled,
+        grouped,
         len(depth_lists),
         quantile=cfg.quantile,
         gap_m=cfg.cluster_gap_m,
