@@ -26,7 +26,7 @@ from semfuse_cli.fusion._scores import argmax_labels, labels_and_entropy
 from semfuse_cli.fusion.config import CloudFusionConfig
 from semfuse_cli.fusion.detections import combine_votes, points_in_boxes, validated_boxes
 from semfuse_cli.fusion.errors import FusionInputError
-from semfuse_cli.fusion.foreground import foreground_limits
+from semfuse_cli.fusion.foreground import foreground_mask
 from semfuse_cli.fusion.records import CameraHits, CameraObservation, FusedCloud, Modality
 from semfuse_cli.fusion.visibility import depth_image_visible, frustum_candidates, frustum_tangents
 from semfuse_cli.geometry import (
@@ -221,17 +221,7 @@ def _detection_pairs(
         return empty, empty, np.zeros(0)
     point, box, weight = points_in_boxes(hits.uv, boxes)
     if cfg.use_clustering:
-        depth = hits.depth[point]
-        limits = foreground_limits(
-            depth,
-            box,
-            len(boxes),
-            quantile=cfg.quantile,
-            gap_m=cfg.cluster_gap_m,
-            gap_rel=cfg.cluster_gap_rel,
-            min_points=cfg.cluster_min_points,
-        )
-        keep = depth <= limits[box]
+        keep = foreground_mask(hits.depth[point], box, len(boxes), cfg)
         point, box, weight = point[keep], box[keep], weight[keep]
     return hits.visible[point], boxes.class_ids[box], weight
 

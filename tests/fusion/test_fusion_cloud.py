@@ -116,11 +116,6 @@ def test_clustering_keeps_the_wall_behind_a_person_unpainted() -> None:
     assert (off.labels[n_person:] == PERSON).sum() == 24  # the paper's Fig. 7 (b)
 
 
-@pytest.mark.xfail(
-    strict=True,
-    reason="the cloud path applies fusion.cloud.cluster_rule once fusion/cloud.py calls "
-    "foreground.foreground_mask (issue 22, the lead's file); the image path does already",
-)
 def test_the_paper_rule_paints_each_clusters_nearest_quarter() -> None:
     # The wall recedes from 10.0 to 11.15 m (one cluster): the literal rule keeps its own
     # nearest floor(0.25 * 23) + 1 = 6 points, the default keeps none of it.
