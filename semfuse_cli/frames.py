@@ -85,10 +85,6 @@ class LidarScan:
     def num_valid(self) -> int:
         return int(np.count_nonzero(self.valid))
 
-    @property
-    def is_organized(self) -> bool:
-        return self.shape is not None
-
     def subset(self, index: NDArray[np.integer], *, fields: bool = True) -> LidarScan:
         """The points ``index`` (e.g. ``np.flatnonzero(valid)``) as an unorganized scan.
 

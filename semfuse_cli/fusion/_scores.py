@@ -35,14 +35,6 @@ def to_planes(scores: NDArray[np.float32]) -> F32:
     return np.asarray(cv2.transpose(np.ascontiguousarray(scores, dtype=np.float32)), np.float32)
 
 
-def from_planes(planes: F32) -> F32:
-    """``(C, M)`` class planes back to ``(M, C)`` scores (a copy)."""
-    c, m = planes.shape
-    if m == 0:
-        return np.zeros((0, c), dtype=np.float32)
-    return np.asarray(cv2.transpose(np.ascontiguousarray(planes)), np.float32)
-
-
 def argmax_planes(planes: F32, out: NDArray[np.uint8] | None = None) -> NDArray[np.uint8]:
     """``(M,) uint8`` index of the largest plane per column; the first one wins ties.
 
@@ -86,15 +78,6 @@ def plane_sum(planes: F32) -> F32:
         return np.zeros(0, dtype=np.float32)
     total = np.asarray(cv2.reduce(planes, 0, cv2.REDUCE_SUM, dtype=cv2.CV_32F), np.float32)
     return total.reshape(-1)
-
-
-def normalize_planes(planes: F32) -> None:
-    """Scale every column to sum one, in place (all-zero columns stay zero)."""
-    total = plane_sum(planes)
-    inverse = np.divide(1.0, total, out=np.zeros_like(total), where=total > 0.0)[None, :]
-    for k in range(planes.shape[0]):
-        row = planes[k : k + 1]
-        cv2.multiply(row, inverse, dst=row)
 
 
 def entropy_planes(planes: F32, work: F32 | None = None) -> F32:

@@ -22,7 +22,6 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-import cv2
 import numpy as np
 from numpy.typing import NDArray
 
@@ -155,32 +154,6 @@ class DetectionVotes:
         w = self.weight[:, None].astype(np.float32)
         mixed = (1.0 - w) * scores[self.targets] + w * self.c_det.astype(np.float32)
         scores[self.targets] = mixed
-
-    def apply_planes(self, planes: NDArray[np.float32]) -> None:
-        """The same for ``(C, M)`` class planes, in place.
-
-        Dense over the span of the targets, one OpenCV call per class: ``(1 - W)`` is 1
-        between the targets, and only the classes the boxes vote for get ``W c_det``.
-        """
-        if self.targets.size == 0:
-            return
-        lo, hi = int(self.targets[0]), int(self.targets[-1]) + 1
-        at = self.targets - lo
-        w = self.weight.astype(np.float32)
-        keep = np.ones((1, hi - lo), dtype=np.float32)
-        keep[0, at] = np.float32(1.0) - w
-        for k in range(planes.shape[0]):
-            row = planes[k : k + 1, lo:hi]
-            cv2.multiply(row, keep, dst=row)
-        add = np.empty((1, hi - lo), dtype=np.float32)
-        voted = self.classes
-        if voted is None:
-            voted = np.flatnonzero(np.any(self.c_det != 0.0, axis=0))
-        for k in voted.tolist():
-            add.fill(0.0)
-            add[0, at] = w * self.c_det[:, k].astype(np.float32)
-            row = planes[k : k + 1, lo:hi]
-            cv2.add(row, add, dst=row)
 
 
 def compact_votes(

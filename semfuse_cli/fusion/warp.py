@@ -322,28 +322,6 @@ class PixelWarper:
         )
         return Correspondence(map_x, map_y, valid)
 
-    @staticmethod
-    def warp(values: F32, corr: Correspondence, base: F32, rows: slice | None = None) -> F32:
-        """``values`` of the previous frame at the current pixels; ``base`` where unmatched.
-
-        ``values`` and ``base`` are ``(H, W)`` or ``(H, W, C)`` float32; bilinear (edge
-        pixels repeated beyond the outermost centres). With ``rows``, only that band of
-        current rows is produced (``(rows, W[, C])``).
-        """
-        band = slice(None) if rows is None else rows
-        src = np.ascontiguousarray(values, dtype=np.float32)
-        map_x, map_y, valid = corr.map_x[band], corr.map_y[band], corr.valid[band]
-        out = np.asarray(
-            cv2.remap(src, map_x, map_y, cv2.INTER_LINEAR, borderMode=cv2.BORDER_REPLICATE),
-            dtype=np.float32,
-        ).reshape(valid.shape + src.shape[2:])
-        # Unmatched pixels are usually few: copying just them beats copying the whole base.
-        miss = np.flatnonzero(~valid)
-        if miss.size:
-            flat = np.asarray(base, dtype=np.float32)[band].reshape(valid.size, -1)
-            out.reshape(valid.size, -1)[miss] = flat[miss]
-        return out
-
 
 def relative_pose(
     t_world_prev: NDArray[np.float64], t_world_cur: NDArray[np.float64]

@@ -239,11 +239,6 @@ class Trajectory:
             config=TrajectoryConfig(interpolation="linear", max_gap_ns=0),
         )
 
-    @property
-    def is_constant(self) -> bool:
-        """True for a static rig's trajectory (:meth:`constant`)."""
-        return self._stamps.size == 2 and int(self._stamps[-1]) == _STATIC_SPAN_NS
-
     def _name(self) -> str:
         return f"{self.frame_id or '?'}->{self.child_frame_id or '?'}"
 

@@ -7,7 +7,6 @@ from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
-from numpy.typing import NDArray
 
 from semfuse_cli.sim.classes import class_ids
 from semfuse_cli.sim.materials import material_id
@@ -333,9 +332,3 @@ def traffic_cone() -> list[Piece]:
             frustum(0.18, 0.03, 0.7, 8), ids.other_object, material_id("plastic"), (0.8, 0.25, 0.02)
         )
     ]
-
-
-def footprint_radius(pieces: Sequence[Piece]) -> float:
-    """Horizontal radius of an object (for spacing placements)."""
-    verts: NDArray[np.float64] = np.concatenate([p.part.vertices for p in pieces])
-    return float(np.max(np.hypot(verts[:, 0], verts[:, 1])))

@@ -1,4 +1,4 @@
-"""The fast paths: the motion-slack cull is a superset, votes on planes equal Eq. 3."""
+"""The fast paths: the motion-slack cull is a superset, combined votes equal Eq. 3."""
 
 from __future__ import annotations
 
@@ -29,7 +29,7 @@ def test_swept_cull_keeps_every_point_that_moves_into_the_cone() -> None:
     )
 
 
-def test_votes_on_planes_are_eq3_by_hand() -> None:
+def test_combined_votes_are_eq3_by_hand() -> None:
     # Pixel 1: one person box (w 0.5); pixel 2: person 0.5 and car 0.25 -> W = 1 - 0.5*0.75.
     votes = combine_votes(
         np.array([1, 2, 2]),
@@ -38,14 +38,11 @@ def test_votes_on_planes_are_eq3_by_hand() -> None:
         num_targets=4,
         num_classes=3,
     )
-    planes = np.full((3, 4), 1.0 / 3.0, np.float32)
-    votes.apply_planes(planes)
     w2 = 1.0 - 0.5 * 0.75
     expected = np.full((3, 4), 1.0 / 3.0)
     expected[:, 1] = [0.5 / 3 + 0.5, 0.5 / 3, 0.5 / 3]
     c_det = np.array([0.5, 0.0, 0.25]) / 0.75
     expected[:, 2] = (1 - w2) / 3 + w2 * c_det
-    np.testing.assert_allclose(planes, expected, atol=1e-6)
     scores = np.full((4, 3), 1.0 / 3.0, np.float32)
     votes.apply(scores)
     np.testing.assert_allclose(scores, expected.T, atol=1e-6)

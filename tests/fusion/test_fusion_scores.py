@@ -14,10 +14,8 @@ from semfuse_cli.fusion._scores import (
     CHUNK,
     argmax_planes,
     entropy_planes,
-    from_planes,
     image_entropy,
     labels_and_entropy,
-    normalize_planes,
     plane_labels,
     to_planes,
 )
@@ -81,13 +79,9 @@ def test_image_entropy_reads_planes_and_interleaved_scores_alike() -> None:
 def test_argmax_matches_numpy_including_ties(scores: np.ndarray) -> None:
     planes = to_planes(scores)
     assert argmax_planes(planes).tolist() == scores.argmax(axis=1).tolist()
-    np.testing.assert_array_equal(from_planes(planes), scores)
 
 
-def test_normalize_planes() -> None:
-    planes = np.array([[1.0, 0.0, 2.0], [3.0, 0.0, 2.0]], dtype=np.float32)
-    normalize_planes(planes)
-    np.testing.assert_allclose(planes, [[0.25, 0.0, 0.5], [0.75, 0.0, 0.5]])
+def test_entropy_of_an_empty_column_is_zero() -> None:
     assert entropy_planes(np.zeros((1, 3), np.float32)).tolist() == [0.0, 0.0, 0.0]
 
 

@@ -81,17 +81,6 @@ def test_missing_depth_is_warped_at_infinity() -> None:
     assert not off.correspondence(sky, np.eye(4), sky).valid.any()
 
 
-def test_warp_samples_previous_values_and_keeps_base_elsewhere() -> None:
-    w = PixelWarper(CAM)
-    v, u = np.mgrid[0:80, 0:100].astype(np.float32)
-    prev_values = np.stack([u, v], axis=-1)
-    corr = w.correspondence(plane(5.0), shift(0.2), plane(5.0))
-    base = np.full((80, 100, 2), -7.0, dtype=np.float32)
-    out = PixelWarper.warp(prev_values, corr, base)
-    np.testing.assert_allclose(out[10, :96, 0], np.arange(96) + 4.0, atol=0.05)
-    np.testing.assert_array_equal(out[10, 96:], -7.0)
-
-
 def distorted() -> CameraModel:
     k = np.array([[425.0, 0.0, 424.0], [0.0, 425.0, 240.0], [0.0, 0.0, 1.0]])
     d = np.array([-0.055, 0.065, 0.0005, -0.0004, -0.021])
