@@ -18,6 +18,7 @@ import torch.nn.functional as F  # noqa: N812
 from numpy.typing import NDArray
 
 from semfuse_cli.frames import LidarScan
+from semfuse_cli.geometry.range_image import build_range_image
 from semfuse_cli.models import load_lidar_segmentation_model
 from semfuse_cli.models.lidar_input import (
     ChannelStatisticsAccumulator,
@@ -25,7 +26,6 @@ from semfuse_cli.models.lidar_input import (
     channel_stack,
 )
 from semfuse_cli.models.manifest import LIDAR_CHANNELS
-from semfuse_cli.models.range_image import build_range_image
 from semfuse_cli.taxonomy import load_taxonomy
 from training.common import batches, export_onnx, fit, median_ms
 from training.metrics import confusion, iou_from_confusion

@@ -50,13 +50,13 @@ from semfuse_cli.adaptation.runs import (
 )
 from semfuse_cli.evaluation import AnnotatedMap
 from semfuse_cli.frames import LidarScan
+from semfuse_cli.geometry.range_image import RangeImage, build_range_image
 from semfuse_cli.models.lidar_input import (
     ChannelStatistics,
     ChannelStatisticsAccumulator,
     channel_stack,
 )
 from semfuse_cli.models.manifest import LIDAR_CHANNELS
-from semfuse_cli.models.range_image import RangeImage, build_range_image
 
 #: Called as (what, done, total): "votes" and "images" per run.
 Progress = Callable[[str, int, int], None]

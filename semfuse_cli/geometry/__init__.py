@@ -10,7 +10,6 @@ from semfuse_cli.geometry.config import (
     ExtrinsicOverride,
     GeometryConfig,
     ProjectionConfig,
-    RangeImageConfig,
     TfConfig,
     TrajectoryConfig,
 )
@@ -20,7 +19,6 @@ from semfuse_cli.geometry.errors import (
     ExtrapolationError,
     FrameLookupError,
     GeometryError,
-    RangeImageError,
     TrajectoryError,
     TrajectoryGapError,
 )
@@ -73,8 +71,6 @@ __all__ = [
     "Projection",
     "ProjectionConfig",
     "RangeImage",
-    "RangeImageConfig",
-    "RangeImageError",
     "TfConfig",
     "TfTree",
     "TimeGap",

@@ -228,50 +228,13 @@ class ProjectionConfig:
 
 
 @dataclass(frozen=True, slots=True)
-class RangeImageConfig:
-    """Range-image layout for LiDAR segmentation (paper Sec. III-B: 128x1024 -> 64x512).
-
-    Attributes:
-        row_step, col_step: subsampling of an organized scan (every ``step``-th row/column).
-        height, width: size of the image computed from beam angles for unorganized scans.
-        fov_up_deg, fov_down_deg: vertical field of view for unorganized scans; ``None``
-            takes it from the scan's own elevation range.
-    """
-
-    SECTION: ClassVar[str] = "geometry.range_image"
-    row_step: int = 2
-    col_step: int = 2
-    height: int = 64
-    width: int = 512
-    fov_up_deg: float | None = None
-    fov_down_deg: float | None = None
-
-    def __post_init__(self) -> None:
-        s = self.SECTION
-        for name in ("row_step", "col_step", "height", "width"):
-            check_int(s, name, getattr(self, name), 1)
-        up, down = self.fov_up_deg, self.fov_down_deg
-        if (up is None) != (down is None):
-            raise ConfigError(f"{s}.fov_up_deg and fov_down_deg must be given together.")
-        if up is not None and down is not None:
-            up_f = check_float(s, "fov_up_deg", up)
-            down_f = check_float(s, "fov_down_deg", down)
-            if not -90.0 <= down_f < up_f <= 90.0:
-                raise ConfigError(
-                    f"{s}.fov_up_deg ({up_f}) must be above fov_down_deg ({down_f}), "
-                    "both within [-90, 90] degrees."
-                )
-
-
-@dataclass(frozen=True, slots=True)
 class GeometryConfig:
-    """The ``geometry`` section: trajectory, TF, projection and range-image settings."""
+    """The ``geometry`` section: trajectory, TF and projection settings."""
 
     SECTION: ClassVar[str] = "geometry"
     trajectory: TrajectoryConfig = field(default_factory=TrajectoryConfig)
     tf: TfConfig = field(default_factory=TfConfig)
     projection: ProjectionConfig = field(default_factory=ProjectionConfig)
-    range_image: RangeImageConfig = field(default_factory=RangeImageConfig)
 
     @classmethod
     def from_dict(cls, data: Mapping[str, Any] | None) -> GeometryConfig:
@@ -284,7 +247,6 @@ class GeometryConfig:
             "trajectory": TrajectoryConfig,
             "tf": TfConfig,
             "projection": ProjectionConfig,
-            "range_image": RangeImageConfig,
         }
         unknown = sorted(set(data) - set(sections))
         if unknown:
@@ -319,8 +281,5 @@ class GeometryConfig:
             },
             "projection": {
                 f.name: getattr(self.projection, f.name) for f in fields(self.projection)
-            },
-            "range_image": {
-                f.name: getattr(self.range_image, f.name) for f in fields(self.range_image)
             },
         }

@@ -30,7 +30,3 @@ class FrameLookupError(GeometryError):
 
 class CameraModelError(GeometryError):
     """A camera calibration cannot be used (unknown distortion model, bad intrinsics)."""
-
-
-class RangeImageError(GeometryError):
-    """A LiDAR scan cannot be turned into a range image."""

@@ -1,25 +1,33 @@
-"""Range images of LiDAR scans for projection-based segmentation (paper Sec. III-B).
+"""LiDAR scans as the range images projection-based networks (SalsaNext, RangeNet++) read.
 
-An organized scan keeps its driver layout: every ``row_step``-th beam and every
-``col_step``-th column (the paper turns the OS0-128's 128x1024 into 64x512). An unorganized
-scan is projected by beam angles as in RangeNet++/SalsaNext: the row from the elevation
-within the vertical field of view, the column from the azimuth (column 0 looks backwards,
-the centre column along +x), and the nearest point wins a pixel.
+Two constructions (:func:`build_range_image` picks one):
 
-Both keep the map between points and pixels in both directions, so per-pixel predictions go
-back to every point (also the ones subsampling dropped: they take their cell's prediction).
+* **Organized scans** ``(H, W)`` whose size is a multiple of the network input ``(h, w)``
+  are subsampled by taking every ``H / h``-th row and ``W / w``-th column (the paper's 2x
+  subsampling of the OS0-128: 128 x 1024 -> 64 x 512). Scan point ``(r, c)`` sits at the
+  continuous image position ``(r * h / H, c * w / W)``.
+* **Unorganized scans** (or organized ones of another size) are projected spherically as in
+  RangeNet++: column ``u = (1 - atan2(y, x) / pi) / 2 * w`` (azimuth), row from the beam
+  index when the scan has a ``ring`` field (``v = (rank + 1/2) * h / R`` for ``R`` beams,
+  beams ordered top to bottom by their mean elevation) or else from the elevation,
+  ``v = (fov_up - pitch) / (fov_up - fov_down) * h``. A pixel holds the closest point that
+  falls into it; the others are kept for back-projection.
+
+Positions are continuous with pixel centres at integers (``point_row``, ``point_col``), so
+back-projection (``lidar_input.backproject_scores``) can look at the pixels around every
+point, including those the subsampling or a closer point displaced.
 """
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
 
 from semfuse_cli.frames import LidarScan
-from semfuse_cli.geometry.config import RangeImageConfig
-from semfuse_cli.geometry.errors import RangeImageError
 
 
 def point_ranges(xyz: NDArray[np.floating]) -> NDArray[np.floating]:
@@ -35,115 +43,170 @@ def point_ranges(xyz: NDArray[np.floating]) -> NDArray[np.floating]:
 
 @dataclass(frozen=True, slots=True, eq=False)
 class RangeImage:
-    """A LiDAR scan as an ``(h, w)`` image.
+    """A scan on an ``h x w`` grid.
 
     Attributes:
-        range: ``(h, w) float32`` distance from the sensor origin in metres, 0 where empty.
-        xyz: ``(h, w, 3) float32`` point coordinates, 0 where empty.
-        intensity: ``(h, w) float32``, 0 where empty.
-        mask: ``(h, w) bool``, True where a point fills the pixel.
-        pixel_point: ``(h, w) int64`` index of the scan point in each pixel, -1 where empty.
-        point_pixel: ``(N,) int64`` flat pixel index (``row * w + col``) of the cell each
-            scan point falls in, -1 for invalid points.
+        range: ``(h, w) float32`` metres, 0 in empty pixels.
+        xyz: ``(h, w, 3) float32`` sensor-frame coordinates, 0 in empty pixels.
+        intensity: ``(h, w) float32``, 0 in empty pixels.
+        valid: ``(h, w) bool``, True where a point landed.
+        point_index: ``(h, w) int64`` index of that point in the scan, -1 where empty.
+        point_row: ``(N,) float32`` continuous row of every scan point (pixel centres at
+            integers), NaN for invalid points.
+        point_col: ``(N,) float32`` continuous column, NaN for invalid points.
+        point_range: ``(N,) float32`` range of every scan point (0 for invalid ones).
+        wraps: True when the columns cover 360 degrees, so column ``w`` is column 0.
     """
 
     range: NDArray[np.float32]
     xyz: NDArray[np.float32]
     intensity: NDArray[np.float32]
-    mask: NDArray[np.bool_]
-    pixel_point: NDArray[np.int64]
-    point_pixel: NDArray[np.int64]
+    valid: NDArray[np.bool_]
+    point_index: NDArray[np.int64]
+    point_row: NDArray[np.float32]
+    point_col: NDArray[np.float32]
+    point_range: NDArray[np.float32]
+    wraps: bool = True
 
     @property
-    def shape(self) -> tuple[int, int]:
-        return (int(self.range.shape[0]), int(self.range.shape[1]))
+    def height(self) -> int:
+        return int(self.range.shape[0])
 
-    def to_points(self, values: NDArray[np.generic], fill: float = 0.0) -> NDArray[np.generic]:
-        """Per-pixel ``values (h, w, ...)`` gathered back to every scan point ``(N, ...)``.
+    @property
+    def width(self) -> int:
+        return int(self.range.shape[1])
 
-        Invalid points (``point_pixel == -1``) get ``fill``.
-        """
-        if values.shape[:2] != self.shape:
-            raise RangeImageError(
-                f"values of shape {values.shape} do not match the range image {self.shape}."
-            )
-        flat = values.reshape(self.shape[0] * self.shape[1], *values.shape[2:])
-        out = flat[np.maximum(self.point_pixel, 0)]
-        out[self.point_pixel < 0] = fill
-        return out
+    @property
+    def num_points(self) -> int:
+        return int(self.point_row.shape[0])
 
 
-def build_range_image(scan: LidarScan, config: RangeImageConfig | None = None) -> RangeImage:
-    """The scan's range image: organized layout when it has one, beam angles otherwise.
-
-    Raises:
-        RangeImageError: an organized shape that does not match the point count.
-    """
-    cfg = config or RangeImageConfig()
-    if scan.shape is not None:
-        rows, cols = scan.shape
-        if rows * cols != scan.num_points:
-            raise RangeImageError(
-                f"scan {scan.frame_id!r} at {scan.stamp_ns} ns says it is organized {rows}x{cols}"
-                f" but has {scan.num_points} points; the log decoder got the layout wrong."
-            )
-        return _organized(scan, rows, cols, cfg)
-    return _by_beam_angles(scan, cfg)
-
-
-def _fill(
-    scan: LidarScan, pixel_point: NDArray[np.int64], point_pixel: NDArray[np.int64]
+def build_range_image(
+    scan: LidarScan,
+    height: int,
+    width: int,
+    fov_up_deg: float | None = None,
+    fov_down_deg: float | None = None,
 ) -> RangeImage:
-    h, w = pixel_point.shape
-    mask = pixel_point >= 0
-    src = pixel_point[mask]
-    xyz = np.zeros((h, w, 3), dtype=np.float32)
-    xyz[mask] = scan.xyz[src]
-    intensity = np.zeros((h, w), dtype=np.float32)
-    intensity[mask] = scan.intensity[src]
-    rng = point_ranges(xyz).astype(np.float32, copy=False)
-    return RangeImage(rng, xyz, intensity, mask, pixel_point, point_pixel)
+    """The ``height x width`` range image of a scan (see the module doc for the rules).
+
+    Args:
+        scan: the scan; invalid points keep their slot but are not placed.
+        height: rows of the network input.
+        width: columns of the network input.
+        fov_up_deg: top of the vertical field of view for elevation binning (unorganized
+            scans without ``ring``); None uses the scan's highest point.
+        fov_down_deg: bottom of it; None uses the scan's lowest point.
+    """
+    if scan.shape is not None and scan.shape[0] % height == 0 and scan.shape[1] % width == 0:
+        return _subsample_organized(scan, height, width)
+    return _project(scan, height, width, fov_up_deg, fov_down_deg)
 
 
-def _organized(scan: LidarScan, rows: int, cols: int, cfg: RangeImageConfig) -> RangeImage:
-    rs, cs = cfg.row_step, cfg.col_step
-    w = -(-cols // cs)
-    grid = np.arange(rows * cols, dtype=np.int64).reshape(rows, cols)
-    pixel_point = grid[::rs, ::cs].copy()
-    valid = np.asarray(scan.valid, dtype=bool)
-    pixel_point[~valid[pixel_point]] = -1
-    r_idx, c_idx = np.divmod(np.arange(rows * cols, dtype=np.int64), cols)
-    point_pixel = (r_idx // rs) * w + c_idx // cs
-    point_pixel[~valid] = -1
-    return _fill(scan, pixel_point, point_pixel)
+@dataclass(frozen=True, slots=True, eq=False)
+class _ScanPoints:
+    """``ok (N,) bool``: valid with a finite, positive range; ``rng (N,) float32``: range,
+    0 where not ok."""
+
+    ok: NDArray[np.bool_]
+    rng: NDArray[np.float32]
+
+    @classmethod
+    def of(cls, scan: LidarScan) -> _ScanPoints:
+        rng = point_ranges(scan.xyz).astype(np.float32, copy=False)
+        ok = scan.valid & np.isfinite(rng) & (rng > 0)
+        return cls(ok, np.where(ok, rng, np.float32(0.0)).astype(np.float32))
 
 
-def _by_beam_angles(scan: LidarScan, cfg: RangeImageConfig) -> RangeImage:
-    h, w = cfg.height, cfg.width
-    xyz = scan.xyz.astype(np.float64)
-    rng = point_ranges(xyz)
-    valid = np.asarray(scan.valid, dtype=bool) & (rng > 0.0) & np.isfinite(rng)
-    idx = np.flatnonzero(valid)
-    point_pixel = np.full(scan.num_points, -1, dtype=np.int64)
-    pixel_point = np.full((h, w), -1, dtype=np.int64)
-    if idx.size == 0:
-        return _fill(scan, pixel_point, point_pixel)
-    p, r = xyz[idx], rng[idx]
-    elevation = np.arcsin(np.clip(p[:, 2] / r, -1.0, 1.0))
-    azimuth = np.arctan2(p[:, 1], p[:, 0])
-    if cfg.fov_up_deg is not None and cfg.fov_down_deg is not None:
-        up, down = np.radians(cfg.fov_up_deg), np.radians(cfg.fov_down_deg)
+def _subsample_organized(scan: LidarScan, height: int, width: int) -> RangeImage:
+    assert scan.shape is not None
+    rows_full, cols_full = scan.shape
+    step_r, step_c = rows_full // height, cols_full // width
+    points = _ScanPoints.of(scan)
+    grid = np.arange(scan.num_points, dtype=np.int64).reshape(rows_full, cols_full)
+    kept = grid[::step_r, ::step_c]
+    point_row = np.repeat(np.arange(rows_full, dtype=np.float32) / step_r, cols_full)
+    point_col = np.tile(np.arange(cols_full, dtype=np.float32) / step_c, rows_full)
+    return _assemble(scan, points, np.where(points.ok[kept], kept, -1), point_row, point_col)
+
+
+def _assemble(
+    scan: LidarScan,
+    points: _ScanPoints,
+    point_index: NDArray[np.int64],
+    point_row: NDArray[np.floating[Any]],
+    point_col: NDArray[np.floating[Any]],
+) -> RangeImage:
+    """The range image whose pixels show ``point_index`` (-1 empty), with every scan
+    point's continuous position."""
+    ok, rng = points.ok, points.rng
+    xyz, reflect, ranges = scan.xyz, scan.intensity, rng
+    if scan.num_points == 0:  # an empty scan: one dummy point for the (empty) pixels to index
+        xyz = np.zeros((1, 3), np.float32)
+        reflect = ranges = np.zeros(1, np.float32)
+    valid = point_index >= 0
+    safe = np.where(valid, point_index, 0)
+    image_xyz = np.where(valid[..., None], xyz[safe], np.float32(0.0)).astype(np.float32)
+    intensity = np.where(valid, reflect[safe], np.float32(0.0)).astype(np.float32)
+    image_range = np.where(valid, ranges[safe], np.float32(0.0)).astype(np.float32)
+    nan = np.float32(np.nan)
+    return RangeImage(
+        range=image_range,
+        xyz=image_xyz,
+        intensity=intensity,
+        valid=valid,
+        point_index=point_index.astype(np.int64),
+        point_row=np.where(ok, point_row, nan).astype(np.float32),
+        point_col=np.where(ok, point_col, nan).astype(np.float32),
+        point_range=rng,
+    )
+
+
+def _beam_rows(
+    ring: NDArray[np.uint16], pitch: NDArray[np.float64], ok: NDArray[np.bool_], height: int
+) -> NDArray[np.float64]:
+    """Continuous image row ``v`` from beam indices, beams ordered top to bottom."""
+    beams = int(ring[ok].max()) + 1
+    counts = np.bincount(ring[ok], minlength=beams)
+    sums = np.bincount(ring[ok], weights=pitch[ok], minlength=beams)
+    present = counts > 0
+    mean_pitch = sums[present] / counts[present]
+    ids = np.flatnonzero(present)
+    # Drivers disagree on whether beam 0 is the top (Ouster) or the bottom (many Velodyne
+    # drivers); the sign of the pitch-vs-index slope tells which.
+    top_first = len(ids) < 2 or np.polyfit(ids, mean_pitch, 1)[0] <= 0
+    rank = ring.astype(np.float64) if top_first else (beams - 1 - ring.astype(np.float64))
+    return (rank + 0.5) * height / beams
+
+
+def _project(
+    scan: LidarScan, height: int, width: int, fov_up_deg: float | None, fov_down_deg: float | None
+) -> RangeImage:
+    points = _ScanPoints.of(scan)
+    ok, rng = points.ok, points.rng
+    if not ok.any():
+        nowhere = np.full(scan.num_points, np.nan, dtype=np.float32)
+        return _assemble(scan, points, np.full((height, width), -1, np.int64), nowhere, nowhere)
+    x, y, z = (scan.xyz[:, i].astype(np.float64) for i in range(3))
+    safe_range = np.where(ok, rng, 1.0).astype(np.float64)
+    pitch = np.arcsin(np.clip(z / safe_range, -1.0, 1.0))
+    u = 0.5 * (1.0 - np.arctan2(y, x) / math.pi) * width
+    if scan.ring is not None:
+        v = _beam_rows(scan.ring, pitch, ok, height)
     else:
-        up, down = float(elevation.max()), float(elevation.min())
-    span = max(up - down, 1e-9)
-    row = np.clip(np.floor((up - elevation) / span * h), 0, h - 1).astype(np.int64)
-    col = np.floor(0.5 * (1.0 - azimuth / np.pi) * w).astype(np.int64) % w
-    flat = row * w + col
-    point_pixel[idx] = flat
-    # Nearest point per pixel: sort by pixel, then range; take each pixel's first.
-    order = np.lexsort((r, flat))
-    sorted_flat = flat[order]
-    first = np.ones(order.size, dtype=bool)
-    first[1:] = sorted_flat[1:] != sorted_flat[:-1]
-    pixel_point.ravel()[sorted_flat[first]] = idx[order[first]]
-    return _fill(scan, pixel_point, point_pixel)
+        up = math.radians(fov_up_deg) if fov_up_deg is not None else float(pitch[ok].max())
+        down = math.radians(fov_down_deg) if fov_down_deg is not None else float(pitch[ok].min())
+        span = up - down if up > down else 1.0
+        v = (up - pitch) / span * height
+    cols = np.floor(u).astype(np.int64) % width
+    rows = np.clip(np.floor(v).astype(np.int64), 0, height - 1)
+    # The closest point wins a pixel: sort by (pixel, range) and keep each pixel's first.
+    candidates = np.flatnonzero(ok)
+    pixel = rows[candidates] * width + cols[candidates]
+    order = np.lexsort((rng[candidates], pixel))
+    pixel_sorted = pixel[order]
+    first = np.ones(order.shape[0], dtype=bool)
+    first[1:] = pixel_sorted[1:] != pixel_sorted[:-1]
+    index = np.full(height * width, -1, dtype=np.int64)
+    index[pixel_sorted[first]] = candidates[order[first]]
+    return _assemble(scan, points, index.reshape(height, width), v - 0.5, u - 0.5)

@@ -16,6 +16,7 @@ from __future__ import annotations
 
 from pathlib import Path
 
+from semfuse_cli.geometry.range_image import RangeImage, build_range_image
 from semfuse_cli.models.catalog import (
     BUNDLED_DIR,
     LatencyStats,
@@ -55,7 +56,6 @@ from semfuse_cli.models.model import (
     SegmentationModel,
     load_model,
 )
-from semfuse_cli.models.range_image import RangeImage, build_range_image
 from semfuse_cli.models.registry import BUILTIN_DECODERS
 from semfuse_cli.models.runtime import RuntimeConfig, TensorInfo
 from semfuse_cli.models.thermal import AgcParams, agc_to_uint8

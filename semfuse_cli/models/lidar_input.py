@@ -24,9 +24,9 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
+from semfuse_cli.geometry.range_image import RangeImage
 from semfuse_cli.models.errors import ModelError
 from semfuse_cli.models.manifest import LIDAR_CHANNELS
-from semfuse_cli.models.range_image import RangeImage
 
 
 @dataclass(frozen=True, slots=True)

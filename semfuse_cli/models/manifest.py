@@ -70,7 +70,7 @@ class ImageInputSpec:
 class LidarInputSpec:
     """How a LiDAR scan becomes the network input (``role`` lidar_segmentation).
 
-    The scan is projected to a ``height x width`` range image (see ``range_image.py``), its
+    The scan is projected to a ``height x width`` range image (see ``geometry/range_image.py``), its
     ``channels`` stacked and normalized as ``(value - mean) / std``; empty pixels are 0.
     ``adapt_normalization`` asks the pipeline to replace the mean/std of
     ``adapt_channels`` by the statistics of the log being processed (paper Sec. III-B).

@@ -20,6 +20,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from semfuse_cli.frames import Detections, ImageFrame, LidarScan
+from semfuse_cli.geometry.range_image import RangeImage, build_range_image
 from semfuse_cli.models._results import ResultCheck
 from semfuse_cli.models._segmentation_decoders import class_first_scores, segmentation_logits
 from semfuse_cli.models.decoding import (
@@ -42,7 +43,6 @@ from semfuse_cli.models.lidar_input import (
 from semfuse_cli.models.manifest import ImageInputSpec, LidarInputSpec, ModelManifest, load_manifest
 from semfuse_cli.models.nms import nms
 from semfuse_cli.models.preprocess import prepare_image
-from semfuse_cli.models.range_image import RangeImage, build_range_image
 from semfuse_cli.models.registry import describe_failure, is_user_decoder, resolve_decoder
 from semfuse_cli.models.reliability import Reliability
 from semfuse_cli.models.runtime import OnnxSession, RuntimeConfig, Session, TensorInfo

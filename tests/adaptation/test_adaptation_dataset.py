@@ -19,8 +19,8 @@ from semfuse_cli.adaptation.runs import (
     read_cloud,
 )
 from semfuse_cli.frames import LidarScan
+from semfuse_cli.geometry.range_image import build_range_image
 from semfuse_cli.models.lidar_input import channel_statistics
-from semfuse_cli.models.range_image import build_range_image
 
 
 def _organized(h: int, w: int) -> LidarScan:

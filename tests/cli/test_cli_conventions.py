@@ -34,8 +34,8 @@ CONFIG_KEY = re.compile(
 # Flags of other tools that messages tell the user to run.
 # pip install --force-reinstall av; git lfs pull --include FILE
 FOREIGN_FLAGS = {"--force-reinstall", "--include"}
-# GeometryConfig sections of the geometry library that `process` takes elsewhere (its
-# config loader says where: fusion.cloud, the LiDAR model's manifest).
+# Geometry sections that `process` takes elsewhere (its config loader says where:
+# fusion.cloud, the LiDAR model's manifest).
 LIBRARY_SECTIONS = {"geometry.projection", "geometry.range_image"}
 
 

@@ -12,7 +12,6 @@ from semfuse_cli.geometry import (
     ExtrinsicOverride,
     GeometryConfig,
     ProjectionConfig,
-    RangeImageConfig,
     TrajectoryConfig,
 )
 
@@ -21,7 +20,6 @@ def test_defaults_and_round_trip() -> None:
     cfg = GeometryConfig()
     assert cfg.trajectory.interpolation == "auto"
     assert cfg.trajectory.max_extrapolation_ns == 0
-    assert (cfg.range_image.row_step, cfg.range_image.col_step) == (2, 2)
     data = {
         "trajectory": {"interpolation": "linear", "max_extrapolation_ns": 5_000_000},
         "tf": {
@@ -56,9 +54,6 @@ def test_defaults_and_round_trip() -> None:
         ({"projection": {"min_depth_m": "near"}}, r"geometry\.projection\.min_depth_m"),
         ({"projection": {"min_depth_m": 5.0, "max_depth_m": 1.0}}, r"max_depth_m \(1\.0\)"),
         ({"projection": {"deskew": "yes"}}, r"geometry\.projection\.deskew must be true"),
-        ({"range_image": {"row_step": 0}}, r"geometry\.range_image\.row_step must be >= 1"),
-        ({"range_image": {"fov_up_deg": 10.0}}, r"must be given together"),
-        ({"range_image": {"fov_up_deg": -10.0, "fov_down_deg": 5.0}}, r"must be above"),
         ({"tf": {"extrinsics": [{"parent": "a"}]}}, r"geometry\.tf\.extrinsics"),
         ({"tf": {"extrinsics": ["a->b"]}}, r"entries must be mappings"),
         (
@@ -86,4 +81,3 @@ def test_direct_construction_validates() -> None:
         TrajectoryConfig(max_extrapolation_ns=True)
     with pytest.raises(ConfigError, match="non-empty frame id"):
         ExtrinsicOverride("", "b")
-    assert RangeImageConfig(fov_up_deg=2, fov_down_deg=-24.8).fov_up_deg == 2

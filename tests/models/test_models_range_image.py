@@ -12,7 +12,8 @@ from hypothesis import strategies as st
 from models_testdata import organized_scan, pixel_id_scores
 
 from semfuse_cli.frames import LidarScan
-from semfuse_cli.models import backproject_scores, build_range_image
+from semfuse_cli.geometry.range_image import build_range_image
+from semfuse_cli.models import backproject_scores
 from semfuse_cli.models.lidar_input import BackProjection
 
 REAL = Path(__file__).resolve().parents[2].parent / "shared" / "real"
