@@ -34,7 +34,7 @@ from numpy.typing import NDArray
 
 from semfuse_cli.adaptation.errors import AdaptationError
 from semfuse_cli.adaptation.pseudo_labels import IGNORE
-from semfuse_cli.evaluation._voxel_keys import pack, voxel_indices
+from semfuse_cli.mapping._keys import pack, voxel_indices_within
 
 DYNAMIC_CLASSES = (9, 10, 11, 12)  # person, bicycle, car, truck (mapping.dynamic_classes)
 
@@ -80,8 +80,9 @@ class VoxelVotes:
         self.dyn_stamps = np.zeros(0, np.int64)
 
     def _keys(self, xyz: NDArray[np.floating]) -> tuple[NDArray[np.int64], NDArray[np.bool_]]:
-        idx, ok = voxel_indices(xyz, self.config.voxel_size, np.zeros(3))
-        return pack(idx), ok
+        idx, ok = voxel_indices_within(xyz, self.config.voxel_size)
+        # The map's uint64 keys seen as int64: the vote tables need equality and one order.
+        return pack(idx).view(np.int64), ok
 
     def add(self, xyz: NDArray[np.floating], labels: NDArray[np.uint8], stamp_ns: int) -> None:
         """The pseudo-labels (``IGNORE`` skipped) of one cloud, cast at ``stamp_ns``."""

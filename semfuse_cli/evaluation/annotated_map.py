@@ -18,10 +18,10 @@ import numpy as np
 import yaml
 from numpy.typing import ArrayLike, NDArray
 
-from semfuse_cli.evaluation import _voxel_keys
 from semfuse_cli.evaluation.errors import EvaluationError, ply_errors
 from semfuse_cli.io.ply import read_ply, read_ply_header
 from semfuse_cli.io.strict_yaml import describe_yaml_error, load_yaml
+from semfuse_cli.mapping import _keys
 from semfuse_cli.taxonomy import Taxonomy, TaxonomyError, load_taxonomy
 
 #: Label-set name of maps that already hold fused ids (0..C-1, anything else is ignored).
@@ -49,7 +49,8 @@ class AnnotatedMap:
     """Labelled voxels of a ground-truth map, in fused ids.
 
     Attributes:
-        keys: ``(M,) int64`` packed voxel indices, sorted and unique.
+        keys: ``(M,) uint64`` packed voxel indices (the map's layout, ``mapping/_keys.py``),
+            sorted and unique.
         labels: ``(M,) uint8`` fused id per voxel (``unlabeled_id``: ignored voxel).
         voxel_size: voxel edge length in metres.
         origin: ``(3,) float64`` corner of voxel (0, 0, 0) in the map frame, metres.
@@ -61,7 +62,7 @@ class AnnotatedMap:
         voxel_size_source: ``"argument"``, ``"sidecar"`` or ``"ply_comment"``.
     """
 
-    keys: NDArray[np.int64]
+    keys: NDArray[np.uint64]
     labels: NDArray[np.uint8]
     voxel_size: float
     origin: NDArray[np.float64]
@@ -80,7 +81,7 @@ class AnnotatedMap:
     @property
     def indices(self) -> NDArray[np.int64]:
         """``(M, 3) int64`` voxel indices, in key order."""
-        return _voxel_keys.unpack(self.keys)
+        return _keys.unpack(self.keys).astype(np.int64)
 
     def class_voxel_counts(self) -> NDArray[np.int64]:
         """``(C,) int64`` voxels per fused class (ignored voxels are not counted)."""
@@ -99,8 +100,8 @@ class AnnotatedMap:
         points = np.asarray(xyz)
         if points.ndim != 2 or points.shape[1] != 3:
             raise EvaluationError(f"points must have shape (N, 3), got {points.shape}.")
-        idx, valid = _voxel_keys.voxel_indices(points, self.voxel_size, self.origin)
-        query = _voxel_keys.pack(idx)
+        idx, valid = _keys.voxel_indices_within(points, self.voxel_size, self.origin)
+        query = _keys.pack(idx)
         labels = np.full(points.shape[0], self.unlabeled_id, dtype=np.uint8)
         if self.num_voxels == 0:
             return VoxelLookup(labels=labels, inside=np.zeros(points.shape[0], dtype=bool))
@@ -154,23 +155,24 @@ def build_annotated_map(
     if corner.shape != (3,) or not np.all(np.isfinite(corner)):
         raise EvaluationError(f"{where}: voxel_origin must be 3 finite numbers, got {origin!r}.")
     fused = _fused_ids(ids, tax)
-    idx, valid = _voxel_keys.voxel_indices(xyz, size, corner)
+    idx, valid = _keys.voxel_indices_within(xyz, size, corner)
     if not np.all(valid):
         bad = int(np.count_nonzero(~valid))
         first = int(np.flatnonzero(~valid)[0])
         raise EvaluationError(
-            f"{where}: {bad} voxel positions are non-finite or beyond "
-            f"+-{_voxel_keys.OFFSET} voxels of the origin (first: vertex {first} at "
+            f"{where}: {bad} voxel positions are non-finite or outside voxels "
+            f"{_keys.INDEX_MIN.tolist()}..{_keys.INDEX_MAX.tolist()} of the origin "
+            f"(first: vertex {first} at "
             f"{xyz[first].tolist()}); fix the file or its voxel_origin."
         )
-    keys = _voxel_keys.pack(idx)
+    keys = _keys.pack(idx)
     order = np.argsort(keys, kind="stable")
     keys, fused = keys[order], fused[order]
     repeat = keys[1:] == keys[:-1]
     conflict = repeat & (fused[1:] != fused[:-1])
     if np.any(conflict):
         at = int(np.flatnonzero(conflict)[0])
-        cell = _voxel_keys.unpack(keys[at : at + 1])[0].tolist()
+        cell = _keys.unpack(keys[at : at + 1])[0].tolist()
         raise EvaluationError(
             f"{where}: {int(np.count_nonzero(conflict))} voxels hold several points with "
             f"different labels (first: voxel {cell}, labels {int(fused[at])} and "

@@ -150,13 +150,24 @@ def _pack_columns(idx: NDArray[np.int64]) -> NDArray[np.uint64]:
 
 
 def voxel_indices_within(
-    points: NDArray[np.floating], voxel_size: float
+    points: NDArray[np.floating],
+    voxel_size: float,
+    origin: NDArray[np.float64] | None = None,
 ) -> tuple[NDArray[np.int64], NDArray[np.bool_]]:
-    """Voxel indices ``(N, 3) int64`` and whether each fits the key ``(N,) bool``.
+    """Voxel indices ``floor((points - origin) / voxel_size)`` ``(N, 3) int64`` and whether
+    each fits the key ``(N,) bool``.
 
-    Non-finite or out-of-range points get index 0 and ``False``.
+    Computed in float64, so a float32 coordinate exactly on a boundary belongs to the voxel
+    above it, also for negative coordinates. ``origin``: the corner of voxel ``(0, 0, 0)``
+    (default the origin). Non-finite or out-of-range points get index 0 and ``False``.
     """
-    q = np.floor(np.divide(points, float(voxel_size), dtype=np.float64))
+    if origin is None:
+        q = np.floor(np.divide(points, float(voxel_size), dtype=np.float64))
+    else:
+        q = np.array(points, dtype=np.float64)  # a copy, worked on in place
+        q -= origin
+        q /= float(voxel_size)
+        np.floor(q, out=q)
     ok = np.all((q >= INDEX_MIN) & (q <= INDEX_MAX), axis=1)  # False for NaN too
     q[~ok] = 0.0
     return q.astype(np.int64), ok

@@ -85,11 +85,18 @@ def test_empty_map_has_everything_outside() -> None:
 
 @settings(max_examples=60, deadline=None)
 @given(
-    idx=st.lists(st.integers(-100_000, 100_000), min_size=3, max_size=3),
+    # x and y over millions of voxels; z within the 16 bits the map's keys give it.
+    idx=st.tuples(
+        st.integers(-3_000_000, 3_000_000),
+        st.integers(-3_000_000, 3_000_000),
+        st.integers(-32_000, 32_000),
+    ),
     frac=st.lists(st.floats(0.001, 0.999), min_size=3, max_size=3),
     size=st.sampled_from([0.05, 0.1, 0.25, 0.3, 2.0]),
 )
-def test_any_point_inside_a_voxel_finds_it(idx: list[int], frac: list[float], size: float) -> None:
+def test_any_point_inside_a_voxel_finds_it(
+    idx: tuple[int, int, int], frac: list[float], size: float
+) -> None:
     cell = np.array([idx])
     amap = build_annotated_map((cell + 0.5) * size, [OBJ], size)
     point = (cell + np.array(frac)) * size
@@ -97,6 +104,14 @@ def test_any_point_inside_a_voxel_finds_it(idx: list[int], frac: list[float], si
     got = amap.lookup(np.vstack([point, neighbour]))
     np.testing.assert_array_equal(got.inside, [True, False])
     assert int(got.labels[0]) == OBJ
+
+
+def test_positions_outside_the_key_range_are_an_error_and_points_there_outside() -> None:
+    with pytest.raises(EvaluationError, match=r"1 voxel positions are non-finite or outside"):
+        build_annotated_map([[0.1, 0.1, 9000.0]], [OBJ], 0.25)  # z voxel 36000 > 32767
+    amap = build_annotated_map([[0.1, 0.1, 8000.1]], [OBJ], 0.25)  # z voxel 32000
+    got = amap.lookup(np.array([[0.1, 0.1, 8000.1], [0.1, 0.1, 9000.0]]))
+    np.testing.assert_array_equal(got.inside, [True, False])
 
 
 # --- loading ----------------------------------------------------------------------------

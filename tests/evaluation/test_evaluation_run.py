@@ -353,7 +353,7 @@ def test_no_clouds_in_memory() -> None:
 
 def test_map_of_another_taxonomy() -> None:
     gt = AnnotatedMap(
-        keys=np.zeros(1, np.int64),
+        keys=np.zeros(1, np.uint64),
         labels=np.zeros(1, np.uint8),
         voxel_size=1.0,
         origin=np.zeros(3),
