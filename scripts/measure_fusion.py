@@ -32,6 +32,16 @@ import cv2
 import numpy as np
 from numpy.typing import NDArray
 
+from semfuse_cli.evaluation.fusion_measure import (
+    BEHIND_ANGLE_DEG,
+    BEHIND_MARGIN_M,
+    CloudFusionReport,
+    CloudSample,
+    ImageFusionReport,
+    ImageSample,
+    measure_cloud_fusion,
+    measure_image_fusion,
+)
 from semfuse_cli.frames import (
     CameraInfo,
     DepthFrame,
@@ -43,17 +53,10 @@ from semfuse_cli.frames import (
 from semfuse_cli.fusion import (
     CameraObservation,
     CloudFuser,
-    CloudFusionReport,
-    CloudSample,
     FusionConfig,
     ImageFuser,
-    ImageFusionReport,
     ImageRig,
-    ImageSample,
-    measure_cloud_fusion,
-    measure_image_fusion,
 )
-from semfuse_cli.fusion.measure import BEHIND_ANGLE_DEG, BEHIND_MARGIN_M
 from semfuse_cli.geometry import CameraModel, TfTree, Trajectory
 from semfuse_cli.logs import decode_message, depth_from_image, open_log
 from semfuse_cli.models import load_model

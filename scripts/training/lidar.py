@@ -17,6 +17,7 @@ import torch
 import torch.nn.functional as F  # noqa: N812
 from numpy.typing import NDArray
 
+from semfuse_cli.evaluation import ConfusionMatrix
 from semfuse_cli.frames import LidarScan
 from semfuse_cli.geometry.range_image import build_range_image
 from semfuse_cli.models import load_lidar_segmentation_model
@@ -28,7 +29,7 @@ from semfuse_cli.models.lidar_input import (
 from semfuse_cli.models.manifest import LIDAR_CHANNELS
 from semfuse_cli.taxonomy import load_taxonomy
 from training.common import batches, export_onnx, fit, median_ms
-from training.metrics import confusion, iou_from_confusion
+from training.metrics import held_out_iou
 from training.nets import LidarNet
 from training.segmentation import class_weights
 
@@ -157,11 +158,11 @@ def train_lidar_segmentation(
 def lidar_miou(model: Any, flight: dict[str, NDArray[Any]]) -> tuple[float, dict[str, float]]:
     """mIoU over every valid point of a flight's scans (back-projected scores)."""
     k = model.taxonomy.num_classes
-    cm = np.zeros((k, k), np.int64)
+    cm = ConfusionMatrix(k)
     for scan, labels in zip(scans(flight), flight["lidar_labels"], strict=True):
         pred = model.predict(scan).argmax(-1)
-        cm += confusion(pred[scan.valid], labels[scan.valid], k)
-    iou, miou = iou_from_confusion(cm)
+        cm.add(labels[scan.valid], pred[scan.valid])
+    iou, miou = held_out_iou(cm)
     return miou, {model.taxonomy.classes[i].name: float(v) for i, v in enumerate(iou)}
 
 

@@ -1,9 +1,11 @@
-"""Held-out metrics: confusion-matrix IoU and VOC-style average precision at IoU 0.5.
+"""Held-out metrics: IoU from the evaluation's confusion matrix, VOC-style average precision
+at IoU 0.5.
 
 Example::
 
-    cm = confusion(pred_labels, true_labels, 15)
-    iou, miou = iou_from_confusion(cm)
+    cm = ConfusionMatrix(15)
+    cm.add(true_labels.ravel(), pred_labels.ravel())
+    iou, miou = held_out_iou(cm)
 """
 
 from __future__ import annotations
@@ -11,20 +13,14 @@ from __future__ import annotations
 import numpy as np
 from numpy.typing import NDArray
 
-
-def confusion(pred: NDArray[np.integer], true: NDArray[np.integer], k: int) -> NDArray[np.int64]:
-    """``(k, k)`` counts, rows true, columns predicted; true labels >= k are ignored."""
-    p, t = pred.reshape(-1).astype(np.int64), true.reshape(-1).astype(np.int64)
-    keep = t < k
-    return np.bincount(t[keep] * k + p[keep], minlength=k * k).reshape(k, k)
+from semfuse_cli.evaluation import ConfusionMatrix
 
 
-def iou_from_confusion(cm: NDArray[np.int64]) -> tuple[NDArray[np.float64], float]:
-    """Per-class IoU (NaN for classes absent from the ground truth) and their mean."""
-    tp = np.diag(cm).astype(np.float64)
-    gt = cm.sum(1).astype(np.float64)
-    union = gt + cm.sum(0) - tp
-    iou = np.where(gt > 0, tp / np.maximum(union, 1), np.nan)
+def held_out_iou(cm: ConfusionMatrix) -> tuple[NDArray[np.float64], float]:
+    """Per-class IoU and their mean; NaN for classes absent from the held-out ground truth
+    (a class the model only predicts there has no score on that data)."""
+    present = cm.counts.sum(axis=1) > 0
+    iou: NDArray[np.float64] = np.where(present, cm.iou(), np.nan)
     return iou, float(np.nanmean(iou))
 
 

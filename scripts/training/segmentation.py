@@ -17,11 +17,12 @@ import torch
 import torch.nn.functional as F  # noqa: N812
 from numpy.typing import NDArray
 
+from semfuse_cli.evaluation import ConfusionMatrix
 from semfuse_cli.frames import ImageFrame
 from semfuse_cli.models import load_segmentation_model
 from semfuse_cli.taxonomy import load_taxonomy
 from training.common import batches, export_onnx, fit, median_ms
-from training.metrics import confusion, iou_from_confusion
+from training.metrics import held_out_iou
 from training.nets import SegNet
 
 WIDTH, HEIGHT = 320, 192
@@ -130,16 +131,16 @@ def evaluate_rgb_segmentation(manifest: Path, flight: dict[str, NDArray[Any]]) -
     """mIoU of the exported model (through semfuse's runtime) on a flight's frames."""
     model = load_segmentation_model(manifest)
     k = model.taxonomy.num_classes
-    cm = np.zeros((k, k), np.int64)
+    cm = ConfusionMatrix(k)
     frames = [ImageFrame(0, "camera", im, "rgb8", "rgb8") for im in flight["rgb"]]
     for frame, labels in zip(frames, flight["rgb_labels"], strict=True):
-        cm += confusion(model.predict(frame).argmax(-1), labels, k)
-    iou, miou = iou_from_confusion(cm)
+        cm.add(labels.ravel(), model.predict(frame).argmax(-1).ravel())
+    iou, miou = held_out_iou(cm)
     tensor = np.zeros((1, 3, HEIGHT, WIDTH), np.float32)
     return {
         "miou": miou,
         "iou": {model.taxonomy.classes[i].name: float(v) for i, v in enumerate(iou)},
-        "pixel_accuracy": float(np.trace(cm) / max(cm.sum(), 1)),
+        "pixel_accuracy": float(np.trace(cm.counts[:, :k]) / max(cm.total, 1)),
         "eval_frames": len(frames),
         "graph_ms": median_ms(lambda: model.run(tensor)),
         "predict_ms": median_ms(lambda: model.predict(frames[0])),

@@ -32,6 +32,37 @@ def confusion_codes(
     return np.where(counted, g * (num_classes + 1) + column, 0), counted
 
 
+def confusion_matrix(
+    predicted: NDArray[np.integer],
+    truth: NDArray[np.integer],
+    num_classes: int,
+    mask: NDArray[np.bool_] | None = None,
+) -> NDArray[np.int64]:
+    """``(C, C + 1) int64`` counts of (truth, prediction) of two label arrays of one shape.
+
+    Args:
+        predicted, truth: label arrays of one shape (any integer dtype, e.g. images).
+        num_classes: ``C``; truth outside ``0..C-1`` is ignored, a prediction outside it
+            counts in the no-prediction column.
+        mask: optional bool array of the same shape selecting what to count.
+    """
+    p = np.asarray(predicted).ravel()
+    t = np.asarray(truth).ravel()
+    if p.shape != t.shape:
+        raise EvaluationError(
+            f"predicted and ground-truth labels differ in size: {p.size} vs {t.size}."
+        )
+    codes, counted = confusion_codes(t, p, num_classes)
+    if mask is not None:
+        m = np.asarray(mask, dtype=bool).ravel()
+        if m.shape != t.shape:
+            raise EvaluationError(f"the mask has {m.size} entries, the labels {t.size}.")
+        counted &= m
+    cells = num_classes * (num_classes + 1)
+    counts = np.bincount(codes[counted], minlength=cells)
+    return counts.reshape(num_classes, num_classes + 1).astype(np.int64)
+
+
 def iou_from_counts(counts: ArrayLike) -> NDArray[np.float64]:
     """Per-class IoU of a ``(C, C+1)`` confusion matrix (rows ground truth).
 
@@ -123,9 +154,7 @@ class ConfusionMatrix:
             )
         if g.size and (g.dtype.kind not in "iu" or p.dtype.kind not in "iu"):
             raise EvaluationError(f"gt and pred must be integer ids, got {g.dtype} and {p.dtype}.")
-        codes, counted = confusion_codes(g, p, self._c)
-        cells = self._c * (self._c + 1)
-        self._counts += np.bincount(codes[counted], minlength=cells).reshape(self._counts.shape)
+        self._counts += confusion_matrix(p, g, self._c)
 
     def merge(self, other: ConfusionMatrix) -> None:
         """Add the counts of another matrix with the same number of classes."""

@@ -10,8 +10,12 @@ import math
 from collections.abc import Sequence
 
 import numpy as np
+from numpy.typing import NDArray
 
+from semfuse_cli.evaluation.config import PAPER_CLASSES
+from semfuse_cli.evaluation.confusion import mean_iou
 from semfuse_cli.evaluation.report import EvaluationReport, IoUScores, SourceResult, SubsetResult
+from semfuse_cli.taxonomy import Taxonomy
 
 #: Short column headers in the style of Table II ("Build.", "Veg.", ...).
 _SHORT = {
@@ -95,6 +99,26 @@ def _iou_table(
             ]
         )
     return _grid(header, rows, markdown)
+
+
+def table_ii(
+    rows: Sequence[tuple[str, NDArray[np.float64]]],
+    taxonomy: Taxonomy,
+    classes: Sequence[str] = PAPER_CLASSES,
+) -> str:
+    """A Markdown table in the layout of the paper's Table II (IoU in percent, one decimal).
+
+    ``rows`` are ``(method, iou (C,))``; Mean is over the shown ``classes``, skipping NaN
+    (a class absent from the data); absent classes show ``–``.
+    """
+    ids = [taxonomy.id_of(name) for name in classes]
+    head = "| Segmentation Method | " + " | ".join(_short(n) for n in classes) + " | Mean |"
+    lines = [head, "|---|" + "---:|" * (len(classes) + 1)]
+    for name, iou in rows:
+        values = [*(float(iou[i]) for i in ids), mean_iou(iou, ids)]
+        cells = ["–" if math.isnan(v) else f"{100.0 * v:.1f}" for v in values]
+        lines.append(f"| {name} | " + " | ".join(cells) + " |")
+    return "\n".join(lines)
 
 
 def _paper_ids(report: EvaluationReport) -> list[int]:

@@ -7,8 +7,9 @@
 * :class:`ImageFuser` fuses each RGB frame: the previous fused frame warped in with depth
   and pose and blended per class (Eq. 4), then RGB and (through depth) thermal detections
   (Eq. 5).
-* :mod:`.measure` holds the flight measurements (Table II layout, clustering and occlusion
-  ablations, flicker with and without smoothing). See ``docs/fusion.md``.
+
+The flight measurements (Table II layout, clustering and occlusion ablations, flicker with
+and without smoothing) are ``semfuse_cli.evaluation.fusion_measure``. See ``docs/fusion.md``.
 
 Example::
 
@@ -32,22 +33,6 @@ from semfuse_cli.fusion.detections import (
 from semfuse_cli.fusion.errors import FusionConfigError, FusionError, FusionInputError
 from semfuse_cli.fusion.foreground import foreground_limits
 from semfuse_cli.fusion.image import ImageFuser, ImageRig, class_alpha
-from semfuse_cli.fusion.measure import (
-    CloudFusionReport,
-    CloudSample,
-    ImageFusionReport,
-    ImageSample,
-    measure_cloud_fusion,
-    measure_image_fusion,
-)
-from semfuse_cli.fusion.metrics import (
-    TABLE_II_COLUMNS,
-    confusion_matrix,
-    flicker_counts,
-    iou_per_class,
-    same_point_mask,
-    table_ii,
-)
 from semfuse_cli.fusion.overlay import overlay_labels
 from semfuse_cli.fusion.records import (
     CameraObservation,
@@ -59,13 +44,10 @@ from semfuse_cli.fusion.records import (
 from semfuse_cli.fusion.warp import Correspondence, PixelWarper, clean_depth, relative_pose
 
 __all__ = [
-    "TABLE_II_COLUMNS",
     "Boxes",
     "CameraObservation",
     "CloudFuser",
     "CloudFusionConfig",
-    "CloudFusionReport",
-    "CloudSample",
     "Correspondence",
     "DetectionVotes",
     "FusedCloud",
@@ -76,28 +58,19 @@ __all__ = [
     "FusionInputError",
     "ImageFuser",
     "ImageFusionConfig",
-    "ImageFusionReport",
     "ImageObservation",
     "ImageRig",
-    "ImageSample",
     "Modality",
     "PixelWarper",
     "PointView",
     "class_alpha",
     "clean_depth",
     "combine_votes",
-    "confusion_matrix",
-    "flicker_counts",
     "foreground_limits",
     "fuse_points",
     "gaussian_weights",
-    "iou_per_class",
-    "measure_cloud_fusion",
-    "measure_image_fusion",
     "overlay_labels",
     "points_in_boxes",
     "relative_pose",
-    "same_point_mask",
-    "table_ii",
     "validated_boxes",
 ]

@@ -22,25 +22,26 @@ from fusion_scenes import (
     static_rig,
 )
 
+from semfuse_cli.evaluation import EvaluationError
+from semfuse_cli.evaluation.confusion import confusion_matrix, iou_from_counts
+from semfuse_cli.evaluation.fusion_measure import (
+    CloudSample,
+    ImageSample,
+    behind_persons,
+    flicker_counts,
+    measure_cloud_fusion,
+    measure_image_fusion,
+)
+from semfuse_cli.evaluation.tables import table_ii
 from semfuse_cli.frames import LidarScan
 from semfuse_cli.fusion import (
     CameraObservation,
     CloudFuser,
     CloudFusionConfig,
-    CloudSample,
-    FusionInputError,
     ImageFusionConfig,
     ImageObservation,
-    ImageSample,
     PixelWarper,
-    confusion_matrix,
-    flicker_counts,
-    iou_per_class,
-    measure_cloud_fusion,
-    measure_image_fusion,
-    table_ii,
 )
-from semfuse_cli.fusion.measure import behind_persons
 
 CAM = camera(width=160, height=120, f=120.0)
 
@@ -50,15 +51,15 @@ def test_confusion_and_iou_by_hand() -> None:
     pred = np.array([0, 0, 2, 2, 255, 9, 0], dtype=np.uint8)
     conf = confusion_matrix(pred, truth, C)
     assert conf.shape == (C, C + 1) and conf.sum() == 6  # the unlabeled truth is ignored
-    iou = iou_per_class(conf)
+    iou = iou_from_counts(conf)
     assert iou[0] == pytest.approx(2 / 3)  # TP 2, FN 1
     assert iou[2] == pytest.approx(1 / 3)  # TP 1, FP 1, FN 1 (predicted unlabeled)
     assert iou[9] == 1.0 and math.isnan(iou[5])
     masked = confusion_matrix(pred, truth, C, truth == 0)
     assert masked.sum() == 3
-    with pytest.raises(FusionInputError, match="differ in size"):
+    with pytest.raises(EvaluationError, match="differ in size"):
         confusion_matrix(pred[:3], truth, C)
-    with pytest.raises(FusionInputError, match="the mask has 2 entries"):
+    with pytest.raises(EvaluationError, match="the mask has 2 entries"):
         confusion_matrix(pred, truth, C, np.ones(2, bool))
 
 

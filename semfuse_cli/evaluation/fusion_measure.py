@@ -1,4 +1,4 @@
-"""Measurements of the fusion on a flight with ground truth (the issue's "done when" figures).
+"""Measurements of the fusion on a flight with ground truth (``scripts/measure_fusion.py``).
 
 Two drivers, fed with per-frame samples (model outputs plus ground-truth labels, e.g. from
 a simulated flight's ``/ground_truth/...`` topics):
@@ -25,20 +25,15 @@ from dataclasses import dataclass, field
 import numpy as np
 from numpy.typing import NDArray
 
+from semfuse_cli.evaluation.confusion import confusion_matrix, iou_from_counts
+from semfuse_cli.evaluation.tables import table_ii
 from semfuse_cli.frames import LidarScan
 from semfuse_cli.fusion._scores import labels_and_entropy
 from semfuse_cli.fusion.cloud import CloudFuser
 from semfuse_cli.fusion.config import ImageFusionConfig
 from semfuse_cli.fusion.image import ImageFuser
-from semfuse_cli.fusion.metrics import (
-    confusion_matrix,
-    flicker_counts,
-    iou_per_class,
-    same_point_mask,
-    table_ii,
-)
 from semfuse_cli.fusion.records import CameraObservation, ImageObservation
-from semfuse_cli.fusion.warp import PixelWarper, clean_depth, relative_pose
+from semfuse_cli.fusion.warp import Correspondence, PixelWarper, clean_depth, relative_pose
 from semfuse_cli.geometry import CameraModel
 from semfuse_cli.taxonomy import Taxonomy
 
@@ -79,7 +74,7 @@ class _Confusions:
         self.tables[name] = self.tables.get(name, 0) + conf
 
     def iou(self) -> dict[str, NDArray[np.float64]]:
-        return {name: iou_per_class(conf) for name, conf in self.tables.items()}
+        return {name: iou_from_counts(conf) for name, conf in self.tables.items()}
 
 
 @dataclass(frozen=True, slots=True)
@@ -297,3 +292,45 @@ def _flicker(
     for name, now in labels.items():
         out[name], total = flicker_counts(prev_labels[name], now, corr, select)
     return out, total
+
+
+def flicker_counts(
+    prev_labels: NDArray[np.uint8],
+    labels: NDArray[np.uint8],
+    corr: Correspondence,
+    select: NDArray[np.bool_],
+) -> tuple[int, int]:
+    """``(changed, compared)``: matched, selected pixels whose label differs from the one at
+    the same scene point in the previous frame (nearest previous pixel).
+
+    ``select`` is ``(H, W) bool``, e.g. pixels whose ground truth is a static class and
+    equal to the previous ground truth there (the same scene point).
+    """
+    use = corr.valid & select
+    if not use.any():
+        return 0, 0
+    col = np.rint(corr.map_x[use]).astype(np.intp)
+    row = np.rint(corr.map_y[use]).astype(np.intp)
+    changed = labels[use] != prev_labels[row, col]
+    return int(np.count_nonzero(changed)), int(changed.size)
+
+
+def same_point_mask(
+    prev_truth: NDArray[np.uint8],
+    truth: NDArray[np.uint8],
+    corr: Correspondence,
+    classes: NDArray[np.bool_],
+) -> NDArray[np.bool_]:
+    """``(H, W) bool``: matched pixels whose ground truth is one of ``classes`` (``(C,)``
+    bool) and equal to the previous ground truth at the matched position."""
+    h, w = truth.shape
+    out = np.zeros((h, w), dtype=bool)
+    use = corr.valid.copy()
+    col = np.rint(corr.map_x[use]).astype(np.intp)
+    row = np.rint(corr.map_y[use]).astype(np.intp)
+    now = truth[use].astype(np.intp)
+    known = now < classes.size
+    ok = known & (prev_truth[row, col] == truth[use])
+    ok[known] &= classes[now[known]]
+    out[use] = ok
+    return out
