@@ -101,6 +101,31 @@ def gaussian_weights(uv: NDArray[np.floating], center: F64, sigma: F64, score: f
     return out
 
 
+def box_weights(uv: NDArray[np.floating], boxes: Boxes, k: int) -> tuple[Index, F64]:
+    """The positions of ``uv (M, 2)`` inside box ``k`` (edges included), as indices, and
+    their Gaussian detection weights."""
+    x0, y0, x1, y1 = boxes.boxes[k]
+    u, v = uv[:, 0], uv[:, 1]
+    inside = np.flatnonzero((u >= x0) & (u <= x1) & (v >= y0) & (v <= y1))
+    center = 0.5 * (boxes.boxes[k, :2] + boxes.boxes[k, 2:])
+    sigma = 0.5 * (boxes.boxes[k, 2:] - boxes.boxes[k, :2])
+    return inside, gaussian_weights(uv[inside], center, sigma, float(boxes.scores[k]))
+
+
+def grid_weights(rows: Index, cols: Index, boxes: Boxes, k: int) -> F64:
+    """Box ``k``'s Gaussian on the pixel grid ``rows x cols``, row by row (flat).
+
+    Separable, ``s g(v) g(u)``: one exponential per row and column instead of one per
+    pixel; within rounding of :func:`gaussian_weights` at the same positions.
+    """
+    center = 0.5 * (boxes.boxes[k, :2] + boxes.boxes[k, 2:])
+    sigma = 0.5 * (boxes.boxes[k, 2:] - boxes.boxes[k, :2])
+    gx = np.exp(-0.5 * ((cols - center[0]) / sigma[0]) ** 2)
+    gy = np.exp(-0.5 * ((rows - center[1]) / sigma[1]) ** 2)
+    out: F64 = (boxes.scores[k] * gy[:, None] * gx[None, :]).ravel()
+    return out
+
+
 def points_in_boxes(uv: NDArray[np.floating], boxes: Boxes) -> tuple[Index, Index, F64]:
     """Every (position, box) pair with the position inside the box (edges included).
 
@@ -108,16 +133,14 @@ def points_in_boxes(uv: NDArray[np.floating], boxes: Boxes) -> tuple[Index, Inde
         ``(point (P,), box (P,), weight (P,))``: indices into ``uv`` and ``boxes`` and the
         Gaussian detection weight of each pair, grouped by box.
     """
-    u, v = uv[:, 0], uv[:, 1]
     points: list[Index] = []
     owners: list[Index] = []
     weights: list[F64] = []
-    centers, sigmas = boxes.centers, boxes.sigmas
-    for k, (x0, y0, x1, y1) in enumerate(boxes.boxes):  # K boxes, each vectorized
-        inside = np.flatnonzero((u >= x0) & (u <= x1) & (v >= y0) & (v <= y1))
+    for k in range(len(boxes)):  # K boxes, each vectorized
+        inside, w = box_weights(uv, boxes, k)
         points.append(inside)
         owners.append(np.full(inside.size, k, dtype=np.intp))
-        weights.append(gaussian_weights(uv[inside], centers[k], sigmas[k], boxes.scores[k]))
+        weights.append(w)
     if not points:
         return np.zeros(0, dtype=np.intp), np.zeros(0, dtype=np.intp), np.zeros(0)
     return np.concatenate(points), np.concatenate(owners), np.concatenate(weights)
@@ -156,16 +179,58 @@ class DetectionVotes:
         scores[self.targets] = mixed
 
 
+@dataclass(frozen=True, slots=True, eq=False)
+class CompactVotes:
+    """The pairs with a positive weight, on the targets they touch (so the sums run over
+    those, not all ``H * W`` pixels).
+
+    Attributes:
+        touched: ``(T,) intp`` sorted, distinct targets with a vote.
+        local: ``(P,) intp`` per pair, its target's position in ``touched``.
+        class_ids: ``(P,) intp`` per pair, its box class.
+        weights: ``(P,) float64`` per pair, its weight clipped to 1.
+        weight: ``(T,) float64`` the combined ``W = 1 - prod(1 - w_k)`` per target.
+        total: ``(T,) float64`` ``sum w_k`` per target.
+    """
+
+    touched: Index
+    local: Index
+    class_ids: Index
+    weights: F64
+    weight: F64
+    total: F64
+
+    def shares(self, num_classes: int, label_smoothing: float = 0.0) -> list[tuple[int, F64]]:
+        """``(class, c_det[:, class] (T,))`` for every class with a vote (every class with
+        label smoothing, ``c_det = (1 - e) c_det + e / C``).
+
+        Each column is one ``bincount`` of that class's pairs, in input order, over
+        ``total``; with one class and no smoothing that is exactly 1.
+        """
+        n, e = self.touched.size, label_smoothing
+        voted = np.flatnonzero(np.bincount(self.class_ids, minlength=num_classes))
+        out: list[tuple[int, F64]] = []
+        for cls in range(num_classes) if e > 0.0 else voted.tolist():
+            share: F64 = np.zeros(n)
+            if e == 0.0 and voted.size == 1:
+                share = np.ones(n)
+            elif cls in voted:
+                mine = self.class_ids == cls
+                sums = np.bincount(self.local[mine], weights=self.weights[mine], minlength=n)
+                share = sums.astype(np.float64, copy=False) / self.total
+            if e > 0.0:
+                share = (1.0 - e) * share + e / num_classes
+            out.append((cls, share))
+        return out
+
+
 def compact_votes(
     targets: NDArray[np.intp],
     class_ids: NDArray[np.intp],
     weights: NDArray[np.float64],
     num_targets: int,
-) -> tuple[NDArray[np.intp], NDArray[np.intp], NDArray[np.intp], F64, F64, F64] | None:
-    """The pairs with a positive weight, on the targets they touch (so the sums run over
-    those, not all ``H * W`` pixels): ``(touched, local, class_ids, weights, log_keep,
-    total)``, where ``local`` indexes ``touched`` per pair, ``log_keep = sum log(1 - w)``
-    and ``total = sum w`` per touched target; None when no pair has weight."""
+) -> CompactVotes | None:
+    """The pairs with a positive weight on the targets they touch; None when none has."""
     use = weights > 0.0
     t, k, w = targets[use], class_ids[use], np.minimum(weights[use], 1.0)
     if t.size == 0:
@@ -182,7 +247,9 @@ def compact_votes(
             np.float64, copy=False
         )
     total: F64 = np.bincount(local, weights=w, minlength=n).astype(np.float64, copy=False)
-    return touched, local, k, w.astype(np.float64, copy=False), log_keep, total
+    return CompactVotes(
+        touched, local, k, w.astype(np.float64, copy=False), -np.expm1(log_keep), total
+    )
 
 
 def combine_votes(
@@ -207,14 +274,9 @@ def combine_votes(
     compact = compact_votes(targets, class_ids, weights, num_targets)
     if compact is None:
         return DetectionVotes(np.zeros(0, dtype=np.intp), np.zeros(0), np.zeros((0, num_classes)))
-    touched, local, k, w, log_keep, total = compact
-    n = touched.size
-    # One bincount over (target, class) bins; each bin sums in input order, as per class.
-    sums = np.bincount(local * num_classes + k, weights=w, minlength=n * num_classes)
-    c_det: F64 = sums.reshape(n, num_classes).astype(np.float64, copy=False)
-    c_det /= total[:, None]
-    classes = np.flatnonzero(np.bincount(k, minlength=num_classes))
-    if label_smoothing > 0.0:
-        c_det = (1.0 - label_smoothing) * c_det + label_smoothing / num_classes
-        classes = np.arange(num_classes)
-    return DetectionVotes(touched, -np.expm1(log_keep), c_det, classes)
+    shares = compact.shares(num_classes, label_smoothing)
+    c_det: F64 = np.zeros((compact.touched.size, num_classes))
+    for cls, share in shares:
+        c_det[:, cls] = share
+    classes = np.array([cls for cls, _ in shares], dtype=np.intp)
+    return DetectionVotes(compact.touched, compact.weight, c_det, classes)

@@ -27,7 +27,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from semfuse_cli.fusion.config import ImageFusionConfig
-from semfuse_cli.fusion.detections import Boxes, compact_votes, gaussian_weights
+from semfuse_cli.fusion.detections import Boxes, box_weights, compact_votes, grid_weights
 from semfuse_cli.fusion.foreground import foreground_limits
 from semfuse_cli.fusion.warp import RayProjector
 from semfuse_cli.geometry import CameraModel
@@ -107,15 +107,12 @@ def rgb_box_pairs(
     pixel_lists: list[Index] = []
     weight_lists: list[F64] = []
     depth_lists: list[F64] = []
-    centers, sigmas = boxes.centers, boxes.sigmas
     for k, (x0, y0, x1, y1) in enumerate(boxes.boxes):  # K boxes, each a vectorized slice
         c0, c1 = max(math.ceil(x0), 0), min(math.floor(x1), w - 1) + 1
         r0, r1 = max(math.ceil(y0), 0), min(math.floor(y1), h - 1) + 1
         cols, rows = np.arange(c0, c1), np.arange(r0, r1)
-        gx = np.exp(-0.5 * ((cols - centers[k, 0]) / sigmas[k, 0]) ** 2)
-        gy = np.exp(-0.5 * ((rows - centers[k, 1]) / sigmas[k, 1]) ** 2)
         pixel_lists.append((rows[:, None] * w + cols[None, :]).ravel())
-        weight_lists.append((boxes.scores[k] * gy[:, None] * gx[None, :]).ravel())
+        weight_lists.append(grid_weights(rows, cols, boxes, k))
         if depth is not None:
             depth_lists.append(depth[r0:r1, c0:c1].astype(np.float64).ravel())
         else:
@@ -235,15 +232,11 @@ class ThermalProjector:
         pixel_lists: list[Index] = []
         weight_lists: list[F64] = []
         depth_lists: list[F64] = []
-        centers, sigmas = boxes.centers, boxes.sigmas
-        for k, (x0, y0, x1, y1) in enumerate(boxes.boxes):
+        for k in range(len(boxes)):
             mine = slice(int(bounds[k]), int(bounds[k + 1]))
-            pos = uv[mine]
-            inside = (pos[:, 0] >= x0) & (pos[:, 0] <= x1) & (pos[:, 1] >= y0) & (pos[:, 1] <= y1)
+            inside, weight = box_weights(uv[mine], boxes, k)
             pixel_lists.append(flat[mine][inside])
-            weight_lists.append(
-                gaussian_weights(pos[inside], centers[k], sigmas[k], boxes.scores[k])
-            )
+            weight_lists.append(weight)
             depth_lists.append(zt[mine][inside])
         return _pairs(pixel_lists, weight_lists, depth_lists, boxes, cfg)
 
@@ -301,21 +294,7 @@ def combine_pixel_votes(
     compact = compact_votes(targets, class_ids, weights, num_targets)
     if compact is None:
         return PixelVotes(np.zeros(0, dtype=np.intp), np.zeros(0, dtype=np.float32), ())
-    touched, local, k, w, log_keep, total = compact
-    n = touched.size
-    weight = (-np.expm1(log_keep)).astype(np.float32)
-    e = label_smoothing
-    voted = np.flatnonzero(np.bincount(k, minlength=num_classes))
-    if e == 0.0 and voted.size == 1:
-        # One class: its share is total / total (the same bincount sums), exactly 1.
-        return PixelVotes(touched, weight, ((int(voted[0]), weight),))
-    adds: list[tuple[int, F32]] = []
-    for cls in range(num_classes) if e > 0.0 else voted.tolist():
-        share = np.zeros(n)
-        if cls in voted:
-            mine = k == cls
-            share = np.bincount(local[mine], weights=w[mine], minlength=n) / total
-        if e > 0.0:
-            share = (1.0 - e) * share + e / num_classes
-        adds.append((cls, weight * share.astype(np.float32)))
-    return PixelVotes(touched, weight, tuple(adds))
+    weight = compact.weight.astype(np.float32)
+    shares = compact.shares(num_classes, label_smoothing)
+    adds = tuple((cls, weight * share.astype(np.float32)) for cls, share in shares)
+    return PixelVotes(compact.touched, weight, adds)
