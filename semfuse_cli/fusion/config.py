@@ -8,20 +8,20 @@ naming the key, e.g. ``fusion.cloud.w_img``.
 from __future__ import annotations
 
 import math
-from collections.abc import Callable, Mapping
+from collections.abc import Mapping
 from dataclasses import dataclass, field, fields
 from types import MappingProxyType
 from typing import Any, ClassVar, Literal, TypeVar
 
-from semfuse_cli.errors import ConfigError
-from semfuse_cli.fusion.errors import FusionConfigError
-from semfuse_cli.geometry.config import (
+from semfuse_cli.config_checks import (
     build_section,
     check_bool,
     check_choice,
     check_float,
     check_int,
+    check_sections,
 )
+from semfuse_cli.fusion.errors import FusionConfigError
 
 OcclusionMode = Literal["none", "zbuffer", "depth", "both"]
 OCCLUSION_MODES: tuple[str, ...] = ("none", "zbuffer", "depth", "both")
@@ -30,30 +30,20 @@ SamplingMethod = Literal["exact", "fast"]
 T = TypeVar("T")
 
 
-def _wrapped(check: Callable[[], T]) -> T:
-    """Run a geometry-style check and re-raise its ``ConfigError`` as a fusion error."""
-    try:
-        return check()
-    except FusionConfigError:
-        raise
-    except ConfigError as err:
-        raise FusionConfigError(str(err)) from err
-
-
 def _bool(section: str, name: str, value: object) -> bool:
-    return _wrapped(lambda: check_bool(section, name, value))
+    return check_bool(section, name, value, error=FusionConfigError)
 
 
 def _int(section: str, name: str, value: object, minimum: int) -> int:
-    return _wrapped(lambda: check_int(section, name, value, minimum))
+    return check_int(section, name, value, minimum, error=FusionConfigError)
 
 
 def _float(section: str, name: str, value: object, allow_inf: bool = False) -> float:
-    return _wrapped(lambda: check_float(section, name, value, 0.0, allow_inf=allow_inf))
+    return check_float(section, name, value, 0.0, allow_inf, error=FusionConfigError)
 
 
 def _choice(section: str, name: str, value: object, choices: tuple[str, ...]) -> str:
-    return _wrapped(lambda: check_choice(section, name, value, choices))
+    return check_choice(section, name, value, choices, error=FusionConfigError)
 
 
 def _check_unit(section: str, name: str, value: object, *, open_low: bool = False) -> float:
@@ -275,7 +265,7 @@ class ImageFusionConfig:
 
 
 def _section(kind: type[T], data: Any, name: str) -> T:
-    return _wrapped(lambda: build_section(kind, data, f"fusion.{name}"))
+    return build_section(kind, data, f"fusion.{name}", error=FusionConfigError)
 
 
 @dataclass(frozen=True, slots=True)
@@ -291,14 +281,8 @@ class FusionConfig:
         """Build from the YAML ``fusion`` mapping (missing keys take their defaults)."""
         if data is None:
             return cls()
-        if not isinstance(data, Mapping):
-            raise FusionConfigError(f"fusion must be a mapping, got {type(data).__name__}.")
         sections: dict[str, type[Any]] = {"cloud": CloudFusionConfig, "image": ImageFusionConfig}
-        unknown = sorted(set(data) - set(sections))
-        if unknown:
-            raise FusionConfigError(
-                f"fusion.{unknown[0]} is not a known section; fusion accepts: cloud, image."
-            )
+        data = check_sections(data, "fusion", list(sections), error=FusionConfigError)
         built = {name: _section(kind, data.get(name), name) for name, kind in sections.items()}
         return cls(**built)
 

@@ -15,6 +15,14 @@ from typing import Any, ClassVar, Literal, TypeVar
 import numpy as np
 from numpy.typing import NDArray
 
+from semfuse_cli.config_checks import (
+    build_section,
+    check_bool,
+    check_choice,
+    check_float,
+    check_int,
+    check_sections,
+)
 from semfuse_cli.errors import ConfigError
 from semfuse_cli.geometry.se3 import is_rigid, transform_from_quat
 
@@ -22,72 +30,6 @@ InterpolationMode = Literal["auto", "linear", "hermite"]
 _INTERPOLATION_MODES = ("auto", "linear", "hermite")
 
 T = TypeVar("T")
-
-
-def _key(section: str, name: str) -> str:
-    return f"{section}.{name}" if section else name
-
-
-def check_int(section: str, name: str, value: object, minimum: int | None = None) -> int:
-    """``value`` as an ``int`` (bools rejected) at least ``minimum``; else ``ConfigError``."""
-    if isinstance(value, bool) or not isinstance(value, int | np.integer):
-        raise ConfigError(
-            f"{_key(section, name)} must be an integer, got {value!r} ({type(value).__name__})."
-        )
-    if minimum is not None and value < minimum:
-        raise ConfigError(f"{_key(section, name)} must be >= {minimum}, got {value}.")
-    return int(value)
-
-
-def check_float(
-    section: str, name: str, value: object, minimum: float | None = None, allow_inf: bool = False
-) -> float:
-    """``value`` as a finite (or, if allowed, infinite) ``float`` at least ``minimum``."""
-    if isinstance(value, bool) or not isinstance(value, int | float | np.floating | np.integer):
-        raise ConfigError(
-            f"{_key(section, name)} must be a number, got {value!r} ({type(value).__name__})."
-        )
-    out = float(value)
-    if math.isnan(out) or (math.isinf(out) and not allow_inf):
-        raise ConfigError(f"{_key(section, name)} must be finite, got {value!r}.")
-    if minimum is not None and out < minimum:
-        raise ConfigError(f"{_key(section, name)} must be >= {minimum}, got {value!r}.")
-    return out
-
-
-def check_choice(section: str, name: str, value: object, choices: Sequence[str]) -> str:
-    """``value`` if it is one of ``choices``; else ``ConfigError`` listing them."""
-    if not isinstance(value, str) or value not in choices:
-        raise ConfigError(
-            f"{_key(section, name)} must be one of {', '.join(choices)}; got {value!r}."
-        )
-    return value
-
-
-def check_bool(section: str, name: str, value: object) -> bool:
-    """``value`` if it is a ``bool``; else ``ConfigError``."""
-    if not isinstance(value, bool):
-        raise ConfigError(f"{_key(section, name)} must be true or false, got {value!r}.")
-    return value
-
-
-def build_section(cls: type[T], data: Mapping[str, Any] | None, section: str) -> T:
-    """Construct the dataclass ``cls`` from a mapping, rejecting unknown keys by name."""
-    if data is None:
-        return cls()
-    if not isinstance(data, Mapping):
-        raise ConfigError(f"{section} must be a mapping, got {type(data).__name__}.")
-    allowed = [f.name for f in fields(cls)]  # type: ignore[arg-type]
-    unknown = sorted(set(data) - set(allowed))
-    if unknown:
-        raise ConfigError(
-            f"{_key(section, str(unknown[0]))} is not a known setting; "
-            f"the {section} section accepts: {', '.join(allowed)}."
-        )
-    try:
-        return cls(**data)
-    except TypeError as err:  # a required key is missing
-        raise ConfigError(f"{section}: {err}; it accepts: {', '.join(allowed)}.") from err
 
 
 @dataclass(frozen=True, slots=True)
@@ -241,19 +183,12 @@ class GeometryConfig:
         """Build from the YAML ``geometry`` mapping (missing keys take their defaults)."""
         if data is None:
             return cls()
-        if not isinstance(data, Mapping):
-            raise ConfigError(f"geometry must be a mapping, got {type(data).__name__}.")
         sections: dict[str, type[Any]] = {
             "trajectory": TrajectoryConfig,
             "tf": TfConfig,
             "projection": ProjectionConfig,
         }
-        unknown = sorted(set(data) - set(sections))
-        if unknown:
-            raise ConfigError(
-                f"geometry.{unknown[0]} is not a known section; "
-                f"geometry accepts: {', '.join(sections)}."
-            )
+        data = check_sections(data, "geometry", list(sections))
         built = {
             name: build_section(kind, data.get(name), f"geometry.{name}")
             for name, kind in sections.items()

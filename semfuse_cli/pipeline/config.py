@@ -19,9 +19,10 @@ from typing import Any, ClassVar
 
 import yaml
 
+from semfuse_cli.config_checks import build_section, check_int_range, check_mapping
 from semfuse_cli.errors import ConfigError
 from semfuse_cli.fusion.config import FusionConfig
-from semfuse_cli.geometry.config import GeometryConfig, build_section
+from semfuse_cli.geometry.config import GeometryConfig
 from semfuse_cli.io.strict_yaml import describe_yaml_error, load_yaml
 from semfuse_cli.mapping.config import MapConfig
 from semfuse_cli.models.runtime import RuntimeConfig
@@ -99,7 +100,7 @@ class ModelsConfig:
                 )
         if not isinstance(self.runtime, RuntimeConfig):
             raise ConfigError("models.runtime must be a mapping of onnxruntime settings.")
-        _check_int("models.adaptation_scans", self.adaptation_scans, 0)
+        check_int_range("models.adaptation_scans", self.adaptation_scans, 0)
 
     def with_set(self, model_set: str) -> ModelsConfig:
         """A copy whose ``bundled`` models come from ``model_set`` (validated)."""
@@ -170,7 +171,7 @@ class OutputConfig:
             raise ConfigError(
                 f"output.image_rate_hz must be a number >= 0 (0: every frame), got {rate!r}."
             )
-        _check_int("output.video_crf", self.video_crf, 0, 51)
+        check_int_range("output.video_crf", self.video_crf, 0, 51)
         if self.video_preset not in X264_PRESETS:
             raise ConfigError(
                 f"output.video_preset must be one of {', '.join(X264_PRESETS)}, "
@@ -409,13 +410,11 @@ def dump_config(config: ProcessConfig) -> str:
 def _models(data: Any) -> ModelsConfig:
     if data is None:
         return ModelsConfig()
-    if not isinstance(data, Mapping):
-        raise ConfigError(f"models must be a mapping, got {type(data).__name__}.")
-    values = dict(data)
+    values = dict(check_mapping(data, "models"))
     runtime = values.pop("runtime", None)
     built = build_section(ModelsConfig, values, "models")
     if runtime is not None:
-        given = _as_mapping(runtime, "models.runtime")
+        given = check_mapping(runtime, "models.runtime")
         rt = {"intra_op_num_threads": ModelsConfig().runtime.intra_op_num_threads, **given}
         if "providers" in rt:
             rt["providers"] = tuple(rt["providers"])
@@ -432,7 +431,7 @@ _GEOMETRY = ("trajectory", "tf")
 
 def _geometry(data: Any) -> GeometryConfig:
     if data is not None:
-        extra = sorted(set(_as_mapping(data, "geometry")) - set(_GEOMETRY))
+        extra = sorted(set(check_mapping(data, "geometry")) - set(_GEOMETRY))
         if extra and extra[0] in ("projection", "range_image"):
             where = "fusion.cloud" if extra[0] == "projection" else "the LiDAR model's manifest"
             raise ConfigError(
@@ -442,16 +441,10 @@ def _geometry(data: Any) -> GeometryConfig:
 
 
 def _mapping(data: Any) -> MapConfig:
-    values = dict(_as_mapping(data, "mapping")) if data is not None else {}
+    values = dict(check_mapping(data, "mapping")) if data is not None else {}
     if "dynamic_classes" in values:
         values["dynamic_classes"] = tuple(values["dynamic_classes"])
     return build_section(MapConfig, values, "mapping")
-
-
-def _as_mapping(data: Any, name: str) -> Mapping[str, Any]:
-    if not isinstance(data, Mapping):
-        raise ConfigError(f"{name} must be a mapping, got {type(data).__name__}.")
-    return data
 
 
 def _plain(obj: Any) -> dict[str, Any]:
@@ -460,10 +453,3 @@ def _plain(obj: Any) -> dict[str, Any]:
         value = getattr(obj, f.name)
         out[f.name] = list(value) if isinstance(value, tuple) else value
     return out
-
-
-def _check_int(name: str, value: object, low: int, high: int | None = None) -> None:
-    if isinstance(value, bool) or not isinstance(value, int) or value < low:
-        raise ConfigError(f"{name} must be an integer >= {low}, got {value!r}.")
-    if high is not None and value > high:
-        raise ConfigError(f"{name} must be an integer in [{low}, {high}], got {value!r}.")

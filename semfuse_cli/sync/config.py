@@ -10,8 +10,8 @@ from collections.abc import Mapping
 from dataclasses import dataclass, field, fields
 from typing import Any, ClassVar, Literal
 
+from semfuse_cli.config_checks import build_section, check_choice, check_int, check_mapping
 from semfuse_cli.errors import ConfigError
-from semfuse_cli.geometry.config import build_section, check_choice, check_int
 
 MissingPolicy = Literal["keep", "skip", "error"]
 InvalidPolicy = Literal["skip", "error"]
@@ -128,7 +128,10 @@ class SyncConfig:
             kwargs["lidar"] = _section(LidarStreamConfig, data["lidar"], "sync.lidar")
         for name in ("rgb", "depth", "thermal"):
             if name in data:
-                merged = {**_defaults(getattr(cls(), name)), **_mapping(data[name], name)}
+                merged = {
+                    **_defaults(getattr(cls(), name)),
+                    **check_mapping(data[name], f"sync.{name}"),
+                }
                 kwargs[name] = _section(StreamConfig, merged, f"sync.{name}")
         return cls(**kwargs)
 
@@ -139,12 +142,6 @@ class SyncConfig:
             value = getattr(self, f.name)
             out[f.name] = _defaults(value) if hasattr(value, "__dataclass_fields__") else value
         return out
-
-
-def _mapping(value: object, name: str) -> Mapping[str, Any]:
-    if not isinstance(value, Mapping):
-        raise ConfigError(f"sync.{name} must be a mapping, got {type(value).__name__}.")
-    return value
 
 
 def _defaults(value: Any) -> dict[str, Any]:
