@@ -154,33 +154,9 @@ def build_annotated_map(
     corner = np.asarray(origin, dtype=np.float64).reshape(-1)
     if corner.shape != (3,) or not np.all(np.isfinite(corner)):
         raise EvaluationError(f"{where}: voxel_origin must be 3 finite numbers, got {origin!r}.")
-    fused = _fused_ids(ids, tax)
-    idx, valid = _keys.voxel_indices_within(xyz, size, corner)
-    if not np.all(valid):
-        bad = int(np.count_nonzero(~valid))
-        first = int(np.flatnonzero(~valid)[0])
-        raise EvaluationError(
-            f"{where}: {bad} voxel positions are non-finite or outside voxels "
-            f"{_keys.INDEX_MIN.tolist()}..{_keys.INDEX_MAX.tolist()} of the origin "
-            f"(first: vertex {first} at "
-            f"{xyz[first].tolist()}); fix the file or its voxel_origin."
-        )
-    keys = _keys.pack(idx)
-    order = np.argsort(keys, kind="stable")
-    keys, fused = keys[order], fused[order]
-    repeat = keys[1:] == keys[:-1]
-    conflict = repeat & (fused[1:] != fused[:-1])
-    if np.any(conflict):
-        at = int(np.flatnonzero(conflict)[0])
-        cell = _keys.unpack(keys[at : at + 1])[0].tolist()
-        raise EvaluationError(
-            f"{where}: {int(np.count_nonzero(conflict))} voxels hold several points with "
-            f"different labels (first: voxel {cell}, labels {int(fused[at])} and "
-            f"{int(fused[at + 1])}) at voxel_size {size} m. The voxel size is probably "
-            "wrong: give the one the map was built with (sidecar `voxel_size` or "
-            "--voxel-size)."
-        )
-    keep = np.concatenate([np.ones(min(keys.size, 1), dtype=bool), ~repeat])
+    keys, fused = _unique_voxels(_voxel_keys(xyz, size, corner, where), _fused_ids(ids, tax))
+    _check_conflicts(keys, fused, size, where)
+    keep = np.concatenate([np.ones(min(keys.size, 1), dtype=bool), keys[1:] != keys[:-1]])
     return AnnotatedMap(
         keys=keys[keep],
         labels=fused[keep],
@@ -193,6 +169,48 @@ def build_annotated_map(
         sidecar=sidecar,
         voxel_size_source=voxel_size_source,
     )
+
+
+def _voxel_keys(
+    xyz: NDArray[np.float64], size: float, corner: NDArray[np.float64], where: str
+) -> NDArray[np.uint64]:
+    """The packed voxel key of every map position; an error names the first outside one."""
+    idx, valid = _keys.voxel_indices_within(xyz, size, corner)
+    if not np.all(valid):
+        bad = int(np.count_nonzero(~valid))
+        first = int(np.flatnonzero(~valid)[0])
+        raise EvaluationError(
+            f"{where}: {bad} voxel positions are non-finite or outside voxels "
+            f"{_keys.INDEX_MIN.tolist()}..{_keys.INDEX_MAX.tolist()} of the origin "
+            f"(first: vertex {first} at "
+            f"{xyz[first].tolist()}); fix the file or its voxel_origin."
+        )
+    return _keys.pack(idx)
+
+
+def _unique_voxels(
+    keys: NDArray[np.uint64], fused: NDArray[np.uint8]
+) -> tuple[NDArray[np.uint64], NDArray[np.uint8]]:
+    """Keys and labels in key order (stable: repeats keep their file order)."""
+    order = np.argsort(keys, kind="stable")
+    return keys[order], fused[order]
+
+
+def _check_conflicts(
+    keys: NDArray[np.uint64], fused: NDArray[np.uint8], size: float, where: str
+) -> None:
+    """Two points of one voxel (sorted ``keys``) must carry one label."""
+    conflict = (keys[1:] == keys[:-1]) & (fused[1:] != fused[:-1])
+    if np.any(conflict):
+        at = int(np.flatnonzero(conflict)[0])
+        cell = _keys.unpack(keys[at : at + 1])[0].tolist()
+        raise EvaluationError(
+            f"{where}: {int(np.count_nonzero(conflict))} voxels hold several points with "
+            f"different labels (first: voxel {cell}, labels {int(fused[at])} and "
+            f"{int(fused[at + 1])}) at voxel_size {size} m. The voxel size is probably "
+            "wrong: give the one the map was built with (sidecar `voxel_size` or "
+            "--voxel-size)."
+        )
 
 
 def load_annotated_map(
@@ -233,17 +251,7 @@ def load_annotated_map(
     tax = taxonomy or load_taxonomy()
     side_path = _find_sidecar(path, None if sidecar is None else Path(sidecar))
     side = _read_sidecar(side_path) if side_path else {}
-    with ply_errors():
-        vertices = read_ply(path)
-        comments = read_ply_header(path).comments
-    names = tuple(vertices)
-    missing = [n for n in ("x", "y", "z", "label") if n not in names]
-    if missing:
-        raise EvaluationError(
-            f"annotated map {path} has no {', '.join(repr(n) for n in missing)} vertex "
-            f"property (it has: {', '.join(names) or 'none'}); the map needs x, y, z and an "
-            "integer `label` per voxel."
-        )
+    vertices, comments = _map_vertices(path)
     set_name = label_set if label_set is not None else side.get("label_set")
     if set_name is None:
         raise EvaluationError(
@@ -252,12 +260,7 @@ def load_annotated_map(
             f"Known: {', '.join(_label_set_names(tax))}."
         )
     size, size_source = _voxel_size(voxel_size, side, comments, path, side_path)
-    raw = _integer_labels(vertices["label"], path)
-    ignore = side.get("ignore_ids", [])
-    fused = _map_labels(raw, set_name, tax, path)
-    if len(ignore):
-        fused[np.isin(raw, np.asarray(ignore, dtype=np.int64))] = tax.unlabeled_id
-    _check_labeled(raw, fused, set_name, tax, path)
+    fused = _fused_map_labels(vertices["label"], set_name, side.get("ignore_ids", []), tax, path)
     xyz = np.stack([vertices[a] for a in "xyz"], axis=1)
     return build_annotated_map(
         xyz,
@@ -270,6 +273,34 @@ def load_annotated_map(
         sidecar=side_path,
         voxel_size_source=size_source,
     )
+
+
+def _map_vertices(path: Path) -> tuple[dict[str, NDArray[np.generic]], tuple[str, ...]]:
+    """The map's vertex arrays (x, y, z and label at least) and its header comments."""
+    with ply_errors():
+        vertices = read_ply(path)
+        comments = read_ply_header(path).comments
+    names = tuple(vertices)
+    missing = [n for n in ("x", "y", "z", "label") if n not in names]
+    if missing:
+        raise EvaluationError(
+            f"annotated map {path} has no {', '.join(repr(n) for n in missing)} vertex "
+            f"property (it has: {', '.join(names) or 'none'}); the map needs x, y, z and an "
+            "integer `label` per voxel."
+        )
+    return vertices, comments
+
+
+def _fused_map_labels(
+    labels: NDArray[np.generic], set_name: str, ignore: Any, tax: Taxonomy, path: Path
+) -> NDArray[np.uint8]:
+    """The map's labels as fused ids, the sidecar's ``ignore_ids`` unlabeled."""
+    raw = _integer_labels(labels, path)
+    fused = _map_labels(raw, set_name, tax, path)
+    if len(ignore):
+        fused[np.isin(raw, np.asarray(ignore, dtype=np.int64))] = tax.unlabeled_id
+    _check_labeled(raw, fused, set_name, tax, path)
+    return fused
 
 
 def _check_labeled(
