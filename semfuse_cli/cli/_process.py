@@ -133,32 +133,13 @@ def process_command(
       semfuse process --dump-config > my.yaml
     """
     from semfuse_cli.errors import ConfigError
-    from semfuse_cli.pipeline.config import (
-        apply_settings,
-        apply_topic_flags,
-        load_process_config,
-        parse_sources,
-    )
     from semfuse_cli.pipeline.config import dump_config as dump
 
     out_ = Output.of(verbose, quiet)
-    cfg = apply_settings(load_process_config(config), settings or [])
     off = off_roles(rgb=no_rgb, depth=no_depth, thermal=no_thermal, odometry=no_odometry)
-    cfg = apply_topic_flags(cfg, topic or [], off)
-    if models is not None:
-        cfg = cfg.with_overrides(models=cfg.models.with_set(models))
-    if sources is not None:
-        cfg = cfg.with_overrides(sources=parse_sources(sources))
+    cfg = _resolved_config(config, settings or [], topic or [], off, models, sources)
     if no_videos or no_clouds or mcap:
-        import dataclasses
-
-        output = dataclasses.replace(
-            cfg.output,
-            videos=cfg.output.videos and not no_videos,
-            clouds=cfg.output.clouds and not no_clouds,
-            mcap=cfg.output.mcap or mcap,
-        )
-        cfg = cfg.with_overrides(output=output)
+        cfg = _without_outputs(cfg, no_videos=no_videos, no_clouds=no_clouds, mcap=mcap)
     if dump_config:
         typer.echo(dump(cfg), nl=False)
         return
@@ -175,6 +156,44 @@ def process_command(
         skip_corrupt=skip_corrupt,
         out_=out_,
     )
+
+
+def _resolved_config(
+    config: Path | None,
+    settings: list[str],
+    topics: list[str],
+    off: Any,
+    models: str | None,
+    sources: str | None,
+) -> Any:
+    """The config file with the command line's settings, topics, models and sources."""
+    from semfuse_cli.pipeline.config import (
+        apply_settings,
+        apply_topic_flags,
+        load_process_config,
+        parse_sources,
+    )
+
+    cfg = apply_settings(load_process_config(config), settings)
+    cfg = apply_topic_flags(cfg, topics, off)
+    if models is not None:
+        cfg = cfg.with_overrides(models=cfg.models.with_set(models))
+    if sources is not None:
+        cfg = cfg.with_overrides(sources=parse_sources(sources))
+    return cfg
+
+
+def _without_outputs(cfg: Any, *, no_videos: bool, no_clouds: bool, mcap: bool) -> Any:
+    """``cfg`` with the outputs --no-videos and --no-clouds turn off and --mcap on."""
+    import dataclasses
+
+    output = dataclasses.replace(
+        cfg.output,
+        videos=cfg.output.videos and not no_videos,
+        clouds=cfg.output.clouds and not no_clouds,
+        mcap=cfg.output.mcap or mcap,
+    )
+    return cfg.with_overrides(output=output)
 
 
 def _run(
