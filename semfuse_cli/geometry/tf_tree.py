@@ -63,6 +63,70 @@ class _Step:
     forward: bool  # True: multiply by T_parent_child (walking from child up to parent)
 
 
+_StaticEdges = dict[tuple[str, str], list[tuple[int, NDArray[np.float64]]]]
+_DynamicEdges = dict[tuple[str, str], list[PoseStamped]]
+
+
+def _split_edges(transforms: Iterable[Transform]) -> tuple[_StaticEdges, _DynamicEdges]:
+    """The log's TF messages per ``(parent, child)``: static ``(stamp, matrix)`` and dynamic
+    poses, each checked to be rigid."""
+    static: _StaticEdges = {}
+    dynamic: _DynamicEdges = {}
+    for tf in transforms:
+        key = (tf.parent_frame_id, tf.child_frame_id)
+        if not is_rigid(tf.transform):
+            raise GeometryError(
+                f"TF edge {key[0]} -> {key[1]} at {tf.stamp_ns} ns is not a finite rigid "
+                "transform; fix the log's TF or override it in geometry.tf.extrinsics."
+            )
+        if tf.static:
+            static.setdefault(key, []).append(
+                (int(tf.stamp_ns), np.asarray(tf.transform, dtype=np.float64))
+            )
+        else:
+            dynamic.setdefault(key, []).append(
+                PoseStamped(tf.stamp_ns, key[0], key[1], tf.transform)
+            )
+    return static, dynamic
+
+
+def _log_edges(
+    static: _StaticEdges, dynamic: _DynamicEdges, trajectory_config: TrajectoryConfig | None
+) -> tuple[list[_Edge], list[StaticChange]]:
+    """The log's edges, and the static edges whose transform changes during the log."""
+    edges: list[_Edge] = []
+    changes: list[StaticChange] = []
+    for key, values in static.items():
+        if key in dynamic:
+            raise GeometryError(
+                f"TF edge {key[0]} -> {key[1]} is on both /tf_static and /tf; a frame pair "
+                "must be either static or dynamic."
+            )
+        steps = _static_steps(values)
+        if steps.stamps.size == 1:
+            edges.append(_Edge(key[0], key[1], steps.matrices[0], None, "log"))
+        else:
+            edges.append(_Edge(key[0], key[1], None, None, "log", steps))
+            changes.append(StaticChange(key[0], key[1], tuple(int(t) for t in steps.stamps)))
+    for key, poses in dynamic.items():
+        traj = Trajectory.from_poses(poses, trajectory_config)
+        edges.append(_Edge(key[0], key[1], None, traj, "log"))
+    return edges, changes
+
+
+def _check_one_parent(edges: list[_Edge]) -> None:
+    parents: dict[str, _Edge] = {}
+    for edge in edges:
+        if edge.child in parents:
+            other = parents[edge.child]
+            raise GeometryError(
+                f"frame {edge.child!r} has two parents in TF, {other.parent!r} "
+                f"({other.source}) and {edge.parent!r} ({edge.source}); a TF tree allows "
+                "one. Override the right edge in geometry.tf.extrinsics."
+            )
+        parents[edge.child] = edge
+
+
 class TfTree:
     """Transforms between named frames; build once per log (pass 1), then query.
 
@@ -91,42 +155,8 @@ class TfTree:
                 non-rigid transform.
         """
         self.config = config or TfConfig()
-        static: dict[tuple[str, str], list[tuple[int, NDArray[np.float64]]]] = {}
-        dynamic: dict[tuple[str, str], list[PoseStamped]] = {}
-        for tf in transforms:
-            key = (tf.parent_frame_id, tf.child_frame_id)
-            if not is_rigid(tf.transform):
-                raise GeometryError(
-                    f"TF edge {key[0]} -> {key[1]} at {tf.stamp_ns} ns is not a finite rigid "
-                    "transform; fix the log's TF or override it in geometry.tf.extrinsics."
-                )
-            if tf.static:
-                static.setdefault(key, []).append(
-                    (int(tf.stamp_ns), np.asarray(tf.transform, dtype=np.float64))
-                )
-            else:
-                dynamic.setdefault(key, []).append(
-                    PoseStamped(tf.stamp_ns, key[0], key[1], tf.transform)
-                )
-        edges: list[_Edge] = []
-        self.static_changes: tuple[StaticChange, ...] = ()
-        changes: list[StaticChange] = []
-        for key, values in static.items():
-            if key in dynamic:
-                raise GeometryError(
-                    f"TF edge {key[0]} -> {key[1]} is on both /tf_static and /tf; a frame pair "
-                    "must be either static or dynamic."
-                )
-            steps = _static_steps(values)
-            if steps.stamps.size == 1:
-                edges.append(_Edge(key[0], key[1], steps.matrices[0], None, "log"))
-            else:
-                edges.append(_Edge(key[0], key[1], None, None, "log", steps))
-                changes.append(StaticChange(key[0], key[1], tuple(int(t) for t in steps.stamps)))
-        self.static_changes = tuple(changes)
-        for key, poses in dynamic.items():
-            traj = Trajectory.from_poses(poses, trajectory_config)
-            edges.append(_Edge(key[0], key[1], None, traj, "log"))
+        static, dynamic = _split_edges(transforms)
+        edges, changes = _log_edges(static, dynamic, trajectory_config)
         for traj in trajectories:
             edges.append(_Edge(traj.frame_id, traj.child_frame_id, None, traj, "trajectory"))
         for ov in self.config.extrinsics:
@@ -134,17 +164,10 @@ class TfTree:
             edges = [e for e in edges if {e.parent, e.child} != pair and e.child != ov.child]
             edges.append(_Edge(ov.parent, ov.child, ov.matrix, None, "config"))
         overridden = {e.child for e in edges if e.source == "config"}
-        self.static_changes = tuple(c for c in changes if c.child not in overridden)
-        parents: dict[str, _Edge] = {}
-        for edge in edges:
-            if edge.child in parents:
-                other = parents[edge.child]
-                raise GeometryError(
-                    f"frame {edge.child!r} has two parents in TF, {other.parent!r} "
-                    f"({other.source}) and {edge.parent!r} ({edge.source}); a TF tree allows "
-                    "one. Override the right edge in geometry.tf.extrinsics."
-                )
-            parents[edge.child] = edge
+        self.static_changes: tuple[StaticChange, ...] = tuple(
+            c for c in changes if c.child not in overridden
+        )
+        _check_one_parent(edges)
         self._adjacent: dict[str, list[_Step]] = {}
         for edge in edges:
             self._adjacent.setdefault(edge.child, []).append(_Step(edge, True))
