@@ -89,20 +89,7 @@ class Trajectory:
         self.config = config or TrajectoryConfig()
         self.frame_id = frame_id
         self.child_frame_id = child_frame_id
-        stamps = np.asarray(stamps_ns)
-        if stamps.ndim != 1 or stamps.size == 0:
-            raise TrajectoryError(
-                f"a trajectory {self._name()} needs at least one pose; got stamps of shape "
-                f"{stamps.shape}. Check that the log has odometry on the selected topic."
-            )
-        if not np.issubdtype(stamps.dtype, np.integer):
-            raise TrajectoryError(f"trajectory stamps must be integer ns, got {stamps.dtype}.")
-        self._stamps = stamps.astype(np.int64)
-        if np.any(np.diff(self._stamps) <= 0):
-            raise TrajectoryError(
-                f"trajectory {self._name()} stamps must be strictly increasing; use "
-                "Trajectory.from_poses, which sorts and removes duplicates."
-            )
+        self._stamps = self._checked_stamps(stamps_ns)
         k = self._stamps.size
         self._trans = np.asarray(translations, dtype=np.float64).reshape(k, 3)
         quats = np.asarray(quaternions_xyzw, dtype=np.float64).reshape(k, 4)
@@ -127,6 +114,23 @@ class Trajectory:
         gaps = np.flatnonzero(self._gap_segment)
         self._gap_bounds = (self._stamps[gaps], self._stamps[gaps + 1])
         self._rotation_terms = self._segment_rotations()
+
+    def _checked_stamps(self, stamps_ns: ArrayLike) -> NDArray[np.int64]:
+        stamps = np.asarray(stamps_ns)
+        if stamps.ndim != 1 or stamps.size == 0:
+            raise TrajectoryError(
+                f"a trajectory {self._name()} needs at least one pose; got stamps of shape "
+                f"{stamps.shape}. Check that the log has odometry on the selected topic."
+            )
+        if not np.issubdtype(stamps.dtype, np.integer):
+            raise TrajectoryError(f"trajectory stamps must be integer ns, got {stamps.dtype}.")
+        out = stamps.astype(np.int64)
+        if np.any(np.diff(out) <= 0):
+            raise TrajectoryError(
+                f"trajectory {self._name()} stamps must be strictly increasing; use "
+                "Trajectory.from_poses, which sorts and removes duplicates."
+            )
+        return out
 
     def _segment_rotations(self) -> tuple[NDArray[np.float64], ...]:
         """Per segment, the parts of the rotation interpolation that do not depend on the
@@ -166,32 +170,8 @@ class Trajectory:
                 "no odometry poses to build a trajectory from; the log needs a "
                 "nav_msgs/Odometry or PoseStamped topic, or select one in the config."
             )
-        frames = {(p.frame_id, p.child_frame_id) for p in items}
-        if len(frames) > 1:
-            listed = ", ".join(f"{a}->{b}" for a, b in sorted(frames))
-            raise TrajectoryError(
-                f"odometry poses mix several frame pairs ({listed}); a trajectory needs one. "
-                "Select a single odometry topic."
-            )
-        frame_id, child = next(iter(frames))
-        # One vectorized check of all poses (a pose at a time took 0.56 s for the 6000
-        # poses of a 60 s flight); the culprit is looked for only when it fails.
-        if not is_rigid(np.stack([p.transform for p in items])):
-            bad = next(p for p in items if not is_rigid(p.transform))
-            raise TrajectoryError(
-                f"odometry pose at {bad.stamp_ns} ns ({frame_id}->{child}) is not a "
-                "finite rigid transform."
-            )
-        kept: list[PoseStamped] = []
-        for pose in items:
-            if kept and kept[-1].stamp_ns == pose.stamp_ns:
-                if np.allclose(kept[-1].transform, pose.transform, atol=1e-9):
-                    continue
-                raise TrajectoryError(
-                    f"two different odometry poses share the stamp {pose.stamp_ns} ns "
-                    f"({frame_id}->{child}); the odometry topic is ambiguous."
-                )
-            kept.append(pose)
+        frame_id, child = _frame_pair(items)
+        kept = _distinct_poses(items, f"{frame_id}->{child}")
         mats = np.stack([p.transform for p in kept])
         trans, quats = transform_to_quat(mats)
         has_twist = all(
@@ -456,3 +436,38 @@ def _as_stamps(stamps_ns: ArrayLike) -> NDArray[np.int64]:
             "int(round(seconds * 1e9))."
         )
     return t.astype(np.int64, copy=False)
+
+
+def _frame_pair(items: list[PoseStamped]) -> tuple[str, str]:
+    """The one ``(frame_id, child_frame_id)`` of rigid odometry poses."""
+    frames = {(p.frame_id, p.child_frame_id) for p in items}
+    if len(frames) > 1:
+        listed = ", ".join(f"{a}->{b}" for a, b in sorted(frames))
+        raise TrajectoryError(
+            f"odometry poses mix several frame pairs ({listed}); a trajectory needs one. "
+            "Select a single odometry topic."
+        )
+    frame_id, child = next(iter(frames))
+    # One vectorized check of all poses; the culprit is looked for only when it fails.
+    if not is_rigid(np.stack([p.transform for p in items])):
+        bad = next(p for p in items if not is_rigid(p.transform))
+        raise TrajectoryError(
+            f"odometry pose at {bad.stamp_ns} ns ({frame_id}->{child}) is not a "
+            "finite rigid transform."
+        )
+    return frame_id, child
+
+
+def _distinct_poses(items: list[PoseStamped], pair: str) -> list[PoseStamped]:
+    """Time-sorted poses without exact repeats; two different poses at one stamp fail."""
+    kept: list[PoseStamped] = []
+    for pose in items:
+        if kept and kept[-1].stamp_ns == pose.stamp_ns:
+            if np.allclose(kept[-1].transform, pose.transform, atol=1e-9):
+                continue
+            raise TrajectoryError(
+                f"two different odometry poses share the stamp {pose.stamp_ns} ns "
+                f"({pair}); the odometry topic is ambiguous."
+            )
+        kept.append(pose)
+    return kept
