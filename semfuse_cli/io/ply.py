@@ -324,11 +324,7 @@ def _parse_header(fh: BinaryIO, path: Path) -> PlyHeader:
         elif key == "format":
             fmt = _parse_format(words, where)
         elif key == "element":
-            if len(words) != 3 or not words[2].isdigit():
-                raise PlyFormatError(
-                    f"{where}: malformed element line {line!r}; expected 'element <name> <count>'."
-                )
-            elements.append((words[1], int(words[2]), []))
+            elements.append(_parse_element(words, line, where))
         elif key == "property":
             if not elements:
                 raise PlyFormatError(f"{where}: 'property' before any 'element'.")
@@ -338,6 +334,14 @@ def _parse_header(fh: BinaryIO, path: Path) -> PlyHeader:
                 f"{where}: unknown PLY header line {line!r} (unknown keyword {key!r}); a "
                 "header holds format, element, property, comment and obj_info lines."
             )
+
+
+def _parse_element(words: list[str], line: str, where: str) -> tuple[str, int, list[PlyProperty]]:
+    if len(words) != 3 or not words[2].isdigit():
+        raise PlyFormatError(
+            f"{where}: malformed element line {line!r}; expected 'element <name> <count>'."
+        )
+    return words[1], int(words[2]), []
 
 
 def _parse_format(words: list[str], where: str) -> PlyFormat:
