@@ -167,15 +167,8 @@ def _first(names: tuple[str, ...], available: dict[str, Any]) -> str | None:
     return next((n for n in names if n in available), None)
 
 
-def decode_pointcloud2(msg: LogMessage) -> LidarScan:
-    """Any field layout/datatype/endianness; organized clouds keep their ``(H, W)`` shape.
-
-    Invalid returns (non-finite or exactly zero xyz) stay in place with ``valid == False``.
-    When ``intensity`` is all zero but ``reflectivity`` exists (Ouster low-bandwidth
-    profiles), reflectivity is used as intensity.
-    """
-    cloud = msg.data
-    where = f"topic {msg.topic} at {msg.log_time_ns} ns"
+def _point_fields(cloud: Any, where: str) -> dict[str, NDArray[Any]]:
+    """Every field of the cloud's points, flat, in native byte order."""
     height, width = int(cloud.height), int(cloud.width)
     point_step, row_step = int(cloud.point_step), int(cloud.row_step)
     data = np.asarray(cloud.data, dtype=np.uint8)
@@ -192,14 +185,19 @@ def decode_pointcloud2(msg: LogMessage) -> LidarScan:
     points = np.ascontiguousarray(rows).reshape(-1).view(dtype)
     # Strided views into the message's points where the byte order is native already: the
     # fields semfuse uses are converted (copied) below, the others stay views.
-    fields = {
+    return {
         n: points[n].astype(points[n].dtype.newbyteorder("="), copy=False)
         for n in dtype.names or ()
     }
+
+
+def _xyz_and_valid(
+    fields: dict[str, NDArray[Any]],
+) -> tuple[NDArray[np.float32], NDArray[np.bool_]]:
+    """``(N, 3) float32`` points (x, y, z popped from ``fields``) and which are returns:
+    finite and not exactly at the origin."""
     # Each coordinate gathered once into a contiguous column; the tests run on those and
-    # OpenCV interleaves them (2.3 -> 1.0 ms for an OS0-128 scan, against np.stack and
-    # the tests on the strided fields). Per column: numpy reduces the short axis of an
-    # (N, 3) array ~10x slower.
+    # OpenCV interleaves them (numpy reduces the short axis of an (N, 3) array slowly).
     x, y, z = (np.ascontiguousarray(fields.pop(c).reshape(-1), dtype=np.float32) for c in "xyz")
     if x.size:
         xyz = np.asarray(cv2.merge([x, y, z]), dtype=np.float32).reshape(-1, 3)
@@ -212,22 +210,36 @@ def decode_pointcloud2(msg: LogMessage) -> LidarScan:
     nonzero |= y != 0
     nonzero |= z != 0
     valid &= nonzero
-    stamp = stamp_ns(cloud.header.stamp)
+    return xyz, valid
 
-    intensity_name = _first(INTENSITY_FIELDS, fields)
-    if (
-        intensity_name == "intensity"
-        and "reflectivity" in fields
-        and not np.any(fields["intensity"])
-    ):
-        intensity_name = "reflectivity"
-    intensity = (
-        fields[intensity_name].astype(np.float32)  # a copy of our own
-        if intensity_name
-        else np.zeros(len(xyz), np.float32)
-    )
-    if intensity_name and fields[intensity_name].dtype.kind == "f":  # integers are finite
+
+def _intensity(fields: dict[str, NDArray[Any]], n: int) -> NDArray[np.float32]:
+    """``(N,) float32`` intensity (reflectivity when intensity is all zero), 0 without."""
+    name = _first(INTENSITY_FIELDS, fields)
+    if name == "intensity" and "reflectivity" in fields and not np.any(fields["intensity"]):
+        name = "reflectivity"
+    if not name:
+        return np.zeros(n, np.float32)
+    intensity = fields[name].astype(np.float32).reshape(-1)  # a copy of our own
+    if fields[name].dtype.kind == "f":  # integers are finite
         np.nan_to_num(intensity, copy=False)
+    return intensity
+
+
+def decode_pointcloud2(msg: LogMessage) -> LidarScan:
+    """Any field layout/datatype/endianness; organized clouds keep their ``(H, W)`` shape.
+
+    Invalid returns (non-finite or exactly zero xyz) stay in place with ``valid == False``.
+    When ``intensity`` is all zero but ``reflectivity`` exists (Ouster low-bandwidth
+    profiles), reflectivity is used as intensity.
+    """
+    cloud = msg.data
+    where = f"topic {msg.topic} at {msg.log_time_ns} ns"
+    height, width = int(cloud.height), int(cloud.width)
+    fields = _point_fields(cloud, where)
+    xyz, valid = _xyz_and_valid(fields)
+    stamp = stamp_ns(cloud.header.stamp)
+    intensity = _intensity(fields, len(xyz))
     layout = time_layout(fields)
     offsets = reading = None
     if layout is not None:
@@ -238,7 +250,7 @@ def decode_pointcloud2(msg: LogMessage) -> LidarScan:
         stamp_ns=stamp,
         frame_id=cloud.header.frame_id.lstrip("/"),
         xyz=xyz,
-        intensity=intensity.reshape(-1),
+        intensity=intensity,
         valid=valid,
         time_offset_ns=offsets,
         shape=(height, width) if height > 1 else None,
