@@ -60,6 +60,25 @@ def header(stamp_ns: int, frame_id: str) -> Any:
     return _types()["std_msgs/msg/Header"](stamp=stamp(stamp_ns), frame_id=frame_id)
 
 
+def _point_arrays(fields: Mapping[str, NDArray[np.generic]], count: int) -> list[NDArray[Any]]:
+    """The fields as flat arrays, each checked to hold ``count`` values of a PointField type."""
+    names = list(fields)
+    arrays = [np.asarray(fields[n]).reshape(-1) for n in names]
+    if any(a.shape[0] != count for a in arrays):
+        sizes = {n: int(a.shape[0]) for n, a in zip(names, arrays, strict=True)}
+        raise LogWriteError(f"point fields must have height*width={count} values, got {sizes}")
+    unsupported = {
+        n: str(a.dtype)
+        for n, a in zip(names, arrays, strict=True)
+        if a.dtype.str[1:] not in _DTYPE_TO_POINTFIELD
+    }
+    if unsupported:
+        raise LogWriteError(
+            f"PointField has no datatype for {unsupported}; use (u)int8-32, float32 or float64"
+        )
+    return arrays
+
+
 def pointcloud2(
     stamp_ns: int,
     frame_id: str,
@@ -80,19 +99,7 @@ def pointcloud2(
     """
     count = height * width
     names = list(fields)
-    arrays = [np.asarray(fields[n]).reshape(-1) for n in names]
-    if any(a.shape[0] != count for a in arrays):
-        sizes = {n: int(a.shape[0]) for n, a in zip(names, arrays, strict=True)}
-        raise LogWriteError(f"point fields must have height*width={count} values, got {sizes}")
-    unsupported = {
-        n: str(a.dtype)
-        for n, a in zip(names, arrays, strict=True)
-        if a.dtype.str[1:] not in _DTYPE_TO_POINTFIELD
-    }
-    if unsupported:
-        raise LogWriteError(
-            f"PointField has no datatype for {unsupported}; use (u)int8-32, float32 or float64"
-        )
+    arrays = _point_arrays(fields, count)
     order = ">" if bigendian else "<"
     formats = [order + a.dtype.str[1:] for a in arrays]
     if offsets is None:
