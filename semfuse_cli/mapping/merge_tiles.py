@@ -45,16 +45,7 @@ def merge_tiled_maps(a: StoredMap, b: StoredMap, folder: str | Path) -> TiledMap
         MapMergeError: the maps differ in classes, settings or tile size.
         MapFileError: ``folder`` holds files, a tile is damaged, or a write fails.
     """
-    check_compatible((a.num_classes, a.config), (b.num_classes, b.config))
-    if a.tile_voxels != b.tile_voxels:
-        raise MapMergeError(
-            f"cannot merge tiled maps of {a.tile_voxels}- and {b.tile_voxels}-voxel tiles "
-            "tile by tile; rebuild one with the other's mapping.tile_size."
-        )
-    out = Path(folder)
-    if out.exists() and (not out.is_dir() or any(out.iterdir())):
-        raise MapFileError(f"{out} is a file or holds files; merge into a new or empty folder.")
-    out.mkdir(parents=True, exist_ok=True)
+    out = _checked_target(a, b, Path(folder))
 
     # 1. One scan table in time order; the windows' scans renumbered into it.
     remap_a, remap_b, stamps = merge_scan_tables(a.scan_stamps_ns, b.scan_stamps_ns)
@@ -101,6 +92,20 @@ def merge_tiled_maps(a: StoredMap, b: StoredMap, folder: str | Path) -> TiledMap
     )
     write_manifest(out, manifest)
     return TiledMap.open(out)
+
+
+def _checked_target(a: StoredMap, b: StoredMap, out: Path) -> Path:
+    """``out``, created, once the maps are found mergeable tile by tile into it."""
+    check_compatible((a.num_classes, a.config), (b.num_classes, b.config))
+    if a.tile_voxels != b.tile_voxels:
+        raise MapMergeError(
+            f"cannot merge tiled maps of {a.tile_voxels}- and {b.tile_voxels}-voxel tiles "
+            "tile by tile; rebuild one with the other's mapping.tile_size."
+        )
+    if out.exists() and (not out.is_dir() or any(out.iterdir())):
+        raise MapFileError(f"{out} is a file or holds files; merge into a new or empty folder.")
+    out.mkdir(parents=True, exist_ok=True)
+    return out
 
 
 def _renumber(record: KeyedRecord, scan_ids: NDArray[np.uint32]) -> KeyedRecord:
