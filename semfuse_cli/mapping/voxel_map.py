@@ -24,6 +24,13 @@ import numpy as np
 from numpy.typing import NDArray
 
 from semfuse_cli.mapping import _half, _keys, _planes, _readout
+from semfuse_cli.mapping._scan_input import (
+    checked_num_classes,
+    checked_scan,
+    coordinate_sums,
+    merge_points,
+    voxel_runs,
+)
 from semfuse_cli.mapping._spill import WorkingSet
 from semfuse_cli.mapping._store import VoxelStore, row_nbytes
 from semfuse_cli.mapping._voxel_hash import VoxelHashIndex
@@ -43,8 +50,6 @@ I64 = NDArray[np.int64]
 
 #: Most negative log-probability a ``float16`` observation holds (its lowest finite value).
 FLOAT16_LOWEST = float(np.finfo(np.float16).min)
-#: Labels are exported as ``uint8``.
-MAX_CLASSES = 256
 
 
 class SemanticVoxelMap:
@@ -71,15 +76,8 @@ class SemanticVoxelMap:
         spill_dir: str | Path | None = None,
     ) -> None:
         config = MapConfig() if config is None else config
-        if isinstance(num_classes, bool) or not isinstance(num_classes, int | np.integer):
-            raise MapConfigError(f"num_classes must be an integer, got {num_classes!r}.")
-        if not 2 <= int(num_classes) <= MAX_CLASSES:
-            raise MapConfigError(
-                f"num_classes must lie in [2, {MAX_CLASSES}] (labels are stored as uint8), "
-                f"got {num_classes}."
-            )
-        config.check_classes(int(num_classes))
-        self._num_classes = int(num_classes)
+        self._num_classes = checked_num_classes(num_classes)
+        config.check_classes(self._num_classes)
         self._config = config
         self._store = VoxelStore(self._num_classes, config)
         self._index = VoxelHashIndex()
@@ -190,26 +188,23 @@ class SemanticVoxelMap:
             MapInputError: wrong shapes, non-finite scores, a decreasing stamp or points
                 outside the representable extent. The map is unchanged then.
         """
-        points, scores = self._check_scan(points_map, scores, stamp_ns)
+        last = self._stamps[-1] if self._stamps else None
+        points, scores = checked_scan(points_map, scores, stamp_ns, self._num_classes, last)
         scan_id = len(self._stamps)
 
         # 1. Voxelise; number the scan's voxels in key order (run id per point).
         coords = _planes.transpose(points)
-        voxels = self._voxel_runs(coords)
+        voxels = voxel_runs(coords, self._config.voxel_size)
 
         # 2. One observation per voxel: merge its points' log-scores (Eq. 7-8), normalise
         #    (Eq. 10-12 with a uniform prior). Checked before anything is written.
-        measurement = self._merge_points(scores, voxels)
+        measurement = merge_points(scores, voxels, self._num_classes, self._config)
         if not np.isfinite(measurement).all():
             raise MapInputError(
                 f"scan at {stamp_ns} ns has NaN or infinite class scores; pass soft-max "
                 "probabilities (finite, >= 0)."
             )
-        xyz_sum = np.empty((3, voxels.counts.shape[0]), dtype=np.float64)
-        for axis in range(3):  # bincount accumulates in float64
-            xyz_sum[axis] = np.bincount(
-                voxels.run, weights=coords[axis], minlength=voxels.counts.shape[0]
-            )
+        xyz_sum = coordinate_sums(coords, voxels)
 
         # 3. Find the voxels' rows, appending rows for voxels seen for the first time
         #    (after reading back the tiles on disk that the scan reaches).
@@ -231,69 +226,6 @@ class SemanticVoxelMap:
             window_start = scan_id + 1 - self._config.horizon_scans
             codes = working.due(voxels.low, voxels.high, window_start)
             working.spill(codes, self._store, self._index, self._window)
-
-    def _check_scan(self, points: F32, scores: F32, stamp_ns: int) -> tuple[F32, F32]:
-        points = np.asarray(points)
-        scores = np.asarray(scores)
-        if points.ndim != 2 or points.shape[1] != 3:
-            raise MapInputError(
-                f"points_map must have shape (N, 3), got {points.shape}; pass the scan's xyz "
-                "in the map frame."
-            )
-        expected = (points.shape[0], self._num_classes)
-        if scores.shape != expected:
-            raise MapInputError(
-                f"scores must have shape {expected} (one {self._num_classes}-class score "
-                f"vector per point), got {scores.shape}."
-            )
-        if not (
-            np.issubdtype(points.dtype, np.floating) and np.issubdtype(scores.dtype, np.floating)
-        ):
-            raise MapInputError(
-                f"points_map and scores must be floating point, got {points.dtype} and "
-                f"{scores.dtype}."
-            )
-        if isinstance(stamp_ns, bool) or not isinstance(stamp_ns, int | np.integer):
-            raise MapInputError(f"stamp_ns must be an int of nanoseconds, got {stamp_ns!r}.")
-        if self._stamps and int(stamp_ns) < self._stamps[-1]:
-            raise MapInputError(
-                f"scan stamp {int(stamp_ns)} ns precedes the last integrated scan "
-                f"({self._stamps[-1]} ns); integrate scans in time order, or build separate "
-                "maps and merge them with merge_maps()."
-            )
-        points = points.astype(np.float32, copy=False)
-        scores = scores.astype(np.float32, copy=False)
-        if not np.isfinite(points).all():  # one flat pass; the row mask only when needed
-            finite = np.isfinite(points).all(axis=1)
-            points, scores = points[finite], scores[finite]
-        return points, scores
-
-    def _voxel_runs(self, coords: F32) -> _keys.VoxelRuns:
-        """The scan's voxels in key order, with a run id per point and counts."""
-        try:
-            return _keys.voxel_runs(coords, self._config.voxel_size)
-        except _keys.ExtentError as err:
-            example = coords[:, err.outside][:, 0]
-            raise MapInputError(
-                f"{int(err.outside.sum())} points lie beyond the map's extent (voxel index "
-                f"range {_keys.INDEX_MIN.tolist()}..{_keys.INDEX_MAX.tolist()} at "
-                f"{self._config.voxel_size} m), e.g. {example.tolist()}; express the points in "
-                "a local map frame or use larger voxels."
-            ) from err
-
-    def _merge_points(self, scores: F32, voxels: _keys.VoxelRuns) -> F32:
-        """Per-voxel normalised log-likelihood of this scan, class-major ``(C, U)``."""
-        count = voxels.counts.shape[0]
-        # Class-major log-scores (Eq. 7-8): contiguous weights for bincount, whole rows for
-        # the normalisation.
-        logs = _planes.transpose(_planes.clamped_log(scores, self._config.min_probability))
-        merged = np.empty((self._num_classes, count), dtype=np.float32)
-        for c in range(self._num_classes):  # a loop over classes, not points
-            # bincount accumulates each class in float64.
-            merged[c] = np.bincount(voxels.run, weights=logs[c], minlength=count)
-        if self._config.point_fusion == "mean":
-            merged /= voxels.counts.astype(np.float32)
-        return _planes.log_normalize_planes(merged)
 
     def _rows_for(self, voxel_keys: NDArray[np.uint64], scan_id: int) -> NDArray[np.int64]:
         store = self._store
