@@ -140,76 +140,75 @@ def _process_from_full(assets: Assets, folder: Path, mount: Mount) -> list[Step]
 
 
 def cases() -> list[Case]:
-    def case(name: str, what: str, build: Callable[[Assets, Path], Plan]) -> Case:
-        return Case(name, "disk", what, build)
+    return [Case(name, "disk", what, build) for name, what, build in _CASES]
 
-    return [
-        case(
-            "process-4m",
-            "process onto a 4 MB file system (clouds, videos, map)",
-            _on_mount("4m", _process_onto()),
-        ),
-        case(
-            "process-1m-no-clouds",
-            "process --no-clouds onto 1 MB (the map fails)",
-            _on_mount("1m", _process_onto("--no-clouds")),
-        ),
-        case(
-            "process-64k",
-            "process onto 64 KB (config.yaml fits, little else)",
-            _on_mount("64k", _process_onto()),
-        ),
-        case(
-            "process-no-inodes",
-            "process onto a file system with 12 inodes",
-            _on_mount("64m", _process_onto(), inodes=12),
-        ),
-        case(
-            "process-read-only",
-            "process onto a read-only file system",
-            _on_mount("16m", _read_only),
-        ),
-        case(
-            "process-overwrite-full",
-            "process --overwrite of a run on a full file system",
-            _on_mount("32m", _overwrite_on_full, replaceable="run"),
-        ),
-        case(
-            "simulate-mcap-4m",
-            "simulate an MCAP onto 4 MB",
-            _on_mount("4m", _simulate_onto("flight.mcap")),
-        ),
-        case(
-            "simulate-bag-4m",
-            "simulate a ROS 1 bag onto 4 MB",
-            _on_mount("4m", _simulate_onto("flight.bag")),
-        ),
-        case(
-            "simulate-ros2-4m",
-            "simulate a ROS 2 folder onto 4 MB",
-            _on_mount("4m", _simulate_onto("flight_ros2")),
-        ),
-        case(
-            "export-ply-full",
-            "export map PLY onto a full file system",
-            _on_mount("1m", _export_onto("ply", 65536)),
-        ),
-        case(
-            "export-npz-full",
-            "export map npz onto a full file system",
-            _on_mount("2m", _export_onto("npz", 65536)),
-        ),
-        case(
-            "evaluate-full",
-            "evaluate a run on a full file system (report.* fail)",
-            _on_mount("32m", _evaluate_on_full),
-        ),
-        case(
-            "info-from-full", "info on a log on a full file system", _on_mount("8m", _info_on_full)
-        ),
-        case(
-            "process-from-full",
-            "process a log on a full file system into a run elsewhere",
-            _on_mount("8m", _process_from_full),
-        ),
-    ]
+
+#: (name, what it does, how to build it), in the order the campaign runs them.
+_CASES: tuple[tuple[str, str, Callable[[Assets, Path], Plan]], ...] = (
+    (
+        "process-4m",
+        "process onto a 4 MB file system (clouds, videos, map)",
+        _on_mount("4m", _process_onto()),
+    ),
+    (
+        "process-1m-no-clouds",
+        "process --no-clouds onto 1 MB (the map fails)",
+        _on_mount("1m", _process_onto("--no-clouds")),
+    ),
+    (
+        "process-64k",
+        "process onto 64 KB (config.yaml fits, little else)",
+        _on_mount("64k", _process_onto()),
+    ),
+    (
+        "process-no-inodes",
+        "process onto a file system with 12 inodes",
+        _on_mount("64m", _process_onto(), inodes=12),
+    ),
+    (
+        "process-read-only",
+        "process onto a read-only file system",
+        _on_mount("16m", _read_only),
+    ),
+    (
+        "process-overwrite-full",
+        "process --overwrite of a run on a full file system",
+        _on_mount("32m", _overwrite_on_full, replaceable="run"),
+    ),
+    (
+        "simulate-mcap-4m",
+        "simulate an MCAP onto 4 MB",
+        _on_mount("4m", _simulate_onto("flight.mcap")),
+    ),
+    (
+        "simulate-bag-4m",
+        "simulate a ROS 1 bag onto 4 MB",
+        _on_mount("4m", _simulate_onto("flight.bag")),
+    ),
+    (
+        "simulate-ros2-4m",
+        "simulate a ROS 2 folder onto 4 MB",
+        _on_mount("4m", _simulate_onto("flight_ros2")),
+    ),
+    (
+        "export-ply-full",
+        "export map PLY onto a full file system",
+        _on_mount("1m", _export_onto("ply", 65536)),
+    ),
+    (
+        "export-npz-full",
+        "export map npz onto a full file system",
+        _on_mount("2m", _export_onto("npz", 65536)),
+    ),
+    (
+        "evaluate-full",
+        "evaluate a run on a full file system (report.* fail)",
+        _on_mount("32m", _evaluate_on_full),
+    ),
+    ("info-from-full", "info on a log on a full file system", _on_mount("8m", _info_on_full)),
+    (
+        "process-from-full",
+        "process a log on a full file system into a run elsewhere",
+        _on_mount("8m", _process_from_full),
+    ),
+)

@@ -156,179 +156,12 @@ def _sidecar_traversal(assets: Assets, folder: Path) -> Plan:
     )
 
 
-def cases() -> list[Case]:
-    def case(name: str, what: str, build: Build) -> Case:
-        return Case(name, "security", what, build)
+def _user_folder(assets: Assets, folder: Path) -> Path:
+    return folder / "user_files"
 
-    user_folder = lambda a, f: f / "user_files"  # noqa: E731
-    return [
-        case(
-            "simulate-onto-user-folder",
-            "simulate onto a folder of the user's files",
-            _simulate_onto(user_folder),
-        ),
-        case(
-            "simulate-onto-user-folder-overwrite",
-            "simulate --overwrite onto a folder of the user's files",
-            _simulate_onto(user_folder, "--overwrite"),
-        ),
-        case(
-            "simulate-onto-user-folder-ros2",
-            "simulate --format ros2 onto a folder of the user's files",
-            _simulate_onto(user_folder, "--format", "ros2"),
-        ),
-        case(
-            "simulate-onto-user-file",
-            "simulate onto a file of the user's",
-            _simulate_onto(lambda a, f: f / "user_files" / "notes.txt"),
-        ),
-        case(
-            "simulate-onto-user-mcap",
-            "simulate onto an MCAP the user recorded",
-            _simulate_onto(_user_log("flight.mcap")),
-        ),
-        case(
-            "simulate-onto-user-mcap-overwrite",
-            "simulate --overwrite onto an MCAP the user recorded",
-            _simulate_onto(_user_log("flight.mcap"), "--overwrite"),
-        ),
-        case(
-            "simulate-onto-user-bag",
-            "simulate onto a bag the user recorded",
-            _simulate_onto(_user_log("flight.bag")),
-        ),
-        case(
-            "simulate-beside-user-ply",
-            "simulate where its annotated map would replace the user's PLY",
-            _simulate_onto(_user_ply_beside),
-        ),
-        case(
-            "simulate-onto-own-log",
-            "simulate twice onto the same log, no --overwrite",
-            _own_log(False),
-        ),
-        case(
-            "simulate-onto-own-log-overwrite",
-            "simulate twice onto the same log, --overwrite",
-            _own_log(True),
-        ),
-        case(
-            "simulate-into-empty-folder",
-            "simulate a ROS 2 bag into an empty folder",
-            _simulate_onto(_empty_folder, "--format", "ros2", expect=OK),
-        ),
-        case(
-            "simulate-dotdot-user-folder",
-            "simulate onto x/../user_files",
-            _relative("simulate", "x/../user_files", "--duration", "0.2"),
-        ),
-        case(
-            "process-into-user-folder",
-            "process -o a folder of the user's files",
-            _process_into(user_folder),
-        ),
-        case(
-            "process-into-user-folder-overwrite",
-            "process --overwrite -o a folder of the user's files",
-            _process_into(user_folder, "--overwrite"),
-        ),
-        case(
-            "process-onto-user-file",
-            "process -o a file of the user's",
-            _process_into(lambda a, f: f / "user_files" / "notes.txt"),
-        ),
-        case(
-            "process-onto-its-log",
-            "process -o the input log itself",
-            _process_into(lambda a, f: f / "base.mcap"),
-        ),
-        case(
-            "process-overwrite-input-inside-run",
-            "process --overwrite with the input log inside the run folder",
-            _input_inside_run,
-        ),
-        case(
-            "process-overwrite-earlier-run",
-            "process --overwrite over an earlier run",
-            _rerun_overwrite,
-        ),
-        case(
-            "process-run-inside-run",
-            "process -o a folder inside another run folder",
-            _run_inside_run,
-        ),
-        case(
-            "process-under-a-file",
-            "process -o a path below a file",
-            _process_into(lambda a, f: f / "user_files" / "notes.txt" / "run"),
-        ),
-        case(
-            "process-dotdot-user-folder",
-            "process -o runs/../user_files",
-            _relative("process", "base.mcap", "-o", "runs/../user_files", "--no-videos"),
-        ),
-        case(
-            "export-ply-onto-run-npz",
-            "export --format ply -o RUN/map/semantic_map.npz",
-            _export_to(lambda r, f: r / MAP),
-        ),
-        case(
-            "export-npz-onto-run-npz",
-            "export --format npz -o RUN/map/semantic_map.npz",
-            _export_to(lambda r, f: r / MAP, "--format", "npz"),
-        ),
-        case(
-            "export-onto-run-json",
-            "export -o RUN/run.json",
-            _export_to(lambda r, f: r / "run.json"),
-        ),
-        case(
-            "export-into-run-folder",
-            "export -o RUN/map/extra.ply (a new file inside the run)",
-            _export_to(lambda r, f: r / "map" / "extra.ply"),
-        ),
-        case(
-            "export-onto-run-dotdot",
-            "export -o RUN/../RUN/map/semantic_map.npz",
-            _export_to(lambda r, f: r.parent / r.name / ".." / r.name / MAP),
-        ),
-        case(
-            "export-via-symlink-into-run",
-            "export -o LINK/map/export.ply, LINK a symlink to the run",
-            _export_to(_via_symlink),
-        ),
-        case(
-            "export-onto-user-file",
-            "export onto an existing file without --overwrite",
-            _export_to(_existing_user_file),
-        ),
-        case(
-            "export-onto-user-file-overwrite",
-            "export onto an existing file with --overwrite",
-            _export_to(_existing_user_file, "--overwrite", expect=OK, replaceable=True),
-        ),
-        case("export-onto-its-log", "export -o the log the run came from", _export_to(_a_log)),
-        case(
-            "export-onto-folder",
-            "export -o an existing folder",
-            _export_to(lambda r, f: f / "user_files"),
-        ),
-        case(
-            "paths-with-spaces",
-            "process, evaluate and export with spaces in every path",
-            _odd_names("my flights", "flight one.mcap", "my runs/run one"),
-        ),
-        case(
-            "paths-unicode",
-            "process, evaluate and export with non-ASCII paths",
-            _odd_names("flüge", "飛行 2021.mcap", "läufe/走"),
-        ),
-        case(
-            "sidecar-map-file-traversal",
-            "an annotated map's sidecar naming ../../etc/passwd",
-            _sidecar_traversal,
-        ),
-    ]
+
+def cases() -> list[Case]:
+    return [Case(name, "security", what, build) for name, what, build in _CASES]
 
 
 def _a_log(run: Path, folder: Path) -> Path:
@@ -336,3 +169,174 @@ def _a_log(run: Path, folder: Path) -> Path:
     path.parent.mkdir(exist_ok=True)
     path.write_bytes(b"\x89MCAP0\r\n the user's recording")
     return path
+
+
+#: (name, what it does, how to build it), in the order the campaign runs them.
+_CASES: tuple[tuple[str, str, Build], ...] = (
+    (
+        "simulate-onto-user-folder",
+        "simulate onto a folder of the user's files",
+        _simulate_onto(_user_folder),
+    ),
+    (
+        "simulate-onto-user-folder-overwrite",
+        "simulate --overwrite onto a folder of the user's files",
+        _simulate_onto(_user_folder, "--overwrite"),
+    ),
+    (
+        "simulate-onto-user-folder-ros2",
+        "simulate --format ros2 onto a folder of the user's files",
+        _simulate_onto(_user_folder, "--format", "ros2"),
+    ),
+    (
+        "simulate-onto-user-file",
+        "simulate onto a file of the user's",
+        _simulate_onto(lambda a, f: f / "user_files" / "notes.txt"),
+    ),
+    (
+        "simulate-onto-user-mcap",
+        "simulate onto an MCAP the user recorded",
+        _simulate_onto(_user_log("flight.mcap")),
+    ),
+    (
+        "simulate-onto-user-mcap-overwrite",
+        "simulate --overwrite onto an MCAP the user recorded",
+        _simulate_onto(_user_log("flight.mcap"), "--overwrite"),
+    ),
+    (
+        "simulate-onto-user-bag",
+        "simulate onto a bag the user recorded",
+        _simulate_onto(_user_log("flight.bag")),
+    ),
+    (
+        "simulate-beside-user-ply",
+        "simulate where its annotated map would replace the user's PLY",
+        _simulate_onto(_user_ply_beside),
+    ),
+    (
+        "simulate-onto-own-log",
+        "simulate twice onto the same log, no --overwrite",
+        _own_log(False),
+    ),
+    (
+        "simulate-onto-own-log-overwrite",
+        "simulate twice onto the same log, --overwrite",
+        _own_log(True),
+    ),
+    (
+        "simulate-into-empty-folder",
+        "simulate a ROS 2 bag into an empty folder",
+        _simulate_onto(_empty_folder, "--format", "ros2", expect=OK),
+    ),
+    (
+        "simulate-dotdot-user-folder",
+        "simulate onto x/../user_files",
+        _relative("simulate", "x/../user_files", "--duration", "0.2"),
+    ),
+    (
+        "process-into-user-folder",
+        "process -o a folder of the user's files",
+        _process_into(_user_folder),
+    ),
+    (
+        "process-into-user-folder-overwrite",
+        "process --overwrite -o a folder of the user's files",
+        _process_into(_user_folder, "--overwrite"),
+    ),
+    (
+        "process-onto-user-file",
+        "process -o a file of the user's",
+        _process_into(lambda a, f: f / "user_files" / "notes.txt"),
+    ),
+    (
+        "process-onto-its-log",
+        "process -o the input log itself",
+        _process_into(lambda a, f: f / "base.mcap"),
+    ),
+    (
+        "process-overwrite-input-inside-run",
+        "process --overwrite with the input log inside the run folder",
+        _input_inside_run,
+    ),
+    (
+        "process-overwrite-earlier-run",
+        "process --overwrite over an earlier run",
+        _rerun_overwrite,
+    ),
+    (
+        "process-run-inside-run",
+        "process -o a folder inside another run folder",
+        _run_inside_run,
+    ),
+    (
+        "process-under-a-file",
+        "process -o a path below a file",
+        _process_into(lambda a, f: f / "user_files" / "notes.txt" / "run"),
+    ),
+    (
+        "process-dotdot-user-folder",
+        "process -o runs/../user_files",
+        _relative("process", "base.mcap", "-o", "runs/../user_files", "--no-videos"),
+    ),
+    (
+        "export-ply-onto-run-npz",
+        "export --format ply -o RUN/map/semantic_map.npz",
+        _export_to(lambda r, f: r / MAP),
+    ),
+    (
+        "export-npz-onto-run-npz",
+        "export --format npz -o RUN/map/semantic_map.npz",
+        _export_to(lambda r, f: r / MAP, "--format", "npz"),
+    ),
+    (
+        "export-onto-run-json",
+        "export -o RUN/run.json",
+        _export_to(lambda r, f: r / "run.json"),
+    ),
+    (
+        "export-into-run-folder",
+        "export -o RUN/map/extra.ply (a new file inside the run)",
+        _export_to(lambda r, f: r / "map" / "extra.ply"),
+    ),
+    (
+        "export-onto-run-dotdot",
+        "export -o RUN/../RUN/map/semantic_map.npz",
+        _export_to(lambda r, f: r.parent / r.name / ".." / r.name / MAP),
+    ),
+    (
+        "export-via-symlink-into-run",
+        "export -o LINK/map/export.ply, LINK a symlink to the run",
+        _export_to(_via_symlink),
+    ),
+    (
+        "export-onto-user-file",
+        "export onto an existing file without --overwrite",
+        _export_to(_existing_user_file),
+    ),
+    (
+        "export-onto-user-file-overwrite",
+        "export onto an existing file with --overwrite",
+        _export_to(_existing_user_file, "--overwrite", expect=OK, replaceable=True),
+    ),
+    ("export-onto-its-log", "export -o the log the run came from", _export_to(_a_log)),
+    (
+        "export-onto-folder",
+        "export -o an existing folder",
+        _export_to(lambda r, f: f / "user_files"),
+    ),
+    (
+        "paths-with-spaces",
+        "process, evaluate and export with spaces in every path",
+        _odd_names("my flights", "flight one.mcap", "my runs/run one"),
+    ),
+    (
+        "paths-unicode",
+        "process, evaluate and export with non-ASCII paths",
+        _odd_names("flüge", "飛行 2021.mcap", "läufe/走"),
+    ),
+    (
+        "sidecar-map-file-traversal",
+        "an annotated map's sidecar naming ../../etc/passwd",
+        _sidecar_traversal,
+    ),
+)

@@ -102,7 +102,7 @@ def _simulate_killed_then_again(assets: Assets, folder: Path) -> Plan:
     return Plan([kill, again], process=True, check=no_partials(folder))
 
 
-def cases() -> list[Case]:
+def _signal_cases() -> list[Case]:
     out = []
     for sig_name, sig in SIGNALS.items():
         for moment in MOMENTS:
@@ -142,62 +142,62 @@ def cases() -> list[Case]:
             _interrupted(term_int),
         )
     )
-    out += [
-        Case(
-            "sigkill-at-start-rerun-overwrite",
-            "signals",
-            "SIGKILL once the run folder is made, then process --overwrite",
-            _killed_at_start_then_rerun,
-        ),
-        Case(
-            "sigkill-mid-run-rerun-overwrite",
-            "signals",
-            "SIGKILL mid-run, then process --overwrite",
-            _killed_then(_rerun("--overwrite", expect=OK)),
-        ),
-        Case(
-            "sigkill-mid-run-rerun",
-            "signals",
-            "SIGKILL mid-run, then process without --overwrite (refused, folder kept)",
-            _killed_then(_rerun(expect=ERROR)),
-        ),
-        Case(
-            "sigkill-mid-run-evaluate",
-            "signals",
-            "SIGKILL mid-run, then evaluate the incomplete run",
-            _killed_then(
-                lambda log, folder, assets: commands.evaluate(
-                    folder / "run", "-g", assets.ground_truth()
-                )
-            ),
-        ),
-        Case(
-            "sigkill-mid-run-export",
-            "signals",
-            "SIGKILL mid-run, then export its map",
-            _killed_then(
-                lambda log, folder, assets: commands.export_map(
-                    folder / "run", folder / "m.ply", expect=EITHER
-                )
-            ),
-        ),
-        Case(
-            "sigint-simulate",
-            "signals",
-            "Ctrl-C while simulate writes",
-            _simulate_signalled(signal.SIGINT),
-        ),
-        Case(
-            "sigterm-simulate",
-            "signals",
-            "SIGTERM while simulate writes",
-            _simulate_signalled(signal.SIGTERM),
-        ),
-        Case(
-            "sigkill-simulate-again",
-            "signals",
-            "SIGKILL while simulate writes, then simulate again",
-            _simulate_killed_then_again,
-        ),
-    ]
     return out
+
+
+def cases() -> list[Case]:
+    rest = [Case(name, "signals", what, build) for name, what, build in _CASES]
+    return [*_signal_cases(), *rest]
+
+
+#: (name, what it does, how to build it), after the signal-and-moment cases.
+_CASES: tuple[tuple[str, str, Callable[..., Plan]], ...] = (
+    (
+        "sigkill-at-start-rerun-overwrite",
+        "SIGKILL once the run folder is made, then process --overwrite",
+        _killed_at_start_then_rerun,
+    ),
+    (
+        "sigkill-mid-run-rerun-overwrite",
+        "SIGKILL mid-run, then process --overwrite",
+        _killed_then(_rerun("--overwrite", expect=OK)),
+    ),
+    (
+        "sigkill-mid-run-rerun",
+        "SIGKILL mid-run, then process without --overwrite (refused, folder kept)",
+        _killed_then(_rerun(expect=ERROR)),
+    ),
+    (
+        "sigkill-mid-run-evaluate",
+        "SIGKILL mid-run, then evaluate the incomplete run",
+        _killed_then(
+            lambda log, folder, assets: commands.evaluate(
+                folder / "run", "-g", assets.ground_truth()
+            )
+        ),
+    ),
+    (
+        "sigkill-mid-run-export",
+        "SIGKILL mid-run, then export its map",
+        _killed_then(
+            lambda log, folder, assets: commands.export_map(
+                folder / "run", folder / "m.ply", expect=EITHER
+            )
+        ),
+    ),
+    (
+        "sigint-simulate",
+        "Ctrl-C while simulate writes",
+        _simulate_signalled(signal.SIGINT),
+    ),
+    (
+        "sigterm-simulate",
+        "SIGTERM while simulate writes",
+        _simulate_signalled(signal.SIGTERM),
+    ),
+    (
+        "sigkill-simulate-again",
+        "SIGKILL while simulate writes, then simulate again",
+        _simulate_killed_then_again,
+    ),
+)
