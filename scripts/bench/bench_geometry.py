@@ -109,22 +109,26 @@ def rig(scan: LidarScan) -> tuple[MotionChain, int]:
     return MotionChain(Trajectory.from_poses(poses), tf, "lidar", "cam"), scan.stamp_ns + 50 * MS
 
 
-def main() -> None:
-    rng = np.random.default_rng(0)
-    cam = d455()
-    scores = rng.random((HEIGHT, WIDTH, CLASSES), dtype=np.float32)
-    scores /= scores.sum(axis=2, keepdims=True)
-
-    # Worst case: 131,072 camera-frame points, all inside the image, either in LiDAR scan
-    # order (a 128 x 1024 grid of beams sweeping the image, neighbours adjacent in memory)
-    # or shuffled (every gather a cache miss).
+def worst_case_points(cam: CameraModel, rng: np.random.Generator) -> tuple[np.ndarray, np.ndarray]:
+    """131,072 camera-frame points, all inside the image, in LiDAR scan order (a 128 x 1024
+    grid of beams sweeping the image, neighbours adjacent in memory) and shuffled (every
+    gather a cache miss)."""
     rows, cols = np.meshgrid(
         np.linspace(0, HEIGHT - 1, 128), np.linspace(0, WIDTH - 1, 1024), indexing="ij"
     )
     uv_grid = np.column_stack([cols.ravel(), rows.ravel()]) + rng.uniform(-0.4, 0.4, (N_POINTS, 2))
     depth = rng.uniform(2.0, 40.0, N_POINTS)
     in_scan_order = cam.unproject_depth(uv_grid, depth)
-    shuffled = in_scan_order[rng.permutation(N_POINTS)]
+    return in_scan_order, in_scan_order[rng.permutation(N_POINTS)]
+
+
+def main() -> None:
+    rng = np.random.default_rng(0)
+    cam = d455()
+    scores = rng.random((HEIGHT, WIDTH, CLASSES), dtype=np.float32)
+    scores /= scores.sum(axis=2, keepdims=True)
+
+    in_scan_order, shuffled = worst_case_points(cam, rng)
 
     def all_in_image(points: np.ndarray, method: str) -> Callable[[], object]:
         def run() -> object:
