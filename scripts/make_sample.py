@@ -43,15 +43,13 @@ def _size(path: Path) -> int:
     return path.stat().st_size if path.is_file() else 0
 
 
-def readme(result: SimResult, folder: Path) -> str:
-    """The sample's README: how it was made and what it holds (no timings: reproducible)."""
+def _files_table(result: SimResult) -> str:
+    """The README's rows of the sample's files: name, bytes, what it holds."""
     cfg = result.config
     log, ply = result.log_path, result.map_path
     side = result.map_sidecar_path
     assert ply is not None and side is not None
-    rows = "\n".join(f"| `{topic}` | {count} |" for topic, count in sorted(result.messages.items()))
-    cam, th, li = cfg.camera.intrinsics, cfg.thermal.intrinsics, cfg.lidar
-    files = "\n".join(
+    return "\n".join(
         f"| `{path.name}` | {_size(path):,} | {what} |"
         for path, what in (
             (log, "MCAP (ROS 2, CDR, zstd): every sensor, odometry, `/tf_static`, ground truth"),
@@ -63,6 +61,15 @@ def readme(result: SimResult, folder: Path) -> str:
             (side, "its sidecar: `voxel_size`, `label_set: fused`, class names and counts"),
         )
     )
+
+
+def readme(result: SimResult, folder: Path) -> str:
+    """The sample's README: how it was made and what it holds (no timings: reproducible)."""
+    cfg = result.config
+    log = result.log_path
+    rows = "\n".join(f"| `{topic}` | {count} |" for topic, count in sorted(result.messages.items()))
+    cam, th, li = cfg.camera.intrinsics, cfg.thermal.intrinsics, cfg.lidar
+    files = _files_table(result)
     thermal = f"FLIR ADK-like at {th.width} x {th.height}, {cfg.thermal.rate_hz:g} Hz"
     return f"""# Sample flight: `{log.name}`
 

@@ -60,7 +60,7 @@ def _command(name: str, result: dict[str, Any]) -> str:
     )
 
 
-def main(argv: list[str] | None = None) -> int:
+def _arguments(argv: list[str] | None) -> argparse.Namespace:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--only", action="append", choices=MODELS, help="train only NAME")
     parser.add_argument("--data", type=Path, default=Path("build/train_data"))
@@ -76,15 +76,48 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument(
         "--threads", type=int, default=2, help="torch CPU threads (1 on a busy shared machine)"
     )
-    args = parser.parse_args(argv)
+    return parser.parse_args(argv)
+
+
+def _rewrite_cards(names: list[str], folder: Path, threads: int) -> None:
+    """MODEL_CARD.md of each model again, from its metrics.json."""
+    for name in names:
+        out = folder / name
+        saved = json.loads((out / "metrics.json").read_text(encoding="utf-8"))
+        saved.setdefault("threads", threads)
+        write_card(name, saved, out, _command(name, saved))
+        print(f"wrote {out / 'MODEL_CARD.md'}")
+
+
+def _train(
+    name: str, args: argparse.Namespace, data: tuple[Any, Any, Any, Any], out: Path
+) -> dict[str, Any]:
+    """Train one model into ``out``; its metrics."""
+    uav, uav_held, car, car_held = data
+    steps = args.steps or DEFAULT_STEPS[name]
+    batch = args.batch or DEFAULT_BATCH[name]
+    print(f"==> {name}: {steps} steps", flush=True)
+    result: dict[str, Any]
+    if name == "rgb_segmentation":
+        result = train_rgb_segmentation(
+            uav, uav_held, out, steps=steps, seed=args.seed, batch=batch
+        )
+    elif name == "lidar_segmentation":
+        result = train_lidar_segmentation(
+            car, car_held, uav_held, out, steps=steps, seed=args.seed, batch=batch
+        )
+    else:
+        key = name.split("_", 1)[0]
+        result = train_detector(key, uav, uav_held, out, steps=steps, seed=args.seed, batch=batch)
+        result["score_threshold"] = SCORE_THRESHOLD
+    return result
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = _arguments(argv)
     names = args.only or list(MODELS)
     if args.cards_only:
-        for name in names:
-            out = args.out / name
-            saved = json.loads((out / "metrics.json").read_text(encoding="utf-8"))
-            saved.setdefault("threads", args.threads)
-            write_card(name, saved, out, _command(name, saved))
-            print(f"wrote {out / 'MODEL_CARD.md'}")
+        _rewrite_cards(names, args.out, args.threads)
         return 0
     t0 = time.perf_counter()
     print(f"==> data in {args.data} (simulated on first use)", flush=True)
@@ -103,26 +136,9 @@ def main(argv: list[str] | None = None) -> int:
     print(f"    data ready in {time.perf_counter() - t0:.0f} s", flush=True)
     for name in names:
         seed_everything(args.seed, args.threads)
-        steps = args.steps or DEFAULT_STEPS[name]
-        batch = args.batch or DEFAULT_BATCH[name]
         out = args.out / name
         out.mkdir(parents=True, exist_ok=True)
-        print(f"==> {name}: {steps} steps", flush=True)
-        result: dict[str, Any]
-        if name == "rgb_segmentation":
-            result = train_rgb_segmentation(
-                uav, uav_held, out, steps=steps, seed=args.seed, batch=batch
-            )
-        elif name == "lidar_segmentation":
-            result = train_lidar_segmentation(
-                car, car_held, uav_held, out, steps=steps, seed=args.seed, batch=batch
-            )
-        else:
-            key = name.split("_")[0]
-            result = train_detector(
-                key, uav, uav_held, out, steps=steps, seed=args.seed, batch=batch
-            )
-            result["score_threshold"] = SCORE_THRESHOLD
+        result = _train(name, args, (uav, uav_held, car, car_held), out)
         result["seed"] = args.seed
         result["threads"] = args.threads
         write_card(name, result, out, _command(name, result))
