@@ -96,14 +96,13 @@ def _data(name: str) -> str:
     )
 
 
-def write_card(name: str, r: dict[str, Any], out_dir: Path, command: str) -> None:
-    """Write ``out_dir/MODEL_CARD.md`` from the result dict of a training run."""
-    size = (out_dir / "model.onnx").stat().st_size
+def _card_head(name: str, r: dict[str, Any], size: int, command: str) -> list[str]:
+    """The card's title, architecture, data and training sections."""
     env = (
         f"torch {torch.__version__}, onnxruntime {ort.__version__}, Python "
         f"{platform.python_version()}, {platform.machine()}; shared 2-core CPU"
     )
-    lines = [
+    return [
         f"# Model card: `{name}`",
         "",
         "Bundled with semfuse; trained by `scripts/train_models.py` on semfuse's own simulator "
@@ -132,94 +131,100 @@ def write_card(name: str, r: dict[str, Any], out_dir: Path, command: str) -> Non
         f"- Reproduce: `{command}`",
         "",
     ]
-    if name == "rgb_segmentation":
-        lines += [
-            "## Classes",
-            "",
-            "The 15 fused classes directly (identity label map, `docs/taxonomy.md`).",
-            "",
-            f"## Held-out accuracy (UAV seed 11, {r['eval_frames']} frames at "
-            f"{r['eval_resolution']})",
-            "",
-            f"- **mIoU {_f(r['miou'])} %** over the classes present in the ground truth; pixel "
-            f"accuracy {_f(r['pixel_accuracy'])} %.",
-            "",
-            _iou_table({"IoU %": r["iou"]}),
-            "",
-        ]
-    elif name.endswith("detection"):
-        lines += [
-            "## Classes",
-            "",
-            "person, vehicle (car and truck in the ground truth), bicycle; label map "
-            "`detection3` (person -> person, vehicle -> car, bicycle -> bicycle).",
-            "",
-            f"## Held-out accuracy (UAV seed 11, {r['eval_frames']} frames at "
-            f"{r['eval_resolution']})",
-            "",
-            f"AP at IoU 0.5 (VOC all-point, detections above 0.01), and precision / recall at "
-            f"the manifest's score threshold {r['score_threshold']}; mAP50 "
-            f"**{_f(r['map50'])} %**.",
-            "",
-            "| class | GT boxes | AP50 % | precision % | recall % |",
-            "|---|---|---|---|---|",
-        ]
-        for c in r["ap50"]:
-            lines.append(
-                f"| {c} | {r['gt_boxes'][c]} | {_f(r['ap50'][c])} | "
-                f"{_f(r['precision_at_threshold'][c])} | {_f(r['recall_at_threshold'][c])} |"
-            )
-        lines += [
-            "",
-            "Ground-truth boxes include every object with at least 12 visible pixels, so "
-            "many are tiny or mostly hidden; they count as misses when not found.",
-            "",
-        ]
-    else:
-        lines += [
-            "## Classes",
-            "",
-            "The 15 fused classes directly (identity label map).",
-            "",
-            "## Normalization",
-            "",
-            "`manifest.yaml` carries the car training data's mean/std of (range, x, y, z, "
-            "intensity): "
-            + ", ".join(
-                f"{m:.3g}/{s:.3g}" for m, s in zip(r["train_mean"], r["train_std"], strict=True)
-            )
-            + ". With `adapt_normalization: true` the pipeline recomputes z and intensity from "
-            "the log (paper Sec. III-B); on the held-out UAV flight they are "
-            + ", ".join(
-                f"{m:.3g}/{s:.3g}" for m, s in zip(r["uav_mean"], r["uav_std"], strict=True)
-            )
-            + ".",
-            "",
-            "## Held-out accuracy (mIoU over every valid point, back-projected)",
-            "",
-            "| evaluation | mIoU % |",
-            "|---|---|",
-            f"| car flight seed 12 ({r['car_eval_scans']} scans, HDL-64 64 x 512) | "
-            f"{_f(r['car_miou'])} |",
-            f"| UAV flight seed 11 ({r['uav_eval_scans']} scans, OS0-128 "
-            f"{r['uav_scan_shape'][0]} x {r['uav_scan_shape'][1]}), car normalization | "
-            f"{_f(r['uav_raw_miou'])} |",
-            f"| same UAV flight, z/intensity adapted to the log | {_f(r['uav_adapted_miou'])} |",
-            "",
-            "This is the paper's domain gap (Fig. 7, Table II rows 1-2): trained on a "
-            "ground vehicle, applied to the UAV's OS0-128.",
-            "",
-            _iou_table(
-                {
-                    "car": r["car_iou"],
-                    "UAV raw": r["uav_raw_iou"],
-                    "UAV adapted": r["uav_adapted_iou"],
-                }
-            ),
-            "",
-        ]
-    extra = {"thermal_detection": ", AGC", "lidar_segmentation": ", range image, back-projection"}
+
+
+def _segmentation_section(r: dict[str, Any]) -> list[str]:
+    return [
+        "## Classes",
+        "",
+        "The 15 fused classes directly (identity label map, `docs/taxonomy.md`).",
+        "",
+        f"## Held-out accuracy (UAV seed 11, {r['eval_frames']} frames at {r['eval_resolution']})",
+        "",
+        f"- **mIoU {_f(r['miou'])} %** over the classes present in the ground truth; pixel "
+        f"accuracy {_f(r['pixel_accuracy'])} %.",
+        "",
+        _iou_table({"IoU %": r["iou"]}),
+        "",
+    ]
+
+
+def _detection_section(r: dict[str, Any]) -> list[str]:
+    lines = [
+        "## Classes",
+        "",
+        "person, vehicle (car and truck in the ground truth), bicycle; label map "
+        "`detection3` (person -> person, vehicle -> car, bicycle -> bicycle).",
+        "",
+        f"## Held-out accuracy (UAV seed 11, {r['eval_frames']} frames at {r['eval_resolution']})",
+        "",
+        f"AP at IoU 0.5 (VOC all-point, detections above 0.01), and precision / recall at "
+        f"the manifest's score threshold {r['score_threshold']}; mAP50 "
+        f"**{_f(r['map50'])} %**.",
+        "",
+        "| class | GT boxes | AP50 % | precision % | recall % |",
+        "|---|---|---|---|---|",
+    ]
+    for c in r["ap50"]:
+        lines.append(
+            f"| {c} | {r['gt_boxes'][c]} | {_f(r['ap50'][c])} | "
+            f"{_f(r['precision_at_threshold'][c])} | {_f(r['recall_at_threshold'][c])} |"
+        )
     lines += [
+        "",
+        "Ground-truth boxes include every object with at least 12 visible pixels, so "
+        "many are tiny or mostly hidden; they count as misses when not found.",
+        "",
+    ]
+    return lines
+
+
+def _lidar_section(r: dict[str, Any]) -> list[str]:
+    return [
+        "## Classes",
+        "",
+        "The 15 fused classes directly (identity label map).",
+        "",
+        "## Normalization",
+        "",
+        "`manifest.yaml` carries the car training data's mean/std of (range, x, y, z, "
+        "intensity): "
+        + ", ".join(
+            f"{m:.3g}/{s:.3g}" for m, s in zip(r["train_mean"], r["train_std"], strict=True)
+        )
+        + ". With `adapt_normalization: true` the pipeline recomputes z and intensity from "
+        "the log (paper Sec. III-B); on the held-out UAV flight they are "
+        + ", ".join(f"{m:.3g}/{s:.3g}" for m, s in zip(r["uav_mean"], r["uav_std"], strict=True))
+        + ".",
+        "",
+        "## Held-out accuracy (mIoU over every valid point, back-projected)",
+        "",
+        "| evaluation | mIoU % |",
+        "|---|---|",
+        f"| car flight seed 12 ({r['car_eval_scans']} scans, HDL-64 64 x 512) | "
+        f"{_f(r['car_miou'])} |",
+        f"| UAV flight seed 11 ({r['uav_eval_scans']} scans, OS0-128 "
+        f"{r['uav_scan_shape'][0]} x {r['uav_scan_shape'][1]}), car normalization | "
+        f"{_f(r['uav_raw_miou'])} |",
+        f"| same UAV flight, z/intensity adapted to the log | {_f(r['uav_adapted_miou'])} |",
+        "",
+        "This is the paper's domain gap (Fig. 7, Table II rows 1-2): trained on a "
+        "ground vehicle, applied to the UAV's OS0-128.",
+        "",
+        _iou_table(
+            {
+                "car": r["car_iou"],
+                "UAV raw": r["uav_raw_iou"],
+                "UAV adapted": r["uav_adapted_iou"],
+            }
+        ),
+        "",
+    ]
+
+
+def _latency_section(name: str, r: dict[str, Any]) -> list[str]:
+    extra = {"thermal_detection": ", AGC", "lidar_segmentation": ", range image, back-projection"}
+    return [
         "## CPU latency (this machine)",
         "",
         f"onnxruntime {ort.__version__}, default `RuntimeConfig` (CPU provider, onnxruntime's "
@@ -229,4 +234,17 @@ def write_card(name: str, r: dict[str, Any], out_dir: Path, command: str) -> Non
         "`scripts/bench/bench_models.py` re-measures them.",
         "",
     ]
+
+
+def write_card(name: str, r: dict[str, Any], out_dir: Path, command: str) -> None:
+    """Write ``out_dir/MODEL_CARD.md`` from the result dict of a training run."""
+    size = (out_dir / "model.onnx").stat().st_size
+    lines = _card_head(name, r, size, command)
+    if name == "rgb_segmentation":
+        lines += _segmentation_section(r)
+    elif name.endswith("detection"):
+        lines += _detection_section(r)
+    else:
+        lines += _lidar_section(r)
+    lines += _latency_section(name, r)
     (out_dir / "MODEL_CARD.md").write_text("\n".join(lines), encoding="utf-8")
