@@ -92,6 +92,7 @@ def _curve_summary(run: Path) -> list[str]:
 
 
 def _card(metrics: dict[str, Any], run: Path) -> str:
+    """The card: what the model is, its data and training, its accuracy and latency."""
     cfg = metrics["train_config"]
     ap = metrics["ap50"]
     rows = "\n".join(
@@ -108,6 +109,14 @@ def _card(metrics: dict[str, Any], run: Path) -> str:
     running = ""
     if metrics["step"] < metrics["total_steps"]:
         running = "; training was still running when it was bundled"
+    return (
+        _card_model(metrics)
+        + _card_training(metrics, cfg, command, running)
+        + _card_results(metrics, rows, run)
+    )
+
+
+def _card_model(metrics: dict[str, Any]) -> str:
     return f"""# Model card: `{NAME}` (real data)
 
 Thermal person / car / bicycle detector for UAV thermal cameras, trained on **real** UAV
@@ -134,7 +143,11 @@ rows of person, car and bicycle. Pixel scale as in the COCO model: 0-255, no mea
   and runs NMS. The same decoder reads the COCO `yolox_nano.onnx`.
 - {metrics["parameters"]:,} parameters.
 
-## Data
+"""
+
+
+def _card_training(metrics: dict[str, Any], cfg: dict[str, Any], command: str, running: str) -> str:
+    return f"""## Data
 
 HIT-UAV (suojiashun/HIT-UAV-Infrared-Thermal-Dataset @ f8100db, `normal_json/`), licence
 **CC BY 4.0**. Cite: {CITATION}.
@@ -167,7 +180,15 @@ split is used for model selection and reported here; the data set's test split w
 - Reproduce: `{command}`; then `python scripts/train_thermal_real.py --out /work/thermal_run
   --bundle semfuse_cli/models/bundled/real/thermal_detection` exports the best checkpoint.
 
-## Val accuracy (HIT-UAV val, {metrics["frames"]} frames at 640 x 512, through semfuse's runtime)
+"""
+
+
+def _card_results(metrics: dict[str, Any], rows: str, run: Path) -> str:
+    title = (
+        f"## Val accuracy (HIT-UAV val, {metrics['frames']} frames at 640 x 512, "
+        "through semfuse's runtime)"
+    )
+    return f"""{title}
 
 AP at IoU 0.5 (VOC all-point, candidates above score 0.01, DontCare rule), precision / recall
 at the manifest's score threshold {SCORE_THRESHOLD}; mAP50 **{100 * metrics["map50"]:.1f} %**.
