@@ -133,18 +133,8 @@ def export(net: YoloxNano, path: Path) -> float:
     return diff
 
 
-def train(cfg: TrainConfig, *, resume: bool) -> dict[str, Any]:
-    """Train (or resume) until ``epochs`` are done or ``minutes`` run out; returns the state."""
-    torch.set_num_threads(cfg.threads)
-    torch.manual_seed(cfg.seed)
-    cfg.out.mkdir(parents=True, exist_ok=True)
-    train_set = load_split(cfg.data, "train")
-    val_set = load_split(cfg.data, "val")
-    if cfg.val_limit:
-        val_set = val_set[:: max(len(val_set) // cfg.val_limit, 1)][: cfg.val_limit]
-    steps_per_epoch = len(train_set) // cfg.batch
-    total = steps_per_epoch * cfg.epochs
-    last = cfg.out / "last.pt"
+def _start(cfg: TrainConfig, last: Path, resume: bool) -> tuple[YoloxNano, Any, dict[str, Any]]:
+    """The net, its optimizer and the run state: resumed from ``last``, or warm-started."""
     net = YoloxNano(3, 1)
     opt = _optimizer(net, cfg)
     state: dict[str, Any] = {
@@ -168,42 +158,88 @@ def train(cfg: TrainConfig, *, resume: bool) -> dict[str, Any]:
         print(f"warm-started from {cfg.init_onnx}", flush=True)
     state["config"] = {k: str(v) for k, v in asdict(cfg).items()}
     state["runs"].append({"start_step": state["step"], "started": time.time()})
-    grid, strides = grid_and_strides(cfg.crop_height, cfg.crop_width)
+    return net, opt, state
 
-    def save() -> None:
+
+def _save(cfg: TrainConfig, net: YoloxNano, opt: Any, state: dict[str, Any]) -> None:
+    """``last.pt`` (net, optimizer, state) and ``curve.json``."""
+    _atomic_save(
+        {"model": net.state_dict(), "optimizer": opt.state_dict(), "state": state},
+        cfg.out / "last.pt",
+    )
+    _atomic_json(
+        {"curve": state["curve"], "vals": state["vals"], "config": state["config"]},
+        cfg.out / "curve.json",
+    )
+
+
+def _validate(
+    cfg: TrainConfig, net: YoloxNano, state: dict[str, Any], val_set: Any, epoch: int
+) -> None:
+    """Score the net on the val split; keep it as ``best.*`` when its mAP50 is the best."""
+    t0 = time.perf_counter()
+    diff = export(net, cfg.out / "last.onnx")
+    m = evaluate(cfg.out / "last.onnx", val_set, threads=cfg.threads)
+    m.update(
+        epoch=epoch,
+        step=state["step"],
+        onnx_max_abs_diff=diff,
+        seconds=time.perf_counter() - t0,
+    )
+    state["vals"].append(m)
+    print(
+        f"  val epoch {epoch}: AP50 {m['ap50']} mAP50 {m['map50']:.4f} "
+        f"({m['seconds']:.0f} s, {m['frames']} frames)",
+        flush=True,
+    )
+    if m["map50"] > state["best_map50"]:
+        state["best_map50"] = m["map50"]
         _atomic_save(
-            {"model": net.state_dict(), "optimizer": opt.state_dict(), "state": state}, last
+            {"model": net.state_dict(), "state": {"step": state["step"], "val": m}},
+            cfg.out / "best.pt",
         )
-        _atomic_json(
-            {"curve": state["curve"], "vals": state["vals"], "config": state["config"]},
-            cfg.out / "curve.json",
-        )
+        os.replace(cfg.out / "last.onnx", cfg.out / "best.onnx")
+        _atomic_json(m, cfg.out / "best_val.json")
 
-    def validate(epoch: int) -> None:
-        t0 = time.perf_counter()
-        diff = export(net, cfg.out / "last.onnx")
-        m = evaluate(cfg.out / "last.onnx", val_set, threads=cfg.threads)
-        m.update(
-            epoch=epoch,
-            step=state["step"],
-            onnx_max_abs_diff=diff,
-            seconds=time.perf_counter() - t0,
-        )
-        state["vals"].append(m)
-        print(
-            f"  val epoch {epoch}: AP50 {m['ap50']} mAP50 {m['map50']:.4f} "
-            f"({m['seconds']:.0f} s, {m['frames']} frames)",
-            flush=True,
-        )
-        if m["map50"] > state["best_map50"]:
-            state["best_map50"] = m["map50"]
-            _atomic_save(
-                {"model": net.state_dict(), "state": {"step": state["step"], "val": m}},
-                cfg.out / "best.pt",
-            )
-            os.replace(cfg.out / "last.onnx", cfg.out / "best.onnx")
-            _atomic_json(m, cfg.out / "best_val.json")
 
+def _optimize(
+    net: YoloxNano, opt: Any, batch: tuple[Any, Any], anchors: tuple[Any, Any], *, l1: bool
+) -> tuple[Any, dict[str, float]]:
+    """One optimizer step on ``batch``: the loss and its parts."""
+    x, targets = batch
+    loss, parts = yolox_loss(net(x), anchors[0], anchors[1], targets, l1=l1)
+    opt.zero_grad(set_to_none=True)
+    loss.backward()  # type: ignore[no-untyped-call]
+    torch.nn.utils.clip_grad_norm_(net.parameters(), 10.0)
+    opt.step()
+    return loss, parts
+
+
+def _log_step(
+    step: int, total: int, epoch: int, loss: Any, parts: dict[str, float], *, lr: float
+) -> None:
+    print(
+        f"step {step + 1}/{total} epoch {epoch} loss {float(loss):.3f} "
+        f"box {parts['box']:.3f} obj {parts['obj']:.3f} cls {parts['cls']:.3f} "
+        f"fg/img {parts['fg_per_image']:.1f} lr {lr:.2e} "
+        f"{parts['seconds']:.2f} s/step",
+        flush=True,
+    )
+
+
+def train(cfg: TrainConfig, *, resume: bool) -> dict[str, Any]:
+    """Train (or resume) until ``epochs`` are done or ``minutes`` run out; returns the state."""
+    torch.set_num_threads(cfg.threads)
+    torch.manual_seed(cfg.seed)
+    cfg.out.mkdir(parents=True, exist_ok=True)
+    train_set = load_split(cfg.data, "train")
+    val_set = load_split(cfg.data, "val")
+    if cfg.val_limit:
+        val_set = val_set[:: max(len(val_set) // cfg.val_limit, 1)][: cfg.val_limit]
+    steps_per_epoch = len(train_set) // cfg.batch
+    total = steps_per_epoch * cfg.epochs
+    net, opt, state = _start(cfg, cfg.out / "last.pt", resume)
+    anchors = grid_and_strides(cfg.crop_height, cfg.crop_width)
     t_start = time.perf_counter()
     t_saved = t_start
     net.train()
@@ -211,16 +247,12 @@ def train(cfg: TrainConfig, *, resume: bool) -> dict[str, Any]:
     while state["step"] < total:
         step = state["step"]
         epoch, pos = divmod(step, steps_per_epoch)
-        l1 = epoch >= cfg.epochs - cfg.l1_last_epochs
         for g in opt.param_groups:
             g["lr"] = lr_at(cfg, step, total)
+        l1 = epoch >= cfg.epochs - cfg.l1_last_epochs
         t0 = time.perf_counter()
-        x, targets = make_batch(cfg, train_set, epoch, pos * cfg.batch)
-        loss, parts = yolox_loss(net(x), grid, strides, targets, l1=l1)
-        opt.zero_grad(set_to_none=True)
-        loss.backward()  # type: ignore[no-untyped-call]
-        torch.nn.utils.clip_grad_norm_(net.parameters(), 10.0)
-        opt.step()
+        batch = make_batch(cfg, train_set, epoch, pos * cfg.batch)
+        loss, parts = _optimize(net, opt, batch, anchors, l1=l1)
         dt = time.perf_counter() - t0
         parts.update(loss=loss.item(), seconds=dt)
         for k, v in parts.items():
@@ -228,13 +260,7 @@ def train(cfg: TrainConfig, *, resume: bool) -> dict[str, Any]:
         sums["n"] = sums.get("n", 0.0) + 1
         state["step"] = step + 1
         if step % 20 == 0:
-            print(
-                f"step {step + 1}/{total} epoch {epoch} loss {float(loss):.3f} "
-                f"box {parts['box']:.3f} obj {parts['obj']:.3f} cls {parts['cls']:.3f} "
-                f"fg/img {parts['fg_per_image']:.1f} lr {opt.param_groups[0]['lr']:.2e} "
-                f"{dt:.2f} s/step",
-                flush=True,
-            )
+            _log_step(step, total, epoch, loss, parts, lr=opt.param_groups[0]["lr"])
         if pos == steps_per_epoch - 1:
             n = sums.pop("n")
             state["curve"].append(
@@ -242,15 +268,15 @@ def train(cfg: TrainConfig, *, resume: bool) -> dict[str, Any]:
             )
             sums.clear()
             if (epoch + 1) % cfg.val_every == 0 or state["step"] >= total:
-                validate(epoch)
-            save()
+                _validate(cfg, net, state, val_set, epoch)
+            _save(cfg, net, opt, state)
             t_saved = time.perf_counter()
         elif time.perf_counter() - t_saved > 60 * cfg.save_minutes:
-            save()
+            _save(cfg, net, opt, state)
             t_saved = time.perf_counter()
         if cfg.minutes and time.perf_counter() - t_start > 60 * cfg.minutes:
             print(f"time budget of {cfg.minutes} min reached at step {state['step']}", flush=True)
             break
     state["runs"][-1]["end_step"] = state["step"]
-    save()
+    _save(cfg, net, opt, state)
     return state
