@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import json
 import time
+from collections.abc import Mapping
 from dataclasses import dataclass, replace
 from pathlib import Path
 
@@ -117,6 +118,27 @@ def _gt_lidar_labels(data: object) -> NDArray[np.uint8]:
     return raw.reshape(-1, step)[:, 0].copy()
 
 
+def _paired_frames(
+    name: str,
+    frames: Mapping[int, NDArray[np.generic]],
+    labels: Mapping[int, NDArray[np.uint8]],
+    boxes: Mapping[int, NDArray[np.float32]],
+) -> dict[str, NDArray[np.generic]]:
+    """A camera's frames, label images and boxes (frame index first) at the stamps that
+    have all three."""
+    keys = sorted(set(frames) & set(labels) & set(boxes))
+    return {
+        name: np.stack([frames[k] for k in keys]),
+        f"{name}_labels": np.stack([labels[k] for k in keys]),
+        f"{name}_boxes": np.concatenate(
+            [
+                np.c_[np.full((len(boxes[k]), 1), i, np.float32), boxes[k]]
+                for i, k in enumerate(keys)
+            ]
+        ),
+    }
+
+
 def extract(log_path: Path, spec: FlightSpec) -> dict[str, NDArray[np.generic]]:
     """The arrays of one simulated log, paired by stamp."""
     cam: dict[int, NDArray[np.uint8]] = {}
@@ -158,25 +180,9 @@ def extract(log_path: Path, spec: FlightSpec) -> dict[str, NDArray[np.generic]]:
                 scan_lab[stamp] = _gt_lidar_labels(msg.data)
     out: dict[str, NDArray[np.generic]] = {}
     if cam:
-        keys = sorted(set(cam) & set(cam_lab) & set(cam_box))
-        out["rgb"] = np.stack([cam[k] for k in keys])
-        out["rgb_labels"] = np.stack([cam_lab[k] for k in keys])
-        out["rgb_boxes"] = np.concatenate(
-            [
-                np.c_[np.full((len(cam_box[k]), 1), i, np.float32), cam_box[k]]
-                for i, k in enumerate(keys)
-            ]
-        )
+        out.update(_paired_frames("rgb", cam, cam_lab, cam_box))
     if th:
-        keys = sorted(set(th) & set(th_lab) & set(th_box))
-        out["thermal"] = np.stack([th[k] for k in keys])
-        out["thermal_labels"] = np.stack([th_lab[k] for k in keys])
-        out["thermal_boxes"] = np.concatenate(
-            [
-                np.c_[np.full((len(th_box[k]), 1), i, np.float32), th_box[k]]
-                for i, k in enumerate(keys)
-            ]
-        )
+        out.update(_paired_frames("thermal", th, th_lab, th_box))
     if scans:
         keys = sorted(set(scans) & set(scan_lab))
         out["lidar_xyz"] = np.stack([scans[k][0] for k in keys]).astype(np.float32)
