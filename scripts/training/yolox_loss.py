@@ -138,6 +138,16 @@ def simota(
     return pos, matched, pos_iou
 
 
+def _l1_term(
+    raw_box: torch.Tensor, gt: torch.Tensor, grid: torch.Tensor, strides: torch.Tensor
+) -> torch.Tensor:
+    """L1 between the positives' raw box outputs and their matched boxes in raw form."""
+    s = strides[:, None]
+    cxcy = (gt[:, :2] + gt[:, 2:]) / 2 / s - grid
+    lwh = torch.log(((gt[:, 2:] - gt[:, :2]) / s).clamp(min=1e-4))
+    return (raw_box - torch.cat((cxcy, lwh), 1)).abs().sum(1)
+
+
 def yolox_loss(
     raw: torch.Tensor,
     grid: torch.Tensor,
@@ -179,10 +189,7 @@ def yolox_loss(
             F.binary_cross_entropy_with_logits(raw[b, pos, 5:], cls_t, reduction="none").sum(1)
         )
         if l1:
-            s = strides[pos][:, None]
-            cxcy = (gt[:, :2] + gt[:, 2:]) / 2 / s - grid[pos]
-            lwh = torch.log(((gt[:, 2:] - gt[:, :2]) / s).clamp(min=1e-4))
-            l1_terms.append((raw[b, pos, :4] - torch.cat((cxcy, lwh), 1)).abs().sum(1))
+            l1_terms.append(_l1_term(raw[b, pos, :4], gt, grid[pos], strides[pos]))
     norm = max(num_fg, 1)
     loss_obj = (
         F.binary_cross_entropy_with_logits(raw[..., 4], obj_t, reduction="none") * obj_w
