@@ -115,28 +115,16 @@ def _fuse_pixels_py(  # noqa: PLR0917 (numba: no keyword-only parameters)
     labels: NDArray[np.uint8],
     input_labels: NDArray[np.uint8],
 ) -> None:
-    """Fuse ``M`` pixels (see :meth:`~.image.ImageFuser.fuse`), into ``out`` and ``labels``.
-
-    Args:
-        current: ``(M, C)`` this frame's segmentation scores.
-        previous: ``(N, C)`` the previous fused scores, an image ``width`` pixels wide;
-            ``(0, C)``: no smoothing.
-        map_x, map_y, valid: ``(M,)`` the pixels' previous positions (rounded to the nearest
-            pixel, half to even as ``cv2.remap`` does) and whether they matched; only read
-            with ``previous``.
-        alpha: ``(C,)`` Eq. 4's weights of the current scores.
-        normalize: scale each pixel's scores to sum one after Eq. 4.
-        targets: ``(T,)`` sorted pixels with a detection vote; ``keep``: ``(T,)`` their
-            ``1 - W``; ``vote_classes``: ``(A,)`` the voted classes; ``vote_adds``:
-            ``(A, T)`` ``W c_det`` of those classes.
-        out: ``(M, C)`` the fused scores; ``labels``: ``(M,)`` their argmax.
-        input_labels: ``(M,)`` the argmax of ``current``, or ``(0,)``: not wanted.
-
-    Every array is indexed in two dimensions in place (row views per pixel cost 2x).
-    """
+    """Fuse ``M`` pixels (see :meth:`~.image.ImageFuser.fuse`) into ``out`` ``(M, C)`` and
+    their argmax ``labels``, and the argmax of ``current (M, C)`` into ``input_labels`` unless
+    that is ``(0,)``. ``previous (N, C)``: the last fused scores, ``width`` pixels a row, read
+    at ``map_x, map_y (M,)`` (nearest pixel, half to even as ``cv2.remap``) where ``valid``;
+    ``(0, C)``: no smoothing. ``alpha (C,)``: Eq. 4's weights; ``normalize``: sum one after
+    Eq. 4. ``targets (T,)``: sorted pixels with a vote, ``keep (T,)`` their ``1 - W``,
+    ``vote_adds (A, T)`` the ``W c_det`` of the classes ``vote_classes (A,)``. Arrays are
+    indexed in two dimensions in place (row views per pixel cost 2x)."""
     m, c = current.shape
-    smooth = previous.shape[0] > 0
-    with_input = input_labels.shape[0] > 0
+    smooth, with_input = previous.shape[0] > 0, input_labels.shape[0] > 0
     beta = np.float32(1.0) - alpha
     t, n_targets, n_votes = 0, targets.shape[0], vote_classes.shape[0]
     for p in range(m):
@@ -165,8 +153,7 @@ def _fuse_pixels_py(  # noqa: PLR0917 (numba: no keyword-only parameters)
         elif normalize:
             for k in range(c):
                 out[p, k] *= scale
-        # A finite sum means no NaN in the current scores nor in the fused ones (an
-        # infinite or NaN score makes the sum so; the scale and votes are finite).
+        # A finite sum: no NaN nor inf in the current or fused scores (votes are finite).
         finite = np.isfinite(total)
         labels[p] = _argmax_finite(out, p) if finite else _argmax(out, p)
         if with_input:
