@@ -12,10 +12,10 @@ import os
 import tempfile
 import time
 import tracemalloc
-from collections.abc import Callable
 from pathlib import Path
 
 import numpy as np
+from timing import best_ms
 
 from semfuse_cli.evaluation import (
     evaluate_run,
@@ -28,15 +28,6 @@ VOXELS = 100_000
 POINTS = 131_072
 CLOUDS = 100
 SIZE = 0.25
-
-
-def _best_ms(fn: Callable[[], object], repeats: int = 10) -> float:
-    best = float("inf")
-    for _ in range(repeats):
-        t0 = time.perf_counter()
-        fn()
-        best = min(best, time.perf_counter() - t0)
-    return best * 1e3
 
 
 def _ply(path: Path, fields: dict[str, np.ndarray]) -> None:
@@ -93,11 +84,11 @@ def main() -> None:
     with tempfile.TemporaryDirectory(prefix="bench_evaluation_") as tmp:
         gt_path, run = _make(Path(tmp), rng)
         cloud_path = run / "clouds" / "000000.ply"
-        print(f"map_load_100k_voxels: {_best_ms(lambda: load_annotated_map(gt_path), 5):.1f} ms")
+        print(f"map_load_100k_voxels: {best_ms(lambda: load_annotated_map(gt_path), 5):.1f} ms")
         gt = load_annotated_map(gt_path)
         cloud = read_labeled_cloud(cloud_path)
-        print(f"cloud_read_131k_points: {_best_ms(lambda: read_labeled_cloud(cloud_path)):.2f} ms")
-        print(f"voxel_lookup_131k_points: {_best_ms(lambda: gt.lookup(cloud.xyz)):.2f} ms")
+        print(f"cloud_read_131k_points: {best_ms(lambda: read_labeled_cloud(cloud_path)):.2f} ms")
+        print(f"voxel_lookup_131k_points: {best_ms(lambda: gt.lookup(cloud.xyz)):.2f} ms")
 
         t0 = time.perf_counter()
         report = evaluate_run(run, gt)
@@ -121,7 +112,7 @@ def main() -> None:
             peak = tracemalloc.get_traced_memory()[1]
             tracemalloc.stop()
             print(f"evaluate_run_peak_alloc_{n}_clouds: {peak / 2**20:.1f} MiB")
-        print(f"write_report: {_best_ms(lambda: write_report(report), 3):.1f} ms")
+        print(f"write_report: {best_ms(lambda: write_report(report), 3):.1f} ms")
 
 
 if __name__ == "__main__":

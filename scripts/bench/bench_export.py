@@ -10,11 +10,11 @@ from __future__ import annotations
 
 import tempfile
 import time
-from collections.abc import Callable
 from pathlib import Path
 
 import numpy as np
 from numpy.typing import NDArray
+from timing import best_ms
 
 from semfuse_cli.export import (
     VideoWriter,
@@ -31,15 +31,6 @@ from semfuse_cli.frames import Detections
 from semfuse_cli.taxonomy import load_taxonomy
 
 WIDTH, HEIGHT = 848, 480
-
-
-def _best_ms(fn: Callable[[], object], repeats: int = 10) -> float:
-    best = float("inf")
-    for _ in range(repeats):
-        t0 = time.perf_counter()
-        fn()
-        best = min(best, time.perf_counter() - t0)
-    return best * 1e3
 
 
 def _bench_ply(folder: Path) -> None:
@@ -60,12 +51,12 @@ def _bench_ply(folder: Path) -> None:
     def write() -> None:
         write_labeled_cloud(path, xyz, labels, None, scores=scores, in_fov=labels < 9, extra=extra)
 
-    ms = _best_ms(write)
+    ms = best_ms(write)
     size_mb = path.stat().st_size / 1e6
     print(f"ply_write_131k_points_15_scores: {ms:.1f} ms")
     print(f"ply_write_throughput: {size_mb / ms * 1e3:.0f} MB/s")
     print(f"ply_file_size_131k_points: {size_mb:.2f} MB")
-    print(f"ply_read_131k_points: {_best_ms(lambda: read_ply(path)):.1f} ms")
+    print(f"ply_read_131k_points: {best_ms(lambda: read_ply(path)):.1f} ms")
 
 
 def _frames(n: int) -> list[NDArray[np.uint8]]:
@@ -124,7 +115,7 @@ def _bench_overlays() -> None:
         "append_legend_848x480": lambda: append_legend(rgb, strip),
     }
     for name, fn in figures.items():
-        print(f"{name}: {_best_ms(fn):.2f} ms")
+        print(f"{name}: {best_ms(fn):.2f} ms")
 
 
 def main() -> None:

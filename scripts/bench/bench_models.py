@@ -32,6 +32,7 @@ from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
+from timing import best_ms
 
 from semfuse_cli.frames import ImageFrame, LidarScan
 from semfuse_cli.models import (
@@ -48,16 +49,6 @@ from semfuse_cli.models.manifest import ImageInputSpec
 from semfuse_cli.models.model import LidarSegmentationModel, Model
 from semfuse_cli.models.nms import nms
 from semfuse_cli.models.preprocess import ImageGeometry, prepare_image
-
-
-def _best_ms(fn: Callable[[], object], repeats: int) -> float:
-    fn()  # warm-up (sessions allocate on the first run)
-    best = float("inf")
-    for _ in range(repeats):
-        t0 = time.perf_counter()
-        fn()
-        best = min(best, time.perf_counter() - t0)
-    return best * 1e3
 
 
 def _median_ms(fn: Callable[[], object], repeats: int) -> float:
@@ -268,7 +259,7 @@ def _bench_model(
 
 def _bench_steps(rng: np.random.Generator, repeats: int) -> None:
     def report(name: str, fn: Callable[[], object]) -> None:
-        print(f"{name}: {_best_ms(fn, repeats):.2f} ms")
+        print(f"{name}: {best_ms(fn, repeats, warm_up=True):.2f} ms")
 
     raw = rng.normal(21000, 400, (512, 640)).astype(np.uint16)
     report("agc_plateau_640x512", lambda: agc_to_uint8(raw))
@@ -317,8 +308,10 @@ def _nms_ms(rng: np.random.Generator, count: int, repeats: int) -> float:
     boxes = np.concatenate([centres, centres + sizes], axis=1)
     scores = rng.random(count).astype(np.float32)
     classes = rng.integers(0, 3, count).astype(np.int64)
-    return _best_ms(
-        lambda: nms(boxes, scores, classes, iou_threshold=0.45, max_detections=100), repeats
+    return best_ms(
+        lambda: nms(boxes, scores, classes, iou_threshold=0.45, max_detections=100),
+        repeats,
+        warm_up=True,
     )
 
 

@@ -13,14 +13,7 @@ from dataclasses import dataclass, field, fields
 from types import MappingProxyType
 from typing import Any, ClassVar, Literal, TypeVar
 
-from semfuse_cli.config_checks import (
-    build_section,
-    check_bool,
-    check_choice,
-    check_float,
-    check_int,
-    check_sections,
-)
+from semfuse_cli import config_checks as checks
 from semfuse_cli.fusion.errors import FusionConfigError
 
 OcclusionMode = Literal["none", "zbuffer", "depth", "both"]
@@ -31,19 +24,19 @@ T = TypeVar("T")
 
 
 def _bool(section: str, name: str, value: object) -> bool:
-    return check_bool(section, name, value, error=FusionConfigError)
+    return checks.check_bool(section, name, value, error=FusionConfigError)
 
 
 def _int(section: str, name: str, value: object, minimum: int) -> int:
-    return check_int(section, name, value, minimum, error=FusionConfigError)
+    return checks.check_int(section, name, value, minimum, error=FusionConfigError)
 
 
 def _float(section: str, name: str, value: object, allow_inf: bool = False) -> float:
-    return check_float(section, name, value, 0.0, allow_inf, error=FusionConfigError)
+    return checks.check_float(section, name, value, 0.0, allow_inf, error=FusionConfigError)
 
 
 def _choice(section: str, name: str, value: object, choices: tuple[str, ...]) -> str:
-    return check_choice(section, name, value, choices, error=FusionConfigError)
+    return checks.check_choice(section, name, value, choices, error=FusionConfigError)
 
 
 def _check_unit(section: str, name: str, value: object, *, open_low: bool = False) -> float:
@@ -265,7 +258,7 @@ class ImageFusionConfig:
 
 
 def _section(kind: type[T], data: Any, name: str) -> T:
-    return build_section(kind, data, f"fusion.{name}", error=FusionConfigError)
+    return checks.build_section(kind, data, f"fusion.{name}", error=FusionConfigError)
 
 
 @dataclass(frozen=True, slots=True)
@@ -282,7 +275,7 @@ class FusionConfig:
         if data is None:
             return cls()
         sections: dict[str, type[Any]] = {"cloud": CloudFusionConfig, "image": ImageFusionConfig}
-        data = check_sections(data, "fusion", list(sections), error=FusionConfigError)
+        data = checks.check_sections(data, "fusion", list(sections), error=FusionConfigError)
         built = {name: _section(kind, data.get(name), name) for name, kind in sections.items()}
         return cls(**built)
 

@@ -24,12 +24,9 @@ Mask = NDArray[np.bool_]
 _CONE_MARGIN = 1.05
 
 
-def frustum_tangents(camera: CameraModel) -> tuple[float, float] | None:
-    """``(max |x/z|, max |y/z|)`` over the image border's viewing rays, or None.
-
-    None when some border pixel has no viewing ray in front of the camera (a fisheye
-    beyond 90 degrees); then no cull is possible.
-    """
+def border_rays(camera: CameraModel) -> NDArray[np.float64]:
+    """``(M, 3)`` viewing rays of the image border's outer edge, two per pixel (the edge
+    at -0.5 and ``size - 0.5``, OpenCV pixel centres)."""
     w, h = camera.width, camera.height
     us = np.linspace(-0.5, w - 0.5, max(2 * w, 2))
     vs = np.linspace(-0.5, h - 0.5, max(2 * h, 2))
@@ -41,7 +38,17 @@ def frustum_tangents(camera: CameraModel) -> tuple[float, float] | None:
             np.column_stack([np.full_like(vs, w - 0.5), vs]),
         ]
     )
-    rays = camera.unproject(border)
+    rays: NDArray[np.float64] = camera.unproject(border)
+    return rays
+
+
+def frustum_tangents(camera: CameraModel) -> tuple[float, float] | None:
+    """``(max |x/z|, max |y/z|)`` over the image border's viewing rays, or None.
+
+    None when some border pixel has no viewing ray in front of the camera (a fisheye
+    beyond 90 degrees); then no cull is possible.
+    """
+    rays = border_rays(camera)
     if not np.all(np.isfinite(rays)) or np.any(rays[:, 2] <= 1e-6):
         return None
     tx = float(np.max(np.abs(rays[:, 0] / rays[:, 2])))

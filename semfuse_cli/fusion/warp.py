@@ -35,6 +35,7 @@ from numpy.typing import NDArray
 
 from semfuse_cli.fusion._kernels import OUTSIDE, match_depths
 from semfuse_cli.fusion.errors import FusionInputError
+from semfuse_cli.fusion.visibility import border_rays
 from semfuse_cli.geometry import CameraModel, invert_transform
 
 F32 = NDArray[np.float32]
@@ -93,19 +94,8 @@ class _LensTable:
     """Normalized image-plane coordinates ``(x/z, y/z)`` to pixels, tabulated."""
 
     def __init__(self, camera: CameraModel) -> None:
-        w, h = camera.width, camera.height
         self._scratch = _Scratch()
-        us = np.linspace(-0.5, w - 0.5, 2 * w)
-        vs = np.linspace(-0.5, h - 0.5, 2 * h)
-        border = np.concatenate(
-            [
-                np.column_stack([us, np.full_like(us, -0.5)]),
-                np.column_stack([us, np.full_like(us, h - 0.5)]),
-                np.column_stack([np.full_like(vs, -0.5), vs]),
-                np.column_stack([np.full_like(vs, w - 0.5), vs]),
-            ]
-        )
-        rays = camera.unproject(border)
+        rays = border_rays(camera)
         self.ok = bool(np.all(np.isfinite(rays)) and np.all(rays[:, 2] > 1e-6))
         if not self.ok:
             return
