@@ -39,6 +39,8 @@ from semfuse_cli.evaluation.fusion_measure import (
     CloudSample,
     ImageFusionReport,
     ImageSample,
+    measure_cloud_fusion,
+    measure_image_fusion,
 )
 from semfuse_cli.frames import (
     DepthFrame,
@@ -49,9 +51,11 @@ from semfuse_cli.frames import (
 from semfuse_cli.fusion import (
     CameraObservation,
     CloudFuser,
+    FusionConfig,
     ImageFuser,
     ImageRig,
 )
+from semfuse_cli.geometry import CameraModel
 from semfuse_cli.models import load_model
 from semfuse_cli.models.catalog import BUNDLED_DIR
 from semfuse_cli.models.model import DetectionModel, LidarSegmentationModel, SegmentationModel
@@ -350,7 +354,35 @@ def _measure(
     flight: Flight, models: Models, tax: Taxonomy
 ) -> tuple[CloudFusionReport, ImageFusionReport, EntropyStats, EntropyStats]:
     """The cloud and image measurements, and the entropy of correct and wrong labels."""
-    cloud, image, cloud_entropy, image_entropy = _measure(flight, models, tax)
+    cfg = FusionConfig()
+    rgb_cam = CameraModel.from_camera_info(flight.rgb_info)
+    th_cam = (
+        None if flight.thermal_info is None else CameraModel.from_camera_info(flight.thermal_info)
+    )
+    fuser = CloudFuser(
+        cfg.cloud, tax, flight.trajectory, flight.tf, rgb_camera=rgb_cam, thermal_camera=th_cam
+    )
+    c = tax.num_classes
+    cloud_entropy, image_entropy = EntropyStats(), EntropyStats()
+    cloud = measure_cloud_fusion(
+        with_cloud_entropy(cloud_samples(flight, models, tax), fuser, cloud_entropy, c), fuser
+    )
+    rig = ImageRig(
+        flight.trajectory,
+        flight.tf,
+        flight.rgb_info.frame_id,
+        None if flight.thermal_info is None else flight.thermal_info.frame_id,
+    )
+    entropy_fuser = ImageFuser(cfg.image, tax, rgb_cam, th_cam)
+    image = measure_image_fusion(
+        with_image_entropy(
+            image_samples(flight, models, tax, rig), entropy_fuser, image_entropy, c
+        ),
+        cfg.image,
+        tax,
+        rgb_cam,
+        th_cam,
+    )
     return cloud, image, cloud_entropy, image_entropy
 
 
