@@ -111,6 +111,21 @@ def check_bool(
     return value
 
 
+def check_members(
+    key: str,
+    items: Sequence[str],
+    allowed: Sequence[str],
+    what: str,
+    *,
+    error: type[ConfigError] = ConfigError,
+) -> None:
+    """Every one of ``items`` is in ``allowed``; the message names the first that is not
+    as ``what`` (e.g. "a label source") and lists the choices."""
+    bad = [v for v in items if v not in allowed]
+    if bad:
+        raise error(f"{key}: {bad[0]!r} is not {what}; choose from {', '.join(allowed)}.")
+
+
 def check_mapping(
     value: object, key: str, *, error: type[ConfigError] = ConfigError
 ) -> Mapping[str, Any]:

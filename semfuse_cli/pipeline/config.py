@@ -19,7 +19,12 @@ from typing import Any, ClassVar
 
 import yaml
 
-from semfuse_cli.config_checks import build_section, check_int_range, check_mapping
+from semfuse_cli.config_checks import (
+    build_section,
+    check_int_range,
+    check_mapping,
+    check_members,
+)
 from semfuse_cli.errors import ConfigError
 from semfuse_cli.fusion.config import FusionConfig
 from semfuse_cli.geometry.config import GeometryConfig
@@ -285,11 +290,7 @@ def parse_sources(value: object) -> tuple[str, ...]:
         raise ConfigError(
             f"sources must be a list of {', '.join(SOURCES)}, got {type(value).__name__}."
         )
-    bad = [s for s in items if s not in SOURCES]
-    if bad:
-        raise ConfigError(
-            f"sources: {bad[0]!r} is not a label source; choose from {', '.join(SOURCES)}."
-        )
+    check_members("sources", items, SOURCES, "a label source")
     wanted = set(items) | {"fused"}
     return tuple(s for s in SOURCES if s in wanted)
 
@@ -299,12 +300,7 @@ def _cloud_fields(value: object) -> tuple[str, ...]:
         raise ConfigError(
             f"output.cloud_fields must be a list of {', '.join(CLOUD_FIELDS)}, got {value!r}."
         )
-    bad = [v for v in value if v not in CLOUD_FIELDS]
-    if bad:
-        raise ConfigError(
-            f"output.cloud_fields: {bad[0]!r} is not a LiDAR field the clouds can keep; "
-            f"choose from {', '.join(CLOUD_FIELDS)}."
-        )
+    check_members("output.cloud_fields", value, CLOUD_FIELDS, "a LiDAR field the clouds can keep")
     return tuple(dict.fromkeys(value))
 
 
