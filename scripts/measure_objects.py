@@ -22,9 +22,9 @@ import numpy as np
 from numpy.typing import NDArray
 
 from semfuse_cli.evaluation import load_annotated_map
-from semfuse_cli.evaluation._voxel_keys import unpack
 from semfuse_cli.export.map_source import default_horizon, map_parts, open_run_map
 from semfuse_cli.export.objects import connected_components
+from semfuse_cli.mapping._keys import unpack
 from semfuse_cli.taxonomy import load_taxonomy
 
 
@@ -68,7 +68,7 @@ def main() -> None:
     labels = np.concatenate([p.labels for p in parts])
     centres = np.concatenate([p.centers for p in parts]).astype(np.float64)
     gt = load_annotated_map(args.ground_truth)
-    gt_keys = unpack(gt.keys)
+    gt_keys = unpack(gt.keys).astype(np.int64)  # (N, 3) voxel indices
     gt_centres = gt.origin + (gt_keys + 0.5) * gt.voxel_size
     gt_labels = np.asarray(gt.labels, np.uint8)
     print("min_voxels class gt_objects run_objects gt_found run_true")

@@ -148,16 +148,21 @@ def frame_latency_ms(
     return float(np.median(times))
 
 
-def detection_card(runs: int) -> str:
-    model = load_model(REAL_SET / "rgb_detection" / "manifest.yaml", RUNTIME)
-    assert isinstance(model, DetectionModel)
+def _cityscapes_boxes(model: DetectionModel) -> str:
+    """The detector's boxes on the Cityscapes sample, as table rows."""
     frame, _ = cityscapes_frame()
     dets = model.predict(frame)
     names = load_taxonomy().names
-    found = "\n".join(
+    return "\n".join(
         f"| {names[c]} | {s:.2f} | {', '.join(f'{v:.0f}' for v in b)} |"
         for b, c, s in zip(dets.boxes, dets.class_ids, dets.scores, strict=True)
     )
+
+
+def detection_card(runs: int) -> str:
+    model = load_model(REAL_SET / "rgb_detection" / "manifest.yaml", RUNTIME)
+    assert isinstance(model, DetectionModel)
+    found = _cityscapes_boxes(model)
     tiled = frame_latency_ms(model, "tile", runs)
     boxed = frame_latency_ms(model, "letterbox", runs)
     return f"""# Model card: `yolox_nano_coco` (real set, RGB detection)

@@ -35,6 +35,7 @@ from numpy.typing import NDArray
 
 from semfuse_cli.fusion._kernels import OUTSIDE, match_depths
 from semfuse_cli.fusion.errors import FusionInputError
+from semfuse_cli.fusion.visibility import border_rays
 from semfuse_cli.geometry import CameraModel, invert_transform
 
 F32 = NDArray[np.float32]
@@ -93,19 +94,8 @@ class _LensTable:
     """Normalized image-plane coordinates ``(x/z, y/z)`` to pixels, tabulated."""
 
     def __init__(self, camera: CameraModel) -> None:
-        w, h = camera.width, camera.height
         self._scratch = _Scratch()
-        us = np.linspace(-0.5, w - 0.5, 2 * w)
-        vs = np.linspace(-0.5, h - 0.5, 2 * h)
-        border = np.concatenate(
-            [
-                np.column_stack([us, np.full_like(us, -0.5)]),
-                np.column_stack([us, np.full_like(us, h - 0.5)]),
-                np.column_stack([np.full_like(vs, -0.5), vs]),
-                np.column_stack([np.full_like(vs, w - 0.5), vs]),
-            ]
-        )
-        rays = camera.unproject(border)
+        rays = border_rays(camera)
         self.ok = bool(np.all(np.isfinite(rays)) and np.all(rays[:, 2] > 1e-6))
         if not self.ok:
             return
@@ -321,28 +311,6 @@ class PixelWarper:
             valid,
         )
         return Correspondence(map_x, map_y, valid)
-
-    @staticmethod
-    def warp(values: F32, corr: Correspondence, base: F32, rows: slice | None = None) -> F32:
-        """``values`` of the previous frame at the current pixels; ``base`` where unmatched.
-
-        ``values`` and ``base`` are ``(H, W)`` or ``(H, W, C)`` float32; bilinear (edge
-        pixels repeated beyond the outermost centres). With ``rows``, only that band of
-        current rows is produced (``(rows, W[, C])``).
-        """
-        band = slice(None) if rows is None else rows
-        src = np.ascontiguousarray(values, dtype=np.float32)
-        map_x, map_y, valid = corr.map_x[band], corr.map_y[band], corr.valid[band]
-        out = np.asarray(
-            cv2.remap(src, map_x, map_y, cv2.INTER_LINEAR, borderMode=cv2.BORDER_REPLICATE),
-            dtype=np.float32,
-        ).reshape(valid.shape + src.shape[2:])
-        # Unmatched pixels are usually few: copying just them beats copying the whole base.
-        miss = np.flatnonzero(~valid)
-        if miss.size:
-            flat = np.asarray(base, dtype=np.float32)[band].reshape(valid.size, -1)
-            out.reshape(valid.size, -1)[miss] = flat[miss]
-        return out
 
 
 def relative_pose(
