@@ -164,8 +164,9 @@ class ImageStage:
         self._last_ns = t
         return True
 
-    def process(self, synced: SyncedImage) -> FusedImage | None:
-        """Fuse one RGB frame and append it to the videos (None without a segmentation)."""
+    def process(self, synced: SyncedImage, *, write: bool = True) -> FusedImage | None:
+        """Fuse one RGB frame and append it to the videos (None without a segmentation);
+        without ``write`` it only warms the temporal smoothing up."""
         p, c = self.perception, self.counts
         rgb = synced.rgb
         scores = p.rgb_scores(rgb)
@@ -174,7 +175,8 @@ class ImageStage:
         c.frames += 1
         c.with_depth += synced.depth is not None
         c.with_thermal += synced.thermal is not None
-        self._keep_detections(rgb_dets, thermal_dets)
+        if write:
+            self._keep_detections(rgb_dets, thermal_dets)
         fused = None
         if self.retarget is not None:
             self.fuser = self.retarget(rgb.stamp_ns)
@@ -184,7 +186,7 @@ class ImageStage:
                 # The segmentation video's labels come out of the fuser's own pass.
                 fused = self.fuser.fuse(obs, input_labels=self.output.videos)
             c.smoothed += int(np.any(fused.modalities & np.uint8(Modality.TEMPORAL)))
-        if self.output.videos or self.mcap is not None:
+        if write and (self.output.videos or self.mcap is not None):
             with self.timer.stage("write_videos"):
                 self._write_videos(synced, scores, fused, rgb_dets, thermal_dets)
         return fused

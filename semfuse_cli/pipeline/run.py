@@ -114,6 +114,10 @@ class ProcessOptions:
         skip_corrupt: read a damaged log up to the damage instead of failing.
         parallel: run the cloud path, the image path and the video encoder on threads of
             their own (False: all in one thread, e.g. to profile).
+        keep_s: the part of the window that is kept, seconds from the log's first message
+            (None: open): scans and RGB frames stamped before it only warm up (frames are
+            fused, nothing is stored, mapped or written), those from its end on are
+            skipped; one time window of ``process --workers`` (pipeline/windows.py).
     """
 
     max_scans: int | None = None
@@ -122,6 +126,7 @@ class ProcessOptions:
     overwrite: bool = False
     skip_corrupt: bool = False
     parallel: bool = True
+    keep_s: tuple[float | None, float | None] = (None, None)
 
     def __post_init__(self) -> None:
         if self.max_scans is not None and self.max_scans < 1:
@@ -666,16 +671,22 @@ class _Run:
         def scan_job(index: int, synced: SyncedScan) -> None:
             labeled.put(scans.label(index, synced))
 
-        def image_job(synced: SyncedImage) -> None:
-            images.process(synced)
+        def image_job(synced: SyncedImage, write: bool = True) -> None:
+            images.process(synced, write=write)
             self._tick("image", scans.counts.scans, expected)
 
         submitted = 0
+        base, (keep_from, keep_until) = self.log.start_ns or 0, self.options.keep_s
+        lo = None if keep_from is None else base + int(keep_from * 1e9)
+        hi = None if keep_until is None else base + int(keep_until * 1e9)
         try:
             for kind, item in stream.events(start, end, lazy=True):
                 store_ready()
                 if kind == "scan":
                     assert isinstance(item, SyncedScan)
+                    t = item.scan.stamp_ns
+                    if (lo is not None and t < lo) or (hi is not None and t >= hi):
+                        continue  # another window's scan
                     if not item.scan.num_valid:  # nothing to label, write or map
                         stages.no_valid_points += 1
                         continue
@@ -686,10 +697,12 @@ class _Run:
                         break
                 else:
                     assert isinstance(item, SyncedImage)
-                    if images.wants(item):
+                    t = item.rgb.stamp_ns
+                    if images.wants(item) and (hi is None or t < hi):
                         image = stream.resolve_image(item)
                         if image is not None:
-                            image_path.submit(functools.partial(image_job, image))
+                            warm = lo is not None and t < lo  # fused, not written
+                            image_path.submit(functools.partial(image_job, image, not warm))
         except BaseException as err:
             settle_after(err)
             raise
