@@ -24,6 +24,7 @@ import typer.main
 
 from semfuse_cli import __version__
 from semfuse_cli.cli._adapt import adapt_command
+from semfuse_cli.cli._batch import batch_command
 from semfuse_cli.cli._evaluate import evaluate_command, export_app
 from semfuse_cli.cli._export import export_mcap_command, export_rerun_command
 from semfuse_cli.cli._info import info
@@ -47,6 +48,7 @@ app = typer.Typer(
         "  semfuse simulate flight.mcap --duration 3\n\n"
         "  semfuse models list\n\n"
         "  semfuse adapt runs/f1 runs/f2 -o my_lidar\n\n"
+        "  semfuse batch logs/*.mcap -o runs/day1 --workers 2\n\n"
         "Shell completion: semfuse --install-completion (or --show-completion).\n\n"
     ),
     no_args_is_help=True,
@@ -87,6 +89,7 @@ app.add_typer(export_app, name="export")
 app.command("simulate", help=simulate_command.__doc__)(simulate_command)
 app.add_typer(models_app, name="models")
 app.command("adapt", help=adapt_command.__doc__)(adapt_command)
+app.command("batch", help=batch_command.__doc__)(batch_command)
 
 COMPLETE_VAR = "_SEMFUSE_COMPLETE"
 EXIT_OK = 0

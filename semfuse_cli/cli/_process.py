@@ -94,6 +94,15 @@ def process_command(
             "during the run.",
         ),
     ] = False,
+    workers: Annotated[
+        int,
+        typer.Option(
+            "--workers",
+            "-j",
+            help="Split the flight into N time windows, one process each, and stitch "
+            "their outputs (each window warms up on the 2 s before it; see docs).",
+        ),
+    ] = 1,
     verbose: Verbose = 0,
     quiet: Quiet = False,
     dump_config: Annotated[
@@ -130,35 +139,26 @@ def process_command(
 
       semfuse process flight.mcap --mcap    # and open runs/flight/semantic.mcap in Foxglove
 
+      semfuse process long_flight.mcap --workers 2    # two time windows in parallel
+
       semfuse process --dump-config > my.yaml
     """
     from semfuse_cli.errors import ConfigError
-    from semfuse_cli.pipeline.config import (
-        apply_settings,
-        apply_topic_flags,
-        load_process_config,
-        parse_sources,
-    )
     from semfuse_cli.pipeline.config import dump_config as dump
 
     out_ = Output.of(verbose, quiet)
-    cfg = apply_settings(load_process_config(config), settings or [])
     off = off_roles(rgb=no_rgb, depth=no_depth, thermal=no_thermal, odometry=no_odometry)
-    cfg = apply_topic_flags(cfg, topic or [], off)
-    if models is not None:
-        cfg = cfg.with_overrides(models=cfg.models.with_set(models))
-    if sources is not None:
-        cfg = cfg.with_overrides(sources=parse_sources(sources))
-    if no_videos or no_clouds or mcap:
-        import dataclasses
-
-        output = dataclasses.replace(
-            cfg.output,
-            videos=cfg.output.videos and not no_videos,
-            clouds=cfg.output.clouds and not no_clouds,
-            mcap=cfg.output.mcap or mcap,
-        )
-        cfg = cfg.with_overrides(output=output)
+    cfg = resolve_config(
+        config,
+        settings,
+        models,
+        topics=topic,
+        off=off,
+        sources=sources,
+        no_videos=no_videos,
+        no_clouds=no_clouds,
+        mcap=mcap,
+    )
     if dump_config:
         typer.echo(dump(cfg), nl=False)
         return
@@ -174,7 +174,48 @@ def process_command(
         overwrite=overwrite,
         skip_corrupt=skip_corrupt,
         out_=out_,
+        workers=workers,
     )
+
+
+def resolve_config(
+    config: Path | None,
+    settings: list[str] | None,
+    models: str | None,
+    *,
+    topics: list[str] | None = None,
+    off: list[str] | None = None,
+    sources: str | None = None,
+    no_videos: bool = False,
+    no_clouds: bool = False,
+    mcap: bool = False,
+) -> Any:
+    """The run's config: the YAML file, then ``--set``, the topic flags, ``--models``,
+    ``--sources`` and the output flags on top (``process`` and ``batch`` alike)."""
+    from semfuse_cli.pipeline.config import (
+        apply_settings,
+        apply_topic_flags,
+        load_process_config,
+        parse_sources,
+    )
+
+    cfg = apply_settings(load_process_config(config), settings or [])
+    cfg = apply_topic_flags(cfg, topics or [], off or [])
+    if models is not None:
+        cfg = cfg.with_overrides(models=cfg.models.with_set(models))
+    if sources is not None:
+        cfg = cfg.with_overrides(sources=parse_sources(sources))
+    if no_videos or no_clouds or mcap:
+        import dataclasses
+
+        output = dataclasses.replace(
+            cfg.output,
+            videos=cfg.output.videos and not no_videos,
+            clouds=cfg.output.clouds and not no_clouds,
+            mcap=cfg.output.mcap or mcap,
+        )
+        cfg = cfg.with_overrides(output=output)
+    return cfg
 
 
 def _run(
@@ -188,6 +229,7 @@ def _run(
     overwrite: bool,
     skip_corrupt: bool,
     out_: Output,
+    workers: int = 1,
 ) -> None:
     from tqdm import tqdm
 
@@ -200,7 +242,9 @@ def _run(
         overwrite=overwrite,
         skip_corrupt=skip_corrupt,
     )
-    out_dir = out or Path("runs") / _stem(logs[0])
+    from semfuse_cli.batch.folder import log_stem
+
+    out_dir = out or Path("runs") / log_stem(logs[0])
     bar: tqdm[Any] | None = None
 
     def progress(kind: str, scans: int, expected: int | None) -> None:
@@ -211,17 +255,37 @@ def _run(
             bar = tqdm(total=expected, unit="scan", desc="process", dynamic_ncols=True)
         bar.update(scans - bar.n)
 
-    target: Path | list[Path] = logs[0] if len(logs) == 1 else list(logs)
-    try:
-        summary = process_log(target, out_dir, cfg, options, progress=progress)
-    finally:
-        if bar is not None:
-            bar.close()
+    if workers != 1:
+        summary = _run_windows(logs, out_dir, cfg, options, workers, out_)
+    else:
+        target: Path | list[Path] = logs[0] if len(logs) == 1 else list(logs)
+        try:
+            summary = process_log(target, out_dir, cfg, options, progress=progress)
+        finally:
+            if bar is not None:
+                bar.close()
     _print_summary(summary, out_)
     if summary.interrupted:
         signal = summary.report.get("signal") or "interrupt"
         typer.echo(f"interrupted ({signal}): the run folder holds what was finished", err=True)
         raise typer.Exit(130)
+
+
+def _run_windows(
+    logs: list[Path], out_dir: Path, cfg: Any, options: Any, workers: int, out_: Output
+) -> Any:
+    """``--workers N``: the flight in N time windows (semfuse_cli/batch/windows.py)."""
+    from semfuse_cli.batch import BatchError, process_windows
+    from semfuse_cli.cli._batch_progress import ProgressBars
+
+    if workers < 1:
+        raise BatchError(f"--workers must be >= 1, got {workers}.")
+    bars = ProgressBars(workers, unit="window") if not out_.quiet else None
+    try:
+        return process_windows(logs, out_dir, cfg, options, workers, listener=bars)
+    finally:
+        if bars is not None:
+            bars.close()
 
 
 def _print_summary(summary: Any, out_: Output) -> None:
@@ -259,11 +323,3 @@ def _print_summary(summary: Any, out_: Output) -> None:
             f"  timing {stage}: {timing['count']} x {timing['mean_ms']:.1f} ms "
             f"(p90 {timing['p90_ms']:.1f} ms)"
         )
-
-
-def _stem(path: Path) -> str:
-    name = path.name.rstrip("/") or "run"
-    for suffix in (".mcap", ".bag", ".db3"):
-        if name.endswith(suffix):
-            return name[: -len(suffix)]
-    return name
