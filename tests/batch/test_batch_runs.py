@@ -1,0 +1,233 @@
+"""`semfuse batch` and `process --workers` end to end on copies of the sample flight, with
+the stand-in models: complete run folders equal to `process`'s, the merged map, both
+engines byte for byte, and the failures that leave the other flights complete (a damaged
+log, a killed worker, a full disk)."""
+
+from __future__ import annotations
+
+import json
+import multiprocessing
+import os
+import shutil
+import signal
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pytest
+from pipeline_testdata import SAMPLE, standin_config
+
+from semfuse_cli.batch import FlightResult, run_batch
+from semfuse_cli.batch.agreement import label_agreement
+from semfuse_cli.batch.engines import Listener
+from semfuse_cli.batch.local import LocalEngine
+from semfuse_cli.cli import main
+from semfuse_cli.io.ply import read_ply
+from semfuse_cli.pipeline.config import load_process_config
+from semfuse_cli.pipeline.run import ProcessOptions, process_log
+
+pytestmark = pytest.mark.slow
+# Files whose content holds times or the folder's own path (compared apart, or not at all).
+_TIMED = {"run.json", "report.html", ".semfuse-run", "batch.json", ".semfuse-batch"}
+
+
+@pytest.fixture(scope="module")
+def setup(tmp_path_factory: pytest.TempPathFactory) -> dict[str, Path]:
+    folder = tmp_path_factory.mktemp("batch")
+    logs = folder / "logs"
+    (logs / "other").mkdir(parents=True)
+    shutil.copy(SAMPLE, logs / "flight.mcap")
+    shutil.copy(SAMPLE, logs / "other" / "flight.mcap")  # the same name: flight-2
+    config = standin_config(folder)
+    process_log(SAMPLE, folder / "single", load_process_config(config))
+    return {"folder": folder, "logs": logs, "config": config, "single": folder / "single"}
+
+
+def _cli(args: list[str], capsys: pytest.CaptureFixture[str]) -> tuple[int, str, str]:
+    with pytest.raises(SystemExit) as done:
+        main(args)
+    out = capsys.readouterr()
+    return int(done.value.code or 0), out.out, out.err
+
+
+def _files(root: Path) -> dict[str, bytes]:
+    return {
+        str(p.relative_to(root)): p.read_bytes()
+        for p in sorted(root.rglob("*"))
+        if p.is_file() and p.name not in _TIMED
+    }
+
+
+def _untimed(data: Any, root: Path) -> Any:
+    """A report without its timing fields, its folder's path made relative."""
+    if isinstance(data, dict):
+        skip = {"timing", "timing_ms", "load", "started", "finished", "engine"}
+        return {k: _untimed(v, root) for k, v in data.items() if k not in skip}
+    if isinstance(data, list):
+        return [_untimed(v, root) for v in data]
+    if isinstance(data, str):
+        return data.replace(str(root), "ROOT")
+    return data
+
+
+def _batch(
+    setup: dict[str, Path], out: Path, capsys: pytest.CaptureFixture[str], *more: str
+) -> tuple[int, str, str]:
+    logs = [setup["logs"] / "flight.mcap", setup["logs"] / "other" / "flight.mcap"]
+    args = ["batch", *map(str, logs), "-o", str(out), "-c", str(setup["config"]), "-q", *more]
+    return _cli([*args, "--workers", "2"], capsys)
+
+
+def test_batch_writes_a_run_folder_per_flight_and_the_merged_map(
+    setup: dict[str, Path], capsys: pytest.CaptureFixture[str]
+) -> None:
+    out = setup["folder"] / "day_local"
+    code, stdout, _ = _batch(setup, out, capsys)
+    assert code == 0, stdout
+    assert "  flight: complete, 19 scans" in stdout and "  flight-2: complete, 19 scans" in stdout
+    single = _files(setup["single"])
+    for name in ("flight", "flight-2"):  # the same files as `semfuse process` writes
+        assert _files(out / name) == single
+    report = json.loads((out / "batch.json").read_text())
+    assert report["status"] == "complete" and report["counts"]["scans"] == 38
+    merged = report["map"]
+    assert merged["flights"] == ["flight", "flight-2"] and merged["scans"] == 38
+    one = read_ply(setup["single"] / "map" / "semantic_map_long.ply")
+    both = read_ply(out / "map" / "semantic_map_long.ply")
+    assert merged["voxels"] == one["label"].shape[0] == both["label"].shape[0]  # same ground
+    assert (both["count"] == 2 * one["count"]).all()  # every voxel seen twice as often
+    code, _, err = _batch(setup, out, capsys)
+    assert code == 2 and "already holds a semfuse batch; pass --overwrite" in err
+
+
+def test_both_engines_write_the_same_bytes(
+    setup: dict[str, Path], capsys: pytest.CaptureFixture[str]
+) -> None:
+    pytest.importorskip("ray")
+    local, ray = setup["folder"] / "engine_local", setup["folder"] / "engine_ray"
+    assert _batch(setup, local, capsys)[0] == 0
+    assert _batch(setup, ray, capsys, "--engine", "ray")[0] == 0
+    assert _files(local) == _files(ray)
+    for name in ("batch.json", "flight/run.json", "flight-2/run.json"):
+        a = json.loads((local / name).read_text())
+        b = json.loads((ray / name).read_text())
+        assert _untimed(a, local) == _untimed(b, ray), name
+    assert json.loads((ray / "batch.json").read_text())["engine"] == "ray"
+
+
+class _KillFirst(Listener):
+    """Kills the worker of job 0 at its first stored scan (one worker at a time: the only
+    child process)."""
+
+    def __init__(self) -> None:
+        self.killed = False
+
+    def scans(self, index: int, done: int, expected: int | None) -> None:
+        if index == 0 and not self.killed:
+            for child in multiprocessing.active_children():
+                assert child.pid is not None
+                os.kill(child.pid, signal.SIGKILL)
+            self.killed = True
+
+
+def test_a_killed_worker_and_a_damaged_log_fail_alone(setup: dict[str, Path]) -> None:
+    folder = setup["folder"]
+    damaged = folder / "logs" / "damaged.mcap"
+    damaged.write_bytes(SAMPLE.read_bytes()[:6_000_000])
+    logs = [setup["logs"] / "flight.mcap", damaged, setup["logs"] / "other" / "flight.mcap"]
+    cfg = load_process_config(setup["config"])
+    listener = _KillFirst()
+    summary = run_batch(
+        logs, folder / "faults", cfg, ProcessOptions(), engine=LocalEngine(1), listener=listener
+    )
+    killed, bad, good = summary.results
+    assert listener.killed
+    assert (killed.status, bad.status, good.status) == ("failed", "failed", "complete")
+    assert killed.error is not None and "worker process died (killed by SIGKILL)" in killed.error
+    assert bad.error is not None and "truncated or damaged" in bad.error
+    assert "--skip-corrupt" in bad.error and not (folder / "faults" / "damaged").exists()
+    assert good.scans == 19 and _files(folder / "faults" / "flight-2") == _files(setup["single"])
+    report = summary.report
+    assert report["status"] == "partial" and report["map"]["flights"] == ["flight-2"]
+    assert [f["status"] for f in report["flights"]] == ["failed", "failed", "complete"]
+
+
+def test_a_full_disk_fails_that_flight_alone(
+    setup: dict[str, Path], capsys: pytest.CaptureFixture[str]
+) -> None:
+    from faults.disk import Mount, mount_reason
+
+    if (why := mount_reason()) is not None:
+        pytest.skip(why)
+    out = setup["folder"] / "disk"
+    out.mkdir()
+    mount = Mount(out, "3m", name="flight-2")  # the second flight's run folder: 3 MiB
+    if mount.error is not None:
+        pytest.skip(mount.error)
+    try:
+        code, _, err = _batch(setup, out, capsys)
+        assert code == 2 and "1 of 2 flights failed (flight-2)" in err
+        report = json.loads((out / "batch.json").read_text())
+        first, second = report["flights"]
+        assert first["status"] == "complete" and first["scans"] == 19
+        assert second["status"] == "failed" and "free on its file system" in (second["error"] or "")
+        assert report["map"]["flights"] == ["flight"]
+        assert json.loads((out / "flight-2" / "run.json").read_text())["status"] == "failed"
+    finally:
+        mount.unmount()
+
+
+def test_process_workers_stitches_windows_that_agree_with_one_process(
+    setup: dict[str, Path], capsys: pytest.CaptureFixture[str]
+) -> None:
+    out = setup["folder"] / "windows"
+    args = ["process", str(SAMPLE), "-o", str(out), "-c", str(setup["config"]), "-q"]
+    code, _, err = _cli([*args, "--workers", "2"], capsys)
+    assert code == 0, err
+    single = setup["single"]
+    agreement = label_agreement(single, out)
+    assert (agreement.clouds, agreement.only_a, agreement.only_b) == (19, 0, 0)
+    assert agreement.fraction == 1.0  # the sample's 2 s: both windows adapt on every scan
+    assert sorted(p.name for p in (out / "clouds").iterdir()) == sorted(
+        p.name for p in (single / "clouds").iterdir()
+    )
+    report = json.loads((out / "run.json").read_text())
+    one = json.loads((single / "run.json").read_text())
+    assert report["status"] == "complete" and report["counts"]["scans"] == 19
+    assert report["counts"]["fused_labels"] == one["counts"]["fused_labels"]
+    assert [w["keep_s"] for w in report["windows"]] == [[None, 0.995], [0.995, None]]
+    assert report["completed"]["map_complete"]
+    frames = json.loads((out / "image_frames.json").read_text())["videos"]
+    expected = json.loads((single / "image_frames.json").read_text())["videos"]
+    assert frames == expected  # every video frame once, in order
+    for name in ("trajectory_tum.txt", "trajectory_kitti.txt", "trajectory_times.txt"):
+        assert (out / name).read_bytes() == (single / name).read_bytes()
+    a = read_ply(single / "map" / "semantic_map_long.ply")
+    b = read_ply(out / "map" / "semantic_map_long.ply")
+    assert (a["label"] == b["label"]).all() and (a["count"] == b["count"]).all()
+    rounding = np.abs(a["p_0"].astype(np.float64) - b["p_0"].astype(np.float64))
+    assert rounding.max() < 1e-5  # the merge's float rounding
+    import av
+
+    for video in ("fused_mask", "rgb_detections"):
+        with av.open(str(out / "videos" / f"{video}.mp4")) as container:
+            assert sum(1 for _ in container.decode(video=0)) == len(expected[video]["stamps_ns"])
+    assert not list(out.parent.glob(".windows.windows-*"))  # the windows' folders are gone
+
+
+def test_process_workers_refuses_what_it_cannot_stitch(
+    setup: dict[str, Path], capsys: pytest.CaptureFixture[str]
+) -> None:
+    args = ["process", str(SAMPLE), "-o", str(setup["folder"] / "no"), "--workers", "2"]
+    code, _, err = _cli([*args, "--mcap"], capsys)
+    assert code == 2 and "--mcap (output.mcap) does not combine with --workers" in err
+    code, _, err = _cli([*args, "--max-scans", "3"], capsys)
+    assert code == 2 and "--max-scans does not combine with --workers; use --end" in err
+    code, _, err = _cli([*args[:-1], "0"], capsys)
+    assert code == 2 and "--workers must be >= 1, got 0" in err
+    assert not (setup["folder"] / "no").exists()
+
+
+def test_results_say_how_a_flight_ended() -> None:
+    result = FlightResult(0, "a", [], "")
+    assert result.status == "failed" and result.to_dict()["status"] == "failed"
