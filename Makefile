@@ -6,9 +6,10 @@ VENV   := .venv
 BIN    := $(VENV)/bin
 STAMP  := $(VENV)/.installed
 TRAIN_STAMP := $(VENV)/.installed-train
+RAY_STAMP := $(VENV)/.installed-ray
 SAMPLE := sample_logs/urban_flight.mcap
 
-.PHONY: setup setup-train demo test test-fast lint format bench sample models clean
+.PHONY: setup setup-train setup-ray demo test test-fast lint format bench sample models clean
 
 setup: $(STAMP)
 
@@ -21,6 +22,17 @@ $(TRAIN_STAMP): $(STAMP)
 	@$(BIN)/python -c "import torch, onnx" \
 		|| { echo "error: the train extra failed to install; see the pip output above"; exit 1; }
 	@touch $(TRAIN_STAMP)
+
+# `make test` also runs `semfuse batch --engine ray`: the optional ray extra (an 80 MB
+# wheel, installed in seconds; its test adds about a minute).
+setup-ray: $(RAY_STAMP)
+
+$(RAY_STAMP): $(STAMP)
+	@echo "==> installing the ray extra into $(VENV)"
+	@$(BIN)/python -m pip install --quiet -e '.[dev,ray]' 2>&1 | grep -v "is ignored" || true
+	@$(BIN)/python -c "import ray" \
+		|| { echo "error: the ray extra failed to install; see the pip output above"; exit 1; }
+	@touch $(RAY_STAMP)
 
 $(STAMP): pyproject.toml scripts/setup_system.sh
 	@test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
@@ -39,7 +51,7 @@ demo: setup
 	$(BIN)/semfuse evaluate runs/urban_flight --ground-truth $(SAMPLE:.mcap=.ply)
 	$(BIN)/python scripts/check_report.py runs/urban_flight --screenshot runs/urban_flight_report.png
 
-test: setup-train
+test: setup-train setup-ray
 	$(BIN)/python -m pytest -q
 
 # The quick loop: everything but the end-to-end runs and real processes (marker `slow`).

@@ -56,15 +56,13 @@ class RayEngine:
         ray = self.ray
         if ray.is_initialized():
             return False
+        # Ray's own lines ("Started a local Ray instance") only when something is wrong.
+        quiet: dict[str, Any] = {"runtime_env": {"env_vars": _ENV}, "logging_level": "WARNING"}
         try:
             if self.address is not None:
-                ray.init(address=self.address, runtime_env={"env_vars": _ENV})
+                ray.init(address=self.address, **quiet)
             else:
-                ray.init(
-                    num_cpus=self.workers,
-                    include_dashboard=False,
-                    runtime_env={"env_vars": _ENV},
-                )
+                ray.init(num_cpus=self.workers, include_dashboard=False, **quiet)
         except (ConnectionError, RuntimeError, ValueError) as err:
             where = f"join the Ray cluster at {self.address}" if self.address else "start Ray"
             raise EngineUnavailableError(
