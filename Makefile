@@ -6,33 +6,23 @@ VENV   := .venv
 BIN    := $(VENV)/bin
 STAMP  := $(VENV)/.installed
 TRAIN_STAMP := $(VENV)/.installed-train
-RAY_STAMP := $(VENV)/.installed-ray
 SAMPLE := sample_logs/urban_flight.mcap
 
-.PHONY: setup setup-train setup-ray demo test test-fast lint format bench sample models clean
+.PHONY: setup setup-train demo test test-fast lint format bench sample models clean
 
 setup: $(STAMP)
 
-# The tests also run the training code (scripts/, semfuse adapt): the optional train extra.
+# The tests also run the training code (scripts/, semfuse adapt) and `semfuse batch
+# --engine ray`: the optional train and ray extras (ray: an 80 MB wheel, installed in
+# seconds; its test adds about a minute).
 setup-train: $(TRAIN_STAMP)
 
 $(TRAIN_STAMP): $(STAMP)
-	@echo "==> installing the train extra (torch CPU, onnx) into $(VENV)"
-	@$(BIN)/python -m pip install --quiet -e '.[dev,train]' 2>&1 | grep -v "is ignored" || true
-	@$(BIN)/python -c "import torch, onnx" \
-		|| { echo "error: the train extra failed to install; see the pip output above"; exit 1; }
+	@echo "==> installing the train and ray extras (torch CPU, onnx, ray) into $(VENV)"
+	@$(BIN)/python -m pip install --quiet -e '.[dev,train,ray]' 2>&1 | grep -v "is ignored" || true
+	@$(BIN)/python -c "import torch, onnx, ray" \
+		|| { echo "error: the train or ray extra failed to install; see the pip output above"; exit 1; }
 	@touch $(TRAIN_STAMP)
-
-# `make test` also runs `semfuse batch --engine ray`: the optional ray extra (an 80 MB
-# wheel, installed in seconds; its test adds about a minute).
-setup-ray: $(RAY_STAMP)
-
-$(RAY_STAMP): $(STAMP)
-	@echo "==> installing the ray extra into $(VENV)"
-	@$(BIN)/python -m pip install --quiet -e '.[dev,ray]' 2>&1 | grep -v "is ignored" || true
-	@$(BIN)/python -c "import ray" \
-		|| { echo "error: the ray extra failed to install; see the pip output above"; exit 1; }
-	@touch $(RAY_STAMP)
 
 $(STAMP): pyproject.toml scripts/setup_system.sh
 	@test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
@@ -51,7 +41,7 @@ demo: setup
 	$(BIN)/semfuse evaluate runs/urban_flight --ground-truth $(SAMPLE:.mcap=.ply)
 	$(BIN)/python scripts/check_report.py runs/urban_flight --screenshot runs/urban_flight_report.png
 
-test: setup-train setup-ray
+test: setup-train
 	$(BIN)/python -m pytest -q
 
 # The quick loop: everything but the end-to-end runs and real processes (marker `slow`).
