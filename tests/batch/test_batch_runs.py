@@ -226,6 +226,14 @@ def test_process_workers_refuses_what_it_cannot_stitch(
     code, _, err = _cli([*args[:-1], "0"], capsys)
     assert code == 2 and "--workers must be >= 1, got 0" in err
     assert not (setup["folder"] / "no").exists()
+    taken = setup["folder"] / "taken"
+    taken.mkdir()
+    (taken / "notes.txt").write_text("mine")
+    args = ["process", str(SAMPLE), "-o", str(taken), "--workers", "2", "--overwrite"]
+    code, _, err = _cli(args, capsys)
+    assert code == 2 and "is not empty and does not hold a semfuse run" in err
+    assert sorted(p.name for p in setup["folder"].glob(".taken.windows-*")) == []
+    assert [p.name for p in taken.iterdir()] == ["notes.txt"]
 
 
 def test_results_say_how_a_flight_ended() -> None:
