@@ -239,3 +239,24 @@ def test_process_workers_refuses_what_it_cannot_stitch(
 def test_results_say_how_a_flight_ended() -> None:
     result = FlightResult(0, "a", [], "")
     assert result.status == "failed" and result.to_dict()["status"] == "failed"
+
+
+def test_keep_s_stores_only_the_scans_and_frames_of_its_window(setup: dict[str, Path]) -> None:
+    cfg = load_process_config(setup["config"])
+    options = ProcessOptions(start_s=0.2, end_s=1.6, keep_s=(0.5, 1.2))
+    summary = process_log(SAMPLE, setup["folder"] / "kept", cfg, options)
+    start = summary.report["input"]["start_ns"]
+    stamps = [int(p.stem.rsplit("_", 1)[1]) - start for p in summary.run.cloud_files()]
+    assert stamps == [i * 100_000_000 for i in range(5, 12)]  # 0.5 s to 1.1 s, 10 Hz
+    frames = json.loads((summary.run.root / "image_frames.json").read_text())
+    # The RGB frame's stamp decides; a thermal frame is the one matched to it (50 ms).
+    slack = {"thermal_detections": 0.05, "thermal": 0.05}
+    for name, video in frames["videos"].items():
+        seconds = [(t - start) / 1e9 for t in video["stamps_ns"]]
+        extra = slack.get(name, 0.0)
+        assert seconds and min(seconds) >= 0.5 - extra and max(seconds) < 1.2 + extra
+    for camera, detections in frames["detections"].items():
+        extra = slack.get(camera, 0.0)
+        assert all(0.5 - extra <= (d["stamp_ns"] - start) / 1e9 < 1.2 + extra for d in detections)
+    counts = summary.report["counts"]
+    assert counts["scans"] == 7 and counts["image_frames_processed"] > 7  # warm-up fused
