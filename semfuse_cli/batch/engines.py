@@ -82,11 +82,12 @@ def not_started(job: FlightJob) -> FlightResult:
     return result
 
 
-def died(job: FlightJob, how: str) -> FlightResult:
+def died(job: FlightJob, how: str, earlier_ns: int | None = None) -> FlightResult:
     """The result of a job whose worker ended without a result (``how``: killed by
-    SIGKILL, exit code 1, ...); what its run folder's ``run.json`` says, if it has one."""
+    SIGKILL, exit code 1, ...); what its run folder's ``run.json`` says, if it has one
+    newer than the earlier run's (``earlier_ns``: its modification time)."""
     result = FlightResult.of(job)
-    result.fill_from_run()
+    result.fill_from_run(earlier_ns)
     result.status = "failed"
     result.error = (
         f"its worker process died ({how}) before the flight was finished; its run folder "

@@ -61,6 +61,13 @@ class FlightJob:
     def config(self) -> ProcessConfig:
         return ProcessConfig.from_dict(yaml.safe_load(self.config_yaml))
 
+    def earlier_run_ns(self) -> int | None:
+        """The modification time of an earlier run's ``run.json`` in the folder, if any."""
+        try:
+            return (self.out_dir / "run.json").stat().st_mtime_ns
+        except OSError:
+            return None
+
 
 @dataclass(slots=True)
 class FlightResult:
@@ -122,7 +129,7 @@ def run_flight(job: FlightJob, progress: ScanProgress | None = None) -> FlightRe
             progress(scans, expected)
 
     target: Path | list[Path] = job.logs[0] if len(job.logs) == 1 else list(job.logs)
-    earlier = _mtime_ns(job.out_dir / "run.json")
+    earlier = job.earlier_run_ns()
     try:
         summary = process_log(target, job.out_dir, job.config(), job.options, progress=tick)
         result.notes = list(summary.notes)
@@ -138,10 +145,3 @@ def run_flight(job: FlightJob, progress: ScanProgress | None = None) -> FlightRe
     result.wall_s = round(time.perf_counter() - wall, 3)
     result.cpu_s = round(time.process_time() - cpu, 3)
     return result
-
-
-def _mtime_ns(path: Path) -> int | None:
-    try:
-        return path.stat().st_mtime_ns
-    except OSError:
-        return None

@@ -30,6 +30,7 @@ class _Worker:
     job: FlightJob
     process: BaseProcess
     conn: Connection
+    earlier_ns: int | None = None  # an earlier run's run.json, not this one's
     result: FlightResult | None = None
 
 
@@ -83,6 +84,7 @@ class LocalEngine:
 def _start(
     context: multiprocessing.context.SpawnContext, job: FlightJob, listener: Listener
 ) -> _Worker:
+    earlier = job.earlier_run_ns()
     ours, theirs = context.Pipe(duplex=False)
     options = dataclasses.replace(job.options, parallel=False)
     process = context.Process(
@@ -91,7 +93,7 @@ def _start(
     process.start()
     theirs.close()  # the worker's end: EOF here once the worker is gone
     listener.started(job)
-    return _Worker(job, process, ours)
+    return _Worker(job, process, ours, earlier)
 
 
 def _finished(running: list[_Worker], listener: Listener) -> list[_Worker]:
@@ -127,7 +129,7 @@ def _result_of(worker: _Worker) -> FlightResult:
     how = f"exit code {code}"
     if code is not None and code < 0:
         how = f"killed by {signal.Signals(-code).name}"
-    return died(worker.job, how)
+    return died(worker.job, how, worker.earlier_ns)
 
 
 def _work(job: FlightJob, conn: Connection) -> None:

@@ -50,6 +50,7 @@ class RayEngine:
         self.workers = workers
         self.address = address
         self.interrupted = False
+        self._earlier: dict[int, int | None] = {}
 
     def _init(self) -> bool:
         """Start or join Ray; True when this engine started it (and stops it)."""
@@ -79,6 +80,7 @@ class RayEngine:
             queue = Queue()
             task = ray.remote(num_cpus=1, max_retries=0, max_calls=1)(_ray_work)
             refs: dict[Any, FlightJob] = {}
+            self._earlier = {job.index: job.earlier_run_ns() for job in jobs}
             for job in jobs:
                 options = dataclasses.replace(job.options, parallel=False)
                 refs[task.remote(dataclasses.replace(job, options=options), queue)] = job
@@ -117,11 +119,11 @@ class RayEngine:
             result: FlightResult = ray.get(ref, timeout=timeout)
             return result
         except ray.exceptions.TaskCancelledError:
-            result = died(job, "cancelled")
+            result = died(job, "cancelled", self._earlier.get(job.index))
             result.status = "interrupted"
             return result
         except ray.exceptions.RayError as err:
-            return died(job, f"Ray: {type(err).__name__}")
+            return died(job, f"Ray: {type(err).__name__}", self._earlier.get(job.index))
 
 
 def _drain(queue: Any, listener: Listener) -> None:
