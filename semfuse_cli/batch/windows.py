@@ -7,11 +7,11 @@ beside the target, reading from :data:`WARM_UP_S` before its window (those scans
 skipped, those RGB frames fused without being written: the image path's temporal smoothing
 starts warm) to :data:`TAIL_S` after it (the synchronizers see the frames after its last
 scan); it keeps the scans and frames stamped inside its window
-(``ProcessOptions.keep_s``). Every scan is kept by exactly one window, so the merged map
-equals the one-process map (the merge integrates the scans in time order: the map's short
-horizon needs no warm-up). What the warm-up cannot make equal: each window adapts the
-LiDAR normalization to the scans of its own window (``models.adaptation_scans``), and the
-smoothing of a window's first frames starts :data:`WARM_UP_S` back instead of at the
+(``ProcessOptions.keep_s``); its LiDAR adaptation samples the scans of the whole flight,
+as one process does (``ProcessOptions.adaptation_s``). Every scan is kept by exactly one
+window, so the merged map equals the one-process map (the merge integrates the scans in
+time order: the map's short horizon needs no warm-up). What the warm-up cannot make equal:
+the smoothing of a window's first frames starts :data:`WARM_UP_S` back instead of at the
 flight's start. ``--mcap`` and ``--max-scans`` do not combine with ``--workers``.
 """
 
@@ -158,7 +158,14 @@ def _job(
     options: ProcessOptions,
 ) -> FlightJob:
     start, end = window.read_s
-    opts = replace(options, start_s=start, end_s=end, keep_s=window.keep_s, overwrite=False)
+    opts = replace(
+        options,
+        start_s=start,
+        end_s=end,
+        keep_s=window.keep_s,
+        adaptation_s=(options.start_s, options.end_s),  # the flight's, as one process
+        overwrite=False,
+    )
     name = f"window-{window.index}"
     return FlightJob.make(
         window.index, name, logs=tuple(logs), out_dir=scratch / name, config=config, options=opts

@@ -117,7 +117,10 @@ class ProcessOptions:
         keep_s: the part of the window that is kept, seconds from the log's first message
             (None: open): scans and RGB frames stamped before it only warm up (frames are
             fused, nothing is stored, mapped or written), those from its end on are
-            skipped; one time window of ``process --workers`` (pipeline/windows.py).
+            skipped; one time window of ``process --workers`` (semfuse_cli/batch/windows.py).
+        adaptation_s: the part of the log whose scans the LiDAR adaptation samples, seconds
+            from its first message (None: the run's window); a flight's time windows all
+            sample the flight's, as one process does.
     """
 
     max_scans: int | None = None
@@ -127,6 +130,7 @@ class ProcessOptions:
     skip_corrupt: bool = False
     parallel: bool = True
     keep_s: tuple[float | None, float | None] = (None, None)
+    adaptation_s: tuple[float | None, float | None] | None = None
 
     def __post_init__(self) -> None:
         if self.max_scans is not None and self.max_scans < 1:
@@ -358,6 +362,10 @@ class _Run:
         model, wanted = perception.lidar_raw, self.config.models.adaptation_scans
         if model is None or selection.lidar is None or wanted == 0:
             return None, None
+        if self.options.adaptation_s is not None:
+            base, (lo, hi) = self.log.start_ns or 0, self.options.adaptation_s
+            start = None if lo is None else base + int(lo * 1e9)
+            end = None if hi is None else base + int(hi * 1e9)
         acc = ChannelStatisticsAccumulator(model.spec.channels)
         expected = self._expected_scans(selection, start, end, limit=False) or 1
         timer = self.timer
@@ -486,6 +494,8 @@ class _Run:
             second = stack.enter_context(self.reopen(True)) if self.reopen is not None else None
             # From the start (static TF is latched there) to just past the window.
             until = None if end is None else end + _PASS1_MARGIN_NS
+            if sample is not None and until is not None:  # and the adaptation's scans
+                until = None if sample.end_ns is None else max(until, sample.end_ns)
             ctx = read_context(
                 self.log,
                 selection,

@@ -187,7 +187,7 @@ def test_process_workers_stitches_windows_that_agree_with_one_process(
     single = setup["single"]
     agreement = label_agreement(single, out)
     assert (agreement.clouds, agreement.only_a, agreement.only_b) == (19, 0, 0)
-    assert agreement.fraction == 1.0  # the sample's 2 s: both windows adapt on every scan
+    assert agreement.fraction == 1.0
     assert sorted(p.name for p in (out / "clouds").iterdir()) == sorted(
         p.name for p in (single / "clouds").iterdir()
     )
@@ -196,6 +196,8 @@ def test_process_workers_stitches_windows_that_agree_with_one_process(
     assert report["status"] == "complete" and report["counts"]["scans"] == 19
     assert report["counts"]["fused_labels"] == one["counts"]["fused_labels"]
     assert [w["keep_s"] for w in report["windows"]] == [[None, 0.995], [0.995, None]]
+    # Both windows adapt the LiDAR normalization on the flight's scans, as one process.
+    assert [w["lidar_adaptation"] for w in report["windows"]] == [one["lidar_adaptation"]] * 2
     assert report["completed"]["map_complete"]
     frames = json.loads((out / "image_frames.json").read_text())["videos"]
     expected = json.loads((single / "image_frames.json").read_text())["videos"]
