@@ -15,13 +15,13 @@ from typing import Any
 
 import numpy as np
 import pytest
+from batch_testdata import run_cli
 from pipeline_testdata import SAMPLE, standin_config
 
 from semfuse_cli.batch import FlightResult, run_batch
 from semfuse_cli.batch.agreement import label_agreement
 from semfuse_cli.batch.engines import Listener
 from semfuse_cli.batch.local import LocalEngine
-from semfuse_cli.cli import main
 from semfuse_cli.io.ply import read_ply
 from semfuse_cli.pipeline.config import load_process_config
 from semfuse_cli.pipeline.run import ProcessOptions, process_log
@@ -41,13 +41,6 @@ def setup(tmp_path_factory: pytest.TempPathFactory) -> dict[str, Path]:
     config = standin_config(folder)
     process_log(SAMPLE, folder / "single", load_process_config(config))
     return {"folder": folder, "logs": logs, "config": config, "single": folder / "single"}
-
-
-def _cli(args: list[str], capsys: pytest.CaptureFixture[str]) -> tuple[int, str, str]:
-    with pytest.raises(SystemExit) as done:
-        main(args)
-    out = capsys.readouterr()
-    return int(done.value.code or 0), out.out, out.err
 
 
 def _files(root: Path) -> dict[str, bytes]:
@@ -75,7 +68,7 @@ def _batch(
 ) -> tuple[int, str, str]:
     logs = [setup["logs"] / "flight.mcap", setup["logs"] / "other" / "flight.mcap"]
     args = ["batch", *map(str, logs), "-o", str(out), "-c", str(setup["config"]), "-q", *more]
-    return _cli([*args, "--workers", "2"], capsys)
+    return run_cli([*args, "--workers", "2"], capsys)
 
 
 def test_batch_writes_a_run_folder_per_flight_and_the_merged_map(
@@ -182,7 +175,7 @@ def test_process_workers_stitches_windows_that_agree_with_one_process(
 ) -> None:
     out = setup["folder"] / "windows"
     args = ["process", str(SAMPLE), "-o", str(out), "-c", str(setup["config"]), "-q"]
-    code, _, err = _cli([*args, "--workers", "2"], capsys)
+    code, _, err = run_cli([*args, "--workers", "2"], capsys)
     assert code == 0, err
     single = setup["single"]
     agreement = label_agreement(single, out)
@@ -221,18 +214,18 @@ def test_process_workers_refuses_what_it_cannot_stitch(
     setup: dict[str, Path], capsys: pytest.CaptureFixture[str]
 ) -> None:
     args = ["process", str(SAMPLE), "-o", str(setup["folder"] / "no"), "--workers", "2"]
-    code, _, err = _cli([*args, "--mcap"], capsys)
+    code, _, err = run_cli([*args, "--mcap"], capsys)
     assert code == 2 and "--mcap (output.mcap) does not combine with --workers" in err
-    code, _, err = _cli([*args, "--max-scans", "3"], capsys)
+    code, _, err = run_cli([*args, "--max-scans", "3"], capsys)
     assert code == 2 and "--max-scans does not combine with --workers; use --end" in err
-    code, _, err = _cli([*args[:-1], "0"], capsys)
+    code, _, err = run_cli([*args[:-1], "0"], capsys)
     assert code == 2 and "--workers must be >= 1, got 0" in err
     assert not (setup["folder"] / "no").exists()
     taken = setup["folder"] / "taken"
     taken.mkdir()
     (taken / "notes.txt").write_text("mine")
     args = ["process", str(SAMPLE), "-o", str(taken), "--workers", "2", "--overwrite"]
-    code, _, err = _cli(args, capsys)
+    code, _, err = run_cli(args, capsys)
     assert code == 2 and "is not empty and does not hold a semfuse run" in err
     assert sorted(p.name for p in setup["folder"].glob(".taken.windows-*")) == []
     assert [p.name for p in taken.iterdir()] == ["notes.txt"]

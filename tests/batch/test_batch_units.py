@@ -12,6 +12,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from batch_testdata import run_cli
 
 from semfuse_cli.batch import (
     BatchError,
@@ -27,7 +28,6 @@ from semfuse_cli.batch.folder import BATCH_MARKER, BatchFolder, run_names
 from semfuse_cli.batch.merged_map import merge_map_folders
 from semfuse_cli.batch.report_merge import combine_reports
 from semfuse_cli.batch.windows import Window, plan_windows
-from semfuse_cli.cli import main
 from semfuse_cli.export import RunFolder, VideoWriter, write_labeled_cloud
 from semfuse_cli.export.errors import VideoError
 from semfuse_cli.export.video_concat import concat_videos
@@ -35,13 +35,6 @@ from semfuse_cli.mapping import SemanticVoxelMap, merge_maps, write_map_ply
 from semfuse_cli.mapping.config import MapConfig
 from semfuse_cli.pipeline.config import ProcessConfig
 from semfuse_cli.pipeline.run import ProcessOptions
-
-
-def _cli(args: list[str], capsys: pytest.CaptureFixture[str]) -> tuple[int, str, str]:
-    with pytest.raises(SystemExit) as done:
-        main(args)
-    out = capsys.readouterr()
-    return int(done.value.code or 0), out.out, out.err
 
 
 # ------------------------------------------------------------------------------ names
@@ -124,7 +117,9 @@ def test_ray_not_installed_is_one_clear_line(
         make_engine("ray", 2)
     log = tmp_path / "a.mcap"
     log.write_bytes(b"")
-    code, _, err = _cli(["batch", str(log), "-o", str(tmp_path / "out"), "--engine", "ray"], capsys)
+    code, _, err = run_cli(
+        ["batch", str(log), "-o", str(tmp_path / "out"), "--engine", "ray"], capsys
+    )
     assert code == 2 and err.count("\n") == 1
     assert err.startswith("semfuse: error: --engine ray needs Ray, which is not installed")
     assert not (tmp_path / "out").exists()
@@ -157,7 +152,7 @@ def test_a_failed_flight_is_a_status_and_the_batch_exits_2(
 
     monkeypatch.setattr(batch, "make_engine", lambda *a: _Canned())
     logs = [tmp_path / "a.mcap", tmp_path / "b.mcap"]
-    code, out, err = _cli(["batch", *map(str, logs), "-o", str(tmp_path / "day"), "-q"], capsys)
+    code, out, err = run_cli(["batch", *map(str, logs), "-o", str(tmp_path / "day"), "-q"], capsys)
     assert code == 2
     assert "  a: complete, 7 scans" in out and "  b: failed, 0 scans: log b.mcap is damaged" in out
     assert err.startswith("semfuse: error: 1 of 2 flights failed (b); the others are complete")
