@@ -12,14 +12,16 @@ SAMPLE := sample_logs/urban_flight.mcap
 
 setup: $(STAMP)
 
-# The tests also run the training code (scripts/, semfuse adapt): the optional train extra.
+# The tests also run the training code (scripts/, semfuse adapt) and `semfuse batch
+# --engine ray`: the optional train and ray extras (ray: an 80 MB wheel, installed in
+# seconds; its test adds about a minute).
 setup-train: $(TRAIN_STAMP)
 
 $(TRAIN_STAMP): $(STAMP)
-	@echo "==> installing the train extra (torch CPU, onnx) into $(VENV)"
-	@$(BIN)/python -m pip install --quiet -e '.[dev,train]' 2>&1 | grep -v "is ignored" || true
-	@$(BIN)/python -c "import torch, onnx" \
-		|| { echo "error: the train extra failed to install; see the pip output above"; exit 1; }
+	@echo "==> installing the train and ray extras (torch CPU, onnx, ray) into $(VENV)"
+	@$(BIN)/python -m pip install --quiet -e '.[dev,train,ray]' 2>&1 | grep -v "is ignored" || true
+	@$(BIN)/python -c "import torch, onnx, ray" \
+		|| { echo "error: the train or ray extra failed to install; see the pip output above"; exit 1; }
 	@touch $(TRAIN_STAMP)
 
 $(STAMP): pyproject.toml scripts/setup_system.sh

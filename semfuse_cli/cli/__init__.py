@@ -24,12 +24,13 @@ import typer.main
 
 from semfuse_cli import __version__
 from semfuse_cli.cli._adapt import adapt_command
+from semfuse_cli.cli._batch import batch_command
 from semfuse_cli.cli._evaluate import evaluate_command, export_app
 from semfuse_cli.cli._export import export_mcap_command, export_rerun_command
 from semfuse_cli.cli._export_map import export_map_command, export_objects_command
 from semfuse_cli.cli._info import info
 from semfuse_cli.cli._models import models_app
-from semfuse_cli.cli._process import process_command
+from semfuse_cli.cli._process import PROCESS_HELP, process_command
 from semfuse_cli.cli._simulate import simulate_command
 from semfuse_cli.errors import SemfuseError
 
@@ -48,6 +49,7 @@ app = typer.Typer(
         "  semfuse simulate flight.mcap --duration 3\n\n"
         "  semfuse models list\n\n"
         "  semfuse adapt runs/f1 runs/f2 -o my_lidar\n\n"
+        "  semfuse batch logs/*.mcap -o runs/day1 --workers 2\n\n"
         "Shell completion: semfuse --install-completion (or --show-completion).\n\n"
     ),
     no_args_is_help=True,
@@ -80,7 +82,7 @@ def _root(
 # Commands name what is missing themselves (click's "Missing argument"); only the groups
 # stop at no arguments (see main: "a command is missing").
 app.command("info", help=info.__doc__)(info)
-app.command("process", help=process_command.__doc__)(process_command)
+app.command("process", help=PROCESS_HELP)(process_command)
 app.command("evaluate", help=evaluate_command.__doc__)(evaluate_command)
 export_app.command("map")(export_map_command)
 export_app.command("objects")(export_objects_command)
@@ -90,6 +92,7 @@ app.add_typer(export_app, name="export")
 app.command("simulate", help=simulate_command.__doc__)(simulate_command)
 app.add_typer(models_app, name="models")
 app.command("adapt", help=adapt_command.__doc__)(adapt_command)
+app.command("batch", help=batch_command.__doc__)(batch_command)
 
 COMPLETE_VAR = "_SEMFUSE_COMPLETE"
 EXIT_OK = 0

@@ -20,6 +20,42 @@ from semfuse_cli.cli._output import (
     off_roles,
 )
 
+PROCESS_HELP = """Process a flight log: labeled clouds, fused videos, semantic map, run report.
+
+Runs the bundled models on the log's LiDAR, RGB(-D) and thermal data, fuses them (paper
+Eq. 1-5) and integrates the labeled scans into a voxel map (Eq. 6-13). A log without
+some sensor runs with what it has and says what it skipped, and what it dropped (scans
+without a pose, frames that do not decode, ...). Ctrl-C, SIGTERM and SIGHUP stop early
+and leave a consistent run folder (exit 130); a run that drops more than half of its
+scans, or labels no point, fails (exit 2) with the main reason.
+
+Examples:
+
+  semfuse process sample_logs/urban_flight.mcap
+
+  semfuse process flight.mcap -o runs/f1 --max-scans 50 --start 10
+
+  semfuse process ouster.mcap --no-rgb
+
+  semfuse process truck.bag -t lidar=/luminar/points -t odometry=/gps/odom
+
+  semfuse process flight.mcap --set fusion.cloud.w_img=0.5 --set resolution.rgb_max_width=0
+
+  semfuse process run_0.bag run_1.bag --config my.yaml --sources lidar,fused
+
+  semfuse process simulated.mcap --models sim
+
+  semfuse process simulated.mcap --models sim --preset paper -o runs/paper
+
+  semfuse process damaged.mcap --skip-corrupt
+
+  semfuse process flight.mcap --mcap    # and open runs/flight/semantic.mcap in Foxglove
+
+  semfuse process long_flight.mcap --workers 2    # two time windows in parallel
+
+  semfuse process --dump-config > my.yaml
+"""
+
 
 def process_command(
     logs: Annotated[
@@ -103,6 +139,15 @@ def process_command(
             "during the run.",
         ),
     ] = False,
+    workers: Annotated[
+        int,
+        typer.Option(
+            "--workers",
+            "-j",
+            help="Split the flight into N time windows, one process each, and stitch "
+            "their outputs (each window warms up on the 2 s before it; see docs).",
+        ),
+    ] = 1,
     verbose: Verbose = 0,
     quiet: Quiet = False,
     dump_config: Annotated[
@@ -110,47 +155,24 @@ def process_command(
         typer.Option("--dump-config", help="Print the resolved config as YAML and exit."),
     ] = False,
 ) -> None:
-    """Process a flight log: labeled clouds, fused videos, semantic map, run report.
-
-    Runs the bundled models on the log's LiDAR, RGB(-D) and thermal data, fuses them (paper
-    Eq. 1-5) and integrates the labeled scans into a voxel map (Eq. 6-13). A log without
-    some sensor runs with what it has and says what it skipped, and what it dropped (scans
-    without a pose, frames that do not decode, ...). Ctrl-C, SIGTERM and SIGHUP stop early
-    and leave a consistent run folder (exit 130); a run that drops more than half of its
-    scans, or labels no point, fails (exit 2) with the main reason.
-
-    Examples:
-
-      semfuse process sample_logs/urban_flight.mcap
-
-      semfuse process flight.mcap -o runs/f1 --max-scans 50 --start 10
-
-      semfuse process ouster.mcap --no-rgb
-
-      semfuse process truck.bag -t lidar=/luminar/points -t odometry=/gps/odom
-
-      semfuse process flight.mcap --set fusion.cloud.w_img=0.5 --set resolution.rgb_max_width=0
-
-      semfuse process run_0.bag run_1.bag --config my.yaml --sources lidar,fused
-
-      semfuse process simulated.mcap --models sim
-
-      semfuse process simulated.mcap --models sim --preset paper -o runs/paper
-
-      semfuse process damaged.mcap --skip-corrupt
-
-      semfuse process flight.mcap --mcap    # and open runs/flight/semantic.mcap in Foxglove
-
-      semfuse process --dump-config > my.yaml
-    """
+    """Process a flight log (the help text: :data:`PROCESS_HELP`)."""
     from semfuse_cli.errors import ConfigError
     from semfuse_cli.pipeline.config import dump_config as dump
 
     out_ = Output.of(verbose, quiet)
     off = off_roles(rgb=no_rgb, depth=no_depth, thermal=no_thermal, odometry=no_odometry)
-    cfg = _resolved_config(config, settings or [], topic or [], off, models, sources, preset)
-    if no_videos or no_clouds or mcap:
-        cfg = _without_outputs(cfg, no_videos=no_videos, no_clouds=no_clouds, mcap=mcap)
+    cfg = resolve_config(
+        config,
+        settings,
+        models,
+        topics=topic,
+        off=off,
+        sources=sources,
+        no_videos=no_videos,
+        no_clouds=no_clouds,
+        mcap=mcap,
+        preset=preset,
+    )
     if dump_config:
         typer.echo(dump(cfg), nl=False)
         return
@@ -166,20 +188,26 @@ def process_command(
         overwrite=overwrite,
         skip_corrupt=skip_corrupt,
         out_=out_,
+        workers=workers,
     )
 
 
-def _resolved_config(
+def resolve_config(
     config: Path | None,
-    settings: list[str],
-    topics: list[str],
-    off: Any,
+    settings: list[str] | None,
     models: str | None,
-    sources: str | None,
+    *,
+    topics: list[str] | None = None,
+    off: list[str] | None = None,
+    sources: str | None = None,
+    no_videos: bool = False,
+    no_clouds: bool = False,
+    mcap: bool = False,
     preset: str | None = None,
 ) -> Any:
-    """The config file with the preset, then the command line's settings, topics, models
-    and sources."""
+    """The run's config: the YAML file, its ``--preset``, then ``--set``, the topic flags,
+    ``--models``, ``--sources`` and the output flags on top (``process`` and ``batch``
+    alike)."""
     from semfuse_cli.pipeline.config import (
         apply_settings,
         apply_topic_flags,
@@ -188,12 +216,14 @@ def _resolved_config(
     )
     from semfuse_cli.pipeline.presets import apply_preset
 
-    cfg = apply_settings(apply_preset(load_process_config(config), preset), settings)
-    cfg = apply_topic_flags(cfg, topics, off)
+    cfg = apply_settings(apply_preset(load_process_config(config), preset), settings or [])
+    cfg = apply_topic_flags(cfg, topics or [], off or [])
     if models is not None:
         cfg = cfg.with_overrides(models=cfg.models.with_set(models))
     if sources is not None:
         cfg = cfg.with_overrides(sources=parse_sources(sources))
+    if no_videos or no_clouds or mcap:
+        cfg = _without_outputs(cfg, no_videos=no_videos, no_clouds=no_clouds, mcap=mcap)
     return cfg
 
 
@@ -221,6 +251,7 @@ def _run(
     overwrite: bool,
     skip_corrupt: bool,
     out_: Output,
+    workers: int = 1,
 ) -> None:
     from tqdm import tqdm
 
@@ -233,7 +264,9 @@ def _run(
         overwrite=overwrite,
         skip_corrupt=skip_corrupt,
     )
-    out_dir = out or Path("runs") / _stem(logs[0])
+    from semfuse_cli.batch.folder import log_stem
+
+    out_dir = out or Path("runs") / log_stem(logs[0])
     bar: tqdm[Any] | None = None
 
     def progress(kind: str, scans: int, expected: int | None) -> None:
@@ -244,17 +277,37 @@ def _run(
             bar = tqdm(total=expected, unit="scan", desc="process", dynamic_ncols=True)
         bar.update(scans - bar.n)
 
-    target: Path | list[Path] = logs[0] if len(logs) == 1 else list(logs)
-    try:
-        summary = process_log(target, out_dir, cfg, options, progress=progress)
-    finally:
-        if bar is not None:
-            bar.close()
+    if workers != 1:
+        summary = _run_windows(logs, out_dir, cfg, options, workers, out_)
+    else:
+        target: Path | list[Path] = logs[0] if len(logs) == 1 else list(logs)
+        try:
+            summary = process_log(target, out_dir, cfg, options, progress=progress)
+        finally:
+            if bar is not None:
+                bar.close()
     _print_summary(summary, out_)
     if summary.interrupted:
         signal = summary.report.get("signal") or "interrupt"
         typer.echo(f"interrupted ({signal}): the run folder holds what was finished", err=True)
         raise typer.Exit(130)
+
+
+def _run_windows(
+    logs: list[Path], out_dir: Path, cfg: Any, options: Any, workers: int, out_: Output
+) -> Any:
+    """``--workers N``: the flight in N time windows (semfuse_cli/batch/windows.py)."""
+    from semfuse_cli.batch import BatchError, process_windows
+    from semfuse_cli.cli._batch_progress import ProgressBars
+
+    if workers < 1:
+        raise BatchError(f"--workers must be >= 1, got {workers}.")
+    bars = ProgressBars(workers, unit="window") if not out_.quiet else None
+    try:
+        return process_windows(logs, out_dir, cfg, options, workers, listener=bars)
+    finally:
+        if bars is not None:
+            bars.close()
 
 
 def _print_summary(summary: Any, out_: Output) -> None:
@@ -292,11 +345,3 @@ def _print_summary(summary: Any, out_: Output) -> None:
             f"  timing {stage}: {timing['count']} x {timing['mean_ms']:.1f} ms "
             f"(p90 {timing['p90_ms']:.1f} ms)"
         )
-
-
-def _stem(path: Path) -> str:
-    name = path.name.rstrip("/") or "run"
-    for suffix in (".mcap", ".bag", ".db3"):
-        if name.endswith(suffix):
-            return name[: -len(suffix)]
-    return name

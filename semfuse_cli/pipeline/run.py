@@ -65,6 +65,7 @@ from semfuse_cli.pipeline.errors import PipelineError
 from semfuse_cli.pipeline.finish import RunEnd
 from semfuse_cli.pipeline.interrupts import DeferredInterrupt
 from semfuse_cli.pipeline.mcap_stream import McapStream
+from semfuse_cli.pipeline.options import ProcessOptions
 from semfuse_cli.pipeline.perception import Perception, load_perception
 from semfuse_cli.pipeline.resolution import FrameScaler, image_bounds
 from semfuse_cli.pipeline.run_report import (
@@ -78,50 +79,15 @@ from semfuse_cli.pipeline.topics import TopicSelection, select_topics
 from semfuse_cli.sync import SyncGeometry
 from semfuse_cli.taxonomy import Taxonomy, load_taxonomy
 
+__all__ = ["ProcessOptions", "Progress", "RunSummary", "process_log"]
+
 #: Called after each scan or image with (kind, scans done, scans expected or None).
 Progress = Callable[[str, int, int | None], None]
 
 # Pass 1 reads this far past the end of a --end window: the trajectory must cover the last
 # scan's sweep and the frames matched to it.
 _PASS1_MARGIN_NS = 2_000_000_000
-# --start / --end beyond this (about 30 years) cannot be a time in a log; it also keeps
-# the window's nanoseconds inside int64.
-_MAX_WINDOW_S = 1e9
 MCAP_FILE = "semantic.mcap"
-
-
-@dataclass(frozen=True, slots=True)
-class ProcessOptions:
-    """Command-line options of one run.
-
-    Attributes:
-        max_scans: stop after this many scans (None: all).
-        start_s, end_s: the time window, seconds from the log's first message.
-        overwrite: replace an earlier run in the output folder.
-        skip_corrupt: read a damaged log up to the damage instead of failing.
-        parallel: run the cloud path, the image path and the video encoder on threads of
-            their own (False: all in one thread, e.g. to profile).
-    """
-
-    max_scans: int | None = None
-    start_s: float | None = None
-    end_s: float | None = None
-    overwrite: bool = False
-    skip_corrupt: bool = False
-    parallel: bool = True
-
-    def __post_init__(self) -> None:
-        if self.max_scans is not None and self.max_scans < 1:
-            raise PipelineError(f"--max-scans must be >= 1, got {self.max_scans}.")
-        for name in ("start_s", "end_s"):
-            value = getattr(self, name)
-            if value is not None and not 0 <= value <= _MAX_WINDOW_S:
-                raise PipelineError(
-                    f"--{name[:-2]} must be a number of seconds from 0 to {_MAX_WINDOW_S:.0e} "
-                    f"(from the log's start), got {value}."
-                )
-        if self.start_s is not None and self.end_s is not None and self.end_s <= self.start_s:
-            raise PipelineError(f"--end ({self.end_s} s) must be after --start ({self.start_s} s).")
 
 
 @dataclass(slots=True)
@@ -342,9 +308,10 @@ class _Run(RunEnd):
         infos scaled to the processing resolution; the frame scalers, JPEG reductions and
         the sizes the frames may declare (the native ones)."""
         cfg = self.config
-        expected = self._expected_scans(selection, start, end, limit=False) or 1
+        window = self._ns(self.options.adaptation_s) if self.options.adaptation_s else (start, end)
+        expected = self._expected_scans(selection, *window, limit=False) or 1
         sample, statistics = adaptation_sample(
-            perception, self.config.models.adaptation_scans, expected, self.timer, (start, end)
+            perception, self.config.models.adaptation_scans, expected, self.timer, window
         )
         if selection.lidar is None:
             sample = statistics = None
@@ -363,6 +330,8 @@ class _Run(RunEnd):
             second = stack.enter_context(self.reopen(True)) if self.reopen is not None else None
             # From the start (static TF is latched there) to just past the window.
             until = None if end is None else end + _PASS1_MARGIN_NS
+            if sample is not None and until is not None:  # and the adaptation's scans
+                until = None if sample.end_ns is None else max(until, sample.end_ns)
             ctx = read_context(
                 self.log,
                 selection,
@@ -445,7 +414,14 @@ class _Run(RunEnd):
         runner = PassRunner(
             stages, guard, parallel=self.options.parallel, tick=tick, notes=self.notes
         )
-        runner.run(parts.stream, parts.window, self.options.max_scans)
+        runner.run(
+            parts.stream, parts.window, self.options.max_scans, keep=self._ns(self.options.keep_s)
+        )
+
+    def _ns(self, seconds: tuple[float | None, float | None]) -> tuple[int | None, int | None]:
+        """Seconds from the log's first message as log times (None stays open)."""
+        base = self.log.start_ns or 0
+        return tuple(None if t is None else base + int(t * 1e9) for t in seconds)  # type: ignore[return-value]
 
     def _expected_scans(
         self, selection: TopicSelection, start: int | None, end: int | None, limit: bool = True

@@ -70,16 +70,26 @@ class PassRunner:
         self._labeled: queue.SimpleQueue[LabeledScan] = queue.SimpleQueue()
 
     def run(
-        self, stream: FrameStream, window: tuple[int | None, int | None], max_scans: int | None
+        self,
+        stream: FrameStream,
+        window: tuple[int | None, int | None],
+        max_scans: int | None,
+        keep: tuple[int | None, int | None] = (None, None),
     ) -> None:
         """Every synced scan and image frame of ``window`` through its path, in order; at
-        most ``max_scans`` scans. Raises the first error of the loop or of a path."""
+        most ``max_scans`` scans. ``keep``: the log times kept (scans outside it skipped,
+        frames before it fused as a warm-up only, after it skipped). Raises the first
+        error of the loop or of a path."""
         submitted = 0
+        lo, hi = keep
         try:
             for kind, item in stream.events(*window, lazy=True):
                 self._store_ready()
                 if kind == "scan":
                     assert isinstance(item, SyncedScan)
+                    t = item.scan.stamp_ns
+                    if (lo is not None and t < lo) or (hi is not None and t >= hi):
+                        continue  # another window's scan
                     if not item.scan.num_valid:  # nothing to label, write or map
                         self.stages.no_valid_points += 1
                         continue
@@ -90,7 +100,7 @@ class PassRunner:
                         break
                 else:
                     assert isinstance(item, SyncedImage)
-                    self._image(stream, item)
+                    self._image(stream, item, keep)
         except BaseException as err:
             self._settle_after(err)
             raise
@@ -99,18 +109,23 @@ class PassRunner:
         if first is not None:
             raise first
 
-    def _image(self, stream: FrameStream, item: SyncedImage) -> None:
+    def _image(
+        self, stream: FrameStream, item: SyncedImage, keep: tuple[int | None, int | None]
+    ) -> None:
         stage = self.stages.images.get(item.camera)
-        if stage is not None and stage.wants(item):
+        t, (lo, hi) = item.rgb.stamp_ns, keep
+        if stage is not None and stage.wants(item) and (hi is None or t < hi):
             image = stream.resolve_image(item)
             if image is not None:
-                self.image_path.submit(functools.partial(self._image_job, stage, image))
+                warm = lo is not None and t < lo  # fused, not written
+                job = functools.partial(self._image_job, stage, image, not warm)
+                self.image_path.submit(job)
 
     def _scan_job(self, index: int, synced: SyncedScan) -> None:
         self._labeled.put(self.stages.scans.label(index, synced))
 
-    def _image_job(self, stage: ImageStage, synced: SyncedImage) -> None:
-        stage.process(synced)
+    def _image_job(self, stage: ImageStage, synced: SyncedImage, write: bool = True) -> None:
+        stage.process(synced, write=write)
         self.tick("image", self.stages.scans.counts.scans)
 
     def _store_ready(self) -> None:
