@@ -88,8 +88,9 @@ def _merge(
     if not taken:
         return None, None
     try:
+        tax = load_taxonomy()
         files = merge_map_folders(
-            [Path(r.run_folder) / "map" for r in taken], folder.map_dir(), load_taxonomy().colors
+            [Path(r.run_folder) / "map" for r in taken], folder.map_dir(), tax.colors, tax.names
         )
     except SemfuseError as err:
         return None, str(err)

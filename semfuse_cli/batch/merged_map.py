@@ -36,7 +36,10 @@ def horizons_of(config: MapConfig) -> list[str]:
 
 
 def merge_map_folders(
-    map_dirs: Sequence[Path], out: Path, colors: NDArray[np.uint8] | None = None
+    map_dirs: Sequence[Path],
+    out: Path,
+    colors: NDArray[np.uint8] | None = None,
+    class_names: Sequence[str] | None = None,
 ) -> dict[str, Any]:
     """Merge the maps in ``map_dirs`` (runs' ``map/`` folders), in that order, into the map
     folder ``out`` (created); returns what was written, for the reports.
@@ -70,7 +73,13 @@ def merge_map_folders(
     try:
         for horizon in horizons_of(source.config):
             path = out / MAP_FILES[horizon]
-            count = write_map_ply_streamed(source, path, horizon=horizon, colors=colors)  # type: ignore[arg-type]
+            count = write_map_ply_streamed(
+                source,
+                path,
+                horizon=horizon,  # type: ignore[arg-type]
+                colors=colors,
+                class_names=class_names,
+            )
             files[horizon] = {"file": str(path), "voxels": count}
         files["voxels"] = source.num_voxels
         files["scans"] = source.num_scans

@@ -203,7 +203,7 @@ def _merge_maps(
     if not dirs:
         return None
     if any(not (d / NPZ_FILE).is_file() for d in dirs):  # a window spilled: by tiles
-        outputs["map"] = merge_map_folders(dirs, run.map_dir, tax.colors)
+        outputs["map"] = merge_map_folders(dirs, run.map_dir, tax.colors, tax.names)
         return None
     merged = SemanticVoxelMap.load_npz(dirs[0] / NPZ_FILE)
     for folder in dirs[1:]:
@@ -213,7 +213,7 @@ def _merge_maps(
     for horizon in horizons_of(merged.config):
         snapshot = merged.snapshot(horizon)  # type: ignore[arg-type]
         path = run.map_path(MAP_FILES[horizon])
-        write_map_ply(snapshot, path, colors=tax.colors)
+        write_map_ply(snapshot, path, colors=tax.colors, class_names=tax.names)
         files[horizon] = {"file": str(path), "voxels": int(snapshot.labels.shape[0])}
     merged.save_npz(run.map_path(MAP_FILES["npz"]))
     files.update(npz=str(run.map_path(MAP_FILES["npz"])), voxels=merged.num_voxels)

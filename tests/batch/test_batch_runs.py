@@ -200,7 +200,8 @@ def test_process_workers_stitches_windows_that_agree_with_one_process(
     a = read_ply(single / "map" / "semantic_map_long.ply")
     b = read_ply(out / "map" / "semantic_map_long.ply")
     assert (a["label"] == b["label"]).all() and (a["count"] == b["count"]).all()
-    rounding = np.abs(a["p_0"].astype(np.float64) - b["p_0"].astype(np.float64))
+    first = next(k for k in a if k.startswith("score_"))  # the first class's probability
+    rounding = np.abs(a[first].astype(np.float64) - b[first].astype(np.float64))
     assert rounding.max() < 1e-5  # the merge's float rounding
     import av
 
