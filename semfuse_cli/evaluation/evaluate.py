@@ -159,6 +159,39 @@ def evaluate_clouds(
     """
     cfg = config or EvaluationConfig()
     tax = taxonomy or load_taxonomy()
+    _check_ground_truth(ground_truth, tax)
+    paper_ids = _paper_ids(cfg, tax)
+    acc = _Accumulator(ground_truth, cfg)
+    for cloud in clouds:
+        acc.add(cloud)
+    if acc.clouds == 0:
+        raise EvaluationError("no clouds to evaluate.")
+    sources, cameras = _results(acc, cfg, paper_ids)
+    gt_voxels = ground_truth.class_voxel_counts()
+    gt_voxels.flags.writeable = False
+    return EvaluationReport(
+        run_dir=None,
+        ground_truth=ground_truth.path,
+        label_set=ground_truth.label_set,
+        voxel_size=ground_truth.voxel_size,
+        voxel_size_source=ground_truth.voxel_size_source,
+        num_voxels=ground_truth.num_voxels,
+        gt_voxels=gt_voxels,
+        num_clouds=acc.clouds,
+        num_points=acc.points,
+        clouds_with_fov=acc.with_fov,
+        clouds_with_range=acc.with_range,
+        class_names=tax.names,
+        paper_classes=cfg.paper_classes,
+        distance_edges_m=cfg.distance_edges_m,
+        sources=tuple(sources),
+        semfuse_version=__version__,
+        cameras=tuple(cameras),
+    )
+
+
+def _check_ground_truth(ground_truth: AnnotatedMap, tax: Taxonomy) -> None:
+    """The map must have the taxonomy's classes and a labelled voxel."""
     if ground_truth.num_classes != tax.num_classes:
         raise EvaluationError(
             f"the annotated map has {ground_truth.num_classes} classes, the taxonomy "
@@ -170,12 +203,17 @@ def evaluate_clouds(
             f"labelled voxel ({ground_truth.num_voxels} voxels, all unlabeled); nothing can "
             "be scored against it."
         )
-    paper_ids = _paper_ids(cfg, tax)
-    acc = _Accumulator(ground_truth, cfg)
-    for cloud in clouds:
-        acc.add(cloud)
-    if acc.clouds == 0:
-        raise EvaluationError("no clouds to evaluate.")
+
+
+def _results(
+    acc: _Accumulator, cfg: EvaluationConfig, paper_ids: tuple[int, ...]
+) -> tuple[list[SourceResult], list[SourceResult]]:
+    """One result per source (all points and in the FoV) and per camera and source (in
+    that camera's FoV).
+
+    Raises:
+        EvaluationError: no point of the fused source lies in a labelled voxel.
+    """
     lowers = (0.0, *cfg.distance_edges_m)
     uppers = (*cfg.distance_edges_m, float("inf"))
     sources = []
@@ -201,27 +239,7 @@ def evaluate_clouds(
             "and the run do not overlap: check that the map is of this flight and in the "
             "run's map frame, and its voxel size."
         )
-    gt_voxels = ground_truth.class_voxel_counts()
-    gt_voxels.flags.writeable = False
-    return EvaluationReport(
-        run_dir=None,
-        ground_truth=ground_truth.path,
-        label_set=ground_truth.label_set,
-        voxel_size=ground_truth.voxel_size,
-        voxel_size_source=ground_truth.voxel_size_source,
-        num_voxels=ground_truth.num_voxels,
-        gt_voxels=gt_voxels,
-        num_clouds=acc.clouds,
-        num_points=acc.points,
-        clouds_with_fov=acc.with_fov,
-        clouds_with_range=acc.with_range,
-        class_names=tax.names,
-        paper_classes=cfg.paper_classes,
-        distance_edges_m=cfg.distance_edges_m,
-        sources=tuple(sources),
-        semfuse_version=__version__,
-        cameras=tuple(cameras),
-    )
+    return sources, cameras
 
 
 def evaluate_run(

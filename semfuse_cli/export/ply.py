@@ -139,11 +139,33 @@ def write_labeled_cloud(
     if rgb.shape != (n, 3) or rgb.dtype != np.uint8:
         raise ExportInputError(f"colors must be ({n}, 3) uint8 RGB, got {rgb.shape} {rgb.dtype}.")
 
+    columns: dict[str, NDArray[np.generic]] = {"xyz": pts, "rgb": rgb, "label": lab}
+    fields, names = _layout(
+        columns, n, in_fov=in_fov, scores=scores, extra=extra, class_names=class_names
+    )
+    vertices = _packed(fields, columns, n)
+    element = PlyElement("vertex", n, tuple(PlyProperty(name, np.dtype(k)) for name, k in names))
+    with export_errors():
+        return _ply.write_ply(
+            path, element, [vertices], comments=["semfuse labeled scan", *comments]
+        )
+
+
+def _layout(
+    columns: dict[str, NDArray[np.generic]],
+    n: int,
+    *,
+    in_fov: NDArray[np.bool_] | None,
+    scores: NDArray[np.float32] | None,
+    extra: Mapping[str, NDArray[np.generic]] | None,
+    class_names: Sequence[str] | None,
+) -> tuple[list[tuple[str, str, tuple[int, ...]]], list[tuple[str, str]]]:
+    """The record fields and the header's properties of a labeled cloud; the optional
+    columns checked and added to ``columns``."""
     fields: list[tuple[str, str, tuple[int, ...]]] = [("xyz", "<f4", (3,)), ("rgb", "u1", (3,))]
     names: list[tuple[str, str]] = [("x", "f4"), ("y", "f4"), ("z", "f4")]
     names += [("red", "u1"), ("green", "u1"), ("blue", "u1"), ("label", "u1")]
     fields.append(("label", "u1", ()))
-    columns: dict[str, NDArray[np.generic]] = {"xyz": pts, "rgb": rgb, "label": lab}
     if in_fov is not None:
         columns["in_fov"] = _check_column("in_fov", in_fov, n, "b")
         fields.append(("in_fov", "u1", ()))
@@ -159,21 +181,24 @@ def write_labeled_cloud(
         columns[f"extra_{name}"] = col
         fields.append((f"extra_{name}", col.dtype.newbyteorder("<").str, ()))
         names.append((name, f"{col.dtype.kind}{col.dtype.itemsize}"))
+    return fields, names
 
-    # Sub-array fields keep xyz, rgb and scores as single strided copies; the packed layout
-    # is byte-identical to one scalar property per header line.
+
+def _packed(
+    fields: list[tuple[str, str, tuple[int, ...]]],
+    columns: dict[str, NDArray[np.generic]],
+    n: int,
+) -> NDArray[np.void]:
+    """The vertex records: sub-array fields keep xyz, rgb and scores as single strided
+    copies (the packed layout is byte-identical to one scalar property per header line),
+    filled _FILL_ROWS records at a time so that each block of records stays in the CPU
+    cache while its fields arrive (a whole-array copy per field evicts it between fields)."""
     vertices = np.empty(n, dtype=np.dtype([(f, t, s) if s else (f, t) for f, t, s in fields]))
-    # Filled _FILL_ROWS records at a time, so each block of records stays in the CPU cache
-    # while its fields arrive (a whole-array copy per field evicts it between fields).
     for start in range(0, n, _FILL_ROWS):
         block = vertices[start : start + _FILL_ROWS]
         for f, _, _ in fields:
             block[f] = columns[f][start : start + _FILL_ROWS]
-    element = PlyElement("vertex", n, tuple(PlyProperty(name, np.dtype(k)) for name, k in names))
-    with export_errors():
-        return _ply.write_ply(
-            path, element, [vertices], comments=["semfuse labeled scan", *comments]
-        )
+    return vertices
 
 
 def _check_column(name: str, values: NDArray[np.generic], n: int, kind: str) -> NDArray[np.generic]:

@@ -119,12 +119,7 @@ class VideoWriter:
             ExportInputError: a bad fps, size or crf.
             VideoError: PyAV or an H.264 encoder is missing, or the file cannot be opened.
         """
-        if not (math.isfinite(fps) and fps > 0):
-            raise ExportInputError(f"fps must be a positive number, got {fps}.")
-        if width < 1 or height < 1:
-            raise ExportInputError(f"video size must be at least 1x1, got {width}x{height}.")
-        if not 0 <= crf <= 51:
-            raise ExportInputError(f"crf must lie in 0..51 (23 is the default), got {crf}.")
+        _check_video(fps, width, height, crf)
         av = _import_av()
         self.path = Path(path)
         self.width = int(width)
@@ -139,14 +134,7 @@ class VideoWriter:
         self._reformatter = av.video.reformatter.VideoReformatter()
         self._threads = threads
         name = encoder or _pick_encoder()
-        if not self.path.parent.is_dir():
-            raise VideoError(
-                f"cannot write video {self.path}: folder {self.path.parent} does not exist."
-            )
-        try:
-            self._partial = Partial(self.path)
-        except FileWriteError as err:
-            raise VideoError(str(err)) from err
+        self._partial = _partial_video(self.path)
         self._tmp = self._partial.tmp
         try:
             self._container: OutputContainer = av.open(
@@ -322,3 +310,22 @@ def _import_av() -> Any:
             "writing H.264 videos needs PyAV, which is not installed; run `pip install av`."
         ) from err
     return av
+
+
+def _check_video(fps: float, width: int, height: int, crf: int) -> None:
+    if not (math.isfinite(fps) and fps > 0):
+        raise ExportInputError(f"fps must be a positive number, got {fps}.")
+    if width < 1 or height < 1:
+        raise ExportInputError(f"video size must be at least 1x1, got {width}x{height}.")
+    if not 0 <= crf <= 51:
+        raise ExportInputError(f"crf must lie in 0..51 (23 is the default), got {crf}.")
+
+
+def _partial_video(path: Path) -> Partial:
+    """The atomic writer of the video (its folder must exist)."""
+    if not path.parent.is_dir():
+        raise VideoError(f"cannot write video {path}: folder {path.parent} does not exist.")
+    try:
+        return Partial(path)
+    except FileWriteError as err:
+        raise VideoError(str(err)) from err
