@@ -29,26 +29,9 @@ CLI = "semfuse_cli/cli/"
 #: export/, mapping/stream.py): their sizes are reported, not failed.
 KNOWN = frozenset(
     {
-        "semfuse_cli/pipeline/run.py",
-        "semfuse_cli/pipeline/topics.py",
-        "semfuse_cli/pipeline/context.py",
-        "semfuse_cli/pipeline/stream.py",
-        "semfuse_cli/pipeline/scan_stage.py",
-        "semfuse_cli/pipeline/image_stage.py",
-        "semfuse_cli/pipeline/perception.py",
-        "semfuse_cli/fusion/cloud.py",
-        "semfuse_cli/evaluation/evaluate.py",
-        "semfuse_cli/sim/config.py",
-        "semfuse_cli/sim/blocks.py",
-        "semfuse_cli/sim/lidar.py",
-        "semfuse_cli/sim/scene.py",
-        "semfuse_cli/sim/simulate.py",
         "semfuse_cli/adaptation/adapt.py",
         "semfuse_cli/adaptation/card.py",
         "semfuse_cli/adaptation/train.py",
-        "semfuse_cli/export/ply.py",
-        "semfuse_cli/export/video.py",
-        "semfuse_cli/mapping/stream.py",
     }
 )
 

@@ -173,21 +173,7 @@ def add_park(
         GRASS,
     )
     if pond is not None:
-        px, py, rx, ry = pond
-        ang = np.linspace(0, 2 * np.pi, 25)[:-1]
-        ring = np.stack([px + rx * np.cos(ang), py + ry * np.sin(ang)], 1)
-        centre = np.array([px, py])
-        corners = np.stack(
-            [
-                np.repeat(centre[None], len(ang), 0),
-                ring,
-                np.roll(ring, -1, 0),
-                np.repeat(centre[None], len(ang), 0),
-            ],
-            1,
-        )
-        water = np.concatenate([corners, np.full((*corners.shape[:2], 1), GROUND_Z - 0.12)], -1)
-        b.add(quads(water), ids.water, material_id("water"), (0.04, 0.08, 0.09))
+        _add_pond_water(b, pond)
     for rect in (
         (x0, cy - path_w / 2, x1, cy + path_w / 2),
         (cx - path_w / 2, y0, cx + path_w / 2, y1),
@@ -196,17 +182,53 @@ def add_park(
     avoid = [(x0, cy - path_w, x1, cy + path_w), (cx - path_w, y0, cx + path_w, y1)]
     if pond is not None:
         avoid.append((pond[0] - pond[2], pond[1] - pond[3], pond[0] + pond[2], pond[1] + pond[3]))
-    trees = int(rng.poisson(3 * config.trees_per_block))
-    for x, y in _scatter(rng, (x0, y0, x1, y1), trees, avoid, clearance=3.5):
+    _add_park_props(
+        b, rng, (x0, y0, x1, y1), avoid, trees_per_block=config.trees_per_block, path_w=path_w
+    )
+    return []
+
+
+def _add_pond_water(b: MeshBuilder, pond: tuple[float, float, float, float]) -> None:
+    """The pond's water surface: a fan of quads over its ellipse."""
+    px, py, rx, ry = pond
+    ang = np.linspace(0, 2 * np.pi, 25)[:-1]
+    ring = np.stack([px + rx * np.cos(ang), py + ry * np.sin(ang)], 1)
+    centre = np.array([px, py])
+    corners = np.stack(
+        [
+            np.repeat(centre[None], len(ang), 0),
+            ring,
+            np.roll(ring, -1, 0),
+            np.repeat(centre[None], len(ang), 0),
+        ],
+        1,
+    )
+    water = np.concatenate([corners, np.full((*corners.shape[:2], 1), GROUND_Z - 0.12)], -1)
+    b.add(quads(water), class_ids().water, material_id("water"), (0.04, 0.08, 0.09))
+
+
+def _add_park_props(
+    b: MeshBuilder,
+    rng: np.random.Generator,
+    area: tuple[float, float, float, float],
+    avoid: list[tuple[float, float, float, float]],
+    *,
+    trees_per_block: float,
+    path_w: float,
+) -> None:
+    """Trees, bushes, benches along the path and a group of persons talking on it."""
+    x0, y0, x1, y1 = area
+    cx, cy = (x0 + x1) / 2, (y0 + y1) / 2
+    trees = int(rng.poisson(3 * trees_per_block))
+    for x, y in _scatter(rng, area, trees, avoid, clearance=3.5):
         props.add_object(b, props.tree(rng), x, y, GROUND_Z, yaw=rng.uniform(0, 6.3))
-    for x, y in _scatter(rng, (x0, y0, x1, y1), int(rng.integers(2, 8)), avoid, clearance=2.0):
+    for x, y in _scatter(rng, area, int(rng.integers(2, 8)), avoid, clearance=2.0):
         props.add_object(b, props.bush(rng), x, y, GROUND_Z)
     for k in range(int(rng.integers(2, 5))):
         along = rng.uniform(x0 + 3, x1 - 3)
         props.add_object(
             b, props.bench(), along, cy + (path_w / 2 + 0.5) * (1 if k % 2 else -1), GROUND_Z
         )
-    # a small group of persons standing and talking on the path
     gx, gy = cx + rng.uniform(-8, 8), cy
     for k in range(int(rng.integers(2, 4))):
         a = float(2 * np.pi * k / 3 + rng.uniform(-0.3, 0.3))
@@ -218,7 +240,6 @@ def add_park(
             GROUND_Z + 0.02,
             yaw=a + np.pi,
         )
-    return []
 
 
 def add_parking_lot(

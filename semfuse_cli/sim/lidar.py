@@ -196,14 +196,33 @@ class LidarSim:
             normal[:, c0:c1] = hits.normal.reshape(h, c1 - c0, 3)
         return _Cast(rays.reshape(-1, 6), dist.ravel(), tri.ravel(), normal.reshape(-1, 3))
 
+    def _ambient(
+        self,
+        cast: _Cast,
+        hit: NDArray[np.bool_],
+        rho: NDArray[np.floating],
+        rng: np.random.Generator,
+    ) -> NDArray[np.floating]:
+        """The ambient (near-infrared daylight) channel: the NIR albedo lit by the sun
+        (shadowed where the shadow map says so), the sky where nothing was hit, noise."""
+        rays, dist, normal = cast.rays, cast.distance, cast.normal
+        lit = np.clip(dot3(normal, self.sun), 0.0, 1.0)
+        if self.shadow_map is not None:
+            idx = np.flatnonzero(hit & (lit > 0))
+            world_pts = rays[idx, :3] + rays[idx, 3:] * dist[idx, None]
+            lit[idx] *= self.shadow_map.lit(world_pts, lit[idx])
+        albedo_nir = np.where(hit, rho, 0.0)
+        ambient = np.where(hit, _AMBIENT_SCALE * albedo_nir * (0.25 + 0.75 * lit), _SKY_AMBIENT)
+        noise = rng.standard_normal(dist.shape[0], dtype=np.float32)
+        out: NDArray[np.floating] = np.clip(ambient * (1.0 + 0.08 * noise), 0, 65535)
+        return out
+
     def _returns(self, stamp_ns: int, index: int, cast: _Cast) -> Sweep:
         """The return model (see the module docstring) applied to the cast rays."""
         rays, dist, tri, normal = cast.rays, cast.distance, cast.triangle, cast.normal
         model, caster, materials = self.model, self.caster, self.materials
-        cfg = model.config
-        ids = class_ids()
-        h, w = model.shape
-        n = h * w
+        cfg, ids = model.config, class_ids()
+        n = model.shape[0] * model.shape[1]
         rng = stream(self.seed, "lidar", index)
         mat = caster.material[tri]
         rho = materials.nir_reflectivity[mat]
@@ -235,35 +254,21 @@ class LidarSim:
             retro, np.clip(200 + 55 * cos, 101, 255), np.clip(np.round(100 * rho), 1, 100)
         )
         reflectivity = np.where(valid, refl, 0).astype(np.uint16)
-        lit = np.clip(dot3(normal, self.sun), 0.0, 1.0)
-        if self.shadow_map is not None:
-            idx = np.flatnonzero(hit & (lit > 0))
-            world_pts = rays[idx, :3] + rays[idx, 3:] * dist[idx, None]
-            lit[idx] *= self.shadow_map.lit(world_pts, lit[idx])
-        albedo_nir = np.where(hit, rho, 0.0)
-        ambient = np.where(hit, _AMBIENT_SCALE * albedo_nir * (0.25 + 0.75 * lit), _SKY_AMBIENT)
-        ambient = np.clip(
-            ambient * (1.0 + 0.08 * rng.standard_normal(n, dtype=np.float32)), 0, 65535
-        )
+        ambient = self._ambient(cast, hit, rho, rng)
         labels = np.where(valid, caster.class_id[tri], ids.unlabeled).astype(np.uint8)
         instance = np.where(valid, caster.instance[tri], 0).astype(np.uint32)
         world = rays[valid, :3] + rays[valid, 3:] * dist[valid, None]
-        fields: dict[str, NDArray[np.generic]] = {
-            "x": xyz[:, 0].astype(np.float32),
-            "y": xyz[:, 1].astype(np.float32),
-            "z": xyz[:, 2].astype(np.float32),
-            "intensity": intensity,
-            "t": np.broadcast_to(model.column_offsets_ns[None, :], (h, w))
-            .ravel()
-            .astype(np.uint32),
-            "reflectivity": reflectivity,
-            "ring": np.repeat(np.arange(h, dtype=np.uint16), w),
-            "ambient": ambient.astype(np.uint16),
-            "range": range_mm,
-        }
+        fields = _driver_fields(
+            model,
+            xyz,
+            intensity=intensity,
+            reflectivity=reflectivity,
+            ambient=ambient,
+            range_mm=range_mm,
+        )
         return Sweep(
             stamp_ns=stamp_ns,
-            shape=(h, w),
+            shape=model.shape,
             fields=fields,
             valid=valid,
             labels=labels,
@@ -271,3 +276,27 @@ class LidarSim:
             world_points=world.astype(np.float32),
             world_labels=labels[valid],
         )
+
+
+def _driver_fields(
+    model: LidarModel,
+    xyz: NDArray[np.floating],
+    *,
+    intensity: NDArray[np.float32],
+    reflectivity: NDArray[np.uint16],
+    ambient: NDArray[np.floating],
+    range_mm: NDArray[np.uint32],
+) -> dict[str, NDArray[np.generic]]:
+    """The organized cloud's fields as an Ouster driver writes them."""
+    h, w = model.shape
+    return {
+        "x": xyz[:, 0].astype(np.float32),
+        "y": xyz[:, 1].astype(np.float32),
+        "z": xyz[:, 2].astype(np.float32),
+        "intensity": intensity,
+        "t": np.broadcast_to(model.column_offsets_ns[None, :], (h, w)).ravel().astype(np.uint32),
+        "reflectivity": reflectivity,
+        "ring": np.repeat(np.arange(h, dtype=np.uint16), w),
+        "ambient": ambient.astype(np.uint16),
+        "range": range_mm,
+    }

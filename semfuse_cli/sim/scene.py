@@ -190,7 +190,16 @@ def _route_actors(
         loop = agents.loop(bike_blk, "bike")
         agents.cyclist(bike_blk, float(loop.project(p[None])[0]), max(3.5, speed * 1.2))
     # a person walking back and forth across the street
-    p, n = ahead(24.0)
+    keep += _street_crossing(agents, *ahead(24.0))
+    return keep
+
+
+def _street_crossing(
+    agents: _Agents, p: NDArray[np.float64], n: NDArray[np.float64]
+) -> list[tuple[float, float]]:
+    """A person walking back and forth across the street at ``p`` (``n``: the left
+    normal); the points parked vehicles must keep clear."""
+    rng, layout = agents.rng, agents.layout
     h = np.arctan2(n[1], n[0])
     half = layout.road_width / 2 + 1.0
     ends = np.array([p - n * half, p + n * half])
@@ -200,8 +209,7 @@ def _route_actors(
     world = p + pts[:, :1] * n + pts[:, 1:] * np.array([n[1], -n[0]])
     loop = PathLoop.from_points(world)
     agents.b.add([props.person(rng)], loop, rng.uniform(0, loop.length), 1.2, 0.0)
-    keep += [(float(q[0]), float(q[1])) for q in (ends[0] + t, ends[1] - t, p)]
-    return keep
+    return [(float(q[0]), float(q[1])) for q in (ends[0] + t, ends[1] - t, p)]
 
 
 def build_scene(config: SimConfig) -> Scene:

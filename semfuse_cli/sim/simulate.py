@@ -231,6 +231,42 @@ class _Flight:
         return staged, amap.num_voxels
 
 
+def _write_flight(
+    out: Path,
+    config: SimConfig,
+    flight: _Flight,
+    timings: Timings,
+    *,
+    progress: ProgressFn | None,
+    overwrite: bool,
+) -> tuple[Publisher, list[Partial], int]:
+    """Every message of the flight into the log, then the annotated map committed beside
+    it (nothing of it left behind on a failure)."""
+    total = _count(config)
+    staged: list[Partial] = []
+    num_voxels = 0
+    try:
+        with open_writer(out, config.format, overwrite=overwrite) as writer:
+            pub = Publisher(writer, config)
+            pub.static(flight.rig.static_transforms)
+            for done, (stamp, sensor, index) in enumerate(schedule(config), start=1):
+                flight.step(pub, stamp, sensor, index)
+                if progress is not None:
+                    progress(done, total)
+            if config.ground_truth.annotated_map:
+                staged, num_voxels = flight.stage_map(out)
+            t0 = time.perf_counter()
+        timings.add("write", t0)  # closing the log flushes its last chunks
+        for partial in staged:
+            partial.commit()
+    except FileWriteError as err:
+        raise SimError(f"cannot write the annotated map next to {out}: {err}") from err
+    finally:
+        for partial in staged:
+            partial.discard()
+    return pub, staged, num_voxels
+
+
 def simulate(
     out: Path | str,
     config: SimConfig,
@@ -265,28 +301,9 @@ def simulate(
     wall = time.perf_counter()
     timings = Timings()
     flight = _Flight(config, timings)
-    total = _count(config)
-    staged: list[Partial] = []
-    num_voxels = 0
-    try:
-        with open_writer(out, config.format, overwrite=overwrite) as writer:
-            pub = Publisher(writer, config)
-            pub.static(flight.rig.static_transforms)
-            for done, (stamp, sensor, index) in enumerate(schedule(config), start=1):
-                flight.step(pub, stamp, sensor, index)
-                if progress is not None:
-                    progress(done, total)
-            if config.ground_truth.annotated_map:
-                staged, num_voxels = flight.stage_map(out)
-            t0 = time.perf_counter()
-        timings.add("write", t0)  # closing the log flushes its last chunks
-        for partial in staged:
-            partial.commit()
-    except FileWriteError as err:
-        raise SimError(f"cannot write the annotated map next to {out}: {err}") from err
-    finally:
-        for partial in staged:
-            partial.discard()
+    pub, staged, num_voxels = _write_flight(
+        out, config, flight, timings, progress=progress, overwrite=overwrite
+    )
     map_path = staged[0].target if staged else None
     side_path = staged[1].target if staged else None
     scene = flight.scene
