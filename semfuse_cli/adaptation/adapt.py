@@ -323,8 +323,9 @@ def _validate(
     tax: Taxonomy,
     progress: Progress | None,
 ) -> tuple[ValidationReport | None, np.ndarray[Any, np.dtype[np.float64]]]:
-    """Before/after on the val run and the reliability prior (its precision there), or
-    without a val run the prior from the last epoch's training pixels."""
+    """Before/after on the val run and the reliability prior (the precision against the
+    val run's pseudo-labels, :mod:`.evaluate`), or without a val run the prior from the last
+    epoch's training pixels."""
     if val is None:
         counts = trained.last_epoch_counts
         prior = reliability_prior(np.diagonal(counts), counts.sum(axis=0), PRIOR_POINTS)
@@ -335,12 +336,12 @@ def _validate(
         else _truth_beside_log(val)
     )
     labeler = None
-    if truth is None:
-        if val.points_in_fov == 0:
-            raise AdaptationError(
-                f"--val {val.root} has no annotated map (--ground-truth) and no point a "
-                "camera saw, so there is nothing to validate against."
-            )
+    if truth is None and val.points_in_fov == 0:
+        raise AdaptationError(
+            f"--val {val.root} has no annotated map (--ground-truth) and no point a "
+            "camera saw, so there is nothing to validate against."
+        )
+    if val.points_in_fov > 0:  # the prior's reference, and the scores' without a map
         labeler = RunLabeler(
             val,
             SelectionRule(options.min_confidence, val.w_img),
@@ -381,6 +382,9 @@ def _adapted(model: LidarSegmentationModel, stats: Any) -> LidarSegmentationMode
 def _prior_source(validation: ValidationReport | None) -> str:
     if validation is None:
         return "the training runs' pseudo-labels (last epoch; optimistic: no --val run)"
+    reference = validation.sources["adapted"].precision_reference
+    if reference == "pseudo-labels":
+        return f"the --val run {validation.run}, against its own pseudo-labels"
     return f"the --val run {validation.run}, against its {validation.reference}"
 
 

@@ -374,11 +374,14 @@ class RunLabeler:
         """``(N,) uint8`` pseudo-labels of a cloud's points (255 none), tallied by kind."""
         selection = select_pseudo_labels(record, self.rule)
         labels = selection.labels
+        agreed, image_only = selection.agreed, selection.image_only
+        if self.votes is not None:
+            # Dynamic labels on what the map knows as static ground (propagation.py).
+            vetoed = self.votes.vetoed(record.xyz, labels)
+            labels = np.where(vetoed, np.uint8(IGNORE), labels).astype(np.uint8)
+            agreed, image_only = agreed & ~vetoed, image_only & ~vetoed
         if tally is not None:
-            for kind, chosen in (
-                ("agreed", selection.agreed),
-                ("image_only", selection.image_only),
-            ):
+            for kind, chosen in (("agreed", agreed), ("image_only", image_only)):
                 tally.add(kind, np.where(chosen, labels, IGNORE).astype(np.uint8), truth)
         if self.votes is None:
             return labels

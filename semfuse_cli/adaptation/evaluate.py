@@ -12,11 +12,15 @@ same ``process`` would compute again). The labels are scored against
   figures say how well the network reproduces what the cameras would tell it.
 
 The same pass gives the adapted model's **reliability prior**: its per-class precision
-(of the points it labels ``c``, the share that truly is ``c``), shrunk towards 0 by a
-pseudo-count of ``prior_points`` points as in ``scripts/measure_lidar_reliability.py``
-(``r_c = tp_c / (n_c + k)``). A model label is scored twice: as the network's argmax and as
-``process`` will label the point with that prior (``argmax_c r_c p_c``, see
-``models/reliability.py``).
+(of the points it labels ``c``, the share that is ``c``), shrunk towards 0 by a pseudo-count
+of ``prior_points`` points as in ``scripts/measure_lidar_reliability.py``
+(``r_c = tp_c / (n_c + k)``). The precision is measured against the val run's
+**pseudo-labels** whenever there are any (the points whose pseudo-label it predicted), even
+where an annotated map exists: the prior is what ``process`` will trust the model with on
+a user's flights, so it is measured as a user can measure it, and the map that scores the
+result does not also set the prior (that would fit it to the test). A model label is
+scored twice: as the network's argmax and as ``process`` will label the point with that
+prior (``argmax_c r_c p_c``, see ``models/reliability.py``).
 
 Example::
 
@@ -61,12 +65,15 @@ class SubsetScores:
 @dataclass(frozen=True, slots=True)
 class SourceScores:
     """A source's scores per subset (:data:`SUBSETS`) and its per-class precision
-    (``(C,)``, NaN for classes it never predicted on a scored point) and predictions."""
+    (``(C,)``, NaN for classes it never predicted on a point with a reference), with the
+    counts behind it: against the pseudo-labels when there were any, else the map
+    (``precision_reference``: ``pseudo-labels`` or ``annotated map``)."""
 
     subsets: Mapping[str, SubsetScores]
     precision: NDArray[np.float64]
     predicted: NDArray[np.int64]
     correct: NDArray[np.int64]
+    precision_reference: str = "annotated map"
 
     @property
     def all_points(self) -> SubsetScores:
@@ -92,21 +99,32 @@ def reliability_prior(
 
 
 class _Scorer:
-    """Confusion matrices of one source on the three subsets."""
+    """Confusion matrices of one source on the three subsets, and against the
+    pseudo-labels (the precision's reference, when given)."""
 
     def __init__(self, c: int) -> None:
         self.c = c
         self.cms = {s: ConfusionMatrix(c) for s in SUBSETS}
+        self.pseudo: ConfusionMatrix | None = None
 
     def add(
-        self, truth: NDArray[np.uint8], pred: NDArray[np.uint8], fov: NDArray[np.bool_]
+        self,
+        truth: NDArray[np.uint8],
+        pred: NDArray[np.uint8],
+        fov: NDArray[np.bool_],
+        pseudo: NDArray[np.uint8] | None = None,
     ) -> None:
         self.cms["all"].add(truth, pred)
         self.cms["in_fov"].add(truth[fov], pred[fov])
         self.cms["outside_fov"].add(truth[~fov], pred[~fov])
+        if pseudo is not None:
+            self.pseudo = self.pseudo or ConfusionMatrix(self.c)
+            self.pseudo.add(pseudo, pred)
 
     def result(self, paper: Sequence[int]) -> SourceScores:
-        counts = self.cms["all"].counts[:, : self.c]
+        by_pseudo = self.pseudo is not None and self.pseudo.total > 0
+        cm = self.pseudo if by_pseudo and self.pseudo is not None else self.cms["all"]
+        counts = cm.counts[:, : self.c]
         predicted = counts.sum(axis=0).astype(np.int64)
         correct = np.diagonal(counts).astype(np.int64)
         with np.errstate(invalid="ignore", divide="ignore"):
@@ -116,6 +134,7 @@ class _Scorer:
             precision,
             predicted,
             correct,
+            "pseudo-labels" if by_pseudo else "annotated map",
         )
 
 
@@ -132,7 +151,9 @@ def evaluate_models(
     """Score each model's LiDAR-only labels on the run (module doc). ``priors`` name a
     reliability vector per model: its labels are then also scored as ``<name>+prior``.
 
-    Either ``truth`` or ``labeler`` (the reference without a map) must be given.
+    Either ``truth`` or ``labeler`` must be given: the scores' reference is the map when
+    there is one, else the pseudo-labels; the precision's is the pseudo-labels whenever
+    ``labeler`` is given.
     """
     assert truth is not None or labeler is not None
     c = taxonomy.num_classes
@@ -144,18 +165,17 @@ def evaluate_models(
     for done, (cloud, scan) in enumerate(paired_scans(run), 1):
         record = read_cloud(cloud.path)
         valid = check_pairing(record, scan, cloud)
-        if truth is not None:
-            reference = truth.lookup(record.xyz).labels
-        else:
-            assert labeler is not None
-            reference = labeler.labels(record, cloud.stamp_ns)
+        pseudo = labeler.labels(record, cloud.stamp_ns) if labeler is not None else None
+        reference = truth.lookup(record.xyz).labels if truth is not None else pseudo
+        assert reference is not None
         for name, model in models.items():
             probs = model.predict(scan)[valid]
-            scorers[name].add(reference, probs.argmax(axis=1).astype(np.uint8), record.in_fov)
+            pred = probs.argmax(axis=1).astype(np.uint8)
+            scorers[name].add(reference, pred, record.in_fov, pseudo)
             if name in priors:
                 ranked = probs * priors[name][None, :]
                 pred = ranked.argmax(axis=1).astype(np.uint8)
-                scorers[f"{name}+prior"].add(reference, pred, record.in_fov)
+                scorers[f"{name}+prior"].add(reference, pred, record.in_fov, pseudo)
         scans += 1
         if progress is not None:
             progress(done, len(run.clouds))

@@ -76,7 +76,10 @@ def test_adapt_writes_a_model_process_can_load(
     assert len(report["training"]["curve"]) == 2
     assert report["validation"]["reference"].startswith("annotated map")
     assert set(report["validation"]["sources"]) == {"base", "adapted", "adapted+prior"}
-    assert report["reliability_source"].startswith("the --val run")
+    # the map scores; the prior is the precision against the val run's pseudo-labels
+    assert (
+        report["reliability_source"] == f"the --val run {runs['f3']}, against its own pseudo-labels"
+    )
     # the training runs' range statistics are the manifest's (both runs are alike)
     assert report["normalization"]["mean"][0] == pytest.approx(
         report["runs"][0]["statistics"]["mean"][0], rel=1e-4

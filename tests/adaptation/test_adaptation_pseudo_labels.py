@@ -166,3 +166,31 @@ def test_votes_must_be_frozen_before_propagating() -> None:
     votes.freeze()
     with pytest.raises(AdaptationError, match="frozen"):
         votes.add(_pts((0, 0, 0)), np.array([0], np.uint8), 0)
+
+
+def test_dynamic_labels_on_what_the_map_knows_as_static_are_vetoed() -> None:
+    votes = VoxelVotes(PropagationConfig(min_votes=1, min_purity=0.6, static_veto_votes=2), C)
+    # voxel (0, 0, 0): sidewalk seen twice; the person stood on it and above it at t = 5 s
+    votes.add(_pts((0.1, 0.1, 0.1), (0.2, 0.1, 0.1)), np.array([1, 1], np.uint8), 0)
+    person_at = _pts((0.1, 0.2, 0.1), (0.1, 0.1, 1.1), (0.2, 0.2, 1.1))
+    votes.add(person_at, np.array([9, 9, 9], np.uint8), 5 * 10**9)
+    votes.freeze()
+    labels = np.array([9, 9, 1], np.uint8)
+    query = _pts((0.1, 0.2, 0.1), (0.1, 0.1, 1.1), (0.1, 0.1, 0.1))
+    assert votes.vetoed(query, labels).tolist() == [True, False, False]
+    # the vetoed vote is gone: the ground voxel stays sidewalk at the person's time
+    got = votes.propagate(query, 5 * 10**9, np.ones(3, bool))
+    assert got.tolist() == [1, 9, 1]
+
+
+def test_the_veto_needs_enough_static_votes_and_can_be_off() -> None:
+    for veto, want in ((3, [False]), (0, [False]), (1, [True])):
+        votes = VoxelVotes(PropagationConfig(static_veto_votes=veto), C)
+        votes.add(_pts((0.1, 0.1, 0.1), (0.2, 0.1, 0.1)), np.array([0, 0], np.uint8), 0)
+        votes.freeze()
+        got = votes.vetoed(_pts((0.1, 0.1, 0.1)), np.array([11], np.uint8))  # a car
+        assert got.tolist() == want, veto
+    with pytest.raises(AdaptationError, match="static_veto_votes must be >= 0"):
+        PropagationConfig(static_veto_votes=-1)
+    with pytest.raises(AdaptationError, match="freeze"):
+        VoxelVotes(PropagationConfig(), C).vetoed(_pts((0, 0, 0)), np.array([9], np.uint8))
