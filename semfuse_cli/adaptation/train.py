@@ -40,6 +40,7 @@ from torch import nn
 from semfuse_cli.adaptation.dataset import TrainingSet
 from semfuse_cli.adaptation.errors import AdaptationError
 from semfuse_cli.adaptation.net import freeze_batchnorm
+from semfuse_cli.adaptation.paste import InstanceBank, paste_instances, rare_classes, turn
 from semfuse_cli.adaptation.pseudo_labels import IGNORE
 from semfuse_cli.models.manifest import LIDAR_CHANNELS
 
@@ -61,6 +62,7 @@ class TrainOptions:
     min_rare_pixels: int = 10
     rotate: bool = True
     mirror: bool = True
+    paste_prob: float = 0.5
     weight_power: float = 0.5
     weight_floor: float = 0.0
 
@@ -71,6 +73,8 @@ class TrainOptions:
             raise AdaptationError(f"--batch must be >= 1, got {self.batch}.")
         if self.threads < 1:
             raise AdaptationError(f"--threads must be >= 1, got {self.threads}.")
+        if not 0.0 <= self.paste_prob <= 1.0:
+            raise AdaptationError(f"paste_prob must be in [0, 1], got {self.paste_prob}.")
         if not self.lr > 0:
             raise AdaptationError(f"the learning rate must be > 0, got {self.lr}.")
 
@@ -118,9 +122,7 @@ def class_weights(
 def sample_weights(class_pixels: NDArray[np.int64], options: TrainOptions) -> NDArray[np.float64]:
     """``(n,)`` drawing probabilities of the images (rare classes oversampled; the phases
     of a scan are images of their own, each drawn by its own pixels)."""
-    total = class_pixels.sum(axis=0)
-    share = total / max(total.sum(), 1)
-    rare = (total > 0) & (share < options.rare_share)
+    rare = rare_classes(class_pixels, options.rare_share)
     has_rare = (class_pixels[:, rare] >= options.min_rare_pixels).any(axis=1)
     w = np.where(has_rare, options.rare_boost, 1.0)
     return np.asarray(w / w.sum(), dtype=np.float64)
@@ -159,13 +161,7 @@ def augment(
     for i in range(x.shape[0]):
         if options.rotate:
             k = int(rng.integers(width))
-            # Column u looks at azimuth pi (1 - 2 u / w): rolling by k turns the scan by
-            # -2 pi k / w about z.
-            phi = -2.0 * math.pi * k / width
-            c, s = math.cos(phi), math.sin(phi)
-            px, py = x[i, _X].copy(), x[i, _Y].copy()
-            x[i, _X], x[i, _Y] = c * px - s * py, s * px + c * py
-            x[i] = np.roll(x[i], k, axis=-1)
+            x[i] = turn(x[i], k)
             y[i] = np.roll(y[i], k, axis=-1)
             valid[i] = np.roll(valid[i], k, axis=-1)
         if options.mirror and rng.random() < 0.5:
@@ -210,6 +206,8 @@ def fine_tune(
     # compound: a class's total emphasis is sqrt(boost / share), not boost / sqrt(share).
     drawn = drawn_pixels(data.class_pixels, draw)
     weights = torch.from_numpy(class_weights(drawn, options.weight_power, options.weight_floor))
+    rare = rare_classes(data.class_pixels, options.rare_share)
+    bank = InstanceBank.of(data.class_pixels, rare, options.min_rare_pixels)
     opt = torch.optim.AdamW(net.parameters(), lr=options.lr, weight_decay=options.weight_decay)
     sched = torch.optim.lr_scheduler.LambdaLR(opt, one_cycle(steps * options.epochs))
     curve: list[EpochStats] = []
@@ -224,7 +222,9 @@ def fine_tune(
             losses, right, labeled = [], 0, 0
             for step in range(1, steps + 1):
                 idx = np.sort(rng.choice(n, size=min(options.batch, n), p=draw))
-                xb, yb, vb = augment(data.x[idx], data.y[idx], data.valid[idx], rng, options)
+                xb, yb, vb = data.x[idx], data.y[idx], data.valid[idx]
+                paste_instances(xb, yb, vb, data, bank, rng=rng, prob=options.paste_prob)
+                xb, yb, vb = augment(xb, yb, vb, rng, options)
                 inputs = torch.from_numpy(normalize(xb, vb, mean[idx], std[idx]))
                 target = torch.from_numpy(yb.astype(np.int64))
                 logits = net(inputs)
