@@ -7,16 +7,18 @@ The recipe, per step:
    when it holds less than ``rare_share`` of all pseudo-labeled pixels (persons,
    bicycles), and an image with at least ``min_rare_pixels`` of one is drawn
    ``rare_boost`` times as often;
-2. augment each image: a random rotation about the sensor's z axis (the columns rolled,
+2. paste rare-class instances of other images into them (:mod:`.paste`, with
+   probability ``paste_prob`` per image);
+3. augment each image: a random rotation about the sensor's z axis (the columns rolled,
    ``x``/``y`` rotated with them) and a left-right mirror (columns reversed, ``y``
    negated). The cameras see one sector of each scan; rotating the scans makes the network
    learn what it sees there for every azimuth, which is where it must label alone;
-3. normalize: ``z`` and ``intensity`` with the image's own run's statistics, the other
+4. normalize: ``z`` and ``intensity`` with the image's own run's statistics, the other
    channels with all runs' (:meth:`TrainingSet.normalization_arrays`); empty pixels 0;
-4. cross-entropy over the labeled pixels, each class weighted by the inverse square root of
-   its pixel share as drawn (oversampling included; normalized to a mean weight of 1 per
-   labeled pixel), so a rare class's emphasis is ``sqrt(rare_boost / share)`` in all;
-5. AdamW, one-cycle learning rate (:func:`one_cycle`); BatchNorm stays in eval mode (the
+5. cross-entropy over the labeled pixels, each class weighted by the inverse square root of
+   its pixel share as drawn (oversampling and the expected pasted pixels included;
+   normalized to a mean weight of 1 per labeled pixel), so the three do not compound;
+6. AdamW, one-cycle learning rate (:func:`one_cycle`); BatchNorm stays in eval mode (the
    warm start folded it into the convolutions, see :mod:`.net`).
 
 Example::
@@ -40,7 +42,13 @@ from torch import nn
 from semfuse_cli.adaptation.dataset import TrainingSet
 from semfuse_cli.adaptation.errors import AdaptationError
 from semfuse_cli.adaptation.net import freeze_batchnorm
-from semfuse_cli.adaptation.paste import InstanceBank, paste_instances, rare_classes, turn
+from semfuse_cli.adaptation.paste import (
+    InstanceBank,
+    paste_instances,
+    pasted_pixels,
+    rare_classes,
+    turn,
+)
 from semfuse_cli.adaptation.pseudo_labels import IGNORE
 from semfuse_cli.models.manifest import LIDAR_CHANNELS
 
@@ -155,7 +163,7 @@ def augment(
     rng: np.random.Generator,
     options: TrainOptions,
 ) -> tuple[NDArray[np.float32], NDArray[np.uint8], NDArray[np.bool_]]:
-    """Rotated and mirrored copies of a batch of raw images (module doc, step 2)."""
+    """Rotated and mirrored copies of a batch of raw images (module doc, step 3)."""
     x, y, valid = x.copy(), y.copy(), valid.copy()
     width = x.shape[-1]
     for i in range(x.shape[0]):
@@ -202,12 +210,13 @@ def fine_tune(
     threads = torch.get_num_threads()
     torch.set_num_threads(options.threads)
     draw = sample_weights(data.class_pixels, options)
-    # Weights from the pixel shares as drawn (oversampling included), so the two do not
-    # compound: a class's total emphasis is sqrt(boost / share), not boost / sqrt(share).
-    drawn = drawn_pixels(data.class_pixels, draw)
-    weights = torch.from_numpy(class_weights(drawn, options.weight_power, options.weight_floor))
     rare = rare_classes(data.class_pixels, options.rare_share)
     bank = InstanceBank.of(data.class_pixels, rare, options.min_rare_pixels)
+    # Weights from the pixel shares as drawn (oversampling and pasting included), so the
+    # three do not compound: a class's emphasis is sqrt(1 / share as the network sees it).
+    drawn = drawn_pixels(data.class_pixels, draw)
+    drawn += pasted_pixels(data.class_pixels, bank, options.paste_prob)
+    weights = torch.from_numpy(class_weights(drawn, options.weight_power, options.weight_floor))
     opt = torch.optim.AdamW(net.parameters(), lr=options.lr, weight_decay=options.weight_decay)
     sched = torch.optim.lr_scheduler.LambdaLR(opt, one_cycle(steps * options.epochs))
     curve: list[EpochStats] = []
