@@ -81,17 +81,6 @@ class InstanceBank:
         return cls(np.flatnonzero(has).astype(np.int64), rare)
 
 
-def pasted_pixels(
-    class_pixels: NDArray[np.int64], bank: InstanceBank, prob: float
-) -> NDArray[np.float64]:
-    """``(C,)`` expected pixels per class one image gets pasted: ``prob`` times a bank
-    image's rare-class pixels on average (an upper bound: occluded ones are not pasted)."""
-    if bank.images.size == 0 or prob <= 0:
-        return np.zeros(class_pixels.shape[1], np.float64)
-    mean = class_pixels[bank.images].mean(axis=0) * bank.rare
-    return np.asarray(prob * mean, dtype=np.float64)
-
-
 def paste_instances(
     x: NDArray[np.float32],
     y: NDArray[np.uint8],

@@ -16,8 +16,9 @@ The recipe, per step:
 4. normalize: ``z`` and ``intensity`` with the image's own run's statistics, the other
    channels with all runs' (:meth:`TrainingSet.normalization_arrays`); empty pixels 0;
 5. cross-entropy over the labeled pixels, each class weighted by the inverse square root of
-   its pixel share as drawn (oversampling and the expected pasted pixels included;
-   normalized to a mean weight of 1 per labeled pixel), so the three do not compound;
+   its pixel share as drawn (oversampling included, the pasted pixels not; normalized to
+   a mean weight of 1 per labeled pixel), so a rare class's emphasis is
+   ``sqrt(rare_boost / share)`` in all;
 6. AdamW, one-cycle learning rate (:func:`one_cycle`); BatchNorm stays in eval mode (the
    warm start folded it into the convolutions, see :mod:`.net`).
 
@@ -42,13 +43,7 @@ from torch import nn
 from semfuse_cli.adaptation.dataset import TrainingSet
 from semfuse_cli.adaptation.errors import AdaptationError
 from semfuse_cli.adaptation.net import freeze_batchnorm
-from semfuse_cli.adaptation.paste import (
-    InstanceBank,
-    paste_instances,
-    pasted_pixels,
-    rare_classes,
-    turn,
-)
+from semfuse_cli.adaptation.paste import InstanceBank, paste_instances, rare_classes, turn
 from semfuse_cli.adaptation.pseudo_labels import IGNORE
 from semfuse_cli.models.manifest import LIDAR_CHANNELS
 
@@ -212,10 +207,10 @@ def fine_tune(
     draw = sample_weights(data.class_pixels, options)
     rare = rare_classes(data.class_pixels, options.rare_share)
     bank = InstanceBank.of(data.class_pixels, rare, options.min_rare_pixels)
-    # Weights from the pixel shares as drawn (oversampling and pasting included), so the
-    # three do not compound: a class's emphasis is sqrt(1 / share as the network sees it).
+    # Weights from the pixel shares as drawn (oversampling included), so the two do not
+    # compound: a class's total emphasis is sqrt(boost / share), not boost / sqrt(share).
+    # The pasted pixels are not counted: counting them lowered person IoU (docs).
     drawn = drawn_pixels(data.class_pixels, draw)
-    drawn += pasted_pixels(data.class_pixels, bank, options.paste_prob)
     weights = torch.from_numpy(class_weights(drawn, options.weight_power, options.weight_floor))
     opt = torch.optim.AdamW(net.parameters(), lr=options.lr, weight_decay=options.weight_decay)
     sched = torch.optim.lr_scheduler.LambdaLR(opt, one_cycle(steps * options.epochs))

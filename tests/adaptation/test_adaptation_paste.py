@@ -11,7 +11,6 @@ from numpy.typing import NDArray
 from semfuse_cli.adaptation.paste import (
     InstanceBank,
     paste_instances,
-    pasted_pixels,
     rare_classes,
     turn,
 )
@@ -79,14 +78,3 @@ def test_nothing_is_pasted_without_a_bank_or_a_chance() -> None:
     assert paste_instances(x, y, valid, data, empty, rng=rng, prob=1.0) == 0
     full = InstanceBank(np.array([0]), np.ones(15, bool))
     assert paste_instances(x, y, valid, data, full, rng=rng, prob=0.0) == 0
-
-
-def test_the_expected_pasted_pixels_are_the_banks_rare_pixels_times_the_chance() -> None:
-    pixels = np.zeros((3, 15), np.int64)
-    pixels[:, ROAD] = 1000
-    pixels[0, PERSON], pixels[2, PERSON] = 20, 40
-    bank = InstanceBank.of(pixels, rare_classes(pixels, 0.02), min_pixels=10)
-    assert bank.images.tolist() == [0, 2]
-    got = pasted_pixels(pixels, bank, 0.5)
-    assert got[PERSON] == pytest.approx(15.0) and got[ROAD] == 0 and got.sum() == 15.0
-    assert not pasted_pixels(pixels, bank, 0.0).any()
