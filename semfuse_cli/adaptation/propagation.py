@@ -17,9 +17,9 @@ The map also **cleans the dynamic pseudo-labels**: a pseudo-label of a dynamic c
 voxel with at least ``static_veto_votes`` static votes is dropped, as vote and as label
 (:meth:`VoxelVotes.vetoed`). A person's or a car's body fills its voxels only while it is
 there; a voxel that the cameras see as road or sidewalk at other times is the ground under
-it, which a detection's foreground cluster reaches. On the simulated training flights this
-drops a third of the person pseudo-labels, nearly all of them sidewalk, and keeps 99.6 % of
-the right ones (person precision 52 -> 74 %).
+it, which a detection's foreground cluster reaches. On a simulated training flight this
+drops 29 % of the person pseudo-labels, nearly all of them sidewalk, and keeps 99.9 % of
+the right ones (person precision 52 -> 73 %, docs/adaptation.md).
 
 Propagation needs the clouds in one map frame: a run without odometry (clouds in the
 sensor frame) gets no propagated labels.
