@@ -187,6 +187,53 @@ def normalize(
     return np.ascontiguousarray(out, dtype=np.float32)
 
 
+def _sampling(
+    data: TrainingSet, options: TrainOptions
+) -> tuple[NDArray[np.float64], torch.Tensor, InstanceBank]:
+    """The images' drawing probabilities, the loss's class weights and the paste bank."""
+    draw = sample_weights(data.class_pixels, options)
+    rare = rare_classes(data.class_pixels, options.rare_share)
+    bank = InstanceBank.of(data.class_pixels, rare, options.min_rare_pixels)
+    # Weights from the pixel shares as drawn (oversampling included), so the two do not
+    # compound: a class's total emphasis is sqrt(boost / share), not boost / sqrt(share).
+    # The pasted pixels are not counted: counting them lowered person IoU (docs).
+    drawn = drawn_pixels(data.class_pixels, draw)
+    weights = torch.from_numpy(class_weights(drawn, options.weight_power, options.weight_floor))
+    return draw, weights, bank
+
+
+def _batch(
+    data: TrainingSet,
+    idx: NDArray[np.int64],
+    bank: InstanceBank,
+    *,
+    rng: np.random.Generator,
+    options: TrainOptions,
+    norm: tuple[NDArray[np.float32], NDArray[np.float32]],
+) -> tuple[torch.Tensor, torch.Tensor]:
+    """The images ``idx`` pasted into, augmented and normalized, and their targets."""
+    xb, yb, vb = data.x[idx], data.y[idx], data.valid[idx]
+    paste_instances(xb, yb, vb, data, bank, rng=rng, prob=options.paste_prob)
+    xb, yb, vb = augment(xb, yb, vb, rng, options)
+    mean, std = norm
+    inputs = torch.from_numpy(normalize(xb, vb, mean[idx], std[idx]))
+    return inputs, torch.from_numpy(yb.astype(np.int64))
+
+
+def _tally(
+    target: torch.Tensor, logits: torch.Tensor, counts: NDArray[np.int64] | None
+) -> tuple[int, int]:
+    """Labeled pixels predicted right and labeled pixels of a batch; ``counts`` (``(C, C)``,
+    pseudo-label by prediction) gets them added when given."""
+    with torch.no_grad():
+        mask = target != IGNORE
+        truth, pred = target[mask], logits.argmax(1)[mask]
+        if counts is not None:
+            c = counts.shape[0]
+            counts += np.bincount((truth * c + pred).numpy(), minlength=c * c).reshape(c, c)
+        return int((pred == truth).sum()), int(mask.sum())
+
+
 def fine_tune(
     net: nn.Module,
     data: TrainingSet,
@@ -204,14 +251,7 @@ def fine_tune(
     torch.manual_seed(options.seed)
     threads = torch.get_num_threads()
     torch.set_num_threads(options.threads)
-    draw = sample_weights(data.class_pixels, options)
-    rare = rare_classes(data.class_pixels, options.rare_share)
-    bank = InstanceBank.of(data.class_pixels, rare, options.min_rare_pixels)
-    # Weights from the pixel shares as drawn (oversampling included), so the two do not
-    # compound: a class's total emphasis is sqrt(boost / share), not boost / sqrt(share).
-    # The pasted pixels are not counted: counting them lowered person IoU (docs).
-    drawn = drawn_pixels(data.class_pixels, draw)
-    weights = torch.from_numpy(class_weights(drawn, options.weight_power, options.weight_floor))
+    draw, weights, bank = _sampling(data, options)
     opt = torch.optim.AdamW(net.parameters(), lr=options.lr, weight_decay=options.weight_decay)
     sched = torch.optim.lr_scheduler.LambdaLR(opt, one_cycle(steps * options.epochs))
     curve: list[EpochStats] = []
@@ -226,25 +266,15 @@ def fine_tune(
             losses, right, labeled = [], 0, 0
             for step in range(1, steps + 1):
                 idx = np.sort(rng.choice(n, size=min(options.batch, n), p=draw))
-                xb, yb, vb = data.x[idx], data.y[idx], data.valid[idx]
-                paste_instances(xb, yb, vb, data, bank, rng=rng, prob=options.paste_prob)
-                xb, yb, vb = augment(xb, yb, vb, rng, options)
-                inputs = torch.from_numpy(normalize(xb, vb, mean[idx], std[idx]))
-                target = torch.from_numpy(yb.astype(np.int64))
+                inputs, target = _batch(data, idx, bank, rng=rng, options=options, norm=(mean, std))
                 logits = net(inputs)
                 loss = F.cross_entropy(logits, target, weight=weights, ignore_index=IGNORE)
                 opt.zero_grad(set_to_none=True)
                 loss.backward()  # type: ignore[no-untyped-call]
                 opt.step()
                 sched.step()
-                with torch.no_grad():
-                    mask = target != IGNORE
-                    truth, pred = target[mask], logits.argmax(1)[mask]
-                    right += int((pred == truth).sum())
-                    labeled += int(mask.sum())
-                    if epoch == options.epochs:
-                        cells = np.bincount((truth * c + pred).numpy(), minlength=c * c)
-                        counts += cells.reshape(c, c)
+                hits, seen = _tally(target, logits, counts if epoch == options.epochs else None)
+                right, labeled = right + hits, labeled + seen
                 losses.append(float(loss.item()))
                 if progress is not None:
                     progress(epoch, step, steps, float(np.mean(losses[-20:])))
