@@ -7,16 +7,19 @@ The recipe, per step:
    when it holds less than ``rare_share`` of all pseudo-labeled pixels (persons,
    bicycles), and an image with at least ``min_rare_pixels`` of one is drawn
    ``rare_boost`` times as often;
-2. augment each image: a random rotation about the sensor's z axis (the columns rolled,
+2. paste rare-class instances of other images into them (:mod:`.paste`, with
+   probability ``paste_prob`` per image);
+3. augment each image: a random rotation about the sensor's z axis (the columns rolled,
    ``x``/``y`` rotated with them) and a left-right mirror (columns reversed, ``y``
    negated). The cameras see one sector of each scan; rotating the scans makes the network
    learn what it sees there for every azimuth, which is where it must label alone;
-3. normalize: ``z`` and ``intensity`` with the image's own run's statistics, the other
+4. normalize: ``z`` and ``intensity`` with the image's own run's statistics, the other
    channels with all runs' (:meth:`TrainingSet.normalization_arrays`); empty pixels 0;
-4. cross-entropy over the labeled pixels, each class weighted by the inverse square root of
-   its pixel share as drawn (oversampling included; normalized to a mean weight of 1 per
-   labeled pixel), so a rare class's emphasis is ``sqrt(rare_boost / share)`` in all;
-5. AdamW, one-cycle learning rate (:func:`one_cycle`); BatchNorm stays in eval mode (the
+5. cross-entropy over the labeled pixels, each class weighted by the inverse square root of
+   its pixel share as drawn (oversampling included, the pasted pixels not; normalized to
+   a mean weight of 1 per labeled pixel), so a rare class's emphasis is
+   ``sqrt(rare_boost / share)`` in all;
+6. AdamW, one-cycle learning rate (:func:`one_cycle`); BatchNorm stays in eval mode (the
    warm start folded it into the convolutions, see :mod:`.net`).
 
 Example::
@@ -40,6 +43,7 @@ from torch import nn
 from semfuse_cli.adaptation.dataset import TrainingSet
 from semfuse_cli.adaptation.errors import AdaptationError
 from semfuse_cli.adaptation.net import freeze_batchnorm
+from semfuse_cli.adaptation.paste import InstanceBank, paste_instances, rare_classes, turn
 from semfuse_cli.adaptation.pseudo_labels import IGNORE
 from semfuse_cli.models.manifest import LIDAR_CHANNELS
 
@@ -61,6 +65,7 @@ class TrainOptions:
     min_rare_pixels: int = 10
     rotate: bool = True
     mirror: bool = True
+    paste_prob: float = 0.5
     weight_power: float = 0.5
     weight_floor: float = 0.0
 
@@ -71,6 +76,8 @@ class TrainOptions:
             raise AdaptationError(f"--batch must be >= 1, got {self.batch}.")
         if self.threads < 1:
             raise AdaptationError(f"--threads must be >= 1, got {self.threads}.")
+        if not 0.0 <= self.paste_prob <= 1.0:
+            raise AdaptationError(f"paste_prob must be in [0, 1], got {self.paste_prob}.")
         if not self.lr > 0:
             raise AdaptationError(f"the learning rate must be > 0, got {self.lr}.")
 
@@ -118,9 +125,7 @@ def class_weights(
 def sample_weights(class_pixels: NDArray[np.int64], options: TrainOptions) -> NDArray[np.float64]:
     """``(n,)`` drawing probabilities of the images (rare classes oversampled; the phases
     of a scan are images of their own, each drawn by its own pixels)."""
-    total = class_pixels.sum(axis=0)
-    share = total / max(total.sum(), 1)
-    rare = (total > 0) & (share < options.rare_share)
+    rare = rare_classes(class_pixels, options.rare_share)
     has_rare = (class_pixels[:, rare] >= options.min_rare_pixels).any(axis=1)
     w = np.where(has_rare, options.rare_boost, 1.0)
     return np.asarray(w / w.sum(), dtype=np.float64)
@@ -153,19 +158,13 @@ def augment(
     rng: np.random.Generator,
     options: TrainOptions,
 ) -> tuple[NDArray[np.float32], NDArray[np.uint8], NDArray[np.bool_]]:
-    """Rotated and mirrored copies of a batch of raw images (module doc, step 2)."""
+    """Rotated and mirrored copies of a batch of raw images (module doc, step 3)."""
     x, y, valid = x.copy(), y.copy(), valid.copy()
     width = x.shape[-1]
     for i in range(x.shape[0]):
         if options.rotate:
             k = int(rng.integers(width))
-            # Column u looks at azimuth pi (1 - 2 u / w): rolling by k turns the scan by
-            # -2 pi k / w about z.
-            phi = -2.0 * math.pi * k / width
-            c, s = math.cos(phi), math.sin(phi)
-            px, py = x[i, _X].copy(), x[i, _Y].copy()
-            x[i, _X], x[i, _Y] = c * px - s * py, s * px + c * py
-            x[i] = np.roll(x[i], k, axis=-1)
+            x[i] = turn(x[i], k)
             y[i] = np.roll(y[i], k, axis=-1)
             valid[i] = np.roll(valid[i], k, axis=-1)
         if options.mirror and rng.random() < 0.5:
@@ -188,6 +187,53 @@ def normalize(
     return np.ascontiguousarray(out, dtype=np.float32)
 
 
+def _sampling(
+    data: TrainingSet, options: TrainOptions
+) -> tuple[NDArray[np.float64], torch.Tensor, InstanceBank]:
+    """The images' drawing probabilities, the loss's class weights and the paste bank."""
+    draw = sample_weights(data.class_pixels, options)
+    rare = rare_classes(data.class_pixels, options.rare_share)
+    bank = InstanceBank.of(data.class_pixels, rare, options.min_rare_pixels)
+    # Weights from the pixel shares as drawn (oversampling included), so the two do not
+    # compound: a class's total emphasis is sqrt(boost / share), not boost / sqrt(share).
+    # The pasted pixels are not counted: counting them lowered person IoU (docs).
+    drawn = drawn_pixels(data.class_pixels, draw)
+    weights = torch.from_numpy(class_weights(drawn, options.weight_power, options.weight_floor))
+    return draw, weights, bank
+
+
+def _batch(
+    data: TrainingSet,
+    idx: NDArray[np.int64],
+    bank: InstanceBank,
+    *,
+    rng: np.random.Generator,
+    options: TrainOptions,
+    norm: tuple[NDArray[np.float32], NDArray[np.float32]],
+) -> tuple[torch.Tensor, torch.Tensor]:
+    """The images ``idx`` pasted into, augmented and normalized, and their targets."""
+    xb, yb, vb = data.x[idx], data.y[idx], data.valid[idx]
+    paste_instances(xb, yb, vb, data, bank, rng=rng, prob=options.paste_prob)
+    xb, yb, vb = augment(xb, yb, vb, rng, options)
+    mean, std = norm
+    inputs = torch.from_numpy(normalize(xb, vb, mean[idx], std[idx]))
+    return inputs, torch.from_numpy(yb.astype(np.int64))
+
+
+def _tally(
+    target: torch.Tensor, logits: torch.Tensor, counts: NDArray[np.int64] | None
+) -> tuple[int, int]:
+    """Labeled pixels predicted right and labeled pixels of a batch; ``counts`` (``(C, C)``,
+    pseudo-label by prediction) gets them added when given."""
+    with torch.no_grad():
+        mask = target != IGNORE
+        truth, pred = target[mask], logits.argmax(1)[mask]
+        if counts is not None:
+            c = counts.shape[0]
+            counts += np.bincount((truth * c + pred).numpy(), minlength=c * c).reshape(c, c)
+        return int((pred == truth).sum()), int(mask.sum())
+
+
 def fine_tune(
     net: nn.Module,
     data: TrainingSet,
@@ -205,11 +251,7 @@ def fine_tune(
     torch.manual_seed(options.seed)
     threads = torch.get_num_threads()
     torch.set_num_threads(options.threads)
-    draw = sample_weights(data.class_pixels, options)
-    # Weights from the pixel shares as drawn (oversampling included), so the two do not
-    # compound: a class's total emphasis is sqrt(boost / share), not boost / sqrt(share).
-    drawn = drawn_pixels(data.class_pixels, draw)
-    weights = torch.from_numpy(class_weights(drawn, options.weight_power, options.weight_floor))
+    draw, weights, bank = _sampling(data, options)
     opt = torch.optim.AdamW(net.parameters(), lr=options.lr, weight_decay=options.weight_decay)
     sched = torch.optim.lr_scheduler.LambdaLR(opt, one_cycle(steps * options.epochs))
     curve: list[EpochStats] = []
@@ -224,23 +266,15 @@ def fine_tune(
             losses, right, labeled = [], 0, 0
             for step in range(1, steps + 1):
                 idx = np.sort(rng.choice(n, size=min(options.batch, n), p=draw))
-                xb, yb, vb = augment(data.x[idx], data.y[idx], data.valid[idx], rng, options)
-                inputs = torch.from_numpy(normalize(xb, vb, mean[idx], std[idx]))
-                target = torch.from_numpy(yb.astype(np.int64))
+                inputs, target = _batch(data, idx, bank, rng=rng, options=options, norm=(mean, std))
                 logits = net(inputs)
                 loss = F.cross_entropy(logits, target, weight=weights, ignore_index=IGNORE)
                 opt.zero_grad(set_to_none=True)
                 loss.backward()  # type: ignore[no-untyped-call]
                 opt.step()
                 sched.step()
-                with torch.no_grad():
-                    mask = target != IGNORE
-                    truth, pred = target[mask], logits.argmax(1)[mask]
-                    right += int((pred == truth).sum())
-                    labeled += int(mask.sum())
-                    if epoch == options.epochs:
-                        cells = np.bincount((truth * c + pred).numpy(), minlength=c * c)
-                        counts += cells.reshape(c, c)
+                hits, seen = _tally(target, logits, counts if epoch == options.epochs else None)
+                right, labeled = right + hits, labeled + seen
                 losses.append(float(loss.item()))
                 if progress is not None:
                     progress(epoch, step, steps, float(np.mean(losses[-20:])))
