@@ -27,13 +27,7 @@ CLI = "semfuse_cli/cli/"
 
 #: Files that others are rewriting now (the run for multi-camera rigs, sim/, adaptation/,
 #: export/, mapping/stream.py): their sizes are reported, not failed.
-KNOWN = frozenset(
-    {
-        "semfuse_cli/adaptation/adapt.py",
-        "semfuse_cli/adaptation/card.py",
-        "semfuse_cli/adaptation/train.py",
-    }
-)
+KNOWN: frozenset[str] = frozenset()
 
 
 def function_lines(node: ast.FunctionDef | ast.AsyncFunctionDef, in_cli: bool) -> int:

@@ -143,7 +143,6 @@ def adapt(options: AdaptOptions, progress: Progress | None = None) -> AdaptResul
     base = _load_base(options.base_manifest(), tax)
     spec = base.spec
     rng_spec = RangeSpec(spec.height, spec.width, spec.fov_up_deg, spec.fov_down_deg)
-    shape = (1, len(LIDAR_CHANNELS), spec.height, spec.width)
     workdir = Path(tempfile.mkdtemp(prefix="semfuse-adapt-"))
     try:
         truths = [_truth_beside_log(r) for r in runs]
@@ -157,58 +156,117 @@ def adapt(options: AdaptOptions, progress: Progress | None = None) -> AdaptResul
             progress=progress,
             workdir=workdir,
         ) as data:
-            net, warm_diff = _warm_start(base, data, shape, tax)
-            mean, std, pooled = data.normalization_arrays(spec.adapt_channels)
-
-            def step(epoch: int, done: int, total: int, loss: float) -> None:
-                if progress is not None:
-                    progress(f"epoch {epoch}/{train_options.epochs}", done, total)
-
-            trained = fine_tune(net, data, mean, std, options=train_options, progress=step)
-            norm = Normalization(
-                LIDAR_CHANNELS, tuple(map(float, pooled.mean)), tuple(map(float, pooled.std))
-            )
-            export_diff = export_onnx(net, shape, workdir / "model.onnx")
-            interim = workdir / "manifest.yaml"
-            write_text_atomic(interim, _manifest(options, base, norm, None, tax))
-            adapted = load_lidar_segmentation_model(interim, taxonomy=tax)
-            validation, prior = _validate(
+            report = _train_and_write(
                 options,
-                val=val,
+                data,
                 base=base,
-                adapted=adapted,
-                trained=trained,
-                tax=tax,
+                val=val,
+                geometry=geometry,
+                train_options=train_options,
+                workdir=workdir,
+                clock=(started, load_start),
                 progress=progress,
             )
-            reliability = {tax.names[i]: float(prior[i]) for i in range(tax.num_classes)}
-            manifest = _manifest(options, base, norm, reliability, tax)
-            facts = {
-                "semfuse": __version__,
-                "command": options.command(),
-                "base": str(base.manifest.path),
-                "geometry": geometry.describe(),
-                "range_image": [spec.height, spec.width],
-                "min_confidence": options.min_confidence,
-                "propagation": PropagationConfig(),
-                "train_options": train_options,
-                "warm_start_max_abs_diff": warm_diff,
-                "export_max_abs_diff": export_diff,
-                "normalization": norm,
-                "reliability": reliability,
-                "reliability_source": _prior_source(validation),
-                "versions": _versions(),
-                "load_average": {"start": load_start, "end": os.getloadavg()},
-                "cores": os.cpu_count(),
-                "wall_s": time.perf_counter() - started,
-            }
-            report = report_dict(facts, data, trained, validation, tax)
-            card = card_markdown(report, tax)
-            _write_outputs(options.out, workdir / "model.onnx", manifest, card, report)
     finally:
         shutil.rmtree(workdir, ignore_errors=True)
     out = options.out
     return AdaptResult(out, out / "manifest.yaml", out / "MODEL_CARD.md", report, notes)
+
+
+def _train_and_write(
+    options: AdaptOptions,
+    data: Any,
+    *,
+    base: Any,
+    val: AdaptRun | None,
+    geometry: Any,
+    train_options: TrainOptions,
+    workdir: Path,
+    clock: tuple[float, tuple[float, float, float]],
+    progress: Progress | None,
+) -> dict[str, Any]:
+    """Warm start, fine-tune, export, validate (the reliability prior) and write the
+    model, manifest, card and report into ``options.out``; the report."""
+    tax = load_taxonomy()
+    spec = base.spec
+    shape = (1, len(LIDAR_CHANNELS), spec.height, spec.width)
+    net, warm_diff = _warm_start(base, data, shape, tax)
+    mean, std, pooled = data.normalization_arrays(spec.adapt_channels)
+
+    def step(epoch: int, done: int, total: int, loss: float) -> None:
+        if progress is not None:
+            progress(f"epoch {epoch}/{train_options.epochs}", done, total)
+
+    trained = fine_tune(net, data, mean, std, options=train_options, progress=step)
+    norm = Normalization(
+        LIDAR_CHANNELS, tuple(map(float, pooled.mean)), tuple(map(float, pooled.std))
+    )
+    export_diff = export_onnx(net, shape, workdir / "model.onnx")
+    interim = workdir / "manifest.yaml"
+    write_text_atomic(interim, _manifest(options, base, norm, None, tax))
+    adapted = load_lidar_segmentation_model(interim, taxonomy=tax)
+    validation, prior = _validate(
+        options,
+        val=val,
+        base=base,
+        adapted=adapted,
+        trained=trained,
+        tax=tax,
+        progress=progress,
+    )
+    reliability = {tax.names[i]: float(prior[i]) for i in range(tax.num_classes)}
+    manifest = _manifest(options, base, norm, reliability, tax)
+    facts = _facts(
+        options,
+        base=base,
+        geometry=geometry,
+        train_options=train_options,
+        diffs=(warm_diff, export_diff),
+        norm=norm,
+        reliability=reliability,
+        validation=validation,
+        clock=clock,
+    )
+    report = report_dict(facts, data, trained, validation, tax)
+    card = card_markdown(report, tax)
+    _write_outputs(options.out, workdir / "model.onnx", manifest, card, report)
+    return report
+
+
+def _facts(
+    options: AdaptOptions,
+    *,
+    base: Any,
+    geometry: Any,
+    train_options: TrainOptions,
+    diffs: tuple[float, float],
+    norm: Normalization,
+    reliability: dict[str, float],
+    validation: Any,
+    clock: tuple[float, tuple[float, float, float]],
+) -> dict[str, Any]:
+    """What the card and the report say of how the model was made."""
+    spec = base.spec
+    started, load_start = clock
+    return {
+        "semfuse": __version__,
+        "command": options.command(),
+        "base": str(base.manifest.path),
+        "geometry": geometry.describe(),
+        "range_image": [spec.height, spec.width],
+        "min_confidence": options.min_confidence,
+        "propagation": PropagationConfig(),
+        "train_options": train_options,
+        "warm_start_max_abs_diff": diffs[0],
+        "export_max_abs_diff": diffs[1],
+        "normalization": norm,
+        "reliability": reliability,
+        "reliability_source": _prior_source(validation),
+        "versions": _versions(),
+        "load_average": {"start": load_start, "end": os.getloadavg()},
+        "cores": os.cpu_count(),
+        "wall_s": time.perf_counter() - started,
+    }
 
 
 def _open_runs(options: AdaptOptions) -> tuple[list[AdaptRun], AdaptRun | None, list[str]]:

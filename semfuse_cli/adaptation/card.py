@@ -50,22 +50,7 @@ def report_dict(
     report: dict[str, Any] = {
         "format": FORMAT,
         **{k: facts[k] for k in ("semfuse", "command", "base", "geometry", "range_image")},
-        "runs": [
-            {
-                "run": str(r.run.root),
-                "log": r.run.log_name,
-                "clouds": len(r.run.clouds),
-                "scans_used": r.scans,
-                "propagated": r.propagated,
-                "vote_voxels": r.votes_voxels,
-                "statistics": {
-                    "mean": [round(float(v), 5) for v in r.statistics.mean],
-                    "std": [round(float(v), 5) for v in r.statistics.std],
-                    "pixels": int(r.statistics.count),
-                },
-            }
-            for r in data.runs
-        ],
+        "runs": [_run_entry(r) for r in data.runs],
         "pseudo_labels": _pseudo_labels(data, tax),
         "selection": {
             "min_confidence": facts["min_confidence"],
@@ -98,6 +83,23 @@ def report_dict(
         "wall_s": round(facts["wall_s"], 1),
     }
     return report
+
+
+def _run_entry(r: Any) -> dict[str, Any]:
+    """One training run in the report: its folder, log, scans and channel statistics."""
+    return {
+        "run": str(r.run.root),
+        "log": r.run.log_name,
+        "clouds": len(r.run.clouds),
+        "scans_used": r.scans,
+        "propagated": r.propagated,
+        "vote_voxels": r.votes_voxels,
+        "statistics": {
+            "mean": [round(float(v), 5) for v in r.statistics.mean],
+            "std": [round(float(v), 5) for v in r.statistics.std],
+            "pixels": int(r.statistics.count),
+        },
+    }
 
 
 def _pseudo_labels(data: TrainingSet, tax: Taxonomy) -> dict[str, Any]:
