@@ -227,6 +227,9 @@ def _results(
         )
     cameras = []
     for (camera, source), tally in acc.camera_tallies.items():
+        whole = acc.tallies.get(source)
+        if whole is not None and np.array_equal(whole.counts[1], tally.counts[1]):
+            continue  # the camera's FoV is the whole FoV (one RGB camera): its rows repeat it
         seen = _subset(tally.counts[1], paper_ids, lowers, uppers)
         prop = property_of_source(source)
         cameras.append(SourceResult(f"{source}@{camera}", prop, tally.clouds, seen, seen))

@@ -99,8 +99,11 @@ def test_two_cameras_are_fused_with_their_own_flags_videos_and_rows(
     assert ((cloud["in_fov"] != 0) == (cloud["in_fov_camera"] != 0)).all()
     code, err = _run(capsys, "evaluate", run, "--ground-truth", SAMPLE_MAP)
     assert code == 0, err
-    rows = [s["name"] for s in json.loads((run / "report.json").read_text())["cameras"]]
-    assert {"fused@camera", "fused@cam2", "image@cam2"} <= set(rows)
+    rows = {s["name"] for s in json.loads((run / "report.json").read_text())["cameras"]}
+    # Each RGB camera's FoV is the whole FoV here (the same images): their rows would repeat
+    # the FoV rows and are left out; the thermal camera sees less and has its rows.
+    assert {"fused@thermal", "image@thermal"} <= rows
+    assert not rows & {"fused@camera", "fused@cam2", "image@cam2"}
 
 
 def test_a_camera_without_camera_info_messages_is_skipped_with_a_note(
