@@ -164,6 +164,7 @@ def _job(
         end_s=end,
         keep_s=window.keep_s,
         adaptation_s=(options.start_s, options.end_s),  # the flight's, as one process
+        window_part=True,
         overwrite=False,
     )
     name = f"window-{window.index}"

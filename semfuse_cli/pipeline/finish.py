@@ -22,6 +22,7 @@ from semfuse_cli.pipeline.errors import RunQualityError
 from semfuse_cli.pipeline.image_stage import ImageCounts, ImageStage
 from semfuse_cli.pipeline.map_output import write_map, write_trajectory_files
 from semfuse_cli.pipeline.mcap_stream import McapStream, sensor_extrinsics
+from semfuse_cli.pipeline.options import ProcessOptions
 from semfuse_cli.pipeline.run_report import camera_report, image_counts
 from semfuse_cli.pipeline.runner import Stages
 from semfuse_cli.pipeline.scan_stage import ScanCounts, ScanStage
@@ -34,6 +35,7 @@ class RunEnd:
     attributes below are the run's."""
 
     config: ProcessConfig
+    options: ProcessOptions
     taxonomy: Taxonomy
     timer: StageTimer
     notes: list[str]
@@ -85,7 +87,8 @@ class RunEnd:
                 "finished": time.strftime("%Y-%m-%dT%H:%M:%S%z"),
             }
         )
-        self._write_report(run)
+        if not self.options.window_part:  # a window's report is the stitch's
+            self._write_report(run)
         try:
             self._write_run_json(run)
         except SemfuseError as err:  # the marker without run.json says: incomplete
@@ -185,7 +188,11 @@ class RunEnd:
         try:
             with self.timer.stage("write_map"):
                 outputs["map"], snapshot = write_map(
-                    run, voxel_map, self.config.mapping, self.taxonomy
+                    run,
+                    voxel_map,
+                    self.config.mapping,
+                    self.taxonomy,
+                    plys=not self.options.window_part,
                 )
                 self._snapshot = snapshot or self._snapshot
         except Exception as err:

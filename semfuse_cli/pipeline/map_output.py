@@ -27,14 +27,21 @@ MAP_FILES = {
 
 
 def write_map(
-    run: RunFolder, voxel_map: SemanticVoxelMap, config: MapConfig, taxonomy: Taxonomy
+    run: RunFolder,
+    voxel_map: SemanticVoxelMap,
+    config: MapConfig,
+    taxonomy: Taxonomy,
+    plys: bool = True,
 ) -> tuple[dict[str, Any], MapView | None]:
     """The map's files (``run.json``'s ``outputs.map``) and the map the report pictures
-    (the long horizon where it is kept; a spilled map read back part by part)."""
+    (the long horizon where it is kept; a spilled map read back part by part). Without
+    ``plys`` only the state (npz or tiles), for a window that a stitch merges."""
     colors = taxonomy.colors
     horizons = ["short"] if config.horizon_scans > 0 else []
     if config.eviction == "fold":
         horizons.append("long")
+    if not plys:
+        return _state_only(run, voxel_map), None
     if voxel_map.spilled:
         return _write_tiled_map(run, voxel_map, horizons, taxonomy)
     files: dict[str, Any] = {}
@@ -75,6 +82,17 @@ def _write_tiled_map(
     files.update(_sizes(voxel_map))
     files["spill"] = voxel_map.spill_stats
     return files, picture
+
+
+def _state_only(run: RunFolder, voxel_map: SemanticVoxelMap) -> dict[str, Any]:
+    """The map's state alone (npz, or its tiles when it spilled), for a window that the
+    stitch of ``process --workers`` merges."""
+    if voxel_map.spilled:
+        files: dict[str, Any] = {"tiles": str(voxel_map.save_tiles())}
+        return files | _sizes(voxel_map) | {"spill": voxel_map.spill_stats}
+    npz = run.map_path(MAP_FILES["npz"])
+    voxel_map.save_npz(npz)
+    return {"npz": str(npz), **_sizes(voxel_map)}
 
 
 def _sizes(voxel_map: SemanticVoxelMap) -> dict[str, Any]:

@@ -29,6 +29,8 @@ class ProcessOptions:
         adaptation_s: the part of the log whose scans the LiDAR adaptation samples, seconds
             from its first message (None: the run's window); a flight's time windows all
             sample the flight's, as one process does.
+        window_part: the run is one window of ``process --workers``: the map's PLY files
+            and ``report.html`` are left to the stitch, which writes them for the flight.
     """
 
     max_scans: int | None = None
@@ -39,6 +41,7 @@ class ProcessOptions:
     parallel: bool = True
     keep_s: tuple[float | None, float | None] = (None, None)
     adaptation_s: tuple[float | None, float | None] | None = None
+    window_part: bool = False
 
     def __post_init__(self) -> None:
         if self.max_scans is not None and self.max_scans < 1:
