@@ -42,6 +42,8 @@ def combine_reports(
         [r.get("dropped", {"scans_seen": 0, "scans": {}, "frames": {}}) for r in reports]
     ) or {"scans_seen": 0, "scans": {}, "frames": {}}
     out["timing_ms"] = _timings([r.get("timing_ms", {}) for r in reports])
+    if reports and "cameras" in reports[0]:
+        out["cameras"] = _cameras(reports)
     out["load"] = _load(reports, out["counts"], wall_s)
     out["outputs"] = outputs
     out["completed"] = _completed(reports, outputs)
@@ -68,6 +70,22 @@ def _add_up(items: Sequence[dict[str, Any]]) -> dict[str, Any]:
             else:
                 total.setdefault(key, value)
     return total
+
+
+def _cameras(reports: Sequence[dict[str, Any]]) -> dict[str, Any]:
+    """Per camera its topics, its counts added up over the windows and its model timing;
+    its image sync diagnostics stay in each window's run.json (they do not add up)."""
+    out: dict[str, Any] = {}
+    for name, first in reports[0]["cameras"].items():
+        parts = [r.get("cameras", {}).get(name, {}) for r in reports]
+        entry = {k: v for k, v in first.items() if k not in ("image_sync", "timing_ms")}
+        for key in ("cloud", "image"):
+            if key in first:
+                entry[key] = _add_up([p.get(key, {}) for p in parts])
+        if "timing_ms" in first:
+            entry["timing_ms"] = _timings([p.get("timing_ms", {}) for p in parts])
+        out[name] = entry
+    return out
 
 
 def _timings(items: Sequence[dict[str, dict[str, float]]]) -> dict[str, dict[str, float]]:

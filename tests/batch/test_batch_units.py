@@ -292,6 +292,15 @@ def test_the_stitched_report_adds_the_windows_up() -> None:
             "load": {"cpu_s": 2.0, "peak_rss_mib": 100.0 + scans},
             "completed": {"scans": scans, "map_scans": scans, "clouds_missing": 0},
             "notes": ["same note"],
+            "cameras": {
+                "cam_upper": {
+                    "key": "rgb",
+                    "cloud": {"scans_with_frame": scans, "points_in_fov": 100 * scans},
+                    "image": {"frames": scans},
+                    "image_sync": {"pairs": []},
+                    "timing_ms": {"rgb_segmentation": {"count": scans, "total_s": 0.001 * scans}},
+                }
+            },
         }
 
     windows = [Window(0, (None, 11.0), (None, 10.0)), Window(1, (8.0, None), (10.0, None))]
@@ -315,6 +324,10 @@ def test_the_stitched_report_adds_the_windows_up() -> None:
     assert out["load"]["scans_per_s"] == 4.0 and out["load"]["peak_rss_mib"] == 130.0
     assert out["completed"]["map_complete"] and out["status"] == "complete"
     assert out["notes"] == ["same note", "stitch note"]
+    cam = out["cameras"]["cam_upper"]
+    assert cam["key"] == "rgb" and "image_sync" not in cam  # the windows' own diagnostics
+    assert cam["cloud"] == {"scans_with_frame": 40, "points_in_fov": 4000}
+    assert cam["image"] == {"frames": 40} and cam["timing_ms"]["rgb_segmentation"]["count"] == 40
     assert [w["keep_s"] for w in out["windows"]] == [[None, 10.0], [10.0, None]]
     results[1].status, results[1].error = "failed", "disk full"
     failed = combine_reports({0: report(10, {}, 1.0)}, results, windows, {}, [], wall_s=1.0)
