@@ -79,7 +79,7 @@ def _cameras(reports: Sequence[dict[str, Any]]) -> dict[str, Any]:
     for name, first in reports[0]["cameras"].items():
         parts = [r.get("cameras", {}).get(name, {}) for r in reports]
         entry = {k: v for k, v in first.items() if k not in ("image_sync", "timing_ms")}
-        for key in ("cloud", "image"):
+        for key in ("cloud", "image_path"):
             if key in first:
                 entry[key] = _add_up([p.get(key, {}) for p in parts])
         if "timing_ms" in first:

@@ -46,9 +46,9 @@ def camera_report(
             entry["cloud"]["frames_over_budget"] = scans.gate.skipped.get(frame or "", 0)
         stage = images.get(cam.name)
         if stage is not None:
-            entry["image"] = dataclasses.asdict(stage.counts)
+            entry["image_path"] = dataclasses.asdict(stage.counts)
             if stage.gate.period_ns:
-                entry["image"]["frames_over_budget"] = stage.gate.skipped.get(frame or "", 0)
+                entry["image_path"]["frames_over_budget"] = stage.gate.skipped.get(frame or "", 0)
         sync = syncs.get(cam.name)
         if sync is not None:
             entry["image_sync"] = sync.diagnostics().to_dict()

@@ -296,7 +296,8 @@ def test_the_stitched_report_adds_the_windows_up() -> None:
                 "cam_upper": {
                     "key": "rgb",
                     "cloud": {"scans_with_frame": scans, "points_in_fov": 100 * scans},
-                    "image": {"frames": scans},
+                    "image": "/cam_upper/color/image_raw/compressed",
+                    "image_path": {"frames": scans},
                     "image_sync": {"pairs": []},
                     "timing_ms": {"rgb_segmentation": {"count": scans, "total_s": 0.001 * scans}},
                 }
@@ -327,7 +328,9 @@ def test_the_stitched_report_adds_the_windows_up() -> None:
     cam = out["cameras"]["cam_upper"]
     assert cam["key"] == "rgb" and "image_sync" not in cam  # the windows' own diagnostics
     assert cam["cloud"] == {"scans_with_frame": 40, "points_in_fov": 4000}
-    assert cam["image"] == {"frames": 40} and cam["timing_ms"]["rgb_segmentation"]["count"] == 40
+    assert cam["image"] == "/cam_upper/color/image_raw/compressed"
+    assert cam["image_path"] == {"frames": 40}
+    assert cam["timing_ms"]["rgb_segmentation"]["count"] == 40
     assert [w["keep_s"] for w in out["windows"]] == [[None, 10.0], [10.0, None]]
     results[1].status, results[1].error = "failed", "disk full"
     failed = combine_reports({0: report(10, {}, 1.0)}, results, windows, {}, [], wall_s=1.0)

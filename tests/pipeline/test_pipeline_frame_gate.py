@@ -47,5 +47,5 @@ def test_a_run_within_a_budget_fuses_fewer_frames(
     # 2 s at 2.5 frames/s: 5 frames through the models in each path, the others skipped.
     assert camera["cloud"]["scans_with_frame"] == 5
     assert camera["cloud"]["frames_over_budget"] == scans - 5
-    assert camera["image"]["frames"] == 5 and camera["image"]["frames_over_budget"] > 0
+    assert camera["image_path"]["frames"] == 5 and camera["image_path"]["frames_over_budget"] > 0
     assert report["counts"]["scans_with_rgb"] == scans  # matched, then left out by the budget

@@ -88,7 +88,8 @@ def test_two_cameras_are_fused_with_their_own_flags_videos_and_rows(
     assert cams["cam2"]["cloud"]["scans_with_frame"] == report["counts"]["scans"]
     # The same images from the same pose: the second camera sees what the first sees.
     assert cams["cam2"]["cloud"]["points_in_fov"] == cams["camera"]["cloud"]["points_in_fov"] > 0
-    assert cams["cam2"]["image"]["frames"] == cams["camera"]["image"]["frames"] > 0
+    assert cams["cam2"]["image_path"]["frames"] == cams["camera"]["image_path"]["frames"] > 0
+    assert cams["cam2"]["image"] == "/cam2/color/image_raw/compressed"
     assert "rgb_segmentation" in cams["cam2"]["timing_ms"]
     videos = sorted(p.name for p in (run / "videos").iterdir())
     assert "fused_mask_cam2.mp4" in videos and "fused_mask_camera.mp4" in videos
