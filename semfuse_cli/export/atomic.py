@@ -22,10 +22,11 @@ from typing import ParamSpec, TypeVar
 
 from semfuse_cli.export.errors import export_errors
 from semfuse_cli.io import atomic as _atomic
-from semfuse_cli.io.atomic import PARTIAL_SUFFIX, Partial, partial_path
+from semfuse_cli.io.atomic import PARTIAL_SUFFIX, FinishOnExit, Partial, partial_path
 
 __all__ = [
     "PARTIAL_SUFFIX",
+    "FinishOnExit",
     "Partial",
     "atomic_write",
     "copy_file_atomic",

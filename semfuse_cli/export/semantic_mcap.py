@@ -35,8 +35,7 @@ import threading
 from collections.abc import Mapping, Sequence
 from contextlib import AbstractContextManager
 from pathlib import Path
-from types import TracebackType
-from typing import IO, Any, Self
+from typing import IO, Any
 
 import numpy as np
 from numpy.typing import NDArray
@@ -50,7 +49,7 @@ from semfuse_cli.export._foxglove_msgs import (
     TEXT_ANNOTATION,
     semantic_store,
 )
-from semfuse_cli.export.atomic import atomic_write
+from semfuse_cli.export.atomic import FinishOnExit, atomic_write
 from semfuse_cli.export.errors import ExportFileError, ExportInputError
 from semfuse_cli.export.map_source import MapView, as_points
 from semfuse_cli.frames import Detections, PoseStamped, Transform
@@ -90,7 +89,7 @@ def packed_rgb(colors: NDArray[np.uint8]) -> NDArray[np.float32]:
     return out
 
 
-class SemanticMcapWriter:
+class SemanticMcapWriter(FinishOnExit):
     """Write one semantic MCAP (see the module doc). Use as a context manager, or call
     :meth:`close` (keep the file) or :meth:`abort` (discard it).
 
@@ -317,20 +316,6 @@ class SemanticMcapWriter:
         err = _DiscardError()
         # atomic_write removes its partial file when the block ends in an exception.
         self._target.__exit__(_DiscardError, err, None)
-
-    def __enter__(self) -> Self:
-        return self
-
-    def __exit__(
-        self,
-        exc_type: type[BaseException] | None,
-        exc: BaseException | None,
-        tb: TracebackType | None,
-    ) -> None:
-        if exc_type is None or issubclass(exc_type, KeyboardInterrupt):
-            self.close()
-        else:
-            self.abort()
 
 
 class _DiscardError(Exception):

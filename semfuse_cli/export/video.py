@@ -22,13 +22,12 @@ import math
 from collections.abc import Sequence
 from fractions import Fraction
 from pathlib import Path
-from types import TracebackType
-from typing import TYPE_CHECKING, Any, Self
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 from numpy.typing import NDArray
 
-from semfuse_cli.export.atomic import Partial
+from semfuse_cli.export.atomic import FinishOnExit, Partial
 from semfuse_cli.export.errors import ExportInputError, VideoError
 from semfuse_cli.io.errors import FileWriteError
 
@@ -74,7 +73,7 @@ def fps_from_stamps(stamps_ns: Sequence[int], default: float = 10.0) -> float:
     return round(1e9 / float(np.median(steps)), 3)
 
 
-class VideoWriter:
+class VideoWriter(FinishOnExit):
     """Write RGB frames to an H.264 MP4 file.
 
     Example::
@@ -271,20 +270,6 @@ class VideoWriter:
     @property
     def closed(self) -> bool:
         return self._closed
-
-    def __enter__(self) -> Self:
-        return self
-
-    def __exit__(
-        self,
-        exc_type: type[BaseException] | None,
-        exc: BaseException | None,
-        tb: TracebackType | None,
-    ) -> None:
-        if exc_type is None or issubclass(exc_type, KeyboardInterrupt):
-            self.close()
-        else:
-            self.abort()
 
 
 def _pick_encoder() -> str:

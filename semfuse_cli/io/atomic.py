@@ -36,7 +36,8 @@ from collections.abc import Iterator, Mapping
 from contextlib import contextmanager
 from dataclasses import asdict, is_dataclass
 from pathlib import Path
-from typing import Any
+from types import TracebackType
+from typing import Any, Self
 
 import numpy as np
 import yaml
@@ -50,6 +51,33 @@ def partial_path(path: str | Path) -> Path:
     """The temporary path used while ``path`` is written: ``<folder>/.<name>.partial``."""
     target = Path(path)
     return target.with_name(f".{target.name}{PARTIAL_SUFFIX}")
+
+
+class FinishOnExit:
+    """A writer used as a context manager: on leaving the block it finishes the file
+    (``close``) when the block ended normally or by Ctrl-C (what was written so far is
+    kept, as a run that is stopped keeps its outputs), and discards it (``abort``) on any
+    other exception."""
+
+    def close(self) -> object:
+        raise NotImplementedError
+
+    def abort(self) -> None:
+        raise NotImplementedError
+
+    def __enter__(self) -> Self:
+        return self
+
+    def __exit__(
+        self,
+        exc_type: type[BaseException] | None,
+        exc: BaseException | None,
+        tb: TracebackType | None,
+    ) -> None:
+        if exc_type is None or issubclass(exc_type, KeyboardInterrupt):
+            self.close()
+        else:
+            self.abort()
 
 
 class Partial:
