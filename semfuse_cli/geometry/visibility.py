@@ -81,16 +81,9 @@ def depth_buffer_visible(
         return np.zeros(0, dtype=bool)
     col = np.clip(np.rint(p[:, 0]).astype(np.intp), 0, width - 1)
     row = np.clip(np.rint(p[:, 1]).astype(np.intp), 0, height - 1)
-    flat = row * width + col
-    buffer = np.full(height * width, np.inf, dtype=np.float32)
-    np.minimum.at(buffer, flat, z)
-    if radius_px > 0:
-        size = 2 * radius_px + 1
-        kernel = np.ones((size, size), dtype=np.uint8)
-        image = cv2.erode(buffer.reshape(height, width), kernel, borderType=cv2.BORDER_REPLICATE)
-        buffer = np.asarray(image, dtype=np.float32).ravel()
-    nearest = buffer[flat]
-    return np.asarray(z <= nearest * (1.0 + tolerance_rel) + tolerance_m)
+    return _unhidden(
+        row, col, (height, width), z, radius=radius_px, tolerance=(tolerance_m, tolerance_rel)
+    )
 
 
 def angular_buffer_visible(
@@ -131,17 +124,34 @@ def angular_buffer_visible(
     row = np.floor((p[:, 1] + 0.5) / ch).astype(np.intp)
     col -= col.min()
     row -= row.min()
-    width, height = int(col.max()) + 1, int(row.max()) + 1
+    shape = (int(row.max()) + 1, int(col.max()) + 1)
+    return _unhidden(
+        row, col, shape, z, radius=radius_cells, tolerance=(tolerance_m, tolerance_rel)
+    )
+
+
+def _unhidden(
+    row: NDArray[np.intp],
+    col: NDArray[np.intp],
+    shape: tuple[int, int],
+    z: NDArray[np.float32],
+    *,
+    radius: int,
+    tolerance: tuple[float, float],
+) -> Mask:
+    """The depth buffer test of both buffers: the nearest depth per cell, min-filtered
+    over ``(2 radius + 1)^2`` cells; visible within ``tolerance`` (metres, relative)."""
+    height, width = shape
     flat = row * width + col
     buffer = np.full(height * width, np.inf, dtype=np.float32)
     np.minimum.at(buffer, flat, z)
-    if radius_cells > 0:
-        size = 2 * radius_cells + 1
+    if radius > 0:
+        size = 2 * radius + 1
         kernel = np.ones((size, size), dtype=np.uint8)
         image = cv2.erode(buffer.reshape(height, width), kernel, borderType=cv2.BORDER_REPLICATE)
         buffer = np.asarray(image, dtype=np.float32).ravel()
     nearest = buffer[flat]
-    return np.asarray(z <= nearest * (1.0 + tolerance_rel) + tolerance_m)
+    return np.asarray(z <= nearest * (1.0 + tolerance[1]) + tolerance[0])
 
 
 def project_points(
