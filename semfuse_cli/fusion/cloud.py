@@ -149,11 +149,11 @@ class CloudFuser:
         self.trajectory = trajectory
         self.tf = tf
         self.base_frame = trajectory.child_frame_id
-        given = [
-            RigCamera(key, key, key, cam)  # type: ignore[arg-type]
-            for key, cam in (("rgb", rgb_camera), ("thermal", thermal_camera))
-            if cam is not None
-        ]
+        pairs: tuple[tuple[ViewKind, CameraModel | None], ...] = (
+            ("rgb", rgb_camera),
+            ("thermal", thermal_camera),
+        )
+        given = [RigCamera(kind, kind, kind, cam) for kind, cam in pairs if cam is not None]
         self.rig: dict[str, RigCamera] = {c.key: c for c in (*given, *rig)}
         self.cameras: dict[str, CameraModel] = {k: c.camera for k, c in self.rig.items()}
         self._from_base: dict[str, MotionChain] = {}

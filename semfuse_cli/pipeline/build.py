@@ -114,7 +114,7 @@ def make_fusers(
     if traj is not None and selection.lidar is not None:
         sees = perception.rgb_seg is not None or perception.rgb_det is not None
         rig = [
-            RigCamera(key, c.kind, c.name, models[key].first)  # type: ignore[arg-type]
+            RigCamera(key, "rgb" if c.kind == "rgb" else "thermal", c.name, models[key].first)
             for key, c in cams.items()
             if c.kind == "thermal" or sees
         ]
