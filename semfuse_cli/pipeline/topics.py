@@ -17,7 +17,6 @@ from __future__ import annotations
 import dataclasses
 from collections.abc import Collection, Iterable, Mapping
 from dataclasses import dataclass, fields
-from typing import Any
 
 from semfuse_cli.errors import ConfigError
 from semfuse_cli.logs.records import TopicSummary
@@ -136,41 +135,50 @@ class TopicSelection:
     """The chosen topic per role (None: the log has none, or it is turned off), what was
     left out and why, and the reason for every choice.
 
-    ``rgb``, ``rgb_info``, ``depth``, ``thermal``, ``thermal_info`` are the first camera
-    of each kind; ``cameras`` holds every camera of the run (those first ones included).
+    ``cameras`` holds every camera of the run; ``rgb``, ``rgb_info``, ``depth``,
+    ``thermal``, ``thermal_info`` are the first camera of each kind's topics.
     """
 
     lidar: str | None
-    rgb: str | None
-    rgb_info: str | None
-    depth: str | None
-    thermal: str | None
-    thermal_info: str | None
     odometry: str | None
     tf: tuple[str, ...]
     skipped: tuple[str, ...]  # one line per unused candidate or missing modality
     choices: tuple[RoleChoice, ...] = ()
     cameras: tuple[CameraTopics, ...] = ()
 
-    def __post_init__(self) -> None:
-        if self.cameras:
-            return
-        # Built by hand with one camera per kind: those are its cameras.
-        found = [
-            CameraTopics("", kind, image, info, self.depth if kind == "rgb" else None)
-            for kind, image, info in (
-                ("rgb", self.rgb, self.rgb_info),
-                ("thermal", self.thermal, self.thermal_info),
-            )
-            if image is not None and info is not None
-        ]
-        object.__setattr__(self, "cameras", with_keys(named(found)))
+    def _first(self, kind: str) -> CameraTopics | None:
+        return next((c for c in self.cameras if c.kind == kind), None)
+
+    @property
+    def rgb(self) -> str | None:
+        cam = self._first("rgb")
+        return cam.image if cam else None
+
+    @property
+    def rgb_info(self) -> str | None:
+        cam = self._first("rgb")
+        return cam.info if cam else None
+
+    @property
+    def depth(self) -> str | None:
+        cam = self._first("rgb")
+        return cam.depth if cam else None
+
+    @property
+    def thermal(self) -> str | None:
+        cam = self._first("thermal")
+        return cam.image if cam else None
+
+    @property
+    def thermal_info(self) -> str | None:
+        cam = self._first("thermal")
+        return cam.info if cam else None
 
     def without(self, names: Collection[str]) -> TopicSelection:
         """The selection without the cameras ``names`` (their kind's next camera becomes
         the first)."""
         kept = with_keys([c for c in self.cameras if c.name not in names])
-        return dataclasses.replace(self, **_first_cameras(kept), cameras=kept)
+        return dataclasses.replace(self, cameras=kept)
 
     def as_dict(self) -> dict[str, object]:
         """``run.json``'s ``topics``: the topic per role, the cameras, tf, skipped and the
@@ -293,26 +301,12 @@ def select_topics(
     order = {key: i for i, key in enumerate(TOPIC_KEYS)}
     return TopicSelection(
         lidar=lidar,
-        **_first_cameras(cameras),
         odometry=odometry,
         tf=tuple(sorted(by_role.get(Role.TF, []))),
         skipped=tuple(skipped),
         choices=tuple(sorted(choices, key=lambda c: order[c.key])),
         cameras=cameras,
     )
-
-
-def _first_cameras(cameras: Collection[CameraTopics]) -> dict[str, Any]:
-    """The topics of the first RGB and the first thermal camera, by ``topics`` key."""
-    rgb = next((c for c in cameras if c.kind == "rgb"), None)
-    thermal = next((c for c in cameras if c.kind == "thermal"), None)
-    return {
-        "rgb": rgb.image if rgb else None,
-        "rgb_info": rgb.info if rgb else None,
-        "depth": rgb.depth if rgb else None,
-        "thermal": thermal.image if thermal else None,
-        "thermal_info": thermal.info if thermal else None,
-    }
 
 
 def _choose_single(config: TopicConfig, key: str, role: Role, pool: Pool) -> str | None:
