@@ -68,15 +68,7 @@ def scaled_context(
         if cam.kind == "rgb" and len(timeline.sizes) == 1:
             reductions[cam.key] = rgb_scale.jpeg_reduction(timeline.first)
         scaled[cam.name] = timeline.map(scale.info)
-    rgb_cal, thermal_cal = ctx.rgb_calibration, ctx.thermal_calibration
-    ctx = dataclasses.replace(
-        ctx,
-        rgb_info=rgb_scale.info(ctx.rgb_info) if ctx.rgb_info else None,
-        thermal_info=thermal_scale.info(ctx.thermal_info) if ctx.thermal_info else None,
-        rgb_calibration=rgb_cal.map(rgb_scale.info) if rgb_cal else None,
-        thermal_calibration=thermal_cal.map(thermal_scale.info) if thermal_cal else None,
-        cameras=scaled,
-    )
+    ctx = dataclasses.replace(ctx, cameras=scaled)
     scalers = {"rgb": rgb_scale, "depth": rgb_scale, "thermal": thermal_scale}
     return ctx, scalers, reductions
 

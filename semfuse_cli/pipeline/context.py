@@ -38,47 +38,63 @@ class LogContext:
             (a single pose, or no odometry); None only for a log with neither a LiDAR nor
             a camera frame to put a base at.
         tf: static and dynamic transforms (the odometry edge included).
-        rgb_info, thermal_info: the first CameraInfo of each selected camera, or None.
         poses: number of odometry messages read.
         notes: what pass 1 decided or could not use (a default base frame, a static rig,
             calibration changes, header stamps far from the log times).
-        rgb_calibration, thermal_calibration: every calibration of the first RGB and
-            thermal camera over the log (each from its stamp on), or None.
         static_rig: why the trajectory is constant (``single pose``, ``no odometry``), or
             None for a moving platform.
         clock: header stamp minus log time per topic, seconds (the median of its first
             messages).
-        cameras: every camera's calibrations by camera name (the first ones included).
+        cameras: every camera's calibrations over the log (each from its stamp on), by
+            camera name.
+        first: the name of the first camera of each kind (``rgb``, ``thermal``) in
+            ``cameras``.
         skipped_cameras: cameras left out because their CameraInfo topic has no message.
     """
 
     trajectory: Trajectory | None
     tf: TfTree
-    rgb_info: CameraInfo | None
-    thermal_info: CameraInfo | None
     poses: int
     notes: tuple[str, ...] = ()
-    rgb_calibration: CalibrationTimeline | None = None
-    thermal_calibration: CalibrationTimeline | None = None
     static_rig: str | None = None
     clock: Mapping[str, float] = field(default_factory=dict)
     cameras: Mapping[str, CalibrationTimeline] = field(default_factory=dict)
+    first: Mapping[str, str] = field(default_factory=dict)
     skipped_cameras: tuple[str, ...] = ()
+
+    @property
+    def rgb_calibration(self) -> CalibrationTimeline | None:
+        """The first RGB camera's calibrations, or None."""
+        name = self.first.get("rgb")
+        return self.cameras[name] if name is not None else None
+
+    @property
+    def thermal_calibration(self) -> CalibrationTimeline | None:
+        """The first thermal camera's calibrations, or None."""
+        name = self.first.get("thermal")
+        return self.cameras[name] if name is not None else None
+
+    @property
+    def rgb_info(self) -> CameraInfo | None:
+        """The first RGB camera's first CameraInfo, or None."""
+        timeline = self.rgb_calibration
+        return timeline.first if timeline is not None else None
+
+    @property
+    def thermal_info(self) -> CameraInfo | None:
+        """The first thermal camera's first CameraInfo, or None."""
+        timeline = self.thermal_calibration
+        return timeline.first if timeline is not None else None
 
     @property
     def camera_infos(self) -> dict[str, CameraInfo]:
         """CameraInfo by camera frame id (what the synchronizers check frames against)."""
-        if self.cameras:
-            return {t.first.frame_id: t.first for t in self.cameras.values()}
-        return {i.frame_id: i for i in (self.rgb_info, self.thermal_info) if i is not None}
+        return {t.first.frame_id: t.first for t in self.cameras.values()}
 
     @property
     def calibrations(self) -> tuple[CalibrationTimeline, ...]:
         """Every camera's calibrations over the log."""
-        if self.cameras:
-            return tuple(self.cameras.values())
-        found = (self.rgb_calibration, self.thermal_calibration)
-        return tuple(t for t in found if t is not None)
+        return tuple(self.cameras.values())
 
 
 @dataclass(frozen=True, slots=True)
@@ -214,22 +230,20 @@ def read_context(
     tf = _tf_tree(transforms, trajectory if not static_world else None, config, notes)
     cameras, skipped = _calibrations(log, selection, infos, notes)
     notes += clock_notes(headers, selection)
-    rgb = next((cameras[c.name] for c in selection.of_kind("rgb") if c.name in cameras), None)
-    thermal = next(
-        (cameras[c.name] for c in selection.of_kind("thermal") if c.name in cameras), None
-    )
+    first = {}
+    for kind in ("rgb", "thermal"):
+        name = next((c.name for c in selection.of_kind(kind) if c.name in cameras), None)
+        if name is not None:
+            first[kind] = name
     return LogContext(
         trajectory=trajectory,
         tf=tf,
-        rgb_info=rgb.first if rgb is not None else None,
-        thermal_info=thermal.first if thermal is not None else None,
         poses=len(poses),
         notes=tuple(notes),
-        rgb_calibration=rgb,
-        thermal_calibration=thermal,
         static_rig=static_rig,
         clock={t: round(h.offset_ns * 1e-9, 6) for t, h in headers.items()},
         cameras=cameras,
+        first=first,
         skipped_cameras=skipped,
     )
 
