@@ -17,6 +17,7 @@ from typing import Any
 
 from semfuse_cli import __version__
 from semfuse_cli.batch.jobs import FlightResult
+from semfuse_cli.pipeline.drops import DropReport, RunFacts, run_problem
 
 _PERCENTILES = ("p50_ms", "p90_ms", "p99_ms")
 
@@ -52,6 +53,10 @@ def combine_reports(
         seen.update(dict.fromkeys(r.get("notes", [])))
     out["notes"] = [*seen, *notes]
     out.update(_ending(results, windows))
+    if out["status"] == "complete" and reports:
+        problem = flight_problem(out)
+        if problem is not None:
+            out.update(status="failed", error=problem)
     out["windows"] = [
         _window_entry(r, w, by_window.get(r.index)) for r, w in zip(results, windows, strict=True)
     ]
@@ -70,6 +75,25 @@ def _add_up(items: Sequence[dict[str, Any]]) -> dict[str, Any]:
             else:
                 total.setdefault(key, value)
     return total
+
+
+def flight_problem(report: dict[str, Any]) -> str | None:
+    """Why the stitched flight is a failure though every window ran to its end (the check
+    one process makes, on the flight's added-up drops and counts), or None."""
+    counts, dropped = report.get("counts", {}), report.get("dropped", {})
+    drops = DropReport(
+        dropped.get("scans_seen", 0), dropped.get("scans", {}), dropped.get("frames", {})
+    )
+    points = int(counts.get("valid_points", 0))
+    facts = RunFacts(
+        scans_stored=int(counts.get("scans", 0)),
+        points=points,
+        labeled_points=sum(counts.get("fused_labels", {}).values()),
+        points_in_fov=int(counts.get("points_in_camera_fov", 0)),
+        lidar_model="lidar_segmentation" in report.get("models", {}),
+        camera_models=bool(set(report.get("models", {})) - {"lidar_segmentation"}),
+    )
+    return run_problem(drops, facts)
 
 
 def _cameras(reports: Sequence[dict[str, Any]]) -> dict[str, Any]:

@@ -68,8 +68,8 @@ class RunEnd:
         c = stages.scans.counts if stages is not None else ScanCounts()
         ic = image_counts(stages.images.values() if stages is not None else ())
         sync = self._sync_and_drops(parts, stages, c)
-        if ending.status == "complete":
-            self._check_result(parts, c, self.drops, ending)
+        if ending.status == "complete" and not self.options.window_part:
+            self._check_result(parts, c, self.drops, ending)  # a window's: on the flight
         outputs["clouds"] = c.clouds_written
         outputs["clouds_dir"] = str(run.clouds_dir)
         self.report.update(

@@ -29,8 +29,9 @@ class ProcessOptions:
         adaptation_s: the part of the log whose scans the LiDAR adaptation samples, seconds
             from its first message (None: the run's window); a flight's time windows all
             sample the flight's, as one process does.
-        window_part: the run is one window of ``process --workers``: the map's PLY files
-            and ``report.html`` are left to the stitch, which writes them for the flight.
+        window_part: the run is one window of ``process --workers``: the map's PLY files,
+            ``report.html`` and the check of the run's drops are left to the stitch, which
+            does them for the flight.
     """
 
     max_scans: int | None = None

@@ -352,3 +352,32 @@ def test_label_agreement_compares_the_clouds_both_runs_stored(tmp_path: Path) ->
     assert (agreement.points, agreement.equal, agreement.clouds) == (10, 8, 1)
     assert (agreement.only_a, agreement.only_b, agreement.fraction) == (1, 1, 0.8)
     assert os.path.isdir(runs[0].root)
+
+
+def test_the_flight_not_each_window_is_checked_for_dropped_scans() -> None:
+    """One window dropping most of its scans fails the flight only when the flight drops
+    most of its own (as one process would judge it)."""
+
+    def report(seen: int, dropped: int) -> dict[str, object]:
+        kept = seen - dropped
+        return {
+            "input": {"window_start_ns": None, "window_end_ns": None},
+            "counts": {
+                "scans": kept,
+                "valid_points": 100 * kept,
+                "fused_labels": {"road": 100 * kept},
+                "points_in_camera_fov": 0,
+            },
+            "dropped": {"scans_seen": seen, "scans": {"no_pose": dropped} if dropped else {}},
+            "models": {"lidar_segmentation": "bundled"},
+        }
+
+    windows = [Window(0, (None, 11.0), (None, 10.0)), Window(1, (8.0, None), (10.0, None))]
+    results = [FlightResult(i, f"window-{i}", [], "", status="complete") for i in range(2)]
+    fine = combine_reports(
+        {0: report(10, 0), 1: report(3, 2)}, results, windows, {}, [], wall_s=1.0
+    )
+    assert fine["status"] == "complete"
+    bad = combine_reports({0: report(10, 8), 1: report(3, 2)}, results, windows, {}, [], wall_s=1.0)
+    assert bad["status"] == "failed"
+    assert bad["error"].startswith("10 of 13 scans were dropped: no pose at the scan stamp")
