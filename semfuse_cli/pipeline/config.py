@@ -21,6 +21,7 @@ import yaml
 
 from semfuse_cli.config_checks import (
     build_section,
+    check_bool,
     check_int_range,
     check_mapping,
     check_members,
@@ -81,7 +82,10 @@ class ModelsConfig:
             turns the adaptation off (``lidar`` then equals ``lidar_raw``).
         image_rate_hz: at most this many frames per second of each camera through the
             image models (null: every frame the paths take); a scan whose frame is not
-            taken is fused without that camera (:mod:`semfuse_cli.pipeline.frame_gate`).
+            taken is fused with that camera's last taken frame
+            (:mod:`semfuse_cli.pipeline.frame_gate`).
+        hold_frames: with ``image_rate_hz``, fuse such a scan with the camera's last taken
+            frame while it is at most two budget periods old (false: without that camera).
     """
 
     SECTION: ClassVar[str] = "models"
@@ -93,6 +97,7 @@ class ModelsConfig:
     runtime: RuntimeConfig = field(default_factory=lambda: RuntimeConfig(intra_op_num_threads=1))
     adaptation_scans: int = 20
     image_rate_hz: float | None = None
+    hold_frames: bool = True
 
     def __post_init__(self) -> None:
         rate = self.image_rate_hz
@@ -103,6 +108,7 @@ class ModelsConfig:
                 f"models.image_rate_hz must be a number of frames per second in (0, 1000], "
                 f"or null for every frame; got {rate!r}."
             )
+        check_bool("models", "hold_frames", self.hold_frames)
         if self.set not in MODEL_SETS:
             raise ConfigError(
                 f"models.set is {self.set!r}; use one of {', '.join(MODEL_SETS)} "

@@ -4,15 +4,20 @@ On a CPU the RGB models cost far more than a scan's LiDAR work (the real set's t
 DeepLab and YOLOX about 0.3 s a frame on one core): a budget of frames per second keeps a
 run at the LiDAR's rate. Each camera's frames are taken when at least ``1 / rate`` (10 %
 slack) after the last frame taken of that camera; a scan whose camera frame is not taken
-is fused without that camera (LiDAR and the other cameras), and the image path skips the
-frame. The cloud path and the image path each keep a gate: both see the frames nearest
-to the scans in order, so they take the same ones (a frame only one of them takes is
-segmented once more, not wrong).
+is fused with the last frame taken of that camera (:class:`FrameHold`; its results are
+cached, its camera pose is the one at its own stamp, Eq. 1), while that frame is at most
+two budget periods older than the scan, else without that camera; the image path skips
+the frame. The cloud path and the image path each keep a gate: both see the frames
+nearest to the scans in order, so they take the same ones (a frame only one of them takes
+is segmented once more, not wrong).
 """
 
 from __future__ import annotations
 
 import threading
+from typing import Generic, TypeVar
+
+T = TypeVar("T")
 
 
 class FrameGate:
@@ -35,3 +40,27 @@ class FrameGate:
                 return False
             self._last[camera] = stamp_ns
             return True
+
+
+class FrameHold(Generic[T]):
+    """The last taken frame of each camera (with what came with it), for the scans whose
+    own frame the budget does not take; None where holding is off (``rate_hz`` None or
+    ``hold`` false)."""
+
+    def __init__(self, rate_hz: float | None, hold: bool = True) -> None:
+        self.max_age_ns = int(2e9 / rate_hz) if rate_hz and hold else 0
+        self._kept: dict[str, tuple[int, T]] = {}
+        self.used: dict[str, int] = {}
+
+    def keep(self, camera: str, stamp_ns: int, value: T) -> None:
+        """Remember ``value``, the frame at ``stamp_ns`` the gate took of ``camera``."""
+        if self.max_age_ns:
+            self._kept[camera] = (stamp_ns, value)
+
+    def get(self, camera: str, scan_ns: int) -> T | None:
+        """The kept frame of ``camera`` if it is at most two budget periods from ``scan_ns``."""
+        kept = self._kept.get(camera)
+        if kept is None or abs(scan_ns - kept[0]) > self.max_age_ns:
+            return None
+        self.used[camera] = self.used.get(camera, 0) + 1
+        return kept[1]

@@ -44,6 +44,7 @@ def camera_report(
         entry["cloud"] = dict(scan_counts.get(cam.name, {}))
         if scans is not None and scans.gate.period_ns:
             entry["cloud"]["frames_over_budget"] = scans.gate.skipped.get(frame or "", 0)
+            entry["cloud"]["scans_with_held_frame"] = scans.hold.used.get(frame or "", 0)
         stage = images.get(cam.name)
         if stage is not None:
             entry["image_path"] = dataclasses.asdict(stage.counts)

@@ -43,11 +43,11 @@ from semfuse_cli.geometry import CameraModel, MotionChain, Trajectory, point_ran
 from semfuse_cli.geometry.calibration import CameraModels
 from semfuse_cli.mapping import SemanticVoxelMap
 from semfuse_cli.pipeline.config import ProcessConfig
-from semfuse_cli.pipeline.frame_gate import FrameGate
+from semfuse_cli.pipeline.frame_gate import FrameGate, FrameHold
 from semfuse_cli.pipeline.mcap_stream import McapStream
 from semfuse_cli.pipeline.perception import Perception
 from semfuse_cli.pipeline.timing import StageTimer
-from semfuse_cli.sync import SyncedScan
+from semfuse_cli.sync import SyncedScan, SyncedView
 from semfuse_cli.taxonomy import Taxonomy
 
 F32 = NDArray[np.float32]
@@ -136,6 +136,9 @@ class ScanStage:
         self.timer = timer
         self.counts = ScanCounts()
         self.gate = FrameGate(config.models.image_rate_hz)
+        self.hold: FrameHold[SyncedView] = FrameHold(
+            config.models.image_rate_hz, config.models.hold_frames
+        )
         # False while a scan's map update is cut by an error: that map is not written.
         self.map_intact = True
         # The clouds are written once and not read again in the run (see io.page_cache).
@@ -194,22 +197,35 @@ class ScanStage:
             )
 
     def _gated(self, synced: SyncedScan) -> SyncedScan:
-        """``synced`` without the RGB frames the frame budget does not take."""
-        rgb = synced.rgb
-        first = rgb is not None and not self.gate.admit(rgb.frame_id, rgb.stamp_ns)
-        others = tuple(
-            dataclasses.replace(v, image=None, depth=None)
-            if v.kind == "rgb"
-            and v.image is not None
-            and not self.gate.admit(v.image.frame_id, v.image.stamp_ns)
-            else v
-            for v in synced.others
-        )
-        if not first and all(a is b for a, b in zip(others, synced.others, strict=True)):
+        """``synced`` with each RGB frame the frame budget does not take replaced by the
+        camera's last taken one, or left out (:mod:`semfuse_cli.pipeline.frame_gate`)."""
+        scan_ns, rgb = synced.scan.stamp_ns, synced.rgb
+        if rgb is not None and self.gate.admit(rgb.frame_id, rgb.stamp_ns):
+            view = SyncedView(rgb.frame_id, "rgb", rgb, synced.depth, None, synced.dt_depth_ns)
+            self.hold.keep(rgb.frame_id, rgb.stamp_ns, view)
+        elif rgb is not None:
+            held = self.hold.get(rgb.frame_id, scan_ns) or SyncedView(rgb.frame_id, "rgb")
+            dt = held.image.stamp_ns - scan_ns if held.image is not None else None
+            synced = dataclasses.replace(
+                synced, rgb=held.image, depth=held.depth, dt_rgb_ns=dt, dt_depth_ns=held.dt_depth_ns
+            )
+        others = tuple(self._gated_view(v, scan_ns) for v in synced.others)
+        if all(a is b for a, b in zip(others, synced.others, strict=True)):
             return synced
-        if first:
-            synced = dataclasses.replace(synced, rgb=None, depth=None, dt_rgb_ns=None)
         return dataclasses.replace(synced, others=others)
+
+    def _gated_view(self, view: SyncedView, scan_ns: int) -> SyncedView:
+        """``view`` (another camera's frames), its last taken frame, or it without frames."""
+        image = view.image
+        if view.kind != "rgb" or image is None:
+            return view
+        if self.gate.admit(image.frame_id, image.stamp_ns):
+            self.hold.keep(image.frame_id, image.stamp_ns, view)
+            return view
+        held = self.hold.get(image.frame_id, scan_ns)
+        if held is None or held.image is None:
+            return dataclasses.replace(view, image=None, depth=None)
+        return dataclasses.replace(held, dt_ns=held.image.stamp_ns - scan_ns)
 
     def _more_observations(
         self, synced: SyncedScan, fuser: CloudFuser

@@ -11,7 +11,7 @@ from pipeline_testdata import SAMPLE, standin_config
 from semfuse_cli.cli import main
 from semfuse_cli.errors import ConfigError
 from semfuse_cli.pipeline.config import ModelsConfig
-from semfuse_cli.pipeline.frame_gate import FrameGate
+from semfuse_cli.pipeline.frame_gate import FrameGate, FrameHold
 
 MS = 1_000_000
 
@@ -31,11 +31,27 @@ def test_a_bad_rate_is_refused(rate: object) -> None:
         ModelsConfig(image_rate_hz=rate)  # type: ignore[arg-type]
 
 
+def test_a_scan_whose_frame_is_left_out_gets_the_last_one_taken_while_it_is_fresh() -> None:
+    hold: FrameHold[str] = FrameHold(10.0)  # two periods: 200 ms
+    assert hold.get("a", 0) is None  # nothing taken yet
+    hold.keep("a", 100 * MS, "frame at 100 ms")
+    assert hold.get("a", 250 * MS) == "frame at 100 ms"
+    assert hold.get("a", 301 * MS) is None  # too old
+    assert hold.get("b", 150 * MS) is None  # each camera on its own
+    assert hold.used == {"a": 1}
+    off: FrameHold[str] = FrameHold(10.0, hold=False)
+    off.keep("a", 100 * MS, "frame")
+    assert off.get("a", 100 * MS) is None
+    assert FrameHold(None).max_age_ns == 0
+
+
 @pytest.mark.slow
+@pytest.mark.parametrize("hold", [True, False])
 def test_a_run_within_a_budget_fuses_fewer_frames(
-    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+    tmp_path: Path, capsys: pytest.CaptureFixture[str], hold: bool
 ) -> None:
-    config = standin_config(tmp_path / "cfg", models={"adaptation_scans": 0, "image_rate_hz": 2.5})
+    models = {"adaptation_scans": 0, "image_rate_hz": 2.5, "hold_frames": hold}
+    config = standin_config(tmp_path / "cfg", models=models)
     run = tmp_path / "run"
     with pytest.raises(SystemExit) as done:
         main(["process", str(SAMPLE), "-o", str(run), "-c", str(config), "-q", "--end", "2"])
@@ -44,8 +60,12 @@ def test_a_run_within_a_budget_fuses_fewer_frames(
     camera = report["cameras"]["camera"]
     scans = report["counts"]["scans"]
     assert scans >= 15
-    # 2 s at 2.5 frames/s: 5 frames through the models in each path, the others skipped.
-    assert camera["cloud"]["scans_with_frame"] == 5
+    # 2 s at 2.5 frames/s: 5 frames through the models in each path, the others skipped;
+    # held, the scans between them are fused with the last frame taken (at most 0.8 s old).
+    assert camera["timing_ms"]["rgb_segmentation"]["count"] == 5
     assert camera["cloud"]["frames_over_budget"] == scans - 5
+    held = camera["cloud"]["scans_with_held_frame"]
+    assert held == (scans - 5 if hold else 0)
+    assert camera["cloud"]["scans_with_frame"] == 5 + held
     assert camera["image_path"]["frames"] == 5 and camera["image_path"]["frames_over_budget"] > 0
     assert report["counts"]["scans_with_rgb"] == scans  # matched, then left out by the budget
