@@ -16,9 +16,9 @@ from __future__ import annotations
 
 import contextlib
 import os
+import queue
 import sys
 import tempfile
-import threading
 from collections.abc import Iterator, Mapping, Sequence
 from pathlib import Path
 from typing import Any
@@ -64,7 +64,9 @@ class LiteRtSession:
     """One loaded ``.tflite`` graph: its inputs, outputs and a ``run`` on named arrays.
 
     ``outputs`` names the tensors to read (by their name in the flatbuffer); empty keeps the
-    graph's own outputs. ``providers`` is ``("LiteRT-XNNPACK",)``: LiteRT's CPU delegate.
+    graph's own outputs. ``copies``: interpreters kept, so that many ``run`` calls proceed
+    at once (LiteRT releases the GIL while one runs). ``providers`` is
+    ``("LiteRT-XNNPACK",)``: LiteRT's CPU delegate.
     """
 
     def __init__(
@@ -72,6 +74,7 @@ class LiteRtSession:
         path: Path,
         config: RuntimeConfig | None = None,
         outputs: Sequence[str] = (),
+        copies: int = 1,
     ) -> None:
         interpreter_class = _interpreter_class()
         config = config or RuntimeConfig()
@@ -83,10 +86,15 @@ class LiteRtSession:
         if outputs:
             content = with_outputs(content, outputs, self.path)
         threads = config.intra_op_num_threads or None
+        # An interpreter holds one set of tensors: ``copies`` of them let that many calls
+        # (the tiles of one frame, a rig's cameras) run at once; more calls wait for one.
+        self._free: queue.SimpleQueue[Any] = queue.SimpleQueue()
         try:
             with _native_stderr_captured() as said:
-                self._interpreter = interpreter_class(model_content=content, num_threads=threads)
-                self._interpreter.allocate_tensors()
+                for _ in range(max(1, copies)):
+                    interpreter = interpreter_class(model_content=content, num_threads=threads)
+                    interpreter.allocate_tensors()
+                    self._free.put(interpreter)
         except Exception as err:  # LiteRT raises ValueError/RuntimeError with its own text
             detail = " ".join(said).replace("\n", " ")
             raise InferenceError(
@@ -94,9 +102,8 @@ class LiteRtSession:
                 "complete .tflite model."
             ) from err
         self.providers: tuple[str, ...] = ("LiteRT-XNNPACK",)
-        self._lock = threading.Lock()
-        self._inputs = self._interpreter.get_input_details()
-        self._outputs = self._interpreter.get_output_details()
+        self._inputs = interpreter.get_input_details()
+        self._outputs = interpreter.get_output_details()
         self.inputs = tuple(_tensor_info(d, dequantized=False) for d in self._inputs)
         self.outputs = tuple(_tensor_info(d, dequantized=True) for d in self._outputs)
 
@@ -115,13 +122,12 @@ class LiteRtSession:
             InferenceError: LiteRT rejected the inputs.
         """
         by_name = {d["name"]: d for d in self._inputs}
-        # An interpreter holds one set of tensors: the run's two paths (and a rig's several
-        # cameras) take turns, as onnxruntime sessions need not.
-        with self._lock:
+        interpreter = self._free.get()
+        try:
             try:
                 for name, value in feeds.items():
-                    self._interpreter.set_tensor(by_name[name]["index"], value)
-                self._interpreter.invoke()
+                    interpreter.set_tensor(by_name[name]["index"], value)
+                interpreter.invoke()
             except Exception as err:  # LiteRT raises ValueError with its own text
                 shapes = ", ".join(f"{k} {v.shape} {v.dtype}" for k, v in feeds.items())
                 expected = ", ".join(f"{i.name} {i.shape} {i.dtype}" for i in self.inputs)
@@ -130,9 +136,11 @@ class LiteRtSession:
                     f"{expected}): {err}"
                 ) from err
             return {
-                d["name"]: _dequantized(self._interpreter.get_tensor(d["index"]), d)
+                d["name"]: _dequantized(interpreter.get_tensor(d["index"]), d)
                 for d in self._outputs
             }
+        finally:
+            self._free.put(interpreter)
 
 
 @contextlib.contextmanager

@@ -46,7 +46,7 @@ from semfuse_cli.models.preprocess import prepare_image
 from semfuse_cli.models.registry import describe_failure, is_user_decoder, resolve_decoder
 from semfuse_cli.models.reliability import Reliability
 from semfuse_cli.models.runtime import OnnxSession, RuntimeConfig, Session, TensorInfo
-from semfuse_cli.models.tiling import TileBoxes, tiled_boxes, tiled_scores
+from semfuse_cli.models.tiling import TileBoxes, TileMap, tiled_boxes, tiled_scores
 from semfuse_cli.taxonomy import Taxonomy, load_taxonomy
 
 _LAYOUT_AXES = {"nchw": (1, 2, 3), "nhwc": (3, 1, 2)}  # axis of channels, height, width
@@ -87,6 +87,9 @@ class _Model:
             class_agnostic_nms=post.class_agnostic_nms,
             manifest_path=manifest.path,
         )
+        # How ``resize: tile`` runs its tiles: one after the other, or an executor's ``map``
+        # (a run's tile threads, see pipeline.perception).
+        self.tile_map: TileMap = map
 
     @property
     def name(self) -> str:
@@ -168,7 +171,7 @@ class SegmentationModel(_Model):
         """Fused class probabilities at the image's resolution (resize/letterbox undone, or
         the tiles of ``resize: tile`` merged)."""
         if self.spec.resize == "tile":
-            return tiled_scores(image, self.spec, self._predict_whole)
+            return tiled_scores(image, self.spec, self._predict_whole, self.tile_map)
         return self._predict_whole(image)
 
     def _predict_whole(self, image: ImageFrame) -> NDArray[np.float32]:
@@ -198,7 +201,7 @@ class DetectionModel(_Model):
         (resize/letterbox undone, or the tiles of ``resize: tile`` merged)."""
         if self.spec.resize == "tile":
             # One object in two tiles' overlap is found twice: the NMS merges the two.
-            raw = tiled_boxes(image, self.spec, self._tile_boxes)
+            raw = tiled_boxes(image, self.spec, self._tile_boxes, self.tile_map)
             boxes, fused, scores = self._kept(*raw, suppress=True)
         else:
             prepared = prepare_image(image, self.spec)
@@ -404,7 +407,9 @@ def open_session(manifest: ModelManifest, runtime: RuntimeConfig | None = None) 
     if manifest.runtime == "litert":
         from semfuse_cli.models._litert import LiteRtSession
 
-        return LiteRtSession(manifest.onnx_path, runtime, manifest.outputs)
+        # A tiled model runs its tiles side by side (see models.tiling).
+        tiled = manifest.role != "lidar_segmentation" and manifest.image_input.resize == "tile"
+        return LiteRtSession(manifest.onnx_path, runtime, manifest.outputs, 2 if tiled else 1)
     return OnnxSession(manifest.onnx_path, runtime)
 
 

@@ -18,8 +18,9 @@ from __future__ import annotations
 
 import dataclasses
 import math
-from collections.abc import Callable, Iterator
+from collections.abc import Callable, Iterable, Iterator
 from dataclasses import dataclass
+from typing import Any
 
 import cv2
 import numpy as np
@@ -31,6 +32,9 @@ from semfuse_cli.models.manifest import ImageInputSpec
 #: A detector's raw result on one tile: boxes ``(M, 4)`` in tile pixels, model class ids
 #: ``(M,)`` and scores ``(M,)``.
 TileBoxes = tuple[NDArray[np.float32], NDArray[np.int64], NDArray[np.float32]]
+
+#: Runs a function over the tiles, results in tile order: ``map``, or an executor's ``map``.
+TileMap = Callable[..., Iterable[Any]]
 
 
 def tile_offsets(width: int, tile: int) -> list[int]:
@@ -78,17 +82,19 @@ def tiled_scores(
     image: ImageFrame,
     spec: ImageInputSpec,
     tile_scores: Callable[[ImageFrame], NDArray[np.float32]],
+    mapper: TileMap = map,
 ) -> NDArray[np.float32]:
     """``(H, W, C)`` scores of ``image`` from ``tile_scores`` (a tile frame of the input size
-    -> its ``(h_in, w_in, C)`` scores), averaged where tiles overlap."""
+    -> its ``(h_in, w_in, C)`` scores), averaged where tiles overlap; ``mapper`` runs
+    ``tile_scores`` over the tiles (in order: an executor's ``map`` runs them at once)."""
     pixels = np.asarray(image.pixels)
     height, width = pixels.shape[:2]
     layout = TileLayout.of(pixels, spec)
     scaled_w = layout.scaled.shape[1]
     canvas: NDArray[np.float32] | None = None
     weight = np.zeros(scaled_w, np.float32)
-    for x0, tile in layout.tiles(image, spec.width):
-        scores = tile_scores(tile)
+    tiles = list(layout.tiles(image, spec.width))
+    for (x0, _), scores in zip(tiles, mapper(tile_scores, [t for _, t in tiles]), strict=True):
         if canvas is None:
             canvas = np.zeros((spec.height, scaled_w, scores.shape[2]), np.float32)
         canvas[:, x0 : x0 + spec.width] += scores
@@ -103,15 +109,18 @@ def tiled_boxes(
     image: ImageFrame,
     spec: ImageInputSpec,
     tile_boxes: Callable[[ImageFrame], TileBoxes],
+    mapper: TileMap = map,
 ) -> TileBoxes:
     """Every tile's boxes from ``tile_boxes`` (a tile frame of the input size -> its raw
-    boxes), in frame pixels and clipped to the frame; not yet merged across tiles."""
+    boxes), in frame pixels and clipped to the frame; not yet merged across tiles;
+    ``mapper`` as in :func:`tiled_scores`."""
     pixels = np.asarray(image.pixels)
     height, width = pixels.shape[:2]
     layout = TileLayout.of(pixels, spec)
     boxes, ids, scores = [], [], []
-    for x0, tile in layout.tiles(image, spec.width):
-        tile_b, tile_ids, tile_scores = tile_boxes(tile)
+    tiles = list(layout.tiles(image, spec.width))
+    results = mapper(tile_boxes, [t for _, t in tiles])
+    for (x0, _), (tile_b, tile_ids, tile_scores) in zip(tiles, results, strict=True):
         boxes.append(tile_b + np.array([x0, 0, x0, 0], np.float32))
         ids.append(tile_ids)
         scores.append(tile_scores)

@@ -14,8 +14,11 @@ is segmented once more, not wrong).
 
 from __future__ import annotations
 
+import dataclasses
 import threading
 from typing import Generic, TypeVar
+
+from semfuse_cli.sync import SyncedScan, SyncedView
 
 T = TypeVar("T")
 
@@ -64,3 +67,43 @@ class FrameHold(Generic[T]):
             return None
         self.used[camera] = self.used.get(camera, 0) + 1
         return kept[1]
+
+
+class FrameBudget:
+    """The cloud path's budget: each scan's RGB frames through the gate, the frames it
+    does not take replaced by their camera's held frame (or left out)."""
+
+    def __init__(self, rate_hz: float | None, hold: bool = True) -> None:
+        self.gate = FrameGate(rate_hz)
+        self.hold: FrameHold[SyncedView] = FrameHold(rate_hz, hold)
+
+    def apply(self, synced: SyncedScan) -> SyncedScan:
+        """``synced`` with each RGB frame the frame budget does not take replaced by the
+        camera's last taken one, or left out (:mod:`semfuse_cli.pipeline.frame_gate`)."""
+        scan_ns, rgb = synced.scan.stamp_ns, synced.rgb
+        if rgb is not None and self.gate.admit(rgb.frame_id, rgb.stamp_ns):
+            view = SyncedView(rgb.frame_id, "rgb", rgb, synced.depth, None, synced.dt_depth_ns)
+            self.hold.keep(rgb.frame_id, rgb.stamp_ns, view)
+        elif rgb is not None:
+            held = self.hold.get(rgb.frame_id, scan_ns) or SyncedView(rgb.frame_id, "rgb")
+            dt = held.image.stamp_ns - scan_ns if held.image is not None else None
+            synced = dataclasses.replace(
+                synced, rgb=held.image, depth=held.depth, dt_rgb_ns=dt, dt_depth_ns=held.dt_depth_ns
+            )
+        others = tuple(self._view(v, scan_ns) for v in synced.others)
+        if all(a is b for a, b in zip(others, synced.others, strict=True)):
+            return synced
+        return dataclasses.replace(synced, others=others)
+
+    def _view(self, view: SyncedView, scan_ns: int) -> SyncedView:
+        """``view`` (another camera's frames), its last taken frame, or it without frames."""
+        image = view.image
+        if view.kind != "rgb" or image is None:
+            return view
+        if self.gate.admit(image.frame_id, image.stamp_ns):
+            self.hold.keep(image.frame_id, image.stamp_ns, view)
+            return view
+        held = self.hold.get(image.frame_id, scan_ns)
+        if held is None or held.image is None:
+            return dataclasses.replace(view, image=None, depth=None)
+        return dataclasses.replace(held, dt_ns=held.image.stamp_ns - scan_ns)

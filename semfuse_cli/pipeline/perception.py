@@ -14,10 +14,12 @@ Example::
 
 from __future__ import annotations
 
+import functools
 import threading
 from collections import OrderedDict
-from collections.abc import Callable, Collection, Mapping
-from contextlib import AbstractContextManager, nullcontext
+from collections.abc import Callable, Collection, Iterable, Mapping
+from concurrent.futures import Executor, ThreadPoolExecutor
+from contextlib import AbstractContextManager, ExitStack, nullcontext
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, TypeVar
@@ -33,7 +35,7 @@ from semfuse_cli.models.lidar_input import ChannelStatistics, backprojection
 from semfuse_cli.models.model import DetectionModel, LidarSegmentationModel, SegmentationModel
 from semfuse_cli.pipeline.config import BUNDLED, ModelsConfig
 from semfuse_cli.pipeline.errors import PipelineError
-from semfuse_cli.pipeline.timing import StageTimer
+from semfuse_cli.pipeline.timing import StageTimer, helper_map
 from semfuse_cli.taxonomy import Taxonomy
 
 T = TypeVar("T")
@@ -149,6 +151,8 @@ class Perception:
         names: the manifest path of each loaded role (for the run report).
         camera_timers: per camera frame id, a timer of that camera's model calls (set by a
             run with several cameras).
+        pool: threads that run a scan's image models beside the LiDAR model
+            (:meth:`prefetch`), or None: each runs when first asked for.
     """
 
     rgb_seg: SegmentationModel | None = None
@@ -160,7 +164,30 @@ class Perception:
     names: dict[str, str] = field(default_factory=dict)
     timer: StageTimer = field(default_factory=StageTimer)
     camera_timers: dict[str, StageTimer] = field(default_factory=dict)  # by camera frame
+    pool: Executor | None = None
     _cache: _Cache = field(default_factory=_Cache)
+
+    def run_in_parallel(self, threads: ExitStack) -> None:
+        """Give the image models threads, closed with ``threads``: two for :meth:`prefetch`,
+        two that run a tiled model's tiles side by side."""
+        self.pool = threads.enter_context(ThreadPoolExecutor(2, thread_name_prefix="models"))
+        tiles = threads.enter_context(ThreadPoolExecutor(2, thread_name_prefix="tiles"))
+        for model in (self.rgb_seg, self.rgb_det, self.thermal_det):
+            if model is not None:
+                model.tile_map = functools.partial(helper_map, tiles)
+
+    def prefetch(self, rgb: Iterable[ImageFrame], thermal: Iterable[ImageFrame]) -> None:
+        """Start the image models of these frames on :attr:`pool`; the calls for them that
+        follow take the results from the cache (or wait for them there). Their models then
+        run side by side with the LiDAR model and each other, not one after the other on
+        the cloud path's thread; an error is raised by the call that asks for the result."""
+        if self.pool is None:
+            return
+        for frame in rgb:
+            self.pool.submit(self.rgb_scores, frame)
+            self.pool.submit(self.rgb_detections, frame)
+        for frame in thermal:
+            self.pool.submit(self.thermal_detections, frame)
 
     def adapt(self, stats: ChannelStatistics) -> None:
         """Normalize the LiDAR model's ``adapt_channels`` with the statistics of this log

@@ -272,6 +272,8 @@ class _Run(RunEnd):
         start, end = self._window()
         available = {k for k in ("lidar", "rgb", "thermal") if getattr(selection, k)}
         perception, model_notes = load_perception(cfg.models, self.taxonomy, available, self.timer)
+        if self.options.parallel:
+            perception.run_in_parallel(handles)
         self.notes.extend(model_notes)
         ctx, scalers, reductions, bounds = self._context(selection, perception, start, end)
         if ctx.skipped_cameras:

@@ -42,9 +42,9 @@ def camera_report(
         frame = model.first.frame_id if model is not None else None
         entry: dict[str, Any] = {**cam.as_dict(), "frame_id": frame}
         entry["cloud"] = dict(scan_counts.get(cam.name, {}))
-        if scans is not None and scans.gate.period_ns:
-            entry["cloud"]["frames_over_budget"] = scans.gate.skipped.get(frame or "", 0)
-            entry["cloud"]["scans_with_held_frame"] = scans.hold.used.get(frame or "", 0)
+        if scans is not None and scans.budget.gate.period_ns:
+            entry["cloud"]["frames_over_budget"] = scans.budget.gate.skipped.get(frame or "", 0)
+            entry["cloud"]["scans_with_held_frame"] = scans.budget.hold.used.get(frame or "", 0)
         stage = images.get(cam.name)
         if stage is not None:
             entry["image_path"] = dataclasses.asdict(stage.counts)

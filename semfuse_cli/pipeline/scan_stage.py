@@ -43,11 +43,11 @@ from semfuse_cli.geometry import CameraModel, MotionChain, Trajectory, point_ran
 from semfuse_cli.geometry.calibration import CameraModels
 from semfuse_cli.mapping import SemanticVoxelMap
 from semfuse_cli.pipeline.config import ProcessConfig
-from semfuse_cli.pipeline.frame_gate import FrameGate, FrameHold
+from semfuse_cli.pipeline.frame_gate import FrameBudget
 from semfuse_cli.pipeline.mcap_stream import McapStream
 from semfuse_cli.pipeline.perception import Perception
 from semfuse_cli.pipeline.timing import StageTimer
-from semfuse_cli.sync import SyncedScan, SyncedView
+from semfuse_cli.sync import SyncedScan
 from semfuse_cli.taxonomy import Taxonomy
 
 F32 = NDArray[np.float32]
@@ -135,10 +135,7 @@ class ScanStage:
         self.voxel_map = voxel_map
         self.timer = timer
         self.counts = ScanCounts()
-        self.gate = FrameGate(config.models.image_rate_hz)
-        self.hold: FrameHold[SyncedView] = FrameHold(
-            config.models.image_rate_hz, config.models.hold_frames
-        )
+        self.budget = FrameBudget(config.models.image_rate_hz, config.models.hold_frames)
         # False while a scan's map update is cut by an error: that map is not written.
         self.map_intact = True
         # The clouds are written once and not read again in the run (see io.page_cache).
@@ -174,7 +171,6 @@ class ScanStage:
     ) -> tuple[FusedCloud, FusedCloud | None]:
         """The fused cloud and, when the ``image`` source is kept, the image-only cloud."""
         p = self.perception
-        synced = self._gated(synced)
         more = self._more_observations(synced, fuser)
         rgb = synced.rgb if "rgb" in fuser.cameras else None
         thermal = synced.thermal if "thermal" in fuser.cameras else None
@@ -196,36 +192,17 @@ class ScanStage:
                 synced.scan, lidar, rgb_obs, thermal_obs, more=more, image_only=image_only
             )
 
-    def _gated(self, synced: SyncedScan) -> SyncedScan:
-        """``synced`` with each RGB frame the frame budget does not take replaced by the
-        camera's last taken one, or left out (:mod:`semfuse_cli.pipeline.frame_gate`)."""
-        scan_ns, rgb = synced.scan.stamp_ns, synced.rgb
-        if rgb is not None and self.gate.admit(rgb.frame_id, rgb.stamp_ns):
-            view = SyncedView(rgb.frame_id, "rgb", rgb, synced.depth, None, synced.dt_depth_ns)
-            self.hold.keep(rgb.frame_id, rgb.stamp_ns, view)
-        elif rgb is not None:
-            held = self.hold.get(rgb.frame_id, scan_ns) or SyncedView(rgb.frame_id, "rgb")
-            dt = held.image.stamp_ns - scan_ns if held.image is not None else None
-            synced = dataclasses.replace(
-                synced, rgb=held.image, depth=held.depth, dt_rgb_ns=dt, dt_depth_ns=held.dt_depth_ns
-            )
-        others = tuple(self._gated_view(v, scan_ns) for v in synced.others)
-        if all(a is b for a, b in zip(others, synced.others, strict=True)):
-            return synced
-        return dataclasses.replace(synced, others=others)
-
-    def _gated_view(self, view: SyncedView, scan_ns: int) -> SyncedView:
-        """``view`` (another camera's frames), its last taken frame, or it without frames."""
-        image = view.image
-        if view.kind != "rgb" or image is None:
-            return view
-        if self.gate.admit(image.frame_id, image.stamp_ns):
-            self.hold.keep(image.frame_id, image.stamp_ns, view)
-            return view
-        held = self.hold.get(image.frame_id, scan_ns)
-        if held is None or held.image is None:
-            return dataclasses.replace(view, image=None, depth=None)
-        return dataclasses.replace(held, dt_ns=held.image.stamp_ns - scan_ns)
+    def _prefetch(self, synced: SyncedScan, fuser: CloudFuser) -> None:
+        """Start the image models of the frames :meth:`_fuse` will ask for."""
+        rgb, thermal = [], []
+        if synced.rgb is not None and "rgb" in fuser.cameras:
+            rgb.append(synced.rgb)
+        if synced.thermal is not None and "thermal" in fuser.cameras:
+            thermal.append(synced.thermal)
+        for view in synced.others:
+            if view.image is not None and f"{view.kind}@{view.camera}" in fuser.cameras:
+                (rgb if view.kind == "rgb" else thermal).append(view.image)
+        self.perception.prefetch(rgb, thermal)
 
     def _more_observations(
         self, synced: SyncedScan, fuser: CloudFuser
@@ -303,6 +280,11 @@ class ScanStage:
         missing returns), so the labeled scan's points are its valid ones.
         """
         keep = np.flatnonzero(synced.scan.valid)
+        # 0. The camera frames the frame budget takes; their image models start beside the
+        #    LiDAR model.
+        if self.fuser is not None:
+            synced = self.budget.apply(synced)
+            self._prefetch(synced, self.fuser)
         # 1. LiDAR segmentation of the range image, adapted normalization (and raw).
         lidar, raw, has_lidar_model = self._lidar(synced.scan, keep)
         # 2. The valid returns only; the driver's other fields are not used after this.

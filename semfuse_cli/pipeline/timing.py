@@ -12,13 +12,41 @@ from __future__ import annotations
 
 import os
 import resource
+import threading
 import time
-from collections.abc import Iterator
+from collections.abc import Callable, Iterable, Iterator
+from concurrent.futures import Executor
 from contextlib import contextmanager
 from dataclasses import dataclass, field
-from typing import Any
+from typing import Any, TypeVar
 
 import numpy as np
+
+T = TypeVar("T")
+R = TypeVar("R")
+
+
+_HELPED = threading.local()
+
+
+def thread_cpu_s() -> float:
+    """CPU seconds of the calling thread, plus those its :func:`helper_map` calls spent on
+    other threads."""
+    return time.thread_time() + getattr(_HELPED, "cpu_s", 0.0)
+
+
+def helper_map(executor: Executor, fn: Callable[[T], R], items: Iterable[T]) -> list[R]:
+    """``[fn(x) for x in items]`` run on ``executor``'s threads, their CPU time counted as
+    the calling thread's (:func:`thread_cpu_s`), so a stage that hands work out is timed
+    whole."""
+
+    def timed(item: T) -> tuple[R, float]:
+        c0 = time.thread_time()
+        return fn(item), time.thread_time() - c0
+
+    results = list(executor.map(timed, items))
+    _HELPED.cpu_s = getattr(_HELPED, "cpu_s", 0.0) + sum(cpu for _, cpu in results)
+    return [value for value, _ in results]
 
 
 @dataclass(slots=True)
@@ -36,12 +64,13 @@ class StageTimer:
 
     @contextmanager
     def stage(self, name: str) -> Iterator[None]:
-        """Time the block as one call of ``name``."""
-        t0, c0 = time.perf_counter(), time.thread_time()
+        """Time the block as one call of ``name`` (its CPU: this thread's, and that of the
+        work it handed to helper threads, :func:`helper_map`)."""
+        t0, c0 = time.perf_counter(), thread_cpu_s()
         try:
             yield
         finally:
-            self.add(name, (time.perf_counter() - t0) * 1e3, (time.thread_time() - c0) * 1e3)
+            self.add(name, (time.perf_counter() - t0) * 1e3, (thread_cpu_s() - c0) * 1e3)
 
     def add(self, name: str, ms: float, cpu_ms: float | None = None) -> None:
         """Record one call of ``name`` that took ``ms`` milliseconds (``cpu_ms`` of CPU)."""

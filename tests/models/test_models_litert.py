@@ -4,6 +4,7 @@ manifest, intermediate outputs, dequantization and the error paths."""
 from __future__ import annotations
 
 import sys
+from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
 
 import cv2
@@ -93,3 +94,25 @@ def test_real_segmentation_agrees_with_the_cityscapes_reference(
     fused = segmenter.predict(frame).argmax(-1)
     lut = np.asarray(load_taxonomy().label_map("cityscapes").lut)
     assert float(np.mean(fused == lut[reference.astype(np.intp)])) >= 0.90
+
+
+def test_copies_of_the_interpreter_run_at_once_with_the_same_results() -> None:
+    one = LiteRtSession(REAL_SEG / "model.tflite", outputs=[LOGITS])
+    two = LiteRtSession(REAL_SEG / "model.tflite", outputs=[LOGITS], copies=2)
+    rng = np.random.default_rng(0)
+    images = [rng.integers(0, 256, (1, 513, 513, 3), dtype=np.uint8) for _ in range(4)]
+    name = one.inputs[0].name
+    expected = [one.run({name: x})[LOGITS] for x in images]
+    # Four threads on two interpreters: each call waits for a free one, none shares one.
+    with ThreadPoolExecutor(4) as pool:
+        got = list(pool.map(lambda x: two.run({name: x})[LOGITS], images))
+    for a, b in zip(got, expected, strict=True):
+        np.testing.assert_array_equal(a, b)
+
+
+def test_a_tiled_litert_model_keeps_two_interpreters_for_its_tiles(
+    segmenter: SegmentationModel,
+) -> None:
+    assert segmenter.spec.resize == "tile"
+    assert isinstance(segmenter.session, LiteRtSession)
+    assert segmenter.session._free.qsize() == 2

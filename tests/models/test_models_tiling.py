@@ -3,6 +3,7 @@ overlapping tiles."""
 
 from __future__ import annotations
 
+from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
 
 import numpy as np
@@ -54,6 +55,17 @@ def test_tiled_scores_follow_the_frame_where_a_letterbox_blurs_it(tmp_path: Path
     # the letterbox sees the frame at 8 x 2 pixels: the edge spreads over 4 image pixels
     boxed = load_segmentation_model(_segmenter(tmp_path / "l", "letterbox")).predict(frame)
     assert np.abs(boxed[..., person] - tiled[..., person]).max() > 0.2
+
+
+def test_tiles_run_on_threads_give_what_they_give_one_after_the_other(tmp_path: Path) -> None:
+    pixels = np.random.default_rng(1).integers(0, 256, (16, 64, 3), dtype=np.uint8)
+    frame = ImageFrame(0, "camera", pixels, "rgb8", "rgb8")
+    model = load_segmentation_model(_segmenter(tmp_path / "t", "tile"))
+    alone = model.predict(frame)
+    with ThreadPoolExecutor(2) as tiles:
+        model.tile_map = tiles.map
+        threaded = model.predict(frame)
+    np.testing.assert_array_equal(threaded, alone)
 
 
 def _detector(folder: Path, resize: str) -> Path:
