@@ -25,6 +25,7 @@ from dataclasses import dataclass, field
 import numpy as np
 from numpy.typing import NDArray
 
+from semfuse_cli._arrays import I64
 from semfuse_cli.evaluation.confusion import confusion_matrix, iou_from_counts
 from semfuse_cli.evaluation.tables import table_ii
 from semfuse_cli.frames import LidarScan
@@ -36,8 +37,6 @@ from semfuse_cli.fusion.records import CameraObservation, ImageObservation
 from semfuse_cli.fusion.warp import Correspondence, PixelWarper, clean_depth, relative_pose
 from semfuse_cli.geometry import CameraModel
 from semfuse_cli.taxonomy import Taxonomy
-
-I64 = NDArray[np.int64]
 
 
 @dataclass(frozen=True, slots=True, eq=False)

@@ -33,7 +33,8 @@ import numba
 import numpy as np
 from numpy.typing import NDArray
 
-F32 = NDArray[np.float32]
+from semfuse_cli._arrays import F32
+
 T = TypeVar("T", bound=Callable[..., Any])
 
 

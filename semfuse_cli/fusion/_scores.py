@@ -18,9 +18,9 @@ import cv2
 import numpy as np
 from numpy.typing import NDArray
 
+from semfuse_cli._arrays import F32
 from semfuse_cli._opencv import maximum
 
-F32 = NDArray[np.float32]
 # p log p is evaluated as p log(p + tiny), so p = 0 contributes exactly 0.
 _TINY = 1e-30
 #: Rows per chunk of :func:`labels_and_entropy` (15 planes of 16k floats: ~1 MB, in L2).

@@ -28,7 +28,7 @@ from typing import Protocol
 import numpy as np
 from numpy.typing import NDArray
 
-F64 = NDArray[np.float64]
+from semfuse_cli._arrays import F64
 
 
 class ClusterSettings(Protocol):

@@ -27,6 +27,7 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
+from semfuse_cli._arrays import F32, F64
 from semfuse_cli.frames import Detections
 from semfuse_cli.fusion._kernels import fuse_pixels
 from semfuse_cli.fusion.config import ImageFusionConfig
@@ -48,9 +49,6 @@ from semfuse_cli.fusion.warp import (
 from semfuse_cli.geometry import CameraModel, MotionChain, TfTree, Trajectory
 from semfuse_cli.sync import SyncedImage
 from semfuse_cli.taxonomy import Taxonomy
-
-F32 = NDArray[np.float32]
-F64 = NDArray[np.float64]
 
 
 def class_alpha(taxonomy: Taxonomy, overrides: dict[str, float] | None = None) -> F32:

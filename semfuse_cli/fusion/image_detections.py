@@ -27,14 +27,13 @@ import cv2
 import numpy as np
 from numpy.typing import NDArray
 
+from semfuse_cli._arrays import F32, F64
 from semfuse_cli.fusion.config import ImageFusionConfig
 from semfuse_cli.fusion.detections import Boxes, box_weights, compact_votes, grid_weights
 from semfuse_cli.fusion.foreground import cluster_ranges, foreground_limits, in_ranges
 from semfuse_cli.fusion.warp import RayProjector
 from semfuse_cli.geometry import CameraModel
 
-F32 = NDArray[np.float32]
-F64 = NDArray[np.float64]
 Index = NDArray[np.intp]
 Pairs = tuple[Index, Index, F64]
 

@@ -33,13 +33,12 @@ import cv2
 import numpy as np
 from numpy.typing import NDArray
 
+from semfuse_cli._arrays import F32, F64
 from semfuse_cli.fusion._kernels import OUTSIDE, match_depths
 from semfuse_cli.fusion.errors import FusionInputError
 from semfuse_cli.fusion.visibility import border_rays
 from semfuse_cli.geometry import CameraModel, invert_transform
 
-F32 = NDArray[np.float32]
-F64 = NDArray[np.float64]
 Mask = NDArray[np.bool_]
 # Depth given to pixels without depth when they are warped "at infinity".
 _FAR_M = 1.0e6

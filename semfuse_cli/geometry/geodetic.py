@@ -14,11 +14,11 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-from numpy.typing import ArrayLike, NDArray
+from numpy.typing import ArrayLike
 
+from semfuse_cli._arrays import F64
 from semfuse_cli.geometry.errors import GeometryError
 
-F64 = NDArray[np.float64]
 #: WGS84 semi-major axis (m) and flattening.
 WGS84_A = 6378137.0
 WGS84_F = 1.0 / 298.257223563

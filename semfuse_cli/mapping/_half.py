@@ -14,12 +14,9 @@ from __future__ import annotations
 
 import cv2
 import numpy as np
-from numpy.typing import NDArray
 
+from semfuse_cli._arrays import F16, F32
 from semfuse_cli._opencv import takes_number
-
-F32 = NDArray[np.float32]
-F16 = NDArray[np.float16]
 
 _ABS = np.uint32(0x7FFF_FFFF)
 #: float32 bits below this (magnitude under 2^-14) become subnormal (or zero) halves.

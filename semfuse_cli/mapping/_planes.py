@@ -16,9 +16,9 @@ import cv2
 import numpy as np
 from numpy.typing import NDArray
 
+from semfuse_cli._arrays import F32
 from semfuse_cli._opencv import maximum
 
-F32 = NDArray[np.float32]
 # Log-space terms below this add nothing to a sum that holds exp(0) = 1 (float32).
 _EXP_FLOOR = -80.0
 

@@ -13,6 +13,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
+from semfuse_cli._arrays import F32
 from semfuse_cli.mapping import _keys
 from semfuse_cli.mapping._window import WindowEvidence
 from semfuse_cli.mapping.config import Horizon, MapConfig
@@ -20,7 +21,6 @@ from semfuse_cli.mapping.errors import MapHorizonError
 from semfuse_cli.mapping.log_bayes import entropy, log_normalize
 from semfuse_cli.mapping.snapshot import VoxelSnapshot
 
-F32 = NDArray[np.float32]
 #: Voxels per chunk when reading a whole map out, bounding the temporaries.
 CHUNK_ROWS = 1 << 16
 

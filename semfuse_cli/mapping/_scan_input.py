@@ -9,11 +9,10 @@ from __future__ import annotations
 import numpy as np
 from numpy.typing import NDArray
 
+from semfuse_cli._arrays import F32
 from semfuse_cli.mapping import _keys, _planes
 from semfuse_cli.mapping.config import MapConfig
 from semfuse_cli.mapping.errors import MapConfigError, MapInputError
-
-F32 = NDArray[np.float32]
 
 #: Labels are exported as ``uint8``.
 MAX_CLASSES = 256

@@ -17,11 +17,11 @@ same map would have written without spilling.
 from __future__ import annotations
 
 from pathlib import Path
-from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
 
+from semfuse_cli._arrays import I64, U64, Columns
 from semfuse_cli.mapping import _readout, _tiles
 from semfuse_cli.mapping._store import VoxelStore, compact
 from semfuse_cli.mapping._voxel_hash import VoxelHashIndex
@@ -36,9 +36,6 @@ from semfuse_cli.mapping.tile_io import (
     write_tile,
 )
 
-U64 = NDArray[np.uint64]
-I64 = NDArray[np.int64]
-Columns = dict[str, NDArray[Any]]
 #: Most tiles a scan's bounding box may touch (16 m tiles: 320 m x 320 m x 48 m).
 MAX_BOX_TILES = 1200
 

@@ -11,10 +11,8 @@ from __future__ import annotations
 import numpy as np
 from numpy.typing import NDArray
 
+from semfuse_cli._arrays import U64
 from semfuse_cli.mapping import _keys
-
-U64 = NDArray[np.uint64]
-
 
 #: Keys per chunk in :func:`tile_codes` (its temporaries are 24 B per key).
 _CHUNK = 1 << 18

@@ -17,7 +17,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-F32 = NDArray[np.float32]
+from semfuse_cli._arrays import F32
 
 
 @dataclass(frozen=True, slots=True, eq=False)

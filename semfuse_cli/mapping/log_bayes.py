@@ -23,9 +23,8 @@ which equals ``log(1 + Σ_{j≠argmax})``.
 from __future__ import annotations
 
 import numpy as np
-from numpy.typing import NDArray
 
-F32 = NDArray[np.float32]
+from semfuse_cli._arrays import F32
 
 
 def log_normalize(c: F32) -> F32:

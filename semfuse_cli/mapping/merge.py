@@ -16,13 +16,12 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
+from semfuse_cli._arrays import I64, Columns
 from semfuse_cli.mapping._window import ScanRecord
 from semfuse_cli.mapping.config import STORAGE_FIELDS, MapConfig
 from semfuse_cli.mapping.errors import MapMergeError
 from semfuse_cli.mapping.voxel_map import SemanticVoxelMap
 
-Columns = dict[str, NDArray[Any]]
-I64 = NDArray[np.int64]
 _NONE_YET = np.iinfo(np.uint32).max
 
 

@@ -20,6 +20,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
+from semfuse_cli._arrays import I64, U64, Columns
 from semfuse_cli.mapping import _tiles
 from semfuse_cli.mapping._store import columns
 from semfuse_cli.mapping.errors import MapFileError, MapMergeError
@@ -32,10 +33,6 @@ from semfuse_cli.mapping.merge import (
 )
 from semfuse_cli.mapping.stored import StoredMap, TiledMap
 from semfuse_cli.mapping.tile_io import KeyedRecord, Manifest, write_manifest, write_tile
-
-Columns = dict[str, NDArray[Any]]
-I64 = NDArray[np.int64]
-U64 = NDArray[np.uint64]
 
 
 def merge_tiled_maps(a: StoredMap, b: StoredMap, folder: str | Path) -> TiledMap:

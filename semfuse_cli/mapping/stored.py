@@ -15,11 +15,10 @@ from abc import ABC, abstractmethod
 from collections import OrderedDict
 from collections.abc import Sequence
 from pathlib import Path
-from typing import Any
 
 import numpy as np
-from numpy.typing import NDArray
 
+from semfuse_cli._arrays import I64, U64, Columns
 from semfuse_cli.mapping import _keys, _tiles
 from semfuse_cli.mapping._window import WindowEvidence, window_evidence
 from semfuse_cli.mapping.config import MapConfig
@@ -33,9 +32,6 @@ from semfuse_cli.mapping.tile_io import (
 )
 from semfuse_cli.mapping.voxel_map import SemanticVoxelMap
 
-Columns = dict[str, NDArray[Any]]
-U64 = NDArray[np.uint64]
-I64 = NDArray[np.int64]
 #: The folder of a run's tiled map, inside the run's ``map/`` folder.
 TILES_DIR = "tiles"
 #: The file of a run's map when it stayed in memory, inside ``map/``.

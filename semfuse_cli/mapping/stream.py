@@ -27,6 +27,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
+from semfuse_cli._arrays import Columns
 from semfuse_cli.io.atomic import atomic_write
 from semfuse_cli.mapping import _readout, _tiles
 from semfuse_cli.mapping._readout import estimate, has_evidence, require_horizon, snapshot_part
@@ -38,7 +39,6 @@ from semfuse_cli.mapping.ply import Position, write_map_ply_chunks
 from semfuse_cli.mapping.snapshot import VoxelSnapshot
 from semfuse_cli.mapping.stored import StoredMap
 
-Columns = dict[str, NDArray[Any]]
 #: Most voxels read into one block of a slab (unless one x-plane alone holds more).
 BLOCK_ROWS = 1 << 16
 _STATS = ("keys", "mean", "num_points", "num_scans", "first_scan", "last_scan")

@@ -25,6 +25,7 @@ from typing import Any, Literal
 import numpy as np
 from numpy.typing import NDArray
 
+from semfuse_cli._arrays import I64, U64, Columns
 from semfuse_cli.io.atomic import atomic_write
 from semfuse_cli.mapping import _tiles
 from semfuse_cli.mapping._keys import unpack_columns
@@ -40,10 +41,6 @@ MANIFEST = "manifest.npz"
 #: ``rows``: voxels carry their row number in the map's ``.npz`` (maps built by integration);
 #: ``keys``: the ``.npz`` lists voxels in key order (merged maps).
 RowOrder = Literal["rows", "keys"]
-
-Columns = dict[str, NDArray[Any]]
-U64 = NDArray[np.uint64]
-I64 = NDArray[np.int64]
 
 
 @dataclass(frozen=True, slots=True, eq=False)

@@ -23,6 +23,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
+from semfuse_cli._arrays import F32, I64
 from semfuse_cli.mapping import _half, _keys, _planes, _readout
 from semfuse_cli.mapping._scan_input import (
     checked_num_classes,
@@ -44,9 +45,6 @@ from semfuse_cli.mapping.errors import (
 )
 from semfuse_cli.mapping.log_bayes import entropy
 from semfuse_cli.mapping.snapshot import VoxelSnapshot
-
-F32 = NDArray[np.float32]
-I64 = NDArray[np.int64]
 
 #: Most negative log-probability a ``float16`` observation holds (its lowest finite value).
 FLOAT16_LOWEST = float(np.finfo(np.float16).min)
