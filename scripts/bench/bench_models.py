@@ -45,7 +45,7 @@ from semfuse_cli.models import (
     list_models,
     load_model,
 )
-from semfuse_cli.models.manifest import ImageInputSpec
+from semfuse_cli.models.manifest import ImageInputSpec, PostprocessSpec
 from semfuse_cli.models.model import LidarSegmentationModel, Model
 from semfuse_cli.models.nms import nms
 from semfuse_cli.models.preprocess import ImageGeometry, prepare_image
@@ -309,7 +309,7 @@ def _nms_ms(rng: np.random.Generator, count: int, repeats: int) -> float:
     scores = rng.random(count).astype(np.float32)
     classes = rng.integers(0, 3, count).astype(np.int64)
     return best_ms(
-        lambda: nms(boxes, scores, classes, iou_threshold=0.45, max_detections=100),
+        lambda: nms(boxes, scores, classes, settings=PostprocessSpec()),  # IoU 0.45, 100 boxes
         repeats,
         warm_up=True,
     )

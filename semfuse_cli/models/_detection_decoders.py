@@ -158,14 +158,7 @@ def _yolo(
     boxes = _scale_boxes(
         boxes.astype(np.float32), context, bool(context.params.get("normalized", False))
     )
-    kept = nms(
-        boxes,
-        scores,
-        class_ids,
-        iou_threshold=context.nms_iou_threshold,
-        max_detections=context.max_detections,
-        class_agnostic=context.class_agnostic_nms,
-    )
+    kept = nms(boxes, scores, class_ids, settings=context)
     return BoxDetections(
         boxes[kept], _class_ids(class_ids[kept], context), scores[kept].astype(np.float32)
     )

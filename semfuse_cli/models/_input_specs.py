@@ -4,7 +4,7 @@ network's input tensor (the records and their parsers)."""
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Literal
+from typing import Literal, TypedDict
 
 from semfuse_cli.models._validate import Section
 from semfuse_cli.models.thermal import AgcParams
@@ -71,6 +71,24 @@ class LidarInputSpec:
     fov_down_deg: float | None
 
 
+class _TensorGeometry(TypedDict):
+    """The keys both kinds of input share: the input's name, size and memory layout."""
+
+    name: str | None
+    width: int
+    height: int
+    layout: Literal["nchw", "nhwc"]
+
+
+def _tensor_geometry(sec: Section) -> _TensorGeometry:
+    return _TensorGeometry(
+        name=sec.optional_string("name"),
+        width=sec.integer("width", minimum=1),
+        height=sec.integer("height", minimum=1),
+        layout=sec.string("layout", "nchw", ("nchw", "nhwc")),  # type: ignore[typeddict-item]
+    )
+
+
 def image_input(sec: Section) -> ImageInputSpec:
     channels = sec.integer("channels", 3, minimum=1)
     if channels not in (1, 3):
@@ -96,10 +114,7 @@ def image_input(sec: Section) -> ImageInputSpec:
     agc_params = _agc(agc)
     agc.finish()
     spec = ImageInputSpec(
-        name=sec.optional_string("name"),
-        width=sec.integer("width", minimum=1),
-        height=sec.integer("height", minimum=1),
-        layout=sec.string("layout", "nchw", ("nchw", "nhwc")),  # type: ignore[arg-type]
+        **_tensor_geometry(sec),
         channels=channels,
         color_order=sec.string("color_order", "rgb", ("rgb", "bgr")),  # type: ignore[arg-type]
         dtype=dtype,  # type: ignore[arg-type]
@@ -157,10 +172,7 @@ def lidar_input(sec: Section) -> LidarInputSpec:
     if fov_up is not None and fov_down is not None and fov_up <= fov_down:
         raise sec.fail("fov_up_deg", f"({fov_up}) must be above fov_down_deg ({fov_down}).")
     spec = LidarInputSpec(
-        name=sec.optional_string("name"),
-        width=sec.integer("width", minimum=1),
-        height=sec.integer("height", minimum=1),
-        layout=sec.string("layout", "nchw", ("nchw", "nhwc")),  # type: ignore[arg-type]
+        **_tensor_geometry(sec),
         channels=channels,
         dtype=sec.string("dtype", "float32", ("float32", "float16")),  # type: ignore[arg-type]
         mean=mean,

@@ -27,7 +27,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from semfuse_cli.models.errors import InferenceError, ModelError
-from semfuse_cli.models.runtime import RuntimeConfig, TensorInfo, select_input
+from semfuse_cli.models.runtime import GraphSession, RuntimeConfig, TensorInfo
 
 #: numpy dtypes as onnxruntime's type strings, which :class:`TensorInfo` carries.
 _TYPE_NAMES: Mapping[str, str] = {
@@ -60,7 +60,7 @@ def _interpreter_class() -> Any:
     return Interpreter
 
 
-class LiteRtSession:
+class LiteRtSession(GraphSession):
     """One loaded ``.tflite`` graph: its inputs, outputs and a ``run`` on named arrays.
 
     ``outputs`` names the tensors to read (by their name in the flatbuffer); empty keeps the
@@ -100,14 +100,6 @@ class LiteRtSession:
         self.inputs = tuple(_tensor_info(d, dequantized=False) for d in self._inputs)
         self.outputs = tuple(_tensor_info(d, dequantized=True) for d in self._outputs)
 
-    def input(self, name: str | None) -> TensorInfo:
-        """The input called ``name``, or the only input when ``name`` is None.
-
-        Raises:
-            InferenceError: there is no such input, or several and no name was given.
-        """
-        return select_input(self.inputs, name, self.path)
-
     def run(self, feeds: Mapping[str, NDArray[Any]]) -> dict[str, NDArray[Any]]:
         """Run the graph; every output by name, quantized outputs dequantized to float32.
 
@@ -123,12 +115,7 @@ class LiteRtSession:
                     self._interpreter.set_tensor(by_name[name]["index"], value)
                 self._interpreter.invoke()
             except Exception as err:  # LiteRT raises ValueError with its own text
-                shapes = ", ".join(f"{k} {v.shape} {v.dtype}" for k, v in feeds.items())
-                expected = ", ".join(f"{i.name} {i.shape} {i.dtype}" for i in self.inputs)
-                raise InferenceError(
-                    f"LiteRT failed to run {self.path} on {shapes} (the graph expects "
-                    f"{expected}): {err}"
-                ) from err
+                raise self._run_failed("LiteRT", feeds, err) from err
             return {
                 d["name"]: _dequantized(self._interpreter.get_tensor(d["index"]), d)
                 for d in self._outputs

@@ -243,15 +243,7 @@ class DetectionModel(_Model):
         if suppress:
             # A user decoder may return raw candidates: the manifest's NMS applies to them
             # as to the built-ins' (a no-op on candidates that were suppressed already).
-            post = self.manifest.postprocess
-            kept = nms(
-                boxes,
-                scores,
-                fused,
-                iou_threshold=post.nms_iou_threshold,
-                max_detections=post.max_detections,
-                class_agnostic=post.class_agnostic_nms,
-            )
+            kept = nms(boxes, scores, fused, settings=self.manifest.postprocess)
             boxes, fused, scores = boxes[kept], fused[kept], scores[kept]
         return boxes, fused, scores
 

@@ -142,7 +142,45 @@ class Session(Protocol):
     def run(self, feeds: Mapping[str, NDArray[Any]]) -> dict[str, NDArray[Any]]: ...
 
 
-class OnnxSession:
+class GraphSession:
+    """What onnxruntime's and LiteRT's sessions share: picking an input, the run's error."""
+
+    path: Path
+    inputs: tuple[TensorInfo, ...]
+
+    def input(self, name: str | None) -> TensorInfo:
+        """The input called ``name``, or the only input when ``name`` is None.
+
+        Raises:
+            InferenceError: there is no such input, or several and no name was given.
+        """
+        names = [i.name for i in self.inputs]
+        if name is None:
+            if len(self.inputs) != 1:
+                raise InferenceError(
+                    f"{self.path} has {len(self.inputs)} inputs ({', '.join(names)}); "
+                    "name the image input in the manifest as input.name."
+                )
+            return self.inputs[0]
+        for info in self.inputs:
+            if info.name == name:
+                return info
+        raise InferenceError(
+            f"{self.path} has no input '{name}'; its inputs are {', '.join(names)}."
+        )
+
+    def _run_failed(
+        self, runtime: str, feeds: Mapping[str, NDArray[Any]], err: Exception
+    ) -> InferenceError:
+        """The error of a run the runtime rejected, with the shapes given and expected."""
+        shapes = ", ".join(f"{k} {v.shape} {v.dtype}" for k, v in feeds.items())
+        expected = ", ".join(f"{i.name} {i.shape} {i.dtype}" for i in self.inputs)
+        return InferenceError(
+            f"{runtime} failed to run {self.path} on {shapes} (the graph expects {expected}): {err}"
+        )
+
+
+class OnnxSession(GraphSession):
     """One loaded ONNX graph: its inputs, outputs and a ``run`` on named arrays."""
 
     def __init__(self, onnx_path: Path, config: RuntimeConfig | None = None) -> None:
@@ -188,14 +226,6 @@ class OnnxSession:
         self.inputs = tuple(_tensor_info(a) for a in self._session.get_inputs())
         self.outputs = tuple(_tensor_info(a) for a in self._session.get_outputs())
 
-    def input(self, name: str | None) -> TensorInfo:
-        """The input called ``name``, or the only input when ``name`` is None.
-
-        Raises:
-            InferenceError: there is no such input, or several and no name was given.
-        """
-        return select_input(self.inputs, name, self.path)
-
     def run(self, feeds: Mapping[str, NDArray[Any]]) -> dict[str, NDArray[Any]]:
         """Run the graph; returns every output by name.
 
@@ -205,34 +235,8 @@ class OnnxSession:
         try:
             values = self._session.run(None, dict(feeds))
         except Exception as err:  # onnxruntime raises its own untyped exceptions
-            shapes = ", ".join(f"{k} {v.shape} {v.dtype}" for k, v in feeds.items())
-            expected = ", ".join(f"{i.name} {i.shape} {i.dtype}" for i in self.inputs)
-            raise InferenceError(
-                f"onnxruntime failed to run {self.path} on {shapes} (the graph expects "
-                f"{expected}): {err}"
-            ) from err
+            raise self._run_failed("onnxruntime", feeds, err) from err
         return {info.name: np.asarray(v) for info, v in zip(self.outputs, values, strict=True)}
-
-
-def select_input(inputs: Sequence[TensorInfo], name: str | None, path: Path) -> TensorInfo:
-    """The input of a session's ``inputs`` called ``name``, or the only one when ``name`` is
-    None (onnxruntime's and LiteRT's sessions alike).
-
-    Raises:
-        InferenceError: there is no such input, or several and no name was given.
-    """
-    names = [i.name for i in inputs]
-    if name is None:
-        if len(inputs) != 1:
-            raise InferenceError(
-                f"{path} has {len(inputs)} inputs ({', '.join(names)}); "
-                "name the image input in the manifest as input.name."
-            )
-        return inputs[0]
-    for info in inputs:
-        if info.name == name:
-            return info
-    raise InferenceError(f"{path} has no input '{name}'; its inputs are {', '.join(names)}.")
 
 
 def _tensor_info(arg: Any) -> TensorInfo:
