@@ -23,7 +23,6 @@ Example::
 
 from __future__ import annotations
 
-import json
 import re
 from collections.abc import Iterator
 from dataclasses import dataclass
@@ -37,6 +36,7 @@ from semfuse_cli.adaptation.errors import AdaptationError
 from semfuse_cli.export import open_finished_run, read_labeled_cloud
 from semfuse_cli.frames import LidarScan
 from semfuse_cli.geometry import point_ranges
+from semfuse_cli.io.mapping_files import FileWording, read_json_object
 from semfuse_cli.logs import decode_message, open_log
 from semfuse_cli.models.lidar_input import ChannelStatistics
 from semfuse_cli.models.manifest import LIDAR_CHANNELS
@@ -222,14 +222,14 @@ def _cloud_files(paths: list[Path]) -> list[CloudFile]:
     return sorted(out, key=lambda c: c.index)
 
 
+_RUN_FILE = FileWording(
+    unreadable="cannot read {path}: {err}; rerun `semfuse process`.",
+    not_mapping="{path} is not a JSON object; rerun `semfuse process`.",
+)
+
+
 def _read_json(path: Path) -> dict[str, Any]:
-    try:
-        data = json.loads(path.read_text(encoding="utf-8"))
-    except (OSError, ValueError) as err:
-        raise AdaptationError(f"cannot read {path}: {err}; rerun `semfuse process`.") from err
-    if not isinstance(data, dict):
-        raise AdaptationError(f"{path} is not a JSON object; rerun `semfuse process`.")
-    return data
+    return read_json_object(path, AdaptationError, _RUN_FILE)
 
 
 def _get(data: Any, *keys: str) -> Any:

@@ -130,22 +130,12 @@ def simulate_command(
 
 def _read_config(path: Path) -> dict[str, Any]:
     """The simulator config file as a mapping (strict YAML: duplicate keys are errors)."""
-    import yaml
-
-    from semfuse_cli.io.strict_yaml import describe_yaml_error, load_yaml
+    from semfuse_cli.io.mapping_files import FileWording, read_yaml_mapping
     from semfuse_cli.sim.errors import SimConfigError
 
-    try:
-        data = load_yaml(path.read_text(encoding="utf-8")) or {}
-    except OSError as err:
-        raise SimConfigError(f"{path}: cannot read the simulator config: {err}") from err
-    except yaml.YAMLError as err:
-        raise SimConfigError(
-            f"{path}: the simulator config is not valid YAML {describe_yaml_error(err)}."
-        ) from err
-    if not isinstance(data, dict):
-        raise SimConfigError(
-            f"{path}: the simulator config must be a mapping of settings, "
-            f"got {type(data).__name__}."
-        )
-    return data
+    wording = FileWording(
+        unreadable="{path}: cannot read the simulator config: {err}",
+        malformed="{path}: the simulator config is not valid YAML {err}.",
+        not_mapping="{path}: the simulator config must be a mapping of settings, got {kind}.",
+    )
+    return read_yaml_mapping(path, SimConfigError, wording, empty_ok=True)

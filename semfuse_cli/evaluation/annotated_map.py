@@ -15,12 +15,11 @@ from pathlib import Path
 from typing import Any, Literal
 
 import numpy as np
-import yaml
 from numpy.typing import ArrayLike, NDArray
 
 from semfuse_cli.evaluation.errors import EvaluationError, ply_errors
+from semfuse_cli.io.mapping_files import FileWording, read_yaml_mapping
 from semfuse_cli.io.ply import read_ply, read_ply_header
-from semfuse_cli.io.strict_yaml import describe_yaml_error, load_yaml
 from semfuse_cli.mapping import _keys
 from semfuse_cli.taxonomy import Taxonomy, TaxonomyError, load_taxonomy
 
@@ -354,23 +353,15 @@ def _find_sidecar(ply: Path, explicit: Path | None) -> Path | None:
     return None
 
 
+_SIDECAR_WORDING = FileWording(
+    unreadable="cannot read sidecar {path}: {err}.",
+    malformed="sidecar {path} is not valid YAML {err}.",
+    not_mapping="sidecar {path} must be a YAML mapping (voxel_size:, label_set:), got a {kind}.",
+)
+
+
 def _read_yaml(path: Path) -> dict[str, Any]:
-    try:
-        data = load_yaml(path.read_text(encoding="utf-8"))
-    except OSError as err:
-        raise EvaluationError(f"cannot read sidecar {path}: {err}.") from err
-    except yaml.YAMLError as err:
-        raise EvaluationError(
-            f"sidecar {path} is not valid YAML {describe_yaml_error(err)}."
-        ) from err
-    if data is None:
-        return {}
-    if not isinstance(data, dict):
-        raise EvaluationError(
-            f"sidecar {path} must be a YAML mapping (voxel_size:, label_set:), got a "
-            f"{type(data).__name__}."
-        )
-    return data
+    return read_yaml_mapping(path, EvaluationError, _SIDECAR_WORDING, empty_ok=True)
 
 
 def _read_sidecar(path: Path) -> dict[str, Any]:

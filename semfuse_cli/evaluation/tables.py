@@ -7,7 +7,7 @@ from both ground truth and prediction (NaN) is shown as ``-``.
 from __future__ import annotations
 
 import math
-from collections.abc import Sequence
+from collections.abc import Iterable, Iterator, Sequence
 
 import numpy as np
 from numpy.typing import NDArray
@@ -70,8 +70,14 @@ def _grid(
     return [line(header), rule, *(line(r) for r in rows)]
 
 
-def _subset_of(source: SourceResult, fov: bool) -> SubsetResult | None:
-    return source.in_fov if fov else source.all_points
+def _subsets(
+    sources: Iterable[SourceResult], fov: bool
+) -> Iterator[tuple[SourceResult, SubsetResult]]:
+    """Each source with its points in the FoV (or all of them); sources without them skipped."""
+    for source in sources:
+        subset = source.in_fov if fov else source.all_points
+        if subset is not None:
+            yield source, subset
 
 
 def _iou_table(
@@ -85,20 +91,10 @@ def _iou_table(
     header = ["source", *(_short(n) for n in names), "Mean", "mIoU(all)", "points"]
     rows = []
     # In the FoV, a rig's cameras follow, each scored in its own FoV.
-    for source in (*report.sources, *(report.cameras if fov else ())):
-        subset = _subset_of(source, fov)
-        if subset is None:
-            continue
+    for source, subset in _subsets((*report.sources, *(report.cameras if fov else ())), fov):
         s = subset.scores
-        rows.append(
-            [
-                source.name,
-                *(_pct(float(s.iou[i])) for i in class_ids),
-                _pct(s.paper_miou),
-                _pct(s.miou),
-                str(s.counts.evaluated),
-            ]
-        )
+        ious = (_pct(float(s.iou[i])) for i in class_ids)
+        rows.append([source.name, *ious, _pct(s.paper_miou), _pct(s.miou), str(s.counts.evaluated)])
     return _grid(header, rows, markdown)
 
 
@@ -181,28 +177,19 @@ def _counts_table(report: EvaluationReport) -> list[str]:
 
 
 def _distance_table(report: EvaluationReport, fov: bool) -> list[str]:
-    first = next(s for s in report.sources if _subset_of(s, fov) is not None)
-    first_subset = _subset_of(first, fov)
-    assert first_subset is not None
-    labels = [b.label for b in first_subset.distance_bins]
+    _, first = next(_subsets(report.sources, fov))
+    labels = [b.label for b in first.distance_bins]
     header = [
         "source",
         *(f"{label} mIoU" for label in labels),
         *(f"{label} pts" for label in labels),
     ]
     rows = []
-    for source in report.sources:
-        subset = _subset_of(source, fov)
-        if subset is None:
-            continue
+    for source, subset in _subsets(report.sources, fov):
         bins = subset.distance_bins
-        rows.append(
-            [
-                source.name,
-                *(_pct(b.scores.paper_miou) for b in bins),
-                *(str(b.scores.counts.evaluated) for b in bins),
-            ]
-        )
+        mious = [_pct(b.scores.paper_miou) for b in bins]
+        points = [str(b.scores.counts.evaluated) for b in bins]
+        rows.append([source.name, *mious, *points])
     return _grid(header, rows, markdown=True)
 
 

@@ -28,7 +28,6 @@ scans it finished.
 from __future__ import annotations
 
 import datetime as dt
-import json
 import os
 import re
 import shutil
@@ -39,6 +38,7 @@ from typing import Any
 
 from semfuse_cli.export.atomic import PARTIAL_SUFFIX, write_json_atomic
 from semfuse_cli.export.errors import RunFolderError
+from semfuse_cli.io.mapping_files import FileWording, read_json_object
 
 MARKER = ".semfuse-run"
 #: Room set aside for ``run.json`` on a disk the run fills (see ``RunFolder._reserve``).
@@ -312,20 +312,24 @@ def _marker_content() -> dict[str, object]:
     }
 
 
+_MARKER_WORDING = FileWording(
+    unreadable="cannot read the run marker {path}: {err}.",
+    not_mapping="run marker {path} is not a JSON object.",
+)
+_REPORT_WORDING = FileWording(
+    unreadable="cannot read the run report {path}: {err}; rerun `semfuse process` with "
+    "--overwrite.",
+    not_mapping="run report {path} is not a JSON object; rerun `semfuse process`.",
+)
+
+
 def read_marker(run_dir: str | Path) -> dict[str, object]:
     """The marker's content of a run folder (version, creation time, process id).
 
     Raises:
         RunFolderError: no marker, or one that is not JSON.
     """
-    path = Path(run_dir) / MARKER
-    try:
-        data = json.loads(path.read_text(encoding="utf-8"))
-    except (OSError, ValueError) as err:
-        raise RunFolderError(f"cannot read the run marker {path}: {err}.") from err
-    if not isinstance(data, dict):
-        raise RunFolderError(f"run marker {path} is not a JSON object.")
-    return data
+    return read_json_object(Path(run_dir) / MARKER, RunFolderError, _MARKER_WORDING)
 
 
 @dataclass(frozen=True, slots=True)
@@ -360,14 +364,7 @@ def read_run_state(run_dir: str | Path) -> RunState:
     path = Path(run_dir) / RUN_REPORT
     if not path.is_file():
         return RunState("incomplete")
-    try:
-        report = json.loads(path.read_text(encoding="utf-8"))
-    except (OSError, ValueError) as err:
-        raise RunFolderError(
-            f"cannot read the run report {path}: {err}; rerun `semfuse process` with --overwrite."
-        ) from err
-    if not isinstance(report, dict):
-        raise RunFolderError(f"run report {path} is not a JSON object; rerun `semfuse process`.")
+    report = read_json_object(path, RunFolderError, _REPORT_WORDING)
     status = report.get("status")
     if status not in ("complete", "interrupted", "failed"):
         status = "complete"

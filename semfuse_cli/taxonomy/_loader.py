@@ -14,9 +14,8 @@ from pathlib import Path
 from typing import Any, cast
 
 import numpy as np
-import yaml
 
-from semfuse_cli.io.strict_yaml import describe_yaml_error, load_yaml
+from semfuse_cli.io.mapping_files import FileWording, read_yaml_mapping
 from semfuse_cli.taxonomy._taxonomy import MAX_LABEL_ID, ClassInfo, Color, LabelMap, Taxonomy
 from semfuse_cli.taxonomy.errors import TaxonomyError
 
@@ -44,26 +43,14 @@ _MAP_OPTIONAL = ("source", "description", "reference", "aliases", "train_map")
 
 
 def _read_yaml(path: Path, what: str) -> dict[str, Any]:
-    try:
-        text = path.read_text(encoding="utf-8")
-    except FileNotFoundError:
-        raise TaxonomyError(
-            f"{what} {path} does not exist. Check the path, or pass None to "
-            "load_taxonomy() for the bundled taxonomy."
-        ) from None
-    except (OSError, UnicodeDecodeError) as err:
-        raise TaxonomyError(f"cannot read {what} {path}: {err}.") from err
-    try:
-        data = load_yaml(text)
-    except yaml.YAMLError as err:
-        raise TaxonomyError(
-            f"{path}: malformed YAML {describe_yaml_error(err)}. Fix the file."
-        ) from err
-    if not isinstance(data, dict):
-        raise TaxonomyError(
-            f"{path}: expected a YAML mapping at the top level, got {type(data).__name__}."
-        )
-    return data
+    wording = FileWording(
+        missing=what + " {path} does not exist. Check the path, or pass None to "
+        "load_taxonomy() for the bundled taxonomy.",
+        unreadable="cannot read " + what + " {path}: {err}.",
+        malformed="{path}: malformed YAML {err}. Fix the file.",
+        not_mapping="{path}: expected a YAML mapping at the top level, got {kind}.",
+    )
+    return read_yaml_mapping(path, TaxonomyError, wording)
 
 
 # --------------------------------------------------------------------------- value checks
