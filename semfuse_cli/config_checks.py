@@ -174,3 +174,24 @@ def build_section(
         return cls(**mapping)
     except TypeError as err:  # a required key is missing
         raise error(f"{section}: {err}; it accepts: {', '.join(allowed)}.") from err
+
+
+def build_sections(
+    cls: type[T],
+    data: Mapping[str, Any] | None,
+    section: str,
+    parts: Mapping[str, type[Any]],
+    *,
+    error: type[ConfigError] = ConfigError,
+) -> T:
+    """Construct the dataclass ``cls``, whose fields are the sub-sections ``parts`` of
+    ``section`` (name -> dataclass), from a mapping; a missing sub-section takes its
+    defaults, an unknown one is rejected by name."""
+    if data is None:
+        return cls()
+    mapping = check_sections(data, section, list(parts), error=error)
+    built = {
+        name: build_section(kind, mapping.get(name), f"{section}.{name}", error=error)
+        for name, kind in parts.items()
+    }
+    return cls(**built)

@@ -11,7 +11,7 @@ import math
 from collections.abc import Mapping
 from dataclasses import dataclass, field, fields
 from types import MappingProxyType
-from typing import Any, ClassVar, Literal, TypeVar
+from typing import Any, ClassVar, Literal
 
 from semfuse_cli import config_checks as checks
 from semfuse_cli.fusion.errors import FusionConfigError
@@ -21,8 +21,6 @@ OCCLUSION_MODES: tuple[str, ...] = ("none", "zbuffer", "depth", "both")
 SamplingMethod = Literal["exact", "fast"]
 ClusterRule = Literal["nearest", "per_cluster"]
 CLUSTER_RULES: tuple[str, ...] = ("nearest", "per_cluster")
-
-T = TypeVar("T")
 
 
 def _bool(section: str, name: str, value: object) -> bool:
@@ -266,10 +264,6 @@ class ImageFusionConfig:
         _float(s, "min_depth_m", self.min_depth_m)
 
 
-def _section(kind: type[T], data: Any, name: str) -> T:
-    return checks.build_section(kind, data, f"fusion.{name}", error=FusionConfigError)
-
-
 @dataclass(frozen=True, slots=True)
 class FusionConfig:
     """The ``fusion`` section: ``cloud`` and ``image``."""
@@ -281,12 +275,8 @@ class FusionConfig:
     @classmethod
     def from_dict(cls, data: Mapping[str, Any] | None) -> FusionConfig:
         """Build from the YAML ``fusion`` mapping (missing keys take their defaults)."""
-        if data is None:
-            return cls()
-        sections: dict[str, type[Any]] = {"cloud": CloudFusionConfig, "image": ImageFusionConfig}
-        data = checks.check_sections(data, "fusion", list(sections), error=FusionConfigError)
-        built = {name: _section(kind, data.get(name), name) for name, kind in sections.items()}
-        return cls(**built)
+        parts = {"cloud": CloudFusionConfig, "image": ImageFusionConfig}
+        return checks.build_sections(cls, data, "fusion", parts, error=FusionConfigError)
 
     def to_dict(self) -> dict[str, Any]:
         """A YAML/JSON-able mapping that ``from_dict`` reads back to an equal config."""

@@ -17,11 +17,11 @@ from numpy.typing import NDArray
 
 from semfuse_cli.config_checks import (
     build_section,
+    build_sections,
     check_bool,
     check_choice,
     check_float,
     check_int,
-    check_sections,
 )
 from semfuse_cli.errors import ConfigError
 from semfuse_cli.geometry.se3 import is_rigid, transform_from_quat
@@ -181,19 +181,8 @@ class GeometryConfig:
     @classmethod
     def from_dict(cls, data: Mapping[str, Any] | None) -> GeometryConfig:
         """Build from the YAML ``geometry`` mapping (missing keys take their defaults)."""
-        if data is None:
-            return cls()
-        sections: dict[str, type[Any]] = {
-            "trajectory": TrajectoryConfig,
-            "tf": TfConfig,
-            "projection": ProjectionConfig,
-        }
-        data = check_sections(data, "geometry", list(sections))
-        built = {
-            name: build_section(kind, data.get(name), f"geometry.{name}")
-            for name, kind in sections.items()
-        }
-        return cls(**built)
+        parts = {"trajectory": TrajectoryConfig, "tf": TfConfig, "projection": ProjectionConfig}
+        return build_sections(cls, data, "geometry", parts)
 
     def to_dict(self) -> dict[str, Any]:
         """A YAML/JSON-able mapping that ``from_dict`` reads back to an equal config."""

@@ -31,7 +31,7 @@ from semfuse_cli.mapping.errors import MapFileError
 from semfuse_cli.mapping.tile_io import (
     KeyedRecord,
     Manifest,
-    read_tile,
+    TileFile,
     write_manifest,
     write_tile,
 )
@@ -150,14 +150,15 @@ class WorkingSet:
     # -------------------------------------------------------------- moving voxels
 
     def _read(self, code: np.uint64) -> Columns:
-        return read_tile(
+        with TileFile(
             self.tile_file(code),
             num_classes=self.num_classes,
             config=self.config,
             tile_voxels=self.tile_voxels,
             index=_index_of(code),
             with_row_ids=True,
-        )
+        ) as tile:
+            return tile.read()  # every column and the row ids
 
     def read_back(self, codes: U64, store: VoxelStore, index: VoxelHashIndex) -> None:
         """Append the voxels of the tile files ``codes`` (tiles a scan reaches again) to the

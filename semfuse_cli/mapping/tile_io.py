@@ -250,28 +250,6 @@ class TileFile:
         return cols
 
 
-def read_tile(
-    path: Path,
-    *,
-    num_classes: int,
-    config: MapConfig,
-    tile_voxels: int,
-    index: NDArray[np.int64],
-    with_row_ids: bool,
-) -> Columns:
-    """All voxels of one tile file, row ids included when it has them (see
-    :class:`TileFile`)."""
-    with TileFile(
-        path,
-        num_classes=num_classes,
-        config=config,
-        tile_voxels=tile_voxels,
-        index=index,
-        with_row_ids=with_row_ids,
-    ) as tile:
-        return tile.read()
-
-
 # ----------------------------------------------------------------------------- manifest
 
 
