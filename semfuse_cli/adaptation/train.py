@@ -70,12 +70,10 @@ class TrainOptions:
     weight_floor: float = 0.0
 
     def __post_init__(self) -> None:
-        if self.epochs < 1:
-            raise AdaptationError(f"--epochs must be >= 1, got {self.epochs}.")
-        if self.batch < 1:
-            raise AdaptationError(f"--batch must be >= 1, got {self.batch}.")
-        if self.threads < 1:
-            raise AdaptationError(f"--threads must be >= 1, got {self.threads}.")
+        for option in ("epochs", "batch", "threads"):
+            value = getattr(self, option)
+            if value < 1:
+                raise AdaptationError(f"--{option} must be >= 1, got {value}.")
         if not 0.0 <= self.paste_prob <= 1.0:
             raise AdaptationError(f"paste_prob must be in [0, 1], got {self.paste_prob}.")
         if not self.lr > 0:
