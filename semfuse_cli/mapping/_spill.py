@@ -17,11 +17,11 @@ same map would have written without spilling.
 from __future__ import annotations
 
 from pathlib import Path
-from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
 
+from semfuse_cli._arrays import I64, U64, Columns
 from semfuse_cli.mapping import _readout, _tiles
 from semfuse_cli.mapping._store import VoxelStore, compact
 from semfuse_cli.mapping._voxel_hash import VoxelHashIndex
@@ -31,14 +31,11 @@ from semfuse_cli.mapping.errors import MapFileError
 from semfuse_cli.mapping.tile_io import (
     KeyedRecord,
     Manifest,
-    read_tile,
+    TileFile,
     write_manifest,
     write_tile,
 )
 
-U64 = NDArray[np.uint64]
-I64 = NDArray[np.int64]
-Columns = dict[str, NDArray[Any]]
 #: Most tiles a scan's bounding box may touch (16 m tiles: 320 m x 320 m x 48 m).
 MAX_BOX_TILES = 1200
 
@@ -153,14 +150,15 @@ class WorkingSet:
     # -------------------------------------------------------------- moving voxels
 
     def _read(self, code: np.uint64) -> Columns:
-        return read_tile(
+        with TileFile(
             self.tile_file(code),
             num_classes=self.num_classes,
             config=self.config,
             tile_voxels=self.tile_voxels,
             index=_index_of(code),
             with_row_ids=True,
-        )
+        ) as tile:
+            return tile.read()  # every column and the row ids
 
     def read_back(self, codes: U64, store: VoxelStore, index: VoxelHashIndex) -> None:
         """Append the voxels of the tile files ``codes`` (tiles a scan reaches again) to the

@@ -25,6 +25,7 @@ from typing import Any, Literal
 import numpy as np
 from numpy.typing import NDArray
 
+from semfuse_cli._arrays import I64, U64, Columns
 from semfuse_cli.io.atomic import atomic_write
 from semfuse_cli.mapping import _tiles
 from semfuse_cli.mapping._keys import unpack_columns
@@ -40,10 +41,6 @@ MANIFEST = "manifest.npz"
 #: ``rows``: voxels carry their row number in the map's ``.npz`` (maps built by integration);
 #: ``keys``: the ``.npz`` lists voxels in key order (merged maps).
 RowOrder = Literal["rows", "keys"]
-
-Columns = dict[str, NDArray[Any]]
-U64 = NDArray[np.uint64]
-I64 = NDArray[np.int64]
 
 
 @dataclass(frozen=True, slots=True, eq=False)
@@ -251,28 +248,6 @@ class TileFile:
         if keys is not None and keys.shape[0] > 1 and not bool(np.all(keys[1:] > keys[:-1])):
             raise MapFileError(f"map tile {self.path} holds unsorted voxel keys; it is damaged.")
         return cols
-
-
-def read_tile(
-    path: Path,
-    *,
-    num_classes: int,
-    config: MapConfig,
-    tile_voxels: int,
-    index: NDArray[np.int64],
-    with_row_ids: bool,
-) -> Columns:
-    """All voxels of one tile file, row ids included when it has them (see
-    :class:`TileFile`)."""
-    with TileFile(
-        path,
-        num_classes=num_classes,
-        config=config,
-        tile_voxels=tile_voxels,
-        index=index,
-        with_row_ids=with_row_ids,
-    ) as tile:
-        return tile.read()
 
 
 # ----------------------------------------------------------------------------- manifest
