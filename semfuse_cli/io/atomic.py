@@ -36,12 +36,12 @@ from collections.abc import Iterator, Mapping
 from contextlib import contextmanager
 from dataclasses import asdict, is_dataclass
 from pathlib import Path
-from types import TracebackType
-from typing import Any, Self
+from typing import Any
 
 import numpy as np
 import yaml
 
+from semfuse_cli.io.closing import Closing
 from semfuse_cli.io.errors import FileInputError, FileWriteError
 
 PARTIAL_SUFFIX = ".partial"
@@ -53,31 +53,16 @@ def partial_path(path: str | Path) -> Path:
     return target.with_name(f".{target.name}{PARTIAL_SUFFIX}")
 
 
-class FinishOnExit:
+class FinishOnExit(Closing):
     """A writer used as a context manager: on leaving the block it finishes the file
     (``close``) when the block ended normally or by Ctrl-C (what was written so far is
     kept, as a run that is stopped keeps its outputs), and discards it (``abort``) on any
     other exception."""
 
-    def close(self) -> object:
-        raise NotImplementedError
+    close_on_interrupt = True
 
     def abort(self) -> None:
         raise NotImplementedError
-
-    def __enter__(self) -> Self:
-        return self
-
-    def __exit__(
-        self,
-        exc_type: type[BaseException] | None,
-        exc: BaseException | None,
-        tb: TracebackType | None,
-    ) -> None:
-        if exc_type is None or issubclass(exc_type, KeyboardInterrupt):
-            self.close()
-        else:
-            self.abort()
 
 
 class Partial:

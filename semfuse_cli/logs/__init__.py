@@ -5,6 +5,7 @@
 """
 
 from semfuse_cli.logs import encode
+from semfuse_cli.logs._log import Log
 from semfuse_cli.logs.decode import DECODERS, Frame, ImageBounds, decode_message, depth_from_image
 from semfuse_cli.logs.errors import (
     CorruptLogError,
@@ -16,7 +17,7 @@ from semfuse_cli.logs.errors import (
     UnsupportedLogError,
 )
 from semfuse_cli.logs.provenance import check_replaceable, written_by_semfuse
-from semfuse_cli.logs.reader import BACKENDS, Log, open_log
+from semfuse_cli.logs.reader import BACKENDS, open_log
 from semfuse_cli.logs.records import LogMessage, TopicSummary
 from semfuse_cli.logs.write import FORMATS, LogFormat, LogWriter, open_writer
 

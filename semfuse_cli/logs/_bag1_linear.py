@@ -12,13 +12,13 @@ import bz2
 import struct
 from collections.abc import Iterator, Sequence
 from pathlib import Path
-from types import TracebackType
-from typing import BinaryIO, Self
+from typing import BinaryIO
 
 import lz4.frame
 from rosbags.typesys import Stores, get_types_from_msg, get_typestore
 
 from semfuse_cli.logs._damage import READ_ERRORS, describe
+from semfuse_cli.logs._log import Log
 from semfuse_cli.logs.records import LogMessage, TopicSummary, normalize_msgtype
 
 _OP_MSG_DATA, _OP_CHUNK, _OP_CONNECTION = 0x02, 0x05, 0x07
@@ -67,29 +67,19 @@ def _file_records(f: BinaryIO) -> Iterator[tuple[dict[str, bytes], bytes]]:
         yield _fields(header), body
 
 
-class Bag1LinearLog:
+class Bag1LinearLog(Log):
     """Reads what precedes the damage in one or several ROS 1 bags, in file order."""
+
+    skip_corrupt = True  # what it is for: a message that cannot be read is skipped
 
     def __init__(self, paths: Sequence[Path]) -> None:
         self.paths = tuple(paths)
-        self.damage: str | None = None
         self._store = get_typestore(Stores.EMPTY)
         self._conns: dict[tuple[int, int], tuple[str, str]] = {}
         self._summary: tuple[dict[str, TopicSummary], int | None, int | None] | None = None
 
-    @property
-    def name(self) -> str:
-        return ", ".join(str(p) for p in self.paths)
-
-    def __enter__(self) -> Self:
-        return self
-
-    def __exit__(
-        self,
-        exc_type: type[BaseException] | None,
-        exc: BaseException | None,
-        tb: TracebackType | None,
-    ) -> None:
+    def close(self) -> None:
+        """Forget the topic summary (the files are open only while they are read)."""
         self._summary = None
 
     def _raw(self) -> Iterator[tuple[str, str, int, bytes]]:
@@ -180,29 +170,15 @@ class Bag1LinearLog:
                 continue
             yield rec
 
-    def index_times(
-        self, topic: str, start_ns: int | None = None, end_ns: int | None = None
-    ) -> list[int] | None:
-        """None: a damaged bag has no time index."""
-        return None
-
-    def stamps(
-        self,
-        topics: Sequence[str] | None = None,
-        start_ns: int | None = None,
-        end_ns: int | None = None,
+    def _stamps(
+        self, topics: Sequence[str] | None, start_ns: int | None, end_ns: int | None
     ) -> Iterator[tuple[str, int]]:
-        """``(topic, log_time_ns)`` in file order (a damaged bag has no time index)."""
         for topic, _, stamp, _ in self._select(topics, start_ns, end_ns):
             yield topic, stamp
 
-    def messages(
-        self,
-        topics: Sequence[str] | None = None,
-        start_ns: int | None = None,
-        end_ns: int | None = None,
+    def _messages(
+        self, topics: Sequence[str] | None, start_ns: int | None, end_ns: int | None
     ) -> Iterator[LogMessage]:
-        """Deserialized messages in file order, up to the damage."""
         for topic, msgtype, stamp, raw in self._select(topics, start_ns, end_ns):
             try:
                 data = self._store.deserialize_ros1(raw, msgtype)

@@ -13,13 +13,13 @@ from __future__ import annotations
 
 from collections.abc import Iterator, Sequence
 from pathlib import Path
-from types import TracebackType
 from typing import IO, Any, Self
 
 from mcap.reader import NonSeekingReader, make_reader
 from rosbags.typesys import Stores, get_types_from_msg, get_typestore
 
 from semfuse_cli.logs._damage import READ_ERRORS, describe
+from semfuse_cli.logs._log import Log
 from semfuse_cli.logs._mcap_chunks import indexed_messages, message_index_times
 from semfuse_cli.logs.errors import CorruptLogError, UnsupportedLogError
 from semfuse_cli.logs.records import LogMessage, RosVersion, TopicSummary, normalize_msgtype
@@ -28,7 +28,7 @@ _SCHEMA_VERSIONS: dict[str, RosVersion] = {"ros1msg": 1, "ros2msg": 2}
 _MESSAGE_ENCODINGS: dict[str, RosVersion] = {"ros1": 1, "cdr": 2}
 
 
-class McapLog:
+class McapLog(Log):
     """A log read with the ``mcap`` library. Use as a context manager."""
 
     def __init__(
@@ -40,10 +40,10 @@ class McapLog:
         partial_chunks: bool = False,
     ) -> None:
         self.path = path
+        self.paths = (path,)
         self.skip_corrupt = skip_corrupt
         self.check_crcs = check_crcs
         self.partial_chunks = partial_chunks
-        self.damage: str | None = None
         self._stream: IO[bytes] | None = None
         self._reader: Any = None
         self._store = get_typestore(Stores.EMPTY)
@@ -51,10 +51,6 @@ class McapLog:
         self._topics: dict[str, TopicSummary] | None = None
         self._range: tuple[int | None, int | None] = (None, None)
         self._linear = False  # no usable summary: read records in file order
-
-    @property
-    def name(self) -> str:
-        return str(self.path)
 
     def __enter__(self) -> Self:
         self._stream = self.path.open("rb")
@@ -94,14 +90,6 @@ class McapLog:
         else:
             self._linear = True
         return self
-
-    def __exit__(
-        self,
-        exc_type: type[BaseException] | None,
-        exc: BaseException | None,
-        tb: TracebackType | None,
-    ) -> None:
-        self.close()
 
     def close(self) -> None:
         if self._stream is not None:
@@ -171,15 +159,7 @@ class McapLog:
                 check_crcs=self.check_crcs,
                 partial=self.partial_chunks,
             )
-        try:
-            yield from gen
-        except READ_ERRORS as err:
-            if not self.skip_corrupt:
-                raise CorruptLogError(
-                    f"{self.path}: the MCAP file is damaged ({describe(err)}); rerun with "
-                    "--skip-corrupt to read what precedes the damage"
-                ) from err
-            self.damage = describe(err)
+        yield from self._until_damage(gen, "the MCAP file")
 
     def index_times(
         self, topic: str, start_ns: int | None = None, end_ns: int | None = None
@@ -199,23 +179,15 @@ class McapLog:
                 f"{self.path}: the MCAP file's message indexes are damaged ({describe(err)})"
             ) from err
 
-    def stamps(
-        self,
-        topics: Sequence[str] | None = None,
-        start_ns: int | None = None,
-        end_ns: int | None = None,
+    def _stamps(
+        self, topics: Sequence[str] | None, start_ns: int | None, end_ns: int | None
     ) -> Iterator[tuple[str, int]]:
-        """``(topic, log_time_ns)`` of every message, time-ordered, without decoding."""
         for _, channel, message in self._iter(topics, start_ns, end_ns):
             yield channel.topic, int(message.log_time)
 
-    def messages(
-        self,
-        topics: Sequence[str] | None = None,
-        start_ns: int | None = None,
-        end_ns: int | None = None,
+    def _messages(
+        self, topics: Sequence[str] | None, start_ns: int | None, end_ns: int | None
     ) -> Iterator[LogMessage]:
-        """Deserialized messages, time-ordered across topics, ``start_ns <= t <= end_ns``."""
         for schema, channel, message in self._iter(topics, start_ns, end_ns):
             if schema is None:
                 raise UnsupportedLogError(
@@ -230,12 +202,11 @@ class McapLog:
                 else:
                     data = self._store.deserialize_cdr(message.data, msgtype)
             except READ_ERRORS as err:
-                if not self.skip_corrupt:
-                    raise CorruptLogError(
-                        f"{self.path}: message on {channel.topic} at {message.log_time} ns "
-                        f"cannot be deserialized ({describe(err)}); rerun with --skip-corrupt"
-                    ) from err
-                self.damage = describe(err)
+                self._undecodable(
+                    err,
+                    f"{self.path}: message on {channel.topic} at {message.log_time} ns "
+                    f"cannot be deserialized ({describe(err)}); rerun with --skip-corrupt",
+                )
                 continue
             yield LogMessage(channel.topic, msgtype, int(message.log_time), data, version)
 

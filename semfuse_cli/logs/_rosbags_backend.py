@@ -5,29 +5,24 @@ from __future__ import annotations
 
 from collections.abc import Iterator, Sequence
 from pathlib import Path
-from types import TracebackType
 from typing import Any, Self
 
 from rosbags.highlevel import AnyReader
 
 from semfuse_cli.logs._damage import READ_ERRORS, describe
+from semfuse_cli.logs._log import Log
 from semfuse_cli.logs._typestores import ros2_store
 from semfuse_cli.logs.errors import CorruptLogError, UnsupportedLogError
 from semfuse_cli.logs.records import LogMessage, RosVersion, TopicSummary
 
 
-class RosbagsLog:
+class RosbagsLog(Log):
     """A log read with rosbags. Use as a context manager."""
 
     def __init__(self, paths: Sequence[Path], *, skip_corrupt: bool = False) -> None:
         self.paths = tuple(paths)
         self.skip_corrupt = skip_corrupt
-        self.damage: str | None = None
         self._reader: Any = None
-
-    @property
-    def name(self) -> str:
-        return ", ".join(str(p) for p in self.paths)
 
     def __enter__(self) -> Self:
         try:
@@ -51,12 +46,7 @@ class RosbagsLog:
         self._reader = reader
         return self
 
-    def __exit__(
-        self,
-        exc_type: type[BaseException] | None,
-        exc: BaseException | None,
-        tb: TracebackType | None,
-    ) -> None:
+    def close(self) -> None:
         if self._reader is not None:
             self._reader.close()
             self._reader = None
@@ -100,51 +90,28 @@ class RosbagsLog:
             return
         stop = None if end_ns is None else end_ns + 1
         gen = reader.messages(connections=conns, start=start_ns, stop=stop)
-        try:
-            yield from gen
-        except READ_ERRORS as err:
-            if not self.skip_corrupt:
-                raise CorruptLogError(
-                    f"{self.name}: the log is damaged ({describe(err)}); rerun with "
-                    "--skip-corrupt to read what precedes the damage"
-                ) from err
-            self.damage = describe(err)
+        yield from self._until_damage(gen, "the log")
 
-    def index_times(
-        self, topic: str, start_ns: int | None = None, end_ns: int | None = None
-    ) -> list[int] | None:
-        """None: rosbags offers no index of message times without reading them."""
-        return None
-
-    def stamps(
-        self,
-        topics: Sequence[str] | None = None,
-        start_ns: int | None = None,
-        end_ns: int | None = None,
+    def _stamps(
+        self, topics: Sequence[str] | None, start_ns: int | None, end_ns: int | None
     ) -> Iterator[tuple[str, int]]:
-        """``(topic, log_time_ns)`` of every message, time-ordered, without decoding."""
         for conn, stamp, _ in self._raw(topics, start_ns, end_ns):
             yield conn.topic, int(stamp)
 
-    def messages(
-        self,
-        topics: Sequence[str] | None = None,
-        start_ns: int | None = None,
-        end_ns: int | None = None,
+    def _messages(
+        self, topics: Sequence[str] | None, start_ns: int | None, end_ns: int | None
     ) -> Iterator[LogMessage]:
-        """Deserialized messages, time-ordered across topics, ``start_ns <= t <= end_ns``."""
         reader = self._open()
         version = self.ros_version
         for conn, stamp, raw in self._raw(topics, start_ns, end_ns):
             try:
                 data = reader.deserialize(raw, conn.msgtype)
             except READ_ERRORS as err:
-                if not self.skip_corrupt:
-                    raise CorruptLogError(
-                        f"{self.name}: message on {conn.topic} at {stamp} ns cannot be "
-                        f"deserialized ({describe(err)}); rerun with --skip-corrupt to skip it"
-                    ) from err
-                self.damage = describe(err)
+                self._undecodable(
+                    err,
+                    f"{self.name}: message on {conn.topic} at {stamp} ns cannot be "
+                    f"deserialized ({describe(err)}); rerun with --skip-corrupt to skip it",
+                )
                 continue
             yield LogMessage(conn.topic, conn.msgtype, int(stamp), data, version)
 

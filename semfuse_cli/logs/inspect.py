@@ -8,8 +8,8 @@ from typing import Any
 
 import numpy as np
 
+from semfuse_cli.logs._log import Log
 from semfuse_cli.logs.decode._common import stamp_ns
-from semfuse_cli.logs.reader import Log
 from semfuse_cli.logs.roles import Role, topic_roles
 
 _ENCODING_TYPES = ("sensor_msgs/msg/Image", "sensor_msgs/msg/CompressedImage")

@@ -2,68 +2,18 @@
 
 from __future__ import annotations
 
-from collections.abc import Callable, Iterator, Sequence
+from collections.abc import Callable, Sequence
 from pathlib import Path
-from types import TracebackType
-from typing import Protocol, Self
 
 from semfuse_cli.logs._bag1_linear import Bag1LinearLog
+from semfuse_cli.logs._log import Log
 from semfuse_cli.logs._mcap_backend import McapLog
 from semfuse_cli.logs._rosbags_backend import RosbagsLog
 from semfuse_cli.logs.errors import CorruptLogError, LogNotFoundError, UnsupportedLogError
-from semfuse_cli.logs.records import LogMessage, TopicSummary
 
 MCAP_MAGIC = b"\x89MCAP0\r\n"
 ROSBAG1_MAGIC = b"#ROSBAG V2.0\n"
 LFS_POINTER = b"version https://git-lfs.github.com/spec/"
-
-
-class Log(Protocol):
-    """What every back-end offers; use it as a context manager."""
-
-    damage: str | None  # set when --skip-corrupt stopped reading at damage
-
-    @property
-    def name(self) -> str: ...
-
-    def __enter__(self) -> Self: ...
-
-    def __exit__(
-        self,
-        exc_type: type[BaseException] | None,
-        exc: BaseException | None,
-        tb: TracebackType | None,
-    ) -> None: ...
-
-    @property
-    def topics(self) -> dict[str, TopicSummary]: ...
-
-    @property
-    def start_ns(self) -> int | None: ...
-
-    @property
-    def end_ns(self) -> int | None: ...
-
-    def index_times(
-        self, topic: str, start_ns: int | None = None, end_ns: int | None = None
-    ) -> list[int] | None:
-        """Sorted log times of a topic's messages in the window from the file's index
-        alone (no decompression), or None where the format or file offers none."""
-        ...
-
-    def stamps(
-        self,
-        topics: Sequence[str] | None = None,
-        start_ns: int | None = None,
-        end_ns: int | None = None,
-    ) -> Iterator[tuple[str, int]]: ...
-
-    def messages(
-        self,
-        topics: Sequence[str] | None = None,
-        start_ns: int | None = None,
-        end_ns: int | None = None,
-    ) -> Iterator[LogMessage]: ...
 
 
 def _open_mcap(paths: Sequence[Path], skip_corrupt: bool) -> Log:

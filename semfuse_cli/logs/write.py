@@ -17,8 +17,7 @@ import shutil
 import sqlite3
 from abc import ABC, abstractmethod
 from pathlib import Path
-from types import TracebackType
-from typing import IO, Any, Literal, Self
+from typing import IO, Any, Literal
 
 from mcap.writer import CompressionType
 from mcap.writer import Writer as McapWriter
@@ -32,6 +31,7 @@ from rosbags.typesys.store import Typestore
 
 from semfuse_cli import __version__
 from semfuse_cli.io.atomic import Partial, partial_path, write_error
+from semfuse_cli.io.closing import Closing
 from semfuse_cli.io.errors import FileWriteError
 from semfuse_cli.logs._typestores import ros1_store, ros2_store
 from semfuse_cli.logs.errors import LogWriteError
@@ -66,7 +66,7 @@ _WRITE_ERRORS: tuple[type[Exception], ...] = (
 )
 
 
-class LogWriter(ABC):
+class LogWriter(Closing, ABC):
     """``write`` messages in time order, then ``close`` (or leave the ``with`` block).
 
     The common part of every format: the partial path (:class:`~semfuse_cli.io.Partial`),
@@ -88,20 +88,6 @@ class LogWriter(ABC):
         self.tmp = self._partial.tmp
         self._connections: dict[str, Any] = {}
         self._done = False
-
-    def __enter__(self) -> Self:
-        return self
-
-    def __exit__(
-        self,
-        exc_type: type[BaseException] | None,
-        exc: BaseException | None,
-        tb: TracebackType | None,
-    ) -> None:
-        if exc_type is None:
-            self.close()
-        else:
-            self.abort()
 
     def write(
         self, topic: str, msgtype: str, stamp_ns: int, msg: Any, *, latched: bool = False

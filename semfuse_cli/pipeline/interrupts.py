@@ -27,8 +27,10 @@ import contextlib
 import signal
 import threading
 from collections.abc import Iterator
-from types import FrameType, TracebackType
+from types import FrameType
 from typing import Any, Self
+
+from semfuse_cli.io.closing import Closing
 
 #: The signals that stop a run (those this platform has).
 SIGNALS: tuple[signal.Signals, ...] = tuple(
@@ -44,7 +46,7 @@ class Interrupted(KeyboardInterrupt):
         super().__init__(self.signal_name)
 
 
-class DeferredInterrupt:
+class DeferredInterrupt(Closing):
     """Raises :class:`Interrupted` on SIGINT, SIGTERM or SIGHUP, only outside
     :meth:`critical` blocks; restores the previous handlers on exit.
 
@@ -69,12 +71,8 @@ class DeferredInterrupt:
         self.installed = True
         return self
 
-    def __exit__(
-        self,
-        exc_type: type[BaseException] | None,
-        exc: BaseException | None,
-        tb: TracebackType | None,
-    ) -> None:
+    def close(self) -> None:
+        """Put back the handlers :meth:`__enter__` replaced."""
         for signum, previous in self._previous.items():
             # None: a handler not set from Python; the default is the closest there is.
             signal.signal(signum, signal.SIG_DFL if previous is None else previous)
