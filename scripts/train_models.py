@@ -24,7 +24,7 @@ from typing import Any
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
 from training.cards import write_card
-from training.common import seed_everything
+from training.common import Schedule, seed_everything
 from training.data import (
     CAR_HELDOUT,
     CAR_TRAIN,
@@ -97,18 +97,15 @@ def _train(
     steps = args.steps or DEFAULT_STEPS[name]
     batch = args.batch or DEFAULT_BATCH[name]
     print(f"==> {name}: {steps} steps", flush=True)
+    schedule = Schedule(steps, args.seed, batch)
     result: dict[str, Any]
     if name == "rgb_segmentation":
-        result = train_rgb_segmentation(
-            uav, uav_held, out, steps=steps, seed=args.seed, batch=batch
-        )
+        result = train_rgb_segmentation(uav, uav_held, out, schedule)
     elif name == "lidar_segmentation":
-        result = train_lidar_segmentation(
-            car, car_held, uav_held, out, steps=steps, seed=args.seed, batch=batch
-        )
+        result = train_lidar_segmentation(car, car_held, uav_held, out, schedule)
     else:
         key = name.split("_", 1)[0]
-        result = train_detector(key, uav, uav_held, out, steps=steps, seed=args.seed, batch=batch)
+        result = train_detector(key, uav, uav_held, out, schedule)
         result["score_threshold"] = SCORE_THRESHOLD
     return result
 

@@ -27,8 +27,9 @@ from collections.abc import Callable
 
 import cv2
 import numpy as np
+from scans import os0_scan
 
-from semfuse_cli.frames import CameraInfo, Detections, LidarScan, PoseStamped, Transform
+from semfuse_cli.frames import CameraInfo, Detections, PoseStamped, Transform
 from semfuse_cli.fusion import (
     CameraObservation,
     CloudFuser,
@@ -104,31 +105,6 @@ def rig() -> tuple[Trajectory, TfTree]:
         extrinsic[:3, 3] = [0.1, y, -0.05]
         edges.append(Transform(0, "base", name, extrinsic, True))
     return Trajectory.from_poses(poses), TfTree(edges)
-
-
-def os0_scan() -> LidarScan:
-    elevation = np.radians(np.linspace(45.0, -45.0, 128))[:, None]
-    azimuth = np.radians(np.linspace(180.0, -180.0, 1024, endpoint=False))[None, :]
-    radius = 12.0 + 3.0 * np.sin(5 * azimuth) * np.cos(3 * elevation)
-    xyz = np.stack(
-        [
-            radius * np.cos(elevation) * np.cos(azimuth),
-            radius * np.cos(elevation) * np.sin(azimuth),
-            radius * np.sin(elevation) * np.ones_like(azimuth),
-        ],
-        axis=2,
-    ).reshape(-1, 3)
-    n = xyz.shape[0]
-    offsets = np.broadcast_to(np.arange(1024) * (100 * MS // 1024), (128, 1024)).ravel()
-    return LidarScan(
-        T0,
-        "lidar",
-        xyz.astype(np.float32),
-        np.ones(n, np.float32),
-        np.ones(n, bool),
-        time_offset_ns=offsets.astype(np.int64),
-        shape=(128, 1024),
-    )
 
 
 def boxes(cam: CameraModel, count: int, seed: int) -> Detections:

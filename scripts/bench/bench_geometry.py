@@ -17,6 +17,7 @@ import time
 from collections.abc import Callable
 
 import numpy as np
+from scans import os0_scan
 
 from semfuse_cli.frames import CameraInfo, LidarScan, PoseStamped, Transform
 from semfuse_cli.geometry import (
@@ -55,31 +56,6 @@ def d455() -> CameraModel:
         0, "cam", WIDTH, HEIGHT, "plumb_bob", k, d, np.eye(3), np.hstack([k, np.zeros((3, 1))])
     )
     return CameraModel.from_camera_info(info)
-
-
-def os0_scan() -> LidarScan:
-    """An organized 128x1024 scan of a 12 m sphere around the sensor, 100 ms sweep."""
-    elevation = np.radians(np.linspace(45.0, -45.0, 128))[:, None]
-    azimuth = np.radians(np.linspace(180.0, -180.0, 1024, endpoint=False))[None, :]
-    radius = 12.0 + 3.0 * np.sin(5 * azimuth) * np.cos(3 * elevation)
-    xyz = np.stack(
-        [
-            radius * np.cos(elevation) * np.cos(azimuth),
-            radius * np.cos(elevation) * np.sin(azimuth),
-            radius * np.sin(elevation) * np.ones_like(azimuth),
-        ],
-        axis=2,
-    ).reshape(-1, 3)
-    offsets = np.broadcast_to(np.arange(1024) * (100 * MS // 1024), (128, 1024)).ravel()
-    return LidarScan(
-        stamp_ns=10**18,
-        frame_id="lidar",
-        xyz=xyz.astype(np.float32),
-        intensity=np.ones(N_POINTS, np.float32),
-        valid=np.ones(N_POINTS, bool),
-        time_offset_ns=offsets.astype(np.int64),
-        shape=(128, 1024),
-    )
 
 
 def rig(scan: LidarScan) -> tuple[MotionChain, int]:

@@ -12,6 +12,7 @@ from __future__ import annotations
 import random
 import time
 from collections.abc import Callable, Iterator
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
@@ -44,6 +45,25 @@ def batches(
             order = np.concatenate([order, rng.permutation(n)])
         yield order[:batch]
         order = order[batch:]
+
+
+@dataclass(frozen=True, slots=True)
+class Schedule:
+    """How a net trains: ``steps`` batches of ``batch`` samples, drawn with ``seed``."""
+
+    steps: int
+    seed: int
+    batch: int = 8
+
+    def draws(self, n: int) -> tuple[np.random.Generator, Iterator[NDArray[np.int64]]]:
+        """The run's seeded generator and the index batches over ``n`` samples drawn from
+        it (lazily: a step's augmentation draws from the same generator in between)."""
+        rng = np.random.default_rng(self.seed)
+        return rng, batches(n, self.batch, self.steps, rng)
+
+    def record(self) -> dict[str, int]:
+        """The schedule as the training result records it."""
+        return {"steps": self.steps, "batch": self.batch}
 
 
 def fit(

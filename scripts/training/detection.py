@@ -6,7 +6,7 @@ Ground-truth fused ids map to the ``detection3`` classes: person 9 -> 0, car 11 
 
 Example::
 
-    result = train_detector("rgb", flights, heldout, out_dir, steps=1500, seed=0)
+    result = train_detector("rgb", flights, heldout, out_dir, Schedule(steps=1500, seed=0))
 """
 
 from __future__ import annotations
@@ -25,8 +25,8 @@ from numpy.typing import NDArray
 from semfuse_cli.frames import ImageFrame
 from semfuse_cli.models import load_detection_model
 from semfuse_cli.models.thermal import AgcParams, agc_to_uint8
-from training.common import batches, export_onnx, fit, median_ms
-from training.metrics import average_precision
+from training.common import Schedule, export_onnx, fit, median_ms
+from training.metrics import ap_at_threshold
 from training.nets import DetNet, ExportWrapper
 
 CLASSES = ("person", "vehicle", "bicycle")
@@ -167,10 +167,7 @@ def train_detector(
     train: list[dict[str, NDArray[Any]]],
     heldout: dict[str, NDArray[Any]],
     out_dir: Path,
-    *,
-    steps: int,
-    seed: int,
-    batch: int = 8,
+    schedule: Schedule,
 ) -> dict[str, Any]:
     """Train, export to ``out_dir/model.onnx`` with its manifest, evaluate on ``heldout``."""
     task = TASKS[key]
@@ -179,8 +176,7 @@ def train_detector(
     for f in train:
         boxes += _det_boxes(task, f, len(f[task.images]))
     net = DetNet(len(CLASSES), task.channels, task.height, task.width)
-    rng = np.random.default_rng(seed)
-    it = batches(len(x), batch, steps, rng)
+    rng, it = schedule.draws(len(x))
 
     def step_loss(_: int) -> torch.Tensor:
         idx = next(it)
@@ -206,7 +202,7 @@ def train_detector(
         loss_reg = F.smooth_l1_loss(raw[..., :4][pos], reg[pos], beta=0.1, reduction="sum") / npos
         return loss_cls + loss_reg
 
-    seconds = fit(net, steps, 4e-3, step_loss, f"{key}_detection")
+    seconds = fit(net, schedule.steps, 4e-3, step_loss, f"{key}_detection")
     onnx_path = out_dir / "model.onnx"
     example = torch.zeros(1, task.channels, task.height, task.width)
     diff = export_onnx(ExportWrapper(net), example, onnx_path, "image", "detections")
@@ -218,8 +214,7 @@ def train_detector(
         "onnx_max_abs_diff": diff,
         "train_frames": len(x),
         "train_boxes": n_boxes,
-        "steps": steps,
-        "batch": batch,
+        **schedule.record(),
         **metrics,
     }
 
@@ -260,12 +255,11 @@ def evaluate_detector(
             per_det.append((d.boxes[m], d.scores[m]))
             r = rows[(rows[:, 0] == i) & np.isin(rows[:, 5], gt_ids)]
             per_gt.append(r[:, 1:5].astype(np.float32))
-        ap, n_gt, sc, prec, rec = average_precision(per_det, per_gt)
-        at = sc >= SCORE_THRESHOLD
+        ap, n_gt, precision, recall = ap_at_threshold(per_det, per_gt, SCORE_THRESHOLD)
         result["ap50"][name] = ap
         result["gt_boxes"][name] = n_gt
-        result["precision_at_threshold"][name] = float(prec[at][-1]) if at.any() else float("nan")
-        result["recall_at_threshold"][name] = float(rec[at][-1]) if at.any() else 0.0
+        result["precision_at_threshold"][name] = precision
+        result["recall_at_threshold"][name] = recall
     deployed = load_detection_model(out_dir / "manifest.yaml")
     tensor = np.zeros((1, task.channels, task.height, task.width), np.float32)
     result["map50"] = float(np.nanmean(list(result["ap50"].values())))

@@ -195,7 +195,7 @@ def evaluate(
     from semfuse_cli.frames import ImageFrame
     from semfuse_cli.models import load_detection_model
     from semfuse_cli.models.runtime import RuntimeConfig
-    from training.metrics import average_precision
+    from training.metrics import ap_at_threshold
 
     runtime = RuntimeConfig(intra_op_num_threads=threads, inter_op_num_threads=1)
     with tempfile.TemporaryDirectory() as tmp:
@@ -218,12 +218,11 @@ def evaluate(
             keep = _outside(boxes, s.ignore)
             per_det.append((boxes[keep], scores[keep]))
             per_gt.append(s.boxes[s.classes == k])
-        ap, n_gt, sc, prec, rec = average_precision(per_det, per_gt)
-        at = sc >= score_threshold
+        ap, n_gt, precision, recall = ap_at_threshold(per_det, per_gt, score_threshold)
         result["ap50"][name] = ap
         result["gt_boxes"][name] = n_gt
-        result["precision"][name] = float(prec[at][-1]) if at.any() else float("nan")
-        result["recall"][name] = float(rec[at][-1]) if at.any() else 0.0
+        result["precision"][name] = precision
+        result["recall"][name] = recall
     result["map50"] = float(np.nanmean(list(result["ap50"].values())))
     result["frames"] = len(samples)
     result["score_threshold"] = score_threshold

@@ -4,7 +4,9 @@ z/intensity normalization adaptation.
 
 Example::
 
-    result = train_lidar_segmentation(car_flights, car_heldout, uav_heldout, out_dir, 2000, 0)
+    result = train_lidar_segmentation(
+        car_flights, car_heldout, uav_heldout, out_dir, Schedule(steps=2000, seed=0)
+    )
 """
 
 from __future__ import annotations
@@ -28,7 +30,7 @@ from semfuse_cli.models.lidar_input import (
 )
 from semfuse_cli.models.manifest import LIDAR_CHANNELS
 from semfuse_cli.taxonomy import load_taxonomy
-from training.common import batches, export_onnx, fit, median_ms
+from training.common import Schedule, export_onnx, fit, median_ms
 from training.metrics import held_out_iou
 from training.nets import LidarNet
 from training.segmentation import class_weights
@@ -100,10 +102,7 @@ def train_lidar_segmentation(
     car_heldout: dict[str, NDArray[Any]],
     uav_heldout: dict[str, NDArray[Any]],
     out_dir: Path,
-    *,
-    steps: int,
-    seed: int,
-    batch: int = 8,
+    schedule: Schedule,
 ) -> dict[str, Any]:
     """Train on the car, export with the car's normalization, evaluate car / UAV raw / UAV
     adapted."""
@@ -122,8 +121,7 @@ def train_lidar_segmentation(
     x = ((x - mean) / std * valid[:, None]).astype(np.float32)
     weights = class_weights(y, k)
     net = LidarNet(k)
-    rng = np.random.default_rng(seed)
-    it = batches(len(x), batch, steps, rng)
+    rng, it = schedule.draws(len(x))
     y_channel = LIDAR_CHANNELS.index("y")
 
     def step_loss(_: int) -> torch.Tensor:
@@ -137,7 +135,7 @@ def train_lidar_segmentation(
         logits = net(torch.from_numpy(np.ascontiguousarray(xb)))
         return F.cross_entropy(logits, torch.from_numpy(yb), weight=weights, ignore_index=255)
 
-    seconds = fit(net, steps, 4e-3, step_loss, "lidar_segmentation")
+    seconds = fit(net, schedule.steps, 4e-3, step_loss, "lidar_segmentation")
     diff = export_onnx(
         net, torch.zeros(1, 5, HEIGHT, WIDTH), out_dir / "model.onnx", "range_image", "logits"
     )
@@ -146,8 +144,7 @@ def train_lidar_segmentation(
         "train_seconds": seconds,
         "onnx_max_abs_diff": diff,
         "train_scans": len(x),
-        "steps": steps,
-        "batch": batch,
+        **schedule.record(),
         "train_mean": list(norm.mean),
         "train_std": list(norm.std),
     }

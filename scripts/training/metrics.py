@@ -77,3 +77,18 @@ def average_precision(
     idx = np.where(mrec[1:] != mrec[:-1])[0]
     ap = float(np.sum((mrec[idx + 1] - mrec[idx]) * mpre[idx + 1]))
     return ap, n_gt, sc, precision, recall
+
+
+def ap_at_threshold(
+    detections: list[tuple[NDArray[np.float32], NDArray[np.float32]]],
+    truths: list[NDArray[np.float32]],
+    score_threshold: float,
+) -> tuple[float, int, float, float]:
+    """AP50 of one class (:func:`average_precision`), its number of ground-truth boxes,
+    and the precision and recall of the detections scoring at least ``score_threshold``
+    (NaN and 0 where none does)."""
+    ap, n_gt, scores, precision, recall = average_precision(detections, truths)
+    at = scores >= score_threshold
+    if not at.any():
+        return ap, n_gt, float("nan"), 0.0
+    return ap, n_gt, float(precision[at][-1]), float(recall[at][-1])

@@ -2,7 +2,7 @@
 
 Example::
 
-    result = train_rgb_segmentation(flights, heldout, out_dir, steps=1500, seed=0)
+    result = train_rgb_segmentation(flights, heldout, out_dir, Schedule(steps=1500, seed=0))
     result["miou"]
 """
 
@@ -21,7 +21,7 @@ from semfuse_cli.evaluation import ConfusionMatrix
 from semfuse_cli.frames import ImageFrame
 from semfuse_cli.models import load_segmentation_model
 from semfuse_cli.taxonomy import load_taxonomy
-from training.common import batches, export_onnx, fit, median_ms
+from training.common import Schedule, export_onnx, fit, median_ms
 from training.metrics import held_out_iou
 from training.nets import SegNet
 
@@ -83,10 +83,7 @@ def train_rgb_segmentation(
     train: list[dict[str, NDArray[Any]]],
     heldout: dict[str, NDArray[Any]],
     out_dir: Path,
-    *,
-    steps: int,
-    seed: int,
-    batch: int = 8,
+    schedule: Schedule,
 ) -> dict[str, Any]:
     """Train, export to ``out_dir/model.onnx`` with its manifest, evaluate on ``heldout``."""
     k = load_taxonomy().num_classes
@@ -95,8 +92,7 @@ def train_rgb_segmentation(
     )
     weights = class_weights(y, k)
     net = SegNet(k)
-    rng = np.random.default_rng(seed)
-    it = batches(len(x), batch, steps, rng)
+    rng, it = schedule.draws(len(x))
 
     def step_loss(_: int) -> torch.Tensor:
         idx = next(it)
@@ -112,7 +108,7 @@ def train_rgb_segmentation(
         logits = F.interpolate(net(xt), size=(HEIGHT, WIDTH), mode="bilinear", align_corners=False)
         return F.cross_entropy(logits, torch.from_numpy(yb), weight=weights, ignore_index=255)
 
-    seconds = fit(net, steps, 4e-3, step_loss, "rgb_segmentation")
+    seconds = fit(net, schedule.steps, 4e-3, step_loss, "rgb_segmentation")
     onnx_path = out_dir / "model.onnx"
     diff = export_onnx(net, torch.zeros(1, 3, HEIGHT, WIDTH), onnx_path, "image", "logits")
     (out_dir / "manifest.yaml").write_text(manifest_text(out_dir.name), encoding="utf-8")
@@ -121,8 +117,7 @@ def train_rgb_segmentation(
         "train_seconds": seconds,
         "onnx_max_abs_diff": diff,
         "train_frames": len(x),
-        "steps": steps,
-        "batch": batch,
+        **schedule.record(),
         **metrics,
     }
 
