@@ -102,6 +102,13 @@ def _simulate_killed_then_again(assets: Assets, folder: Path) -> Plan:
     return Plan([kill, again], process=True, check=no_partials(folder))
 
 
+# A first signal mid-run, then Ctrl-C while the run writes its outputs.
+_THEN_CTRL_C = (
+    ("sigint-twice", signal.SIGINT, "Ctrl-C, then Ctrl-C again while it finishes"),
+    ("sigterm-then-sigint", signal.SIGTERM, "SIGTERM, then Ctrl-C while it finishes"),
+)
+
+
 def _signal_cases() -> list[Case]:
     out = []
     for sig_name, sig in SIGNALS.items():
@@ -118,30 +125,12 @@ def _signal_cases() -> list[Case]:
                     _interrupted((_at(moment, sig),), ends),
                 )
             )
-    twice = (
-        _at("mid-run", signal.SIGINT),
-        Trigger(signal.SIGINT, when="run/clouds/scan_*.ply", count=8),
-    )
-    out.append(
-        Case(
-            "sigint-twice",
-            "signals",
-            "Ctrl-C, then Ctrl-C again while it finishes",
-            _interrupted(twice),
+    for name, first, what in _THEN_CTRL_C:
+        triggers = (
+            _at("mid-run", first),
+            Trigger(signal.SIGINT, when="run/clouds/scan_*.ply", count=8),
         )
-    )
-    term_int = (
-        _at("mid-run", signal.SIGTERM),
-        Trigger(signal.SIGINT, when="run/clouds/scan_*.ply", count=8),
-    )
-    out.append(
-        Case(
-            "sigterm-then-sigint",
-            "signals",
-            "SIGTERM, then Ctrl-C while it finishes",
-            _interrupted(term_int),
-        )
-    )
+        out.append(Case(name, "signals", what, _interrupted(triggers)))
     return out
 
 
