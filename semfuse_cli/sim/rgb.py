@@ -11,11 +11,9 @@ from __future__ import annotations
 import numpy as np
 from numpy.typing import NDArray
 
-from semfuse_cli.sim._linalg import dot3
 from semfuse_cli.sim.camera import CameraModel, View
 from semfuse_cli.sim.config import CameraConfig
-from semfuse_cli.sim.materials import MaterialTable
-from semfuse_cli.sim.raycast import SceneCaster
+from semfuse_cli.sim.surfaces import Surfaces
 from semfuse_cli.sim.texture import value_noise
 
 SKY_IRRADIANCE = 0.32
@@ -46,24 +44,18 @@ def sky_color(directions: NDArray[np.float32]) -> NDArray[np.float32]:
     return np.asarray(_HORIZON * (1.0 - up) + _ZENITH * up, np.float32)
 
 
-def shading(
-    view: View, sun: NDArray[np.float64], lit: NDArray[np.bool_] | None
-) -> NDArray[np.float32]:
+def shading(view: View, surfaces: Surfaces, lit: NDArray[np.bool_] | None) -> NDArray[np.float32]:
     """``(N,) float32`` irradiance of each hit: sky plus direct sun where lit."""
     n = view.hits.normal
-    direct = np.clip(dot3(n, sun), 0.0, 1.0)
-    if lit is not None:
-        direct = direct * lit
+    direct = surfaces.direct_sun(n, lit)
     return np.asarray(SKY_IRRADIANCE * (0.6 + 0.4 * n[:, 2]) + SUN_IRRADIANCE * direct, np.float32)
 
 
 def render_rgb(
     view: View,
     model: CameraModel,
+    surfaces: Surfaces,
     *,
-    caster: SceneCaster,
-    materials: MaterialTable,
-    sun: NDArray[np.float64],
     lit: NDArray[np.bool_] | None,
     config: CameraConfig,
     vignetting: NDArray[np.float32],
@@ -72,11 +64,12 @@ def render_rgb(
     """``(H, W, 3) uint8`` RGB image of ``view``; ``noise (H * W * 3,)`` is N(0, 1)."""
     hits = view.hits
     tri = hits.triangle
+    caster, materials = surfaces.caster, surfaces.materials
     mat = caster.material[tri]
     gain = 1.0 + materials.texture_amp[mat] * value_noise(
         view.points, materials.texture_inv_scale[mat]
     )
-    gain *= shading(view, sun, lit)
+    gain *= shading(view, surfaces, lit)
     gain *= vignetting * np.float32(config.exposure * (_LUT_SIZE - 1))
     radiance = caster.albedo[tri] * gain[:, None]
     sky = np.flatnonzero(~hits.hit)

@@ -26,6 +26,7 @@ from semfuse_cli.sim.rig import Rig
 from semfuse_cli.sim.rng import NoiseBank, stream
 from semfuse_cli.sim.scene import Scene
 from semfuse_cli.sim.shadows import ShadowMap, build_shadow_map
+from semfuse_cli.sim.surfaces import Surfaces
 from semfuse_cli.sim.thermal import fixed_pattern, render_thermal
 from semfuse_cli.sim.trajectory import Trajectory
 
@@ -137,6 +138,7 @@ class CameraSim:
         self.trajectory = trajectory
         self.timings = timings
         self.materials: MaterialTable = material_table()
+        self.surfaces = Surfaces(caster, self.materials, scene.sun)
         self._colors = [_color_camera(cam, config.seed) for cam in config.cameras]
         self.thermal = camera_model(config.thermal.intrinsics)
         self._pattern = fixed_pattern(self.thermal, config.thermal, config.seed)
@@ -232,9 +234,7 @@ class CameraSim:
         rgb = render_rgb(
             view,
             model,
-            caster=self.caster,
-            materials=self.materials,
-            sun=self.scene.sun,
+            self.surfaces,
             lit=lit,
             config=cfg,
             vignetting=cam.vignetting,
@@ -260,9 +260,7 @@ class CameraSim:
         counts = render_thermal(
             view,
             self.thermal,
-            caster=self.caster,
-            materials=self.materials,
-            sun=self.scene.sun,
+            self.surfaces,
             lit=lit,
             config=cfg,
             pattern=self._pattern,

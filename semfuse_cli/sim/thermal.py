@@ -14,12 +14,10 @@ import cv2
 import numpy as np
 from numpy.typing import NDArray
 
-from semfuse_cli.sim._linalg import dot3
 from semfuse_cli.sim.camera import CameraModel, View
 from semfuse_cli.sim.config import ThermalConfig
-from semfuse_cli.sim.materials import MaterialTable
-from semfuse_cli.sim.raycast import SceneCaster
 from semfuse_cli.sim.rng import stream
+from semfuse_cli.sim.surfaces import Surfaces
 from semfuse_cli.sim.texture import value_noise
 
 
@@ -33,20 +31,13 @@ def fixed_pattern(model: CameraModel, config: ThermalConfig, seed: int) -> NDArr
 
 
 def apparent_temperature(
-    view: View,
-    caster: SceneCaster,
-    materials: MaterialTable,
-    sun: NDArray[np.float64],
-    *,
-    lit: NDArray[np.bool_] | None,
-    config: ThermalConfig,
+    view: View, surfaces: Surfaces, lit: NDArray[np.bool_] | None, config: ThermalConfig
 ) -> NDArray[np.float32]:
     """``(N,) float32`` apparent temperature (deg C) of every pixel's ray."""
     hits = view.hits
-    mat = caster.material[hits.triangle]
-    direct = np.clip(dot3(hits.normal, sun), 0.0, 1.0)
-    if lit is not None:
-        direct = direct * lit
+    materials = surfaces.materials
+    mat = surfaces.caster.material[hits.triangle]
+    direct = surfaces.direct_sun(hits.normal, lit)
     surface = (
         np.float32(config.ambient_c)
         + materials.temp_offset_c[mat]
@@ -68,10 +59,8 @@ def apparent_temperature(
 def render_thermal(
     view: View,
     model: CameraModel,
+    surfaces: Surfaces,
     *,
-    caster: SceneCaster,
-    materials: MaterialTable,
-    sun: NDArray[np.float64],
     lit: NDArray[np.bool_] | None,
     config: ThermalConfig,
     pattern: NDArray[np.float32],
@@ -79,7 +68,7 @@ def render_thermal(
 ) -> NDArray[np.uint16]:
     """``(H, W) uint16`` raw counts (``mono16``) of ``view``."""
     h, w = model.shape
-    temp = apparent_temperature(view, caster, materials, sun, lit=lit, config=config).reshape(h, w)
+    temp = apparent_temperature(view, surfaces, lit, config).reshape(h, w)
     counts = np.float32(config.counts_at_0c) + np.float32(config.counts_per_kelvin) * temp
     if config.blur_sigma_px > 0:
         counts = np.asarray(cv2.GaussianBlur(counts, (0, 0), config.blur_sigma_px), np.float32)
