@@ -13,6 +13,8 @@ few million points, so memory follows the mapped area, not the flight length.
 
 from __future__ import annotations
 
+from collections.abc import Iterator
+from contextlib import contextmanager
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -231,16 +233,26 @@ def write_annotated_map(out: Path, amap: AnnotatedMap, description: str) -> tupl
     Raises:
         SimError: a file cannot be written; an earlier map is then left as it was.
     """
-    staged = stage_annotated_map(out, amap, description)
-    try:
+    with map_files(out) as staged:
+        staged.extend(stage_annotated_map(out, amap, description))
         for partial in staged:
             partial.commit()
+    return staged[0].target, staged[1].target
+
+
+@contextmanager
+def map_files(out: Path) -> Iterator[list[Partial]]:
+    """A list for the annotated map's files staged beside the log ``out`` (the block
+    stages and commits them): a write error raises :class:`SimError`, and a file not
+    committed when the block ends is discarded, so an earlier map stays as it was."""
+    staged: list[Partial] = []
+    try:
+        yield staged
     except FileWriteError as err:
         raise SimError(f"cannot write the annotated map next to {out}: {err}") from err
     finally:
         for partial in staged:
             partial.discard()
-    return staged[0].target, staged[1].target
 
 
 def stage_annotated_map(out: Path, amap: AnnotatedMap, description: str) -> list[Partial]:

@@ -22,15 +22,15 @@ from types import MappingProxyType
 import numpy as np
 
 from semfuse_cli.io.atomic import Partial
-from semfuse_cli.io.errors import FileWriteError
 from semfuse_cli.logs import check_replaceable, open_writer
 from semfuse_cli.sim.annotated_map import (
     VoxelAccumulator,
     check_map_replaceable,
+    map_files,
     stage_annotated_map,
 )
 from semfuse_cli.sim.config import SimConfig
-from semfuse_cli.sim.errors import SimConfigError, SimError
+from semfuse_cli.sim.errors import SimConfigError
 from semfuse_cli.sim.lidar import LidarSim, lidar_model
 from semfuse_cli.sim.odometry import OdometryBatch, OdometrySource
 from semfuse_cli.sim.publish import Publisher
@@ -243,9 +243,8 @@ def _write_flight(
     """Every message of the flight into the log, then the annotated map committed beside
     it (nothing of it left behind on a failure)."""
     total = _count(config)
-    staged: list[Partial] = []
     num_voxels = 0
-    try:
+    with map_files(out) as staged:
         with open_writer(out, config.format, overwrite=overwrite) as writer:
             pub = Publisher(writer, config)
             pub.static(flight.rig.static_transforms)
@@ -254,16 +253,12 @@ def _write_flight(
                 if progress is not None:
                     progress(done, total)
             if config.ground_truth.annotated_map:
-                staged, num_voxels = flight.stage_map(out)
+                files, num_voxels = flight.stage_map(out)
+                staged.extend(files)
             t0 = time.perf_counter()
         timings.add("write", t0)  # closing the log flushes its last chunks
         for partial in staged:
             partial.commit()
-    except FileWriteError as err:
-        raise SimError(f"cannot write the annotated map next to {out}: {err}") from err
-    finally:
-        for partial in staged:
-            partial.discard()
     return pub, staged, num_voxels
 
 
