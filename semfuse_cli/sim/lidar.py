@@ -20,7 +20,7 @@ diffuse surfaces, 101..255 for retro-reflectors); ``ambient`` is the sun-lit NIR
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import KW_ONLY, dataclass
 
 import numpy as np
 from numpy.typing import NDArray
@@ -129,32 +129,22 @@ def sweep_poses(
     return np.asarray(poses @ t_base_lidar, np.float64)
 
 
+@dataclass(frozen=True, slots=True, eq=False)
 class LidarSim:
     """Simulates the sweeps of one LiDAR on the platform.
 
     ``shadow_map`` (optional) darkens the ambient (sun-lit NIR background) in cast shadows.
     """
 
-    def __init__(
-        self,
-        model: LidarModel,
-        caster: SceneCaster,
-        trajectory: Trajectory,
-        t_base_lidar: NDArray[np.float64],
-        *,
-        seed: int,
-        materials: MaterialTable,
-        sun: NDArray[np.float64],
-        shadow_map: ShadowMap | None = None,
-    ) -> None:
-        self.model = model
-        self.caster = caster
-        self.trajectory = trajectory
-        self.t_base_lidar = t_base_lidar
-        self.seed = seed
-        self.materials = materials
-        self.sun = sun
-        self.shadow_map = shadow_map
+    model: LidarModel
+    caster: SceneCaster
+    trajectory: Trajectory
+    t_base_lidar: NDArray[np.float64]
+    _: KW_ONLY
+    seed: int
+    materials: MaterialTable
+    sun: NDArray[np.float64]
+    shadow_map: ShadowMap | None = None
 
     def sweep(self, stamp_ns: int, index: int) -> Sweep:
         """The sweep starting at ``stamp_ns`` (``index`` picks its noise draws)."""

@@ -34,6 +34,7 @@ _TYPES: dict[str, type] = {
 }
 
 Out = TypeVar("Out", SyncedScan, SyncedImage)
+_F = TypeVar("_F")
 
 
 def base_kind(key: str) -> str:
@@ -287,21 +288,16 @@ class ScanSynchronizer(_Synchronizer[SyncedScan]):
 
     def _build(self, item: Pending) -> SyncedScan:
         assert isinstance(item.frame, LidarScan)
-        rgb, dt_rgb = _pick(item, "rgb")
-        depth, dt_depth = _pick(item, "depth")
-        thermal, dt_thermal = _pick(item, "thermal")
-        assert rgb is None or isinstance(rgb, ImageFrame)
-        assert depth is None or isinstance(depth, DepthFrame)
-        assert thermal is None or isinstance(thermal, ImageFrame)
+        rgb, dt_rgb = _pick(item, "rgb", ImageFrame)
+        depth, dt_depth = _pick(item, "depth", DepthFrame)
+        thermal, dt_thermal = _pick(item, "thermal", ImageFrame)
         others = []
         for key in _ordered(self.streams):
             kind, _, camera = key.partition("@")
             if not camera or kind == "depth":
                 continue
-            image, dt = _pick(item, key)
-            view_depth, dt_view_depth = _pick(item, f"depth@{camera}")
-            assert image is None or isinstance(image, ImageFrame)
-            assert view_depth is None or isinstance(view_depth, DepthFrame)
+            image, dt = _pick(item, key, ImageFrame)
+            view_depth, dt_view_depth = _pick(item, f"depth@{camera}", DepthFrame)
             others.append(SyncedView(camera, kind, image, view_depth, dt, dt_view_depth))
         return SyncedScan(
             item.frame, rgb, depth, thermal, dt_rgb, dt_depth, dt_thermal, tuple(others)
@@ -346,12 +342,9 @@ class ImageSynchronizer(_Synchronizer[SyncedImage]):
 
     def _build(self, item: Pending) -> SyncedImage:
         assert isinstance(item.frame, ImageFrame)
-        depth, dt_depth = _pick(item, "depth")
-        thermal, dt_thermal = _pick(item, "thermal")
-        scan, dt_scan = _pick(item, "lidar")
-        assert depth is None or isinstance(depth, DepthFrame)
-        assert thermal is None or isinstance(thermal, ImageFrame)
-        assert scan is None or isinstance(scan, LidarScan)
+        depth, dt_depth = _pick(item, "depth", DepthFrame)
+        thermal, dt_thermal = _pick(item, "thermal", ImageFrame)
+        scan, dt_scan = _pick(item, "lidar", LidarScan)
         traj = self.geometry.trajectory
         pose = traj.pose_at(item.stamp) if traj is not None else None
         return SyncedImage(
@@ -367,8 +360,12 @@ def _ordered(streams: Collection[str]) -> list[str]:
     return plain + sorted(named, key=lambda k: (k.partition("@")[2], order.get(base_kind(k), 3)))
 
 
-def _pick(item: Pending, kind: str) -> tuple[object | None, int | None]:
+def _pick(item: Pending, kind: str, frame_type: type[_F]) -> tuple[_F | None, int | None]:
+    """The frame of stream ``kind`` matched to ``item`` (a ``frame_type``) and its offset
+    from the anchor's stamp, or ``(None, None)`` where none was matched."""
     res = item.resolved.get(kind)
     if res is None or res.entry is None or res.anchor_stamp is None:
         return None, None
-    return res.entry.frame, res.entry.stamp - res.anchor_stamp
+    frame = res.entry.frame
+    assert isinstance(frame, frame_type)
+    return frame, res.entry.stamp - res.anchor_stamp
