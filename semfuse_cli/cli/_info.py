@@ -15,6 +15,7 @@ from semfuse_cli.cli._output import (
     NoThermal,
     Output,
     Quiet,
+    SkipCorrupt,
     Topics,
     Verbose,
     off_roles,
@@ -29,12 +30,7 @@ def info(
         ),
     ],
     as_json: Annotated[bool, typer.Option("--json", help="Print the summary as JSON.")] = False,
-    skip_corrupt: Annotated[
-        bool,
-        typer.Option(
-            "--skip-corrupt", help="Read a damaged log up to the damage instead of failing."
-        ),
-    ] = False,
+    skip_corrupt: SkipCorrupt = False,
     config: Annotated[
         Path | None,
         typer.Option("--config", "-c", help="The process config whose topics to apply."),

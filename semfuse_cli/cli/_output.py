@@ -50,6 +50,10 @@ Settings = Annotated[
         show_default=False,
     ),
 ]
+SkipCorrupt = Annotated[
+    bool,
+    typer.Option("--skip-corrupt", help="Read a damaged log up to the damage instead of failing."),
+]
 NoRgb = Annotated[bool, typer.Option("--no-rgb", help="Run without the RGB camera.")]
 NoDepth = Annotated[bool, typer.Option("--no-depth", help="Run without the depth images.")]
 NoThermal = Annotated[bool, typer.Option("--no-thermal", help="Run without the thermal camera.")]

@@ -15,6 +15,7 @@ from semfuse_cli.cli._output import (
     Output,
     Quiet,
     Settings,
+    SkipCorrupt,
     Topics,
     Verbose,
     off_roles,
@@ -121,12 +122,7 @@ def process_command(
             "and never one that holds the input log).",
         ),
     ] = False,
-    skip_corrupt: Annotated[
-        bool,
-        typer.Option(
-            "--skip-corrupt", help="Read a damaged log up to the damage instead of failing."
-        ),
-    ] = False,
+    skip_corrupt: SkipCorrupt = False,
     no_videos: Annotated[bool, typer.Option("--no-videos", help="Write no videos.")] = False,
     no_clouds: Annotated[
         bool, typer.Option("--no-clouds", help="Write no per-scan clouds.")
