@@ -36,8 +36,19 @@ def hdl64_beams() -> tuple[float, ...]:
     return tuple(round(a, 6) for a in upper + lower)
 
 
+class _Periodic:
+    """A sensor that publishes every ``period_ns`` (``rate_hz`` per second)."""
+
+    __slots__ = ()
+    rate_hz: float
+
+    @property
+    def period_ns(self) -> int:
+        return round(1e9 / self.rate_hz)
+
+
 @dataclass(frozen=True, slots=True)
-class LidarConfig:
+class LidarConfig(_Periodic):
     """A spinning LiDAR (defaults: Ouster OS0-128, 1024x10).
 
     Attributes:
@@ -105,10 +116,6 @@ class LidarConfig:
     def beams(self) -> int:
         return len(self.beam_altitudes_deg)
 
-    @property
-    def period_ns(self) -> int:
-        return round(1e9 / self.rate_hz)
-
 
 CAMERA_NAME = re.compile(r"[A-Za-z][A-Za-z0-9_]*")
 RESERVED_NAMES: tuple[str, ...] = ("lidar", "thermal", "odom")
@@ -120,7 +127,7 @@ DEFAULT_MOUNT = ((0.20, 0.0, -0.10), (0.0, 45.0, 0.0))
 
 
 @dataclass(frozen=True, slots=True)
-class CameraConfig:
+class CameraConfig(_Periodic):
     """One RGB-D camera: JPEG colour, aligned 16UC1 depth (mm) and their ``CameraInfo``.
 
     Topics, frames and ground truth follow the camera's ``name`` (realsense2_camera's
@@ -240,10 +247,6 @@ class CameraConfig:
         extra = (self.depth_topic, self.depth_info_topic) if self.depth else ()
         return (self.color_topic, self.info_topic, *extra)
 
-    @property
-    def period_ns(self) -> int:
-        return round(1e9 / self.rate_hz)
-
 
 def renamed(camera: CameraConfig, name: str) -> CameraConfig:
     """``camera`` under another name: the topics and frames that followed the old name follow
@@ -262,7 +265,7 @@ def renamed(camera: CameraConfig, name: str) -> CameraConfig:
 
 
 @dataclass(frozen=True, slots=True)
-class ThermalConfig:
+class ThermalConfig(_Periodic):
     """The thermal camera: raw 16-bit radiometric counts (``mono16``), no AGC applied.
 
     Counts are linear in apparent temperature:
@@ -318,13 +321,9 @@ class ThermalConfig:
             text(f"{s}.{key}", getattr(self, key))
         check_chain(f"{s}.extrinsics", self.extrinsics, self.frame_id)
 
-    @property
-    def period_ns(self) -> int:
-        return round(1e9 / self.rate_hz)
-
 
 @dataclass(frozen=True, slots=True)
-class OdometryConfig:
+class OdometryConfig(_Periodic):
     """``nav_msgs/Odometry`` of ``base_link`` in ``map`` from the true trajectory.
 
     The published pose is ``drift(t) @ T_true(t) @ noise``: ``drift`` is a random walk
@@ -359,7 +358,3 @@ class OdometryConfig:
                 f"{s}.child_frame_id must be base_link (the sensor extrinsics hang off it), "
                 f"got {self.child_frame_id!r}."
             )
-
-    @property
-    def period_ns(self) -> int:
-        return round(1e9 / self.rate_hz)
