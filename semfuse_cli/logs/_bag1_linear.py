@@ -15,10 +15,11 @@ from pathlib import Path
 from typing import BinaryIO
 
 import lz4.frame
-from rosbags.typesys import Stores, get_types_from_msg, get_typestore
+from rosbags.typesys import Stores, get_typestore
 
 from semfuse_cli.logs._damage import READ_ERRORS, describe
 from semfuse_cli.logs._log import Log
+from semfuse_cli.logs._typestores import register_definition
 from semfuse_cli.logs.records import LogMessage, TopicSummary, normalize_msgtype
 
 _OP_MSG_DATA, _OP_CHUNK, _OP_CONNECTION = 0x02, 0x05, 0x07
@@ -104,14 +105,7 @@ class Bag1LinearLog(Log):
         info = _fields(body)
         msgtype = normalize_msgtype(info["type"].decode())
         if msgtype not in self._store.fielddefs:
-            text = info["message_definition"].decode()
-            parts = text.split("=" * 80 + "\n")
-            types = dict(get_types_from_msg(parts[0], msgtype))
-            for part in parts[1:]:
-                head, _, body_text = part.partition("\n")
-                if head.startswith("MSG: "):
-                    types.update(get_types_from_msg(body_text, normalize_msgtype(head[5:])))
-            self._store.register({k: v for k, v in types.items() if k not in self._store.fielddefs})
+            register_definition(self._store, msgtype, info["message_definition"].decode())
         self._conns[(n, conn)] = (fields["topic"].decode(), msgtype)
 
     def _chunk(

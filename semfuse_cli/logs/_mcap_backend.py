@@ -16,11 +16,12 @@ from pathlib import Path
 from typing import IO, Any, Self
 
 from mcap.reader import NonSeekingReader, make_reader
-from rosbags.typesys import Stores, get_types_from_msg, get_typestore
+from rosbags.typesys import Stores, get_typestore
 
 from semfuse_cli.logs._damage import READ_ERRORS, describe
 from semfuse_cli.logs._log import Log
 from semfuse_cli.logs._mcap_chunks import indexed_messages, message_index_times
+from semfuse_cli.logs._typestores import register_definition
 from semfuse_cli.logs.errors import CorruptLogError, UnsupportedLogError
 from semfuse_cli.logs.records import LogMessage, RosVersion, TopicSummary, normalize_msgtype
 
@@ -223,16 +224,6 @@ class McapLog(Log):
     def _register(self, schema: Any) -> str:
         msgtype = normalize_msgtype(schema.name)
         if schema.id not in self._registered:
-            text = schema.data.decode()
-            types: dict[str, Any] = {}
-            # A schema is the type's definition followed by its dependencies, each after a
-            # line of '=' and a 'MSG: pkg/Type' line.
-            parts = [p for p in text.split("=" * 80 + "\n")]
-            types.update(get_types_from_msg(parts[0], msgtype))
-            for part in parts[1:]:
-                head, _, body = part.partition("\n")
-                if head.startswith("MSG: "):
-                    types.update(get_types_from_msg(body, normalize_msgtype(head[5:].strip())))
-            self._store.register({k: v for k, v in types.items() if k not in self._store.fielddefs})
+            register_definition(self._store, msgtype, schema.data.decode())
             self._registered.add(schema.id)
         return msgtype

@@ -3,9 +3,12 @@
 from __future__ import annotations
 
 from functools import cache
+from typing import Any
 
-from rosbags.typesys import Stores, get_typestore
+from rosbags.typesys import Stores, get_types_from_msg, get_typestore
 from rosbags.typesys.store import Typestore
+
+from semfuse_cli.logs.records import normalize_msgtype
 
 
 @cache
@@ -29,3 +32,16 @@ def ros1_store() -> Typestore:
     }
     store.register(missing)
     return store
+
+
+def register_definition(store: Typestore, msgtype: str, text: str) -> None:
+    """Teach ``store`` the type ``msgtype`` from the definition a log carries (``ros1msg``
+    or ``ros2msg`` text): the type's fields, then each dependency after a line of ``=``
+    and a ``MSG: pkg/Type`` line. Types the store knows already are kept as they are."""
+    parts = text.split("=" * 80 + "\n")
+    types: dict[str, Any] = dict(get_types_from_msg(parts[0], msgtype))
+    for part in parts[1:]:
+        head, _, body = part.partition("\n")
+        if head.startswith("MSG: "):
+            types.update(get_types_from_msg(body, normalize_msgtype(head[5:].strip())))
+    store.register({k: v for k, v in types.items() if k not in store.fielddefs})
