@@ -280,11 +280,12 @@ class ScanStage:
         missing returns), so the labeled scan's points are its valid ones.
         """
         keep = np.flatnonzero(synced.scan.valid)
-        # 0. The camera frames the frame budget takes; their image models start beside the
-        #    LiDAR model.
+        # 0. The camera frames the frame budget takes (or holds); their image models start
+        #    beside the LiDAR model.
+        taken = synced
         if self.fuser is not None:
-            synced = self.budget.apply(synced)
-            self._prefetch(synced, self.fuser)
+            taken = self.budget.apply(synced)
+            self._prefetch(taken, self.fuser)
         # 1. LiDAR segmentation of the range image, adapted normalization (and raw).
         lidar, raw, has_lidar_model = self._lidar(synced.scan, keep)
         # 2. The valid returns only; the driver's other fields are not used after this.
@@ -293,7 +294,9 @@ class ScanStage:
         # 3. Each camera's segmentation and detections, the points deskewed into each
         #    camera (Eq. 1), occlusion-tested and blended (Eq. 2-3); the image-only cloud.
         if self.fuser is not None:
-            fused, only = self._fuse(synced, lidar, self.fuser)
+            fused, only = self._fuse(
+                dataclasses.replace(taken, scan=synced.scan), lidar, self.fuser
+            )
         else:
             fused, only = self._lidar_only(synced.scan, lidar), None
         # 4. Without LiDAR segmentation only the points a camera labeled count.
