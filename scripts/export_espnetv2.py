@@ -36,17 +36,15 @@ import time
 from collections.abc import Callable
 from pathlib import Path
 
-import cv2
 import numpy as np
 import torch
 
 from semfuse_cli.frames import ImageFrame
 from semfuse_cli.models import BUNDLED_DIR, RuntimeConfig, SegmentationModel, load_model
-from semfuse_cli.models.decoding import ClassProbabilities
 from semfuse_cli.models.preprocess import prepare_image
-from semfuse_cli.taxonomy import load_taxonomy
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
+from espnetv2.evaluate import cityscapes_agreement
 from espnetv2.net import ESPNetv2Seg, for_export
 from training.common import export_onnx
 
@@ -78,22 +76,6 @@ def variant(directory: Path, net: ESPNetv2Seg, width: int, height: int) -> tuple
     text = re.sub(r"(?m)^  height: \d+$", f"  height: {height}", text)
     (directory / "manifest.yaml").write_text(text)
     return directory / "manifest.yaml", diff
-
-
-def agreement(model: SegmentationModel) -> tuple[float, float]:
-    """% of the Cityscapes sample's pixels agreeing with the reference: model classes, fused."""
-    pixels = np.asarray(cv2.imread(str(SHARED / "cityscapes_segmentation.bmp")))[..., ::-1]
-    mask = np.asarray(cv2.imread(str(SHARED / "cityscapes_segmentation_mask.bmp")))[:, :, 0]
-    frame = ImageFrame(0, "camera", np.ascontiguousarray(pixels), "rgb8", "rgb8")
-    prepared = prepare_image(frame, model.spec)
-    decoded = model.decode(model.run(prepared.tensor))
-    assert isinstance(decoded, ClassProbabilities)
-    own = prepared.geometry.scores_to_image(np.moveaxis(decoded.probabilities, 0, -1))
-    lut = np.asarray(load_taxonomy().label_map("cityscapes").lut)
-    fused = model.predict(frame).argmax(-1)
-    return 100.0 * float(np.mean(own.argmax(-1) == mask)), 100.0 * float(
-        np.mean(fused == lut[mask])
-    )
 
 
 def median_ms(call: Callable[[], object], runs: int) -> float:
@@ -134,7 +116,7 @@ def measure(sizes: list[tuple[int, int]], runs: int) -> None:
             manifest, diff = variant(directory, net, width, height)
             model = load_model(manifest, RuntimeConfig(intra_op_num_threads=2))
             assert isinstance(model, SegmentationModel)
-            own, fused = agreement(model)
+            own, fused = (100.0 * v for v in cityscapes_agreement(model, SHARED))
             times = [t for n in (1, 2) for t in latency(manifest, n, runs)]
             cells = " | ".join(f"{t:.1f}" for t in times)
             print(f"| {width} x {height} | {diff:.1e} | {own:.1f} % | {fused:.1f} % | {cells} |")

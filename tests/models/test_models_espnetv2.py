@@ -13,7 +13,6 @@ import pytest
 from semfuse_cli.cli import main
 from semfuse_cli.frames import ImageFrame
 from semfuse_cli.models import BUNDLED_DIR, SegmentationModel, load_model
-from semfuse_cli.models.decoding import ClassProbabilities
 from semfuse_cli.models.preprocess import prepare_image
 from semfuse_cli.taxonomy import load_taxonomy
 
@@ -50,18 +49,10 @@ def test_the_bundled_graph_gives_twenty_logits_at_half_resolution(
 
 @needs_shared
 def test_espnetv2_agrees_with_the_cityscapes_reference(segmenter: SegmentationModel) -> None:
-    pixels = np.asarray(cv2.imread(str(SHARED_MODELS / "cityscapes_segmentation.bmp")))[..., ::-1]
-    reference = np.asarray(cv2.imread(str(SHARED_MODELS / "cityscapes_segmentation_mask.bmp")))
-    reference = reference[:, :, 0]
-    frame = ImageFrame(0, "camera", np.ascontiguousarray(pixels), "rgb8", "rgb8")
-    prepared = prepare_image(frame, segmenter.spec)
-    decoded = segmenter.decode(segmenter.run(prepared.tensor))
-    assert isinstance(decoded, ClassProbabilities)
-    own = prepared.geometry.scores_to_image(np.moveaxis(decoded.probabilities, 0, -1))
-    assert float(np.mean(own.argmax(-1) == reference)) >= 0.90
-    fused = segmenter.predict(frame).argmax(-1)
-    lut = np.asarray(load_taxonomy().label_map("cityscapes").lut)
-    assert float(np.mean(fused == lut[reference.astype(np.intp)])) >= 0.90
+    from espnetv2.evaluate import cityscapes_agreement
+
+    own, fused = cityscapes_agreement(segmenter, SHARED_MODELS)
+    assert own >= 0.90 and fused >= 0.90
 
 
 def test_models_check_and_predict_take_the_manifest(
