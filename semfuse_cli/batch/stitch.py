@@ -2,10 +2,11 @@
 
 In window order: the clouds are moved in, renumbered after the scans of the windows
 before; each video is joined from its parts (:func:`~semfuse_cli.export.concat_videos`);
-``image_frames.json`` and the trajectory files are concatenated; the maps are merged in
-time order (in memory into ``semantic_map.npz`` when no window spilled, as one process
-writes it, else tile by tile into ``map/tiles``); ``run.json`` sums the windows' counts
-and lists each window under ``windows``, and is written last.
+``image_frames.json`` and the trajectory files are concatenated; meanwhile, on a thread of
+its own, the maps are merged in time order (in memory into ``semantic_map.npz`` when no
+window spilled, as one process writes it, else tile by tile into ``map/tiles``);
+``run.json`` sums the windows' counts and lists each window under ``windows``, and is
+written last.
 """
 
 from __future__ import annotations
@@ -14,6 +15,7 @@ import json
 import os
 import time
 from collections.abc import Sequence
+from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -24,14 +26,13 @@ from semfuse_cli.batch.report_merge import combine_reports
 from semfuse_cli.errors import SemfuseError
 from semfuse_cli.export import (
     FRAME_INDEX_FILE,
-    FrameIndex,
     RunFolder,
     copy_file_atomic,
-    read_frame_index,
     read_tum,
     write_json_atomic,
     write_text_atomic,
 )
+from semfuse_cli.export.errors import ExportInputError
 from semfuse_cli.export.report_html import REPORT_FILE, build_report_html, write_report_html
 from semfuse_cli.export.trajectory import KITTI_FILE, TIMES_FILE, TUM_FILE
 from semfuse_cli.export.video_concat import concat_videos
@@ -87,17 +88,23 @@ def stitch_windows(
     snapshot: VoxelSnapshot | None = None
     if parts:
         copy_file_atomic(parts[0].folder.file("config.yaml"), run.file("config.yaml"))
-        outputs["clouds"] = _move_clouds(parts, run)
-        outputs["clouds_dir"] = str(run.clouds_dir)
-        for step in (_join_videos, _join_frame_index, _join_trajectory):
+        # The map merge (numpy, mostly without the GIL) on a thread of its own, beside the
+        # clouds, videos and indexes: the windows are done, both cores are free.
+        with ThreadPoolExecutor(max_workers=1, thread_name_prefix="stitch-map") as pool:
+            merging = pool.submit(_merge_maps, parts, run, tax)
+            outputs["clouds"] = _move_clouds(parts, run)
+            outputs["clouds_dir"] = str(run.clouds_dir)
+            for step in (_join_videos, _join_frame_index, _join_trajectory):
+                try:
+                    step(parts, run, outputs)
+                except SemfuseError as err:
+                    notes.append(f"{step.__name__.strip('_').replace('_', ' ')}: {err}")
             try:
-                step(parts, run, outputs)
+                files, snapshot = merging.result()
+                if files is not None:
+                    outputs["map"] = files
             except SemfuseError as err:
-                notes.append(f"{step.__name__.strip('_').replace('_', ' ')}: {err}")
-        try:
-            snapshot = _merge_maps(parts, run, outputs, tax)
-        except SemfuseError as err:
-            notes.append(f"map not merged: {err}")
+                notes.append(f"map not merged: {err}")
     by_window = {p.result.index: p.report for p in parts}
     report = combine_reports(by_window, results, windows, outputs, notes, wall_s=wall_s)
     if interrupted and report["status"] == "complete":
@@ -154,22 +161,24 @@ def _join_videos(parts: Sequence[_Part], run: RunFolder, outputs: dict[str, Any]
 
 
 def _join_frame_index(parts: Sequence[_Part], run: RunFolder, outputs: dict[str, Any]) -> None:
-    joined = FrameIndex()
-    found = False
-    for part in parts:
-        path = part.folder.file(FRAME_INDEX_FILE)
-        if not path.is_file():
-            continue
-        found = True
-        index = read_frame_index(path)
-        for name, video in index.videos.items():
-            for stamp in video.stamps_ns:
-                joined.add_frame(name, stamp, video.frame_id)
-        for camera, detections in index.detections.items():
-            for dets in detections:
-                joined.add_detections(camera, dets)
-    if found:
-        outputs["image_frames"] = str(joined.write(run.file(FRAME_INDEX_FILE)))
+    """The windows' ``image_frames.json`` one after the other, joined as read: their
+    entries are plain JSON already (what ``FrameIndex.write`` makes of them again)."""
+    joined: dict[str, dict[str, Any]] = {"videos": {}, "detections": {}}
+    paths = [p.folder.file(FRAME_INDEX_FILE) for p in parts]
+    paths = [p for p in paths if p.is_file()]
+    for path in paths:
+        try:
+            index = json.loads(path.read_text(encoding="utf-8"))
+            for name, video in index["videos"].items():
+                entry = {"frame_id": video["frame_id"], "stamps_ns": []}
+                joined["videos"].setdefault(name, entry)["stamps_ns"] += video["stamps_ns"]
+            for camera, items in index["detections"].items():
+                joined["detections"].setdefault(camera, []).extend(items)
+        except (OSError, ValueError, KeyError, TypeError, AttributeError) as err:
+            raise ExportInputError(f"{path} is not an image frame index ({err}).") from err
+    if paths:
+        text = json.dumps(joined, indent=1, allow_nan=False) + "\n"
+        outputs["image_frames"] = str(write_text_atomic(run.file(FRAME_INDEX_FILE), text))
 
 
 def _join_trajectory(parts: Sequence[_Part], run: RunFolder, outputs: dict[str, Any]) -> None:
@@ -195,16 +204,16 @@ def _join_trajectory(parts: Sequence[_Part], run: RunFolder, outputs: dict[str, 
 
 
 def _merge_maps(
-    parts: Sequence[_Part], run: RunFolder, outputs: dict[str, Any], tax: Taxonomy
-) -> VoxelSnapshot | None:
-    """The windows' maps merged in time order; the long (else short) snapshot when it
-    stayed in memory, for the report."""
+    parts: Sequence[_Part], run: RunFolder, tax: Taxonomy
+) -> tuple[dict[str, Any] | None, VoxelSnapshot | None]:
+    """The windows' maps merged in time order: ``run.json``'s ``outputs.map`` (None: no
+    window has a map) and the long (else short) snapshot when it stayed in memory, for the
+    report."""
     dirs = [p.folder.map_dir for p in parts if "map" in p.report.get("outputs", {})]
     if not dirs:
-        return None
+        return None, None
     if any(not (d / NPZ_FILE).is_file() for d in dirs):  # a window spilled: by tiles
-        outputs["map"] = merge_map_folders(dirs, run.map_dir, tax.colors, tax.names)
-        return None
+        return merge_map_folders(dirs, run.map_dir, tax.colors, tax.names), None
     merged = SemanticVoxelMap.load_npz(dirs[0] / NPZ_FILE)
     for folder in dirs[1:]:
         merged = merge_maps(merged, SemanticVoxelMap.load_npz(folder / NPZ_FILE))
@@ -218,8 +227,7 @@ def _merge_maps(
     merged.save_npz(run.map_path(MAP_FILES["npz"]))
     files.update(npz=str(run.map_path(MAP_FILES["npz"])), voxels=merged.num_voxels)
     files.update(bytes=merged.nbytes, bytes_per_voxel=merged.bytes_per_voxel)
-    outputs["map"] = files
-    return snapshot
+    return files, snapshot
 
 
 def _write_report_html(

@@ -198,7 +198,9 @@ def _check_scan_ids(path: Path, cols: dict[str, NDArray[Any]], num_scans: int) -
 
 def _check_keys(path: Path, cols: dict[str, NDArray[Any]]) -> None:
     keys = cols["keys"]
-    if keys.ndim != 1 or np.unique(keys).shape[0] != keys.shape[0]:
+    # Equal neighbours after a sort: np.unique's hashing is slow on these keys (numpy 2.4).
+    ordered = np.sort(keys, axis=None)
+    if keys.ndim != 1 or bool((ordered[1:] == ordered[:-1]).any()):
         raise MapFileError(f"{path} holds duplicate or malformed voxel keys; it is damaged.")
 
 

@@ -202,7 +202,8 @@ def read_context(
     a few LiDAR scans: each one on its own where the log indexes the scans' times, else in
     the same pass, so that a log is decompressed once for both).
 
-    ``window``: the log times to read (None: from the start, to the end). With ``second``,
+    ``window``: the log times to read (None: from the start, to the end; without an index
+    of the scans' times, on to the sample's last scan). With ``second``,
     another open handle of the same log, the two halves of the window are read on two
     threads at once: decompression releases the GIL, so pass 1 takes about half the time
     on two cores. The sample is then taken from each half alike (half its scans each).
@@ -214,6 +215,10 @@ def read_context(
     ]
     lidar, picked = _sample_plan(log, selection, sample)
     topics = [*wanted, *selection.tf, *([lidar] if lidar else [])]
+    if lidar is not None and sample is not None and window[1] is not None:
+        # The sample's scans come in this pass: it reads on to the last of them (scans
+        # read one by one need no more of the small topics than the window).
+        window = (window[0], None if sample.end_ns is None else max(window[1], sample.end_ns))
     count = sample.count if sample is not None and lidar is not None else 0
     results = _read_pass(
         log, second, topics=topics, lidar=lidar, sample=sample, count=count, window=window

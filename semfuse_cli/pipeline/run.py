@@ -328,10 +328,9 @@ class _Run(RunEnd):
             if note is not None:
                 self.notes.append(note)
             second = stack.enter_context(self.reopen(True)) if self.reopen is not None else None
-            # From the start (static TF is latched there) to just past the window.
+            # From the start (static TF is latched there) to just past the window (and
+            # the adaptation's scans: read_context).
             until = None if end is None else end + _PASS1_MARGIN_NS
-            if sample is not None and until is not None:  # and the adaptation's scans
-                until = None if sample.end_ns is None else max(until, sample.end_ns)
             ctx = read_context(
                 self.log,
                 selection,
