@@ -3,10 +3,10 @@
 Ray is the optional extra ``semfuse[ray]``. Without ``--address`` a local instance with
 ``workers`` CPUs is started for the batch and stopped after it; with one, the batch joins
 that cluster, whose nodes must see the logs and the output folder at the same paths (a
-shared file system). Each task takes one CPU and a fresh worker process (``max_calls=1``, as
-the local engine's processes), runs the pipeline on one thread and sends its progress
-through a Ray queue. A task whose worker dies fails that flight alone (``max_retries=0``:
-a flight is not run twice into the same folder).
+shared file system). Each task (named ``semfuse:<flight or window>``) takes one CPU and a
+fresh worker process (``max_calls=1``, as the local engine's processes), runs the pipeline
+on one thread and sends its progress through a Ray queue. A task whose worker dies fails
+that flight alone (``max_retries=0``: a flight is not run twice into the same folder).
 """
 
 from __future__ import annotations
@@ -83,7 +83,8 @@ class RayEngine:
             self._earlier = {job.index: job.earlier_run_ns() for job in jobs}
             for job in jobs:
                 options = dataclasses.replace(job.options, parallel=False)
-                refs[task.remote(dataclasses.replace(job, options=options), queue)] = job
+                named = task.options(name=task_name(job))  # `ray list tasks`, the dashboard
+                refs[named.remote(dataclasses.replace(job, options=options), queue)] = job
                 listener.started(job)
             return self._collect(refs, queue, listener, jobs)
         finally:
@@ -124,6 +125,11 @@ class RayEngine:
             return result
         except ray.exceptions.RayError as err:
             return died(job, f"Ray: {type(err).__name__}", self._earlier.get(job.index))
+
+
+def task_name(job: FlightJob) -> str:
+    """The Ray task's name, and its worker process's title (``ray::semfuse:NAME``)."""
+    return f"semfuse:{job.name}"
 
 
 def _drain(queue: Any, listener: Listener) -> None:

@@ -24,7 +24,7 @@ from collections.abc import Sequence
 from dataclasses import dataclass, replace
 from pathlib import Path
 
-from semfuse_cli.batch.engines import Listener
+from semfuse_cli.batch.engines import Engine, Listener
 from semfuse_cli.batch.errors import BatchError
 from semfuse_cli.batch.jobs import FlightJob, FlightResult
 from semfuse_cli.batch.local import LocalEngine
@@ -94,8 +94,12 @@ def process_windows(
     *,
     listener: Listener | None = None,
     warm_up_s: float = WARM_UP_S,
+    engine: Engine | None = None,
 ) -> StitchedRun:
-    """Process one flight in ``workers`` time windows into ``out_dir`` (see the module doc).
+    """Process one flight in ``workers`` time windows into ``out_dir`` (see the module doc),
+    each window a job of ``engine`` (default: local processes; a Ray engine runs them as
+    Ray tasks, on a cluster one node each, whose nodes must see the log and ``out_dir``'s
+    folder at the same paths).
 
     Raises:
         BatchError: ``--mcap`` or ``--max-scans`` given, or an empty window.
@@ -123,7 +127,7 @@ def process_windows(
     try:
         wall = time.perf_counter()
         jobs = [_job(w, logs, scratch, config, options) for w in windows]
-        engine = LocalEngine(workers)
+        engine = engine or LocalEngine(workers)
         results = engine.run(jobs, listener or Listener())
         return stitch_windows(
             results,

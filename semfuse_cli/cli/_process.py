@@ -53,6 +53,8 @@ Examples:
 
   semfuse process long_flight.mcap --workers 2    # two time windows in parallel
 
+  semfuse process /shared/long.mcap -o /shared/runs/long --workers 8 --engine ray --address auto
+
   semfuse process --dump-config > my.yaml
 """
 
@@ -148,6 +150,21 @@ def process_command(
             "their outputs (each window warms up on the 2 s before it; see docs).",
         ),
     ] = 1,
+    engine: Annotated[
+        str,
+        typer.Option(
+            help="What runs the --workers windows: local (processes) or ray (Ray tasks; the "
+            "semfuse[ray] extra)."
+        ),
+    ] = "local",
+    address: Annotated[
+        str | None,
+        typer.Option(
+            help="A Ray cluster to run the --workers windows on (with --engine ray; its nodes "
+            "see the log and -o at the same paths).",
+            show_default=False,
+        ),
+    ] = None,
     verbose: Verbose = 0,
     quiet: Quiet = False,
     dump_config: Annotated[
@@ -189,6 +206,7 @@ def process_command(
         skip_corrupt=skip_corrupt,
         out_=out_,
         workers=workers,
+        engine=(engine, address),
     )
 
 
@@ -252,6 +270,7 @@ def _run(
     skip_corrupt: bool,
     out_: Output,
     workers: int = 1,
+    engine: tuple[str, str | None] = ("local", None),
 ) -> None:
     from tqdm import tqdm
 
@@ -278,7 +297,14 @@ def _run(
         bar.update(scans - bar.n)
 
     if workers != 1:
-        summary = _run_windows(logs, out_dir, cfg, options, workers, out_)
+        summary = _run_windows(logs, out_dir, cfg, options, workers, out_, engine)
+    elif engine != ("local", None):
+        from semfuse_cli.batch import BatchError
+
+        raise BatchError(
+            "--engine and --address run the time windows of --workers; give --workers 2 or "
+            "more (or semfuse batch for many flights)."
+        )
     else:
         target: Path | list[Path] = logs[0] if len(logs) == 1 else list(logs)
         try:
@@ -294,17 +320,23 @@ def _run(
 
 
 def _run_windows(
-    logs: list[Path], out_dir: Path, cfg: Any, options: Any, workers: int, out_: Output
+    logs: list[Path],
+    out_dir: Path,
+    cfg: Any,
+    options: Any,
+    workers: int,
+    out_: Output,
+    engine: tuple[str, str | None],
 ) -> Any:
-    """``--workers N``: the flight in N time windows (semfuse_cli/batch/windows.py)."""
-    from semfuse_cli.batch import BatchError, process_windows
+    """``--workers N``: the flight in N time windows (semfuse_cli/batch/windows.py) on the
+    engine ``(--engine, --address)``."""
+    from semfuse_cli.batch import make_engine, process_windows
     from semfuse_cli.cli._batch_progress import ProgressBars
 
-    if workers < 1:
-        raise BatchError(f"--workers must be >= 1, got {workers}.")
+    runner = make_engine(engine[0], workers, engine[1])  # --workers < 1: one clear error
     bars = ProgressBars(workers, unit="window") if not out_.quiet else None
     try:
-        return process_windows(logs, out_dir, cfg, options, workers, listener=bars)
+        return process_windows(logs, out_dir, cfg, options, workers, listener=bars, engine=runner)
     finally:
         if bars is not None:
             bars.close()

@@ -11,11 +11,10 @@ import os
 import shutil
 import signal
 from pathlib import Path
-from typing import Any
 
 import numpy as np
 import pytest
-from batch_testdata import run_cli
+from batch_testdata import files_of, run_cli, untimed
 from pipeline_testdata import SAMPLE, standin_config
 
 from semfuse_cli.batch import FlightResult, run_batch
@@ -27,8 +26,6 @@ from semfuse_cli.pipeline.config import load_process_config
 from semfuse_cli.pipeline.run import ProcessOptions, process_log
 
 pytestmark = pytest.mark.slow
-# Files whose content holds times or the folder's own path (compared apart, or not at all).
-_TIMED = {"run.json", "report.html", ".semfuse-run", "batch.json", ".semfuse-batch"}
 
 
 @pytest.fixture(scope="module")
@@ -41,26 +38,6 @@ def setup(tmp_path_factory: pytest.TempPathFactory) -> dict[str, Path]:
     config = standin_config(folder)
     process_log(SAMPLE, folder / "single", load_process_config(config))
     return {"folder": folder, "logs": logs, "config": config, "single": folder / "single"}
-
-
-def _files(root: Path) -> dict[str, bytes]:
-    return {
-        str(p.relative_to(root)): p.read_bytes()
-        for p in sorted(root.rglob("*"))
-        if p.is_file() and p.name not in _TIMED
-    }
-
-
-def _untimed(data: Any, root: Path) -> Any:
-    """A report without its timing fields, its folder's path made relative."""
-    if isinstance(data, dict):
-        skip = {"timing", "timing_ms", "load", "started", "finished", "engine"}
-        return {k: _untimed(v, root) for k, v in data.items() if k not in skip}
-    if isinstance(data, list):
-        return [_untimed(v, root) for v in data]
-    if isinstance(data, str):
-        return data.replace(str(root), "ROOT")
-    return data
 
 
 def _batch(
@@ -78,9 +55,9 @@ def test_batch_writes_a_run_folder_per_flight_and_the_merged_map(
     code, stdout, _ = _batch(setup, out, capsys)
     assert code == 0, stdout
     assert "  flight: complete, 19 scans" in stdout and "  flight-2: complete, 19 scans" in stdout
-    single = _files(setup["single"])
+    single = files_of(setup["single"])
     for name in ("flight", "flight-2"):  # the same files as `semfuse process` writes
-        assert _files(out / name) == single
+        assert files_of(out / name) == single
     report = json.loads((out / "batch.json").read_text())
     assert report["status"] == "complete" and report["counts"]["scans"] == 38
     merged = report["map"]
@@ -100,11 +77,11 @@ def test_both_engines_write_the_same_bytes(
     local, ray = setup["folder"] / "engine_local", setup["folder"] / "engine_ray"
     assert _batch(setup, local, capsys)[0] == 0
     assert _batch(setup, ray, capsys, "--engine", "ray")[0] == 0
-    assert _files(local) == _files(ray)
+    assert files_of(local) == files_of(ray)
     for name in ("batch.json", "flight/run.json", "flight-2/run.json"):
         a = json.loads((local / name).read_text())
         b = json.loads((ray / name).read_text())
-        assert _untimed(a, local) == _untimed(b, ray), name
+        assert untimed(a, local) == untimed(b, ray), name
     assert json.loads((ray / "batch.json").read_text())["engine"] == "ray"
 
 
@@ -139,7 +116,9 @@ def test_a_killed_worker_and_a_damaged_log_fail_alone(setup: dict[str, Path]) ->
     assert killed.error is not None and "worker process died (killed by SIGKILL)" in killed.error
     assert bad.error is not None and "truncated or damaged" in bad.error
     assert "--skip-corrupt" in bad.error and not (folder / "faults" / "damaged").exists()
-    assert good.scans == 19 and _files(folder / "faults" / "flight-2") == _files(setup["single"])
+    assert good.scans == 19 and files_of(folder / "faults" / "flight-2") == files_of(
+        setup["single"]
+    )
     report = summary.report
     assert report["status"] == "partial" and report["map"]["flights"] == ["flight-2"]
     assert [f["status"] for f in report["flights"]] == ["failed", "failed", "complete"]

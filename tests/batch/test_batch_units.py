@@ -123,6 +123,22 @@ def test_ray_not_installed_is_one_clear_line(
     assert code == 2 and err.count("\n") == 1
     assert err.startswith("semfuse: error: --engine ray needs Ray, which is not installed")
     assert not (tmp_path / "out").exists()
+    windows = ["process", str(log), "-o", str(tmp_path / "out"), "--workers", "2"]
+    code, _, err = run_cli([*windows, "--engine", "ray"], capsys)
+    assert code == 2 and "--engine ray needs Ray, which is not installed" in err
+    assert not (tmp_path / "out").exists()
+
+
+def test_process_engine_options_need_windows(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    args = ["process", str(tmp_path / "a.mcap"), "-o", str(tmp_path / "out")]
+    for more in (["--engine", "ray"], ["--address", "auto"]):
+        code, _, err = run_cli([*args, *more], capsys)
+        assert code == 2 and "--engine and --address run the time windows of --workers" in err
+    code, _, err = run_cli([*args, "--workers", "2", "--address", "auto"], capsys)
+    assert code == 2 and "--address names a Ray cluster; it needs --engine ray" in err
+    assert not (tmp_path / "out").exists()
 
 
 class _Canned:
