@@ -5,7 +5,8 @@ runs :func:`~semfuse_cli.batch.jobs.run_flight` with the pipeline on one thread
 (``parallel=False``; two one-thread processes outrun one three-thread process on two cores)
 and talks to this process over a pipe of its own: progress, then the result. A worker that
 dies (killed, out of memory) closes its pipe without a result: that job fails, the others
-go on.
+go on. Workers started before the pipeline was loaded (:mod:`.prestart`) take the first
+jobs.
 """
 
 from __future__ import annotations
@@ -20,6 +21,7 @@ from multiprocessing.process import BaseProcess
 
 from semfuse_cli.batch.engines import Listener, died, not_started
 from semfuse_cli.batch.jobs import FlightJob, FlightResult, run_flight
+from semfuse_cli.batch.prestart import ReadyWorker
 
 # How long stopped workers may take to finish their run folders before they are killed.
 _STOP_S = 60.0
@@ -39,9 +41,10 @@ class LocalEngine:
 
     name = "local"
 
-    def __init__(self, workers: int) -> None:
+    def __init__(self, workers: int, ready: list[ReadyWorker] | None = None) -> None:
         self.workers = workers
         self.interrupted = False
+        self.ready = ready if ready is not None else []  # taken out as they get jobs
 
     def run(self, jobs: Sequence[FlightJob], listener: Listener) -> list[FlightResult]:
         context = multiprocessing.get_context("spawn")
@@ -51,7 +54,7 @@ class LocalEngine:
         try:
             while waiting or running:
                 while waiting and len(running) < self.workers:
-                    running.append(_start(context, waiting.popleft(), listener))
+                    running.append(self._start(context, waiting.popleft(), listener))
                 wait([w.conn for w in running] + [w.process.sentinel for w in running], 1.0)
                 for worker in _finished(running, listener):
                     results[worker.job.index] = _result_of(worker)
@@ -80,20 +83,29 @@ class LocalEngine:
             done.append(worker)
         return done
 
-
-def _start(
-    context: multiprocessing.context.SpawnContext, job: FlightJob, listener: Listener
-) -> _Worker:
-    earlier = job.earlier_run_ns()
-    ours, theirs = context.Pipe(duplex=False)
-    options = dataclasses.replace(job.options, parallel=False)
-    process = context.Process(
-        target=_work, args=(dataclasses.replace(job, options=options), theirs), daemon=True
-    )
-    process.start()
-    theirs.close()  # the worker's end: EOF here once the worker is gone
-    listener.started(job)
-    return _Worker(job, process, ours, earlier)
+    def _start(
+        self, context: multiprocessing.context.SpawnContext, job: FlightJob, listener: Listener
+    ) -> _Worker:
+        earlier = job.earlier_run_ns()
+        options = dataclasses.replace(job.options, parallel=False)
+        one_thread = dataclasses.replace(job, options=options)
+        while self.ready:
+            ready = self.ready.pop(0)
+            try:
+                ready.jobs.send(one_thread)
+            except OSError:  # it died waiting (killed): a fresh one below
+                ready.results.close()
+                continue
+            finally:
+                ready.jobs.close()
+            listener.started(job)
+            return _Worker(job, ready.process, ready.results, earlier)
+        ours, theirs = context.Pipe(duplex=False)
+        process = context.Process(target=work, args=(one_thread, theirs), daemon=True)
+        process.start()
+        theirs.close()  # the worker's end: EOF here once the worker is gone
+        listener.started(job)
+        return _Worker(job, process, ours, earlier)
 
 
 def _finished(running: list[_Worker], listener: Listener) -> list[_Worker]:
@@ -132,7 +144,7 @@ def _result_of(worker: _Worker) -> FlightResult:
     return died(worker.job, how, worker.earlier_ns)
 
 
-def _work(job: FlightJob, conn: Connection) -> None:
+def work(job: FlightJob, conn: Connection) -> None:
     """The worker process: one job, its progress and result sent over ``conn``."""
     try:
         result = run_flight(job, lambda done, expected: conn.send(("scans", done, expected)))

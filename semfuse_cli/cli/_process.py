@@ -173,41 +173,46 @@ def process_command(
     ] = False,
 ) -> None:
     """Process a flight log (the help text: :data:`PROCESS_HELP`)."""
+    from semfuse_cli.batch.prestart import started_workers
     from semfuse_cli.errors import ConfigError
-    from semfuse_cli.pipeline.config import dump_config as dump
 
     out_ = Output.of(verbose, quiet)
     off = off_roles(rgb=no_rgb, depth=no_depth, thermal=no_thermal, odometry=no_odometry)
-    cfg = resolve_config(
-        config,
-        settings,
-        models,
-        topics=topic,
-        off=off,
-        sources=sources,
-        no_videos=no_videos,
-        no_clouds=no_clouds,
-        mcap=mcap,
-        preset=preset,
-    )
-    if dump_config:
-        typer.echo(dump(cfg), nl=False)
-        return
-    if not logs:
-        raise ConfigError("give the log to process: semfuse process FLIGHT.mcap (see --help).")
-    _run(
-        logs,
-        out,
-        cfg,
-        max_scans,
-        start,
-        end,
-        overwrite=overwrite,
-        skip_corrupt=skip_corrupt,
-        out_=out_,
-        workers=workers,
-        engine=(engine, address),
-    )
+    # The local windows' processes load the pipeline while this one does (batch.prestart).
+    local = workers > 1 and engine == "local" and address is None and logs and not dump_config
+    with started_workers(workers if local else 0) as ready:
+        cfg = resolve_config(
+            config,
+            settings,
+            models,
+            topics=topic,
+            off=off,
+            sources=sources,
+            no_videos=no_videos,
+            no_clouds=no_clouds,
+            mcap=mcap,
+            preset=preset,
+        )
+        if dump_config:
+            from semfuse_cli.pipeline.config import dump_config as dump
+
+            typer.echo(dump(cfg), nl=False)
+            return
+        if not logs:
+            raise ConfigError("give the log to process: semfuse process FLIGHT.mcap (see --help).")
+        _run(
+            logs,
+            out,
+            cfg,
+            max_scans,
+            start,
+            end,
+            overwrite=overwrite,
+            skip_corrupt=skip_corrupt,
+            out_=out_,
+            workers=workers,
+            engine=(engine, address, ready),
+        )
 
 
 def resolve_config(
@@ -270,7 +275,7 @@ def _run(
     skip_corrupt: bool,
     out_: Output,
     workers: int = 1,
-    engine: tuple[str, str | None] = ("local", None),
+    engine: tuple[str, str | None, list[Any]] = ("local", None, []),
 ) -> None:
     from tqdm import tqdm
 
@@ -298,7 +303,7 @@ def _run(
 
     if workers != 1:
         summary = _run_windows(logs, out_dir, cfg, options, workers, out_, engine)
-    elif engine != ("local", None):
+    elif engine[:2] != ("local", None):
         from semfuse_cli.batch import BatchError
 
         raise BatchError(
@@ -326,14 +331,17 @@ def _run_windows(
     options: Any,
     workers: int,
     out_: Output,
-    engine: tuple[str, str | None],
+    engine: tuple[str, str | None, list[Any]],
 ) -> Any:
     """``--workers N``: the flight in N time windows (semfuse_cli/batch/windows.py) on the
-    engine ``(--engine, --address)``."""
+    engine ``(--engine, --address, the local workers started already)``."""
     from semfuse_cli.batch import make_engine, process_windows
+    from semfuse_cli.batch.local import LocalEngine
     from semfuse_cli.cli._batch_progress import ProgressBars
 
-    runner = make_engine(engine[0], workers, engine[1])  # --workers < 1: one clear error
+    name, address, ready = engine
+    # --workers < 1 and the other bad combinations: one clear error.
+    runner = LocalEngine(workers, ready) if ready else make_engine(name, workers, address)
     bars = ProgressBars(workers, unit="window") if not out_.quiet else None
     try:
         return process_windows(logs, out_dir, cfg, options, workers, listener=bars, engine=runner)

@@ -17,12 +17,12 @@ import pytest
 from batch_testdata import files_of, run_cli, untimed
 from pipeline_testdata import SAMPLE, standin_config
 
-from semfuse_cli.batch import FlightResult, run_batch
+from semfuse_cli.batch import FlightJob, FlightResult, run_batch
 from semfuse_cli.batch.agreement import label_agreement
 from semfuse_cli.batch.engines import Listener
 from semfuse_cli.batch.local import LocalEngine
 from semfuse_cli.io.ply import read_ply
-from semfuse_cli.pipeline.config import load_process_config
+from semfuse_cli.pipeline.config import ProcessConfig, load_process_config
 from semfuse_cli.pipeline.run import ProcessOptions, process_log
 
 pytestmark = pytest.mark.slow
@@ -209,6 +209,29 @@ def test_process_workers_refuses_what_it_cannot_stitch(
     assert code == 2 and "is not empty and does not hold a semfuse run" in err
     assert sorted(p.name for p in setup["folder"].glob(".taken.windows-*")) == []
     assert [p.name for p in taken.iterdir()] == ["notes.txt"]
+
+
+def test_workers_started_before_the_jobs_take_them_and_the_rest_stop(tmp_path: Path) -> None:
+    from semfuse_cli.batch.prestart import started_workers
+
+    job = FlightJob.make(
+        0,
+        "gone",
+        logs=(tmp_path / "gone.mcap",),
+        out_dir=tmp_path / "out",
+        config=ProcessConfig(),
+        options=ProcessOptions(),
+    )
+    with started_workers(2) as ready:
+        first, second = ready
+        engine = LocalEngine(2, ready)
+        (result,) = engine.run([job], Listener())
+        assert ready == [second] and not first.process.is_alive()
+        assert first.process.exitcode == 0  # it ran the job: its error is the job's status
+        assert result.status == "failed" and "no such file or folder" in (result.error or "")
+        assert second.process.is_alive()  # still waiting for a job
+    assert not second.process.is_alive()
+    assert not (tmp_path / "out").exists()
 
 
 def test_results_say_how_a_flight_ended() -> None:
