@@ -88,3 +88,27 @@ def test_two_threads_read_the_same_context(mcap_library: bool) -> None:
         assert start is not None and end is not None
         middle = start + (end - start) // 2
         assert sum(s <= middle for s in got["two"]) == 3
+
+
+@pytest.mark.parametrize("mcap_library", [True, False])
+def test_a_window_reads_the_small_topics_to_its_end_and_samples_the_whole_log(
+    mcap_library: bool,
+) -> None:
+    """Pass 1 over the first half of the log with a sample of the whole log (a time window
+    of ``process --workers``): the sample's scans span the log either way; where they are
+    read one by one (the scans' index: the mcap back-end) the odometry stops at the
+    window's end, else the pass reads on to the sample's last scan."""
+    path = ROOT / "sample_logs" / "urban_flight.mcap"
+    got: list[int] = []
+    with open_log(path, mcap_library=mcap_library) as log:
+        sel = select_topics(log.topics)
+        assert log.start_ns is not None and log.end_ns is not None
+        half = log.start_ns + (log.end_ns - log.start_ns) // 2
+        ctx = read_context(log, sel, GeometryConfig(), _sampler(got), window=(None, half))
+        end = log.end_ns
+    assert ctx.trajectory is not None and len(got) == 6
+    assert got[-1] > half  # the sample is the whole log's: scans 0, 3, ..., 15 of 20
+    if mcap_library:
+        assert ctx.poses < 200 and ctx.trajectory.end_ns <= half
+    else:
+        assert ctx.trajectory.end_ns >= got[-1] and ctx.trajectory.end_ns <= end
