@@ -179,7 +179,7 @@ def process_command(
     out_ = Output.of(verbose, quiet)
     off = off_roles(rgb=no_rgb, depth=no_depth, thermal=no_thermal, odometry=no_odometry)
     # The local windows' processes load the pipeline while this one does (batch.prestart).
-    local = workers > 1 and engine == "local" and address is None and logs and not dump_config
+    local = workers > 1 and engine == "local" and address is None and bool(logs) and not dump_config
     with started_workers(workers if local else 0) as ready:
         cfg = resolve_config(
             config,

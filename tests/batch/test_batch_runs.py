@@ -198,6 +198,7 @@ def test_process_workers_refuses_what_it_cannot_stitch(
     assert code == 2 and "--mcap (output.mcap) does not combine with --workers" in err
     code, _, err = run_cli([*args, "--max-scans", "3"], capsys)
     assert code == 2 and "--max-scans does not combine with --workers; use --end" in err
+    assert multiprocessing.active_children() == []  # the workers started early are stopped
     code, _, err = run_cli([*args[:-1], "0"], capsys)
     assert code == 2 and "--workers must be >= 1, got 0" in err
     assert not (setup["folder"] / "no").exists()
