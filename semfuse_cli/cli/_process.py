@@ -54,6 +54,8 @@ Examples:
 
   semfuse process long_flight.mcap --workers 2    # two time windows in parallel
 
+  semfuse process /shared/long.mcap -o /shared/runs/long --workers 8 --engine ray --address auto
+
   semfuse process --dump-config > my.yaml
 """
 
@@ -144,6 +146,21 @@ def process_command(
             "their outputs (each window warms up on the 2 s before it; see docs).",
         ),
     ] = 1,
+    engine: Annotated[
+        str,
+        typer.Option(
+            help="What runs the --workers windows: local (processes) or ray (Ray tasks; the "
+            "semfuse[ray] extra)."
+        ),
+    ] = "local",
+    address: Annotated[
+        str | None,
+        typer.Option(
+            help="A Ray cluster to run the --workers windows on (with --engine ray; its nodes "
+            "see the log and -o at the same paths).",
+            show_default=False,
+        ),
+    ] = None,
     verbose: Verbose = 0,
     quiet: Quiet = False,
     dump_config: Annotated[
@@ -152,40 +169,46 @@ def process_command(
     ] = False,
 ) -> None:
     """Process a flight log (the help text: :data:`PROCESS_HELP`)."""
+    from semfuse_cli.batch.prestart import started_workers
     from semfuse_cli.errors import ConfigError
-    from semfuse_cli.pipeline.config import dump_config as dump
 
     out_ = Output.of(verbose, quiet)
     off = off_roles(rgb=no_rgb, depth=no_depth, thermal=no_thermal, odometry=no_odometry)
-    cfg = resolve_config(
-        config,
-        settings,
-        models,
-        topics=topic,
-        off=off,
-        sources=sources,
-        no_videos=no_videos,
-        no_clouds=no_clouds,
-        mcap=mcap,
-        preset=preset,
-    )
-    if dump_config:
-        typer.echo(dump(cfg), nl=False)
-        return
-    if not logs:
-        raise ConfigError("give the log to process: semfuse process FLIGHT.mcap (see --help).")
-    _run(
-        logs,
-        out,
-        cfg,
-        max_scans,
-        start,
-        end,
-        overwrite=overwrite,
-        skip_corrupt=skip_corrupt,
-        out_=out_,
-        workers=workers,
-    )
+    # The local windows' processes load the pipeline while this one does (batch.prestart).
+    local = workers > 1 and engine == "local" and address is None and bool(logs) and not dump_config
+    with started_workers(workers if local else 0) as ready:
+        cfg = resolve_config(
+            config,
+            settings,
+            models,
+            topics=topic,
+            off=off,
+            sources=sources,
+            no_videos=no_videos,
+            no_clouds=no_clouds,
+            mcap=mcap,
+            preset=preset,
+        )
+        if dump_config:
+            from semfuse_cli.pipeline.config import dump_config as dump
+
+            typer.echo(dump(cfg), nl=False)
+            return
+        if not logs:
+            raise ConfigError("give the log to process: semfuse process FLIGHT.mcap (see --help).")
+        _run(
+            logs,
+            out,
+            cfg,
+            max_scans,
+            start,
+            end,
+            overwrite=overwrite,
+            skip_corrupt=skip_corrupt,
+            out_=out_,
+            workers=workers,
+            engine=(engine, address, ready),
+        )
 
 
 def resolve_config(
@@ -248,6 +271,7 @@ def _run(
     skip_corrupt: bool,
     out_: Output,
     workers: int = 1,
+    engine: tuple[str, str | None, list[Any]] = ("local", None, []),
 ) -> None:
     from tqdm import tqdm
 
@@ -274,7 +298,14 @@ def _run(
         bar.update(scans - bar.n)
 
     if workers != 1:
-        summary = _run_windows(logs, out_dir, cfg, options, workers, out_)
+        summary = _run_windows(logs, out_dir, cfg, options, workers, out_, engine)
+    elif engine[:2] != ("local", None):
+        from semfuse_cli.batch import BatchError
+
+        raise BatchError(
+            "--engine and --address run the time windows of --workers; give --workers 2 or "
+            "more (or semfuse batch for many flights)."
+        )
     else:
         target: Path | list[Path] = logs[0] if len(logs) == 1 else list(logs)
         try:
@@ -290,17 +321,26 @@ def _run(
 
 
 def _run_windows(
-    logs: list[Path], out_dir: Path, cfg: Any, options: Any, workers: int, out_: Output
+    logs: list[Path],
+    out_dir: Path,
+    cfg: Any,
+    options: Any,
+    workers: int,
+    out_: Output,
+    engine: tuple[str, str | None, list[Any]],
 ) -> Any:
-    """``--workers N``: the flight in N time windows (semfuse_cli/batch/windows.py)."""
-    from semfuse_cli.batch import BatchError, process_windows
+    """``--workers N``: the flight in N time windows (semfuse_cli/batch/windows.py) on the
+    engine ``(--engine, --address, the local workers started already)``."""
+    from semfuse_cli.batch import make_engine, process_windows
+    from semfuse_cli.batch.local import LocalEngine
     from semfuse_cli.cli._batch_progress import ProgressBars
 
-    if workers < 1:
-        raise BatchError(f"--workers must be >= 1, got {workers}.")
+    name, address, ready = engine
+    # --workers < 1 and the other bad combinations: one clear error.
+    runner = LocalEngine(workers, ready) if ready else make_engine(name, workers, address)
     bars = ProgressBars(workers, unit="window") if not out_.quiet else None
     try:
-        return process_windows(logs, out_dir, cfg, options, workers, listener=bars)
+        return process_windows(logs, out_dir, cfg, options, workers, listener=bars, engine=runner)
     finally:
         if bars is not None:
             bars.close()
