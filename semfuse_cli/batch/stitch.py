@@ -85,26 +85,7 @@ def stitch_windows(
     run = RunFolder(target, overwrite=overwrite, inputs=logs)
     outputs: dict[str, Any] = {}
     notes: list[str] = []
-    snapshot: VoxelSnapshot | None = None
-    if parts:
-        copy_file_atomic(parts[0].folder.file("config.yaml"), run.file("config.yaml"))
-        # The map merge (numpy, mostly without the GIL) on a thread of its own, beside the
-        # clouds, videos and indexes: the windows are done, both cores are free.
-        with ThreadPoolExecutor(max_workers=1, thread_name_prefix="stitch-map") as pool:
-            merging = pool.submit(_merge_maps, parts, run, tax)
-            outputs["clouds"] = _move_clouds(parts, run)
-            outputs["clouds_dir"] = str(run.clouds_dir)
-            for step in (_join_videos, _join_frame_index, _join_trajectory):
-                try:
-                    step(parts, run, outputs)
-                except SemfuseError as err:
-                    notes.append(f"{step.__name__.strip('_').replace('_', ' ')}: {err}")
-            try:
-                files, snapshot = merging.result()
-                if files is not None:
-                    outputs["map"] = files
-            except SemfuseError as err:
-                notes.append(f"map not merged: {err}")
+    snapshot = _join_parts(parts, run, tax, outputs, notes) if parts else None
     by_window = {p.result.index: p.report for p in parts}
     report = combine_reports(by_window, results, windows, outputs, notes, wall_s=wall_s)
     if interrupted and report["status"] == "complete":
@@ -126,6 +107,37 @@ def stitch_windows(
             "(run.json: status failed)."
         )
     return stitched
+
+
+def _join_parts(
+    parts: Sequence[_Part],
+    run: RunFolder,
+    tax: Taxonomy,
+    outputs: dict[str, Any],
+    notes: list[str],
+) -> VoxelSnapshot | None:
+    """The windows' config, clouds, videos, indexes, trajectory and maps joined into
+    ``run`` (``outputs`` filled, what failed in ``notes``); the merged map's snapshot."""
+    snapshot: VoxelSnapshot | None = None
+    copy_file_atomic(parts[0].folder.file("config.yaml"), run.file("config.yaml"))
+    # The map merge (numpy, mostly without the GIL) on a thread of its own, beside the
+    # clouds, videos and indexes: the windows are done, both cores are free.
+    with ThreadPoolExecutor(max_workers=1, thread_name_prefix="stitch-map") as pool:
+        merging = pool.submit(_merge_maps, parts, run, tax)
+        outputs["clouds"] = _move_clouds(parts, run)
+        outputs["clouds_dir"] = str(run.clouds_dir)
+        for step in (_join_videos, _join_frame_index, _join_trajectory):
+            try:
+                step(parts, run, outputs)
+            except SemfuseError as err:
+                notes.append(f"{step.__name__.strip('_').replace('_', ' ')}: {err}")
+        try:
+            files, snapshot = merging.result()
+            if files is not None:
+                outputs["map"] = files
+        except SemfuseError as err:
+            notes.append(f"map not merged: {err}")
+    return snapshot
 
 
 def _part(result: FlightResult) -> _Part | None:

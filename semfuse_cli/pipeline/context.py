@@ -235,11 +235,6 @@ def read_context(
     tf = _tf_tree(transforms, trajectory if not static_world else None, config, notes)
     cameras, skipped = _calibrations(log, selection, infos, notes)
     notes += clock_notes(headers, selection)
-    first = {}
-    for kind in ("rgb", "thermal"):
-        name = next((c.name for c in selection.of_kind(kind) if c.name in cameras), None)
-        if name is not None:
-            first[kind] = name
     return LogContext(
         trajectory=trajectory,
         tf=tf,
@@ -248,9 +243,19 @@ def read_context(
         static_rig=static_rig,
         clock={t: round(h.offset_ns * 1e-9, 6) for t, h in headers.items()},
         cameras=cameras,
-        first=first,
+        first=_first_cameras(selection, cameras),
         skipped_cameras=skipped,
     )
+
+
+def _first_cameras(selection: TopicSelection, cameras: Mapping[str, object]) -> dict[str, str]:
+    """The name of the first calibrated camera of each kind (``rgb``, ``thermal``)."""
+    first = {}
+    for kind in ("rgb", "thermal"):
+        name = next((c.name for c in selection.of_kind(kind) if c.name in cameras), None)
+        if name is not None:
+            first[kind] = name
+    return first
 
 
 def _sample_plan(
