@@ -20,7 +20,7 @@ input size and, for each, prints:
 Example::
 
     python scripts/export_espnetv2.py export --size 432x240 \\
-        --out semfuse_cli/models/bundled/real/rgb_segmentation_espnetv2/model.onnx
+        --out semfuse_cli/models/bundled/real/rgb_segmentation/model.onnx
     python scripts/export_espnetv2.py measure --sizes 432x240,640x352,768x432,1024x576
 """
 
@@ -50,8 +50,8 @@ from training.common import export_onnx
 
 SHARED = Path(__file__).resolve().parents[2] / "shared" / "models"
 WEIGHTS = SHARED / "espnetv2_s_2.0_city_1024x512.pth"
-BUNDLED = BUNDLED_DIR / "real" / "rgb_segmentation_espnetv2"
-DEEPLAB = BUNDLED_DIR / "real" / "rgb_segmentation" / "manifest.yaml"
+BUNDLED = BUNDLED_DIR / "real" / "rgb_segmentation"
+DEEPLAB = BUNDLED_DIR / "real" / "rgb_segmentation_deeplab" / "manifest.yaml"
 WORKING = (424, 238)  # a 16:9 camera at the pipeline's working width
 
 

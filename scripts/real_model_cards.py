@@ -4,7 +4,8 @@ For each model in ``semfuse_cli/models/bundled/real/`` other than the thermal de
 (``scripts/train_thermal_real.py`` writes that card), this measures what can be measured
 here and writes ``MODEL_CARD.md`` beside the manifest:
 
-* ``rgb_segmentation`` (DeepLab MobileNet-EdgeTPU, Cityscapes): pixel agreement with the
+* ``rgb_segmentation_deeplab`` (DeepLab MobileNet-EdgeTPU, Cityscapes; the ``deeplab``
+  alternative of ``rgb_segmentation``): pixel agreement with the
   reference mask of ``../shared/models/cityscapes_segmentation.bmp``, in the model's 19
   classes and in the fused classes; latency.
 * ``rgb_detection`` (YOLOX-nano, COCO): the boxes found on the same image; latency.
@@ -53,6 +54,12 @@ REAL_SET = BUNDLED_DIR / "real"
 SHARED = Path(__file__).resolve().parents[2] / "shared" / "models"
 RUNTIME = RuntimeConfig(intra_op_num_threads=2)
 ROLES = ("rgb_segmentation", "rgb_detection", "lidar_segmentation")
+#: The folder of each role's card: the DeepLab is the real set's ``deeplab`` alternative.
+FOLDERS = {
+    "rgb_segmentation": "rgb_segmentation_deeplab",
+    "rgb_detection": "rgb_detection",
+    "lidar_segmentation": "lidar_segmentation",
+}
 
 
 def load() -> str:
@@ -62,7 +69,7 @@ def load() -> str:
 
 
 def latency_rows(role: str, runs: int) -> str:
-    report = check_model(REAL_SET / role / "manifest.yaml", RUNTIME, runs=runs)
+    report = check_model(REAL_SET / FOLDERS[role] / "manifest.yaml", RUNTIME, runs=runs)
     return (
         "| what | median ms |\n|---|---:|\n"
         f"| graph alone | {report.inference.median_ms:.1f} |\n"
@@ -77,7 +84,7 @@ def cityscapes_frame() -> tuple[ImageFrame, np.ndarray]:
 
 
 def segmentation_card(runs: int) -> str:
-    model = load_model(REAL_SET / "rgb_segmentation" / "manifest.yaml", RUNTIME)
+    model = load_model(REAL_SET / FOLDERS["rgb_segmentation"] / "manifest.yaml", RUNTIME)
     assert isinstance(model, SegmentationModel)
     frame, mask = cityscapes_frame()
     prepared = prepare_image(frame, model.spec)
@@ -281,7 +288,7 @@ def main() -> None:
     ):
         if args.only not in (None, role):
             continue
-        path = REAL_SET / role / "MODEL_CARD.md"
+        path = REAL_SET / FOLDERS[role] / "MODEL_CARD.md"
         path.write_text(card(args.runs))
         print(f"wrote {path}")
 

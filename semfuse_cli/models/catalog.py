@@ -136,10 +136,22 @@ def _latency(stats: LatencyStats) -> str:
     return f"{stats.median_ms:.2f} ms median, {stats.mean_ms:.2f} ms mean over {stats.runs} runs"
 
 
+def bundled_alternative(
+    role: str, name: str, model_set: str, bundled_dir: Path = BUNDLED_DIR
+) -> Path:
+    """The manifest of the set's bundled alternative ``name`` for ``role``
+    (``bundled/<set>/<role>_<name>/``; it may be missing)."""
+    return bundled_dir / model_set / f"{role}_{name}" / "manifest.yaml"
+
+
 def bundled_manifests(bundled_dir: Path = BUNDLED_DIR) -> list[Path]:
-    """The ``manifest.yaml`` of every bundled model, by set and role (none when the folder
-    is absent)."""
-    found = [bundled_manifest(r, s, bundled_dir) for s in MODEL_SETS for r in _ROLE_ORDER]
+    """The ``manifest.yaml`` of every bundled model, by set and role, each role's default
+    first, then its alternatives (none when the folder is absent)."""
+    found = []
+    for model_set in MODEL_SETS:
+        for role in _ROLE_ORDER:
+            found.append(bundled_manifest(role, model_set, bundled_dir))
+            found.extend(sorted((bundled_dir / model_set).glob(f"{role}_*/manifest.yaml")))
     return [p for p in found if p.is_file()]
 
 

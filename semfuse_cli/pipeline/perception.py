@@ -30,7 +30,7 @@ from numpy.typing import NDArray
 from semfuse_cli.frames import Detections, ImageFrame, LidarScan
 from semfuse_cli.fusion._scores import plane_labels
 from semfuse_cli.models import load_model
-from semfuse_cli.models.catalog import bundled_manifest
+from semfuse_cli.models.catalog import bundled_alternative, bundled_manifest
 from semfuse_cli.models.lidar_input import ChannelStatistics, backprojection
 from semfuse_cli.models.model import DetectionModel, LidarSegmentationModel, SegmentationModel
 from semfuse_cli.pipeline.config import BUNDLED, ModelsConfig
@@ -57,7 +57,8 @@ _ROLE_KIND = {
 
 def model_location(role: str, value: str, model_set: str) -> Path:
     """The manifest of a configured model: the bundled one of ``model_set`` for
-    ``bundled``, else the path."""
+    ``bundled``, the path, or else the set's bundled alternative of that name
+    (``deeplab`` for the real set's ``rgb_segmentation_deeplab``)."""
     if value == BUNDLED:
         path = bundled_manifest(role, model_set)
         if not path.is_file():
@@ -69,9 +70,13 @@ def model_location(role: str, value: str, model_set: str) -> Path:
         return path
     path = Path(value).expanduser()
     if not path.exists():
+        alternative = bundled_alternative(role, value, model_set)
+        if "/" not in value and alternative.is_file():
+            return alternative
         raise PipelineError(
             f"models.{role}: {path} does not exist; give a model manifest (.yaml) or its "
-            ".onnx file, 'bundled', or null."
+            ".onnx file, 'bundled', the name of a bundled alternative (semfuse models "
+            "list), or null."
         )
     return path
 

@@ -16,7 +16,7 @@ from semfuse_cli.models import BUNDLED_DIR, SegmentationModel, load_model
 from semfuse_cli.models.preprocess import prepare_image
 from semfuse_cli.taxonomy import load_taxonomy
 
-ESPNET = BUNDLED_DIR / "real" / "rgb_segmentation_espnetv2"
+ESPNET = BUNDLED_DIR / "real" / "rgb_segmentation"
 SHARED_MODELS = Path(__file__).resolve().parents[3] / "shared" / "models"
 WEIGHTS = SHARED_MODELS / "espnetv2_s_2.0_city_1024x512.pth"
 needs_shared = pytest.mark.skipif(not SHARED_MODELS.is_dir(), reason=f"{SHARED_MODELS} is absent")

@@ -19,7 +19,7 @@ from semfuse_cli.models.decoding import ClassProbabilities
 from semfuse_cli.models.preprocess import prepare_image
 from semfuse_cli.taxonomy import load_taxonomy
 
-REAL_SEG = BUNDLED_DIR / "real" / "rgb_segmentation"
+REAL_SEG = BUNDLED_DIR / "real" / "rgb_segmentation_deeplab"
 LOGITS = "logits/semantic/BiasAdd;logits/semantic/Conv2D;logits/semantic/biases1"
 SHARED_MODELS = Path(__file__).resolve().parents[3] / "shared" / "models"
 

@@ -64,20 +64,32 @@ def test_tiles_find_the_pedestrians_a_letterbox_misses(camera: str, pedestrians:
 
 @pytest.mark.slow
 @pytest.mark.skipif(not LOG.exists(), reason=f"real recording {LOG} is absent")
-def test_a_run_of_the_sample_paints_its_pedestrians_and_cars(tmp_path: Path) -> None:
+@pytest.mark.parametrize(
+    ("segmenter", "least", "outside_car"),
+    [("bundled", (45.0, 88.0), 3.0), ("deeplab", (54.0, 78.0), 1.0)],
+)
+def test_a_run_of_the_sample_paints_its_pedestrians_and_cars(
+    tmp_path: Path, segmenter: str, least: tuple[float, float], outside_car: float
+) -> None:
     from semfuse_cli.pipeline.config import ProcessConfig
     from semfuse_cli.pipeline.run import ProcessOptions, process_log
 
-    config = ProcessConfig.from_dict({"output": {"videos": False}})
+    models = {"rgb_segmentation": segmenter}
+    config = ProcessConfig.from_dict({"output": {"videos": False}, "models": models})
     process_log(LOG, tmp_path / "run", config, ProcessOptions())
     sys.path.insert(0, str(SCRIPTS))  # the scripts import each other so
     from measure_nuscenes_painting import painting
 
     figures = painting(tmp_path / "run", LOG, LOG.with_name("nuscenes_sample_boxes.json"))
-    every = figures["all"]  # 56.0 / 81.0 / 0.4 / 0.6 % when written (letterbox: 42.2 %)
+    # when written: ESPNetv2 46.8 / 91.1 / 0.2 / 2.1 %, the DeepLab 56.0 / 81.0 / 0.4 / 0.6 %
+    # (and 42.2 % pedestrians with a letterboxed detector)
+    every = figures["all"]
     assert (every["pedestrian_points"], every["car_points"]) == (109, 79)
-    assert every["pedestrian_painted_percent"] >= 54.0, every
-    assert every["car_painted_percent"] >= 78.0, every
-    assert every["outside_person_percent"] < 1.0 and every["outside_car_percent"] < 1.0
-    for camera in ("CAM_FRONT_LEFT", "CAM_BACK_RIGHT"):  # 0 and 42.9 % letterboxed
-        assert figures[camera]["pedestrian_painted_percent"] >= 70.0, figures[camera]
+    assert every["pedestrian_painted_percent"] >= least[0], every
+    assert every["car_painted_percent"] >= least[1], every
+    assert every["outside_person_percent"] < 1.0, every
+    assert every["outside_car_percent"] < outside_car, every
+    assert figures["CAM_BACK"]["pedestrian_painted_percent"] >= 70.0, figures["CAM_BACK"]
+    if segmenter == "deeplab":
+        for camera in ("CAM_FRONT_LEFT", "CAM_BACK_RIGHT"):  # 0 and 42.9 % letterboxed
+            assert figures[camera]["pedestrian_painted_percent"] >= 70.0, figures[camera]
