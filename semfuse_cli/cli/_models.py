@@ -2,12 +2,16 @@
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from pathlib import Path
-from typing import Annotated
+from typing import TYPE_CHECKING, Annotated
 
 import typer
 
 from semfuse_cli.cli._output import Output, Quiet, Verbose
+
+if TYPE_CHECKING:
+    from semfuse_cli.models.catalog import ModelSummary
 
 models_app = typer.Typer(
     help=(
@@ -77,6 +81,8 @@ def list_command(
     for row in [header, tuple("-" * w for w in widths), *table]:
         out.result("  ".join(c.ljust(w) for c, w in zip(row, widths, strict=True)).rstrip())
     out.info("classes: the model's own classes -> the fused classes they map to")
+    for line in _alternatives(rows):
+        out.info(line)
     for r in rows:
         if r.problem:
             typer.echo(f"problem: {r.name}: {r.problem}")
@@ -85,6 +91,22 @@ def list_command(
             typer.echo(f"  mapping: {_mapping_text(r.mapping)}")
             if r.attribution:
                 typer.echo(f"  attribution: {r.attribution}")
+
+
+def _alternatives(rows: Sequence[ModelSummary]) -> list[str]:
+    """How to choose each bundled alternative (folder ``<role>_<name>`` of a set)."""
+    from semfuse_cli.pipeline.config import MODEL_ROLES
+
+    lines = []
+    for r in rows:
+        folder = r.manifest_path.parent.name
+        role = next((x for x in MODEL_ROLES if folder.startswith(f"{x}_")), None)
+        if r.source == "bundled" and role is not None:
+            name = folder[len(role) + 1 :]
+            lines.append(
+                f"alternative of the {r.model_set} set: --set models.{role}={name} ({r.name})"
+            )
+    return lines
 
 
 def _mapping_text(mapping: tuple[tuple[str, str], ...]) -> str:

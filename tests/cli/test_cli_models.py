@@ -40,6 +40,7 @@ def test_models_list_and_check(tmp_path: Path, capsys: pytest.CaptureFixture[str
     assert row.split()[:7] == ["configured", "image_segmentation", "seg", "16x8", "rgb", "3", "->"]
     # the real set: its four roles and the DeepLab beside its segmentation
     assert [line.split()[0] for line in out.splitlines()[2:11]] == ["real"] * 5 + ["sim"] * 4
+    assert "alternative of the real set: --set models.rgb_segmentation=deeplab" in out
     code, out, err = _run(["models", "check", str(tmp_path / "seg.onnx"), "--runs", "2"], capsys)
     assert code == 0, err
     assert "model: seg (image_segmentation)" in out
