@@ -190,7 +190,6 @@ class DetectionModel(_Model):
         for name, value in post.class_score_thresholds.items():
             thresholds[self.taxonomy.id_of(name)] = value
         self._thresholds = thresholds
-        self._user_decoder = is_user_decoder(self.manifest.decoder.name)
 
     @property
     def spec(self) -> ImageInputSpec:
@@ -206,7 +205,7 @@ class DetectionModel(_Model):
         else:
             prepared = prepare_image(image, self.spec)
             boxes, fused, scores = self._kept(
-                *self._raw_boxes(prepared.tensor), suppress=self._user_decoder
+                *self._raw_boxes(prepared.tensor), suppress=self.user_decoder
             )
             boxes = prepared.geometry.boxes_to_image(boxes)
         nonempty = (boxes[:, 2] > boxes[:, 0]) & (boxes[:, 3] > boxes[:, 1])
