@@ -1,8 +1,8 @@
 """At most so many camera frames per second through the image models (``models.image_rate_hz``).
 
-On a CPU the RGB models cost far more than a scan's LiDAR work (the real set's tiled
-DeepLab and YOLOX about 0.3 s a frame on one core): a budget of frames per second keeps a
-run at the LiDAR's rate. Each camera's frames are taken when at least ``1 / rate`` (10 %
+On a CPU the RGB models can cost far more than a scan's LiDAR work (the real set's tiled
+DeepLab alternative, with YOLOX, about 0.3 s of CPU a frame): a budget of frames per second
+keeps a run at the LiDAR's rate. Each camera's frames are taken when at least ``1 / rate`` (10 %
 slack) after the last frame taken of that camera; a scan whose camera frame is not taken
 is fused with the last frame taken of that camera (:class:`FrameHold`; its results are
 cached, its camera pose is the one at its own stamp, Eq. 1), while that frame is at most
@@ -47,8 +47,8 @@ class FrameGate:
 
 class FrameHold(Generic[T]):
     """The last taken frame of each camera (with what came with it), for the scans whose
-    own frame the budget does not take; None where holding is off (``rate_hz`` None or
-    ``hold`` false)."""
+    own frame the budget does not take; it keeps nothing where holding is off (``rate_hz``
+    None or ``hold`` false)."""
 
     def __init__(self, rate_hz: float | None, hold: bool = True) -> None:
         self.max_age_ns = int(2e9 / rate_hz) if rate_hz and hold else 0
@@ -81,22 +81,27 @@ class FrameBudget:
         """``synced`` with each RGB frame the frame budget does not take replaced by the
         camera's last taken one, or left out (:mod:`semfuse_cli.pipeline.frame_gate`)."""
         scan_ns, rgb = synced.scan.stamp_ns, synced.rgb
-        if rgb is not None and self.gate.admit(rgb.frame_id, rgb.stamp_ns):
-            view = SyncedView(rgb.frame_id, "rgb", rgb, synced.depth, None, synced.dt_depth_ns)
-            self.hold.keep(rgb.frame_id, rgb.stamp_ns, view)
-        elif rgb is not None:
-            held = self.hold.get(rgb.frame_id, scan_ns) or SyncedView(rgb.frame_id, "rgb")
-            dt = held.image.stamp_ns - scan_ns if held.image is not None else None
-            synced = dataclasses.replace(
-                synced, rgb=held.image, depth=held.depth, dt_rgb_ns=dt, dt_depth_ns=held.dt_depth_ns
+        if rgb is not None:
+            own = SyncedView(
+                rgb.frame_id, "rgb", rgb, synced.depth, synced.dt_rgb_ns, synced.dt_depth_ns
             )
+            first = self._view(own, scan_ns)
+            if first is not own:
+                synced = dataclasses.replace(
+                    synced,
+                    rgb=first.image,
+                    depth=first.depth,
+                    dt_rgb_ns=first.dt_ns,
+                    dt_depth_ns=first.dt_depth_ns,
+                )
         others = tuple(self._view(v, scan_ns) for v in synced.others)
         if all(a is b for a, b in zip(others, synced.others, strict=True)):
             return synced
         return dataclasses.replace(synced, others=others)
 
     def _view(self, view: SyncedView, scan_ns: int) -> SyncedView:
-        """``view`` (another camera's frames), its last taken frame, or it without frames."""
+        """``view`` (one camera's frames for the scan at ``scan_ns``) itself when the gate
+        takes its frame, else its camera's held frame, else it without frames."""
         image = view.image
         if view.kind != "rgb" or image is None:
             return view
@@ -105,5 +110,5 @@ class FrameBudget:
             return view
         held = self.hold.get(image.frame_id, scan_ns)
         if held is None or held.image is None:
-            return dataclasses.replace(view, image=None, depth=None)
+            return dataclasses.replace(view, image=None, depth=None, dt_ns=None, dt_depth_ns=None)
         return dataclasses.replace(held, dt_ns=held.image.stamp_ns - scan_ns)
