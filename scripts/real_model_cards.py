@@ -43,11 +43,10 @@ from semfuse_cli.models import (
     check_model,
     load_model,
 )
-from semfuse_cli.models.decoding import ClassProbabilities
-from semfuse_cli.models.preprocess import prepare_image
 from semfuse_cli.taxonomy import load_taxonomy
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
+from espnetv2.evaluate import cityscapes_agreement
 from measure_lidar_reliability import counts
 
 REAL_SET = BUNDLED_DIR / "real"
@@ -86,14 +85,7 @@ def cityscapes_frame() -> tuple[ImageFrame, np.ndarray]:
 def segmentation_card(runs: int) -> str:
     model = load_model(REAL_SET / FOLDERS["rgb_segmentation"] / "manifest.yaml", RUNTIME)
     assert isinstance(model, SegmentationModel)
-    frame, mask = cityscapes_frame()
-    prepared = prepare_image(frame, model.spec)
-    decoded = model.decode(model.run(prepared.tensor))
-    assert isinstance(decoded, ClassProbabilities)
-    own = prepared.geometry.scores_to_image(np.moveaxis(decoded.probabilities, 0, -1))
-    own_agree = 100.0 * float(np.mean(own.argmax(-1) == mask))
-    lut = np.asarray(load_taxonomy().label_map("cityscapes").lut)
-    fused_agree = 100.0 * float(np.mean(model.predict(frame).argmax(-1) == lut[mask]))
+    own_agree, fused_agree = (100.0 * v for v in cityscapes_agreement(model, SHARED))
     return f"""# Model card: `deeplab_edgetpu_cityscapes` (real set, RGB segmentation)
 
 DeepLab v3 with a MobileNet-EdgeTPU (slim) backbone, trained on Cityscapes by Google and
