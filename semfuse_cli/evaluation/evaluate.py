@@ -18,6 +18,7 @@ from __future__ import annotations
 import dataclasses
 from collections.abc import Callable, Iterable
 from pathlib import Path
+from typing import TypeVar
 
 import numpy as np
 from numpy.typing import NDArray
@@ -46,6 +47,7 @@ from semfuse_cli.taxonomy import Taxonomy, TaxonomyError, load_taxonomy
 
 #: Progress callback of :func:`evaluate_run`: (clouds done, clouds in the run).
 Progress = Callable[[int, int], None]
+_K = TypeVar("_K", str, tuple[str, str])
 
 
 #: The sources scored per camera (in each camera's own FoV).
@@ -97,28 +99,36 @@ class _Accumulator:
             ok = np.isfinite(r) & (r >= 0)
             bins[ok] = np.searchsorted(self.edges, r[ok], side="right")
             self.with_range += 1
-        # Everything but the predicted column is shared by the sources of this cloud.
-        base = ((fov * self.num_bins + bins) * (c + 2) + gt_code) * (c + 1)
+        columns = {}
         for source, pred in cloud.labels.items():
             self._check_labels(cloud, source, pred)
-            column = np.where(pred < c, pred, c)
-            tally = self.tallies.get(source)
-            if tally is None:
-                tally = self.tallies[source] = _Tally(self.num_bins, c)
-            tally.add(base + column)
+            columns[source] = np.where(pred < c, pred, c)
+        # Everything but the predicted column is shared by the sources of this cloud.
+        base = self._cells(fov, bins, gt_code)
+        for source, column in columns.items():
+            self._tally(self.tallies, source).add(base + column)
         for camera, mask in cloud.camera_fov.items():
-            inside = ((mask.astype(np.int64) * self.num_bins + bins) * (c + 2) + gt_code) * (c + 1)
+            inside = self._cells(mask.astype(np.int64), bins, gt_code)
             for source in _CAMERA_SOURCES:
-                labels = cloud.labels.get(source)
-                if labels is None:
-                    continue
-                key = (camera, source)
-                tally = self.camera_tallies.get(key)
-                if tally is None:
-                    tally = self.camera_tallies[key] = _Tally(self.num_bins, c)
-                tally.add(inside + np.where(labels < c, labels, c))
+                if source in columns:
+                    self._tally(self.camera_tallies, (camera, source)).add(inside + columns[source])
         self.clouds += 1
         self.points += cloud.num_points
+
+    def _cells(
+        self, fov: NDArray[np.int64], bins: NDArray[np.int64], gt_code: NDArray[np.int64]
+    ) -> NDArray[np.int64]:
+        """The flat cell index of each point but for its predicted column."""
+        c = self.c
+        out: NDArray[np.int64] = ((fov * self.num_bins + bins) * (c + 2) + gt_code) * (c + 1)
+        return out
+
+    def _tally(self, tallies: dict[_K, _Tally], key: _K) -> _Tally:
+        """The tally of ``key``, created on its first cloud."""
+        tally = tallies.get(key)
+        if tally is None:
+            tally = tallies[key] = _Tally(self.num_bins, self.c)
+        return tally
 
     def _check_labels(self, cloud: LabeledCloud, source: str, pred: NDArray[np.uint8]) -> None:
         bad = (pred >= self.c) & (pred != self.gt.unlabeled_id)
