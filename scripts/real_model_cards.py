@@ -26,7 +26,6 @@ import argparse
 import dataclasses
 import os
 import sys
-import time
 from pathlib import Path
 from typing import Literal
 
@@ -49,6 +48,7 @@ from semfuse_cli.taxonomy import load_taxonomy
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from measure_lidar_reliability import counts
+from training.timing import median_ms
 
 REAL_SET = BUNDLED_DIR / "real"
 SHARED = Path(__file__).resolve().parents[2] / "shared" / "models"
@@ -146,13 +146,7 @@ def frame_latency_ms(
     )
     pixels = np.random.default_rng(0).integers(0, 256, size=(238, 424, 3), dtype=np.uint8)
     frame = ImageFrame(0, "camera", pixels, "rgb8", "rgb8")
-    variant.predict(frame)
-    times = []
-    for _ in range(runs):
-        start = time.perf_counter()
-        variant.predict(frame)
-        times.append(1e3 * (time.perf_counter() - start))
-    return float(np.median(times))
+    return median_ms(lambda: variant.predict(frame), runs, warmup=1)
 
 
 def _cityscapes_boxes(model: DetectionModel) -> str:

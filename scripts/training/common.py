@@ -1,5 +1,5 @@
-"""Shared training plumbing: seeding, the optimizer loop, ONNX export with a parity check,
-and latency measurement through semfuse's own runtime.
+"""Shared training plumbing: seeding, the optimizer loop, ONNX export with a parity check
+(latency: :mod:`training.timing`).
 
 Example::
 
@@ -14,7 +14,6 @@ import time
 from collections.abc import Callable, Iterator
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
 
 import numpy as np
 import onnxruntime as ort
@@ -126,15 +125,3 @@ def export_onnx(
     if diff > 1e-3 * max(scale, 1.0):
         raise RuntimeError(f"{path}: onnxruntime differs from torch by {diff} (scale {scale})")
     return diff
-
-
-def median_ms(fn: Callable[[], Any], runs: int = 30, warmup: int = 3) -> float:
-    """Median wall time of ``fn`` in milliseconds."""
-    for _ in range(warmup):
-        fn()
-    times = []
-    for _ in range(runs):
-        t0 = time.perf_counter()
-        fn()
-        times.append(time.perf_counter() - t0)
-    return 1000.0 * float(np.median(times))

@@ -25,9 +25,10 @@ from numpy.typing import NDArray
 from semfuse_cli.frames import ImageFrame
 from semfuse_cli.models import load_detection_model
 from semfuse_cli.models.thermal import AgcParams, agc_to_uint8
-from training.common import Schedule, export_onnx, fit, median_ms
+from training.common import Schedule, export_onnx, fit
 from training.metrics import ap_at_threshold
 from training.nets import DetNet, ExportWrapper
+from training.timing import median_ms
 
 CLASSES = ("person", "vehicle", "bicycle")
 FUSED_TO_DET = {9: 0, 11: 1, 12: 1, 10: 2}

@@ -30,10 +30,11 @@ from semfuse_cli.models.lidar_input import (
 )
 from semfuse_cli.models.manifest import LIDAR_CHANNELS
 from semfuse_cli.taxonomy import load_taxonomy
-from training.common import Schedule, export_onnx, fit, median_ms
+from training.common import Schedule, export_onnx, fit
 from training.metrics import held_out_iou
 from training.nets import LidarNet
 from training.segmentation import class_weights
+from training.timing import median_ms
 
 WIDTH, HEIGHT = 512, 64
 

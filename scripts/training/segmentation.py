@@ -21,9 +21,10 @@ from semfuse_cli.evaluation import ConfusionMatrix
 from semfuse_cli.frames import ImageFrame
 from semfuse_cli.models import load_segmentation_model
 from semfuse_cli.taxonomy import load_taxonomy
-from training.common import Schedule, export_onnx, fit, median_ms
+from training.common import Schedule, export_onnx, fit
 from training.metrics import held_out_iou
 from training.nets import SegNet
+from training.timing import median_ms
 
 WIDTH, HEIGHT = 320, 192
 MEAN, STD = 0.5, 0.25

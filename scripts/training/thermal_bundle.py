@@ -22,9 +22,9 @@ import numpy as np
 import onnxruntime as ort
 import torch
 
-from training.common import median_ms
 from training.hituav import CLASSES, HEIGHT, WIDTH, evaluate, load_split, manifest_text
 from training.thermal_real import export
+from training.timing import median_ms
 from training.yolox import YoloxNano
 
 NAME = "hituav_thermal_yolox"
