@@ -135,6 +135,12 @@ def render(
     return render_many((model,), caster, (t_map_cam,), t_s, near_agents=near_agents, agents=agents)
 
 
+def pixel_bounds(models: Sequence[CameraModel]) -> NDArray[np.intp]:
+    """``(len(models) + 1,)``: where each camera's pixels start and end in a
+    :func:`render_many` view."""
+    return np.cumsum([0, *(m.rays.shape[0] for m in models)])
+
+
 def render_many(
     models: Sequence[CameraModel],
     caster: SceneCaster,
@@ -148,7 +154,7 @@ def render_many(
     the other (:func:`split_view` parts them): the agents' scene is built once for all and
     Embree gets one large batch. ``near_agents`` covers all their pixels, ``agents`` is the
     union of what they may see; the view's ``pose`` is the first camera's."""
-    bounds = np.cumsum([0, *(m.rays.shape[0] for m in models)])
+    bounds = pixel_bounds(models)
     rays = np.empty((int(bounds[-1]), 6), np.float32)
     for model, pose, lo, hi in zip(models, poses, bounds[:-1], bounds[1:], strict=True):
         rays[lo:hi, :3] = pose[:3, 3].astype(np.float32)
@@ -166,7 +172,7 @@ def split_view(
     """The per-camera views of a :func:`render_many` view (slices, no copies)."""
     if len(models) == 1:
         return [view]
-    bounds = np.cumsum([0, *(m.rays.shape[0] for m in models)])
+    bounds = pixel_bounds(models)
     h = view.hits
     return [
         View(

@@ -15,7 +15,14 @@ from numpy.typing import NDArray
 from semfuse_cli.frames import CameraInfo
 from semfuse_cli.sim._linalg import dot3
 from semfuse_cli.sim.boxes import Boxes, boxes_from_instances
-from semfuse_cli.sim.camera import CameraModel, View, camera_model, render_many, split_view
+from semfuse_cli.sim.camera import (
+    CameraModel,
+    View,
+    camera_model,
+    pixel_bounds,
+    render_many,
+    split_view,
+)
 from semfuse_cli.sim.classes import class_ids
 from semfuse_cli.sim.config import CameraConfig, SimConfig
 from semfuse_cli.sim.culling import AgentCull, cull_view, merge_culls
@@ -181,7 +188,7 @@ class CameraSim:
         lits: list[NDArray[np.bool_] | None] = [None] * len(views)
         if self.shadow_map is not None:
             lit = sun_lit(whole, self.caster, self.shadow_map, cull)
-            lits = list(np.split(lit, np.cumsum([m.rays.shape[0] for m in models])[:-1]))
+            lits = list(np.split(lit, pixel_bounds(models)[1:-1]))
         self.timings.add(f"{stage}_shadows", t0)
         return list(zip(views, lits, strict=True))
 
