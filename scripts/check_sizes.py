@@ -25,8 +25,7 @@ MAX_FILE_LINES = 500
 MAX_FUNCTION_LINES = 60
 CLI = "semfuse_cli/cli/"
 
-#: Files that others are rewriting now (the run for multi-camera rigs, sim/, adaptation/,
-#: export/, mapping/stream.py): their sizes are reported, not failed.
+#: Files being rewritten elsewhere whose sizes are reported, not failed (none now).
 KNOWN: frozenset[str] = frozenset()
 
 
