@@ -18,7 +18,6 @@ batch folder that holds files semfuse did not write.
 
 from __future__ import annotations
 
-import json
 import os
 import shutil
 from collections.abc import Sequence
@@ -147,9 +146,3 @@ def _holds_files(folder: Path) -> bool:
         return any(not p.is_dir() or p.is_symlink() for p in folder.rglob("*"))
     except OSError:
         return True
-
-
-def read_batch_report(root: Path) -> dict[str, object]:
-    """``batch.json`` of a batch folder (for tests and tools)."""
-    data: dict[str, object] = json.loads((root / BATCH_REPORT).read_text(encoding="utf-8"))
-    return data

@@ -26,7 +26,7 @@ from pathlib import Path
 
 from semfuse_cli.batch.engines import Engine, Listener
 from semfuse_cli.batch.errors import BatchError
-from semfuse_cli.batch.jobs import FlightJob, FlightResult
+from semfuse_cli.batch.jobs import FlightJob
 from semfuse_cli.batch.local import LocalEngine
 from semfuse_cli.batch.stitch import StitchedRun, stitch_windows
 from semfuse_cli.export import RunFolder, check_inputs_outside, is_run_folder, run_folder_of
@@ -184,8 +184,3 @@ def _duration_s(logs: Sequence[Path]) -> float:
     if first is None or last is None:
         raise BatchError(f"{logs[0]} holds no messages; nothing to process.")
     return (last - first) / 1e9
-
-
-def failed_window(results: Sequence[FlightResult]) -> FlightResult | None:
-    """The first window that failed, if any."""
-    return next((r for r in results if r.status == "failed"), None)
