@@ -43,7 +43,7 @@ def test_rare_classes_are_the_few_labeled_ones() -> None:
 
 def test_turning_keeps_every_point_on_its_columns_azimuth() -> None:
     unit, _ = _image(1.0, ROAD)
-    x = unit * np.arange(1.0, W + 1.0, dtype=np.float32)  # a range of its own per column
+    x = (unit * np.arange(1.0, W + 1.0)).astype(np.float32)  # a range of its own per column
     turned = turn(x, 3)
     assert np.allclose(turned[0], np.roll(x[0], 3, axis=-1))  # each point 3 columns on
     assert np.allclose(turned[1:3], turned[0] * unit[1:3], atol=1e-5)  # at that azimuth
