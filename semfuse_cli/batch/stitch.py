@@ -21,7 +21,7 @@ from pathlib import Path
 from typing import Any
 
 from semfuse_cli.batch.jobs import FlightResult
-from semfuse_cli.batch.merged_map import horizons_of, merge_map_folders
+from semfuse_cli.batch.merged_map import merge_map_folders
 from semfuse_cli.batch.report_merge import combine_reports
 from semfuse_cli.errors import SemfuseError
 from semfuse_cli.export import (
@@ -33,14 +33,15 @@ from semfuse_cli.export import (
     write_text_atomic,
 )
 from semfuse_cli.export.errors import ExportInputError
+from semfuse_cli.export.map_source import MapView
 from semfuse_cli.export.report_html import REPORT_FILE, build_report_html, write_report_html
 from semfuse_cli.export.trajectory import KITTI_FILE, TIMES_FILE, TUM_FILE
 from semfuse_cli.export.video_concat import concat_videos
-from semfuse_cli.mapping import SemanticVoxelMap, VoxelSnapshot, merge_maps, write_map_ply
+from semfuse_cli.mapping import SemanticVoxelMap, merge_maps
 from semfuse_cli.mapping.stored import NPZ_FILE
 from semfuse_cli.pipeline.drops import DropReport
 from semfuse_cli.pipeline.errors import PipelineError
-from semfuse_cli.pipeline.map_output import MAP_FILES
+from semfuse_cli.pipeline.map_output import write_map
 from semfuse_cli.taxonomy import Taxonomy, load_taxonomy
 
 
@@ -115,10 +116,10 @@ def _join_parts(
     tax: Taxonomy,
     outputs: dict[str, Any],
     notes: list[str],
-) -> VoxelSnapshot | None:
+) -> MapView | None:
     """The windows' config, clouds, videos, indexes, trajectory and maps joined into
     ``run`` (``outputs`` filled, what failed in ``notes``); the merged map's snapshot."""
-    snapshot: VoxelSnapshot | None = None
+    snapshot: MapView | None = None
     copy_file_atomic(parts[0].folder.file("config.yaml"), run.file("config.yaml"))
     # The map merge (numpy, mostly without the GIL) on a thread of its own, beside the
     # clouds, videos and indexes: the windows are done, both cores are free.
@@ -217,7 +218,7 @@ def _join_trajectory(parts: Sequence[_Part], run: RunFolder, outputs: dict[str, 
 
 def _merge_maps(
     parts: Sequence[_Part], run: RunFolder, tax: Taxonomy
-) -> tuple[dict[str, Any] | None, VoxelSnapshot | None]:
+) -> tuple[dict[str, Any] | None, MapView | None]:
     """The windows' maps merged in time order: ``run.json``'s ``outputs.map`` (None: no
     window has a map) and the long (else short) snapshot when it stayed in memory, for the
     report."""
@@ -229,21 +230,11 @@ def _merge_maps(
     merged = SemanticVoxelMap.load_npz(dirs[0] / NPZ_FILE)
     for folder in dirs[1:]:
         merged = merge_maps(merged, SemanticVoxelMap.load_npz(folder / NPZ_FILE))
-    files: dict[str, Any] = {}
-    snapshot = None
-    for horizon in horizons_of(merged.config):
-        snapshot = merged.snapshot(horizon)  # type: ignore[arg-type]
-        path = run.map_path(MAP_FILES[horizon])
-        write_map_ply(snapshot, path, colors=tax.colors, class_names=tax.names)
-        files[horizon] = {"file": str(path), "voxels": int(snapshot.labels.shape[0])}
-    merged.save_npz(run.map_path(MAP_FILES["npz"]))
-    files.update(npz=str(run.map_path(MAP_FILES["npz"])), voxels=merged.num_voxels)
-    files.update(bytes=merged.nbytes, bytes_per_voxel=merged.bytes_per_voxel)
-    return files, snapshot
+    return write_map(run, merged, merged.config, tax)  # as a one-process run writes it
 
 
 def _write_report_html(
-    run: RunFolder, report: dict[str, Any], snapshot: VoxelSnapshot | None, tax: Taxonomy
+    run: RunFolder, report: dict[str, Any], snapshot: MapView | None, tax: Taxonomy
 ) -> None:
     """``report.html`` of the stitched run (a failure is a note, as in a one-process run)."""
     outputs = report["outputs"]
