@@ -21,18 +21,9 @@ import numpy as np
 from numpy.typing import NDArray
 
 from semfuse_cli.mapping import SemanticVoxelMap, merge_tiled_maps
-from semfuse_cli.mapping.config import MapConfig
 from semfuse_cli.mapping.stored import TILES_DIR, MemoryTiles, StoredMap, TiledMap, open_stored_map
 from semfuse_cli.mapping.stream import write_map_ply_streamed
-from semfuse_cli.pipeline.map_output import MAP_FILES
-
-
-def horizons_of(config: MapConfig) -> list[str]:
-    """The horizons a run writes a PLY of: short with a window, long when it folds."""
-    out = ["short"] if config.horizon_scans > 0 else []
-    if config.keeps_long:
-        out.append("long")
-    return out
+from semfuse_cli.pipeline.map_output import MAP_FILES, horizons_of
 
 
 def merge_map_folders(

@@ -26,6 +26,14 @@ MAP_FILES = {
 }
 
 
+def horizons_of(config: MapConfig) -> list[str]:
+    """The horizons a run writes a PLY of: short with a window, long when it folds."""
+    out = ["short"] if config.horizon_scans > 0 else []
+    if config.keeps_long:
+        out.append("long")
+    return out
+
+
 def write_map(
     run: RunFolder,
     voxel_map: SemanticVoxelMap,
@@ -37,9 +45,7 @@ def write_map(
     (the long horizon where it is kept; a spilled map read back part by part). Without
     ``plys`` only the state (npz or tiles), for a window that a stitch merges."""
     colors = taxonomy.colors
-    horizons = ["short"] if config.horizon_scans > 0 else []
-    if config.eviction == "fold":
-        horizons.append("long")
+    horizons = horizons_of(config)
     if not plys:
         return _state_only(run, voxel_map), None
     if voxel_map.spilled:
