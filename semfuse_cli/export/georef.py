@@ -98,6 +98,7 @@ def read_gnss(log_path: str | Path) -> GnssTrack | None:
         ExportInputError: the log cannot be read.
     """
     from semfuse_cli.logs import open_log
+    from semfuse_cli.logs.decode._common import stamp_ns
 
     try:
         with open_log(log_path) as log:
@@ -109,8 +110,7 @@ def read_gnss(log_path: str | Path) -> GnssTrack | None:
                 fix = message.data
                 if int(fix.status.status) < 0:  # STATUS_NO_FIX
                     continue
-                header = int(fix.header.stamp.sec) * 1_000_000_000 + int(fix.header.stamp.nanosec)
-                stamps.append(header or message.log_time_ns)
+                stamps.append(stamp_ns(fix.header.stamp) or message.log_time_ns)
                 rows.append((float(fix.latitude), float(fix.longitude), float(fix.altitude)))
     except SemfuseError as err:
         raise ExportInputError(f"cannot read the GNSS fixes of {log_path}: {err}") from err
