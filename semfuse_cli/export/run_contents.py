@@ -115,7 +115,7 @@ class RunContents:
         path = self.folder.file(TUM_FILE)
         if not info or not path.is_file():
             return None
-        return read_tum(path, str(info.get("frame_id", "map")), str(info.get("child_frame_id", "")))
+        return read_tum(path, self.map_frame, str(info.get("child_frame_id", "")))
 
     @property
     def map_frame(self) -> str:
