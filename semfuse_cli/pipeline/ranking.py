@@ -55,13 +55,6 @@ PREFERENCES: Mapping[Role, Sequence[str]] = {
     Role.THERMAL: (r"thermal/image_raw$", r"thermal", r"lwir", r"flir", r"image"),
     Role.ODOMETRY: (r"^/odom$", r"odometry", r"odom", r"pose"),
 }
-SENSORS: tuple[tuple[str, Role], ...] = (
-    ("lidar", Role.LIDAR),
-    ("rgb", Role.RGB),
-    ("depth", Role.DEPTH),
-    ("thermal", Role.THERMAL),
-    ("odometry", Role.ODOMETRY),
-)
 CAMERAS = {"rgb": "rgb_info", "thermal": "thermal_info"}
 TYPE_NAMES = {
     Role.LIDAR: "PointCloud2",
@@ -70,10 +63,6 @@ TYPE_NAMES = {
     Role.THERMAL: "thermal image",
     Role.ODOMETRY: "odometry",
 }
-
-
-#: ``topics`` keys that may name several topics, one per camera (a list in the config,
-#: ``-t rgb=A -t rgb=B`` on the command line).
 
 
 def rank(topic: str, role: Role) -> int:
