@@ -4,7 +4,7 @@
 from __future__ import annotations
 
 from collections.abc import Mapping, Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from typing import TYPE_CHECKING
 
 from semfuse_cli.logs.roles import Role
@@ -173,7 +173,7 @@ def with_depths(config: TopicConfig, cameras: list[CameraTopics], pool: Pool) ->
                 "camera without depth)."
             )
         out = [
-            CameraTopics(c.name, c.kind, c.image, c.info, None if d == NONE else d)
+            replace(c, depth=None if d == NONE else d)
             for c, d in zip(cameras, named_depths, strict=True)
         ]
         reason = "named"
@@ -183,7 +183,7 @@ def with_depths(config: TopicConfig, cameras: list[CameraTopics], pool: Pool) ->
         chosen, rest, reason = pick(Role.DEPTH, mine or candidates, "depth")
         rest += [t for t in candidates if mine and t not in mine]
         skipped.extend(f"depth: {t} not used (one depth stream per camera)" for t in rest)
-        out = [CameraTopics("", "rgb", cameras[0].image, cameras[0].info, chosen)]
+        out = [replace(cameras[0], depth=chosen)]
     else:
         ranked = sorted(candidates, key=lambda t: (-rank(t, Role.DEPTH), t))
         out = pair_depths(cameras, ranked, skipped)

@@ -24,7 +24,7 @@ from __future__ import annotations
 
 import re
 from collections.abc import Mapping, Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 from semfuse_cli.pipeline.errors import TopicSelectionError
 
@@ -77,7 +77,7 @@ class CameraTopics:
     @property
     def depth_key(self) -> str:
         """The stream key of this camera's depth images."""
-        return "depth" if self.key == self.kind else f"depth@{self.name}"
+        return "depth" if self.primary else f"depth@{self.name}"
 
     @property
     def primary(self) -> bool:
@@ -123,10 +123,7 @@ def camera_names(roots: Sequence[str], kinds: Sequence[str]) -> list[str]:
 def named(cameras: Sequence[CameraTopics]) -> tuple[CameraTopics, ...]:
     """The cameras with unique names (see :func:`camera_names`)."""
     names = camera_names([camera_root(c.info) for c in cameras], [c.kind for c in cameras])
-    return tuple(
-        CameraTopics(name, c.kind, c.image, c.info, c.depth, c.key)
-        for c, name in zip(cameras, names, strict=True)
-    )
+    return tuple(replace(c, name=name) for c, name in zip(cameras, names, strict=True))
 
 
 def with_keys(cameras: Sequence[CameraTopics]) -> tuple[CameraTopics, ...]:
@@ -137,7 +134,7 @@ def with_keys(cameras: Sequence[CameraTopics]) -> tuple[CameraTopics, ...]:
     for cam in cameras:
         key = cam.kind if cam.kind not in first else f"{cam.kind}@{cam.name}"
         first.add(cam.kind)
-        out.append(CameraTopics(cam.name, cam.kind, cam.image, cam.info, cam.depth, key))
+        out.append(replace(cam, key=key))
     return tuple(out)
 
 
@@ -165,10 +162,7 @@ def pair_depths(
             skipped.append(f"depth: {depth} not used ({cameras[owner].image} has {found[owner]})")
         else:
             found[owner] = depth
-    return [
-        CameraTopics(c.name, c.kind, c.image, c.info, found.get(i, c.depth), c.key)
-        for i, c in enumerate(cameras)
-    ]
+    return [replace(c, depth=found.get(i, c.depth)) for i, c in enumerate(cameras)]
 
 
 def check_shared_depth(cameras: Sequence[CameraTopics]) -> None:
