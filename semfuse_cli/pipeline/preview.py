@@ -99,7 +99,7 @@ def preview_process(
         selection = select_topics(topics, encodings, config)
     except TopicSelectionError as err:
         return ProcessPreview(None, str(err), tuple(c for c in clouds if c), clocks)
-    infos = {c.info: _infos(log, c.info) for c in selection.cameras}
+    infos = _infos(log, [c.info for c in selection.cameras])
     changes = {
         t: CalibrationTimeline.from_infos(found).changes for t, found in infos.items() if found
     }
@@ -136,15 +136,18 @@ def _field_names(scan: LidarScan) -> tuple[str, ...]:
     return tuple(names)
 
 
-def _infos(log: Log, topic: str) -> list[CameraInfo]:
-    found = []
-    for msg in log.messages(topics=[topic]):
+def _infos(log: Log, topics: list[str]) -> dict[str, list[CameraInfo]]:
+    """Each CameraInfo topic's messages, in one pass over the log for all cameras."""
+    found: dict[str, list[CameraInfo]] = {t: [] for t in topics}
+    if not found:
+        return found
+    for msg in log.messages(topics=list(found)):
         try:
             info = decode_message(msg)
         except DecodeError:
             continue
         if isinstance(info, CameraInfo):
-            found.append(info)
+            found[msg.topic].append(info)
     return found
 
 
