@@ -118,8 +118,8 @@ class FrameStream:
             local = {cam.key: "rgb", "thermal": "thermal", "lidar": "lidar"}
             if cam.depth is not None:
                 local[cam.depth_key] = "depth"
-            others = [k for k in ("depth", "thermal", "lidar") if k in local.values()]
-            others = [k for k in others if k == "depth" or k in keys]
+            others = ["depth"] if cam.depth is not None else []
+            others += [k for k in ("thermal", "lidar") if k in keys]
             sync = ImageSynchronizer(config, geometry, others, camera=cam.name)
             sync.camera_of.update({"rgb": cam.name, "depth": cam.name})
             self.image_syncs.append((sync, local))
