@@ -200,7 +200,7 @@ class ScanStage:
         if synced.thermal is not None and "thermal" in fuser.cameras:
             thermal.append(synced.thermal)
         for view in synced.others:
-            if view.image is not None and f"{view.kind}@{view.camera}" in fuser.cameras:
+            if view.image is not None and view.key in fuser.cameras:
                 (rgb if view.kind == "rgb" else thermal).append(view.image)
         self.perception.prefetch(rgb, thermal)
 
@@ -211,7 +211,7 @@ class ScanStage:
         stream key (a camera without a frame near the scan says nothing)."""
         p, out = self.perception, {}
         for view in synced.others:
-            key, frame = f"{view.kind}@{view.camera}", view.image
+            key, frame = view.key, view.image
             if frame is None or key not in fuser.cameras:
                 continue
             camera = self._camera(key, frame.stamp_ns)

@@ -36,6 +36,11 @@ class SyncedView:
     dt_ns: int | None = None
     dt_depth_ns: int | None = None
 
+    @property
+    def key(self) -> str:
+        """The camera's stream key (``rgb@cam_back``)."""
+        return f"{self.kind}@{self.camera}"
+
 
 @dataclass(frozen=True, slots=True, eq=False)
 class SyncedScan:

@@ -224,6 +224,7 @@ def test_a_second_camera_is_matched_on_its_own_stream_and_clock() -> None:
     assert len(out) == 5
     views = [s.others[0] for s in out]
     assert [v.camera for v in views] == ["back"] * 5
+    assert {v.key for v in views} == {"rgb@back"}
     assert [v.dt_ns for v in views] == [5 * MS, 5 * MS, 5 * MS, None, 5 * MS]
     assert [v.dt_depth_ns for v in views] == [MS, MS, MS, None, MS]
     assert all(s.dt_rgb_ns == 2 * MS for s in out)  # the first camera keeps rgb.offset_ns
