@@ -147,7 +147,7 @@ class TopicSelection:
     cameras: tuple[CameraTopics, ...] = ()
 
     def _first(self, kind: str) -> CameraTopics | None:
-        return next((c for c in self.cameras if c.kind == kind), None)
+        return next(iter(self.of_kind(kind)), None)
 
     @property
     def rgb(self) -> str | None:
