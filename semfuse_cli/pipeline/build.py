@@ -41,7 +41,7 @@ class Parts:
     window: tuple[int | None, int | None]
     fuser: CloudFuser | None
     voxel_map: SemanticVoxelMap | None
-    image_fusers: dict[str, tuple[ImageFusers, ImageRig | None]]  # by RGB camera name
+    image_fusers: ImageFuserSets
     stream: FrameStream
 
 
