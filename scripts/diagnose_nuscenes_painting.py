@@ -31,6 +31,7 @@ from pathlib import Path
 import numpy as np
 from numpy.typing import NDArray
 
+from semfuse_cli._arrays import U8
 from semfuse_cli.fusion.records import Modality
 from semfuse_cli.io.ply import read_ply
 from semfuse_cli.taxonomy import load_taxonomy
@@ -42,7 +43,7 @@ from measure_nuscenes_painting import BOX_CLASSES, run_arguments
 BANDS_M = (0.0, 20.0, 30.0, 45.0, np.inf)
 
 
-def reached(modalities: NDArray[np.uint8]) -> NDArray[np.str_]:
+def reached(modalities: U8) -> NDArray[np.str_]:
     """``det``, ``seg`` or ``lidar`` per point (module docstring)."""
     out = np.full(modalities.shape, "lidar", dtype="<U5")
     out[(modalities & Modality.RGB_SEG) != 0] = "seg"

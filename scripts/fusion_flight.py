@@ -8,13 +8,12 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
-from numpy.typing import NDArray
 
+from semfuse_cli._arrays import F32, U8
 from semfuse_cli.frames import CameraInfo, Detections, ImageFrame, LidarScan, PoseStamped
 from semfuse_cli.geometry import TfTree, Trajectory
 from semfuse_cli.logs import decode_message, depth_from_image, open_log
 
-F32 = NDArray[np.float32]
 TOPICS = {
     "scan": "/ouster/points",
     "scan_gt": "/ground_truth/lidar/labels",
@@ -40,10 +39,10 @@ class Flight:
     rgb_info: CameraInfo
     thermal_info: CameraInfo | None
     scans: dict[int, LidarScan] = field(default_factory=dict)
-    scan_gt: dict[int, NDArray[np.uint8]] = field(default_factory=dict)
+    scan_gt: dict[int, U8] = field(default_factory=dict)
     rgb: dict[int, ImageFrame] = field(default_factory=dict)
     depth: dict[int, F32] = field(default_factory=dict)
-    rgb_gt: dict[int, NDArray[np.uint8]] = field(default_factory=dict)
+    rgb_gt: dict[int, U8] = field(default_factory=dict)
     rgb_boxes: dict[int, Detections] = field(default_factory=dict)
     thermal: dict[int, ImageFrame] = field(default_factory=dict)
     thermal_boxes: dict[int, Detections] = field(default_factory=dict)

@@ -30,8 +30,8 @@ from pathlib import Path
 import cv2
 import numpy as np
 from fusion_flight import Flight, nearest, read_flight
-from numpy.typing import NDArray
 
+from semfuse_cli._arrays import F32, U8, Ints
 from semfuse_cli.evaluation.fusion_measure import (
     BEHIND_ANGLE_DEG,
     BEHIND_MARGIN_M,
@@ -63,7 +63,6 @@ from semfuse_cli.sim import preset_config, simulate
 from semfuse_cli.sync import SyncedImage
 from semfuse_cli.taxonomy import Taxonomy, load_taxonomy
 
-F32 = NDArray[np.float32]
 ROLES = ("rgb_segmentation", "rgb_detection", "thermal_detection", "lidar_segmentation")
 
 
@@ -96,7 +95,7 @@ def bundled_models(taxonomy: Taxonomy) -> Models | None:
 
 
 def _noisy_scores(
-    labels: NDArray[np.integer],
+    labels: Ints,
     *,
     c: int,
     sharp: float,
@@ -241,9 +240,7 @@ class EntropyStats:
     sums: dict[str, float] = field(default_factory=lambda: {"correct": 0.0, "wrong": 0.0})
     counts: dict[str, int] = field(default_factory=lambda: {"correct": 0, "wrong": 0})
 
-    def add(
-        self, entropy: F32, labels: NDArray[np.uint8], truth: NDArray[np.uint8], c: int
-    ) -> None:
+    def add(self, entropy: F32, labels: U8, truth: U8, c: int) -> None:
         use = truth < c
         ok = use & (labels == truth)
         bad = use & (labels != truth)

@@ -29,8 +29,8 @@ import re
 from pathlib import Path
 
 import numpy as np
-from numpy.typing import NDArray
 
+from semfuse_cli._arrays import F32, I64, Bool, Index
 from semfuse_cli.frames import LidarScan
 from semfuse_cli.logs import decode_message, open_log
 from semfuse_cli.models import LidarSegmentationModel, load_model
@@ -40,7 +40,7 @@ REAL = Path(__file__).resolve().parents[2] / "shared" / "real"
 BOX_CLASSES = {"pedestrian": "person", "car": "car"}
 
 
-def kitti_scan(folder: Path) -> tuple[LidarScan, NDArray[np.int64]]:
+def kitti_scan(folder: Path) -> tuple[LidarScan, I64]:
     """SemanticKITTI's scan and its raw semantic ids (lower 16 bits of the labels)."""
     raw = np.fromfile(folder / "000000.bin", dtype=np.float32).reshape(-1, 4)
     labels = (np.fromfile(folder / "000000.label", dtype=np.uint32) & 0xFFFF).astype(np.int64)
@@ -65,7 +65,7 @@ def nuscenes_scan(log: Path) -> LidarScan:
     raise SystemExit(f"{log} has no LIDAR_TOP scan")
 
 
-def in_boxes(xyz: NDArray[np.float32], boxes: list[dict[str, object]]) -> NDArray[np.bool_]:
+def in_boxes(xyz: F32, boxes: list[dict[str, object]]) -> Bool:
     """Whether each point is inside any of ``boxes`` (centre, size l/w/h, yaw about +z)."""
     inside = np.zeros(xyz.shape[0], dtype=bool)
     for box in boxes:
@@ -79,15 +79,13 @@ def in_boxes(xyz: NDArray[np.float32], boxes: list[dict[str, object]]) -> NDArra
     return inside
 
 
-def labels_of(model: LidarSegmentationModel, scan: LidarScan) -> NDArray[np.intp]:
+def labels_of(model: LidarSegmentationModel, scan: LidarScan) -> Index:
     """Fused labels of every valid point, with the normalization adapted to this scan."""
     adapted = model.adapted(model.statistics([scan]))
     return np.asarray(adapted.predict(scan).argmax(axis=1), dtype=np.intp)
 
 
-def counts(
-    model: LidarSegmentationModel, taxonomy: Taxonomy
-) -> tuple[NDArray[np.int64], NDArray[np.int64], list[str]]:
+def counts(model: LidarSegmentationModel, taxonomy: Taxonomy) -> tuple[I64, I64, list[str]]:
     """Predicted and correct points per fused class, pooled over the real recordings."""
     c = taxonomy.num_classes
     predicted, correct = np.zeros(c, np.int64), np.zeros(c, np.int64)

@@ -19,8 +19,8 @@ import argparse
 from pathlib import Path
 
 import numpy as np
-from numpy.typing import NDArray
 
+from semfuse_cli._arrays import F64, I64, U8
 from semfuse_cli.evaluation import load_annotated_map
 from semfuse_cli.export.map_source import default_horizon, map_parts, open_run_map
 from semfuse_cli.export.objects import connected_components
@@ -29,24 +29,22 @@ from semfuse_cli.taxonomy import load_taxonomy
 
 
 def _centres(
-    keys: NDArray[np.int64],
-    labels: NDArray[np.uint8],
-    centres: NDArray[np.float64],
+    keys: I64,
+    labels: U8,
+    centres: F64,
     cls: int,
     m: int,
-) -> NDArray[np.float64]:
+) -> F64:
     sel = labels == cls
     comp = connected_components(keys[sel], labels[sel])
     ids, inverse, sizes = np.unique(comp, return_inverse=True, return_counts=True)
     sums = np.zeros((ids.shape[0], 3))
     np.add.at(sums, inverse, centres[sel])
-    out: NDArray[np.float64] = (sums / sizes[:, None])[sizes >= m]
+    out: F64 = (sums / sizes[:, None])[sizes >= m]
     return out
 
 
-def _shares(
-    gt: NDArray[np.float64], run: NDArray[np.float64], match_m: float
-) -> tuple[float, float]:
+def _shares(gt: F64, run: F64, match_m: float) -> tuple[float, float]:
     if not (gt.size and run.size):
         return float("nan"), float("nan")
     d = np.linalg.norm(gt[:, None, :2] - run[None, :, :2], axis=2)

@@ -26,8 +26,8 @@ import time
 from pathlib import Path
 
 import numpy as np
-from numpy.typing import NDArray
 
+from semfuse_cli._arrays import F64, Bool
 from semfuse_cli.frames import CameraInfo
 from semfuse_cli.fusion.cloud import occlusion_visible
 from semfuse_cli.fusion.config import CloudFusionConfig
@@ -53,9 +53,7 @@ class Score:
     hidden_hidden: int = 0
     ambiguous: int = 0
 
-    def add(
-        self, truth: tuple[NDArray[np.bool_], NDArray[np.bool_]], kept: NDArray[np.bool_]
-    ) -> None:
+    def add(self, truth: tuple[Bool, Bool], kept: Bool) -> None:
         visible, hidden = truth
         self.visible += int(visible.sum())
         self.visible_kept += int((visible & kept).sum())
@@ -94,9 +92,7 @@ def _flight(seed: int, lidar: str, duration_s: float):  # type: ignore[no-untype
     return config, caster, trajectory, rig, cameras, model, lidar_sim
 
 
-def _truth(
-    caster: SceneCaster, t_s: float, centre: NDArray[np.float64], world: NDArray[np.float64]
-) -> tuple[NDArray[np.bool_], NDArray[np.bool_]]:
+def _truth(caster: SceneCaster, t_s: float, centre: F64, world: F64) -> tuple[Bool, Bool]:
     """Which world points a ray from the camera centre reaches (visible), and which it
     does not by a clear margin (hidden)."""
     delta = world - centre

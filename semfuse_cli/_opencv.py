@@ -10,15 +10,14 @@ from __future__ import annotations
 
 import cv2
 import numpy as np
-from numpy.typing import NDArray
 
-F32 = NDArray[np.float32]
+from semfuse_cli._arrays import F32, Array
 
 #: The largest array OpenCV's bindings may take for a ``Scalar`` beside a number.
 SCALAR_SIZE = 4
 
 
-def takes_number(a: NDArray[np.generic]) -> bool:
+def takes_number(a: Array) -> bool:
     """Whether OpenCV can pair ``a`` with a number without reading it as a ``Scalar``."""
     return a.size > SCALAR_SIZE
 

@@ -14,10 +14,8 @@ from collections.abc import Mapping
 from dataclasses import dataclass, field
 
 import numpy as np
-from numpy.typing import NDArray
 
-FloatArray = NDArray[np.float32]
-DoubleArray = NDArray[np.float64]
+from semfuse_cli._arrays import F32, F64, I32, I64, U16, Array, Bool, Ints
 
 
 @dataclass(frozen=True, slots=True)
@@ -68,13 +66,13 @@ class LidarScan:
 
     stamp_ns: int
     frame_id: str
-    xyz: FloatArray
-    intensity: FloatArray
-    valid: NDArray[np.bool_]
-    time_offset_ns: NDArray[np.int64] | None = None
+    xyz: F32
+    intensity: F32
+    valid: Bool
+    time_offset_ns: I64 | None = None
     shape: tuple[int, int] | None = None
-    ring: NDArray[np.uint16] | None = None
-    fields: Mapping[str, NDArray[np.generic]] = field(default_factory=dict)
+    ring: U16 | None = None
+    fields: Mapping[str, Array] = field(default_factory=dict)
     time_reading: TimeReading | None = None
 
     @property
@@ -85,7 +83,7 @@ class LidarScan:
     def num_valid(self) -> int:
         return int(np.count_nonzero(self.valid))
 
-    def subset(self, index: NDArray[np.integer], *, fields: bool = True) -> LidarScan:
+    def subset(self, index: Ints, *, fields: bool = True) -> LidarScan:
         """The points ``index`` (e.g. ``np.flatnonzero(valid)``) as an unorganized scan.
 
         Every per-point array (``xyz``, ``intensity``, ``valid``, time offsets, ``ring``,
@@ -118,7 +116,7 @@ class ImageFrame:
 
     stamp_ns: int
     frame_id: str
-    pixels: NDArray[np.generic]
+    pixels: Array
     encoding: str
     source_encoding: str
 
@@ -137,7 +135,7 @@ class DepthFrame:
 
     stamp_ns: int
     frame_id: str
-    depth: FloatArray
+    depth: F32
 
     @property
     def height(self) -> int:
@@ -162,10 +160,10 @@ class CameraInfo:
     width: int
     height: int
     distortion_model: str
-    k: DoubleArray
-    d: DoubleArray
-    r: DoubleArray
-    p: DoubleArray
+    k: F64
+    d: F64
+    r: F64
+    p: F64
 
 
 @dataclass(frozen=True, slots=True, eq=False)
@@ -181,9 +179,9 @@ class PoseStamped:
     stamp_ns: int
     frame_id: str
     child_frame_id: str
-    transform: DoubleArray
-    linear_velocity: DoubleArray | None = None
-    angular_velocity: DoubleArray | None = None
+    transform: F64
+    linear_velocity: F64 | None = None
+    angular_velocity: F64 | None = None
 
 
 @dataclass(frozen=True, slots=True, eq=False)
@@ -193,7 +191,7 @@ class Transform:
     stamp_ns: int
     parent_frame_id: str
     child_frame_id: str
-    transform: DoubleArray
+    transform: F64
     static: bool
 
 
@@ -207,9 +205,9 @@ class Detections:
 
     stamp_ns: int
     frame_id: str
-    boxes: FloatArray
-    class_ids: NDArray[np.int32]
-    scores: FloatArray
+    boxes: F32
+    class_ids: I32
+    scores: F32
 
     def __len__(self) -> int:
         return int(self.boxes.shape[0])

@@ -15,9 +15,9 @@ from collections.abc import Callable
 from pathlib import Path
 
 import numpy as np
-from numpy.typing import NDArray
 from timing import best_ms
 
+from semfuse_cli._arrays import U8, Array
 from semfuse_cli.export import (
     VideoWriter,
     append_legend,
@@ -42,7 +42,7 @@ def _bench_ply(folder: Path) -> None:
     xyz = rng.normal(scale=30.0, size=(n, 3)).astype(np.float32)
     scores = rng.dirichlet(np.ones(tax.num_classes), size=n).astype(np.float32)
     labels = scores_to_labels(scores)
-    extra: dict[str, NDArray[np.generic]] = {
+    extra: dict[str, Array] = {
         "label_lidar": labels,
         "label_image": labels[::-1].copy(),
         "range": np.linalg.norm(xyz, axis=1),
@@ -61,7 +61,7 @@ def _bench_ply(folder: Path) -> None:
     print(f"ply_read_131k_points: {best_ms(lambda: read_ply(path)):.1f} ms")
 
 
-def _frames(n: int) -> list[NDArray[np.uint8]]:
+def _frames(n: int) -> list[U8]:
     """Camera-like frames: a moving gradient with a blended, moving label mask."""
     tax = load_taxonomy()
     yy, xx = np.mgrid[0:HEIGHT, 0:WIDTH]

@@ -43,8 +43,8 @@ from mapping_scenes import (
     random_scores,
     uav_scans,
 )
-from numpy.typing import NDArray
 
+from semfuse_cli._arrays import F32, U64
 from semfuse_cli.mapping import MapConfig, SemanticVoxelMap, write_map_ply
 from semfuse_cli.mapping._keys import pack_coords, unpack
 from semfuse_cli.mapping._voxel_hash import VoxelHashIndex
@@ -54,7 +54,6 @@ from semfuse_cli.mapping.memory import (
     estimate_flight_memory,
 )
 
-F32 = NDArray[np.float32]
 VOXEL = 0.25
 REAL = Path(__file__).resolve().parents[2].parent / "shared" / "real" / "semantickitti_000000"
 
@@ -194,7 +193,7 @@ def bench_hash(scan_xyz: F32) -> None:
     bench_open3d_hash(column, scan_keys)
 
 
-def bench_open3d_hash(column: NDArray[np.uint64], scan_keys: NDArray[np.uint64]) -> None:
+def bench_open3d_hash(column: U64, scan_keys: U64) -> None:
     """The same find-and-insert with Open3D's HashMap (CPU), when open3d is installed."""
     try:
         import open3d as o3d

@@ -4,9 +4,9 @@ and city blocks flown over, with random class scores."""
 from __future__ import annotations
 
 import numpy as np
-from numpy.typing import NDArray
 
-F32 = NDArray[np.float32]
+from semfuse_cli._arrays import F32, F64, I64
+
 NUM_CLASSES = 15
 
 
@@ -20,7 +20,7 @@ def lidar_rays(beams: int, columns: int, fov_deg: tuple[float, float]) -> F32:
     return rays.astype(np.float32)
 
 
-def _columns_facing(origin: NDArray[np.float64], box: F32, columns: int) -> NDArray[np.int64]:
+def _columns_facing(origin: F64, box: F32, columns: int) -> I64:
     """Azimuth columns whose rays can reach the box's footprint."""
     inside = box[0] <= origin[0] <= box[3] and box[1] <= origin[1] <= box[4]
     if inside:
@@ -34,7 +34,7 @@ def _columns_facing(origin: NDArray[np.float64], box: F32, columns: int) -> NDAr
     return np.arange(first, last + 1) % columns
 
 
-def cast(origin: NDArray[np.float64], rays: F32, boxes: F32, max_range: float) -> F32:
+def cast(origin: F64, rays: F32, boxes: F32, max_range: float) -> F32:
     """First hits ``(N, 3)`` of ``(beams, columns, 3)`` rays from ``origin`` on the ground
     plane z = 0 and axis-aligned boxes ``(B, 6)`` (min xyz, max xyz); NaN where nothing is
     hit within ``max_range``."""

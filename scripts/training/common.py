@@ -18,8 +18,9 @@ from pathlib import Path
 import numpy as np
 import onnxruntime as ort
 import torch
-from numpy.typing import NDArray
 from torch import nn
+
+from semfuse_cli._arrays import I64
 
 ONNX_OPSET = 17
 MAX_MODEL_BYTES = 5_000_000
@@ -34,9 +35,7 @@ def seed_everything(seed: int, threads: int = 2) -> None:
     torch.use_deterministic_algorithms(True)
 
 
-def batches(
-    n: int, batch: int, steps: int, rng: np.random.Generator
-) -> Iterator[NDArray[np.int64]]:
+def batches(n: int, batch: int, steps: int, rng: np.random.Generator) -> Iterator[I64]:
     """``steps`` random index batches over ``n`` samples (epoch-wise permutations)."""
     order = np.zeros(0, np.int64)
     for _ in range(steps):
@@ -54,7 +53,7 @@ class Schedule:
     seed: int
     batch: int = 8
 
-    def draws(self, n: int) -> tuple[np.random.Generator, Iterator[NDArray[np.int64]]]:
+    def draws(self, n: int) -> tuple[np.random.Generator, Iterator[I64]]:
         """The run's seeded generator and the index batches over ``n`` samples drawn from
         it (lazily: a step's augmentation draws from the same generator in between)."""
         rng = np.random.default_rng(self.seed)

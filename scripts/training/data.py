@@ -19,8 +19,8 @@ from dataclasses import dataclass, replace
 from pathlib import Path
 
 import numpy as np
-from numpy.typing import NDArray
 
+from semfuse_cli._arrays import F32, U8, U16, Array, Bool
 from semfuse_cli.logs import decode_message, open_log
 from semfuse_cli.sim import SimConfig, preset_config, simulate
 from semfuse_cli.sim.config import uniform_beams
@@ -110,7 +110,7 @@ def sim_config(spec: FlightSpec) -> SimConfig:
     )
 
 
-def _boxes(text: str) -> NDArray[np.float32]:
+def _boxes(text: str) -> F32:
     """GT boxes JSON as ``(M, 5)`` rows ``x0, y0, x1, y1, fused_id``."""
     d = json.loads(text)
     b = np.asarray(d["boxes"], np.float32).reshape(-1, 4)
@@ -118,7 +118,7 @@ def _boxes(text: str) -> NDArray[np.float32]:
     return np.concatenate([b, c], axis=1)
 
 
-def _gt_lidar_labels(data: object) -> NDArray[np.uint8]:
+def _gt_lidar_labels(data: object) -> U8:
     raw = np.frombuffer(bytes(data.data), np.uint8)  # type: ignore[attr-defined]
     step = int(data.point_step)  # type: ignore[attr-defined]
     return raw.reshape(-1, step)[:, 0].copy()
@@ -126,10 +126,10 @@ def _gt_lidar_labels(data: object) -> NDArray[np.uint8]:
 
 def _paired_frames(
     name: str,
-    frames: Mapping[int, NDArray[np.generic]],
-    labels: Mapping[int, NDArray[np.uint8]],
-    boxes: Mapping[int, NDArray[np.float32]],
-) -> dict[str, NDArray[np.generic]]:
+    frames: Mapping[int, Array],
+    labels: Mapping[int, U8],
+    boxes: Mapping[int, F32],
+) -> dict[str, Array]:
     """A camera's frames, label images and boxes (frame index first) at the stamps that
     have all three."""
     keys = sorted(set(frames) & set(labels) & set(boxes))
@@ -145,16 +145,16 @@ def _paired_frames(
     }
 
 
-def extract(log_path: Path, spec: FlightSpec) -> dict[str, NDArray[np.generic]]:
+def extract(log_path: Path, spec: FlightSpec) -> dict[str, Array]:
     """The arrays of one simulated log, paired by stamp."""
-    cam: dict[int, NDArray[np.uint8]] = {}
-    cam_lab: dict[int, NDArray[np.uint8]] = {}
-    cam_box: dict[int, NDArray[np.float32]] = {}
-    th: dict[int, NDArray[np.uint16]] = {}
-    th_lab: dict[int, NDArray[np.uint8]] = {}
-    th_box: dict[int, NDArray[np.float32]] = {}
-    scans: dict[int, tuple[NDArray[np.float32], NDArray[np.float32], NDArray[np.bool_]]] = {}
-    scan_lab: dict[int, NDArray[np.uint8]] = {}
+    cam: dict[int, U8] = {}
+    cam_lab: dict[int, U8] = {}
+    cam_box: dict[int, F32] = {}
+    th: dict[int, U16] = {}
+    th_lab: dict[int, U8] = {}
+    th_box: dict[int, F32] = {}
+    scans: dict[int, tuple[F32, F32, Bool]] = {}
+    scan_lab: dict[int, U8] = {}
     shape = (0, 0)
     want = spec.kind == "car" or spec.lidar_full
     with open_log(log_path) as log:
@@ -184,7 +184,7 @@ def extract(log_path: Path, spec: FlightSpec) -> dict[str, NDArray[np.generic]]:
                 scans[stamp] = (scan.xyz, scan.intensity, scan.valid)  # type: ignore[union-attr]
             elif want and t == "/ground_truth/lidar/labels":
                 scan_lab[stamp] = _gt_lidar_labels(msg.data)
-    out: dict[str, NDArray[np.generic]] = {}
+    out: dict[str, Array] = {}
     if cam:
         out.update(_paired_frames("rgb", cam, cam_lab, cam_box))
     if th:
@@ -199,7 +199,7 @@ def extract(log_path: Path, spec: FlightSpec) -> dict[str, NDArray[np.generic]]:
     return out
 
 
-def load_flight(data_dir: Path, spec: FlightSpec) -> dict[str, NDArray[np.generic]]:
+def load_flight(data_dir: Path, spec: FlightSpec) -> dict[str, Array]:
     """The cached arrays of a flight, simulating it first when the cache is missing."""
     data_dir.mkdir(parents=True, exist_ok=True)
     cache = data_dir / f"{spec.name}.npz"

@@ -22,6 +22,7 @@ import torch
 import torch.nn.functional as F  # noqa: N812
 from numpy.typing import NDArray
 
+from semfuse_cli._arrays import F32
 from semfuse_cli.frames import ImageFrame
 from semfuse_cli.models import load_detection_model
 from semfuse_cli.models.thermal import AgcParams, agc_to_uint8
@@ -102,9 +103,7 @@ def to_input(task: DetTask, frames: NDArray[Any]) -> NDArray[Any]:
     return arr[..., None] if task.channels == 1 else arr
 
 
-def _targets(
-    net: DetNet, boxes: NDArray[np.float32]
-) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
+def _targets(net: DetNet, boxes: F32) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
     """Per cell: class target ``(N, K)``, box target ``(N, 4)``, positive mask ``(N,)``."""
     cells, anchors = net.get_buffer("cells").numpy(), net.get_buffer("anchors").numpy()
     n = cells.shape[0]
@@ -133,7 +132,7 @@ def _targets(
     return torch.from_numpy(cls), torch.from_numpy(reg), torch.from_numpy(pos)
 
 
-def _det_boxes(task: DetTask, flight: dict[str, NDArray[Any]], n: int) -> list[NDArray[np.float32]]:
+def _det_boxes(task: DetTask, flight: dict[str, NDArray[Any]], n: int) -> list[F32]:
     """Per frame ``(M, 5)`` boxes x0, y0, x1, y1, det class in network-input pixels."""
     rows = flight[f"{task.images}_boxes"]
     h, w = flight[task.images].shape[1:3]
@@ -173,7 +172,7 @@ def train_detector(
     """Train, export to ``out_dir/model.onnx`` with its manifest, evaluate on ``heldout``."""
     task = TASKS[key]
     x = np.concatenate([to_input(task, f[task.images]) for f in train])
-    boxes: list[NDArray[np.float32]] = []
+    boxes: list[F32] = []
     for f in train:
         boxes += _det_boxes(task, f, len(f[task.images]))
     net = DetNet(len(CLASSES), task.channels, task.height, task.width)

@@ -22,7 +22,8 @@ from typing import Any
 
 import cv2
 import numpy as np
-from numpy.typing import NDArray
+
+from semfuse_cli._arrays import F32, I64, U8, Bool
 
 HITUAV = Path(__file__).resolve().parents[3] / "shared" / "real" / "hituav"
 CLASSES = ("person", "car", "bicycle")
@@ -37,19 +38,19 @@ class Sample:
     """One image: ``boxes (G, 4)`` x0, y0, x1, y1 px, ``classes (G,)``, ``ignore (D, 4)``."""
 
     path: Path
-    boxes: NDArray[np.float32]
-    classes: NDArray[np.int64]
-    ignore: NDArray[np.float32]
+    boxes: F32
+    classes: I64
+    ignore: F32
 
 
 @dataclass(frozen=True, slots=True)
 class Crop:
     """A training crop: ``image (h, w) float32`` 0-255 and its boxes in crop pixels."""
 
-    image: NDArray[np.float32]
-    boxes: NDArray[np.float32]
-    classes: NDArray[np.int64]
-    ignore: NDArray[np.float32]
+    image: F32
+    boxes: F32
+    classes: I64
+    ignore: F32
 
 
 def load_split(root: Path, split: str) -> list[Sample]:
@@ -82,7 +83,7 @@ def load_split(root: Path, split: str) -> list[Sample]:
     return out
 
 
-def read_image(sample: Sample) -> NDArray[np.uint8]:
+def read_image(sample: Sample) -> U8:
     """The 8-bit single-channel ``(512, 640)`` frame."""
     im = cv2.imread(str(sample.path), cv2.IMREAD_GRAYSCALE)
     if im is None:
@@ -91,7 +92,7 @@ def read_image(sample: Sample) -> NDArray[np.uint8]:
 
 
 def random_crop(
-    image: NDArray[np.uint8],
+    image: U8,
     sample: Sample,
     width: int,
     height: int,
@@ -171,7 +172,7 @@ postprocess:
 """
 
 
-def _outside(boxes: NDArray[np.float32], regions: NDArray[np.float32]) -> NDArray[np.bool_]:
+def _outside(boxes: F32, regions: F32) -> Bool:
     """Boxes whose centre lies in none of ``regions``."""
     if not len(regions) or not len(boxes):
         return np.ones(len(boxes), bool)

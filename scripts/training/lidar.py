@@ -19,6 +19,7 @@ import torch
 import torch.nn.functional as F  # noqa: N812
 from numpy.typing import NDArray
 
+from semfuse_cli._arrays import F32, U8, Bool
 from semfuse_cli.evaluation import ConfusionMatrix
 from semfuse_cli.frames import LidarScan
 from semfuse_cli.geometry.range_image import build_range_image
@@ -52,7 +53,7 @@ def scans(flight: dict[str, NDArray[Any]]) -> list[LidarScan]:
 
 def range_images(
     flight: dict[str, NDArray[Any]], acc: ChannelStatisticsAccumulator
-) -> tuple[NDArray[np.float32], NDArray[np.bool_], NDArray[np.uint8]]:
+) -> tuple[F32, Bool, U8]:
     """Raw ``(n, 5, 64, 512)`` channels, valid masks and pixel labels (255 where empty);
     the range images are added to ``acc`` (the training normalization)."""
     xs, vs, ys = [], [], []

@@ -11,35 +11,35 @@ Example::
 from __future__ import annotations
 
 import numpy as np
-from numpy.typing import NDArray
 
+from semfuse_cli._arrays import F32, F64
 from semfuse_cli.evaluation import ConfusionMatrix
 
 
-def held_out_iou(cm: ConfusionMatrix) -> tuple[NDArray[np.float64], float]:
+def held_out_iou(cm: ConfusionMatrix) -> tuple[F64, float]:
     """Per-class IoU and their mean; NaN for classes absent from the held-out ground truth
     (a class the model only predicts there has no score on that data)."""
     present = cm.counts.sum(axis=1) > 0
-    iou: NDArray[np.float64] = np.where(present, cm.iou(), np.nan)
+    iou: F64 = np.where(present, cm.iou(), np.nan)
     return iou, float(np.nanmean(iou))
 
 
-def box_iou(a: NDArray[np.float32], b: NDArray[np.float32]) -> NDArray[np.float64]:
+def box_iou(a: F32, b: F32) -> F64:
     """``(len(a), len(b))`` IoU of x0, y0, x1, y1 boxes."""
     lt = np.maximum(a[:, None, :2], b[None, :, :2])
     rb = np.minimum(a[:, None, 2:4], b[None, :, 2:4])
     inter = np.prod(np.clip(rb - lt, 0, None), axis=2)
     area_a = np.prod(a[:, 2:4] - a[:, :2], axis=1)
     area_b = np.prod(b[:, 2:4] - b[:, :2], axis=1)
-    out: NDArray[np.float64] = inter / np.maximum(area_a[:, None] + area_b[None] - inter, 1e-9)
+    out: F64 = inter / np.maximum(area_a[:, None] + area_b[None] - inter, 1e-9)
     return out
 
 
 def average_precision(
-    detections: list[tuple[NDArray[np.float32], NDArray[np.float32]]],
-    truths: list[NDArray[np.float32]],
+    detections: list[tuple[F32, F32]],
+    truths: list[F32],
     iou_threshold: float = 0.5,
-) -> tuple[float, int, NDArray[np.float64], NDArray[np.float64], NDArray[np.float64]]:
+) -> tuple[float, int, F64, F64, F64]:
     """VOC all-point AP of one class over images.
 
     Args:
@@ -80,8 +80,8 @@ def average_precision(
 
 
 def ap_at_threshold(
-    detections: list[tuple[NDArray[np.float32], NDArray[np.float32]]],
-    truths: list[NDArray[np.float32]],
+    detections: list[tuple[F32, F32]],
+    truths: list[F32],
     score_threshold: float,
 ) -> tuple[float, int, float, float]:
     """AP50 of one class (:func:`average_precision`), its number of ground-truth boxes,

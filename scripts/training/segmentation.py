@@ -17,6 +17,7 @@ import torch
 import torch.nn.functional as F  # noqa: N812
 from numpy.typing import NDArray
 
+from semfuse_cli._arrays import U8
 from semfuse_cli.evaluation import ConfusionMatrix
 from semfuse_cli.frames import ImageFrame
 from semfuse_cli.models import load_segmentation_model
@@ -64,7 +65,7 @@ def _identity_map() -> str:
     return "{" + items + "}"
 
 
-def _prepare(rgb: NDArray[np.uint8], labels: NDArray[np.uint8]) -> tuple[Any, Any]:
+def _prepare(rgb: U8, labels: U8) -> tuple[Any, Any]:
     x = np.stack([cv2.resize(im, (WIDTH, HEIGHT), interpolation=cv2.INTER_LINEAR) for im in rgb])
     y = np.stack(
         [cv2.resize(lb, (WIDTH, HEIGHT), interpolation=cv2.INTER_NEAREST) for lb in labels]
@@ -72,7 +73,7 @@ def _prepare(rgb: NDArray[np.uint8], labels: NDArray[np.uint8]) -> tuple[Any, An
     return x, y
 
 
-def class_weights(labels: NDArray[np.uint8], k: int) -> torch.Tensor:
+def class_weights(labels: U8, k: int) -> torch.Tensor:
     """``1 / sqrt(frequency)``, normalized to mean 1 over present classes, capped at 10."""
     freq = np.bincount(labels.reshape(-1), minlength=256)[:k].astype(np.float64)
     w = np.where(freq > 0, 1.0 / np.sqrt(np.maximum(freq, 1) / freq.sum()), 0.0)

@@ -23,8 +23,9 @@ from pathlib import Path
 import numpy as np
 import torch
 import torch.nn.functional as F  # noqa: N812
-from numpy.typing import NDArray
 from torch import nn
+
+from semfuse_cli._arrays import F32
 
 STRIDES = (8, 16, 32)
 WIDTH = 0.25
@@ -211,7 +212,7 @@ def _conv_order(net: nn.Module, in_channels: int) -> list[nn.Conv2d]:
     return order
 
 
-def onnx_conv_weights(path: Path) -> list[tuple[NDArray[np.float32], NDArray[np.float32]]]:
+def onnx_conv_weights(path: Path) -> list[tuple[F32, F32]]:
     """Weight and bias of every ``Conv`` node of an ONNX graph, in graph order."""
     import onnx
     from onnx import numpy_helper

@@ -35,8 +35,8 @@ from pathlib import Path
 from types import TracebackType
 
 import numpy as np
-from numpy.typing import NDArray
 
+from semfuse_cli._arrays import F32, F64, I64, U8, Bool, Index
 from semfuse_cli.adaptation.errors import AdaptationError
 from semfuse_cli.adaptation.propagation import PropagationConfig, VoxelVotes
 from semfuse_cli.adaptation.pseudo_labels import IGNORE, SelectionRule, select_pseudo_labels
@@ -79,7 +79,7 @@ class RangeSpec:
         """The range image ``process`` gives the model."""
         return build_range_image(scan, self.height, self.width, self.fov_up_deg, self.fov_down_deg)
 
-    def phases(self, scan: LidarScan) -> list[tuple[LidarScan, NDArray[np.intp]]]:
+    def phases(self, scan: LidarScan) -> list[tuple[LidarScan, Index]]:
         """The scan's subsampling phases, each as a scan of its own and the indices of its
         points in ``scan``: an organized ``H x W`` scan subsampled to ``h x w`` by taking
         every ``H/h``-th row and ``W/w``-th column (as ``process`` does, from row and column
@@ -101,9 +101,7 @@ class RangeSpec:
         return out
 
 
-def _organized_subset(
-    scan: LidarScan, index: NDArray[np.intp], shape: tuple[int, int]
-) -> LidarScan:
+def _organized_subset(scan: LidarScan, index: Index, shape: tuple[int, int]) -> LidarScan:
     """The points ``index`` of a scan, in order, as an organized scan of ``shape``."""
     sub = scan.subset(index, fields=False)
     return LidarScan(
@@ -118,9 +116,9 @@ class LabelTally:
     annotated map confirms (``checked``: points in a labeled voxel; ``correct``)."""
 
     num_classes: int
-    points: NDArray[np.int64] = field(init=False)
-    checked: NDArray[np.int64] = field(init=False)
-    correct: NDArray[np.int64] = field(init=False)
+    points: I64 = field(init=False)
+    checked: I64 = field(init=False)
+    correct: I64 = field(init=False)
     has_truth: bool = False
 
     def __post_init__(self) -> None:
@@ -129,7 +127,7 @@ class LabelTally:
         self.checked = np.zeros(shape, np.int64)
         self.correct = np.zeros(shape, np.int64)
 
-    def add(self, kind: str, labels: NDArray[np.uint8], truth: NDArray[np.uint8] | None) -> None:
+    def add(self, kind: str, labels: U8, truth: U8 | None) -> None:
         c, k = self.num_classes, KINDS.index(kind)
         lab = labels[labels < c]
         self.points[k] += np.bincount(lab, minlength=c)[:c]
@@ -206,32 +204,30 @@ class TrainingSet:
         shutil.rmtree(self.folder, ignore_errors=True)
 
     @property
-    def x(self) -> NDArray[np.float32]:
+    def x(self) -> F32:
         return self._x[: self.size]
 
     @property
-    def valid(self) -> NDArray[np.bool_]:
+    def valid(self) -> Bool:
         return self._valid[: self.size]
 
     @property
-    def y(self) -> NDArray[np.uint8]:
+    def y(self) -> U8:
         return self._y[: self.size]
 
     @property
-    def run_index(self) -> NDArray[np.int64]:
+    def run_index(self) -> I64:
         return self._run[: self.size]
 
     @property
-    def scan_index(self) -> NDArray[np.int64]:
+    def scan_index(self) -> I64:
         return self._scan[: self.size]
 
     @property
-    def class_pixels(self) -> NDArray[np.int64]:
+    def class_pixels(self) -> I64:
         return self._pixels[: self.size]
 
-    def append(
-        self, image: RangeImage, point_labels: NDArray[np.uint8], run: int, scan: int
-    ) -> None:
+    def append(self, image: RangeImage, point_labels: U8, run: int, scan: int) -> None:
         """One training image: ``point_labels`` per point of the scan it shows, the run's
         index and the scan's (images of one scan's phases share it)."""
         i = self.size
@@ -257,7 +253,7 @@ class TrainingSet:
 
     def normalization_arrays(
         self, adapt_channels: Sequence[str]
-    ) -> tuple[NDArray[np.float32], NDArray[np.float32], ChannelStatistics]:
+    ) -> tuple[F32, F32, ChannelStatistics]:
         """Per image ``(n, 5)`` mean and std, and the pooled statistics: ``adapt_channels``
         from the image's own run, the others pooled over all runs (module doc)."""
         pooled = pool_statistics([r.statistics for r in self.runs])
@@ -271,7 +267,7 @@ class TrainingSet:
         return mean[self.run_index], std[self.run_index], pooled
 
 
-def _safe_std(std: NDArray[np.float64]) -> NDArray[np.float32]:
+def _safe_std(std: F64) -> F32:
     """A constant channel keeps std 1 (as :meth:`Normalization.adapted`)."""
     return np.where(std > 1e-6, std, 1.0).astype(np.float32)
 
@@ -369,8 +365,8 @@ class RunLabeler:
         record: CloudRecord,
         stamp_ns: int,
         tally: LabelTally | None = None,
-        truth: NDArray[np.uint8] | None = None,
-    ) -> NDArray[np.uint8]:
+        truth: U8 | None = None,
+    ) -> U8:
         """``(N,) uint8`` pseudo-labels of a cloud's points (255 none), tallied by kind."""
         selection = select_pseudo_labels(record, self.rule)
         labels = selection.labels

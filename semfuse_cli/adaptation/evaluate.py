@@ -34,8 +34,8 @@ from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field
 
 import numpy as np
-from numpy.typing import NDArray
 
+from semfuse_cli._arrays import F32, F64, I64, U8, Bool
 from semfuse_cli.adaptation.dataset import RunLabeler
 from semfuse_cli.adaptation.runs import AdaptRun, check_pairing, paired_scans, read_cloud
 from semfuse_cli.evaluation import AnnotatedMap, ConfusionMatrix
@@ -52,7 +52,7 @@ SUBSETS = ("all", "in_fov", "outside_fov")
 class SubsetScores:
     """IoU of one source on one subset of the points."""
 
-    iou: NDArray[np.float64]
+    iou: F64
     miou: float
     paper_miou: float
     points: int
@@ -70,9 +70,9 @@ class SourceScores:
     (``precision_reference``: ``pseudo-labels`` or ``annotated map``)."""
 
     subsets: Mapping[str, SubsetScores]
-    precision: NDArray[np.float64]
-    predicted: NDArray[np.int64]
-    correct: NDArray[np.int64]
+    precision: F64
+    predicted: I64
+    correct: I64
     precision_reference: str = "annotated map"
 
     @property
@@ -91,9 +91,7 @@ class ValidationReport:
     sources: Mapping[str, SourceScores] = field(default_factory=dict)
 
 
-def reliability_prior(
-    correct: NDArray[np.int64], predicted: NDArray[np.int64], prior_points: float
-) -> NDArray[np.float64]:
+def reliability_prior(correct: I64, predicted: I64, prior_points: float) -> F64:
     """``(C,)`` shrunk precision ``tp_c / (n_c + k)`` (0 for classes never predicted)."""
     return correct / (predicted + float(prior_points))
 
@@ -109,10 +107,10 @@ class _Scorer:
 
     def add(
         self,
-        truth: NDArray[np.uint8],
-        pred: NDArray[np.uint8],
-        fov: NDArray[np.bool_],
-        pseudo: NDArray[np.uint8] | None = None,
+        truth: U8,
+        pred: U8,
+        fov: Bool,
+        pseudo: U8 | None = None,
     ) -> None:
         self.cms["all"].add(truth, pred)
         self.cms["in_fov"].add(truth[fov], pred[fov])
@@ -145,7 +143,7 @@ def evaluate_models(
     *,
     truth: AnnotatedMap | None,
     labeler: RunLabeler | None,
-    priors: Mapping[str, NDArray[np.float32]] | None = None,
+    priors: Mapping[str, F32] | None = None,
     progress: Progress | None = None,
 ) -> ValidationReport:
     """Score each model's LiDAR-only labels on the run (module doc). ``priors`` name a

@@ -31,9 +31,9 @@ from typing import Any
 import numpy as np
 import torch
 import torch.nn.functional as F  # noqa: N812
-from numpy.typing import NDArray
 from torch import nn
 
+from semfuse_cli._arrays import F32
 from semfuse_cli.adaptation.errors import AdaptationError
 
 
@@ -129,7 +129,7 @@ def _batchnorm_after(net: nn.Module) -> dict[nn.Conv2d, nn.BatchNorm2d]:
 
 def _graph_convs(
     onnx_path: Path,
-) -> list[tuple[str, NDArray[np.float32], NDArray[np.float32] | None, dict[str, Any]]]:
+) -> list[tuple[str, F32, F32 | None, dict[str, Any]]]:
     """``(name, weight, bias, attributes)`` of every Conv node of the graph, in node order
     (an exported graph lists its nodes in execution order)."""
     import onnx
@@ -159,9 +159,7 @@ def _graph_convs(
     return convs
 
 
-def _check_conv(
-    conv: nn.Conv2d, name: str, weight: NDArray[np.float32], attrs: dict[str, Any], where: str
-) -> None:
+def _check_conv(conv: nn.Conv2d, name: str, weight: F32, attrs: dict[str, Any], where: str) -> None:
     want = tuple(conv.weight.shape)
     checks = (
         ("weight shape", tuple(weight.shape), want),

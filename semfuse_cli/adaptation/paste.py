@@ -29,8 +29,8 @@ from dataclasses import dataclass
 from typing import Protocol
 
 import numpy as np
-from numpy.typing import NDArray
 
+from semfuse_cli._arrays import F32, I64, U8, Bool
 from semfuse_cli.models.manifest import LIDAR_CHANNELS
 
 _RANGE = LIDAR_CHANNELS.index("range")
@@ -41,20 +41,20 @@ class Images(Protocol):
     """The training images (a :class:`~semfuse_cli.adaptation.dataset.TrainingSet`)."""
 
     @property
-    def x(self) -> NDArray[np.float32]: ...
+    def x(self) -> F32: ...
 
     @property
-    def y(self) -> NDArray[np.uint8]: ...
+    def y(self) -> U8: ...
 
 
-def rare_classes(class_pixels: NDArray[np.int64], rare_share: float) -> NDArray[np.bool_]:
+def rare_classes(class_pixels: I64, rare_share: float) -> Bool:
     """``(C,)`` the classes with labeled pixels but less than ``rare_share`` of them."""
     total = class_pixels.sum(axis=0)
     share = total / max(int(total.sum()), 1)
     return np.asarray((total > 0) & (share < rare_share))
 
 
-def turn(x: NDArray[np.float32], k: int) -> NDArray[np.float32]:
+def turn(x: F32, k: int) -> F32:
     """``(5, h, w)`` raw channels turned about z by ``k`` columns: column ``u`` looks at
     azimuth ``pi (1 - 2 u / w)``, so rolling by ``k`` turns the scan by ``-2 pi k / w``
     and ``x``/``y`` turn with it."""
@@ -70,21 +70,19 @@ def turn(x: NDArray[np.float32], k: int) -> NDArray[np.float32]:
 class InstanceBank:
     """The images to paste from (their indices) and which classes are pasted."""
 
-    images: NDArray[np.int64]
-    rare: NDArray[np.bool_]
+    images: I64
+    rare: Bool
 
     @classmethod
-    def of(
-        cls, class_pixels: NDArray[np.int64], rare: NDArray[np.bool_], min_pixels: int
-    ) -> InstanceBank:
+    def of(cls, class_pixels: I64, rare: Bool, min_pixels: int) -> InstanceBank:
         has = (class_pixels[:, rare] >= min_pixels).any(axis=1)
         return cls(np.flatnonzero(has).astype(np.int64), rare)
 
 
 def paste_instances(
-    x: NDArray[np.float32],
-    y: NDArray[np.uint8],
-    valid: NDArray[np.bool_],
+    x: F32,
+    y: U8,
+    valid: Bool,
     data: Images,
     bank: InstanceBank,
     *,

@@ -38,8 +38,8 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-from numpy.typing import NDArray
 
+from semfuse_cli._arrays import I32, I64, U8, Bool, Floats
 from semfuse_cli.adaptation.errors import AdaptationError
 from semfuse_cli.adaptation.pseudo_labels import IGNORE
 from semfuse_cli.mapping._keys import pack, voxel_indices_within
@@ -83,8 +83,8 @@ class VoxelVotes:
         self._dynamic[[k for k in config.dynamic_classes if k < num_classes]] = True
         # (voxel keys, classes[, stamps]) per cloud; a key uses 63 bits, so it is never
         # combined with the class into one integer.
-        self._static_parts: list[tuple[NDArray[np.int64], NDArray[np.uint8]]] = []
-        self._dyn_parts: list[tuple[NDArray[np.int64], NDArray[np.uint8], int]] = []
+        self._static_parts: list[tuple[I64, U8]] = []
+        self._dyn_parts: list[tuple[I64, U8, int]] = []
         self._frozen = False
         self.static_keys = np.zeros(0, np.int64)
         self.static_counts = np.zeros((0, num_classes), np.int32)
@@ -93,12 +93,12 @@ class VoxelVotes:
         self.dyn_stamps = np.zeros(0, np.int64)
         self._static_totals = np.zeros(0, np.int32)
 
-    def _keys(self, xyz: NDArray[np.floating]) -> tuple[NDArray[np.int64], NDArray[np.bool_]]:
+    def _keys(self, xyz: Floats) -> tuple[I64, Bool]:
         idx, ok = voxel_indices_within(xyz, self.config.voxel_size)
         # The map's uint64 keys seen as int64: the vote tables need equality and one order.
         return pack(idx).view(np.int64), ok
 
-    def add(self, xyz: NDArray[np.floating], labels: NDArray[np.uint8], stamp_ns: int) -> None:
+    def add(self, xyz: Floats, labels: U8, stamp_ns: int) -> None:
         """The pseudo-labels (``IGNORE`` skipped) of one cloud, cast at ``stamp_ns``."""
         if self._frozen:
             raise AdaptationError("votes were frozen; add every cloud before propagating.")
@@ -132,7 +132,7 @@ class VoxelVotes:
         self._static_parts, self._dyn_parts = [], []
         self._frozen = True
 
-    def _vetoed_keys(self, keys: NDArray[np.int64]) -> NDArray[np.bool_]:
+    def _vetoed_keys(self, keys: I64) -> Bool:
         """Voxels with at least ``static_veto_votes`` static votes (none when it is 0)."""
         veto = self.config.static_veto_votes
         if veto == 0:
@@ -141,7 +141,7 @@ class VoxelVotes:
         _add_counts(support, keys, self.static_keys, self._static_totals[:, None])
         return np.asarray(support[:, 0] >= veto)
 
-    def vetoed(self, xyz: NDArray[np.floating], labels: NDArray[np.uint8]) -> NDArray[np.bool_]:
+    def vetoed(self, xyz: Floats, labels: U8) -> Bool:
         """``(N,)`` the pseudo-labels of a dynamic class whose voxel the static votes claim
         (module doc): not to be trusted."""
         if not self._frozen:
@@ -159,7 +159,7 @@ class VoxelVotes:
         """Voxels with a static vote."""
         return int(self.static_keys.size)
 
-    def counts(self, keys: NDArray[np.int64], stamp_ns: int) -> NDArray[np.int32]:
+    def counts(self, keys: I64, stamp_ns: int) -> I32:
         """``(M, C)`` votes of the voxels ``keys`` that count for a scan at ``stamp_ns``."""
         out = np.zeros((keys.size, self.c), np.int32)
         _add_counts(out, keys, self.static_keys, self.static_counts)
@@ -175,9 +175,7 @@ class VoxelVotes:
                 out[:, k] += column[:, 0]
         return out
 
-    def propagate(
-        self, xyz: NDArray[np.floating], stamp_ns: int, where: NDArray[np.bool_]
-    ) -> NDArray[np.uint8]:
+    def propagate(self, xyz: Floats, stamp_ns: int, where: Bool) -> U8:
         """``(N,) uint8`` propagated labels of the points ``where`` (``IGNORE`` elsewhere
         and where the votes are too few or too mixed)."""
         if not self._frozen:
@@ -199,10 +197,10 @@ class VoxelVotes:
 
 
 def _add_counts(
-    out: NDArray[np.int32],
-    keys: NDArray[np.int64],
-    table_keys: NDArray[np.int64],
-    table: NDArray[np.int32],
+    out: I32,
+    keys: I64,
+    table_keys: I64,
+    table: I32,
 ) -> None:
     """``out[i] += table[j]`` where ``table_keys[j] == keys[i]`` (``table_keys`` sorted)."""
     if table_keys.size == 0 or keys.size == 0:

@@ -39,8 +39,8 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-from numpy.typing import NDArray
 
+from semfuse_cli._arrays import F32, U8, Bool
 from semfuse_cli.adaptation.errors import AdaptationError
 from semfuse_cli.adaptation.runs import CloudRecord
 
@@ -75,17 +75,17 @@ class Selection:
     """Pseudo-labels of one cloud: ``labels (N,) uint8`` (255 none) and which rule chose
     each, ``agreed (N,) bool`` (LiDAR and camera agree) and ``image_only (N,) bool``."""
 
-    labels: NDArray[np.uint8]
-    agreed: NDArray[np.bool_]
-    image_only: NDArray[np.bool_]
+    labels: U8
+    agreed: Bool
+    image_only: Bool
 
 
 def image_confidence_bound(
-    scores: NDArray[np.float32],
-    labels: NDArray[np.uint8],
-    lidar_agrees: NDArray[np.bool_],
+    scores: F32,
+    labels: U8,
+    lidar_agrees: Bool,
     w_img: float,
-) -> NDArray[np.float32]:
+) -> F32:
     """``(N,)`` lower bound on the image's probability of each point's fused label (module
     doc); 0 for unlabeled points."""
     n, c = scores.shape

@@ -30,8 +30,8 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-from numpy.typing import NDArray
 
+from semfuse_cli._arrays import F32, U8, Array, Bool, Index
 from semfuse_cli.adaptation.errors import AdaptationError
 from semfuse_cli.export import open_finished_run, read_labeled_cloud
 from semfuse_cli.frames import LidarScan
@@ -109,14 +109,14 @@ class CloudRecord:
         frame_id: the frame of ``xyz`` (header comment ``frame_id``), or None.
     """
 
-    xyz: NDArray[np.float32]
-    labels: NDArray[np.uint8]
-    label_lidar: NDArray[np.uint8] | None
-    label_image: NDArray[np.uint8] | None
-    entropy: NDArray[np.float32]
-    in_fov: NDArray[np.bool_]
-    range_m: NDArray[np.float32]
-    scores: NDArray[np.float32] | None
+    xyz: F32
+    labels: U8
+    label_lidar: U8 | None
+    label_image: U8 | None
+    entropy: F32
+    in_fov: Bool
+    range_m: F32
+    scores: F32 | None
     frame_id: str | None
 
     @property
@@ -350,11 +350,11 @@ def read_cloud(path: Path) -> CloudRecord:
     )
 
 
-def _u8(values: NDArray[np.generic] | None) -> NDArray[np.uint8] | None:
+def _u8(values: Array | None) -> U8 | None:
     return None if values is None else np.asarray(values, np.uint8)
 
 
-def check_pairing(record: CloudRecord, scan: LidarScan, cloud: CloudFile) -> NDArray[np.intp]:
+def check_pairing(record: CloudRecord, scan: LidarScan, cloud: CloudFile) -> Index:
     """The scan point of every cloud point (``(N,)`` indices into the scan), after checking
     that the cloud holds the scan's valid returns in scan order.
 

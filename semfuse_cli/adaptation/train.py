@@ -37,9 +37,9 @@ from dataclasses import dataclass
 import numpy as np
 import torch
 import torch.nn.functional as F  # noqa: N812
-from numpy.typing import NDArray
 from torch import nn
 
+from semfuse_cli._arrays import F32, F64, I64, U8, Bool
 from semfuse_cli.adaptation.dataset import TrainingSet
 from semfuse_cli.adaptation.errors import AdaptationError
 from semfuse_cli.adaptation.net import freeze_batchnorm
@@ -99,8 +99,8 @@ class TrainResult:
     the training runs' own pseudo-labels, when there is no validation run."""
 
     curve: list[EpochStats]
-    class_weights: NDArray[np.float32]
-    last_epoch_counts: NDArray[np.int64]
+    class_weights: F32
+    last_epoch_counts: I64
     seconds: float
 
 
@@ -108,9 +108,7 @@ class TrainResult:
 StepProgress = Callable[[int, int, int, float], None]
 
 
-def class_weights(
-    pixels: NDArray[np.int64] | NDArray[np.float64], power: float = 0.5, floor: float = 0.0
-) -> NDArray[np.float32]:
+def class_weights(pixels: I64 | F64, power: float = 0.5, floor: float = 0.0) -> F32:
     """``(C,)`` loss weights ``(share_c + floor) ** -power``, scaled to a mean of 1 per
     labeled pixel; 0 for classes without pixels."""
     total = pixels.sum()
@@ -120,7 +118,7 @@ def class_weights(
     return (w / scale if scale > 0 else w).astype(np.float32)
 
 
-def sample_weights(class_pixels: NDArray[np.int64], options: TrainOptions) -> NDArray[np.float64]:
+def sample_weights(class_pixels: I64, options: TrainOptions) -> F64:
     """``(n,)`` drawing probabilities of the images (rare classes oversampled; the phases
     of a scan are images of their own, each drawn by its own pixels)."""
     rare = rare_classes(class_pixels, options.rare_share)
@@ -144,18 +142,18 @@ def one_cycle(total: int, warmup: float = 0.1, final: float = 0.01) -> Callable[
     return factor
 
 
-def drawn_pixels(class_pixels: NDArray[np.int64], draw: NDArray[np.float64]) -> NDArray[np.float64]:
+def drawn_pixels(class_pixels: I64, draw: F64) -> F64:
     """``(C,)`` expected labeled pixels per class of one image drawn with ``draw``."""
     return np.asarray(draw @ class_pixels, dtype=np.float64)
 
 
 def augment(
-    x: NDArray[np.float32],
-    y: NDArray[np.uint8],
-    valid: NDArray[np.bool_],
+    x: F32,
+    y: U8,
+    valid: Bool,
     rng: np.random.Generator,
     options: TrainOptions,
-) -> tuple[NDArray[np.float32], NDArray[np.uint8], NDArray[np.bool_]]:
+) -> tuple[F32, U8, Bool]:
     """Rotated and mirrored copies of a batch of raw images (module doc, step 3)."""
     x, y, valid = x.copy(), y.copy(), valid.copy()
     width = x.shape[-1]
@@ -174,20 +172,18 @@ def augment(
 
 
 def normalize(
-    x: NDArray[np.float32],
-    valid: NDArray[np.bool_],
-    mean: NDArray[np.float32],
-    std: NDArray[np.float32],
-) -> NDArray[np.float32]:
+    x: F32,
+    valid: Bool,
+    mean: F32,
+    std: F32,
+) -> F32:
     """``(x - mean) / std`` per image and channel, 0 in empty pixels."""
     out = (x - mean[:, :, None, None]) / std[:, :, None, None]
     out *= valid[:, None]
     return np.ascontiguousarray(out, dtype=np.float32)
 
 
-def _sampling(
-    data: TrainingSet, options: TrainOptions
-) -> tuple[NDArray[np.float64], torch.Tensor, InstanceBank]:
+def _sampling(data: TrainingSet, options: TrainOptions) -> tuple[F64, torch.Tensor, InstanceBank]:
     """The images' drawing probabilities, the loss's class weights and the paste bank."""
     draw = sample_weights(data.class_pixels, options)
     rare = rare_classes(data.class_pixels, options.rare_share)
@@ -202,12 +198,12 @@ def _sampling(
 
 def _batch(
     data: TrainingSet,
-    idx: NDArray[np.int64],
+    idx: I64,
     bank: InstanceBank,
     *,
     rng: np.random.Generator,
     options: TrainOptions,
-    norm: tuple[NDArray[np.float32], NDArray[np.float32]],
+    norm: tuple[F32, F32],
 ) -> tuple[torch.Tensor, torch.Tensor]:
     """The images ``idx`` pasted into, augmented and normalized, and their targets."""
     xb, yb, vb = data.x[idx], data.y[idx], data.valid[idx]
@@ -218,9 +214,7 @@ def _batch(
     return inputs, torch.from_numpy(yb.astype(np.int64))
 
 
-def _tally(
-    target: torch.Tensor, logits: torch.Tensor, counts: NDArray[np.int64] | None
-) -> tuple[int, int]:
+def _tally(target: torch.Tensor, logits: torch.Tensor, counts: I64 | None) -> tuple[int, int]:
     """Labeled pixels predicted right and labeled pixels of a batch; ``counts`` (``(C, C)``,
     pseudo-label by prediction) gets them added when given."""
     with torch.no_grad():
@@ -235,8 +229,8 @@ def _tally(
 def fine_tune(
     net: nn.Module,
     data: TrainingSet,
-    mean: NDArray[np.float32],
-    std: NDArray[np.float32],
+    mean: F32,
+    std: F32,
     *,
     options: TrainOptions,
     progress: StepProgress | None = None,

@@ -17,9 +17,7 @@ from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
-import numpy as np
-from numpy.typing import NDArray
-
+from semfuse_cli._arrays import U8
 from semfuse_cli.mapping import SemanticVoxelMap, merge_tiled_maps
 from semfuse_cli.mapping.stored import TILES_DIR, MemoryTiles, StoredMap, TiledMap, open_stored_map
 from semfuse_cli.mapping.stream import write_map_ply_streamed
@@ -29,7 +27,7 @@ from semfuse_cli.pipeline.map_output import MAP_FILES, horizons_of
 def merge_map_folders(
     map_dirs: Sequence[Path],
     out: Path,
-    colors: NDArray[np.uint8] | None = None,
+    colors: U8 | None = None,
     class_names: Sequence[str] | None = None,
 ) -> dict[str, Any]:
     """Merge the maps in ``map_dirs`` (runs' ``map/`` folders), in that order, into the map

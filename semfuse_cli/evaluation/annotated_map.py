@@ -17,6 +17,7 @@ from typing import Any, Literal
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from semfuse_cli._arrays import F64, I64, U8, U64, Array, Bool
 from semfuse_cli.evaluation.errors import EvaluationError, ply_errors
 from semfuse_cli.io.mapping_files import FileWording, read_yaml_mapping
 from semfuse_cli.io.ply import read_ply, read_ply_header
@@ -39,8 +40,8 @@ class VoxelLookup:
         inside: ``(N,) bool``, the point falls into a voxel of the map.
     """
 
-    labels: NDArray[np.uint8]
-    inside: NDArray[np.bool_]
+    labels: U8
+    inside: Bool
 
 
 @dataclass(frozen=True, slots=True, eq=False)
@@ -61,10 +62,10 @@ class AnnotatedMap:
         voxel_size_source: ``"argument"``, ``"sidecar"`` or ``"ply_comment"``.
     """
 
-    keys: NDArray[np.uint64]
-    labels: NDArray[np.uint8]
+    keys: U64
+    labels: U8
     voxel_size: float
-    origin: NDArray[np.float64]
+    origin: F64
     num_classes: int
     unlabeled_id: int = 255
     label_set: str = FUSED_LABEL_SET
@@ -78,11 +79,11 @@ class AnnotatedMap:
         return int(self.keys.shape[0])
 
     @property
-    def indices(self) -> NDArray[np.int64]:
+    def indices(self) -> I64:
         """``(M, 3) int64`` voxel indices, in key order."""
         return _keys.unpack(self.keys).astype(np.int64)
 
-    def class_voxel_counts(self) -> NDArray[np.int64]:
+    def class_voxel_counts(self) -> I64:
         """``(C,) int64`` voxels per fused class (ignored voxels are not counted)."""
         counts = np.bincount(self.labels, minlength=256)[: self.num_classes]
         return counts.astype(np.int64)
@@ -170,9 +171,7 @@ def build_annotated_map(
     )
 
 
-def _voxel_keys(
-    xyz: NDArray[np.float64], size: float, corner: NDArray[np.float64], where: str
-) -> NDArray[np.uint64]:
+def _voxel_keys(xyz: F64, size: float, corner: F64, where: str) -> U64:
     """The packed voxel key of every map position; an error names the first outside one."""
     idx, valid = _keys.voxel_indices_within(xyz, size, corner)
     if not np.all(valid):
@@ -187,17 +186,13 @@ def _voxel_keys(
     return _keys.pack(idx)
 
 
-def _unique_voxels(
-    keys: NDArray[np.uint64], fused: NDArray[np.uint8]
-) -> tuple[NDArray[np.uint64], NDArray[np.uint8]]:
+def _unique_voxels(keys: U64, fused: U8) -> tuple[U64, U8]:
     """Keys and labels in key order (stable: repeats keep their file order)."""
     order = np.argsort(keys, kind="stable")
     return keys[order], fused[order]
 
 
-def _check_conflicts(
-    keys: NDArray[np.uint64], fused: NDArray[np.uint8], size: float, where: str
-) -> None:
+def _check_conflicts(keys: U64, fused: U8, size: float, where: str) -> None:
     """Two points of one voxel (sorted ``keys``) must carry one label."""
     conflict = (keys[1:] == keys[:-1]) & (fused[1:] != fused[:-1])
     if np.any(conflict):
@@ -274,7 +269,7 @@ def load_annotated_map(
     )
 
 
-def _map_vertices(path: Path) -> tuple[dict[str, NDArray[np.generic]], tuple[str, ...]]:
+def _map_vertices(path: Path) -> tuple[dict[str, Array], tuple[str, ...]]:
     """The map's vertex arrays (x, y, z and label at least) and its header comments."""
     with ply_errors():
         vertices = read_ply(path)
@@ -290,9 +285,7 @@ def _map_vertices(path: Path) -> tuple[dict[str, NDArray[np.generic]], tuple[str
     return vertices, comments
 
 
-def _fused_map_labels(
-    labels: NDArray[np.generic], set_name: str, ignore: Any, tax: Taxonomy, path: Path
-) -> NDArray[np.uint8]:
+def _fused_map_labels(labels: Array, set_name: str, ignore: Any, tax: Taxonomy, path: Path) -> U8:
     """The map's labels as fused ids, the sidecar's ``ignore_ids`` unlabeled."""
     raw = _integer_labels(labels, path)
     fused = _map_labels(raw, set_name, tax, path)
@@ -302,9 +295,7 @@ def _fused_map_labels(
     return fused
 
 
-def _check_labeled(
-    raw: NDArray[np.int64], fused: NDArray[np.uint8], set_name: str, tax: Taxonomy, path: Path
-) -> None:
+def _check_labeled(raw: I64, fused: U8, set_name: str, tax: Taxonomy, path: Path) -> None:
     """A map without a voxel, or without one voxel of a taxonomy class, scores nothing:
     every IoU would be '-'. Most often the label set is the wrong one."""
     if raw.size == 0:
@@ -426,7 +417,7 @@ def _voxel_size(
     )
 
 
-def _integer_labels(values: NDArray[Any], path: Path) -> NDArray[np.int64]:
+def _integer_labels(values: NDArray[Any], path: Path) -> I64:
     if values.dtype.kind in "iu":
         return values.astype(np.int64)
     # Some tools store labels as floats; accept them only when they hold whole numbers.
@@ -442,16 +433,14 @@ def _label_set_names(tax: Taxonomy) -> tuple[str, ...]:
     return (FUSED_LABEL_SET, *tax.label_map_names())
 
 
-def _fused_ids(ids: NDArray[Any], tax: Taxonomy) -> NDArray[np.uint8]:
+def _fused_ids(ids: NDArray[Any], tax: Taxonomy) -> U8:
     """Fused ids as they are; anything outside ``0..C-1`` becomes unlabeled."""
     as_int = np.asarray(ids).astype(np.int64)
     known = (as_int >= 0) & (as_int < tax.num_classes)
     return np.where(known, as_int, tax.unlabeled_id).astype(np.uint8)
 
 
-def _map_labels(
-    raw: NDArray[np.int64], label_set: str, tax: Taxonomy, path: Path
-) -> NDArray[np.uint8]:
+def _map_labels(raw: I64, label_set: str, tax: Taxonomy, path: Path) -> U8:
     if label_set in (FUSED_LABEL_SET, tax.name):
         return _fused_ids(raw, tax)
     try:

@@ -12,8 +12,8 @@ import math
 from collections.abc import Callable
 
 import numpy as np
-from numpy.typing import NDArray
 
+from semfuse_cli._arrays import U8
 from semfuse_cli.evaluation.errors import EvaluationError
 from semfuse_cli.evaluation.report import EvaluationReport, IoUScores
 from semfuse_cli.evaluation.tables import class_ids_present
@@ -100,7 +100,7 @@ def _rows(report: EvaluationReport) -> list[_Row]:
     return rows
 
 
-def _legend(image: NDArray[np.uint8], report: EvaluationReport, y: int) -> None:
+def _legend(image: U8, report: EvaluationReport, y: int) -> None:
     import cv2
 
     x = 10
@@ -111,7 +111,7 @@ def _legend(image: NDArray[np.uint8], report: EvaluationReport, y: int) -> None:
         x += 40 + 8 * len(source.name)
 
 
-def _axis(image: NDArray[np.uint8], x0: int, height: int) -> None:
+def _axis(image: U8, x0: int, height: int) -> None:
     import cv2
 
     bottom = height - _BOTTOM + 4
@@ -123,7 +123,7 @@ def _axis(image: NDArray[np.uint8], x0: int, height: int) -> None:
 
 
 def _text(
-    image: NDArray[np.uint8],
+    image: U8,
     text: str,
     origin: tuple[int, int],
     scale: float = _FONT_SCALE,

@@ -21,6 +21,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
+from semfuse_cli._arrays import F32, U8, Bool
 from semfuse_cli.evaluation.errors import EvaluationError, ply_errors
 from semfuse_cli.io.ply import read_ply
 
@@ -60,11 +61,11 @@ class LabeledCloud:
     """
 
     name: str
-    xyz: NDArray[np.float32]
-    labels: Mapping[str, NDArray[np.uint8]]
-    in_fov: NDArray[np.bool_] | None = None
-    range_m: NDArray[np.float32] | None = None
-    camera_fov: Mapping[str, NDArray[np.bool_]] = field(default_factory=dict)
+    xyz: F32
+    labels: Mapping[str, U8]
+    in_fov: Bool | None = None
+    range_m: F32 | None = None
+    camera_fov: Mapping[str, Bool] = field(default_factory=dict)
 
     def __post_init__(self) -> None:
         n = self.xyz.shape[0]
@@ -106,7 +107,7 @@ def read_labeled_cloud(path: str | Path) -> LabeledCloud:
             f"cloud {path} has no {', '.join(missing)} vertex property (it has: "
             f"{', '.join(names) or 'none'}); clouds hold points x, y, z in the map frame."
         )
-    labels: dict[str, NDArray[np.uint8]] = {}
+    labels: dict[str, U8] = {}
     for prop in names:
         source = source_of_property(prop)
         if source is None:
@@ -129,7 +130,7 @@ def read_labeled_cloud(path: str | Path) -> LabeledCloud:
     return LabeledCloud(path.name, xyz, labels, in_fov, range_m, cameras)
 
 
-def _as_uint8(values: NDArray[Any], path: Path, prop: str) -> NDArray[np.uint8]:
+def _as_uint8(values: NDArray[Any], path: Path, prop: str) -> U8:
     if values.dtype == np.uint8:
         return np.ascontiguousarray(values)
     if values.size and (values.min() < 0 or values.max() > 255):

@@ -12,14 +12,13 @@ from __future__ import annotations
 from collections.abc import Sequence
 
 import numpy as np
-from numpy.typing import ArrayLike, NDArray
+from numpy.typing import ArrayLike
 
+from semfuse_cli._arrays import F64, I64, Bool, Ints
 from semfuse_cli.evaluation.errors import EvaluationError
 
 
-def confusion_codes(
-    gt: NDArray[np.integer], pred: NDArray[np.integer], num_classes: int
-) -> tuple[NDArray[np.int64], NDArray[np.bool_]]:
+def confusion_codes(gt: Ints, pred: Ints, num_classes: int) -> tuple[I64, Bool]:
     """Flat cell index ``gt * (C + 1) + pred_column`` of each point, and which points count.
 
     ``pred_column`` is the predicted class, or ``C`` for a prediction outside ``0..C-1``.
@@ -33,11 +32,11 @@ def confusion_codes(
 
 
 def confusion_matrix(
-    predicted: NDArray[np.integer],
-    truth: NDArray[np.integer],
+    predicted: Ints,
+    truth: Ints,
     num_classes: int,
-    mask: NDArray[np.bool_] | None = None,
-) -> NDArray[np.int64]:
+    mask: Bool | None = None,
+) -> I64:
     """``(C, C + 1) int64`` counts of (truth, prediction) of two label arrays of one shape.
 
     Args:
@@ -63,7 +62,7 @@ def confusion_matrix(
     return counts.reshape(num_classes, num_classes + 1).astype(np.int64)
 
 
-def iou_from_counts(counts: ArrayLike) -> NDArray[np.float64]:
+def iou_from_counts(counts: ArrayLike) -> F64:
     """Per-class IoU of a ``(C, C+1)`` confusion matrix (rows ground truth).
 
     ``TP_c`` is the diagonal, ``FP_c`` the rest of predicted column ``c``, ``FN_c`` the rest
@@ -132,7 +131,7 @@ class ConfusionMatrix:
         return self._c
 
     @property
-    def counts(self) -> NDArray[np.int64]:
+    def counts(self) -> I64:
         """A copy of the ``(C, C+1)`` counts: rows ground truth, last column no prediction."""
         return self._counts.copy()
 
@@ -165,7 +164,7 @@ class ConfusionMatrix:
             )
         self._counts += other._counts
 
-    def iou(self) -> NDArray[np.float64]:
+    def iou(self) -> F64:
         """``(C,) float64`` IoU per class, NaN for classes absent from GT and prediction."""
         return iou_from_counts(self._counts)
 

@@ -21,9 +21,9 @@ from pathlib import Path
 from typing import TypeVar
 
 import numpy as np
-from numpy.typing import NDArray
 
 from semfuse_cli import __version__
+from semfuse_cli._arrays import I64, U8
 from semfuse_cli.evaluation.annotated_map import AnnotatedMap, load_annotated_map
 from semfuse_cli.evaluation.clouds import (
     FUSED_SOURCE,
@@ -62,7 +62,7 @@ class _Tally:
         self.counts = np.zeros(self.shape, dtype=np.int64)
         self.clouds = 0
 
-    def add(self, cells: NDArray[np.int64]) -> None:
+    def add(self, cells: I64) -> None:
         size = self.counts.size
         self.counts += np.bincount(cells, minlength=size).reshape(self.shape)
         self.clouds += 1
@@ -115,12 +115,10 @@ class _Accumulator:
         self.clouds += 1
         self.points += cloud.num_points
 
-    def _cells(
-        self, fov: NDArray[np.int64], bins: NDArray[np.int64], gt_code: NDArray[np.int64]
-    ) -> NDArray[np.int64]:
+    def _cells(self, fov: I64, bins: I64, gt_code: I64) -> I64:
         """The flat cell index of each point but for its predicted column."""
         c = self.c
-        out: NDArray[np.int64] = ((fov * self.num_bins + bins) * (c + 2) + gt_code) * (c + 1)
+        out: I64 = ((fov * self.num_bins + bins) * (c + 2) + gt_code) * (c + 1)
         return out
 
     def _tally(self, tallies: dict[_K, _Tally], key: _K) -> _Tally:
@@ -130,7 +128,7 @@ class _Accumulator:
             tally = tallies[key] = _Tally(self.num_bins, self.c)
         return tally
 
-    def _check_labels(self, cloud: LabeledCloud, source: str, pred: NDArray[np.uint8]) -> None:
+    def _check_labels(self, cloud: LabeledCloud, source: str, pred: U8) -> None:
         bad = (pred >= self.c) & (pred != self.gt.unlabeled_id)
         if np.any(bad):
             values = np.unique(pred[bad])[:5].tolist()
@@ -319,7 +317,7 @@ def _table_order(sources: Iterable[str]) -> list[str]:
 
 
 def _subset(
-    cells: NDArray[np.int64],
+    cells: I64,
     paper_ids: tuple[int, ...],
     lowers: tuple[float, ...],
     uppers: tuple[float, ...],
@@ -336,7 +334,7 @@ def _subset(
     )
 
 
-def _counts(cells: NDArray[np.int64]) -> PointCounts:
+def _counts(cells: I64) -> PointCounts:
     c = cells.shape[1] - 1
     return PointCounts(
         total=int(cells.sum()),
@@ -347,7 +345,7 @@ def _counts(cells: NDArray[np.int64]) -> PointCounts:
     )
 
 
-def _scores(cells: NDArray[np.int64], paper_ids: tuple[int, ...]) -> IoUScores:
+def _scores(cells: I64, paper_ids: tuple[int, ...]) -> IoUScores:
     c = cells.shape[1] - 1
     confusion = np.ascontiguousarray(cells[:c])
     confusion.flags.writeable = False

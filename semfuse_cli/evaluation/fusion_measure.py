@@ -23,9 +23,8 @@ from collections.abc import Iterable
 from dataclasses import dataclass, field
 
 import numpy as np
-from numpy.typing import NDArray
 
-from semfuse_cli._arrays import I64
+from semfuse_cli._arrays import F32, F64, I64, U8, Bool, Floats, Ints
 from semfuse_cli.evaluation.confusion import confusion_matrix, iou_from_counts
 from semfuse_cli.evaluation.tables import table_ii
 from semfuse_cli.frames import LidarScan
@@ -51,8 +50,8 @@ class CloudSample:
     """
 
     scan: LidarScan
-    lidar_scores: NDArray[np.float32]
-    truth: NDArray[np.uint8]
+    lidar_scores: F32
+    truth: U8
     rgb: CameraObservation | None = None
     thermal: CameraObservation | None = None
 
@@ -65,14 +64,14 @@ class _Confusions:
     def add(
         self,
         name: str,
-        predicted: NDArray[np.integer],
-        truth: NDArray[np.integer],
-        mask: NDArray[np.bool_] | None = None,
+        predicted: Ints,
+        truth: Ints,
+        mask: Bool | None = None,
     ) -> None:
         conf = confusion_matrix(predicted, truth, self.num_classes, mask)
         self.tables[name] = self.tables.get(name, 0) + conf
 
-    def iou(self) -> dict[str, NDArray[np.float64]]:
+    def iou(self) -> dict[str, F64]:
         return {name: iou_from_counts(conf) for name, conf in self.tables.items()}
 
 
@@ -90,7 +89,7 @@ class CloudFusionReport:
             person (:func:`behind_persons`): the background a loose person box paints.
     """
 
-    iou: dict[str, NDArray[np.float64]]
+    iou: dict[str, F64]
     person_false_positives: dict[str, int]
     person_points: int
     scans: int
@@ -148,9 +147,7 @@ BEHIND_ANGLE_DEG = 5.0
 BEHIND_MARGIN_M = 0.5
 
 
-def behind_persons(
-    xyz: NDArray[np.floating], points: NDArray[np.bool_], persons: NDArray[np.bool_]
-) -> int:
+def behind_persons(xyz: Floats, points: Bool, persons: Bool) -> int:
     """How many of ``points`` lie behind one of ``persons`` as seen from the sensor origin.
 
     Example: a wall point 3 m behind a person, in nearly the same direction, counts; one
@@ -184,8 +181,8 @@ class ImageSample:
     """
 
     observation: ImageObservation
-    truth: NDArray[np.uint8]
-    truth_depth: NDArray[np.float32] | None = None
+    truth: U8
+    truth_depth: F32 | None = None
 
 
 @dataclass(frozen=True, slots=True)
@@ -200,7 +197,7 @@ class ImageFusionReport:
         frames: frames measured.
     """
 
-    iou: dict[str, NDArray[np.float64]]
+    iou: dict[str, F64]
     static_flicker: dict[str, float]
     compared_pixels: int
     frames: int
@@ -244,10 +241,10 @@ def measure_image_fusion(
     acc = _Confusions(taxonomy.num_classes)
     changed = dict.fromkeys(names, 0)
     compared = frames = 0
-    previous: tuple[dict[str, NDArray[np.uint8]], ImageSample] | None = None
+    previous: tuple[dict[str, U8], ImageSample] | None = None
     for s in samples:
         obs = s.observation
-        labels: dict[str, NDArray[np.uint8]] = {}
+        labels: dict[str, U8] = {}
         for name, fuser in names.items():
             if fuser is None:
                 flat, _ = labels_and_entropy(obs.scores.reshape(-1, taxonomy.num_classes))
@@ -268,11 +265,11 @@ def measure_image_fusion(
 
 
 def _flicker(
-    previous: tuple[dict[str, NDArray[np.uint8]], ImageSample],
-    labels: dict[str, NDArray[np.uint8]],
+    previous: tuple[dict[str, U8], ImageSample],
+    labels: dict[str, U8],
     sample: ImageSample,
     matcher: PixelWarper,
-    static: NDArray[np.bool_],
+    static: Bool,
 ) -> tuple[dict[str, int], int] | None:
     prev_labels, prev = previous
     pose, prev_pose = sample.observation.t_world_camera, prev.observation.t_world_camera
@@ -294,10 +291,10 @@ def _flicker(
 
 
 def flicker_counts(
-    prev_labels: NDArray[np.uint8],
-    labels: NDArray[np.uint8],
+    prev_labels: U8,
+    labels: U8,
     corr: Correspondence,
-    select: NDArray[np.bool_],
+    select: Bool,
 ) -> tuple[int, int]:
     """``(changed, compared)``: matched, selected pixels whose label differs from the one at
     the same scene point in the previous frame (nearest previous pixel).
@@ -315,11 +312,11 @@ def flicker_counts(
 
 
 def same_point_mask(
-    prev_truth: NDArray[np.uint8],
-    truth: NDArray[np.uint8],
+    prev_truth: U8,
+    truth: U8,
     corr: Correspondence,
-    classes: NDArray[np.bool_],
-) -> NDArray[np.bool_]:
+    classes: Bool,
+) -> Bool:
     """``(H, W) bool``: matched pixels whose ground truth is one of ``classes`` (``(C,)``
     bool) and equal to the previous ground truth at the matched position."""
     h, w = truth.shape

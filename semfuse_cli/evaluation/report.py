@@ -7,9 +7,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-import numpy as np
-from numpy.typing import NDArray
-
+from semfuse_cli._arrays import F64, I64
 from semfuse_cli.evaluation.errors import EvaluationError
 
 #: ``format`` key of ``report.json``; bump when its layout changes incompatibly.
@@ -61,8 +59,8 @@ class IoUScores:
     """
 
     counts: PointCounts
-    confusion: NDArray[np.int64]
-    iou: NDArray[np.float64]
+    confusion: I64
+    iou: F64
     miou: float
     paper_miou: float
     accuracy: float
@@ -187,7 +185,7 @@ class EvaluationReport:
     voxel_size: float
     voxel_size_source: str
     num_voxels: int
-    gt_voxels: NDArray[np.int64]
+    gt_voxels: I64
     num_clouds: int
     num_points: int
     clouds_with_fov: int

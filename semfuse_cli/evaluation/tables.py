@@ -10,8 +10,8 @@ import math
 from collections.abc import Iterable, Iterator, Sequence
 
 import numpy as np
-from numpy.typing import NDArray
 
+from semfuse_cli._arrays import F64
 from semfuse_cli.evaluation.config import PAPER_CLASSES
 from semfuse_cli.evaluation.confusion import mean_iou
 from semfuse_cli.evaluation.report import EvaluationReport, IoUScores, SourceResult, SubsetResult
@@ -99,7 +99,7 @@ def _iou_table(
 
 
 def table_ii(
-    rows: Sequence[tuple[str, NDArray[np.float64]]],
+    rows: Sequence[tuple[str, F64]],
     taxonomy: Taxonomy,
     classes: Sequence[str] = PAPER_CLASSES,
 ) -> str:

@@ -25,8 +25,8 @@ from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
-from numpy.typing import NDArray
 
+from semfuse_cli._arrays import F64, I64, Floats
 from semfuse_cli.errors import SemfuseError
 from semfuse_cli.export.errors import ExportInputError
 from semfuse_cli.export.trajectory import PoseTrack
@@ -48,8 +48,8 @@ class GnssTrack:
     latitude, longitude (degrees), height (m)."""
 
     topic: str
-    stamps_ns: NDArray[np.int64]
-    geodetic: NDArray[np.float64]
+    stamps_ns: I64
+    geodetic: F64
 
 
 @dataclass(frozen=True, slots=True, eq=False)
@@ -64,12 +64,12 @@ class GeoReference:
     """
 
     origin: GeodeticOrigin
-    T_enu_map: NDArray[np.float64]
+    T_enu_map: F64
     rms_m: float
     fixes: int
     topic: str
 
-    def to_geodetic(self, xyz_map: NDArray[np.floating]) -> NDArray[np.float64]:
+    def to_geodetic(self, xyz_map: Floats) -> F64:
         """``(N, 3)`` latitude, longitude (degrees) and height (m) of map-frame points."""
         p = np.asarray(xyz_map, np.float64).reshape(-1, 3)
         enu = p @ self.T_enu_map[:3, :3].T + self.T_enu_map[:3, 3]

@@ -18,8 +18,8 @@ from collections.abc import Mapping, Sequence
 from pathlib import Path
 
 import numpy as np
-from numpy.typing import NDArray
 
+from semfuse_cli._arrays import U8
 from semfuse_cli.export.atomic import atomic_write
 from semfuse_cli.export.errors import ExportError, ExportFileError, ExportInputError
 from semfuse_cli.export.map_source import label_probability, map_parts
@@ -43,7 +43,7 @@ POINT_FORMAT = 7
 EXTRA_BYTES = (("entropy", np.float32), ("probability", np.float32), ("label", np.uint8))
 
 
-def las_codes(class_names: Sequence[str]) -> NDArray[np.uint8]:
+def las_codes(class_names: Sequence[str]) -> U8:
     """``(256,) uint8`` LAS classification of each fused class id (unlabeled: 1).
 
     Raises:
@@ -65,7 +65,7 @@ def write_map_las(
     path: str | Path,
     *,
     class_names: Sequence[str],
-    colors: NDArray[np.uint8],
+    colors: U8,
     horizon: Horizon | None = None,
     compressed: bool = False,
 ) -> int:

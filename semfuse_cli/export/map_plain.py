@@ -37,6 +37,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
+from semfuse_cli._arrays import U8
 from semfuse_cli.export.atomic import atomic_write
 from semfuse_cli.export.errors import ExportFileError, ExportInputError
 from semfuse_cli.export.georef import GeoReference
@@ -68,7 +69,7 @@ def write_map_npz_plain(
     path: str | Path,
     *,
     class_names: Sequence[str],
-    colors: NDArray[np.uint8],
+    colors: U8,
     frame: str,
     horizon: Horizon | None = None,
     geo: GeoReference | None = None,
@@ -110,7 +111,7 @@ def write_map_npz_plain(
 def _header(
     *,
     class_names: Sequence[str],
-    colors: NDArray[np.uint8],
+    colors: U8,
     source: StoredMap,
     frame: str,
     horizon: Horizon,

@@ -14,8 +14,8 @@ from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
-from numpy.typing import NDArray
 
+from semfuse_cli._arrays import F32, U8
 from semfuse_cli.export.errors import ExportInputError
 from semfuse_cli.mapping import MappingError, StoredMap, VoxelSnapshot, open_stored_map
 from semfuse_cli.mapping.config import Horizon
@@ -39,10 +39,10 @@ class MapPoints:
     voxel_size: float
     horizon: Horizon
     num_classes: int
-    centers: NDArray[np.float32]
-    labels: NDArray[np.uint8]
-    probability: NDArray[np.float32]
-    entropy: NDArray[np.float32]
+    centers: F32
+    labels: U8
+    probability: F32
+    entropy: F32
 
     @property
     def num_voxels(self) -> int:
@@ -71,11 +71,11 @@ def as_points(view: MapView) -> MapPoints:
     return view if isinstance(view, MapPoints) else MapPoints.of(view)
 
 
-def label_probability(snapshot: VoxelSnapshot) -> NDArray[np.float32]:
+def label_probability(snapshot: VoxelSnapshot) -> F32:
     """``(V,) float32`` the probability of each voxel's label."""
     if not snapshot.num_voxels:
         return np.zeros(0, np.float32)
-    out: NDArray[np.float32] = np.exp(snapshot.log_probs.max(axis=1)).astype(np.float32)
+    out: F32 = np.exp(snapshot.log_probs.max(axis=1)).astype(np.float32)
     return out
 
 

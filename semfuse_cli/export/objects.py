@@ -29,6 +29,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
+from semfuse_cli._arrays import F32, F64, I64, U8
 from semfuse_cli.export.atomic import write_text_atomic
 from semfuse_cli.export.errors import ExportInputError
 from semfuse_cli.export.georef import GeoReference
@@ -69,12 +70,12 @@ class _Voxels:
     """The chosen classes' voxels: ``keys (N, 3) int64``, ``centers (N, 3)``, ``labels``,
     ``probability``, ``first_ns``, ``last_ns``."""
 
-    keys: NDArray[np.int64]
-    centers: NDArray[np.float64]
-    labels: NDArray[np.uint8]
-    probability: NDArray[np.float32]
-    first_ns: NDArray[np.int64]
-    last_ns: NDArray[np.int64]
+    keys: I64
+    centers: F64
+    labels: U8
+    probability: F32
+    first_ns: I64
+    last_ns: I64
 
 
 def class_ids(names: Sequence[str], class_names: Sequence[str]) -> list[int]:
@@ -145,7 +146,7 @@ def _gather(source: StoredMap, classes: Sequence[int], horizon: Horizon | None) 
     return _Voxels(**{k: np.concatenate([v, *(p[k] for p in keep)]) for k, v in empty.items()})
 
 
-def connected_components(keys: NDArray[np.int64], labels: NDArray[np.uint8]) -> NDArray[np.int64]:
+def connected_components(keys: I64, labels: U8) -> I64:
     """``(N,)`` component id of each voxel: voxels of one label that touch (26-neighbours)
     share an id (the smallest index among them)."""
     n = keys.shape[0]
@@ -176,12 +177,12 @@ def connected_components(keys: NDArray[np.int64], labels: NDArray[np.uint8]) -> 
             return comp
 
 
-def _pack(keys: NDArray[np.int64], span: NDArray[np.int64]) -> NDArray[np.int64]:
-    out: NDArray[np.int64] = (keys[:, 0] * span[1] + keys[:, 1]) * span[2] + keys[:, 2]
+def _pack(keys: I64, span: I64) -> I64:
+    out: I64 = (keys[:, 0] * span[1] + keys[:, 1]) * span[2] + keys[:, 2]
     return out
 
 
-def _describe(voxels: _Voxels, members: NDArray[np.int64], voxel_size: float) -> MapObject:
+def _describe(voxels: _Voxels, members: I64, voxel_size: float) -> MapObject:
     centers = voxels.centers[members]
     extent = centers.max(axis=0) - centers.min(axis=0) + voxel_size
     mean = centers.mean(axis=0)

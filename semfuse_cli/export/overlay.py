@@ -20,12 +20,12 @@ from collections.abc import Sequence
 
 import cv2
 import numpy as np
-from numpy.typing import NDArray
 
+from semfuse_cli._arrays import U8, Array, Bool, Floats
 from semfuse_cli.export.errors import ExportInputError
 from semfuse_cli.frames import Detections
 
-RgbImage = NDArray[np.uint8]
+RgbImage = U8
 
 UNLABELED_ID = 255
 _FONT = cv2.FONT_HERSHEY_SIMPLEX
@@ -33,7 +33,7 @@ _LEGEND_BACKGROUND = (32, 32, 32)
 _LEGEND_TEXT = (255, 255, 255)
 
 
-def colorize_labels(labels: NDArray[np.uint8], lut: NDArray[np.uint8]) -> RgbImage:
+def colorize_labels(labels: U8, lut: U8) -> RgbImage:
     """``(..., 3) uint8`` RGB of a ``(...) uint8`` label array through a ``(256, 3)`` table
     (:meth:`Taxonomy.color_lut`, where unlabeled and unknown ids are black)."""
     lab = np.asarray(labels)
@@ -51,7 +51,7 @@ def blend(
     rgb: RgbImage,
     overlay: RgbImage,
     alpha: float,
-    mask: NDArray[np.bool_] | None = None,
+    mask: Bool | None = None,
 ) -> RgbImage:
     """``(1 - alpha) * rgb + alpha * overlay``, rounded, where ``mask`` is True (everywhere
     when None); ``rgb`` unchanged elsewhere.
@@ -83,8 +83,8 @@ def blend(
 
 
 def scores_to_labels(
-    scores: NDArray[np.floating], *, min_score: float = 0.0, unlabeled_id: int = UNLABELED_ID
-) -> NDArray[np.uint8]:
+    scores: Floats, *, min_score: float = 0.0, unlabeled_id: int = UNLABELED_ID
+) -> U8:
     """Labels (argmax) of ``(..., C)`` class scores, as ``(...) uint8``.
 
     A pixel or point is ``unlabeled_id`` when its best score is below ``min_score``, when
@@ -110,7 +110,7 @@ def draw_detections(
     rgb: RgbImage,
     detections: Detections,
     names: Sequence[str],
-    colors: NDArray[np.uint8],
+    colors: U8,
     thickness: int = 2,
     *,
     font_scale: float = 0.5,
@@ -195,7 +195,7 @@ def _luma(color: tuple[int, ...]) -> float:
 
 def legend(
     names: Sequence[str],
-    colors: NDArray[np.uint8],
+    colors: U8,
     width: int,
     *,
     row_height: int = 20,
@@ -262,9 +262,7 @@ def append_legend(frame: RgbImage, strip: RgbImage) -> RgbImage:
     return np.vstack([top, bottom])
 
 
-def to_display_rgb(
-    pixels: NDArray[np.generic], *, percentiles: tuple[float, float] = (1, 99)
-) -> RgbImage:
+def to_display_rgb(pixels: Array, *, percentiles: tuple[float, float] = (1, 99)) -> RgbImage:
     """An ``(H, W, 3) uint8`` RGB view of any camera image, for overlays.
 
     RGB uint8 is returned as is (a copy); grey uint8 is repeated into three channels;
@@ -295,7 +293,7 @@ def to_display_rgb(
     return np.repeat(grey[:, :, None], 3, axis=2)
 
 
-def _check_rgb(name: str, image: NDArray[np.uint8]) -> RgbImage:
+def _check_rgb(name: str, image: U8) -> RgbImage:
     arr = np.asarray(image)
     if arr.ndim != 3 or arr.shape[2] != 3 or arr.dtype != np.uint8:
         raise ExportInputError(

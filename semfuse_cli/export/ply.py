@@ -27,6 +27,7 @@ from pathlib import Path
 import numpy as np
 from numpy.typing import NDArray
 
+from semfuse_cli._arrays import F32, U8, Array, Bool, Floats
 from semfuse_cli.export.errors import ExportInputError, PlyFormatError, export_errors
 from semfuse_cli.io import ply as _ply
 from semfuse_cli.io.ply import (
@@ -69,13 +70,13 @@ class LabeledCloud:
         comments: the header's comment lines.
     """
 
-    xyz: NDArray[np.float32]
-    colors: NDArray[np.uint8] | None
-    labels: NDArray[np.uint8] | None
-    scores: NDArray[np.float32] | None
+    xyz: F32
+    colors: U8 | None
+    labels: U8 | None
+    scores: F32 | None
     class_names: tuple[str, ...]
-    in_fov: NDArray[np.bool_] | None
-    extra: Mapping[str, NDArray[np.generic]] = field(default_factory=dict)
+    in_fov: Bool | None
+    extra: Mapping[str, Array] = field(default_factory=dict)
     comments: tuple[str, ...] = ()
 
     @property
@@ -91,13 +92,13 @@ _FILL_ROWS = 8192
 
 def write_labeled_cloud(
     path: str | Path,
-    xyz: NDArray[np.floating],
-    labels: NDArray[np.uint8],
-    colors: NDArray[np.uint8] | None,
+    xyz: Floats,
+    labels: U8,
+    colors: U8 | None,
     *,
-    scores: NDArray[np.float32] | None = None,
-    in_fov: NDArray[np.bool_] | None = None,
-    extra: Mapping[str, NDArray[np.generic]] | None = None,
+    scores: F32 | None = None,
+    in_fov: Bool | None = None,
+    extra: Mapping[str, Array] | None = None,
     class_names: Sequence[str] | None = None,
     comments: Sequence[str] = (),
 ) -> Path:
@@ -139,7 +140,7 @@ def write_labeled_cloud(
     if rgb.shape != (n, 3) or rgb.dtype != np.uint8:
         raise ExportInputError(f"colors must be ({n}, 3) uint8 RGB, got {rgb.shape} {rgb.dtype}.")
 
-    columns: dict[str, NDArray[np.generic]] = {"xyz": pts, "rgb": rgb, "label": lab}
+    columns: dict[str, Array] = {"xyz": pts, "rgb": rgb, "label": lab}
     fields, names = _layout(
         columns, n, in_fov=in_fov, scores=scores, extra=extra, class_names=class_names
     )
@@ -152,12 +153,12 @@ def write_labeled_cloud(
 
 
 def _layout(
-    columns: dict[str, NDArray[np.generic]],
+    columns: dict[str, Array],
     n: int,
     *,
-    in_fov: NDArray[np.bool_] | None,
-    scores: NDArray[np.float32] | None,
-    extra: Mapping[str, NDArray[np.generic]] | None,
+    in_fov: Bool | None,
+    scores: F32 | None,
+    extra: Mapping[str, Array] | None,
     class_names: Sequence[str] | None,
 ) -> tuple[list[tuple[str, str, tuple[int, ...]]], list[tuple[str, str]]]:
     """The record fields and the header's properties of a labeled cloud; the optional
@@ -186,7 +187,7 @@ def _layout(
 
 def _packed(
     fields: list[tuple[str, str, tuple[int, ...]]],
-    columns: dict[str, NDArray[np.generic]],
+    columns: dict[str, Array],
     n: int,
 ) -> NDArray[np.void]:
     """The vertex records: sub-array fields keep xyz, rgb and scores as single strided
@@ -201,7 +202,7 @@ def _packed(
     return vertices
 
 
-def _check_column(name: str, values: NDArray[np.generic], n: int, kind: str) -> NDArray[np.generic]:
+def _check_column(name: str, values: Array, n: int, kind: str) -> Array:
     arr = np.asarray(values)
     expected = "bool" if kind == "b" else "uint8"
     if arr.shape != (n,) or arr.dtype != np.dtype(expected):
@@ -212,8 +213,8 @@ def _check_column(name: str, values: NDArray[np.generic], n: int, kind: str) -> 
 
 
 def _check_scores(
-    scores: NDArray[np.float32], n: int, class_names: Sequence[str] | None
-) -> tuple[NDArray[np.float32], tuple[str, ...]]:
+    scores: F32, n: int, class_names: Sequence[str] | None
+) -> tuple[F32, tuple[str, ...]]:
     sc = np.asarray(scores)
     if sc.ndim != 2 or sc.shape[0] != n or sc.dtype.kind != "f":
         raise ExportInputError(f"scores must be ({n}, C) float32, got {sc.shape} {sc.dtype}.")
@@ -250,7 +251,7 @@ def _check_extra_name(name: str, has_scores: bool) -> None:
         )
 
 
-def _extra_column(name: str, values: NDArray[np.generic], n: int) -> NDArray[np.generic]:
+def _extra_column(name: str, values: Array, n: int) -> Array:
     arr = np.asarray(values)
     if arr.shape != (n,):
         raise ExportInputError(
@@ -293,7 +294,7 @@ def read_ply_header(path: str | Path) -> PlyHeader:
         return _ply.read_ply_header(path)
 
 
-def read_ply(path: str | Path, element: str = "vertex") -> dict[str, NDArray[np.generic]]:
+def read_ply(path: str | Path, element: str = "vertex") -> dict[str, Array]:
     """Read one element's scalar properties from an ascii or binary PLY file
     (:func:`semfuse_cli.io.ply.read_ply`).
 
@@ -352,7 +353,7 @@ def read_labeled_cloud(path: str | Path) -> LabeledCloud:
     )
 
 
-def _labels_u8(values: NDArray[np.generic], path: Path) -> NDArray[np.uint8]:
+def _labels_u8(values: Array, path: Path) -> U8:
     if values.dtype.kind not in "iu" or (values.size and (values.min() < 0 or values.max() > 255)):
         raise PlyFormatError(
             f"{path}: 'label' must hold integer class ids in 0..255, got dtype {values.dtype}."

@@ -22,8 +22,8 @@ from typing import Any
 
 import cv2
 import numpy as np
-from numpy.typing import NDArray
 
+from semfuse_cli._arrays import U8
 from semfuse_cli.export.atomic import write_text_atomic
 from semfuse_cli.export.errors import ExportInputError
 from semfuse_cli.export.map_source import MapView
@@ -156,7 +156,7 @@ def _e(value: object) -> str:
     return html.escape(str(value), quote=True)
 
 
-def _png_img(rgb: NDArray[np.uint8], alt: str, css: str = "") -> str:
+def _png_img(rgb: U8, alt: str, css: str = "") -> str:
     ok, buf = cv2.imencode(".png", cv2.cvtColor(rgb, cv2.COLOR_RGB2BGR))
     if not ok:
         raise ExportInputError(f"OpenCV could not encode the {alt} as PNG.")
@@ -258,7 +258,7 @@ def _map_section(snapshot: MapView | None, track: PoseTrack | None, taxonomy: Ta
     )
 
 
-def _hex(color: NDArray[np.uint8]) -> str:
+def _hex(color: U8) -> str:
     r, g, b = (int(v) for v in color)
     return f"#{r:02x}{g:02x}{b:02x}"
 

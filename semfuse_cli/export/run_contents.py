@@ -18,8 +18,8 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-from numpy.typing import NDArray
 
+from semfuse_cli._arrays import U8
 from semfuse_cli.export.errors import ExportInputError
 from semfuse_cli.export.frame_index import FRAME_INDEX_FILE, FrameIndex, read_frame_index
 from semfuse_cli.export.map_source import MapPoints, has_map, open_run_map, read_map_points
@@ -51,7 +51,7 @@ class ImageItem:
     video: str
     stamp_ns: int
     frame_id: str
-    rgb: NDArray[np.uint8]
+    rgb: U8
 
 
 @dataclass(frozen=True, slots=True, eq=False)

@@ -38,8 +38,8 @@ from pathlib import Path
 from typing import IO, Any
 
 import numpy as np
-from numpy.typing import NDArray
 
+from semfuse_cli._arrays import F32, F64, I64, U8, Array, Floats
 from semfuse_cli.export._foxglove_msgs import (
     COLOR,
     IMAGE_ANNOTATIONS,
@@ -80,12 +80,12 @@ def detections_topic(camera: str) -> str:
     return f"/semfuse/{camera}/detections"
 
 
-def packed_rgb(colors: NDArray[np.uint8]) -> NDArray[np.float32]:
+def packed_rgb(colors: U8) -> F32:
     """``(N, 3) uint8`` colours as PCL's packed ``rgb`` field: the bytes of ``0x00RRGGBB``
     in a float32 (RViz, Foxglove and PCL unpack it)."""
     c = np.asarray(colors, dtype=np.uint32)
     value = (c[:, 0] << np.uint32(16)) | (c[:, 1] << np.uint32(8)) | c[:, 2]
-    out: NDArray[np.float32] = value.astype(np.uint32).view(np.float32)
+    out: F32 = value.astype(np.uint32).view(np.float32)
     return out
 
 
@@ -108,7 +108,7 @@ class SemanticMcapWriter(FinishOnExit):
         path: str | Path,
         *,
         class_names: Sequence[str],
-        colors: NDArray[np.uint8],
+        colors: U8,
         metadata: Mapping[str, str] | None = None,
     ) -> None:
         """Open ``path`` (written as ``.<name>.partial`` until :meth:`close`).
@@ -160,19 +160,19 @@ class SemanticMcapWriter(FinishOnExit):
         self,
         stamp_ns: int,
         frame_id: str,
-        xyz: NDArray[np.floating],
-        labels: NDArray[np.uint8],
-        entropy: NDArray[np.float32],
+        xyz: Floats,
+        labels: U8,
+        entropy: F32,
         *,
-        scores: NDArray[np.float32] | None = None,
-        fields: Mapping[str, NDArray[np.generic]] | None = None,
+        scores: F32 | None = None,
+        fields: Mapping[str, Array] | None = None,
     ) -> None:
         """One labeled scan on ``/semfuse/cloud``: ``xyz (N, 3)``, ``labels (N,) uint8``,
         ``entropy (N,)`` in 0..1, optionally ``scores (N, C)`` and more ``(N,)`` fields
         (``intensity``, ``time``, ``ring``)."""
         points = np.asarray(xyz, dtype=np.float32).reshape(-1, 3)
         n = points.shape[0]
-        columns: dict[str, NDArray[np.generic]] = {
+        columns: dict[str, Array] = {
             "x": points[:, 0],
             "y": points[:, 1],
             "z": points[:, 2],
@@ -193,7 +193,7 @@ class SemanticMcapWriter(FinishOnExit):
     def voxel_map(self, stamp_ns: int, frame_id: str, snapshot: MapView) -> None:
         """The map on ``/semfuse/map``: one point per voxel centre (see the module doc)."""
         points = as_points(snapshot)
-        columns: dict[str, NDArray[np.generic]] = {
+        columns: dict[str, Array] = {
             "x": points.centers[:, 0],
             "y": points.centers[:, 1],
             "z": points.centers[:, 2],
@@ -204,7 +204,7 @@ class SemanticMcapWriter(FinishOnExit):
         }
         self._write(MAP_TOPIC, POINTCLOUD2, stamp_ns, _pointcloud(stamp_ns, frame_id, columns))
 
-    def image(self, video: str, stamp_ns: int, frame_id: str, rgb: NDArray[np.uint8]) -> None:
+    def image(self, video: str, stamp_ns: int, frame_id: str, rgb: U8) -> None:
         """One frame of a video (``fused_mask``, ...) as a JPEG CompressedImage."""
         try:
             msg = encode.compressed_image(stamp_ns, frame_id, rgb, "jpeg", _JPEG_QUALITY)
@@ -236,9 +236,7 @@ class SemanticMcapWriter(FinishOnExit):
         msg = encode.pose_stamped(pose)
         self._write(POSE_TOPIC, "geometry_msgs/msg/PoseStamped", pose.stamp_ns, msg)
 
-    def trajectory(
-        self, frame_id: str, stamps_ns: NDArray[np.int64], poses: NDArray[np.float64]
-    ) -> None:
+    def trajectory(self, frame_id: str, stamps_ns: I64, poses: F64) -> None:
         """The whole trajectory as one ``nav_msgs/Path``, stamped at its last pose."""
         if stamps_ns.size == 0:
             return
@@ -322,7 +320,7 @@ class _DiscardError(Exception):
     """Thrown into the atomic writer's block to make it remove the partial file."""
 
 
-def _pointcloud(stamp_ns: int, frame_id: str, columns: Mapping[str, NDArray[np.generic]]) -> Any:
+def _pointcloud(stamp_ns: int, frame_id: str, columns: Mapping[str, Array]) -> Any:
     """An unorganized PointCloud2 of the columns, packed in order."""
     n = int(next(iter(columns.values())).shape[0])
     try:

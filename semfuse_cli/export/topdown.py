@@ -11,8 +11,8 @@ import math
 
 import cv2
 import numpy as np
-from numpy.typing import NDArray
 
+from semfuse_cli._arrays import F64, I32, U8
 from semfuse_cli.export.map_source import MapView
 
 _BACKGROUND = 246
@@ -25,12 +25,12 @@ _MARGIN_PX = 12
 
 def render_topdown(
     snapshot: MapView | None,
-    colors: NDArray[np.uint8],
-    track_xy: NDArray[np.float64] | None = None,
+    colors: U8,
+    track_xy: F64 | None = None,
     *,
     max_px: int = 900,
     min_px: int = 600,
-) -> NDArray[np.uint8] | None:
+) -> U8 | None:
     """The map seen from above as ``(H, W, 3) uint8`` RGB, or None with nothing to draw.
 
     Args:
@@ -65,7 +65,7 @@ def render_topdown(
     image = np.pad(image, (border, border, (0, 0)), constant_values=_BACKGROUND)
     px_per_m = scale / m_per_px
 
-    def to_px(points: NDArray[np.float64]) -> NDArray[np.int32]:
+    def to_px(points: F64) -> I32:
         col = (points[:, 0] - lo[0]) * px_per_m + _MARGIN_PX
         row = (height * scale - 1) - (points[:, 1] - lo[1]) * px_per_m + _MARGIN_PX
         return np.stack([col, row], axis=1).round().astype(np.int32)
@@ -73,15 +73,15 @@ def render_topdown(
     if has_track and track_xy is not None:
         _draw_track(image, to_px(np.asarray(track_xy, dtype=np.float64)[:, :2]))
     _draw_scale_bar(image, px_per_m)
-    out: NDArray[np.uint8] = np.ascontiguousarray(image)
+    out: U8 = np.ascontiguousarray(image)
     return out
 
 
 def _paint_voxels(
-    image: NDArray[np.uint8],
+    image: U8,
     snapshot: MapView,
-    colors: NDArray[np.uint8],
-    lo: NDArray[np.float64],
+    colors: U8,
+    lo: F64,
     m_per_px: float,
 ) -> None:
     """Colour each pixel by the label of its highest voxel."""
@@ -100,7 +100,7 @@ def _paint_voxels(
     image.reshape(-1, 3)[pixel[top]] = lut[snapshot.labels[top]]
 
 
-def _draw_track(image: NDArray[np.uint8], points: NDArray[np.int32]) -> None:
+def _draw_track(image: U8, points: I32) -> None:
     if len(points) > 1:
         cv2.polylines(image, [points.reshape(-1, 1, 2)], False, _TRACK, 2, cv2.LINE_AA)
     cv2.circle(image, tuple(int(v) for v in points[0]), 5, _START, -1, cv2.LINE_AA)
@@ -115,7 +115,7 @@ def nice_length(longest_m: float) -> float:
     return max(f * power for f in (1.0, 2.0, 5.0) if f * power <= longest_m)
 
 
-def _draw_scale_bar(image: NDArray[np.uint8], px_per_m: float) -> None:
+def _draw_scale_bar(image: U8, px_per_m: float) -> None:
     height, width = image.shape[:2]
     metres = nice_length(0.25 * width / px_per_m)
     length = round(metres * px_per_m)

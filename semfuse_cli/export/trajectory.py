@@ -21,8 +21,8 @@ from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
-from numpy.typing import NDArray
 
+from semfuse_cli._arrays import F64, I64
 from semfuse_cli.export.atomic import write_text_atomic
 from semfuse_cli.export.errors import ExportInputError
 from semfuse_cli.geometry.quaternion import matrix_to_quat
@@ -39,8 +39,8 @@ class PoseTrack:
     """Poses at stamps: ``stamps_ns (K,) int64`` increasing, ``poses (K, 4, 4) float64``
     ``T_frame_child``."""
 
-    stamps_ns: NDArray[np.int64]
-    poses: NDArray[np.float64]
+    stamps_ns: I64
+    poses: F64
     frame_id: str
     child_frame_id: str
 

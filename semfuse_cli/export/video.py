@@ -25,8 +25,8 @@ from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
-from numpy.typing import NDArray
 
+from semfuse_cli._arrays import U8
 from semfuse_cli.export.atomic import FinishOnExit, Partial
 from semfuse_cli.export.errors import ExportInputError, VideoError
 from semfuse_cli.io.errors import FileWriteError
@@ -166,7 +166,7 @@ class VideoWriter(FinishOnExit):
             pixels = self.encoded_size[0] * self.encoded_size[1]
             cc.bit_rate = max(200_000, int(0.1 * pixels * float(self.rate)))
 
-    def write(self, frame: NDArray[np.uint8]) -> None:
+    def write(self, frame: U8) -> None:
         """Encode one frame: ``(height, width, 3) uint8`` RGB or ``(height, width) uint8``.
 
         Raises:
@@ -199,7 +199,7 @@ class VideoWriter(FinishOnExit):
             ) from err
         self.frames_written += 1
 
-    def _as_even_rgb(self, frame: NDArray[np.uint8]) -> NDArray[np.uint8]:
+    def _as_even_rgb(self, frame: U8) -> U8:
         arr = np.asarray(frame)
         if arr.dtype != np.uint8 or arr.shape not in (
             (self.height, self.width, 3),

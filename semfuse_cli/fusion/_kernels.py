@@ -31,9 +31,8 @@ from typing import Any, TypeVar, cast
 
 import numba
 import numpy as np
-from numpy.typing import NDArray
 
-from semfuse_cli._arrays import F32
+from semfuse_cli._arrays import F32, U8, Bool, Index
 
 T = TypeVar("T", bound=Callable[..., Any])
 
@@ -104,17 +103,17 @@ def _fuse_pixels_py(  # noqa: PLR0917 (numba: no keyword-only parameters)
     previous: F32,
     map_x: F32,
     map_y: F32,
-    valid: NDArray[np.bool_],
+    valid: Bool,
     width: int,
     alpha: F32,
     normalize: bool,
-    targets: NDArray[np.intp],
+    targets: Index,
     keep: F32,
-    vote_classes: NDArray[np.intp],
+    vote_classes: Index,
     vote_adds: F32,
     out: F32,
-    labels: NDArray[np.uint8],
-    input_labels: NDArray[np.uint8],
+    labels: U8,
+    input_labels: U8,
 ) -> None:
     """Fuse ``M`` pixels (see :meth:`~.image.ImageFuser.fuse`) into ``out`` ``(M, C)`` and
     their argmax ``labels``, and the argmax of ``current (M, C)`` into ``input_labels`` unless
@@ -176,7 +175,7 @@ def _match_depths_py(  # noqa: PLR0917 (numba: no keyword-only parameters)
     tolerance_rel: float,
     min_depth_m: float,
     at_infinity: bool,
-    valid: NDArray[np.bool_],
+    valid: Bool,
 ) -> None:
     """The depth test of :meth:`~.warp.PixelWarper.correspondence`, in place.
 

@@ -16,9 +16,8 @@ import math
 
 import cv2
 import numpy as np
-from numpy.typing import NDArray
 
-from semfuse_cli._arrays import F32
+from semfuse_cli._arrays import F32, U8
 from semfuse_cli._opencv import maximum
 
 # p log p is evaluated as p log(p + tiny), so p = 0 contributes exactly 0.
@@ -27,7 +26,7 @@ _TINY = 1e-30
 CHUNK = 16384
 
 
-def to_planes(scores: NDArray[np.float32]) -> F32:
+def to_planes(scores: F32) -> F32:
     """``(M, C)`` scores as ``(C, M)`` contiguous class planes (a copy)."""
     m, c = scores.shape
     if m == 0:
@@ -35,7 +34,7 @@ def to_planes(scores: NDArray[np.float32]) -> F32:
     return np.asarray(cv2.transpose(np.ascontiguousarray(scores, dtype=np.float32)), np.float32)
 
 
-def argmax_planes(planes: F32, out: NDArray[np.uint8] | None = None) -> NDArray[np.uint8]:
+def argmax_planes(planes: F32, out: U8 | None = None) -> U8:
     """``(M,) uint8`` index of the largest plane per column; the first one wins ties.
 
     The column maxima come from one reduction; one ``cv2.compare`` per class marks the
@@ -65,7 +64,7 @@ def argmax_planes(planes: F32, out: NDArray[np.uint8] | None = None) -> NDArray[
 
 
 @functools.lru_cache(maxsize=8)
-def _inverted_classes(c: int, m: int) -> NDArray[np.uint8]:
+def _inverted_classes(c: int, m: int) -> U8:
     """``(C, M) uint8``, row ``k`` filled with ``255 - k`` (read-only, shared)."""
     rows = np.repeat((255 - np.arange(c)).astype(np.uint8)[:, None], m, axis=1)
     rows.flags.writeable = False
@@ -119,7 +118,7 @@ def _plogp_sums(planes: F32) -> F32:
     return plane_sum(logs)
 
 
-def labels_and_entropy(scores: NDArray[np.float32]) -> tuple[NDArray[np.uint8], F32]:
+def labels_and_entropy(scores: F32) -> tuple[U8, F32]:
     """``(M,) uint8`` argmax and ``(M,) float32`` normalized entropy of ``(M, C)`` scores.
 
     Runs over chunks of ``CHUNK`` rows, whose class planes stay in the CPU cache (the
@@ -135,7 +134,7 @@ def labels_and_entropy(scores: NDArray[np.float32]) -> tuple[NDArray[np.uint8], 
     return labels, entropy
 
 
-def image_entropy(scores: NDArray[np.float32]) -> F32:
+def image_entropy(scores: F32) -> F32:
     """``(H, W) float32`` normalized entropy of ``(H, W, C)`` scores.
 
     Scores that are a view of ``(C, H, W)`` class planes are read in place; interleaved
@@ -159,7 +158,7 @@ def image_entropy(scores: NDArray[np.float32]) -> F32:
     return out.reshape(h, w)
 
 
-def plane_labels(planes: F32) -> NDArray[np.uint8]:
+def plane_labels(planes: F32) -> U8:
     """``(M,) uint8`` argmax of ``(C, M)`` class planes, ``CHUNK`` columns at a time."""
     m = planes.shape[1]
     labels = np.empty((1, m), dtype=np.uint8)
@@ -169,7 +168,7 @@ def plane_labels(planes: F32) -> NDArray[np.uint8]:
     return labels.reshape(m)
 
 
-def argmax_labels(scores: NDArray[np.float32]) -> NDArray[np.uint8]:
+def argmax_labels(scores: F32) -> U8:
     """``(M,) uint8`` argmax of ``(M, C)`` scores (as :func:`labels_and_entropy`, no entropy)."""
     m = scores.shape[0]
     labels = np.empty(m, dtype=np.uint8)

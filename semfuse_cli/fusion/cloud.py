@@ -26,11 +26,10 @@ from dataclasses import dataclass
 
 import cv2
 import numpy as np
-from numpy.typing import NDArray
 
+from semfuse_cli._arrays import F32, F64, I64, Bool, Floats, Index
 from semfuse_cli.frames import Detections, LidarScan
 from semfuse_cli.fusion.cloud_points import (
-    Index,
     PointView,
     ViewKind,
     fuse_point_sources,
@@ -86,14 +85,14 @@ _SLACK_FACTOR = 1.5
 
 
 def _cull_slack(
-    radius: NDArray[np.float32],
-    mid_pose: NDArray[np.float64],
-    sample_poses: NDArray[np.float64],
+    radius: F32,
+    mid_pose: F64,
+    sample_poses: F64,
     *,
-    used: NDArray[np.int64] | None,
+    used: I64 | None,
     mid: int,
-    samples: NDArray[np.int64],
-) -> NDArray[np.float32]:
+    samples: I64,
+) -> F32:
     """Per point, how far the cull may be off: float32 rounding (1e-4 r + 1 mm) and, when
     deskewing, the base motion rates over the sweep times the point's time from mid-sweep
     (exact for constant rates, widened 1.5x)."""
@@ -180,7 +179,7 @@ class CloudFuser:
             self._to_base[frame_id] = chain
         return chain
 
-    def _points_in_base(self, scan: LidarScan, index: Index) -> NDArray[np.float64]:
+    def _points_in_base(self, scan: LidarScan, index: Index) -> F64:
         chain = self._chain_to_base(scan.frame_id)
         return chain.points_in_camera(scan, scan.stamp_ns, deskew=self.config.deskew, index=index)
 
@@ -213,7 +212,7 @@ class CloudFuser:
         )
         # Raw points -> base at the scan stamp, as if measured at mid-sweep.
         t_ref_lidar = base_world @ poses[1] @ t_base_lidar
-        culled: list[tuple[str, CameraObservation, NDArray[np.float64], Index]] = []
+        culled: list[tuple[str, CameraObservation, F64, Index]] = []
         for i, (key, obs) in enumerate(observations):
             # Eq. 1 without the LiDAR mount: camera at t_c <- base at t_l.
             chain = self._from_base[key]
@@ -248,8 +247,8 @@ class CloudFuser:
         self,
         key: str,
         obs: CameraObservation,
-        points: NDArray[np.float64],
-        t_cam_base: NDArray[np.float64],
+        points: F64,
+        t_cam_base: F64,
         rows: Index,
     ) -> PointView:
         cam = self.rig[key]
@@ -259,7 +258,7 @@ class CloudFuser:
 
     def _sweep(
         self, scan: LidarScan, index: Index, everything: bool
-    ) -> tuple[NDArray[np.int64] | None, int, NDArray[np.int64]]:
+    ) -> tuple[I64 | None, int, I64]:
         """The points' time offsets (None: not deskewed), the mid-sweep offset and the
         instants the motion bound samples (mid-sweep left out)."""
         offsets = scan.time_offset_ns
@@ -275,13 +274,13 @@ class CloudFuser:
         self,
         scan: LidarScan,
         index: Index,
-        xyz: NDArray[np.float32],
+        xyz: F32,
         *,
-        wanted: NDArray[np.bool_],
-        used: NDArray[np.int64] | None,
-        base_world: NDArray[np.float64],
-        t_base_lidar: NDArray[np.float64],
-    ) -> NDArray[np.float64]:
+        wanted: Bool,
+        used: I64 | None,
+        base_world: F64,
+        t_base_lidar: F64,
+    ) -> F64:
         """The ``wanted`` points in the base frame at the scan stamp, each moved with the
         pose at its own time."""
         union = np.flatnonzero(wanted)
@@ -341,7 +340,7 @@ class CloudFuser:
     def fuse(
         self,
         scan: LidarScan,
-        lidar_scores: NDArray[np.floating],
+        lidar_scores: Floats,
         rgb: CameraObservation | None = None,
         thermal: CameraObservation | None = None,
         more: Mapping[str, CameraObservation] | None = None,
@@ -360,7 +359,7 @@ class CloudFuser:
     def fuse_sources(
         self,
         scan: LidarScan,
-        lidar_scores: NDArray[np.floating],
+        lidar_scores: Floats,
         rgb: CameraObservation | None = None,
         thermal: CameraObservation | None = None,
         *,
@@ -406,7 +405,7 @@ class CloudFuser:
         self,
         synced: SyncedScan,
         *,
-        rgb_scores: NDArray[np.float32] | None = None,
+        rgb_scores: F32 | None = None,
         rgb_detections: Detections | None = None,
         thermal_detections: Detections | None = None,
         rgb_camera: CameraModel | None = None,
@@ -444,9 +443,9 @@ class CloudFuser:
     def fuse_synced(
         self,
         synced: SyncedScan,
-        lidar_scores: NDArray[np.floating],
+        lidar_scores: Floats,
         *,
-        rgb_scores: NDArray[np.float32] | None = None,
+        rgb_scores: F32 | None = None,
         rgb_detections: Detections | None = None,
         thermal_detections: Detections | None = None,
     ) -> FusedCloud:

@@ -19,8 +19,8 @@ from typing import Any, Literal
 
 import cv2
 import numpy as np
-from numpy.typing import NDArray
 
+from semfuse_cli._arrays import F32, F64, U8, Array, Bool, Floats, Index
 from semfuse_cli.frames import Detections
 from semfuse_cli.fusion._scores import argmax_labels, labels_and_entropy
 from semfuse_cli.fusion.config import CloudFusionConfig
@@ -41,7 +41,6 @@ from semfuse_cli.geometry.visibility import angular_buffer_visible
 from semfuse_cli.taxonomy import Taxonomy
 
 ViewKind = Literal["rgb", "thermal"]
-Index = NDArray[np.intp]
 _DETECTION_BIT = {"rgb": Modality.RGB_DET, "thermal": Modality.THERMAL_DET}
 
 
@@ -69,9 +68,9 @@ class PointView:
 
     kind: ViewKind
     camera: CameraModel
-    points: NDArray[np.float64]
+    points: F64
     observation: CameraObservation
-    transform: NDArray[np.float64] | None = None
+    transform: F64 | None = None
     tangents: tuple[float, float] | None = None
     candidates: Index | None = None
     name: str = ""
@@ -83,11 +82,11 @@ class _Hits:
 
     in_image: Index
     visible: Index
-    uv: NDArray[np.float64]
-    depth: NDArray[np.float64]
+    uv: F64
+    depth: F64
 
 
-def _check_image(array: NDArray[np.generic], shape: tuple[int, ...], what: str) -> None:
+def _check_image(array: Array, shape: tuple[int, ...], what: str) -> None:
     if array.shape != shape:
         raise FusionInputError(
             f"{what} has shape {array.shape}, but the camera model expects {shape}; "
@@ -95,7 +94,7 @@ def _check_image(array: NDArray[np.generic], shape: tuple[int, ...], what: str) 
         )
 
 
-def _in_front(view: PointView, cfg: CloudFusionConfig) -> tuple[Index, NDArray[np.float64]]:
+def _in_front(view: PointView, cfg: CloudFusionConfig) -> tuple[Index, F64]:
     """Indices (into the valid points) of the view's points within the depth range, and
     those points in the camera frame."""
     points = np.asarray(view.points, dtype=np.float64)
@@ -142,11 +141,11 @@ def occlusion_tolerance_rel(cfg: CloudFusionConfig, spacing: AngularSpacing) -> 
 
 def _visibility(
     camera: CameraModel,
-    points: NDArray[np.float64],
-    depth_image: NDArray[np.floating] | None,
+    points: F64,
+    depth_image: Floats | None,
     cfg: CloudFusionConfig,
     spacing: AngularSpacing,
-) -> tuple[Projection, NDArray[np.bool_]]:
+) -> tuple[Projection, Bool]:
     proj = project_points(
         camera,
         points,
@@ -183,11 +182,11 @@ def _visibility(
 
 def occlusion_visible(
     camera: CameraModel,
-    points: NDArray[np.float64],
-    depth_image: NDArray[np.floating] | None,
+    points: F64,
+    depth_image: Floats | None,
     config: CloudFusionConfig,
     spacing: AngularSpacing | None = None,
-) -> NDArray[np.bool_]:
+) -> Bool:
     """``(M,) bool``: which camera-frame points ``(M, 3)`` the camera sees, by the
     configured occlusion tests (in the image, not behind nearer scan points, not behind
     the depth image): the test of :func:`fuse_points` on its own. ``spacing``: the LiDAR's
@@ -213,7 +212,7 @@ def _detection_pairs(
     cfg: CloudFusionConfig,
     taxonomy: Taxonomy,
     kind: str,
-) -> tuple[Index, Index, NDArray[np.float64]]:
+) -> tuple[Index, Index, F64]:
     """Step 4 for one camera: ``(point, class, weight)`` of the foreground pairs."""
     boxes = validated_boxes(detections, taxonomy.num_classes, f"{kind} detections")
     if len(boxes) == 0 or hits.visible.size == 0:
@@ -227,12 +226,12 @@ def _detection_pairs(
 
 
 def fuse_points(
-    lidar_scores: NDArray[np.floating],
+    lidar_scores: Floats,
     views: Sequence[PointView],
     config: CloudFusionConfig,
     taxonomy: Taxonomy,
     *,
-    valid: NDArray[np.bool_] | None = None,
+    valid: Bool | None = None,
     stamp_ns: int = 0,
     frame_id: str = "",
     spacing: AngularSpacing | None = None,
@@ -268,12 +267,12 @@ def fuse_points(
 
 
 def fuse_point_sources(
-    lidar_scores: NDArray[np.floating],
+    lidar_scores: Floats,
     views: Sequence[PointView],
     config: CloudFusionConfig,
     taxonomy: Taxonomy,
     *,
-    valid: NDArray[np.bool_] | None = None,
+    valid: Bool | None = None,
     stamp_ns: int = 0,
     frame_id: str = "",
     image_only: bool = True,
@@ -309,8 +308,8 @@ class _Seen:
     """What the cameras saw of a scan: per segmenting camera its visible points and their
     sampled scores, the detection pairs, and per camera its hits."""
 
-    samples: list[tuple[Index, NDArray[np.float32]]]
-    pairs: list[tuple[Index, Index, NDArray[np.float64], Modality]]
+    samples: list[tuple[Index, F32]]
+    pairs: list[tuple[Index, Index, F64, Modality]]
     cameras: dict[str, CameraHits]
 
 
@@ -321,7 +320,7 @@ def _seen_by(
     taxonomy: Taxonomy,
     *,
     spacing: AngularSpacing,
-    in_fov: NDArray[np.bool_],
+    in_fov: Bool,
 ) -> _Seen:
     """Project every view (steps 2 and 4 of the recipe); sets ``in_fov`` where a
     segmenting camera's image holds the point."""
@@ -357,15 +356,15 @@ def _seen_by(
 class _Blend:
     """The scores being fused and the image-only ones (``only``: None without them)."""
 
-    scores: NDArray[np.float32]
-    modalities: NDArray[np.uint8]
-    in_fov: NDArray[np.bool_]
-    only: NDArray[np.float32] | None
-    only_modalities: NDArray[np.uint8] | None
-    touched: NDArray[np.bool_]  # points whose image-only scores are not uniform
+    scores: F32
+    modalities: U8
+    in_fov: Bool
+    only: F32 | None
+    only_modalities: U8 | None
+    touched: Bool  # points whose image-only scores are not uniform
 
     @classmethod
-    def start(cls, scores: NDArray[np.float32], index: Index, image_only: bool) -> _Blend:
+    def start(cls, scores: F32, index: Index, image_only: bool) -> _Blend:
         n, c = scores.shape
         modalities = np.zeros(n, dtype=np.uint8)
         modalities[index] = Modality.LIDAR
@@ -373,7 +372,7 @@ class _Blend:
         only_modalities = modalities.copy() if image_only else None
         return cls(scores, modalities, np.zeros(n, bool), only, only_modalities, np.zeros(n, bool))
 
-    def images(self, samples: list[tuple[Index, NDArray[np.float32]]], w_img: float) -> None:
+    def images(self, samples: list[tuple[Index, F32]], w_img: float) -> None:
         """Eq. 2 with each point's camera (the least-entropy one where several see it)."""
         n = self.scores.shape[0]
         visible, c_img = samples[0] if len(samples) == 1 else least_entropy_views(samples, n)
@@ -387,9 +386,7 @@ class _Blend:
             self.only_modalities[visible] = Modality.RGB_SEG
             self.touched[visible] = True
 
-    def detections(
-        self, pairs: list[tuple[Index, Index, NDArray[np.float64], Modality]], smoothing: float
-    ) -> None:
+    def detections(self, pairs: list[tuple[Index, Index, F64, Modality]], smoothing: float) -> None:
         """Eq. 3: the boxes' votes, combined as in :mod:`.detections`."""
         n, c = self.scores.shape
         votes = combine_votes(
@@ -412,7 +409,7 @@ class _Blend:
     def clouds(
         self,
         taxonomy: Taxonomy,
-        ok: NDArray[np.bool_],
+        ok: Bool,
         stamp_ns: int,
         frame_id: str,
         cameras: dict[str, CameraHits],
@@ -441,12 +438,12 @@ class _Blend:
 
 def _cloud(
     taxonomy: Taxonomy,
-    in_fov: NDArray[np.bool_],
+    in_fov: Bool,
     *,
-    scores: NDArray[np.float32],
-    labels: NDArray[np.uint8],
-    modalities: NDArray[np.uint8],
-    entropy: NDArray[np.float32],
+    scores: F32,
+    labels: U8,
+    modalities: U8,
+    entropy: F32,
     **fields: Any,
 ) -> FusedCloud:
     return FusedCloud(
@@ -460,9 +457,7 @@ def _cloud(
     )
 
 
-def least_entropy_views(
-    seen: Sequence[tuple[Index, NDArray[np.float32]]], n: int
-) -> tuple[Index, NDArray[np.float32]]:
+def least_entropy_views(seen: Sequence[tuple[Index, F32]], n: int) -> tuple[Index, F32]:
     """The points several cameras' scores reach, each with the scores of the camera whose
     distribution there has the lowest Shannon entropy (the earlier camera on a tie).
 

@@ -23,13 +23,10 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-from numpy.typing import NDArray
 
+from semfuse_cli._arrays import F32, F64, Floats, Index
 from semfuse_cli.frames import Detections
 from semfuse_cli.fusion.errors import FusionInputError
-
-F64 = NDArray[np.float64]
-Index = NDArray[np.intp]
 
 
 @dataclass(frozen=True, slots=True, eq=False)
@@ -94,14 +91,14 @@ def validated_boxes(detections: Detections | None, num_classes: int, where: str)
     return Boxes(boxes[keep], ids[keep].astype(np.intp), scores[keep])
 
 
-def gaussian_weights(uv: NDArray[np.floating], center: F64, sigma: F64, score: float) -> F64:
+def gaussian_weights(uv: Floats, center: F64, sigma: F64, score: float) -> F64:
     """``(M,)`` detection weights of positions ``(M, 2)`` for one box (module docstring)."""
     d = (np.asarray(uv, dtype=np.float64) - center) / sigma
     out: F64 = score * np.exp(-0.5 * np.einsum("ij,ij->i", d, d))
     return out
 
 
-def box_weights(uv: NDArray[np.floating], boxes: Boxes, k: int) -> tuple[Index, F64]:
+def box_weights(uv: Floats, boxes: Boxes, k: int) -> tuple[Index, F64]:
     """The positions of ``uv (M, 2)`` inside box ``k`` (edges included), as indices, and
     their Gaussian detection weights."""
     x0, y0, x1, y1 = boxes.boxes[k]
@@ -126,7 +123,7 @@ def grid_weights(rows: Index, cols: Index, boxes: Boxes, k: int) -> F64:
     return out
 
 
-def points_in_boxes(uv: NDArray[np.floating], boxes: Boxes) -> tuple[Index, Index, F64]:
+def points_in_boxes(uv: Floats, boxes: Boxes) -> tuple[Index, Index, F64]:
     """Every (position, box) pair with the position inside the box (edges included).
 
     Returns:
@@ -170,7 +167,7 @@ class DetectionVotes:
             self.targets[lo:hi] - start, self.weight[lo:hi], self.c_det[lo:hi], self.classes
         )
 
-    def apply(self, scores: NDArray[np.float32]) -> None:
+    def apply(self, scores: F32) -> None:
         """``scores[t] = (1 - W) scores[t] + W c_det`` for ``(M, C)`` scores, in place."""
         if self.targets.size == 0:
             return
@@ -225,9 +222,9 @@ class CompactVotes:
 
 
 def compact_votes(
-    targets: NDArray[np.intp],
-    class_ids: NDArray[np.intp],
-    weights: NDArray[np.float64],
+    targets: Index,
+    class_ids: Index,
+    weights: F64,
     num_targets: int,
 ) -> CompactVotes | None:
     """The pairs with a positive weight on the targets they touch; None when none has."""

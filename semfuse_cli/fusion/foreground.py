@@ -26,9 +26,8 @@ from __future__ import annotations
 from typing import Protocol
 
 import numpy as np
-from numpy.typing import NDArray
 
-from semfuse_cli._arrays import F64
+from semfuse_cli._arrays import F64, Bool, Floats, Index
 
 
 class ClusterSettings(Protocol):
@@ -46,9 +45,7 @@ class ClusterSettings(Protocol):
     def cluster_rule(self) -> str: ...
 
 
-def foreground_mask(
-    depth: NDArray[np.floating], group: NDArray[np.intp], num_groups: int, cfg: ClusterSettings
-) -> NDArray[np.bool_]:
+def foreground_mask(depth: Floats, group: Index, num_groups: int, cfg: ClusterSettings) -> Bool:
     """``(P,)`` which (point, box) pairs are foreground under ``cfg.cluster_rule``:
     ``nearest`` (:func:`foreground_limits`) or ``per_cluster`` (:func:`cluster_ranges`)."""
     if cfg.cluster_rule == "nearest":
@@ -68,8 +65,8 @@ def foreground_mask(
 
 
 def foreground_limits(
-    depth: NDArray[np.floating],
-    group: NDArray[np.intp],
+    depth: Floats,
+    group: Index,
     num_groups: int,
     *,
     quantile: float,
@@ -105,9 +102,7 @@ def foreground_limits(
     return limits
 
 
-def _sorted_by_box(
-    depth: F64, group: NDArray[np.intp], num_groups: int
-) -> tuple[F64, NDArray[np.intp], NDArray[np.intp]]:
+def _sorted_by_box(depth: F64, group: Index, num_groups: int) -> tuple[F64, Index, Index]:
     """The depths sorted by box, then by depth; their boxes; the pairs per box.
 
     The values ``np.lexsort((depth, group))`` puts in this order, 3x faster: a stable
@@ -130,9 +125,7 @@ def _sorted_by_box(
 Ranges = list[F64 | None]
 
 
-def cluster_ranges(
-    depth: NDArray[np.floating], group: NDArray[np.intp], num_groups: int, cfg: ClusterSettings
-) -> Ranges:
+def cluster_ranges(depth: Floats, group: Index, num_groups: int, cfg: ClusterSettings) -> Ranges:
     """The paper's rule read literally: per box, each depth cluster (split as in
     :func:`foreground_limits`) keeps the depths from its nearest point to its own
     ``floor(quantile * (m - 1))``-th nearest of ``m``."""
@@ -155,9 +148,7 @@ def cluster_ranges(
     return out
 
 
-def in_ranges(
-    depth: NDArray[np.floating], group: NDArray[np.intp], ranges: Ranges
-) -> NDArray[np.bool_]:
+def in_ranges(depth: Floats, group: Index, ranges: Ranges) -> Bool:
     """``(P,)`` whether each pair's depth lies in one of its box's ranges (a box without
     ranges keeps all of its pairs; a NaN depth none)."""
     keep = np.ones(depth.shape, dtype=bool)

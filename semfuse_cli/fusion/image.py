@@ -25,9 +25,8 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-from numpy.typing import NDArray
 
-from semfuse_cli._arrays import F32, F64
+from semfuse_cli._arrays import F32, F64, U8, Floats, Index
 from semfuse_cli.frames import Detections
 from semfuse_cli.fusion._kernels import fuse_pixels
 from semfuse_cli.fusion.config import ImageFusionConfig
@@ -78,7 +77,7 @@ class _Previous:
     stamp_ns: int
 
 
-def _pose(value: NDArray[np.floating] | None, what: str) -> F64 | None:
+def _pose(value: Floats | None, what: str) -> F64 | None:
     if value is None:
         return None
     pose = np.asarray(value, dtype=np.float64)
@@ -175,16 +174,14 @@ class ImageFuser:
             return None
         return corr
 
-    def _votes(
-        self, obs: ImageObservation, depth: F32 | None, modalities: NDArray[np.uint8]
-    ) -> PixelVotes | None:
+    def _votes(self, obs: ImageObservation, depth: F32 | None, modalities: U8) -> PixelVotes | None:
         """Step 3's evidence: the combined RGB and thermal box weights per pixel."""
         cfg = self.config
         if not cfg.use_detections:
             return None
         c = self.taxonomy.num_classes
         shape = (self.camera.height, self.camera.width)
-        pairs: list[tuple[NDArray[np.intp], NDArray[np.intp], F64, Modality]] = []
+        pairs: list[tuple[Index, Index, F64, Modality]] = []
         rgb = validated_boxes(obs.rgb_detections, c, "RGB detections")
         if len(rgb):
             pixel, cls, weight = rgb_box_pairs(rgb, shape, depth, cfg)
@@ -268,9 +265,9 @@ class ImageFuser:
 class _VoteArrays:
     """:class:`PixelVotes` as the kernel takes them (empty arrays: no votes)."""
 
-    targets: NDArray[np.intp]
+    targets: Index
     keep: F32  # (T,) 1 - W
-    classes: NDArray[np.intp]  # (A,)
+    classes: Index  # (A,)
     adds: F32  # (A, T) W c_det of those classes
 
     @staticmethod

@@ -25,16 +25,14 @@ from dataclasses import dataclass
 
 import cv2
 import numpy as np
-from numpy.typing import NDArray
 
-from semfuse_cli._arrays import F32, F64
+from semfuse_cli._arrays import F32, F64, Bool, Floats, Index
 from semfuse_cli.fusion.config import ImageFusionConfig
 from semfuse_cli.fusion.detections import Boxes, box_weights, compact_votes, grid_weights
 from semfuse_cli.fusion.foreground import cluster_ranges, foreground_limits, in_ranges
 from semfuse_cli.fusion.warp import RayProjector
 from semfuse_cli.geometry import CameraModel
 
-Index = NDArray[np.intp]
 Pairs = tuple[Index, Index, F64]
 
 
@@ -44,7 +42,7 @@ def _empty() -> Pairs:
 
 def _keep_foreground(
     pixel_lists: list[Index], depth_lists: list[F64], cfg: ImageFusionConfig
-) -> list[NDArray[np.bool_]]:
+) -> list[Bool]:
     """Per box, which of its pixels are foreground (all of them when clustering is off)."""
     if not cfg.use_clustering:
         return [np.ones(p.size, dtype=bool) for p in pixel_lists]
@@ -158,7 +156,7 @@ class ThermalProjector:
         self._nan = np.full((rows.size, cols.size), np.nan, dtype=np.float32)
 
     def _to_thermal(
-        self, z: NDArray[np.floating], rays: NDArray[np.floating], t_thermal_rgb: F64
+        self, z: Floats, rays: Floats, t_thermal_rgb: F64
     ) -> tuple[Index | None, F64, F64]:
         """Which of the pixels with depths ``z`` and unit-depth rays ``rays`` have depth in
         front of the thermal camera (indices; None: all), and their thermal positions and
@@ -266,7 +264,7 @@ class _Region:
         """``(size,)`` flat pixel indices, row by row."""
         r = np.arange(self.rows.start, self.rows.stop, dtype=np.intp)
         c = np.arange(self.cols.start, self.cols.stop, dtype=np.intp)
-        flat: NDArray[np.intp] = (r[:, None] * self.width + c[None, :]).ravel()
+        flat: Index = (r[:, None] * self.width + c[None, :]).ravel()
         return flat
 
 

@@ -4,15 +4,13 @@ from __future__ import annotations
 
 import cv2
 import numpy as np
-from numpy.typing import NDArray
 
+from semfuse_cli._arrays import U8
 from semfuse_cli.fusion.errors import FusionInputError
 from semfuse_cli.taxonomy import Taxonomy
 
 
-def overlay_labels(
-    image: NDArray[np.uint8], labels: NDArray[np.uint8], taxonomy: Taxonomy, opacity: float = 0.5
-) -> NDArray[np.uint8]:
+def overlay_labels(image: U8, labels: U8, taxonomy: Taxonomy, opacity: float = 0.5) -> U8:
     """``(H, W, 3) uint8``: ``(1 - opacity) * image + opacity * colour(labels)``.
 
     Unlabeled pixels (the taxonomy's ``unlabeled_id``) keep the image.

@@ -11,9 +11,7 @@ from collections.abc import Mapping
 from dataclasses import dataclass, field
 from enum import IntFlag
 
-import numpy as np
-from numpy.typing import NDArray
-
+from semfuse_cli._arrays import F32, F64, U8, Bool, Index
 from semfuse_cli.frames import Detections
 from semfuse_cli.fusion._scores import image_entropy
 from semfuse_cli.fusion.overlay import overlay_labels
@@ -47,9 +45,9 @@ class CameraObservation:
     """
 
     stamp_ns: int
-    scores: NDArray[np.float32] | None = None
+    scores: F32 | None = None
     detections: Detections | None = None
-    depth: NDArray[np.float32] | None = None
+    depth: F32 | None = None
     camera: CameraModel | None = None
 
 
@@ -72,12 +70,12 @@ class ImageObservation:
     """
 
     stamp_ns: int
-    scores: NDArray[np.float32]
-    depth: NDArray[np.float32] | None = None
-    t_world_camera: NDArray[np.float64] | None = None
+    scores: F32
+    depth: F32 | None = None
+    t_world_camera: F64 | None = None
     rgb_detections: Detections | None = None
     thermal_detections: Detections | None = None
-    t_thermal_rgb: NDArray[np.float64] | None = None
+    t_thermal_rgb: F64 | None = None
 
 
 @dataclass(frozen=True, slots=True, eq=False)
@@ -91,8 +89,8 @@ class CameraHits:
     """
 
     kind: str
-    in_image: NDArray[np.intp]
-    visible: NDArray[np.intp]
+    in_image: Index
+    visible: Index
 
 
 @dataclass(frozen=True, slots=True, eq=False)
@@ -115,12 +113,12 @@ class FusedCloud:
         cameras: per camera name, the points it saw (:class:`CameraHits`).
     """
 
-    scores: NDArray[np.float32]
-    labels: NDArray[np.uint8]
-    colors: NDArray[np.uint8]
-    in_fov: NDArray[np.bool_]
-    modalities: NDArray[np.uint8]
-    entropy: NDArray[np.float32]
+    scores: F32
+    labels: U8
+    colors: U8
+    in_fov: Bool
+    modalities: U8
+    entropy: F32
     stamp_ns: int = 0
     frame_id: str = ""
     cameras: Mapping[str, CameraHits] = field(default_factory=dict)
@@ -150,15 +148,15 @@ class FusedImage:
             that never reads it (``semfuse process`` does not) does not pay for it.
     """
 
-    scores: NDArray[np.float32]
-    labels: NDArray[np.uint8]
-    modalities: NDArray[np.uint8]
+    scores: F32
+    labels: U8
+    modalities: U8
     stamp_ns: int = 0
-    input_labels: NDArray[np.uint8] | None = None
-    _entropy: NDArray[np.float32] | None = field(default=None, repr=False)
+    input_labels: U8 | None = None
+    _entropy: F32 | None = field(default=None, repr=False)
 
     @property
-    def entropy(self) -> NDArray[np.float32]:
+    def entropy(self) -> F32:
         """``(H, W) float32`` normalized entropy of ``scores`` (computed once, on demand)."""
         value = self._entropy
         if value is None:
@@ -175,13 +173,11 @@ class FusedImage:
     def width(self) -> int:
         return int(self.labels.shape[1])
 
-    def colors(self, taxonomy: Taxonomy) -> NDArray[np.uint8]:
+    def colors(self, taxonomy: Taxonomy) -> U8:
         """``(H, W, 3) uint8`` class colours of the labels."""
         return taxonomy.colorize(self.labels)
 
-    def overlay(
-        self, rgb: NDArray[np.uint8], taxonomy: Taxonomy, opacity: float = 0.5
-    ) -> NDArray[np.uint8]:
+    def overlay(self, rgb: U8, taxonomy: Taxonomy, opacity: float = 0.5) -> U8:
         """``(H, W, 3) uint8``: the class colours blended over the RGB image.
 
         ``rgb`` is ``(H, W, 3) uint8`` (``ImageFrame.pixels`` of an ``rgb8`` frame) or a

@@ -15,16 +15,15 @@ import math
 
 import cv2
 import numpy as np
-from numpy.typing import NDArray
 
+from semfuse_cli._arrays import F32, F64, Bool, Floats, Index
 from semfuse_cli.geometry import CameraModel
 
-Mask = NDArray[np.bool_]
 # The cull cone is widened by this factor so that rounding never drops a visible point.
 _CONE_MARGIN = 1.05
 
 
-def border_rays(camera: CameraModel) -> NDArray[np.float64]:
+def border_rays(camera: CameraModel) -> F64:
     """``(M, 3)`` viewing rays of the image border's outer edge, two per pixel (the edge
     at -0.5 and ``size - 0.5``, OpenCV pixel centres)."""
     w, h = camera.width, camera.height
@@ -38,7 +37,7 @@ def border_rays(camera: CameraModel) -> NDArray[np.float64]:
             np.column_stack([np.full_like(vs, w - 0.5), vs]),
         ]
     )
-    rays: NDArray[np.float64] = camera.unproject(border)
+    rays: F64 = camera.unproject(border)
     return rays
 
 
@@ -57,11 +56,11 @@ def frustum_tangents(camera: CameraModel) -> tuple[float, float] | None:
 
 
 def frustum_candidates(
-    points: NDArray[np.float64],
+    points: F64,
     tangents: tuple[float, float] | None,
     min_depth_m: float,
     max_depth_m: float,
-) -> NDArray[np.intp]:
+) -> Index:
     """Indices of camera-frame points ``(M, 3)`` that may project into the image.
 
     A superset of the visible points (the exact test is the camera model's); it only
@@ -73,19 +72,19 @@ def frustum_candidates(
         tx, ty = tangents
         keep &= np.abs(points[:, 0]) <= tx * z
         keep &= np.abs(points[:, 1]) <= ty * z
-    out: NDArray[np.intp] = np.flatnonzero(keep)
+    out: Index = np.flatnonzero(keep)
     return out
 
 
 def depth_image_visible(
-    uv: NDArray[np.float64],
-    depth: NDArray[np.float64],
-    depth_image: NDArray[np.floating],
+    uv: F64,
+    depth: F64,
+    depth_image: Floats,
     *,
     radius_px: int,
     tolerance_m: float,
     tolerance_rel: float,
-) -> Mask:
+) -> Bool:
     """``(M,) bool``: points not hidden behind the depth image.
 
     Args:
@@ -116,14 +115,14 @@ def depth_image_visible(
 
 
 def swept_frustum_candidates(
-    points: NDArray[np.float32],
-    transform: NDArray[np.float64],
+    points: F32,
+    transform: F64,
     tangents: tuple[float, float] | None,
     *,
     min_depth_m: float,
     max_depth_m: float,
-    slack: NDArray[np.float32],
-) -> NDArray[np.intp]:
+    slack: F32,
+) -> Index:
     """Indices of points that may fall into the camera's cull cone after moving a little.
 
     The cheap first cull of a scan, before its points are deskewed: ``points`` ``(M, 3)``
@@ -155,5 +154,5 @@ def swept_frustum_candidates(
             bound = z * np.float32(tangent)
             bound += s * np.float32(1.0 + tangent)
             keep &= np.abs(coord) <= bound
-    out: NDArray[np.intp] = np.flatnonzero(keep)
+    out: Index = np.flatnonzero(keep)
     return out

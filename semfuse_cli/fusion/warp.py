@@ -31,21 +31,19 @@ from dataclasses import dataclass
 
 import cv2
 import numpy as np
-from numpy.typing import NDArray
 
-from semfuse_cli._arrays import F32, F64
+from semfuse_cli._arrays import F32, F64, Bool, Floats
 from semfuse_cli.fusion._kernels import OUTSIDE, match_depths
 from semfuse_cli.fusion.errors import FusionInputError
 from semfuse_cli.fusion.visibility import border_rays
 from semfuse_cli.geometry import CameraModel, invert_transform
 
-Mask = NDArray[np.bool_]
 # Depth given to pixels without depth when they are warped "at infinity".
 _FAR_M = 1.0e6
 _MAX_TABLE = 4096
 
 
-def clean_depth(depth: NDArray[np.floating], min_depth_m: float) -> F32:
+def clean_depth(depth: Floats, min_depth_m: float) -> F32:
     """``(H, W) float32`` depth with NaN wherever it is missing (NaN, inf, below the minimum)."""
     z = np.ascontiguousarray(depth, dtype=np.float32)
     if z.ndim != 2:
@@ -72,7 +70,7 @@ class Correspondence:
 
     map_x: F32
     map_y: F32
-    valid: Mask
+    valid: Bool
 
 
 class _Scratch:
@@ -273,9 +271,7 @@ class PixelWarper:
     def shape(self) -> tuple[int, int]:
         return self.camera.height, self.camera.width
 
-    def correspondence(
-        self, depth: F32, t_prev_cur: NDArray[np.float64], prev_depth: F32
-    ) -> Correspondence:
+    def correspondence(self, depth: F32, t_prev_cur: F64, prev_depth: F32) -> Correspondence:
         """Match the current pixels to the previous frame.
 
         Args:
@@ -312,9 +308,7 @@ class PixelWarper:
         return Correspondence(map_x, map_y, valid)
 
 
-def relative_pose(
-    t_world_prev: NDArray[np.float64], t_world_cur: NDArray[np.float64]
-) -> NDArray[np.float64]:
+def relative_pose(t_world_prev: F64, t_world_cur: F64) -> F64:
     """``T_prev_cur = inv(T_world_prev) @ T_world_cur``: the current camera in the previous one."""
-    out: NDArray[np.float64] = invert_transform(t_world_prev) @ t_world_cur
+    out: F64 = invert_transform(t_world_prev) @ t_world_cur
     return out

@@ -13,8 +13,8 @@ from collections.abc import Callable, Iterable
 from dataclasses import dataclass
 
 import numpy as np
-from numpy.typing import NDArray
 
+from semfuse_cli._arrays import I64
 from semfuse_cli.frames import CameraInfo
 from semfuse_cli.geometry.camera import CameraModel
 
@@ -59,7 +59,7 @@ class CalibrationTimeline:
         return len(self.infos) - 1
 
     @property
-    def stamps_ns(self) -> NDArray[np.int64]:
+    def stamps_ns(self) -> I64:
         return np.array([i.stamp_ns for i in self.infos], dtype=np.int64)
 
     @property

@@ -13,13 +13,12 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-from numpy.typing import ArrayLike, NDArray
+from numpy.typing import ArrayLike
 
+from semfuse_cli._arrays import F64
 from semfuse_cli.frames import CameraInfo
 from semfuse_cli.geometry.distortion import Distortion
 from semfuse_cli.geometry.errors import CameraModelError
-
-Array = NDArray[np.float64]
 
 
 @dataclass(frozen=True, slots=True, eq=False)
@@ -40,10 +39,10 @@ class CameraModel:
     frame_id: str
     width: int
     height: int
-    k: Array
+    k: F64
     distortion: Distortion
-    rotation: Array
-    offset: Array
+    rotation: F64
+    offset: F64
 
     @classmethod
     def from_camera_info(cls, info: CameraInfo, rectified: bool = False) -> CameraModel:
@@ -100,21 +99,21 @@ class CameraModel:
     def cy(self) -> float:
         return float(self.k[1, 2])
 
-    def _to_projection_frame(self, points: Array) -> Array:
+    def _to_projection_frame(self, points: F64) -> F64:
         if self.offset.any() or not np.array_equal(self.rotation, np.eye(3)):
-            moved: Array = np.einsum("ij,nj->ni", self.rotation, points) + self.offset
+            moved: F64 = np.einsum("ij,nj->ni", self.rotation, points) + self.offset
             return moved
         return points
 
-    def _from_projection_frame(self, points: Array) -> Array:
+    def _from_projection_frame(self, points: F64) -> F64:
         if np.array_equal(self.rotation, np.eye(3)):
             return points
         # R^T applied to row vectors; einsum avoids OpenBLAS threads on tall-skinny products.
-        back: Array = np.einsum("ji,nj->ni", self.rotation, points)
+        back: F64 = np.einsum("ji,nj->ni", self.rotation, points)
         return back
 
     # ------------------------------------------------------------------------ projection
-    def project(self, points: ArrayLike) -> tuple[Array, Array]:
+    def project(self, points: ArrayLike) -> tuple[F64, F64]:
         """Pixels ``(N, 2) float64`` and depths ``(N,) float64`` of camera points ``(N, 3)``.
 
         Depth is ``z`` in the (projection) camera frame. Pixels of points with ``z <= 0``
@@ -132,7 +131,7 @@ class CameraModel:
         uv[:, 1] += k[1, 2]
         return uv, p[:, 2].copy()
 
-    def unproject(self, uv: ArrayLike) -> Array:
+    def unproject(self, uv: ArrayLike) -> F64:
         """Unit viewing rays ``(N, 3)`` in the camera frame of pixels ``(N, 2)``.
 
         NaN rows where the lens model has no inverse at that pixel. For a rectified stereo
@@ -145,7 +144,7 @@ class CameraModel:
         rays = self.distortion.undistort(xd, yd)
         return self._from_projection_frame(rays)
 
-    def unproject_depth(self, uv: ArrayLike, depth: ArrayLike) -> Array:
+    def unproject_depth(self, uv: ArrayLike, depth: ArrayLike) -> F64:
         """Camera-frame points ``(N, 3)`` of pixels ``(N, 2)`` with z-depths ``(N,)`` (metres).
 
         The inverse of :meth:`project`: ``project(unproject_depth(uv, z)) == (uv, z)``.

@@ -12,9 +12,7 @@ from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field, fields
 from typing import Any, ClassVar, Literal, TypeVar
 
-import numpy as np
-from numpy.typing import NDArray
-
+from semfuse_cli._arrays import F64
 from semfuse_cli.config_checks import (
     build_section,
     build_sections,
@@ -95,7 +93,7 @@ class ExtrinsicOverride:
             )
 
     @property
-    def matrix(self) -> NDArray[np.float64]:
+    def matrix(self) -> F64:
         """``T_parent_child (4, 4) float64``."""
         out = transform_from_quat(self.translation, self.rotation_xyzw)
         assert is_rigid(out)

@@ -19,11 +19,10 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 
 import numpy as np
-from numpy.typing import ArrayLike, NDArray
+from numpy.typing import ArrayLike
 
+from semfuse_cli._arrays import F64
 from semfuse_cli.geometry.errors import CameraModelError
-
-Array = NDArray[np.float64]
 
 SUPPORTED_MODELS = ("none", "plumb_bob", "rational_polynomial", "equidistant")
 _ALIASES = {"": "none", "fisheye": "equidistant"}
@@ -48,7 +47,7 @@ class Distortion:
     """
 
     model: str
-    coeffs: Array
+    coeffs: F64
     limit: float = field(init=False)
 
     def __post_init__(self) -> None:
@@ -88,7 +87,7 @@ class Distortion:
             return cls("none", np.zeros(0, dtype=np.float64))
         return cls(name, full)
 
-    def distort(self, points: ArrayLike) -> tuple[Array, Array]:
+    def distort(self, points: ArrayLike) -> tuple[F64, F64]:
         """Distorted normalized coordinates ``(xd, yd)``, each ``(N,)``, of points ``(N, 3)``.
 
         NaN for points beyond :attr:`limit` and, for the pinhole-family models, for points
@@ -111,7 +110,7 @@ class Distortion:
         yd[front] = y
         return xd, yd
 
-    def undistort(self, xd: ArrayLike, yd: ArrayLike) -> Array:
+    def undistort(self, xd: ArrayLike, yd: ArrayLike) -> F64:
         """Unit rays ``(N, 3)`` in the camera frame of distorted normalized coordinates.
 
         Rays are NaN where the inverse does not exist (Newton did not converge, or the
@@ -126,16 +125,16 @@ class Distortion:
         else:
             x, y = _radtan_undistort(self._radtan_coeffs(), xd, yd)
         rays = np.stack([x, y, np.ones_like(x)], axis=1)
-        unit: Array = rays / np.linalg.norm(rays, axis=1, keepdims=True)
+        unit: F64 = rays / np.linalg.norm(rays, axis=1, keepdims=True)
         return unit
 
-    def _radtan_coeffs(self) -> Array:
+    def _radtan_coeffs(self) -> F64:
         full = np.zeros(8, dtype=np.float64)
         full[: self.coeffs.size] = self.coeffs
         return full
 
 
-def _radial(c: Array, r2: Array) -> tuple[Array, Array]:
+def _radial(c: F64, r2: F64) -> tuple[F64, F64]:
     """Radial factor ``a(r^2)`` and its derivative ``da/d(r^2)``."""
     k1, k2, _, _, k3, k4, k5, k6 = c
     num = 1.0 + r2 * (k1 + r2 * (k2 + r2 * k3))
@@ -145,7 +144,7 @@ def _radial(c: Array, r2: Array) -> tuple[Array, Array]:
     return num / den, (dnum * den - num * dden) / (den * den)
 
 
-def _radtan_forward(c: Array, model: str, limit: float, x: Array, y: Array) -> tuple[Array, Array]:
+def _radtan_forward(c: F64, model: str, limit: float, x: F64, y: F64) -> tuple[F64, F64]:
     """Forward distortion without derivatives (the hot path); NaN beyond ``limit``."""
     k1, k2, p1, p2, k3, k4, k5, k6 = c
     r2 = x * x + y * y
@@ -162,7 +161,7 @@ def _radtan_forward(c: Array, model: str, limit: float, x: Array, y: Array) -> t
     return xd, yd
 
 
-def _invertible_limit(model: str, coeffs: Array) -> float:
+def _invertible_limit(model: str, coeffs: F64) -> float:
     """First radius (or angle) where the radial map stops increasing; inf if it never does."""
     if model == "none":
         return float("inf")
@@ -180,7 +179,7 @@ def _invertible_limit(model: str, coeffs: Array) -> float:
     return float(r[max(bad[0] - 1, 0)]) if bad.size else float("inf")
 
 
-def _radtan_distort(c: Array, x: Array, y: Array) -> tuple[Array, Array]:
+def _radtan_distort(c: F64, x: F64, y: F64) -> tuple[F64, F64]:
     p1, p2 = c[2], c[3]
     r2 = x * x + y * y
     a, _ = _radial(c, r2)
@@ -190,7 +189,7 @@ def _radtan_distort(c: Array, x: Array, y: Array) -> tuple[Array, Array]:
     return xd, yd
 
 
-def _radtan_undistort(c: Array, xd: Array, yd: Array) -> tuple[Array, Array]:
+def _radtan_undistort(c: F64, xd: F64, yd: F64) -> tuple[F64, F64]:
     """Newton's method on ``distort(x, y) = (xd, yd)`` with the analytic 2x2 Jacobian."""
     p1, p2 = c[2], c[3]
     x, y = xd.copy(), yd.copy()
@@ -223,7 +222,7 @@ def _radtan_undistort(c: Array, xd: Array, yd: Array) -> tuple[Array, Array]:
     return np.where(ok, x, np.nan), np.where(ok, y, np.nan)
 
 
-def _theta_d(c: Array, theta: Array) -> tuple[Array, Array]:
+def _theta_d(c: F64, theta: F64) -> tuple[F64, F64]:
     """``theta_d(theta)`` and its derivative for the equidistant model."""
     k1, k2, k3, k4 = c
     t2 = theta * theta
@@ -232,9 +231,7 @@ def _theta_d(c: Array, theta: Array) -> tuple[Array, Array]:
     return theta * poly, dpoly
 
 
-def _equidistant_distort(
-    c: Array, limit: float, x: Array, y: Array, z: Array
-) -> tuple[Array, Array]:
+def _equidistant_distort(c: F64, limit: float, x: F64, y: F64, z: F64) -> tuple[F64, F64]:
     r = np.hypot(x, y)
     theta = np.arctan2(r, z)
     td, _ = _theta_d(c, theta)
@@ -244,7 +241,7 @@ def _equidistant_distort(
     return x * scale, y * scale
 
 
-def _equidistant_undistort(c: Array, xd: Array, yd: Array) -> Array:
+def _equidistant_undistort(c: F64, xd: F64, yd: F64) -> F64:
     td = np.hypot(xd, yd)
     theta = td.copy()
     slope = np.ones_like(theta)

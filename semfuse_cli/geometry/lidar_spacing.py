@@ -16,7 +16,8 @@ from dataclasses import dataclass
 
 import numpy as np
 import open3d as o3d
-from numpy.typing import NDArray
+
+from semfuse_cli._arrays import Floats
 
 # Returns nearer than this are left out: their elevation from the origin is bent by the
 # lasers' own offsets from it (an HDL-64's are ~0.2 m).
@@ -37,7 +38,7 @@ class AngularSpacing:
         return f"{np.degrees(self.horizontal_rad):.3f} x {np.degrees(self.vertical_rad):.3f} deg"
 
 
-def angular_spacing(xyz: NDArray[np.floating]) -> AngularSpacing | None:
+def angular_spacing(xyz: Floats) -> AngularSpacing | None:
     """The spacing of a scan's returns ``(N, 3)`` (valid ones, sensor frame), or None when
     too few returns lie beyond 4 m to tell."""
     p = np.asarray(xyz, dtype=np.float64)

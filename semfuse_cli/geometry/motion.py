@@ -16,15 +16,16 @@ from __future__ import annotations
 from collections.abc import Callable
 
 import numpy as np
-from numpy.typing import ArrayLike, NDArray
+from numpy.typing import ArrayLike
 
+from semfuse_cli._arrays import F64, I64, Index
 from semfuse_cli.frames import LidarScan
 from semfuse_cli.geometry.se3 import invert_transform, transform_points
 from semfuse_cli.geometry.tf_tree import TfTree
 from semfuse_cli.geometry.trajectory import Trajectory
 
 
-def unique_stamps(stamps_ns: NDArray[np.int64]) -> tuple[NDArray[np.int64], NDArray[np.intp]]:
+def unique_stamps(stamps_ns: I64) -> tuple[I64, Index]:
     """Distinct stamps ``(U,)`` and each input's index into them ``(N,)`` (like ``np.unique``).
 
     A stable argsort is fast on the nearly sorted per-column times of a spinning LiDAR.
@@ -42,9 +43,7 @@ def unique_stamps(stamps_ns: NDArray[np.int64]) -> tuple[NDArray[np.int64], NDAr
     return ts[first], inverse
 
 
-def apply_per_point(
-    transforms: NDArray[np.float64], index: NDArray[np.intp], points: ArrayLike
-) -> NDArray[np.float64]:
+def apply_per_point(transforms: F64, index: Index, points: ArrayLike) -> F64:
     """Points ``(N, 3)`` moved by ``transforms[index[i]]`` (``(U, 4, 4)``), returned as float64.
 
     The per-point product runs in float32 (4x faster than float64 here): the transforms
@@ -92,24 +91,22 @@ class MotionChain:
         self._lidar_static = tf.is_static(self.base_frame, lidar_frame)
         self._camera_static = tf.is_static(camera_frame, self.base_frame)
 
-    def t_base_lidar(self, stamp_ns: int) -> NDArray[np.float64]:
+    def t_base_lidar(self, stamp_ns: int) -> F64:
         """``T_base_lidar (4, 4)`` (mount; at ``stamp_ns`` if the edge is dynamic)."""
         stamp = None if self._lidar_static else stamp_ns
         return self.tf.lookup(self.base_frame, self.lidar_frame, stamp)
 
-    def t_cam_base(self, stamp_ns: int) -> NDArray[np.float64]:
+    def t_cam_base(self, stamp_ns: int) -> F64:
         """``T_cam_base (4, 4)`` (mount; at ``stamp_ns`` if the edge is dynamic)."""
         stamp = None if self._camera_static else stamp_ns
         return self.tf.lookup(self.camera_frame, self.base_frame, stamp)
 
-    def transform(self, lidar_ns: int, camera_ns: int) -> NDArray[np.float64]:
+    def transform(self, lidar_ns: int, camera_ns: int) -> F64:
         """``T_cam_lidar (4, 4)`` for a scan at ``lidar_ns`` and an image at ``camera_ns``."""
-        one: NDArray[np.float64] = self.transforms(np.array([lidar_ns]), camera_ns, lidar_ns)[0]
+        one: F64 = self.transforms(np.array([lidar_ns]), camera_ns, lidar_ns)[0]
         return one
 
-    def transforms(
-        self, lidar_ns: ArrayLike, camera_ns: int, mount_ns: int | None = None
-    ) -> NDArray[np.float64]:
+    def transforms(self, lidar_ns: ArrayLike, camera_ns: int, mount_ns: int | None = None) -> F64:
         """``T_cam_lidar (M, 4, 4)``, one per LiDAR stamp ``(M,)`` against one camera stamp.
 
         ``mount_ns`` is the stamp for a dynamic LiDAR mount (default: the first stamp).
@@ -130,8 +127,8 @@ class MotionChain:
         camera_ns: int,
         *,
         deskew: bool = True,
-        index: NDArray[np.intp] | None = None,
-    ) -> NDArray[np.float64]:
+        index: Index | None = None,
+    ) -> F64:
         """Scan points in the camera frame at ``camera_ns``, ``(N, 3) float64``.
 
         Args:
@@ -151,8 +148,8 @@ class MotionChain:
         scan: LidarScan,
         *,
         deskew: bool = True,
-        index: NDArray[np.intp] | None = None,
-    ) -> NDArray[np.float64]:
+        index: Index | None = None,
+    ) -> F64:
         """Scan points in the trajectory's world frame, ``(N, 3) float64``: each point moved
         with ``T_world_base`` at its own time (or the scan stamp without ``deskew``).
 
@@ -166,10 +163,10 @@ class MotionChain:
     def _moved(
         self,
         scan: LidarScan,
-        transforms: Callable[[NDArray[np.int64]], NDArray[np.float64]],
+        transforms: Callable[[I64], F64],
         deskew: bool,
-        index: NDArray[np.intp] | None,
-    ) -> NDArray[np.float64]:
+        index: Index | None,
+    ) -> F64:
         """``xyz`` (or ``xyz[index]``) moved by ``transforms(stamps)`` ``(M, 4, 4)``, one
         per distinct point time (just the scan stamp without ``deskew`` or point times)."""
         xyz = scan.xyz if index is None else scan.xyz[index]

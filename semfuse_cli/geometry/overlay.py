@@ -9,10 +9,12 @@ from __future__ import annotations
 
 import cv2
 import numpy as np
-from numpy.typing import ArrayLike, NDArray
+from numpy.typing import ArrayLike
+
+from semfuse_cli._arrays import U8, Array
 
 
-def depth_colours(depth: ArrayLike, max_depth_m: float) -> NDArray[np.uint8]:
+def depth_colours(depth: ArrayLike, max_depth_m: float) -> U8:
     """``(N, 3) uint8`` RGB colours: red near, through yellow and green, to blue at the limit."""
     z = np.clip(np.asarray(depth, dtype=np.float64) / max_depth_m, 0.0, 1.0)
     levels = np.round(255.0 * (1.0 - z)).astype(np.uint8).reshape(-1, 1)
@@ -21,13 +23,13 @@ def depth_colours(depth: ArrayLike, max_depth_m: float) -> NDArray[np.uint8]:
 
 
 def draw_points(
-    pixels: NDArray[np.generic],
+    pixels: Array,
     uv: ArrayLike,
     depth: ArrayLike,
     *,
     max_depth_m: float = 50.0,
     radius_px: int = 2,
-) -> NDArray[np.uint8]:
+) -> U8:
     """A copy of ``pixels`` with points drawn as discs coloured by depth.
 
     Args:

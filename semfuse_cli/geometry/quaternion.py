@@ -9,9 +9,11 @@ matrices) and broadcasts over the leading axes. The scalar part is last, as in
 from __future__ import annotations
 
 import numpy as np
-from numpy.typing import ArrayLike, NDArray
+from numpy.typing import ArrayLike
 
-Quat = NDArray[np.float64]
+from semfuse_cli._arrays import F64
+
+Quat = F64
 
 # Below this angle (rad) the series expansions replace sin(x)/x and friends.
 _SMALL_ANGLE = 1e-8
@@ -49,7 +51,7 @@ def quat_multiply(a: ArrayLike, b: ArrayLike) -> Quat:
     return out
 
 
-def quat_to_matrix(q: ArrayLike) -> NDArray[np.float64]:
+def quat_to_matrix(q: ArrayLike) -> F64:
     """Rotation matrices ``(..., 3, 3)`` of quaternions ``(..., 4)`` (normalized first)."""
     u = quat_normalize(q)
     x, y, z, w = u[..., 0], u[..., 1], u[..., 2], u[..., 3]
@@ -138,7 +140,7 @@ def quat_exp(rotvec: ArrayLike) -> Quat:
     return np.concatenate([v * scale, np.cos(half)], axis=-1)
 
 
-def quat_log(q: ArrayLike) -> NDArray[np.float64]:
+def quat_log(q: ArrayLike) -> F64:
     """Rotation vectors ``(..., 3)`` (angle in ``[0, pi]``) of quaternions ``(..., 4)``."""
     q = quat_normalize(q)
     # q and -q are the same rotation; the one with w >= 0 has the short angle.
@@ -167,9 +169,9 @@ def quat_slerp(q0: ArrayLike, q1: ArrayLike, s: ArrayLike) -> Quat:
     return quat_normalize(quat_multiply(q0, quat_exp(s * quat_log(delta))))
 
 
-def quat_rotate(q: ArrayLike, v: ArrayLike) -> NDArray[np.float64]:
+def quat_rotate(q: ArrayLike, v: ArrayLike) -> F64:
     """Rotate vectors ``(..., 3)`` by quaternions ``(..., 4)``."""
     rot = quat_to_matrix(q)
     v = np.asarray(v, dtype=np.float64)
-    out: NDArray[np.float64] = np.einsum("...ij,...j->...i", rot, v)
+    out: F64 = np.einsum("...ij,...j->...i", rot, v)
     return out

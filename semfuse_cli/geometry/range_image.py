@@ -27,17 +27,18 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
+from semfuse_cli._arrays import F32, F64, I64, U16, Bool, Floats
 from semfuse_cli.frames import LidarScan
 
 
-def point_ranges(xyz: NDArray[np.floating]) -> NDArray[np.floating]:
+def point_ranges(xyz: Floats) -> Floats:
     """``(...)`` Euclidean norms of ``(..., 3)`` points, in their dtype.
 
     Per coordinate plane: ``np.linalg.norm(xyz, axis=-1)`` reduces the short last axis
     about 7x slower.
     """
     x, y, z = xyz[..., 0], xyz[..., 1], xyz[..., 2]
-    out: NDArray[np.floating] = np.sqrt(x * x + y * y + z * z)
+    out: Floats = np.sqrt(x * x + y * y + z * z)
     return out
 
 
@@ -58,14 +59,14 @@ class RangeImage:
         wraps: True when the columns cover 360 degrees, so column ``w`` is column 0.
     """
 
-    range: NDArray[np.float32]
-    xyz: NDArray[np.float32]
-    intensity: NDArray[np.float32]
-    valid: NDArray[np.bool_]
-    point_index: NDArray[np.int64]
-    point_row: NDArray[np.float32]
-    point_col: NDArray[np.float32]
-    point_range: NDArray[np.float32]
+    range: F32
+    xyz: F32
+    intensity: F32
+    valid: Bool
+    point_index: I64
+    point_row: F32
+    point_col: F32
+    point_range: F32
     wraps: bool = True
 
     @property
@@ -108,8 +109,8 @@ class _ScanPoints:
     """``ok (N,) bool``: valid with a finite, positive range; ``rng (N,) float32``: range,
     0 where not ok."""
 
-    ok: NDArray[np.bool_]
-    rng: NDArray[np.float32]
+    ok: Bool
+    rng: F32
 
     @classmethod
     def of(cls, scan: LidarScan) -> _ScanPoints:
@@ -133,7 +134,7 @@ def _subsample_organized(scan: LidarScan, height: int, width: int) -> RangeImage
 def _assemble(
     scan: LidarScan,
     points: _ScanPoints,
-    point_index: NDArray[np.int64],
+    point_index: I64,
     point_row: NDArray[np.floating[Any]],
     point_col: NDArray[np.floating[Any]],
 ) -> RangeImage:
@@ -162,9 +163,7 @@ def _assemble(
     )
 
 
-def _beam_rows(
-    ring: NDArray[np.uint16], pitch: NDArray[np.float64], ok: NDArray[np.bool_], height: int
-) -> NDArray[np.float64]:
+def _beam_rows(ring: U16, pitch: F64, ok: Bool, height: int) -> F64:
     """Continuous image row ``v`` from beam indices, beams ordered top to bottom."""
     beams = int(ring[ok].max()) + 1
     counts = np.bincount(ring[ok], minlength=beams)

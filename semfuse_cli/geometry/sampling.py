@@ -19,8 +19,9 @@ from typing import Literal
 
 import cv2
 import numpy as np
-from numpy.typing import ArrayLike, NDArray
+from numpy.typing import ArrayLike
 
+from semfuse_cli._arrays import F32, F64, Array
 from semfuse_cli.geometry.errors import GeometryError
 
 SamplingMethod = Literal["exact", "fast"]
@@ -28,7 +29,7 @@ SamplingMethod = Literal["exact", "fast"]
 _REMAP_COLUMNS = 4096
 
 
-def _check(values: NDArray[np.generic], uv: NDArray[np.float64]) -> None:
+def _check(values: Array, uv: F64) -> None:
     if values.ndim not in (2, 3) or values.shape[0] == 0 or values.shape[1] == 0:
         raise GeometryError(
             f"a score map must be (H, W) or (H, W, C) with H, W > 0; got shape {values.shape}."
@@ -42,9 +43,7 @@ def _check(values: NDArray[np.generic], uv: NDArray[np.float64]) -> None:
         )
 
 
-def sample_bilinear(
-    values: NDArray[np.generic], uv: ArrayLike, method: SamplingMethod = "exact"
-) -> NDArray[np.float32]:
+def sample_bilinear(values: Array, uv: ArrayLike, method: SamplingMethod = "exact") -> F32:
     """Bilinearly interpolated values at pixel positions.
 
     Args:
@@ -66,7 +65,7 @@ def sample_bilinear(
     return out[:, 0] if squeeze else out
 
 
-def _sample_exact(grid: NDArray[np.float32], uv: NDArray[np.float64]) -> NDArray[np.float32]:
+def _sample_exact(grid: F32, uv: F64) -> F32:
     height, width, channels = grid.shape
     n = uv.shape[0]
     u = np.clip(uv[:, 0], 0.0, width - 1)
@@ -92,11 +91,11 @@ def _sample_exact(grid: NDArray[np.float32], uv: NDArray[np.float64]) -> NDArray
     weights[:, 1] = fx * gy
     weights[:, 2] = gx * fy
     weights[:, 3] = fx * fy
-    out: NDArray[np.float32] = np.einsum("nk,nkc->nc", weights, corners)
+    out: F32 = np.einsum("nk,nkc->nc", weights, corners)
     return out
 
 
-def _sample_fast(grid: NDArray[np.float32], uv: NDArray[np.float64]) -> NDArray[np.float32]:
+def _sample_fast(grid: F32, uv: F64) -> F32:
     height, width, channels = grid.shape
     n = uv.shape[0]
     rows = -(-n // _REMAP_COLUMNS)

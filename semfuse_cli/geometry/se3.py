@@ -7,11 +7,12 @@ composition reads right to left: ``T_a_c = T_a_b @ T_b_c``.
 from __future__ import annotations
 
 import numpy as np
-from numpy.typing import ArrayLike, NDArray
+from numpy.typing import ArrayLike
 
+from semfuse_cli._arrays import F64
 from semfuse_cli.geometry.quaternion import matrix_to_quat, quat_exp, quat_log, quat_to_matrix
 
-Mat = NDArray[np.float64]
+Mat = F64
 
 
 def make_transform(rotation: ArrayLike, translation: ArrayLike) -> Mat:
@@ -31,7 +32,7 @@ def transform_from_quat(translation: ArrayLike, quat_xyzw: ArrayLike) -> Mat:
     return make_transform(quat_to_matrix(quat_xyzw), translation)
 
 
-def transform_to_quat(transform: ArrayLike) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+def transform_to_quat(transform: ArrayLike) -> tuple[F64, F64]:
     """Split ``(..., 4, 4)`` into translations ``(..., 3)`` and quaternions ``(..., 4)`` (xyzw)."""
     t = np.asarray(transform, dtype=np.float64)
     return t[..., :3, 3].copy(), matrix_to_quat(t[..., :3, :3])
@@ -44,17 +45,17 @@ def invert_transform(transform: ArrayLike) -> Mat:
     return make_transform(rot_t, -np.einsum("...ij,...j->...i", rot_t, t[..., :3, 3]))
 
 
-def transform_points(transform: ArrayLike, points: ArrayLike) -> NDArray[np.float64]:
+def transform_points(transform: ArrayLike, points: ArrayLike) -> F64:
     """Apply one ``(4, 4)`` transform, or one per point ``(N, 4, 4)``, to points ``(N, 3)``."""
     t = np.asarray(transform, dtype=np.float64)
     p = np.asarray(points, dtype=np.float64)
     if t.ndim == 2:
         # einsum, not ``p @ R.T``: a tall-skinny BLAS product gains nothing from OpenBLAS
         # threads and, on a busy machine, their spin-waiting made it 10-30x slower.
-        single: NDArray[np.float64] = np.einsum("ij,nj->ni", t[:3, :3], p)
+        single: F64 = np.einsum("ij,nj->ni", t[:3, :3], p)
         single += t[:3, 3]
         return single
-    out: NDArray[np.float64] = np.einsum("nij,nj->ni", t[..., :3, :3], p) + t[..., :3, 3]
+    out: F64 = np.einsum("nij,nj->ni", t[..., :3, :3], p) + t[..., :3, 3]
     return out
 
 
@@ -89,7 +90,7 @@ def so3_exp(rotvec: ArrayLike) -> Mat:
     return quat_to_matrix(quat_exp(rotvec))
 
 
-def so3_log(rotation: ArrayLike) -> NDArray[np.float64]:
+def so3_log(rotation: ArrayLike) -> F64:
     """Rotation vectors ``(..., 3)`` of rotation matrices ``(..., 3, 3)``."""
     return quat_log(matrix_to_quat(rotation))
 

@@ -16,8 +16,9 @@ from collections.abc import Iterable
 from dataclasses import dataclass
 
 import numpy as np
-from numpy.typing import ArrayLike, NDArray
+from numpy.typing import ArrayLike
 
+from semfuse_cli._arrays import F64, I64
 from semfuse_cli.frames import PoseStamped, Transform
 from semfuse_cli.geometry.config import TfConfig, TrajectoryConfig
 from semfuse_cli.geometry.errors import FrameLookupError, GeometryError
@@ -29,7 +30,7 @@ from semfuse_cli.geometry.trajectory import Trajectory
 class _Edge:
     parent: str
     child: str
-    static: NDArray[np.float64] | None  # T_parent_child, or None for a dynamic edge
+    static: F64 | None  # T_parent_child, or None for a dynamic edge
     dynamic: Trajectory | None
     source: str  # "log", "config" or "trajectory", for error messages
     steps: _Steps | None = None  # a static edge with several values over time
@@ -39,12 +40,12 @@ class _Edge:
 class _Steps:
     """The values of a re-published static edge: ``matrices[i]`` from ``stamps[i]`` on."""
 
-    stamps: NDArray[np.int64]  # (K,) increasing
-    matrices: NDArray[np.float64]  # (K, 4, 4)
+    stamps: I64  # (K,) increasing
+    matrices: F64  # (K, 4, 4)
 
-    def at(self, stamps: NDArray[np.int64]) -> NDArray[np.float64]:
+    def at(self, stamps: I64) -> F64:
         index = np.clip(np.searchsorted(self.stamps, stamps, side="right") - 1, 0, None)
-        out: NDArray[np.float64] = self.matrices[index]
+        out: F64 = self.matrices[index]
         return out
 
 
@@ -63,7 +64,7 @@ class _Step:
     forward: bool  # True: multiply by T_parent_child (walking from child up to parent)
 
 
-_StaticEdges = dict[tuple[str, str], list[tuple[int, NDArray[np.float64]]]]
+_StaticEdges = dict[tuple[str, str], list[tuple[int, F64]]]
 _DynamicEdges = dict[tuple[str, str], list[PoseStamped]]
 
 
@@ -206,7 +207,7 @@ class TfTree:
         needed)."""
         return all(step.edge.static is not None for step in self._path(target, source))
 
-    def lookup(self, target: str, source: str, stamp_ns: int | None = None) -> NDArray[np.float64]:
+    def lookup(self, target: str, source: str, stamp_ns: int | None = None) -> F64:
         """``T_target_source (4, 4)``; ``stamp_ns`` is required when the path is dynamic."""
         if stamp_ns is None:
             path = self._path(target, source)
@@ -222,12 +223,12 @@ class TfTree:
                     f"the TF path {source} -> {target} contains the dynamic edge "
                     f"{e.parent} -> {e.child}; pass stamp_ns to look it up at a time."
                 )
-            static: NDArray[np.float64] = self._compose(path, np.zeros(1, dtype=np.int64))[0]
+            static: F64 = self._compose(path, np.zeros(1, dtype=np.int64))[0]
             return static
-        at: NDArray[np.float64] = self.lookup_many(target, source, np.array([stamp_ns]))[0]
+        at: F64 = self.lookup_many(target, source, np.array([stamp_ns]))[0]
         return at
 
-    def lookup_many(self, target: str, source: str, stamps_ns: ArrayLike) -> NDArray[np.float64]:
+    def lookup_many(self, target: str, source: str, stamps_ns: ArrayLike) -> F64:
         """``T_target_source (M, 4, 4)`` at ``(M,)`` integer stamps (dynamic edges interpolated).
 
         Raises:
@@ -238,13 +239,13 @@ class TfTree:
         return self._compose(self._path(target, source), stamps)
 
     # ------------------------------------------------------------------------- helpers
-    def _compose(self, path: tuple[_Step, ...], stamps: NDArray[np.int64]) -> NDArray[np.float64]:
+    def _compose(self, path: tuple[_Step, ...], stamps: I64) -> F64:
         out = np.broadcast_to(np.eye(4), (stamps.size, 4, 4)).copy()
         # The path runs from source to target; each step left-multiplies.
         for step in path:
             edge = step.edge
             if edge.static is not None:
-                mat: NDArray[np.float64] = np.broadcast_to(edge.static, (stamps.size, 4, 4))
+                mat: F64 = np.broadcast_to(edge.static, (stamps.size, 4, 4))
             elif edge.steps is not None:
                 mat = edge.steps.at(stamps)
             else:
@@ -299,12 +300,12 @@ class TfTree:
         return path
 
 
-def _static_steps(values: list[tuple[int, NDArray[np.float64]]]) -> _Steps:
+def _static_steps(values: list[tuple[int, F64]]) -> _Steps:
     """The distinct values of one static edge in stamp order (a value equal to the one
     before it is a re-publication, not a change; at one stamp the last published wins)."""
     ordered = sorted(enumerate(values), key=lambda item: (item[1][0], item[0]))
     stamps: list[int] = []
-    matrices: list[NDArray[np.float64]] = []
+    matrices: list[F64] = []
     for _, (stamp, matrix) in ordered:
         if stamps and stamp == stamps[-1]:
             matrices[-1] = matrix

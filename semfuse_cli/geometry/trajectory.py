@@ -14,8 +14,9 @@ from collections.abc import Iterable
 from dataclasses import dataclass
 
 import numpy as np
-from numpy.typing import ArrayLike, NDArray
+from numpy.typing import ArrayLike
 
+from semfuse_cli._arrays import F64, I64, Bool, Index
 from semfuse_cli.frames import PoseStamped
 from semfuse_cli.geometry.config import TrajectoryConfig
 from semfuse_cli.geometry.errors import ExtrapolationError, TrajectoryError, TrajectoryGapError
@@ -115,7 +116,7 @@ class Trajectory:
         self._gap_bounds = (self._stamps[gaps], self._stamps[gaps + 1])
         self._rotation_terms = self._segment_rotations()
 
-    def _checked_stamps(self, stamps_ns: ArrayLike) -> NDArray[np.int64]:
+    def _checked_stamps(self, stamps_ns: ArrayLike) -> I64:
         stamps = np.asarray(stamps_ns)
         if stamps.ndim != 1 or stamps.size == 0:
             raise TrajectoryError(
@@ -132,7 +133,7 @@ class Trajectory:
             )
         return out
 
-    def _segment_rotations(self) -> tuple[NDArray[np.float64], ...]:
+    def _segment_rotations(self) -> tuple[F64, ...]:
         """Per segment, the parts of the rotation interpolation that do not depend on the
         query time, computed once for all segments by the same expressions a query would
         evaluate (bit for bit the same results, ~half the work of a query): the rotation
@@ -222,7 +223,7 @@ class Trajectory:
     def _name(self) -> str:
         return f"{self.frame_id or '?'}->{self.child_frame_id or '?'}"
 
-    def _velocity(self, value: ArrayLike | None, name: str) -> NDArray[np.float64] | None:
+    def _velocity(self, value: ArrayLike | None, name: str) -> F64 | None:
         if value is None:
             return None
         out = np.asarray(value, dtype=np.float64)
@@ -245,7 +246,7 @@ class Trajectory:
 
     # ----------------------------------------------------------------------- properties
     @property
-    def stamps_ns(self) -> NDArray[np.int64]:
+    def stamps_ns(self) -> I64:
         """``(K,) int64`` knot stamps (a read-only view)."""
         view = self._stamps.view()
         view.flags.writeable = False
@@ -273,7 +274,7 @@ class Trajectory:
         return tuple(TimeGap(int(self._stamps[i]), int(self._stamps[i + 1])) for i in idx)
 
     # ----------------------------------------------------------------------- evaluation
-    def covers(self, stamps_ns: ArrayLike) -> NDArray[np.bool_]:
+    def covers(self, stamps_ns: ArrayLike) -> Bool:
         """``(M,) bool``: True where :meth:`poses_at` would succeed for that stamp."""
         t = _as_stamps(stamps_ns)
         lo = self.start_ns - self.config.max_extrapolation_ns
@@ -288,12 +289,12 @@ class Trajectory:
         a, b = self._gap_bounds
         return not bool(np.any((a < end_ns) & (b > start_ns)))
 
-    def pose_at(self, stamp_ns: int) -> NDArray[np.float64]:
+    def pose_at(self, stamp_ns: int) -> F64:
         """``T_world_base (4, 4)`` at one stamp (see :meth:`poses_at`)."""
-        pose: NDArray[np.float64] = self.poses_at(np.array([stamp_ns], dtype=np.int64))[0]
+        pose: F64 = self.poses_at(np.array([stamp_ns], dtype=np.int64))[0]
         return pose
 
-    def poses_at(self, stamps_ns: ArrayLike) -> NDArray[np.float64]:
+    def poses_at(self, stamps_ns: ArrayLike) -> F64:
         """``T_world_base (M, 4, 4)`` at every stamp of ``(M,)`` integer ns.
 
         Raises:
@@ -303,7 +304,7 @@ class Trajectory:
         trans, quats = self.interpolate(stamps_ns)
         return make_transform(quat_to_matrix(quats), trans)
 
-    def relative(self, target_ns: int, source_ns: ArrayLike) -> NDArray[np.float64]:
+    def relative(self, target_ns: int, source_ns: ArrayLike) -> F64:
         """``T_base(target)_base(source)`` ``(M, 4, 4)``: base motion from each source stamp.
 
         This is the middle factor of the paper's Eq. 1, ``base(t_c)_T_base(t_l)``.
@@ -312,7 +313,7 @@ class Trajectory:
         poses = self.poses_at(np.concatenate([[target_ns], source]))
         return invert_transform(poses[0])[None] @ poses[1:]
 
-    def interpolate(self, stamps_ns: ArrayLike) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+    def interpolate(self, stamps_ns: ArrayLike) -> tuple[F64, F64]:
         """Translations ``(M, 3)`` and unit quaternions ``(M, 4)`` (xyzw) at the stamps."""
         t = _as_stamps(stamps_ns)
         self._check_range(t)
@@ -345,7 +346,7 @@ class Trajectory:
         return trans, quats
 
     # -------------------------------------------------------------------------- helpers
-    def _in_gap(self, t: NDArray[np.int64]) -> NDArray[np.bool_]:
+    def _in_gap(self, t: I64) -> Bool:
         if self._stamps.size < 2 or self._gap_bounds[0].size == 0:
             return np.zeros(t.shape, dtype=bool)
         seg = np.searchsorted(self._stamps, t, side="right") - 1
@@ -354,7 +355,7 @@ class Trajectory:
         strictly = inside & (t > self._stamps[seg_c])
         return strictly & self._gap_segment[seg_c]
 
-    def _check_range(self, t: NDArray[np.int64]) -> None:
+    def _check_range(self, t: I64) -> None:
         limit = self.config.max_extrapolation_ns
         before = t < self.start_ns - limit
         after = t > self.end_ns + limit
@@ -382,9 +383,7 @@ class Trajectory:
                 "there; raise geometry.trajectory.max_gap_ns to interpolate across it."
             )
 
-    def _extrapolate(
-        self, t: NDArray[np.int64], end: NDArray[np.intp]
-    ) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+    def _extrapolate(self, t: I64, end: Index) -> tuple[F64, F64]:
         """Constant-velocity motion from knot ``end``: twist if known, else its segment."""
         dt = (t - self._stamps[end]).astype(np.float64) / _NS_PER_S
         k = self._stamps.size
@@ -402,9 +401,7 @@ class Trajectory:
         quats = quat_multiply(self._quats[end], quat_exp(dt[:, None] * ang))
         return trans, quat_normalize(quats)
 
-    def _hermite_eval(
-        self, seg: NDArray[np.intp], s: NDArray[np.float64], span_s: NDArray[np.float64]
-    ) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+    def _hermite_eval(self, seg: Index, s: F64, span_s: F64) -> tuple[F64, F64]:
         assert self._lin_vel is not None and self._ang_vel is not None
         s2, s3 = s * s, s * s * s
         h00 = 2 * s3 - 3 * s2 + 1
@@ -426,7 +423,7 @@ class Trajectory:
         return trans, quat_normalize(quat_multiply(q0, quat_exp(r)))
 
 
-def _as_stamps(stamps_ns: ArrayLike) -> NDArray[np.int64]:
+def _as_stamps(stamps_ns: ArrayLike) -> I64:
     t = np.atleast_1d(np.asarray(stamps_ns))
     if t.ndim != 1:
         raise TrajectoryError(f"stamps must be a 1-D array of int ns, got shape {t.shape}.")

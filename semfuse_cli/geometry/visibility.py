@@ -13,12 +13,11 @@ from dataclasses import dataclass
 
 import cv2
 import numpy as np
-from numpy.typing import ArrayLike, NDArray
+from numpy.typing import ArrayLike
 
+from semfuse_cli._arrays import F32, F64, Bool, Index
 from semfuse_cli.geometry.camera import CameraModel
 from semfuse_cli.geometry.config import ProjectionConfig
-
-Mask = NDArray[np.bool_]
 
 
 @dataclass(frozen=True, slots=True, eq=False)
@@ -33,14 +32,14 @@ class Projection:
         visible: ``(N,) bool`` in the image and not occluded (occlusion test optional).
     """
 
-    uv: NDArray[np.float64]
-    depth: NDArray[np.float64]
-    in_front: Mask
-    in_image: Mask
-    visible: Mask
+    uv: F64
+    depth: F64
+    in_front: Bool
+    in_image: Bool
+    visible: Bool
 
     @property
-    def indices(self) -> NDArray[np.intp]:
+    def indices(self) -> Index:
         """Indices of the visible points."""
         return np.flatnonzero(self.visible)
 
@@ -49,7 +48,7 @@ class Projection:
         return int(np.count_nonzero(self.visible))
 
 
-def inside_image(uv: ArrayLike, width: int, height: int) -> Mask:
+def inside_image(uv: ArrayLike, width: int, height: int) -> Bool:
     """``(N,) bool``: pixel positions inside ``[-0.5, W - 0.5) x [-0.5, H - 0.5)`` (NaN: False)."""
     p = np.asarray(uv, dtype=np.float64)
     u, v = p[:, 0], p[:, 1]
@@ -65,7 +64,7 @@ def depth_buffer_visible(
     radius_px: int = 2,
     tolerance_m: float = 0.3,
     tolerance_rel: float = 0.02,
-) -> Mask:
+) -> Bool:
     """``(N,) bool``: points not hidden behind nearer points (all points must be in the image).
 
     Args:
@@ -95,7 +94,7 @@ def angular_buffer_visible(
     radius_cells: int = 1,
     tolerance_m: float = 0.1,
     tolerance_rel: float = 0.05,
-) -> Mask:
+) -> Bool:
     """``(N,) bool``: points not hidden behind nearer points, on a depth buffer whose cells
     are angles, not pixels.
 
@@ -131,14 +130,14 @@ def angular_buffer_visible(
 
 
 def _unhidden(
-    row: NDArray[np.intp],
-    col: NDArray[np.intp],
+    row: Index,
+    col: Index,
     shape: tuple[int, int],
-    z: NDArray[np.float32],
+    z: F32,
     *,
     radius: int,
     tolerance: tuple[float, float],
-) -> Mask:
+) -> Bool:
     """The depth buffer test of both buffers: the nearest depth per cell, min-filtered
     over ``(2 radius + 1)^2`` cells; visible within ``tolerance`` (metres, relative)."""
     height, width = shape

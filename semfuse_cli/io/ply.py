@@ -27,6 +27,7 @@ from typing import BinaryIO, Literal
 import numpy as np
 from numpy.typing import NDArray
 
+from semfuse_cli._arrays import Array
 from semfuse_cli.io.atomic import atomic_write
 from semfuse_cli.io.errors import FileInputError, PlyFormatError
 
@@ -240,7 +241,7 @@ def read_ply_header(path: str | Path) -> PlyHeader:
             raise PlyFormatError(f"cannot read PLY file {p}: {err}.") from err
 
 
-def read_ply(path: str | Path, element: str = "vertex") -> dict[str, NDArray[np.generic]]:
+def read_ply(path: str | Path, element: str = "vertex") -> dict[str, Array]:
     """Read one element's scalar properties from an ascii or binary PLY file.
 
     Args:
@@ -392,7 +393,7 @@ def _check_readable(target: PlyElement, path: Path) -> None:
 
 def _read_binary(
     fh: BinaryIO, path: Path, header: PlyHeader, target: PlyElement
-) -> dict[str, NDArray[np.generic]]:
+) -> dict[str, Array]:
     order: Literal["<", ">"] = "<" if header.format == "binary_little_endian" else ">"
     offset = header.data_offset
     for el in header.elements:
@@ -423,7 +424,7 @@ def _read_binary(
 
 def _read_ascii(
     fh: BinaryIO, path: Path, header: PlyHeader, target: PlyElement
-) -> dict[str, NDArray[np.generic]]:
+) -> dict[str, Array]:
     # ascii elements are one record per line, so earlier elements are skipped by line count;
     # blank lines hold no record. Lines after the element are never read.
     start = 0

@@ -14,6 +14,7 @@ import cv2
 import numpy as np
 from numpy.typing import NDArray
 
+from semfuse_cli._arrays import F64, Array
 from semfuse_cli.frames import CameraInfo, PoseStamped, Transform
 from semfuse_cli.geometry.quaternion import matrix_to_quat
 from semfuse_cli.logs._typestores import ros2_store
@@ -60,7 +61,7 @@ def header(stamp_ns: int, frame_id: str) -> Any:
     return _types()["std_msgs/msg/Header"](stamp=stamp(stamp_ns), frame_id=frame_id)
 
 
-def _point_arrays(fields: Mapping[str, NDArray[np.generic]], count: int) -> list[NDArray[Any]]:
+def _point_arrays(fields: Mapping[str, Array], count: int) -> list[NDArray[Any]]:
     """The fields as flat arrays, each checked to hold ``count`` values of a PointField type."""
     names = list(fields)
     arrays = [np.asarray(fields[n]).reshape(-1) for n in names]
@@ -82,7 +83,7 @@ def _point_arrays(fields: Mapping[str, NDArray[np.generic]], count: int) -> list
 def pointcloud2(
     stamp_ns: int,
     frame_id: str,
-    fields: Mapping[str, NDArray[np.generic]],
+    fields: Mapping[str, Array],
     height: int,
     width: int,
     *,
@@ -135,7 +136,7 @@ def pointcloud2(
 def image(
     stamp_ns: int,
     frame_id: str,
-    pixels: NDArray[np.generic],
+    pixels: Array,
     encoding: str,
     *,
     row_padding: int = 0,
@@ -167,7 +168,7 @@ def image(
 def compressed_image(
     stamp_ns: int,
     frame_id: str,
-    pixels: NDArray[np.generic],
+    pixels: Array,
     fmt: str = "jpeg",
     quality: int = 90,
 ) -> Any:
@@ -210,7 +211,7 @@ def camera_info(info: CameraInfo) -> Any:
     )
 
 
-def _pose(transform: NDArray[np.float64]) -> Any:
+def _pose(transform: F64) -> Any:
     types = _types()
     t = np.asarray(transform, np.float64)
     qx, qy, qz, qw = (float(v) for v in matrix_to_quat(t[:3, :3]))
@@ -220,7 +221,7 @@ def _pose(transform: NDArray[np.float64]) -> Any:
     )
 
 
-def _vector3(v: NDArray[np.float64] | None) -> Any:
+def _vector3(v: F64 | None) -> Any:
     x, y, z = (0.0, 0.0, 0.0) if v is None else (float(c) for c in v)
     return _types()["geometry_msgs/msg/Vector3"](x=x, y=y, z=z)
 

@@ -11,7 +11,8 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-from numpy.typing import NDArray
+
+from semfuse_cli._arrays import F32, F64, I32, I64, U64, Bool, Floats
 
 _BITS_XY = 24
 _BITS_Z = 16
@@ -25,7 +26,7 @@ INDEX_MAX = _OFFSET - 1
 class ExtentError(ValueError):
     """Some points lie outside the representable voxel index range."""
 
-    def __init__(self, outside: NDArray[np.bool_]) -> None:
+    def __init__(self, outside: Bool) -> None:
         super().__init__(f"{int(outside.sum())} points outside the voxel index range")
         self.outside = outside
 
@@ -42,14 +43,14 @@ class VoxelRuns:
             the scan has no points).
     """
 
-    keys: NDArray[np.uint64]
-    run: NDArray[np.int64]
-    counts: NDArray[np.int64]
-    low: NDArray[np.int64]
-    high: NDArray[np.int64]
+    keys: U64
+    run: I64
+    counts: I64
+    low: I64
+    high: I64
 
 
-def pack_coords(coords: NDArray[np.float32], voxel_size: float) -> NDArray[np.uint64]:
+def pack_coords(coords: F32, voxel_size: float) -> U64:
     """Packed voxel keys ``(N,) uint64`` of class-major coordinates ``(3, N)``.
 
     Working on the ``(3, N)`` layout keeps every pass contiguous (three times faster than on
@@ -61,7 +62,7 @@ def pack_coords(coords: NDArray[np.float32], voxel_size: float) -> NDArray[np.ui
     return _pack_columns(_floor_indices(coords, voxel_size)[0].astype(np.int64))
 
 
-def voxel_runs(coords: NDArray[np.float32], voxel_size: float) -> VoxelRuns:
+def voxel_runs(coords: F32, voxel_size: float) -> VoxelRuns:
     """Group the points of class-major coordinates ``(3, N)`` by voxel, in key order.
 
     A scan spans few voxels per axis, so its voxel indices relative to the scan's corner fit
@@ -119,13 +120,11 @@ def voxel_runs(coords: NDArray[np.float32], voxel_size: float) -> VoxelRuns:
     return VoxelRuns(keys, run, counts, *bounds)
 
 
-def _floor_indices(
-    coords: NDArray[np.float32], voxel_size: float
-) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.float64]]:
+def _floor_indices(coords: F32, voxel_size: float) -> tuple[F64, F64, F64]:
     """Voxel indices ``(3, N)`` of class-major coordinates as (integral) float64, checked
     against the key, and their smallest and largest value per axis ``(3,)`` (zeros when
     ``N = 0``)."""
-    q: NDArray[np.float64] = np.empty(coords.shape, dtype=np.float64)
+    q: F64 = np.empty(coords.shape, dtype=np.float64)
     np.divide(coords, float(voxel_size), out=q)
     np.floor(q, out=q)
     if not q.size:
@@ -133,27 +132,25 @@ def _floor_indices(
         return q, zero, zero
     low, high = q.min(axis=1), q.max(axis=1)
     if (low < INDEX_MIN).any() or (high > INDEX_MAX).any():
-        outside: NDArray[np.bool_] = np.any(
-            (q < INDEX_MIN[:, None]) | (q > INDEX_MAX[:, None]), axis=0
-        )
+        outside: Bool = np.any((q < INDEX_MIN[:, None]) | (q > INDEX_MAX[:, None]), axis=0)
         raise ExtentError(outside)
     return q, low, high
 
 
-def _pack_columns(idx: NDArray[np.int64]) -> NDArray[np.uint64]:
+def _pack_columns(idx: I64) -> U64:
     """Packed keys ``(N,) uint64`` of in-range voxel indices ``(3, N) int64``."""
     u = (idx + _OFFSET[:, None]).view(np.uint64)
-    keys: NDArray[np.uint64] = u[0] << _SHIFT[0]
+    keys: U64 = u[0] << _SHIFT[0]
     keys |= u[1] << _SHIFT[1]
     keys |= u[2]
     return keys
 
 
 def voxel_indices_within(
-    points: NDArray[np.floating],
+    points: Floats,
     voxel_size: float,
-    origin: NDArray[np.float64] | None = None,
-) -> tuple[NDArray[np.int64], NDArray[np.bool_]]:
+    origin: F64 | None = None,
+) -> tuple[I64, Bool]:
     """Voxel indices ``floor((points - origin) / voxel_size)`` ``(N, 3) int64`` and whether
     each fits the key ``(N,) bool``.
 
@@ -173,23 +170,23 @@ def voxel_indices_within(
     return q.astype(np.int64), ok
 
 
-def pack(idx: NDArray[np.int64]) -> NDArray[np.uint64]:
+def pack(idx: I64) -> U64:
     """Pack ``(N, 3) int64`` voxel indices (all in range) into ``(N,) uint64`` keys.
 
     The key order is lexicographic in (x, y, z), so sorted keys give a deterministic
     voxel order.
     """
     u = (np.asarray(idx, dtype=np.int64) + _OFFSET).astype(np.uint64)
-    keys: NDArray[np.uint64] = (u[:, 0] << _SHIFT[0]) | (u[:, 1] << _SHIFT[1]) | u[:, 2]
+    keys: U64 = (u[:, 0] << _SHIFT[0]) | (u[:, 1] << _SHIFT[1]) | u[:, 2]
     return keys
 
 
-def pack_columns(idx: NDArray[np.int64]) -> NDArray[np.uint64]:
+def pack_columns(idx: I64) -> U64:
     """Pack ``(3, N) int64`` voxel indices (all in range) into ``(N,) uint64`` keys."""
     return _pack_columns(np.asarray(idx, dtype=np.int64))
 
 
-def unpack_columns(keys: NDArray[np.uint64]) -> NDArray[np.int64]:
+def unpack_columns(keys: U64) -> I64:
     """Inverse of :func:`pack_columns`: ``(N,) uint64`` keys to ``(3, N) int64`` indices."""
     k = np.asarray(keys, dtype=np.uint64)
     out = np.empty((3, k.shape[0]), dtype=np.uint64)
@@ -202,11 +199,11 @@ def unpack_columns(keys: NDArray[np.uint64]) -> NDArray[np.int64]:
     return idx
 
 
-def unpack(keys: NDArray[np.uint64]) -> NDArray[np.int32]:
+def unpack(keys: U64) -> I32:
     """Inverse of :func:`pack`: ``(N,) uint64`` keys to ``(N, 3) int32`` voxel indices."""
     k = np.asarray(keys, dtype=np.uint64)
     x = (k >> _SHIFT[0]).astype(np.int64)
     y = ((k >> _SHIFT[1]) & np.uint64((1 << _BITS_XY) - 1)).astype(np.int64)
     z = (k & np.uint64((1 << _BITS_Z) - 1)).astype(np.int64)
-    cells: NDArray[np.int32] = (np.stack([x, y, z], axis=1) - _OFFSET).astype(np.int32)
+    cells: I32 = (np.stack([x, y, z], axis=1) - _OFFSET).astype(np.int32)
     return cells

@@ -13,7 +13,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from semfuse_cli._arrays import F32
+from semfuse_cli._arrays import F32, I64, U32, U64, Bool
 from semfuse_cli.mapping import _keys
 from semfuse_cli.mapping._window import WindowEvidence
 from semfuse_cli.mapping.config import Horizon, MapConfig
@@ -44,10 +44,10 @@ def require_horizon(config: MapConfig, horizon: Horizon) -> None:
 
 def has_evidence(
     horizon: Horizon,
-    num_folded: NDArray[np.uint32] | None,
+    num_folded: U32 | None,
     window: WindowEvidence | None,
     ids: NDArray[Any],
-) -> NDArray[np.bool_]:
+) -> Bool:
     """Whether each voxel holds evidence for ``horizon``: folded scans (long horizon) or
     window observations (non-dynamic ones for the long horizon).
 
@@ -94,10 +94,10 @@ def snapshot_part(
     horizon: Horizon,
     voxel_size: float,
     *,
-    keys: NDArray[np.uint64],
+    keys: U64,
     cols: dict[str, NDArray[Any]],
     log_probs: F32,
-    stamps: NDArray[np.int64],
+    stamps: I64,
 ) -> VoxelSnapshot:
     """A snapshot of one chunk of key-sorted voxels with their estimates."""
     idx = _keys.unpack(keys)

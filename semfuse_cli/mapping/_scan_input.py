@@ -7,9 +7,8 @@ it was.
 from __future__ import annotations
 
 import numpy as np
-from numpy.typing import NDArray
 
-from semfuse_cli._arrays import F32
+from semfuse_cli._arrays import F32, F64
 from semfuse_cli.mapping import _keys, _planes
 from semfuse_cli.mapping.config import MapConfig
 from semfuse_cli.mapping.errors import MapConfigError, MapInputError
@@ -97,7 +96,7 @@ def merge_points(scores: F32, voxels: _keys.VoxelRuns, num_classes: int, config:
     return _planes.log_normalize_planes(merged)
 
 
-def coordinate_sums(coords: F32, voxels: _keys.VoxelRuns) -> NDArray[np.float64]:
+def coordinate_sums(coords: F32, voxels: _keys.VoxelRuns) -> F64:
     """``(3, U) float64`` sums of the coordinates ``(3, N)`` of each voxel's points."""
     count = voxels.counts.shape[0]
     xyz_sum = np.empty((3, count), dtype=np.float64)

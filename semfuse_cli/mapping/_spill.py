@@ -19,9 +19,8 @@ from __future__ import annotations
 from pathlib import Path
 
 import numpy as np
-from numpy.typing import NDArray
 
-from semfuse_cli._arrays import I64, U64, Columns
+from semfuse_cli._arrays import F32, I64, U64, Bool, Columns, Index, Ints
 from semfuse_cli.mapping import _readout, _tiles
 from semfuse_cli.mapping._store import VoxelStore, compact
 from semfuse_cli.mapping._voxel_hash import VoxelHashIndex
@@ -236,7 +235,7 @@ class WorkingSet:
         write_manifest(self.folder, manifest)
         return self.folder
 
-    def query(self, keys: U64) -> tuple[NDArray[np.intp], NDArray[np.float32]]:
+    def query(self, keys: U64) -> tuple[Index, F32]:
         """Long-horizon read-out of voxels ``keys`` found in tiles on disk (read, not kept):
         their positions in ``keys`` and their ``(R, C)`` log-probabilities."""
         point_tiles = _tiles.tile_codes(keys, self.tile_voxels)
@@ -311,7 +310,7 @@ def _index_of(code: np.uint64) -> I64:
 
 
 def _keep_rows(
-    keep: NDArray[np.bool_],
+    keep: Bool,
     store: VoxelStore,
     index: VoxelHashIndex,
     window: ScanWindow,
@@ -343,9 +342,7 @@ def _empty_folder(folder: Path) -> Path:
     return folder
 
 
-def _group_by_tile(
-    rows: NDArray[np.integer], row_tiles: U64, keys: U64
-) -> list[tuple[np.uint64, I64]]:
+def _group_by_tile(rows: Ints, row_tiles: U64, keys: U64) -> list[tuple[np.uint64, I64]]:
     """``rows`` grouped by tile (tiles ascending), each group sorted by key."""
     rows = rows.astype(np.int64)
     order = rows[np.lexsort((keys[rows], row_tiles[rows]))]

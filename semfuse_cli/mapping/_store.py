@@ -15,6 +15,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
+from semfuse_cli._arrays import I64, Ints
 from semfuse_cli.mapping.config import MapConfig
 
 _COMPACT_ROWS = 1 << 16
@@ -46,7 +47,7 @@ def columns(num_classes: int, config: MapConfig) -> tuple[Column, ...]:
     )
 
 
-def compact(arr: NDArray[Any], rows: NDArray[np.int64]) -> None:
+def compact(arr: NDArray[Any], rows: I64) -> None:
     """Move ``arr[rows]`` (``rows`` ascending) to ``arr[: len(rows)]`` in place.
 
     Chunk by chunk, so the temporary is one chunk, not a second map: each chunk is read
@@ -88,11 +89,11 @@ class VoxelStore:
     def __getitem__(self, name: str) -> NDArray[Any]:
         return self.arrays[name]
 
-    def take(self, name: str, rows: NDArray[np.integer]) -> NDArray[Any]:
+    def take(self, name: str, rows: Ints) -> NDArray[Any]:
         """A copy of column ``name`` at ``rows``: ``(R, *row_shape)``."""
         return np.take(self.arrays[name], rows, axis=0)
 
-    def put(self, name: str, rows: NDArray[np.integer], values: NDArray[Any]) -> None:
+    def put(self, name: str, rows: Ints, values: NDArray[Any]) -> None:
         """Write ``values`` ``(R, *row_shape)`` into column ``name`` at distinct ``rows``.
 
         numpy scatters rows of a 2-D array element by element; viewed as one opaque item
@@ -118,7 +119,7 @@ class VoxelStore:
         self.size = needed
         return first
 
-    def keep_rows(self, rows: NDArray[np.int64]) -> None:
+    def keep_rows(self, rows: I64) -> None:
         """Keep only ``rows`` (ascending), moved to the front in their order; the rows
         freed behind them are zeroed (``append`` hands out zeroed rows)."""
         for arr in self.arrays.values():

@@ -12,7 +12,8 @@ per voxel. Measured against Open3D's ``core.HashMap`` in ``scripts/bench/bench_m
 from __future__ import annotations
 
 import numpy as np
-from numpy.typing import NDArray
+
+from semfuse_cli._arrays import I32, I64, U64
 
 _GOLDEN = np.uint64(0x9E3779B97F4A7C15)
 _EMPTY = np.int32(-1)
@@ -27,7 +28,7 @@ class VoxelHashIndex:
 
     def __init__(self) -> None:
         self._bits = _MIN_BITS
-        self._table: NDArray[np.int32] = np.full(1 << self._bits, _EMPTY, dtype=np.int32)
+        self._table: I32 = np.full(1 << self._bits, _EMPTY, dtype=np.int32)
         self._size = 0
         self._removed = 0
 
@@ -41,12 +42,12 @@ class VoxelHashIndex:
         """Bytes held by the table."""
         return int(self._table.nbytes)
 
-    def _slots(self, keys: NDArray[np.uint64]) -> NDArray[np.int64]:
+    def _slots(self, keys: U64) -> I64:
         # Fibonacci hashing: the top bits of key * 2^64/phi spread neighbouring voxels apart.
-        h: NDArray[np.int64] = ((keys * _GOLDEN) >> np.uint64(64 - self._bits)).astype(np.int64)
+        h: I64 = ((keys * _GOLDEN) >> np.uint64(64 - self._bits)).astype(np.int64)
         return h
 
-    def find(self, keys: NDArray[np.uint64], row_keys: NDArray[np.uint64]) -> NDArray[np.int32]:
+    def find(self, keys: U64, row_keys: U64) -> I32:
         """Rows of ``keys`` (``(M,) uint64``), ``-1`` where absent.
 
         ``row_keys[r]`` must be the key stored in row ``r``.
@@ -74,7 +75,7 @@ class VoxelHashIndex:
             slot = (slot[probe_on] + 1) & mask
         return out
 
-    def insert(self, row_keys: NDArray[np.uint64], first_row: int) -> None:
+    def insert(self, row_keys: U64, first_row: int) -> None:
         """Index rows ``first_row:`` of ``row_keys``, whose keys are new and distinct.
 
         ``row_keys`` is the map's whole key column, the new rows appended at its end.
@@ -87,7 +88,7 @@ class VoxelHashIndex:
         self._place(np.asarray(row_keys[first_row:], dtype=np.uint64), rows)
         self._size = total
 
-    def rebuild(self, row_keys: NDArray[np.uint64]) -> None:
+    def rebuild(self, row_keys: U64) -> None:
         """Index ``row_keys[r]`` as row ``r`` for all rows, dropping the previous content."""
         total = int(row_keys.shape[0])
         bits = _MIN_BITS
@@ -101,7 +102,7 @@ class VoxelHashIndex:
         self._size = total
         self._removed = 0
 
-    def renumber(self, new_rows: NDArray[np.int32]) -> None:
+    def renumber(self, new_rows: I32) -> None:
         """Rows moved: row ``r`` is now ``new_rows[r]``, or removed where that is ``-1``
         (a compaction of the map's rows). Linear in the table, no re-hashing."""
         used = np.flatnonzero(self._table >= 0)
@@ -113,7 +114,7 @@ class VoxelHashIndex:
         self._removed += removed
         self._size -= removed
 
-    def _place(self, keys: NDArray[np.uint64], rows: NDArray[np.int32]) -> None:
+    def _place(self, keys: U64, rows: I32) -> None:
         mask = (1 << self._bits) - 1
         pending = np.arange(keys.shape[0], dtype=np.int64)
         slot = self._slots(keys)

@@ -17,7 +17,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from semfuse_cli._arrays import F32
+from semfuse_cli._arrays import F32, I32, I64, Bool, Floats
 
 
 @dataclass(frozen=True, slots=True, eq=False)
@@ -34,9 +34,9 @@ class ScanRecord:
     """
 
     scan_id: int
-    rows: NDArray[np.int32]
-    obs: NDArray[np.floating]
-    dynamic: NDArray[np.bool_]
+    rows: I32
+    obs: Floats
+    dynamic: Bool
 
     @property
     def nbytes(self) -> int:
@@ -59,9 +59,9 @@ class WindowEvidence:
     rows: NDArray[Any]
     total: F32
     static: F32
-    has_static: NDArray[np.bool_]
+    has_static: Bool
 
-    def lookup(self, rows: NDArray[Any]) -> tuple[NDArray[np.bool_], NDArray[np.int64]]:
+    def lookup(self, rows: NDArray[Any]) -> tuple[Bool, I64]:
         """For map ``rows`` (or keys): whether each is in the window, and its position here."""
         pos = np.searchsorted(self.rows, rows)
         inside = pos < self.rows.shape[0]
@@ -121,8 +121,8 @@ class ScanWindow:
 
 def window_evidence(
     ids: list[NDArray[Any]],
-    obs: list[NDArray[np.floating]],
-    dynamic: list[NDArray[np.bool_]],
+    obs: list[Floats],
+    dynamic: list[Bool],
     num_classes: int,
 ) -> WindowEvidence:
     """Per-voxel sums over the window's records (oldest first); ``ids`` name each record's
@@ -148,7 +148,7 @@ def window_evidence(
     return WindowEvidence(all_ids[starts], total, static, has_static)
 
 
-def _run_starts(sorted_values: NDArray[Any]) -> NDArray[np.int64]:
+def _run_starts(sorted_values: NDArray[Any]) -> I64:
     is_start = np.ones(sorted_values.shape[0], dtype=np.bool_)
     is_start[1:] = sorted_values[1:] != sorted_values[:-1]
     return np.flatnonzero(is_start)

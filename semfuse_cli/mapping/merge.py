@@ -16,7 +16,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from semfuse_cli._arrays import I64, Columns
+from semfuse_cli._arrays import F32, I64, U32, U64, Columns
 from semfuse_cli.mapping._window import ScanRecord
 from semfuse_cli.mapping.config import STORAGE_FIELDS, MapConfig
 from semfuse_cli.mapping.errors import MapMergeError
@@ -78,9 +78,7 @@ def check_compatible(a: tuple[int, MapConfig], b: tuple[int, MapConfig]) -> None
         )
 
 
-def merge_scan_tables(
-    stamps_a: I64, stamps_b: I64
-) -> tuple[NDArray[np.uint32], NDArray[np.uint32], I64]:
+def merge_scan_tables(stamps_a: I64, stamps_b: I64) -> tuple[U32, U32, I64]:
     stamps = np.concatenate([stamps_a, stamps_b])
     source = np.repeat([0, 1], [stamps_a.shape[0], stamps_b.shape[0]])
     local = np.concatenate([np.arange(stamps_a.shape[0]), np.arange(stamps_b.shape[0])])
@@ -90,9 +88,7 @@ def merge_scan_tables(
     return new_id[: stamps_a.shape[0]], new_id[stamps_a.shape[0] :], stamps[order]
 
 
-def union_rows(
-    keys_a: NDArray[np.uint64], keys_b: NDArray[np.uint64]
-) -> tuple[NDArray[np.uint64], I64, I64, I64, I64]:
+def union_rows(keys_a: U64, keys_b: U64) -> tuple[U64, I64, I64, I64, I64]:
     """Sorted union of the keys; per merged row its row in a and b (-1: absent); per row of
     a and of b its merged row."""
     size_a = keys_a.shape[0]
@@ -128,8 +124,8 @@ def merge_stats(
     row_a: I64,
     row_b: I64,
     *,
-    remap_a: NDArray[np.uint32],
-    remap_b: NDArray[np.uint32],
+    remap_a: U32,
+    remap_b: U32,
 ) -> Columns:
     pa = _gather(cols_a["num_points"], row_a, 0).astype(np.int64)
     pb = _gather(cols_b["num_points"], row_b, 0).astype(np.int64)
@@ -152,7 +148,7 @@ def merge_stats(
     }
 
 
-def _renumber(record: ScanRecord, scan_ids: NDArray[np.uint32], rows: I64) -> ScanRecord:
+def _renumber(record: ScanRecord, scan_ids: U32, rows: I64) -> ScanRecord:
     return ScanRecord(
         scan_id=int(scan_ids[record.scan_id]),
         rows=rows[record.rows].astype(np.int32),
@@ -193,7 +189,7 @@ def merge_folded(
     }
 
 
-def _normalize_each(acc: NDArray[np.float32]) -> NDArray[np.float32]:
+def _normalize_each(acc: F32) -> F32:
     """Eq. 10-12 of ``(R, C)`` rows, each row's result independent of the others and of
     ``R``: a merge done tile by tile then equals the whole merge bit for bit.
 
@@ -211,5 +207,5 @@ def _normalize_each(acc: NDArray[np.float32]) -> NDArray[np.float32]:
     for row in terms[1:]:
         total += row
     planes -= np.log(total)
-    out: NDArray[np.float32] = np.ascontiguousarray(planes.T)
+    out: F32 = np.ascontiguousarray(planes.T)
     return out

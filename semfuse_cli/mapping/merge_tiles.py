@@ -20,7 +20,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from semfuse_cli._arrays import I64, U64, Columns
+from semfuse_cli._arrays import I64, U32, U64, Columns
 from semfuse_cli.mapping import _tiles
 from semfuse_cli.mapping._store import columns
 from semfuse_cli.mapping.errors import MapFileError, MapMergeError
@@ -105,7 +105,7 @@ def _checked_target(a: StoredMap, b: StoredMap, out: Path) -> Path:
     return out
 
 
-def _renumber(record: KeyedRecord, scan_ids: NDArray[np.uint32]) -> KeyedRecord:
+def _renumber(record: KeyedRecord, scan_ids: U32) -> KeyedRecord:
     return KeyedRecord(
         int(scan_ids[record.scan_id]), record.keys, record.row_ids, record.obs, record.dynamic
     )

@@ -11,6 +11,7 @@ from typing import IO, Literal
 import numpy as np
 from numpy.typing import NDArray
 
+from semfuse_cli._arrays import F32, U8
 from semfuse_cli.io.errors import FileInputError
 from semfuse_cli.io.ply import PlyElement, ply_properties, write_ply
 from semfuse_cli.mapping.errors import MapFileError, MapInputError, map_write_errors
@@ -36,11 +37,9 @@ def score_names(num_classes: int, class_names: Sequence[str] | None = None) -> l
     return [f"score_{name}" for name in class_names]
 
 
-def normalized_entropy(entropy_nats: NDArray[np.float32], num_classes: int) -> NDArray[np.float32]:
+def normalized_entropy(entropy_nats: F32, num_classes: int) -> F32:
     """Entropy in nats divided by ``ln C``: 0 certain .. 1 uniform, the clouds' unit."""
-    out: NDArray[np.float32] = (entropy_nats / np.float32(math.log(max(num_classes, 2)))).astype(
-        np.float32
-    )
+    out: F32 = (entropy_nats / np.float32(math.log(max(num_classes, 2)))).astype(np.float32)
     return out
 
 
@@ -67,7 +66,7 @@ def ply_vertex_dtype(
 PLY_CHUNK = 1 << 18
 
 
-def default_palette(num_classes: int) -> NDArray[np.uint8]:
+def default_palette(num_classes: int) -> U8:
     """``(C, 3) uint8`` distinct colours (golden-angle hues) for maps without a taxonomy."""
     hue = (np.arange(num_classes) * 0.618033988749895) % 1.0
     sector = np.floor(hue * 6.0).astype(np.int64)
@@ -82,7 +81,7 @@ def default_palette(num_classes: int) -> NDArray[np.uint8]:
         ],
         axis=1,
     )
-    colours: NDArray[np.uint8] = np.round(table * 255.0).astype(np.uint8)
+    colours: U8 = np.round(table * 255.0).astype(np.uint8)
     return colours
 
 
@@ -90,7 +89,7 @@ def write_map_ply(
     snapshot: VoxelSnapshot,
     path: str | Path,
     *,
-    colors: NDArray[np.uint8] | None = None,
+    colors: U8 | None = None,
     position: Position = "center",
     class_names: Sequence[str] | None = None,
 ) -> None:
@@ -140,7 +139,7 @@ def write_map_ply_chunks(
     num_classes: int,
     voxel_size: float,
     horizon: str,
-    colors: NDArray[np.uint8] | None = None,
+    colors: U8 | None = None,
     position: Position = "center",
     class_names: Sequence[str] | None = None,
 ) -> int:
@@ -222,7 +221,7 @@ def _slice(snapshot: VoxelSnapshot, part: slice) -> VoxelSnapshot:
 def _vertices(
     snapshot: VoxelSnapshot,
     part: slice,
-    table: NDArray[np.uint8],
+    table: U8,
     position: Position,
     dtype: np.dtype[np.void],
 ) -> NDArray[np.void]:

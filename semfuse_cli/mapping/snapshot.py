@@ -5,8 +5,8 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-from numpy.typing import NDArray
 
+from semfuse_cli._arrays import F32, I32, I64, U8, U32
 from semfuse_cli.mapping.config import Horizon
 
 
@@ -31,16 +31,16 @@ class VoxelSnapshot:
 
     voxel_size: float
     horizon: Horizon
-    keys: NDArray[np.int32]
-    centers: NDArray[np.float32]
-    means: NDArray[np.float32]
-    log_probs: NDArray[np.float32]
-    labels: NDArray[np.uint8]
-    counts: NDArray[np.uint32]
-    scan_counts: NDArray[np.uint32]
-    first_ns: NDArray[np.int64]
-    last_ns: NDArray[np.int64]
-    entropy: NDArray[np.float32]
+    keys: I32
+    centers: F32
+    means: F32
+    log_probs: F32
+    labels: U8
+    counts: U32
+    scan_counts: U32
+    first_ns: I64
+    last_ns: I64
+    entropy: F32
 
     @property
     def num_voxels(self) -> int:
@@ -51,7 +51,7 @@ class VoxelSnapshot:
         return int(self.log_probs.shape[1])
 
     @property
-    def probs(self) -> NDArray[np.float32]:
+    def probs(self) -> F32:
         """``(V, C) float32`` class probabilities ``exp(log_probs)`` (Eq. 13)."""
-        out: NDArray[np.float32] = np.exp(self.log_probs)
+        out: F32 = np.exp(self.log_probs)
         return out

@@ -25,9 +25,8 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-from numpy.typing import NDArray
 
-from semfuse_cli._arrays import Columns
+from semfuse_cli._arrays import I32, I64, U8, U64, Bool, Columns
 from semfuse_cli.io.atomic import atomic_write
 from semfuse_cli.mapping import _readout, _tiles
 from semfuse_cli.mapping._readout import estimate, has_evidence, require_horizon, snapshot_part
@@ -82,7 +81,7 @@ def key_blocks(
             del block
 
 
-def _plane_ranges(per_plane: NDArray[np.int64], budget: int) -> list[tuple[int, int]]:
+def _plane_ranges(per_plane: I64, budget: int) -> list[tuple[int, int]]:
     """Consecutive x-plane ranges of at most ``budget`` voxels (or one plane), non-empty."""
     ranges, begin, held = [], 0, 0
     for x, count in enumerate(per_plane.tolist()):  # a loop over the T planes of a slab
@@ -178,7 +177,7 @@ def write_map_ply_streamed(
     path: str | Path,
     *,
     horizon: Horizon = "long",
-    colors: NDArray[np.uint8] | None = None,
+    colors: U8 | None = None,
     position: Position = "center",
     class_names: Sequence[str] | None = None,
 ) -> int:
@@ -234,7 +233,7 @@ def write_map_npz_streamed(source: StoredMap, path: str | Path) -> None:
             write_npz_members(fh, small, files, sizes, dtypes, prefix=PREFIX)
 
 
-def _header_arrays(source: StoredMap, window_rows: NDArray[np.int32]) -> Columns:
+def _header_arrays(source: StoredMap, window_rows: I32) -> Columns:
     """The non-voxel members, in ``save_map_npz``'s order."""
     from semfuse_cli.mapping.npz_io import FORMAT, VERSION
 
@@ -255,7 +254,7 @@ def _header_arrays(source: StoredMap, window_rows: NDArray[np.int32]) -> Columns
     }
 
 
-def _scatter_columns(source: StoredMap, files: dict[str, Path]) -> NDArray[np.int32]:
+def _scatter_columns(source: StoredMap, files: dict[str, Path]) -> I32:
     """Write every column's rows at their positions in the ``.npz``; return the window's
     rows (concatenated, as ``window_rows``)."""
     size = source.num_voxels
@@ -294,8 +293,8 @@ def _scatter_columns(source: StoredMap, files: dict[str, Path]) -> NDArray[np.in
 def _write_at(
     handles: dict[str, int],
     block: Columns,
-    positions: NDArray[np.int64],
-    placed: NDArray[np.bool_],
+    positions: I64,
+    placed: Bool,
 ) -> None:
     """``os.pwrite`` each run of consecutive positions of each column."""
     if not positions.size:
@@ -318,9 +317,7 @@ def _write_at(
             os.pwrite(fd, data[a * row_bytes : b * row_bytes], int(sorted_pos[a]) * row_bytes)
 
 
-def _rank_into(
-    ranks: NDArray[np.int64], keys: NDArray[np.uint64], block_keys: NDArray[np.uint64], done: int
-) -> None:
+def _rank_into(ranks: I64, keys: U64, block_keys: U64, done: int) -> None:
     """Set ``ranks`` of the ``keys`` found in a key-ordered block that starts at ``done``."""
     if not (keys.size and block_keys.size):
         return

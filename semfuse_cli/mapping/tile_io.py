@@ -23,9 +23,8 @@ from pathlib import Path
 from typing import Any, Literal
 
 import numpy as np
-from numpy.typing import NDArray
 
-from semfuse_cli._arrays import I64, U64, Columns
+from semfuse_cli._arrays import I64, U64, Bool, Columns, Floats
 from semfuse_cli.io.atomic import atomic_write
 from semfuse_cli.mapping import _tiles
 from semfuse_cli.mapping._keys import unpack_columns
@@ -58,8 +57,8 @@ class KeyedRecord:
     scan_id: int
     keys: U64
     row_ids: I64
-    obs: NDArray[np.floating]
-    dynamic: NDArray[np.bool_]
+    obs: Floats
+    dynamic: Bool
 
 
 @dataclass(frozen=True, slots=True, eq=False)
@@ -107,7 +106,7 @@ def voxel_dtype(num_classes: int, config: MapConfig, with_row_ids: bool) -> np.d
 
 def write_tile(
     folder: Path,
-    index: NDArray[np.int64],
+    index: I64,
     tile_voxels: int,
     cols: Columns,
     row_ids: I64 | None,
@@ -164,7 +163,7 @@ class TileFile:
         num_classes: int,
         config: MapConfig,
         tile_voxels: int,
-        index: NDArray[np.int64],
+        index: I64,
         with_row_ids: bool,
     ) -> None:
         self.path = path
@@ -192,7 +191,7 @@ class TileFile:
         """Close the file (its checked index stays: :meth:`read` reopens it)."""
         self._npz.close()
 
-    def _check(self, index: NDArray[np.int64], tile_voxels: int) -> None:
+    def _check(self, index: I64, tile_voxels: int) -> None:
         npz, path = self._npz, self.path
         try:
             marker = str(npz.read("format"))

@@ -23,7 +23,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from semfuse_cli._arrays import F32, I64
+from semfuse_cli._arrays import F32, F64, I64, U64, Bool, Ints
 from semfuse_cli.mapping import _half, _keys, _planes, _readout
 from semfuse_cli.mapping._scan_input import (
     checked_num_classes,
@@ -148,7 +148,7 @@ class SemanticVoxelMap:
         return len(self._stamps)
 
     @property
-    def scan_stamps_ns(self) -> NDArray[np.int64]:
+    def scan_stamps_ns(self) -> I64:
         """``(S,) int64`` stamps of the integrated scans in integration order."""
         return np.asarray(self._stamps, dtype=np.int64)
 
@@ -225,7 +225,7 @@ class SemanticVoxelMap:
             codes = working.due(voxels.low, voxels.high, window_start)
             working.spill(codes, self._store, self._index, self._window)
 
-    def _rows_for(self, voxel_keys: NDArray[np.uint64], scan_id: int) -> NDArray[np.int64]:
+    def _rows_for(self, voxel_keys: U64, scan_id: int) -> I64:
         store = self._store
         rows = self._index.find(voxel_keys, store["keys"][: store.size]).astype(np.int64)
         new = rows < 0
@@ -240,7 +240,7 @@ class SemanticVoxelMap:
             rows[new] = np.arange(first, first + count)
         return rows
 
-    def _push(self, rows: NDArray[np.int64], measurement_cm: F32, scan_id: int) -> None:
+    def _push(self, rows: I64, measurement_cm: F32, scan_id: int) -> None:
         """Enter the ``(C, U)`` observations into the window; fold or drop the scan leaving it."""
         if not self._config.keeps_short:
             dynamic = self._is_dynamic(measurement_cm, np.dtype(np.float32))
@@ -261,9 +261,7 @@ class SemanticVoxelMap:
         if leaving is not None and self._config.keeps_long:
             self._fold(leaving.rows, leaving.obs, leaving.dynamic)
 
-    def _fold(
-        self, rows: NDArray[np.integer], observation: NDArray[Any], dynamic: NDArray[np.bool_]
-    ) -> None:
+    def _fold(self, rows: Ints, observation: NDArray[Any], dynamic: Bool) -> None:
         """Fuse ``(R, C)`` observations into the infinite horizon (Eq. 9-12), skipping the
         dynamic ones."""
         if not self._config.keeps_long:
@@ -281,7 +279,7 @@ class SemanticVoxelMap:
         store.put("folded", rows, fused)
         store["num_folded"][rows] += np.uint32(1)
 
-    def _is_dynamic(self, values_cm: F32, dtype: np.dtype[Any]) -> NDArray[np.bool_]:
+    def _is_dynamic(self, values_cm: F32, dtype: np.dtype[Any]) -> Bool:
         """Whether an observation's best dynamic class beats its best static class, as
         stored in ``dtype``.
 
@@ -292,12 +290,10 @@ class SemanticVoxelMap:
             return np.zeros(values_cm.shape[1], dtype=np.bool_)
         dyn = values_cm[self._dynamic].max(axis=0).astype(dtype)
         sta = values_cm[~self._dynamic].max(axis=0).astype(dtype)
-        out: NDArray[np.bool_] = dyn > sta
+        out: Bool = dyn > sta
         return out
 
-    def _update_stats(
-        self, rows: NDArray[np.int64], xyz_sum: NDArray[np.float64], counts: I64, scan_id: int
-    ) -> None:
+    def _update_stats(self, rows: I64, xyz_sum: F64, counts: I64, scan_id: int) -> None:
         """Fold the scan's ``(3, U)`` coordinate sums and ``(U,)`` counts into the rows."""
         store = self._store
         total = store.take("num_points", rows).astype(np.int64) + counts
@@ -335,17 +331,17 @@ class SemanticVoxelMap:
     def _window_evidence(self) -> WindowEvidence | None:
         return self._window.evidence() if self._config.keeps_short else None
 
-    def _has_evidence(self, rows: NDArray[np.int64], horizon: Horizon) -> NDArray[np.bool_]:
+    def _has_evidence(self, rows: I64, horizon: Horizon) -> Bool:
         """Whether each row holds evidence for ``horizon``."""
         folded = self._store["num_folded"][rows] if horizon == "long" else None
         return _readout.has_evidence(horizon, folded, self._window_evidence(), rows)
 
-    def _estimate(self, rows: NDArray[np.int64], horizon: Horizon) -> F32:
+    def _estimate(self, rows: I64, horizon: Horizon) -> F32:
         """Normalised log-probabilities ``(R, C)`` of ``rows`` (uniform where no evidence)."""
         folded = self._store["folded"][rows] if horizon == "long" else None
         return _readout.estimate(horizon, folded, self._window_evidence(), rows, self._num_classes)
 
-    def query(self, points: F32, horizon: Horizon) -> tuple[F32, NDArray[np.bool_]]:
+    def query(self, points: F32, horizon: Horizon) -> tuple[F32, Bool]:
         """Class probabilities of the voxels that contain ``points``.
 
         Args:
@@ -465,7 +461,7 @@ class SemanticVoxelMap:
         num_classes: int,
         config: MapConfig,
         columns: dict[str, NDArray[Any]],
-        stamps: NDArray[np.int64],
+        stamps: I64,
         window: list[ScanRecord],
     ) -> SemanticVoxelMap:
         """A map holding exactly the given state (for merge and file loading)."""
@@ -476,7 +472,7 @@ class SemanticVoxelMap:
         new._stamps = np.asarray(stamps, dtype=np.int64).tolist()
         return new
 
-    def _state(self) -> tuple[dict[str, NDArray[Any]], NDArray[np.int64], list[ScanRecord]]:
+    def _state(self) -> tuple[dict[str, NDArray[Any]], I64, list[ScanRecord]]:
         """Read-only views of the used rows of every column, the scan stamps and the window.
 
         The views must not outlive the caller's use: a held view makes the next growth copy.

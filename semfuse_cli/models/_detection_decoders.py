@@ -33,6 +33,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
+from semfuse_cli._arrays import F32, I64
 from semfuse_cli.models.decoding import (
     BoxDetections,
     DecodeContext,
@@ -44,9 +45,7 @@ from semfuse_cli.models.errors import DecoderError
 from semfuse_cli.models.nms import nms
 
 
-def _scale_boxes(
-    boxes: NDArray[np.float32], context: DecodeContext, normalized: bool
-) -> NDArray[np.float32]:
+def _scale_boxes(boxes: F32, context: DecodeContext, normalized: bool) -> F32:
     if not normalized:
         return boxes
     scale = np.array(
@@ -56,7 +55,7 @@ def _scale_boxes(
     return boxes * scale
 
 
-def _class_ids(classes: NDArray[Any], context: DecodeContext) -> NDArray[np.int64]:
+def _class_ids(classes: NDArray[Any], context: DecodeContext) -> I64:
     offset = int(context.params.get("class_offset", 0))
     return np.asarray(np.rint(classes), dtype=np.int64) + offset
 
@@ -114,9 +113,7 @@ def torchvision(outputs: Mapping[str, NDArray[Any]], context: DecodeContext) -> 
     return BoxDetections(boxes, _class_ids(labels, context), scores.astype(np.float32))
 
 
-def _rows(
-    outputs: Mapping[str, NDArray[Any]], context: DecodeContext, extra: int
-) -> NDArray[np.float32]:
+def _rows(outputs: Mapping[str, NDArray[Any]], context: DecodeContext, extra: int) -> F32:
     """The raw YOLO output as ``(N, extra + K)`` rows, whichever axis holds the attributes."""
     raw = drop_batch(pick_output(outputs, context, "output"), 2, "the YOLO output", context)
     attributes = extra + context.num_classes
@@ -144,9 +141,7 @@ def _rows(
     return np.asarray(rows, dtype=np.float32)
 
 
-def _yolo(
-    rows: NDArray[np.float32], class_scores: NDArray[np.float32], context: DecodeContext
-) -> BoxDetections:
+def _yolo(rows: F32, class_scores: F32, context: DecodeContext) -> BoxDetections:
     class_ids = class_scores.argmax(axis=1)
     scores = np.take_along_axis(class_scores, class_ids[:, None], axis=1)[:, 0]
     keep = scores >= context.score_threshold
@@ -176,7 +171,7 @@ def yolov8(outputs: Mapping[str, NDArray[Any]], context: DecodeContext) -> BoxDe
     return _yolo(rows, rows[:, 4:], context)
 
 
-def _yolox_grid(context: DecodeContext, n: int) -> tuple[NDArray[np.float32], NDArray[np.float32]]:
+def _yolox_grid(context: DecodeContext, n: int) -> tuple[F32, F32]:
     """Cell ``(N, 2)`` x, y indices and ``(N, 1)`` strides of the levels, row-major."""
     strides = [int(s) for s in context.params.get("strides", (8, 16, 32))]
     grids, steps = [], []

@@ -19,6 +19,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
+from semfuse_cli._arrays import F32, I64
 from semfuse_cli.models.decoding import BoxDetections
 from semfuse_cli.models.errors import DecoderError
 from semfuse_cli.models.labels import ClassMapping
@@ -39,9 +40,7 @@ class ResultCheck:
             f"{self.where} returned {problem} (see docs/models.md, 'User decoders')."
         )
 
-    def detections(
-        self, decoded: BoxDetections
-    ) -> tuple[NDArray[np.float32], NDArray[np.int64], NDArray[np.float32]]:
+    def detections(self, decoded: BoxDetections) -> tuple[F32, I64, F32]:
         """Boxes ``(M, 4)``, class ids ``(M,)`` and scores ``(M,)`` of a detection result."""
         boxes = np.asarray(decoded.boxes, dtype=np.float32)
         if boxes.size == 0:
@@ -76,7 +75,7 @@ class ResultCheck:
             )
         return boxes, self._class_ids(raw_ids), scores
 
-    def _class_ids(self, raw: NDArray[Any]) -> NDArray[np.int64]:
+    def _class_ids(self, raw: NDArray[Any]) -> I64:
         if raw.dtype.kind == "f":
             if not np.isfinite(raw).all() or not np.array_equal(raw, np.rint(raw)):
                 raise self._fail("class ids that are not whole numbers")
@@ -93,7 +92,7 @@ class ResultCheck:
             )
         return ids
 
-    def probabilities(self, probs: NDArray[Any]) -> NDArray[np.float32]:
+    def probabilities(self, probs: NDArray[Any]) -> F32:
         """``(K, h, w)`` probabilities: finite, non-negative, summing to 1 over ``K``."""
         if probs.ndim != 3:
             raise self._fail(f"probabilities of shape {probs.shape}; expected (K, h, w)")
@@ -112,7 +111,7 @@ class ResultCheck:
             )
         return values
 
-    def labels(self, labels: NDArray[Any], confidence: float) -> NDArray[np.int64]:
+    def labels(self, labels: NDArray[Any], confidence: float) -> I64:
         """``(h, w)`` model class indices (negative: no class) and a confidence in (0, 1]."""
         raw = np.asarray(labels)
         if raw.ndim != 2:

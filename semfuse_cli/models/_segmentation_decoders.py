@@ -14,6 +14,7 @@ import cv2
 import numpy as np
 from numpy.typing import NDArray
 
+from semfuse_cli._arrays import F32
 from semfuse_cli._opencv import maximum
 from semfuse_cli.models.decoding import (
     ClassLabels,
@@ -33,9 +34,7 @@ from semfuse_cli.models.errors import DecoderError
 LOGIT_FLOOR = -60.0
 
 
-def class_first_scores(
-    outputs: Mapping[str, NDArray[Any]], context: DecodeContext
-) -> NDArray[np.float32]:
+def class_first_scores(outputs: Mapping[str, NDArray[Any]], context: DecodeContext) -> F32:
     scores = drop_batch(pick_output(outputs, context, "output"), 3, "the score output", context)
     layout = context.params.get("layout", "nchw")
     if layout == "nhwc":
@@ -81,9 +80,7 @@ def segmentation_logits(
     return ClassProbabilities(shifted)
 
 
-def align_corners_to_half_pixel(
-    scores: NDArray[np.float32], input_width: int, input_height: int
-) -> NDArray[np.float32]:
+def align_corners_to_half_pixel(scores: F32, input_width: int, input_height: int) -> F32:
     """``(K, h, w)`` scores whose corner cells sit on the input's corner pixels, resampled
     onto the same-sized grid whose cells tile the input (cell ``j`` centred on input pixel
     coordinate ``(j + 0.5) * W / w - 0.5``)."""
@@ -133,7 +130,7 @@ def segmentation_labels(outputs: Mapping[str, NDArray[Any]], context: DecodeCont
     return ClassLabels(labels.astype(np.int64), confidence=confidence)
 
 
-def _check_finite(summary: NDArray[np.float32], what: str, context: DecodeContext) -> None:
+def _check_finite(summary: F32, what: str, context: DecodeContext) -> None:
     """Raise when a per-pixel maximum or sum is not finite: a NaN or inf in the model's
     output (the soft-max and the clipping would hide it as a uniform pixel)."""
     if not np.isfinite(summary).all():

@@ -22,6 +22,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
+from semfuse_cli._arrays import F32, I64
 from semfuse_cli.models.errors import DecoderError
 
 
@@ -60,7 +61,7 @@ class ClassProbabilities:
     """``probabilities (K, h, w) float32``: per-pixel probabilities over the model's classes
     (sum 1 over K), on an ``h x w`` grid covering the whole network input."""
 
-    probabilities: NDArray[np.float32]
+    probabilities: F32
 
 
 @dataclass(frozen=True, slots=True, eq=False)
@@ -69,7 +70,7 @@ class ClassLabels:
     an ``h x w`` grid covering the whole network input. ``confidence`` is the probability
     given to that class when it is turned into scores (the rest is shared evenly)."""
 
-    labels: NDArray[np.int64]
+    labels: I64
     confidence: float = 1.0
 
 
@@ -81,9 +82,9 @@ class BoxDetections:
     model class indices; ``scores (M,) float32`` in ``[0, 1]``.
     """
 
-    boxes: NDArray[np.float32]
-    class_ids: NDArray[np.int64]
-    scores: NDArray[np.float32]
+    boxes: F32
+    class_ids: I64
+    scores: F32
 
 
 Decoded = ClassProbabilities | ClassLabels | BoxDetections

@@ -17,8 +17,8 @@ from dataclasses import dataclass
 
 import cv2
 import numpy as np
-from numpy.typing import NDArray
 
+from semfuse_cli._arrays import F32, I64, Ints
 from semfuse_cli.models.errors import DecoderError
 from semfuse_cli.models.manifest import LabelMapSpec
 from semfuse_cli.taxonomy import Taxonomy
@@ -37,7 +37,7 @@ class ClassMapping:
         source: the label map's name, or ``inline``.
     """
 
-    lut: NDArray[np.int64]
+    lut: I64
     num_fused: int
     unlabeled_id: int
     extendable: bool
@@ -53,7 +53,7 @@ class ClassMapping:
         """The fused ids this model can produce, ascending."""
         return tuple(int(i) for i in np.unique(self.lut) if i != self.unlabeled_id)
 
-    def lut_for(self, num_classes: int) -> NDArray[np.int64]:
+    def lut_for(self, num_classes: int) -> I64:
         """The ``(num_classes,)`` LUT for a model output with ``num_classes`` classes.
 
         Raises:
@@ -71,7 +71,7 @@ class ClassMapping:
             )
         return np.concatenate([self.lut, np.full(num_classes - k, self.unlabeled_id, np.int64)])
 
-    def map_probabilities(self, probabilities: NDArray[np.float32]) -> NDArray[np.float32]:
+    def map_probabilities(self, probabilities: F32) -> F32:
         """``(K, h, w)`` model probabilities -> ``(h, w, C)`` fused probabilities."""
         _, h, w = probabilities.shape
         fused = self.fused_planes(probabilities)
@@ -85,23 +85,23 @@ class ClassMapping:
         themselves, in their order (the bundled models): mapping it changes nothing."""
         return self._identity(self.lut_for(num_classes))
 
-    def _identity(self, lut: NDArray[np.int64]) -> bool:
+    def _identity(self, lut: I64) -> bool:
         return lut.shape[0] == self.num_fused and bool(np.array_equal(lut, np.arange(lut.shape[0])))
 
-    def fused_planes(self, probabilities: NDArray[np.float32]) -> NDArray[np.float32]:
+    def fused_planes(self, probabilities: F32) -> F32:
         """``(K, h, w)`` model probabilities -> ``(C, h * w)`` fused class planes (the
         values of :meth:`map_probabilities`, class-major: what an argmax over the classes
         reads without a transpose)."""
         k, h, w = probabilities.shape
         return self._sum_into_fused(np.ascontiguousarray(probabilities).reshape(k, h * w))
 
-    def map_point_probabilities(self, probabilities: NDArray[np.float32]) -> NDArray[np.float32]:
+    def map_point_probabilities(self, probabilities: F32) -> F32:
         """``(..., K)`` model probabilities -> ``(..., C)`` fused probabilities."""
         lead, k = probabilities.shape[:-1], probabilities.shape[-1]
         fused = self._sum_into_fused(probabilities.reshape(-1, k).T)
         return np.ascontiguousarray(fused.T).reshape(*lead, self.num_fused)
 
-    def _sum_into_fused(self, flat: NDArray[np.float32]) -> NDArray[np.float32]:
+    def _sum_into_fused(self, flat: F32) -> F32:
         """``(K, M)`` -> normalized ``(C, M)``. One vectorized add per *model class*: a
         matrix product with the one-hot ``(K, C)`` matrix does the same sums but is several
         times slower for these thin shapes."""
@@ -124,9 +124,7 @@ class ClassMapping:
         fused[:, total <= 0] = np.float32(1.0 / self.num_fused)
         return fused
 
-    def map_labels(
-        self, labels: NDArray[np.integer], confidence: float = 1.0
-    ) -> NDArray[np.float32]:
+    def map_labels(self, labels: Ints, confidence: float = 1.0) -> F32:
         """``(h, w)`` model class indices -> ``(h, w, C)`` fused probabilities.
 
         The mapped class gets ``confidence`` and the other classes share ``1 - confidence``;
@@ -144,7 +142,7 @@ class ClassMapping:
         index = np.where(labels < 0, lut.shape[0], labels).astype(np.intp)
         return table[index]
 
-    def map_class_ids(self, class_ids: NDArray[np.integer]) -> NDArray[np.int64]:
+    def map_class_ids(self, class_ids: Ints) -> I64:
         """``(M,)`` model class indices -> fused ids; unlabeled for dropped or unknown ones."""
         out = np.full(class_ids.shape, self.unlabeled_id, dtype=np.int64)
         inside = (class_ids >= 0) & (class_ids < self.num_model_classes)

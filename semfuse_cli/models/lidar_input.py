@@ -22,8 +22,8 @@ from collections.abc import Iterable
 from dataclasses import dataclass
 
 import numpy as np
-from numpy.typing import NDArray
 
+from semfuse_cli._arrays import F32, F64, U8, Index, Ints
 from semfuse_cli.geometry.range_image import RangeImage
 from semfuse_cli.models.errors import ModelError
 from semfuse_cli.models.manifest import LIDAR_CHANNELS
@@ -68,14 +68,12 @@ class ChannelStatistics:
     """
 
     channels: tuple[str, ...]
-    mean: NDArray[np.float64]
-    std: NDArray[np.float64]
+    mean: F64
+    std: F64
     count: int
 
 
-def channel_stack(
-    image: RangeImage, channels: Iterable[str] = LIDAR_CHANNELS
-) -> NDArray[np.float32]:
+def channel_stack(image: RangeImage, channels: Iterable[str] = LIDAR_CHANNELS) -> F32:
     """``(k, h, w) float32`` of the named channels (``range``, ``x``, ``y``, ``z``,
     ``intensity``), unnormalized."""
     planes = {
@@ -93,7 +91,7 @@ def channel_stack(
         ) from None
 
 
-def range_image_tensor(image: RangeImage, normalization: Normalization) -> NDArray[np.float32]:
+def range_image_tensor(image: RangeImage, normalization: Normalization) -> F32:
     """``(k, h, w) float32`` normalized network input; 0 in empty pixels."""
     stack = channel_stack(image, normalization.channels)
     mean = np.asarray(normalization.mean, dtype=np.float32)[:, None, None]
@@ -170,11 +168,11 @@ class BackProjection:
         num_points: the scan's point count ``N``.
     """
 
-    points: NDArray[np.intp]
-    pixels: NDArray[np.intp]
+    points: Index
+    pixels: Index
     num_points: int
 
-    def apply(self, scores: NDArray[np.float32]) -> NDArray[np.float32]:
+    def apply(self, scores: F32) -> F32:
         """``(h, w, C)`` pixel scores -> ``(N, C)`` point scores (``1 / C`` without a pixel)."""
         c = scores.shape[2]
         source, missing = self._sources()
@@ -183,7 +181,7 @@ class BackProjection:
             rows[missing] = np.float32(1.0 / c)
         return rows
 
-    def apply_labels(self, labels: NDArray[np.uint8]) -> NDArray[np.uint8]:
+    def apply_labels(self, labels: U8) -> U8:
         """``(h, w)`` pixel labels -> ``(N,)`` point labels; 0 (the argmax of the uniform
         scores :meth:`apply` gives them) for points without a pixel.
 
@@ -193,7 +191,7 @@ class BackProjection:
         out[self.points] = labels.reshape(-1)[self.pixels]
         return out
 
-    def _sources(self) -> tuple[NDArray[np.intp], NDArray[np.intp]]:
+    def _sources(self) -> tuple[Index, Index]:
         """The pixel each scan point reads (pixel 0 for points without one), and those
         points: one gather of every row, then the few rows without a pixel overwritten
         (5x faster than filling an ``(N, C)`` array and scattering the rows into it)."""
@@ -205,7 +203,7 @@ class BackProjection:
         has[self.points] = True
         return source, np.flatnonzero(~has)
 
-    def subset(self, index: NDArray[np.integer]) -> BackProjection:
+    def subset(self, index: Ints) -> BackProjection:
         """The back-projection of the scan points ``index`` (sorted, unique) alone: point
         ``index[k]`` becomes point ``k`` (as in :meth:`LidarScan.subset`)."""
         position = np.full(self.num_points, -1, dtype=np.intp)
@@ -255,7 +253,7 @@ def backprojection(image: RangeImage) -> BackProjection:
     )
 
 
-def backproject_scores(scores: NDArray[np.float32], image: RangeImage) -> NDArray[np.float32]:
+def backproject_scores(scores: F32, image: RangeImage) -> F32:
     """Per-pixel ``(h, w, C)`` scores -> ``(N, C)`` scores for every scan point.
 
     See the module doc: range-aware nearest neighbour among the four pixels around each

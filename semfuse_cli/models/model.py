@@ -19,6 +19,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
+from semfuse_cli._arrays import F32, I64, Array
 from semfuse_cli.frames import Detections, ImageFrame, LidarScan
 from semfuse_cli.geometry.range_image import RangeImage, build_range_image
 from semfuse_cli.models._results import ResultCheck
@@ -123,7 +124,7 @@ class _Model:
             )
         return result
 
-    def _dense_scores(self, decoded: Decoded) -> tuple[NDArray[np.float32], bool]:
+    def _dense_scores(self, decoded: Decoded) -> tuple[F32, bool]:
         """Fused ``(h, w, C)`` scores of a dense decoder result, and whether it was labels."""
         if isinstance(decoded, ClassProbabilities):
             probs = self._probabilities(decoded)
@@ -146,7 +147,7 @@ class _Model:
         except DecoderError as err:
             raise DecoderError(f"{self.manifest.path}: {err}") from err
 
-    def _probabilities(self, decoded: ClassProbabilities) -> NDArray[np.float32]:
+    def _probabilities(self, decoded: ClassProbabilities) -> F32:
         """The ``(K, h, w)`` probabilities, checked in full for a user decoder (a NaN
         from a built-in one is caught in the class mapping)."""
         probs = decoded.probabilities
@@ -167,14 +168,14 @@ class SegmentationModel(_Model):
     def spec(self) -> ImageInputSpec:
         return self.manifest.image_input
 
-    def predict(self, image: ImageFrame) -> NDArray[np.float32]:
+    def predict(self, image: ImageFrame) -> F32:
         """Fused class probabilities at the image's resolution (resize/letterbox undone, or
         the tiles of ``resize: tile`` merged)."""
         if self.spec.resize == "tile":
             return tiled_scores(image, self.spec, self._predict_whole, self.tile_map)
         return self._predict_whole(image)
 
-    def _predict_whole(self, image: ImageFrame) -> NDArray[np.float32]:
+    def _predict_whole(self, image: ImageFrame) -> F32:
         prepared = prepare_image(image, self.spec)
         scores, from_labels = self._dense_scores(self.decode(self.run(prepared.tensor)))
         return prepared.geometry.scores_to_image(scores, nearest=from_labels)
@@ -230,12 +231,12 @@ class DetectionModel(_Model):
 
     def _kept(
         self,
-        boxes: NDArray[np.float32],
-        class_ids: NDArray[np.int64],
-        scores: NDArray[np.float32],
+        boxes: F32,
+        class_ids: I64,
+        scores: F32,
         *,
         suppress: bool,
-    ) -> tuple[NDArray[np.float32], NDArray[np.int64], NDArray[np.float32]]:
+    ) -> tuple[F32, I64, F32]:
         """The boxes of mapped classes above their thresholds, with ``suppress`` after the
         manifest's NMS too; class ids fused."""
         fused = self.class_mapping.map_class_ids(class_ids)
@@ -271,23 +272,23 @@ class LidarSegmentationModel(_Model):
         spec = self.spec
         return build_range_image(scan, spec.height, spec.width, spec.fov_up_deg, spec.fov_down_deg)
 
-    def predict(self, scan: LidarScan) -> NDArray[np.float32]:
+    def predict(self, scan: LidarScan) -> F32:
         """Fused class probabilities of every scan point, dropped ones included."""
         image = self.range_image(scan)
         return backproject_scores(self.predict_range_image(image), image)
 
-    def predict_range_image(self, image: RangeImage) -> NDArray[np.float32]:
+    def predict_range_image(self, image: RangeImage) -> F32:
         """Fused ``(h, w, C)`` probabilities per range-image pixel."""
         scores, _ = self._dense_scores(self.decode(self.run(self.input_tensor(image))))
         self._check_size(scores.shape[0], scores.shape[1], image)
         return scores if self.reliability is None else self.reliability.pixels(scores)
 
-    def predict_range_image_planes(self, image: RangeImage) -> NDArray[np.float32]:
+    def predict_range_image_planes(self, image: RangeImage) -> F32:
         """The same probabilities as ``(C, h * w)`` class planes, pixels row by row (no
         transpose from the network's class-major output; for an argmax over classes)."""
         return self._planes(self.decode(self.run(self.input_tensor(image))), image)
 
-    def _planes(self, decoded: Decoded, image: RangeImage) -> NDArray[np.float32]:
+    def _planes(self, decoded: Decoded, image: RangeImage) -> F32:
         if isinstance(decoded, ClassProbabilities) and decoded.probabilities.ndim == 3:
             probs = self._probabilities(decoded)
             _, h, w = probs.shape
@@ -300,7 +301,7 @@ class LidarSegmentationModel(_Model):
             planes = np.ascontiguousarray(scores.reshape(-1, scores.shape[2]).T)
         return planes if self.reliability is None else self.reliability.planes(planes)
 
-    def predict_range_image_ranking(self, image: RangeImage) -> NDArray[np.float32]:
+    def predict_range_image_ranking(self, image: RangeImage) -> F32:
         """``(C, h * w)`` class planes whose argmax per pixel is the fused label.
 
         With the built-in soft-max decoder and a model whose classes are the fused ones
@@ -325,7 +326,7 @@ class LidarSegmentationModel(_Model):
                 "score vector per input pixel."
             )
 
-    def input_tensor(self, image: RangeImage) -> NDArray[np.generic]:
+    def input_tensor(self, image: RangeImage) -> Array:
         """The normalized network input of a range image, with its batch axis."""
         tensor = range_image_tensor(image, self.normalization)
         if self.spec.layout == "nhwc":

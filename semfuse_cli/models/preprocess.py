@@ -22,6 +22,7 @@ import cv2
 import numpy as np
 from numpy.typing import NDArray
 
+from semfuse_cli._arrays import F32, F64, U8
 from semfuse_cli.frames import ImageFrame
 from semfuse_cli.models.errors import InferenceError
 from semfuse_cli.models.manifest import ImageInputSpec
@@ -100,7 +101,7 @@ class ImageGeometry:
     def content_height(self) -> int:
         return round(self.image_height * self.scale_y)
 
-    def boxes_to_image(self, boxes: NDArray[np.float32]) -> NDArray[np.float32]:
+    def boxes_to_image(self, boxes: F32) -> F32:
         """``(M, 4)`` input-pixel ``x_min, y_min, x_max, y_max`` -> image pixels, clipped
         to the image."""
         out = np.empty_like(boxes, dtype=np.float32)
@@ -110,9 +111,7 @@ class ImageGeometry:
         out[:, [1, 3]] = np.clip(out[:, [1, 3]], 0.0, self.image_height)
         return out
 
-    def scores_to_image(
-        self, scores: NDArray[np.float32], nearest: bool = False
-    ) -> NDArray[np.float32]:
+    def scores_to_image(self, scores: F32, nearest: bool = False) -> F32:
         """``(h, w, C)`` scores on a grid covering the whole input -> ``(H, W, C)`` scores at
         image resolution, sampling bilinearly (``nearest`` for label-map outputs).
 
@@ -136,9 +135,7 @@ class ImageGeometry:
         return np.asarray(out.reshape(self.image_height, self.image_width, -1), dtype=np.float32)
 
     @staticmethod
-    def _grid_coordinates(
-        size: int, scale: float, pad: int, grid: int, input_size: int
-    ) -> NDArray[np.float64]:
+    def _grid_coordinates(size: int, scale: float, pad: int, grid: int, input_size: int) -> F64:
         """Output-grid coordinate (cell centres at integers) of each image pixel centre,
         clamped to the cells over the image so letterbox padding never bleeds in."""
         ratio = grid / input_size
@@ -147,7 +144,7 @@ class ImageGeometry:
         last = (pad + size * scale) * ratio - 1.0
         if last < first:
             first = last = (first + last) / 2.0
-        clipped: NDArray[np.float64] = np.clip(coords, first, last)
+        clipped: F64 = np.clip(coords, first, last)
         return clipped
 
 
@@ -180,7 +177,7 @@ class PreparedImage:
     geometry: ImageGeometry
 
 
-def to_uint8_channels(image: ImageFrame, spec: ImageInputSpec) -> NDArray[np.uint8]:
+def to_uint8_channels(image: ImageFrame, spec: ImageInputSpec) -> U8:
     """The frame's pixels as ``(H, W)`` (1-channel models) or ``(H, W, 3)`` RGB uint8."""
     pixels = image.pixels
     if pixels.ndim == 2:

@@ -21,8 +21,8 @@ from collections.abc import Mapping
 from dataclasses import dataclass
 
 import numpy as np
-from numpy.typing import NDArray
 
+from semfuse_cli._arrays import F32
 from semfuse_cli.taxonomy import Taxonomy
 
 
@@ -30,7 +30,7 @@ from semfuse_cli.taxonomy import Taxonomy
 class Reliability:
     """``(C,) float32`` reliability per fused class."""
 
-    values: NDArray[np.float32]
+    values: F32
 
     @classmethod
     def of(cls, spec: Mapping[str, float], taxonomy: Taxonomy) -> Reliability:
@@ -41,7 +41,7 @@ class Reliability:
                 values[taxonomy.id_of(name)] = value
         return cls(values)
 
-    def planes(self, probabilities: NDArray[np.float32]) -> NDArray[np.float32]:
+    def planes(self, probabilities: F32) -> F32:
         """``(C, M)`` class planes -> calibrated ``(C, M)`` planes."""
         r = self.values[:, None]
         trusted = (r * probabilities).sum(axis=0, keepdims=True)
@@ -49,7 +49,7 @@ class Reliability:
         out += (1.0 - trusted) / np.float32(self.values.shape[0])
         return np.asarray(out, dtype=np.float32)
 
-    def pixels(self, probabilities: NDArray[np.float32]) -> NDArray[np.float32]:
+    def pixels(self, probabilities: F32) -> F32:
         """``(..., C)`` probabilities -> calibrated ``(..., C)``."""
         trusted = probabilities @ self.values
         out = probabilities * self.values

@@ -28,8 +28,8 @@ from dataclasses import dataclass
 from typing import Literal
 
 import numpy as np
-from numpy.typing import NDArray
 
+from semfuse_cli._arrays import I64, U8, U16, Array
 from semfuse_cli.models.errors import ModelError
 
 _LEVELS = 1 << 16
@@ -64,7 +64,7 @@ class AgcParams:
             raise ModelError(f"AGC linear_percent {self.linear_percent} must be in [0, 1].")
 
 
-def agc_to_uint8(pixels: NDArray[np.generic], params: AgcParams | None = None) -> NDArray[np.uint8]:
+def agc_to_uint8(pixels: Array, params: AgcParams | None = None) -> U8:
     """Map a thermal image to 8 bit with automatic gain control (see the module doc).
 
     Args:
@@ -88,7 +88,7 @@ def agc_to_uint8(pixels: NDArray[np.generic], params: AgcParams | None = None) -
     return lut[raw]
 
 
-def agc_lut(histogram: NDArray[np.int64], params: AgcParams) -> NDArray[np.uint8]:
+def agc_lut(histogram: I64, params: AgcParams) -> U8:
     """The ``(65536,) uint8`` AGC look-up table for a histogram of 16-bit raw counts."""
     cdf = np.cumsum(histogram)
     total = int(cdf[-1])
@@ -116,7 +116,7 @@ def agc_lut(histogram: NDArray[np.int64], params: AgcParams) -> NDArray[np.uint8
     return np.round(255.0 * mapping).astype(np.uint8)
 
 
-def _as_uint16(pixels: NDArray[np.generic]) -> NDArray[np.uint16]:
+def _as_uint16(pixels: Array) -> U16:
     if pixels.dtype == np.uint16:
         return np.asarray(pixels, dtype=np.uint16)
     if pixels.dtype.kind in "iu":

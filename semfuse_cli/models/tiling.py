@@ -24,14 +24,14 @@ from typing import Any
 
 import cv2
 import numpy as np
-from numpy.typing import NDArray
 
+from semfuse_cli._arrays import F32, I64, U8
 from semfuse_cli.frames import ImageFrame
 from semfuse_cli.models.manifest import ImageInputSpec
 
 #: A detector's raw result on one tile: boxes ``(M, 4)`` in tile pixels, model class ids
 #: ``(M,)`` and scores ``(M,)``.
-TileBoxes = tuple[NDArray[np.float32], NDArray[np.int64], NDArray[np.float32]]
+TileBoxes = tuple[F32, I64, F32]
 
 #: Runs a function over the tiles, results in tile order: ``map``, or an executor's ``map``.
 TileMap = Callable[..., Iterable[Any]]
@@ -56,13 +56,13 @@ class TileLayout:
             frame narrower than the input is stretched to its width).
     """
 
-    scaled: NDArray[np.uint8]
+    scaled: U8
     offsets: list[int]
     scale_x: float
     scale_y: float
 
     @classmethod
-    def of(cls, pixels: NDArray[np.uint8], spec: ImageInputSpec) -> TileLayout:
+    def of(cls, pixels: U8, spec: ImageInputSpec) -> TileLayout:
         height, width = pixels.shape[:2]
         scale = spec.height / height
         scaled_w = max(spec.width, round(width * scale))
@@ -81,9 +81,9 @@ class TileLayout:
 def tiled_scores(
     image: ImageFrame,
     spec: ImageInputSpec,
-    tile_scores: Callable[[ImageFrame], NDArray[np.float32]],
+    tile_scores: Callable[[ImageFrame], F32],
     mapper: TileMap = map,
-) -> NDArray[np.float32]:
+) -> F32:
     """``(H, W, C)`` scores of ``image`` from ``tile_scores`` (a tile frame of the input size
     -> its ``(h_in, w_in, C)`` scores), averaged where tiles overlap; ``mapper`` runs
     ``tile_scores`` over the tiles (in order: an executor's ``map`` runs them at once)."""
@@ -91,7 +91,7 @@ def tiled_scores(
     height, width = pixels.shape[:2]
     layout = TileLayout.of(pixels, spec)
     scaled_w = layout.scaled.shape[1]
-    canvas: NDArray[np.float32] | None = None
+    canvas: F32 | None = None
     weight = np.zeros(scaled_w, np.float32)
     tiles = list(layout.tiles(image, spec.width))
     for (x0, _), scores in zip(tiles, mapper(tile_scores, [t for _, t in tiles]), strict=True):

@@ -21,8 +21,8 @@ from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
-from numpy.typing import NDArray
 
+from semfuse_cli._arrays import F32, U8
 from semfuse_cli.export import (
     FRAME_INDEX_FILE,
     FrameIndex,
@@ -148,7 +148,7 @@ class ImageStage:
         self._last_ns: int | None = None
         self._seen_ns: int | None = None
         self._lut = taxonomy.color_lut()
-        self._legend: dict[int, NDArray[np.uint8]] = {}
+        self._legend: dict[int, U8] = {}
         self.frames = frames if frames is not None else FrameIndex()
         self.mcap: McapStream | None = None
         self.suffix = f"_{camera}" if camera else ""
@@ -225,7 +225,7 @@ class ImageStage:
     def _observation(
         self,
         synced: SyncedImage,
-        scores: NDArray[np.float32],
+        scores: F32,
         rgb_dets: Detections | None,
         thermal_dets: Detections | None,
     ) -> ImageObservation:
@@ -239,12 +239,12 @@ class ImageStage:
         )
 
     # ------------------------------------------------------------------------ videos
-    def _overlay(self, base: NDArray[np.uint8], labels: NDArray[np.uint8]) -> NDArray[np.uint8]:
+    def _overlay(self, base: U8, labels: U8) -> U8:
         colored = colorize_labels(labels, self._lut)
         mixed = blend(base, colored, self.output.overlay_opacity)
         return self._with_legend(mixed)
 
-    def _with_legend(self, frame: NDArray[np.uint8]) -> NDArray[np.uint8]:
+    def _with_legend(self, frame: U8) -> U8:
         width = frame.shape[1]
         strip = self._legend.get(width)
         if strip is None:
@@ -255,7 +255,7 @@ class ImageStage:
     def _write_videos(
         self,
         synced: SyncedImage,
-        scores: NDArray[np.float32] | None,
+        scores: F32 | None,
         fused: FusedImage | None,
         rgb_dets: Detections | None,
         thermal_dets: Detections | None,
@@ -275,9 +275,7 @@ class ImageStage:
             image = draw_detections(_thermal_view(synced.thermal), thermal_dets, names, colors)
             self._append("thermal_detections", image, synced.thermal, camera_video=False)
 
-    def _append(
-        self, name: str, frame: NDArray[np.uint8], source: ImageFrame, camera_video: bool = True
-    ) -> None:
+    def _append(self, name: str, frame: U8, source: ImageFrame, camera_video: bool = True) -> None:
         """Hand one frame of video ``name`` (made from the camera image ``source``) to its
         video and to ``semantic.mcap`` (``camera_video``: one of this RGB camera's, named
         with its suffix)."""
@@ -289,7 +287,7 @@ class ImageStage:
             self._encode(name, frame)
             self.frames.add_frame(name, source.stamp_ns, source.frame_id)
 
-    def _encode(self, name: str, frame: NDArray[np.uint8]) -> None:
+    def _encode(self, name: str, frame: U8) -> None:
         """Encode a frame on this (the image path's) thread: a thread of its own for the
         encoder cost more in GIL hand-overs than it overlapped."""
         writer = self.videos.get(name)
@@ -332,20 +330,20 @@ class ImageStage:
             writer.abort()
 
 
-def _argmax(scores: NDArray[np.float32]) -> NDArray[np.uint8]:
+def _argmax(scores: F32) -> U8:
     """``(H, W)`` labels of ``(H, W, C)`` scores (the class planes' argmax: several times
     faster than ``np.argmax`` over the short last axis)."""
     h, w, c = scores.shape
     return argmax_labels(scores.reshape(h * w, c)).reshape(h, w)
 
 
-def _thermal_view(frame: ImageFrame) -> NDArray[np.uint8]:
+def _thermal_view(frame: ImageFrame) -> U8:
     if frame.pixels.dtype == np.uint16:
         return to_display_rgb(agc_to_uint8(frame.pixels))
     return to_display_rgb(frame.pixels)
 
 
-def _fit(frame: NDArray[np.uint8], width: int, height: int) -> NDArray[np.uint8]:
+def _fit(frame: U8, width: int, height: int) -> U8:
     import cv2
 
     out = cv2.resize(frame, (width, height), interpolation=cv2.INTER_AREA)

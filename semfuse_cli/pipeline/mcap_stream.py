@@ -13,8 +13,8 @@ from __future__ import annotations
 from collections.abc import Callable, Mapping, Sequence
 
 import numpy as np
-from numpy.typing import NDArray
 
+from semfuse_cli._arrays import F32, U8, Array
 from semfuse_cli.export import SemanticMcapWriter
 from semfuse_cli.export.map_source import MapView
 from semfuse_cli.export.run_contents import best_snapshot
@@ -84,11 +84,11 @@ class McapStream:
         stamp_ns: int,
         frame_id: str,
         *,
-        points: NDArray[np.float32],
-        labels: NDArray[np.uint8],
-        entropy: NDArray[np.float32],
-        scores: NDArray[np.float32],
-        extra: Mapping[str, NDArray[np.generic]],
+        points: F32,
+        labels: U8,
+        entropy: F32,
+        scores: F32,
+        extra: Mapping[str, Array],
         sensor_frame: str,
     ) -> None:
         """One stored scan: its cloud and, with odometry, its pose (the arrays are not
@@ -122,7 +122,7 @@ class McapStream:
     def voxel_map(self, stamp_ns: int, frame_id: str, snapshot: VoxelSnapshot) -> None:
         self._run(lambda: self.writer.voxel_map(stamp_ns, frame_id, snapshot))
 
-    def image(self, video: str, stamp_ns: int, frame_id: str, rgb: NDArray[np.uint8]) -> None:
+    def image(self, video: str, stamp_ns: int, frame_id: str, rgb: U8) -> None:
         """A video frame (called on the image path's thread: written at once)."""
         self.writer.image(video, stamp_ns, frame_id, rgb)
 

@@ -24,9 +24,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, TypeVar
 
-import numpy as np
-from numpy.typing import NDArray
-
+from semfuse_cli._arrays import F32, U8, Index
 from semfuse_cli.frames import Detections, ImageFrame, LidarScan
 from semfuse_cli.fusion._scores import plane_labels
 from semfuse_cli.models import load_model
@@ -201,7 +199,7 @@ class Perception:
             self.adaptation = stats
             self.lidar = self.lidar_raw.adapted(stats)
 
-    def rgb_scores(self, frame: ImageFrame) -> NDArray[np.float32] | None:
+    def rgb_scores(self, frame: ImageFrame) -> F32 | None:
         """``(H, W, C)`` RGB segmentation of ``frame`` (cached), or None without a model."""
         model = self.rgb_seg
         if model is None:
@@ -231,8 +229,8 @@ class Perception:
         )
 
     def lidar_scores(
-        self, scan: LidarScan, raw: bool = False, index: NDArray[np.intp] | None = None
-    ) -> tuple[NDArray[np.float32] | None, NDArray[np.uint8] | None]:
+        self, scan: LidarScan, raw: bool = False, index: Index | None = None
+    ) -> tuple[F32 | None, U8 | None]:
         """``(M, C)`` LiDAR segmentation of the points ``index`` (default: every point) with
         the adapted normalization, and with ``raw`` the ``(M,)`` labels with the training
         one (None without a model or adaptation).
@@ -258,7 +256,7 @@ class Perception:
             labels = plane_labels(planes).reshape(image.height, image.width)
             return scores, back.apply_labels(labels)
 
-    def _seg(self, model: SegmentationModel, frame: ImageFrame) -> NDArray[np.float32]:
+    def _seg(self, model: SegmentationModel, frame: ImageFrame) -> F32:
         with self.timer.stage("rgb_segmentation"), self._per_camera("rgb_segmentation", frame):
             return model.predict(frame)
 

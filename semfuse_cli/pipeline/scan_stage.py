@@ -32,8 +32,8 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
-from numpy.typing import NDArray
 
+from semfuse_cli._arrays import F32, I64, U8, Array, Index
 from semfuse_cli.export import ReleaseBehind, RunFolder, best_snapshot, write_labeled_cloud
 from semfuse_cli.frames import LidarScan
 from semfuse_cli.fusion import CloudFuser, FusedCloud, Modality
@@ -50,7 +50,6 @@ from semfuse_cli.pipeline.timing import StageTimer
 from semfuse_cli.sync import SyncedScan
 from semfuse_cli.taxonomy import Taxonomy
 
-F32 = NDArray[np.float32]
 _IMAGE_BITS = np.uint8(Modality.RGB_SEG | Modality.RGB_DET | Modality.THERMAL_DET)
 _INT32 = np.iinfo(np.int32)
 
@@ -64,7 +63,7 @@ class LabeledScan:
     index: int
     synced: SyncedScan
     fused: FusedCloud
-    extra: dict[str, NDArray[np.generic]]
+    extra: dict[str, Array]
 
 
 @dataclass(slots=True)
@@ -77,9 +76,7 @@ class ScanCounts:
     with_rgb: int = 0
     with_thermal: int = 0
     clouds_written: int = 0
-    label_histogram: NDArray[np.int64] = field(
-        default_factory=lambda: np.zeros(256, dtype=np.int64)
-    )
+    label_histogram: I64 = field(default_factory=lambda: np.zeros(256, dtype=np.int64))
     cameras: dict[str, dict[str, int]] = field(default_factory=dict)
 
     def add_camera(self, name: str, hits: CameraHits | None) -> None:
@@ -153,9 +150,7 @@ class ScanStage:
         c = taxonomy.num_classes
         self._uniform = np.float32(1.0 / c)
 
-    def _lidar(
-        self, scan: LidarScan, index: NDArray[np.intp]
-    ) -> tuple[F32, NDArray[np.uint8] | None, bool]:
+    def _lidar(self, scan: LidarScan, index: Index) -> tuple[F32, U8 | None, bool]:
         """(adapted scores, raw labels or None, whether a LiDAR model ran) of the points
         ``index`` of ``scan``."""
         scores, raw = self.perception.lidar_scores(
@@ -228,10 +223,10 @@ class ScanStage:
         cams = self.changing.get(kind)
         return cams.at(stamp_ns) if cams is not None else None
 
-    def _camera_fields(self, fused: FusedCloud) -> dict[str, NDArray[np.generic]]:
+    def _camera_fields(self, fused: FusedCloud) -> dict[str, Array]:
         """``in_fov_<camera>`` (projects into its image) and ``visible_<camera>`` (passed
         its occlusion test) for every camera of the rig, 0 where it had no frame."""
-        out: dict[str, NDArray[np.generic]] = {}
+        out: dict[str, Array] = {}
         if self.fuser is None:
             return out
         n = fused.num_points
@@ -330,15 +325,15 @@ class ScanStage:
     def _source_labels(
         self,
         lidar: F32,
-        raw: NDArray[np.uint8] | None,
+        raw: U8 | None,
         has_lidar_model: bool,
         only: FusedCloud | None,
         n: int,
-    ) -> dict[str, NDArray[np.generic]]:
+    ) -> dict[str, Array]:
         """``label_lidar``, ``label_lidar_raw`` and ``label_image`` as ``sources`` keeps
         them (``unlabeled`` where the cameras said nothing)."""
         tax, sources = self.taxonomy, self.config.sources
-        out: dict[str, NDArray[np.generic]] = {}
+        out: dict[str, Array] = {}
         if has_lidar_model and "lidar" in sources:
             out["label_lidar"] = argmax_labels(lidar)
         if raw is not None:
@@ -423,17 +418,17 @@ class ScanStage:
             with self.timer.stage("mcap_map"):
                 self.mcap.voxel_map(stamp_ns, frame, best_snapshot(self.voxel_map))
 
-    def _lidar_fields(self, scan: LidarScan) -> dict[str, NDArray[np.generic]]:
+    def _lidar_fields(self, scan: LidarScan) -> dict[str, Array]:
         """The LiDAR fields ``output.cloud_fields`` keeps, of those the scan has (``time``:
         int32 ns after the scan stamp; PLY has no 64-bit integers)."""
-        found: dict[str, NDArray[np.generic] | None] = {
+        found: dict[str, Array | None] = {
             "intensity": scan.intensity,
             "ring": scan.ring,
             "time": None
             if scan.time_offset_ns is None
             else np.clip(scan.time_offset_ns, _INT32.min, _INT32.max).astype(np.int32),
         }
-        out: dict[str, NDArray[np.generic]] = {}
+        out: dict[str, Array] = {}
         for name in self.config.output.cloud_fields:
             values = found[name]
             if values is None:
@@ -455,7 +450,7 @@ class ScanStage:
         *,
         points: F32,
         fused: FusedCloud,
-        extra: dict[str, NDArray[np.generic]],
+        extra: dict[str, Array],
         in_map: bool,
     ) -> Path:
         scan = synced.scan

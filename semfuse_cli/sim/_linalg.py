@@ -10,10 +10,11 @@ from __future__ import annotations
 
 import cv2
 import numpy as np
-from numpy.typing import NDArray
+
+from semfuse_cli._arrays import Floats
 
 
-def rotate(vectors: NDArray[np.floating], rotation: NDArray[np.floating]) -> NDArray[np.floating]:
+def rotate(vectors: Floats, rotation: Floats) -> Floats:
     """``vectors (N, 3) @ rotation.T``: each row rotated by ``rotation (3, 3)``; keeps dtype."""
     v = np.ascontiguousarray(vectors)
     m = np.asarray(rotation, dtype=v.dtype)
@@ -21,7 +22,7 @@ def rotate(vectors: NDArray[np.floating], rotation: NDArray[np.floating]) -> NDA
     return np.asarray(out.reshape(-1, 3))
 
 
-def dot3(vectors: NDArray[np.floating], w: NDArray[np.floating]) -> NDArray[np.floating]:
+def dot3(vectors: Floats, w: Floats) -> Floats:
     """``(N,)`` dot products of the rows of ``vectors (N, 3)`` with one ``w (3,)``."""
     x, y, z = (vectors.dtype.type(c) for c in np.asarray(w).ravel())
     return np.asarray(vectors[:, 0] * x + vectors[:, 1] * y + vectors[:, 2] * z)

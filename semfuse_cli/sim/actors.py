@@ -11,8 +11,8 @@ from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
-from numpy.typing import NDArray
 
+from semfuse_cli._arrays import F32, F64, I32, I64, U8
 from semfuse_cli.sim.mesh import Mesh, MeshBuilder, empty_mesh
 from semfuse_cli.sim.paths import PathLoop
 from semfuse_cli.sim.props import Piece
@@ -26,12 +26,12 @@ class LoopTable:
     rows from ``offset[k]`` of ``xy (M, 2)`` and heading ``cos_sin (M, 2)``, spaced
     ``step[k]`` metres over its arc length ``length[k]``."""
 
-    step: NDArray[np.float64]
-    xy: NDArray[np.float64]
-    cos_sin: NDArray[np.float64]
-    offset: NDArray[np.int64]
-    samples: NDArray[np.int64]
-    length: NDArray[np.float64]
+    step: F64
+    xy: F64
+    cos_sin: F64
+    offset: I64
+    samples: I64
+    length: F64
 
 
 def loop_table(loops: Sequence[PathLoop], step: float = _TABLE_STEP_M) -> LoopTable:
@@ -88,22 +88,22 @@ class Actors:
     """
 
     mesh: Mesh
-    vertex_actor: NDArray[np.int32]
+    vertex_actor: I32
     loops: tuple[PathLoop, ...]
-    loop_index: NDArray[np.int32]
-    s0: NDArray[np.float64]
-    speed: NDArray[np.float64]
-    z: NDArray[np.float64]
-    class_id: NDArray[np.uint8]
-    sphere_centre: NDArray[np.float64]
-    sphere_radius: NDArray[np.float64]
+    loop_index: I32
+    s0: F64
+    speed: F64
+    z: F64
+    class_id: U8
+    sphere_centre: F64
+    sphere_radius: F64
     table: LoopTable
 
     @property
     def count(self) -> int:
         return int(self.s0.shape[0])
 
-    def placement(self, t_s: float) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+    def placement(self, t_s: float) -> tuple[F64, F64]:
         """Positions ``(A, 3)`` and headings ``(A,)`` at ``t_s`` seconds after the start."""
         tab = self.table
         k = self.loop_index
@@ -120,7 +120,7 @@ class Actors:
         pos[:, 2] = self.z
         return pos, np.arctan2(cs[:, 1], cs[:, 0])
 
-    def bounding_spheres(self, t_s: float) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+    def bounding_spheres(self, t_s: float) -> tuple[F64, F64]:
         """World centres ``(A, 3)`` and radii ``(A,)`` of the agents at ``t_s``."""
         pos, yaw = self.placement(t_s)
         c, s = np.cos(yaw), np.sin(yaw)
@@ -130,7 +130,7 @@ class Actors:
         )
         return world, self.sphere_radius
 
-    def vertices_at(self, t_s: float) -> NDArray[np.float32]:
+    def vertices_at(self, t_s: float) -> F32:
         """``(V, 3) float32`` world vertices of every agent at ``t_s`` seconds."""
         if self.count == 0:
             return np.zeros((0, 3), np.float32)

@@ -20,8 +20,8 @@ from pathlib import Path
 
 import numpy as np
 import yaml
-from numpy.typing import NDArray
 
+from semfuse_cli._arrays import F32, F64, I64, U8
 from semfuse_cli.io.atomic import Partial
 from semfuse_cli.io.errors import FileWriteError
 from semfuse_cli.sim.errors import SimError
@@ -41,16 +41,16 @@ class AnnotatedMap:
     ``points (M,) int64`` hits per voxel, sorted by voxel key."""
 
     voxel_size: float
-    centroids: NDArray[np.float32]
-    labels: NDArray[np.uint8]
-    points: NDArray[np.int64]
+    centroids: F32
+    labels: U8
+    points: I64
 
     @property
     def num_voxels(self) -> int:
         return int(self.labels.shape[0])
 
 
-def voxel_keys(points: NDArray[np.float32], voxel_size: float) -> NDArray[np.int64]:
+def voxel_keys(points: F32, voxel_size: float) -> I64:
     """One int64 per point packing its voxel index (18 bits per axis)."""
     idx = np.floor(points.astype(np.float64) / voxel_size).astype(np.int64) + _OFFSET
     if idx.size and (idx.min() < 0 or idx.max() > _MASK):
@@ -63,7 +63,7 @@ class VoxelAccumulator:
 
     def __init__(self, voxel_size: float) -> None:
         self.voxel_size = voxel_size
-        self._pending: list[tuple[NDArray[np.int64], NDArray[np.float64]]] = []
+        self._pending: list[tuple[I64, F64]] = []
         self._pending_n = 0
         # merged state: per (voxel, label) key -> count and coordinate sums
         self._keys = np.zeros(0, np.int64)
@@ -71,7 +71,7 @@ class VoxelAccumulator:
         self._sums = np.zeros((0, 3), np.float64)
         self.num_points = 0
 
-    def add(self, points: NDArray[np.float32], labels: NDArray[np.uint8]) -> None:
+    def add(self, points: F32, labels: U8) -> None:
         """Add ``points (N, 3)`` in ``map`` with their ``labels (N,) uint8``."""
         if points.shape[0] == 0:
             return
@@ -124,16 +124,14 @@ class VoxelAccumulator:
         )
 
 
-def _unpack(keys: NDArray[np.int64]) -> NDArray[np.int64]:
+def _unpack(keys: I64) -> I64:
     return (
         np.stack([(keys >> (2 * _BITS)) & _MASK, (keys >> _BITS) & _MASK, keys & _MASK], 1)
         - _OFFSET
     )
 
 
-def _inside(
-    centroids: NDArray[np.float64], keys: NDArray[np.int64], size: float
-) -> NDArray[np.float32]:
+def _inside(centroids: F64, keys: I64, size: float) -> F32:
     """Centroids as float32 strictly inside their voxels.
 
     A centroid of points in a voxel lies in it, but rounding to float32 can push one onto

@@ -5,8 +5,8 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-from numpy.typing import NDArray
 
+from semfuse_cli._arrays import I64, U8, U32
 from semfuse_cli.frames import Detections
 
 
@@ -16,15 +16,15 @@ class Boxes:
     ``instance_ids (K,) uint32`` and ``pixels (K,) int64`` visible pixel count."""
 
     detections: Detections
-    instance_ids: NDArray[np.uint32]
-    pixels: NDArray[np.int64]
+    instance_ids: U32
+    pixels: I64
 
 
 def boxes_from_instances(
     stamp_ns: int,
     frame_id: str,
-    instance: NDArray[np.uint32],
-    instance_class: NDArray[np.uint8],
+    instance: U32,
+    instance_class: U8,
     *,
     boxed: tuple[int, ...],
     min_pixels: int,

@@ -13,8 +13,8 @@ from dataclasses import dataclass
 
 import cv2
 import numpy as np
-from numpy.typing import NDArray
 
+from semfuse_cli._arrays import F32, F64, I32, Bool, Index
 from semfuse_cli.frames import CameraInfo
 from semfuse_cli.sim._linalg import rotate
 from semfuse_cli.sim.mounts import PinholeConfig
@@ -38,18 +38,18 @@ class CameraModel:
     """
 
     intrinsics: PinholeConfig
-    rays: NDArray[np.float32]
-    z: NDArray[np.float32]
-    block_dirs: NDArray[np.float64]
-    block_angle: NDArray[np.float64]
-    block_of_pixel: NDArray[np.int32]
+    rays: F32
+    z: F32
+    block_dirs: F64
+    block_angle: F64
+    block_of_pixel: I32
     fov_angle: float
 
     @property
     def shape(self) -> tuple[int, int]:
         return self.intrinsics.height, self.intrinsics.width
 
-    def k(self) -> NDArray[np.float64]:
+    def k(self) -> F64:
         i = self.intrinsics
         return np.array([[i.fx, 0.0, i.cx], [0.0, i.fy, i.cy], [0.0, 0.0, 1.0]])
 
@@ -115,27 +115,27 @@ class View:
     """
 
     hits: Hits
-    directions: NDArray[np.float32]
-    points: NDArray[np.float32]
+    directions: F32
+    points: F32
     t_s: float
-    pose: NDArray[np.float64]
+    pose: F64
 
 
 def render(
     model: CameraModel,
     caster: SceneCaster,
-    t_map_cam: NDArray[np.float64],
+    t_map_cam: F64,
     t_s: float,
     *,
-    near_agents: NDArray[np.bool_] | None = None,
-    agents: NDArray[np.bool_] | None = None,
+    near_agents: Bool | None = None,
+    agents: Bool | None = None,
 ) -> View:
     """Cast every pixel's ray from the camera pose ``T_map_cam (4, 4)``; ``near_agents``
     and ``agents`` cull the agents' cast (see :mod:`semfuse_cli.sim.culling`)."""
     return render_many((model,), caster, (t_map_cam,), t_s, near_agents=near_agents, agents=agents)
 
 
-def pixel_bounds(models: Sequence[CameraModel]) -> NDArray[np.intp]:
+def pixel_bounds(models: Sequence[CameraModel]) -> Index:
     """``(len(models) + 1,)``: where each camera's pixels start and end in a
     :func:`render_many` view."""
     return np.cumsum([0, *(m.rays.shape[0] for m in models)])
@@ -144,11 +144,11 @@ def pixel_bounds(models: Sequence[CameraModel]) -> NDArray[np.intp]:
 def render_many(
     models: Sequence[CameraModel],
     caster: SceneCaster,
-    poses: Sequence[NDArray[np.float64]],
+    poses: Sequence[F64],
     t_s: float,
     *,
-    near_agents: NDArray[np.bool_] | None = None,
-    agents: NDArray[np.bool_] | None = None,
+    near_agents: Bool | None = None,
+    agents: Bool | None = None,
 ) -> View:
     """Render cameras exposed at the same instant in one cast, their pixels one camera after
     the other (:func:`split_view` parts them): the agents' scene is built once for all and
@@ -166,9 +166,7 @@ def render_many(
     return View(hits=hits, directions=rays[:, 3:], points=points, t_s=t_s, pose=poses[0])
 
 
-def split_view(
-    view: View, models: Sequence[CameraModel], poses: Sequence[NDArray[np.float64]]
-) -> list[View]:
+def split_view(view: View, models: Sequence[CameraModel], poses: Sequence[F64]) -> list[View]:
     """The per-camera views of a :func:`render_many` view (slices, no copies)."""
     if len(models) == 1:
         return [view]

@@ -13,8 +13,8 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-from numpy.typing import NDArray
 
+from semfuse_cli._arrays import F64, I64, Bool
 from semfuse_cli.sim.actors import Actors
 from semfuse_cli.sim.camera import CameraModel
 
@@ -26,17 +26,17 @@ class AgentCull:
     """``pixels (H * W,) bool`` may see an agent; ``shadow_pixels (H * W,) bool`` may lie in
     an agent's shadow; ``agents (A,) bool`` may be seen or cast a shadow into view."""
 
-    pixels: NDArray[np.bool_]
-    shadow_pixels: NDArray[np.bool_]
-    agents: NDArray[np.bool_]
+    pixels: Bool
+    shadow_pixels: Bool
+    agents: Bool
 
 
 def sphere_pixels(
     model: CameraModel,
-    t_map_cam: NDArray[np.float64],
-    centres: NDArray[np.float64],
-    radii: NDArray[np.float64],
-) -> tuple[NDArray[np.bool_], NDArray[np.bool_]]:
+    t_map_cam: F64,
+    centres: F64,
+    radii: F64,
+) -> tuple[Bool, Bool]:
     """Pixels ``(H * W,) bool`` whose ray may meet one of the spheres, and which spheres
     ``(K,) bool`` may be seen at all."""
     n = model.rays.shape[0]
@@ -65,9 +65,7 @@ def sphere_pixels(
     return np.asarray(hit.any(axis=1)[model.block_of_pixel], np.bool_), seen
 
 
-def shadow_spheres(
-    centres: NDArray[np.float64], radii: NDArray[np.float64], sun: NDArray[np.float64]
-) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.int64]]:
+def shadow_spheres(centres: F64, radii: F64, sun: F64) -> tuple[F64, F64, I64]:
     """Spheres covering the volume from which an agent blocks the sun: each bounding sphere
     swept from the agent down along ``-sun`` to the ground, one sphere per radius. Returns
     centres, radii and the agent each sphere belongs to."""
@@ -82,10 +80,10 @@ def shadow_spheres(
 
 def cull_view(
     model: CameraModel,
-    t_map_cam: NDArray[np.float64],
+    t_map_cam: F64,
     actors: Actors,
     t_s: float,
-    sun: NDArray[np.float64] | None,
+    sun: F64 | None,
 ) -> AgentCull:
     """The culls of one camera frame (``sun`` None: no shadows to care about)."""
     centres, radii = actors.bounding_spheres(t_s)

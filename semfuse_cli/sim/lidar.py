@@ -23,8 +23,8 @@ from __future__ import annotations
 from dataclasses import KW_ONLY, dataclass
 
 import numpy as np
-from numpy.typing import NDArray
 
+from semfuse_cli._arrays import F32, F64, I64, U8, U16, U32, Array, Bool, Floats
 from semfuse_cli.sim._linalg import dot3
 from semfuse_cli.sim.classes import class_ids
 from semfuse_cli.sim.config import LidarConfig
@@ -58,8 +58,8 @@ class LidarModel:
     the sensor frame and ``column_offsets_ns (W,) int64`` firing times within a sweep."""
 
     config: LidarConfig
-    directions: NDArray[np.float32]
-    column_offsets_ns: NDArray[np.int64]
+    directions: F32
+    column_offsets_ns: I64
 
     @property
     def shape(self) -> tuple[int, int]:
@@ -102,12 +102,12 @@ class Sweep:
 
     stamp_ns: int
     shape: tuple[int, int]
-    fields: dict[str, NDArray[np.generic]]
-    valid: NDArray[np.bool_]
-    labels: NDArray[np.uint8]
-    instance: NDArray[np.uint32]
-    world_points: NDArray[np.float32]
-    world_labels: NDArray[np.uint8]
+    fields: dict[str, Array]
+    valid: Bool
+    labels: U8
+    instance: U32
+    world_points: F32
+    world_labels: U8
 
 
 @dataclass(frozen=True, slots=True, eq=False)
@@ -115,15 +115,13 @@ class _Cast:
     """One sweep's rays ``(N, 6) float32`` and hits: distance ``(N,)``, attribute-table row
     ``(N,) int64`` and normal ``(N, 3)``."""
 
-    rays: NDArray[np.float32]
-    distance: NDArray[np.float32]
-    triangle: NDArray[np.int64]
-    normal: NDArray[np.float32]
+    rays: F32
+    distance: F32
+    triangle: I64
+    normal: F32
 
 
-def sweep_poses(
-    model: LidarModel, trajectory: Trajectory, t_base_lidar: NDArray[np.float64], stamp_ns: int
-) -> NDArray[np.float64]:
+def sweep_poses(model: LidarModel, trajectory: Trajectory, t_base_lidar: F64, stamp_ns: int) -> F64:
     """``(W, 4, 4)`` ``T_map_lidar`` at every column's firing time."""
     poses = trajectory.poses(stamp_ns + model.column_offsets_ns)
     return np.asarray(poses @ t_base_lidar, np.float64)
@@ -139,11 +137,11 @@ class LidarSim:
     model: LidarModel
     caster: SceneCaster
     trajectory: Trajectory
-    t_base_lidar: NDArray[np.float64]
+    t_base_lidar: F64
     _: KW_ONLY
     seed: int
     materials: MaterialTable
-    sun: NDArray[np.float64]
+    sun: F64
     shadow_map: ShadowMap | None = None
 
     def sweep(self, stamp_ns: int, index: int) -> Sweep:
@@ -189,10 +187,10 @@ class LidarSim:
     def _ambient(
         self,
         cast: _Cast,
-        hit: NDArray[np.bool_],
-        rho: NDArray[np.floating],
+        hit: Bool,
+        rho: Floats,
         rng: np.random.Generator,
-    ) -> NDArray[np.floating]:
+    ) -> Floats:
         """The ambient (near-infrared daylight) channel: the NIR albedo lit by the sun
         (shadowed where the shadow map says so), the sky where nothing was hit, noise."""
         rays, dist, normal = cast.rays, cast.distance, cast.normal
@@ -204,7 +202,7 @@ class LidarSim:
         albedo_nir = np.where(hit, rho, 0.0)
         ambient = np.where(hit, _AMBIENT_SCALE * albedo_nir * (0.25 + 0.75 * lit), _SKY_AMBIENT)
         noise = rng.standard_normal(dist.shape[0], dtype=np.float32)
-        out: NDArray[np.floating] = np.clip(ambient * (1.0 + 0.08 * noise), 0, 65535)
+        out: Floats = np.clip(ambient * (1.0 + 0.08 * noise), 0, 65535)
         return out
 
     def _returns(self, stamp_ns: int, index: int, cast: _Cast) -> Sweep:
@@ -270,13 +268,13 @@ class LidarSim:
 
 def _driver_fields(
     model: LidarModel,
-    xyz: NDArray[np.floating],
+    xyz: Floats,
     *,
-    intensity: NDArray[np.float32],
-    reflectivity: NDArray[np.uint16],
-    ambient: NDArray[np.floating],
-    range_mm: NDArray[np.uint32],
-) -> dict[str, NDArray[np.generic]]:
+    intensity: F32,
+    reflectivity: U16,
+    ambient: Floats,
+    range_mm: U32,
+) -> dict[str, Array]:
     """The organized cloud's fields as an Ouster driver writes them."""
     h, w = model.shape
     return {

@@ -12,7 +12,8 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-from numpy.typing import NDArray
+
+from semfuse_cli._arrays import F32, Bool
 
 
 @dataclass(frozen=True, slots=True)
@@ -89,21 +90,21 @@ class MaterialTable:
     """The materials as arrays indexed by material id (``(M,) float32`` each, ``fixed`` NaN
     where a material follows the air temperature)."""
 
-    texture_amp: NDArray[np.float32]
-    texture_inv_scale: NDArray[np.float32]
-    nir_reflectivity: NDArray[np.float32]
-    retroreflective: NDArray[np.bool_]
-    lidar_dropout: NDArray[np.float32]
-    emissivity: NDArray[np.float32]
-    temp_offset_c: NDArray[np.float32]
-    sun_heating_c: NDArray[np.float32]
-    fixed_temp_c: NDArray[np.float32]
+    texture_amp: F32
+    texture_inv_scale: F32
+    nir_reflectivity: F32
+    retroreflective: Bool
+    lidar_dropout: F32
+    emissivity: F32
+    temp_offset_c: F32
+    sun_heating_c: F32
+    fixed_temp_c: F32
 
 
 def material_table() -> MaterialTable:
     """:data:`MATERIALS` as arrays for vectorized lookups."""
 
-    def col(values: list[float]) -> NDArray[np.float32]:
+    def col(values: list[float]) -> F32:
         return np.asarray(values, np.float32)
 
     return MaterialTable(

@@ -11,17 +11,17 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-from numpy.typing import ArrayLike, NDArray
+from numpy.typing import ArrayLike
 
-Float = NDArray[np.float64]
+from semfuse_cli._arrays import F32, F64, I64, U8, U32
 
 
 @dataclass(frozen=True, slots=True, eq=False)
 class Part:
     """Geometry only: ``vertices (V, 3) float64``, ``triangles (T, 3) int64``."""
 
-    vertices: Float
-    triangles: NDArray[np.int64]
+    vertices: F64
+    triangles: I64
 
     def moved(self, offset: ArrayLike) -> Part:
         return Part(self.vertices + np.asarray(offset, np.float64), self.triangles)
@@ -185,7 +185,7 @@ def heightfield(
     y1: float,
     cell: float,
     *,
-    height: NDArray[np.float64] | None = None,
+    height: F64 | None = None,
 ) -> Part:
     """A grid over ``[x0, x1] x [y0, y1]``; ``height (ny+1, nx+1)`` or flat at 0."""
     nx = max(1, round((x1 - x0) / cell))
@@ -217,12 +217,12 @@ class Mesh:
         albedo: ``(T, 3) float32`` linear RGB reflectance in ``[0, 1]``.
     """
 
-    vertices: NDArray[np.float32]
-    triangles: NDArray[np.uint32]
-    class_id: NDArray[np.uint8]
-    material: NDArray[np.uint8]
-    instance: NDArray[np.uint32]
-    albedo: NDArray[np.float32]
+    vertices: F32
+    triangles: U32
+    class_id: U8
+    material: U8
+    instance: U32
+    albedo: F32
 
     @property
     def num_triangles(self) -> int:
@@ -234,7 +234,7 @@ class MeshBuilder:
 
     def __init__(self) -> None:
         self._parts: list[Part] = []
-        self._attrs: list[tuple[int, int, int, NDArray[np.float32]]] = []
+        self._attrs: list[tuple[int, int, int, F32]] = []
         self._next_instance = 1
 
     def new_instance(self) -> int:

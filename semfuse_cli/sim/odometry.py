@@ -12,8 +12,8 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-from numpy.typing import NDArray
 
+from semfuse_cli._arrays import F64, I64
 from semfuse_cli.frames import PoseStamped
 from semfuse_cli.sim.config import OdometryConfig
 from semfuse_cli.sim.rng import stream
@@ -25,11 +25,11 @@ class OdometryBatch:
     """Odometry for consecutive stamps: ``stamps (K,) int64``, true and published poses
     ``(K, 4, 4)``, body twist ``(K, 3)`` linear and angular."""
 
-    stamps: NDArray[np.int64]
-    true: NDArray[np.float64]
-    published: NDArray[np.float64]
-    linear: NDArray[np.float64]
-    angular: NDArray[np.float64]
+    stamps: I64
+    true: F64
+    published: F64
+    linear: F64
+    angular: F64
 
     def record(self, k: int, frame_id: str, child: str, *, published: bool) -> PoseStamped:
         """Message ``k`` as a pose record (published or true pose, true twist)."""
@@ -57,7 +57,7 @@ class OdometrySource:
         self._anchor = start[:3, 3].copy()
         self._chunk = 0
 
-    def batch(self, stamps: NDArray[np.int64]) -> OdometryBatch:
+    def batch(self, stamps: I64) -> OdometryBatch:
         """Odometry at ``stamps`` (the next consecutive messages)."""
         cfg = self.config
         k = stamps.shape[0]

@@ -5,9 +5,9 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-from numpy.typing import ArrayLike, NDArray
+from numpy.typing import ArrayLike
 
-Float = NDArray[np.float64]
+from semfuse_cli._arrays import F64
 
 
 @dataclass(frozen=True, slots=True, eq=False)
@@ -19,10 +19,10 @@ class PathLoop:
     rate (the curvature) is piecewise constant — smooth enough for a vehicle's yaw.
     """
 
-    points: Float
-    cumlen: Float  # (P + 1,) arc length at each point, the first point repeated at the end
-    mid_s: Float  # (2 P + 2,) arc length of the heading knots, wrapped at both ends
-    mid_heading: Float  # (2 P + 2,) unwrapped heading at those knots
+    points: F64
+    cumlen: F64  # (P + 1,) arc length at each point, the first point repeated at the end
+    mid_s: F64  # (2 P + 2,) arc length of the heading knots, wrapped at both ends
+    mid_heading: F64  # (2 P + 2,) unwrapped heading at those knots
 
     @staticmethod
     def from_points(points: ArrayLike) -> PathLoop:
@@ -53,7 +53,7 @@ class PathLoop:
     def length(self) -> float:
         return float(self.cumlen[-1])
 
-    def position(self, s: ArrayLike) -> Float:
+    def position(self, s: ArrayLike) -> F64:
         """``(N, 2)`` positions at arc lengths ``s`` (wrapped into the loop)."""
         sw = np.mod(np.asarray(s, np.float64), self.length)
         closed = np.concatenate([self.points, self.points[:1]])
@@ -61,12 +61,12 @@ class PathLoop:
             [np.interp(sw, self.cumlen, closed[:, 0]), np.interp(sw, self.cumlen, closed[:, 1])], -1
         )
 
-    def heading(self, s: ArrayLike) -> Float:
+    def heading(self, s: ArrayLike) -> F64:
         """Heading (radians, from +x counter-clockwise) at arc lengths ``s``."""
         sw = np.mod(np.asarray(s, np.float64), self.length)
         return np.interp(sw, self.mid_s, self.mid_heading)
 
-    def curvature(self, s: ArrayLike) -> Float:
+    def curvature(self, s: ArrayLike) -> F64:
         """d heading / d s (1/m), positive for left turns."""
         sw = np.mod(np.asarray(s, np.float64), self.length)
         with np.errstate(divide="ignore", invalid="ignore"):
@@ -74,7 +74,7 @@ class PathLoop:
         idx = np.clip(np.searchsorted(self.mid_s, sw, side="right") - 1, 0, k.size - 1)
         return np.asarray(k[idx], np.float64)
 
-    def project(self, xy: ArrayLike) -> Float:
+    def project(self, xy: ArrayLike) -> F64:
         """Arc length of the point of the loop nearest to each of ``xy (N, 2)``."""
         q = np.asarray(xy, np.float64).reshape(-1, 2)
         closed = np.concatenate([self.points, self.points[:1]])
@@ -103,7 +103,7 @@ def rounded_rect(
     of its bottom edge."""
     r = float(min(radius, (x1 - x0) / 2.0, (y1 - y0) / 2.0))
     n = max(2, int(np.ceil(90.0 / step_deg)) + 1)
-    pts: list[NDArray[np.float64]] = [np.array([[(x0 + x1) / 2.0, y0]])]
+    pts: list[F64] = [np.array([[(x0 + x1) / 2.0, y0]])]
     corners = [
         ((x1 - r, y0 + r), -90.0),
         ((x1 - r, y1 - r), 0.0),

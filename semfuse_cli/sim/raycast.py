@@ -15,8 +15,8 @@ from dataclasses import dataclass
 
 import numpy as np
 import open3d as o3d
-from numpy.typing import NDArray
 
+from semfuse_cli._arrays import F32, I64, U32, Array, Bool
 from semfuse_cli.sim.classes import class_ids
 from semfuse_cli.sim.scene import Scene
 
@@ -33,22 +33,20 @@ class Hits:
         normal: ``(N, 3) float32`` unit surface normal facing the ray origin (0 for misses).
     """
 
-    distance: NDArray[np.float32]
-    triangle: NDArray[np.int64]
-    normal: NDArray[np.float32]
+    distance: F32
+    triangle: I64
+    normal: F32
 
     @property
-    def hit(self) -> NDArray[np.bool_]:
+    def hit(self) -> Bool:
         return np.isfinite(self.distance)
 
 
-def _tensor(a: NDArray[np.generic]) -> o3d.core.Tensor:
+def _tensor(a: Array) -> o3d.core.Tensor:
     return o3d.core.Tensor.from_numpy(np.ascontiguousarray(a))
 
 
-def _scene(
-    vertices: NDArray[np.float32], triangles: NDArray[np.uint32], threads: int
-) -> o3d.t.geometry.RaycastingScene:
+def _scene(vertices: F32, triangles: U32, threads: int) -> o3d.t.geometry.RaycastingScene:
     scene = o3d.t.geometry.RaycastingScene(nthreads=threads)
     if triangles.shape[0]:
         scene.add_triangles(_tensor(vertices.astype(np.float32)), _tensor(triangles))
@@ -60,7 +58,7 @@ class _AgentScene:
     """The agents' BVH at one instant; ``rows (T_sub,)`` maps its triangles to table rows."""
 
     scene: o3d.t.geometry.RaycastingScene
-    rows: NDArray[np.int64]
+    rows: I64
 
 
 class SceneCaster:
@@ -97,7 +95,7 @@ class SceneCaster:
         self._cache: _AgentScene | None = None
         self.builds = 0
 
-    def _agents_at(self, t_s: float, agents: NDArray[np.bool_] | None) -> _AgentScene | None:
+    def _agents_at(self, t_s: float, agents: Bool | None) -> _AgentScene | None:
         """The scene of the selected agents (all if None) at ``t_s``, cached per request."""
         actors = self.scene.actors
         chosen = np.flatnonzero(agents) if agents is not None else np.arange(actors.count)
@@ -119,10 +117,10 @@ class SceneCaster:
 
     def cast_rays(
         self,
-        rays: NDArray[np.float32],
+        rays: F32,
         t_s: float,
-        near_agents: NDArray[np.bool_] | None = None,
-        agents: NDArray[np.bool_] | None = None,
+        near_agents: Bool | None = None,
+        agents: Bool | None = None,
     ) -> Hits:
         """Cast ``rays (N, 6) float32`` (origin, unit direction) at ``t_s`` seconds.
 
@@ -156,9 +154,7 @@ class SceneCaster:
         normal = np.where((facing > 0)[:, None], -normal, normal).astype(np.float32)
         return Hits(distance=dist.astype(np.float32), triangle=prim, normal=normal)
 
-    def agents_occlude(
-        self, rays: NDArray[np.float32], t_s: float, agents: NDArray[np.bool_] | None = None
-    ) -> NDArray[np.bool_]:
+    def agents_occlude(self, rays: F32, t_s: float, agents: Bool | None = None) -> Bool:
         """True where ``rays (N, 6)`` hit one of the ``agents`` posed at ``t_s`` (shadow
         rays; the static scene's shadows come from :mod:`semfuse_cli.sim.shadows`)."""
         dynamic = self._agents_at(t_s, agents) if rays.shape[0] else None

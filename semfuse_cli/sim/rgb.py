@@ -9,8 +9,8 @@ Linear radiance per pixel: ``L = albedo * (1 + a_m * noise(p)) * (E_sky * (0.6 +
 from __future__ import annotations
 
 import numpy as np
-from numpy.typing import NDArray
 
+from semfuse_cli._arrays import F32, U8, U16, Bool
 from semfuse_cli.sim.camera import CameraModel, View
 from semfuse_cli.sim.config import CameraConfig
 from semfuse_cli.sim.surfaces import Surfaces
@@ -23,7 +23,7 @@ _ZENITH = np.array([0.13, 0.26, 0.62], np.float32)
 _LUT_SIZE = 4096
 
 
-def _srgb_lut() -> NDArray[np.float32]:
+def _srgb_lut() -> F32:
     """Linear ``[0, 1]`` in ``_LUT_SIZE`` steps -> sRGB-encoded 8-bit value (+0.5 to round)."""
     x = np.linspace(0.0, 1.0, _LUT_SIZE)
     srgb = np.where(x <= 0.0031308, 12.92 * x, 1.055 * x ** (1 / 2.4) - 0.055)
@@ -33,18 +33,18 @@ def _srgb_lut() -> NDArray[np.float32]:
 _SRGB_LUT = _srgb_lut()
 
 
-def vignette(model: CameraModel) -> NDArray[np.float32]:
+def vignette(model: CameraModel) -> F32:
     """``(H * W,) float32`` natural vignetting ``cos^4`` of the ray angle, softened."""
     return np.asarray(0.55 + 0.45 * model.z.astype(np.float32) ** 4, np.float32)
 
 
-def sky_color(directions: NDArray[np.float32]) -> NDArray[np.float32]:
+def sky_color(directions: F32) -> F32:
     """Linear sky radiance ``(N, 3)`` from the horizon to the zenith."""
     up = np.sqrt(np.clip(directions[:, 2], 0.0, 1.0))[:, None]
     return np.asarray(_HORIZON * (1.0 - up) + _ZENITH * up, np.float32)
 
 
-def shading(view: View, surfaces: Surfaces, lit: NDArray[np.bool_] | None) -> NDArray[np.float32]:
+def shading(view: View, surfaces: Surfaces, lit: Bool | None) -> F32:
     """``(N,) float32`` irradiance of each hit: sky plus direct sun where lit."""
     n = view.hits.normal
     direct = surfaces.direct_sun(n, lit)
@@ -56,11 +56,11 @@ def render_rgb(
     model: CameraModel,
     surfaces: Surfaces,
     *,
-    lit: NDArray[np.bool_] | None,
+    lit: Bool | None,
     config: CameraConfig,
-    vignetting: NDArray[np.float32],
-    noise: NDArray[np.float32],
-) -> NDArray[np.uint8]:
+    vignetting: F32,
+    noise: F32,
+) -> U8:
     """``(H, W, 3) uint8`` RGB image of ``view``; ``noise (H * W * 3,)`` is N(0, 1)."""
     hits = view.hits
     tri = hits.triangle
@@ -90,9 +90,9 @@ def render_depth(
     view: View,
     model: CameraModel,
     config: CameraConfig,
-    noise: NDArray[np.float32],
+    noise: F32,
     rng: np.random.Generator,
-) -> NDArray[np.uint16]:
+) -> U16:
     """``(H, W) uint16`` aligned depth in millimetres (0 = no data).
 
     Depth is the optical-axis distance ``z = distance * ray_z`` seen through a stereo

@@ -5,31 +5,31 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-from numpy.typing import NDArray
 
+from semfuse_cli._arrays import F64
 from semfuse_cli.frames import Transform
 from semfuse_cli.sim.config import SimConfig
 from semfuse_cli.sim.mounts import Extrinsic
 
-Mat4 = NDArray[np.float64]
+Mat4 = F64
 
 
-def rot_x(a: float) -> NDArray[np.float64]:
+def rot_x(a: float) -> F64:
     c, s = np.cos(a), np.sin(a)
     return np.array([[1.0, 0.0, 0.0], [0.0, c, -s], [0.0, s, c]])
 
 
-def rot_y(a: float) -> NDArray[np.float64]:
+def rot_y(a: float) -> F64:
     c, s = np.cos(a), np.sin(a)
     return np.array([[c, 0.0, s], [0.0, 1.0, 0.0], [-s, 0.0, c]])
 
 
-def rot_z(a: float) -> NDArray[np.float64]:
+def rot_z(a: float) -> F64:
     c, s = np.cos(a), np.sin(a)
     return np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
 
 
-def rpy_matrix(roll: float, pitch: float, yaw: float) -> NDArray[np.float64]:
+def rpy_matrix(roll: float, pitch: float, yaw: float) -> F64:
     """ROS fixed-axis roll-pitch-yaw (radians): ``Rz(yaw) @ Ry(pitch) @ Rx(roll)``."""
     return rot_z(yaw) @ rot_y(pitch) @ rot_x(roll)
 

@@ -6,8 +6,8 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-from numpy.typing import NDArray
 
+from semfuse_cli._arrays import F64, U8
 from semfuse_cli.sim import blocks, props, streets
 from semfuse_cli.sim.actors import ActorBuilder, Actors
 from semfuse_cli.sim.classes import class_ids
@@ -44,11 +44,11 @@ class Scene:
     layout: CityLayout
     route: PathLoop
     start_s: float
-    sun: NDArray[np.float64]
-    instance_class: NDArray[np.uint8]
+    sun: F64
+    instance_class: U8
 
 
-def sun_direction(elevation_deg: float, azimuth_deg: float) -> NDArray[np.float64]:
+def sun_direction(elevation_deg: float, azimuth_deg: float) -> F64:
     """Unit vector towards the sun (azimuth from +x, counter-clockwise)."""
     el, az = np.radians(elevation_deg), np.radians(azimuth_deg)
     return np.array([np.cos(el) * np.cos(az), np.cos(el) * np.sin(az), np.sin(el)])
@@ -156,7 +156,7 @@ def _route_actors(
     speed = config.platform.speed_mps
     keep: list[tuple[float, float]] = []
 
-    def ahead(d: float) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+    def ahead(d: float) -> tuple[F64, F64]:
         p = route.position(np.array([start_s + d]))[0]
         h = float(route.heading(np.array([start_s + d]))[0])
         return p, np.array([-np.sin(h), np.cos(h)])  # position, left normal
@@ -194,9 +194,7 @@ def _route_actors(
     return keep
 
 
-def _street_crossing(
-    agents: _Agents, p: NDArray[np.float64], n: NDArray[np.float64]
-) -> list[tuple[float, float]]:
+def _street_crossing(agents: _Agents, p: F64, n: F64) -> list[tuple[float, float]]:
     """A person walking back and forth across the street at ``p`` (``n``: the left
     normal); the points parked vehicles must keep clear."""
     rng, layout = agents.rng, agents.layout
@@ -252,7 +250,7 @@ def build_scene(config: SimConfig) -> Scene:
     )
 
 
-def instance_classes(*meshes: Mesh) -> NDArray[np.uint8]:
+def instance_classes(*meshes: Mesh) -> U8:
     """``(I,) uint8`` class of each instance id (index 0: no instance, ``unlabeled``).
 
     A boxed class (person, bicycle, car, truck) among an object's triangles wins, so a car

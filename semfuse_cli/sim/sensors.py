@@ -10,8 +10,8 @@ import time
 from dataclasses import dataclass, field
 
 import numpy as np
-from numpy.typing import NDArray
 
+from semfuse_cli._arrays import F32, F64, U8, U16, Bool
 from semfuse_cli.frames import CameraInfo
 from semfuse_cli.sim._linalg import dot3
 from semfuse_cli.sim.boxes import Boxes, boxes_from_instances
@@ -58,9 +58,9 @@ class ColorFrame:
     ``(H, W) uint8`` and boxes of one RGB-D frame of the camera named ``camera``."""
 
     stamp_ns: int
-    rgb: NDArray[np.uint8]
-    depth_mm: NDArray[np.uint16] | None
-    labels: NDArray[np.uint8]
+    rgb: U8
+    depth_mm: U16 | None
+    labels: U8
     boxes: Boxes
     info: CameraInfo
     camera: str = "camera"
@@ -71,15 +71,13 @@ class ThermalFrame:
     """Raw counts ``(H, W) uint16``, labels ``(H, W) uint8`` and boxes of one frame."""
 
     stamp_ns: int
-    counts: NDArray[np.uint16]
-    labels: NDArray[np.uint8]
+    counts: U16
+    labels: U8
     boxes: Boxes
     info: CameraInfo
 
 
-def sun_lit(
-    view: View, caster: SceneCaster, shadow_map: ShadowMap, cull: AgentCull
-) -> NDArray[np.bool_]:
+def sun_lit(view: View, caster: SceneCaster, shadow_map: ShadowMap, cull: AgentCull) -> Bool:
     """``(N,) bool``: the hit faces the sun and neither the static scene (shadow map) nor an
     agent (shadow rays, only near the agents' shadow volumes) blocks it."""
     hits = view.hits
@@ -103,7 +101,7 @@ class _ColorCamera:
 
     config: CameraConfig
     model: CameraModel
-    vignetting: NDArray[np.float32]
+    vignetting: F32
     rgb_noise: NoiseBank
     depth_noise: NoiseBank
     purpose: str  # of its per-frame random stream
@@ -163,11 +161,11 @@ class CameraSim:
     def _views(
         self,
         models: list[CameraModel],
-        t_base_cams: list[NDArray[np.float64]],
+        t_base_cams: list[F64],
         stamp_ns: int,
         *,
         stage: str,
-    ) -> list[tuple[View, NDArray[np.bool_] | None]]:
+    ) -> list[tuple[View, Bool | None]]:
         """Cameras exposed at ``stamp_ns``: culled one by one, cast and shadow-tested
         together (one agents' scene for all, see :func:`render_many`)."""
         t0 = time.perf_counter()
@@ -185,7 +183,7 @@ class CameraSim:
         )
         views = split_view(whole, models, poses)
         t0 = self.timings.add(f"{stage}_cast", t0)
-        lits: list[NDArray[np.bool_] | None] = [None] * len(views)
+        lits: list[Bool | None] = [None] * len(views)
         if self.shadow_map is not None:
             lit = sun_lit(whole, self.caster, self.shadow_map, cull)
             lits = list(np.split(lit, pixel_bounds(models)[1:-1]))
@@ -194,7 +192,7 @@ class CameraSim:
 
     def _labels(
         self, view: View, model: CameraModel, stamp_ns: int, frame_id: str
-    ) -> tuple[NDArray[np.uint8], Boxes]:
+    ) -> tuple[U8, Boxes]:
         tri = view.hits.triangle
         labels = self.caster.class_id[tri].reshape(model.shape)
         instance = self.caster.instance[tri].reshape(model.shape)
@@ -231,7 +229,7 @@ class CameraSim:
         self,
         cam: _ColorCamera,
         view: View,
-        lit: NDArray[np.bool_] | None,
+        lit: Bool | None,
         index: int,
         stamp_ns: int,
     ) -> ColorFrame:

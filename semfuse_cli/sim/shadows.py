@@ -15,8 +15,8 @@ from dataclasses import dataclass
 
 import numpy as np
 import open3d as o3d
-from numpy.typing import NDArray
 
+from semfuse_cli._arrays import F32, F64, Bool
 from semfuse_cli.sim._linalg import dot3
 from semfuse_cli.sim.mesh import Mesh
 
@@ -36,16 +36,16 @@ class ShadowMap:
         depth: ``(nv, nu) float32`` light depth of the first surface (inf: none).
     """
 
-    sun: NDArray[np.float64]
-    e1: NDArray[np.float64]
-    e2: NDArray[np.float64]
+    sun: F64
+    e1: F64
+    e2: F64
     top: float
     u0: float
     v0: float
     cell: float
-    depth: NDArray[np.float32]
+    depth: F32
 
-    def lit(self, points: NDArray[np.float32], cos_sun: NDArray[np.float32]) -> NDArray[np.bool_]:
+    def lit(self, points: F32, cos_sun: F32) -> Bool:
         """``(N,) bool``: not shadowed by the static scene (points facing the sun)."""
         u = (dot3(points, self.e1) - np.float32(self.u0)) / np.float32(self.cell)
         v = (dot3(points, self.e2) - np.float32(self.v0)) / np.float32(self.cell)
@@ -59,9 +59,7 @@ class ShadowMap:
         return np.asarray(~inside | (depth <= self.depth[iv, iu] + bias), np.bool_)
 
 
-def build_shadow_map(
-    static: Mesh, sun: NDArray[np.float64], *, cell: float = 0.08, threads: int = 0
-) -> ShadowMap:
+def build_shadow_map(static: Mesh, sun: F64, *, cell: float = 0.08, threads: int = 0) -> ShadowMap:
     """Cast the static scene's shadow map (cell grows when the scene is very large)."""
     s = np.asarray(sun, np.float64) / np.linalg.norm(sun)
     helper = np.array([0.0, 0.0, 1.0]) if abs(s[2]) < 0.99 else np.array([1.0, 0.0, 0.0])

@@ -5,8 +5,8 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-from numpy.typing import NDArray
 
+from semfuse_cli._arrays import F32, F64, Bool, Floats
 from semfuse_cli.sim._linalg import dot3
 from semfuse_cli.sim.materials import MaterialTable
 from semfuse_cli.sim.raycast import SceneCaster
@@ -19,11 +19,9 @@ class Surfaces:
 
     caster: SceneCaster
     materials: MaterialTable
-    sun: NDArray[np.float64]
+    sun: F64
 
-    def direct_sun(
-        self, normal: NDArray[np.float32], lit: NDArray[np.bool_] | None
-    ) -> NDArray[np.floating]:
+    def direct_sun(self, normal: F32, lit: Bool | None) -> Floats:
         """``max(0, n . s)`` of each hit, 0 where ``lit`` puts it in a cast shadow (None:
         no shadows)."""
         direct = np.clip(dot3(normal, self.sun), 0.0, 1.0)

@@ -12,8 +12,8 @@ from __future__ import annotations
 
 import cv2
 import numpy as np
-from numpy.typing import NDArray
 
+from semfuse_cli._arrays import F32, U16, Bool
 from semfuse_cli.sim.camera import CameraModel, View
 from semfuse_cli.sim.config import ThermalConfig
 from semfuse_cli.sim.rng import stream
@@ -21,7 +21,7 @@ from semfuse_cli.sim.surfaces import Surfaces
 from semfuse_cli.sim.texture import value_noise
 
 
-def fixed_pattern(model: CameraModel, config: ThermalConfig, seed: int) -> NDArray[np.float32]:
+def fixed_pattern(model: CameraModel, config: ThermalConfig, seed: int) -> F32:
     """``(H, W) float32`` per-pixel offsets (column stripes and pixel noise) of one camera."""
     rng = stream(seed, "thermal_fpn")
     h, w = model.shape
@@ -31,8 +31,8 @@ def fixed_pattern(model: CameraModel, config: ThermalConfig, seed: int) -> NDArr
 
 
 def apparent_temperature(
-    view: View, surfaces: Surfaces, lit: NDArray[np.bool_] | None, config: ThermalConfig
-) -> NDArray[np.float32]:
+    view: View, surfaces: Surfaces, lit: Bool | None, config: ThermalConfig
+) -> F32:
     """``(N,) float32`` apparent temperature (deg C) of every pixel's ray."""
     hits = view.hits
     materials = surfaces.materials
@@ -61,11 +61,11 @@ def render_thermal(
     model: CameraModel,
     surfaces: Surfaces,
     *,
-    lit: NDArray[np.bool_] | None,
+    lit: Bool | None,
     config: ThermalConfig,
-    pattern: NDArray[np.float32],
+    pattern: F32,
     rng: np.random.Generator,
-) -> NDArray[np.uint16]:
+) -> U16:
     """``(H, W) uint16`` raw counts (``mono16``) of ``view``."""
     h, w = model.shape
     temp = apparent_temperature(view, surfaces, lit, config).reshape(h, w)
@@ -75,5 +75,5 @@ def render_thermal(
     counts = counts + pattern
     if config.noise_counts > 0:
         counts += rng.standard_normal((h, w), dtype=np.float32) * np.float32(config.noise_counts)
-    out: NDArray[np.uint16] = np.clip(np.round(counts), 0, 65535).astype(np.uint16)
+    out: U16 = np.clip(np.round(counts), 0, 65535).astype(np.uint16)
     return out

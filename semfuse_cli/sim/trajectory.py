@@ -12,8 +12,9 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-from numpy.typing import ArrayLike, NDArray
+from numpy.typing import ArrayLike
 
+from semfuse_cli._arrays import F64
 from semfuse_cli.sim.config import SimConfig
 from semfuse_cli.sim.paths import PathLoop
 from semfuse_cli.sim.rng import stream
@@ -23,9 +24,7 @@ _BANK_SMOOTHING_M = 4.0
 _DIFF_NS = 2_000_000
 
 
-def rpy_to_matrix(
-    roll: NDArray[np.float64], pitch: NDArray[np.float64], yaw: NDArray[np.float64]
-) -> NDArray[np.float64]:
+def rpy_to_matrix(roll: F64, pitch: F64, yaw: F64) -> F64:
     """``(N, 3, 3)`` rotations ``Rz(yaw) @ Ry(pitch) @ Rx(roll)``."""
     cr, sr = np.cos(roll), np.sin(roll)
     cp, sp = np.cos(pitch), np.sin(pitch)
@@ -43,7 +42,7 @@ def rpy_to_matrix(
     return out
 
 
-def so3_log(rot: NDArray[np.float64]) -> NDArray[np.float64]:
+def so3_log(rot: F64) -> F64:
     """Rotation vectors ``(N, 3)`` of rotations ``(N, 3, 3)`` (angles below pi)."""
     cos = np.clip((np.trace(rot, axis1=-2, axis2=-1) - 1.0) / 2.0, -1.0, 1.0)
     angle = np.arccos(cos)
@@ -73,15 +72,15 @@ class Trajectory:
     forward_pitch: float
     wobble: float
     wave: float
-    phases: NDArray[np.float64]
-    bank_s: NDArray[np.float64]
-    bank_roll: NDArray[np.float64]
+    phases: F64
+    bank_s: F64
+    bank_roll: F64
 
-    def _arc(self, t_ns: ArrayLike) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+    def _arc(self, t_ns: ArrayLike) -> tuple[F64, F64]:
         t = (np.asarray(t_ns, np.int64) - self.start_ns).astype(np.float64) * 1e-9
         return t, self.start_s + self.speed * t
 
-    def poses(self, t_ns: ArrayLike) -> NDArray[np.float64]:
+    def poses(self, t_ns: ArrayLike) -> F64:
         """``(N, 4, 4) float64`` ``T_map_base`` at the stamps ``t_ns (N,) int``."""
         t, s = self._arc(np.atleast_1d(t_ns))
         xy = self.route.position(s)
@@ -109,7 +108,7 @@ class Trajectory:
         out[:, 3, 3] = 1.0
         return out
 
-    def velocities(self, t_ns: ArrayLike) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+    def velocities(self, t_ns: ArrayLike) -> tuple[F64, F64]:
         """Linear and angular velocity ``(N, 3)`` each, in ``base_link`` (the odometry twist)."""
         t = np.atleast_1d(np.asarray(t_ns, np.int64))
         before, after = self.poses(t - _DIFF_NS), self.poses(t + _DIFF_NS)

@@ -10,9 +10,7 @@ from collections.abc import Mapping
 from dataclasses import dataclass, field
 from typing import Any
 
-import numpy as np
-from numpy.typing import NDArray
-
+from semfuse_cli._arrays import F64
 from semfuse_cli.frames import DepthFrame, ImageFrame, LidarScan
 
 
@@ -85,7 +83,7 @@ class SyncedImage:
     depth: DepthFrame | None = None
     thermal: ImageFrame | None = None
     scan: LidarScan | None = None
-    pose: NDArray[np.float64] | None = None
+    pose: F64 | None = None
     dt_depth_ns: int | None = None
     dt_thermal_ns: int | None = None
     dt_scan_ns: int | None = None

@@ -15,8 +15,8 @@ from types import MappingProxyType
 
 import numpy as np
 import numpy.typing as npt
-from numpy.typing import NDArray
 
+from semfuse_cli._arrays import F32, I32, U8, Bool
 from semfuse_cli.taxonomy.errors import TaxonomyError
 
 Color = tuple[int, int, int]
@@ -71,13 +71,13 @@ class LabelMap:
 
     source: str
     names: Mapping[int, str]
-    lut: NDArray[np.int32]
+    lut: I32
     unlabeled_id: int = MAX_LABEL_ID
     aliases: Mapping[str, int] = field(default_factory=dict)
     description: str = ""
     # lut as uint8 with one extra trailing entry holding unlabeled_id: clipping any input id
     # to [-1, len(lut)] then indexes that entry for everything outside the table.
-    _table: NDArray[np.uint8] = field(init=False, repr=False, compare=False)
+    _table: U8 = field(init=False, repr=False, compare=False)
 
     def __post_init__(self) -> None:
         lut = np.asarray(self.lut)
@@ -105,7 +105,7 @@ class LabelMap:
         object.__setattr__(self, "names", MappingProxyType(dict(self.names)))
         object.__setattr__(self, "aliases", MappingProxyType(dict(self.aliases)))
 
-    def __call__(self, ids: npt.ArrayLike) -> NDArray[np.uint8]:
+    def __call__(self, ids: npt.ArrayLike) -> U8:
         """Map source ids to fused ids, element-wise.
 
         Args:
@@ -204,26 +204,26 @@ class Taxonomy:
         return tuple(c.name for c in self.classes)
 
     @property
-    def colors(self) -> NDArray[np.uint8]:
+    def colors(self) -> U8:
         """``(C, 3) uint8`` RGB colour per scored class."""
         return np.array([c.color for c in self.classes], dtype=np.uint8)
 
     @property
-    def dynamic_mask(self) -> NDArray[np.bool_]:
+    def dynamic_mask(self) -> Bool:
         """``(C,) bool``, True for the dynamic classes."""
         return np.array([c.dynamic for c in self.classes], dtype=np.bool_)
 
     @property
-    def detectable_mask(self) -> NDArray[np.bool_]:
+    def detectable_mask(self) -> Bool:
         """``(C,) bool``, True for the classes the bundled detectors report."""
         return np.array([c.detectable for c in self.classes], dtype=np.bool_)
 
     @property
-    def smoothing_alpha(self) -> NDArray[np.float32]:
+    def smoothing_alpha(self) -> F32:
         """``(C,) float32`` per-class alpha of Eq. 4 (weight of the current frame)."""
         return np.array([c.smoothing_alpha for c in self.classes], dtype=np.float32)
 
-    def color_lut(self) -> NDArray[np.uint8]:
+    def color_lut(self) -> U8:
         """``(256, 3) uint8`` colour per uint8 label: scored classes, then the unlabeled
         colour for ``unlabeled_id`` and for every other id."""
         lut = np.empty((MAX_LABEL_ID + 1, 3), dtype=np.uint8)
@@ -231,7 +231,7 @@ class Taxonomy:
         lut[: self.num_classes] = self.colors
         return lut
 
-    def colorize(self, labels: npt.ArrayLike) -> NDArray[np.uint8]:
+    def colorize(self, labels: npt.ArrayLike) -> U8:
         """``(..., 3) uint8`` RGB image/cloud colours of an integer label array ``(...)``;
         labels outside 0..255 get the unlabeled colour."""
         arr = np.asarray(labels)

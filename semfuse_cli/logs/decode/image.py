@@ -4,8 +4,8 @@ from __future__ import annotations
 
 import cv2
 import numpy as np
-from numpy.typing import NDArray
 
+from semfuse_cli._arrays import Array
 from semfuse_cli.frames import DepthFrame, ImageFrame
 from semfuse_cli.logs.decode._common import stamp_ns
 from semfuse_cli.logs.decode.bounds import DEFAULT_BOUNDS, ImageBounds, compressed_size
@@ -106,7 +106,7 @@ def decode_compressed_image(
     decoded = cv2.imdecode(data, flag) if data.size else None
     if decoded is None:
         raise DecodeError(f"{where}: the {img.format!r} data ({data.size} bytes) does not decode")
-    pixels: NDArray[np.generic]
+    pixels: Array
     if decoded.ndim == 3 and decoded.shape[2] == 4:
         pixels, encoding = cv2.cvtColor(decoded, cv2.COLOR_BGRA2RGB), "rgb8"
     elif decoded.ndim == 3:

@@ -8,6 +8,7 @@ import cv2
 import numpy as np
 from numpy.typing import NDArray
 
+from semfuse_cli._arrays import F32, I64, Bool
 from semfuse_cli.frames import LidarScan, TimeLayout, TimeReading
 from semfuse_cli.logs.decode._common import stamp_ns
 from semfuse_cli.logs.encode import POINTFIELD_DTYPES
@@ -118,9 +119,7 @@ def time_layout(fields: dict[str, Any]) -> TimeLayout | None:
     return TimeLayout("generic", (name,), dtype.name, unit, "semfuse's default by type")
 
 
-def _time_offsets(
-    layout: TimeLayout, fields: dict[str, Any], stamp: int
-) -> tuple[NDArray[np.int64], bool]:
+def _time_offsets(layout: TimeLayout, fields: dict[str, Any], stamp: int) -> tuple[I64, bool]:
     """Per-point times in ns relative to the scan stamp, and whether they were absolute.
 
     The unit is the layout's; the reference is told from the median of an evenly strided
@@ -153,9 +152,7 @@ def _time_offsets(
     return _relative_ints(values, values[::step], stamp)
 
 
-def _relative_ints(
-    values: NDArray[np.int64], sample: NDArray[np.int64], stamp: int
-) -> tuple[NDArray[np.int64], bool]:
+def _relative_ints(values: I64, sample: I64, stamp: int) -> tuple[I64, bool]:
     median = int(np.median(sample))
     absolute = abs(median - stamp) < abs(median)
     if absolute:
@@ -193,7 +190,7 @@ def _point_fields(cloud: Any, where: str) -> dict[str, NDArray[Any]]:
 
 def _xyz_and_valid(
     fields: dict[str, NDArray[Any]],
-) -> tuple[NDArray[np.float32], NDArray[np.bool_]]:
+) -> tuple[F32, Bool]:
     """``(N, 3) float32`` points (x, y, z popped from ``fields``) and which are returns:
     finite and not exactly at the origin."""
     # Each coordinate gathered once into a contiguous column; the tests run on those and
@@ -213,7 +210,7 @@ def _xyz_and_valid(
     return xyz, valid
 
 
-def _intensity(fields: dict[str, NDArray[Any]], n: int) -> NDArray[np.float32]:
+def _intensity(fields: dict[str, NDArray[Any]], n: int) -> F32:
     """``(N,) float32`` intensity (reflectivity when intensity is all zero), 0 without."""
     name = _first(INTENSITY_FIELDS, fields)
     if name == "intensity" and "reflectivity" in fields and not np.any(fields["intensity"]):

@@ -5,8 +5,8 @@ from __future__ import annotations
 from typing import Any
 
 import numpy as np
-from numpy.typing import NDArray
 
+from semfuse_cli._arrays import F64
 from semfuse_cli.frames import PoseStamped, Transform
 from semfuse_cli.geometry.quaternion import quat_to_matrix
 from semfuse_cli.logs.decode._common import stamp_ns
@@ -14,7 +14,7 @@ from semfuse_cli.logs.errors import DecodeError
 from semfuse_cli.logs.records import LogMessage
 
 
-def _matrix(translation: Any, rotation: Any, where: str) -> NDArray[np.float64]:
+def _matrix(translation: Any, rotation: Any, where: str) -> F64:
     try:
         rot = quat_to_matrix((rotation.x, rotation.y, rotation.z, rotation.w))
     except ValueError as err:
@@ -25,7 +25,7 @@ def _matrix(translation: Any, rotation: Any, where: str) -> NDArray[np.float64]:
     return out
 
 
-def _vector(v: Any) -> NDArray[np.float64]:
+def _vector(v: Any) -> F64:
     return np.array([v.x, v.y, v.z], dtype=np.float64)
 
 
