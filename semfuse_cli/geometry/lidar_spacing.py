@@ -15,7 +15,6 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-import open3d as o3d
 
 from semfuse_cli._arrays import Floats
 
@@ -41,6 +40,8 @@ class AngularSpacing:
 def angular_spacing(xyz: Floats) -> AngularSpacing | None:
     """The spacing of a scan's returns ``(N, 3)`` (valid ones, sensor frame), or None when
     too few returns lie beyond 4 m to tell."""
+    import open3d as o3d  # heavy (its viewer pulls in dash): loaded on first use
+
     p = np.asarray(xyz, dtype=np.float64)
     r = np.linalg.norm(p, axis=1)
     keep = r > _MIN_RANGE_M

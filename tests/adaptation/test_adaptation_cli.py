@@ -14,6 +14,8 @@ from adapt_testdata import T0, tiny_manifest, write_log, write_run, write_truth
 from semfuse_cli.cli import main
 from semfuse_cli.models import load_lidar_segmentation_model
 
+pytestmark = pytest.mark.slow  # end to end: real processes or whole runs
+
 __all__ = ["tiny_manifest"]  # the fixture
 SCANS = 4
 

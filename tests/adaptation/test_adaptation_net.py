@@ -139,6 +139,7 @@ def test_rotation_turns_xy_with_the_columns() -> None:
     assert sorted(yr[0, 0].tolist()) == list(range(8))
 
 
+@pytest.mark.slow
 def test_a_tiny_training_run_lowers_its_loss(tmp_path: Path) -> None:
     rng = np.random.default_rng(0)
     data = TrainingSet(tmp_path / "set", 4, RangeSpec(H, W), 15)

@@ -96,6 +96,7 @@ def test_files_of_the_user_survive(
     assert _files(tmp_path) == before
 
 
+@pytest.mark.slow
 def test_only_its_own_log_is_replaced_with_overwrite(
     tmp_path: Path, tiny: list[str], capsys: pytest.CaptureFixture[str]
 ) -> None:
@@ -131,6 +132,7 @@ def test_a_full_disk_is_one_line_and_leaves_nothing(
     assert list(tmp_path.iterdir()) == []
 
 
+@pytest.mark.slow
 def test_a_full_disk_keeps_the_earlier_log_and_map(
     tmp_path: Path,
     tiny: list[str],

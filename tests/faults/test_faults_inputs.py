@@ -18,6 +18,8 @@ from faults.assets import Assets
 from faults.report import failures
 from faults.runner import run_case
 
+pytestmark = pytest.mark.slow  # end to end: real processes or whole runs
+
 CASES = all_cases()
 
 

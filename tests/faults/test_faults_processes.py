@@ -18,6 +18,8 @@ from faults.disk import mount_reason
 from faults.report import failures
 from faults.runner import RSS_LIMIT_MB, Limits, judge_memory, run_case
 
+pytestmark = pytest.mark.slow  # end to end: real processes or whole runs
+
 CASES = all_cases()
 
 

@@ -21,6 +21,8 @@ from pipeline_testdata import SAMPLE, standin_config
 from semfuse_cli.cli import main
 from semfuse_cli.export import read_labeled_cloud
 
+pytestmark = pytest.mark.slow  # end to end: real processes or whole runs
+
 LIDAR = "/ouster/points"
 RGB = "/camera/color/image_raw/compressed"
 

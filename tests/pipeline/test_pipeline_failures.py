@@ -33,6 +33,8 @@ from semfuse_cli.pipeline.perception import Perception
 from semfuse_cli.pipeline.run import ProcessOptions, process_log
 from semfuse_cli.pipeline.scan_stage import ScanStage
 
+pytestmark = pytest.mark.slow  # end to end: real processes or whole runs
+
 LIDAR = "/ouster/points"
 ODOM_START_NS = 1_623_240_000_000_000_000  # the sample's first odometry stamp
 TEN_YEARS_NS = 10 * 365 * 86_400 * 1_000_000_000

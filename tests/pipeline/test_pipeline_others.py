@@ -28,6 +28,8 @@ from others_logs import (
 from semfuse_cli.cli import main
 from semfuse_cli.export import read_labeled_cloud
 
+pytestmark = pytest.mark.slow  # end to end: real processes or whole runs
+
 
 def _cli(args: list[str], capsys: pytest.CaptureFixture[str]) -> tuple[int, str, str]:
     with pytest.raises(SystemExit) as done:

@@ -24,6 +24,8 @@ from semfuse_cli.pipeline.config import ProcessConfig, load_process_config
 from semfuse_cli.pipeline.run import ProcessOptions, process_log
 from semfuse_cli.pipeline.scan_stage import ScanStage
 
+pytestmark = pytest.mark.slow  # end to end: real processes or whole runs
+
 
 @pytest.fixture(scope="module")
 def run_dir(tmp_path_factory: pytest.TempPathFactory) -> Path:
