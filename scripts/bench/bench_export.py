@@ -20,13 +20,8 @@ from timing import best_ms
 from semfuse_cli._arrays import U8, Array
 from semfuse_cli.export import (
     VideoWriter,
-    append_legend,
-    blend,
-    colorize_labels,
-    draw_detections,
-    legend,
+    overlay,
     read_ply,
-    scores_to_labels,
     write_labeled_cloud,
 )
 from semfuse_cli.frames import Detections
@@ -41,7 +36,7 @@ def _bench_ply(folder: Path) -> None:
     n = 131_072
     xyz = rng.normal(scale=30.0, size=(n, 3)).astype(np.float32)
     scores = rng.dirichlet(np.ones(tax.num_classes), size=n).astype(np.float32)
-    labels = scores_to_labels(scores)
+    labels = overlay.scores_to_labels(scores)
     extra: dict[str, Array] = {
         "label_lidar": labels,
         "label_image": labels[::-1].copy(),
@@ -73,7 +68,7 @@ def _frames(n: int) -> list[U8]:
         ).astype(np.uint8)
         labels = np.where(yy > HEIGHT // 2, 0, 8).astype(np.uint8)
         labels[300:420, 100 + 4 * i % 500 : 250 + 4 * i % 500] = 11
-        out.append(blend(rgb, colorize_labels(labels, lut), 0.5))
+        out.append(overlay.blend(rgb, overlay.colorize_labels(labels, lut), 0.5))
     return out
 
 
@@ -95,8 +90,8 @@ def _bench_overlays() -> None:
     rng = np.random.default_rng(1)
     rgb = rng.integers(0, 256, (HEIGHT, WIDTH, 3), dtype=np.uint8)
     scores = rng.random((HEIGHT, WIDTH, tax.num_classes), dtype=np.float32)
-    labels = scores_to_labels(scores)
-    colour = colorize_labels(labels, tax.color_lut())
+    labels = overlay.scores_to_labels(scores)
+    colour = overlay.colorize_labels(labels, tax.color_lut())
     mask = labels != tax.unlabeled_id
     k = 20
     corners = rng.uniform(0, 400, (k, 2)).astype(np.float32)
@@ -107,14 +102,16 @@ def _bench_overlays() -> None:
         class_ids=rng.integers(9, 12, k).astype(np.int32),
         scores=rng.random(k).astype(np.float32),
     )
-    strip = legend(tax.names, tax.colors, WIDTH)
+    strip = overlay.legend(tax.names, tax.colors, WIDTH)
     figures = {
-        "scores_to_labels_848x480x15": lambda: scores_to_labels(scores),
-        "colorize_labels_848x480": lambda: colorize_labels(labels, tax.color_lut()),
-        "blend_masked_848x480": lambda: blend(rgb, colour, 0.5, mask=mask),
-        "draw_detections_20_boxes": lambda: draw_detections(rgb, dets, tax.names, tax.colors),
-        "legend_15_classes_848": lambda: legend(tax.names, tax.colors, WIDTH),
-        "append_legend_848x480": lambda: append_legend(rgb, strip),
+        "scores_to_labels_848x480x15": lambda: overlay.scores_to_labels(scores),
+        "colorize_labels_848x480": lambda: overlay.colorize_labels(labels, tax.color_lut()),
+        "blend_masked_848x480": lambda: overlay.blend(rgb, colour, 0.5, mask=mask),
+        "draw_detections_20_boxes": lambda: overlay.draw_detections(
+            rgb, dets, tax.names, tax.colors
+        ),
+        "legend_15_classes_848": lambda: overlay.legend(tax.names, tax.colors, WIDTH),
+        "append_legend_848x480": lambda: overlay.append_legend(rgb, strip),
     }
     for name, fn in figures.items():
         print(f"{name}: {best_ms(fn):.2f} ms")

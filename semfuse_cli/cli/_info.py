@@ -8,18 +8,7 @@ from typing import Annotated
 
 import typer
 
-from semfuse_cli.cli._output import (
-    NoDepth,
-    NoOdometry,
-    NoRgb,
-    NoThermal,
-    Output,
-    Quiet,
-    SkipCorrupt,
-    Topics,
-    Verbose,
-    off_roles,
-)
+from semfuse_cli.cli import _output as opt
 
 
 def info(
@@ -30,18 +19,18 @@ def info(
         ),
     ],
     as_json: Annotated[bool, typer.Option("--json", help="Print the summary as JSON.")] = False,
-    skip_corrupt: SkipCorrupt = False,
+    skip_corrupt: opt.SkipCorrupt = False,
     config: Annotated[
         Path | None,
         typer.Option("--config", "-c", help="The process config whose topics to apply."),
     ] = None,
-    topic: Topics = None,
-    no_rgb: NoRgb = False,
-    no_depth: NoDepth = False,
-    no_thermal: NoThermal = False,
-    no_odometry: NoOdometry = False,
-    verbose: Verbose = 0,
-    quiet: Quiet = False,
+    topic: opt.Topics = None,
+    no_rgb: opt.NoRgb = False,
+    no_depth: opt.NoDepth = False,
+    no_thermal: opt.NoThermal = False,
+    no_odometry: opt.NoOdometry = False,
+    verbose: opt.Verbose = 0,
+    quiet: opt.Quiet = False,
 ) -> None:
     """Show what is in a flight log (topics, types, counts, rates, gaps, sensor roles) and
     what `semfuse process` would do with it: the topic of every role and why, each
@@ -66,8 +55,8 @@ def info(
     from semfuse_cli.pipeline.config import apply_topic_flags, load_process_config
     from semfuse_cli.pipeline.preview import format_preview, preview_process
 
-    out = Output.of(verbose, quiet)
-    off = off_roles(rgb=no_rgb, depth=no_depth, thermal=no_thermal, odometry=no_odometry)
+    out = opt.Output.of(verbose, quiet)
+    off = opt.off_roles(rgb=no_rgb, depth=no_depth, thermal=no_thermal, odometry=no_odometry)
     cfg = apply_topic_flags(load_process_config(config), topic or [], off)
     with open_log(log, skip_corrupt=skip_corrupt) as opened:
         summary = summarize_log(opened)

@@ -24,6 +24,7 @@ import numpy as np
 
 from semfuse_cli import __version__
 from semfuse_cli._arrays import I64, U8
+from semfuse_cli.evaluation import report
 from semfuse_cli.evaluation.annotated_map import AnnotatedMap, load_annotated_map
 from semfuse_cli.evaluation.clouds import (
     FUSED_SOURCE,
@@ -35,14 +36,6 @@ from semfuse_cli.evaluation.clouds import (
 from semfuse_cli.evaluation.config import EvaluationConfig
 from semfuse_cli.evaluation.confusion import iou_from_counts, mean_iou
 from semfuse_cli.evaluation.errors import EvaluationError
-from semfuse_cli.evaluation.report import (
-    DistanceBin,
-    EvaluationReport,
-    IoUScores,
-    PointCounts,
-    SourceResult,
-    SubsetResult,
-)
 from semfuse_cli.taxonomy import Taxonomy, TaxonomyError, load_taxonomy
 
 #: Progress callback of :func:`evaluate_run`: (clouds done, clouds in the run).
@@ -145,7 +138,7 @@ def evaluate_clouds(
     *,
     config: EvaluationConfig | None = None,
     taxonomy: Taxonomy | None = None,
-) -> EvaluationReport:
+) -> report.EvaluationReport:
     """Score a stream of labelled clouds against an annotated map.
 
     Each point's label (already the argmax, a fused id) is compared with the label of the
@@ -177,7 +170,7 @@ def evaluate_clouds(
     sources, cameras = _results(acc, cfg, paper_ids)
     gt_voxels = ground_truth.class_voxel_counts()
     gt_voxels.flags.writeable = False
-    return EvaluationReport(
+    return report.EvaluationReport(
         run_dir=None,
         ground_truth=ground_truth.path,
         label_set=ground_truth.label_set,
@@ -215,7 +208,7 @@ def _check_ground_truth(ground_truth: AnnotatedMap, tax: Taxonomy) -> None:
 
 def _results(
     acc: _Accumulator, cfg: EvaluationConfig, paper_ids: tuple[int, ...]
-) -> tuple[list[SourceResult], list[SourceResult]]:
+) -> tuple[list[report.SourceResult], list[report.SourceResult]]:
     """One result per source (all points and in the FoV) and per camera and source (in
     that camera's FoV).
 
@@ -231,7 +224,7 @@ def _results(
         all_points = _subset(by_fov.sum(axis=0), paper_ids, lowers, uppers)
         in_fov = _subset(by_fov[1], paper_ids, lowers, uppers) if acc.with_fov else None
         sources.append(
-            SourceResult(name, property_of_source(name), tally.clouds, all_points, in_fov)
+            report.SourceResult(name, property_of_source(name), tally.clouds, all_points, in_fov)
         )
     cameras = []
     for (camera, source), tally in acc.camera_tallies.items():
@@ -240,7 +233,7 @@ def _results(
             continue  # the camera's FoV is the whole FoV (one RGB camera): its rows repeat it
         seen = _subset(tally.counts[1], paper_ids, lowers, uppers)
         prop = property_of_source(source)
-        cameras.append(SourceResult(f"{source}@{camera}", prop, tally.clouds, seen, seen))
+        cameras.append(report.SourceResult(f"{source}@{camera}", prop, tally.clouds, seen, seen))
     fused = next((r for r in sources if r.name == "fused"), sources[0] if sources else None)
     if fused is not None and fused.all_points.scores.counts.evaluated == 0:
         counts = fused.all_points.scores.counts
@@ -262,7 +255,7 @@ def evaluate_run(
     config: EvaluationConfig | None = None,
     taxonomy: Taxonomy | None = None,
     progress: Progress | None = None,
-) -> EvaluationReport:
+) -> report.EvaluationReport:
     """Score every cloud of a run (``RUN/clouds/*.ply``) against an annotated map.
 
     Args:
@@ -299,8 +292,8 @@ def evaluate_run(
             if progress is not None:
                 progress(done, len(paths))
 
-    report = evaluate_clouds(clouds(), gt, config=config, taxonomy=tax)
-    return dataclasses.replace(report, run_dir=Path(run_dir))
+    result = evaluate_clouds(clouds(), gt, config=config, taxonomy=tax)
+    return dataclasses.replace(result, run_dir=Path(run_dir))
 
 
 def _paper_ids(cfg: EvaluationConfig, tax: Taxonomy) -> tuple[int, ...]:
@@ -321,22 +314,22 @@ def _subset(
     paper_ids: tuple[int, ...],
     lowers: tuple[float, ...],
     uppers: tuple[float, ...],
-) -> SubsetResult:
+) -> report.SubsetResult:
     """Scores of one ``(bins, C+2, C+1)`` block: overall, per bin, and the no-range bin."""
     bins = tuple(
-        DistanceBin(lo, hi, _scores(cells[i], paper_ids))
+        report.DistanceBin(lo, hi, _scores(cells[i], paper_ids))
         for i, (lo, hi) in enumerate(zip(lowers, uppers, strict=True))
     )
-    return SubsetResult(
+    return report.SubsetResult(
         scores=_scores(cells.sum(axis=0), paper_ids),
         distance_bins=bins,
         no_range=_counts(cells[-1]),
     )
 
 
-def _counts(cells: I64) -> PointCounts:
+def _counts(cells: I64) -> report.PointCounts:
     c = cells.shape[1] - 1
-    return PointCounts(
+    return report.PointCounts(
         total=int(cells.sum()),
         evaluated=int(cells[:c].sum()),
         outside_map=int(cells[c + 1].sum()),
@@ -345,7 +338,7 @@ def _counts(cells: I64) -> PointCounts:
     )
 
 
-def _scores(cells: I64, paper_ids: tuple[int, ...]) -> IoUScores:
+def _scores(cells: I64, paper_ids: tuple[int, ...]) -> report.IoUScores:
     c = cells.shape[1] - 1
     confusion = np.ascontiguousarray(cells[:c])
     confusion.flags.writeable = False
@@ -353,7 +346,7 @@ def _scores(cells: I64, paper_ids: tuple[int, ...]) -> IoUScores:
     iou.flags.writeable = False
     counts = _counts(cells)
     correct = int(np.trace(confusion[:, :c]))
-    return IoUScores(
+    return report.IoUScores(
         counts=counts,
         confusion=confusion,
         iou=iou,

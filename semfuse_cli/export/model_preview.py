@@ -1,6 +1,6 @@
 """One model on one image, drawn: what ``semfuse models predict`` writes.
 
-A segmentation model's fused labels are blended over the image with a legend of the classes
+A segmentation model's fused labels are blended over the image with a overlay.legend of the classes
 it painted; a detection model's boxes are drawn with their fused class and score. The image
 is read as a camera would give it: colour files as RGB, grey 8- or 16-bit files as mono
 (a 16-bit thermal PNG goes through the manifest's AGC like a raw thermal frame).
@@ -14,16 +14,8 @@ from pathlib import Path
 import cv2
 import numpy as np
 
+from semfuse_cli.export import overlay
 from semfuse_cli.export.errors import ExportInputError
-from semfuse_cli.export.overlay import (
-    append_legend,
-    blend,
-    colorize_labels,
-    draw_detections,
-    legend,
-    scores_to_labels,
-    to_display_rgb,
-)
 from semfuse_cli.frames import ImageFrame
 from semfuse_cli.io.atomic import write_bytes_atomic
 from semfuse_cli.models import DetectionModel, SegmentationModel, load_model
@@ -74,23 +66,23 @@ def predict_image(
     taxonomy = taxonomy or load_taxonomy()
     model = load_model(manifest, taxonomy=taxonomy)
     frame = read_image(image)
-    base = to_display_rgb(np.asarray(frame.pixels))
+    base = overlay.to_display_rgb(np.asarray(frame.pixels))
     names = list(taxonomy.names)
     colours = taxonomy.color_lut()
     if isinstance(model, SegmentationModel):
-        labels = scores_to_labels(model.predict(frame))
-        drawn = blend(base, colorize_labels(labels, colours), 0.5)
+        labels = overlay.scores_to_labels(model.predict(frame))
+        drawn = overlay.blend(base, overlay.colorize_labels(labels, colours), 0.5)
         counts = np.bincount(labels.ravel(), minlength=256)[: len(names)]
         order = [int(c) for c in np.argsort(-counts) if counts[c] > 0]
-        drawn = append_legend(
-            drawn, legend([names[c] for c in order], colours[order], drawn.shape[1])
+        drawn = overlay.append_legend(
+            drawn, overlay.legend([names[c] for c in order], colours[order], drawn.shape[1])
         )
         lines = tuple(
             f"{names[c]}: {100.0 * counts[c] / labels.size:.1f} % of pixels" for c in order
         )
     elif isinstance(model, DetectionModel):
         dets = model.predict(frame)
-        drawn = draw_detections(base, dets, names, colours)
+        drawn = overlay.draw_detections(base, dets, names, colours)
         found = np.bincount(dets.class_ids, minlength=len(names))
         best = [float(dets.scores[dets.class_ids == c].max(initial=0.0)) for c in range(len(names))]
         lines = tuple(

@@ -28,12 +28,7 @@ from semfuse_cli.export import (
     FrameIndex,
     RunFolder,
     VideoWriter,
-    append_legend,
-    blend,
-    colorize_labels,
-    draw_detections,
-    legend,
-    to_display_rgb,
+    overlay,
 )
 from semfuse_cli.frames import Detections, ImageFrame
 from semfuse_cli.fusion import FusedImage, ImageFuser, ImageObservation, ImageRig, Modality
@@ -240,17 +235,17 @@ class ImageStage:
 
     # ------------------------------------------------------------------------ videos
     def _overlay(self, base: U8, labels: U8) -> U8:
-        colored = colorize_labels(labels, self._lut)
-        mixed = blend(base, colored, self.output.overlay_opacity)
+        colored = overlay.colorize_labels(labels, self._lut)
+        mixed = overlay.blend(base, colored, self.output.overlay_opacity)
         return self._with_legend(mixed)
 
     def _with_legend(self, frame: U8) -> U8:
         width = frame.shape[1]
         strip = self._legend.get(width)
         if strip is None:
-            strip = legend(self.taxonomy.names, self.taxonomy.colors, width)
+            strip = overlay.legend(self.taxonomy.names, self.taxonomy.colors, width)
             self._legend[width] = strip
-        return append_legend(frame, strip)
+        return overlay.append_legend(frame, strip)
 
     def _write_videos(
         self,
@@ -261,7 +256,7 @@ class ImageStage:
         thermal_dets: Detections | None,
     ) -> None:
         rgb = synced.rgb
-        base = to_display_rgb(rgb.pixels)
+        base = overlay.to_display_rgb(rgb.pixels)
         names, colors = self.taxonomy.names, self.taxonomy.colors
         if fused is not None:
             self._append("fused_mask", self._overlay(base, fused.labels), rgb)
@@ -270,9 +265,13 @@ class ImageStage:
             labels = _argmax(scores) if seg is None else seg
             self._append("rgb_segmentation", self._overlay(base, labels), rgb)
         if rgb_dets is not None:
-            self._append("rgb_detections", draw_detections(base, rgb_dets, names, colors), rgb)
+            self._append(
+                "rgb_detections", overlay.draw_detections(base, rgb_dets, names, colors), rgb
+            )
         if thermal_dets is not None and synced.thermal is not None and self.thermal_video:
-            image = draw_detections(_thermal_view(synced.thermal), thermal_dets, names, colors)
+            image = overlay.draw_detections(
+                _thermal_view(synced.thermal), thermal_dets, names, colors
+            )
             self._append("thermal_detections", image, synced.thermal, camera_video=False)
 
     def _append(self, name: str, frame: U8, source: ImageFrame, camera_video: bool = True) -> None:
@@ -339,8 +338,8 @@ def _argmax(scores: F32) -> U8:
 
 def _thermal_view(frame: ImageFrame) -> U8:
     if frame.pixels.dtype == np.uint16:
-        return to_display_rgb(agc_to_uint8(frame.pixels))
-    return to_display_rgb(frame.pixels)
+        return overlay.to_display_rgb(agc_to_uint8(frame.pixels))
+    return overlay.to_display_rgb(frame.pixels)
 
 
 def _fit(frame: U8, width: int, height: int) -> U8:
