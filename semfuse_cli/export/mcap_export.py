@@ -19,14 +19,7 @@ from pathlib import Path
 
 import numpy as np
 
-from semfuse_cli.export.run_contents import (
-    CloudItem,
-    DetectionItem,
-    ImageItem,
-    PoseItem,
-    RunContents,
-    timeline,
-)
+from semfuse_cli.export import run_contents
 from semfuse_cli.export.semantic_mcap import SemanticMcapWriter
 from semfuse_cli.taxonomy import Taxonomy
 
@@ -64,7 +57,7 @@ def export_mcap(
         RunFolderError: ``run_dir`` is not a run folder.
         ExportError: a file of the run cannot be read, or ``out`` cannot be written.
     """
-    contents = RunContents(run_dir)
+    contents = run_contents.RunContents(run_dir)
     summary = McapExportSummary(Path(out))
     meta = {"run": str(contents.root), "log": contents.log_name}
     with SemanticMcapWriter(
@@ -73,16 +66,16 @@ def export_mcap(
         start = int(contents.report.get("input", {}).get("start_ns") or 0)
         writer.static_transforms(start, contents.static_transforms())
         last, frame = start, "map"
-        for item in timeline(contents):
+        for item in run_contents.timeline(contents):
             last = max(last, item.stamp_ns)
-            if isinstance(item, CloudItem):
+            if isinstance(item, run_contents.CloudItem):
                 frame = item.frame_id
                 _cloud(writer, item, scores=scores)
-            elif isinstance(item, PoseItem):
+            elif isinstance(item, run_contents.PoseItem):
                 writer.pose(item.pose)
-            elif isinstance(item, DetectionItem):
+            elif isinstance(item, run_contents.DetectionItem):
                 writer.detections(item.camera, item.detections)
-            elif isinstance(item, ImageItem):
+            elif isinstance(item, run_contents.ImageItem):
                 writer.image(item.video, item.stamp_ns, item.frame_id, item.rgb)
             summary.counts[type(item).__name__] += 1
         track = contents.trajectory()
@@ -97,7 +90,7 @@ def export_mcap(
     return summary
 
 
-def _cloud(writer: SemanticMcapWriter, item: CloudItem, *, scores: bool) -> None:
+def _cloud(writer: SemanticMcapWriter, item: run_contents.CloudItem, *, scores: bool) -> None:
     cloud = item.cloud
     n = cloud.num_points
     labels = cloud.labels if cloud.labels is not None else np.full(n, _UNLABELED, np.uint8)

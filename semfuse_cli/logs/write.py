@@ -17,7 +17,7 @@ import shutil
 import sqlite3
 from abc import ABC, abstractmethod
 from pathlib import Path
-from typing import IO, Any, Literal
+from typing import IO, Any, Literal, get_args
 
 from mcap.writer import CompressionType
 from mcap.writer import Writer as McapWriter
@@ -46,7 +46,7 @@ from semfuse_cli.logs.provenance import (
 )
 
 LogFormat = Literal["mcap", "bag", "ros2"]
-FORMATS: tuple[LogFormat, ...] = ("mcap", "bag", "ros2")
+FORMATS: tuple[LogFormat, ...] = get_args(LogFormat)
 
 # ros2 bag QoS of a latched topic (transient local), as rosbag2 records it.
 _LATCHED_QOS = (

@@ -22,16 +22,9 @@ from numpy.typing import NDArray
 from semfuse_cli._arrays import F32, I64, Array
 from semfuse_cli.frames import Detections, ImageFrame, LidarScan
 from semfuse_cli.geometry.range_image import RangeImage, build_range_image
+from semfuse_cli.models import decoding
 from semfuse_cli.models._results import ResultCheck
 from semfuse_cli.models._segmentation_decoders import class_first_scores, segmentation_logits
-from semfuse_cli.models.decoding import (
-    BoxDetections,
-    ClassLabels,
-    ClassProbabilities,
-    DecodeContext,
-    Decoded,
-    Decoder,
-)
 from semfuse_cli.models.errors import DecoderError, ManifestError, ModelError
 from semfuse_cli.models.labels import ClassMapping, class_mapping
 from semfuse_cli.models.lidar_input import (
@@ -61,7 +54,7 @@ class _Model:
         manifest: ModelManifest,
         session: Session,
         mapping: ClassMapping,
-        decoder: Decoder,
+        decoder: decoding.Decoder,
         taxonomy: Taxonomy,
     ) -> None:
         self.manifest = manifest
@@ -76,7 +69,7 @@ class _Model:
         self.input_info: TensorInfo = session.input(manifest.input.name)
         post = manifest.postprocess
         thresholds = [post.score_threshold, *post.class_score_thresholds.values()]
-        self.context = DecodeContext(
+        self.context = decoding.DecodeContext(
             role=manifest.role,
             input_width=manifest.input.width,
             input_height=manifest.input.height,
@@ -100,7 +93,7 @@ class _Model:
         """Run the graph on one input tensor; every output by name."""
         return self.session.run({self.input_info.name: tensor})
 
-    def decode(self, outputs: Mapping[str, NDArray[Any]]) -> Decoded:
+    def decode(self, outputs: Mapping[str, NDArray[Any]]) -> decoding.Decoded:
         """Apply the manifest's decoder, checking that its result fits the role."""
         try:
             result = self.decoder(outputs, self.context)
@@ -112,9 +105,9 @@ class _Model:
                 f"{ {k: tuple(v.shape) for k, v in outputs.items()} }: {describe_failure(err)}"
             ) from err
         wanted: tuple[type, ...] = (
-            (BoxDetections,)
+            (decoding.BoxDetections,)
             if self.manifest.role == "detection"
-            else (ClassProbabilities, ClassLabels)
+            else (decoding.ClassProbabilities, decoding.ClassLabels)
         )
         if not isinstance(result, wanted):
             raise DecoderError(
@@ -124,13 +117,13 @@ class _Model:
             )
         return result
 
-    def _dense_scores(self, decoded: Decoded) -> tuple[F32, bool]:
+    def _dense_scores(self, decoded: decoding.Decoded) -> tuple[F32, bool]:
         """Fused ``(h, w, C)`` scores of a dense decoder result, and whether it was labels."""
-        if isinstance(decoded, ClassProbabilities):
+        if isinstance(decoded, decoding.ClassProbabilities):
             probs = self._probabilities(decoded)
             with self._named():
                 return self.class_mapping.map_probabilities(probs), False
-        if isinstance(decoded, ClassLabels):
+        if isinstance(decoded, decoding.ClassLabels):
             labels = self.check.labels(decoded.labels, decoded.confidence)
             with self._named():
                 return self.class_mapping.map_labels(labels, decoded.confidence), True
@@ -147,7 +140,7 @@ class _Model:
         except DecoderError as err:
             raise DecoderError(f"{self.manifest.path}: {err}") from err
 
-    def _probabilities(self, decoded: ClassProbabilities) -> F32:
+    def _probabilities(self, decoded: decoding.ClassProbabilities) -> F32:
         """The ``(K, h, w)`` probabilities, checked in full for a user decoder (a NaN
         from a built-in one is caught in the class mapping)."""
         probs = decoded.probabilities
@@ -223,7 +216,7 @@ class DetectionModel(_Model):
     def _raw_boxes(self, tensor: NDArray[Any]) -> TileBoxes:
         """The decoder's checked boxes (input pixels), model class ids and scores."""
         decoded = self.decode(self.run(tensor))
-        assert isinstance(decoded, BoxDetections)
+        assert isinstance(decoded, decoding.BoxDetections)
         return self.check.detections(decoded)
 
     def _tile_boxes(self, tile: ImageFrame) -> TileBoxes:
@@ -288,8 +281,8 @@ class LidarSegmentationModel(_Model):
         transpose from the network's class-major output; for an argmax over classes)."""
         return self._planes(self.decode(self.run(self.input_tensor(image))), image)
 
-    def _planes(self, decoded: Decoded, image: RangeImage) -> F32:
-        if isinstance(decoded, ClassProbabilities) and decoded.probabilities.ndim == 3:
+    def _planes(self, decoded: decoding.Decoded, image: RangeImage) -> F32:
+        if isinstance(decoded, decoding.ClassProbabilities) and decoded.probabilities.ndim == 3:
             probs = self._probabilities(decoded)
             _, h, w = probs.shape
             self._check_size(h, w, image)

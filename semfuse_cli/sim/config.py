@@ -18,8 +18,9 @@ from __future__ import annotations
 from collections import Counter
 from collections.abc import Mapping
 from dataclasses import dataclass, field, replace
-from typing import Any, Literal, cast
+from typing import Any, cast
 
+from semfuse_cli.logs.write import FORMATS, LogFormat
 from semfuse_cli.sim._checks import choice, integer, number
 from semfuse_cli.sim.errors import SimConfigError
 from semfuse_cli.sim.mounts import (
@@ -32,7 +33,13 @@ from semfuse_cli.sim.mounts import (
     PinholeConfig,
     Vec3,
 )
-from semfuse_cli.sim.rig_presets import LIDAR_PRESETS, RIG_NAMES, RigName, rig_parts
+from semfuse_cli.sim.rig_presets import (
+    LIDAR_PRESETS,
+    RIG_NAMES,
+    LidarPreset,
+    RigName,
+    rig_parts,
+)
 from semfuse_cli.sim.sensor_config import (
     COLUMN_CHOICES,
     CameraConfig,
@@ -49,10 +56,6 @@ from semfuse_cli.sim.world_config import (
     PlatformKind,
     SceneConfig,
 )
-
-LogFormat = Literal["mcap", "bag", "ros2"]
-LidarPreset = Literal["os0-128", "hdl-64"]
-FORMATS: tuple[str, ...] = ("mcap", "bag", "ros2")
 
 __all__ = [
     "ADK_THERMAL",

@@ -11,7 +11,7 @@ HDL-64E unless another is named).
 from __future__ import annotations
 
 from dataclasses import dataclass, replace
-from typing import Literal
+from typing import Literal, get_args
 
 from semfuse_cli.sim._checks import choice
 from semfuse_cli.sim.errors import SimConfigError
@@ -26,8 +26,9 @@ from semfuse_cli.sim.sensor_config import CameraConfig, LidarConfig, ThermalConf
 from semfuse_cli.sim.world_config import PlatformConfig
 
 RigName = Literal["default", "paper", "surround"]
-RIG_NAMES: tuple[str, ...] = ("default", "paper", "surround")
-LIDAR_PRESETS: tuple[str, ...] = ("os0-128", "hdl-64")
+RIG_NAMES: tuple[RigName, ...] = get_args(RigName)
+LidarPreset = Literal["os0-128", "hdl-64"]
+LIDAR_PRESETS: tuple[LidarPreset, ...] = get_args(LidarPreset)
 
 PAPER_PITCHES_DEG: dict[str, float] = {"cam_upper": 14.0, "cam_lower": 76.0}
 """Mounting pitches (deg below the horizon) of the paper rig's stacked D455s. Each sees
