@@ -14,19 +14,26 @@ from semfuse_cli.sim.config import SceneConfig
 from semfuse_cli.sim.layout import KERB_HEIGHT_M, Block, CityLayout
 from semfuse_cli.sim.materials import material_id
 from semfuse_cli.sim.mesh import MeshBuilder, Part, grid_shape, heightfield, merge, quad, quads
+from semfuse_cli.sim.props import RGB
 from semfuse_cli.sim.streets import ASPHALT, CONCRETE, GRASS, PAINT
 
 GROUND_Z = KERB_HEIGHT_M + 0.01  # interior surfaces sit just above the sidewalk slab
+#: An axis-aligned rectangle ``(x0, y0, x1, y1)`` on the ground, metres.
+Rect = tuple[float, float, float, float]
 
 
-def _interior(blk: Block, layout: CityLayout) -> tuple[float, float, float, float]:
+def _interior(blk: Block, layout: CityLayout) -> Rect:
     s = layout.sidewalk_width
     return blk.x0 + s, blk.y0 + s, blk.x1 - s, blk.y1 - s
 
 
-def _far_from(
-    x: float, y: float, rects: list[tuple[float, float, float, float]], clearance: float
-) -> bool:
+def _ground(b: MeshBuilder, area: Rect, class_id: int, material: str, color: RGB) -> Rect:
+    """Cover ``area`` with one ground quad of a class and material; returns ``area``."""
+    b.add(quad(*area, GROUND_Z), class_id, material_id(material), color)
+    return area
+
+
+def _far_from(x: float, y: float, rects: list[Rect], clearance: float) -> bool:
     return all(
         not (r[0] - clearance < x < r[2] + clearance and r[1] - clearance < y < r[3] + clearance)
         for r in rects
@@ -37,7 +44,7 @@ def _scatter(
     rng: np.random.Generator,
     area: tuple[float, float, float, float],
     count: int,
-    avoid: list[tuple[float, float, float, float]],
+    avoid: list[Rect],
     *,
     clearance: float,
     margin: float = 1.5,
@@ -54,9 +61,7 @@ def _scatter(
     return out
 
 
-def _lots(
-    rng: np.random.Generator, x0: float, y0: float, x1: float, y1: float
-) -> list[tuple[float, float, float, float]]:
+def _lots(rng: np.random.Generator, x0: float, y0: float, x1: float, y1: float) -> list[Rect]:
     """Split an interior into building lots: one or two rows along the long axis."""
     wide = (x1 - x0) >= (y1 - y0)
     length, depth = (x1 - x0, y1 - y0) if wide else (y1 - y0, x1 - x0)
@@ -77,11 +82,10 @@ def _lots(
 
 def add_building_block(
     b: MeshBuilder, blk: Block, layout: CityLayout, config: SceneConfig, rng: np.random.Generator
-) -> list[tuple[float, float, float, float]]:
+) -> list[Rect]:
     """Buildings on lots, grass yards with trees and hedges, fences; returns footprints."""
     ids = class_ids()
-    x0, y0, x1, y1 = _interior(blk, layout)
-    b.add(quad(x0, y0, x1, y1, GROUND_Z), ids.terrain, material_id("grass"), GRASS)
+    x0, y0, x1, y1 = _ground(b, _interior(blk, layout), ids.terrain, "grass", GRASS)
     footprints = []
     for lx0, ly0, lx1, ly1 in _lots(rng, x0, y0, x1, y1):
         m = rng.uniform(1.0, 4.0, 4)
@@ -139,7 +143,7 @@ def _bike_rack(b: MeshBuilder, rng: np.random.Generator, blk: Block, layout: Cit
 
 def add_park(
     b: MeshBuilder, blk: Block, layout: CityLayout, config: SceneConfig, rng: np.random.Generator
-) -> list[tuple[float, float, float, float]]:
+) -> list[Rect]:
     """Rolling lawn, a pond, crossing footpaths, many trees, benches and standing persons."""
     ids = class_ids()
     x0, y0, x1, y1 = _interior(blk, layout)
@@ -211,7 +215,7 @@ def _add_park_props(
     b: MeshBuilder,
     rng: np.random.Generator,
     area: tuple[float, float, float, float],
-    avoid: list[tuple[float, float, float, float]],
+    avoid: list[Rect],
     *,
     trees_per_block: float,
     path_w: float,
@@ -244,11 +248,10 @@ def _add_park_props(
 
 def add_parking_lot(
     b: MeshBuilder, blk: Block, layout: CityLayout, config: SceneConfig, rng: np.random.Generator
-) -> list[tuple[float, float, float, float]]:
+) -> list[Rect]:
     """Asphalt car park with bay lines, parked cars and trucks, light poles and a fence."""
     ids = class_ids()
-    x0, y0, x1, y1 = _interior(blk, layout)
-    b.add(quad(x0, y0, x1, y1, GROUND_Z), ids.road, material_id("asphalt"), ASPHALT)
+    x0, y0, x1, y1 = _ground(b, _interior(blk, layout), ids.road, "asphalt", ASPHALT)
     bay_w, bay_l, aisle = 2.6, 5.0, 6.5
     rows = np.arange(y0 + 1.0, y1 - bay_l, bay_l + aisle / 2)
     lines: list[Part] = []
