@@ -23,7 +23,7 @@ from numpy.typing import NDArray
 
 from semfuse_cli._arrays import F32, U8, Bool
 from semfuse_cli.evaluation.errors import EvaluationError, ply_errors
-from semfuse_cli.io.ply import read_ply
+from semfuse_cli.io.ply import read_ply, require_xyz
 
 #: Source name of the fused result, stored in the plain ``label`` property.
 FUSED_SOURCE = "fused"
@@ -100,13 +100,8 @@ def read_labeled_cloud(path: str | Path) -> LabeledCloud:
     path = Path(path)
     with ply_errors():
         v = read_ply(path)  # property -> (N,) array
+        require_xyz(v, path)
     names = tuple(v)
-    missing = [a for a in "xyz" if a not in names]
-    if missing:
-        raise EvaluationError(
-            f"cloud {path} has no {', '.join(missing)} vertex property (it has: "
-            f"{', '.join(names) or 'none'}); clouds hold points x, y, z in the map frame."
-        )
     labels: dict[str, U8] = {}
     for prop in names:
         source = source_of_property(prop)

@@ -324,12 +324,8 @@ def read_labeled_cloud(path: str | Path) -> LabeledCloud:
     """
     p = Path(path)
     props = read_ply(p)
-    missing = [c for c in "xyz" if c not in props]
-    if missing:
-        raise PlyFormatError(
-            f"{p} has no vertex propert{'y' if len(missing) == 1 else 'ies'} "
-            f"{', '.join(missing)}; its properties are {', '.join(props)}."
-        )
+    with export_errors():
+        _ply.require_xyz(props, p)
     xyz = np.stack([props.pop(c) for c in "xyz"], axis=1).astype(np.float32)
     colors = None
     if all(c in props for c in ("red", "green", "blue")):

@@ -20,7 +20,7 @@ Example::
     cloud.labels, cloud.colors, cloud.in_fov, cloud.modalities, cloud.entropy
 """
 
-from semfuse_cli.fusion.cloud import CloudFuser, PointView, fuse_points
+from semfuse_cli.fusion.cloud import CloudFuser, PointView, fuse_point_sources
 from semfuse_cli.fusion.config import CloudFusionConfig, FusionConfig, ImageFusionConfig
 from semfuse_cli.fusion.detections import (
     Boxes,
@@ -67,7 +67,7 @@ __all__ = [
     "clean_depth",
     "combine_votes",
     "foreground_limits",
-    "fuse_points",
+    "fuse_point_sources",
     "gaussian_weights",
     "overlay_labels",
     "points_in_boxes",

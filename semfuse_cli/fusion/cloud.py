@@ -15,7 +15,7 @@ Per scan, the recipe is:
    :mod:`.detections`);
 5. label (argmax), colour, entropy, and the modalities that contributed.
 
-:func:`fuse_points` is steps 2-5 on points already in the camera frames;
+:func:`fuse_point_sources` is steps 2-5 on points already in the camera frames;
 :class:`CloudFuser` adds step 1 from the trajectory and the TF tree.
 """
 
@@ -33,7 +33,6 @@ from semfuse_cli.fusion.cloud_points import (
     PointView,
     ViewKind,
     fuse_point_sources,
-    fuse_points,
     occlusion_tolerance_rel,
     occlusion_visible,
     spacing_of,
@@ -60,7 +59,6 @@ __all__ = [
     "PointView",
     "RigCamera",
     "fuse_point_sources",
-    "fuse_points",
     "occlusion_tolerance_rel",
     "occlusion_visible",
     "spacing_of",
@@ -315,18 +313,10 @@ class CloudFuser:
         return cached[1]
 
     def _observed(
-        self,
-        rgb: CameraObservation | None,
-        thermal: CameraObservation | None,
-        more: Mapping[str, CameraObservation] | None = None,
+        self, observations: Mapping[str, CameraObservation | None]
     ) -> list[tuple[str, CameraObservation]]:
-        observations: list[tuple[str, CameraObservation]] = []
-        given: list[tuple[str, CameraObservation | None]] = [
-            ("rgb", rgb),
-            ("thermal", thermal),
-            *(more or {}).items(),
-        ]
-        for key, obs in given:
+        given: list[tuple[str, CameraObservation]] = []
+        for key, obs in observations.items():
             if obs is None:
                 continue
             if key not in self.cameras:
@@ -334,8 +324,8 @@ class CloudFuser:
                     f"a {key} observation was given, but this CloudFuser has no {key} camera; "
                     f"pass {key}_camera=CameraModel.from_camera_info(...) when creating it."
                 )
-            observations.append((key, obs))
-        return observations
+            given.append((key, obs))
+        return given
 
     def fuse(
         self,
@@ -354,19 +344,20 @@ class CloudFuser:
             ExtrapolationError, TrajectoryGapError: odometry does not cover the scan's
                 points or a camera stamp.
         """
-        return self.fuse_sources(scan, lidar_scores, rgb, thermal, more=more, image_only=False)[0]
+        observations = {"rgb": rgb, "thermal": thermal, **(more or {})}
+        return self.fuse_sources(scan, lidar_scores, observations, image_only=False)[0]
 
     def fuse_sources(
         self,
         scan: LidarScan,
         lidar_scores: Floats,
-        rgb: CameraObservation | None = None,
-        thermal: CameraObservation | None = None,
+        observations: Mapping[str, CameraObservation | None],
         *,
-        more: Mapping[str, CameraObservation] | None = None,
         image_only: bool = True,
     ) -> tuple[FusedCloud, FusedCloud | None]:
-        """:meth:`fuse`, and with ``image_only`` also the cloud labeled from the cameras alone.
+        """:meth:`fuse` with the cameras' ``observations`` by stream key (``rgb``,
+        ``thermal``, the rig's further cameras; None: the camera said nothing), and with
+        ``image_only`` also the cloud labeled from the cameras alone.
 
         The image-only cloud (the paper's "semantic cloud from image overlay", Table II) is
         the same projection with ``w_img = 1`` over uniform LiDAR scores: image scores and
@@ -374,10 +365,10 @@ class CloudFuser:
         those are (no camera bit: the camera said nothing). The projection, deskewing and
         occlusion tests are computed once for both.
         """
-        observations = self._observed(rgb, thermal, more)
+        given = self._observed(observations)
         index = np.flatnonzero(scan.valid)
         # A scan without valid points has nothing to project (its cloud is empty).
-        views = self._views(scan, index, observations) if observations and index.size else []
+        views = self._views(scan, index, given) if given and index.size else []
 
         return fuse_point_sources(
             lidar_scores,

@@ -189,7 +189,7 @@ def occlusion_visible(
 ) -> Bool:
     """``(M,) bool``: which camera-frame points ``(M, 3)`` the camera sees, by the
     configured occlusion tests (in the image, not behind nearer scan points, not behind
-    the depth image): the test of :func:`fuse_points` on its own. ``spacing``: the LiDAR's
+    the depth image): the test of :func:`fuse_point_sources` on its own. ``spacing``: the LiDAR's
     (default: ``lidar_spacing_deg``, else :data:`DEFAULT_SPACING`)."""
     return _visibility(camera, points, depth_image, config, spacing_of(config, spacing))[1]
 
@@ -225,47 +225,6 @@ def _detection_pairs(
     return hits.visible[point], boxes.class_ids[box], weight
 
 
-def fuse_points(
-    lidar_scores: Floats,
-    views: Sequence[PointView],
-    config: CloudFusionConfig,
-    taxonomy: Taxonomy,
-    *,
-    valid: Bool | None = None,
-    stamp_ns: int = 0,
-    frame_id: str = "",
-    spacing: AngularSpacing | None = None,
-) -> FusedCloud:
-    """Fuse one scan's LiDAR scores with the camera views (recipe steps 2-5).
-
-    Args:
-        lidar_scores: ``(N, C)`` LiDAR segmentation probabilities of every point.
-        views: the cameras; each view's ``points`` has one row per valid point.
-        config: the fusion settings.
-        taxonomy: the fused class set (``C``, colours, ``unlabeled_id``).
-        valid: ``(N,) bool`` the scan's valid returns (default: all). Invalid points keep
-            their LiDAR scores, get the ``unlabeled_id`` and no modality bits.
-        stamp_ns, frame_id: copied into the result.
-        spacing: the LiDAR's angular spacing, for the occlusion test (see
-            :func:`spacing_of`).
-
-    Raises:
-        FusionInputError: scores, points, depth or detections of the wrong shape or value.
-    """
-    fused, _ = fuse_point_sources(
-        lidar_scores,
-        views,
-        config,
-        taxonomy,
-        valid=valid,
-        stamp_ns=stamp_ns,
-        frame_id=frame_id,
-        image_only=False,
-        spacing=spacing,
-    )
-    return fused
-
-
 def fuse_point_sources(
     lidar_scores: Floats,
     views: Sequence[PointView],
@@ -278,9 +237,25 @@ def fuse_point_sources(
     image_only: bool = True,
     spacing: AngularSpacing | None = None,
 ) -> tuple[FusedCloud, FusedCloud | None]:
-    """:func:`fuse_points`, and with ``image_only`` the image-only cloud from the same
-    projection: ``w_img = 1`` over uniform LiDAR scores (see
-    :meth:`CloudFuser.fuse_sources`); its entropy is not computed (zeros)."""
+    """Fuse one scan's LiDAR scores with the camera views (recipe steps 2-5), and with
+    ``image_only`` the image-only cloud from the same projection: ``w_img = 1`` over uniform
+    LiDAR scores (see :meth:`CloudFuser.fuse_sources`); its entropy is not computed (zeros).
+
+    Args:
+        lidar_scores: ``(N, C)`` LiDAR segmentation probabilities of every point.
+        views: the cameras; each view's ``points`` has one row per valid point.
+        config: the fusion settings.
+        taxonomy: the fused class set (``C``, colours, ``unlabeled_id``).
+        valid: ``(N,) bool`` the scan's valid returns (default: all). Invalid points keep
+            their LiDAR scores, get the ``unlabeled_id`` and no modality bits.
+        stamp_ns, frame_id: copied into the result.
+        image_only: also return the image-only cloud (else None).
+        spacing: the LiDAR's angular spacing, for the occlusion test (see
+            :func:`spacing_of`).
+
+    Raises:
+        FusionInputError: scores, points, depth or detections of the wrong shape or value.
+    """
     c = taxonomy.num_classes
     scores = np.array(lidar_scores, dtype=np.float32, copy=True)
     if scores.ndim != 2 or scores.shape[1] != c:

@@ -271,6 +271,21 @@ def read_ply(path: str | Path, element: str = "vertex") -> dict[str, Array]:
             raise PlyFormatError(f"cannot read PLY file {p}: {err}.") from err
 
 
+def require_xyz(props: Mapping[str, Array], path: str | Path) -> None:
+    """Raise unless a point cloud's vertex properties ``props`` hold ``x``, ``y`` and ``z``.
+
+    Raises:
+        PlyFormatError: one or more of them is missing (the message names the file's).
+    """
+    missing = [a for a in "xyz" if a not in props]
+    if missing:
+        noun = "property" if len(missing) == 1 else "properties"
+        raise PlyFormatError(
+            f"cloud {path} has no {', '.join(missing)} vertex {noun} (it has: "
+            f"{', '.join(props) or 'none'}); a cloud holds its points' x, y, z."
+        )
+
+
 def _open(path: Path) -> BinaryIO:
     try:
         return open(path, "rb")

@@ -179,13 +179,10 @@ class ScanStage:
                 self._camera("thermal", thermal.stamp_ns) if thermal is not None else None
             ),
         )
-        image_only = self.image_source and (
-            rgb_obs is not None or thermal_obs is not None or bool(more)
-        )
+        observations = {"rgb": rgb_obs, "thermal": thermal_obs, **more}
+        image_only = self.image_source and any(o is not None for o in observations.values())
         with self.timer.stage("cloud_fusion"):
-            return fuser.fuse_sources(
-                synced.scan, lidar, rgb_obs, thermal_obs, more=more, image_only=image_only
-            )
+            return fuser.fuse_sources(synced.scan, lidar, observations, image_only=image_only)
 
     def _prefetch(self, synced: SyncedScan, fuser: CloudFuser) -> None:
         """Start the image models of the frames :meth:`_fuse` will ask for."""

@@ -297,7 +297,7 @@ def test_cloud_without_label_property(tmp_path: Path) -> None:
     [
         (
             {"x": np.zeros(1, np.float32), "label": np.zeros(1, np.uint8)},
-            "has no y, z vertex property",
+            "has no y, z vertex properties",
         ),
         (
             {

@@ -290,7 +290,7 @@ def test_missing_file_and_missing_xyz(tmp_path: Path) -> None:
         "ply\nformat ascii 1.0\nelement vertex 1\nproperty float x\nproperty float y\nend_header\n",
         b"1 2\n",
     )
-    with pytest.raises(PlyFormatError, match="no vertex property z; its properties are x, y"):
+    with pytest.raises(PlyFormatError, match=r"has no z vertex property \(it has: x, y\)"):
         read_labeled_cloud(path)
     path = _ply(
         tmp_path,

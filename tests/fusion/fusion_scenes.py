@@ -3,11 +3,13 @@
 from __future__ import annotations
 
 from collections.abc import Sequence
+from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
 
 from semfuse_cli.frames import CameraInfo, Detections, PoseStamped, Transform
+from semfuse_cli.fusion import FusedCloud, fuse_point_sources
 from semfuse_cli.geometry import CameraModel, TfTree, Trajectory, transform_from_quat
 from semfuse_cli.taxonomy import Taxonomy, load_taxonomy
 
@@ -119,3 +121,8 @@ def static_rig(
 
 def quat_pose(xyz: Sequence[float], xyzw: Sequence[float]) -> NDArray[np.float64]:
     return transform_from_quat(list(xyz), list(xyzw))
+
+
+def fused_only(*args: Any, **kwargs: Any) -> FusedCloud:
+    """:func:`fuse_point_sources`' fused cloud alone (no image-only cloud)."""
+    return fuse_point_sources(*args, image_only=False, **kwargs)[0]

@@ -17,6 +17,7 @@ from fusion_scenes import (
     C,
     camera,
     detections,
+    fused_only,
     gradient_scores,
     one_hot,
     pixel_points,
@@ -32,7 +33,6 @@ from semfuse_cli.fusion import (
     FusionInputError,
     Modality,
     PointView,
-    fuse_points,
 )
 
 CAM = camera()  # 100 x 80, f = 100, principal point (49.5, 39.5)
@@ -43,7 +43,7 @@ def view(points: np.ndarray, **obs: Any) -> PointView:
 
 
 def fuse(lidar: np.ndarray, views: list[PointView], **cfg: Any) -> FusedCloud:
-    return fuse_points(lidar, views, CloudFusionConfig(**cfg), TAX)
+    return fused_only(lidar, views, CloudFusionConfig(**cfg), TAX)
 
 
 def test_equation_2_inside_and_lidar_outside_the_fov() -> None:
@@ -173,7 +173,7 @@ def test_rgb_and_thermal_boxes_combine() -> None:
 
 def test_invalid_points_are_unlabeled() -> None:
     pts = pixel_points(CAM, [[50.0, 40.0]], [6.0])
-    out = fuse_points(
+    out = fused_only(
         one_hot(ROAD, 2),
         [view(pts, scores=uniform_image(CAM, BUILDING))],
         CloudFusionConfig(),
@@ -199,7 +199,7 @@ def test_input_errors() -> None:
     with pytest.raises(FusionInputError, match="the rgb depth image has shape"):
         fuse(one_hot(ROAD), [view(pts, depth=np.zeros((8, 10), np.float32))])
     with pytest.raises(FusionInputError, match=r"the valid mask must be \(1,\)"):
-        fuse_points(one_hot(ROAD), [], CloudFusionConfig(), TAX, valid=np.ones(2, bool))
+        fused_only(one_hot(ROAD), [], CloudFusionConfig(), TAX, valid=np.ones(2, bool))
 
 
 @settings(max_examples=25, deadline=None)

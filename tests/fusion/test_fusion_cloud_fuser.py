@@ -16,6 +16,7 @@ from fusion_scenes import (
     C,
     camera,
     detections,
+    fused_only,
     gradient_scores,
     one_hot,
     static_rig,
@@ -29,7 +30,6 @@ from semfuse_cli.fusion import (
     FusionInputError,
     Modality,
     PointView,
-    fuse_points,
 )
 from semfuse_cli.geometry import MotionChain
 from semfuse_cli.sync import SyncedScan
@@ -123,7 +123,7 @@ def test_matches_fuse_points_with_the_direct_chain() -> None:
     ]
     # The fuser measures its LiDAR's spacing on the scan; the function takes it.
     spacing = f.spacing(scan)
-    want = fuse_points(lidar, views, f.config, TAX, valid=scan.valid, spacing=spacing)
+    want = fused_only(lidar, views, f.config, TAX, valid=scan.valid, spacing=spacing)
     np.testing.assert_allclose(got.scores, want.scores, atol=1e-5)
     np.testing.assert_array_equal(got.in_fov, want.in_fov)
     np.testing.assert_array_equal(got.modalities, want.modalities)

@@ -3,9 +3,19 @@
 from __future__ import annotations
 
 import numpy as np
-from fusion_scenes import BUILDING, ROAD, TAX, VEGETATION, C, camera, one_hot, pixel_points
+from fusion_scenes import (
+    BUILDING,
+    ROAD,
+    TAX,
+    VEGETATION,
+    C,
+    camera,
+    fused_only,
+    one_hot,
+    pixel_points,
+)
 
-from semfuse_cli.fusion import CameraObservation, CloudFusionConfig, PointView, fuse_points
+from semfuse_cli.fusion import CameraObservation, CloudFusionConfig, PointView
 from semfuse_cli.fusion.cloud_points import least_entropy_views
 
 CAM = camera()  # 100 x 80
@@ -33,7 +43,7 @@ def test_a_point_two_cameras_see_takes_the_more_certain_camera() -> None:
         PointView("rgb", CAM, pts, CameraObservation(0, scores=sure), name="right"),
     ]
     lidar = one_hot(VEGETATION, 3, 0.9)
-    out = fuse_points(lidar, views, CloudFusionConfig(w_img=0.5), TAX)
+    out = fused_only(lidar, views, CloudFusionConfig(w_img=0.5), TAX)
     expected = 0.5 * lidar[0] + 0.5 * sure[0, 0]
     np.testing.assert_allclose(out.scores[0], expected, atol=1e-6)
     assert out.labels.tolist()[:2] == [ROAD, ROAD]
@@ -42,9 +52,9 @@ def test_a_point_two_cameras_see_takes_the_more_certain_camera() -> None:
     assert out.cameras["left"].in_image.tolist() == [0, 1]
     assert out.cameras["right"].visible.tolist() == [0, 1]
     # The order of the cameras does not matter; one camera alone is Eq. 2 with it.
-    swapped = fuse_points(lidar, views[::-1], CloudFusionConfig(w_img=0.5), TAX)
+    swapped = fused_only(lidar, views[::-1], CloudFusionConfig(w_img=0.5), TAX)
     np.testing.assert_array_equal(swapped.scores, out.scores)
-    alone = fuse_points(lidar, views[:1], CloudFusionConfig(w_img=0.5), TAX)
+    alone = fused_only(lidar, views[:1], CloudFusionConfig(w_img=0.5), TAX)
     np.testing.assert_allclose(alone.scores[0], 0.5 * lidar[0] + 0.5 * vague[0, 0], atol=1e-6)
 
 

@@ -41,17 +41,20 @@ def _scene() -> tuple[CloudFuser, LidarScan, np.ndarray, CameraObservation, Came
 
 def test_fused_cloud_is_the_one_fuse_gives() -> None:
     fuser, scan, lidar, rgb, thermal = _scene()
-    fused, only = fuser.fuse_sources(scan, lidar, rgb, thermal)
+    fused, only = fuser.fuse_sources(scan, lidar, {"rgb": rgb, "thermal": thermal})
     expected = fuser.fuse(scan, lidar, rgb, thermal)
     np.testing.assert_array_equal(fused.scores, expected.scores)
     np.testing.assert_array_equal(fused.labels, expected.labels)
     assert only is not None
-    assert fuser.fuse_sources(scan, lidar, rgb, thermal, image_only=False)[1] is None
+    assert (
+        fuser.fuse_sources(scan, lidar, {"rgb": rgb, "thermal": thermal}, image_only=False)[1]
+        is None
+    )
 
 
 def test_image_only_cloud_is_w_img_1_over_uniform_lidar_scores() -> None:
     fuser, scan, lidar, rgb, thermal = _scene()
-    _, only = fuser.fuse_sources(scan, lidar, rgb, thermal)
+    _, only = fuser.fuse_sources(scan, lidar, {"rgb": rgb, "thermal": thermal})
     assert only is not None
     uniform = np.full_like(lidar, 1.0 / C)
     camera_only = fuser.with_config(dataclasses.replace(fuser.config, w_img=1.0))
@@ -73,7 +76,7 @@ def test_image_only_labels_from_detections_alone() -> None:
     """Without a segmentation, the image-only labels are the detections' votes."""
     fuser, scan, lidar, rgb, thermal = _scene()
     boxes_only = CameraObservation(rgb.stamp_ns, detections=rgb.detections)
-    _, only = fuser.fuse_sources(scan, lidar, boxes_only, thermal)
+    _, only = fuser.fuse_sources(scan, lidar, {"rgb": boxes_only, "thermal": thermal})
     assert only is not None
     voted = scan.valid & ((only.modalities & np.uint8(0b1110)) != 0)
     assert voted.sum() > 5
