@@ -30,7 +30,7 @@ from semfuse_cli._arrays import F32, F64, U8, Floats, Index
 from semfuse_cli.frames import Detections
 from semfuse_cli.fusion._kernels import fuse_pixels
 from semfuse_cli.fusion.config import ImageFusionConfig
-from semfuse_cli.fusion.detections import validated_boxes
+from semfuse_cli.fusion.detections import compact_votes, validated_boxes
 from semfuse_cli.fusion.errors import FusionConfigError, FusionInputError
 from semfuse_cli.fusion.image_detections import (
     PixelVotes,
@@ -196,13 +196,14 @@ class ImageFuser:
             return None
         for pixel, _, weight, bit in pairs:
             modalities[pixel[weight > 0.0]] |= np.uint8(bit)
-        return combine_pixel_votes(
+        compact = compact_votes(
             np.concatenate([p[0] for p in pairs]),
             np.concatenate([p[1] for p in pairs]),
             np.concatenate([p[2] for p in pairs]),
-            num_targets=modalities.size,
-            num_classes=c,
-            label_smoothing=cfg.detection_label_smoothing,
+            modalities.size,
+        )
+        return combine_pixel_votes(
+            compact, num_classes=c, label_smoothing=cfg.detection_label_smoothing
         )
 
     # ---------------------------------------------------------------------------- API

@@ -28,7 +28,7 @@ import numpy as np
 
 from semfuse_cli._arrays import F32, F64, Bool, Floats, Index
 from semfuse_cli.fusion.config import ImageFusionConfig
-from semfuse_cli.fusion.detections import Boxes, box_weights, compact_votes, grid_weights
+from semfuse_cli.fusion.detections import Boxes, CompactVotes, box_weights, grid_weights
 from semfuse_cli.fusion.foreground import cluster_ranges, foreground_limits, in_ranges
 from semfuse_cli.fusion.warp import RayProjector
 from semfuse_cli.geometry import CameraModel
@@ -288,16 +288,10 @@ class PixelVotes:
 
 
 def combine_pixel_votes(
-    targets: Index,
-    class_ids: Index,
-    weights: F64,
-    *,
-    num_targets: int,
-    num_classes: int,
-    label_smoothing: float = 0.0,
+    compact: CompactVotes | None, *, num_classes: int, label_smoothing: float = 0.0
 ) -> PixelVotes:
-    """:func:`~.detections.combine_votes` for pixels, without the ``(T, C)`` class table."""
-    compact = compact_votes(targets, class_ids, weights, num_targets)
+    """:func:`~.detections.combine_votes` for pixels, without the ``(T, C)`` class table:
+    the votes of :func:`~.detections.compact_votes` (None: no pair has a weight)."""
     if compact is None:
         return PixelVotes(np.zeros(0, dtype=np.intp), np.zeros(0, dtype=np.float32), ())
     weight = compact.weight.astype(np.float32)

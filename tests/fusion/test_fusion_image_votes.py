@@ -8,6 +8,7 @@ from fusion_scenes import C
 
 from semfuse_cli.fusion import combine_votes
 from semfuse_cli.fusion._kernels import fuse_pixels
+from semfuse_cli.fusion.detections import compact_votes
 from semfuse_cli.fusion.image import _VoteArrays
 from semfuse_cli.fusion.image_detections import PixelVotes, combine_pixel_votes
 
@@ -47,9 +48,8 @@ def test_pixel_votes_equal_combine_votes(smoothing: float, scaled: bool) -> None
     generic = combine_votes(
         targets, classes, weights, num_targets=m, num_classes=C, label_smoothing=smoothing
     )
-    pixel = combine_pixel_votes(
-        targets, classes, weights, num_targets=m, num_classes=C, label_smoothing=smoothing
-    )
+    compact = compact_votes(targets, classes, weights, m)
+    pixel = combine_pixel_votes(compact, num_classes=C, label_smoothing=smoothing)
     np.testing.assert_array_equal(pixel.targets, generic.targets)
     np.testing.assert_array_equal(pixel.weight, generic.weight.astype(np.float32))
     expected = scores.copy()
@@ -65,9 +65,8 @@ def test_pixel_votes_equal_combine_votes(smoothing: float, scaled: bool) -> None
 
 
 def test_no_votes_only_scale() -> None:
-    empty = combine_pixel_votes(
-        np.zeros(3, np.intp), np.zeros(3, np.intp), np.zeros(3), num_targets=4, num_classes=C
-    )
+    compact = compact_votes(np.zeros(3, np.intp), np.zeros(3, np.intp), np.zeros(3), 4)
+    empty = combine_pixel_votes(compact, num_classes=C)
     scores = np.full((4, C), 2.0, dtype=np.float32)
     scores[3] = 0.0  # an all-zero pixel stays zero
     got = kernel(scores, empty, normalize=True)
@@ -81,7 +80,7 @@ def test_one_class_of_boxes_votes_its_full_weight() -> None:
     targets, _, weights = random_pairs(11, 300)
     classes = np.full(targets.size, 9)
     generic = combine_votes(targets, classes, weights, num_targets=300, num_classes=C)
-    pixel = combine_pixel_votes(targets, classes, weights, num_targets=300, num_classes=C)
+    pixel = combine_pixel_votes(compact_votes(targets, classes, weights, 300), num_classes=C)
     assert [k for k, _ in pixel.adds] == [9]
     np.testing.assert_array_equal(pixel.adds[0][1], generic.weight.astype(np.float32))
     np.testing.assert_array_equal(generic.c_det[:, 9], 1.0)
