@@ -16,6 +16,7 @@ default. Needs the ``train`` extra (torch, onnx).
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import sys
 import time
 from pathlib import Path
@@ -93,22 +94,10 @@ def _time_steps(cfg: TrainConfig, n: int) -> None:
 
 def main() -> None:
     a = _args()
-    cfg = TrainConfig(
-        out=a.out,
-        crop_width=a.crop[0],
-        crop_height=a.crop[1],
-        batch=a.batch,
-        lr=a.lr,
-        epochs=a.epochs,
-        minutes=a.minutes,
-        save_minutes=a.save_minutes,
-        val_every=a.val_every,
-        val_limit=a.val_limit,
-        seed=a.seed,
-        threads=a.threads,
-        data=a.data,
-        init_onnx=a.init_onnx,
-    )
+    given = {
+        f.name: getattr(a, f.name) for f in dataclasses.fields(TrainConfig) if f.name in vars(a)
+    }
+    cfg = TrainConfig(crop_width=a.crop[0], crop_height=a.crop[1], **given)
     if a.bundle:
         import torch
         from training.thermal_bundle import bundle
