@@ -24,7 +24,7 @@ import os
 from pathlib import Path
 
 from semfuse_cli.adaptation.errors import AdaptationError
-from semfuse_cli.export import run_folder_of, write_json_atomic
+from semfuse_cli.export import check_output_folder, write_json_atomic
 
 MARKER = ".semfuse-adapt"
 FILES = ("model.onnx", "manifest.yaml", "MODEL_CARD.md", "adapt.json")
@@ -49,14 +49,7 @@ def check_output_dir(path: Path, *, overwrite: bool) -> None:
         AdaptationError: ``path`` lies in a run folder, is a file, or is a non-empty folder
             that is no adapt output or, without ``overwrite``, is one.
     """
-    run = run_folder_of(path)
-    if run is not None:
-        raise AdaptationError(
-            f"-o {path} lies inside the run folder {run}; semfuse adapt writes nothing into a "
-            "run folder (its files belong to the run). Choose a folder outside it."
-        )
-    if path.exists() and not path.is_dir():
-        raise AdaptationError(f"-o {path} is a file; give semfuse adapt a folder.")
+    check_output_folder(path, AdaptationError)
     if not path.is_dir() or not any(path.iterdir()):
         return
     if not is_adapt_output(path):

@@ -27,8 +27,8 @@ from semfuse_cli import __version__
 from semfuse_cli.batch.errors import BatchError
 from semfuse_cli.export import (
     check_inputs_outside,
+    check_output_folder,
     is_run_folder,
-    run_folder_of,
     write_json_atomic,
 )
 
@@ -78,13 +78,7 @@ class BatchFolder:
         root = Path(os.path.abspath(out_dir))
         self.root = root
         check_inputs_outside(root, inputs)
-        outer = run_folder_of(root)
-        if outer is not None:
-            raise BatchError(
-                f"{root} lies in the run folder {outer}; choose a batch -o outside any run folder."
-            )
-        if root.exists() and not root.is_dir():
-            raise BatchError(f"output path {root} is a file, not a folder; choose a new -o.")
+        check_output_folder(root, BatchError)
         if root.is_dir() and _holds_files(root):
             self._clear_earlier(names, overwrite)
         try:

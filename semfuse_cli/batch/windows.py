@@ -29,7 +29,7 @@ from semfuse_cli.batch.errors import BatchError
 from semfuse_cli.batch.jobs import FlightJob
 from semfuse_cli.batch.local import LocalEngine
 from semfuse_cli.batch.stitch import StitchedRun, stitch_windows
-from semfuse_cli.export import RunFolder, check_inputs_outside, is_run_folder, run_folder_of
+from semfuse_cli.export import RunFolder, check_inputs_outside, check_output_folder, is_run_folder
 from semfuse_cli.logs import open_log
 from semfuse_cli.pipeline.config import ProcessConfig
 from semfuse_cli.pipeline.run import ProcessOptions
@@ -145,11 +145,7 @@ def process_windows(
 def _check_target(target: Path, logs: Sequence[Path], *, overwrite: bool) -> None:
     """Refuse the run folder before the windows run, as the stitch would, writing nothing."""
     check_inputs_outside(target, logs)
-    outer = run_folder_of(target.parent)
-    if outer is not None:
-        raise BatchError(f"{target} lies inside the run folder {outer}; choose an -o outside it.")
-    if target.exists() and not target.is_dir():
-        raise BatchError(f"output path {target} is a file, not a folder; choose a new -o.")
+    check_output_folder(target, BatchError, may_be_a_run=True)
     if target.is_dir() and any(target.iterdir()) and not (overwrite and is_run_folder(target)):
         RunFolder(target, overwrite=False, inputs=logs)  # raises, before it writes anything
 

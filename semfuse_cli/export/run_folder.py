@@ -31,7 +31,7 @@ import datetime as dt
 import os
 import re
 import shutil
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -85,14 +85,7 @@ class RunFolder:
         self._set_paths(Path(os.path.abspath(out_dir)))
         root = self.root
         check_inputs_outside(root, inputs)
-        outer = run_folder_of(root.parent)
-        if outer is not None:
-            raise RunFolderError(
-                f"{root} lies inside the run folder {outer}, whose files belong to that run; "
-                "choose an -o outside it."
-            )
-        if root.exists() and not root.is_dir():
-            raise RunFolderError(f"output path {root} is a file, not a folder; choose a new -o.")
+        check_output_folder(root, RunFolderError, may_be_a_run=True)
         if root.is_dir() and any(root.iterdir()):
             self._clear_earlier_run(overwrite)
         try:
@@ -231,6 +224,23 @@ def run_folder_of(path: str | Path) -> Path | None:
     return None
 
 
+def check_output_folder(
+    path: Path, error: Callable[[str], Exception], *, may_be_a_run: bool = False
+) -> None:
+    """Raise ``error(message)`` unless ``path`` may become an output folder: it lies in no
+    run folder, whose files belong to that run (with ``may_be_a_run`` it may be one itself,
+    to be replaced), and it is no file. Every command that writes a folder checks this
+    before it writes."""
+    outer = run_folder_of(path.parent if may_be_a_run else path)
+    if outer is not None:
+        raise error(
+            f"{path} lies inside the run folder {outer}, whose files belong to that run; "
+            "choose an -o outside it."
+        )
+    if path.exists() and not path.is_dir():
+        raise error(f"output path {path} is a file, not a folder; choose a new -o.")
+
+
 def check_export_target(out: str | Path, *, overwrite: bool) -> Path:
     """``out`` as a :class:`Path` when every ``semfuse export`` may write it: never inside a
     run folder (whose files are the run's, e.g. its lossless map), never onto a folder,
@@ -244,8 +254,8 @@ def check_export_target(out: str | Path, *, overwrite: bool) -> Path:
     run = run_folder_of(path)
     if run is not None:
         raise RunFolderError(
-            f"{path} lies inside the run folder {run}; export writes nothing into a run "
-            "folder (its files belong to the run). Choose an -o path outside it."
+            f"{path} lies inside the run folder {run}, whose files belong to that run; "
+            "choose an -o outside it."
         )
     if path.is_dir():
         raise RunFolderError(f"{path} is a folder; give -o a file name.")

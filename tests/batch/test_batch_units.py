@@ -92,7 +92,7 @@ def test_the_batch_folder_replaces_only_a_batch_semfuse_made(tmp_path: Path) -> 
     (out / "photo.jpg").write_bytes(b"\xff\xd8")
     with pytest.raises(BatchError, match=r"holds photo\.jpg, which semfuse did not write"):
         _folder(out, overwrite=True)
-    with pytest.raises(BatchError, match="lies in the run folder"):
+    with pytest.raises(BatchError, match="lies inside the run folder"):
         _folder(out / "a" / "nested")
     (tmp_path / "file").write_text("x")
     with pytest.raises(BatchError, match="is a file"):
