@@ -73,8 +73,7 @@ def render_topdown(
     if has_track and track_xy is not None:
         _draw_track(image, to_px(np.asarray(track_xy, dtype=np.float64)[:, :2]))
     _draw_scale_bar(image, px_per_m)
-    out: U8 = np.ascontiguousarray(image)
-    return out
+    return np.ascontiguousarray(image)
 
 
 def _paint_voxels(

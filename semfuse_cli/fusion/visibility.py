@@ -72,8 +72,7 @@ def frustum_candidates(
         tx, ty = tangents
         keep &= np.abs(points[:, 0]) <= tx * z
         keep &= np.abs(points[:, 1]) <= ty * z
-    out: Index = np.flatnonzero(keep)
-    return out
+    return np.flatnonzero(keep)
 
 
 def depth_image_visible(
@@ -154,5 +153,4 @@ def swept_frustum_candidates(
             bound = z * np.float32(tangent)
             bound += s * np.float32(1.0 + tangent)
             keep &= np.abs(coord) <= bound
-    out: Index = np.flatnonzero(keep)
-    return out
+    return np.flatnonzero(keep)

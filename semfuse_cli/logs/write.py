@@ -33,17 +33,9 @@ from semfuse_cli import __version__
 from semfuse_cli.io.atomic import Partial, partial_path, write_error
 from semfuse_cli.io.closing import Closing
 from semfuse_cli.io.errors import FileWriteError
+from semfuse_cli.logs import provenance
 from semfuse_cli.logs._typestores import ros1_store, ros2_store
 from semfuse_cli.logs.errors import LogWriteError
-from semfuse_cli.logs.provenance import (
-    MARKER,
-    METADATA_NAME,
-    bag_marker,
-    bag_marker_path,
-    check_replaceable,
-    folder_marker,
-    mcap_metadata,
-)
 
 LogFormat = Literal["mcap", "bag", "ros2"]
 FORMATS: tuple[LogFormat, ...] = get_args(LogFormat)
@@ -80,7 +72,7 @@ class LogWriter(Closing, ABC):
     def __init__(self, path: Path, *, overwrite: bool = False) -> None:
         self.path = path
         self._overwrite = overwrite
-        check_replaceable(path, self.kind, overwrite=overwrite)
+        provenance.check_replaceable(path, self.kind, overwrite=overwrite)
         try:
             self._partial = Partial(path, folder=self.kind == "ros2")
         except FileWriteError as err:
@@ -114,7 +106,7 @@ class LogWriter(Closing, ABC):
             return
         try:
             self._finish_partial()
-            check_replaceable(self.path, self.kind, overwrite=self._overwrite)
+            provenance.check_replaceable(self.path, self.kind, overwrite=self._overwrite)
             self._commit()
         except _WRITE_ERRORS as err:
             self.abort()
@@ -212,7 +204,7 @@ class _McapLogWriter(LogWriter):
         self._file = self.tmp.open("wb")
         self._stream = McapRos2Stream(self._file)
         # Right after the header, where provenance.written_by_semfuse looks for it.
-        self._stream.add_metadata(METADATA_NAME, mcap_metadata())
+        self._stream.add_metadata(provenance.METADATA_NAME, provenance.mcap_metadata())
 
     def _write(self, topic: str, msgtype: str, stamp_ns: int, msg: Any, *, latched: bool) -> None:
         self._stream.write(topic, msgtype, stamp_ns, msg, latched=latched)
@@ -253,9 +245,11 @@ class _Bag1Writer(LogWriter):
 
     def _commit(self) -> None:
         # The marker names the bag's size, so it is staged first and renamed after the bag.
-        marker = Partial(bag_marker_path(self.path))
+        marker = Partial(provenance.bag_marker_path(self.path))
         try:
-            marker.tmp.write_text(json.dumps(bag_marker(self.path, self.tmp)), encoding="utf-8")
+            marker.tmp.write_text(
+                json.dumps(provenance.bag_marker(self.path, self.tmp)), encoding="utf-8"
+            )
             super()._commit()
             marker.commit()
         finally:
@@ -285,8 +279,8 @@ class _Bag2Writer(LogWriter):
                 child.rename(child.with_name(self.path.name + child.name[len(self.tmp.name) :]))
         meta = self.tmp / "metadata.yaml"
         meta.write_text(meta.read_text().replace(self.tmp.name, self.path.name))
-        marker = json.dumps(folder_marker(self.tmp))
-        (self.tmp / MARKER).write_text(marker, encoding="utf-8")
+        marker = json.dumps(provenance.folder_marker(self.tmp))
+        (self.tmp / provenance.MARKER).write_text(marker, encoding="utf-8")
 
     def _close_handles(self) -> None:
         # rosbags' ROS 2 writer has no abort; its database goes with the partial folder.
