@@ -21,15 +21,13 @@ from pathlib import Path
 import numpy as np
 import yaml
 
-from semfuse_cli._arrays import F32, F64, I64, U8
+from semfuse_cli._arrays import F32, F64, I64, U8, U64
 from semfuse_cli.io.atomic import Partial
 from semfuse_cli.io.errors import FileWriteError
+from semfuse_cli.mapping import _keys
 from semfuse_cli.sim.errors import SimError
 from semfuse_cli.taxonomy import load_taxonomy
 
-_BITS = 18  # per axis: +-2^17 voxels (+-32 km at 0.25 m)
-_OFFSET = 1 << (_BITS - 1)
-_MASK = (1 << _BITS) - 1
 _FLUSH = 4_000_000
 # The first comment of every annotated map PLY; it also tells a map this simulator wrote.
 _COMMENT = "semfuse simulator annotated map"
@@ -50,12 +48,15 @@ class AnnotatedMap:
         return int(self.labels.shape[0])
 
 
-def voxel_keys(points: F32, voxel_size: float) -> I64:
-    """One int64 per point packing its voxel index (18 bits per axis)."""
-    idx = np.floor(points.astype(np.float64) / voxel_size).astype(np.int64) + _OFFSET
-    if idx.size and (idx.min() < 0 or idx.max() > _MASK):
-        raise SimError(f"a point lies beyond +-{_OFFSET * voxel_size:.0f} m of the map origin")
-    return (idx[:, 0] << (2 * _BITS)) | (idx[:, 1] << _BITS) | idx[:, 2]
+def voxel_keys(points: F32, voxel_size: float) -> U64:
+    """The packed key of every point's voxel, in the voxel map's layout (``mapping._keys``)."""
+    idx, inside = _keys.voxel_indices_within(points, voxel_size)
+    if not np.all(inside):
+        raise SimError(
+            f"a point lies outside voxels {_keys.INDEX_MIN.tolist()}..{_keys.INDEX_MAX.tolist()} "
+            f"of {voxel_size} m around the map origin"
+        )
+    return _keys.pack(idx)
 
 
 class VoxelAccumulator:
@@ -63,10 +64,11 @@ class VoxelAccumulator:
 
     def __init__(self, voxel_size: float) -> None:
         self.voxel_size = voxel_size
-        self._pending: list[tuple[I64, F64]] = []
+        self._pending: list[tuple[U64, U8, F64]] = []
         self._pending_n = 0
-        # merged state: per (voxel, label) key -> count and coordinate sums
-        self._keys = np.zeros(0, np.int64)
+        # merged state: per (voxel, label), in (voxel, label) order: count and coordinate sums
+        self._keys = np.zeros(0, np.uint64)
+        self._labels = np.zeros(0, np.uint8)
         self._counts = np.zeros(0, np.int64)
         self._sums = np.zeros((0, 3), np.float64)
         self.num_points = 0
@@ -75,8 +77,8 @@ class VoxelAccumulator:
         """Add ``points (N, 3)`` in ``map`` with their ``labels (N,) uint8``."""
         if points.shape[0] == 0:
             return
-        key = (voxel_keys(points, self.voxel_size) << 8) | labels.astype(np.int64)
-        self._pending.append((key, points.astype(np.float64)))
+        keys = voxel_keys(points, self.voxel_size)
+        self._pending.append((keys, labels.astype(np.uint8), points.astype(np.float64)))
         self._pending_n += points.shape[0]
         self.num_points += points.shape[0]
         if self._pending_n >= _FLUSH:
@@ -85,23 +87,30 @@ class VoxelAccumulator:
     def _merge(self) -> None:
         if not self._pending:
             return
-        keys = np.concatenate([self._keys, *[k for k, _ in self._pending]])
+        keys = np.concatenate([self._keys, *[k for k, _, _ in self._pending]])
+        labels = np.concatenate([self._labels, *[c for _, c, _ in self._pending]])
         counts = np.concatenate([self._counts, np.ones(self._pending_n, np.int64)])
-        sums = np.concatenate([self._sums, *[p for _, p in self._pending]])
-        uniq, inverse = np.unique(keys, return_inverse=True)
-        self._counts = np.bincount(inverse, weights=counts, minlength=uniq.size).astype(np.int64)
+        sums = np.concatenate([self._sums, *[p for _, _, p in self._pending]])
+        # The distinct (voxel, label) pairs in order, and each entry's pair: the sums below
+        # add the entries in their arrival order.
+        order = np.lexsort((labels, keys))
+        k, c = keys[order], labels[order]
+        start = np.r_[True, (k[1:] != k[:-1]) | (c[1:] != c[:-1])]
+        inverse = np.empty(order.size, np.int64)
+        inverse[order] = np.cumsum(start) - 1
+        n = int(np.count_nonzero(start))
+        self._counts = np.bincount(inverse, weights=counts, minlength=n).astype(np.int64)
         self._sums = np.stack(
-            [np.bincount(inverse, weights=sums[:, i], minlength=uniq.size) for i in range(3)], 1
+            [np.bincount(inverse, weights=sums[:, i], minlength=n) for i in range(3)], 1
         )
-        self._keys = uniq
+        self._keys, self._labels = k[start], c[start]
         self._pending = []
         self._pending_n = 0
 
     def result(self) -> AnnotatedMap:
         """Majority label (ties: smaller id) and centroid of every voxel."""
         self._merge()
-        voxel = self._keys >> 8
-        label = (self._keys & 0xFF).astype(np.uint8)
+        voxel, label = self._keys, self._labels
         # keys are sorted by (voxel, label): the first maximum per voxel is the smallest id
         order = np.lexsort((label, -self._counts, voxel))
         v_sorted = voxel[order]
@@ -124,21 +133,14 @@ class VoxelAccumulator:
         )
 
 
-def _unpack(keys: I64) -> I64:
-    return (
-        np.stack([(keys >> (2 * _BITS)) & _MASK, (keys >> _BITS) & _MASK, keys & _MASK], 1)
-        - _OFFSET
-    )
-
-
-def _inside(centroids: F64, keys: I64, size: float) -> F32:
+def _inside(centroids: F64, keys: U64, size: float) -> F32:
     """Centroids as float32 strictly inside their voxels.
 
     A centroid of points in a voxel lies in it, but rounding to float32 can push one onto
     the neighbour's side of a face; readers key voxels by ``floor(xyz / size)``, so such a
     point is pulled back inside (or replaced by the voxel centre).
     """
-    idx = _unpack(keys)
+    idx = _keys.unpack(keys).astype(np.int64)
     lo = idx.astype(np.float64) * size
     margin = 1e-3 * size
     out = np.clip(centroids, lo + margin, lo + size - margin).astype(np.float32)

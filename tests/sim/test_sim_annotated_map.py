@@ -94,8 +94,13 @@ def test_files_sit_beside_the_log_and_the_evaluation_reads_them(tmp_path: Path) 
 
 def test_points_beyond_the_key_range_are_an_error() -> None:
     acc = VoxelAccumulator(0.25)
-    with pytest.raises(SimError, match="beyond"):
-        acc.add(np.array([[1e6, 0.0, 0.0]], np.float32), np.array([1], np.uint8))
+    # The voxel map's key: 2^15 voxels up and down (8.2 km at 0.25 m), 2^23 across.
+    with pytest.raises(SimError, match="outside voxels"):
+        acc.add(np.array([[0.0, 0.0, 9e3]], np.float32), np.array([1], np.uint8))
+    with pytest.raises(SimError, match="outside voxels"):
+        acc.add(np.array([[3e6, 0.0, 0.0]], np.float32), np.array([1], np.uint8))
+    acc.add(np.array([[1e6, 0.0, 8e3]], np.float32), np.array([1], np.uint8))
+    assert acc.result().num_voxels == 1
 
 
 def test_an_unwritable_folder_is_an_error(tmp_path: Path) -> None:
