@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import argparse
 import sys
+from dataclasses import dataclass
 from pathlib import Path
 
 import cv2
@@ -35,7 +36,20 @@ from semfuse_cli.logs import decode_message, open_log
 DEFAULT_LOG = Path(__file__).resolve().parents[2] / "shared" / "real" / "nuscenes_sample.mcap"
 
 
-def overlays(log_path: Path, out_dir: Path, occlusion: bool, max_depth_m: float) -> None:
+@dataclass(frozen=True, slots=True)
+class LogFrames:
+    """A short log decoded: its scans, the last image and CameraInfo of each camera (by
+    frame id), the trajectory of its poses and the tree of its transforms."""
+
+    scans: list[LidarScan]
+    images: dict[str, ImageFrame]
+    infos: dict[str, CameraInfo]
+    trajectory: Trajectory
+    tf: TfTree
+
+
+def read_frames(log_path: Path) -> LogFrames:
+    """Every frame of the log at ``log_path``, decoded (a short log: all are kept)."""
     poses: list[PoseStamped] = []
     edges: list[Transform] = []
     images: dict[str, ImageFrame] = {}
@@ -54,11 +68,15 @@ def overlays(log_path: Path, out_dir: Path, occlusion: bool, max_depth_m: float)
                 images[frame.frame_id] = frame
             elif isinstance(frame, LidarScan):
                 scans.append(frame)
-    if not scans:
+    return LogFrames(scans, images, infos, Trajectory.from_poses(poses), TfTree(edges))
+
+
+def overlays(log_path: Path, out_dir: Path, occlusion: bool, max_depth_m: float) -> None:
+    frames = read_frames(log_path)
+    if not frames.scans:
         raise SemfuseError(f"{log_path} has no LiDAR scan to project.")
-    scan = scans[0]
-    trajectory = Trajectory.from_poses(poses)
-    tf = TfTree(edges)
+    scan, images, infos = frames.scans[0], frames.images, frames.infos
+    trajectory, tf = frames.trajectory, frames.tf
     config = ProjectionConfig(min_depth_m=1.0, occlusion=occlusion)
     out_dir.mkdir(parents=True, exist_ok=True)
     valid = np.flatnonzero(scan.valid)

@@ -14,7 +14,7 @@ import cv2
 import numpy as np
 import pytest
 
-from semfuse_cli.frames import CameraInfo, ImageFrame, LidarScan, PoseStamped, Transform
+from semfuse_cli.frames import CameraInfo, ImageFrame, LidarScan
 from semfuse_cli.geometry import (
     CameraModel,
     MotionChain,
@@ -53,28 +53,11 @@ class Sample:
 def sample() -> Sample:
     if not LOG.exists():
         pytest.skip(f"real recording {LOG} is absent")
-    from semfuse_cli.logs import decode_message, open_log
+    from nuscenes_overlay import read_frames
 
-    poses: list[PoseStamped] = []
-    edges: list[Transform] = []
-    images: dict[str, ImageFrame] = {}
-    infos: dict[str, CameraInfo] = {}
-    scans: list[LidarScan] = []
-    with open_log(LOG) as log:
-        for msg in log.messages():
-            frame = decode_message(msg)
-            if isinstance(frame, PoseStamped):
-                poses.append(frame)
-            elif isinstance(frame, tuple):
-                edges.extend(frame)
-            elif isinstance(frame, CameraInfo):
-                infos[frame.frame_id] = frame
-            elif isinstance(frame, ImageFrame):
-                images[frame.frame_id] = frame
-            elif isinstance(frame, LidarScan):
-                scans.append(frame)
-    assert len(scans) == 1 and set(images) == set(CAMERAS) == set(infos)
-    return Sample(scans[0], images, infos, Trajectory.from_poses(poses), TfTree(edges))
+    frames = read_frames(LOG)
+    assert len(frames.scans) == 1 and set(frames.images) == set(CAMERAS) == set(frames.infos)
+    return Sample(frames.scans[0], frames.images, frames.infos, frames.trajectory, frames.tf)
 
 
 def project(sample: Sample, cam_id: str, motion: bool = True) -> tuple[Projection, CameraModel]:

@@ -11,6 +11,7 @@ from numpy.typing import NDArray
 from semfuse_cli.logs import DecodeError, encode
 from semfuse_cli.logs.decode import decode_pointcloud2
 from semfuse_cli.logs.records import LogMessage
+from semfuse_cli.sim.lidar import OUSTER_OFFSETS, OUSTER_POINT_STEP
 
 STAMP = 1_600_000_000_500_000_000
 
@@ -51,18 +52,9 @@ def test_ouster_layout_with_padding_and_reflectivity_fallback() -> None:
         ambient=np.ones(n, np.uint16),
         range=np.full(n, 5000, np.uint32),
     )
-    offsets = {
-        "x": 0,
-        "y": 4,
-        "z": 8,
-        "intensity": 16,
-        "t": 20,
-        "reflectivity": 24,
-        "ring": 26,
-        "ambient": 28,
-        "range": 32,
-    }
-    cloud = encode.pointcloud2(STAMP, "os_lidar", fields, 2, 4, offsets=offsets, point_step=48)
+    cloud = encode.pointcloud2(
+        STAMP, "os_lidar", fields, 2, 4, offsets=OUSTER_OFFSETS, point_step=OUSTER_POINT_STEP
+    )
     assert cloud.point_step == 48
     scan = decode_pointcloud2(_msg(cloud))
     assert scan.shape == (2, 4)

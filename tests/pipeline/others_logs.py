@@ -26,6 +26,7 @@ from semfuse_cli.frames import PoseStamped, Transform
 from semfuse_cli.geometry import invert_transform
 from semfuse_cli.logs import encode
 from semfuse_cli.logs._typestores import ros1_store, ros2_store
+from semfuse_cli.sim.lidar import OUSTER_OFFSETS
 
 T_LOG = 1_700_000_000_000_000_000  # the recording's clock
 OUSTER_POINT_STEP = 48
@@ -67,19 +68,6 @@ def ouster_fields(rows: int, columns: int, sweep_ns: int = 100_000_000) -> dict[
         "ambient": np.full(rows * columns, 7, np.uint16),
         "range": (np.nan_to_num(rng) * 1000).astype(np.uint32),
     }
-
-
-OUSTER_OFFSETS = {
-    "x": 0,
-    "y": 4,
-    "z": 8,
-    "intensity": 16,
-    "t": 20,
-    "reflectivity": 24,
-    "ring": 26,
-    "ambient": 28,
-    "range": 32,
-}
 
 
 class Ros1Mcap:
