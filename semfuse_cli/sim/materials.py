@@ -10,8 +10,10 @@ and running engines.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from pathlib import Path
 
 import numpy as np
+import yaml
 
 from semfuse_cli._arrays import F32, Bool
 
@@ -46,33 +48,13 @@ class Material:
     fixed_temp_c: float | None = None
 
 
-MATERIALS: tuple[Material, ...] = (
-    Material("asphalt", 0.35, 0.06, 0.17, False, 0.0, 0.95, 0.5, 8.0),
-    Material("road_paint", 0.10, 0.10, 0.65, True, 0.0, 0.93, 0.0, 5.0),
-    Material("concrete", 0.22, 0.12, 0.35, False, 0.0, 0.94, 0.0, 6.0),
-    Material("facade", 0.12, 0.25, 0.40, False, 0.0, 0.92, 0.5, 6.0),
-    Material("glass", 0.04, 0.50, 0.06, False, 0.55, 0.84, 0.0, 2.0),
-    Material("roof", 0.25, 0.15, 0.20, False, 0.0, 0.93, 2.0, 24.0),
-    Material("roof_tiles", 0.18, 0.20, 0.35, False, 0.0, 0.92, 1.5, 20.0),
-    Material("grass", 0.30, 0.08, 0.50, False, 0.0, 0.97, -1.0, 4.0),
-    Material("soil", 0.25, 0.10, 0.30, False, 0.0, 0.95, 0.0, 9.0),
-    Material("foliage", 0.35, 0.15, 0.55, False, 0.05, 0.98, -2.0, 1.5),
-    Material("bark", 0.20, 0.05, 0.30, False, 0.0, 0.95, -0.5, 3.0),
-    Material("metal", 0.08, 0.20, 0.45, False, 0.0, 0.30, 0.0, 8.0),
-    Material("sign_face", 0.03, 0.20, 0.90, True, 0.0, 0.90, 0.0, 6.0),
-    Material("fence", 0.15, 0.10, 0.35, False, 0.10, 0.80, 0.0, 6.0),
-    Material("car_paint", 0.03, 0.30, 0.35, False, 0.0, 0.88, 0.0, 12.0),
-    Material("car_glass", 0.02, 0.50, 0.08, False, 0.40, 0.85, 0.0, 3.0),
-    Material("tyre", 0.05, 0.05, 0.08, False, 0.0, 0.95, 4.0, 6.0),
-    Material("engine", 0.03, 0.30, 0.35, False, 0.0, 0.90, 0.0, 0.0, 55.0),
-    Material("tyre_warm", 0.05, 0.05, 0.08, False, 0.0, 0.95, 0.0, 0.0, 38.0),
-    Material("skin", 0.05, 0.05, 0.45, False, 0.0, 0.98, 0.0, 0.0, 34.0),
-    Material("clothing", 0.10, 0.04, 0.40, False, 0.0, 0.95, 0.0, 0.0, 31.0),
-    Material("bike_frame", 0.03, 0.10, 0.40, False, 0.10, 0.35, 0.0, 6.0),
-    Material("water", 0.10, 0.40, 0.03, False, 0.85, 0.98, -4.0, 1.0),
-    Material("wood", 0.25, 0.05, 0.40, False, 0.0, 0.92, 0.0, 8.0),
-    Material("plastic", 0.05, 0.10, 0.30, False, 0.0, 0.92, 0.0, 8.0),
-)
+def _load_materials() -> tuple[Material, ...]:
+    """The materials of ``materials.yaml`` (beside this module), in material-id order."""
+    table = yaml.safe_load(Path(__file__).with_name("materials.yaml").read_text("utf-8"))
+    return tuple(Material(name, **values) for name, values in table.items())
+
+
+MATERIALS: tuple[Material, ...] = _load_materials()
 
 MATERIAL_IDS: dict[str, int] = {m.name: i for i, m in enumerate(MATERIALS)}
 

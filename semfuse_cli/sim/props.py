@@ -5,8 +5,10 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 from dataclasses import dataclass
+from pathlib import Path
 
 import numpy as np
+import yaml
 
 from semfuse_cli.sim.classes import class_ids
 from semfuse_cli.sim.materials import material_id
@@ -22,27 +24,20 @@ from semfuse_cli.sim.mesh import (
 
 RGB = tuple[float, float, float]
 
-CAR_COLORS: tuple[RGB, ...] = (
-    (0.72, 0.72, 0.70),
-    (0.03, 0.03, 0.035),
-    (0.42, 0.43, 0.45),
-    (0.45, 0.04, 0.03),
-    (0.04, 0.09, 0.32),
-    (0.18, 0.18, 0.19),
-    (0.10, 0.20, 0.12),
-    (0.55, 0.45, 0.20),
-)
-CLOTHES: tuple[RGB, ...] = (
-    (0.60, 0.05, 0.05),
-    (0.05, 0.10, 0.40),
-    (0.70, 0.70, 0.68),
-    (0.04, 0.04, 0.05),
-    (0.10, 0.30, 0.10),
-    (0.70, 0.50, 0.05),
-    (0.35, 0.20, 0.40),
-    (0.20, 0.25, 0.35),
-)
-SKIN: tuple[RGB, ...] = ((0.62, 0.45, 0.36), (0.45, 0.30, 0.22), (0.25, 0.16, 0.11))
+
+def _palettes() -> dict[str, tuple[RGB, ...]]:
+    """The albedo palettes of ``palettes.yaml`` (beside this module), by name."""
+    table = yaml.safe_load(Path(__file__).with_name("palettes.yaml").read_text("utf-8"))
+    return {
+        name: tuple((float(r), float(g), float(b)) for r, g, b in rows)
+        for name, rows in table.items()
+    }
+
+
+_PALETTES = _palettes()
+CAR_COLORS: tuple[RGB, ...] = _PALETTES["car"]
+CLOTHES: tuple[RGB, ...] = _PALETTES["clothes"]
+SKIN: tuple[RGB, ...] = _PALETTES["skin"]
 
 
 @dataclass(frozen=True, slots=True)
