@@ -252,33 +252,30 @@ def street_lamp() -> list[Piece]:
     ]
 
 
+def _signal_on_pole(
+    pole: tuple[float, float, int, RGB], head: Part, material: str, color: RGB
+) -> list[Piece]:
+    """A metal pole ``(radius, height, segments, colour)`` carrying ``head``, which counts as
+    traffic sign."""
+    ids = class_ids()
+    radius, height, segments, pole_color = pole
+    return [
+        Piece(cylinder(radius, height, segments), ids.pole, material_id("metal"), pole_color),
+        Piece(head, ids.traffic_sign, material_id(material), color),
+    ]
+
+
 def traffic_sign(rng: np.random.Generator) -> list[Piece]:
     """A sign post: metal pole, retro-reflective plate facing +x."""
-    ids = class_ids()
     face = _pick(rng, ((0.6, 0.05, 0.04), (0.05, 0.15, 0.5), (0.75, 0.65, 0.05), (0.8, 0.8, 0.8)))
-    return [
-        Piece(cylinder(0.04, 2.6, 6), ids.pole, material_id("metal"), (0.5, 0.5, 0.5)),
-        Piece(
-            box(0.04, 0.65, 0.65).moved((0.06, 0, 2.1)),
-            ids.traffic_sign,
-            material_id("sign_face"),
-            face,
-        ),
-    ]
+    plate = box(0.04, 0.65, 0.65).moved((0.06, 0, 2.1))
+    return _signal_on_pole((0.04, 2.6, 6, (0.5, 0.5, 0.5)), plate, "sign_face", face)
 
 
 def traffic_light() -> list[Piece]:
     """A traffic light: pole and housing (the housing counts as traffic sign)."""
-    ids = class_ids()
-    return [
-        Piece(cylinder(0.08, 3.4, 8), ids.pole, material_id("metal"), (0.2, 0.2, 0.2)),
-        Piece(
-            box(0.3, 0.35, 1.0).moved((0.1, 0, 2.6)),
-            ids.traffic_sign,
-            material_id("plastic"),
-            (0.05, 0.05, 0.05),
-        ),
-    ]
+    housing = box(0.3, 0.35, 1.0).moved((0.1, 0, 2.6))
+    return _signal_on_pole((0.08, 3.4, 8, (0.2, 0.2, 0.2)), housing, "plastic", (0.05, 0.05, 0.05))
 
 
 def fence_run(length: float, height: float = 1.2) -> list[Piece]:
