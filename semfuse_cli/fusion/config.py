@@ -105,8 +105,8 @@ class CloudFusionConfig:
             a foreground edge count as hidden.
         depth_tolerance_m, depth_tolerance_rel: a point is hidden when it lies more than
             ``depth * rel + m`` behind the depth image. Stereo depth noise grows with
-            ``z^2`` (D455: ~4 % at 20 m) and the min-filter picks its low tail: with 3 %
-            the test hid 26 % of the in-view points of a simulated flight, with 8 % 3 %.
+            ``z^2`` (D455: ~4 % at 20 m) and the min-filter picks its low tail, so a
+            tight ``rel`` hides visible points (docs/fusion.md measures 3 % against 8 %).
         deskew: per-point motion compensation (needs per-point times; Eq. 1 and beyond).
         min_depth_m, max_depth_m: points outside this depth range are not projected.
         rectified: project with ``P`` (rectified images) instead of ``K, D``.
