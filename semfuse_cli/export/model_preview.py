@@ -1,6 +1,6 @@
 """One model on one image, drawn: what ``semfuse models predict`` writes.
 
-A segmentation model's fused labels are blended over the image with a overlay.legend of the classes
+A segmentation model's fused labels are blended over the image with a legend of the classes
 it painted; a detection model's boxes are drawn with their fused class and score. The image
 is read as a camera would give it: colour files as RGB, grey 8- or 16-bit files as mono
 (a 16-bit thermal PNG goes through the manifest's AGC like a raw thermal frame).
