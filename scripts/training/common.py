@@ -16,13 +16,12 @@ from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
-import onnxruntime as ort
 import torch
 from torch import nn
 
 from semfuse_cli._arrays import I64
+from semfuse_cli.adaptation.export import export_checked
 
-ONNX_OPSET = 17
 MAX_MODEL_BYTES = 5_000_000
 
 
@@ -98,29 +97,14 @@ def fit(
 def export_onnx(
     net: nn.Module, example: torch.Tensor, path: Path, input_name: str, output_name: str
 ) -> float:
-    """Export with a fixed opset; check onnxruntime against torch; return the max abs diff."""
+    """Export with a fixed opset, check onnxruntime against torch (semfuse's
+    :func:`~semfuse_cli.adaptation.export.export_checked`) and the size limit; return the max
+    abs diff."""
     path.parent.mkdir(parents=True, exist_ok=True)
-    net.eval()
-    torch.onnx.export(
-        net,
-        (example,),
-        str(path),
-        opset_version=ONNX_OPSET,
-        input_names=[input_name],
-        output_names=[output_name],
-        dynamo=False,
+    diff = export_checked(
+        net, example, path, input_name=input_name, output_name=output_name, error=RuntimeError
     )
     size = path.stat().st_size
     if size > MAX_MODEL_BYTES:
         raise RuntimeError(f"{path} is {size} bytes, over the {MAX_MODEL_BYTES} byte limit")
-    gen = torch.Generator().manual_seed(1)
-    x = torch.randn(example.shape, generator=gen)
-    with torch.no_grad():
-        want = net(x).numpy()
-    sess = ort.InferenceSession(str(path), providers=["CPUExecutionProvider"])
-    got = sess.run(None, {input_name: x.numpy()})[0]
-    diff = float(np.max(np.abs(got - want)))
-    scale = float(np.max(np.abs(want))) + 1e-6
-    if diff > 1e-3 * max(scale, 1.0):
-        raise RuntimeError(f"{path}: onnxruntime differs from torch by {diff} (scale {scale})")
     return diff

@@ -17,7 +17,7 @@ Example::
 from __future__ import annotations
 
 import warnings
-from collections.abc import Mapping, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from pathlib import Path
 
 import numpy as np
@@ -34,42 +34,68 @@ INPUT_NAME = "range_image"
 OUTPUT_NAME = "logits"
 
 
-def export_onnx(net: nn.Module, input_shape: Sequence[int], path: Path) -> float:
-    """Export ``net`` to ``path`` and return onnxruntime's max abs difference from torch.
+def export_checked(
+    net: nn.Module,
+    example: torch.Tensor,
+    path: Path,
+    *,
+    input_name: str,
+    output_name: str,
+    error: Callable[[str], Exception],
+) -> float:
+    """Export ``net``, traced on ``example``, to ``path`` (opset 17, TorchScript exporter) and
+    return onnxruntime's max abs difference from torch on a seeded random input of the same
+    shape. Every ONNX model semfuse or its scripts write goes through here.
 
     Raises:
-        AdaptationError: onnxruntime's logits differ from torch's.
+        ``error(message)``: the difference exceeds ``1e-3`` of the outputs' scale (at least 1).
     """
     import onnxruntime as ort
 
     net.eval()
-    example = torch.zeros(tuple(input_shape))
     with warnings.catch_warnings():
         # The TorchScript exporter (dynamo=False) warns that it is the legacy one; it is the
-        # one that folds BatchNorm as the bundled model's export did.
+        # one that folds BatchNorm as the bundled models' exports did.
         warnings.simplefilter("ignore", DeprecationWarning)
         torch.onnx.export(
             net,
             (example,),
             str(path),
             opset_version=ONNX_OPSET,
-            input_names=[INPUT_NAME],
-            output_names=[OUTPUT_NAME],
+            input_names=[input_name],
+            output_names=[output_name],
             dynamo=False,
         )
-    x = torch.randn(tuple(input_shape), generator=torch.Generator().manual_seed(1))
+    x = torch.randn(tuple(example.shape), generator=torch.Generator().manual_seed(1))
     with torch.no_grad():
         want = net(x).numpy()
     session = ort.InferenceSession(str(path), providers=["CPUExecutionProvider"])
-    got = session.run(None, {INPUT_NAME: x.numpy()})[0]
+    got = session.run(None, {input_name: x.numpy()})[0]
     diff = float(np.max(np.abs(got - want)))
     scale = max(float(np.max(np.abs(want))), 1.0)
     if not diff <= 1e-3 * scale:
-        raise AdaptationError(
-            f"the exported {path.name} differs from the trained network by {diff:.3g} "
-            f"(logits up to {scale:.3g}); this is a bug in semfuse adapt, please report it."
+        raise error(
+            f"the exported {path.name} differs from the network by {diff:.3g} "
+            f"(outputs up to {scale:.3g})"
         )
     return diff
+
+
+def export_onnx(net: nn.Module, input_shape: Sequence[int], path: Path) -> float:
+    """Export the adapted ``net`` to ``path`` and return onnxruntime's max abs difference
+    from torch (:func:`export_checked`).
+
+    Raises:
+        AdaptationError: onnxruntime's logits differ from torch's.
+    """
+    return export_checked(
+        net,
+        torch.zeros(tuple(input_shape)),
+        path,
+        input_name=INPUT_NAME,
+        output_name=OUTPUT_NAME,
+        error=lambda m: AdaptationError(f"{m}; this is a bug in semfuse adapt, please report it."),
+    )
 
 
 def _numbers(values: Sequence[float]) -> str:

@@ -106,7 +106,9 @@ def test_an_export_that_disagrees_is_an_error(
             out: torch.Tensor = super().forward(x)
             return out + (1.0 if Drifting.calls > 1 else 0.0)
 
-    with pytest.raises(AdaptationError, match="differs from the trained network"):
+    with pytest.raises(
+        AdaptationError, match=r"differs from the network by .*a bug in semfuse adapt"
+    ):
         export_onnx(Drifting(15), (1, 5, H, W), tmp_path / "m.onnx")
 
 
