@@ -11,13 +11,13 @@ windows' (failed, then interrupted), with the first failed window's error.
 from __future__ import annotations
 
 import copy
-import os
 from collections.abc import Sequence
 from typing import Any
 
 from semfuse_cli import __version__
 from semfuse_cli.batch.jobs import FlightResult
 from semfuse_cli.pipeline.drops import DropReport, RunFacts, run_problem
+from semfuse_cli.pipeline.timing import load_figures
 
 _PERCENTILES = ("p50_ms", "p90_ms", "p99_ms")
 
@@ -133,20 +133,13 @@ def _timings(items: Sequence[dict[str, dict[str, float]]]) -> dict[str, dict[str
 def _load(
     reports: Sequence[dict[str, Any]], counts: dict[str, Any], wall_s: float
 ) -> dict[str, Any]:
-    wall = max(wall_s, 1e-9)
     cpu = sum(r.get("load", {}).get("cpu_s", 0.0) for r in reports)
-    return {
-        "wall_s": round(wall, 3),
-        "cpu_s": round(cpu, 3),
-        "cpu_load_percent": round(100.0 * cpu / wall, 1),
-        "cores": os.cpu_count() or 1,
-        "peak_rss_mib": max(
-            (r.get("load", {}).get("peak_rss_mib", 0.0) for r in reports), default=0.0
-        ),
-        "scans_per_s": round(counts.get("scans", 0) / wall, 3),
-        "image_frames_per_s": round(counts.get("image_frames_processed", 0) / wall, 3),
-        "workers": len(reports),
+    peak = max((r.get("load", {}).get("peak_rss_mib", 0.0) for r in reports), default=0.0)
+    outputs = {
+        "scans": counts.get("scans", 0),
+        "image_frames": counts.get("image_frames_processed", 0),
     }
+    return load_figures(wall_s, cpu, peak, outputs) | {"workers": len(reports)}
 
 
 def _completed(reports: Sequence[dict[str, Any]], outputs: dict[str, Any]) -> dict[str, Any]:

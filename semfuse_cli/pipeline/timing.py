@@ -14,7 +14,7 @@ import os
 import resource
 import threading
 import time
-from collections.abc import Callable, Iterable, Iterator
+from collections.abc import Callable, Iterable, Iterator, Mapping
 from concurrent.futures import Executor
 from contextlib import contextmanager
 from dataclasses import dataclass, field
@@ -117,17 +117,23 @@ class StageTimer:
         ``cpu_load_percent`` is CPU time over wall time (100 % = one core busy), measured
         for the whole run, so it includes decoding, inference, fusion, mapping and writing.
         """
-        wall = max(self.wall_s(), 1e-9)
-        cpu = self.cpu_s()
-        rates = {f"{name}_per_s": round(count / wall, 3) for name, count in outputs.items()}
-        return {
-            "wall_s": round(wall, 3),
-            "cpu_s": round(cpu, 3),
-            "cpu_load_percent": round(100.0 * cpu / wall, 1),
-            "cores": os.cpu_count() or 1,
-            "peak_rss_mib": round(peak_rss_mib(), 1),
-            **rates,
-        }
+        return load_figures(self.wall_s(), self.cpu_s(), peak_rss_mib(), outputs)
+
+
+def load_figures(
+    wall_s: float, cpu_s: float, peak_mib: float, outputs: Mapping[str, int]
+) -> dict[str, Any]:
+    """``run.json``'s ``load``: wall and CPU seconds, CPU load (100 % = one core busy), the
+    cores, the peak memory and ``<output>_per_s`` for each count in ``outputs``."""
+    wall = max(wall_s, 1e-9)
+    return {
+        "wall_s": round(wall, 3),
+        "cpu_s": round(cpu_s, 3),
+        "cpu_load_percent": round(100.0 * cpu_s / wall, 1),
+        "cores": os.cpu_count() or 1,
+        "peak_rss_mib": round(peak_mib, 1),
+        **{f"{name}_per_s": round(count / wall, 3) for name, count in outputs.items()},
+    }
 
 
 def peak_rss_mib() -> float:
