@@ -42,19 +42,14 @@ from semfuse_cli.mapping.stored import NPZ_FILE
 from semfuse_cli.pipeline.drops import DropReport
 from semfuse_cli.pipeline.errors import PipelineError
 from semfuse_cli.pipeline.map_output import write_map
+from semfuse_cli.pipeline.run import RunSummary
 from semfuse_cli.taxonomy import Taxonomy, load_taxonomy
 
 
 @dataclass(slots=True)
-class StitchedRun:
-    """A stitched run: its folder, ``run.json``, notes, drops (as :class:`RunSummary`) and
-    the windows' results."""
+class StitchedRun(RunSummary):
+    """A stitched run: what one process's run gives, and the windows' results."""
 
-    run: RunFolder
-    report: dict[str, Any]
-    notes: list[str] = field(default_factory=list)
-    interrupted: bool = False
-    drops: DropReport = field(default_factory=DropReport)
     windows: list[FlightResult] = field(default_factory=list)
 
 
