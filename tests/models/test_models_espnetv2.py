@@ -1,4 +1,4 @@
-"""The optional ESPNetv2 segmenter of the real set: its bundled ONNX through its manifest on
+"""The real set's default segmenter, ESPNetv2: its bundled ONNX through its manifest on
 the Cityscapes sample, and the architecture in scripts/espnetv2 against EdgeNets' weights
 and the export."""
 

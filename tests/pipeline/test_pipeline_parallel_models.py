@@ -3,6 +3,7 @@ caller's, and a prefetched frame's results are computed once and taken from the 
 
 from __future__ import annotations
 
+import threading
 import time
 from concurrent.futures import ThreadPoolExecutor
 from typing import Any
@@ -31,14 +32,16 @@ def test_a_stage_that_hands_work_to_helper_threads_counts_their_cpu() -> None:
 
 
 class _Counting:
-    """A stand-in image model that counts its calls."""
+    """A stand-in image model that counts its calls and names the threads that made them."""
 
     def __init__(self, result: Any) -> None:
         self.calls = 0
+        self.threads: list[str] = []
         self.result = result
 
     def predict(self, frame: ImageFrame) -> Any:
         self.calls += 1
+        self.threads.append(threading.current_thread().name)
         return self.result
 
 
@@ -49,12 +52,14 @@ def test_a_prefetched_frame_runs_each_model_once() -> None:
     seg, det = _Counting(scores), _Counting(dets)
     perception = Perception(rgb_seg=seg, rgb_det=det)  # type: ignore[arg-type]
     frame = ImageFrame(7, "camera", np.zeros((2, 2, 3), np.uint8), "rgb8", "rgb8")
-    with ThreadPoolExecutor(2) as pool:
+    with ThreadPoolExecutor(2, thread_name_prefix="models") as pool:
         perception.pool = pool
         perception.prefetch([frame], [])
-        assert perception.rgb_scores(frame) is scores
-        assert perception.rgb_detections(frame) is dets
+    # The pool has run both models (leaving the block waits for it); the calls take them.
+    assert perception.rgb_scores(frame) is scores
+    assert perception.rgb_detections(frame) is dets
     assert (seg.calls, det.calls) == (1, 1)
+    assert seg.threads[0].startswith("models") and det.threads[0].startswith("models")
     perception.pool = None
     perception.prefetch([frame], [])  # without a pool: nothing starts early
     assert perception.rgb_scores(frame) is scores and seg.calls == 1
