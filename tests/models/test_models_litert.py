@@ -4,8 +4,10 @@ manifest, intermediate outputs, dequantization and the error paths."""
 from __future__ import annotations
 
 import sys
+import threading
 from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
+from typing import Any
 
 import cv2
 import numpy as np
@@ -103,11 +105,33 @@ def test_copies_of_the_interpreter_run_at_once_with_the_same_results() -> None:
     images = [rng.integers(0, 256, (1, 513, 513, 3), dtype=np.uint8) for _ in range(4)]
     name = one.inputs[0].name
     expected = [one.run({name: x})[LOGITS] for x in images]
+    # Two invocations must be under way at once to pass the barrier: with one interpreter
+    # (or calls taking turns) it breaks after its timeout.
+    meet = threading.Barrier(2, timeout=30)
+    wrapped = [_Meeting(two._free.get(), meet) for _ in range(2)]
+    for interpreter in wrapped:
+        two._free.put(interpreter)
     # Four threads on two interpreters: each call waits for a free one, none shares one.
     with ThreadPoolExecutor(4) as pool:
         got = list(pool.map(lambda x: two.run({name: x})[LOGITS], images))
     for a, b in zip(got, expected, strict=True):
         np.testing.assert_array_equal(a, b)
+    assert [w.calls for w in wrapped] == [2, 2]
+
+
+class _Meeting:
+    """An interpreter whose ``invoke`` first waits at a barrier for another one's."""
+
+    def __init__(self, interpreter: Any, barrier: threading.Barrier) -> None:
+        self._interpreter, self._barrier, self.calls = interpreter, barrier, 0
+
+    def __getattr__(self, name: str) -> Any:
+        return getattr(self._interpreter, name)
+
+    def invoke(self) -> None:
+        self.calls += 1
+        self._barrier.wait()
+        self._interpreter.invoke()
 
 
 def test_a_tiled_litert_model_keeps_two_interpreters_for_its_tiles(

@@ -3,8 +3,10 @@ overlapping tiles."""
 
 from __future__ import annotations
 
+import threading
 from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 from models_testdata import constant_graph, conv1x1_graph, write_manifest
@@ -62,9 +64,19 @@ def test_tiles_run_on_threads_give_what_they_give_one_after_the_other(tmp_path: 
     frame = ImageFrame(0, "camera", pixels, "rgb8", "rgb8")
     model = load_segmentation_model(_segmenter(tmp_path / "t", "tile"))
     alone = model.predict(frame)
-    with ThreadPoolExecutor(2) as tiles:
-        model.tile_map = tiles.map
+    threads: set[str] = set()
+
+    def on_tile_threads(run: Any, tiles: Any) -> Any:
+        def noted(tile: Any) -> Any:
+            threads.add(threading.current_thread().name)
+            return run(tile)
+
+        return pool.map(noted, tiles)
+
+    with ThreadPoolExecutor(2, thread_name_prefix="tiles") as pool:
+        model.tile_map = on_tile_threads
         threaded = model.predict(frame)
+    assert threads and all(name.startswith("tiles") for name in threads)
     np.testing.assert_array_equal(threaded, alone)
 
 
