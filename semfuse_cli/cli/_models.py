@@ -95,18 +95,22 @@ def list_command(
 
 def _alternatives(rows: Sequence[ModelSummary]) -> list[str]:
     """How to choose each bundled alternative (folder ``<role>_<name>`` of a set)."""
+    from semfuse_cli.models.catalog import bundled_alternatives
+    from semfuse_cli.models.sets import MODEL_SETS
     from semfuse_cli.pipeline.config import MODEL_ROLES
 
-    lines = []
-    for r in rows:
-        folder = r.manifest_path.parent.name
-        role = next((x for x in MODEL_ROLES if folder.startswith(f"{x}_")), None)
-        if r.source == "bundled" and role is not None:
-            name = folder[len(role) + 1 :]
-            lines.append(
-                f"alternative of the {r.model_set} set: --set models.{role}={name} ({r.name})"
-            )
-    return lines
+    named = {
+        path: (role, name)
+        for model_set in MODEL_SETS
+        for role in MODEL_ROLES
+        for name, path in bundled_alternatives(role, model_set).items()
+    }
+    return [
+        f"alternative of the {r.model_set} set: --set models.{role}={name} ({r.name})"
+        for r in rows
+        if r.source == "bundled" and r.manifest_path in named
+        for role, name in [named[r.manifest_path]]
+    ]
 
 
 def _mapping_text(mapping: tuple[tuple[str, str], ...]) -> str:

@@ -136,12 +136,17 @@ def _latency(stats: LatencyStats) -> str:
     return f"{stats.median_ms:.2f} ms median, {stats.mean_ms:.2f} ms mean over {stats.runs} runs"
 
 
-def bundled_alternative(
-    role: str, name: str, model_set: str, bundled_dir: Path = BUNDLED_DIR
-) -> Path:
-    """The manifest of the set's bundled alternative ``name`` for ``role``
-    (``bundled/<set>/<role>_<name>/``; it may be missing)."""
-    return bundled_dir / model_set / f"{role}_{name}" / "manifest.yaml"
+def bundled_alternatives(
+    role: str, model_set: str, bundled_dir: Path = BUNDLED_DIR
+) -> dict[str, Path]:
+    """The set's bundled alternatives for ``role``, by name: the manifests of the folders
+    ``bundled/<set>/<role>_<name>/``, by name."""
+    prefix = f"{role}_"
+    return {
+        p.parent.name[len(prefix) :]: p
+        for p in sorted((bundled_dir / model_set).glob(f"{prefix}*/manifest.yaml"))
+        if p.is_file()
+    }
 
 
 def bundled_manifests(bundled_dir: Path = BUNDLED_DIR) -> list[Path]:
@@ -151,7 +156,7 @@ def bundled_manifests(bundled_dir: Path = BUNDLED_DIR) -> list[Path]:
     for model_set in MODEL_SETS:
         for role in _ROLE_ORDER:
             found.append(bundled_manifest(role, model_set, bundled_dir))
-            found.extend(sorted((bundled_dir / model_set).glob(f"{role}_*/manifest.yaml")))
+            found.extend(bundled_alternatives(role, model_set, bundled_dir).values())
     return [p for p in found if p.is_file()]
 
 

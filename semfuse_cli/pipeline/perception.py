@@ -28,7 +28,7 @@ from semfuse_cli._arrays import F32, U8, Index
 from semfuse_cli.frames import Detections, ImageFrame, LidarScan
 from semfuse_cli.fusion._scores import plane_labels
 from semfuse_cli.models import load_model
-from semfuse_cli.models.catalog import bundled_alternative, bundled_manifest
+from semfuse_cli.models.catalog import bundled_alternatives, bundled_manifest
 from semfuse_cli.models.lidar_input import ChannelStatistics, backprojection
 from semfuse_cli.models.model import DetectionModel, LidarSegmentationModel, SegmentationModel
 from semfuse_cli.pipeline.config import BUNDLED, ModelsConfig
@@ -68,9 +68,9 @@ def model_location(role: str, value: str, model_set: str) -> Path:
         return path
     path = Path(value).expanduser()
     if not path.exists():
-        alternative = bundled_alternative(role, value, model_set)
-        if "/" not in value and alternative.is_file():
-            return alternative
+        alternatives = bundled_alternatives(role, model_set)
+        if "/" not in value and value in alternatives:
+            return alternatives[value]
         raise PipelineError(
             f"models.{role}: {path} does not exist; give a model manifest (.yaml) or its "
             ".onnx file, 'bundled', the name of a bundled alternative (semfuse models "
