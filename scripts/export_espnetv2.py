@@ -32,8 +32,6 @@ import re
 import shutil
 import sys
 import tempfile
-import time
-from collections.abc import Callable
 from pathlib import Path
 
 import numpy as np
@@ -47,6 +45,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 from espnetv2.evaluate import cityscapes_agreement
 from espnetv2.net import ESPNetv2Seg, for_export
 from training.common import export_onnx
+from training.timing import median_ms
 
 SHARED = Path(__file__).resolve().parents[2] / "shared" / "models"
 WEIGHTS = SHARED / "espnetv2_s_2.0_city_1024x512.pth"
@@ -78,16 +77,6 @@ def variant(directory: Path, net: ESPNetv2Seg, width: int, height: int) -> tuple
     return directory / "manifest.yaml", diff
 
 
-def median_ms(call: Callable[[], object], runs: int) -> float:
-    call()
-    times = []
-    for _ in range(runs):
-        start = time.perf_counter()
-        call()
-        times.append(1e3 * (time.perf_counter() - start))
-    return float(np.median(times))
-
-
 def latency(manifest: Path, threads: int, runs: int) -> tuple[float, float]:
     """Median ms of the graph alone and of ``predict`` on a working-size frame."""
     model = load_model(manifest, RuntimeConfig(intra_op_num_threads=threads))
@@ -100,7 +89,8 @@ def latency(manifest: Path, threads: int, runs: int) -> tuple[float, float]:
         tensor = rng.integers(0, 256, size=shape, dtype=np.uint8)
     else:
         tensor = prepare_image(frame, model.spec).tensor
-    return median_ms(lambda: model.run(tensor), runs), median_ms(lambda: model.predict(frame), runs)
+    graph = median_ms(lambda: model.run(tensor), runs, warmup=1)
+    return graph, median_ms(lambda: model.predict(frame), runs, warmup=1)
 
 
 def measure(sizes: list[tuple[int, int]], runs: int) -> None:
