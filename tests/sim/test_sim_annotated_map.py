@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 from pathlib import Path
+from unittest import mock
 
 import numpy as np
 import pytest
@@ -12,7 +13,7 @@ from hypothesis import strategies as st
 from numpy.typing import NDArray
 
 from semfuse_cli.evaluation import load_annotated_map
-from semfuse_cli.sim import SimError
+from semfuse_cli.sim import SimError, annotated_map
 from semfuse_cli.sim.annotated_map import (
     VoxelAccumulator,
     map_paths,
@@ -62,8 +63,11 @@ def test_every_centroid_lies_in_its_voxel_and_merging_is_order_free(seed: int, s
     labels = rng.integers(0, 15, 500).astype(np.uint8)
     one, two = VoxelAccumulator(size), VoxelAccumulator(size)
     one.add(pts, labels)
-    for k in range(0, 500, 77):
-        two.add(pts[k : k + 77], labels[k : k + 77])
+    # Chunks of 77 with a flush every 50 points: two merges its state after every chunk.
+    with mock.patch.object(annotated_map, "_FLUSH", 50):
+        for k in range(0, 500, 77):
+            two.add(pts[k : k + 77], labels[k : k + 77])
+            assert two._pending_n < 50  # merged into the state kept so far
     a, b = one.result(), two.result()
     np.testing.assert_array_equal(a.labels, b.labels)
     np.testing.assert_array_equal(a.centroids, b.centroids)
