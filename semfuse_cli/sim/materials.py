@@ -11,11 +11,12 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Any
 
 import numpy as np
-import yaml
 
 from semfuse_cli._arrays import F32, Bool
+from semfuse_cli.io.strict_yaml import load_yaml
 
 
 @dataclass(frozen=True, slots=True)
@@ -48,10 +49,16 @@ class Material:
     fixed_temp_c: float | None = None
 
 
+def load_table(name: str) -> dict[str, Any]:
+    """A data table shipped beside the simulator's modules (``sim/<name>``), read strictly:
+    a repeated key is an error, not a silent overwrite that would shift the ids after it."""
+    table: dict[str, Any] = load_yaml(Path(__file__).with_name(name).read_text("utf-8"))
+    return table
+
+
 def _load_materials() -> tuple[Material, ...]:
-    """The materials of ``materials.yaml`` (beside this module), in material-id order."""
-    table = yaml.safe_load(Path(__file__).with_name("materials.yaml").read_text("utf-8"))
-    return tuple(Material(name, **values) for name, values in table.items())
+    """The materials of ``materials.yaml``, in material-id order."""
+    return tuple(Material(name, **values) for name, values in load_table("materials.yaml").items())
 
 
 MATERIALS: tuple[Material, ...] = _load_materials()

@@ -5,13 +5,11 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 from dataclasses import dataclass
-from pathlib import Path
 
 import numpy as np
-import yaml
 
 from semfuse_cli.sim.classes import class_ids
-from semfuse_cli.sim.materials import material_id
+from semfuse_cli.sim.materials import load_table, material_id
 from semfuse_cli.sim.mesh import (
     MeshBuilder,
     Part,
@@ -26,11 +24,10 @@ RGB = tuple[float, float, float]
 
 
 def _palettes() -> dict[str, tuple[RGB, ...]]:
-    """The albedo palettes of ``palettes.yaml`` (beside this module), by name."""
-    table = yaml.safe_load(Path(__file__).with_name("palettes.yaml").read_text("utf-8"))
+    """The albedo palettes of ``palettes.yaml``, by name."""
     return {
         name: tuple((float(r), float(g), float(b)) for r, g, b in rows)
-        for name, rows in table.items()
+        for name, rows in load_table("palettes.yaml").items()
     }
 
 
