@@ -28,11 +28,11 @@ from semfuse_cli.export import (
     FRAME_INDEX_FILE,
     RunFolder,
     copy_file_atomic,
+    join_frame_indexes,
     read_tum,
     write_json_atomic,
     write_text_atomic,
 )
-from semfuse_cli.export.errors import ExportInputError
 from semfuse_cli.export.map_source import MapView
 from semfuse_cli.export.report_html import REPORT_FILE, build_report_html, write_report_html
 from semfuse_cli.export.trajectory import KITTI_FILE, TIMES_FILE, TUM_FILE
@@ -169,24 +169,10 @@ def _join_videos(parts: Sequence[_Part], run: RunFolder, outputs: dict[str, Any]
 
 
 def _join_frame_index(parts: Sequence[_Part], run: RunFolder, outputs: dict[str, Any]) -> None:
-    """The windows' ``image_frames.json`` one after the other, joined as read: their
-    entries are plain JSON already (what ``FrameIndex.write`` makes of them again)."""
-    joined: dict[str, dict[str, Any]] = {"videos": {}, "detections": {}}
     paths = [p.folder.file(FRAME_INDEX_FILE) for p in parts]
     paths = [p for p in paths if p.is_file()]
-    for path in paths:
-        try:
-            index = json.loads(path.read_text(encoding="utf-8"))
-            for name, video in index["videos"].items():
-                entry = {"frame_id": video["frame_id"], "stamps_ns": []}
-                joined["videos"].setdefault(name, entry)["stamps_ns"] += video["stamps_ns"]
-            for camera, items in index["detections"].items():
-                joined["detections"].setdefault(camera, []).extend(items)
-        except (OSError, ValueError, KeyError, TypeError, AttributeError) as err:
-            raise ExportInputError(f"{path} is not an image frame index ({err}).") from err
     if paths:
-        text = json.dumps(joined, indent=1, allow_nan=False) + "\n"
-        outputs["image_frames"] = str(write_text_atomic(run.file(FRAME_INDEX_FILE), text))
+        outputs["image_frames"] = str(join_frame_indexes(paths, run.file(FRAME_INDEX_FILE)))
 
 
 def _join_trajectory(parts: Sequence[_Part], run: RunFolder, outputs: dict[str, Any]) -> None:

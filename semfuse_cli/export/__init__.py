@@ -36,7 +36,12 @@ from semfuse_cli.export.errors import (
     RunFolderError,
     VideoError,
 )
-from semfuse_cli.export.frame_index import FRAME_INDEX_FILE, FrameIndex, read_frame_index
+from semfuse_cli.export.frame_index import (
+    FRAME_INDEX_FILE,
+    FrameIndex,
+    join_frame_indexes,
+    read_frame_index,
+)
 from semfuse_cli.export.overlay import (
     append_legend,
     blend,
@@ -118,6 +123,7 @@ __all__ = [
     "draw_detections",
     "fps_from_stamps",
     "is_run_folder",
+    "join_frame_indexes",
     "legend",
     "load_map_snapshot",
     "open_finished_run",

@@ -16,6 +16,7 @@ from __future__ import annotations
 
 import json
 import threading
+from collections.abc import Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -82,6 +83,28 @@ class FrameIndex:
     def write(self, path: str | Path) -> Path:
         """Write the index as JSON, atomically."""
         return write_json_atomic(path, self.to_dict(), indent=1)
+
+
+def join_frame_indexes(paths: Sequence[Path], out: Path) -> Path:
+    """The indexes at ``paths`` (a flight's windows, in order) one after the other, written
+    to ``out``: their entries are joined as read, plain JSON already (what
+    :meth:`FrameIndex.write` makes of them again), not parsed into detections.
+
+    Raises:
+        ExportInputError: a file is not an image frame index.
+    """
+    joined: dict[str, dict[str, Any]] = {"videos": {}, "detections": {}}
+    for path in paths:
+        try:
+            index = json.loads(path.read_text(encoding="utf-8"))
+            for name, video in index["videos"].items():
+                entry = {"frame_id": video["frame_id"], "stamps_ns": []}
+                joined["videos"].setdefault(name, entry)["stamps_ns"] += video["stamps_ns"]
+            for camera, items in index["detections"].items():
+                joined["detections"].setdefault(camera, []).extend(items)
+        except (OSError, ValueError, KeyError, TypeError, AttributeError) as err:
+            raise ExportInputError(f"{path} is not an image frame index ({err}).") from err
+    return write_json_atomic(out, joined, indent=1)
 
 
 def read_frame_index(path: str | Path) -> FrameIndex:
