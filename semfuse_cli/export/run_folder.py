@@ -231,14 +231,20 @@ def check_output_folder(
     run folder, whose files belong to that run (with ``may_be_a_run`` it may be one itself,
     to be replaced), and it is no file. Every command that writes a folder checks this
     before it writes."""
+    _outside_runs(path, error, may_be_a_run=may_be_a_run)
+    if path.exists() and not path.is_dir():
+        raise error(f"output path {path} is a file, not a folder; choose a new -o.")
+
+
+def _outside_runs(
+    path: Path, error: Callable[[str], Exception], *, may_be_a_run: bool = False
+) -> None:
     outer = run_folder_of(path.parent if may_be_a_run else path)
     if outer is not None:
         raise error(
             f"{path} lies inside the run folder {outer}, whose files belong to that run; "
             "choose an -o outside it."
         )
-    if path.exists() and not path.is_dir():
-        raise error(f"output path {path} is a file, not a folder; choose a new -o.")
 
 
 def check_export_target(out: str | Path, *, overwrite: bool) -> Path:
@@ -251,12 +257,7 @@ def check_export_target(out: str | Path, *, overwrite: bool) -> Path:
             exist, or it exists and ``overwrite`` is False.
     """
     path = Path(out)
-    run = run_folder_of(path)
-    if run is not None:
-        raise RunFolderError(
-            f"{path} lies inside the run folder {run}, whose files belong to that run; "
-            "choose an -o outside it."
-        )
+    _outside_runs(path, RunFolderError)
     if path.is_dir():
         raise RunFolderError(f"{path} is a folder; give -o a file name.")
     if not path.parent.is_dir():
