@@ -40,7 +40,7 @@ from semfuse_cli.models.preprocess import prepare_image
 from semfuse_cli.models.registry import describe_failure, is_user_decoder, resolve_decoder
 from semfuse_cli.models.reliability import Reliability
 from semfuse_cli.models.runtime import OnnxSession, RuntimeConfig, Session, TensorInfo
-from semfuse_cli.models.tiling import TileBoxes, TileMap, tiled_boxes, tiled_scores
+from semfuse_cli.models.tiling import TILE_THREADS, TileBoxes, TileMap, tiled_boxes, tiled_scores
 from semfuse_cli.taxonomy import Taxonomy, load_taxonomy
 
 _LAYOUT_AXES = {"nchw": (1, 2, 3), "nhwc": (3, 1, 2)}  # axis of channels, height, width
@@ -394,7 +394,8 @@ def open_session(manifest: ModelManifest, runtime: RuntimeConfig | None = None) 
 
         # A tiled model runs its tiles side by side (see models.tiling).
         tiled = manifest.role != "lidar_segmentation" and manifest.image_input.resize == "tile"
-        return LiteRtSession(manifest.onnx_path, runtime, manifest.outputs, 2 if tiled else 1)
+        copies = TILE_THREADS if tiled else 1
+        return LiteRtSession(manifest.onnx_path, runtime, manifest.outputs, copies)
     return OnnxSession(manifest.onnx_path, runtime)
 
 

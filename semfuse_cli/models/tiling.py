@@ -29,6 +29,9 @@ from semfuse_cli._arrays import F32, I64, U8
 from semfuse_cli.frames import ImageFrame
 from semfuse_cli.models.manifest import ImageInputSpec
 
+#: Threads a tiled model's tiles run on side by side (and LiteRT interpreters it keeps).
+TILE_THREADS = 2
+
 #: A detector's raw result on one tile: boxes ``(M, 4)`` in tile pixels, model class ids
 #: ``(M,)`` and scores ``(M,)``.
 TileBoxes = tuple[F32, I64, F32]

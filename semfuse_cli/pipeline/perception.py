@@ -31,6 +31,7 @@ from semfuse_cli.models import load_model
 from semfuse_cli.models.catalog import bundled_alternatives, bundled_manifest
 from semfuse_cli.models.lidar_input import ChannelStatistics, backprojection
 from semfuse_cli.models.model import DetectionModel, LidarSegmentationModel, SegmentationModel
+from semfuse_cli.models.tiling import TILE_THREADS
 from semfuse_cli.pipeline.config import BUNDLED, ModelsConfig
 from semfuse_cli.pipeline.errors import PipelineError
 from semfuse_cli.pipeline.timing import StageTimer, helper_map
@@ -172,9 +173,12 @@ class Perception:
 
     def run_in_parallel(self, threads: ExitStack) -> None:
         """Give the image models threads, closed with ``threads``: two for :meth:`prefetch`,
-        two that run a tiled model's tiles side by side."""
+        :data:`~semfuse_cli.models.tiling.TILE_THREADS` that run a tiled model's tiles side
+        by side (none without an image model)."""
+        if self.rgb_seg is None and self.rgb_det is None and self.thermal_det is None:
+            return
         self.pool = threads.enter_context(ThreadPoolExecutor(2, thread_name_prefix="models"))
-        tiles = threads.enter_context(ThreadPoolExecutor(2, thread_name_prefix="tiles"))
+        tiles = threads.enter_context(ThreadPoolExecutor(TILE_THREADS, thread_name_prefix="tiles"))
         for model in (self.rgb_seg, self.rgb_det, self.thermal_det):
             if model is not None:
                 model.tile_map = functools.partial(helper_map, tiles)
