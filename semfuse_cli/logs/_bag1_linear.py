@@ -177,6 +177,6 @@ class Bag1LinearLog(Log):
             try:
                 data = self._store.deserialize_ros1(raw, msgtype)
             except READ_ERRORS as err:
-                self.damage = describe(err)
+                self._undecodable(err, f"{topic}: a message at {stamp} ns cannot be read ({err})")
                 continue
             yield LogMessage(topic, msgtype, stamp, data, 1)
