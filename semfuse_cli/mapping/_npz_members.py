@@ -21,11 +21,12 @@ import struct
 import zipfile
 from dataclasses import dataclass
 from pathlib import Path
-from types import TracebackType
 from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
+
+from semfuse_cli.io.closing import Closing
 
 _LOCAL_HEADER = struct.Struct("<4s2B4HL2L2H")
 _LOCAL_SIGNATURE = b"PK\x03\x04"
@@ -43,7 +44,7 @@ class _Member:
     offset: int  # of the array data in the file; -1: compressed, read through zipfile
 
 
-class NpzMembers:
+class NpzMembers(Closing):
     """Random access to the arrays of an ``.npz`` file (a context manager).
 
     Raises:
@@ -63,17 +64,6 @@ class NpzMembers:
         except BaseException:
             self.close()
             raise
-
-    def __enter__(self) -> NpzMembers:
-        return self
-
-    def __exit__(
-        self,
-        kind: type[BaseException] | None,
-        error: BaseException | None,
-        trace: TracebackType | None,
-    ) -> None:
-        self.close()
 
     def close(self) -> None:
         """Close the file; the index stays, and a later :meth:`read` reopens it."""

@@ -26,6 +26,7 @@ import numpy as np
 
 from semfuse_cli._arrays import I64, U64, Bool, Columns, Floats
 from semfuse_cli.io.atomic import atomic_write
+from semfuse_cli.io.closing import Closing
 from semfuse_cli.mapping import _tiles
 from semfuse_cli.mapping._keys import unpack_columns
 from semfuse_cli.mapping._npz_members import NpzMembers
@@ -143,7 +144,7 @@ def write_tile(
     return path
 
 
-class TileFile:
+class TileFile(Closing):
     """An open tile file: its header checked, rows read by range.
 
     Args:
@@ -180,12 +181,6 @@ class TileFile:
         except BaseException:
             self._npz.close()
             raise
-
-    def __enter__(self) -> TileFile:
-        return self
-
-    def __exit__(self, *exc: object) -> None:
-        self.close()
 
     def close(self) -> None:
         """Close the file (its checked index stays: :meth:`read` reopens it)."""
