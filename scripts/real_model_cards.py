@@ -72,7 +72,8 @@ def latency_rows(role: str, runs: int) -> str:
     return (
         "| what | median ms |\n|---|---:|\n"
         f"| graph alone | {report.inference.median_ms:.1f} |\n"
-        f"| `predict` end to end | {report.end_to_end.median_ms:.1f} |\n"
+        f"| `predict` end to end (`semfuse models check`'s noise input at the model's size) "
+        f"| {report.end_to_end.median_ms:.1f} |\n"
     )
 
 
@@ -122,7 +123,7 @@ unchanged from google-coral/test_data @ 104342d2 (`model.tflite`, Apache-2.0, `L
 ## Latency (this 2-core machine, 2 threads, median of {runs}{load()})
 
 {latency_rows("rgb_segmentation", runs)}
-Reproduce: `python scripts/real_model_cards.py`.
+Reproduce: `python scripts/real_model_cards.py --runs {runs}`.
 """
 
 
@@ -210,7 +211,7 @@ No COCO data is here to measure AP; upstream reports 25.8 COCO mAP for YOLOX-nan
 {latency_rows("rgb_detection", runs)}| `predict`, 424 x 238 frame in tiles (2 runs) | {tiled:.1f} |
 | `predict`, 424 x 238 frame letterboxed | {boxed:.1f} |
 
-Reproduce: `python scripts/real_model_cards.py --only rgb_detection`.
+Reproduce: `python scripts/real_model_cards.py --only rgb_detection --runs {runs}`.
 """
 
 
@@ -258,7 +259,7 @@ semfuse_cli/models/bundled/real/lidar_segmentation/manifest.yaml`.
 ## Latency (this 2-core machine, 2 threads, median of {runs}{load()})
 
 {latency_rows("lidar_segmentation", runs)}
-Reproduce: `python scripts/real_model_cards.py`.
+Reproduce: `python scripts/real_model_cards.py --runs {runs}`.
 """
 
 

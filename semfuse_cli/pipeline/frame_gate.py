@@ -1,15 +1,15 @@
 """At most so many camera frames per second through the image models (``models.image_rate_hz``).
 
 On a CPU the RGB models can cost far more than a scan's LiDAR work (the real set's tiled
-DeepLab alternative, with YOLOX, about 0.3 s of CPU a frame): a budget of frames per second
-keeps a run at the LiDAR's rate. Each camera's frames are taken when at least ``1 / rate`` (10 %
-slack) after the last frame taken of that camera; a scan whose camera frame is not taken
-is fused with the last frame taken of that camera (:class:`FrameHold`; its results are
-cached, its camera pose is the one at its own stamp, Eq. 1), while that frame is at most
-two budget periods older than the scan, else without that camera; the image path skips
-the frame. The cloud path and the image path each keep a gate: both see the frames
-nearest to the scans in order, so they take the same ones (a frame only one of them takes
-is segmented once more, not wrong).
+DeepLab alternative with YOLOX: docs/models.md, "End to end"): a budget of frames per second
+keeps a run at the LiDAR's rate. Each camera's frames are taken when at least ``1 / rate``
+(10 % slack) after the last frame taken of that camera; a scan whose camera frame is not
+taken is fused with the last frame taken of that camera (:class:`FrameHold`; its results are
+cached, its camera pose is the one at its own stamp, Eq. 1), while that frame is at most two
+budget periods older than the scan, else without that camera; the image path skips the
+frame. The cloud path and the image path each keep a gate: both see the frames nearest to
+the scans in order, so they take the same ones (a frame only one of them takes is segmented
+once more, not wrong).
 """
 
 from __future__ import annotations
