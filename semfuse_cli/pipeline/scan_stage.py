@@ -27,7 +27,7 @@ from __future__ import annotations
 
 import dataclasses
 import re
-from collections.abc import Callable, Mapping
+from collections.abc import Callable, Iterator, Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -35,7 +35,7 @@ import numpy as np
 
 from semfuse_cli._arrays import F32, I64, U8, Array, Index
 from semfuse_cli.export import ReleaseBehind, RunFolder, best_snapshot, write_labeled_cloud
-from semfuse_cli.frames import LidarScan
+from semfuse_cli.frames import ImageFrame, LidarScan
 from semfuse_cli.fusion import CloudFuser, FusedCloud, Modality
 from semfuse_cli.fusion._scores import argmax_labels, labels_and_entropy
 from semfuse_cli.fusion.records import CameraHits, CameraObservation
@@ -47,7 +47,7 @@ from semfuse_cli.pipeline.frame_gate import FrameBudget
 from semfuse_cli.pipeline.mcap_stream import McapStream
 from semfuse_cli.pipeline.perception import Perception
 from semfuse_cli.pipeline.timing import StageTimer
-from semfuse_cli.sync import SyncedScan
+from semfuse_cli.sync import SyncedScan, SyncedView
 from semfuse_cli.taxonomy import Taxonomy
 
 _IMAGE_BITS = np.uint8(Modality.RGB_SEG | Modality.RGB_DET | Modality.THERMAL_DET)
@@ -167,8 +167,7 @@ class ScanStage:
         """The fused cloud and, when the ``image`` source is kept, the image-only cloud."""
         p = self.perception
         more = self._more_observations(synced, fuser)
-        rgb = synced.rgb if "rgb" in fuser.cameras else None
-        thermal = synced.thermal if "thermal" in fuser.cameras else None
+        rgb, thermal = _first_frames(synced, fuser)
         rgb_obs, thermal_obs = fuser.observations(
             synced,
             rgb_scores=p.rgb_scores(rgb) if rgb is not None else None,
@@ -186,14 +185,11 @@ class ScanStage:
 
     def _prefetch(self, synced: SyncedScan, fuser: CloudFuser) -> None:
         """Start the image models of the frames :meth:`_fuse` will ask for."""
-        rgb, thermal = [], []
-        if synced.rgb is not None and "rgb" in fuser.cameras:
-            rgb.append(synced.rgb)
-        if synced.thermal is not None and "thermal" in fuser.cameras:
-            thermal.append(synced.thermal)
-        for view in synced.others:
-            if view.image is not None and view.key in fuser.cameras:
-                (rgb if view.kind == "rgb" else thermal).append(view.image)
+        first_rgb, first_thermal = _first_frames(synced, fuser)
+        rgb = [f for f in (first_rgb,) if f is not None]
+        thermal = [f for f in (first_thermal,) if f is not None]
+        for view, frame in _other_frames(synced, fuser):
+            (rgb if view.kind == "rgb" else thermal).append(frame)
         self.perception.prefetch(rgb, thermal)
 
     def _more_observations(
@@ -202,10 +198,8 @@ class ScanStage:
         """The observations of the rig's cameras beyond the first RGB and thermal one, by
         stream key (a camera without a frame near the scan says nothing)."""
         p, out = self.perception, {}
-        for view in synced.others:
-            key, frame = view.key, view.image
-            if frame is None or key not in fuser.cameras:
-                continue
+        for view, frame in _other_frames(synced, fuser):
+            key = view.key
             camera = self._camera(key, frame.stamp_ns)
             if view.kind == "rgb":
                 depth = view.depth.depth if view.depth is not None else None
@@ -482,3 +476,19 @@ class ScanStage:
         c.with_rgb += synced.rgb is not None
         c.with_thermal += synced.thermal is not None
         c.label_histogram += np.bincount(fused.labels, minlength=256)
+
+
+def _first_frames(
+    synced: SyncedScan, fuser: CloudFuser
+) -> tuple[ImageFrame | None, ImageFrame | None]:
+    """The scan's first RGB and thermal frame, each where the fuser has that camera: the
+    frames :meth:`ScanStage._fuse` fuses and :meth:`ScanStage._prefetch` starts."""
+    rgb = synced.rgb if "rgb" in fuser.cameras else None
+    return rgb, synced.thermal if "thermal" in fuser.cameras else None
+
+
+def _other_frames(synced: SyncedScan, fuser: CloudFuser) -> Iterator[tuple[SyncedView, ImageFrame]]:
+    """The rig's further cameras with a frame near the scan that the fuser has."""
+    for view in synced.others:
+        if view.image is not None and view.key in fuser.cameras:
+            yield view, view.image
