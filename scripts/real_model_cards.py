@@ -29,7 +29,6 @@ import sys
 from pathlib import Path
 from typing import Literal
 
-import cv2
 import numpy as np
 
 from semfuse_cli.frames import ImageFrame
@@ -45,7 +44,7 @@ from semfuse_cli.models import (
 from semfuse_cli.taxonomy import load_taxonomy
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from espnetv2.evaluate import cityscapes_agreement
+from espnetv2.evaluate import cityscapes_agreement, cityscapes_frame
 from measure_lidar_reliability import counts
 from training.timing import median_ms
 
@@ -75,12 +74,6 @@ def latency_rows(role: str, runs: int) -> str:
         f"| `predict` end to end (`semfuse models check`'s noise input at the model's size) "
         f"| {report.end_to_end.median_ms:.1f} |\n"
     )
-
-
-def cityscapes_frame() -> tuple[ImageFrame, np.ndarray]:
-    pixels = np.asarray(cv2.imread(str(SHARED / "cityscapes_segmentation.bmp")))[..., ::-1]
-    mask = np.asarray(cv2.imread(str(SHARED / "cityscapes_segmentation_mask.bmp")))[:, :, 0]
-    return ImageFrame(0, "camera", np.ascontiguousarray(pixels), "rgb8", "rgb8"), mask
 
 
 def segmentation_card(runs: int) -> str:
@@ -144,7 +137,7 @@ def frame_latency_ms(
 
 def _cityscapes_boxes(model: DetectionModel) -> str:
     """The detector's boxes on the Cityscapes sample, as table rows."""
-    frame, _ = cityscapes_frame()
+    frame, _ = cityscapes_frame(SHARED)
     dets = model.predict(frame)
     names = load_taxonomy().names
     return "\n".join(

@@ -9,17 +9,12 @@ from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
 from typing import Any
 
-import cv2
 import numpy as np
 import pytest
 
 from semfuse_cli.cli import main
-from semfuse_cli.frames import ImageFrame
 from semfuse_cli.models import BUNDLED_DIR, InferenceError, SegmentationModel, load_model
 from semfuse_cli.models._litert import LiteRtMissingError, LiteRtSession, tensor_names
-from semfuse_cli.models.decoding import ClassProbabilities
-from semfuse_cli.models.preprocess import prepare_image
-from semfuse_cli.taxonomy import load_taxonomy
 
 REAL_SEG = BUNDLED_DIR / "real" / "rgb_segmentation_deeplab"
 LOGITS = "logits/semantic/BiasAdd;logits/semantic/Conv2D;logits/semantic/biases1"
@@ -82,20 +77,12 @@ def test_outputs_need_the_litert_runtime(tmp_path: Path) -> None:
 def test_real_segmentation_agrees_with_the_cityscapes_reference(
     segmenter: SegmentationModel,
 ) -> None:
-    pixels = np.asarray(cv2.imread(str(SHARED_MODELS / "cityscapes_segmentation.bmp")))[..., ::-1]
-    mask = np.asarray(cv2.imread(str(SHARED_MODELS / "cityscapes_segmentation_mask.bmp")))
-    reference = mask[:, :, 0]
-    frame = ImageFrame(0, "camera", np.ascontiguousarray(pixels), "rgb8", "rgb8")
-    # the model's own 19 classes (trainIds), as decoded before the fused label map
-    prepared = prepare_image(frame, segmenter.spec)
-    decoded = segmenter.decode(segmenter.run(prepared.tensor))
-    assert isinstance(decoded, ClassProbabilities)
-    own = prepared.geometry.scores_to_image(np.moveaxis(decoded.probabilities, 0, -1))
-    assert float(np.mean(own.argmax(-1) == reference)) >= 0.90
-    # the fused labels against the reference mapped into the fused classes
-    fused = segmenter.predict(frame).argmax(-1)
-    lut = np.asarray(load_taxonomy().label_map("cityscapes").lut)
-    assert float(np.mean(fused == lut[reference.astype(np.intp)])) >= 0.90
+    from espnetv2.evaluate import cityscapes_agreement
+
+    own, fused = cityscapes_agreement(segmenter, SHARED_MODELS)
+    # the model's own 19 classes (trainIds) before the fused label map, and the fused labels
+    # against the reference mapped into the fused classes
+    assert own >= 0.90 and fused >= 0.90
 
 
 def test_copies_of_the_interpreter_run_at_once_with_the_same_results() -> None:
