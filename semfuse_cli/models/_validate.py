@@ -7,29 +7,7 @@ from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
 
-import yaml
-
-from semfuse_cli.io.strict_yaml import describe_yaml_error, load_yaml
 from semfuse_cli.models.errors import ManifestError
-
-
-def read_yaml_mapping(path: Path) -> dict[str, Any]:
-    """Parse a YAML file whose top level must be a mapping."""
-    try:
-        text = path.read_text(encoding="utf-8")
-    except OSError as err:
-        raise ManifestError(path, "", f"cannot read the manifest: {err.strerror}.") from err
-    try:
-        data = load_yaml(text)
-    except yaml.YAMLError as err:
-        raise ManifestError(path, "", f"is not valid YAML {describe_yaml_error(err)}.") from err
-    if not isinstance(data, dict):
-        raise ManifestError(
-            path,
-            "",
-            f"must be a YAML mapping of keys (role, input, ...), got {type(data).__name__}.",
-        )
-    return data
 
 
 class Section:

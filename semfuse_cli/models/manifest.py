@@ -7,12 +7,13 @@ dotted key in the message, not half-way through a log.
 
 from __future__ import annotations
 
-from collections.abc import Mapping
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
 from types import MappingProxyType
 from typing import Any, Literal
 
+from semfuse_cli.io.mapping_files import FileWording, read_yaml_mapping
 from semfuse_cli.models._input_specs import (
     LIDAR_CHANNELS,
     SEMANTICKITTI_MEAN,
@@ -22,7 +23,7 @@ from semfuse_cli.models._input_specs import (
     image_input,
     lidar_input,
 )
-from semfuse_cli.models._validate import Section, read_yaml_mapping
+from semfuse_cli.models._validate import Section
 from semfuse_cli.models.errors import ManifestError
 from semfuse_cli.taxonomy import Taxonomy, TaxonomyError, load_taxonomy
 
@@ -194,6 +195,19 @@ def manifest_path_for(path: Path | str) -> Path:
     )
 
 
+#: What the manifest reader says of a file it cannot use (ManifestError names the file).
+_MANIFEST_WORDING = FileWording(
+    unreadable="cannot read the manifest: {err}.",
+    not_mapping="must be a YAML mapping of keys (role, input, ...), got {kind}.",
+    malformed="is not valid YAML {err}.",
+    missing="cannot read the manifest: No such file or directory.",
+)
+
+
+def _error_in(path: Path) -> Callable[[str], ManifestError]:
+    return lambda message: ManifestError(path, "", message)
+
+
 def load_manifest(path: Path | str, taxonomy: Taxonomy | None = None) -> ModelManifest:
     """Read and validate a manifest (or the manifest of an ``.onnx`` path).
 
@@ -206,7 +220,7 @@ def load_manifest(path: Path | str, taxonomy: Taxonomy | None = None) -> ModelMa
     """
     path = manifest_path_for(path)
     taxonomy = taxonomy or load_taxonomy()
-    top = Section(path, "", read_yaml_mapping(path))
+    top = Section(path, "", read_yaml_mapping(path, _error_in(path), _MANIFEST_WORDING))
     role: Role = top.string("role", choices=ROLES)  # type: ignore[assignment]
     name = top.optional_string("name") or _default_name(path)
     onnx_path = _onnx_path(top, path)
