@@ -11,11 +11,9 @@ decoding each frame only when it is next, so memory does not grow with the run.
 from __future__ import annotations
 
 import heapq
-import json
 from collections.abc import Iterator
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
 
 import numpy as np
 
@@ -27,6 +25,7 @@ from semfuse_cli.export.ply import LabeledCloud, read_labeled_cloud
 from semfuse_cli.export.run_folder import RunFolder
 from semfuse_cli.export.trajectory import TUM_FILE, PoseTrack, read_tum
 from semfuse_cli.frames import Detections, PoseStamped, Transform
+from semfuse_cli.io.mapping_files import FileWording, read_json_object
 from semfuse_cli.mapping import SemanticVoxelMap, VoxelSnapshot
 
 MAP_NPZ = "semantic_map.npz"
@@ -90,14 +89,14 @@ class RunContents:
 
     def __init__(self, run_dir: str | Path) -> None:
         self.folder = RunFolder.open(run_dir)
-        path = self.folder.file("run.json")
-        try:
-            self.report: dict[str, Any] = json.loads(path.read_text(encoding="utf-8"))
-        except (OSError, ValueError) as err:
-            raise ExportInputError(
-                f"{self.folder.root} has no readable run.json ({err}); the run did not finish. "
-                "Rerun `semfuse process` with --overwrite."
-            ) from err
+        root = self.folder.root
+        wording = FileWording(
+            unreadable=f"{root} has no readable run.json ({{err}}); the run did not finish. "
+            "Rerun `semfuse process` with --overwrite.",
+            not_mapping=f"{root} has no readable run.json (it holds a {{kind}}, not an "
+            "object). Rerun `semfuse process` with --overwrite.",
+        )
+        self.report = read_json_object(self.folder.file("run.json"), ExportInputError, wording)
         index = self.folder.file(FRAME_INDEX_FILE)
         self.frames = read_frame_index(index) if index.is_file() else FrameIndex()
 
