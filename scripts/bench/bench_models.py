@@ -25,7 +25,6 @@ from __future__ import annotations
 import argparse
 import sys
 import tempfile
-import time
 from collections.abc import Callable
 from pathlib import Path
 from typing import Any
@@ -49,17 +48,10 @@ from semfuse_cli.models.manifest import ImageInputSpec, PostprocessSpec
 from semfuse_cli.models.model import LidarSegmentationModel, Model
 from semfuse_cli.models.nms import nms
 from semfuse_cli.models.preprocess import ImageGeometry, prepare_image
+from semfuse_cli.models.tiling import TileLayout
 
-
-def _median_ms(fn: Callable[[], object], repeats: int) -> float:
-    fn()
-    times = []
-    for _ in range(repeats):
-        t0 = time.perf_counter()
-        fn()
-        times.append(time.perf_counter() - t0)
-    return float(np.median(times)) * 1e3
-
+sys.path.append(str(Path(__file__).resolve().parents[1]))  # scripts/: training.timing
+from training.timing import median_ms
 
 # --- random-weight graphs with the paper's shapes ------------------------------------------
 
@@ -243,13 +235,17 @@ def _bench_model(
         assert isinstance(frame, LidarScan)
         scan = frame
         tensor = model.input_tensor(model.range_image(scan))
-        e2e = _median_ms(lambda: model.predict(scan), runs)
+        e2e = median_ms(lambda: model.predict(scan), runs, warmup=1)
     else:
         assert isinstance(frame, ImageFrame)
         image = frame
-        tensor = prepare_image(image, model.spec).tensor
-        e2e = _median_ms(lambda: model.predict(image), runs)
-    graph = _median_ms(lambda: model.run(tensor), runs)
+        whole = image
+        if model.spec.resize == "tile":  # the graph alone runs on one tile
+            pixels = np.asarray(image.pixels)
+            _, whole = next(TileLayout.of(pixels, model.spec).tiles(image, model.spec.width))
+        tensor = prepare_image(whole, model.spec).tensor
+        e2e = median_ms(lambda: model.predict(image), runs, warmup=1)
+    graph = median_ms(lambda: model.run(tensor), runs, warmup=1)
     print(f"{label}_inference: {graph:.2f} ms")
     print(f"{label}_end_to_end: {e2e:.2f} ms")
 
