@@ -60,7 +60,9 @@ format: setup
 
 bench: setup
 	$(BIN)/python scripts/bench/bench_process.py --make-flights
-	@for f in scripts/bench/bench_*.py; do echo "==> $$f"; $(BIN)/python $$f || exit 1; done
+	@# bench_alternate.py compares variants it is given (--variant), so it runs by hand.
+	@for f in $(filter-out scripts/bench/bench_alternate.py,$(wildcard scripts/bench/bench_*.py)); do \
+		echo "==> $$f"; $(BIN)/python $$f || exit 1; done
 
 # The paper's method (--preset paper) and semfuse's defaults on the sample: both Table II rows.
 compare-paper: setup
