@@ -297,6 +297,7 @@ class _Run(RunEnd):
             scalers=scalers,
             jpeg_reduction=reductions,
             bounds=bounds,
+            counted=self._ns(self.options.keep_s),
         )
         self._describe(selection, ctx, perception, start, end)
         return Parts(

@@ -25,6 +25,7 @@ from semfuse_cli.pipeline.scan_stage import LabeledScan, ScanStage
 from semfuse_cli.pipeline.stream import FrameStream
 from semfuse_cli.pipeline.worker import Worker
 from semfuse_cli.sync import SyncedImage, SyncedScan
+from semfuse_cli.sync.synchronizer import Span, within
 
 # Jobs each path thread may have waiting. Deeper backlogs let the two paths drift further
 # apart than the perception cache reaches (frames then segmented twice; see _Cache).
@@ -74,21 +75,19 @@ class PassRunner:
         stream: FrameStream,
         window: tuple[int | None, int | None],
         max_scans: int | None,
-        keep: tuple[int | None, int | None] = (None, None),
+        keep: Span = (None, None),
     ) -> None:
         """Every synced scan and image frame of ``window`` through its path, in order; at
         most ``max_scans`` scans. ``keep``: the log times kept (scans outside it skipped,
         frames before it fused as a warm-up only, after it skipped). Raises the first
         error of the loop or of a path."""
         submitted = 0
-        lo, hi = keep
         try:
             for kind, item in stream.events(*window, lazy=True):
                 self._store_ready()
                 if kind == "scan":
                     assert isinstance(item, SyncedScan)
-                    t = item.scan.stamp_ns
-                    if (lo is not None and t < lo) or (hi is not None and t >= hi):
+                    if not within(item.scan.stamp_ns, keep):
                         continue  # another window's scan
                     if not item.scan.num_valid:  # nothing to label, write or map
                         self.stages.no_valid_points += 1
@@ -109,9 +108,7 @@ class PassRunner:
         if first is not None:
             raise first
 
-    def _image(
-        self, stream: FrameStream, item: SyncedImage, keep: tuple[int | None, int | None]
-    ) -> None:
+    def _image(self, stream: FrameStream, item: SyncedImage, keep: Span) -> None:
         stage = self.stages.images.get(item.camera)
         t, (lo, hi) = item.rgb.stamp_ns, keep
         if stage is not None and stage.wants(item) and (hi is None or t < hi):

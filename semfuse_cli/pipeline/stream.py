@@ -41,7 +41,7 @@ from semfuse_cli.sync import (
     SyncedView,
     SyncGeometry,
 )
-from semfuse_cli.sync.synchronizer import base_kind
+from semfuse_cli.sync.synchronizer import Span, base_kind, within
 
 Event = tuple[Literal["scan"], SyncedScan] | tuple[Literal["image"], SyncedImage]
 
@@ -88,10 +88,14 @@ class FrameStream:
         scalers: Mapping[str, FrameScaler] | None = None,
         jpeg_reduction: Mapping[str, int] | None = None,
         bounds: ImageBounds = DEFAULT_BOUNDS,
+        counted: Span = (None, None),
     ) -> None:
         """``bounds``: the largest image a message may declare (larger ones are counted as
-        undecodable without decoding them)."""
+        undecodable without decoding them). ``counted``: the log times whose messages,
+        undecodable messages and synchronizer skips are counted (a ``--workers`` window's
+        kept span; the warm-up and the tail it reads are another window's to count)."""
         self.log = log
+        self.counted = counted
         self.bounds = bounds
         self.timer = timer or StageTimer()
         self.stats = StreamStats()
@@ -109,6 +113,7 @@ class FrameStream:
         self.scan_sync: ScanSynchronizer | None = None
         if "lidar" in keys:
             self.scan_sync = ScanSynchronizer(config, geometry, sorted(keys - {"lidar"}))
+            self.scan_sync.counted_ns = counted
             for cam in selection.cameras:
                 self.scan_sync.camera_of.update({cam.key: cam.name, cam.depth_key: cam.name})
         # One image path per RGB camera: its frames are pushed as that synchronizer's
@@ -122,6 +127,7 @@ class FrameStream:
             others += [k for k in ("thermal", "lidar") if k in keys]
             sync = ImageSynchronizer(config, geometry, others, camera=cam.name)
             sync.camera_of.update({"rgb": cam.name, "depth": cam.name})
+            sync.counted_ns = counted
             self.image_syncs.append((sync, local))
 
     @property
@@ -152,8 +158,9 @@ class FrameStream:
                 elif scaler is not None and isinstance(decoded, ImageFrame):
                     frame = scaler.image(decoded)
         except SemfuseError as err:
-            stats.undecodable[kind] = stats.undecodable.get(kind, 0) + 1
-            stats.first_error = stats.first_error or f"{msg.topic}: {err}"
+            if within(msg.log_time_ns, self.counted):
+                stats.undecodable[kind] = stats.undecodable.get(kind, 0) + 1
+                stats.first_error = stats.first_error or f"{msg.topic}: {err}"
             return None
         if isinstance(frame, LidarScan | ImageFrame | DepthFrame):
             return frame
@@ -165,8 +172,9 @@ class FrameStream:
         stats = self.stats
         for msg in self.log.messages(list(self.kind_of), start_ns, end_ns):
             kind = self.kind_of[msg.topic]
-            counted = base_kind(kind)
-            stats.messages[counted] = stats.messages.get(counted, 0) + 1
+            if within(msg.log_time_ns, self.counted):
+                sensor = base_kind(kind)
+                stats.messages[sensor] = stats.messages.get(sensor, 0) + 1
             frame: SensorFrame | None = _pending(kind, msg) if lazy and kind != "lidar" else None
             if frame is None:
                 frame = self._decode(kind, msg)

@@ -35,6 +35,14 @@ _TYPES: dict[str, type] = {
 
 Out = TypeVar("Out", SyncedScan, SyncedImage)
 _F = TypeVar("_F")
+#: A span of stamps ``[first, end)``, each side None where it is open.
+Span = tuple[int | None, int | None]
+
+
+def within(stamp_ns: int, span: Span) -> bool:
+    """Whether ``stamp_ns`` lies in ``span``."""
+    lo, hi = span
+    return (lo is None or stamp_ns >= lo) and (hi is None or stamp_ns < hi)
 
 
 def base_kind(key: str) -> str:
@@ -83,6 +91,9 @@ class _Synchronizer(Generic[Out]):
         self._out_of_order = Counts()
         self._late = Counts()
         self._emitted = 0
+        # The stamps whose skips and rejected frames are counted: a --workers window counts
+        # only what it keeps, so that the windows' counts add up to the flight's.
+        self.counted_ns: Span = (None, None)
 
     # ------------------------------------------------------------------- subclass hooks
     def _targets(self) -> list[TargetSpec]:
@@ -186,6 +197,8 @@ class _Synchronizer(Generic[Out]):
         }.get(problem.reason, "skip")
         if policy == "error":
             raise SyncError(problem.message)
+        if not within(frame.stamp_ns, self.counted_ns):
+            return False
         if kind == self.reference:
             self._skipped.add(problem.reason)
         else:
@@ -216,7 +229,8 @@ class _Synchronizer(Generic[Out]):
             if policy == "error":
                 raise SyncError(self._missing_message(item, kind, res, tolerance))
             if policy == "skip" and keep:
-                self._skipped.add(f"missing_{kind}")
+                if within(item.stamp, self.counted_ns):
+                    self._skipped.add(f"missing_{kind}")
                 keep = False
         return keep
 

@@ -167,6 +167,9 @@ def test_process_workers_stitches_windows_that_agree_with_one_process(
     one = json.loads((single / "run.json").read_text())
     assert report["status"] == "complete" and report["counts"]["scans"] == 19
     assert report["counts"]["fused_labels"] == one["counts"]["fused_labels"]
+    # Each message and drop is counted by the one window that keeps it.
+    assert report["counts"]["messages"] == one["counts"]["messages"]
+    assert report["dropped"] == one["dropped"]
     assert [w["keep_s"] for w in report["windows"]] == [[None, 0.995], [0.995, None]]
     # Both windows adapt the LiDAR normalization on the flight's scans, as one process.
     assert [w["lidar_adaptation"] for w in report["windows"]] == [one["lidar_adaptation"]] * 2

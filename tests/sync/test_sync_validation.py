@@ -68,6 +68,30 @@ def test_scan_outside_odometry_is_skipped_and_counted() -> None:
     assert diag.pair("lidar", "rgb").unused_targets == 1
 
 
+def test_only_the_counted_span_counts_its_skips() -> None:
+    # A --workers window reads a warm-up and a tail that the windows beside it count.
+    sync = ScanSynchronizer(geometry=geometry(), streams=("rgb",))
+    sync.counted_ns = (T0, T0 + 500 * MS)
+    frames: list[tuple[str, SensorFrame]] = [
+        ("lidar", scan(T0 - 300 * MS)),  # before the odometry, outside the span
+        ("rgb", image(T0 - 300 * MS, "cam_left")),  # no CameraInfo, outside the span
+        ("lidar", scan(T0 + 100 * MS)),
+        ("rgb", image(T0 + 100 * MS)),
+        ("lidar", scan(T0 + 1000 * MS)),  # past the odometry, outside the span
+    ]
+    lenient = SyncConfig(on_missing_camera_info="skip")
+    sync = ScanSynchronizer(lenient, geometry(), streams=("rgb",))
+    sync.counted_ns = (T0, T0 + 500 * MS)
+    out = list(sync.run(iter(frames)))
+    assert [s.scan.stamp_ns for s in out] == [T0 + 100 * MS]  # skipped all the same
+    diag = sync.diagnostics()
+    assert diag.skipped == {} and diag.invalid_frames == {}
+    sync = ScanSynchronizer(lenient, geometry(), streams=("rgb",))
+    list(sync.run(iter(frames)))
+    assert sync.diagnostics().skipped == {"no_pose": 2}
+    assert sync.diagnostics().invalid_frames == {"rgb:no_camera_info": 1}
+
+
 def test_scan_outside_odometry_can_be_an_error() -> None:
     sync = ScanSynchronizer(SyncConfig(on_missing_pose="error"), geometry(), streams=("rgb",))
     assert sync.push("lidar", scan(T0 + 900 * MS)) == []  # its sweep ends at the last pose
