@@ -9,7 +9,7 @@ starts warm) to :data:`TAIL_S` after it (the synchronizers see the frames after 
 scan); it keeps the scans and frames stamped inside its window
 (``ProcessOptions.keep_s``); its LiDAR adaptation samples the scans of the whole flight,
 as one process does (``ProcessOptions.adaptation_s``). Every scan is kept by exactly one
-window, and each window counts only the messages, undecodable messages and drops of what it
+window, and each window counts only the messages, camera frames and drops of what it
 keeps, so that ``counts`` and ``dropped`` add up to the one-process figures; the merged map
 equals the one-process map (the merge integrates the scans in time order: the map's short
 horizon needs no warm-up). What the warm-up cannot make equal: the smoothing of a

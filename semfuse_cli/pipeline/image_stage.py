@@ -150,8 +150,9 @@ class ImageStage:
         self.gate = gate or FrameGate(None)
         self.thermal_video = thermal_video
 
-    def wants(self, synced: SyncedImage) -> bool:
-        """Whether the image path takes this frame.
+    def wants(self, synced: SyncedImage, *, counted: bool = True) -> bool:
+        """Whether the image path takes this frame (``counted``: in ``frames_seen``; a
+        ``--workers`` window's warm-up frames are not).
 
         With ``output.image_follows_scans`` (default) and a LiDAR, the frames nearest to a
         scan are taken: the frames the cloud path fuses too, so each is segmented once.
@@ -159,7 +160,7 @@ class ImageStage:
         at 10 Hz are every third frame). Either way within the frame budget
         (``models.image_rate_hz``).
         """
-        self.counts.frames_seen += 1
+        self.counts.frames_seen += counted
         if not self._wanted(synced):
             return False
         return self.gate.admit(synced.rgb.frame_id, synced.rgb.stamp_ns)
@@ -181,16 +182,16 @@ class ImageStage:
 
     def process(self, synced: SyncedImage, *, write: bool = True) -> FusedImage | None:
         """Fuse one RGB frame and append it to the videos (None without a segmentation);
-        without ``write`` it only warms the temporal smoothing up."""
+        without ``write`` it only warms the temporal smoothing up, and is not counted."""
         p, c = self.perception, self.counts
         rgb = synced.rgb
         scores = p.rgb_scores(rgb)
         rgb_dets = p.rgb_detections(rgb)
         thermal_dets = p.thermal_detections(synced.thermal) if synced.thermal else None
-        c.frames += 1
-        c.with_depth += synced.depth is not None
-        c.with_thermal += synced.thermal is not None
         if write:
+            c.frames += 1
+            c.with_depth += synced.depth is not None
+            c.with_thermal += synced.thermal is not None
             self._keep_detections(rgb_dets, thermal_dets)
         fused = None
         if self.retarget is not None:
@@ -200,7 +201,8 @@ class ImageStage:
                 obs = self._observation(synced, scores, rgb_dets, thermal_dets)
                 # The segmentation video's labels come out of the fuser's own pass.
                 fused = self.fuser.fuse(obs, input_labels=self.output.videos)
-            c.smoothed += int(np.any(fused.modalities & np.uint8(Modality.TEMPORAL)))
+            if write:
+                c.smoothed += int(np.any(fused.modalities & np.uint8(Modality.TEMPORAL)))
         if write and (self.output.videos or self.mcap is not None):
             with self.timer.stage("write_videos"):
                 self._write_videos(synced, scores, fused, rgb_dets, thermal_dets)

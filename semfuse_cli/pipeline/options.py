@@ -24,7 +24,7 @@ class ProcessOptions:
             their own (False: all in one thread, e.g. to profile).
         keep_s: the part of the window that is kept, seconds from the log's first message
             (None: open): scans and RGB frames stamped before it only warm up (frames are
-            fused, nothing is stored, mapped or written), those from its end on are
+            fused, nothing is stored, mapped, written or counted), those from its end on are
             skipped; one time window of ``process --workers`` (semfuse_cli/batch/windows.py).
         adaptation_s: the part of the log whose scans the LiDAR adaptation samples, seconds
             from its first message (None: the run's window); a flight's time windows all

@@ -111,12 +111,13 @@ class PassRunner:
     def _image(self, stream: FrameStream, item: SyncedImage, keep: Span) -> None:
         stage = self.stages.images.get(item.camera)
         t, (lo, hi) = item.rgb.stamp_ns, keep
-        if stage is not None and stage.wants(item) and (hi is None or t < hi):
+        if stage is None or (hi is not None and t >= hi):
+            return  # another window's frame
+        kept = lo is None or t >= lo  # before it: fused as a warm-up, neither written nor counted
+        if stage.wants(item, counted=kept):
             image = stream.resolve_image(item)
             if image is not None:
-                warm = lo is not None and t < lo  # fused, not written
-                job = functools.partial(self._image_job, stage, image, not warm)
-                self.image_path.submit(job)
+                self.image_path.submit(functools.partial(self._image_job, stage, image, kept))
 
     def _scan_job(self, index: int, synced: SyncedScan) -> None:
         self._labeled.put(self.stages.scans.label(index, synced))

@@ -166,10 +166,11 @@ def test_process_workers_stitches_windows_that_agree_with_one_process(
     report = json.loads((out / "run.json").read_text())
     one = json.loads((single / "run.json").read_text())
     assert report["status"] == "complete" and report["counts"]["scans"] == 19
-    assert report["counts"]["fused_labels"] == one["counts"]["fused_labels"]
-    # Each message and drop is counted by the one window that keeps it.
-    assert report["counts"]["messages"] == one["counts"]["messages"]
-    assert report["dropped"] == one["dropped"]
+    # Each message, frame and drop is counted by the one window that keeps it.
+    assert report["counts"] == one["counts"] and report["dropped"] == one["dropped"]
+    for name, camera in one["cameras"].items():
+        for path in ("cloud", "image_path"):
+            assert report["cameras"][name].get(path) == camera.get(path), (name, path)
     assert [w["keep_s"] for w in report["windows"]] == [[None, 0.995], [0.995, None]]
     # Both windows adapt the LiDAR normalization on the flight's scans, as one process.
     assert [w["lidar_adaptation"] for w in report["windows"]] == [one["lidar_adaptation"]] * 2
@@ -177,6 +178,8 @@ def test_process_workers_stitches_windows_that_agree_with_one_process(
     frames = json.loads((out / "image_frames.json").read_text())["videos"]
     expected = json.loads((single / "image_frames.json").read_text())["videos"]
     assert frames == expected  # every video frame once, in order
+    written = len(expected["fused_mask"]["stamps_ns"])
+    assert report["cameras"]["camera"]["image_path"]["frames"] == written
     for name in ("trajectory_tum.txt", "trajectory_kitti.txt", "trajectory_times.txt"):
         assert (out / name).read_bytes() == (single / name).read_bytes()
     a = read_ply(single / "map" / "semantic_map_long.ply")
@@ -261,4 +264,6 @@ def test_keep_s_stores_only_the_scans_and_frames_of_its_window(setup: dict[str, 
         extra = slack.get(camera, 0.0)
         assert all(0.5 - extra <= (d["stamp_ns"] - start) / 1e9 < 1.2 + extra for d in detections)
     counts = summary.report["counts"]
-    assert counts["scans"] == 7 and counts["image_frames_processed"] > 7  # warm-up fused
+    # The warm-up frames are fused, not written and not counted.
+    assert counts["scans"] == 7 and counts["image_frames_processed"] == 7
+    assert len(frames["videos"]["fused_mask"]["stamps_ns"]) == 7
