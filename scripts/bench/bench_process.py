@@ -1,8 +1,9 @@
 """Benchmark `semfuse process` end to end on the >= 60 s benchmark flight.
 
 Usage: ``python scripts/bench/bench_process.py [--rig default,paper] [--flight F.mcap]
-[--duration S] [--short S] [--models sim,real]``; ``--make-flights`` only makes every rig's
-flight (``make bench`` does that first).
+[--duration S] [--short S] [--models sim,real] [--set KEY=VALUE ...]``; ``--make-flights``
+only makes every rig's flight (``make bench`` does that first); ``--set`` passes config
+overrides to every run (``--set models.image_rate_hz=3``).
 
 The benchmark flight is the simulator's full-rate UAV flight (OS0-128 at 1024 columns and
 10 Hz, RGB-D 848 x 480 at 30 Hz, thermal 640 x 512 at 9 Hz, odometry at 100 Hz), made once
@@ -29,6 +30,7 @@ import subprocess
 import sys
 import tempfile
 import time
+from collections.abc import Sequence
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[2]
@@ -53,10 +55,18 @@ def ensure_flight(path: Path, duration: float, rig: str = "default") -> Path:
     return path
 
 
-def run(flight: Path, out: Path, end_s: float | None, models: str = "sim") -> dict[str, object]:
+def run(
+    flight: Path,
+    out: Path,
+    end_s: float | None,
+    models: str = "sim",
+    settings: Sequence[str] = (),
+) -> dict[str, object]:
     """One `semfuse process` in a fresh interpreter; returns its run.json."""
     cmd = [sys.executable, "-m", "semfuse_cli", "process", str(flight), "-o", str(out), "-q"]
     cmd += ["--models", models]
+    for setting in settings:
+        cmd += ["--set", setting]
     if end_s is not None:
         cmd += ["--end", f"{end_s:g}"]
     subprocess.run(cmd, check=True, stdout=subprocess.DEVNULL)
@@ -73,6 +83,14 @@ def main() -> None:
     parser.add_argument("--duration", type=float, default=60.0, help="flight to simulate (s)")
     parser.add_argument("--short", type=float, default=20.0, help="the short run's length (s)")
     parser.add_argument("--models", default="sim,real", help="model sets, in this order")
+    parser.add_argument(
+        "--set",
+        dest="settings",
+        action="append",
+        default=[],
+        metavar="KEY=VALUE",
+        help="a config override for every run (repeatable)",
+    )
     parser.add_argument("--make-flights", action="store_true", help="make the flights, exit")
     args = parser.parse_args()
     if args.make_flights:
@@ -88,15 +106,17 @@ def main() -> None:
             flight = ensure_flight(args.flight or FLIGHTS[rig], args.duration, rig)
             for models in args.models.split(","):
                 prefix = models if rig == "default" else f"{rig}_{models}"
-                bench_set(flight, Path(tmp) / rig / models, prefix, args.short)
+                bench_set(flight, Path(tmp) / rig / models, prefix, args.short, args.settings)
 
 
-def bench_set(flight: Path, tmp: Path, models: str, short: float) -> None:
+def bench_set(
+    flight: Path, tmp: Path, models: str, short: float, settings: Sequence[str] = ()
+) -> None:
     """The short and the full run of one model set (``models``: the set, prefixed with
-    the rig for rigs other than the default)."""
+    the rig for rigs other than the default), with the config overrides ``settings``."""
     for run_label, end in (("short", short), ("full", None)):
         label = f"{models}_{run_label}"
-        report = run(flight, tmp / run_label, end, models.rsplit("_", 1)[-1])
+        report = run(flight, tmp / run_label, end, models.rsplit("_", 1)[-1], settings)
         load = report["load"]
         counts = report["counts"]
         assert isinstance(load, dict) and isinstance(counts, dict)
