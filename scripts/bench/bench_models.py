@@ -272,22 +272,7 @@ def _bench_steps(rng: np.random.Generator, repeats: int) -> None:
         lambda: build_range_image(unorganized, 64, 2048, 45.0, -45.0),
     )
 
-    spec = ImageInputSpec(
-        name=None,
-        width=849,
-        height=481,
-        layout="nchw",
-        channels=3,
-        color_order="rgb",
-        dtype="float32",
-        pixel_scale=1 / 255,
-        mean=(0.0, 0.0, 0.0),
-        std=(1.0, 1.0, 1.0),
-        resize="letterbox",
-        pad_value=0.0,
-        interpolation="linear",
-        agc=AgcParams(),
-    )
+    spec = ImageInputSpec(name=None, width=849, height=481, resize="letterbox")
     geometry = ImageGeometry.fit(1280, 720, spec)
     low = rng.dirichlet(np.ones(15), size=(121, 213)).astype(np.float32)
     report("scores_to_image_213x121_to_1280x720_c15", lambda: geometry.scores_to_image(low))

@@ -3,7 +3,7 @@ network's input tensor (the records and their parsers)."""
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Literal, TypedDict
 
 from semfuse_cli.models._validate import Section
@@ -26,23 +26,23 @@ class ImageInputSpec:
     float inputs; ``uint8`` inputs are fed raw. ``resize`` stretches the image to
     ``width x height``; ``letterbox`` keeps its aspect ratio and pads with ``pad_value``;
     ``tile`` runs overlapping input-sized tiles of the frame scaled to
-    the input height (see ``tiling.py``).
+    the input height (see ``tiling.py``). The defaults are a manifest's.
     """
 
     name: str | None
     width: int
     height: int
-    layout: Literal["nchw", "nhwc"]
-    channels: int
-    color_order: Literal["rgb", "bgr"]
-    dtype: Literal["float32", "float16", "uint8"]
-    pixel_scale: float
-    mean: tuple[float, ...]
-    std: tuple[float, ...]
-    resize: Literal["resize", "letterbox", "tile"]
-    pad_value: float
-    interpolation: Literal["linear", "nearest", "area", "cubic"]
-    agc: AgcParams
+    layout: Literal["nchw", "nhwc"] = "nchw"
+    channels: int = 3
+    color_order: Literal["rgb", "bgr"] = "rgb"
+    dtype: Literal["float32", "float16", "uint8"] = "float32"
+    pixel_scale: float = 1.0 / 255.0
+    mean: tuple[float, ...] = (0.0, 0.0, 0.0)
+    std: tuple[float, ...] = (1.0, 1.0, 1.0)
+    resize: Literal["resize", "letterbox", "tile"] = "resize"
+    pad_value: float = 0.0
+    interpolation: Literal["linear", "nearest", "area", "cubic"] = "linear"
+    agc: AgcParams = field(default_factory=AgcParams)
 
 
 @dataclass(frozen=True, slots=True)
@@ -89,16 +89,21 @@ def _tensor_geometry(sec: Section) -> _TensorGeometry:
     )
 
 
+#: What a manifest's ``input`` section leaves out (its size is always given).
+_IMAGE = ImageInputSpec(name=None, width=1, height=1)
+_AGC = AgcParams()
+
+
 def image_input(sec: Section) -> ImageInputSpec:
-    channels = sec.integer("channels", 3, minimum=1)
+    channels = sec.integer("channels", _IMAGE.channels, minimum=1)
     if channels not in (1, 3):
         raise sec.fail(
             "channels", f"is {channels}; image models take 1 (grey/thermal) or 3 (colour)."
         )
-    dtype = sec.string("dtype", "float32", ("float32", "float16", "uint8"))
-    pixel_scale = sec.number("pixel_scale", 1.0 / 255.0)
-    mean = sec.numbers("mean", (0.0,) * channels, channels)
-    std = sec.numbers("std", (1.0,) * channels, channels)
+    dtype = sec.string("dtype", _IMAGE.dtype, ("float32", "float16", "uint8"))
+    pixel_scale = sec.number("pixel_scale", _IMAGE.pixel_scale)
+    mean = sec.numbers("mean", _IMAGE.mean[:1] * channels, channels)
+    std = sec.numbers("std", _IMAGE.std[:1] * channels, channels)
     if any(s <= 0 for s in std):
         raise sec.fail("std", f"is {list(std)}; every std must be positive.")
     if dtype == "uint8" and (
@@ -116,15 +121,15 @@ def image_input(sec: Section) -> ImageInputSpec:
     spec = ImageInputSpec(
         **_tensor_geometry(sec),
         channels=channels,
-        color_order=sec.string("color_order", "rgb", ("rgb", "bgr")),  # type: ignore[arg-type]
+        color_order=sec.string("color_order", _IMAGE.color_order, ("rgb", "bgr")),  # type: ignore[arg-type]
         dtype=dtype,  # type: ignore[arg-type]
         pixel_scale=1.0 if dtype == "uint8" else pixel_scale,
         mean=mean,
         std=std,
-        resize=sec.string("resize", "resize", ("resize", "letterbox", "tile")),  # type: ignore[arg-type]
-        pad_value=sec.number("pad_value", 0.0, lo=0.0, hi=255.0),
+        resize=sec.string("resize", _IMAGE.resize, ("resize", "letterbox", "tile")),  # type: ignore[arg-type]
+        pad_value=sec.number("pad_value", _IMAGE.pad_value, lo=0.0, hi=255.0),
         interpolation=sec.string(  # type: ignore[arg-type]
-            "interpolation", "linear", ("linear", "nearest", "area", "cubic")
+            "interpolation", _IMAGE.interpolation, ("linear", "nearest", "area", "cubic")
         ),
         agc=agc_params,
     )
@@ -134,10 +139,10 @@ def image_input(sec: Section) -> ImageInputSpec:
 
 def _agc(sec: Section) -> AgcParams:
     return AgcParams(
-        method=sec.string("method", "plateau", ("plateau", "linear")),  # type: ignore[arg-type]
-        tail_rejection=sec.number("tail_rejection", 0.005, lo=0.0, hi=0.49),
-        plateau=sec.number("plateau", 0.07, lo=1e-6, hi=1.0),
-        linear_percent=sec.number("linear_percent", 0.2, lo=0.0, hi=1.0),
+        method=sec.string("method", _AGC.method, ("plateau", "linear")),  # type: ignore[arg-type]
+        tail_rejection=sec.number("tail_rejection", _AGC.tail_rejection, lo=0.0, hi=0.49),
+        plateau=sec.number("plateau", _AGC.plateau, lo=1e-6, hi=1.0),
+        linear_percent=sec.number("linear_percent", _AGC.linear_percent, lo=0.0, hi=1.0),
     )
 
 

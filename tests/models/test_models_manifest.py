@@ -49,6 +49,8 @@ def test_minimal_manifest_gets_documented_defaults(seg_dir: Path) -> None:
     assert (spec.color_order, spec.dtype, spec.resize) == ("rgb", "float32", "resize")
     assert spec.pixel_scale == pytest.approx(1 / 255)
     assert spec.mean == (0.0, 0.0, 0.0) and spec.std == (1.0, 1.0, 1.0)
+    # The spec's own defaults are the manifest's.
+    assert spec == ImageInputSpec(name=None, width=8, height=4)
     assert manifest.decoder.name == "segmentation_logits"
     assert manifest.labels.table == {0: "road", 1: "building"}
 

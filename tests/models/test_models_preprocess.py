@@ -11,23 +11,9 @@ from semfuse_cli.frames import ImageFrame
 from semfuse_cli.models import InferenceError
 from semfuse_cli.models.manifest import ImageInputSpec
 from semfuse_cli.models.preprocess import ImageGeometry, prepare_image
-from semfuse_cli.models.thermal import AgcParams
 
 SPEC = ImageInputSpec(
-    name=None,
-    width=64,
-    height=64,
-    layout="nchw",
-    channels=3,
-    color_order="rgb",
-    dtype="float32",
-    pixel_scale=1 / 255,
-    mean=(0.0, 0.0, 0.0),
-    std=(1.0, 1.0, 1.0),
-    resize="letterbox",
-    pad_value=114,
-    interpolation="nearest",
-    agc=AgcParams(),
+    name=None, width=64, height=64, resize="letterbox", pad_value=114, interpolation="nearest"
 )
 
 
