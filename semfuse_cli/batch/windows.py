@@ -13,7 +13,8 @@ window, and each window counts only the messages, camera frames and drops of wha
 keeps, so that ``counts`` and ``dropped`` add up to the one-process figures; the merged map
 equals the one-process map (the merge integrates the scans in time order: the map's short
 horizon needs no warm-up). What the warm-up cannot make equal: the smoothing of a
-window's first frames starts :data:`WARM_UP_S` back instead of at the flight's start.
+window's first frames starts :data:`WARM_UP_S` back instead of at the flight's start, and a
+frame budget (``models.image_rate_hz``) starts afresh at each window's first frame.
 ``--mcap`` and ``--max-scans`` do not combine with ``--workers``.
 """
 

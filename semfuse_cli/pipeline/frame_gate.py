@@ -9,7 +9,9 @@ cached, its camera pose is the one at its own stamp, Eq. 1), while that frame is
 budget periods older than the scan, else without that camera; the image path skips the
 frame. The cloud path and the image path each keep a gate: both see the frames nearest to
 the scans in order, so they take the same ones (a frame only one of them takes is segmented
-once more, not wrong).
+once more, not wrong). A ``process --workers`` window's warm-up frames, which the cloud path
+does not see, pass a gate of their own, so that both paths' gates start at the window's
+first frame.
 """
 
 from __future__ import annotations
@@ -27,6 +29,7 @@ class FrameGate:
     """Admits at most ``rate_hz`` frames per second per camera (None: every frame)."""
 
     def __init__(self, rate_hz: float | None) -> None:
+        self.rate_hz = rate_hz
         self.period_ns = int(1e9 / rate_hz) if rate_hz else 0
         self._last: dict[str, int] = {}
         self._lock = threading.Lock()

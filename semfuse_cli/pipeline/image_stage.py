@@ -148,11 +148,12 @@ class ImageStage:
         self.mcap: McapStream | None = None
         self.suffix = f"_{camera}" if camera else ""
         self.gate = gate or FrameGate(None)
+        self._warm_up_gate = FrameGate(self.gate.rate_hz)
         self.thermal_video = thermal_video
 
     def wants(self, synced: SyncedImage, *, counted: bool = True) -> bool:
-        """Whether the image path takes this frame (``counted``: in ``frames_seen``; a
-        ``--workers`` window's warm-up frames are not).
+        """Whether the image path takes this frame (``counted``: in ``frames_seen`` and the
+        frame budget's counts; a ``--workers`` window's warm-up frames are not).
 
         With ``output.image_follows_scans`` (default) and a LiDAR, the frames nearest to a
         scan are taken: the frames the cloud path fuses too, so each is segmented once.
@@ -163,7 +164,8 @@ class ImageStage:
         self.counts.frames_seen += counted
         if not self._wanted(synced):
             return False
-        return self.gate.admit(synced.rgb.frame_id, synced.rgb.stamp_ns)
+        gate = self.gate if counted else self._warm_up_gate  # see pipeline/frame_gate.py
+        return gate.admit(synced.rgb.frame_id, synced.rgb.stamp_ns)
 
     def _wanted(self, synced: SyncedImage) -> bool:
         t = synced.rgb.stamp_ns

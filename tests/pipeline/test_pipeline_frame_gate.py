@@ -10,8 +10,9 @@ from pipeline_testdata import SAMPLE, standin_config
 
 from semfuse_cli.cli import main
 from semfuse_cli.errors import ConfigError
-from semfuse_cli.pipeline.config import ModelsConfig
+from semfuse_cli.pipeline.config import ModelsConfig, load_process_config
 from semfuse_cli.pipeline.frame_gate import FrameGate, FrameHold
+from semfuse_cli.pipeline.run import ProcessOptions, process_log
 
 MS = 1_000_000
 
@@ -69,3 +70,20 @@ def test_a_run_within_a_budget_fuses_fewer_frames(
     assert camera["cloud"]["scans_with_frame"] == 5 + held
     assert camera["image_path"]["frames"] == 5 and camera["image_path"]["frames_over_budget"] > 0
     assert report["counts"]["scans_with_rgb"] == scans  # matched, then left out by the budget
+
+
+@pytest.mark.slow
+def test_a_window_s_budget_starts_at_its_first_frame_in_both_paths(tmp_path: Path) -> None:
+    # A --workers window: read from 0.3 s, keep 0.6-1.6 s (warm-up frames are fused only).
+    models = {"adaptation_scans": 0, "image_rate_hz": 2.5}
+    cfg = load_process_config(standin_config(tmp_path / "cfg", models=models))
+    options = ProcessOptions(start_s=0.3, end_s=1.9, keep_s=(0.6, 1.6))
+    report = process_log(SAMPLE, tmp_path / "run", cfg, options).report
+    camera, scans = report["cameras"]["camera"], report["counts"]["scans"]
+    cloud, image = camera["cloud"], camera["image_path"]
+    taken = cloud["scans_with_frame"] - cloud["scans_with_held_frame"]
+    # 1 s at 2.5 frames/s: both paths take the same 3 frames of the window; the warm-up
+    # takes one more of its own (0.3 s), and none of its frames is counted.
+    assert scans == 10 and taken == image["frames"] == 3
+    assert cloud["frames_over_budget"] == image["frames_over_budget"] == scans - 3
+    assert camera["timing_ms"]["rgb_segmentation"]["count"] == 3 + 1
