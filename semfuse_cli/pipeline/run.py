@@ -77,6 +77,7 @@ from semfuse_cli.pipeline.stream import FrameStream
 from semfuse_cli.pipeline.timing import StageTimer
 from semfuse_cli.pipeline.topics import TopicSelection, select_topics
 from semfuse_cli.sync import SyncGeometry
+from semfuse_cli.sync.synchronizer import Span
 from semfuse_cli.taxonomy import Taxonomy, load_taxonomy
 
 __all__ = ["ProcessOptions", "Progress", "RunSummary", "process_log"]
@@ -297,7 +298,7 @@ class _Run(RunEnd):
             scalers=scalers,
             jpeg_reduction=reductions,
             bounds=bounds,
-            counted=self._ns(self.options.keep_s),
+            kept=self._ns(self.options.keep_s),
         )
         self._describe(selection, ctx, perception, start, end)
         return Parts(
@@ -416,14 +417,13 @@ class _Run(RunEnd):
         runner = PassRunner(
             stages, guard, parallel=self.options.parallel, tick=tick, notes=self.notes
         )
-        runner.run(
-            parts.stream, parts.window, self.options.max_scans, keep=self._ns(self.options.keep_s)
-        )
+        runner.run(parts.stream, parts.window, self.options.max_scans)
 
-    def _ns(self, seconds: tuple[float | None, float | None]) -> tuple[int | None, int | None]:
+    def _ns(self, seconds: tuple[float | None, float | None]) -> Span:
         """Seconds from the log's first message as log times (None stays open)."""
         base = self.log.start_ns or 0
-        return tuple(None if t is None else base + int(t * 1e9) for t in seconds)  # type: ignore[return-value]
+        lo, hi = (None if t is None else base + int(t * 1e9) for t in seconds)
+        return lo, hi
 
     def _expected_scans(
         self, selection: TopicSelection, start: int | None, end: int | None, limit: bool = True

@@ -25,7 +25,7 @@ from semfuse_cli.pipeline.scan_stage import LabeledScan, ScanStage
 from semfuse_cli.pipeline.stream import FrameStream
 from semfuse_cli.pipeline.worker import Worker
 from semfuse_cli.sync import SyncedImage, SyncedScan
-from semfuse_cli.sync.synchronizer import Span, within
+from semfuse_cli.sync.synchronizer import within
 
 # Jobs each path thread may have waiting. Deeper backlogs let the two paths drift further
 # apart than the perception cache reaches (frames then segmented twice; see _Cache).
@@ -75,19 +75,18 @@ class PassRunner:
         stream: FrameStream,
         window: tuple[int | None, int | None],
         max_scans: int | None,
-        keep: Span = (None, None),
     ) -> None:
         """Every synced scan and image frame of ``window`` through its path, in order; at
-        most ``max_scans`` scans. ``keep``: the log times kept (scans outside it skipped,
-        frames before it fused as a warm-up only, after it skipped). Raises the first
-        error of the loop or of a path."""
+        most ``max_scans`` scans. Of the stream's kept span (``FrameStream.kept``), scans
+        outside it are skipped, frames before it fused as a warm-up only, frames after it
+        skipped. Raises the first error of the loop or of a path."""
         submitted = 0
         try:
             for kind, item in stream.events(*window, lazy=True):
                 self._store_ready()
                 if kind == "scan":
                     assert isinstance(item, SyncedScan)
-                    if not within(item.scan.stamp_ns, keep):
+                    if not within(item.scan.stamp_ns, stream.kept):
                         continue  # another window's scan
                     if not item.scan.num_valid:  # nothing to label, write or map
                         self.stages.no_valid_points += 1
@@ -99,7 +98,7 @@ class PassRunner:
                         break
                 else:
                     assert isinstance(item, SyncedImage)
-                    self._image(stream, item, keep)
+                    self._image(stream, item)
         except BaseException as err:
             self._settle_after(err)
             raise
@@ -108,9 +107,9 @@ class PassRunner:
         if first is not None:
             raise first
 
-    def _image(self, stream: FrameStream, item: SyncedImage, keep: Span) -> None:
+    def _image(self, stream: FrameStream, item: SyncedImage) -> None:
         stage = self.stages.images.get(item.camera)
-        t, (lo, hi) = item.rgb.stamp_ns, keep
+        t, (lo, hi) = item.rgb.stamp_ns, stream.kept
         if stage is None or (hi is not None and t >= hi):
             return  # another window's frame
         kept = lo is None or t >= lo  # before it: fused as a warm-up, neither written nor counted

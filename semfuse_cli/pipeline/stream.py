@@ -88,14 +88,15 @@ class FrameStream:
         scalers: Mapping[str, FrameScaler] | None = None,
         jpeg_reduction: Mapping[str, int] | None = None,
         bounds: ImageBounds = DEFAULT_BOUNDS,
-        counted: Span = (None, None),
+        kept: Span = (None, None),
     ) -> None:
         """``bounds``: the largest image a message may declare (larger ones are counted as
-        undecodable without decoding them). ``counted``: the log times whose messages,
-        undecodable messages and synchronizer skips are counted (a ``--workers`` window's
-        kept span; the warm-up and the tail it reads are another window's to count)."""
+        undecodable without decoding them). ``kept``: the log times the run keeps (a
+        ``--workers`` window's span); only their messages, undecodable messages and
+        synchronizer skips are counted (the warm-up and the tail it reads are another
+        window's to count)."""
         self.log = log
-        self.counted = counted
+        self.kept = kept
         self.bounds = bounds
         self.timer = timer or StageTimer()
         self.stats = StreamStats()
@@ -113,7 +114,7 @@ class FrameStream:
         self.scan_sync: ScanSynchronizer | None = None
         if "lidar" in keys:
             self.scan_sync = ScanSynchronizer(config, geometry, sorted(keys - {"lidar"}))
-            self.scan_sync.counted_ns = counted
+            self.scan_sync.counted_ns = kept
             for cam in selection.cameras:
                 self.scan_sync.camera_of.update({cam.key: cam.name, cam.depth_key: cam.name})
         # One image path per RGB camera: its frames are pushed as that synchronizer's
@@ -127,7 +128,7 @@ class FrameStream:
             others += [k for k in ("thermal", "lidar") if k in keys]
             sync = ImageSynchronizer(config, geometry, others, camera=cam.name)
             sync.camera_of.update({"rgb": cam.name, "depth": cam.name})
-            sync.counted_ns = counted
+            sync.counted_ns = kept
             self.image_syncs.append((sync, local))
 
     @property
@@ -158,7 +159,7 @@ class FrameStream:
                 elif scaler is not None and isinstance(decoded, ImageFrame):
                     frame = scaler.image(decoded)
         except SemfuseError as err:
-            if within(msg.log_time_ns, self.counted):
+            if within(msg.log_time_ns, self.kept):
                 stats.undecodable[kind] = stats.undecodable.get(kind, 0) + 1
                 stats.first_error = stats.first_error or f"{msg.topic}: {err}"
             return None
@@ -172,7 +173,7 @@ class FrameStream:
         stats = self.stats
         for msg in self.log.messages(list(self.kind_of), start_ns, end_ns):
             kind = self.kind_of[msg.topic]
-            if within(msg.log_time_ns, self.counted):
+            if within(msg.log_time_ns, self.kept):
                 sensor = base_kind(kind)
                 stats.messages[sensor] = stats.messages.get(sensor, 0) + 1
             frame: SensorFrame | None = _pending(kind, msg) if lazy and kind != "lidar" else None

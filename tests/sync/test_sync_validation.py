@@ -70,8 +70,6 @@ def test_scan_outside_odometry_is_skipped_and_counted() -> None:
 
 def test_only_the_counted_span_counts_its_skips() -> None:
     # A --workers window reads a warm-up and a tail that the windows beside it count.
-    sync = ScanSynchronizer(geometry=geometry(), streams=("rgb",))
-    sync.counted_ns = (T0, T0 + 500 * MS)
     frames: list[tuple[str, SensorFrame]] = [
         ("lidar", scan(T0 - 300 * MS)),  # before the odometry, outside the span
         ("rgb", image(T0 - 300 * MS, "cam_left")),  # no CameraInfo, outside the span
