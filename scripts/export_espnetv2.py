@@ -39,6 +39,7 @@ import torch
 
 from semfuse_cli.frames import ImageFrame
 from semfuse_cli.models import BUNDLED_DIR, RuntimeConfig, SegmentationModel, load_model
+from semfuse_cli.models.catalog import bundled_alternatives
 from semfuse_cli.models.preprocess import prepare_image
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
@@ -50,7 +51,7 @@ from training.timing import median_ms
 SHARED = Path(__file__).resolve().parents[2] / "shared" / "models"
 WEIGHTS = SHARED / "espnetv2_s_2.0_city_1024x512.pth"
 BUNDLED = BUNDLED_DIR / "real" / "rgb_segmentation"
-DEEPLAB = BUNDLED_DIR / "real" / "rgb_segmentation_deeplab" / "manifest.yaml"
+DEEPLAB = bundled_alternatives("rgb_segmentation", "real")["deeplab"]
 WORKING = (424, 238)  # a 16:9 camera at the pipeline's working width
 
 

@@ -1,10 +1,13 @@
 """Letterbox or tiles: how a real-set image model should take a 16:9 camera frame.
 
-DeepLab's input is 513 x 513 and YOLOX-nano's 416 x 416. A letterbox scales the whole frame
-into it (a 16:9 frame fills 513 x 289, or 416 x 234); ``resize: tile`` scales the frame to
-the input height and runs overlapping input-sized tiles (two for 16:9). This processes
+The DeepLab's input is 513 x 513 and YOLOX-nano's 416 x 416. A letterbox scales the whole
+frame into it (a 16:9 frame fills 513 x 289, or 416 x 234); ``resize: tile`` scales the frame
+to the input height and runs overlapping input-sized tiles (two for 16:9). This processes
 ``../shared/real/nuscenes_sample.mcap`` (all six cameras) once per mode, with the real set
-and the ``--role`` model's ``input.resize`` set to that mode, and prints the in-box painting
+(its segmenter ``--segmenter``: ``default``, the ESPNetv2, or an alternative's name such as
+``deeplab``; with ``--role rgb_segmentation`` that segmenter is the model whose
+``input.resize`` changes) and the ``--role`` model's ``input.resize`` set to that mode, and
+prints the in-box painting
 of each camera and of all of them (``scripts/measure_nuscenes_painting.py``): the share of
 camera-visible LiDAR points in pedestrian and car boxes painted with the box's class, and
 the share of visible points outside every box painted person or car; then the per-frame
@@ -12,7 +15,7 @@ latency of that model in the run (``run.json``, mean over the six cameras).
 
 Example::
 
-    python scripts/measure_input_fit.py --role rgb_detection --work /tmp/fit
+    python scripts/measure_input_fit.py --role rgb_detection --segmenter deeplab --work /tmp/fit
 """
 
 from __future__ import annotations
@@ -27,6 +30,7 @@ from pathlib import Path
 import yaml
 
 from semfuse_cli.models import BUNDLED_DIR
+from semfuse_cli.models.catalog import bundled_alternatives
 from semfuse_cli.pipeline.config import ProcessConfig
 from semfuse_cli.pipeline.run import ProcessOptions, process_log
 
@@ -37,9 +41,16 @@ from measure_nuscenes_painting import painting
 ROLES = ("rgb_segmentation", "rgb_detection")
 
 
-def model_copy(role: str, mode: str, folder: Path) -> Path:
-    """The real set's ``role`` model with ``input.resize: mode``."""
-    shutil.copytree(BUNDLED_DIR / "real" / role, folder)
+def model_folder(role: str, name: str = "default") -> Path:
+    """The real set's ``role`` model (``name``: ``default`` or an alternative's name)."""
+    if name == "default":
+        return BUNDLED_DIR / "real" / role
+    return bundled_alternatives(role, "real")[name].parent
+
+
+def model_copy(source: Path, mode: str, folder: Path) -> Path:
+    """A copy of the model folder ``source`` with ``input.resize: mode``."""
+    shutil.copytree(source, folder)
     manifest = folder / "manifest.yaml"
     data = yaml.safe_load(manifest.read_text())
     data["input"]["resize"] = mode
@@ -59,7 +70,12 @@ def main() -> None:
     parser.add_argument("--role", choices=ROLES, default="rgb_segmentation")
     parser.add_argument("--work", type=Path, default=Path(tempfile.gettempdir()) / "semfuse_fit")
     parser.add_argument("--width", type=int, default=None, help="resolution.rgb_max_width")
+    segmenters = ["default", *bundled_alternatives("rgb_segmentation", "real")]
+    parser.add_argument(
+        "--segmenter", choices=segmenters, default="default", help="the real set's segmenter"
+    )
     args = parser.parse_args()
+    segmenter = model_folder("rgb_segmentation", args.segmenter)
     log, boxes = REAL / "nuscenes_sample.mcap", REAL / "nuscenes_sample_boxes.json"
     shutil.rmtree(args.work, ignore_errors=True)
     print(
@@ -67,11 +83,10 @@ def main() -> None:
         f"{'out person %':>13}{'out car %':>10}"
     )
     for mode in ("letterbox", "tile"):
-        manifest = model_copy(args.role, mode, args.work / mode / "model")
-        data: dict[str, object] = {
-            "models": {args.role: str(manifest)},
-            "output": {"videos": False},
-        }
+        source = segmenter if args.role == "rgb_segmentation" else model_folder(args.role)
+        manifest = model_copy(source, mode, args.work / mode / "model")
+        models = {"rgb_segmentation": str(segmenter / "manifest.yaml"), args.role: str(manifest)}
+        data: dict[str, object] = {"models": models, "output": {"videos": False}}
         if args.width is not None:
             data["resolution"] = {"rgb_max_width": args.width}
         run = args.work / mode / "run"

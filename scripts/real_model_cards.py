@@ -41,6 +41,7 @@ from semfuse_cli.models import (
     check_model,
     load_model,
 )
+from semfuse_cli.models.catalog import bundled_alternatives
 from semfuse_cli.taxonomy import load_taxonomy
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
@@ -52,12 +53,14 @@ REAL_SET = BUNDLED_DIR / "real"
 SHARED = Path(__file__).resolve().parents[2] / "shared" / "models"
 RUNTIME = RuntimeConfig(intra_op_num_threads=2)
 ROLES = ("rgb_segmentation", "rgb_detection", "lidar_segmentation")
-#: The folder of each role's card: the DeepLab is the real set's ``deeplab`` alternative.
-FOLDERS = {
-    "rgb_segmentation": "rgb_segmentation_deeplab",
-    "rgb_detection": "rgb_detection",
-    "lidar_segmentation": "lidar_segmentation",
-}
+
+
+def folder(role: str) -> Path:
+    """The folder of each role's card: the DeepLab is the real set's ``deeplab``
+    alternative, the others are the set's defaults."""
+    if role == "rgb_segmentation":
+        return bundled_alternatives(role, "real")["deeplab"].parent
+    return REAL_SET / role
 
 
 def load() -> str:
@@ -67,7 +70,7 @@ def load() -> str:
 
 
 def latency_rows(role: str, runs: int) -> str:
-    report = check_model(REAL_SET / FOLDERS[role] / "manifest.yaml", RUNTIME, runs=runs)
+    report = check_model(folder(role) / "manifest.yaml", RUNTIME, runs=runs)
     return (
         "| what | median ms |\n|---|---:|\n"
         f"| graph alone | {report.inference.median_ms:.1f} |\n"
@@ -77,7 +80,7 @@ def latency_rows(role: str, runs: int) -> str:
 
 
 def segmentation_card(runs: int) -> str:
-    model = load_model(REAL_SET / FOLDERS["rgb_segmentation"] / "manifest.yaml", RUNTIME)
+    model = load_model(folder("rgb_segmentation") / "manifest.yaml", RUNTIME)
     assert isinstance(model, SegmentationModel)
     own_agree, fused_agree = (100.0 * v for v in cityscapes_agreement(model, SHARED))
     return f"""# Model card: `deeplab_edgetpu_cityscapes` (real set, RGB segmentation)
@@ -95,10 +98,10 @@ unchanged from google-coral/test_data @ 104342d2 (`model.tflite`, Apache-2.0, `L
   and overlapping 513 x 513 tiles cover its width (two for a 16:9 frame), their scores
   averaged where they overlap. A letterbox would shrink a 16:9 frame to 513 x 289; on the
   nuScenes sample's six cameras (`python scripts/measure_input_fit.py --role
-  rgb_segmentation`, real set, 424 px working width, detector in tiles) tiles paint 56.0 %
-  of the camera-visible LiDAR points in pedestrian boxes person against 41.3 % for the
-  letterbox, cars 81.0 against 88.6 %, and at most 1.0 % of the points outside every box
-  person or car in either mode: tiles, for twice the inference.
+  rgb_segmentation --segmenter deeplab`, real set, 424 px working width, detector in
+  tiles) tiles paint 56.0 % of the camera-visible LiDAR points in pedestrian boxes person
+  against 41.3 % for the letterbox, cars 81.0 against 88.6 %, and at most 1.0 % of the
+  points outside every box person or car in either mode: tiles, for twice the inference.
 - Output: the dequantized logits, soft-maxed (temperature 1), resampled from the graph's
   align-corners grid (TensorFlow's `align_corners=True`) onto semfuse's half-pixel grid and
   scaled to the working resolution: 1.5 points more agreement than a plain resize.
@@ -177,9 +180,9 @@ MobileDet on COCO; YOLOX-nano plays that part.
 
 ## On the nuScenes sample (`../shared/real/nuscenes_sample.mcap`, six cameras)
 
-Real set, 424 px working width; camera-visible LiDAR points inside the sample's pedestrian
-and car boxes painted with the box's class, and visible points outside every box painted
-person or car (`python scripts/measure_input_fit.py --role rgb_detection`):
+Real set, DeepLab segmenter, 424 px width: visible LiDAR points in pedestrian and car boxes
+painted with the box's class, visible points outside every box painted person or car
+(`python scripts/measure_input_fit.py --role rgb_detection --segmenter deeplab`):
 
 | input | pedestrian | car | outside: person | outside: car |
 |---|---:|---:|---:|---:|
@@ -268,7 +271,7 @@ def main() -> None:
     ):
         if args.only not in (None, role):
             continue
-        path = REAL_SET / FOLDERS[role] / "MODEL_CARD.md"
+        path = folder(role) / "MODEL_CARD.md"
         path.write_text(card(args.runs))
         print(f"wrote {path}")
 
