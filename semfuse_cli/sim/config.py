@@ -33,13 +33,7 @@ from semfuse_cli.sim.mounts import (
     PinholeConfig,
     Vec3,
 )
-from semfuse_cli.sim.rig_presets import (
-    LIDAR_PRESETS,
-    RIG_NAMES,
-    LidarPreset,
-    RigName,
-    rig_parts,
-)
+from semfuse_cli.sim.rig_presets import RIG_NAMES, RigName, rig_parts
 from semfuse_cli.sim.sensor_config import (
     COLUMN_CHOICES,
     CameraConfig,
@@ -62,8 +56,6 @@ __all__ = [
     "COLUMN_CHOICES",
     "D455_COLOR",
     "D455_COLOR_FULL_FOV",
-    "FORMATS",
-    "LIDAR_PRESETS",
     "OPTICAL_RPY_DEG",
     "PLATFORM_KINDS",
     "RIG_NAMES",
@@ -72,8 +64,6 @@ __all__ = [
     "Extrinsic",
     "GroundTruthConfig",
     "LidarConfig",
-    "LidarPreset",
-    "LogFormat",
     "OdometryConfig",
     "PinholeConfig",
     "PlatformConfig",
