@@ -115,7 +115,9 @@ class VoxelAccumulator:
         order = np.lexsort((label, -self._counts, voxel))
         v_sorted = voxel[order]
         first = np.r_[True, v_sorted[1:] != v_sorted[:-1]]
-        uniq_voxel, inverse = np.unique(voxel, return_inverse=True)
+        # ...and by voxel: each voxel's entries are one run
+        runs = np.r_[True, voxel[1:] != voxel[:-1]]
+        uniq_voxel, inverse = voxel[runs], np.cumsum(runs) - 1
         total = np.bincount(inverse, weights=self._counts, minlength=uniq_voxel.size)
         sums = np.stack(
             [
