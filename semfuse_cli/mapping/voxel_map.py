@@ -126,7 +126,8 @@ class SemanticVoxelMap:
 
     @property
     def spill_stats(self) -> dict[str, int]:
-        """Tile traffic of a map with a spill folder: ``tiles_written``, ``tiles_read``,
+        """Tile traffic while integrating (:meth:`save_tiles` not counted) of a map with a
+        spill folder: ``tiles_written``, ``tiles_read``,
         ``voxels_in_memory``, ``voxels_on_disk`` (empty without a spill folder)."""
         if self._working is None:
             return {}
