@@ -1,7 +1,7 @@
 """What a run dropped, by reason, and whether so much was lost that the run failed.
 
 A scan is dropped when its PointCloud2 does not decode, when it has no valid point, or when
-the cloud path's synchronizer skips it (no pose at its stamp, no TF to the base, a missing
+the cloud path's synchronizer skips it (its sweep outside the odometry, no TF to the base, a missing
 camera frame under a ``skip`` policy). Camera frames are dropped when they do not decode or
 when a synchronizer rejects them. ``process`` prints these counts at its end and keeps them
 in ``run.json`` (``dropped``); a run that dropped more than half its scans, or whose points
@@ -10,7 +10,7 @@ all came out ``unlabeled``, fails with the dominant reason (:func:`run_problem`)
 Example::
 
     drops = tally_drops(undecodable, scan_diag, image_diag, scans_stored=19, no_valid_points=0)
-    drops.lines()        # ["dropped: 1 of 20 scans (no pose: 1)"]
+    drops.lines()        # ["dropped: 1 of 20 scans (outside the odometry: 1)"]
 """
 
 from __future__ import annotations
@@ -26,7 +26,7 @@ UNDECODABLE = "undecodable"
 NO_VALID_POINTS = "no_valid_points"
 
 _REASONS = {
-    "no_pose": "no pose at the scan stamp",
+    "no_pose": "outside the odometry",
     "no_tf": "no TF path to the base frame",
     "no_camera_info": "no CameraInfo",
     UNDECODABLE: "undecodable",
@@ -35,7 +35,7 @@ _REASONS = {
 
 # A run's main reason for dropping its scans, as the error says it.
 _WHY = {
-    "no_pose": "no pose at the scan stamp",
+    "no_pose": "their sweeps lie outside the odometry",
     "no_tf": "no TF path from the LiDAR to the base frame",
     UNDECODABLE: "their PointCloud2 messages do not decode",
     NO_VALID_POINTS: "no valid point in the scan",
@@ -201,7 +201,8 @@ def _hint(reason: str, facts: RunFacts) -> str:
             )
         return (
             f"{where}; check the header stamps of the clouds and of the odometry, or shift "
-            "the LiDAR's clock with sync.lidar.offset_ns."
+            "the LiDAR's clock with sync.lidar.offset_ns (a scan's whole sweep, its stamp "
+            "and its points' times, must lie within the odometry)."
         )
     if reason == UNDECODABLE:
         first = f" (first: {facts.first_decode_error})" if facts.first_decode_error else ""

@@ -396,4 +396,6 @@ def test_the_flight_not_each_window_is_checked_for_dropped_scans() -> None:
     assert fine["status"] == "complete"
     bad = combine_reports({0: report(10, 8), 1: report(3, 2)}, results, windows, {}, [], wall_s=1.0)
     assert bad["status"] == "failed"
-    assert bad["error"].startswith("10 of 13 scans were dropped: no pose at the scan stamp")
+    assert bad["error"].startswith(
+        "10 of 13 scans were dropped: their sweeps lie outside the odometry"
+    )

@@ -38,8 +38,8 @@ def test_a_camera_frame_both_synchronizers_reject_is_counted_once() -> None:
         "thermal": {"no_tf": 1},
     }
     assert drops.lines() == [
-        "dropped: 5 of 12 scans (no valid point: 2, no pose at the scan stamp: 2, undecodable: 1)",
-        "dropped: 7 rgb frames (missing depth: 4, no pose at the scan stamp: 3)",
+        "dropped: 5 of 12 scans (no valid point: 2, outside the odometry: 2, undecodable: 1)",
+        "dropped: 7 rgb frames (missing depth: 4, outside the odometry: 3)",
         "dropped: 5 depth frames (undecodable: 5)",
         "dropped: 1 thermal frames (no TF path to the base frame: 1)",
     ]
@@ -52,10 +52,11 @@ def test_a_run_fails_when_more_than_half_of_its_scans_are_dropped() -> None:
     most = DropReport(420, {"no_pose": 410, "no_valid_points": 2})
     facts = _facts(scan_stamps_ns=(0, 1_900_000_000), odometry_ns=(T0, T0 + 2_000_000_000))
     assert run_problem(most, facts) == (
-        "412 of 420 scans were dropped, 410 for the main reason: no pose at the scan stamp "
-        "(cloud stamps 0.0 .. 1.9 s, odometry 1700000000.0 .. 1700000002.0 s); check the "
-        "header stamps of the clouds and of the odometry, or shift the LiDAR's clock with "
-        "sync.lidar.offset_ns."
+        "412 of 420 scans were dropped, 410 for the main reason: their sweeps lie outside "
+        "the odometry (cloud stamps 0.0 .. 1.9 s, odometry 1700000000.0 .. 1700000002.0 s); "
+        "check the header stamps of the clouds and of the odometry, or shift the LiDAR's "
+        "clock with sync.lidar.offset_ns (a scan's whole sweep, its stamp and its points' "
+        "times, must lie within the odometry)."
     )
     skipped = DropReport(10, {"missing_rgb": 9})
     assert run_problem(skipped, _facts()) == (

@@ -139,7 +139,7 @@ def test_scans_without_a_pose_fail_the_run_with_the_reason(
     code, _, err = _process(capsys, log, run, config)
     assert code == 2
     line = _one_error_line(err)
-    assert "10 of 10 scans were dropped: no pose at the scan stamp (" in line
+    assert "10 of 10 scans were dropped: their sweeps lie outside the odometry (" in line
     assert shown in line and "odometry 1623240000.0 .. 1623240001.0 s)" in line
     assert "check the header stamps" in line and f"run folder {run} keeps what it made" in line
     report = _report(run)
@@ -215,7 +215,7 @@ def test_undecodable_camera_frames_are_printed_at_the_end(
     assert code == 0  # the scans are labeled by the LiDAR model all the same
     frames = _report(run)["dropped"]["frames"]
     assert frames["depth"]["undecodable"] > 0 and frames["thermal"]["undecodable"] > 0
-    assert "dropped: 1 of 10 scans (no pose at the scan stamp: 1)" in out
+    assert "dropped: 1 of 10 scans (outside the odometry: 1)" in out
     for kind in ("depth", "thermal"):
         n = frames[kind]["undecodable"]
         assert f"dropped: {n} {kind} frames (undecodable: {n})" in out
